@@ -1,0 +1,7 @@
+"""hsmc-mj: a MuJoCo physics-in-the-loop testbed for hierarchical sliding-mode control.
+
+Built around Qian, Liu & Yi (2009), "Robust sliding mode control for a class of underactuated
+systems with mismatched uncertainties", Proc. IMechE Part I 223, 785-795.
+"""
+
+__version__ = "0.1.0"

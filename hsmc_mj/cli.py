@@ -1,0 +1,224 @@
+"""The ``hsmc-mj`` command line: run, check, linearize, validate.
+
+Exit codes: 0 success; 1 a run whose expectations failed (or that diverged unexpectedly);
+2 invalid input (the message names the file, the key and what was expected).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Optional
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from .errors import HsmcError, ScenarioError
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="MuJoCo physics-in-the-loop testbed for hierarchical sliding-mode control (Qian, Liu & Yi 2009).",
+)
+console = Console()
+err_console = Console(stderr=True)
+
+SetOption = Annotated[
+    Optional[list[str]],
+    typer.Option("--set", "-s", help="Override a scenario key: key.path=value (value read as YAML). Repeatable."),
+]
+
+
+def _fail(exc: HsmcError) -> None:
+    err_console.print(f"[bold red]error:[/bold red] {exc}", highlight=False, soft_wrap=True)
+    raise typer.Exit(exc.exit_code)
+
+
+def _guard(fn):
+    """Turn known errors into one-paragraph messages and exit codes, never a traceback."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except HsmcError as exc:
+            _fail(exc)
+
+    return wrapper
+
+
+@app.command()
+@_guard
+def run(
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
+    set_: SetOption = None,
+    json_out: Annotated[Optional[Path], typer.Option("--json", help="Write the report as JSON here.")] = None,
+    trajectory: Annotated[Optional[Path], typer.Option("--trajectory", help="Write t,x1..x2n,u as CSV here.")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print only the verdict line.")] = False,
+) -> None:
+    """Run one scenario, print its summary; exit 0 if every expectation holds, else 1."""
+    from .output import print_summary, write_json, write_trajectory_csv
+    from .runner import prepare, run_setup
+
+    setup, resolved = prepare(scenario, set_)
+    for out in (json_out, trajectory):
+        if out is not None:
+            _check_writable(out, str(scenario))
+    report = run_setup(setup, resolved)
+    if quiet:
+        console.print(f"{report.name}: {'PASSED' if report.passed else 'FAILED'} ({report.result.status})")
+    else:
+        print_summary(report, console)
+    if json_out is not None:
+        write_json(report, json_out)
+    if trajectory is not None:
+        write_trajectory_csv(report, trajectory)
+    if report.result.status == "interrupted":
+        raise typer.Exit(130)
+    raise typer.Exit(0 if report.passed else 1)
+
+
+def _check_writable(path: Path, source: str) -> None:
+    parent = path.resolve().parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ScenarioError(source, None, f"cannot create the output folder {parent}: {exc.strerror}") from None
+    import os
+
+    if not os.access(parent, os.W_OK):
+        raise ScenarioError(source, None, f"the output folder {parent} is not writable")
+
+
+def _find_scenarios(paths: list[Path]) -> list[Path]:
+    found: list[Path] = []
+    for p in paths:
+        if p.is_dir():
+            found += sorted(q for q in p.rglob("*.y*ml") if not q.name.startswith("_") and q.suffix in (".yaml", ".yml"))
+        else:
+            found.append(p)
+    return found
+
+
+@app.command()
+def check(
+    paths: Annotated[Optional[list[Path]], typer.Argument(help="Scenario files or folders (default: scenarios/).")] = None,
+    set_: SetOption = None,
+) -> None:
+    """Run every scenario found (files starting with '_' are bases, skipped) and print a
+    pass/fail table; exit 0 only if all pass (1 if any fails, 2 if any is invalid)."""
+    from .runner import prepare, run_setup
+
+    files = _find_scenarios(paths or [Path("scenarios")])
+    if not files:
+        err_console.print("error: no scenario files found in " + ", ".join(map(str, paths or ["scenarios"])))
+        raise typer.Exit(2)
+    table = Table(title="scenario checks")
+    for col in ("scenario", "status", "t end [s]", "checks", "result", "wall [s]"):
+        table.add_column(col)
+    invalid = failed = 0
+    for f in files:
+        start = time.perf_counter()
+        try:
+            setup, resolved = prepare(f, set_)
+            report = run_setup(setup, resolved)
+        except HsmcError as exc:
+            invalid += 1
+            table.add_row(str(f), "invalid", "—", str(exc), "[red]INVALID[/red]", "—")
+            continue
+        wall = time.perf_counter() - start
+        bad = [e["check"] for e in report.expectations if not e["passed"]]
+        failed += bool(bad)
+        table.add_row(
+            report.name, report.result.status, f"{report.result.end_time:.3g}",
+            f"{len(report.expectations) - len(bad)}/{len(report.expectations)}" + (f" failed: {'; '.join(bad)}" if bad else ""),
+            "[green]pass[/green]" if not bad else "[red]FAIL[/red]", f"{wall:.2f}",
+        )
+    console.print(table)
+    console.print(f"{len(files) - failed - invalid} passed, {failed} failed, {invalid} invalid")
+    raise typer.Exit(2 if invalid else (1 if failed else 0))
+
+
+@app.command()
+@_guard
+def linearize(
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file (its plant is linearized).")],
+    at: Annotated[Optional[str], typer.Option("--at", help="State to linearize at, paper coordinates, comma separated (pi/6 allowed). Default: the origin.")] = None,
+    set_: SetOption = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of tables.")] = False,
+) -> None:
+    """A and B of x' = A x + B u in the paper's coordinates, from MuJoCo's f and b; with a
+    single-layer surface, its sliding-mode poles."""
+    from .controllers.single_layer import SingleLayerSMC, sliding_poles
+    from .dynamics import Dynamics
+    from .dynamics import linearize as lin
+    from .expr import ExpressionError, parse_number
+    from .plant import state_names
+    from .runner import prepare
+
+    setup, _ = prepare(scenario, set_)
+    n = setup.plant.n
+    x0 = None
+    if at is not None:
+        try:
+            x0 = np.array([parse_number(v) for v in at.split(",")])
+        except ExpressionError as exc:
+            raise ScenarioError("--at", None, f"cannot read {at!r}: {exc}") from None
+        if x0.size != 2 * n:
+            raise ScenarioError("--at", None, f"expected {2 * n} comma-separated values, got {x0.size}")
+    A, B = lin(Dynamics(setup.plant), x0)
+    out = {"state_names": state_names(n), "at": (x0 if x0 is not None else np.zeros(2 * n)).tolist(), "A": A.tolist(), "B": B.tolist()}
+    ctrl = setup.simulation.controller
+    if isinstance(ctrl, SingleLayerSMC):
+        poles = sliding_poles(A, B, ctrl.C)
+        out["surface"] = ctrl.C.tolist()
+        out["sliding_poles"] = [[float(p.real), float(p.imag)] for p in poles]
+    if as_json:
+        print(json.dumps(out, indent=2))
+        return
+    names = state_names(n)
+    table = Table(title=f"A (x' = A x + B u) at {out['at']}")
+    for col in ("", *names, "B"):
+        table.add_column(col, justify="right")
+    for i, name in enumerate(names):
+        table.add_row(f"{name}'", *[f"{v:.6g}" for v in A[i]], f"{B[i]:.6g}")
+    console.print(table)
+    if "surface" in out:
+        console.print("surface C: " + ", ".join(f"{v:.4f}" for v in ctrl.C))
+        console.print("sliding-mode poles: " + ", ".join(f"{complex(p):.4g}" for p in poles))
+
+
+@app.command()
+@_guard
+def validate(
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
+    set_: SetOption = None,
+) -> None:
+    """Check a scenario's schema and its model without running it."""
+    from .runner import prepare
+
+    setup, _ = prepare(scenario, set_)
+    p = setup.plant
+    sim = setup.simulation
+    console.print(
+        f"{scenario}: ok — {setup.scenario.name}: model {p.path.name} (n = {p.n}: {', '.join(p.names)}), "
+        f"controller {setup.scenario.controller.type}, {sim.steps} steps of {sim.timestep:g} s "
+        f"({sim.integrator}), {len(setup.checks)} expectations"
+    )
+
+
+def main() -> None:
+    try:
+        app()
+    except KeyboardInterrupt:
+        err_console.print("interrupted")
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,138 @@
+"""Hierarchical sliding-mode control with the lumped compensator, Qian, Liu & Yi (2009), sec. 2.
+
+For subsystems taken in the order r = 1..n (a permutation of the paper's coordinates):
+
+    s_r    = c_r x_{2r-1} + x_{2r}                                  (3)
+    u_eq,r = -(c_r x_{2r} + f_r) / b_r                              (6)
+    S_1 = s_1,  S_r = lambda_{r-1} S_{r-1} + s_r                    (7)
+    S_n = sum_r w_r s_r,  w_r = prod_{j=r}^{n-1} lambda_j,  w_n = 1  (9)
+    u_n = [sum_r w_r b_r u_eq,r - k S_n - eta sw(S_n)] / sum_r w_r b_r   (17)
+    u = u_n + u_cn                                                  (19)
+
+The compensator u_cn (18) has three modes:
+
+* ``robust`` (default): u_cn = -(sum_r |w_r| dbar_r) sw(S_n) / sum_r w_r b_r, the form the proof of
+  Theorem 1 (eq. 24) needs: it dominates sum_r w_r d_r whatever the sign of d.
+* ``as_printed``: u_cn = sum_r w_r dbar_r / sum_r w_r b_r, eq. (18) literally (a constant-sign
+  offset that cannot bound a disturbance of either sign).
+* ``none``: u_cn = 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import ControlUndefined
+from .switching import make_switching
+
+__all__ = ["HierarchicalSMC", "COMPENSATOR_MODES", "layer_weights"]
+
+COMPENSATOR_MODES = ("robust", "as_printed", "none")
+
+
+def layer_weights(lambdas: np.ndarray | list[float]) -> np.ndarray:
+    """w_r = prod_{j=r}^{n-1} lambda_j (w_n = 1): S_n = sum_r w_r s_r, eq. (9)."""
+    lambdas = np.asarray(lambdas, dtype=float)
+    n = lambdas.size + 1
+    w = np.ones(n)
+    for r in range(n - 2, -1, -1):
+        w[r] = w[r + 1] * lambdas[r]
+    return w
+
+
+class HierarchicalSMC:
+    """The HSMC law (17) plus the lumped compensator (18-19) for eq. (1) of any n.
+
+    Args:
+        order: paper-coordinate index (0-based) of subsystem r = 1..n.
+        c: surface slopes c_r, in subsystem order (eq. 3).
+        lambdas: lambda_1..lambda_{n-1} (the paper's a_1, a_2), eq. (7).
+        k, eta: reaching-law gains of the last layer, eq. (15).
+        dbar: disturbance bounds, in the paper's coordinate order.
+        compensator: ``robust``, ``as_printed`` or ``none``.
+        switching, phi: ``sign`` (the paper), ``sat`` or ``tanh`` with width phi.
+        singular_tol: |b_r| < tol max|b| or |sum w_r b_r| < tol sum |w_r b_r| is undefined.
+    """
+
+    needs_dynamics = True
+
+    def __init__(
+        self,
+        order: list[int],
+        c: list[float],
+        lambdas: list[float],
+        k: float,
+        eta: float,
+        dbar: list[float] | np.ndarray,
+        compensator: str = "robust",
+        switching: str = "sign",
+        phi: float = 0.0,
+        singular_tol: float = 1e-9,
+    ):
+        n = len(order)
+        if sorted(order) != list(range(n)):
+            raise ValueError(f"order {order} is not a permutation of 0..{n - 1}")
+        if len(c) != n or len(lambdas) != n - 1 or len(dbar) != n:
+            raise ValueError("c and dbar need n entries, lambdas n-1")
+        if compensator not in COMPENSATOR_MODES:
+            raise ValueError(f"compensator must be one of {COMPENSATOR_MODES}")
+        self.n = n
+        self.order = [int(i) for i in order]
+        self.c = [float(v) for v in c]
+        self.lambdas = [float(v) for v in lambdas]
+        self.w = [float(v) for v in layer_weights(self.lambdas)]
+        self.k = float(k)
+        self.eta = float(eta)
+        dbar_sub = [float(dbar[i]) for i in self.order]
+        self.compensator = compensator
+        # the numerators of u_cn are constants: sum |w_r| dbar_r (robust), sum w_r dbar_r (printed)
+        self._comp_robust = sum(abs(w) * d for w, d in zip(self.w, dbar_sub))
+        self._comp_printed = sum(w * d for w, d in zip(self.w, dbar_sub))
+        self.sw = make_switching(switching, phi)
+        self.tol = float(singular_tol)
+        self.layer_names = tuple(f"S{r + 1}" for r in range(n))
+        self.parts = np.zeros(3)
+        self.layers = np.zeros(n)
+        self.surfaces = np.zeros(n)
+
+    def compute(self, x: np.ndarray, f: np.ndarray, b: np.ndarray) -> float:
+        """u of eq. (19) at state x (paper coordinates) given f(x), b(x) of the nominal model."""
+        S = 0.0
+        num = 0.0  # sum_r w_r b_r u_eq,r = -sum_r w_r (c_r x_2r + f_r)
+        den = 0.0  # sum_r w_r b_r
+        den_abs = 0.0
+        b_max = 0.0
+        b_min = float("inf")
+        layers, surfaces = self.layers, self.surfaces
+        for r in range(self.n):
+            i = self.order[r]
+            c_r, w_r, b_r = self.c[r], self.w[r], b[i]
+            vel = x[2 * i + 1]
+            s_r = c_r * x[2 * i] + vel
+            S = s_r if r == 0 else self.lambdas[r - 1] * S + s_r
+            surfaces[i] = s_r
+            layers[r] = S
+            num -= w_r * (c_r * vel + f[i])
+            wb = w_r * b_r
+            den += wb
+            den_abs += abs(wb)
+            ab = abs(b_r)
+            b_max = max(b_max, ab)
+            b_min = min(b_min, ab)
+        if b_min <= self.tol * b_max or abs(den) <= self.tol * den_abs:
+            worst = "sum_r w_r b_r" if abs(den) <= self.tol * den_abs else "a b_i"
+            raise ControlUndefined(
+                f"{worst} vanishes (b = {[float(v) for v in b]}, sum w_r b_r = {den:.3g}): "
+                "u_eq,i of eq. (6) or u_n of eq. (17) is undefined"
+            )
+        sw = self.sw(S)
+        parts = self.parts
+        parts[0] = num / den
+        parts[1] = -(self.k * S + self.eta * sw) / den
+        if self.compensator == "robust":
+            parts[2] = -self._comp_robust * sw / den
+        elif self.compensator == "as_printed":
+            parts[2] = self._comp_printed / den
+        else:
+            parts[2] = 0.0
+        return parts[0] + parts[1] + parts[2]

@@ -1,0 +1,86 @@
+"""Run a scenario file end to end: load, build, simulate, measure, check expectations."""
+
+from __future__ import annotations
+
+import platform
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from . import __version__
+from .build import RunSetup, build
+from .expectations import evaluate
+from .metrics import compute_metrics
+from .plant import state_names
+from .scenario import load_scenario
+from .simulation import Observer, RunResult
+
+__all__ = ["Report", "prepare", "run_file", "versions"]
+
+
+def versions() -> dict[str, str]:
+    return {"hsmc_mj": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__, "python": platform.python_version()}
+
+
+@dataclass
+class Report:
+    """Everything a run produced: setup, result, metrics and the checked expectations."""
+
+    setup: RunSetup
+    resolved: dict[str, Any]
+    result: RunResult
+    metrics: dict[str, Any]
+    expectations: list[dict[str, Any]]
+
+    @property
+    def passed(self) -> bool:
+        return all(e["passed"] for e in self.expectations)
+
+    @property
+    def name(self) -> str:
+        return self.setup.scenario.name
+
+    def to_json(self) -> dict[str, Any]:
+        names = state_names(self.setup.plant.n)
+        return {
+            "scenario": self.name,
+            "source": self.setup.source,
+            "status": self.result.status,
+            "reason": self.result.reason,
+            "diverged": self.result.diverged,
+            "end_time": self.result.end_time,
+            "state_names": names,
+            "final_state": [float(v) for v in self.result.final_state],
+            "max_abs_u": self.metrics["max_abs_u"],
+            "metrics": self.metrics,
+            "expectations": self.expectations,
+            "passed": self.passed,
+            "seed": self.setup.scenario.seed,
+            "resolved_scenario": self.resolved,
+            "versions": versions(),
+        }
+
+
+def prepare(path: str | Path, overrides: list[str] | None = None, observers: list[Observer] | None = None) -> tuple[RunSetup, dict]:
+    """Load and build a scenario (raises ScenarioError on invalid input); nothing runs."""
+    scenario, _, path = load_scenario(path, overrides)
+    setup = build(scenario, str(path), path.resolve().parent, observers)
+    resolved = scenario.model_dump(mode="json", exclude={"extends"})
+    return setup, resolved
+
+
+def run_setup(setup: RunSetup, resolved: dict) -> Report:
+    result = setup.simulation.run()
+    t = setup.scenario.timing
+    metrics = compute_metrics(
+        setup.plant, result, t.control_every * t.timestep, t.duration, setup.tolerances
+    )
+    return Report(setup, resolved, result, metrics, evaluate(setup.checks, metrics))
+
+
+def run_file(path: str | Path, overrides: list[str] | None = None, observers: list[Observer] | None = None) -> Report:
+    setup, raw = prepare(path, overrides, observers)
+    return run_setup(setup, raw)

@@ -1,0 +1,393 @@
+"""Scenario files: the YAML schema (pydantic), ``extends:`` composition and ``--set`` overrides.
+
+A scenario is composed from parts - plant, timing, initial state, controller, disturbance,
+limits, metrics and expectations - and every key has a default that reproduces the paper
+(section 4). Unknown keys are rejected. ``extends: base.yaml`` (relative to the file) loads a
+base scenario and deep-merges this file over it (mappings merge, lists and values replace;
+an ``expect:`` block given in the variant replaces the base's whole block).
+Numbers may be written as arithmetic on pi (``pi/6``, ``-pi/36``; see :mod:`hsmc_mj.expr`).
+"""
+
+from __future__ import annotations
+
+import types
+import typing
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import yaml
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+
+from .errors import ScenarioError
+from .expr import ExpressionError, parse_number
+
+__all__ = ["Scenario", "load_scenario", "apply_override", "PAPER"]
+
+# The paper's section 4, for the defaults.
+PAPER = {
+    "c": [184.26, 15.96, 0.72],
+    "lambdas": [-0.06, 0.45],
+    "k": 1.5,
+    "eta": 0.02,
+    "initial_state": ["pi/6", 0, "pi/18", 0, 0, 0],
+    "eq39_offset": [0.0872, 0.0872, 0.0],
+    "eq39_amplitude": [0.5, 0.5, 0.5],
+}
+
+
+def _number(value: Any) -> float:
+    if isinstance(value, str) or (isinstance(value, (int, float)) and not isinstance(value, bool)):
+        try:
+            return parse_number(value)
+        except ExpressionError as exc:
+            raise ValueError(f"expected a number or arithmetic on pi such as 'pi/6': {exc}") from None
+    raise ValueError(f"expected a number, got {type(value).__name__} {value!r}")
+
+
+def _complex(value: Any) -> complex:
+    if isinstance(value, str) and "j" in value:
+        try:
+            return complex(value.replace(" ", ""))
+        except ValueError:
+            raise ValueError(f"cannot read {value!r} as a complex pole such as '-5+5j'") from None
+    return complex(_number(value))
+
+
+Number = Annotated[float, BeforeValidator(_number)]
+Positive = Annotated[float, BeforeValidator(_number), Field(gt=0)]
+NonNegative = Annotated[float, BeforeValidator(_number), Field(ge=0)]
+Pole = Annotated[complex, BeforeValidator(_complex)]
+
+
+class Part(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class PlantConfig(Part):
+    """The MJCF model MuJoCo steps and, optionally, its coordinate map (else read from the model)."""
+
+    model: str = "cart_double_pendulum.xml"
+    coordinates: list[str] | None = None
+    coordinate_map: list[list[Number]] | None = None
+
+
+class TimingConfig(Part):
+    timestep: Positive = 1e-3
+    integrator: Literal["rk4", "euler", "implicit", "implicitfast"] = "rk4"
+    control_period: Positive | None = None  # default: every physics step
+    duration: Positive = 10.0
+
+    @model_validator(mode="after")
+    def _period_is_multiple(self):
+        if self.control_period is not None:
+            ratio = self.control_period / self.timestep
+            if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+                raise ValueError(
+                    f"control_period ({self.control_period}) must be a whole multiple of timestep "
+                    f"({self.timestep})"
+                )
+        if self.duration < self.timestep:
+            raise ValueError("duration must be at least one timestep")
+        return self
+
+    @property
+    def control_every(self) -> int:
+        return 1 if self.control_period is None else int(round(self.control_period / self.timestep))
+
+
+class SwitchingConfig(Part):
+    function: Literal["sign", "sat", "tanh"] = "sign"
+    phi: Positive | None = None
+
+    @model_validator(mode="after")
+    def _phi_for_boundary_layer(self):
+        if self.function != "sign" and self.phi is None:
+            raise ValueError(f"switching function {self.function!r} needs a boundary-layer width phi > 0")
+        return self
+
+
+class HSMCConfig(Part):
+    """The hierarchical controller, eqs. (3)-(19); defaults are the paper's gains."""
+
+    type: Literal["hsmc"] = "hsmc"
+    ordering: list[str] | None = None  # default: the model's coordinate order
+    c: list[Positive] = Field(default_factory=lambda: list(PAPER["c"]))
+    lambdas: list[Number] = Field(default_factory=lambda: list(PAPER["lambdas"]))
+    k: Positive = PAPER["k"]
+    eta: NonNegative = PAPER["eta"]
+    compensator: Literal["robust", "as_printed", "none"] = "robust"
+    dbar: list[NonNegative] | None = None  # default: the disturbance's own bound
+    switching: SwitchingConfig = Field(default_factory=SwitchingConfig)
+    singular_tol: Positive = 1e-9
+
+
+class SingleLayerConfig(Part):
+    """The single-layer SMC of eq. (40): a given surface, or one placed by Ackermann's formula."""
+
+    type: Literal["single_layer"]
+    surface: list[Number] | None = None
+    poles: list[Pole] | None = None
+    k: Positive = PAPER["k"]
+    eta: NonNegative = PAPER["eta"]
+    compensator: Literal["none", "robust"] = "none"
+    dbar: list[NonNegative] | None = None
+    switching: SwitchingConfig = Field(default_factory=SwitchingConfig)
+
+    @model_validator(mode="after")
+    def _one_surface(self):
+        if (self.surface is None) == (self.poles is None):
+            raise ValueError("give exactly one of 'surface' (C of eq. 40) or 'poles' (to design C)")
+        return self
+
+
+Controller = Annotated[Union[HSMCConfig, SingleLayerConfig], Field(discriminator="type")]
+
+
+class Eq39Term(Part):
+    """d_i = offset_i + amplitude_i rho, rho ~ U[-1, 1] shared, eq. (39)."""
+
+    type: Literal["paper_eq39"]
+    offset: list[Number] = Field(default_factory=lambda: list(PAPER["eq39_offset"]))
+    amplitude: list[Number] = Field(default_factory=lambda: list(PAPER["eq39_amplitude"]))
+
+
+class ConstantTerm(Part):
+    type: Literal["constant"]
+    value: list[Number]
+
+
+class StepTerm(Part):
+    type: Literal["step"]
+    value: list[Number]
+    time: NonNegative
+    until: NonNegative | None = None
+
+
+class SineTerm(Part):
+    type: Literal["sine"]
+    amplitude: list[Number]
+    frequency: Positive
+    phase: Number = 0.0
+
+
+class UniformTerm(Part):
+    type: Literal["uniform"]
+    amplitude: list[NonNegative]
+
+
+Term = Annotated[
+    Union[Eq39Term, ConstantTerm, StepTerm, SineTerm, UniformTerm], Field(discriminator="type")
+]
+
+
+class DisturbanceConfig(Part):
+    enabled: bool = True
+    injection: Literal["acceleration", "force"] = "acceleration"
+    terms: list[Term] = Field(default_factory=lambda: [Eq39Term(type="paper_eq39")])
+    bound: list[NonNegative] | None = None  # default: the sum of the terms' bounds
+
+
+class MetricsConfig(Part):
+    # settling tolerance by kind (angle, position, rate) or per state (x1, x5, ...)
+    # (defaults: hsmc_mj.metrics.DEFAULT_TOLERANCE; given keys override them)
+    tolerance: dict[str, Positive] = Field(default_factory=dict)
+
+
+class Scenario(Part):
+    """A whole experiment. Its defaults are the paper's Fig. 3 run with the robust compensator."""
+
+    name: str | None = None
+    description: str = ""
+    extends: str | None = None
+    seed: Annotated[int, Field(ge=0)] = 0
+    plant: PlantConfig = Field(default_factory=PlantConfig)
+    timing: TimingConfig = Field(default_factory=TimingConfig)
+    initial_state: list[Number] = Field(default_factory=lambda: list(PAPER["initial_state"]))
+    controller: Controller = Field(default_factory=HSMCConfig)
+    disturbance: DisturbanceConfig = Field(default_factory=DisturbanceConfig)
+    # |x| beyond which the run has diverged, by kind (angle, position, rate) or per state (x5);
+    # defaults: hsmc_mj.simulation.DEFAULT_LIMITS, which given keys override
+    limits: dict[str, Positive] = Field(default_factory=dict)
+    metrics: MetricsConfig = Field(default_factory=MetricsConfig)
+    expect: dict[str, Any] = Field(default_factory=dict)
+
+
+# ---------------------------------------------------------------------------------------------
+# loading
+
+
+def _deep_merge(base: dict, over: dict) -> dict:
+    """Mappings merge key by key; a mapping whose ``type`` changes (another controller or
+    disturbance kind) replaces the base's, since the base's keys belong to the other kind."""
+    if "type" in over and "type" in base and over["type"] != base["type"]:
+        return dict(over)
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _read_yaml(path: Path, chain: tuple[Path, ...] = ()) -> dict:
+    source = str(path)
+    if path in chain:
+        raise ScenarioError(source, "extends", "circular extends: " + " -> ".join(map(str, chain + (path,))))
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        where = f"{chain[-1]}: extends" if chain else None
+        raise ScenarioError(where or source, None, f"scenario file {path} does not exist") from None
+    except OSError as exc:
+        raise ScenarioError(source, None, f"cannot read the file: {exc.strerror}") from None
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ScenarioError(source, None, f"not valid YAML{at}: {problem}") from None
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise ScenarioError(source, None, f"expected a mapping of scenario keys, got {type(raw).__name__}")
+    parent = raw.get("extends")
+    if parent is not None:
+        if not isinstance(parent, str):
+            raise ScenarioError(source, "extends", "expected the path of a base scenario file")
+        base = _read_yaml((path.parent / parent).resolve(), chain + (path,))
+        base.pop("name", None)
+        base.pop("description", None)
+        if "expect" in raw:  # a variant states its own expectations; they never mix with the base's
+            base.pop("expect", None)
+        raw = _deep_merge(base, {k: v for k, v in raw.items() if k != "extends"})
+    return raw
+
+
+def apply_override(raw: dict, assignment: str, source: str) -> None:
+    """Apply ``key.path=value`` (value read as YAML) to the raw scenario mapping in place."""
+    key, sep, text = assignment.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ScenarioError(source, None, f"--set {assignment!r}: expected key.path=value")
+    try:
+        value = yaml.safe_load(text) if text.strip() else None
+    except yaml.YAMLError:
+        value = text
+    node: Any = raw
+    parts = key.split(".")
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ScenarioError(source, key, f"--set: {'.'.join(parts[:i]) or 'the scenario'} has "
+                                    f"{len(node)} entries; {part!r} is not an index into it")
+            if last:
+                node[int(part)] = value
+            else:
+                node = node[int(part)]
+            continue
+        if not isinstance(node, dict):
+            raise ScenarioError(source, key, f"--set: {'.'.join(parts[:i])} is a value, not a mapping")
+        if last:
+            node[part] = value
+        else:
+            if not isinstance(node.get(part), (dict, list)):
+                node[part] = {}
+            node = node[part]
+
+
+def _model_at(loc: tuple, root: type[BaseModel] = None) -> type[BaseModel] | None:
+    """The pydantic model class that holds the field at ``loc`` (for listing allowed keys)."""
+    model: Any = root or Scenario
+    for part in loc[:-1]:
+        if isinstance(part, int):
+            continue
+        if isinstance(model, type) and issubclass(model, BaseModel):
+            if part in model.model_fields:
+                model = model.model_fields[part].annotation
+            else:
+                model = None
+        model = _resolve_model(model, part)
+        if model is None:
+            return None
+    return model if isinstance(model, type) and issubclass(model, BaseModel) else None
+
+
+def _resolve_model(annotation: Any, tag: Any) -> Any:
+    """Strip Optional/list/Annotated; pick a discriminated union member by its tag."""
+    for _ in range(6):
+        origin = typing.get_origin(annotation)
+        if origin is Annotated:
+            annotation = typing.get_args(annotation)[0]
+        elif origin in (list, dict):
+            annotation = typing.get_args(annotation)[-1]
+        elif origin in (Union, types.UnionType):
+            members = [a for a in typing.get_args(annotation) if a is not type(None)]
+            models = [m for m in members if isinstance(m, type) and issubclass(m, BaseModel)]
+            tagged = [m for m in models if "type" in m.model_fields and m.model_fields["type"].default == tag]
+            if tagged:
+                return tagged[0]
+            annotation = members[0] if len(members) == 1 else (models[0] if len(models) == 1 else None)
+        else:
+            return annotation
+    return annotation
+
+
+_TAGS = {"hsmc", "single_layer", "paper_eq39", "constant", "step", "sine", "uniform"}
+
+
+def _format_validation(exc: ValidationError) -> tuple[str, str]:
+    """(key path, message) for the first error, plus a count of the rest."""
+    messages = []
+    first_key = None
+    for err in exc.errors():
+        loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p in _TAGS))
+        # pydantic reports the failing branch of a BeforeValidator'd Annotated as 'function-before'
+        loc = tuple(p for p in loc if not (isinstance(p, str) and p.startswith("function-")))
+        key = ".".join(str(p) for p in loc) or "(top level)"
+        kind = err["type"]
+        if kind == "extra_forbidden":
+            holder = _model_at(loc)
+            allowed = f"; allowed keys here: {', '.join(holder.model_fields)}" if holder else ""
+            msg = f"unknown key{allowed}"
+        elif kind == "union_tag_invalid":
+            msg = f"unknown type {err.get('input', {}).get('type')!r}; expected one of {err['ctx']['expected_tags']}"
+        elif kind == "union_tag_not_found":
+            msg = f"needs a 'type' key; one of {err['ctx'].get('discriminator', 'type')}"
+        elif kind == "missing":
+            msg = "required key is missing"
+        else:
+            msg = err["msg"].removeprefix("Value error, ")
+            if "input" in err and kind not in ("value_error",) and not isinstance(err["input"], dict):
+                msg += f" (got {err['input']!r})"
+        if first_key is None:
+            first_key = key
+        messages.append(f"{key}: {msg}")
+    more = f" ({len(messages) - 1} more: " + "; ".join(messages[1:]) + ")" if len(messages) > 1 else ""
+    return first_key, messages[0].split(": ", 1)[1] + more
+
+
+def load_scenario(path: str | Path, overrides: list[str] | None = None) -> tuple[Scenario, dict, Path]:
+    """Read, compose (``extends``), override (``--set``) and validate a scenario file.
+
+    Returns the validated scenario, the resolved raw mapping (what gets recorded) and the path.
+    Raises :class:`ScenarioError` naming the file, the key path and what was expected.
+    """
+    path = Path(path)
+    source = str(path)
+    raw = _read_yaml(path.resolve())
+    raw.pop("extends", None)
+    for assignment in overrides or []:
+        apply_override(raw, assignment, source)
+    try:
+        scenario = Scenario.model_validate(raw)
+    except ValidationError as exc:
+        key, message = _format_validation(exc)
+        raise ScenarioError(source, key, message) from None
+    if scenario.name is None:
+        scenario = scenario.model_copy(update={"name": path.stem})
+    raw = dict(raw)
+    raw["name"] = scenario.name
+    return scenario, raw, path

@@ -1,0 +1,49 @@
+# Qian, Liu & Yi (2009), section 4, Figs 3-5 (solid curves): the hierarchical sliding-mode
+# controller with the lumped compensator takes the cart-double-pendulum from
+# (pi/6, 0, pi/18, 0, 0, 0) to the origin under the mismatched disturbances of eq. (39).
+# Every key below is also the default; they are written out to show the format.
+name: paper_fig3
+description: HSMC + robust lumped compensator from (pi/6, 0, pi/18, 0, 0, 0), eq. (39) disturbances
+seed: 0
+
+plant:
+  model: ../models/cart_double_pendulum.xml   # M = 1 kg, m1 = m2 = 1 kg, l1 = l2 = 0.1 m (full length)
+
+timing:
+  timestep: 1.0e-3        # physics step [s]; the paper's results hold from 1e-4 to 1e-3
+  integrator: rk4
+  duration: 10.0          # [s]
+  # control_period: 1.0e-3   # default: every physics step (zero-order hold otherwise)
+
+initial_state: [pi/6, 0, pi/18, 0, 0, 0]   # x1..x6: lower angle, rate, upper angle, rate, cart, velocity
+
+controller:
+  type: hsmc
+  ordering: [lower, upper, cart]          # S1 = s_lower, S2 = a1 S1 + s_upper, S3 = a2 S2 + s_cart
+  c: [184.26, 15.96, 0.72]                # s_i = c_i x_{2i-1} + x_{2i}, eq. (3)
+  lambdas: [-0.06, 0.45]                  # the paper's a1, a2, eq. (7)
+  k: 1.5
+  eta: 0.02
+  compensator: robust                     # the proof's form (eq. 24); as_printed | none
+  switching: {function: sign}             # or {function: sat, phi: 0.05}
+
+disturbance:
+  enabled: true                           # one line turns the disturbances off
+  injection: acceleration                 # d_i lands exactly in x2', x4', x6'
+  terms:
+    - type: paper_eq39                    # d1 = d2 = 0.0872 + 0.5 rho, d3 = 0.5 rho; dbar = (0.5872, 0.5872, 0.5)
+
+limits: {angle: pi/2, position: 10}        # beyond these the run has diverged
+metrics:
+  tolerance: {angle: 0.02, position: 0.05, rate: 0.2}   # settling bands
+
+expect:                                    # the paper's claims, checked by `hsmc-mj check`
+  status: completed
+  settle_time.x1: {lt: 4}                  # both pendulums upright ...
+  settle_time.x3: {lt: 4}
+  final_abs.x1: {lt: 0.02}
+  final_abs.x3: {lt: 0.02}
+  settle_time.x5: {lt: 3.5}                # ... and the cart back at the start of the rail
+  final_abs.x5: {lt: 0.02}
+  ise.cart: {lt: 0.15}
+  max_abs_u: {gt: 200}                     # Fig. 4: the force exceeds 200 N at the start

@@ -1,0 +1,20 @@
+# Fig. 6, the conventional single-layer SMC of eq. (40), no compensator, from the small state.
+# Its surface is the paper's; `hsmc-mj linearize` shows its sliding-mode poles (-13, -9,
+# -5 +- 5j, -1), and scenarios/single_layer_from_poles.yaml designs the same surface from them.
+extends: paper_fig3.yaml
+name: paper_fig6_single_layer
+description: single-layer SMC, eq. (40), from (pi/18, 0, pi/36, 0, 0, 0)
+initial_state: [pi/18, 0, pi/36, 0, 0, 0]
+controller:
+  type: single_layer
+  surface: [-2.2296, -0.0121, 3.1639, 0.1982, 0.2026, 0.2813]
+  k: 1.5
+  eta: 0.02
+  compensator: none
+expect:
+  status: completed
+  settle_time.x1: {lt: 5}
+  settle_time.x3: {lt: 5}
+  final_abs.x1: {lt: 0.02}
+  final_abs.x3: {lt: 0.02}
+  max_abs_x5: {gt: 0.07}                   # the cart travels farther than under HSMC

@@ -1,0 +1,9 @@
+# Section 4: the single-layer controller cannot stabilize from (pi/6, 0, pi/18, 0, 0, 0):
+# that state lies outside its stability domain. Expected to diverge.
+extends: paper_fig6_single_layer.yaml
+name: paper_single_layer_large
+description: single-layer SMC from the large initial state (expected to diverge)
+initial_state: [pi/6, 0, pi/18, 0, 0, 0]
+expect:
+  diverged: true
+  diverged_time: {lt: 2}
