@@ -7,6 +7,7 @@ Exit codes: 0 success; 1 a run whose expectations failed (or that diverged unexp
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -21,6 +22,7 @@ from .errors import HsmcError, ScenarioError
 
 app = typer.Typer(
     add_completion=False,
+    pretty_exceptions_enable=False,
     no_args_is_help=True,
     help="MuJoCo physics-in-the-loop testbed for hierarchical sliding-mode control (Qian, Liu & Yi 2009).",
 )
@@ -48,6 +50,16 @@ def _guard(fn):
             return fn(*args, **kwargs)
         except HsmcError as exc:
             _fail(exc)
+        except (typer.Exit, typer.Abort, KeyboardInterrupt):
+            raise
+        except Exception as exc:  # a bug, not bad input: say so in one line, keep the trace on demand
+            if os.environ.get("HSMC_MJ_DEBUG"):
+                raise
+            err_console.print(
+                f"[bold red]internal error:[/bold red] {type(exc).__name__}: {exc} "
+                "(set HSMC_MJ_DEBUG=1 for the traceback; please report it)", highlight=False, soft_wrap=True,
+            )
+            raise typer.Exit(1)
 
     return wrapper
 

@@ -15,8 +15,10 @@ from .simulation import RunResult
 
 __all__ = ["compute_metrics", "metric_names", "settle_time", "DEFAULT_TOLERANCE"]
 
-#: Settling tolerances by kind: 0.02 rad (about 1.1 deg), 0.05 m, 0.2 rad/s or m/s.
-DEFAULT_TOLERANCE = {"angle": 0.02, "position": 0.05, "rate": 0.2}
+#: Settling tolerances by kind: 0.01 rad (0.57 deg), 0.05 m, 0.5 rad/s or m/s. In the paper's
+#: run these bands lie well above the steady chattering and away from late overshoot peaks, so
+#: settling times are well conditioned (they move < 3% when the timestep is halved).
+DEFAULT_TOLERANCE = {"angle": 0.01, "position": 0.05, "rate": 0.5}
 
 
 def settle_time(t: np.ndarray, v: np.ndarray, tol: float, completed: bool) -> float | None:

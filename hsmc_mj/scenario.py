@@ -16,7 +16,16 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import yaml
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationError,
+    model_validator,
+)
 
 from .errors import ScenarioError
 from .expr import ExpressionError, parse_number
@@ -60,7 +69,7 @@ Pole = Annotated[complex, BeforeValidator(_complex)]
 
 
 class Part(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", validate_default=True)
 
 
 class PlantConfig(Part):
@@ -124,7 +133,7 @@ class HSMCConfig(Part):
 class SingleLayerConfig(Part):
     """The single-layer SMC of eq. (40): a given surface, or one placed by Ackermann's formula."""
 
-    type: Literal["single_layer"]
+    type: Literal["single_layer"] = "single_layer"
     surface: list[Number] | None = None
     poles: list[Pole] | None = None
     k: Positive = PAPER["k"]
@@ -140,7 +149,15 @@ class SingleLayerConfig(Part):
         return self
 
 
-Controller = Annotated[Union[HSMCConfig, SingleLayerConfig], Field(discriminator="type")]
+def _controller_type(value: Any) -> str:
+    """A controller without ``type`` is the paper's hierarchical one."""
+    return value.get("type", "hsmc") if isinstance(value, dict) else getattr(value, "type", "hsmc")
+
+
+Controller = Annotated[
+    Union[Annotated[HSMCConfig, Tag("hsmc")], Annotated[SingleLayerConfig, Tag("single_layer")]],
+    Discriminator(_controller_type),
+]
 
 
 class Eq39Term(Part):
@@ -298,26 +315,28 @@ def apply_override(raw: dict, assignment: str, source: str) -> None:
             node = node[part]
 
 
-def _model_at(loc: tuple, root: type[BaseModel] = None) -> type[BaseModel] | None:
-    """The pydantic model class that holds the field at ``loc`` (for listing allowed keys)."""
-    model: Any = root or Scenario
+def _model_at(loc: tuple) -> type[BaseModel] | None:
+    """The pydantic model class holding the last key of ``loc`` (pydantic's own error location,
+    which names the chosen member of a discriminated union by its tag), to list allowed keys."""
+    current: Any = Scenario
     for part in loc[:-1]:
         if isinstance(part, int):
             continue
-        if isinstance(model, type) and issubclass(model, BaseModel):
-            if part in model.model_fields:
-                model = model.model_fields[part].annotation
-            else:
-                model = None
-        model = _resolve_model(model, part)
-        if model is None:
+        if isinstance(current, type) and issubclass(current, BaseModel) and part in current.model_fields:
+            current = _strip(current.model_fields[part].annotation)
+        elif isinstance(current, list):  # a discriminated union: this part is the tag
+            tagged = [m for m in current if m.model_fields["type"].default == part]
+            if not tagged:
+                return None
+            current = tagged[0]
+        else:
             return None
-    return model if isinstance(model, type) and issubclass(model, BaseModel) else None
+    return current if isinstance(current, type) and issubclass(current, BaseModel) else None
 
 
-def _resolve_model(annotation: Any, tag: Any) -> Any:
-    """Strip Optional/list/Annotated; pick a discriminated union member by its tag."""
-    for _ in range(6):
+def _strip(annotation: Any) -> Any:
+    """Unwrap Annotated / Optional / list / dict; a union of models becomes a list of them."""
+    for _ in range(8):
         origin = typing.get_origin(annotation)
         if origin is Annotated:
             annotation = typing.get_args(annotation)[0]
@@ -325,13 +344,13 @@ def _resolve_model(annotation: Any, tag: Any) -> Any:
             annotation = typing.get_args(annotation)[-1]
         elif origin in (Union, types.UnionType):
             members = [a for a in typing.get_args(annotation) if a is not type(None)]
-            models = [m for m in members if isinstance(m, type) and issubclass(m, BaseModel)]
-            tagged = [m for m in models if "type" in m.model_fields and m.model_fields["type"].default == tag]
-            if tagged:
-                return tagged[0]
-            annotation = members[0] if len(members) == 1 else (models[0] if len(models) == 1 else None)
+            members = [typing.get_args(m)[0] if typing.get_origin(m) is Annotated else m for m in members]
+            if len(members) == 1:
+                annotation = members[0]
+            else:
+                return [m for m in members if isinstance(m, type) and issubclass(m, BaseModel)]
         else:
-            return annotation
+            break
     return annotation
 
 
@@ -343,17 +362,17 @@ def _format_validation(exc: ValidationError) -> tuple[str, str]:
     messages = []
     first_key = None
     for err in exc.errors():
-        loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p in _TAGS))
-        # pydantic reports the failing branch of a BeforeValidator'd Annotated as 'function-before'
-        loc = tuple(p for p in loc if not (isinstance(p, str) and p.startswith("function-")))
+        # pydantic names a BeforeValidator's branch 'function-before[...]': not a key
+        raw_loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
+        loc = tuple(p for p in raw_loc if not (isinstance(p, str) and p in _TAGS))
         key = ".".join(str(p) for p in loc) or "(top level)"
         kind = err["type"]
         if kind == "extra_forbidden":
-            holder = _model_at(loc)
+            holder = _model_at(raw_loc)
             allowed = f"; allowed keys here: {', '.join(holder.model_fields)}" if holder else ""
             msg = f"unknown key{allowed}"
         elif kind == "union_tag_invalid":
-            msg = f"unknown type {err.get('input', {}).get('type')!r}; expected one of {err['ctx']['expected_tags']}"
+            msg = f"unknown type {err['ctx']['tag']!r}; expected one of {err['ctx']['expected_tags']}"
         elif kind == "union_tag_not_found":
             msg = f"needs a 'type' key; one of {err['ctx'].get('discriminator', 'type')}"
         elif kind == "missing":

@@ -46,6 +46,7 @@ _BAD_STATE_WARNINGS = (
     (mujoco.mjtWarning.mjWARN_BADQPOS, "MuJoCo found qpos non-finite or huge and reset the state"),
     (mujoco.mjtWarning.mjWARN_BADQVEL, "MuJoCo found qvel non-finite or huge and reset the state"),
     (mujoco.mjtWarning.mjWARN_BADQACC, "MuJoCo found qacc non-finite or huge and reset the state"),
+    (mujoco.mjtWarning.mjWARN_BADCTRL, "MuJoCo rejected a non-finite or huge control force"),
 )
 
 

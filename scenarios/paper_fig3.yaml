@@ -35,7 +35,7 @@ disturbance:
 
 limits: {angle: pi/2, position: 10}        # beyond these the run has diverged
 metrics:
-  tolerance: {angle: 0.02, position: 0.05, rate: 0.2}   # settling bands
+  tolerance: {angle: 0.01, position: 0.05, rate: 0.5}   # settling bands
 
 expect:                                    # the paper's claims, checked by `hsmc-mj check`
   status: completed

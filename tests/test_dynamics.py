@@ -1,0 +1,121 @@
+"""f and b from MuJoCo against the analytic Lagrangian model of the notes; the linearization."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hsmc_mj.dynamics import Dynamics, linearize
+from hsmc_mj.plant import Plant
+
+from conftest import MODEL
+
+M_CART, M1, M2, L1, L2, G = 1.0, 1.0, 1.0, 0.1, 0.1, 9.81
+
+
+def analytic_fb(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """D(q) q'' + h(q, q') = (0, 0, u) with q = (x1, x3, x5), thin uniform rods (notes)."""
+    x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
+    D = np.array(
+        [
+            [(M1 / 3 + M2) * L1**2, 0.5 * M2 * L1 * L2 * np.cos(x1 - x3), (M1 / 2 + M2) * L1 * np.cos(x1)],
+            [0.5 * M2 * L1 * L2 * np.cos(x1 - x3), M2 * L2**2 / 3, 0.5 * M2 * L2 * np.cos(x3)],
+            [(M1 / 2 + M2) * L1 * np.cos(x1), 0.5 * M2 * L2 * np.cos(x3), M_CART + M1 + M2],
+        ]
+    )
+    h = np.array(
+        [
+            0.5 * M2 * L1 * L2 * x4**2 * np.sin(x1 - x3) - (M1 / 2 + M2) * G * L1 * np.sin(x1),
+            -0.5 * M2 * L1 * L2 * x2**2 * np.sin(x1 - x3) - 0.5 * M2 * G * L2 * np.sin(x3),
+            -(M1 / 2 + M2) * L1 * x2**2 * np.sin(x1) - 0.5 * M2 * L2 * x4**2 * np.sin(x3),
+        ]
+    )
+    return -np.linalg.solve(D, h), np.linalg.solve(D, np.array([0.0, 0.0, 1.0]))
+
+
+@pytest.fixture(scope="module")
+def dynamics() -> Dynamics:
+    return Dynamics(Plant.from_file(MODEL))
+
+
+def test_model_declares_the_paper_coordinates(dynamics):
+    plant = dynamics.plant
+    assert plant.names == ("lower", "upper", "cart")
+    assert plant.kinds == ("angle", "angle", "position")
+    # x3 is the upper rod's absolute angle: hinge1 + hinge2
+    np.testing.assert_array_equal(plant.T, [[0, 1, 0], [0, 1, 1], [1, 0, 0]])
+
+
+def test_model_mass_properties_are_the_papers():
+    model = Plant.from_file(MODEL).model
+    np.testing.assert_allclose(model.body_mass[1:], [1.0, 1.0, 1.0])
+    np.testing.assert_allclose(model.body_inertia[2:, :2], 1.0 * 0.1**2 / 12)
+    np.testing.assert_allclose(model.body_ipos[2:, 2], 0.05)
+    assert np.all(model.geom_contype == 0) and np.all(model.geom_conaffinity == 0)
+    assert np.all(model.dof_damping == 0) and np.all(model.dof_frictionloss == 0)
+
+
+@pytest.mark.parametrize(
+    "x, f_ref, b_ref",
+    [
+        (np.zeros(6), (0, 0, 0), (-10, 3.3333, 0.7778)),
+        ((np.pi / 6, 0, np.pi / 18, 0, 0, 0), (127.29, -95.63, -3.942), (-5.2194, -1.1955, 0.5790)),
+        ((0.3, 1, -0.2, -2, 0.5, 0.1), (103.84, -121.48, -2.9742), (-7.1508, -0.6694, 0.6858)),
+    ],
+)
+def test_check_values_of_the_notes(dynamics, x, f_ref, b_ref):
+    f, b = dynamics.at_state(np.asarray(x, dtype=float))
+    # the notes print 4-5 significant figures
+    np.testing.assert_allclose(f, f_ref, rtol=1e-4, atol=1e-12)
+    np.testing.assert_allclose(b, b_ref, rtol=1e-4)
+
+
+def test_f_and_b_equal_the_analytic_model_at_random_states(dynamics):
+    rng = np.random.default_rng(12345)
+    for _ in range(200):
+        x = rng.uniform([-1.2, -8, -1.2, -8, -2, -3], [1.2, 8, 1.2, 8, 2, 3])
+        f, b = dynamics.at_state(x)
+        f_ref, b_ref = analytic_fb(x)
+        np.testing.assert_allclose(f, f_ref, rtol=1e-9, atol=1e-9 * np.max(np.abs(f_ref)))
+        np.testing.assert_allclose(b, b_ref, rtol=1e-9)
+
+
+def test_f_from_stepped_data_equals_f_at_state(dynamics):
+    """The shared path (reading the plant's own mj_step1 results) is the same function."""
+    import mujoco
+
+    plant = dynamics.plant
+    data = mujoco.MjData(plant.model)
+    x = np.array([0.4, -1.0, 0.1, 2.0, 0.3, -0.5])
+    plant.write_state(data, x)
+    mujoco.mj_step1(plant.model, data)
+    other = Dynamics(plant)
+    f1, b1 = (v.copy() for v in dynamics.from_data(data))
+    f2, b2 = other.at_state(x)
+    np.testing.assert_allclose(f1, f2, rtol=1e-14, atol=1e-12)
+    np.testing.assert_allclose(b1, b2, rtol=1e-14)
+
+
+def test_linearization_at_the_origin_equals_the_notes(dynamics):
+    A, B = linearize(dynamics)
+    expected_rows = {
+        1: [441.45, 0, -147.15, 0, 0, 0],
+        3: [-441.45, 0, 343.35, 0, 0, 0],
+        5: [-14.715, 0, 1.635, 0, 0, 0],
+    }
+    for i, row in expected_rows.items():
+        np.testing.assert_allclose(A[i], row, rtol=1e-6, atol=1e-6)
+    for i in (0, 2, 4):
+        assert A[i, i + 1] == 1 and np.count_nonzero(A[i]) == 1
+    np.testing.assert_allclose(B, [0, -10, 0, 10 / 3, 0, 7 / 9], rtol=1e-9)
+
+
+def test_linearization_matches_the_analytic_jacobian_away_from_the_origin(dynamics):
+    x0 = np.array([0.2, 0.5, -0.1, -0.3, 0.1, 0.2])
+    A, _ = linearize(dynamics, x0)
+    eps = 1e-6
+    for j in range(6):
+        dx = np.zeros(6)
+        dx[j] = eps
+        col = (analytic_fb(x0 + dx)[0] - analytic_fb(x0 - dx)[0]) / (2 * eps)
+        np.testing.assert_allclose(A[1::2, j], col, rtol=1e-6, atol=1e-5)

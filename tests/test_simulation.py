@@ -1,0 +1,155 @@
+"""The closed loop: disturbance injection, the optimized loop against a plain reference,
+determinism, timestep convergence, divergence and failure handling."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hsmc_mj.controllers.hsmc import HierarchicalSMC
+from hsmc_mj.disturbances import Constant, Disturbance, PaperEq39
+from hsmc_mj.plant import Plant
+from hsmc_mj.runner import run_file
+from hsmc_mj.simulation import Simulation
+
+from conftest import MODEL, SCENARIOS
+from reference_loop import reference_run
+
+X0 = np.array([np.pi / 6, 0, np.pi / 18, 0, 0, 0])
+PAPER_D = lambda: Disturbance(3, [PaperEq39(np.array([0.0872, 0.0872, 0.0]), np.array([0.5, 0.5, 0.5]))])
+
+
+class Constant_u:
+    """A controller that applies a fixed force (to isolate the plant and the disturbance)."""
+
+    needs_dynamics = False
+    layer_names = ("none",)
+
+    def __init__(self, u=0.0):
+        self.u = u
+        self.parts = np.zeros(3)
+        self.layers = np.zeros(1)
+        self.surfaces = np.zeros(3)
+
+    def compute(self, x, f, b):
+        return self.u
+
+
+def paper_hsmc(dbar, compensator="robust"):
+    return HierarchicalSMC([0, 1, 2], [184.26, 15.96, 0.72], [-0.06, 0.45], 1.5, 0.02, dbar, compensator)
+
+
+@pytest.mark.parametrize("x0", [np.zeros(6), np.array([0.4, 1.0, -0.3, -2.0, 0.2, 0.5])])
+def test_acceleration_injection_adds_exactly_d_to_the_papers_rates(x0):
+    """With Euler, v' = v + h a: the paper's rates change by exactly h d more than without."""
+    d = np.array([0.3, -0.7, 0.25])
+    h = 1e-3
+    runs = []
+    for profiles in ([], [Constant(d)]):
+        plant = Plant.from_file(MODEL)
+        sim = Simulation(plant, Constant_u(2.0), Disturbance(3, profiles), x0, h, h, integrator="euler")
+        res = sim.run()
+        runs.append(res.final_state)
+    delta = (runs[1] - runs[0])[1::2] / h
+    np.testing.assert_allclose(delta, d, rtol=1e-9, atol=1e-9)
+
+
+def test_force_injection_applies_the_conjugate_generalized_force():
+    d = np.array([0.3, -0.7, 0.25])
+    plant = Plant.from_file(MODEL)
+    sim = Simulation(plant, Constant_u(), Disturbance(3, [Constant(d)], "force"), X0, 2e-3, 1e-3, integrator="euler")
+    sim.run()
+    # tau = T^T d: the lower hinge gets the torques on both absolute angles, the upper its own
+    np.testing.assert_allclose(sim.data.qfrc_applied, [d[2], d[0] + d[1], d[1]], rtol=1e-15)
+
+
+def test_eq39_bounds_and_samples():
+    dist = PAPER_D()
+    np.testing.assert_allclose(dist.bound, [0.5872, 0.5872, 0.5])
+    rng = np.random.default_rng(0)
+    samples = np.array([dist.sample(0.0, rng, np.zeros(3)).copy() for _ in range(2000)])
+    assert np.all(np.abs(samples) <= dist.bound + 1e-15)
+    np.testing.assert_allclose(samples[:, 0], samples[:, 1])  # one rho for d1 and d2
+    np.testing.assert_allclose(samples[:, 2], samples[:, 0] - 0.0872)
+    assert samples[:, 2].min() < -0.49 and samples[:, 2].max() > 0.49
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "euler", "implicitfast"])
+@pytest.mark.parametrize("injection", ["acceleration", "force"])
+def test_optimized_loop_equals_the_reference_loop(integrator, injection):
+    if injection == "acceleration":
+        dist = PAPER_D()
+    else:  # as generalized forces the rods' small inertia turns eq. (39) into large accelerations
+        dist = Disturbance(3, [PaperEq39(np.array([1e-3, 1e-3, 0.0]), np.array([5e-3, 5e-3, 0.5]))], "force")
+    steps, h, every = 600, 1e-3, 2
+    plant = Plant.from_file(MODEL)
+    sim = Simulation(plant, paper_hsmc(dist.bound), dist, X0, steps * h, h, every, integrator, seed=7)
+    res = sim.run()
+    ref_plant = Plant.from_file(MODEL)
+    xs, us, ds = reference_run(ref_plant, paper_hsmc(dist.bound), dist, X0, steps, h, integrator, 7, every)
+    tr = res.trajectory
+    assert tr.length == len(us) == steps // every
+    np.testing.assert_allclose(tr.x, xs, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(tr.u, us, rtol=1e-12, atol=1e-9)
+    np.testing.assert_array_equal(tr.d, ds)
+
+
+def test_a_separate_nominal_model_gives_the_same_run_as_the_shared_one():
+    dist = PAPER_D()
+    plant = Plant.from_file(MODEL)
+    shared = Simulation(plant, paper_hsmc(dist.bound), dist, X0, 0.5, 1e-3, seed=3).run()
+    assert Simulation(plant, paper_hsmc(dist.bound), dist, X0, 0.5, 1e-3).shared_dynamics
+    separate_sim = Simulation(plant, paper_hsmc(dist.bound), dist, X0, 0.5, 1e-3, nominal=Plant.from_file(MODEL), seed=3)
+    assert not separate_sim.shared_dynamics
+    separate = separate_sim.run()
+    np.testing.assert_allclose(shared.trajectory.x, separate.trajectory.x, rtol=1e-12, atol=1e-12)
+
+
+def test_same_seed_is_bit_identical_and_another_seed_differs():
+    path = SCENARIOS / "paper_fig3.yaml"
+    a = run_file(path, ["timing.duration=3"]).result.trajectory
+    b = run_file(path, ["timing.duration=3"]).result.trajectory
+    c = run_file(path, ["timing.duration=3", "seed=1"]).result.trajectory
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.u, b.u)
+    np.testing.assert_array_equal(a.d, b.d)
+    assert not np.array_equal(a.d, c.d)
+    assert not np.array_equal(a.x, c.x)
+
+
+def test_halving_the_timestep_changes_settling_times_by_less_than_10_percent():
+    path = SCENARIOS / "paper_fig3.yaml"
+    coarse = run_file(path).metrics
+    fine = run_file(path, ["timing.timestep=5e-4"]).metrics
+    for key in ("settle_time.x1", "settle_time.x3", "settle_time.x5"):
+        assert coarse[key] is not None and fine[key] is not None, key
+        assert abs(fine[key] - coarse[key]) < 0.10 * coarse[key], (key, coarse[key], fine[key])
+
+
+def test_zero_order_hold_applies_u_between_control_updates():
+    rep = run_file(SCENARIOS / "paper_fig3.yaml", ["timing.duration=1", "timing.control_period=5e-3"])
+    tr = rep.result.trajectory
+    assert tr.length == 200
+    np.testing.assert_allclose(np.diff(tr.t), 5e-3, rtol=1e-9)
+    assert rep.result.status == "completed"
+
+
+def test_single_layer_from_the_large_state_diverges_with_time_and_reason():
+    rep = run_file(SCENARIOS / "paper_single_layer_large.yaml")
+    assert rep.result.status == "diverged"
+    assert "x1" in rep.result.reason or "x3" in rep.result.reason
+    assert 0 < rep.result.end_time < 2
+    assert rep.metrics["diverged"] is True and rep.metrics["settle_time.x1"] is None
+
+
+def test_a_huge_force_is_reported_as_divergence_not_a_crash():
+    plant = Plant.from_file(MODEL)
+    res = Simulation(plant, Constant_u(1e300), Disturbance(3), X0, 1.0, 1e-3).run()
+    assert res.status == "diverged"
+    assert "MuJoCo" in res.reason or "exceeds" in res.reason
+
+
+def test_a_non_finite_control_fails_the_run():
+    plant = Plant.from_file(MODEL)
+    res = Simulation(plant, Constant_u(float("nan")), Disturbance(3), X0, 1.0, 1e-3).run()
+    assert res.status == "failed" and "nan" in res.reason
