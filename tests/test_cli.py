@@ -1,0 +1,116 @@
+"""The command line as users and CI call it: run, check, linearize, validate."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from hsmc_mj.runner import run_file
+
+from conftest import DATA, SCENARIOS
+
+
+def test_check_runs_the_papers_claims(cli):
+    """The paper's section 4, encoded in the scenarios' expect: blocks, through the real CLI."""
+    proc = cli("check", "scenarios")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    for name in (
+        "paper_fig3", "paper_fig3_no_compensator", "paper_fig6_hsmc", "paper_fig6_single_layer",
+        "paper_single_layer_large", "as_printed_compensator",
+    ):
+        assert name in proc.stdout
+    assert "0 failed, 0 invalid" in proc.stdout
+
+
+def test_check_fails_when_an_expectation_fails(tmp_path, cli):
+    bad = tmp_path / "wrong_claim.yaml"
+    bad.write_text(f"extends: {SCENARIOS / 'paper_fig6_hsmc.yaml'}\ntiming: {{duration: 1}}\nexpect:\n  max_abs_u: {{gt: 200}}\n")
+    proc = cli("check", bad)
+    assert proc.returncode == 1
+    assert "FAIL" in proc.stdout and "max_abs_u > 200" in proc.stdout
+
+
+def test_run_writes_json_and_trajectory(tmp_path, cli):
+    out, traj = tmp_path / "r.json", tmp_path / "t.csv"
+    proc = cli("run", SCENARIOS / "paper_fig3.yaml", "--set", "timing.duration=2", "--json", out, "--trajectory", traj)
+    report = json.loads(out.read_text())
+    for key in ("scenario", "diverged", "final_state", "max_abs_u", "metrics", "expectations", "passed"):
+        assert key in report
+    assert report["scenario"] == "paper_fig3" and len(report["final_state"]) == 6
+    # a 2 s run cannot meet the 10 s run's cart expectation: exit 1, and the report says why
+    assert proc.returncode == (0 if report["passed"] else 1)
+    assert report["resolved_scenario"]["timing"]["duration"] == 2
+    assert report["versions"]["mujoco"]
+    with traj.open() as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["t", "x1", "x2", "x3", "x4", "x5", "x6", "u"]
+    data = np.array(rows[1:], dtype=float)
+    assert data.shape == (2000, 8)
+    np.testing.assert_allclose(data[0, 1:7], [np.pi / 6, 0, np.pi / 18, 0, 0, 0], atol=1e-15)
+    assert np.max(np.abs(data[:, 7])) == pytest.approx(report["max_abs_u"])
+    assert "expectations" in proc.stdout and "paper_fig3" in proc.stdout
+
+
+def test_run_exit_code_follows_the_expectations(cli):
+    ok = cli("run", SCENARIOS / "paper_fig6_hsmc.yaml", "--set", "timing.duration=1", "--set", "expect={status: completed}")
+    assert ok.returncode == 0, ok.stdout
+    bad = cli("run", SCENARIOS / "paper_fig6_hsmc.yaml", "--set", "timing.duration=1", "--set", "expect={max_abs_u: {gt: 1000}}")
+    assert bad.returncode == 1 and "FAIL" in bad.stdout
+
+
+def test_an_unexpected_divergence_fails_the_run(cli):
+    proc = cli("run", SCENARIOS / "paper_single_layer_large.yaml", "--set", "expect={max_abs_u: {gt: 0}}")
+    assert proc.returncode == 1
+    assert "diverged" in proc.stdout and "status == completed (implicit)" in proc.stdout
+
+
+def test_disturbances_turn_off_in_one_line():
+    rep = run_file(SCENARIOS / "paper_fig6_hsmc.yaml", ["disturbance.enabled=false", "timing.duration=1"])
+    assert np.all(rep.result.trajectory.d == 0)
+    on = run_file(SCENARIOS / "paper_fig6_hsmc.yaml", ["timing.duration=1"])
+    assert np.all(np.abs(on.result.trajectory.d[:, 2]) > 0)
+
+
+def test_linearize_prints_the_papers_linear_model_and_poles(cli):
+    proc = cli("linearize", SCENARIOS / "paper_fig6_single_layer.yaml", "--json")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    A, B = np.array(out["A"]), np.array(out["B"])
+    np.testing.assert_allclose(A[1], [441.45, 0, -147.15, 0, 0, 0], atol=1e-5)
+    np.testing.assert_allclose(B[1::2], [-10, 10 / 3, 7 / 9], rtol=1e-9)
+    poles = np.sort_complex([complex(re, im) for re, im in out["sliding_poles"]])
+    # eq. (40) was designed for the poles -13, -9, -5 +- 5j, -1 (C rounded to 4 decimals)
+    expected = np.sort_complex([-13, -9, -5 - 5j, -5 + 5j, -1])
+    np.testing.assert_allclose(poles, expected, atol=0.02)
+    at = cli("linearize", SCENARIOS / "paper_fig3.yaml", "--at", "pi/6,0,pi/18,0,0,0", "--json")
+    assert json.loads(at.stdout)["at"][0] == pytest.approx(np.pi / 6)
+    assert "sliding_poles" not in json.loads(at.stdout)
+
+
+def test_compensator_brings_the_cart_closer_than_no_compensator():
+    """Fig. 3 (c): over several disturbance seeds, the cart ends nearer the origin with the
+    robust compensator than without, and eq. (18) as printed leaves it far away."""
+    final = {}
+    for mode in ("robust", "none", "as_printed"):
+        final[mode] = np.mean([
+            run_file(SCENARIOS / "paper_fig3.yaml", [f"controller.compensator={mode}", f"seed={s}"]).metrics["final_abs.x5"]
+            for s in range(3)
+        ])
+    assert final["robust"] < final["none"] < final["as_printed"]
+    assert final["as_printed"] > 0.5
+
+
+def test_fig6_hierarchical_moves_the_cart_less_than_single_layer():
+    hsmc = run_file(SCENARIOS / "paper_fig6_hsmc.yaml").metrics
+    single = run_file(SCENARIOS / "paper_fig6_single_layer.yaml").metrics
+    assert hsmc["status"] == single["status"] == "completed"
+    assert hsmc["max_abs.x5"] < single["max_abs.x5"]
+
+
+def test_single_layer_from_poles_equals_the_given_surface():
+    given = run_file(SCENARIOS / "paper_fig6_single_layer.yaml", ["timing.duration=0.01"]).setup.simulation.controller.C
+    designed = run_file(SCENARIOS / "single_layer_from_poles.yaml", ["timing.duration=0.01"]).setup.simulation.controller.C
+    np.testing.assert_allclose(designed, given, atol=5e-5)
