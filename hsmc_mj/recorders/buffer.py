@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .geometry import body_names
+
 __all__ = ["SampleBuffer"]
 
 
@@ -30,6 +32,7 @@ class SampleBuffer:
         traj = sim.trajectory
         n = traj.x.shape[1] // 2
         self.bodies = np.arange(1, sim.model.nbody)
+        self.body_names = body_names(sim.model)[1:]
         nb = self.bodies.size
         self.step = np.zeros(rows, dtype=np.int64)
         self.t = np.zeros(rows)

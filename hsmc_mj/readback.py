@@ -1,0 +1,236 @@
+"""Load a recording (.rrd or .mcap) back into numpy arrays, for tests, figures and users.
+
+    rec = load("recordings/paper_fig3-....rrd")
+    rec.t, rec.x[:, 0], rec.u, rec.layers, rec.body_pos   # one row per logged step
+    rec.meta["passed"], rec.resolved()                     # the run's metadata and scenario
+
+.rrd files are read with ``rerun.chunk.RrdReader`` (rerun-sdk 0.41 has no ``rerun.dataframe``),
+.mcap files with the ``mcap`` reader: JSON channels decoded as JSON, Foxglove ones as protobuf.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+__all__ = ["Recording", "load", "read_meta", "parse_meta", "list_recordings"]
+
+_JSON_KEYS = ("passed", "versions", "state_names", "coordinate_names", "layer_names", "part_names",
+              "metrics", "expectations")
+_FLOAT_KEYS = ("end_time", "duration", "control_period", "wall_time")
+_INT_KEYS = ("log_every", "seed")
+
+
+def parse_meta(fields: dict[str, str]) -> dict[str, Any]:
+    """The stored string fields back to typed values (see ``RunInfo.fields``)."""
+    meta: dict[str, Any] = dict(fields)
+    for k in _JSON_KEYS:
+        if k in meta:
+            meta[k] = json.loads(meta[k])
+    for k in _FLOAT_KEYS:
+        if k in meta:
+            meta[k] = float(meta[k])
+    for k in _INT_KEYS:
+        if k in meta:
+            meta[k] = int(meta[k])
+    if meta.get("reason") == "":
+        meta["reason"] = None
+    return meta
+
+
+@dataclass
+class Recording:
+    """A recorded run: metadata, signals (one row per logged step) and world-frame body poses."""
+
+    path: Path
+    format: str
+    meta: dict[str, Any]
+    scenario_yaml: str
+    step: np.ndarray
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    parts: np.ndarray
+    layers: np.ndarray
+    surfaces: np.ndarray
+    d: np.ndarray
+    body_names: list[str]
+    body_pos: np.ndarray  # (rows, bodies, 3)
+    body_quat: np.ndarray  # (rows, bodies, 4), w x y z
+    events: list[tuple[float, str, str]] = field(default_factory=list)
+
+    @property
+    def scenario(self) -> str:
+        return self.meta["scenario"]
+
+    def resolved(self) -> dict:
+        """The resolved scenario the run was built from."""
+        return yaml.safe_load(self.scenario_yaml)
+
+
+def load(path: str | Path) -> Recording:
+    path = Path(path)
+    if path.suffix == ".rrd":
+        return _load_rrd(path)
+    if path.suffix == ".mcap":
+        return _load_mcap(path)
+    raise ValueError(f"{path}: not a recording (expected .rrd or .mcap)")
+
+
+def read_meta(path: str | Path) -> dict[str, Any]:
+    """Only the run's metadata (fast: no signal is decoded)."""
+    path = Path(path)
+    if path.suffix == ".mcap":
+        from mcap.reader import make_reader
+
+        with open(path, "rb") as fh:
+            for record in make_reader(fh).iter_metadata():
+                if record.name == "hsmc-mj.run":
+                    return parse_meta(dict(record.metadata))
+        raise ValueError(f"{path}: no hsmc-mj.run metadata record")
+    from rerun.chunk import RrdReader
+
+    from .recorders.rerun_recorder import ENTITY
+
+    for chunk in RrdReader(path).stream().filter(content=f"/{ENTITY['meta']}").to_chunks():
+        return parse_meta(_any_values(chunk.to_record_batch()))
+    raise ValueError(f"{path}: no /{ENTITY['meta']} entity")
+
+
+def list_recordings(folder: str | Path) -> list[tuple[Path, dict[str, Any] | None]]:
+    """Every .rrd and .mcap in ``folder`` (temporary files skipped) with its metadata (None if
+    unreadable), oldest first."""
+    out = []
+    for p in sorted(Path(folder).glob("*")):
+        if p.suffix in (".rrd", ".mcap") and not p.name.startswith("."):
+            try:
+                out.append((p, read_meta(p)))
+            except Exception:  # noqa: BLE001 - a foreign or damaged file is listed as such
+                out.append((p, None))
+    return sorted(out, key=lambda e: (e[1] or {}).get("created", ""))
+
+
+# -- .rrd ----------------------------------------------------------------------------------------
+def _any_values(rb) -> dict[str, str]:
+    row = rb.to_pylist()[0]
+    return {k: (v[0] if isinstance(v, list) else v) for k, v in row.items() if not k.startswith("rerun.")}
+
+
+def _index(rb, name: str) -> np.ndarray:
+    import pyarrow as pa
+
+    return np.asarray(rb.column(name).cast(pa.int64()))
+
+
+def _values(rb, column: str, width: int | None = None) -> np.ndarray:
+    flat = rb.column(column).flatten()
+    while hasattr(flat, "flatten") and not isinstance(flat.type, type(None)) and str(flat.type).startswith(("list", "fixed_size_list")):
+        flat = flat.flatten()
+    arr = np.asarray(flat, dtype=float)
+    return arr.reshape(rb.num_rows, -1) if width is None else arr.reshape(rb.num_rows, width)
+
+
+def _load_rrd(path: Path) -> Recording:
+    from rerun.chunk import RrdReader
+
+    from .recorders.rerun_recorder import ENTITY
+
+    by_entity: dict[str, list] = {}
+    static: dict[str, Any] = {}
+    events = []
+    for chunk in RrdReader(path).stream().to_chunks():
+        ent = chunk.entity_path.lstrip("/")
+        rb = chunk.to_record_batch()
+        if chunk.is_static:
+            static.setdefault(ent, []).append(rb)
+        elif ent == ENTITY["events"]:
+            t = _index(rb, "sim_time") / 1e9
+            texts = rb.column("TextLog:text").to_pylist()
+            levels = rb.column("TextLog:level").to_pylist() if "TextLog:level" in rb.schema.names else [None] * rb.num_rows
+            events += [(float(ti), (lv or [""])[0], tx[0]) for ti, lv, tx in zip(t, levels, texts)]
+        else:
+            by_entity.setdefault(ent, []).append(rb)
+    meta = parse_meta(_any_values(static[ENTITY["meta"]][0]))
+    scenario_yaml = static[ENTITY["scenario"]][0].column("TextDocument:text").to_pylist()[0][0]
+
+    def series(ent: str, column: str, width: int | None = None):
+        """(step, sim_time ns, values) of an entity, merged over its chunks, in step order."""
+        rbs = by_entity.get(ent, [])
+        if not rbs:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, width or 0))
+        step = np.concatenate([_index(rb, "step") for rb in rbs])
+        ns = np.concatenate([_index(rb, "sim_time") for rb in rbs])
+        vals = np.concatenate([_values(rb, column, width) for rb in rbs])
+        order = np.argsort(step, kind="stable")
+        return step[order], ns[order], vals[order]
+
+    step, ns, pos = series(ENTITY["positions"], "Scalars:scalars")
+    cols = {k: series(ENTITY[k], "Scalars:scalars")[2] for k in ("rates", "u", "parts", "layers", "surfaces", "d")}
+    n = pos.shape[1]
+    x = np.zeros((step.size, 2 * n))
+    x[:, 0::2], x[:, 1::2] = pos, cols["rates"]
+    bodies = [e.split("/", 1)[1] for e in by_entity if e.startswith("world/") and e.count("/") == 1]
+    # keep MuJoCo's body order (the order the recorder logged them: body ids)
+    bodies.sort(key=lambda b: list(by_entity).index(f"world/{b}"))
+    bpos = np.zeros((step.size, len(bodies), 3))
+    bquat = np.zeros((step.size, len(bodies), 4))
+    for j, b in enumerate(bodies):
+        bpos[:, j] = series(f"world/{b}", "Transform3D:translation", 3)[2]
+        bquat[:, j] = series(f"world/{b}", "Transform3D:quaternion", 4)[2][:, [3, 0, 1, 2]]  # xyzw -> wxyz
+    return Recording(path, "rrd", meta, scenario_yaml, step, ns / 1e9, x, cols["u"][:, 0], cols["parts"],
+                     cols["layers"], cols["surfaces"], cols["d"], bodies, bpos, bquat, sorted(events))
+
+
+# -- .mcap ---------------------------------------------------------------------------------------
+def _load_mcap(path: Path) -> Recording:
+    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+    from foxglove_schemas_protobuf.Log_pb2 import Log
+    from mcap.reader import make_reader
+
+    from .recorders.mcap_recorder import TOPICS
+
+    rows: dict[str, list[dict]] = {k: [] for k in ("state", "control", "surfaces", "disturbances")}
+    topic_key = {v: k for k, v in TOPICS.items()}
+    tf_msgs = []
+    events = []
+    meta = scenario_yaml = None
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        for schema, channel, message in reader.iter_messages(log_time_order=True):
+            key = topic_key.get(channel.topic)
+            if key in rows:
+                rows[key].append(json.loads(message.data))
+            elif key == "tf":
+                tf_msgs.append(FrameTransforms.FromString(message.data))
+            elif key == "events":
+                log = Log.FromString(message.data)
+                events.append((log.timestamp.ToNanoseconds() / 1e9, Log.Level.Name(log.level), log.message))
+        for record in reader.iter_metadata():
+            if record.name == "hsmc-mj.run":
+                meta = parse_meta(dict(record.metadata))
+            elif record.name == "hsmc-mj.scenario":
+                scenario_yaml = record.metadata["yaml"]
+    if meta is None:
+        raise ValueError(f"{path}: no hsmc-mj.run metadata record")
+
+    def table(key: str, names: list[str]) -> np.ndarray:
+        return np.array([[r[nm] for nm in names] for r in rows[key]], dtype=float).reshape(len(rows[key]), len(names))
+
+    n = len(meta["coordinate_names"])
+    state = rows["state"]
+    step = np.array([r["step"] for r in state], dtype=np.int64)
+    t = np.array([r["t"] for r in state], dtype=float)
+    control = table("control", ["u", *meta["part_names"]])
+    surf = table("surfaces", [*meta["layer_names"], *(f"s{i + 1}" for i in range(n))])
+    nl = len(meta["layer_names"])
+    bodies = [tf.child_frame_id for tf in tf_msgs[0].transforms] if tf_msgs else []
+    bpos = np.array([[[tf.translation.x, tf.translation.y, tf.translation.z] for tf in m.transforms] for m in tf_msgs]).reshape(len(tf_msgs), len(bodies), 3)
+    bquat = np.array([[[tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z] for tf in m.transforms] for m in tf_msgs]).reshape(len(tf_msgs), len(bodies), 4)
+    return Recording(path, "mcap", meta, scenario_yaml or "", step, t, table("state", meta["state_names"]),
+                     control[:, 0], control[:, 1:], surf[:, :nl], surf[:, nl:],
+                     table("disturbances", [f"d{i + 1}" for i in range(n)]), bodies, bpos, bquat, sorted(events))

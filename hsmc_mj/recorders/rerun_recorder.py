@@ -1,0 +1,172 @@
+"""The Rerun (.rrd) recording of a run: 3D bodies, time series, events, blueprint, metadata.
+
+Everything time-varying is sent with ``send_columns`` from the run's buffers in one call per
+entity (logging one ``rr.log`` per step is about 100x slower). A dedicated
+:class:`rerun.RecordingStream` writes to a temporary file that is renamed once complete.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from .buffer import SampleBuffer
+from .files import PendingFile
+from .geometry import Geom, PLANE_HALF_SIZE, body_names, model_geoms
+from .meta import RunInfo
+
+__all__ = ["RrdSink", "APPLICATION_ID", "ENTITY"]
+
+APPLICATION_ID = "hsmc-mj"
+
+#: entity paths of the logged signals (readback uses the same table)
+ENTITY = {
+    "positions": "signals/state/positions",  # x1, x3, ..., x_{2n-1}: angles and cart position
+    "rates": "signals/state/rates",  # x2, x4, ..., x_{2n}
+    "u": "signals/control/u",
+    "parts": "signals/control/parts",  # equivalent, switching, compensator
+    "layers": "signals/surfaces/layers",  # S_1..S_n (or S_s)
+    "surfaces": "signals/surfaces/subsystems",  # s_1..s_n
+    "d": "signals/disturbances/d",
+    "events": "events",
+    "meta": "meta/run",
+    "scenario": "meta/scenario",
+}
+
+
+def _rgba8(rgba: np.ndarray) -> list[int]:
+    return [int(round(255 * float(c))) for c in np.clip(rgba, 0, 1)]
+
+
+def _xyzw(wxyz: np.ndarray) -> np.ndarray:
+    return np.asarray(wxyz)[..., [1, 2, 3, 0]]
+
+
+def _log_geom(rec: rr.RecordingStream, path: str, g: Geom) -> None:
+    """One geom as a static entity under its body, placed by its own static local transform."""
+    rec.log(path, rr.Transform3D(translation=g.pos, quaternion=_xyzw(g.quat)), static=True)
+    color = [_rgba8(g.rgba)]
+    s = g.size
+    if g.kind == "box":
+        shape = rr.Boxes3D(half_sizes=[s[:3]], colors=color, fill_mode="solid")
+    elif g.kind == "plane":
+        hx, hy = (s[0] or PLANE_HALF_SIZE), (s[1] or PLANE_HALF_SIZE)
+        shape = rr.Boxes3D(half_sizes=[[hx, hy, 1e-4]], colors=color, fill_mode="solid")
+    elif g.kind == "capsule":  # Rerun's capsule runs from the origin along +z; MuJoCo's is centred
+        shape = rr.Capsules3D(lengths=[2 * s[1]], radii=[s[0]], translations=[[0, 0, -s[1]]], colors=color)
+    elif g.kind == "cylinder":
+        shape = rr.Cylinders3D(lengths=[2 * s[1]], radii=[s[0]], colors=color, fill_mode="solid")
+    elif g.kind == "sphere":
+        shape = rr.Ellipsoids3D(half_sizes=[[s[0]] * 3], colors=color, fill_mode="solid")
+    elif g.kind == "ellipsoid":
+        shape = rr.Ellipsoids3D(half_sizes=[s[:3]], colors=color, fill_mode="solid")
+    else:  # mesh
+        shape = rr.Mesh3D(vertex_positions=g.vertices, triangle_indices=g.faces, albedo_factor=color[0])
+    rec.log(path, shape, static=True)
+
+
+def blueprint(layer_names: list[str]) -> rrb.Blueprint:
+    """The 3D view beside time-series panels laid out like the paper's figures."""
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial3DView(origin="world", name="plant (MuJoCo body poses)"),
+                rrb.TextLogView(origin=ENTITY["events"], name="events"),
+                row_shares=[3, 1],
+            ),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin=ENTITY["positions"], name="angles and cart position (Fig. 3)"),
+                rrb.TimeSeriesView(origin="signals/control", name="control force u and its parts (Fig. 4)"),
+                rrb.TimeSeriesView(origin=ENTITY["layers"], name="layer surfaces " + ", ".join(layer_names) + " (Fig. 5)"),
+                rrb.TimeSeriesView(origin=ENTITY["surfaces"], name="subsystem surfaces s_i (Fig. 5)"),
+                rrb.TimeSeriesView(origin=ENTITY["d"], name="disturbances d_i"),
+            ),
+            column_shares=[1, 1],
+        ),
+        collapse_panels=True,
+    )
+
+
+class RrdSink:
+    """Writes ``<out>/<scenario>-<run id>.rrd``."""
+
+    suffix = ".rrd"
+
+    def __init__(self, final: Path, source: str):
+        self.file = PendingFile(final, source)
+
+    def write(self, sim, buf: SampleBuffer, info: RunInfo, events: list[tuple[float, str, str]]) -> Path:
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=info.run_id, send_properties=True)
+        try:
+            rec.save(self.file.tmp, default_blueprint=blueprint(info.layer_names))
+            rec.send_recording_name(f"{info.scenario} {info.run_id}")
+            self._static(rec, sim, info)
+            self._signals(rec, buf, info)
+            self._events(rec, info, events)
+            rec.flush()
+        finally:
+            rec.disconnect()
+        return self.file.commit()
+
+    def discard(self) -> None:
+        self.file.discard()
+
+    # -- parts of the file -------------------------------------------------------------------
+    @staticmethod
+    def _static(rec: rr.RecordingStream, sim, info: RunInfo) -> None:
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        names = body_names(sim.model)
+        for g in model_geoms(sim.model):
+            base = "world" if g.body == 0 else f"world/{names[g.body]}"
+            _log_geom(rec, f"{base}/geoms/{g.name}", g)
+        rec.log(ENTITY["scenario"], rr.TextDocument(info.scenario_yaml, media_type="text/plain"), static=True)
+        rec.log(ENTITY["meta"], rr.AnyValues(**info.fields()), static=True)
+        rec.send_property("run", rr.AnyValues(scenario=info.scenario, run_id=info.run_id, status=info.status,
+                                              passed=str(info.passed), seed=str(info.seed)))
+        n = len(info.coordinate_names)
+        series = {
+            "positions": [f"{info.state_names[2 * i]} {info.coordinate_names[i]}" for i in range(n)],
+            "rates": [f"{info.state_names[2 * i + 1]} {info.coordinate_names[i]} rate" for i in range(n)],
+            "u": ["u"],
+            "parts": [f"u_{p}" for p in info.part_names],
+            "layers": list(info.layer_names),
+            "surfaces": [f"s{i + 1} ({info.coordinate_names[i]})" for i in range(n)],
+            "d": [f"d{i + 1}" for i in range(n)],
+        }
+        for key, labels in series.items():
+            rec.log(ENTITY[key], rr.SeriesLines(names=labels), static=True)
+
+    @staticmethod
+    def _signals(rec: rr.RecordingStream, buf: SampleBuffer, info: RunInfo) -> None:
+        k = buf.length
+        if k == 0:
+            return
+        times = [
+            rr.TimeColumn("step", sequence=buf.column("step")),
+            rr.TimeColumn("sim_time", duration=buf.column("t")),
+        ]
+        x = buf.column("x")
+        columns = {
+            "positions": x[:, 0::2], "rates": x[:, 1::2], "u": buf.column("u")[:, None],
+            "parts": buf.column("parts"), "layers": buf.column("layers"),
+            "surfaces": buf.column("surfaces"), "d": buf.column("d"),
+        }
+        for key, values in columns.items():
+            rec.send_columns(ENTITY[key], indexes=times, columns=rr.Scalars.columns(scalars=values))
+        # world-frame body poses: each body entity is a child of "world", not of its parent body
+        for j, name in enumerate(buf.body_names):
+            rec.send_columns(
+                f"world/{name}", indexes=times,
+                columns=rr.Transform3D.columns(translation=buf.column("xpos")[:, j], quaternion=_xyzw(buf.column("xquat")[:, j])),
+            )
+
+    @staticmethod
+    def _events(rec: rr.RecordingStream, info: RunInfo, events: list[tuple[float, str, str]]) -> None:
+        for t, level, text in events:
+            rec.set_time("sim_time", duration=t)
+            rec.set_time("step", sequence=int(round(t / info.control_period)))
+            rec.log(ENTITY["events"], rr.TextLog(text, level=level))
+        rec.reset_time()
