@@ -72,20 +72,33 @@ def run(
     json_out: Annotated[Optional[Path], typer.Option("--json", help="Write the report as JSON here.")] = None,
     trajectory: Annotated[Optional[Path], typer.Option("--trajectory", help="Write t,x1..x2n,u as CSV here.")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print only the verdict line.")] = False,
+    record: Annotated[str, typer.Option("--record", help="Recordings to write: rrd,mcap | rrd | mcap | none.")] = "rrd,mcap",
+    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the recordings (one file per run and format).")] = Path("recordings"),
+    log_every: Annotated[int, typer.Option("--log-every", min=1, help="Record every N-th control step (default: every one).")] = 1,
 ) -> None:
-    """Run one scenario, print its summary; exit 0 if every expectation holds, else 1."""
+    """Run one scenario, print its summary and record it; exit 0 if every expectation holds, else 1."""
     from .output import print_summary, write_json, write_trajectory_csv
+    from .recorders import make_recorder, parse_kinds
     from .runner import prepare, run_setup
 
     setup, resolved = prepare(scenario, set_)
     for out in (json_out, trajectory):
         if out is not None:
             _check_writable(out, str(scenario))
-    report = run_setup(setup, resolved)
+    # opens the recordings' temporary files now: an unwritable --out fails before the run
+    recorder = make_recorder(setup, resolved, out_dir, parse_kinds(record), log_every)
+    try:
+        report = run_setup(setup, resolved)
+    except BaseException:
+        if recorder is not None:
+            recorder.discard()
+        raise
     if quiet:
         console.print(f"{report.name}: {'PASSED' if report.passed else 'FAILED'} ({report.result.status})")
     else:
         print_summary(report, console)
+        for path in recorder.paths if recorder is not None else []:
+            console.print(f"recorded {path}", highlight=False, soft_wrap=True)
     if json_out is not None:
         write_json(report, json_out)
     if trajectory is not None:
@@ -222,6 +235,60 @@ def validate(
         f"controller {setup.scenario.controller.type}, {sim.steps} steps of {sim.timestep:g} s "
         f"({sim.integrator}), {len(setup.checks)} expectations"
     )
+
+
+@app.command()
+@_guard
+def replay(
+    recording: Annotated[Path, typer.Argument(help="A .rrd or .mcap recording.")],
+    web: Annotated[bool, typer.Option("--web", help="Serve Rerun's web viewer instead of opening a window.")] = False,
+) -> None:
+    """Open a recording in the Rerun viewer shipped with rerun-sdk (MCAP too; Foxglove shows an
+    MCAP's full 3D scene). Without a display, says so and prints the command to use elsewhere."""
+    from .recorders.commands import replay as do_replay
+
+    raise typer.Exit(do_replay(recording, web, console, err_console))
+
+
+@app.command()
+@_guard
+def runs(
+    folder: Annotated[Path, typer.Argument(help="Folder of recordings.")] = Path("recordings"),
+) -> None:
+    """List the recordings in a folder: scenario, date, duration, status and pass/fail."""
+    from .recorders.commands import list_runs
+
+    raise typer.Exit(list_runs(folder, console))
+
+
+@app.command()
+@_guard
+def plot(
+    recording: Annotated[Path, typer.Argument(help="A .rrd or .mcap recording.")],
+    out: Annotated[Optional[Path], typer.Option("--out", help="Folder for the PNG (default: the recording's).")] = None,
+) -> None:
+    """Draw a recording's angles, cart position, force, surfaces and disturbances as a PNG."""
+    from .recorders.commands import plot as do_plot
+
+    raise typer.Exit(do_plot(recording, out, console))
+
+
+@app.command()
+@_guard
+def report(
+    out: Annotated[Path, typer.Option("--out", help="Folder for the figures.")] = Path("docs/figures"),
+    recordings: Annotated[Path, typer.Option("--recordings", help="Folder for the runs' recordings.")] = Path("recordings"),
+    scenarios: Annotated[Path, typer.Option("--scenarios", help="Folder holding the paper's scenarios.")] = Path("scenarios"),
+    record: Annotated[str, typer.Option("--record", help="Format the figures are drawn from: rrd or mcap.")] = "rrd",
+) -> None:
+    """Run the paper's scenarios with recording and draw Figs 3-6 from the recordings."""
+    from .recorders import parse_kinds
+    from .recorders.commands import report as do_report
+
+    kinds = parse_kinds(record)
+    if len(kinds) != 1:
+        raise ScenarioError("--record", None, f"expected rrd or mcap, got {record!r}")
+    raise typer.Exit(do_report(scenarios, recordings, out, kinds[0], console))
 
 
 def main() -> None:

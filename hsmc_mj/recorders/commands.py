@@ -1,0 +1,116 @@
+"""What the ``replay``, ``runs``, ``plot`` and ``report`` commands do (``cli.py`` only parses)."""
+
+from __future__ import annotations
+
+import os
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from ..errors import ScenarioError
+
+__all__ = ["display_available", "rerun_command", "replay", "list_runs", "plot", "report"]
+
+
+def display_available() -> bool:
+    """A native window can open: macOS and Windows always; elsewhere X11 or Wayland is set."""
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def rerun_command() -> list[str]:
+    """The Rerun CLI/viewer shipped in the rerun-sdk wheel, run by this interpreter."""
+    return [sys.executable, "-m", "rerun_cli"]
+
+
+def _existing(path: Path, what: str = "recording") -> Path:
+    if not path.is_file():
+        raise ScenarioError(str(path), None, f"no such {what} file")
+    if path.suffix not in (".rrd", ".mcap"):
+        raise ScenarioError(str(path), None, "not a recording: expected a .rrd or .mcap file")
+    return path
+
+
+def replay(path: Path, web: bool, console: Console, err: Console) -> int:
+    """Open the recording in the Rerun viewer (native, or the web viewer with ``web``)."""
+    path = _existing(path)
+    quoted = shlex.quote(str(path))
+    if not web and not display_available():
+        err.print(f"no display here (DISPLAY and WAYLAND_DISPLAY are unset): on a machine with one run "
+                  f"`hsmc-mj replay {quoted}` (or `rerun {quoted}`), or here `hsmc-mj replay {quoted} --web`",
+                  highlight=False, soft_wrap=True)
+        return 1
+    if path.suffix == ".mcap":
+        console.print("Rerun opens the MCAP's signals; Foxglove (app.foxglove.dev or the desktop app) shows "
+                      "its full 3D scene from /scene and /tf.", highlight=False)
+    cmd = rerun_command() + (["--web-viewer", str(path)] if web else [str(path)])
+    return subprocess.call(cmd)
+
+
+def list_runs(folder: Path, console: Console) -> int:
+    from ..readback import list_recordings
+
+    if not folder.is_dir():
+        console.print(f"no recordings: {folder} does not exist")
+        return 0
+    found = list_recordings(folder)
+    if not found:
+        console.print(f"no recordings in {folder}")
+        return 0
+    table = Table(title=f"recordings in {folder}")
+    for col in ("file", "scenario", "date (UTC)", "duration [s]", "status", "result"):
+        table.add_column(col)
+    for path, meta in found:
+        if meta is None:
+            table.add_row(path.name, "?", "?", "?", "unreadable", "—")
+            continue
+        result = "[green]pass[/green]" if meta.get("passed") else "[red]FAIL[/red]"
+        table.add_row(path.name, meta["scenario"], meta["created"].replace("T", " ").replace("+00:00", ""),
+                      f"{meta['end_time']:.4g} / {meta['duration']:.4g}", meta["status"], result)
+    console.print(table)
+    return 0
+
+
+def plot(path: Path, out: Path | None, console: Console) -> int:
+    from ..figures import plot_run
+    from ..readback import load
+
+    path = _existing(path)
+    png = plot_run(load(path), out if out is not None else path.parent)
+    console.print(f"wrote {png}", highlight=False)
+    return 0
+
+
+def report(scenarios: Path, recordings: Path, out: Path, fmt: str, console: Console) -> int:
+    """Run the paper's scenarios with recording, then draw Figs 3-6 from the recordings."""
+    from ..figures import PAPER_SCENARIOS, paper_figures
+    from ..readback import load
+    from ..runner import prepare, run_setup
+    from . import make_recorder
+
+    files = {role: scenarios / f"{name}.yaml" for role, name in PAPER_SCENARIOS.items()}
+    missing = [str(f) for f in files.values() if not f.is_file()]
+    if missing:
+        raise ScenarioError(str(scenarios), None, "missing paper scenario(s): " + ", ".join(missing))
+    prepared = {}
+    for role, f in files.items():  # build (and prove the folders writable) before any run
+        setup, resolved = prepare(f)
+        prepared[role] = (setup, resolved, make_recorder(setup, resolved, recordings, (fmt,)))
+    recs = {}
+    table = Table(title="paper scenarios")
+    for col in ("scenario", "status", "result", "recording"):
+        table.add_column(col)
+    for role, (setup, resolved, recorder) in prepared.items():
+        rep = run_setup(setup, resolved)
+        recs[role] = load(recorder.paths[0])  # the figures come from the file, not from memory
+        table.add_row(rep.name, rep.result.status, "[green]pass[/green]" if rep.passed else "[red]FAIL[/red]",
+                      str(recorder.paths[0]))
+    console.print(table)
+    for png in paper_figures(recs, out):
+        console.print(f"wrote {png}", highlight=False)
+    return 0
