@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-__all__ = ["Recording", "load", "read_meta", "parse_meta", "list_recordings"]
+__all__ = ["Recording", "load", "read_meta", "parse_meta", "list_recordings", "blueprint_views"]
 
 _JSON_KEYS = ("passed", "versions", "state_names", "coordinate_names", "layer_names", "part_names",
               "metrics", "expectations")
@@ -234,3 +234,21 @@ def _load_mcap(path: Path) -> Recording:
     return Recording(path, "mcap", meta, scenario_yaml or "", step, t, table("state", meta["state_names"]),
                      control[:, 0], control[:, 1:], surf[:, :nl], surf[:, nl:],
                      table("disturbances", [f"d{i + 1}" for i in range(n)]), bodies, bpos, bquat, sorted(events))
+
+
+def blueprint_views(path: str | Path) -> list[tuple[str, str, str]]:
+    """(view class, space origin, display name) of each view in an .rrd's default blueprint."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(Path(path))
+    views = []
+    for store in reader.blueprints():
+        for chunk in reader.stream(store=store).to_chunks():
+            rb = chunk.to_record_batch()
+            if "ViewBlueprint:class_identifier" not in rb.schema.names:
+                continue
+            cols = [rb.column(c).to_pylist() if c in rb.schema.names else [None] * rb.num_rows
+                    for c in ("ViewBlueprint:class_identifier", "ViewBlueprint:space_origin", "ViewBlueprint:display_name")]
+            first = lambda v: v[0] if isinstance(v, list) and v else v  # noqa: E731
+            views += [tuple(first(v) for v in row) for row in zip(*cols)]
+    return views

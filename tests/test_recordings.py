@@ -1,0 +1,287 @@
+"""Recordings: .rrd and .mcap files round-trip the run, carry its metadata, survive stops.
+
+References are independent of the recorders: the in-memory trajectory of the same run, MuJoCo's
+own kinematics recomputed from the recorded states, a fresh run of the same (deterministic)
+scenario, the model's geoms, and the file formats' own tools (``rerun rrd verify``, the MCAP
+summary).
+
+Rerun's CLI sends usage analytics unless told not to; it turns them off whenever ``CI`` is set
+(its documented opt-out besides ``rerun analytics disable``), so every subprocess here gets CI=1.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from conftest import SCENARIOS, hsmc_mj_command
+from hsmc_mj.readback import blueprint_views, load, read_meta
+from hsmc_mj.recorders import make_recorder, parse_kinds
+from hsmc_mj.recorders.geometry import model_geoms
+from hsmc_mj.recorders.meta import jsonable
+from hsmc_mj.runner import prepare, run_setup, versions
+
+FIG3 = SCENARIOS / "paper_fig3.yaml"
+SHORT = ["timing.duration=2"]
+ENV = dict(os.environ, CI="1", COLUMNS="200", NO_COLOR="1")
+ENV.pop("DISPLAY", None)
+ENV.pop("WAYLAND_DISPLAY", None)
+
+
+def cli(*args, cwd=None, timeout=120) -> subprocess.CompletedProcess:
+    return subprocess.run([*hsmc_mj_command(), *map(str, args)], env=ENV, cwd=cwd, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def recorded(out: Path, suffix: str) -> list[Path]:
+    return sorted(p for p in out.iterdir() if p.suffix == suffix and not p.name.startswith("."))
+
+
+def run_in_process(path: Path, overrides: list[str], out: Path | None = None, log_every: int = 1):
+    setup, resolved = prepare(path, overrides)
+    rec = make_recorder(setup, resolved, out, parse_kinds("rrd,mcap"), log_every) if out is not None else None
+    return run_setup(setup, resolved), rec, resolved
+
+
+@pytest.fixture(scope="module")
+def fig3_run(tmp_path_factory):
+    """A 2 s paper_fig3 run recorded in both formats, with its in-memory report."""
+    out = tmp_path_factory.mktemp("fig3")
+    report, rec, resolved = run_in_process(FIG3, SHORT, out)
+    return report, rec, resolved
+
+
+@pytest.mark.parametrize("fmt", ["rrd", "mcap"])
+def test_every_signal_round_trips_to_the_in_memory_trajectory(fig3_run, fmt):
+    report, rec, _ = fig3_run
+    tr = report.result.trajectory
+    r = load(next(p for p in rec.paths if p.suffix == f".{fmt}"))
+    assert r.step.size == tr.length > 1000
+    np.testing.assert_array_equal(r.step, np.arange(tr.length))
+    # Rerun keeps sim_time as integer nanoseconds; MCAP's JSON keeps the double itself
+    np.testing.assert_allclose(r.t, tr.t, rtol=0, atol=1e-9 if fmt == "rrd" else 0)
+    for name in ("x", "u", "parts", "layers", "d"):
+        np.testing.assert_array_equal(getattr(r, name), getattr(tr, name), err_msg=name)
+    np.testing.assert_array_equal(r.surfaces, tr.surfaces)
+
+
+@pytest.mark.parametrize("fmt", ["rrd", "mcap"])
+def test_body_poses_are_mujocos_kinematics_of_the_recorded_state(fig3_run, fmt):
+    report, rec, _ = fig3_run
+    r = load(next(p for p in rec.paths if p.suffix == f".{fmt}"))
+    plant = report.setup.plant
+    model = plant.model
+    data = mujoco.MjData(model)
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, model.nbody)]
+    assert r.body_names == names
+    tol = 2e-6 if fmt == "rrd" else 1e-12  # Rerun stores transforms as float32
+    for row in range(0, r.step.size, 97):
+        plant.write_state(data, report.result.trajectory.x[row])
+        mujoco.mj_kinematics(model, data)
+        np.testing.assert_allclose(r.body_pos[row], data.xpos[1:], rtol=0, atol=tol)
+        np.testing.assert_allclose(r.body_quat[row], data.xquat[1:], rtol=0, atol=tol)
+    # the poses move: the rods swing and the cart travels
+    assert np.ptp(r.body_pos[:, :, 0], axis=0).min() > 0.05
+
+
+def test_metadata_and_embedded_scenario_parse_back(fig3_run):
+    report, rec, resolved = fig3_run
+    for path in rec.paths:
+        r = load(path)
+        assert r.resolved() == jsonable(resolved)
+        assert read_meta(path) == r.meta
+        m = r.meta
+        assert (m["scenario"], m["seed"], m["versions"]) == ("paper_fig3", report.setup.scenario.seed, versions())
+        assert m["status"] == report.result.status and m["passed"] == report.passed
+        assert m["metrics"] == jsonable(report.metrics)
+        assert m["end_time"] == report.result.end_time
+        assert m["layer_names"] == list(report.setup.simulation.controller.layer_names)
+        assert path.name.startswith(f"paper_fig3-{rec.run_id}.")
+        # settling events at the times the metrics give
+        settled = {text.split()[0]: t for t, _, text in r.events if "settled" in text}
+        for k, v in settled.items():
+            assert v == pytest.approx(report.metrics[f"settle_time.{k}"])
+
+
+def test_log_every_keeps_every_nth_row(tmp_path):
+    report, rec, _ = run_in_process(FIG3, ["timing.duration=0.5"], tmp_path, log_every=7)
+    tr = report.result.trajectory
+    for path in rec.paths:
+        r = load(path)
+        np.testing.assert_array_equal(r.step, np.arange(0, tr.length, 7))
+        np.testing.assert_array_equal(r.x, tr.x[::7])
+        np.testing.assert_array_equal(r.u, tr.u[::7])
+
+
+def test_rrd_passes_rerun_verify_and_embeds_the_blueprint(fig3_run):
+    _, rec, _ = fig3_run
+    rrd = next(p for p in rec.paths if p.suffix == ".rrd")
+    done = subprocess.run([sys.executable, "-m", "rerun_cli", "rrd", "verify", str(rrd)], env=ENV,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    views = blueprint_views(rrd)
+    origins = {(cls, origin) for cls, origin, _ in views}
+    assert ("3D", "world") in origins
+    for origin in ("signals/state/positions", "signals/control", "signals/surfaces/layers",
+                   "signals/surfaces/subsystems", "signals/disturbances/d"):
+        assert ("TimeSeries", origin) in origins
+
+
+def test_rrd_draws_every_geom_of_the_model(fig3_run):
+    from rerun.chunk import RrdReader
+
+    report, rec, _ = fig3_run
+    rrd = next(p for p in rec.paths if p.suffix == ".rrd")
+    model = report.setup.plant.model
+    static = {c.entity_path: c.to_record_batch() for c in RrdReader(rrd).stream().to_chunks()
+              if c.is_static and "/geoms/" in c.entity_path and "Transform3D:translation" in c.to_record_batch().schema.names}
+    expected = {}
+    for g in range(model.ngeom):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g)
+        body = model.geom_bodyid[g]
+        base = "/world" if body == 0 else f"/world/{mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body)}"
+        expected[f"{base}/geoms/{name}"] = model.geom_pos[g]
+    assert set(static) == set(expected)
+    for path, pos in expected.items():
+        got = np.asarray(static[path].column("Transform3D:translation").flatten().flatten(), dtype=float)
+        np.testing.assert_allclose(got, pos, atol=1e-7)
+
+
+def test_mcap_summary_counts_and_foxglove_schemas(fig3_run):
+    report, rec, _ = fig3_run
+    path = next(p for p in rec.paths if p.suffix == ".mcap")
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        counted: dict[int, int] = {}
+        for _, channel, _ in reader.iter_messages():
+            counted[channel.id] = counted.get(channel.id, 0) + 1
+    stats = summary.statistics
+    assert stats.message_count == sum(counted.values())
+    assert dict(stats.channel_message_counts) == counted
+    topics = {ch.topic: ch for ch in summary.channels.values()}
+    schema = {t: summary.schemas[ch.schema_id] for t, ch in topics.items()}
+    assert {t: schema[t].name for t in ("/tf", "/scene", "/events")} == {
+        "/tf": "foxglove.FrameTransforms", "/scene": "foxglove.SceneUpdate", "/events": "foxglove.Log"}
+    for t in ("/state", "/control", "/surfaces", "/disturbances"):
+        assert (topics[t].message_encoding, schema[t].encoding) == ("json", "jsonschema")
+    rows = report.result.trajectory.length
+    for t in ("/state", "/control", "/surfaces", "/disturbances", "/tf"):
+        assert counted[topics[t].id] == rows
+    assert counted[topics["/scene"].id] == 1
+    assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {"zstd"}
+    assert len(summary.chunk_indexes) > 1  # chunked, not one blob
+    # the scene holds one primitive per drawable geom (a capsule is a cylinder and two spheres)
+    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+
+    with open(path, "rb") as fh:
+        msg = next(m for _, ch, m in make_reader(fh).iter_messages(topics=["/scene"]))
+    scene = SceneUpdate.FromString(msg.data)
+    geoms = model_geoms(report.setup.plant.model)
+    assert sum(len(e.cylinders) for e in scene.entities) == sum(g.kind in ("capsule", "cylinder") for g in geoms)
+    assert sum(len(e.cubes) for e in scene.entities) == sum(g.kind in ("box", "plane") for g in geoms)
+
+
+def test_a_diverged_run_leaves_readable_recordings_up_to_the_stop(tmp_path):
+    scenario = SCENARIOS / "paper_single_layer_large.yaml"
+    done = cli("run", scenario, "--out", tmp_path)
+    assert done.returncode in (0, 1), done.stderr
+    reference = run_in_process(scenario, [])[0].result  # a fresh run of the same deterministic scenario
+    assert reference.status == "diverged"
+    for suffix in (".rrd", ".mcap"):
+        (path,) = recorded(tmp_path, suffix)
+        r = load(path)
+        assert r.meta["status"] == "diverged" and r.meta["end_time"] == pytest.approx(reference.end_time)
+        np.testing.assert_array_equal(r.x, reference.trajectory.x)
+        assert any(level == "ERROR" and "diverged" in text for _, level, text in r.events)
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_sigint_part_way_leaves_readable_recordings(tmp_path):
+    proc = subprocess.Popen([*hsmc_mj_command(), "run", str(FIG3), "--set", "timing.duration=60", "--out", str(tmp_path)],
+                            env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not any(p.name.endswith(".tmp") for p in tmp_path.iterdir()):  # recorder made: run starting
+            assert proc.poll() is None and time.monotonic() < deadline, "the run never started"
+            time.sleep(0.05)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    files = {s: recorded(tmp_path, s) for s in (".rrd", ".mcap")}
+    assert all(len(v) == 1 for v in files.values()), files
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary file left
+    rrd, mcap = load(files[".rrd"][0]), load(files[".mcap"][0])
+    assert rrd.meta["status"] == "interrupted" == mcap.meta["status"]
+    k = rrd.step.size
+    assert 100 < k < 60_000 and mcap.step.size == k
+    np.testing.assert_array_equal(rrd.step, np.arange(k))
+    # everything up to the stop: the same rows as a fresh run that ends there
+    reference = run_in_process(FIG3, [f"timing.duration={k * 1e-3}"])[0].result.trajectory
+    np.testing.assert_array_equal(rrd.x, reference.x[:k])
+    np.testing.assert_array_equal(mcap.u, reference.u[:k])
+
+
+def test_an_unwritable_out_is_an_error_before_the_run(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    done = cli("run", FIG3, "--out", blocker / "recordings")
+    assert done.returncode == 2
+    assert "--out" in done.stderr and "cannot write recordings" in done.stderr
+    assert "PASSED" not in done.stdout and "FAILED" not in done.stdout  # nothing ran
+
+
+def test_bad_record_and_log_every_are_usage_errors(tmp_path):
+    assert cli("run", FIG3, "--record", "csv", "--out", tmp_path).returncode == 2
+    assert cli("run", FIG3, "--log-every", "0", "--out", tmp_path).returncode == 2
+    done = cli("run", FIG3, "--set", "timing.duration=0.1", "--record", "none", "--out", tmp_path)
+    assert done.returncode in (0, 1) and not list(tmp_path.iterdir())
+
+
+def test_two_runs_at_once_write_distinct_files(tmp_path):
+    cmd = [*hsmc_mj_command(), "run", str(FIG3), "--set", "timing.duration=1", "--out", str(tmp_path), "-q"]
+    procs = [subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE) for _ in range(2)]
+    for p in procs:
+        p.communicate(timeout=120)
+        assert p.returncode in (0, 1)
+    for suffix in (".rrd", ".mcap"):
+        files = recorded(tmp_path, suffix)
+        assert len(files) == 2
+        ids = {read_meta(f)["run_id"] for f in files}
+        assert len(ids) == 2 and all(f.name == f"paper_fig3-{read_meta(f)['run_id']}{suffix}" for f in files)
+
+
+def test_runs_lists_scenario_date_duration_and_verdict(fig3_run):
+    report, rec, _ = fig3_run
+    done = cli("runs", rec.paths[0].parent)
+    assert done.returncode == 0, done.stderr
+    lines = [ln for ln in done.stdout.splitlines() if rec.run_id in ln]
+    assert len(lines) == 2
+    created = read_meta(rec.paths[0])["created"][:10]
+    for ln in lines:
+        assert "paper_fig3" in ln and created in ln and "completed" in ln
+        assert ("pass" if report.passed else "FAIL") in ln
+
+
+def test_replay_without_a_display_says_so_in_one_line(fig3_run):
+    _, rec, _ = fig3_run
+    for path in rec.paths:
+        start = time.monotonic()
+        done = cli("replay", path, timeout=60)
+        assert time.monotonic() - start < 30
+        assert done.returncode == 1
+        lines = done.stderr.strip().splitlines()
+        assert len(lines) == 1 and "no display" in lines[0] and f"replay {path}" in lines[0]
+    assert cli("replay", rec.paths[0].with_name("missing.rrd")).returncode == 2
