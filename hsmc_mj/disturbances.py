@@ -4,7 +4,7 @@ Every profile gives a vector d(t) in the paper's coordinate order (one entry per
 and a bound dbar with |d_i(t)| <= dbar_i, which the lumped compensator uses. Random profiles
 draw from the run's seeded generator once per control step (zero-order hold in between).
 
-How d reaches MuJoCo (see :func:`injection_matrix`):
+How d reaches MuJoCo (see :class:`hsmc_mj.simulation.Simulation`):
 
 * ``acceleration`` (default): the paper's x2', x4', x6' receive exactly d, i.e. the generalized
   force tau = M(q) T^-1 d is written to ``qfrc_applied`` (recomputed every physics step, since
@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = [
+    "UniformStream",
     "Profile",
     "PaperEq39",
     "Constant",
@@ -31,12 +32,34 @@ __all__ = [
 ]
 
 
+class UniformStream:
+    """U[0, 1) draws from a generator, taken in blocks so that a draw costs no numpy call.
+
+    ``rng.random(k)`` yields the same numbers as k calls of ``rng.random()``, so the stream is
+    the generator's own sequence whatever the block size: runs stay reproducible by seed.
+    """
+
+    def __init__(self, rng: np.random.Generator, block: int = 4096):
+        self.rng = rng
+        self.block = block
+        self._buf: list[float] = []
+        self._i = 0
+
+    def next(self) -> float:
+        i = self._i
+        if i >= len(self._buf):
+            self._buf = self.rng.random(self.block).tolist()
+            i = 0
+        self._i = i + 1
+        return self._buf[i]
+
+
 class Profile:
-    """One additive term of d(t)."""
+    """One additive term of d(t); ``bound`` is its dbar (a numpy array, paper order)."""
 
     bound: np.ndarray
 
-    def sample(self, t: float, rng: np.random.Generator, out: np.ndarray) -> None:
+    def add(self, t: float, draws: UniformStream, out: list[float]) -> None:
         """Add this term's d(t) to ``out``."""
         raise NotImplementedError
 
@@ -54,10 +77,12 @@ class PaperEq39(Profile):
 
     def __post_init__(self):
         self.bound = np.abs(self.offset) + np.abs(self.amplitude)
+        self._terms = list(zip(np.asarray(self.offset, float).tolist(), np.asarray(self.amplitude, float).tolist()))
 
-    def sample(self, t, rng, out):
-        rho = 2.0 * rng.random() - 1.0
-        out += self.offset + self.amplitude * rho
+    def add(self, t, draws, out):
+        rho = 2.0 * draws.next() - 1.0
+        for i, (off, amp) in enumerate(self._terms):
+            out[i] += off + amp * rho
 
 
 @dataclass
@@ -68,9 +93,11 @@ class Constant(Profile):
 
     def __post_init__(self):
         self.bound = np.abs(self.value)
+        self._value = np.asarray(self.value, float).tolist()
 
-    def sample(self, t, rng, out):
-        out += self.value
+    def add(self, t, draws, out):
+        for i, v in enumerate(self._value):
+            out[i] += v
 
 
 @dataclass
@@ -83,10 +110,12 @@ class Step(Profile):
 
     def __post_init__(self):
         self.bound = np.abs(self.value)
+        self._value = np.asarray(self.value, float).tolist()
 
-    def sample(self, t, rng, out):
+    def add(self, t, draws, out):
         if t >= self.time and (self.until is None or t < self.until):
-            out += self.value
+            for i, v in enumerate(self._value):
+                out[i] += v
 
 
 @dataclass
@@ -99,22 +128,27 @@ class Sine(Profile):
 
     def __post_init__(self):
         self.bound = np.abs(self.amplitude)
+        self._amplitude = np.asarray(self.amplitude, float).tolist()
 
-    def sample(self, t, rng, out):
-        out += self.amplitude * math.sin(2.0 * math.pi * self.frequency * t + self.phase)
+    def add(self, t, draws, out):
+        s = math.sin(2.0 * math.pi * self.frequency * t + self.phase)
+        for i, a in enumerate(self._amplitude):
+            out[i] += a * s
 
 
 @dataclass
 class UniformNoise(Profile):
-    """d_i ~ U[-bound_i, bound_i], independent across i and control steps."""
+    """d_i ~ U[-amplitude_i, amplitude_i], independent across i and control steps."""
 
     amplitude: np.ndarray
 
     def __post_init__(self):
         self.bound = np.abs(self.amplitude)
+        self._amplitude = np.asarray(self.amplitude, float).tolist()
 
-    def sample(self, t, rng, out):
-        out += self.amplitude * (2.0 * rng.random(self.amplitude.size) - 1.0)
+    def add(self, t, draws, out):
+        for i, a in enumerate(self._amplitude):
+            out[i] += a * (2.0 * draws.next() - 1.0)
 
 
 @dataclass
@@ -141,9 +175,10 @@ class Disturbance:
             total += p.bound
         return total
 
-    def sample(self, t: float, rng: np.random.Generator, out: np.ndarray) -> np.ndarray:
-        """Write d(t) into ``out`` (length n, paper coordinate order)."""
-        out[:] = 0.0
+    def sample(self, t: float, draws: UniformStream, out: list[float]) -> list[float]:
+        """Write d(t) into ``out`` (a list of n floats, paper coordinate order) and return it."""
+        for i in range(self.n):
+            out[i] = 0.0
         for p in self.profiles:
-            p.sample(t, rng, out)
+            p.add(t, draws, out)
         return out

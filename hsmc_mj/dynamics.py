@@ -2,8 +2,9 @@
 
 MuJoCo's equations of motion are  M(q) qacc + c(q, qvel) = tau_passive + g(q) u + tau_applied,
 with M the joint-space inertia, c = ``qfrc_bias`` (Coriolis, centrifugal, gravity),
-tau_passive = ``qfrc_passive`` (springs, dampers) and g the actuator's moment arm times its gain.
-With the paper's coordinates p = T q (see :mod:`hsmc_mj.plant`), p'' = T qacc, so
+tau_passive = ``qfrc_passive`` (springs, dampers, gravity compensation, fluid) and g the
+actuator's moment arm times its gain. With the paper's coordinates p = T q (see
+:mod:`hsmc_mj.plant`), p'' = T qacc, so
 
     f = T M^-1 (tau_passive - c),     b = T M^-1 g.
 
@@ -21,45 +22,103 @@ from .plant import Plant
 __all__ = ["Dynamics", "linearize"]
 
 
+def _has_passive_forces(model: mujoco.MjModel) -> bool:
+    """Whether qfrc_passive can be non-zero (springs, dampers, gravcomp, fluid forces)."""
+    return bool(
+        np.any(model.jnt_stiffness) or np.any(model.dof_damping) or np.any(model.body_gravcomp)
+        or np.any(model.tendon_stiffness) or np.any(model.tendon_damping)
+        or model.opt.density > 0 or model.opt.viscosity > 0 or model.nplugin > 0
+    )
+
+
 class Dynamics:
     """Evaluates f, b of eq. (1) for a model, either at a given state or from computed MjData.
 
     The controller holds one of these built on its *nominal* plant. It owns its MjData, so it
-    never touches the data of the plant MuJoCo is stepping.
+    never touches the data of the plant MuJoCo is stepping. Results are Python lists of floats
+    (the controllers' scalar arithmetic is faster on them than on numpy scalars for small n).
     """
 
     def __init__(self, plant: Plant):
         self.plant = plant
-        self.model = plant.model
-        self.data = mujoco.MjData(self.model)
-        nv = self.model.nv
-        self._gain = float(self.model.actuator_gainprm[0, 0])
-        self._rhs = np.zeros((2, nv))
-        self._sol = np.zeros((2, nv))
-        self.f = np.zeros(nv)
-        self.b = np.zeros(nv)
+        self.model = model = plant.model
+        self.data = mujoco.MjData(model)
+        nv = model.nv
+        self._gain = float(model.actuator_gainprm[0, 0])
+        self._passive = _has_passive_forces(model)
+        # a joint transmission has a constant moment arm (the gear): g is a constant vector
+        self._joint_actuator = int(model.actuator_trntype[0]) == int(mujoco.mjtTrn.mjTRN_JOINT)
+        self._g = np.zeros((1, nv))
+        if self._joint_actuator:
+            dof = model.jnt_dofadr[model.actuator_trnid[0, 0]]
+            self._g[0, dof] = model.actuator_gear[0, 0] * self._gain
+        # sparse rows of T: f_i = sum_j T_ij (M^-1 rhs)_j
+        self._T_rows = [[(j, float(c)) for j, c in enumerate(row) if c != 0.0] for row in plant.T]
+        self.f = [0.0] * nv
+        self.b = [0.0] * nv
 
-    def at_state(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """f(x), b(x) at a paper state x (length 2n). Returns views of internal buffers."""
-        self.plant.write_state(self.data, x)
+    def at_state(self, x) -> tuple[list[float], list[float]]:
+        """f(x), b(x) at a paper state x (length 2n), on this object's own MjData."""
+        self.plant.write_state(self.data, np.asarray(x, dtype=float))
         mujoco.mj_fwdPosition(self.model, self.data)
         mujoco.mj_fwdVelocity(self.model, self.data)
-        return self.from_data(self.data)
+        return self._own()
 
-    def from_data(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    def from_data(self, data: mujoco.MjData) -> tuple[list[float], list[float]]:
         """f, b from MjData whose position and velocity stages are computed (``mj_step1`` or
-        ``mj_fwdPosition`` + ``mj_fwdVelocity``). Returns views of internal buffers."""
-        rhs = self._rhs
-        np.subtract(data.qfrc_passive, data.qfrc_bias, out=rhs[0])
-        rhs[1] = 0.0
-        # the actuator's moment arm (sparse row 0) times its gain: dqfrc_actuator / du
-        adr, nnz = data.moment_rowadr[0], data.moment_rownnz[0]
-        for k in range(adr, adr + nnz):
-            rhs[1, data.moment_colind[k]] = data.actuator_moment[k] * self._gain
-        mujoco.mj_solveM(self.model, data, self._sol, rhs)
-        np.dot(self.plant.T, self._sol[0], out=self.f)
-        np.dot(self.plant.T, self._sol[1], out=self.b)
-        return self.f, self.b
+        ``mj_fwdPosition`` + ``mj_fwdVelocity``). For repeated calls on one MjData, use
+        :meth:`bind`."""
+        return self.bind(data)()
+
+    def bind(self, data: mujoco.MjData):
+        """A function of no arguments returning (f, b) from ``data``'s current stage results.
+
+        The views of ``data``'s arrays, the right-hand sides and the solution buffer are made
+        once here, so a call is two small copies, one ``mj_solveM`` with two right-hand sides
+        (the factorization ``mj_step1`` left in ``data``) and the map T in scalar arithmetic.
+        """
+        m, nv = self.model, self.model.nv
+        rhs = np.zeros((2, nv))  # rows: tau_passive - c, and g
+        sol = np.zeros((2, nv))
+        rhs[1] = self._g[0]
+        row_f, row_g = rhs[0], rhs[1]
+        bias, passive = data.qfrc_bias, data.qfrc_passive
+        moment, colind = data.actuator_moment, data.moment_colind
+        rowadr, rownnz = data.moment_rowadr, data.moment_rownnz
+        has_passive, joint_actuator, gain = self._passive, self._joint_actuator, self._gain
+        solve = mujoco.mj_solveM
+        T_rows = self._T_rows
+        f, b = self.f, self.b
+        negative, subtract = np.negative, np.subtract
+
+        def evaluate() -> tuple[list[float], list[float]]:
+            if has_passive:
+                subtract(passive, bias, out=row_f)
+            else:
+                negative(bias, out=row_f)
+            if not joint_actuator:  # the moment arm depends on the state: sparse row 0
+                row_g[:] = 0.0
+                adr = rowadr[0]
+                for k in range(adr, adr + rownnz[0]):
+                    row_g[colind[k]] = moment[k] * gain
+            solve(m, data, sol, rhs)
+            sf, sb = sol.tolist()
+            for i, row in enumerate(T_rows):
+                fi = bi = 0.0
+                for j, c in row:
+                    fi += c * sf[j]
+                    bi += c * sb[j]
+                f[i] = fi
+                b[i] = bi
+            return f, b
+
+        return evaluate
+
+    @property
+    def _own(self):
+        if getattr(self, "_own_eval", None) is None:
+            self._own_eval = self.bind(self.data)
+        return self._own_eval
 
 
 def linearize(
@@ -76,12 +135,11 @@ def linearize(
     B = np.zeros(2 * n)
     for i in range(n):
         A[2 * i, 2 * i + 1] = 1.0
-    f0, b0 = dynamics.at_state(x0)
-    B[1::2] = b0
+    B[1::2] = dynamics.at_state(x0)[1]
     for j in range(2 * n):
         dx = np.zeros(2 * n)
         dx[j] = eps
-        f_plus = dynamics.at_state(x0 + dx)[0].copy()
-        f_minus = dynamics.at_state(x0 - dx)[0].copy()
+        f_plus = np.array(dynamics.at_state(x0 + dx)[0])
+        f_minus = np.array(dynamics.at_state(x0 - dx)[0])
         A[1::2, j] = (f_plus - f_minus) / (2 * eps)
     return A, B

@@ -9,11 +9,15 @@ One control step (every ``control_every`` physics steps; zero-order hold in betw
    extra; otherwise the nominal model is evaluated on its own MjData at the measured state.
 3. u and d are computed; u goes to ``ctrl``, d to ``qfrc_applied``; the row is recorded.
 4. The integrator finishes the step: ``mj_step2`` for Euler and the implicit integrators, or
-   the remaining stages plus ``mj_RungeKutta`` for RK4 (the same operations ``mj_step`` does).
+   the remaining stages plus ``mj_RungeKutta`` for RK4 (the operations ``mj_step`` does).
 
-A run ends ``completed``, ``diverged`` (a non-finite state, MuJoCo's bad-state warnings, or a
-state beyond the scenario's limits) or ``failed`` (the control law is undefined at the state),
-with the time and the reason; it never ends as an exception.
+The hot path is scalar Python on lists plus MuJoCo calls into preallocated buffers: no numpy
+temporaries per step (this loop runs millions of steps in a sweep; see bench/closed_loop.py).
+
+A run ends ``completed``, ``diverged`` (a non-finite state, or a state beyond the scenario's
+limits), ``failed`` (the control law is undefined at the state, or its force is not finite) or
+``interrupted`` (Ctrl-C), with the time and the reason; it never ends as an exception.
+MuJoCo's automatic reset of a bad state is disabled so that a blow-up stays visible as one.
 """
 
 from __future__ import annotations
@@ -26,14 +30,19 @@ import mujoco
 import numpy as np
 
 from .controllers.base import Controller, ControlUndefined
-from .disturbances import Disturbance
+from .disturbances import Disturbance, UniformStream
 from .dynamics import Dynamics
 from .plant import Plant
 
-__all__ = ["Simulation", "Trajectory", "RunResult", "Observer", "INTEGRATORS", "DEFAULT_LIMITS"]
+__all__ = ["Simulation", "Trajectory", "RunResult", "Observer", "INTEGRATORS", "DEFAULT_LIMITS", "MAX_FORCE"]
 
 #: |x| beyond which a run has diverged: an angle past horizontal, the cart 10 m away.
 DEFAULT_LIMITS = {"angle": math.pi / 2, "position": 10.0}
+
+#: A control force beyond this is treated as non-finite (MuJoCo itself rejects ctrl > 1e10).
+MAX_FORCE = 1e10
+#: A state whose entries sum in magnitude beyond this has blown up (MuJoCo's mjMAXVAL).
+HUGE = 1e10
 
 INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -43,50 +52,35 @@ INTEGRATORS = {
 }
 
 _BAD_STATE_WARNINGS = (
-    (mujoco.mjtWarning.mjWARN_BADQPOS, "MuJoCo found qpos non-finite or huge and reset the state"),
-    (mujoco.mjtWarning.mjWARN_BADQVEL, "MuJoCo found qvel non-finite or huge and reset the state"),
-    (mujoco.mjtWarning.mjWARN_BADQACC, "MuJoCo found qacc non-finite or huge and reset the state"),
+    (mujoco.mjtWarning.mjWARN_BADQPOS, "MuJoCo found qpos non-finite or huge"),
+    (mujoco.mjtWarning.mjWARN_BADQVEL, "MuJoCo found qvel non-finite or huge"),
+    (mujoco.mjtWarning.mjWARN_BADQACC, "MuJoCo found qacc non-finite or huge"),
     (mujoco.mjtWarning.mjWARN_BADCTRL, "MuJoCo rejected a non-finite or huge control force"),
 )
 
 
-@dataclass
 class Trajectory:
-    """Preallocated columns, one row per control step (the state *before* the step's control).
+    """One row per control step (the state *before* the step's control), in one preallocated
+    block whose named columns are views: ``t`` (s), ``x`` (2n, paper coordinates), ``u``,
+    ``parts`` (equivalent, switching, compensator), ``layers`` (S_1..S_n, or S_s),
+    ``surfaces`` (s_1..s_n, paper order), ``d`` (the disturbance held over the step).
+    ``length`` rows are valid."""
 
-    ``t`` (s), ``x`` (2n, paper coordinates), ``u``, ``parts`` (equivalent, switching,
-    compensator), ``layers`` (S_1..S_n, or S_s), ``surfaces`` (s_1..s_n, paper order),
-    ``d`` (the disturbance applied over the step, paper order). ``length`` rows are valid.
-    """
-
-    t: np.ndarray
-    x: np.ndarray
-    u: np.ndarray
-    parts: np.ndarray
-    layers: np.ndarray
-    surfaces: np.ndarray
-    d: np.ndarray
-    length: int = 0
-
-    @classmethod
-    def allocate(cls, rows: int, n: int, n_layers: int) -> "Trajectory":
-        return cls(
-            t=np.zeros(rows),
-            x=np.zeros((rows, 2 * n)),
-            u=np.zeros(rows),
-            parts=np.zeros((rows, 3)),
-            layers=np.zeros((rows, n_layers)),
-            surfaces=np.zeros((rows, n)),
-            d=np.zeros((rows, n)),
-        )
+    def __init__(self, rows: int, n: int, n_layers: int, block: np.ndarray | None = None, length: int = 0):
+        widths = {"t": 1, "x": 2 * n, "u": 1, "parts": 3, "layers": n_layers, "surfaces": n, "d": n}
+        self.width = sum(widths.values())
+        self.block = np.zeros((rows, self.width)) if block is None else block
+        self.n, self.n_layers, self.length = n, n_layers, length
+        start = 0
+        for name, w in widths.items():
+            view = self.block[:, start] if name in ("t", "u") else self.block[:, start : start + w]
+            setattr(self, name, view)
+            start += w
 
     def trimmed(self) -> "Trajectory":
-        """Views of the valid rows."""
+        """The valid rows (views, no copy)."""
         k = self.length
-        return Trajectory(
-            self.t[:k], self.x[:k], self.u[:k], self.parts[:k], self.layers[:k],
-            self.surfaces[:k], self.d[:k], k,
-        )
+        return Trajectory(k, self.n, self.n_layers, self.block[:k], k)
 
 
 @dataclass
@@ -148,6 +142,7 @@ class Simulation:
         self.model = plant.model
         self.model.opt.timestep = timestep
         self.model.opt.integrator = INTEGRATORS[integrator]
+        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         self.integrator = integrator
         self.data = mujoco.MjData(self.model)
         self.nominal = nominal if nominal is not None else plant
@@ -161,104 +156,129 @@ class Simulation:
         self.steps = int(round(duration / timestep))
         self.limits = dict(limits or {})
         self.seed = seed
-        self.rng = np.random.default_rng(seed)
+        self.draws = UniformStream(np.random.default_rng(seed))
         self.observers = list(observers or [])
         n = plant.n
         rows = (self.steps + self.control_every - 1) // self.control_every
-        self.trajectory = Trajectory.allocate(rows, n, len(controller.layer_names))
-        # tau = G d maps d to qfrc_applied; acceleration mode recomputes M(q) T^-1 d each step
-        self._accel_injection = disturbance.injection == "acceleration"
-        self._d = np.zeros(n)
-        self._qacc_d = plant.T_inv @ self._d  # T^-1 d, held between control steps
-        self._tau = np.zeros(self.model.nv)
-        self._x = np.zeros(2 * n)
+        self.trajectory = Trajectory(rows, n, len(controller.layer_names))
 
     # -- the run ----------------------------------------------------------------------------
     def run(self) -> RunResult:
         m, data, plant = self.model, self.data, self.plant
+        n = plant.n
         plant.write_state(data, self.x0)
         data.time = 0.0
         traj = self.trajectory
-        x, d = self._x, self._d
-        controller, dyn = self.controller, self.dynamics
-        disturbance_on = self.disturbance.active
-        limits = [(i, lim) for i, lim in self.limits.items()]
+        block = traj.block
+        controller, dyn, disturbance, draws = self.controller, self.dynamics, self.disturbance, self.draws
+        compute = controller.compute
+        parts, layers, surfaces = controller.parts, controller.layers, controller.surfaces
+        needs_fb = controller.needs_dynamics
+        shared = self.shared_dynamics
+        fb = dyn.bind(data) if shared else None
+        disturbed = disturbance.active
+        accel = disturbance.injection == "acceleration"
+        qpos, qvel, ctrl, qfrc_applied = data.qpos, data.qvel, data.ctrl, data.qfrc_applied
+        # sparse rows of T (state map) and of T^-1 or T^T (disturbance map), as (col, coef)
+        T_rows = [[(j, float(c)) for j, c in enumerate(row) if c != 0.0] for row in plant.T]
+        G = plant.T_inv if accel else plant.T.T
+        G_rows = [[(j, float(c)) for j, c in enumerate(row) if c != 0.0] for row in G]
+        g_vec = np.zeros(m.nv)  # T^-1 d (then M(q) T^-1 d every physics step) or T^T d
+        limits = sorted(self.limits.items())
+        x = [0.0] * (2 * n)
+        d = [0.0] * n
+        observers = self.observers
+        step1, step2, mulM = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_mulM
+        fwd_skip, rk, stage_vel = mujoco.mj_forwardSkip, mujoco.mj_RungeKutta, int(mujoco.mjtStage.mjSTAGE_VEL)
+        check_acc = mujoco.mj_checkAcc
         rk4 = self.integrator == "rk4"
-        every = self.control_every
+        every, h = self.control_every, self.timestep
         status, reason = "completed", None
         row = 0
-        for obs in self.observers:
-            obs.start(self)
         step = 0
+        pending: list[tuple] = []  # rows not yet in the block: one numpy write per chunk
+        chunk = 256
+        for obs in observers:
+            obs.start(self)
         try:
             for step in range(self.steps):
-                mujoco.mj_step1(m, data)
-                problem = self._bad_state(data)
-                if problem:
-                    status, reason = "diverged", problem
-                    break
+                step1(m, data)
                 if step % every == 0:
-                    t = step * self.timestep  # exact, unlike the accumulated data.time
-                    plant.read_state(data, x)
-                    problem = self._beyond_limits(x, limits)
-                    if problem:
-                        status, reason = "diverged", problem
+                    t = step * h  # exact, unlike the accumulated data.time
+                    q = qpos.tolist()
+                    v = qvel.tolist()
+                    size = 0.0
+                    for i, trow in enumerate(T_rows):
+                        p = w = 0.0
+                        for j, c in trow:
+                            p += c * q[j]
+                            w += c * v[j]
+                        x[2 * i] = p
+                        x[2 * i + 1] = w
+                        size += abs(p) + abs(w)
+                    if not size < HUGE:  # also catches NaN
+                        status, reason = "diverged", "the state is not finite or beyond 1e10"
                         break
-                    if controller.needs_dynamics:
-                        f, b = dyn.from_data(data) if self.shared_dynamics else dyn.at_state(x)
+                    for i, lim in limits:
+                        if not -lim <= x[i] <= lim:
+                            status, reason = "diverged", f"|x{i + 1}| = {abs(x[i]):.4g} exceeds the limit {lim:.4g}"
+                            break
+                    if status != "completed":
+                        break
+                    if needs_fb:
+                        f, b = fb() if shared else dyn.at_state(x)
                     else:
                         f = b = None
                     try:
-                        u = controller.compute(x, f, b)
+                        u = compute(x, f, b)
                     except ControlUndefined as exc:
                         status, reason = "failed", f"control law undefined: {exc}"
                         break
-                    if not math.isfinite(u):
+                    if not -MAX_FORCE < u < MAX_FORCE:
                         status, reason = "failed", f"the control law returned u = {u}"
                         break
-                    data.ctrl[0] = u
-                    if disturbance_on:
-                        self.disturbance.sample(t, self.rng, d)
-                        if self._accel_injection:
-                            np.dot(plant.T_inv, d, out=self._qacc_d)
-                        else:
-                            np.dot(plant.T.T, d, out=self._tau)
-                    traj.t[row] = t
-                    traj.x[row] = x
-                    traj.u[row] = u
-                    traj.parts[row] = controller.parts
-                    traj.layers[row] = controller.layers
-                    traj.surfaces[row] = controller.surfaces
-                    traj.d[row] = d
+                    ctrl[0] = u
+                    if disturbed:
+                        disturbance.sample(t, draws, d)
+                        for i, grow in enumerate(G_rows):
+                            acc = 0.0
+                            for j, c in grow:
+                                acc += c * d[j]
+                            g_vec[i] = acc
+                        if not accel:
+                            qfrc_applied[:] = g_vec
+                    pending.append((t, *x, u, *parts, *layers, *surfaces, *d))
                     row += 1
-                    traj.length = row
-                    for obs in self.observers:
-                        obs.control_step(self, row - 1)
-                if disturbance_on:
-                    if self._accel_injection:
-                        mujoco.mj_mulM(m, data, self._tau, self._qacc_d)
-                    data.qfrc_applied[:] = self._tau
+                    if observers or len(pending) >= chunk:
+                        block[row - len(pending) : row] = pending
+                        pending.clear()
+                        traj.length = row
+                        for obs in observers:
+                            obs.control_step(self, row - 1)
+                if disturbed and accel:
+                    mulM(m, data, qfrc_applied, g_vec)  # tau = M(q) T^-1 d at this step's q
                 if rk4:
-                    mujoco.mj_forwardSkip(m, data, mujoco.mjtStage.mjSTAGE_VEL, 0)
-                    mujoco.mj_checkAcc(m, data)
-                    mujoco.mj_RungeKutta(m, data, 4)
+                    fwd_skip(m, data, stage_vel, 0)
+                    check_acc(m, data)
+                    rk(m, data, 4)
                 else:
-                    mujoco.mj_step2(m, data)
+                    step2(m, data)
             else:
                 step = self.steps
-                problem = self._bad_state(data)
-                if problem:
-                    status, reason = "diverged", problem
         except KeyboardInterrupt:
             # Ctrl-C ends the run like any other stop: what ran so far is kept and recorded
-            status, reason = "interrupted", f"interrupted (SIGINT) at t = {step * self.timestep:.6g} s"
+            status, reason = "interrupted", f"interrupted (SIGINT) at t = {step * h:.6g} s"
         finally:
+            if pending:
+                block[row - len(pending) : row] = pending
             traj.length = row
-        final = plant.read_state(data, np.zeros(2 * plant.n))
-        if status == "completed" and not np.all(np.isfinite(final)):
-            status, reason = "diverged", "the final state is not finite"
-        result = RunResult(status, reason, float(data.time), final, traj.trimmed(), step)
-        for obs in self.observers:
+        final = plant.read_state(data, np.zeros(2 * n))
+        if status == "completed":
+            problem = self._bad_state(data)
+            if problem or not np.all(np.isfinite(final)):
+                status, reason = "diverged", problem or "the final state is not finite"
+        result = RunResult(status, reason, step * h, final, traj.trimmed(), step)
+        for obs in observers:
             obs.finish(self, result)
         return result
 
@@ -267,12 +287,4 @@ class Simulation:
         for warning, text in _BAD_STATE_WARNINGS:
             if data.warning[warning].number:
                 return text
-        return None
-
-    @staticmethod
-    def _beyond_limits(x: np.ndarray, limits: list[tuple[int, float]]) -> str | None:
-        for i, lim in limits:
-            v = x[i]
-            if not abs(v) <= lim:  # also catches NaN
-                return f"|x{i + 1}| = {abs(v):.4g} exceeds the limit {lim:.4g}"
         return None

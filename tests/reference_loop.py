@@ -22,7 +22,9 @@ def reference_run(plant: Plant, controller, disturbance, x0, steps, timestep, in
     model.opt.integrator = INTEGRATORS[integrator]
     data = mujoco.MjData(model)
     nominal = Dynamics(plant)
-    rng = np.random.default_rng(seed)
+    from hsmc_mj.disturbances import UniformStream
+
+    draws = UniformStream(np.random.default_rng(seed), block=1)  # one generator call per draw
     plant.write_state(data, np.asarray(x0, dtype=float))
     xs, us, ds = [], [], []
     d = np.zeros(plant.n)
@@ -31,9 +33,9 @@ def reference_run(plant: Plant, controller, disturbance, x0, steps, timestep, in
         if step % control_every == 0:
             x = np.concatenate([plant.T @ data.qpos, plant.T @ data.qvel])
             x = np.column_stack([x[: plant.n], x[plant.n :]]).reshape(-1)  # interleave (pos, rate)
-            f, b = (v.copy() for v in nominal.at_state(x))
+            f, b = (np.array(v) for v in nominal.at_state(x))
             u = controller.compute(x, f, b)
-            d = disturbance.sample(step * timestep, rng, np.zeros(plant.n)) if disturbance.active else np.zeros(plant.n)
+            d = np.array(disturbance.sample(step * timestep, draws, [0.0] * plant.n)) if disturbance.active else np.zeros(plant.n)
             xs.append(x)
             us.append(u)
             ds.append(d.copy())

@@ -27,9 +27,9 @@ class Constant_u:
 
     def __init__(self, u=0.0):
         self.u = u
-        self.parts = np.zeros(3)
-        self.layers = np.zeros(1)
-        self.surfaces = np.zeros(3)
+        self.parts = [0.0, 0.0, 0.0]
+        self.layers = [0.0]
+        self.surfaces = [0.0, 0.0, 0.0]
 
     def compute(self, x, f, b):
         return self.u
@@ -66,8 +66,10 @@ def test_force_injection_applies_the_conjugate_generalized_force():
 def test_eq39_bounds_and_samples():
     dist = PAPER_D()
     np.testing.assert_allclose(dist.bound, [0.5872, 0.5872, 0.5])
-    rng = np.random.default_rng(0)
-    samples = np.array([dist.sample(0.0, rng, np.zeros(3)).copy() for _ in range(2000)])
+    from hsmc_mj.disturbances import UniformStream
+
+    draws = UniformStream(np.random.default_rng(0))
+    samples = np.array([list(dist.sample(0.0, draws, [0.0] * 3)) for _ in range(2000)])
     assert np.all(np.abs(samples) <= dist.bound + 1e-15)
     np.testing.assert_allclose(samples[:, 0], samples[:, 1])  # one rho for d1 and d2
     np.testing.assert_allclose(samples[:, 2], samples[:, 0] - 0.0872)
@@ -144,9 +146,19 @@ def test_single_layer_from_the_large_state_diverges_with_time_and_reason():
 
 def test_a_huge_force_is_reported_as_divergence_not_a_crash():
     plant = Plant.from_file(MODEL)
+    limits = {0: np.pi / 2, 2: np.pi / 2, 4: 10.0}
+    res = Simulation(plant, Constant_u(1e4), Disturbance(3), X0, 1.0, 1e-3, limits=limits).run()
+    assert res.status == "diverged" and "exceeds the limit" in res.reason
+    assert res.end_time < 0.5
+    # without limits the blow-up is caught when the state leaves MuJoCo's range of 1e10
+    res = Simulation(Plant.from_file(MODEL), Constant_u(1e8), Disturbance(3), X0, 1.0, 1e-3).run()
+    assert res.status == "diverged" and "beyond 1e10" in res.reason and res.end_time < 1.0
+
+
+def test_a_force_beyond_what_mujoco_accepts_fails_the_run():
+    plant = Plant.from_file(MODEL)
     res = Simulation(plant, Constant_u(1e300), Disturbance(3), X0, 1.0, 1e-3).run()
-    assert res.status == "diverged"
-    assert "MuJoCo" in res.reason or "exceeds" in res.reason
+    assert res.status == "failed" and "u = 1e+300" in res.reason
 
 
 def test_a_non_finite_control_fails_the_run():

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Protocol
-
-import numpy as np
+from typing import Protocol, Sequence
 
 __all__ = ["Controller", "ControlUndefined", "PART_NAMES"]
 
@@ -19,15 +17,17 @@ class ControlUndefined(RuntimeError):
 class Controller(Protocol):
     """A state-feedback law u(x) for eq. (1).
 
-    ``compute`` returns u and fills the controller's preallocated arrays ``parts`` (the values of
-    PART_NAMES), ``layers`` (the layer surfaces S_i; one entry for a single-layer surface) and
-    ``surfaces`` (the subsystem surfaces s_i, in the paper's coordinate order).
+    ``compute(x, f, b)`` takes sequences of floats (x: the paper state, length 2n; f, b of the
+    nominal model, length n, or None when ``needs_dynamics`` is False), returns u and refills
+    the controller's own lists ``parts`` (the values of PART_NAMES), ``layers`` (the layer
+    surfaces S_i; one entry for a single-layer surface) and ``surfaces`` (the subsystem
+    surfaces s_i in the paper's coordinate order, NaN where a controller has none).
     """
 
     needs_dynamics: bool
     layer_names: tuple[str, ...]
-    parts: np.ndarray
-    layers: np.ndarray
-    surfaces: np.ndarray
+    parts: list[float]
+    layers: list[float]
+    surfaces: list[float]
 
-    def compute(self, x: np.ndarray, f: np.ndarray | None, b: np.ndarray | None) -> float: ...
+    def compute(self, x: Sequence[float], f: Sequence[float] | None, b: Sequence[float] | None) -> float: ...

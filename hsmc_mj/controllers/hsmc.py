@@ -91,12 +91,15 @@ class HierarchicalSMC:
         self.sw = make_switching(switching, phi)
         self.tol = float(singular_tol)
         self.layer_names = tuple(f"S{r + 1}" for r in range(n))
-        self.parts = np.zeros(3)
-        self.layers = np.zeros(n)
-        self.surfaces = np.zeros(n)
+        self.parts = [0.0, 0.0, 0.0]
+        self.layers = [0.0] * n
+        self.surfaces = [0.0] * n
+        self._terms = list(zip(self.order, self.c, self.w, [0.0] + self.lambdas))
 
-    def compute(self, x: np.ndarray, f: np.ndarray, b: np.ndarray) -> float:
-        """u of eq. (19) at state x (paper coordinates) given f(x), b(x) of the nominal model."""
+    def compute(self, x, f, b) -> float:
+        """u of eq. (19) at state x (paper coordinates) given f(x), b(x) of the nominal model.
+
+        Scalar arithmetic on sequences of floats (lists are fastest): this runs every step."""
         S = 0.0
         num = 0.0  # sum_r w_r b_r u_eq,r = -sum_r w_r (c_r x_2r + f_r)
         den = 0.0  # sum_r w_r b_r
@@ -104,12 +107,11 @@ class HierarchicalSMC:
         b_max = 0.0
         b_min = float("inf")
         layers, surfaces = self.layers, self.surfaces
-        for r in range(self.n):
-            i = self.order[r]
-            c_r, w_r, b_r = self.c[r], self.w[r], b[i]
+        for r, (i, c_r, w_r, lam) in enumerate(self._terms):
+            b_r = b[i]
             vel = x[2 * i + 1]
             s_r = c_r * x[2 * i] + vel
-            S = s_r if r == 0 else self.lambdas[r - 1] * S + s_r
+            S = lam * S + s_r  # lambda_0 = 0: S_1 = s_1
             surfaces[i] = s_r
             layers[r] = S
             num -= w_r * (c_r * vel + f[i])
@@ -122,7 +124,7 @@ class HierarchicalSMC:
         if b_min <= self.tol * b_max or abs(den) <= self.tol * den_abs:
             worst = "sum_r w_r b_r" if abs(den) <= self.tol * den_abs else "a b_i"
             raise ControlUndefined(
-                f"{worst} vanishes (b = {[float(v) for v in b]}, sum w_r b_r = {den:.3g}): "
+                f"{worst} vanishes (b = {[round(float(v), 12) for v in b]}, sum w_r b_r = {den:.3g}): "
                 "u_eq,i of eq. (6) or u_n of eq. (17) is undefined"
             )
         sw = self.sw(S)

@@ -95,17 +95,21 @@ class SingleLayerSMC:
         # the disturbances enter the rate equations: S_s' gets sum_i C_{2i} d_i
         self._comp = float(np.abs(self.C[1::2]) @ dbar) if compensator == "robust" else 0.0
         self.sw = make_switching(switching, phi)
-        self.parts = np.zeros(3)
-        self.layers = np.zeros(1)
-        self.surfaces = np.full(n, np.nan)
+        self.parts = [0.0, 0.0, 0.0]
+        self.layers = [0.0]
+        self.surfaces = [float("nan")] * n
+        self._rows = list(zip(self.C.tolist(), self.CA.tolist()))
 
-    def compute(self, x: np.ndarray, f=None, b=None) -> float:
+    def compute(self, x, f=None, b=None) -> float:
         """u at state x (paper coordinates); f and b are not used (the law is linear)."""
-        S = float(self.C @ x)
+        S = CAx = 0.0
+        for xi, (c, ca) in zip(x, self._rows):
+            S += c * xi
+            CAx += ca * xi
         self.layers[0] = S
         sw = self.sw(S)
         parts = self.parts
-        parts[0] = -float(self.CA @ x) / self.CB
+        parts[0] = -CAx / self.CB
         parts[1] = -(self.k * S + self.eta * sw) / self.CB
         parts[2] = -self._comp * sw / self.CB
         return parts[0] + parts[1] + parts[2]
