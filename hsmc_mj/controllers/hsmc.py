@@ -94,47 +94,52 @@ class HierarchicalSMC:
         self.parts = [0.0, 0.0, 0.0]
         self.layers = [0.0] * n
         self.surfaces = [0.0] * n
-        self._terms = list(zip(self.order, self.c, self.w, [0.0] + self.lambdas))
+        self._terms = [
+            (r, i, 2 * i, 2 * i + 1, c_r, w_r, lam)
+            for r, (i, c_r, w_r, lam) in enumerate(zip(self.order, self.c, self.w, [0.0] + self.lambdas))
+        ]
+        self._sign = switching == "sign"
+        # u_cn * den = comp_gain * sw(S_n) + comp_const for each mode of eq. (18)
+        self._comp_gain = -self._comp_robust if compensator == "robust" else 0.0
+        self._comp_const = self._comp_printed if compensator == "as_printed" else 0.0
 
     def compute(self, x, f, b) -> float:
         """u of eq. (19) at state x (paper coordinates) given f(x), b(x) of the nominal model.
 
         Scalar arithmetic on sequences of floats (lists are fastest): this runs every step."""
-        S = 0.0
-        num = 0.0  # sum_r w_r b_r u_eq,r = -sum_r w_r (c_r x_2r + f_r)
-        den = 0.0  # sum_r w_r b_r
-        den_abs = 0.0
-        b_max = 0.0
+        S = num = den = den_abs = b_max = 0.0  # num = sum_r w_r b_r u_eq,r = -sum_r w_r (c_r x_2r + f_r)
         b_min = float("inf")
         layers, surfaces = self.layers, self.surfaces
-        for r, (i, c_r, w_r, lam) in enumerate(self._terms):
+        for r, i, ip, iv, c_r, w_r, lam in self._terms:
             b_r = b[i]
-            vel = x[2 * i + 1]
-            s_r = c_r * x[2 * i] + vel
+            vel = x[iv]
+            s_r = c_r * x[ip] + vel
             S = lam * S + s_r  # lambda_0 = 0: S_1 = s_1
             surfaces[i] = s_r
             layers[r] = S
             num -= w_r * (c_r * vel + f[i])
             wb = w_r * b_r
             den += wb
-            den_abs += abs(wb)
-            ab = abs(b_r)
-            b_max = max(b_max, ab)
-            b_min = min(b_min, ab)
-        if b_min <= self.tol * b_max or abs(den) <= self.tol * den_abs:
-            worst = "sum_r w_r b_r" if abs(den) <= self.tol * den_abs else "a b_i"
+            den_abs += wb if wb > 0.0 else -wb
+            ab = b_r if b_r > 0.0 else -b_r
+            if ab > b_max:
+                b_max = ab
+            if ab < b_min:
+                b_min = ab
+        tol = self.tol
+        if b_min <= tol * b_max or (den if den > 0.0 else -den) <= tol * den_abs:
+            worst = "a b_i" if b_min <= tol * b_max else "sum_r w_r b_r"
             raise ControlUndefined(
                 f"{worst} vanishes (b = {[round(float(v), 12) for v in b]}, sum w_r b_r = {den:.3g}): "
                 "u_eq,i of eq. (6) or u_n of eq. (17) is undefined"
             )
-        sw = self.sw(S)
-        parts = self.parts
-        parts[0] = num / den
-        parts[1] = -(self.k * S + self.eta * sw) / den
-        if self.compensator == "robust":
-            parts[2] = -self._comp_robust * sw / den
-        elif self.compensator == "as_printed":
-            parts[2] = self._comp_printed / den
+        if self._sign:
+            sw = 1.0 if S > 0.0 else (-1.0 if S < 0.0 else 0.0)
         else:
-            parts[2] = 0.0
-        return parts[0] + parts[1] + parts[2]
+            sw = self.sw(S)
+        parts = self.parts
+        inv = 1.0 / den
+        p0 = parts[0] = num * inv
+        p1 = parts[1] = -(self.k * S + self.eta * sw) * inv
+        p2 = parts[2] = self._comp_gain * sw * inv + self._comp_const * inv
+        return p0 + p1 + p2
