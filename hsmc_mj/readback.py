@@ -194,7 +194,7 @@ def _load_mcap(path: Path) -> Recording:
 
     from .recorders.mcap_recorder import TOPICS
 
-    rows: dict[str, list[dict]] = {k: [] for k in ("state", "control", "surfaces", "disturbances")}
+    rows: list[dict] = []
     topic_key = {v: k for k, v in TOPICS.items()}
     tf_msgs = []
     events = []
@@ -203,8 +203,8 @@ def _load_mcap(path: Path) -> Recording:
         reader = make_reader(fh)
         for schema, channel, message in reader.iter_messages(log_time_order=True):
             key = topic_key.get(channel.topic)
-            if key in rows:
-                rows[key].append(json.loads(message.data))
+            if key == "signals":
+                rows.append(json.loads(message.data))
             elif key == "tf":
                 tf_msgs.append(FrameTransforms.FromString(message.data))
             elif key == "events":
@@ -218,22 +218,21 @@ def _load_mcap(path: Path) -> Recording:
     if meta is None:
         raise ValueError(f"{path}: no hsmc-mj.run metadata record")
 
-    def table(key: str, names: list[str]) -> np.ndarray:
-        return np.array([[r[nm] for nm in names] for r in rows[key]], dtype=float).reshape(len(rows[key]), len(names))
-
     n = len(meta["coordinate_names"])
-    state = rows["state"]
-    step = np.array([r["step"] for r in state], dtype=np.int64)
-    t = np.array([r["t"] for r in state], dtype=float)
-    control = table("control", ["u", *meta["part_names"]])
-    surf = table("surfaces", [*meta["layer_names"], *(f"s{i + 1}" for i in range(n))])
     nl = len(meta["layer_names"])
+    names = [*meta["state_names"], "u", *(f"u_{p}" for p in meta["part_names"]), *meta["layer_names"],
+             *(f"s{i + 1}" for i in range(n)), *(f"d{i + 1}" for i in range(n))]
+    # JSON null (a non-finite value) becomes NaN
+    table = np.array([[r[nm] for nm in names] for r in rows], dtype=float).reshape(len(rows), len(names))
+    step = np.array([r["step"] for r in rows], dtype=np.int64)
+    t = np.array([r["t"] for r in rows], dtype=float)
+    cols = np.cumsum([0, 2 * n, 1, len(meta["part_names"]), nl, n, n])
+    x, u, parts, layers, surfaces, d = (table[:, a:b] for a, b in zip(cols[:-1], cols[1:]))
     bodies = [tf.child_frame_id for tf in tf_msgs[0].transforms] if tf_msgs else []
     bpos = np.array([[[tf.translation.x, tf.translation.y, tf.translation.z] for tf in m.transforms] for m in tf_msgs]).reshape(len(tf_msgs), len(bodies), 3)
     bquat = np.array([[[tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z] for tf in m.transforms] for m in tf_msgs]).reshape(len(tf_msgs), len(bodies), 4)
-    return Recording(path, "mcap", meta, scenario_yaml or "", step, t, table("state", meta["state_names"]),
-                     control[:, 0], control[:, 1:], surf[:, :nl], surf[:, nl:],
-                     table("disturbances", [f"d{i + 1}" for i in range(n)]), bodies, bpos, bquat, sorted(events))
+    return Recording(path, "mcap", meta, scenario_yaml or "", step, t, x, u[:, 0], parts, layers, surfaces, d,
+                     bodies, bpos, bquat, sorted(events))
 
 
 def blueprint_views(path: str | Path) -> list[tuple[str, str, str]]:

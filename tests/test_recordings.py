@@ -11,6 +11,7 @@ Rerun's CLI sends usage analytics unless told not to; it turns them off whenever
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -172,10 +173,11 @@ def test_mcap_summary_counts_and_foxglove_schemas(fig3_run):
     schema = {t: summary.schemas[ch.schema_id] for t, ch in topics.items()}
     assert {t: schema[t].name for t in ("/tf", "/scene", "/events")} == {
         "/tf": "foxglove.FrameTransforms", "/scene": "foxglove.SceneUpdate", "/events": "foxglove.Log"}
-    for t in ("/state", "/control", "/surfaces", "/disturbances"):
-        assert (topics[t].message_encoding, schema[t].encoding) == ("json", "jsonschema")
+    assert (topics["/signals"].message_encoding, schema["/signals"].encoding) == ("json", "jsonschema")
+    props = json.loads(schema["/signals"].data)["properties"]
+    assert {"step", "t", "x1", "x6", "u", "u_compensator", "S1", "S3", "s1", "d3"} <= set(props)
     rows = report.result.trajectory.length
-    for t in ("/state", "/control", "/surfaces", "/disturbances", "/tf"):
+    for t in ("/signals", "/tf"):
         assert counted[topics[t].id] == rows
     assert counted[topics["/scene"].id] == 1
     assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {"zstd"}

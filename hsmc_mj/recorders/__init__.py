@@ -78,6 +78,7 @@ class RunRecorder:
     # -- Observer ------------------------------------------------------------------------------
     def start(self, sim) -> None:
         self.buffer.length = 0
+        self.buffer.attach(sim)
         self._t0 = time.perf_counter()
 
     def control_step(self, sim, row: int) -> None:
@@ -94,6 +95,7 @@ class RunRecorder:
         info.passed = all(e["passed"] for e in info.expectations)
         info.status, info.reason, info.end_time = result.status, result.reason, float(result.end_time)
         events = events_from_metrics(info, setup.tolerances)
+        self.buffer.freeze(result.trajectory)
         try:
             for sink in self.sinks:
                 self.paths.append(sink.write(sim, self.buffer, info, events))

@@ -1,9 +1,9 @@
 """Preallocated buffers of the logged rows: filled in the control loop, written at the end.
 
-A row is logged every ``log_every`` control steps. The values are copied from the run's own
-trajectory row (the data the metrics are computed from) and from MuJoCo's body poses at that
-row's state: ``mj_step1`` has just run, so ``data.xpos``/``data.xquat`` are the kinematics of
-exactly that state. Nothing is allocated per step.
+A row is logged every ``log_every`` control steps: the run's own trajectory row (the data the
+metrics are computed from) and MuJoCo's body poses at that row's state (``mj_step1`` has just
+run, so ``data.xpos``/``data.xquat`` are the kinematics of exactly that state). Nothing is
+allocated per step.
 """
 
 from __future__ import annotations
@@ -16,56 +16,55 @@ __all__ = ["SampleBuffer"]
 
 
 class SampleBuffer:
-    """Columns of the logged rows (``length`` of them are valid).
+    """The logged rows: every ``log_every``-th trajectory row and the body poses at it.
 
-    ``step`` is the control-step index (the trajectory row), ``t`` its time; ``x``, ``u``,
-    ``parts``, ``layers``, ``surfaces``, ``d`` as in :class:`hsmc_mj.simulation.Trajectory`;
-    ``xpos`` (rows, bodies, 3) and ``xquat`` (rows, bodies, 4; w, x, y, z) the poses of the
-    moving bodies ``bodies`` (MuJoCo body ids, the world body excluded) in the world frame.
+    The signals are not copied per step: the run's :class:`~hsmc_mj.simulation.Trajectory` is
+    already a preallocated table of them (the data the metrics are computed from), and
+    :meth:`freeze` takes its logged rows at the end. Per step only the poses are copied:
+    ``xpos`` (rows, bodies, 3) and ``xquat`` (rows, bodies, 4; w, x, y, z) of the moving bodies
+    (MuJoCo body ids 1.., the world body excluded), in the world frame.
     """
+
+    SIGNALS = ("t", "x", "u", "parts", "layers", "surfaces", "d")
 
     def __init__(self, sim, log_every: int = 1):
         if log_every < 1:
             raise ValueError("log_every must be >= 1")
         self.log_every = int(log_every)
         rows = sim.steps // sim.control_every // self.log_every + 1
-        traj = sim.trajectory
-        n = traj.x.shape[1] // 2
-        self.bodies = np.arange(1, sim.model.nbody)
         self.body_names = body_names(sim.model)[1:]
-        nb = self.bodies.size
-        self.step = np.zeros(rows, dtype=np.int64)
-        self.t = np.zeros(rows)
-        self.x = np.zeros((rows, 2 * n))
-        self.u = np.zeros(rows)
-        self.parts = np.zeros((rows, traj.parts.shape[1]))
-        self.layers = np.zeros((rows, traj.layers.shape[1]))
-        self.surfaces = np.zeros((rows, n))
-        self.d = np.zeros((rows, n))
+        nb = len(self.body_names)
         self.xpos = np.zeros((rows, nb, 3))
         self.xquat = np.zeros((rows, nb, 4))
         self.length = 0
+        self._signals: dict[str, np.ndarray] = {}
+        self.attach(sim)
+
+    def attach(self, sim) -> None:
+        """Keep views of MjData's pose arrays (they view MuJoCo's memory, which never moves),
+        so that a step copies without creating arrays; call again if ``sim.data`` is replaced."""
+        self._xpos = sim.data.xpos[1:]
+        self._xquat = sim.data.xquat[1:]
 
     def capture(self, sim, row: int) -> None:
-        """Copy trajectory row ``row`` and the current body poses, if ``row`` is logged."""
+        """Copy the current body poses if trajectory row ``row`` is logged."""
         if row % self.log_every:
             return
         k = self.length
-        if k >= self.t.size:  # cannot happen with the sizing above; never write out of bounds
+        if k >= self.xpos.shape[0]:  # cannot happen with the sizing above; never write out of bounds
             return
-        tr = sim.trajectory
-        self.step[k] = row
-        self.t[k] = tr.t[row]
-        self.x[k] = tr.x[row]
-        self.u[k] = tr.u[row]
-        self.parts[k] = tr.parts[row]
-        self.layers[k] = tr.layers[row]
-        self.surfaces[k] = tr.surfaces[row]
-        self.d[k] = tr.d[row]
-        self.xpos[k] = sim.data.xpos[1:]
-        self.xquat[k] = sim.data.xquat[1:]
+        self.xpos[k] = self._xpos
+        self.xquat[k] = self._xquat
         self.length = k + 1
 
+    def freeze(self, trajectory) -> None:
+        """Take the logged rows of the (trimmed) trajectory: rows 0, N, 2N, ... of it."""
+        k = self.length
+        self._signals = {name: getattr(trajectory, name)[:: self.log_every][:k] for name in self.SIGNALS}
+        self._signals["step"] = np.arange(0, k * self.log_every, self.log_every, dtype=np.int64)
+
     def column(self, name: str) -> np.ndarray:
-        """The valid rows of a column."""
-        return getattr(self, name)[: self.length]
+        """The valid rows of a column (signals only after :meth:`freeze`)."""
+        if name in ("xpos", "xquat"):
+            return getattr(self, name)[: self.length]
+        return self._signals[name]

@@ -1,8 +1,10 @@
 """The MCAP recording of a run, for Foxglove (and Rerun, which reads MCAP too).
 
-* JSON-schema channels ``/state``, ``/control``, ``/surfaces``, ``/disturbances``: one message
-  per logged step with every field named (Foxglove plots ``/state.x1`` etc.); non-finite values
-  are ``null``.
+* JSON-schema channel ``/signals``: one message per logged step with every signal as a named
+  field (Foxglove plots ``/signals.x1``, ``/signals.u``, ``/signals.S1``, ``/signals.d1``...):
+  the state x1..x2n, u and its parts u_equivalent, u_switching, u_compensator, the layer
+  surfaces, the subsystem surfaces s1..sn and the disturbances d1..dn; non-finite values are
+  ``null``. (One channel, not one per group: the Python writer costs ~20 us per message.)
 * ``/tf``: ``foxglove.FrameTransforms``, world -> each body, MuJoCo's poses at each logged step.
 * ``/scene``: one ``foxglove.SceneUpdate`` with every geom, frame-locked to its body.
 * ``/events``: ``foxglove.Log`` messages (settling times, how the run ended).
@@ -44,30 +46,21 @@ from .meta import RunInfo
 
 __all__ = ["McapSink", "TOPICS", "signal_fields"]
 
-TOPICS = {"state": "/state", "control": "/control", "surfaces": "/surfaces", "disturbances": "/disturbances",
-          "tf": "/tf", "scene": "/scene", "events": "/events"}
+TOPICS = {"signals": "/signals", "tf": "/tf", "scene": "/scene", "events": "/events"}
 WORLD_FRAME = "world"
 _NONFINITE = re.compile(rb"(?<=: )-?(?:nan|inf)")
 
 
-def signal_fields(info: RunInfo) -> dict[str, list[str]]:
-    """The field names of each JSON channel (after ``step`` and ``t``)."""
+def signal_fields(info: RunInfo) -> list[str]:
+    """The field names of ``/signals`` (after ``step`` and ``t``), in column order."""
     n = len(info.coordinate_names)
-    return {
-        "state": list(info.state_names),
-        "control": ["u", *info.part_names],
-        "surfaces": [*info.layer_names, *(f"s{i + 1}" for i in range(n))],
-        "disturbances": [f"d{i + 1}" for i in range(n)],
-    }
+    return [*info.state_names, "u", *(f"u_{p}" for p in info.part_names), *info.layer_names,
+            *(f"s{i + 1}" for i in range(n)), *(f"d{i + 1}" for i in range(n))]
 
 
-def _signal_columns(buf: SampleBuffer) -> dict[str, np.ndarray]:
-    return {
-        "state": buf.column("x"),
-        "control": np.column_stack([buf.column("u"), buf.column("parts")]),
-        "surfaces": np.column_stack([buf.column("layers"), buf.column("surfaces")]),
-        "disturbances": buf.column("d"),
-    }
+def _signal_columns(buf: SampleBuffer) -> np.ndarray:
+    return np.column_stack([buf.column("x"), buf.column("u"), buf.column("parts"), buf.column("layers"),
+                            buf.column("surfaces"), buf.column("d")])
 
 
 def _json_lines(step: np.ndarray, t: np.ndarray, names: list[str], values: np.ndarray) -> list[bytes]:
@@ -167,12 +160,11 @@ class McapSink:
         scene_ch = w.register_channel(TOPICS["scene"], "protobuf", register_schema(w, SceneUpdate))
         w.add_message(scene_ch, log_time=0, publish_time=0, data=scene_update(sim.model).SerializeToString())
         fields = signal_fields(info)
-        for key, values in _signal_columns(buf).items():
-            schema = w.register_schema(f"hsmc_mj.{key}", "jsonschema", _json_schema(f"hsmc-mj {key}", fields[key]))
-            ch = w.register_channel(TOPICS[key], "json", schema)
-            if k:
-                for i, line in enumerate(_json_lines(step, t, fields[key], values)):
-                    w.add_message(ch, log_time=ns[i], publish_time=ns[i], sequence=steps[i], data=line)
+        schema = w.register_schema("hsmc_mj.Signals", "jsonschema", _json_schema("hsmc-mj signals", fields))
+        ch = w.register_channel(TOPICS["signals"], "json", schema)
+        if k:
+            for i, line in enumerate(_json_lines(step, t, fields, _signal_columns(buf))):
+                w.add_message(ch, log_time=ns[i], publish_time=ns[i], sequence=steps[i], data=line)
         self._transforms(w, buf, ns, steps)
         log_ch = w.register_channel(TOPICS["events"], "protobuf", register_schema(w, Log))
         level = {"INFO": Log.INFO, "WARN": Log.WARNING, "ERROR": Log.ERROR}
