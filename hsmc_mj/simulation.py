@@ -190,7 +190,6 @@ class Simulation:
         observers = self.observers
         step1, step2, mulM = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_mulM
         fwd_skip, rk, stage_vel = mujoco.mj_forwardSkip, mujoco.mj_RungeKutta, int(mujoco.mjtStage.mjSTAGE_VEL)
-        check_acc = mujoco.mj_checkAcc
         rk4 = self.integrator == "rk4"
         every, h = self.control_every, self.timestep
         status, reason = "completed", None
@@ -257,9 +256,8 @@ class Simulation:
                             obs.control_step(self, row - 1)
                 if disturbed and accel:
                     mulM(m, data, qfrc_applied, g_vec)  # tau = M(q) T^-1 d at this step's q
-                if rk4:
+                if rk4:  # mj_step's RK4 is mj_forward (= mj_step1 + this skip) then mj_RungeKutta
                     fwd_skip(m, data, stage_vel, 0)
-                    check_acc(m, data)
                     rk(m, data, 4)
                 else:
                     step2(m, data)
