@@ -182,6 +182,11 @@ def test_mcap_summary_counts_and_foxglove_schemas(fig3_run):
     assert counted[topics["/scene"].id] == 1
     assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {"zstd"}
     assert len(summary.chunk_indexes) > 1  # chunked, not one blob
+    # Rerun, which replays MCAP too, finds no structural or timeline issue
+    check = subprocess.run([sys.executable, "-m", "rerun_cli", "mcap", "check", str(path)], env=ENV,
+                           capture_output=True, text=True, timeout=120)
+    assert check.returncode == 0, check.stdout + check.stderr
+    assert all(f"ok " in ln for ln in check.stdout.splitlines() if ln.rstrip().endswith(tuple(topics)))
     # the scene holds one primitive per drawable geom (a capsule is a cylinder and two spheres)
     from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
