@@ -186,7 +186,9 @@ def test_mcap_summary_counts_and_foxglove_schemas(fig3_run):
     check = subprocess.run([sys.executable, "-m", "rerun_cli", "mcap", "check", str(path)], env=ENV,
                            capture_output=True, text=True, timeout=120)
     assert check.returncode == 0, check.stdout + check.stderr
-    assert all(f"ok " in ln for ln in check.stdout.splitlines() if ln.rstrip().endswith(tuple(topics)))
+    for topic in topics:
+        (line,) = [ln for ln in check.stdout.splitlines() if f" {topic} " in ln]
+        assert line.startswith("ok"), line
     # the scene holds one primitive per drawable geom (a capsule is a cylinder and two spheres)
     from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
