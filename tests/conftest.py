@@ -28,7 +28,8 @@ def hsmc_mj_command() -> list[str]:
 
 
 def run_cli(*args: str, cwd: Path = ROOT, timeout: float = 300) -> subprocess.CompletedProcess:
-    env = dict(os.environ, COLUMNS="200", NO_COLOR="1", RERUN_ANALYTICS="0")
+    # Rerun sends no usage analytics when CI is set (rerun-sdk 0.41 reads no other switch)
+    env = dict(os.environ, COLUMNS="200", NO_COLOR="1", CI="1")
     return subprocess.run(
         [*hsmc_mj_command(), *map(str, args)], cwd=cwd, env=env, capture_output=True, text=True,
         timeout=timeout,

@@ -35,7 +35,7 @@ def test_check_fails_when_an_expectation_fails(tmp_path, cli):
 
 def test_run_writes_json_and_trajectory(tmp_path, cli):
     out, traj = tmp_path / "r.json", tmp_path / "t.csv"
-    proc = cli("run", SCENARIOS / "paper_fig3.yaml", "--set", "timing.duration=2", "--json", out, "--trajectory", traj)
+    proc = cli("run", SCENARIOS / "paper_fig3.yaml", "--set", "timing.duration=2", "--json", out, "--trajectory", traj, "--out", tmp_path)
     report = json.loads(out.read_text())
     for key in ("scenario", "diverged", "final_state", "max_abs_u", "metrics", "expectations", "passed"):
         assert key in report
@@ -55,14 +55,14 @@ def test_run_writes_json_and_trajectory(tmp_path, cli):
 
 
 def test_run_exit_code_follows_the_expectations(cli):
-    ok = cli("run", SCENARIOS / "paper_fig6_hsmc.yaml", "--set", "timing.duration=1", "--set", "expect={status: completed}")
+    ok = cli("run", SCENARIOS / "paper_fig6_hsmc.yaml", "--record", "none", "--set", "timing.duration=1", "--set", "expect={status: completed}")
     assert ok.returncode == 0, ok.stdout
-    bad = cli("run", SCENARIOS / "paper_fig6_hsmc.yaml", "--set", "timing.duration=1", "--set", "expect={max_abs_u: {gt: 1000}}")
+    bad = cli("run", SCENARIOS / "paper_fig6_hsmc.yaml", "--record", "none", "--set", "timing.duration=1", "--set", "expect={max_abs_u: {gt: 1000}}")
     assert bad.returncode == 1 and "FAIL" in bad.stdout
 
 
 def test_an_unexpected_divergence_fails_the_run(cli):
-    proc = cli("run", SCENARIOS / "paper_single_layer_large.yaml", "--set", "expect={max_abs_u: {gt: 0}}")
+    proc = cli("run", SCENARIOS / "paper_single_layer_large.yaml", "--record", "none", "--set", "expect={max_abs_u: {gt: 0}}")
     assert proc.returncode == 1
     assert "diverged" in proc.stdout and "status == completed (implicit)" in proc.stdout
 
