@@ -4,15 +4,24 @@ One control step (every ``control_every`` physics steps; zero-order hold in betw
 
 1. MuJoCo computes the position and velocity stages at the current state (``mj_step1``).
 2. The controller measures x in the paper's coordinates and evaluates f, b of its nominal model.
-   When the nominal model *is* the plant's model, f and b are read from the plant's own stage
-   results (M, its factorization, bias and passive forces), so the nominal model costs nothing
-   extra; otherwise the nominal model is evaluated on its own MjData at the measured state.
-3. u and d are computed; u goes to ``ctrl``, d to ``qfrc_applied``; the row is recorded.
+   When the nominal model *is* the plant's model and the measurement is exact, f and b are read
+   from the plant's own stage results (M, its factorization, bias and passive forces), so the
+   nominal model costs nothing extra; otherwise the nominal model is evaluated on its own MjData
+   at the measured state. With a :class:`~hsmc_mj.sensors.Sensor` the controller sees the
+   measured y (quantized, noisy) instead of x, and its nominal model is evaluated at y.
+3. u_cmd and d are computed; the actuator chain (:mod:`hsmc_mj.actuators`) maps u_cmd to the
+   applied u, which goes to ``ctrl``; d goes to ``qfrc_applied``; the row is recorded.
 4. The integrator finishes the step: ``mj_step2`` for Euler and the implicit integrators, or
    the remaining stages plus ``mj_RungeKutta`` for RK4 (the operations ``mj_step`` does).
 
+Timed events (:mod:`hsmc_mj.events`: pushes through ``xfrc_applied``, parameter changes) run
+before the physics step they are scheduled at.
+
 The hot path is scalar Python on lists plus MuJoCo calls into preallocated buffers: no numpy
 temporaries per step (this loop runs millions of steps in a sweep; see bench/closed_loop.py).
+Every realism stage that is off costs nothing: the code path is chosen before the loop, and
+what remains is one ``is None`` test per control step and one integer comparison per physics
+step for the next event.
 
 A run ends ``completed``, ``diverged`` (a non-finite state, or a state beyond the scenario's
 limits), ``failed`` (the control law is undefined at the state, or its force is not finite) or
@@ -22,6 +31,7 @@ MuJoCo's automatic reset of a bad state is disabled so that a blow-up stays visi
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -29,10 +39,14 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
+from .actuators import ActuatorChain
 from .controllers.base import Controller, ControlUndefined
 from .disturbances import Disturbance, UniformStream
 from .dynamics import Dynamics
+from .events import Event, ParameterChange, schedule
+from .perturbation import copy_parameters
 from .plant import Plant
+from .sensors import Sensor
 
 __all__ = ["Simulation", "Trajectory", "RunResult", "Observer", "INTEGRATORS", "DEFAULT_LIMITS", "MAX_FORCE"]
 
@@ -64,23 +78,34 @@ class Trajectory:
     block whose named columns are views: ``t`` (s), ``x`` (2n, paper coordinates), ``u``,
     ``parts`` (equivalent, switching, compensator), ``layers`` (S_1..S_n, or S_s),
     ``surfaces`` (s_1..s_n, paper order), ``d`` (the disturbance held over the step).
+    ``u`` is the force applied to the plant. Optional ``extras``: ``u_cmd`` (the controller's
+    force before the actuator chain) and ``y`` (the measured state the controller saw); when
+    a run has no actuator chain or no sensor these names are views of ``u`` and ``x``.
     ``length`` rows are valid."""
 
-    def __init__(self, rows: int, n: int, n_layers: int, block: np.ndarray | None = None, length: int = 0):
+    def __init__(self, rows: int, n: int, n_layers: int, block: np.ndarray | None = None, length: int = 0,
+                 extras: tuple[str, ...] = ()):
         widths = {"t": 1, "x": 2 * n, "u": 1, "parts": 3, "layers": n_layers, "surfaces": n, "d": n}
+        optional = {"u_cmd": 1, "y": 2 * n}
+        for name in extras:
+            widths[name] = optional[name]
         self.width = sum(widths.values())
         self.block = np.zeros((rows, self.width)) if block is None else block
-        self.n, self.n_layers, self.length = n, n_layers, length
+        self.n, self.n_layers, self.length, self.extras = n, n_layers, length, tuple(extras)
         start = 0
         for name, w in widths.items():
-            view = self.block[:, start] if name in ("t", "u") else self.block[:, start : start + w]
+            view = self.block[:, start] if name in ("t", "u", "u_cmd") else self.block[:, start : start + w]
             setattr(self, name, view)
             start += w
+        if "u_cmd" not in extras:
+            self.u_cmd = self.u
+        if "y" not in extras:
+            self.y = self.x
 
     def trimmed(self) -> "Trajectory":
         """The valid rows (views, no copy)."""
         k = self.length
-        return Trajectory(k, self.n, self.n_layers, self.block[:k], k)
+        return Trajectory(k, self.n, self.n_layers, self.block[:k], k, self.extras)
 
 
 @dataclass
@@ -121,6 +146,9 @@ class Simulation:
         nominal: the plant the controller believes in (default: ``plant`` itself).
         limits: per paper state index, the |x| beyond which the run has diverged.
         seed: seeds the generator of the random disturbance profiles.
+        actuator: the chain from the commanded to the applied force (None or empty: u = u_cmd).
+        sensor: what the controller measures (None: the exact state).
+        events: timed pushes and parameter changes.
     """
 
     def __init__(
@@ -137,6 +165,9 @@ class Simulation:
         limits: dict[int, float] | None = None,
         seed: int = 0,
         observers: list[Observer] | None = None,
+        actuator: ActuatorChain | None = None,
+        sensor: Sensor | None = None,
+        events: list[Event] | None = None,
     ):
         self.plant = plant
         self.model = plant.model
@@ -158,23 +189,46 @@ class Simulation:
         self.seed = seed
         self.draws = UniformStream(np.random.default_rng(seed))
         self.observers = list(observers or [])
+        self.actuator = actuator if actuator else None
+        self.sensor = sensor
+        self.events = list(events or [])
+        changes = any(isinstance(ev, ParameterChange) for ev in self.events)
+        if changes and self.shared_dynamics:
+            raise ValueError("a parameter change needs a nominal model apart from the stepped plant")
+        # a parameter change rewrites the stepped model: keep its start so that every run starts alike
+        self._pristine = copy.copy(self.model) if changes else None
         n = plant.n
         rows = (self.steps + self.control_every - 1) // self.control_every
-        self.trajectory = Trajectory(rows, n, len(controller.layer_names))
+        extras = (("u_cmd",) if self.actuator else ()) + (("y",) if sensor is not None else ())
+        self.trajectory = Trajectory(rows, n, len(controller.layer_names), extras=extras)
 
     # -- the run ----------------------------------------------------------------------------
     def run(self) -> RunResult:
         m, data, plant = self.model, self.data, self.plant
         n = plant.n
+        if self._pristine is not None:
+            copy_parameters(m, self._pristine)
         plant.write_state(data, self.x0)
         data.time = 0.0
+        data.xfrc_applied[:] = 0.0
+        chain, sensor = self.actuator, self.sensor
+        if chain is not None:
+            chain.reset()
+        if sensor is not None:
+            sensor.reset()
+        actuate = chain.apply if chain is not None else None
+        measure = sensor.measure if sensor is not None else None
+        extended = actuate is not None or measure is not None
+        plan = schedule(self.events, m, data, self.timestep)
+        plan.append((-1, None))  # sentinel: step never equals -1
+        next_event, event_i = plan[0][0], 0
         traj = self.trajectory
         block = traj.block
         controller, dyn, disturbance, draws = self.controller, self.dynamics, self.disturbance, self.draws
         compute = controller.compute
         parts, layers, surfaces = controller.parts, controller.layers, controller.surfaces
         needs_fb = controller.needs_dynamics
-        shared = self.shared_dynamics
+        shared = self.shared_dynamics and measure is None  # f, b at the true state from the plant's data
         fb = dyn.bind(data) if shared else None
         disturbed = disturbance.active
         accel = disturbance.injection == "acceleration"
@@ -201,6 +255,11 @@ class Simulation:
             obs.start(self)
         try:
             for step in range(self.steps):
+                if step == next_event:
+                    while plan[event_i][0] == step:
+                        plan[event_i][1]()
+                        event_i += 1
+                    next_event = plan[event_i][0]
                 step1(m, data)
                 if step % every == 0:
                     t = step * h  # exact, unlike the accumulated data.time
@@ -224,19 +283,21 @@ class Simulation:
                             break
                     if status != "completed":
                         break
+                    y = x if measure is None else measure(q, v)
                     if needs_fb:
-                        f, b = fb() if shared else dyn.at_state(x)
+                        f, b = fb() if shared else dyn.at_state(y)
                     else:
                         f = b = None
                     try:
-                        u = compute(x, f, b)
+                        u = compute(y, f, b)
                     except ControlUndefined as exc:
                         status, reason = "failed", f"control law undefined: {exc}"
                         break
                     if not -MAX_FORCE < u < MAX_FORCE:
                         status, reason = "failed", f"the control law returned u = {u}"
                         break
-                    ctrl[0] = u
+                    ua = u if actuate is None else actuate(u)
+                    ctrl[0] = ua
                     if disturbed:
                         disturbance.sample(t, draws, d)
                         for i, grow in enumerate(G_rows):
@@ -246,7 +307,11 @@ class Simulation:
                             g_vec[i] = acc
                         if not accel:
                             qfrc_applied[:] = g_vec
-                    pending.append((t, *x, u, *parts, *layers, *surfaces, *d))
+                    if extended:
+                        extra = ((u,) if actuate is not None else ()) + (tuple(y) if measure is not None else ())
+                        pending.append((t, *x, ua, *parts, *layers, *surfaces, *d, *extra))
+                    else:
+                        pending.append((t, *x, u, *parts, *layers, *surfaces, *d))
                     row += 1
                     if observers or len(pending) >= chunk:
                         block[row - len(pending) : row] = pending

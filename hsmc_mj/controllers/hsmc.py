@@ -143,3 +143,23 @@ class HierarchicalSMC:
         p1 = parts[1] = -(self.k * S + self.eta * sw) * inv
         p2 = parts[2] = self._comp_gain * sw * inv + self._comp_const * inv
         return p0 + p1 + p2
+
+
+def gains_from_surface(C: np.ndarray | list[float], order: list[int]) -> tuple[list[float], list[float]]:
+    """HSMC gains whose last layer S_n is a linear surface C x (up to the factor C_{2n}).
+
+    S_n = sum_r w_r (c_r x_{2r-1} + x_{2r}) (eq. 9) equals C x / C_{last} when, for subsystem r at
+    paper coordinate i_r, c_r = C_{2 i_r - 1} / C_{2 i_r} and w_r = C_{2 i_r} / C_{2 i_n}; with
+    w_r = prod_{j >= r} lambda_j this gives lambda_{n-1} = w_{n-1}, lambda_r = w_r / w_{r+1}.
+    The paper's eq. (40) C gives its c = (184.26, 15.96, 0.72) this way (its lambdas were
+    chosen otherwise). On the linear model the HSMC is then the single-layer SMC on C, so the
+    sliding motion has C's poles; on the nonlinear model u_eq uses MuJoCo's f, b.
+    """
+    C = np.asarray(C, dtype=float).reshape(-1)
+    pos, vel = C[0::2], C[1::2]
+    if np.any(vel[order] == 0.0):
+        raise ValueError("a rate coefficient C_{2i} is zero: the surface is not of the form of eq. (3)")
+    c = [float(pos[i] / vel[i]) for i in order]
+    w = [float(vel[i] / vel[order[-1]]) for i in order]
+    lambdas = [w[r] / w[r + 1] for r in range(len(order) - 1)]
+    return c, lambdas

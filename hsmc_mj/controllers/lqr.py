@@ -1,0 +1,69 @@
+"""Linear-quadratic regulator on MuJoCo's linearization at the origin: a baseline for the SMCs.
+
+For x' = A x + B u (paper coordinates, :func:`hsmc_mj.dynamics.linearize`) and the cost
+J = int (x^T Q x + R u^2) dt, the optimal state feedback is
+
+    u = -K x,    K = R^-1 B^T P,    A^T P + P A - P B R^-1 B^T P + Q = 0   (the CARE),
+
+with P the stabilizing solution of the continuous algebraic Riccati equation, solved by
+``scipy.linalg.solve_continuous_are``. The controller logs the Lyapunov value V = x^T P x as its
+one "layer" (it has no sliding surfaces; ``surfaces`` are NaN).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["LQR", "lqr_gain"]
+
+
+def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: float) -> tuple[np.ndarray, np.ndarray]:
+    """(K, P) of the continuous-time LQR: K = R^-1 B^T P, P the stabilizing CARE solution.
+
+    Raises ValueError when no stabilizing solution exists (e.g. (A, B) not stabilizable).
+    """
+    from scipy.linalg import solve_continuous_are
+
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float).reshape(-1, 1)
+    Q = np.asarray(Q, dtype=float)
+    R_mat = np.array([[float(R)]])
+    try:
+        P = solve_continuous_are(A, B, Q, R_mat)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ValueError(f"the Riccati equation has no stabilizing solution: {exc}") from None
+    K = (B.T @ P / float(R)).reshape(-1)
+    if not np.all(np.isfinite(K)) or np.max(np.linalg.eigvals(A - B @ K[None, :]).real) >= 0:
+        raise ValueError("the LQR gain does not stabilize the linearization (is (A, B) stabilizable?)")
+    return K, P
+
+
+class LQR:
+    """u = -K x on the paper's state; K from :func:`lqr_gain` (or given)."""
+
+    needs_dynamics = False
+    layer_names = ("V",)
+
+    def __init__(self, K: np.ndarray, P: np.ndarray | None = None):
+        self.K = np.asarray(K, dtype=float).reshape(-1)
+        m = self.K.size
+        self.P = np.zeros((m, m)) if P is None else np.asarray(P, dtype=float)
+        self._negK = (-self.K).tolist()
+        self._P = self.P.tolist()
+        self.parts = [0.0, 0.0, 0.0]
+        self.layers = [0.0]
+        self.surfaces = [float("nan")] * (m // 2)
+
+    def compute(self, x, f=None, b=None) -> float:
+        """u = -K x; also V = x^T P x into ``layers`` (f, b unused: the law is linear)."""
+        u = 0.0
+        V = 0.0
+        for xi, k, row in zip(x, self._negK, self._P):
+            u += k * xi
+            acc = 0.0
+            for xj, p in zip(x, row):
+                acc += p * xj
+            V += xi * acc
+        self.layers[0] = V
+        self.parts[0] = u
+        return u

@@ -1,0 +1,138 @@
+"""Plant-model mismatch: the plant MuJoCo steps, built from the same MJCF file with PyMJCF.
+
+The controller keeps the nominal (unperturbed) model; only the stepped plant changes. Every
+change is made on dm_control's ``mjcf`` element tree, never on the XML text:
+
+* ``mass: {body: s}``        m <- s m and the inertia tensor I <- s I (same shape, same density map)
+* ``length: {body: s}``      the body's extent scales by s: its ``<inertial>`` pos, its geoms'
+                             pos/fromto, its sites and its child bodies' positions move together,
+                             and I <- s^2 I (mass kept; a thin rod's m l^2 / 12 scales with l^2)
+* ``damping: {joint: c}``    joint viscous damping (N m s / rad, N s / m)
+* ``frictionloss: {joint: F}`` joint dry friction (MuJoCo's friction-loss constraint)
+* ``rail_friction: F``       dry friction on every slide joint (the cart's rail)
+* ``rail_damping: c``        viscous damping on every slide joint
+* ``gravity: g``             |gravity| <- g, direction kept
+
+:func:`copy_parameters` writes one compiled model's parameters into another of the same
+structure: a parameter change at time t in a running simulation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from dm_control import mjcf
+
+__all__ = ["Perturbation", "perturbed_model", "copy_parameters", "PerturbationError"]
+
+
+class PerturbationError(ValueError):
+    """(key, message): a perturbation that names something the model does not have."""
+
+
+@dataclass
+class Perturbation:
+    mass: dict[str, float] = field(default_factory=dict)
+    length: dict[str, float] = field(default_factory=dict)
+    damping: dict[str, float] = field(default_factory=dict)
+    frictionloss: dict[str, float] = field(default_factory=dict)
+    rail_friction: float | None = None
+    rail_damping: float | None = None
+    gravity: float | None = None
+
+    @property
+    def empty(self) -> bool:
+        return not (self.mass or self.length or self.damping or self.frictionloss) and all(
+            v is None for v in (self.rail_friction, self.rail_damping, self.gravity)
+        )
+
+
+def _find(root: mjcf.RootElement, kind: str, name: str, key: str):
+    element = root.find(kind, name)
+    if element is None:
+        known = [e.name for e in root.find_all(kind) if e.name]
+        raise PerturbationError(key, f"the model has no {kind} {name!r}; its {kind}s: {', '.join(known)}")
+    return element
+
+
+def _inertial(body, key: str):
+    if body.inertial is None:
+        raise PerturbationError(
+            key, f"body {body.name!r} has no <inertial>: give its mass properties explicitly to perturb them"
+        )
+    return body.inertial
+
+
+def _scale_inertia(inertial, factor: float) -> None:
+    if inertial.diaginertia is not None:
+        inertial.diaginertia = np.asarray(inertial.diaginertia, dtype=float) * factor
+    if inertial.fullinertia is not None:
+        inertial.fullinertia = np.asarray(inertial.fullinertia, dtype=float) * factor
+
+
+def _scaled(value, s: float):
+    return None if value is None else np.asarray(value, dtype=float) * s
+
+
+def apply(root: mjcf.RootElement, p: Perturbation, prefix: str = "plant.perturb") -> mjcf.RootElement:
+    """Apply ``p`` to the element tree in place (and return it)."""
+    for name, s in p.mass.items():
+        inertial = _inertial(_find(root, "body", name, f"{prefix}.mass.{name}"), f"{prefix}.mass.{name}")
+        inertial.mass = float(inertial.mass) * s
+        _scale_inertia(inertial, s)
+    for name, s in p.length.items():
+        key = f"{prefix}.length.{name}"
+        body = _find(root, "body", name, key)
+        inertial = _inertial(body, key)
+        inertial.pos = _scaled(inertial.pos, s)
+        _scale_inertia(inertial, s * s)
+        for geom in body.geom:
+            geom.pos = _scaled(geom.pos, s)
+            geom.fromto = _scaled(geom.fromto, s)
+        for site in body.site:
+            site.pos = _scaled(site.pos, s)
+        for child in body.body:
+            child.pos = _scaled(child.pos, s) if child.pos is not None else None
+    for name, c in p.damping.items():
+        _find(root, "joint", name, f"{prefix}.damping.{name}").damping = c
+    for name, f in p.frictionloss.items():
+        _find(root, "joint", name, f"{prefix}.frictionloss.{name}").frictionloss = f
+    slides = [j for j in root.find_all("joint") if j.type == "slide"]
+    for value, attr, key in ((p.rail_friction, "frictionloss", "rail_friction"), (p.rail_damping, "damping", "rail_damping")):
+        if value is not None:
+            if not slides:
+                raise PerturbationError(f"{prefix}.{key}", "the model has no slide joint (no rail)")
+            for j in slides:
+                setattr(j, attr, value)
+    if p.gravity is not None:
+        g = np.asarray(root.option.gravity if root.option.gravity is not None else [0, 0, -9.81], dtype=float)
+        norm = float(np.linalg.norm(g))
+        root.option.gravity = g / norm * p.gravity if norm > 0 else np.array([0.0, 0.0, -p.gravity])
+    return root
+
+
+def perturbed_model(path: Path | str, p: Perturbation, prefix: str = "plant.perturb") -> mujoco.MjModel:
+    """Compile the model at ``path`` with ``p`` applied (PyMJCF, from the same file)."""
+    root = apply(mjcf.from_path(str(path)), p, prefix)
+    return mujoco.MjModel.from_xml_string(root.to_xml_string(), assets=root.get_assets())
+
+
+# The compiled parameters a perturbation can change, plus what MuJoCo derives from them at
+# compile time (subtree masses, invweights, the reference inertia), so that a swap mid-run is
+# the same as having compiled the other model.
+_PREFIXES = ("body_", "geom_", "site_", "dof_", "jnt_")
+
+
+def copy_parameters(dst: mujoco.MjModel, src: mujoco.MjModel) -> None:
+    """Write ``src``'s body/geom/site/dof/joint parameters and gravity into ``dst`` (same structure)."""
+    if (dst.nbody, dst.njnt, dst.ngeom, dst.nv) != (src.nbody, src.njnt, src.ngeom, src.nv):
+        raise ValueError("the two models differ in structure")
+    for name in dir(src):
+        if name.startswith(_PREFIXES):
+            value = getattr(src, name)
+            if isinstance(value, np.ndarray) and value.flags.writeable:
+                getattr(dst, name)[...] = value
+    dst.opt.gravity[:] = src.opt.gravity

@@ -1,0 +1,92 @@
+"""Sensor realism: what the controller measures instead of the true state, at the control rate.
+
+Per control step, from the true joint positions q and velocities v (MuJoCo's qpos, qvel):
+
+1. quantization of the joint encoders:  q_j <- r_j round(q_j / r_j), with r_j = 2 pi / counts for
+   a hinge (``encoder_counts`` per revolution) and ``position_resolution`` (m) for a slide;
+2. the map to the paper's coordinates:  y_{2i-1} = (T q)_i,  y_{2i} = (T v)_i;
+3. additive Gaussian noise:  y_k <- y_k + sigma_k z_k,  z_k ~ N(0, 1) independent, drawn from
+   the sensor's own generator (seeded from the scenario seed, a stream apart from the
+   disturbance's: same seed -> the same noise, and turning noise on does not change d).
+
+The controller (and its nominal f, b) sees y; the trajectory keeps the true x and logs y.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["Sensor", "GaussianStream", "SENSOR_STREAM"]
+
+#: Second word of the sensor generator's seed, [seed, SENSOR_STREAM]: a stream apart from the
+#: disturbance's np.random.default_rng(seed).
+SENSOR_STREAM = 0x5E750
+
+
+class GaussianStream:
+    """N(0, 1) draws taken in blocks (the generator's own sequence whatever the block size)."""
+
+    def __init__(self, rng: np.random.Generator, block: int = 4096):
+        self.rng = rng
+        self.block = block
+        self._buf: list[float] = []
+        self._i = 0
+
+    def next(self) -> float:
+        i = self._i
+        if i >= len(self._buf):
+            self._buf = self.rng.standard_normal(self.block).tolist()
+            i = 0
+        self._i = i + 1
+        return self._buf[i]
+
+
+class Sensor:
+    """Quantized encoders plus Gaussian noise, in the paper's coordinates.
+
+    Args:
+        T: the map qpos -> paper coordinates (n x n).
+        sigma: noise standard deviation per paper state (length 2n; 0 = exact).
+        resolution: quantum per joint (length n; 0 = none).
+        seed: the scenario seed (the generator is ``default_rng([seed, SENSOR_STREAM])``).
+    """
+
+    def __init__(self, T: np.ndarray, sigma: list[float], resolution: list[float], seed: int = 0):
+        T = np.asarray(T, dtype=float)
+        self.n = T.shape[0]
+        self.sigma = [float(s) for s in sigma]
+        self.resolution = [float(r) for r in resolution]
+        self._T_rows = [[(j, float(c)) for j, c in enumerate(row) if c != 0.0] for row in T]
+        self._quant = [(j, r) for j, r in enumerate(self.resolution) if r > 0.0]
+        self._all_sigma = list(enumerate(self.sigma))
+        self.seed = seed
+        self.draws = GaussianStream(np.random.default_rng([seed, SENSOR_STREAM]))
+        self.y = [0.0] * (2 * self.n)
+
+    def reset(self) -> None:
+        self.draws = GaussianStream(np.random.default_rng([self.seed, SENSOR_STREAM]))
+
+    def measure(self, q: list[float], v: list[float]) -> list[float]:
+        """y from the true joint state (lists; q is quantized in place). One normal draw per
+        state, also where sigma = 0, so that the noise on x_k never depends on the other sigmas."""
+        for j, r in self._quant:
+            q[j] = r * round(q[j] / r)
+        y = self.y
+        for i, row in enumerate(self._T_rows):
+            p = w = 0.0
+            for j, c in row:
+                p += c * q[j]
+                w += c * v[j]
+            y[2 * i] = p
+            y[2 * i + 1] = w
+        nxt = self.draws.next
+        for k, s in self._all_sigma:
+            y[k] += s * nxt()
+        return y
+
+
+def encoder_resolution(counts: float) -> float:
+    """The angle quantum of an encoder with ``counts`` counts per revolution."""
+    return 2.0 * math.pi / counts
