@@ -291,6 +291,10 @@ def report(
     raise typer.Exit(do_report(scenarios, recordings, out, kinds[0], console))
 
 
+from .cli_studies import register as _register_studies
+_register_studies(app)
+
+
 def main() -> None:
     try:
         app()

@@ -1,0 +1,184 @@
+"""Executors: who runs a study's runs. In this process, on local processes, or on Ray.
+
+All have one method, :meth:`Executor.imap`: rows come back as their runs finish, in any order
+(a row carries its index, and a run's result depends on its spec alone, so the order does not
+matter). At most a few chunks per worker are in flight, so memory stays flat for any study
+size, and worker processes are reused across runs. No scheduler of our own: local processes
+are a ``concurrent.futures.ProcessPoolExecutor``, the cluster is Ray's.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from itertools import islice
+from multiprocessing import get_context
+from typing import Any
+
+from ..errors import ScenarioError
+from .plan import RunSpec
+from .worker import Task, execute, execute_chunk
+
+__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "RayExecutor", "make_executor", "default_jobs"]
+
+Row = dict[str, Any]
+
+
+def default_jobs() -> int:
+    """All the cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _chunks(specs: Iterable[RunSpec], size: int) -> Iterator[list[RunSpec]]:
+    it = iter(specs)
+    while chunk := list(islice(it, size)):
+        yield chunk
+
+
+class Executor:
+    """Runs specs and yields their rows as they finish; a context manager that frees workers."""
+
+    workers: int = 1
+    name: str = "executor"
+
+    def imap(self, task: Task, specs: Iterable[RunSpec]) -> Iterator[Row]:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self) -> "Executor":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class SerialExecutor(Executor):
+    """Runs in this process, one after another (``--jobs 1``): the reference for the others."""
+
+    name = "serial"
+
+    def imap(self, task: Task, specs: Iterable[RunSpec]) -> Iterator[Row]:
+        for spec in specs:
+            row = execute(task, spec)
+            if row["status"] == "interrupted":  # the loop caught Ctrl-C: stop the study, drop the run
+                raise KeyboardInterrupt
+            yield row
+
+
+def _ignore_sigint() -> None:
+    # Ctrl-C is the parent's to handle: it stops submitting and ends the workers itself
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class ProcessExecutor(Executor):
+    """A pool of ``jobs`` worker processes (spawned: no state inherited from a parent that may
+    run threads, e.g. the progress bar's), reused for every run of the study."""
+
+    name = "processes"
+
+    def __init__(self, jobs: int, chunk: int = 2, window: int = 4):
+        self.workers = jobs
+        self.chunk = chunk
+        self.window = window * jobs
+        self._pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"), initializer=_ignore_sigint)
+
+    def imap(self, task: Task, specs: Iterable[RunSpec]) -> Iterator[Row]:
+        chunks = _chunks(specs, self.chunk)
+        pending: set[Future] = set()
+        try:
+            while True:
+                while len(pending) < self.window and (chunk := next(chunks, None)) is not None:
+                    pending.add(self._pool.submit(execute_chunk, task, chunk))
+                if not pending:
+                    return
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    yield from fut.result()
+        except BaseException:
+            for fut in pending:
+                fut.cancel()
+            self._terminate()
+            raise
+
+    def _terminate(self) -> None:
+        # runs in progress are dropped (they are not finished); the pool has no public way to
+        # end busy workers, hence its process table
+        for proc in list(getattr(self._pool, "_processes", {}).values()):
+            proc.terminate()
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class RayExecutor(Executor):
+    """Ray tasks on a cluster (``address``: ``auto``, ``HOST:PORT`` or ``ray://HOST:PORT``) or,
+    with no address, on a local Ray instance of ``jobs`` CPUs started here (and stopped by
+    :meth:`close`). The workers need hsmc-mj installed and the base scenario at the same path."""
+
+    name = "ray"
+
+    def __init__(self, address: str | None = None, jobs: int | None = None, chunk: int = 2, window: int = 4):
+        try:
+            import ray
+        except ImportError:
+            raise ScenarioError("--executor", None, "ray is not installed; install the extra: pip install 'hsmc-mj[ray]'") from None
+        self._ray = ray
+        self._started = False
+        if not ray.is_initialized():
+            options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "logging_level": "ERROR"}
+            try:
+                if address is None:
+                    ray.init(num_cpus=jobs or default_jobs(), **options)
+                else:
+                    ray.init(address=address, **options)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                raise ScenarioError("--address", None, f"cannot connect to the Ray cluster at {address!r}: {exc}") from None
+            self._started = True
+        self.workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
+        self.chunk = chunk
+        self.window = window * self.workers
+        self._remote = ray.remote(num_cpus=1, max_retries=2)(execute_chunk)
+
+    def imap(self, task: Task, specs: Iterable[RunSpec]) -> Iterator[Row]:
+        ray = self._ray
+        task_ref = ray.put(task)
+        chunks = _chunks(specs, self.chunk)
+        pending: list = []
+        try:
+            while True:
+                while len(pending) < self.window and (chunk := next(chunks, None)) is not None:
+                    pending.append(self._remote.remote(task_ref, chunk))
+                if not pending:
+                    return
+                done, pending = ray.wait(pending, num_returns=1)
+                for ref in done:
+                    yield from ray.get(ref)
+        except BaseException:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            raise
+
+    def close(self) -> None:
+        if self._started:
+            self._ray.shutdown()
+            self._started = False
+
+
+def make_executor(kind: str, jobs: int | None = None, address: str | None = None) -> Executor:
+    """``local`` (``jobs`` processes, default all cores; 1 runs in this process) or ``ray``."""
+    if kind == "ray":
+        return RayExecutor(None if address in (None, "local") else address, jobs)
+    if kind != "local":
+        raise ScenarioError("--executor", None, f"expected local or ray, got {kind!r}")
+    if address is not None:
+        raise ScenarioError("--address", None, "--address is for --executor ray")
+    jobs = jobs or default_jobs()
+    return SerialExecutor() if jobs == 1 else ProcessExecutor(jobs)

@@ -1,0 +1,38 @@
+"""The live progress bar of a study: runs done, failures, rate and time left (rich)."""
+
+from __future__ import annotations
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+__all__ = ["StudyProgress"]
+
+
+class StudyProgress:
+    """A context manager; ``advance(failed)`` after every run. Failures are runs that did not
+    succeed (diverged, failed, invalid or missed the study's success checks)."""
+
+    def __init__(self, total: int, done: int, label: str, console: Console | None = None):
+        self.failures = 0
+        self._start_done = done
+        self._progress = Progress(
+            TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("failures {task.fields[failures]}"), TextColumn("{task.fields[rate]} runs/s"),
+            TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+            console=console or Console(stderr=True), transient=False,
+        )
+        self._task = self._progress.add_task(label, total=total, completed=done, failures=0, rate="—")
+
+    def __enter__(self) -> "StudyProgress":
+        self._progress.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._progress.stop()
+
+    def advance(self, failed: bool) -> None:
+        self.failures += failed
+        task = self._progress.tasks[0]
+        speed = task.speed  # rich's own moving estimate over this session's runs
+        self._progress.update(self._task, advance=1, failures=self.failures,
+                              rate=f"{speed:.1f}" if speed else "—")

@@ -1,0 +1,261 @@
+"""Study files: the YAML schema (pydantic; unknown keys are rejected).
+
+A study names a base scenario, overrides that hold for every run (``set``), and axes over any
+scenario key. Axes that enumerate (``values``, ``grid``, ``range``, ``variants``) multiply into
+a Cartesian product, in the order listed; axes that sample (``random``, ``sobol``) share one
+sample index of ``samples`` draws, which takes the place of the first sampling axis.
+``type: roa`` adds a region-of-attraction map; ``type: tune`` is a gain search instead.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+
+from ..errors import ScenarioError
+from ..expr import ExpressionError, parse_number
+
+__all__ = ["Axis", "Study", "RoaConfig", "TuneConfig", "load_study", "AXIS_KINDS"]
+
+
+def _number(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise ValueError(f"expected a number, got {value!r}")
+    try:
+        return parse_number(value)
+    except ExpressionError as exc:
+        raise ValueError(f"expected a number or arithmetic on pi such as 'pi/6': {exc}") from None
+
+
+Number = Annotated[float, BeforeValidator(_number)]
+
+
+class Part(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Grid(Part):
+    """``num`` evenly spaced values from ``start`` to ``stop`` (both included)."""
+
+    start: Number
+    stop: Number
+    num: Annotated[int, Field(ge=1)]
+
+
+class IntRange(Part):
+    """Integers ``start, start + step, ...`` below ``stop`` (Python's range), e.g. seeds."""
+
+    start: int = 0
+    stop: int
+    step: Annotated[int, Field(ge=1)] = 1
+
+    @model_validator(mode="after")
+    def _not_empty(self):
+        if self.stop <= self.start:
+            raise ValueError(f"range is empty: stop ({self.stop}) must exceed start ({self.start})")
+        return self
+
+
+class Interval(Part):
+    """A uniform draw (or a scrambled Sobol coordinate) in [low, high)."""
+
+    low: Number
+    high: Number
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if self.high <= self.low:
+            raise ValueError(f"high ({self.high}) must exceed low ({self.low})")
+        return self
+
+
+AXIS_KINDS = ("values", "grid", "range", "variants", "random", "sobol")
+SAMPLED = ("random", "sobol")
+
+
+class Axis(Part):
+    """One axis: a scenario ``key`` (dotted path, list indices as numbers: ``initial_state.0``)
+    with exactly one of the kinds, or ``variants``: named sets of overrides (a controller each)."""
+
+    key: str | None = None
+    name: str | None = None  # the results column; default: the key
+    values: list[Any] | None = None
+    grid: Grid | None = None
+    range: IntRange | None = None
+    random: Interval | None = None
+    sobol: Interval | None = None
+    variants: dict[str, dict[str, Any]] | None = None
+    # numbers multiply the base scenario's value at the key (e.g. 0.9..1.1 for +-10%)
+    relative: bool = False
+
+    @model_validator(mode="after")
+    def _one_kind(self):
+        given = [k for k in AXIS_KINDS if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of {', '.join(AXIS_KINDS)} (got {', '.join(given) or 'none'})")
+        if self.variants is not None:
+            if self.key is not None:
+                raise ValueError("a variants axis has a name, not a key: each variant sets its own keys")
+            if not self.variants:
+                raise ValueError("variants: give at least one named set of overrides")
+            if self.name is None:
+                self.name = "variant"
+        elif self.key is None:
+            raise ValueError("needs a 'key' (the scenario key it varies)")
+        if self.values is not None and not self.values:
+            raise ValueError("values: give at least one value")
+        if self.relative and (self.values is None and self.kind not in ("grid", "random", "sobol")):
+            raise ValueError("relative applies to numeric axes (values, grid, random, sobol)")
+        if self.name is None:
+            self.name = self.key
+        return self
+
+    @property
+    def kind(self) -> str:
+        return next(k for k in AXIS_KINDS if getattr(self, k) is not None)
+
+    @property
+    def sampled(self) -> bool:
+        return self.kind in SAMPLED
+
+
+class RoaConfig(Part):
+    """Which axes a region-of-attraction map draws: x, y (axis names) and one panel per value of
+    ``panels`` (a variants axis); a run counts as settled by the study's ``success`` checks."""
+
+    x: str = "initial_state.0"
+    y: str = "initial_state.2"
+    panels: str | None = None  # default: the study's variants axis, if it has one
+    settle: list[str] = Field(default_factory=lambda: ["settle_time.x1", "settle_time.x3"])
+    mark: list[Number] | None = None  # a point to mark on every panel, e.g. the paper's start
+
+
+class CostConfig(Part):
+    """cost = sum(weight * metric) averaged over the cases; a candidate that diverges or whose
+    max |u| exceeds ``force_bound`` costs ``penalty`` plus how far it missed (so the optimizer
+    can still rank infeasible candidates)."""
+
+    terms: dict[str, float] = Field(default_factory=lambda: {"ise.angles": 1.0, "ise.cart": 1.0, "max_abs_u": 1e-3})
+    force_bound: Annotated[float, Field(gt=0)] | None = None
+    penalty: Annotated[float, Field(gt=0)] = 1e3
+
+
+class OptimizerConfig(Part):
+    method: Literal["differential_evolution", "nelder_mead"] = "differential_evolution"
+    maxiter: Annotated[int, Field(ge=1)] = 30
+    popsize: Annotated[int, Field(ge=1)] = 8  # differential_evolution: population = popsize * dims
+    tol: Annotated[float, Field(ge=0)] = 0.01
+
+
+class TuneConfig(Part):
+    """The gain search: bounds per scenario key, the cost, the optimizer and the cases each
+    candidate runs (named sets of overrides; default: the base scenario alone)."""
+
+    parameters: dict[str, Annotated[list[Number], Field(min_length=2, max_length=2)]]
+    cases: dict[str, dict[str, Any]] = Field(default_factory=lambda: {"base": {}})
+    cost: CostConfig = Field(default_factory=CostConfig)
+    optimizer: OptimizerConfig = Field(default_factory=OptimizerConfig)
+    start: dict[str, Number] | None = None  # nelder_mead's start (default: the base's values)
+
+    @model_validator(mode="after")
+    def _bounds(self):
+        if not self.parameters:
+            raise ValueError("parameters: give at least one key with [low, high] bounds")
+        for key, (low, high) in self.parameters.items():
+            if high <= low:
+                raise ValueError(f"parameters.{key}: high ({high}) must exceed low ({low})")
+        return self
+
+
+class Study(Part):
+    """A whole study. ``seed`` is the study's: run i's scenario seed derives from it and i alone."""
+
+    name: str | None = None
+    description: str = ""
+    type: Literal["sweep", "roa", "tune"] = "sweep"
+    base: str
+    seed: Annotated[int, Field(ge=0)] = 0
+    set: dict[str, Any] = Field(default_factory=dict)
+    axes: list[Axis] = Field(default_factory=list)
+    samples: Annotated[int, Field(ge=1)] | None = None
+    # checks (the expect: format) on a run's metrics that make it a success; default: it completed
+    success: dict[str, Any] = Field(default_factory=dict)
+    summary_metrics: list[str] = Field(default_factory=lambda: [
+        "settle_time.x1", "settle_time.x3", "settle_time.x5", "max_abs_u", "ise.angles", "ise.cart"])
+    roa: RoaConfig | None = None
+    tune: TuneConfig | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        names = [a.name for a in self.axes]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"axes: two axes share the name {dup[0]!r}; give one a 'name'")
+        reserved = {"index", "seed", "status", "error", "success", "passed", "wall_s"} & set(names)
+        if reserved and not (reserved == {"seed"} and any(a.key == "seed" and a.name == "seed" for a in self.axes)):
+            raise ValueError(f"axes: the name {sorted(reserved)[0]!r} is a results column; give the axis another 'name'")
+        sampled = any(a.sampled for a in self.axes)
+        if sampled and self.samples is None:
+            raise ValueError("random or sobol axes need 'samples' (how many draws)")
+        if self.samples is not None and not sampled:
+            raise ValueError("'samples' is given but no axis is random or sobol")
+        if self.type == "roa":
+            roa = self.roa or RoaConfig()
+            for which in ("x", "y"):
+                axis = next((a for a in self.axes if a.name == getattr(roa, which)), None)
+                if axis is None or axis.kind not in ("grid", "values", "range"):
+                    raise ValueError(f"roa.{which}: {getattr(roa, which)!r} must name a grid, values or range axis")
+            variants = [a.name for a in self.axes if a.kind == "variants"]
+            if roa.panels is None and variants:
+                roa = roa.model_copy(update={"panels": variants[0]})
+            if roa.panels is not None and roa.panels not in names:
+                raise ValueError(f"roa.panels: no axis is named {roa.panels!r}")
+            self.roa = roa
+        elif self.roa is not None:
+            raise ValueError("'roa' is only for type: roa")
+        if self.type == "tune":
+            if self.tune is None:
+                raise ValueError("type: tune needs a 'tune' block (parameters, cost, optimizer)")
+            if self.axes:
+                raise ValueError("type: tune has no axes; its candidates come from the optimizer")
+        elif self.tune is not None:
+            raise ValueError("'tune' is only for type: tune")
+        return self
+
+
+def _format(exc: ValidationError) -> tuple[str, str]:
+    err = exc.errors()[0]
+    loc = ".".join(str(p) for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
+    msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
+    more = f" ({len(exc.errors()) - 1} more errors)" if len(exc.errors()) > 1 else ""
+    return loc or "(top level)", msg + more
+
+
+def load_study(path: str | Path) -> tuple[Study, Path]:
+    """Read and validate a study file; raises ScenarioError (exit 2) naming the file and key.
+    The base scenario's path is made absolute (it is relative to the study file)."""
+    path = Path(path)
+    source = str(path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ScenarioError(source, None, "study file does not exist") from None
+    except OSError as exc:
+        raise ScenarioError(source, None, f"cannot read the file: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise ScenarioError(source, None, f"not valid YAML: {getattr(exc, 'problem', None) or exc}") from None
+    if not isinstance(raw, dict):
+        raise ScenarioError(source, None, "expected a mapping of study keys")
+    try:
+        study = Study.model_validate(raw)
+    except ValidationError as exc:
+        key, message = _format(exc)
+        raise ScenarioError(source, key, message) from None
+    base = (path.resolve().parent / study.base).resolve()
+    if not base.exists():
+        raise ScenarioError(source, "base", f"base scenario {study.base!r} not found (looked for {base})")
+    study = study.model_copy(update={"base": str(base), "name": study.name or path.stem})
+    return study, path

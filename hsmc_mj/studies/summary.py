@@ -1,0 +1,128 @@
+"""A study's summary: success rate with a Wilson interval, percentiles and CVaR of metrics.
+
+Grouped by the study's variants axes (one group per controller, say), else one group "all".
+Percentiles and CVaR are over the runs that completed (a diverged run's ISE covers only part of
+the horizon, so it would flatter the controller) and where the metric is defined (a settling
+time exists only for runs that settled); ``n`` says how many those are. CVaR_10% is the mean of the worst
+10% (the largest values: every summarized metric is a cost), at least one run.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from rich.table import Table
+
+__all__ = ["wilson_interval", "cvar", "summarize", "summary_table", "summary_markdown", "STATUSES"]
+
+STATUSES = ("completed", "diverged", "failed", "invalid", "error")
+PERCENTILES = (5, 50, 95)
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion (95% by default); (0, 1) for n = 0.
+    Unlike the normal approximation it stays inside [0, 1] and is sound at 0 or n successes."""
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def cvar(values: np.ndarray, fraction: float = 0.1) -> float:
+    """Mean of the worst (largest) ``fraction`` of the values, at least one of them."""
+    v = np.sort(np.asarray(values, dtype=float))[::-1]
+    k = max(1, math.ceil(fraction * v.size))
+    return float(np.mean(v[:k]))
+
+
+def _metric_summary(values: list[Any]) -> dict[str, Any]:
+    v = np.array([x for x in values if x is not None and not (isinstance(x, float) and math.isnan(x))], dtype=float)
+    out: dict[str, Any] = {"n": int(v.size)}
+    if v.size == 0:
+        return out | {f"p{q}": None for q in PERCENTILES} | {"max": None, "cvar10": None}
+    for q in PERCENTILES:
+        out[f"p{q}"] = float(np.percentile(v, q))
+    out["max"] = float(v.max())
+    out["cvar10"] = cvar(v)
+    return out
+
+
+def _group_summary(rows: list[dict[str, Any]], metrics: list[str]) -> dict[str, Any]:
+    n = len(rows)
+    k = sum(bool(r.get("success")) for r in rows)
+    low, high = wilson_interval(k, n)
+    counts = {s: sum(r.get("status") == s for r in rows) for s in STATUSES}
+    return {
+        "runs": n,
+        "status": counts,
+        "success": {"count": k, "rate": k / n if n else None, "ci95": [low, high]},
+        "metrics": {m: _metric_summary([r.get(m) for r in rows if r.get("status") == "completed"]) for m in metrics},
+    }
+
+
+def summarize(rows: list[dict[str, Any]], group_by: list[str], metrics: list[str], planned: int | None = None) -> dict[str, Any]:
+    """The summary of a study's rows, by group (the values of the ``group_by`` columns)."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        label = " / ".join(str(r.get(g)) for g in group_by) if group_by else "all"
+        groups.setdefault(label, []).append(r)
+    return {
+        "runs": len(rows),
+        "planned": planned,
+        "group_by": group_by,
+        "groups": {label: _group_summary(g, metrics) for label, g in groups.items()},
+    }
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "—"
+    return f"{v:.3g}" if isinstance(v, float) else str(v)
+
+
+def _success_rows(summary: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
+    header = ["group", "runs", "success", "95% CI", "completed", "diverged", "failed", "invalid"]
+    out = []
+    for label, g in summary["groups"].items():
+        s, st = g["success"], g["status"]
+        rate = "—" if s["rate"] is None else f"{s['rate']:.1%}"
+        out.append([label, str(g["runs"]), rate, f"[{s['ci95'][0]:.1%}, {s['ci95'][1]:.1%}]",
+                    str(st["completed"]), str(st["diverged"]), str(st["failed"]), str(st["invalid"] + st["error"])])
+    return header, out
+
+
+def _metric_rows(summary: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
+    header = ["group", "metric", "n", "p5", "p50", "p95", "max", "CVaR10"]
+    out = []
+    for label, g in summary["groups"].items():
+        for i, (m, ms) in enumerate(g["metrics"].items()):
+            out.append([label if i == 0 else "", m, str(ms["n"]), *(_fmt(ms[k]) for k in ("p5", "p50", "p95", "max", "cvar10"))])
+    return header, out
+
+
+def summary_table(summary: dict[str, Any], title: str) -> list[Table]:
+    """Two tables: success by group, then the metrics' percentiles and CVaR."""
+    tables = []
+    for caption, (header, rows) in ((title, _success_rows(summary)), ("metrics of the completed runs", _metric_rows(summary))):
+        table = Table(title=caption)
+        for h in header:
+            table.add_column(h, justify="left" if h in ("group", "metric") else "right")
+        for r in rows:
+            table.add_row(*r)
+        tables.append(table)
+    return tables
+
+
+def summary_markdown(summary: dict[str, Any], title: str) -> str:
+    """The same two tables in Markdown (for a README)."""
+    lines = [f"**{title}** ({summary['runs']} runs; success with a 95% Wilson interval)", ""]
+    for header, rows in (_success_rows(summary), _metric_rows(summary)):
+        lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+        lines.append("")
+    return "\n".join(lines)

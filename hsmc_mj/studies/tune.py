@@ -1,0 +1,207 @@
+"""Gain search (``hsmc-mj tune``): scipy.optimize over scenario keys (c, lambdas, k, eta, ...).
+
+cost(candidate) = mean over the cases of sum(weight * metric), e.g. ISE of the angles and the
+cart plus a force penalty. A run that does not complete, or whose max |u| exceeds the force
+bound, costs ``penalty * (1 + how far it missed)`` instead, so infeasible candidates still rank.
+Each case keeps one seed for the whole search (common random numbers: the cost is a fixed
+function of the gains, not a noisy one). Candidates are evaluated as batches of runs through
+the study executors: a whole differential-evolution generation at once (``vectorized``), or one
+Nelder-Mead point (its cases) at a time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+
+from ..errors import ScenarioError
+from ..metrics import metric_names
+from ..runner import prepare
+from .executors import Executor
+from .keys import key_problem
+from .plan import RunSpec, encode_override, run_seed
+from .results import ResultWriter, clear
+from .schema import Study
+from .worker import Task, row_columns
+
+__all__ = ["TunePlan", "TuneResult", "run_tune", "row_cost"]
+
+
+def _lookup(resolved: Any, key: str) -> Any:
+    node = resolved
+    for part in key.split("."):
+        node = node[int(part)] if isinstance(node, list) else node[part]
+    return node
+
+
+class TunePlan:
+    """The candidates' runs: parameters -> one spec per case, with the checks done up front."""
+
+    def __init__(self, study: Study, source: str = "study"):
+        self.study = study
+        self.cfg = study.tune
+        self.source = source
+        self.keys = list(self.cfg.parameters)
+        self.bounds = [tuple(self.cfg.parameters[k]) for k in self.keys]
+        self.cases = list(self.cfg.cases.items())
+        self.duration = 1.0
+        self.start: list[float] = []
+        self.columns: dict[str, str] = {}
+
+    def case_overrides(self, c: int) -> list[str]:
+        name, overrides = self.cases[c]
+        out = [encode_override("seed", run_seed(self.study.seed, c))]
+        out += [encode_override(k, v) for k, v in self.study.set.items()]
+        return out + [encode_override(k, v) for k, v in overrides.items()]
+
+    def specs(self, first_index: int, candidate: int, x: np.ndarray) -> list[RunSpec]:
+        params = {k: float(v) for k, v in zip(self.keys, x)}
+        out = []
+        for c, (name, _) in enumerate(self.cases):
+            overrides = self.case_overrides(c) + [encode_override(k, v) for k, v in params.items()]
+            seed = run_seed(self.study.seed, c)
+            for o in overrides:  # a case may give its own seed
+                if o.startswith("seed="):
+                    seed = int(json.loads(o[5:]))
+            out.append(RunSpec(first_index + c, seed, {"candidate": candidate, "case": name, **params}, overrides))
+        return out
+
+    def validate(self) -> None:
+        """Exit 2 before anything runs: unknown keys, an invalid case, unknown cost metrics."""
+        keys = self.keys + list(self.study.set) + [k for _, o in self.cases for k in o]
+        for key in keys:
+            problem = key_problem(key)
+            if problem:
+                raise ScenarioError(self.source, "tune", problem)
+        for c, (name, _) in enumerate(self.cases):
+            try:
+                setup, resolved = prepare(self.study.base, self.case_overrides(c))
+            except ScenarioError as exc:
+                raise ScenarioError(self.source, f"tune.cases.{name}", f"invalid: {exc}") from None
+            if c == 0:
+                base_setup, base_resolved = setup, resolved
+        start = self.cfg.start or {}
+        self.start = []
+        for key, (low, high) in zip(self.keys, self.bounds):
+            value = start.get(key)
+            if value is None:
+                try:
+                    value = _lookup(base_resolved, key)
+                except (KeyError, IndexError, ValueError, TypeError):
+                    value = None
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                value = 0.5 * (low + high)
+            self.start.append(min(max(float(value), low), high))
+        names = metric_names(base_setup.plant)
+        for term in self.cfg.cost.terms:
+            if term not in names:
+                raise ScenarioError(self.source, "tune.cost.terms", f"{term!r} is not a metric; metrics: {', '.join(names)}")
+        for c in range(len(self.cases)):
+            try:
+                prepare(self.study.base, self.case_overrides(c) + [encode_override(k, v) for k, v in zip(self.keys, self.start)])
+            except ScenarioError as exc:
+                raise ScenarioError(self.source, "tune.parameters", f"the start point is invalid: {exc}") from None
+        self.duration = base_setup.scenario.timing.duration
+        axis = {"candidate": "int", "case": "str", **{k: "float" for k in self.keys}}
+        self.columns = {**row_columns(axis, base_setup.plant), "cost": "float"}
+
+
+def row_cost(row: dict[str, Any], terms: dict[str, float], force_bound: float | None, penalty: float, duration: float) -> float:
+    """The cost of one run (see the module docstring)."""
+    miss = 0.0
+    if row.get("status") != "completed":
+        end = row.get("end_time") or 0.0
+        miss += 1.0 + max(0.0, 1.0 - end / duration)
+    u = row.get("max_abs_u")
+    if force_bound is not None and u is not None and u > force_bound:
+        miss += 1.0 + (u - force_bound) / force_bound
+    if miss:
+        return penalty * (1.0 + miss)
+    total = 0.0
+    for key, weight in terms.items():
+        v = row.get(key)
+        if v is None or not math.isfinite(v):
+            return penalty * 2.0
+        total += weight * v
+    return total
+
+
+@dataclass
+class TuneResult:
+    best: dict[str, float]
+    cost: float
+    feasible: bool
+    evaluations: int
+    interrupted: bool = False
+    history: list[float] = field(default_factory=list)
+    message: str = ""
+
+
+def run_tune(plan: TunePlan, executor: Executor, out: Path, *, fmt: str = "auto", maxiter: int | None = None,
+             console: Console | None = None) -> TuneResult:
+    """Run the optimizer; every run is a row in ``out/evaluations``; the answer in ``out/tune.json``."""
+    from scipy.optimize import differential_evolution, minimize
+
+    cfg = plan.cfg
+    console = console or Console(stderr=True)
+    task = Task(plan.study.base, plan.study.success)
+    state = {"index": 0, "candidate": 0, "best": math.inf, "best_x": np.array(plan.start), "history": []}
+    clear(out / "evaluations")
+    writer = ResultWriter(out / "evaluations", plan.columns, fmt)
+
+    def evaluate(xs: np.ndarray) -> np.ndarray:
+        """Costs of candidates xs (S, N): all their runs submitted at once."""
+        specs: list[RunSpec] = []
+        for x in xs:
+            specs += plan.specs(state["index"], state["candidate"], x)
+            state["index"] += len(plan.cases)
+            state["candidate"] += 1
+        first = specs[0].values["candidate"]
+        totals = np.zeros(len(xs))
+        for row in executor.imap(task, specs):
+            row["cost"] = row_cost(row, cfg.cost.terms, cfg.cost.force_bound, cfg.cost.penalty, plan.duration)
+            totals[row["candidate"] - first] += row["cost"] / len(plan.cases)
+            writer.write(row)
+        j = int(np.argmin(totals))
+        if totals[j] < state["best"]:
+            state["best"], state["best_x"] = float(totals[j]), np.array(xs[j])
+        return totals
+
+    iters = maxiter or cfg.optimizer.maxiter
+    interrupted = False
+    message = ""
+    try:
+        if cfg.optimizer.method == "differential_evolution":
+            def progress(intermediate) -> None:
+                state["history"].append(float(intermediate.fun))
+                console.print(f"generation {len(state['history'])}: best cost {intermediate.fun:.6g}", highlight=False)
+
+            res = differential_evolution(
+                lambda x: evaluate(np.atleast_2d(x.T)), plan.bounds, maxiter=iters, popsize=cfg.optimizer.popsize,
+                tol=cfg.optimizer.tol, rng=np.random.default_rng(plan.study.seed), polish=False,
+                vectorized=True, updating="deferred", callback=progress, x0=np.array(plan.start),
+            )
+        else:
+            res = minimize(lambda x: float(evaluate(np.atleast_2d(x))[0]), np.array(plan.start), method="Nelder-Mead",
+                           bounds=plan.bounds, options={"maxiter": iters, "xatol": cfg.optimizer.tol, "fatol": cfg.optimizer.tol})
+        message = str(res.message)
+    except KeyboardInterrupt:
+        interrupted = True
+        message = "interrupted"
+    finally:
+        writer.close()
+    best = {k: float(v) for k, v in zip(plan.keys, state["best_x"])}
+    feasible = state["best"] < cfg.cost.penalty
+    result = TuneResult(best, state["best"], feasible, state["candidate"], interrupted, state["history"], message)
+    (out / "tune.json").write_text(json.dumps({
+        "study": plan.study.name, "best": best, "cost": result.cost, "feasible": feasible,
+        "candidates": result.evaluations, "runs": state["index"], "history": result.history,
+        "message": message, "set": [encode_override(k, v) for k, v in best.items()],
+    }, indent=2) + "\n")
+    return result

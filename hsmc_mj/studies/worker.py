@@ -1,0 +1,89 @@
+"""One run of a study, as a worker executes it: build, simulate, measure, flatten to a row.
+
+Runs never raise: a run whose overrides are invalid is a row with status ``invalid`` and the
+message; an unexpected exception is a row with status ``error``; a run that diverges is a row
+like any other (status ``diverged``). Nothing is recorded (no recorders are attached), so a
+worker's memory stays flat however many runs it executes.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..errors import ScenarioError
+from ..expectations import Check, evaluate, parse_expectations
+from ..metrics import metric_names
+from ..plant import Plant
+from ..runner import prepare, run_setup
+from .plan import RunSpec
+
+__all__ = ["Task", "execute", "execute_chunk", "row_columns", "metric_columns", "FIXED_COLUMNS"]
+
+#: The columns every row has besides its axes and metrics (wall_s is the only one that is not
+#: reproducible: it is the run's wall-clock time).
+FIXED_COLUMNS = {"index": "int", "seed": "int", "status": "str", "error": "str", "success": "bool", "passed": "bool", "wall_s": "float"}
+_BOOL_METRICS = {"diverged", "failed", "interrupted"}
+
+
+@dataclass(frozen=True)
+class Task:
+    """What every run of a study shares: the base scenario (absolute path) and the success checks."""
+
+    base: str
+    success: dict[str, Any] = field(default_factory=dict)
+
+
+def metric_columns(plant: Plant) -> dict[str, str]:
+    """The metric columns of a run of this plant and their types (status is a fixed column)."""
+    return {k: ("bool" if k in _BOOL_METRICS else "float") for k in metric_names(plant) if k != "status"}
+
+
+def row_columns(axis_columns: dict[str, str], plant: Plant) -> dict[str, str]:
+    """Every column of a study's rows, in order: index, seed, axes, verdict, metrics."""
+    fixed = dict(FIXED_COLUMNS)
+    out = {"index": fixed.pop("index"), "seed": fixed.pop("seed")}
+    out.update({k: v for k, v in axis_columns.items() if k not in out})
+    out.update(fixed)
+    out.update(metric_columns(plant))
+    return out
+
+
+_checks: dict[tuple, list[Check]] = {}
+
+
+def _success_checks(success: dict[str, Any]) -> list[Check]:
+    key = tuple(sorted((k, repr(v)) for k, v in success.items()))
+    if key not in _checks:
+        _checks[key] = parse_expectations(success)
+    return _checks[key]
+
+
+def execute(task: Task, spec: RunSpec) -> dict[str, Any]:
+    """Run one point of a study and return its row (never raises, except KeyboardInterrupt)."""
+    start = time.perf_counter()
+    row: dict[str, Any] = {"index": spec.index, "seed": spec.seed, **spec.values,
+                           "status": None, "error": None, "success": False, "passed": False}
+    try:
+        setup, resolved = prepare(task.base, spec.overrides)
+    except ScenarioError as exc:
+        row.update(status="invalid", error=str(exc))
+    else:
+        try:
+            report = run_setup(setup, resolved)
+        except Exception as exc:  # a bug in a run must not stop thousands of others
+            row.update(status="error", error=f"{type(exc).__name__}: {exc}")
+        else:
+            metrics = report.metrics
+            row["status"] = metrics["status"]
+            row["error"] = report.result.reason or None
+            row["passed"] = report.passed
+            row["success"] = all(e["passed"] for e in evaluate(_success_checks(task.success), metrics))
+            row.update({k: v for k, v in metrics.items() if k != "status"})
+    row["wall_s"] = time.perf_counter() - start
+    return row
+
+
+def execute_chunk(task: Task, specs: list[RunSpec]) -> list[dict[str, Any]]:
+    return [execute(task, s) for s in specs]
