@@ -89,6 +89,7 @@ class HierarchicalSMC:
         self._comp_robust = sum(abs(w) * d for w, d in zip(self.w, dbar_sub))
         self._comp_printed = sum(w * d for w, d in zip(self.w, dbar_sub))
         self.sw = make_switching(switching, phi)
+        self.switching, self.phi_inv = switching, (1.0 / phi if phi > 0.0 else 0.0)  # for hsmc_mj.kernel
         self.tol = float(singular_tol)
         self.layer_names = tuple(f"S{r + 1}" for r in range(n))
         self.parts = [0.0, 0.0, 0.0]

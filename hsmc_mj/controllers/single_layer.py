@@ -95,6 +95,7 @@ class SingleLayerSMC:
         # the disturbances enter the rate equations: S_s' gets sum_i C_{2i} d_i
         self._comp = float(np.abs(self.C[1::2]) @ dbar) if compensator == "robust" else 0.0
         self.sw = make_switching(switching, phi)
+        self.switching, self.phi_inv = switching, (1.0 / phi if phi > 0.0 else 0.0)  # for hsmc_mj.kernel
         self.parts = [0.0, 0.0, 0.0]
         self.layers = [0.0]
         self.surfaces = [float("nan")] * n
