@@ -1,7 +1,13 @@
 """From a validated scenario to the objects of a run: plant, controller, disturbance, loop.
 
 Every check that needs the model (vector lengths, the subsystem ordering, state names in
-``limits``) happens here, before anything runs, and raises a ScenarioError (exit code 2).
+``limits``, b_i at the origin, body and joint names of perturbations) happens here, before
+anything runs, and raises a ScenarioError (exit code 2).
+
+Two plants: the *nominal* one, loaded from the file, is what the controller knows (its f, b,
+its linearization); the *stepped* one is what MuJoCo integrates. They are the same object
+unless ``plant.perturb`` or a parameter event asks for a mismatch; then the stepped plant is
+compiled from the same file with PyMJCF (:mod:`hsmc_mj.perturbation`).
 """
 
 from __future__ import annotations
@@ -11,20 +17,26 @@ from pathlib import Path
 
 import numpy as np
 
+from . import actuators as act
 from .controllers.base import ControlUndefined
-from .controllers.hsmc import HierarchicalSMC
+from .controllers.hsmc import HierarchicalSMC, gains_from_surface
+from .controllers.lqr import LQR, lqr_gain
 from .controllers.single_layer import SingleLayerSMC, ackermann_surface
 from .disturbances import Constant, Disturbance, PaperEq39, Profile, Sine, Step, UniformNoise
 from .dynamics import Dynamics, linearize
 from .errors import ModelError, ScenarioError
+from .events import ParameterChange, Push
 from .expectations import Check, parse_expectations
 from .metrics import DEFAULT_TOLERANCE, metric_names
+from .perturbation import Perturbation, PerturbationError, perturbed_model
 from .plant import Plant, state_names
 from .resources import resolve_model_path
-from .scenario import Scenario
+from .scenario import PerturbConfig, Scenario
+from .sensors import Sensor, encoder_resolution
 from .simulation import DEFAULT_LIMITS, Observer, Simulation
 
-__all__ = ["RunSetup", "build", "load_plant", "per_state"]
+__all__ = ["RunSetup", "build", "load_plant", "per_state", "stepped_plant", "make_controller",
+           "make_actuator", "make_sensor", "make_events"]
 
 
 @dataclass
@@ -37,6 +49,7 @@ class RunSetup:
     tolerances: list[float]
     A: np.ndarray | None = None
     B: np.ndarray | None = None
+    nominal: Plant | None = None  # what the controller knows (``plant`` is what MuJoCo steps)
 
 
 def load_plant(scenario: Scenario, source: str, scenario_dir: Path) -> Plant:
@@ -53,6 +66,34 @@ def load_plant(scenario: Scenario, source: str, scenario_dir: Path) -> Plant:
     except ModelError as exc:
         key = "plant.coordinate_map" if "map" in str(exc) else "plant.model"
         raise ScenarioError(source, key, f"{path.name}: {exc}") from None
+
+
+def _perturbation(cfg: PerturbConfig) -> Perturbation:
+    return Perturbation(
+        dict(cfg.mass), dict(cfg.length), dict(cfg.damping), dict(cfg.frictionloss),
+        cfg.rail_friction, cfg.rail_damping, cfg.gravity,
+    )
+
+
+def _compile_perturbed(nominal: Plant, cfg: PerturbConfig, source: str, prefix: str) -> Plant:
+    try:
+        model = perturbed_model(nominal.path, _perturbation(cfg), prefix)
+    except PerturbationError as exc:
+        key, message = exc.args
+        raise ScenarioError(source, key, message) from None
+    except ValueError as exc:  # MuJoCo rejects the perturbed model (e.g. a zero mass)
+        raise ScenarioError(source, prefix, f"MuJoCo cannot compile the perturbed model: {str(exc).strip()}") from None
+    return Plant.from_model(model, nominal.path, list(nominal.names), nominal.T)
+
+
+def stepped_plant(scenario: Scenario, nominal: Plant, source: str) -> Plant:
+    """The plant MuJoCo steps: the nominal one, or a PyMJCF-perturbed copy of the same file when
+    ``plant.perturb`` is set or a parameter event will rewrite it during the run."""
+    perturb = scenario.plant.perturb
+    changes = any(ev.type == "parameter" for ev in scenario.events)
+    if perturb == PerturbConfig() and not changes:
+        return nominal
+    return _compile_perturbed(nominal, perturb, source, "plant.perturb")
 
 
 def per_state(values: dict[str, float], plant: Plant, source: str, key: str, defaults: dict[str, float | None]) -> list[float | None]:
@@ -105,11 +146,151 @@ def build(scenario: Scenario, source: str, scenario_dir: Path, observers: list[O
     names = state_names(n)
     x0 = _vector(scenario.initial_state, 2 * n, source, "initial_state", f"the paper's state {names[0]}..{names[-1]}")
     disturbance = _disturbance(scenario, n, source)
+    controller, A, B = make_controller(scenario, plant, disturbance.bound, source)
+    plant_stepped = stepped_plant(scenario, plant, source)
+    actuator = make_actuator(scenario, source)
+    sensor = make_sensor(scenario, plant, source)
+    events = make_events(scenario, plant, plant_stepped, source)
+    limits_list = per_state(scenario.limits, plant, source, "limits", DEFAULT_LIMITS)
+    limits = {j: v for j, v in enumerate(limits_list) if v is not None}
+    tolerances = per_state(scenario.metrics.tolerance, plant, source, "metrics.tolerance", DEFAULT_TOLERANCE)
+
+    checks = _checks(scenario, plant, source)
+    t = scenario.timing
+    sim = Simulation(
+        plant_stepped, controller, disturbance, x0, t.duration, t.timestep, t.control_every,
+        t.integrator, nominal=plant, limits=limits, seed=scenario.seed, observers=observers,
+        actuator=actuator, sensor=sensor, events=events,
+    )
+    return RunSetup(scenario, source, plant, sim, checks, tolerances, A, B, nominal=plant)
+
+
+
+def _gains_from_poles(plant: Plant, poles, order: list[int], source: str):
+    n = plant.n
+    if len(poles) != 2 * n - 1:
+        raise ScenarioError(source, "controller.poles", f"expected {2 * n - 1} sliding-mode poles (2n-1), got {len(poles)}")
+    A, B = linearize(Dynamics(plant))
+    try:
+        c, lambdas = gains_from_surface(ackermann_surface(A, B, poles), order)
+    except ValueError as exc:
+        raise ScenarioError(source, "controller.poles", str(exc)) from None
+    if min(c) <= 0:
+        raise ScenarioError(source, "controller.poles", f"these poles give slopes c = {c}; eq. (3) needs every c_i > 0")
+    return c, lambdas
+
+
+def make_actuator(scenario: Scenario, source: str) -> act.ActuatorChain:
+    """The chain of actuator stages, in the scenario's order, at the control period."""
+    period = scenario.timing.control_every * scenario.timing.timestep
+    stages: list[act.Stage] = []
+    for j, st in enumerate(scenario.actuator):
+        if st.type == "saturation":
+            stages.append(act.Saturation(st.u_max))
+        elif st.type == "slew_rate":
+            stages.append(act.SlewRate(st.rate, period))
+        elif st.type == "lag":
+            stages.append(act.Lag(st.tau, period))
+        elif st.type == "delay":
+            steps = st.steps
+            if steps is None:
+                ratio = st.time / period
+                if abs(ratio - round(ratio)) > 1e-6:
+                    raise ScenarioError(source, f"actuator.{j}.time", f"{st.time} s is not a whole number of control periods ({period:g} s)")
+                steps = int(round(ratio))
+            stages.append(act.Delay(steps))
+        elif st.type == "dead_zone":
+            stages.append(act.DeadZone(st.width))
+    return act.ActuatorChain(stages)
+
+
+def make_sensor(scenario: Scenario, plant: Plant, source: str) -> Sensor | None:
+    """The measurement stage, or None when it would be exact (no noise, no quantization)."""
+    cfg = scenario.sensors
+    sigma = [s or 0.0 for s in per_state(cfg.noise, plant, source, "sensors.noise", {})]
+    m = plant.model
+    resolution = []
+    for j in range(m.nv):
+        hinge = int(m.jnt_type[m.dof_jntid[j]]) == 3  # mjJNT_HINGE
+        if hinge:
+            resolution.append(encoder_resolution(cfg.encoder_counts) if cfg.encoder_counts else 0.0)
+        else:
+            resolution.append(cfg.position_resolution or 0.0)
+    if not any(sigma) and not any(resolution):
+        return None
+    return Sensor(plant.T, sigma, resolution, scenario.seed)
+
+
+def make_events(scenario: Scenario, nominal: Plant, stepped: Plant, source: str) -> list:
+    """Timed events compiled against the stepped plant (bodies by name, perturbed models)."""
+    import mujoco
+
+    events = []
+    for j, ev in enumerate(scenario.events):
+        if ev.type == "push":
+            body = mujoco.mj_name2id(stepped.model, mujoco.mjtObj.mjOBJ_BODY, ev.body)
+            if body < 0:
+                names = [mujoco.mj_id2name(stepped.model, mujoco.mjtObj.mjOBJ_BODY, i) for i in range(1, stepped.model.nbody)]
+                raise ScenarioError(source, f"events.{j}.body", f"the model has no body {ev.body!r}; its bodies: {', '.join(names)}")
+            if len(ev.force) != 3:
+                raise ScenarioError(source, f"events.{j}.force", f"expected 3 values (a Cartesian force in N), got {len(ev.force)}")
+            events.append(Push(ev.time, body, np.asarray(ev.force, dtype=float), ev.duration))
+        else:
+            changed = _compile_perturbed(nominal, ev.perturb, source, f"events.{j}.perturb")
+            events.append(ParameterChange(ev.time, changed.model))
+    return events
+
+
+
+def _checks(scenario: Scenario, plant: Plant, source: str) -> list[Check]:
+    try:
+        checks = parse_expectations(scenario.expect)
+    except ValueError as exc:
+        key, message = exc.args
+        raise ScenarioError(source, f"expect.{key}", message) from None
+    known = set(metric_names(plant))
+    for check in checks:
+        if check.key not in known:
+            raise ScenarioError(source, f"expect.{check.key}", "unknown metric; expected one of " + ", ".join(sorted(known)))
+    return checks
+
+
+def _b_at_origin_nonzero(plant: Plant, order: list[int], tol: float, source: str) -> None:
+    """Eq. (6) divides by every b_i: the HSMC is undefined where one vanishes, and the origin is
+    where it must work."""
+    b = np.abs(np.array(Dynamics(plant).at_state(np.zeros(2 * plant.n))[1]))
+    small = [plant.names[i] for i in order if b[i] <= tol * b.max()]
+    if b.max() == 0.0 or small:
+        raise ScenarioError(
+            source, "plant.model",
+            f"{plant.path.name}: b_i vanishes at the origin for {small or list(plant.names)} "
+            f"(b(0) = {[float(f'{v:.4g}') for v in b]}): the force u does not reach "
+            "that subsystem, so u_eq,i of eq. (6) is undefined; eq. (1) needs every b_i != 0",
+        )
+
+
+def make_controller(scenario: Scenario, plant: Plant, dbar: np.ndarray, source: str):
+    """The scenario's controller on the nominal plant, and (A, B) when it uses the linearization."""
+    n = plant.n
     ctrl = scenario.controller
-    dbar = disturbance.bound
-    if ctrl.dbar is not None:
+    if getattr(ctrl, "dbar", None) is not None:
         dbar = _vector(ctrl.dbar, n, source, "controller.dbar", "one bound per paper coordinate")
     A = B = None
+    if ctrl.type == "lqr":
+        A, B = linearize(Dynamics(plant))
+        if ctrl.Q and isinstance(ctrl.Q[0], list):
+            Q = np.asarray(ctrl.Q, dtype=float)
+            if Q.shape != (2 * n, 2 * n):
+                raise ScenarioError(source, "controller.Q", f"expected a {2 * n}x{2 * n} matrix or {2 * n} diagonal weights")
+            if not np.allclose(Q, Q.T) or np.min(np.linalg.eigvalsh(Q)) < -1e-12:
+                raise ScenarioError(source, "controller.Q", "expected a symmetric positive semidefinite matrix")
+        else:
+            Q = np.diag(_vector(ctrl.Q, 2 * n, source, "controller.Q", "diagonal weights, one per state x1..x2n"))
+        try:
+            K, P = lqr_gain(A, B, Q, ctrl.R)
+        except ValueError as exc:
+            raise ScenarioError(source, "controller.Q", str(exc)) from None
+        return LQR(K, P), A, B
     sw = ctrl.switching
     if ctrl.type == "hsmc":
         ordering = ctrl.ordering if ctrl.ordering is not None else list(plant.names)
@@ -127,10 +308,15 @@ def build(scenario: Scenario, source: str, scenario_dir: Path, observers: list[O
                 source, "controller.ordering",
                 f"expected each of the model's subsystems {list(plant.names)} exactly once ({'; '.join(problems)})",
             )
-        c = _vector(ctrl.c, n, source, "controller.c", "one slope c_i per subsystem")
-        lambdas = _vector(ctrl.lambdas, n - 1, source, "controller.lambdas", "lambda_1..lambda_{n-1}")
+        order = [plant.index(o) for o in ordering]
+        _b_at_origin_nonzero(plant, order, ctrl.singular_tol, source)
+        if ctrl.poles is not None:
+            c, lambdas = _gains_from_poles(plant, ctrl.poles, order, source)
+        else:
+            c = _vector(ctrl.c, n, source, "controller.c", "one slope c_i per subsystem")
+            lambdas = _vector(ctrl.lambdas, n - 1, source, "controller.lambdas", "lambda_1..lambda_{n-1}")
         controller = HierarchicalSMC(
-            [plant.index(o) for o in ordering], c, lambdas, ctrl.k, ctrl.eta, dbar,
+            order, c, lambdas, ctrl.k, ctrl.eta, dbar,
             ctrl.compensator, sw.function, sw.phi or 0.0, ctrl.singular_tol,
         )
     else:
@@ -148,24 +334,4 @@ def build(scenario: Scenario, source: str, scenario_dir: Path, observers: list[O
             controller = SingleLayerSMC(A, B, C, ctrl.k, ctrl.eta, dbar, ctrl.compensator, sw.function, sw.phi or 0.0)
         except ControlUndefined as exc:
             raise ScenarioError(source, "controller.surface", str(exc)) from None
-
-    limits_list = per_state(scenario.limits, plant, source, "limits", DEFAULT_LIMITS)
-    limits = {j: v for j, v in enumerate(limits_list) if v is not None}
-    tolerances = per_state(scenario.metrics.tolerance, plant, source, "metrics.tolerance", DEFAULT_TOLERANCE)
-
-    try:
-        checks = parse_expectations(scenario.expect)
-    except ValueError as exc:
-        key, message = exc.args
-        raise ScenarioError(source, f"expect.{key}", message) from None
-    known = set(metric_names(plant))
-    for check in checks:
-        if check.key not in known:
-            raise ScenarioError(source, f"expect.{check.key}", "unknown metric; expected one of " + ", ".join(sorted(known)))
-
-    t = scenario.timing
-    sim = Simulation(
-        plant, controller, disturbance, x0, t.duration, t.timestep, t.control_every,
-        t.integrator, limits=limits, seed=scenario.seed, observers=observers,
-    )
-    return RunSetup(scenario, source, plant, sim, checks, tolerances, A, B)
+    return controller, A, B

@@ -21,7 +21,8 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from dm_control import mjcf
+
+from .perturbation import load_mjcf
 
 __all__ = ["cart_pendulum", "coordinate_names", "coordinate_map", "SHIPPED"]
 
@@ -55,7 +56,7 @@ def cart_pendulum(
     cart_mass: float = 1.0,
     gravity: float = 9.81,
     model_name: str | None = None,
-) -> mjcf.RootElement:
+) -> "mjcf.RootElement":
     """The MJCF (PyMJCF element tree) of a cart with ``links`` thin rods; defaults are the paper's."""
     if links < 1:
         raise ValueError("a cart pendulum needs at least one rod")
@@ -64,7 +65,7 @@ def cart_pendulum(
     if len(masses) != links or len(lengths) != links:
         raise ValueError(f"expected {links} rod masses and lengths")
     names = coordinate_names(links)
-    root = mjcf.RootElement(model=model_name or f"cart_{links}_link_pendulum")
+    root = load_mjcf().RootElement(model=model_name or f"cart_{links}_link_pendulum")
     root.compiler.angle = "radian"
     root.compiler.inertiafromgeom = "false"
     root.compiler.autolimits = True

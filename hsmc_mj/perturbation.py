@@ -22,11 +22,21 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import warnings
+
 import mujoco
 import numpy as np
-from dm_control import mjcf
 
-__all__ = ["Perturbation", "perturbed_model", "copy_parameters", "PerturbationError"]
+__all__ = ["Perturbation", "perturbed_model", "copy_parameters", "PerturbationError", "load_mjcf"]
+
+
+def load_mjcf():
+    """dm_control's ``mjcf`` module, imported on first use: its import pulls in dm_control's
+    rendering, whose GLFW probe warns on a machine without a display (nothing here renders)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from dm_control import mjcf
+    return mjcf
 
 
 class PerturbationError(ValueError):
@@ -50,7 +60,7 @@ class Perturbation:
         )
 
 
-def _find(root: mjcf.RootElement, kind: str, name: str, key: str):
+def _find(root, kind: str, name: str, key: str):
     element = root.find(kind, name)
     if element is None:
         known = [e.name for e in root.find_all(kind) if e.name]
@@ -77,7 +87,7 @@ def _scaled(value, s: float):
     return None if value is None else np.asarray(value, dtype=float) * s
 
 
-def apply(root: mjcf.RootElement, p: Perturbation, prefix: str = "plant.perturb") -> mjcf.RootElement:
+def apply(root, p: Perturbation, prefix: str = "plant.perturb"):
     """Apply ``p`` to the element tree in place (and return it)."""
     for name, s in p.mass.items():
         inertial = _inertial(_find(root, "body", name, f"{prefix}.mass.{name}"), f"{prefix}.mass.{name}")
@@ -116,7 +126,7 @@ def apply(root: mjcf.RootElement, p: Perturbation, prefix: str = "plant.perturb"
 
 def perturbed_model(path: Path | str, p: Perturbation, prefix: str = "plant.perturb") -> mujoco.MjModel:
     """Compile the model at ``path`` with ``p`` applied (PyMJCF, from the same file)."""
-    root = apply(mjcf.from_path(str(path)), p, prefix)
+    root = apply(load_mjcf().from_path(str(path)), p, prefix)
     return mujoco.MjModel.from_xml_string(root.to_xml_string(), assets=root.get_assets())
 
 

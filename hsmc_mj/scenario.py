@@ -72,12 +72,27 @@ class Part(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_default=True)
 
 
+class PerturbConfig(Part):
+    """How the plant MuJoCo steps differs from the nominal model the controller uses
+    (see :mod:`hsmc_mj.perturbation`): factors on body masses and lengths, joint damping and
+    friction loss, rail friction, gravity."""
+
+    mass: dict[str, Positive] = Field(default_factory=dict)  # body -> factor on mass and inertia
+    length: dict[str, Positive] = Field(default_factory=dict)  # body -> factor on its extent
+    damping: dict[str, NonNegative] = Field(default_factory=dict)  # joint -> viscous damping
+    frictionloss: dict[str, NonNegative] = Field(default_factory=dict)  # joint -> dry friction
+    rail_friction: NonNegative | None = None  # dry friction on the slide joint(s) [N]
+    rail_damping: NonNegative | None = None  # viscous damping on the slide joint(s) [N s/m]
+    gravity: NonNegative | None = None  # |g| [m/s^2]
+
+
 class PlantConfig(Part):
     """The MJCF model MuJoCo steps and, optionally, its coordinate map (else read from the model)."""
 
     model: str = "cart_double_pendulum.xml"
     coordinates: list[str] | None = None
     coordinate_map: list[list[Number]] | None = None
+    perturb: PerturbConfig = Field(default_factory=PerturbConfig)
 
 
 class TimingConfig(Part):
@@ -116,18 +131,28 @@ class SwitchingConfig(Part):
 
 
 class HSMCConfig(Part):
-    """The hierarchical controller, eqs. (3)-(19); defaults are the paper's gains."""
+    """The hierarchical controller, eqs. (3)-(19); defaults are the paper's gains. With ``poles``
+    the c_i and lambdas follow from the pole-placement surface C (Ackermann, on MuJoCo's
+    linearization): c_r = C_{2i-1} / C_{2i}, lambdas from the ratios of the C_{2i}
+    (:func:`hsmc_mj.controllers.hsmc.gains_from_surface`)."""
 
     type: Literal["hsmc"] = "hsmc"
     ordering: list[str] | None = None  # default: the model's coordinate order
     c: list[Positive] = Field(default_factory=lambda: list(PAPER["c"]))
     lambdas: list[Number] = Field(default_factory=lambda: list(PAPER["lambdas"]))
+    poles: list[Pole] | None = None
     k: Positive = PAPER["k"]
     eta: NonNegative = PAPER["eta"]
     compensator: Literal["robust", "as_printed", "none"] = "robust"
     dbar: list[NonNegative] | None = None  # default: the disturbance's own bound
     switching: SwitchingConfig = Field(default_factory=SwitchingConfig)
     singular_tol: Positive = 1e-9
+
+    @model_validator(mode="after")
+    def _gains_or_poles(self):
+        if self.poles is not None and ({"c", "lambdas"} & self.model_fields_set):
+            raise ValueError("give either 'poles' (c and lambdas designed from them) or 'c' and 'lambdas', not both")
+        return self
 
 
 class SingleLayerConfig(Part):
@@ -154,10 +179,85 @@ def _controller_type(value: Any) -> str:
     return value.get("type", "hsmc") if isinstance(value, dict) else getattr(value, "type", "hsmc")
 
 
+class LQRConfig(Part):
+    """LQR on MuJoCo's linearization at the origin: u = -K x minimizing int x'Qx + R u^2 dt."""
+
+    type: Literal["lqr"] = "lqr"
+    Q: list[NonNegative] | list[list[Number]] = Field(default_factory=lambda: [1.0])  # diagonal or 2n x 2n
+    R: Positive = 1.0
+
+
 Controller = Annotated[
-    Union[Annotated[HSMCConfig, Tag("hsmc")], Annotated[SingleLayerConfig, Tag("single_layer")]],
+    Union[
+        Annotated[HSMCConfig, Tag("hsmc")],
+        Annotated[SingleLayerConfig, Tag("single_layer")],
+        Annotated[LQRConfig, Tag("lqr")],
+    ],
     Discriminator(_controller_type),
 ]
+
+
+class SaturationStage(Part):
+    type: Literal["saturation"]
+    u_max: Positive  # |u| <= u_max [N]
+
+
+class SlewRateStage(Part):
+    type: Literal["slew_rate"]
+    rate: Positive  # |du/dt| <= rate [N/s]
+
+
+class LagStage(Part):
+    type: Literal["lag"]
+    tau: Positive  # first-order time constant [s]
+
+
+class DelayStage(Part):
+    type: Literal["delay"]
+    steps: Annotated[int, Field(ge=0)] | None = None  # control steps
+    time: NonNegative | None = None  # or a time, a whole number of control periods [s]
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.steps is None) == (self.time is None):
+            raise ValueError("give exactly one of 'steps' (control steps) or 'time' (seconds)")
+        return self
+
+
+class DeadZoneStage(Part):
+    type: Literal["dead_zone"]
+    width: Positive  # |u| <= width gives 0 [N]
+
+
+ActuatorStage = Annotated[
+    Union[SaturationStage, SlewRateStage, LagStage, DelayStage, DeadZoneStage], Field(discriminator="type")
+]
+
+
+class SensorConfig(Part):
+    """Measurement realism: Gaussian noise (standard deviation by kind or per state, e.g.
+    {angle: 1e-3, rate: 1e-2, x5: 1e-4}) and encoder quantization of the joints."""
+
+    noise: dict[str, NonNegative] = Field(default_factory=dict)
+    encoder_counts: Positive | None = None  # counts per revolution of each hinge encoder
+    position_resolution: Positive | None = None  # metres per count of each slide encoder
+
+
+class PushEvent(Part):
+    type: Literal["push"]
+    time: NonNegative
+    body: str
+    force: list[Number]  # Cartesian force on the body's centre of mass [N], 3 values
+    duration: Positive = 0.01  # impulse = force * duration
+
+
+class ParameterEvent(Part):
+    type: Literal["parameter"]
+    time: NonNegative
+    perturb: PerturbConfig  # the stepped plant from then on (relative to the nominal file)
+
+
+Event = Annotated[Union[PushEvent, ParameterEvent], Field(discriminator="type")]
 
 
 class Eq39Term(Part):
@@ -222,6 +322,9 @@ class Scenario(Part):
     initial_state: list[Number] = Field(default_factory=lambda: list(PAPER["initial_state"]))
     controller: Controller = Field(default_factory=HSMCConfig)
     disturbance: DisturbanceConfig = Field(default_factory=DisturbanceConfig)
+    actuator: list[ActuatorStage] = Field(default_factory=list)  # applied in order, at the control rate
+    sensors: SensorConfig = Field(default_factory=SensorConfig)
+    events: list[Event] = Field(default_factory=list)
     # |x| beyond which the run has diverged, by kind (angle, position, rate) or per state (x5);
     # defaults: hsmc_mj.simulation.DEFAULT_LIMITS, which given keys override
     limits: dict[str, Positive] = Field(default_factory=dict)
@@ -354,7 +457,8 @@ def _strip(annotation: Any) -> Any:
     return annotation
 
 
-_TAGS = {"hsmc", "single_layer", "paper_eq39", "constant", "step", "sine", "uniform"}
+_TAGS = {"hsmc", "single_layer", "lqr", "paper_eq39", "constant", "step", "sine", "uniform",
+         "saturation", "slew_rate", "lag", "delay", "dead_zone", "push", "parameter"}
 
 
 def _format_validation(exc: ValidationError) -> tuple[str, str]:

@@ -100,7 +100,7 @@ def test_extends_a_missing_base_is_exit_2(tmp_path, cli):
 
 def test_vanishing_b_ends_the_run_as_failed_with_exit_1(tmp_path, cli):
     out = tmp_path / "report.json"
-    proc = cli("run", DATA / "decoupled.yaml", "--json", out, "--out", tmp_path)
+    proc = cli("run", DATA / "horizontal.yaml", "--json", out, "--out", tmp_path)
     assert proc.returncode == 1, proc.stderr
     assert "Traceback" not in proc.stderr + proc.stdout
     assert "failed" in proc.stdout and "b_i" in " ".join(proc.stdout.split())
