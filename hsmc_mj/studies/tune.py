@@ -178,9 +178,9 @@ def run_tune(plan: TunePlan, executor: Executor, out: Path, *, fmt: str = "auto"
     message = ""
     try:
         if cfg.optimizer.method == "differential_evolution":
-            def progress(intermediate) -> None:
-                state["history"].append(float(intermediate.fun))
-                console.print(f"generation {len(state['history'])}: best cost {intermediate.fun:.6g}", highlight=False)
+            def progress(intermediate_result) -> None:  # scipy passes an OptimizeResult by this name
+                state["history"].append(float(intermediate_result.fun))
+                console.print(f"generation {len(state['history'])}: best cost {intermediate_result.fun:.6g}", highlight=False)
 
             res = differential_evolution(
                 lambda x: evaluate(np.atleast_2d(x.T)), plan.bounds, maxiter=iters, popsize=cfg.optimizer.popsize,

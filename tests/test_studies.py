@@ -1,0 +1,300 @@
+"""Studies: identical results on every executor and in any order, resume, failing runs,
+validation before anything runs (through the real CLI), ROA figure panels, summaries, tune."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import ROOT, run_cli
+from hsmc_mj.errors import ScenarioError
+from hsmc_mj.studies.engine import run_study
+from hsmc_mj.studies.executors import Executor, ProcessExecutor, SerialExecutor
+from hsmc_mj.studies.plan import Plan, run_seed
+from hsmc_mj.studies.schema import load_study
+from hsmc_mj.studies.summary import cvar, wilson_interval
+from hsmc_mj.studies.worker import Task
+
+BASE = str(ROOT / "scenarios" / "paper_fig3.yaml")
+SINGLE_LAYER = {"type": "single_layer", "surface": [-2.2296, -0.0121, 3.1639, 0.1982, 0.2026, 0.2813], "compensator": "none"}
+
+
+def write_study(tmp_path: Path, name: str = "small", **fields) -> Path:
+    study = {"name": name, "base": BASE, "seed": 7, "set": {"timing.duration": 0.5, "expect": {}}}
+    study.update(fields)
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(study, sort_keys=False))
+    return path
+
+
+SMALL_AXES = [
+    {"key": "initial_state.0", "grid": {"start": 0.1, "stop": 0.4, "num": 3}},
+    {"key": "controller.compensator", "values": ["robust", "none"]},
+]
+
+
+def comparable(rows: list[dict]) -> list[dict]:
+    """Rows without the wall-clock time, the one column that is not reproducible."""
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+
+def run(path: Path, out: Path, executor: Executor, **kw):
+    study, p = load_study(path)
+    with executor:
+        return run_study(study, str(p), out, executor, progress=False, **kw)
+
+
+# ---------------------------------------------------------------------------------------------
+# determinism across executors and order
+
+
+def test_small_grid_identical_with_1_job_2_jobs_and_ray(tmp_path):
+    path = write_study(tmp_path, axes=SMALL_AXES)
+    serial = run(path, tmp_path / "serial", SerialExecutor())
+    assert len(serial.rows) == 6 and [r["index"] for r in serial.rows] == list(range(6))
+    assert len({r["seed"] for r in serial.rows}) == 6  # every run its own derived seed
+    assert all(r["status"] == "completed" for r in serial.rows)
+    two = run(path, tmp_path / "two", ProcessExecutor(2))
+    assert comparable(two.rows) == comparable(serial.rows)
+    ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'hsmc-mj[ray]')")
+    from hsmc_mj.studies.executors import RayExecutor
+
+    assert not ray.is_initialized()
+    on_ray = run(path, tmp_path / "ray", RayExecutor(None, jobs=2))  # starts (and stops) a local instance
+    assert not ray.is_initialized()
+    assert on_ray.executor == "ray"
+    assert comparable(on_ray.rows) == comparable(serial.rows)
+
+
+def test_order_does_not_matter(tmp_path):
+    study, p = load_study(write_study(tmp_path, axes=SMALL_AXES))
+    plan = Plan(study, str(p))
+    plan.validate()
+    task = Task(study.base, study.success)
+    specs = [plan.spec(i) for i in range(len(plan))]
+    forward = list(SerialExecutor().imap(task, specs))
+    backward = sorted(SerialExecutor().imap(task, specs[::-1]), key=lambda r: r["index"])
+    assert comparable(backward) == comparable(forward)
+
+
+def test_seeds_derive_from_study_seed_and_index(tmp_path):
+    study, _ = load_study(write_study(tmp_path, axes=SMALL_AXES))
+    plan = Plan(study)
+    seeds = [plan.spec(i).seed for i in range(len(plan))]
+    assert seeds == [run_seed(7, i) for i in range(6)]
+    assert plan.spec(4).overrides[0] == f"seed={seeds[4]}"
+    other, _ = load_study(write_study(tmp_path, name="other", seed=8, axes=SMALL_AXES))
+    assert [Plan(other).spec(i).seed for i in range(6)] != seeds
+    # an axis on `seed` (disturbance seeds of a Monte Carlo study) wins over the derived one
+    seeded, _ = load_study(write_study(tmp_path, name="seeded", axes=[{"key": "seed", "range": {"stop": 3}}]))
+    plan = Plan(seeded)
+    assert [plan.spec(i).seed for i in range(3)] == [0, 1, 2]
+    assert plan.spec(2).overrides[-1] == "seed=2"
+
+
+def test_sampled_axes_are_reproducible_and_in_bounds(tmp_path):
+    axes = [{"key": "controller.k", "sobol": {"low": 1.0, "high": 2.0}},
+            {"key": "controller.eta", "random": {"low": 0.0, "high": 0.1}},
+            {"key": "controller.compensator", "values": ["robust", "none"]}]
+    study, _ = load_study(write_study(tmp_path, axes=axes, samples=8))
+    a, b = Plan(study), Plan(study)
+    assert len(a) == 16
+    ks = [a.spec(i).values["controller.k"] for i in range(16)]
+    assert ks == [b.spec(i).values["controller.k"] for i in range(16)]
+    assert all(1.0 <= k < 2.0 for k in ks) and len(set(ks)) == 8  # 8 draws, each for both values
+    assert a.spec(0).values["controller.compensator"] == "robust" and a.spec(15).values["controller.compensator"] == "none"
+
+
+def test_relative_axis_scales_the_base_value(tmp_path):
+    study, p = load_study(write_study(tmp_path, axes=[{"key": "controller.k", "values": [0.9, 1.1], "relative": True}]))
+    plan = Plan(study, str(p))
+    plan.validate()
+    assert plan.spec(1).overrides[-1] == f"controller.k={json.dumps(1.1 * 1.5)}"
+
+
+# ---------------------------------------------------------------------------------------------
+# interruption and resume
+
+
+class StopAfter(Executor):
+    """Serial, but Ctrl-C arrives after ``n`` rows (what the CLI sees on SIGINT)."""
+
+    def __init__(self, n: int):
+        self.n = n
+
+    def imap(self, task, specs):
+        for k, row in enumerate(SerialExecutor().imap(task, specs)):
+            if k == self.n:
+                raise KeyboardInterrupt
+            yield row
+
+
+def test_resumed_study_equals_uninterrupted(tmp_path):
+    path = write_study(tmp_path, axes=SMALL_AXES)
+    whole = run(path, tmp_path / "whole", SerialExecutor())
+    stopped = run(path, tmp_path / "parts", StopAfter(2))
+    assert stopped.interrupted and [r["index"] for r in stopped.rows] == [0, 1]  # finished runs kept
+    with pytest.raises(ScenarioError, match="--resume"):  # never silently mixed with a new start
+        run(path, tmp_path / "parts", SerialExecutor())
+    resumed = run(path, tmp_path / "parts", ProcessExecutor(2), resume=True)
+    assert resumed.ran == 4 and not resumed.interrupted
+    assert comparable(resumed.rows) == comparable(whole.rows)
+    assert resumed.summary == whole.summary
+    # another study cannot resume these results
+    changed = write_study(tmp_path, axes=SMALL_AXES, seed=99)
+    with pytest.raises(ScenarioError, match="another study"):
+        run(changed, tmp_path / "parts", SerialExecutor(), resume=True)
+
+
+def test_csv_results_read_back_like_parquet(tmp_path):
+    path = write_study(tmp_path, axes=SMALL_AXES[:1])
+    pq = run(path, tmp_path / "pq", SerialExecutor(), fmt="parquet")
+    csv = run(path, tmp_path / "csv", SerialExecutor(), fmt="csv")
+    assert list((tmp_path / "csv" / "runs").glob("part-*.csv"))
+    assert comparable(csv.rows) == comparable(pq.rows)
+
+
+# ---------------------------------------------------------------------------------------------
+# failing runs
+
+
+def test_failing_runs_are_recorded_and_do_not_stop_the_study(tmp_path):
+    axes = [{"key": "initial_state.0", "values": [0.2, 1.5]},  # 1.5 rad: the pendulum falls
+            {"key": "timing.duration", "values": [0.5, -1]}]  # -1: an invalid override
+    out = run(write_study(tmp_path, axes=axes), tmp_path / "out", ProcessExecutor(2))
+    by = {(r["initial_state.0"], r["timing.duration"]): r for r in out.rows}
+    assert len(out.rows) == 4
+    ok, fell = by[(0.2, 0.5)], by[(1.5, 0.5)]
+    assert ok["status"] == "completed" and ok["success"]
+    assert fell["status"] == "diverged" and fell["diverged"] and not fell["success"]
+    assert fell["end_time"] < 0.5 and "exceeds the limit" in fell["error"]
+    for x in (0.2, 1.5):
+        bad = by[(x, -1.0)]
+        assert bad["status"] == "invalid" and not bad["success"]
+        assert "timing.duration" in bad["error"] and bad["max_abs_u"] is None
+    counts = out.summary["groups"]["all"]["status"]
+    assert counts == {"completed": 1, "diverged": 1, "failed": 0, "invalid": 2, "error": 0}
+
+
+# ---------------------------------------------------------------------------------------------
+# validation before anything runs, through the real CLI
+
+
+@pytest.mark.parametrize("axis, named", [
+    ({"key": "plant.mass", "values": [1.0, 1.1]}, "plant.mass"),
+    ({"key": "controller.gains.0", "values": [1.0]}, "controller.gains.0"),
+    ({"name": "ctrl", "variants": {"ok": {}, "typo": {"controller.kk": 2}}}, "controller.kk"),
+    ({"key": "initial_state.9", "values": [0.1]}, "initial_state"),
+])
+def test_an_axis_naming_a_missing_key_is_exit_2_before_anything_runs(tmp_path, axis, named):
+    path = write_study(tmp_path, axes=[axis])
+    out = tmp_path / "out"
+    proc = run_cli("sweep", path, "--out", out, "--jobs", "1")
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert named in proc.stderr and "Traceback" not in proc.stderr
+    assert not out.exists()  # nothing ran, nothing was written
+
+
+def test_an_unknown_study_key_is_exit_2(tmp_path):
+    proc = run_cli("sweep", write_study(tmp_path, axes=SMALL_AXES, sampels=3), "--jobs", "1")
+    assert proc.returncode == 2 and "sampels" in proc.stderr and "Traceback" not in proc.stderr
+
+
+# ---------------------------------------------------------------------------------------------
+# region of attraction
+
+
+def test_roa_figure_has_one_panel_per_controller(tmp_path):
+    from PIL import Image
+
+    from hsmc_mj.studies.roa import draw_roa, roa_grids
+
+    panels = {"hsmc_robust": {}, "hsmc_none": {"controller.compensator": "none"}, "single_layer": {"controller": SINGLE_LAYER}}
+    path = write_study(
+        tmp_path, name="roa_small", type="roa",
+        success={"settle_time.x1": {"ge": 0}, "settle_time.x3": {"ge": 0}},
+        set={"timing.duration": 0.5, "expect": {}, "metrics.tolerance": {"angle": 0.5, "rate": 100}},
+        axes=[{"name": "controller", "variants": panels},
+              {"key": "initial_state.0", "grid": {"start": -0.2, "stop": 0.2, "num": 3}},
+              {"key": "initial_state.2", "grid": {"start": -1.2, "stop": 0.2, "num": 2}}],
+    )
+    out = tmp_path / "out"
+    figure = tmp_path / "docs" / "roa_small.png"
+    proc = run_cli("sweep", path, "--out", out, "--jobs", "2", "--figure", figure)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    png = Image.open(figure)
+    assert json.loads(png.text["Panels"]) == list(panels)  # written from the figure's own axes
+    assert png.size[0] > 2.5 * png.size[1]  # three panels side by side
+    # the same grids drawn again: count the heat-map axes matplotlib holds
+    import pyarrow.parquet as pq
+
+    rows = pq.read_table(out / "runs").to_pylist()
+    assert len(rows) == 18
+    grids = roa_grids(rows, "initial_state.0", "initial_state.2", [-0.2, 0.0, 0.2], [-1.2, 0.2], "controller",
+                      ["settle_time.x1", "settle_time.x3"])
+    fig = draw_roa(grids, "initial_state.0", "initial_state.2", [-0.2, 0.0, 0.2], [-1.2, 0.2], "t")
+    assert len([ax for ax in fig.axes if ax.images]) == 3
+    # each panel shows its own runs: successes where the rows say so
+    for name, g in grids.items():
+        expected = sum(r["success"] for r in rows if r["controller"] == name)
+        assert np.nansum(g["success"]) == expected
+    assert any(r["success"] for r in rows) and not all(r["success"] for r in rows)
+
+
+# ---------------------------------------------------------------------------------------------
+# summaries
+
+
+def test_wilson_interval_and_cvar():
+    low, high = wilson_interval(5, 10)
+    assert low == pytest.approx(0.2366, abs=1e-4) and high == pytest.approx(0.7634, abs=1e-4)
+    low, high = wilson_interval(0, 20)
+    assert low == 0.0 and high == pytest.approx(0.1611, abs=1e-4)
+    assert wilson_interval(20, 20)[1] == 1.0 and wilson_interval(0, 0) == (0.0, 1.0)
+    values = np.arange(1, 21, dtype=float)  # worst 10% of 20 values: 19 and 20
+    assert cvar(values) == 19.5
+    assert cvar(np.array([3.0, 1.0, 2.0])) == 3.0  # at least one value
+
+
+# ---------------------------------------------------------------------------------------------
+# gain search
+
+
+def test_tune_runs_a_tiny_search_through_the_cli(tmp_path):
+    path = write_study(
+        tmp_path, name="tune_small", type="tune",
+        tune={"parameters": {"controller.k": [0.5, 3.0], "controller.eta": [0.0, 0.2]},
+              "cost": {"terms": {"ise.angles": 1.0, "max_abs_u": 1e-3}, "force_bound": 1000},
+              "optimizer": {"method": "differential_evolution", "maxiter": 1, "popsize": 2}},
+    )
+    out = tmp_path / "out"
+    proc = run_cli("tune", path, "--out", out, "--jobs", "2")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    result = json.loads((out / "tune.json").read_text())
+    assert 0.5 <= result["best"]["controller.k"] <= 3.0 and 0.0 <= result["best"]["controller.eta"] <= 0.2
+    assert result["feasible"] and math.isfinite(result["cost"])
+    import pyarrow.parquet as pq
+
+    rows = pq.read_table(out / "evaluations").to_pylist()
+    assert len(rows) == result["candidates"] >= 8  # initial population of 4, one generation of 4
+    assert result["cost"] == pytest.approx(min(r["cost"] for r in rows))
+    best = min(rows, key=lambda r: r["cost"])
+    assert best["controller.k"] == pytest.approx(result["best"]["controller.k"])
+    assert len({r["seed"] for r in rows}) == 1  # one case: one seed for every candidate
+
+
+def test_tune_cost_penalizes_divergence_and_force():
+    from hsmc_mj.studies.tune import row_cost
+
+    terms = {"ise.angles": 1.0}
+    good = {"status": "completed", "ise.angles": 0.2, "max_abs_u": 100.0, "end_time": 1.0}
+    assert row_cost(good, terms, 500, 1e3, 1.0) == pytest.approx(0.2)
+    early = row_cost({**good, "status": "diverged", "end_time": 0.2}, terms, 500, 1e3, 1.0)
+    late = row_cost({**good, "status": "diverged", "end_time": 0.9}, terms, 500, 1e3, 1.0)
+    assert early > late > 1e3  # infeasible, and a candidate that fails later ranks better
+    assert row_cost({**good, "max_abs_u": 600.0}, terms, 500, 1e3, 1.0) > 1e3
