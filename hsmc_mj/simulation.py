@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -165,6 +166,7 @@ class Simulation:
         limits: dict[int, float] | None = None,
         seed: int = 0,
         observers: list[Observer] | None = None,
+        engine: str | None = None,
         actuator: ActuatorChain | None = None,
         sensor: Sensor | None = None,
         events: list[Event] | None = None,
@@ -189,6 +191,8 @@ class Simulation:
         self.seed = seed
         self.draws = UniformStream(np.random.default_rng(seed))
         self.observers = list(observers or [])
+        # auto | python | compiled (hsmc_mj.kernel); HSMC_MJ_ENGINE sets the default
+        self.engine = engine or os.environ.get("HSMC_MJ_ENGINE", "auto")
         self.actuator = actuator if actuator else None
         self.sensor = sensor
         self.events = list(events or [])
@@ -204,6 +208,11 @@ class Simulation:
 
     # -- the run ----------------------------------------------------------------------------
     def run(self) -> RunResult:
+        if self.engine_for_run() == "compiled":  # the same loop, compiled: see hsmc_mj/kernel.py
+            from .kernel import run_compiled
+
+            status, reason, _, step = run_compiled(self)
+            return self._result(status, reason, step)
         m, data, plant = self.model, self.data, self.plant
         n = plant.n
         if self._pristine is not None:
@@ -335,15 +344,30 @@ class Simulation:
             if pending:
                 block[row - len(pending) : row] = pending
             traj.length = row
-        final = plant.read_state(data, np.zeros(2 * n))
+        return self._result(status, reason, step)
+
+    def _result(self, status: str, reason: str | None, step: int) -> RunResult:
+        """The outcome after the loop stopped at ``step``: final state, MuJoCo's own warnings."""
+        final = self.plant.read_state(self.data, np.zeros(2 * self.plant.n))
         if status == "completed":
-            problem = self._bad_state(data)
+            problem = self._bad_state(self.data)
             if problem or not np.all(np.isfinite(final)):
                 status, reason = "diverged", problem or "the final state is not finite"
-        result = RunResult(status, reason, step * h, final, traj.trimmed(), step)
-        for obs in observers:
+        result = RunResult(status, reason, step * self.timestep, final, self.trajectory.trimmed(), step)
+        for obs in self.observers:
             obs.finish(self, result)
         return result
+
+    def engine_for_run(self) -> str:
+        """``compiled`` when the numba loop (hsmc_mj.kernel) can run this run and is wanted,
+        else ``python``. Engine ``compiled`` uses it whenever it can, ``auto`` for long runs or
+        once it is loaded in this process, ``python`` never. Both give the same trajectory."""
+        from . import kernel
+
+        if self.engine == "python" or kernel.eligible(self) is not None:
+            return "python"
+        wanted = self.engine == "compiled" or self.steps >= kernel.AUTO_MIN_STEPS or kernel.loaded()
+        return "compiled" if wanted and kernel.available() is None else "python"
 
     @staticmethod
     def _bad_state(data: mujoco.MjData) -> str | None:

@@ -1,0 +1,64 @@
+"""The compiled loop (hsmc_mj.kernel) gives the very same runs as the Python loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hsmc_mj import kernel
+from hsmc_mj.runner import prepare, run_setup
+
+from conftest import SCENARIOS
+
+pytestmark = pytest.mark.skipif(kernel.available() is not None, reason=str(kernel.available()))
+
+CASES = [
+    ("paper_fig3.yaml", []),
+    ("paper_fig3.yaml", ["timing.integrator=euler", "seed=3"]),
+    ("paper_fig3.yaml", ["timing.integrator=implicitfast", "controller.compensator=none"]),
+    ("paper_fig3.yaml", ["controller.compensator=as_printed", "controller.switching={function: sat, phi: 0.05}"]),
+    ("paper_fig3.yaml", ["controller.switching={function: tanh, phi: 0.02}", "controller.ordering=[upper, lower, cart]"]),
+    ("paper_fig3.yaml", ["timing.control_period=2e-3", "disturbance.injection=force",
+                         "disturbance.terms=[{type: sine, amplitude: [0.001, 0.001, 0.2], frequency: 1.5}]"]),
+    ("paper_fig3.yaml", ["disturbance.enabled=false"]),
+    ("paper_fig6_single_layer.yaml", []),
+    ("single_layer_from_poles.yaml", ["controller.compensator=robust"]),
+    ("paper_single_layer_large.yaml", []),  # diverges
+]
+
+
+def run(path, overrides, engine):
+    setup, resolved = prepare(path, overrides + ["timing.duration=3"])
+    setup.simulation.engine = engine
+    assert setup.simulation.engine_for_run() == engine
+    return run_setup(setup, resolved)
+
+
+@pytest.mark.parametrize("name, overrides", CASES, ids=[f"{c[0]}{c[1]}" for c in CASES])
+def test_compiled_run_is_bit_identical_to_the_python_run(name, overrides):
+    py = run(SCENARIOS / name, overrides, "python")
+    co = run(SCENARIOS / name, overrides, "compiled")
+    assert (co.result.status, co.result.reason, co.result.steps) == (py.result.status, py.result.reason, py.result.steps)
+    assert co.result.trajectory.length == py.result.trajectory.length > 0
+    np.testing.assert_array_equal(co.result.trajectory.block, py.result.trajectory.block)
+    np.testing.assert_array_equal(co.result.final_state, py.result.final_state)
+    assert co.metrics == py.metrics
+
+
+def test_an_undefined_control_law_fails_alike():
+    # a singular tolerance this large declares the law undefined where |b_i| is small
+    ov = ["controller.singular_tol=0.05", "initial_state=[0.44, 0, 0.17, 0, 0, 0]"]  # |b2| / |b1| = 0.014
+    py = run(SCENARIOS / "paper_fig3.yaml", ov, "python")
+    co = run(SCENARIOS / "paper_fig3.yaml", ov, "compiled")
+    assert py.result.status == co.result.status == "failed"
+    assert co.result.reason == py.result.reason and "b_i" in co.result.reason
+    assert co.result.end_time == py.result.end_time
+
+
+def test_runs_the_kernel_cannot_take_fall_back_to_python():
+    setup, _ = prepare(SCENARIOS / "paper_fig3.yaml", ["timing.duration=0.1"])
+    sim = setup.simulation
+    sim.engine = "compiled"
+    sim.observers.append(object())  # a per-step observer needs the Python loop
+    assert kernel.eligible(sim) == "a per-step observer is attached"
+    assert sim.engine_for_run() == "python"
