@@ -1,0 +1,9 @@
+# A pure delay of 5 ms (5 control steps at 1 kHz) between the controller and the cart.
+extends: ../paper_fig3.yaml
+name: delay_5ms
+description: paper_fig3 with a 5 ms actuator delay
+actuator:
+  - {type: delay, time: 5.0e-3}
+expect:                            # FAILS: 4 ms still works from here, 5 ms diverges in 0.35 s
+  diverged: true
+  diverged_time: {lt: 0.5}

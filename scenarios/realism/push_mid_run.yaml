@@ -1,0 +1,12 @@
+# A push on the upper rod at t = 5 s, when the system is at rest upright: 20 N for 10 ms
+# (an impulse of 0.2 N s) through xfrc_applied.
+extends: ../paper_fig3.yaml
+name: push_mid_run
+description: paper_fig3 plus a 0.2 N s push on the upper rod at t = 5 s
+events:
+  - {type: push, time: 5, body: upper_rod, force: [20, 0, 0], duration: 0.01}
+expect:                            # knocked out of the bands at 5 s, back within 3 s
+  status: completed
+  settle_time.x1: {gt: 5, lt: 8}
+  final_abs.x1: {lt: 0.01}
+  final_abs.x5: {lt: 0.05}

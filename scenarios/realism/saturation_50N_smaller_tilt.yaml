@@ -1,0 +1,11 @@
+# 50 N suffices from 0.8 of the paper's initial tilt, (0.8 pi/6, 0, 0.8 pi/18, 0, 0, 0) =
+# (24 deg, 8 deg); from 0.85 of it the run diverges (found by bisection on the factor).
+extends: saturation_50N.yaml
+name: saturation_50N_smaller_tilt
+description: 50 N saturation from 0.8 of the paper's initial tilt
+initial_state: [0.8*pi/6, 0, 0.8*pi/18, 0, 0, 0]
+expect:
+  status: completed
+  max_abs_u: {le: 50}
+  settle_time.x1: {lt: 4}
+  final_abs.x1: {lt: 0.01}
