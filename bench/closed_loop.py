@@ -6,8 +6,9 @@ For the paper's model and each integrator (Euler, implicitfast, RK4) at the defa
 in this one process:
 
 * floor: a bare ``mj_step`` loop over the same number of steps, same model and integrator;
-* closed loop: HSMC + compensator + the paper's disturbances, no recording;
-* closed loop with recording (both recorders, default logging rate), when available.
+* closed loop: HSMC + compensator + the paper's disturbances, no recording, with each engine:
+  ``python`` (the pure-Python loop) and ``compiled`` (hsmc_mj.kernel, numba; when installed);
+* closed loop with recording (both recorders, default logging rate), on the best engine.
 
 Prints microseconds per step (median of the repeats) and the ratio to the floor. Then the
 scaling: cost per step for run lengths 1 s, 10 s, 100 s (it must stay flat: cost grows linearly)
@@ -50,8 +51,10 @@ def floor_us(model_path: Path, integrator: str, timestep: float, steps: int) -> 
     return (time.perf_counter() - start) / steps * 1e6
 
 
-def closed_loop_us(overrides: list[str], record: tuple[str, ...] = (), out: Path | None = None) -> tuple[float, int]:
+def closed_loop_us(overrides: list[str], record: tuple[str, ...] = (), out: Path | None = None,
+                   engine: str = "python") -> tuple[float, int]:
     setup, resolved = prepare(SCENARIO, overrides)
+    setup.simulation.engine = engine
     if record:
         from hsmc_mj.recorders import make_recorder
 
@@ -80,12 +83,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per measurement")
     parser.add_argument("--no-scaling", action="store_true")
     args = parser.parse_args(argv)
+    from hsmc_mj import kernel
+
     setup, _ = prepare(SCENARIO)
     model_path, h = setup.plant.path, setup.scenario.timing.timestep
     steps = int(round(args.seconds / h))
     record = recorders_available()
+    compiled = kernel.available() is None
+    best = "compiled" if compiled else "python"
+    if compiled:  # load the kernel once, outside the measurements (about a second)
+        closed_loop_us(["timing.duration=0.01"], engine="compiled")
+    else:
+        print(f"compiled engine unavailable: {kernel.available()}")
     print(f"paper model, timestep {h:g} s, {steps} steps per measurement, median of {args.repeats}")
-    header = f"{'integrator':<13}{'floor us':>10}{'loop us':>10}{'ratio':>8}{'target':>8}"
+    header = f"{'integrator':<13}{'floor us':>9}{'python us':>11}{'ratio':>7}"
+    if compiled:
+        header += f"{'compiled us':>13}{'ratio':>7}"
+    header += f"{'target':>8}"
     if record:
         header += f"{'+rec us':>10}{'rec/loop':>10}"
     print(header)
@@ -93,22 +107,27 @@ def main(argv: list[str] | None = None) -> int:
         for integ in ("euler", "implicitfast", "rk4"):
             ov = [f"timing.integrator={integ}", f"timing.duration={args.seconds}"]
             fl = median_of(lambda: floor_us(model_path, integ, h, steps), args.repeats)
-            loop = median_of(lambda: closed_loop_us(ov)[0], args.repeats)
+            py = median_of(lambda: closed_loop_us(ov)[0], args.repeats)
+            line = f"{integ:<13}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
+            loop = py
+            if compiled:
+                loop = median_of(lambda: closed_loop_us(ov, engine="compiled")[0], args.repeats)
+                line += f"{loop:>13.2f}{loop / fl:>6.2f}x"
             target = TARGETS[integ]
-            line = f"{integ:<13}{fl:>10.2f}{loop:>10.2f}{loop / fl:>7.2f}x{(f'{target:.1f}x' if target else '—'):>8}"
+            line += f"{(f'{target:.1f}x' if target else '—'):>8}"
             if record:
-                rec = median_of(lambda: closed_loop_us(ov, ("rrd", "mcap"), Path(tmp))[0], args.repeats)
+                rec = median_of(lambda: closed_loop_us(ov, ("rrd", "mcap"), Path(tmp), engine=best)[0], args.repeats)
                 line += f"{rec:>10.2f}{rec / loop:>9.2f}x"
             print(line)
 
         if not args.no_scaling:
-            print("\nrun length (rk4): cost per step must stay flat; peak traced memory of the run")
+            print(f"\nrun length (rk4, {best}): cost per step must stay flat; peak traced memory of the run")
             print(f"{'duration s':>10}{'us/step':>10}{'peak MiB':>10}")
             for seconds in (1, 10, 100):
                 ov = [f"timing.duration={seconds}"]
-                us = median_of(lambda: closed_loop_us(ov)[0], 3 if seconds < 100 else 1)
+                us = median_of(lambda: closed_loop_us(ov, engine=best)[0], 3 if seconds < 100 else 1)
                 tracemalloc.start()
-                closed_loop_us(ov)
+                closed_loop_us(ov, engine=best)
                 peak = tracemalloc.get_traced_memory()[1] / 2**20
                 tracemalloc.stop()
                 print(f"{seconds:>10}{us:>10.2f}{peak:>10.2f}")

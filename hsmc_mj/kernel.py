@@ -12,7 +12,8 @@ The compiled path covers the paper's loop: the hierarchical controller (any comp
 switching function) or a linear-surface controller (single-layer SMC), any integrator, any
 time-only disturbance (precomputed from the run's seeded stream, as the Python loop draws it),
 the shared nominal model and a joint-transmission actuator, with no actuator or sensor stages,
-events or per-step observers. Anything else runs in Python. The first use in a process costs
+events or per-step observers (the recorders are not: they read the trajectory at the end).
+Anything else runs in Python. The first use in a process costs
 about a second (loading numba and its on-disk cache), so ``engine: auto`` uses the compiled
 path only for long runs or once it is loaded.
 """
@@ -235,7 +236,7 @@ def eligible(sim: "Simulation") -> str | None:
             return f"an {stage} stage is active"
     if getattr(sim, "events", None):
         return "timed events are active"
-    if sim.observers:
+    if any(getattr(obs, "per_step", True) for obs in sim.observers):
         return "a per-step observer is attached"
     if sim.disturbance.injection not in ("acceleration", "force"):
         return "unknown injection"

@@ -127,7 +127,9 @@ class RunResult:
 
 
 class Observer(Protocol):
-    """Attaches to a run (recorders). Called after each control step's row is written."""
+    """Attaches to a run (recorders). ``control_step`` is called after each control step's row
+    is written, unless the observer sets ``per_step = False`` (it then reads the trajectory in
+    ``finish``, and the run may use the compiled loop)."""
 
     def start(self, sim: "Simulation") -> None: ...
     def control_step(self, sim: "Simulation", row: int) -> None: ...
@@ -250,7 +252,7 @@ class Simulation:
         limits = sorted(self.limits.items())
         x = [0.0] * (2 * n)
         d = [0.0] * n
-        observers = self.observers
+        observers = [o for o in self.observers if getattr(o, "per_step", True)]  # control_step wanted
         step1, step2, mulM = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_mulM
         fwd_skip, rk, stage_vel = mujoco.mj_forwardSkip, mujoco.mj_RungeKutta, int(mujoco.mjtStage.mjSTAGE_VEL)
         rk4 = self.integrator == "rk4"
@@ -260,7 +262,7 @@ class Simulation:
         step = 0
         pending: list[tuple] = []  # rows not yet in the block: one numpy write per chunk
         chunk = 256
-        for obs in observers:
+        for obs in self.observers:
             obs.start(self)
         try:
             for step in range(self.steps):

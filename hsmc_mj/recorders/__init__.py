@@ -77,12 +77,13 @@ class RunRecorder:
 
     # -- Observer ------------------------------------------------------------------------------
     def start(self, sim) -> None:
-        self.buffer.length = 0
-        self.buffer.attach(sim)
         self._t0 = time.perf_counter()
 
+    #: the recorder reads the trajectory when the run ends: nothing to do per step
+    per_step = False
+
     def control_step(self, sim, row: int) -> None:
-        self.buffer.capture(sim, row)
+        pass
 
     def finish(self, sim, result) -> None:
         info, setup = self.info, self.setup
@@ -95,7 +96,7 @@ class RunRecorder:
         info.passed = all(e["passed"] for e in info.expectations)
         info.status, info.reason, info.end_time = result.status, result.reason, float(result.end_time)
         events = events_from_metrics(info, setup.tolerances)
-        self.buffer.freeze(result.trajectory)
+        self.buffer.freeze(sim, result.trajectory)
         try:
             for sink in self.sinks:
                 self.paths.append(sink.write(sim, self.buffer, info, events))
