@@ -291,6 +291,15 @@ def report(
     raise typer.Exit(do_report(scenarios, recordings, out, kinds[0], console))
 
 
+@app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
+def bench(ctx: typer.Context) -> None:
+    """Closed-loop cost per step against bare MuJoCo stepping, per integrator and engine
+    (options: --repeats N, --seconds S, --no-scaling)."""
+    from .bench import main as bench_main
+
+    raise typer.Exit(bench_main(list(ctx.args)))
+
+
 from .cli_studies import register as _register_studies
 _register_studies(app)
 

@@ -1,0 +1,148 @@
+"""Closed-loop cost per step against the floor of bare MuJoCo stepping, measured side by side.
+
+    hsmc-mj bench [--repeats 5] [--seconds 2]      (also: python bench/closed_loop.py)
+
+For the paper's model and each integrator (Euler, implicitfast, RK4) at the default timestep,
+in this one process:
+
+* floor: a bare ``mj_step`` loop over the same number of steps, same model and integrator;
+* closed loop: HSMC + compensator + the paper's disturbances, no recording, with each engine:
+  ``python`` (the pure-Python loop) and ``compiled`` (hsmc_mj.kernel, numba; when installed);
+* closed loop with recording (both recorders, default logging rate), on the best engine.
+
+Prints microseconds per step (median of the repeats) and the ratio to the floor. Then the
+scaling: cost per step for run lengths 1 s, 10 s, 100 s (it must stay flat: cost grows linearly)
+with the peak traced memory of the run, and for the n = 2, 3, 4 models when they exist.
+The machines are noisy: every figure is a median, and ratios are taken within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+import mujoco
+
+from .resources import models_dir
+from .runner import prepare, run_setup
+from .simulation import INTEGRATORS
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "scenarios" / "paper_fig3.yaml"
+TARGETS = {"rk4": 2.0, "euler": 3.0, "implicitfast": None}
+
+
+def floor_us(model_path: Path, integrator: str, timestep: float, steps: int) -> float:
+    model = mujoco.MjModel.from_xml_path(str(model_path))
+    model.opt.integrator = INTEGRATORS[integrator]
+    model.opt.timestep = timestep
+    data = mujoco.MjData(model)
+    data.qpos[1] = 0.3  # a moving state, not a resting one
+    step = mujoco.mj_step
+    start = time.perf_counter()
+    for _ in range(steps):
+        step(model, data)
+    return (time.perf_counter() - start) / steps * 1e6
+
+
+def closed_loop_us(overrides: list[str], record: tuple[str, ...] = (), out: Path | None = None,
+                   engine: str = "python") -> tuple[float, int]:
+    setup, resolved = prepare(SCENARIO, overrides)
+    setup.simulation.engine = engine
+    if record:
+        from hsmc_mj.recorders import make_recorder
+
+        make_recorder(setup, resolved, out, record)
+    steps = setup.simulation.steps
+    start = time.perf_counter()
+    run_setup(setup, resolved)
+    return (time.perf_counter() - start) / steps * 1e6, steps
+
+
+def median_of(fn, repeats: int) -> float:
+    return statistics.median(fn() for _ in range(repeats))
+
+
+def recorders_available() -> bool:
+    try:
+        import hsmc_mj.recorders  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per measurement")
+    parser.add_argument("--no-scaling", action="store_true")
+    args = parser.parse_args(argv)
+    from hsmc_mj import kernel
+
+    setup, _ = prepare(SCENARIO)
+    model_path, h = setup.plant.path, setup.scenario.timing.timestep
+    steps = int(round(args.seconds / h))
+    record = recorders_available()
+    compiled = kernel.available() is None
+    best = "compiled" if compiled else "python"
+    if compiled:  # load the kernel once, outside the measurements (about a second)
+        closed_loop_us(["timing.duration=0.01"], engine="compiled")
+    else:
+        print(f"compiled engine unavailable: {kernel.available()}")
+    print(f"paper model, timestep {h:g} s, {steps} steps per measurement, median of {args.repeats}")
+    header = f"{'integrator':<13}{'floor us':>9}{'python us':>11}{'ratio':>7}"
+    if compiled:
+        header += f"{'compiled us':>13}{'ratio':>7}"
+    header += f"{'target':>8}"
+    if record:
+        header += f"{'+rec us':>10}{'rec/loop':>10}"
+    print(header)
+    with tempfile.TemporaryDirectory() as tmp:
+        for integ in ("euler", "implicitfast", "rk4"):
+            ov = [f"timing.integrator={integ}", f"timing.duration={args.seconds}"]
+            fl = median_of(lambda: floor_us(model_path, integ, h, steps), args.repeats)
+            py = median_of(lambda: closed_loop_us(ov)[0], args.repeats)
+            line = f"{integ:<13}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
+            loop = py
+            if compiled:
+                loop = median_of(lambda: closed_loop_us(ov, engine="compiled")[0], args.repeats)
+                line += f"{loop:>13.2f}{loop / fl:>6.2f}x"
+            target = TARGETS[integ]
+            line += f"{(f'{target:.1f}x' if target else '—'):>8}"
+            if record:
+                rec = median_of(lambda: closed_loop_us(ov, ("rrd", "mcap"), Path(tmp), engine=best)[0], args.repeats)
+                line += f"{rec:>10.2f}{rec / loop:>9.2f}x"
+            print(line)
+
+        if not args.no_scaling:
+            print(f"\nrun length (rk4, {best}): cost per step must stay flat; peak traced memory of the run")
+            print(f"{'duration s':>10}{'us/step':>10}{'peak MiB':>10}")
+            for seconds in (1, 10, 100):
+                ov = [f"timing.duration={seconds}"]
+                us = median_of(lambda: closed_loop_us(ov, engine=best)[0], 3 if seconds < 100 else 1)
+                tracemalloc.start()
+                closed_loop_us(ov, engine=best)
+                peak = tracemalloc.get_traced_memory()[1] / 2**20
+                tracemalloc.stop()
+                print(f"{seconds:>10}{us:>10.2f}{peak:>10.2f}")
+            print("\nmodels (rk4, 2 s): n = number of subsystems")
+            for n, name, extra in ((2, "cart_pendulum.xml", None), (3, "cart_double_pendulum.xml", []), (4, "cart_triple_pendulum.xml", None)):
+                path = models_dir() / name
+                if not path.exists():
+                    print(f"  n = {n}: {name} not in models/ yet")
+                    continue
+                if extra is None:
+                    print(f"  n = {n}: {name} exists; add its scenario to bench it")
+                    continue
+                fl = median_of(lambda: floor_us(path, "rk4", h, steps), args.repeats)
+                loop = median_of(lambda: closed_loop_us([f"timing.duration={args.seconds}"])[0], args.repeats)
+                print(f"  n = {n}: floor {fl:.2f} us, loop {loop:.2f} us, ratio {loop / fl:.2f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
