@@ -5,3 +5,10 @@ systems with mismatched uncertainties", Proc. IMechE Part I 223, 785-795.
 """
 
 __version__ = "0.1.0"
+
+
+def make_env(scenario, overrides=None):
+    """A dm_env.Environment over a scenario's plant (see :mod:`hsmc_mj.env`)."""
+    from .env import make_env as _make_env
+
+    return _make_env(scenario, overrides)

@@ -1,0 +1,135 @@
+"""A dm_env interface to a scenario's plant: drop any dm_env agent or outside controller in.
+
+``make_env(scenario)`` returns dm_control's ``control.Environment`` with a task built from the
+scenario: the stepped plant (with its PyMJCF perturbation), the initial state, the disturbance,
+the actuator chain and the sensors. The action is the commanded cart force u_cmd (shape (1,));
+the actuator chain turns it into the applied force. The observation ``state`` is the measured
+state y in the paper's coordinates (the exact x without sensors). Reward: -(x^T x) with the
+true state (a placeholder cost; agents usually bring their own). An episode ends when the
+state leaves the scenario's limits (discount 0) or after ``timing.duration`` seconds.
+
+One environment step is one control period (``timing.control_period``; the physics runs
+``control_every`` steps with the action held). The disturbance d is sampled once per control
+step and, for ``acceleration`` injection, applied as M(q) T^-1 d with M(q) at the start of the
+control step (held over it; the closed loop of :mod:`hsmc_mj.simulation` refreshes M every
+physics step). Timed events are not played here.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from .build import make_actuator, make_sensor, per_state, stepped_plant, load_plant, _disturbance
+from .disturbances import UniformStream
+from .scenario import load_scenario
+from .simulation import DEFAULT_LIMITS, INTEGRATORS
+
+__all__ = ["make_env"]
+
+
+def _dm_control():
+    with warnings.catch_warnings():  # dm_control's GLFW probe warns without a display
+        warnings.simplefilter("ignore")
+        from dm_control.rl import control
+        from dm_control import mujoco as dm_mujoco
+    return control, dm_mujoco
+
+
+def make_env(scenario: str | Path, overrides: list[str] | None = None):
+    """A ``dm_env.Environment`` for the scenario file (ScenarioError on invalid input)."""
+    control, dm_mujoco = _dm_control()
+    cfg, _, path = load_scenario(scenario, overrides)
+    source = str(path)
+    nominal = load_plant(cfg, source, path.resolve().parent)
+    plant = stepped_plant(cfg, nominal, source)
+    n = plant.n
+    t = cfg.timing
+    model = plant.model
+    model.opt.timestep = t.timestep
+    model.opt.integrator = INTEGRATORS[t.integrator]
+    from dm_control.mujoco import wrapper
+
+    physics = dm_mujoco.Physics.from_model(wrapper.MjModel(model))  # shares the compiled model
+    limits = {j: v for j, v in enumerate(per_state(cfg.limits, plant, source, "limits", DEFAULT_LIMITS)) if v is not None}
+    task = _ScenarioTask(plant, np.asarray(cfg.initial_state, dtype=float), _disturbance(cfg, n, source),
+                         make_actuator(cfg, source), make_sensor(cfg, plant, source), limits, cfg.seed)
+    return control.Environment(physics, task, time_limit=t.duration, n_sub_steps=t.control_every)
+
+
+def _task_base():
+    control, _ = _dm_control()
+    return control.Task
+
+
+class _ScenarioTask(_task_base()):
+    def __init__(self, plant, x0, disturbance, actuator, sensor, limits, seed):
+        self.plant, self.x0, self.disturbance = plant, x0, disturbance
+        self.actuator, self.sensor, self.limits, self.seed = actuator, sensor, limits, seed
+        self.n = plant.n
+        self._x = np.zeros(2 * self.n)
+        self._d = [0.0] * self.n
+        self._draws = UniformStream(np.random.default_rng(seed))
+        self._t = 0.0
+
+    def initialize_episode(self, physics):
+        data = physics.data.ptr
+        self.plant.write_state(data, self.x0)
+        data.qfrc_applied[:] = 0.0
+        self.actuator.reset()
+        if self.sensor is not None:
+            self.sensor.reset()
+        self._draws = UniformStream(np.random.default_rng(self.seed))
+        self._step = 0
+
+    def action_spec(self, physics):
+        from dm_env import specs
+
+        bound = self.actuator.u_max if self.actuator else None
+        if bound is None:
+            return specs.Array(shape=(1,), dtype=np.float64, name="u")
+        return specs.BoundedArray(shape=(1,), dtype=np.float64, minimum=-bound, maximum=bound, name="u")
+
+    def before_step(self, action, physics):
+        model, data = physics.model.ptr, physics.data.ptr
+        u = float(np.asarray(action, dtype=float).reshape(-1)[0])
+        data.ctrl[0] = self.actuator.apply(u) if self.actuator else u
+        dist = self.disturbance
+        if dist.active:
+            h = model.opt.timestep
+            dist.sample(self._step * h, self._draws, self._d)
+            d = np.asarray(self._d)
+            if dist.injection == "acceleration":
+                mujoco.mj_forward(model, data)
+                tau = np.zeros(model.nv)
+                mujoco.mj_mulM(model, data, tau, self.plant.T_inv @ d)
+                data.qfrc_applied[:] = tau
+            else:
+                data.qfrc_applied[:] = self.plant.T.T @ d
+
+    def after_step(self, physics):
+        self._step += 1  # control steps (time = step * control period, not needed by eq. 39)
+
+    def _true_state(self, physics):
+        return self.plant.read_state(physics.data.ptr, self._x)
+
+    def get_observation(self, physics):
+        data = physics.data.ptr
+        if self.sensor is None:
+            y = self._true_state(physics).copy()
+        else:
+            y = np.array(self.sensor.measure(data.qpos.tolist(), data.qvel.tolist()))
+        return {"state": y}
+
+    def get_reward(self, physics):
+        x = self._true_state(physics)
+        return float(-(x @ x))
+
+    def get_termination(self, physics):
+        x = self._true_state(physics)
+        if not np.all(np.isfinite(x)) or any(not -lim <= x[j] <= lim for j, lim in self.limits.items()):
+            return 0.0
+        return None

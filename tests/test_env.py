@@ -1,0 +1,59 @@
+"""hsmc_mj.make_env: a dm_env.Environment over a scenario's plant, checked with dm_env's own
+EnvironmentTestMixin, plus: the action reaches the cart through the actuator chain, and the
+HSMC driving the environment from its observations keeps the pendulums up."""
+
+from __future__ import annotations
+
+import numpy as np
+from absl.testing import absltest
+from dm_env import test_utils
+
+import hsmc_mj
+from hsmc_mj.controllers.hsmc import HierarchicalSMC
+from hsmc_mj.dynamics import Dynamics
+from hsmc_mj.plant import Plant
+
+from conftest import MODEL, SCENARIOS
+
+
+class ScenarioEnvTest(test_utils.EnvironmentTestMixin, absltest.TestCase):
+    def make_object_under_test(self):
+        return hsmc_mj.make_env(SCENARIOS / "realism" / "saturation_100N.yaml", ["timing.duration=0.2"])
+
+
+class NoisyEnvTest(test_utils.EnvironmentTestMixin, absltest.TestCase):
+    def make_object_under_test(self):
+        return hsmc_mj.make_env(SCENARIOS / "realism" / "sensor_noise.yaml", ["timing.duration=0.2"])
+
+
+def test_saturation_shapes_the_action_spec_and_the_applied_force():
+    env = hsmc_mj.make_env(SCENARIOS / "realism" / "saturation_100N.yaml", ["timing.duration=0.1"])
+    spec = env.action_spec()
+    assert spec.shape == (1,) and float(spec.maximum) == 100.0 and float(spec.minimum) == -100.0
+    env.reset()
+    env.step(np.array([500.0]))
+    assert env.physics.data.ctrl[0] == 100.0
+
+
+def test_hsmc_through_the_env_stabilizes_and_the_episode_ends_at_the_duration():
+    env = hsmc_mj.make_env(SCENARIOS / "paper_fig6_hsmc.yaml", ["timing.duration=3", "disturbance.enabled=false"])
+    nominal = Dynamics(Plant.from_file(MODEL))
+    ctl = HierarchicalSMC([0, 1, 2], [184.26, 15.96, 0.72], [-0.06, 0.45], 1.5, 0.02, np.zeros(3))
+    ts = env.reset()
+    np.testing.assert_allclose(ts.observation["state"], [np.pi / 18, 0, np.pi / 36, 0, 0, 0], atol=1e-15)
+    steps = 0
+    while not ts.last():
+        x = ts.observation["state"]
+        f, b = nominal.at_state(x)
+        ts = env.step(np.array([ctl.compute(list(x), f, b)]))
+        steps += 1
+    assert steps == 3000 and ts.discount == 1.0
+    assert np.max(np.abs(ts.observation["state"][[0, 2]])) < 0.01
+
+
+def test_leaving_the_limits_terminates_with_discount_zero():
+    env = hsmc_mj.make_env(SCENARIOS / "paper_fig3.yaml", ["timing.duration=5"])
+    ts = env.reset()
+    while not ts.last():
+        ts = env.step(np.array([0.0]))
+    assert ts.discount == 0.0 and abs(ts.observation["state"][0]) > np.pi / 2 - 0.1
