@@ -298,3 +298,38 @@ def test_tune_cost_penalizes_divergence_and_force():
     late = row_cost({**good, "status": "diverged", "end_time": 0.9}, terms, 500, 1e3, 1.0)
     assert early > late > 1e3  # infeasible, and a candidate that fails later ranks better
     assert row_cost({**good, "max_abs_u": 600.0}, terms, 500, 1e3, 1.0) > 1e3
+
+
+def test_ctrl_c_through_the_cli_keeps_finished_runs_and_resume_completes(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import time
+
+    from conftest import hsmc_mj_command
+
+    path = write_study(tmp_path, set={"timing.duration": 2, "expect": {}},
+                       axes=[{"key": "initial_state.0", "grid": {"start": 0.0, "stop": 0.3, "num": 80}},
+                             {"key": "controller.compensator", "values": ["robust", "none"]}])
+    out = tmp_path / "out"
+    env = dict(os.environ, COLUMNS="200", NO_COLOR="1")
+    proc = subprocess.Popen([*hsmc_mj_command(), "sweep", str(path), "--out", str(out), "--jobs", "2"],
+                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (out / "study.json").exists() and time.monotonic() < deadline:  # validated, runs begin
+        time.sleep(0.1)
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stdout + stderr
+    assert "interrupted" in stderr and "Traceback" not in stderr
+    import pyarrow.parquet as pq
+
+    kept = pq.read_table(out / "runs").to_pylist()
+    assert len(kept) < 160 and len({r["index"] for r in kept}) == len(kept)
+    resumed = run_cli("sweep", path, "--out", out, "--jobs", "2", "--resume")
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    rows = pq.read_table(out / "runs").to_pylist()
+    assert sorted(r["index"] for r in rows) == list(range(160))
+    kept_by_index = {r["index"]: r for r in comparable(kept)}
+    assert all(kept_by_index[r["index"]] == r for r in comparable(rows) if r["index"] in kept_by_index)

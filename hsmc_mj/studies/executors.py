@@ -19,7 +19,7 @@ from typing import Any
 
 from ..errors import ScenarioError
 from .plan import RunSpec
-from .worker import Task, execute, execute_chunk
+from .worker import Task, execute, execute_chunk, execute_chunk_quietly, quiet_mujoco
 
 __all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "RayExecutor", "make_executor", "default_jobs"]
 
@@ -72,9 +72,10 @@ class SerialExecutor(Executor):
             yield row
 
 
-def _ignore_sigint() -> None:
+def _init_worker() -> None:
     # Ctrl-C is the parent's to handle: it stops submitting and ends the workers itself
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    quiet_mujoco()
 
 
 class ProcessExecutor(Executor):
@@ -87,7 +88,7 @@ class ProcessExecutor(Executor):
         self.workers = jobs
         self.chunk = chunk
         self.window = window * jobs
-        self._pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"), initializer=_ignore_sigint)
+        self._pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"), initializer=_init_worker)
 
     def imap(self, task: Task, specs: Iterable[RunSpec]) -> Iterator[Row]:
         chunks = _chunks(specs, self.chunk)
@@ -145,7 +146,7 @@ class RayExecutor(Executor):
         self.workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
         self.chunk = chunk
         self.window = window * self.workers
-        self._remote = ray.remote(num_cpus=1, max_retries=2)(execute_chunk)
+        self._remote = ray.remote(num_cpus=1, max_retries=2)(execute_chunk_quietly)
 
     def imap(self, task: Task, specs: Iterable[RunSpec]) -> Iterator[Row]:
         ray = self._ray

@@ -19,7 +19,7 @@ from ..plant import Plant
 from ..runner import prepare, run_setup
 from .plan import RunSpec
 
-__all__ = ["Task", "execute", "execute_chunk", "row_columns", "metric_columns", "FIXED_COLUMNS"]
+__all__ = ["Task", "execute", "execute_chunk", "execute_chunk_quietly", "quiet_mujoco", "row_columns", "metric_columns", "FIXED_COLUMNS"]
 
 #: The columns every row has besides its axes and metrics (wall_s is the only one that is not
 #: reproducible: it is the run's wall-clock time).
@@ -87,3 +87,19 @@ def execute(task: Task, spec: RunSpec) -> dict[str, Any]:
 
 def execute_chunk(task: Task, specs: list[RunSpec]) -> list[dict[str, Any]]:
     return [execute(task, s) for s in specs]
+
+
+def quiet_mujoco() -> None:
+    """Silence MuJoCo's printed warnings in a worker process. It prints (and logs to
+    MUJOCO_LOG.TXT) one for every run that blows up; in a study those are rows with status
+    diverged, and thousands of lines would bury the progress bar. The runs' own checks read
+    MuJoCo's warning counters, which a handler leaves as they are."""
+    import mujoco
+
+    mujoco.set_mju_user_warning(lambda message: None)
+
+
+def execute_chunk_quietly(task: Task, specs: list[RunSpec]) -> list[dict[str, Any]]:
+    """:func:`execute_chunk` for workers that have no initializer (Ray's)."""
+    quiet_mujoco()
+    return execute_chunk(task, specs)
