@@ -50,8 +50,8 @@ def floor_us(model_path: Path, integrator: str, timestep: float, steps: int) -> 
 
 
 def closed_loop_us(overrides: list[str], record: tuple[str, ...] = (), out: Path | None = None,
-                   engine: str = "python") -> tuple[float, int]:
-    setup, resolved = prepare(SCENARIO, overrides)
+                   engine: str = "python", scenario: Path = SCENARIO) -> tuple[float, int]:
+    setup, resolved = prepare(scenario, overrides)
     setup.simulation.engine = engine
     if record:
         from hsmc_mj.recorders import make_recorder
@@ -129,17 +129,16 @@ def main(argv: list[str] | None = None) -> int:
                 peak = tracemalloc.get_traced_memory()[1] / 2**20
                 tracemalloc.stop()
                 print(f"{seconds:>10}{us:>10.2f}{peak:>10.2f}")
-            print("\nmodels (rk4, 2 s): n = number of subsystems")
-            for n, name, extra in ((2, "cart_pendulum.xml", None), (3, "cart_double_pendulum.xml", []), (4, "cart_triple_pendulum.xml", None)):
-                path = models_dir() / name
-                if not path.exists():
-                    print(f"  n = {n}: {name} not in models/ yet")
+            print(f"\nmodels (rk4, {args.seconds:g} s, {best}): n = number of subsystems")
+            for n, name in ((2, "cart_pendulum_hsmc.yaml"), (3, "paper_fig3.yaml"), (4, "cart_triple_pendulum_hsmc.yaml")):
+                scenario = ROOT / "scenarios" / name
+                if not scenario.exists():
+                    print(f"  n = {n}: {name} not found")
                     continue
-                if extra is None:
-                    print(f"  n = {n}: {name} exists; add its scenario to bench it")
-                    continue
-                fl = median_of(lambda: floor_us(path, "rk4", h, steps), args.repeats)
-                loop = median_of(lambda: closed_loop_us([f"timing.duration={args.seconds}"])[0], args.repeats)
+                model = prepare(scenario)[0].plant.path
+                ov = [f"timing.duration={args.seconds}", f"timing.timestep={h}", "timing.integrator=rk4"]
+                fl = median_of(lambda: floor_us(model, "rk4", h, steps), args.repeats)
+                loop = median_of(lambda: closed_loop_us(ov, engine=best, scenario=scenario)[0], args.repeats)
                 print(f"  n = {n}: floor {fl:.2f} us, loop {loop:.2f} us, ratio {loop / fl:.2f}x")
     return 0
 
