@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = [
+    "BlockStream",
     "UniformStream",
     "Profile",
     "PaperEq39",
@@ -32,26 +33,36 @@ __all__ = [
 ]
 
 
-class UniformStream:
-    """U[0, 1) draws from a generator, taken in blocks so that a draw costs no numpy call.
+class BlockStream:
+    """Draws from a generator taken in blocks, so that a draw costs no numpy call.
 
-    ``rng.random(k)`` yields the same numbers as k calls of ``rng.random()``, so the stream is
-    the generator's own sequence whatever the block size: runs stay reproducible by seed.
+    ``rng.random(k)`` (or ``rng.standard_normal(k)``) yields the same numbers as k single calls,
+    so the stream is the generator's own sequence whatever the block size: runs stay
+    reproducible by seed. ``method`` names the generator's method.
     """
+
+    method = "random"
 
     def __init__(self, rng: np.random.Generator, block: int = 4096):
         self.rng = rng
         self.block = block
+        self._draw = getattr(rng, self.method)
         self._buf: list[float] = []
         self._i = 0
 
     def next(self) -> float:
         i = self._i
         if i >= len(self._buf):
-            self._buf = self.rng.random(self.block).tolist()
+            self._buf = self._draw(self.block).tolist()
             i = 0
         self._i = i + 1
         return self._buf[i]
+
+
+class UniformStream(BlockStream):
+    """U[0, 1) draws (the random disturbance profiles)."""
+
+    method = "random"
 
 
 class Profile:

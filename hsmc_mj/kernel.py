@@ -223,7 +223,6 @@ def eligible(sim: "Simulation") -> str | None:
     """None if this run can use the compiled loop, else the reason it cannot."""
     from .controllers.hsmc import HierarchicalSMC
     from .controllers.single_layer import SingleLayerSMC
-    from .dynamics import Dynamics
 
     if not isinstance(sim.controller, (HierarchicalSMC, SingleLayerSMC)):
         return f"the controller {type(sim.controller).__name__} has no compiled form"
@@ -239,8 +238,7 @@ def eligible(sim: "Simulation") -> str | None:
     if any(getattr(obs, "per_step", True) for obs in sim.observers):
         return "a per-step observer is attached"
     if sim.disturbance.injection not in ("acceleration", "force"):
-        return "unknown injection"
-    assert isinstance(sim.dynamics, Dynamics)
+        return f"the injection {sim.disturbance.injection!r} has no compiled form"
     return None
 
 

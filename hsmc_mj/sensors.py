@@ -18,6 +18,8 @@ import math
 
 import numpy as np
 
+from .disturbances import BlockStream
+
 __all__ = ["Sensor", "GaussianStream", "SENSOR_STREAM"]
 
 #: Second word of the sensor generator's seed, [seed, SENSOR_STREAM]: a stream apart from the
@@ -25,22 +27,10 @@ __all__ = ["Sensor", "GaussianStream", "SENSOR_STREAM"]
 SENSOR_STREAM = 0x5E750
 
 
-class GaussianStream:
+class GaussianStream(BlockStream):
     """N(0, 1) draws taken in blocks (the generator's own sequence whatever the block size)."""
 
-    def __init__(self, rng: np.random.Generator, block: int = 4096):
-        self.rng = rng
-        self.block = block
-        self._buf: list[float] = []
-        self._i = 0
-
-    def next(self) -> float:
-        i = self._i
-        if i >= len(self._buf):
-            self._buf = self.rng.standard_normal(self.block).tolist()
-            i = 0
-        self._i = i + 1
-        return self._buf[i]
+    method = "standard_normal"
 
 
 class Sensor:
