@@ -9,7 +9,7 @@ Python loop. The two paths give the same trajectory (tests/test_kernel.py checks
 bit); only the cost per step differs (bench/closed_loop.py).
 
 The compiled path covers the paper's loop: the hierarchical controller (any compensator and
-switching function) or a linear-surface controller (single-layer SMC), any integrator, any
+switching function), the single-layer SMC or the LQR, any integrator, any
 time-only disturbance (precomputed from the run's seeded stream, as the Python loop draws it),
 the shared nominal model and a joint-transmission actuator, with no actuator or sensor stages,
 events or per-step observers (the recorders are not: they read the trajectory at the end).
@@ -39,7 +39,7 @@ AUTO_MIN_STEPS = 200_000
 # result codes of the kernel
 _COMPLETED, _NOT_FINITE, _LIMIT, _UNDEFINED, _FORCE = 0, 1, 2, 3, 4
 _SIGN, _SAT, _TANH = 0, 1, 2
-_HSMC, _LINEAR = 0, 1
+_HSMC, _LINEAR, _LQR = 0, 1, 2
 
 _kernel = None
 _unavailable: str | None = None
@@ -85,7 +85,7 @@ def _load():
         qpos, qvel, ctrl, qfrc_applied, qfrc_applied_p, bias, passive, has_passive,
         rhs, rhs_p, sol, sol_p, T, G, accel, disturbed, D, gvec, gvec_p, lim, block,
         kind, order, c, w, lam, k, eta, comp_gain, comp_const, sw_kind, phi_inv, tol,
-        C, CA, CB, n_layers,
+        C, CA, CB, n_layers, Pmat,
     ):
         n = T.shape[0]
         nv = qpos.shape[0]
@@ -159,6 +159,20 @@ def _load():
                     p0 = num * inv
                     p1 = -(k * S + eta * sw) * inv
                     p2 = comp_gain * sw * inv + comp_const * inv
+                elif kind == 2:  # LQR: u = -K x (C holds -K), V = x^T P x
+                    p0 = 0.0
+                    V = 0.0
+                    for i in range(2 * n):
+                        p0 += C[i] * x[i]
+                        acc = 0.0
+                        for j in range(2 * n):
+                            acc += Pmat[i, j] * x[j]
+                        V += x[i] * acc
+                    out[1 + 2 * n + 1 + 3] = V
+                    for i in range(n):
+                        out[1 + 2 * n + 1 + 3 + n_layers + i] = np.nan
+                    p1 = 0.0
+                    p2 = 0.0
                 else:
                     S = 0.0
                     CAx = 0.0
@@ -222,9 +236,10 @@ def available() -> str | None:
 def eligible(sim: "Simulation") -> str | None:
     """None if this run can use the compiled loop, else the reason it cannot."""
     from .controllers.hsmc import HierarchicalSMC
+    from .controllers.lqr import LQR
     from .controllers.single_layer import SingleLayerSMC
 
-    if not isinstance(sim.controller, (HierarchicalSMC, SingleLayerSMC)):
+    if not isinstance(sim.controller, (HierarchicalSMC, SingleLayerSMC, LQR)):
         return f"the controller {type(sim.controller).__name__} has no compiled form"
     if not sim.shared_dynamics:
         return "the nominal model differs from the plant"
@@ -243,22 +258,26 @@ def eligible(sim: "Simulation") -> str | None:
 
 
 def _controller_args(ctrl, n: int):
+    """The kernel's controller arguments: kind, the hierarchical law's arrays and gains, the
+    linear laws' vectors (C and CA, or -K), and P (LQR's Lyapunov matrix)."""
     from .controllers.hsmc import HierarchicalSMC
+    from .controllers.lqr import LQR
 
-    sw_codes = {"sign": _SIGN, "sat": _SAT, "tanh": _TANH}
-    empty = np.zeros(0)
+    empty, no_P = np.zeros(0), np.zeros((0, 0))
+    no_order = np.zeros(0, dtype=np.int64)
+    if isinstance(ctrl, LQR):
+        return (_LQR, no_order, empty, empty, empty, 0.0, 0.0, 0.0, 0.0, _SIGN, 0.0, 0.0,
+                np.asarray(ctrl._negK, float), empty, 1.0, 1, np.ascontiguousarray(ctrl.P, float))
+    sw = {"sign": _SIGN, "sat": _SAT, "tanh": _TANH}[ctrl.switching]
     if isinstance(ctrl, HierarchicalSMC):
-        sw = sw_codes[ctrl.switching]
         return (
             _HSMC, np.asarray(ctrl.order, dtype=np.int64), np.asarray(ctrl.c, float),
             np.asarray(ctrl.w, float), np.asarray([0.0] + ctrl.lambdas, float), ctrl.k, ctrl.eta,
-            ctrl._comp_gain, ctrl._comp_const, sw, ctrl.phi_inv, ctrl.tol, empty, empty, 1.0, n,
+            ctrl._comp_gain, ctrl._comp_const, sw, ctrl.phi_inv, ctrl.tol, empty, empty, 1.0, n, no_P,
         )
-    sw = sw_codes[ctrl.switching]
     return (
-        _LINEAR, np.zeros(0, dtype=np.int64), empty, empty, empty, ctrl.k, ctrl.eta,
-        ctrl._comp, 0.0, sw, ctrl.phi_inv, 0.0, np.asarray(ctrl.C, float), np.asarray(ctrl.CA, float),
-        ctrl.CB, 1,
+        _LINEAR, no_order, empty, empty, empty, ctrl.k, ctrl.eta, ctrl._comp, 0.0, sw, ctrl.phi_inv,
+        0.0, np.asarray(ctrl.C, float), np.asarray(ctrl.CA, float), ctrl.CB, 1, no_P,
     )
 
 

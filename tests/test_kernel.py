@@ -24,6 +24,8 @@ CASES = [
     ("paper_fig6_single_layer.yaml", []),
     ("single_layer_from_poles.yaml", ["controller.compensator=robust"]),
     ("paper_single_layer_large.yaml", []),  # diverges
+    ("realism/lqr_small.yaml", []),
+    ("realism/lqr_large.yaml", []),  # diverges
 ]
 
 
