@@ -2,8 +2,9 @@
 # Every run draws its own eq. (39) disturbance (its seed derives from the study seed and its
 # index) and scales the cart's and both rods' masses (and inertias) by factors from a scrambled
 # Sobol design in [0.9, 1.1]: the plant MuJoCo steps differs from the nominal model the
-# controller uses. Both HSMC variants see the same 256 plants and the same disturbance seeds
-# only when their indices match: seeds follow the index, so the comparison is by distribution.
+# controller uses. Both HSMC variants see the same 256 mass draws; their disturbance seeds
+# differ (a run's seed follows its index), so the two compare as distributions.
+# 512 runs of 10 s: about 4.5 minutes on 2 cores (the perturbed plant is rebuilt per run).
 #   hsmc-mj sweep studies/monte_carlo_paper.yaml
 name: monte_carlo_paper
 description: "HSMC with and without the compensator: 256 plants with +-10% masses, eq. (39) disturbances"

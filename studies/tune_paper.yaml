@@ -13,16 +13,18 @@ set:
   expect: {}
 tune:
   parameters:
-    controller.c.0: [50, 400]
-    controller.c.1: [2, 40]
-    controller.c.2: [0.1, 3]
-    controller.lambdas.0: [-1, 1]
-    controller.lambdas.1: [0.05, 2]
-    controller.k: [0.2, 10]
-    controller.eta: [0, 1]
+    # a box around the paper's gains (184.26, 15.96, 0.72; -0.06, 0.45; 1.5; 0.02): most of a
+    # wider box diverges, which leaves the optimizer nothing to rank
+    controller.c.0: [100, 300]
+    controller.c.1: [8, 30]
+    controller.c.2: [0.3, 1.5]
+    controller.lambdas.0: [-0.3, 0.2]
+    controller.lambdas.1: [0.2, 1.0]
+    controller.k: [0.5, 5]
+    controller.eta: [0, 0.5]
   cases:
     paper_start: {}
-    larger_start: {initial_state: [pi/4, 0, pi/6, 0, 0, 0]}
+    larger_start: {initial_state: [pi/4.5, 0, pi/6, 0, 0, 0]}   # (40, 30) degrees
   cost:
     terms: {ise.angles: 1.0, ise.cart: 1.0, max_abs_u: 1.0e-3}
     force_bound: 400

@@ -130,7 +130,7 @@ class RayExecutor(Executor):
         try:
             import ray
         except ImportError:
-            raise ScenarioError("--executor", None, "ray is not installed; install the extra: pip install 'hsmc-mj[ray]'") from None
+            raise ScenarioError("--executor", None, "ray is not installed: install hsmc-mj's ray extra, or pip install ray") from None
         self._ray = ray
         self._started = False
         if not ray.is_initialized():

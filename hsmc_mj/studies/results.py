@@ -47,7 +47,7 @@ class ResultWriter:
         if fmt == "auto":
             fmt = "parquet" if have_pyarrow() else "csv"
         if fmt == "parquet" and not have_pyarrow():
-            raise ScenarioError("--format", None, "parquet needs pyarrow: pip install 'hsmc-mj[studies]' (or use --format csv)")
+            raise ScenarioError("--format", None, "parquet needs pyarrow (hsmc-mj's studies extra, or pip install pyarrow); or use --format csv")
         if fmt not in ("parquet", "csv"):
             raise ScenarioError("--format", None, f"expected auto, parquet or csv, got {fmt!r}")
         self.folder = Path(folder)
