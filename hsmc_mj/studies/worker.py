@@ -69,6 +69,8 @@ def execute(task: Task, spec: RunSpec) -> dict[str, Any]:
         setup, resolved = prepare(task.base, spec.overrides)
     except ScenarioError as exc:
         row.update(status="invalid", error=str(exc))
+    except Exception as exc:  # a bug in building one point must not stop the others either
+        row.update(status="error", error=f"{type(exc).__name__}: {exc}")
     else:
         try:
             report = run_setup(setup, resolved)
