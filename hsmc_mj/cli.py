@@ -16,6 +16,7 @@ from typing import Annotated, Optional
 import numpy as np
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from .errors import HsmcError, ScenarioError
@@ -36,7 +37,7 @@ SetOption = Annotated[
 
 
 def _fail(exc: HsmcError) -> None:
-    err_console.print(f"[bold red]error:[/bold red] {exc}", highlight=False, soft_wrap=True)
+    err_console.print(f"[bold red]error:[/bold red] {escape(str(exc))}", highlight=False, soft_wrap=True)
     raise typer.Exit(exc.exit_code)
 
 
@@ -56,7 +57,7 @@ def _guard(fn):
             if os.environ.get("HSMC_MJ_DEBUG"):
                 raise
             err_console.print(
-                f"[bold red]internal error:[/bold red] {type(exc).__name__}: {exc} "
+                f"[bold red]internal error:[/bold red] {type(exc).__name__}: {escape(str(exc))} "
                 "(set HSMC_MJ_DEBUG=1 for the traceback; please report it)", highlight=False, soft_wrap=True,
             )
             raise typer.Exit(1)
@@ -154,7 +155,7 @@ def check(
             report = run_setup(setup, resolved)
         except HsmcError as exc:
             invalid += 1
-            table.add_row(str(f), "invalid", "—", str(exc), "[red]INVALID[/red]", "—")
+            table.add_row(str(f), "invalid", "—", escape(str(exc)), "[red]INVALID[/red]", "—")
             continue
         wall = time.perf_counter() - start
         bad = [e["check"] for e in report.expectations if not e["passed"]]

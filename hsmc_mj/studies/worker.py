@@ -33,6 +33,9 @@ class Task:
 
     base: str
     success: dict[str, Any] = field(default_factory=dict)
+    # a worker amortizes loading the compiled loop (hsmc_mj.kernel) over its runs; the results
+    # are the same bit for bit, and runs it cannot take go to the Python loop
+    engine: str = "compiled"
 
 
 def metric_columns(plant: Plant) -> dict[str, str]:
@@ -72,6 +75,7 @@ def execute(task: Task, spec: RunSpec) -> dict[str, Any]:
     except Exception as exc:  # a bug in building one point must not stop the others either
         row.update(status="error", error=f"{type(exc).__name__}: {exc}")
     else:
+        setup.simulation.engine = task.engine
         try:
             report = run_setup(setup, resolved)
         except Exception as exc:  # a bug in a run must not stop thousands of others
