@@ -75,7 +75,7 @@ def run(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print only the verdict line.")] = False,
     record: Annotated[str, typer.Option("--record", help="Recordings to write: rrd,mcap | rrd | mcap | none.")] = "rrd,mcap",
     out_dir: Annotated[Path, typer.Option("--out", help="Folder for the recordings (one file per run and format).")] = Path("recordings"),
-    log_every: Annotated[int, typer.Option("--log-every", min=1, help="Record every N-th control step (default: every one).")] = 1,
+    log_every: Annotated[Optional[int], typer.Option("--log-every", min=1, help="Record every N-th control step (default: the scenario's recording.log_every, 1).")] = None,
 ) -> None:
     """Run one scenario, print its summary and record it; exit 0 if every expectation holds, else 1."""
     from .output import print_summary, write_json, write_trajectory_csv
@@ -87,6 +87,8 @@ def run(
         if out is not None:
             _check_writable(out, str(scenario))
     # opens the recordings' temporary files now: an unwritable --out fails before the run
+    if log_every is None:
+        log_every = setup.scenario.recording.log_every
     recorder = make_recorder(setup, resolved, out_dir, parse_kinds(record), log_every)
     try:
         report = run_setup(setup, resolved)

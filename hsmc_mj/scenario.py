@@ -310,6 +310,12 @@ class MetricsConfig(Part):
     tolerance: dict[str, Positive] = Field(default_factory=dict)
 
 
+class RecordingConfig(Part):
+    """What ``hsmc-mj run`` records (``--log-every`` overrides): every N-th control step."""
+
+    log_every: Annotated[int, Field(ge=1)] = 1
+
+
 class Scenario(Part):
     """A whole experiment. Its defaults are the paper's Fig. 3 run with the robust compensator."""
 
@@ -329,6 +335,7 @@ class Scenario(Part):
     # defaults: hsmc_mj.simulation.DEFAULT_LIMITS, which given keys override
     limits: dict[str, Positive] = Field(default_factory=dict)
     metrics: MetricsConfig = Field(default_factory=MetricsConfig)
+    recording: RecordingConfig = Field(default_factory=RecordingConfig)
     expect: dict[str, Any] = Field(default_factory=dict)
 
 

@@ -123,6 +123,15 @@ def test_log_every_keeps_every_nth_row(tmp_path):
         np.testing.assert_array_equal(r.u, tr.u[::7])
 
 
+def test_the_scenario_sets_the_logging_rate_and_the_cli_overrides_it(tmp_path):
+    for extra, every in ((["--set", "recording.log_every=5"], 5), (["--set", "recording.log_every=5", "--log-every", "3"], 3)):
+        out = tmp_path / str(every)
+        proc = cli("run", FIG3, "--set", "timing.duration=0.2", *extra, "--record", "rrd", "--out", out, "-q")
+        assert proc.returncode in (0, 1), proc.stderr
+        (path,) = recorded(out, ".rrd")
+        np.testing.assert_array_equal(load(path).step, np.arange(0, 200, every))
+
+
 def test_rrd_passes_rerun_verify_and_embeds_the_blueprint(fig3_run):
     _, rec, _ = fig3_run
     rrd = next(p for p in rec.paths if p.suffix == ".rrd")
