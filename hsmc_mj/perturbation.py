@@ -64,7 +64,8 @@ def _find(root, kind: str, name: str, key: str):
     element = root.find(kind, name)
     if element is None:
         known = [e.name for e in root.find_all(kind) if e.name]
-        raise PerturbationError(key, f"the model has no {kind} {name!r}; its {kind}s: {', '.join(known)}")
+        plural = {"body": "bodies"}.get(kind, kind + "s")
+        raise PerturbationError(key, f"the model has no {kind} {name!r}; its {plural}: {', '.join(known)}")
     return element
 
 
