@@ -40,7 +40,7 @@ def sweep(
 ) -> None:
     """Run a study: every point of its axes, one row per run in --out/runs, then a summary
     (success rate with a 95% Wilson interval, percentiles, CVaR of the worst 10%) and, for
-    type: roa, the region-of-attraction map --out/roa.png."""
+    type: roa, the region-of-attraction map --out/roa.png (and --out/roa.rrd for Rerun)."""
     import time
 
     from .studies.engine import run_study
@@ -69,7 +69,8 @@ def sweep(
     per_run = wall * ex.workers / outcome.ran if outcome.ran else float("nan")
     console.print(f"ran {outcome.ran} runs in {wall:.1f} s ({per_run * 1000:.0f} ms per run per worker); results in {out}", highlight=False)
     if outcome.figure is not None:
-        console.print(f"region-of-attraction map: {outcome.figure} (panels: {', '.join(outcome.panels)})", highlight=False)
+        console.print(f"region-of-attraction map: {outcome.figure} (panels: {', '.join(outcome.panels)}); "
+                      f"in Rerun: {outcome.rrd} (hsmc-mj replay)", highlight=False)
         if figure is not None:
             figure.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(outcome.figure, figure)

@@ -244,6 +244,23 @@ def test_roa_figure_has_one_panel_per_controller(tmp_path):
         expected = sum(r["success"] for r in rows if r["controller"] == name)
         assert np.nansum(g["success"]) == expected
     assert any(r["success"] for r in rows) and not all(r["success"] for r in rows)
+    # the map in Rerun: one success and one settle-time tensor per panel, laid out like the rows
+    from rerun.chunk import RrdReader
+
+    tensors = {}
+    for chunk in RrdReader(out / "roa.rrd").stream().to_chunks():
+        rb = chunk.to_record_batch()
+        if "Tensor:data" in rb.schema.names:
+            (t,) = rb.column("Tensor:data").to_pylist()[0]
+            tensors[chunk.entity_path] = np.array(t["buffer"], dtype=float).reshape(t["shape"])
+    assert sorted(tensors) == sorted(f"/roa/{p}/{q}" for p in panels for q in ("success", "settle_time"))
+    for name in panels:
+        success = tensors[f"/roa/{name}/success"]
+        assert success.shape == (2, 3)
+        for r in rows:
+            if r["controller"] == name:
+                i, j = [-1.2, 0.2].index(r["initial_state.2"]), [-0.2, 0.0, 0.2].index(r["initial_state.0"])
+                assert success[i, j] == float(r["success"])
 
 
 # ---------------------------------------------------------------------------------------------

@@ -41,6 +41,7 @@ class StudyOutcome:
     ran: int = 0
     interrupted: bool = False
     figure: Path | None = None
+    rrd: Path | None = None  # the map as a Rerun recording (roa/<panel>/success, settle_time)
     panels: list[str] = field(default_factory=list)
     executor: str = ""
 
@@ -135,9 +136,13 @@ def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int)
         if roa.panels:  # panels in the study's order, and every panel even before its first row
             order = enumerated_values(axes[roa.panels])
             grids = {str(p): grids.get(str(p), _empty(len(ys), len(xs))) for p in order}
-        fig = draw_roa(grids, roa.x, roa.y, xs, ys, study.description or study.name or "region of attraction", roa.mark)
+        title = study.description or study.name or "region of attraction"
+        fig = draw_roa(grids, roa.x, roa.y, xs, ys, title, roa.mark)
         outcome.figure = out / "roa.png"
         outcome.panels = save_roa(fig, outcome.figure)
+        from .roa_rerun import log_roa_rrd
+
+        outcome.rrd = log_roa_rrd(grids, roa.x, roa.y, xs, ys, out / "roa.rrd", title)
     return outcome
 
 
