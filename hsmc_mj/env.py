@@ -12,18 +12,22 @@ One environment step is one control period (``timing.control_period``; the physi
 ``control_every`` steps with the action held). The disturbance d is sampled once per control
 step and, for ``acceleration`` injection, applied as M(q) T^-1 d with M(q) at the start of the
 control step (held over it; the closed loop of :mod:`hsmc_mj.simulation` refreshes M every
-physics step). Timed events are not played here.
+physics step). Timed events (pushes, parameter changes) are played at the start of the control
+step their physics step falls in: exact when control runs every physics step (the default).
 """
 
 from __future__ import annotations
 
+import copy
 import warnings
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from .build import make_actuator, make_sensor, per_state, stepped_plant, load_plant, _disturbance
+from .build import _disturbance, load_plant, make_actuator, make_events, make_sensor, per_state, stepped_plant
+from .events import ParameterChange, schedule
+from .perturbation import copy_parameters
 from .disturbances import UniformStream
 from .scenario import load_scenario
 from .simulation import DEFAULT_LIMITS, INTEGRATORS
@@ -56,7 +60,8 @@ def make_env(scenario: str | Path, overrides: list[str] | None = None):
     physics = dm_mujoco.Physics.from_model(wrapper.MjModel(model))  # shares the compiled model
     limits = {j: v for j, v in enumerate(per_state(cfg.limits, plant, source, "limits", DEFAULT_LIMITS)) if v is not None}
     task = _ScenarioTask(plant, np.asarray(cfg.initial_state, dtype=float), _disturbance(cfg, n, source),
-                         make_actuator(cfg, source), make_sensor(cfg, plant, source), limits, cfg.seed)
+                         make_actuator(cfg, source), make_sensor(cfg, plant, source), limits, cfg.seed,
+                         make_events(cfg, nominal, plant, source), t.control_every)
     return control.Environment(physics, task, time_limit=t.duration, n_sub_steps=t.control_every)
 
 
@@ -66,9 +71,14 @@ def _task_base():
 
 
 class _ScenarioTask(_task_base()):
-    def __init__(self, plant, x0, disturbance, actuator, sensor, limits, seed):
+    def __init__(self, plant, x0, disturbance, actuator, sensor, limits, seed, events=(), every=1):
         self.plant, self.x0, self.disturbance = plant, x0, disturbance
         self.actuator, self.sensor, self.limits, self.seed = actuator, sensor, limits, seed
+        self.events, self.every = list(events), int(every)
+        # a parameter change rewrites the stepped model: keep its start so every episode starts alike
+        changes = any(isinstance(ev, ParameterChange) for ev in self.events)
+        self._pristine = copy.copy(plant.model) if changes else None
+        self._plan: list = []
         self.n = plant.n
         self._x = np.zeros(2 * self.n)
         self._d = [0.0] * self.n
@@ -84,6 +94,12 @@ class _ScenarioTask(_task_base()):
             self.sensor.reset()
         self._draws = UniformStream(np.random.default_rng(self.seed))
         self._step = 0
+        model = physics.model.ptr
+        if self._pristine is not None:
+            copy_parameters(model, self._pristine)
+        data.xfrc_applied[:] = 0.0
+        self._plan = schedule(self.events, model, data, model.opt.timestep)
+        self._next_event = 0
 
     def action_spec(self, physics):
         from dm_env import specs
@@ -95,6 +111,12 @@ class _ScenarioTask(_task_base()):
 
     def before_step(self, action, physics):
         model, data = physics.model.ptr, physics.data.ptr
+        end = (self._step + 1) * self.every  # the physics steps of this control step end here
+        plan, k = self._plan, self._next_event
+        while k < len(plan) and plan[k][0] < end:
+            plan[k][1]()
+            k += 1
+        self._next_event = k
         u = float(np.asarray(action, dtype=float).reshape(-1)[0])
         data.ctrl[0] = self.actuator.apply(u) if self.actuator else u
         dist = self.disturbance

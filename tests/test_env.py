@@ -57,3 +57,36 @@ def test_leaving_the_limits_terminates_with_discount_zero():
     while not ts.last():
         ts = env.step(np.array([0.0]))
     assert ts.discount == 0.0 and abs(ts.observation["state"][0]) > np.pi / 2 - 0.1
+
+
+def test_timed_events_play_in_the_env():
+    """A push of F for tau seconds adds exactly F tau of horizontal momentum (u = 0, no other
+    horizontal external force: gravity is vertical and the rail leaves x free)."""
+    import mujoco
+
+    push = "events=[{type: push, time: 0.01, body: upper_rod, force: [20, 0, 0], duration: 0.01}]"
+    for extra, expected in (([push], 20 * 0.01), ([], 0.0)):
+        env = hsmc_mj.make_env(SCENARIOS / "paper_fig3.yaml", ["disturbance.enabled=false", "timing.duration=0.05", *extra])
+        env.reset()
+        for _ in range(40):
+            env.step(np.zeros(1))
+        model, data = env.physics.model.ptr, env.physics.data.ptr
+        mujoco.mj_forward(model, data)
+        mujoco.mj_subtreeVel(model, data)
+        momentum = data.subtree_linvel[0, 0] * model.body_subtreemass[0]
+        assert abs(momentum - expected) < 1e-9, (extra, momentum)
+    # a second episode starts alike: the push is replayed, not left on
+    env.reset()
+    assert np.all(env.physics.data.ptr.xfrc_applied == 0)
+
+
+def test_a_parameter_change_is_undone_between_episodes():
+    change = "events=[{type: parameter, time: 0.01, perturb: {mass: {cart: 2.0}}}]"
+    env = hsmc_mj.make_env(SCENARIOS / "paper_fig3.yaml", ["timing.duration=0.05", change])
+    env.reset()
+    mass0 = float(env.physics.model.ptr.body_mass[1])
+    for _ in range(20):
+        env.step(np.zeros(1))
+    assert float(env.physics.model.ptr.body_mass[1]) == 2.0 * mass0
+    env.reset()
+    assert float(env.physics.model.ptr.body_mass[1]) == mass0
