@@ -7,8 +7,9 @@ systems with mismatched uncertainties", Proc. IMechE Part I 223, 785-795.
 __version__ = "0.1.0"
 
 
-def make_env(scenario, overrides=None):
-    """A dm_env.Environment over a scenario's plant (see :mod:`hsmc_mj.env`)."""
+def make_env(scenario, overrides=None, **kwargs):
+    """A dm_env.Environment over a scenario's plant (see :func:`hsmc_mj.env.make_env`;
+    ``record=``, ``out=`` and ``log_every=`` record its episodes)."""
     from .env import make_env as _make_env
 
-    return _make_env(scenario, overrides)
+    return _make_env(scenario, overrides, **kwargs)

@@ -43,8 +43,15 @@ def _dm_control():
     return control, dm_mujoco
 
 
-def make_env(scenario: str | Path, overrides: list[str] | None = None):
-    """A ``dm_env.Environment`` for the scenario file (ScenarioError on invalid input)."""
+def make_env(scenario: str | Path, overrides: list[str] | None = None, record: str = "none",
+             out: str | Path = "recordings", log_every: int = 1):
+    """A ``dm_env.Environment`` for the scenario file (ScenarioError on invalid input).
+
+    ``record`` (``rrd,mcap`` | ``rrd`` | ``mcap`` | ``none``) records every episode like a run
+    of ``hsmc-mj run``: one file per episode and format in ``out``, read by the same readers;
+    u is the applied force, and the parts and surfaces of a controller are NaN (the agent's
+    own are unknown). An episode's files are written when it ends (its time limit, or leaving
+    the limits); ``env.task.finish_recording()`` ends an episode stopped early."""
     control, dm_mujoco = _dm_control()
     cfg, _, path = load_scenario(scenario, overrides)
     source = str(path)
@@ -62,6 +69,11 @@ def make_env(scenario: str | Path, overrides: list[str] | None = None):
     task = _ScenarioTask(plant, np.asarray(cfg.initial_state, dtype=float), _disturbance(cfg, n, source),
                          make_actuator(cfg, source), make_sensor(cfg, plant, source), limits, cfg.seed,
                          make_events(cfg, nominal, plant, source), t.control_every)
+    from .recorders import parse_kinds
+
+    kinds = parse_kinds(record)
+    if kinds:
+        task.recorder = _EpisodeRecorder(path, overrides, kinds, Path(out), log_every)
     return control.Environment(physics, task, time_limit=t.duration, n_sub_steps=t.control_every)
 
 
@@ -79,6 +91,7 @@ class _ScenarioTask(_task_base()):
         changes = any(isinstance(ev, ParameterChange) for ev in self.events)
         self._pristine = copy.copy(plant.model) if changes else None
         self._plan: list = []
+        self.recorder: _EpisodeRecorder | None = None
         self.n = plant.n
         self._x = np.zeros(2 * self.n)
         self._d = [0.0] * self.n
@@ -100,6 +113,15 @@ class _ScenarioTask(_task_base()):
         data.xfrc_applied[:] = 0.0
         self._plan = schedule(self.events, model, data, model.opt.timestep)
         self._next_event = 0
+        if self.recorder is not None:
+            self.finish_recording()  # an episode left unfinished ends as interrupted
+            self.recorder.begin()
+
+    def finish_recording(self, status: str = "interrupted", reason: str | None = "the episode was not finished") -> list[Path]:
+        """Write the current episode's recordings (if one is being recorded); their paths."""
+        if self.recorder is None or not self.recorder.active:
+            return []
+        return self.recorder.end(status, reason, self._true_state_of(self.recorder.last_data))
 
     def action_spec(self, physics):
         from dm_env import specs
@@ -118,11 +140,11 @@ class _ScenarioTask(_task_base()):
             k += 1
         self._next_event = k
         u = float(np.asarray(action, dtype=float).reshape(-1)[0])
-        data.ctrl[0] = self.actuator.apply(u) if self.actuator else u
+        ua = data.ctrl[0] = self.actuator.apply(u) if self.actuator else u
         dist = self.disturbance
         if dist.active:
             h = model.opt.timestep
-            dist.sample(self._step * h, self._draws, self._d)
+            dist.sample(self._step * self.every * h, self._draws, self._d)
             d = np.asarray(self._d)
             if dist.injection == "acceleration":
                 mujoco.mj_forward(model, data)
@@ -131,12 +153,20 @@ class _ScenarioTask(_task_base()):
                 data.qfrc_applied[:] = tau
             else:
                 data.qfrc_applied[:] = self.plant.T.T @ d
+        if self.recorder is not None and self.recorder.active:
+            self.recorder.add(self._step, self._true_state(physics), ua, u, self._d if dist.active else None, data)
 
     def after_step(self, physics):
-        self._step += 1  # control steps (time = step * control period, not needed by eq. 39)
+        self._step += 1  # control steps
+        rec = self.recorder
+        if rec is not None and rec.active and rec.full:
+            rec.end("completed", None, self._true_state(physics).copy())
 
     def _true_state(self, physics):
         return self.plant.read_state(physics.data.ptr, self._x)
+
+    def _true_state_of(self, data):
+        return self.plant.read_state(data, np.zeros(2 * self.n)) if data is not None else np.full(2 * self.n, np.nan)
 
     def get_observation(self, physics):
         data = physics.data.ptr
@@ -153,5 +183,60 @@ class _ScenarioTask(_task_base()):
     def get_termination(self, physics):
         x = self._true_state(physics)
         if not np.all(np.isfinite(x)) or any(not -lim <= x[j] <= lim for j, lim in self.limits.items()):
+            if self.recorder is not None and self.recorder.active:
+                self.recorder.end("diverged", "the state left the scenario's limits", x.copy())
             return 0.0
         return None
+
+
+class _EpisodeRecorder:
+    """Records episodes as runs: a fresh, unrun Simulation of the scenario holds the rows
+    (its trajectory columns) and gives the recorders the model, plant and metadata they need."""
+
+    def __init__(self, scenario: Path, overrides: list[str] | None, kinds: tuple[str, ...], out: Path, log_every: int):
+        self.scenario, self.overrides, self.kinds, self.out, self.log_every = scenario, overrides, kinds, out, log_every
+        self.active = False
+        self.last_data = None
+        self.paths: list[Path] = []
+
+    def begin(self) -> None:
+        from .recorders import make_recorder
+        from .runner import prepare
+
+        self.setup, resolved = prepare(self.scenario, self.overrides)
+        self.sim = self.setup.simulation
+        self.rec = make_recorder(self.setup, resolved, self.out, self.kinds, self.log_every)
+        self.row = 0
+        self.active = True
+
+    @property
+    def full(self) -> bool:
+        return self.row >= self.sim.trajectory.block.shape[0]
+
+    def add(self, step: int, x: np.ndarray, u: float, u_cmd: float, d, data) -> None:
+        tr, row = self.sim.trajectory, self.row
+        if row >= tr.block.shape[0]:
+            return
+        tr.block[row] = np.nan  # parts, layers and surfaces of an outside controller are unknown
+        tr.t[row] = step * self.sim.control_every * self.sim.timestep
+        tr.x[row] = x
+        tr.u[row] = u
+        tr.d[row] = d if d is not None else 0.0
+        if "u_cmd" in tr.extras:
+            tr.u_cmd[row] = u_cmd
+        if "y" in tr.extras:
+            tr.y[row] = np.nan
+        self.row = row + 1
+        self.last_data = data
+
+    def end(self, status: str, reason: str | None, final_state: np.ndarray) -> list[Path]:
+        from .simulation import RunResult
+
+        tr = self.sim.trajectory
+        tr.length = self.row
+        steps = self.row * self.sim.control_every
+        result = RunResult(status, reason, steps * self.sim.timestep, np.asarray(final_state, dtype=float), tr.trimmed(), steps)
+        self.rec.finish(self.sim, result)
+        self.active = False
+        self.paths.extend(self.rec.paths)
+        return list(self.rec.paths)

@@ -90,3 +90,31 @@ def test_a_parameter_change_is_undone_between_episodes():
     assert float(env.physics.model.ptr.body_mass[1]) == 2.0 * mass0
     env.reset()
     assert float(env.physics.model.ptr.body_mass[1]) == mass0
+
+
+def test_episodes_are_recorded_like_runs(tmp_path):
+    """An outside controller's episodes land in .rrd and .mcap files that the readers open,
+    holding exactly the states and forces the environment went through: a short episode that
+    ends at its time limit, and a long one in which the unforced pendulums fall."""
+    from hsmc_mj.readback import load
+
+    for duration, status in ((0.05, "completed"), (3.0, "diverged")):
+        out = tmp_path / status
+        env = hsmc_mj.make_env(SCENARIOS / "paper_fig6_hsmc.yaml", [f"timing.duration={duration}"], record="rrd,mcap", out=out)
+        ts = env.reset()
+        states, forces = [], []
+        while not ts.last():
+            u = 0.5 * np.sin(len(forces) / 7.0)  # a small outside force; it cannot hold them up
+            states.append(env.task._true_state(env.physics).copy())
+            forces.append(u)
+            ts = env.step(np.array([u]))
+        assert (len(states) == round(duration / 1e-3)) == (status == "completed")
+        paths = env.task.recorder.paths
+        assert sorted(p.suffix for p in paths) == [".mcap", ".rrd"]
+        for path in paths:
+            rec = load(path)
+            assert rec.meta["status"] == status
+            assert rec.x.shape[0] == len(states)
+            np.testing.assert_allclose(rec.x, np.array(states), rtol=0, atol=1e-12)
+            np.testing.assert_allclose(rec.u, forces, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(rec.t, np.arange(len(states)) * 1e-3, atol=1e-9)
