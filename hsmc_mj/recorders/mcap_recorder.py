@@ -4,25 +4,29 @@
   field (Foxglove plots ``/signals.x1``, ``/signals.u``, ``/signals.S1``, ``/signals.d1``...):
   the state x1..x2n, u and its parts u_equivalent, u_switching, u_compensator, the layer
   surfaces, the subsystem surfaces s1..sn and the disturbances d1..dn; non-finite values are
-  ``null``. (One channel, not one per group: the Python writer costs ~20 us per message.)
+  ``null``. (One channel, not one per group: every message costs a few microseconds.)
 * ``/tf``: ``foxglove.FrameTransforms``, world -> each body, MuJoCo's poses at each logged step.
 * ``/scene``: one ``foxglove.SceneUpdate`` with every geom, frame-locked to its body.
 * ``/events``: ``foxglove.Log`` messages (settling times, how the run ended).
 * metadata records ``hsmc-mj.run`` (scenario, run id, status, pass/fail, versions, metrics...)
   and ``hsmc-mj.scenario`` (the resolved scenario as YAML).
 
-Log times are simulation time in nanoseconds from 0. Written with the ``mcap`` writer, Foxglove
-protobuf schemas from ``foxglove-schemas-protobuf``; chunked and zstd-compressed.
+Log times are simulation time in nanoseconds from 0. Written with the Rust-backed MCAP writer of
+``foxglove-sdk`` (its own :class:`foxglove.Context`, so recordings in one process never share
+channels), from messages encoded beforehand: the Foxglove protobuf messages by
+``foxglove-schemas-protobuf`` (one message object per topic, mutated in place), the JSON rows by
+``orjson`` in one vectorized pass; chunked and zstd-compressed.
 """
 
 from __future__ import annotations
 
-import io
 import json
-import re
 from pathlib import Path
 
+import foxglove
 import numpy as np
+import orjson
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from foxglove_schemas_protobuf.Color_pb2 import Color
 from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
 from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
@@ -35,8 +39,7 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
 from foxglove_schemas_protobuf.TriangleListPrimitive_pb2 import TriangleListPrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
-from mcap.writer import CompressionType, Writer
-from mcap_protobuf.schema import register_schema
+from mcap_protobuf.schema import build_file_descriptor_set
 
 from .. import __version__
 from .buffer import SampleBuffer
@@ -48,7 +51,8 @@ __all__ = ["McapSink", "TOPICS", "signal_fields"]
 
 TOPICS = {"signals": "/signals", "tf": "/tf", "scene": "/scene", "events": "/events"}
 WORLD_FRAME = "world"
-_NONFINITE = re.compile(rb"(?<=: )-?(?:nan|inf)")
+#: target uncompressed chunk size (the writer's default is 1 MiB)
+CHUNK_SIZE = 1 << 20
 
 
 def signal_fields(info: RunInfo) -> list[str]:
@@ -64,12 +68,24 @@ def _signal_columns(buf: SampleBuffer) -> np.ndarray:
 
 
 def _json_lines(step: np.ndarray, t: np.ndarray, names: list[str], values: np.ndarray) -> list[bytes]:
-    """One JSON object per row, formatted in one vectorized pass (%.17g round-trips doubles)."""
-    fmt = '{"step": %d, "t": %.17g' + "".join(f', "{name}": %.17g' for name in names) + "}"
-    out = io.BytesIO()
-    # savetxt formats every column with the row's format; step is exact below 2**53
-    np.savetxt(out, np.column_stack([step.astype(float), t, values]), fmt=fmt, delimiter="", newline="\n")
-    return _NONFINITE.sub(b"null", out.getvalue()).splitlines()
+    """One JSON object per row, formatted in one vectorized pass: orjson writes every double as
+    its shortest round-tripping decimal (non-finite ones as ``null``), then the tokens are
+    interleaved with the constant key pieces and joined once."""
+    k = len(step)
+    if k == 0:
+        return []
+    table = np.ascontiguousarray(np.column_stack([t, values]), dtype=np.float64)
+    m = table.shape[1]
+    tokens = orjson.dumps(table.ravel(), option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",")
+    keys = [b'{"step": ', b', "t": ', *(f', "{name}": '.encode() for name in names)]
+    stride = 2 * (m + 1) + 1
+    parts: list = [b"}\n"] * (k * stride)
+    parts[0::stride] = [keys[0]] * k
+    parts[1::stride] = orjson.dumps(np.ascontiguousarray(step, dtype=np.int64), option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",")
+    for j in range(m):
+        parts[2 * j + 2::stride] = [keys[j + 1]] * k
+        parts[2 * j + 3::stride] = tokens[j::m]
+    return b"".join(parts).split(b"\n")[:-1]
 
 
 def _json_schema(title: str, names: list[str]) -> bytes:
@@ -144,52 +160,66 @@ class McapSink:
         self.file.discard()
 
     def write(self, sim, buf: SampleBuffer, info: RunInfo, events: list[tuple[float, str, str]]) -> Path:
-        with open(self.file.tmp, "wb") as fh:
-            w = Writer(fh, compression=CompressionType.ZSTD)
-            w.start(profile="", library=f"hsmc-mj {__version__}")
-            self._write(w, sim, buf, info, events)
-            w.finish()
+        ctx = foxglove.Context()
+        options = MCAPWriteOptions(compression=MCAPCompression.Zstd, profile="", chunk_size=CHUNK_SIZE,
+                                   compression_threads=0)  # on a 2-core machine one thread is faster
+        writer = foxglove.open_mcap(self.file.tmp, allow_overwrite=True, context=ctx, writer_options=options)
+        try:
+            self._write(ctx, writer, sim, buf, info, events)
+        finally:
+            writer.close()
         return self.file.commit()
 
-    def _write(self, w: Writer, sim, buf: SampleBuffer, info: RunInfo, events) -> None:
+    @staticmethod
+    def _channel(ctx, topic: str, message_class=None, *, json_schema: tuple[str, bytes] | None = None) -> foxglove.Channel:
+        """A protobuf channel with the message's full descriptor set (Foxglove's schema name),
+        or a JSON channel with a (name, JSON schema) schema."""
+        if message_class is not None:
+            fds = build_file_descriptor_set(message_class).SerializeToString()
+            schema = foxglove.Schema(name=message_class.DESCRIPTOR.full_name, encoding="protobuf", data=fds)
+            return foxglove.Channel(topic, schema=schema, message_encoding="protobuf", context=ctx)
+        name, data = json_schema
+        schema = foxglove.Schema(name=name, encoding="jsonschema", data=data)
+        return foxglove.Channel(topic, schema=schema, message_encoding="json", context=ctx)
+
+    def _write(self, ctx, writer, sim, buf: SampleBuffer, info: RunInfo, events) -> None:
         k = buf.length
         step, t = buf.column("step"), buf.column("t")
         ns = np.rint(t * 1e9).astype(np.int64).tolist()
-        steps = step.tolist()
         # static first: the scene at t = 0, so a viewer has the geometry before the first pose
-        scene_ch = w.register_channel(TOPICS["scene"], "protobuf", register_schema(w, SceneUpdate))
-        w.add_message(scene_ch, log_time=0, publish_time=0, data=scene_update(sim.model).SerializeToString())
+        scene_ch = self._channel(ctx, TOPICS["scene"], SceneUpdate)
+        scene_ch.log(scene_update(sim.model).SerializeToString(), log_time=0)
         fields = signal_fields(info)
-        schema = w.register_schema("hsmc_mj.Signals", "jsonschema", _json_schema("hsmc-mj signals", fields))
-        ch = w.register_channel(TOPICS["signals"], "json", schema)
+        ch = self._channel(ctx, TOPICS["signals"], json_schema=("hsmc_mj.Signals", _json_schema("hsmc-mj signals", fields)))
         if k:
+            log = ch.log
             for i, line in enumerate(_json_lines(step, t, fields, _signal_columns(buf))):
-                w.add_message(ch, log_time=ns[i], publish_time=ns[i], sequence=steps[i], data=line)
-        self._transforms(w, buf, ns, steps)
-        log_ch = w.register_channel(TOPICS["events"], "protobuf", register_schema(w, Log))
+                log(line, log_time=ns[i])
+        self._transforms(ctx, buf, ns)
+        log_ch = self._channel(ctx, TOPICS["events"], Log)
         level = {"INFO": Log.INFO, "WARN": Log.WARNING, "ERROR": Log.ERROR}
         for te, lvl, text in events:
             te_ns = int(round(te * 1e9))
             msg = Log(level=level.get(lvl, Log.INFO), message=text, name="hsmc-mj")
             msg.timestamp.FromNanoseconds(te_ns)
-            w.add_message(log_ch, log_time=te_ns, publish_time=te_ns, data=msg.SerializeToString())
-        w.add_metadata("hsmc-mj.run", info.fields())
-        w.add_metadata("hsmc-mj.scenario", {"yaml": info.scenario_yaml})
+            log_ch.log(msg.SerializeToString(), log_time=te_ns)
+        writer.write_metadata("hsmc-mj.run", info.fields())
+        writer.write_metadata("hsmc-mj.scenario", {"yaml": info.scenario_yaml})
 
-    @staticmethod
-    def _transforms(w: Writer, buf: SampleBuffer, ns: list[int], steps: list[int]) -> None:
-        ch = w.register_channel(TOPICS["tf"], "protobuf", register_schema(w, FrameTransforms))
+    @classmethod
+    def _transforms(cls, ctx, buf: SampleBuffer, ns: list[int]) -> None:
+        log = cls._channel(ctx, TOPICS["tf"], FrameTransforms).log
         msg = FrameTransforms()
         tfs = [msg.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=name) for name in buf.body_names]
+        parts = [(tf.timestamp, tf.translation, tf.rotation) for tf in tfs]
         pos = buf.column("xpos").tolist()
         quat = buf.column("xquat").tolist()
         # one message object, mutated in place: building fresh messages costs twice as much
         for i in range(buf.length):
             sec, nsec = divmod(ns[i], 1_000_000_000)
-            for tf, p, q in zip(tfs, pos[i], quat[i]):
-                tf.timestamp.seconds = sec
-                tf.timestamp.nanos = nsec
-                tr, rot = tf.translation, tf.rotation
+            for (stamp, tr, rot), p, q in zip(parts, pos[i], quat[i]):
+                stamp.seconds = sec
+                stamp.nanos = nsec
                 tr.x, tr.y, tr.z = p
                 rot.w, rot.x, rot.y, rot.z = q
-            w.add_message(ch, log_time=ns[i], publish_time=ns[i], sequence=steps[i], data=msg.SerializeToString())
+            log(msg.SerializeToString(), log_time=ns[i])
