@@ -59,7 +59,7 @@ class Dynamics:
 
     def at_state(self, x) -> tuple[list[float], list[float]]:
         """f(x), b(x) at a paper state x (length 2n), on this object's own MjData."""
-        self.plant.write_state(self.data, np.asarray(x, dtype=float))
+        self.plant.write_state(self.data, x)
         mujoco.mj_fwdPosition(self.model, self.data)
         mujoco.mj_fwdVelocity(self.model, self.data)
         return self._own()

@@ -11,7 +11,8 @@ bit); only the cost per step differs (bench/closed_loop.py).
 The compiled path covers the paper's loop: the hierarchical controller (any compensator and
 switching function), the single-layer SMC or the LQR, any integrator, any
 time-only disturbance (precomputed from the run's seeded stream, as the Python loop draws it),
-the shared nominal model and a joint-transmission actuator, with no actuator or sensor stages,
+the nominal model (the plant's own, or a separate one evaluated at the state on its own
+MjData, as for a perturbed plant) and a joint-transmission actuator, with no actuator or sensor stages,
 events or per-step observers (the recorders are not: they read the trajectory at the end).
 Anything else runs in Python. The first use in a process costs
 about a second (loading numba and its on-disk cache), so ``engine: auto`` uses the compiled
@@ -69,6 +70,8 @@ def _load():
     mj_mulM = types.ExternalFunction("mj_mulM", V(P, P, P, P))
     mj_forwardSkip = types.ExternalFunction("mj_forwardSkip", V(P, P, I, I))
     mj_RungeKutta = types.ExternalFunction("mj_RungeKutta", V(P, P, I))
+    mj_fwdPosition = types.ExternalFunction("mj_fwdPosition", V(P, P))
+    mj_fwdVelocity = types.ExternalFunction("mj_fwdVelocity", V(P, P))
     stage_vel = int(mujoco.mjtStage.mjSTAGE_VEL)
 
     @njit(cache=True, nogil=True)
@@ -86,6 +89,7 @@ def _load():
         rhs, rhs_p, sol, sol_p, T, G, accel, disturbed, D, gvec, gvec_p, lim, block,
         kind, order, c, w, lam, k, eta, comp_gain, comp_const, sw_kind, phi_inv, tol,
         C, CA, CB, n_layers, Pmat,
+        separate, nmp, ndp, nqpos, nqvel, Tinv,
     ):
         n = T.shape[0]
         nv = qpos.shape[0]
@@ -116,9 +120,22 @@ def _load():
                         return _LIMIT, row, step, i, x[i]
                 out = block[row]
                 if kind == 0:
+                    if separate:  # the nominal model at the measured state, on its own data
+                        for i in range(nv):
+                            p = 0.0
+                            v = 0.0
+                            for j in range(n):
+                                cij = Tinv[i, j]
+                                if cij != 0.0:
+                                    p += cij * x[2 * j]
+                                    v += cij * x[2 * j + 1]
+                            nqpos[i] = p
+                            nqvel[i] = v
+                        mj_fwdPosition(nmp, ndp)
+                        mj_fwdVelocity(nmp, ndp)
                     for j in range(nv):
                         rhs[0, j] = passive[j] - bias[j] if has_passive else -bias[j]
-                    mj_solveM(mp, dp, sol_p, rhs_p, 2)
+                    mj_solveM(nmp, ndp, sol_p, rhs_p, 2)
                     for i in range(n):
                         fi = 0.0
                         bi = 0.0
@@ -241,8 +258,6 @@ def eligible(sim: "Simulation") -> str | None:
 
     if not isinstance(sim.controller, (HierarchicalSMC, SingleLayerSMC, LQR)):
         return f"the controller {type(sim.controller).__name__} has no compiled form"
-    if not sim.shared_dynamics:
-        return "the nominal model differs from the plant"
     if isinstance(sim.controller, HierarchicalSMC) and not sim.dynamics._joint_actuator:
         return "the actuator's moment arm depends on the state"
     for stage in ("actuator", "sensor"):
@@ -299,10 +314,14 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
             traj.d[row] = sim.disturbance.sample(row * every * h, sim.draws, d)
     accel = sim.disturbance.injection == "acceleration"
     G = np.ascontiguousarray(plant.T_inv if accel else plant.T.T)
+    T_inv = np.ascontiguousarray(sim.nominal.T_inv)
     lim = np.full(2 * n, np.inf)
     for i, v in sim.limits.items():
         lim[i] = v
-    dyn = sim.dynamics
+    dyn = sim.dynamics  # built on the nominal plant
+    separate = not sim.shared_dynamics
+    ndata = dyn.data if separate else data  # the nominal's own MjData, or the plant's stages
+    nmodel = dyn.model if separate else m
     rhs = np.zeros((2, nv))
     rhs[1] = dyn._g[0]
     sol = np.zeros((2, nv))
@@ -317,9 +336,10 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
             code, row, step, index, value = kernel(
                 m._address, data._address, step, end, row, every, h, sim.integrator == "rk4",
                 data.qpos, data.qvel, data.ctrl, data.qfrc_applied, data.qfrc_applied.ctypes.data,
-                data.qfrc_bias, data.qfrc_passive, dyn._passive, rhs, rhs.ctypes.data, sol,
+                ndata.qfrc_bias, ndata.qfrc_passive, dyn._passive, rhs, rhs.ctypes.data, sol,
                 sol.ctypes.data, np.ascontiguousarray(plant.T), G, accel, disturbed, traj.d, gvec,
                 gvec.ctypes.data, lim, traj.block, *ctrl_args,
+                separate, nmodel._address, ndata._address, ndata.qpos, ndata.qvel, T_inv,
             )
             traj.length = row
             if code != _COMPLETED:
@@ -342,8 +362,9 @@ def _outcome(sim, code: int, index: int, value: float, row: int) -> tuple[str, s
     from .controllers.base import ControlUndefined
 
     x = sim.plant.read_state(sim.data, np.zeros(2 * sim.plant.n)).tolist()
+    fb = sim.dynamics.bind(sim.data)() if sim.shared_dynamics else sim.dynamics.at_state(x)
     try:
-        sim.controller.compute(x, *sim.dynamics.bind(sim.data)())
+        sim.controller.compute(x, *fb)
     except ControlUndefined as exc:
         return "failed", f"control law undefined: {exc}"
     return "failed", f"control law undefined: sum_r w_r b_r = {value:.3g}"

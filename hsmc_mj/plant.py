@@ -180,8 +180,21 @@ class Plant:
         out[1::2] = self.T @ data.qvel
         return out
 
-    def write_state(self, data: mujoco.MjData, x: np.ndarray) -> None:
-        """Set qpos, qvel from a paper state x (length 2n)."""
-        x = np.asarray(x, dtype=float)
-        data.qpos[:] = self.T_inv @ x[0::2]
-        data.qvel[:] = self.T_inv @ x[1::2]
+    def write_state(self, data: mujoco.MjData, x) -> None:
+        """Set qpos = T^-1 (x1, x3, ...), qvel = T^-1 (x2, x4, ...) from a paper state x.
+
+        Scalar sums over the nonzero entries of T^-1 in column order: the nominal model is
+        evaluated this way at every control step, and hsmc_mj.kernel repeats the same sums."""
+        rows = self.__dict__.get("_inv_rows")
+        if rows is None:  # frozen dataclass: cache the sparse rows beside the fields
+            rows = [[(j, float(c)) for j, c in enumerate(row) if c != 0.0] for row in self.T_inv]
+            object.__setattr__(self, "_inv_rows", rows)
+        x = x.tolist() if isinstance(x, np.ndarray) else x
+        qpos, qvel = data.qpos, data.qvel
+        for i, row in enumerate(rows):
+            p = v = 0.0
+            for j, c in row:
+                p += c * x[2 * j]
+                v += c * x[2 * j + 1]
+            qpos[i] = p
+            qvel[i] = v

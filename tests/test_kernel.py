@@ -24,6 +24,8 @@ CASES = [
     ("paper_fig6_single_layer.yaml", []),
     ("single_layer_from_poles.yaml", ["controller.compensator=robust"]),
     ("paper_single_layer_large.yaml", []),  # diverges
+    ("realism/mass_plus_20.yaml", []),  # a perturbed plant: the nominal model on its own data
+    ("realism/longer_rods_friction.yaml", ["timing.integrator=euler"]),
     ("realism/lqr_small.yaml", []),
     ("realism/lqr_large.yaml", []),  # diverges
 ]
