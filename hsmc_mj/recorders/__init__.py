@@ -9,6 +9,7 @@ expectations exactly as the runner does and writes each file.
 
 from __future__ import annotations
 
+import gc
 import re
 import time
 from pathlib import Path
@@ -96,13 +97,20 @@ class RunRecorder:
         info.passed = all(e["passed"] for e in info.expectations)
         info.status, info.reason, info.end_time = result.status, result.reason, float(result.end_time)
         events = events_from_metrics(info, setup.tolerances)
-        self.buffer.freeze(sim, result.trajectory)
+        # writing allocates many short-lived objects (rows, messages) and no cycles: the cyclic
+        # garbage collector would only walk the whole heap again and again meanwhile
+        gc_was_enabled = gc.isenabled()
+        gc.disable()
         try:
+            self.buffer.freeze(sim, result.trajectory)
             for sink in self.sinks:
                 self.paths.append(sink.write(sim, self.buffer, info, events))
         except BaseException:
             self.discard()
             raise
+        finally:
+            if gc_was_enabled:
+                gc.enable()
 
     def discard(self) -> None:
         """Remove any temporary file (a run that never finished leaves nothing behind)."""

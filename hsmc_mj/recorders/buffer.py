@@ -45,12 +45,25 @@ class SampleBuffer:
         nb = len(self.body_names)
         self.xpos = np.zeros((k, nb, 3))
         self.xquat = np.zeros((k, nb, 4))
-        xpos, xquat = scratch.xpos[1:], scratch.xquat[1:]
-        for row, x in enumerate(self._signals["x"]):
-            plant.write_state(scratch, x)
-            mujoco.mj_kinematics(model, scratch)
-            self.xpos[row] = xpos
-            self.xquat[row] = xquat
+        xpos, xquat, qpos = scratch.xpos[1:], scratch.xquat[1:], scratch.qpos
+        T_inv = getattr(plant, "T_inv", None)
+        if T_inv is None:  # a plant without the linear map: its own write_state, row by row
+            for row, x in enumerate(self._signals["x"]):
+                plant.write_state(scratch, x)
+                mujoco.mj_kinematics(model, scratch)
+                self.xpos[row] = xpos
+                self.xquat[row] = xquat
+            return
+        # qpos = T^-1 x[0::2] for every row at once (what plant.write_state does per row);
+        # the kinematics only read qpos
+        qpos_rows = np.ascontiguousarray(self._signals["x"][:, 0::2] @ np.asarray(T_inv).T)
+        kinematics = mujoco.mj_kinematics
+        out_pos, out_quat = self.xpos, self.xquat
+        for row in range(k):
+            qpos[:] = qpos_rows[row]
+            kinematics(model, scratch)
+            out_pos[row] = xpos
+            out_quat[row] = xquat
 
     def column(self, name: str) -> np.ndarray:
         """The valid rows of a column (after :meth:`freeze`)."""

@@ -148,6 +148,15 @@ def scene_update(model) -> SceneUpdate:
     return update
 
 
+def _raw_log(channel: foxglove.Channel):
+    """``log(data: bytes, log_time: int)`` for pre-encoded messages: the channel's native
+    ``BaseChannel.log`` (``Channel.log`` only adds type checks, a third of the cost per message)."""
+    base = getattr(channel, "base", None)
+    if base is not None and hasattr(base, "log"):
+        return base.log
+    return lambda data, log_time: channel.log(data, log_time=log_time)
+
+
 class McapSink:
     """Writes ``<out>/<scenario>-<run id>.mcap``."""
 
@@ -161,8 +170,10 @@ class McapSink:
 
     def write(self, sim, buf: SampleBuffer, info: RunInfo, events: list[tuple[float, str, str]]) -> Path:
         ctx = foxglove.Context()
+        # zstd level 1 is both faster and smaller than the default here; one compression thread
+        # is faster than several for chunks of this size
         options = MCAPWriteOptions(compression=MCAPCompression.Zstd, profile="", chunk_size=CHUNK_SIZE,
-                                   compression_threads=0)  # on a 2-core machine one thread is faster
+                                   compression_level=1, compression_threads=0)
         writer = foxglove.open_mcap(self.file.tmp, allow_overwrite=True, context=ctx, writer_options=options)
         try:
             self._write(ctx, writer, sim, buf, info, events)
@@ -192,9 +203,9 @@ class McapSink:
         fields = signal_fields(info)
         ch = self._channel(ctx, TOPICS["signals"], json_schema=("hsmc_mj.Signals", _json_schema("hsmc-mj signals", fields)))
         if k:
-            log = ch.log
+            log = _raw_log(ch)
             for i, line in enumerate(_json_lines(step, t, fields, _signal_columns(buf))):
-                log(line, log_time=ns[i])
+                log(line, ns[i])
         self._transforms(ctx, buf, ns)
         log_ch = self._channel(ctx, TOPICS["events"], Log)
         level = {"INFO": Log.INFO, "WARN": Log.WARNING, "ERROR": Log.ERROR}
@@ -208,7 +219,7 @@ class McapSink:
 
     @classmethod
     def _transforms(cls, ctx, buf: SampleBuffer, ns: list[int]) -> None:
-        log = cls._channel(ctx, TOPICS["tf"], FrameTransforms).log
+        log = _raw_log(cls._channel(ctx, TOPICS["tf"], FrameTransforms))
         msg = FrameTransforms()
         tfs = [msg.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=name) for name in buf.body_names]
         parts = [(tf.timestamp, tf.translation, tf.rotation) for tf in tfs]
@@ -222,4 +233,4 @@ class McapSink:
                 stamp.nanos = nsec
                 tr.x, tr.y, tr.z = p
                 rot.w, rot.x, rot.y, rot.z = q
-            log(msg.SerializeToString(), log_time=ns[i])
+            log(msg.SerializeToString(), ns[i])
