@@ -10,6 +10,7 @@ import secrets
 import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -68,8 +69,9 @@ class RunInfo:
     expectations: list = field(default_factory=list)
     wall_time: float = 0.0
 
-    @property
+    @cached_property
     def scenario_yaml(self) -> str:
+        """The resolved scenario as YAML (formatted once: every sink stores it)."""
         return yaml.safe_dump(jsonable(self.resolved), sort_keys=False)
 
     def fields(self) -> dict[str, str]:
