@@ -45,7 +45,8 @@ class RunSpec:
     overrides: list[str] = field(default_factory=list)
 
 
-def _lookup(resolved: Any, key: str) -> Any:
+def lookup(resolved: Any, key: str) -> Any:
+    """The value at a dotted key path (list entries by index) of a resolved scenario."""
     node = resolved
     for part in key.split("."):
         node = node[int(part)] if isinstance(node, list) else node[part]
@@ -139,7 +140,7 @@ class Plan:
         for a in self.study.axes:
             if a.relative:
                 try:
-                    value = _lookup(base_resolved, a.key)
+                    value = lookup(base_resolved, a.key)
                 except (KeyError, IndexError, ValueError):
                     value = None
                 if isinstance(value, bool) or not isinstance(value, (int, float)):

@@ -25,19 +25,12 @@ from ..metrics import metric_names
 from ..runner import prepare
 from .executors import Executor
 from .keys import key_problem
-from .plan import RunSpec, encode_override, run_seed
+from .plan import RunSpec, lookup, encode_override, run_seed
 from .results import ResultWriter, clear
 from .schema import Study
 from .worker import Task, row_columns
 
 __all__ = ["TunePlan", "TuneResult", "run_tune", "row_cost"]
-
-
-def _lookup(resolved: Any, key: str) -> Any:
-    node = resolved
-    for part in key.split("."):
-        node = node[int(part)] if isinstance(node, list) else node[part]
-    return node
 
 
 class TunePlan:
@@ -92,7 +85,7 @@ class TunePlan:
             value = start.get(key)
             if value is None:
                 try:
-                    value = _lookup(base_resolved, key)
+                    value = lookup(base_resolved, key)
                 except (KeyError, IndexError, ValueError, TypeError):
                     value = None
             if isinstance(value, bool) or not isinstance(value, (int, float)):
