@@ -133,38 +133,54 @@ def _find_scenarios(paths: list[Path]) -> list[Path]:
     return found
 
 
+def _check_one(path: Path, overrides: list[str] | None) -> tuple:
+    """(name, status, end time, failed checks, number of checks, wall s) or (path, error text)."""
+    from .runner import prepare, run_setup
+
+    start = time.perf_counter()
+    try:
+        setup, resolved = prepare(path, overrides)
+        report = run_setup(setup, resolved)
+    except HsmcError as exc:
+        return (str(path), str(exc))
+    bad = [e["check"] for e in report.expectations if not e["passed"]]
+    return (report.name, report.result.status, report.result.end_time, bad, len(report.expectations),
+            time.perf_counter() - start)
+
+
 @app.command()
 def check(
     paths: Annotated[Optional[list[Path]], typer.Argument(help="Scenario files or folders (default: scenarios/).")] = None,
     set_: SetOption = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", min=0, help="Scenarios run at once in worker processes (0: all cores).")] = 1,
 ) -> None:
     """Run every scenario found (files starting with '_' are bases, skipped) and print a
     pass/fail table; exit 0 only if all pass (1 if any fails, 2 if any is invalid)."""
-    from .runner import prepare, run_setup
-
     files = _find_scenarios(paths or [Path("scenarios")])
     if not files:
         err_console.print("error: no scenario files found in " + ", ".join(map(str, paths or ["scenarios"])))
         raise typer.Exit(2)
+    jobs = jobs or os.cpu_count() or 1
+    if jobs > 1 and len(files) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(min(jobs, len(files))) as pool:  # the table keeps the files' order
+            rows = list(pool.map(_check_one, files, [set_] * len(files)))
+    else:
+        rows = [_check_one(f, set_) for f in files]
     table = Table(title="scenario checks")
     for col in ("scenario", "status", "t end [s]", "checks", "result", "wall [s]"):
         table.add_column(col)
     invalid = failed = 0
-    for f in files:
-        start = time.perf_counter()
-        try:
-            setup, resolved = prepare(f, set_)
-            report = run_setup(setup, resolved)
-        except HsmcError as exc:
+    for row in rows:
+        if len(row) == 2:
             invalid += 1
-            table.add_row(str(f), "invalid", "—", escape(str(exc)), "[red]INVALID[/red]", "—")
+            table.add_row(row[0], "invalid", "—", escape(row[1]), "[red]INVALID[/red]", "—")
             continue
-        wall = time.perf_counter() - start
-        bad = [e["check"] for e in report.expectations if not e["passed"]]
+        name, status, end, bad, total, wall = row
         failed += bool(bad)
         table.add_row(
-            report.name, report.result.status, f"{report.result.end_time:.3g}",
-            f"{len(report.expectations) - len(bad)}/{len(report.expectations)}" + (f" failed: {'; '.join(bad)}" if bad else ""),
+            name, status, f"{end:.3g}", f"{total - len(bad)}/{total}" + (f" failed: {'; '.join(bad)}" if bad else ""),
             "[green]pass[/green]" if not bad else "[red]FAIL[/red]", f"{wall:.2f}",
         )
     console.print(table)

@@ -14,8 +14,9 @@ from conftest import DATA, SCENARIOS
 
 
 def test_check_runs_the_papers_claims(cli):
-    """The paper's section 4, encoded in the scenarios' expect: blocks, through the real CLI."""
-    proc = cli("check", "scenarios")
+    """The paper's section 4, encoded in the scenarios' expect: blocks, through the real CLI
+    (two scenarios at a time, as a user's CI on two cores would)."""
+    proc = cli("check", "scenarios", "--jobs", "2")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     for name in (
         "paper_fig3", "paper_fig3_no_compensator", "paper_fig6_hsmc", "paper_fig6_single_layer",
@@ -28,9 +29,16 @@ def test_check_runs_the_papers_claims(cli):
 def test_check_fails_when_an_expectation_fails(tmp_path, cli):
     bad = tmp_path / "wrong_claim.yaml"
     bad.write_text(f"extends: {SCENARIOS / 'paper_fig6_hsmc.yaml'}\ntiming: {{duration: 1}}\nexpect:\n  max_abs_u: {{gt: 200}}\n")
-    proc = cli("check", bad)
-    assert proc.returncode == 1
-    assert "FAIL" in proc.stdout and "max_abs_u > 200" in proc.stdout
+    good = tmp_path / "right_claim.yaml"
+    good.write_text(f"extends: {SCENARIOS / 'paper_fig6_hsmc.yaml'}\ntiming: {{duration: 1}}\nexpect:\n  max_abs_u: {{lt: 200}}\n")
+    invalid = tmp_path / "typo.yaml"
+    invalid.write_text("timing: {durration: 1}\n")
+    for jobs in ("1", "2"):
+        proc = cli("check", bad, good, "--jobs", jobs)
+        assert proc.returncode == 1
+        assert "FAIL" in proc.stdout and "max_abs_u > 200" in proc.stdout and "1 passed, 1 failed" in proc.stdout
+    proc = cli("check", good, invalid, "--jobs", "2")
+    assert proc.returncode == 2 and "INVALID" in proc.stdout and "durration" in proc.stdout
 
 
 def test_run_writes_json_and_trajectory(tmp_path, cli):
