@@ -19,6 +19,7 @@ __all__ = ["register"]
 
 JobsOption = Annotated[Optional[int], typer.Option("--jobs", "-j", min=1, help="Worker processes (default: all cores; 1 runs in this process). With --executor ray and no --address: the local Ray instance's CPUs.")]
 ExecutorOption = Annotated[str, typer.Option("--executor", help="local (processes on this machine) or ray (hsmc-mj's ray extra).")]
+OutOption = Annotated[Optional[Path], typer.Option("--out", help="Results folder (default: study-results/NAME).")]
 AddressOption = Annotated[Optional[str], typer.Option("--address", help="Ray cluster: auto | HOST:PORT | ray://HOST:PORT (default: start a local Ray instance).")]
 
 
@@ -31,7 +32,7 @@ def sweep(
     jobs: JobsOption = None,
     executor: ExecutorOption = "local",
     address: AddressOption = None,
-    out: Annotated[Optional[Path], typer.Option("--out", help="Results folder (default: study-results/NAME).")] = None,
+    out: OutOption = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue the study in --out: skip the runs already there.")] = False,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Discard the results already in --out.")] = False,
     fmt: Annotated[str, typer.Option("--format", help="auto (Parquet if pyarrow is installed, else CSV) | parquet | csv.")] = "auto",
@@ -85,7 +86,7 @@ def tune(
     jobs: JobsOption = None,
     executor: ExecutorOption = "local",
     address: AddressOption = None,
-    out: Annotated[Optional[Path], typer.Option("--out", help="Results folder (default: study-results/NAME).")] = None,
+    out: OutOption = None,
     maxiter: Annotated[Optional[int], typer.Option("--maxiter", min=1, help="Override the optimizer's iterations.")] = None,
     fmt: Annotated[str, typer.Option("--format", help="auto | parquet | csv, for the evaluations.")] = "auto",
 ) -> None:
