@@ -86,7 +86,7 @@ def _load():
     def closed_loop(
         mp, dp, step_start, step_end, row_start, every, h, rk4,
         qpos, qvel, ctrl, qfrc_applied, qfrc_applied_p, bias, passive, has_passive,
-        rhs, rhs_p, sol, sol_p, T, G, accel, disturbed, D, gvec, gvec_p, lim, block,
+        rhs, rhs_p, sol, sol_p, T, G, accel, disturbed, D, gvec, gvec_p, lim, block, progress,
         kind, order, c, w, lam, k, eta, comp_gain, comp_const, sw_kind, phi_inv, tol,
         C, CA, CB, n_layers, Pmat,
         separate, nmp, ndp, nqpos, nqvel, Tinv,
@@ -100,6 +100,8 @@ def _load():
         for step in range(step_start, step_end):
             mj_step1(mp, dp)
             if step % every == 0:
+                # rows before this one are complete and stored (an external call came between)
+                progress[0] = row
                 t = step * h
                 size = 0.0
                 for i in range(n):
@@ -338,16 +340,16 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
                 data.qpos, data.qvel, data.ctrl, data.qfrc_applied, data.qfrc_applied.ctypes.data,
                 ndata.qfrc_bias, ndata.qfrc_passive, dyn._passive, rhs, rhs.ctypes.data, sol,
                 sol.ctypes.data, np.ascontiguousarray(plant.T), G, accel, disturbed, traj.d, gvec,
-                gvec.ctypes.data, lim, traj.block, *ctrl_args,
+                gvec.ctypes.data, lim, traj.block, traj.progress, *ctrl_args,
                 separate, nmodel._address, ndata._address, ndata.qpos, ndata.qvel, T_inv,
             )
-            traj.length = row
+            traj.length = traj.progress[0] = row
             if code != _COMPLETED:
                 status, reason = _outcome(sim, code, index, value, row)
                 break
     except KeyboardInterrupt:
         status, reason = "interrupted", f"interrupted (SIGINT) at t = {step * h:.6g} s"
-    traj.length = row
+    traj.length = traj.progress[0] = row
     return status, reason, row, step
 
 

@@ -82,10 +82,13 @@ class Trajectory:
     ``u`` is the force applied to the plant. Optional ``extras``: ``u_cmd`` (the controller's
     force before the actuator chain) and ``y`` (the measured state the controller saw); when
     a run has no actuator chain or no sensor these names are views of ``u`` and ``x``.
-    ``length`` rows are valid."""
+    ``length`` rows are valid. ``progress[0]`` is the number of rows written so far, stored by
+    the loop after the rows themselves (every chunk of rows in the Python loop, every control
+    step in the compiled one), so that another process sharing the block (the background
+    recorder) can read the rows while the run goes on."""
 
     def __init__(self, rows: int, n: int, n_layers: int, block: np.ndarray | None = None, length: int = 0,
-                 extras: tuple[str, ...] = ()):
+                 extras: tuple[str, ...] = (), progress: np.ndarray | None = None):
         widths = {"t": 1, "x": 2 * n, "u": 1, "parts": 3, "layers": n_layers, "surfaces": n, "d": n}
         optional = {"u_cmd": 1, "y": 2 * n}
         for name in extras:
@@ -93,6 +96,7 @@ class Trajectory:
         self.width = sum(widths.values())
         self.block = np.zeros((rows, self.width)) if block is None else block
         self.n, self.n_layers, self.length, self.extras = n, n_layers, length, tuple(extras)
+        self.progress = np.zeros(1, dtype=np.int64) if progress is None else progress
         start = 0
         for name, w in widths.items():
             view = self.block[:, start] if name in ("t", "u", "u_cmd") else self.block[:, start : start + w]
@@ -106,7 +110,7 @@ class Trajectory:
     def trimmed(self) -> "Trajectory":
         """The valid rows (views, no copy)."""
         k = self.length
-        return Trajectory(k, self.n, self.n_layers, self.block[:k], k, self.extras)
+        return Trajectory(k, self.n, self.n_layers, self.block[:k], k, self.extras, self.progress)
 
 
 @dataclass
@@ -213,6 +217,9 @@ class Simulation:
         if self.engine_for_run() == "compiled":  # the same loop, compiled: see hsmc_mj/kernel.py
             from .kernel import run_compiled
 
+            self.trajectory.progress[0] = 0
+            for obs in self.observers:
+                obs.start(self)
             status, reason, _, step = run_compiled(self)
             return self._result(status, reason, step)
         m, data, plant = self.model, self.data, self.plant
@@ -234,7 +241,8 @@ class Simulation:
         plan.append((-1, None))  # sentinel: step never equals -1
         next_event, event_i = plan[0][0], 0
         traj = self.trajectory
-        block = traj.block
+        block, progress = traj.block, traj.progress
+        progress[0] = 0
         controller, dyn, disturbance, draws = self.controller, self.dynamics, self.disturbance, self.draws
         compute = controller.compute
         parts, layers, surfaces = controller.parts, controller.layers, controller.surfaces
@@ -327,7 +335,7 @@ class Simulation:
                     if observers or len(pending) >= chunk:
                         block[row - len(pending) : row] = pending
                         pending.clear()
-                        traj.length = row
+                        traj.length = progress[0] = row
                         for obs in observers:
                             obs.control_step(self, row - 1)
                 if disturbed and accel:
@@ -345,7 +353,7 @@ class Simulation:
         finally:
             if pending:
                 block[row - len(pending) : row] = pending
-            traj.length = row
+            traj.length = progress[0] = row
         return self._result(status, reason, step)
 
     def _result(self, status: str, reason: str | None, step: int) -> RunResult:

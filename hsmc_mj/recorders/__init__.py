@@ -2,9 +2,12 @@
 
 :func:`make_recorder` builds one :class:`RunRecorder` observer for a prepared run; it creates
 the (temporary) output files at once, so an unwritable folder is an error before the
-simulation starts. The observer buffers every ``log_every``-th control step and, when the run
-ends (completed, diverged, failed or interrupted), computes the run's metrics and
-expectations exactly as the runner does and writes each file.
+simulation starts. Every ``log_every``-th control step is recorded. Where the platform can
+fork, a writer process (:mod:`.background`) writes the files from the trajectory in shared
+memory while the run goes on; when the run ends (completed, diverged, failed or interrupted)
+the recorder computes the run's metrics and expectations exactly as the runner does and the
+writer appends the last rows and the outcome. Elsewhere the files are written when the run
+ends, in this process.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from ..expectations import evaluate
 from ..metrics import compute_metrics
 from ..plant import state_names
 from ..runner import versions
+from . import background
 from .buffer import SampleBuffer
 from .files import check_out_dir
 from .meta import RunInfo, events_from_metrics, new_run_id
@@ -54,6 +58,8 @@ class RunRecorder:
 
         sim = setup.simulation
         self.setup = setup
+        self._writer = None
+        self._tried_writer = False
         self.run_id = new_run_id()
         t = setup.scenario.timing
         self.info = RunInfo(
@@ -75,12 +81,24 @@ class RunRecorder:
             raise
         self.buffer = SampleBuffer(sim, log_every)
         self.paths: list[Path] = []
+        self.info.scenario_yaml  # formatted once, here, before any writer process copies it
+        if background.available():  # the run's rows go to shared memory, read by the writer
+            sim.trajectory = background.shared_trajectory(sim.trajectory)
 
     # -- Observer ------------------------------------------------------------------------------
     def start(self, sim) -> None:
         self._t0 = time.perf_counter()
+        self._start_writer(sim, sim.trajectory)
 
-    #: the recorder reads the trajectory when the run ends: nothing to do per step
+    def _start_writer(self, sim, trajectory) -> None:
+        if self._writer is None and not self._tried_writer and background.available():
+            self._tried_writer = True
+            try:
+                self._writer = background.Writer(self.sinks, self.buffer, sim, self.info, trajectory)
+            except OSError:  # no process to spare: write in this process when the run ends
+                self._writer = None
+
+    #: the recorder reads the trajectory as it fills or when the run ends: nothing per step
     per_step = False
 
     def control_step(self, sim, row: int) -> None:
@@ -97,23 +115,43 @@ class RunRecorder:
         info.passed = all(e["passed"] for e in info.expectations)
         info.status, info.reason, info.end_time = result.status, result.reason, float(result.end_time)
         events = events_from_metrics(info, setup.tolerances)
+        trajectory, length = result.trajectory, result.trajectory.length
+        try:
+            # rows that came without a run (an environment's episode) are written by a writer
+            # all the same, so this process never opens a recording stream itself
+            self._start_writer(sim, trajectory)
+            if self._writer is not None:
+                writer, self._writer = self._writer, None
+                try:
+                    self.paths.extend(writer.finish(length, info, events))
+                except RuntimeError as exc:
+                    raise ScenarioError(setup.source, "--out", str(exc)) from None
+            else:
+                self._write_here(sim, trajectory, length, info, events)
+        except BaseException:
+            self.discard()
+            raise
+
+    def _write_here(self, sim, trajectory, length: int, info: RunInfo, events) -> None:
         # writing allocates many short-lived objects (rows, messages) and no cycles: the cyclic
         # garbage collector would only walk the whole heap again and again meanwhile
         gc_was_enabled = gc.isenabled()
         gc.disable()
         try:
-            self.buffer.freeze(sim, result.trajectory)
+            rows = self.buffer.take(trajectory, 0, length)
             for sink in self.sinks:
-                self.paths.append(sink.write(sim, self.buffer, info, events))
-        except BaseException:
-            self.discard()
-            raise
+                sink.open(sim, info)
+                sink.append(rows)
+                self.paths.append(sink.close(info, events))
         finally:
             if gc_was_enabled:
                 gc.enable()
 
     def discard(self) -> None:
         """Remove any temporary file (a run that never finished leaves nothing behind)."""
+        if self._writer is not None:
+            self._writer.abort()
+            self._writer = None
         for sink in self.sinks:
             sink.discard()
 

@@ -13,9 +13,10 @@
 
 Log times are simulation time in nanoseconds from 0. Written with the Rust-backed MCAP writer of
 ``foxglove-sdk`` (its own :class:`foxglove.Context`, so recordings in one process never share
-channels), from messages encoded beforehand: the Foxglove protobuf messages by
-``foxglove-schemas-protobuf`` (one message object per topic, mutated in place), the JSON rows by
-``orjson`` in one vectorized pass; chunked and zstd-compressed.
+channels), batch by batch as the rows come, from messages encoded beforehand: ``/tf`` from
+templates that ``foxglove-schemas-protobuf`` serializes (see :mod:`.tf_batch`), the other
+Foxglove messages by that library, the JSON rows by ``orjson`` in one vectorized pass per
+batch; chunked and zstd-compressed.
 """
 
 from __future__ import annotations
@@ -42,10 +43,11 @@ from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from .. import __version__
-from .buffer import SampleBuffer
+from .buffer import LoggedRows
 from .files import PendingFile
 from .geometry import PLANE_HALF_SIZE, Geom, body_names, model_geoms
 from .meta import RunInfo
+from .tf_batch import FrameTransformsBatch
 
 __all__ = ["McapSink", "TOPICS", "signal_fields"]
 
@@ -62,7 +64,7 @@ def signal_fields(info: RunInfo) -> list[str]:
             *(f"s{i + 1}" for i in range(n)), *(f"d{i + 1}" for i in range(n))]
 
 
-def _signal_columns(buf: SampleBuffer) -> np.ndarray:
+def _signal_columns(buf: LoggedRows) -> np.ndarray:
     return np.column_stack([buf.column("x"), buf.column("u"), buf.column("parts"), buf.column("layers"),
                             buf.column("surfaces"), buf.column("d")])
 
@@ -158,28 +160,65 @@ def _raw_log(channel: foxglove.Channel):
 
 
 class McapSink:
-    """Writes ``<out>/<scenario>-<run id>.mcap``."""
+    """Writes ``<out>/<scenario>-<run id>.mcap``: :meth:`open` (channels, scene), then
+    :meth:`append` for each batch of logged rows, then :meth:`close` (events, metadata)."""
 
     suffix = ".mcap"
 
     def __init__(self, final: Path, source: str):
         self.file = PendingFile(final, source)
+        self.writer = None
 
-    def discard(self) -> None:
-        self.file.discard()
-
-    def write(self, sim, buf: SampleBuffer, info: RunInfo, events: list[tuple[float, str, str]]) -> Path:
-        ctx = foxglove.Context()
+    def open(self, sim, info: RunInfo) -> None:
+        self.ctx = ctx = foxglove.Context()
         # zstd level 1 is both faster and smaller than the default here; one compression thread
         # is faster than several for chunks of this size
         options = MCAPWriteOptions(compression=MCAPCompression.Zstd, profile="", chunk_size=CHUNK_SIZE,
                                    compression_level=1, compression_threads=0)
-        writer = foxglove.open_mcap(self.file.tmp, allow_overwrite=True, context=ctx, writer_options=options)
+        self.writer = foxglove.open_mcap(self.file.tmp, allow_overwrite=True, context=ctx, writer_options=options)
+        # static first: the scene at t = 0, so a viewer has the geometry before the first pose
+        self._channel(ctx, TOPICS["scene"], SceneUpdate).log(scene_update(sim.model).SerializeToString(), log_time=0)
+        self.fields = signal_fields(info)
+        schema = ("hsmc_mj.Signals", _json_schema("hsmc-mj signals", self.fields))
+        self.log_signals = _raw_log(self._channel(ctx, TOPICS["signals"], json_schema=schema))
+        self.log_tf = _raw_log(self._channel(ctx, TOPICS["tf"], FrameTransforms))
+        self.tf = FrameTransformsBatch(WORLD_FRAME, body_names(sim.model)[1:])
+
+    def append(self, rows: LoggedRows) -> None:
+        if rows.length == 0:
+            return
+        ns = np.rint(rows.column("t") * 1e9).astype(np.int64)
+        times = ns.tolist()
+        log = self.log_signals
+        for line, when in zip(_json_lines(rows.column("step"), rows.column("t"), self.fields, _signal_columns(rows)), times):
+            log(line, when)
+        log = self.log_tf
+        for msg, when in zip(self.tf.encode(ns, rows.column("xpos"), rows.column("xquat")), times):
+            log(msg, when)
+
+    def close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> Path:
         try:
-            self._write(ctx, writer, sim, buf, info, events)
+            log_ch = self._channel(self.ctx, TOPICS["events"], Log)
+            level = {"INFO": Log.INFO, "WARN": Log.WARNING, "ERROR": Log.ERROR}
+            for te, lvl, text in events:
+                te_ns = int(round(te * 1e9))
+                msg = Log(level=level.get(lvl, Log.INFO), message=text, name="hsmc-mj")
+                msg.timestamp.FromNanoseconds(te_ns)
+                log_ch.log(msg.SerializeToString(), log_time=te_ns)
+            self.writer.write_metadata("hsmc-mj.run", info.fields())
+            self.writer.write_metadata("hsmc-mj.scenario", {"yaml": info.scenario_yaml})
         finally:
-            writer.close()
+            self.writer.close()
+            self.writer = None
         return self.file.commit()
+
+    def discard(self) -> None:
+        if self.writer is not None:
+            try:
+                self.writer.close()
+            finally:
+                self.writer = None
+        self.file.discard()
 
     @staticmethod
     def _channel(ctx, topic: str, message_class=None, *, json_schema: tuple[str, bytes] | None = None) -> foxglove.Channel:
@@ -192,45 +231,3 @@ class McapSink:
         name, data = json_schema
         schema = foxglove.Schema(name=name, encoding="jsonschema", data=data)
         return foxglove.Channel(topic, schema=schema, message_encoding="json", context=ctx)
-
-    def _write(self, ctx, writer, sim, buf: SampleBuffer, info: RunInfo, events) -> None:
-        k = buf.length
-        step, t = buf.column("step"), buf.column("t")
-        ns = np.rint(t * 1e9).astype(np.int64).tolist()
-        # static first: the scene at t = 0, so a viewer has the geometry before the first pose
-        scene_ch = self._channel(ctx, TOPICS["scene"], SceneUpdate)
-        scene_ch.log(scene_update(sim.model).SerializeToString(), log_time=0)
-        fields = signal_fields(info)
-        ch = self._channel(ctx, TOPICS["signals"], json_schema=("hsmc_mj.Signals", _json_schema("hsmc-mj signals", fields)))
-        if k:
-            log = _raw_log(ch)
-            for i, line in enumerate(_json_lines(step, t, fields, _signal_columns(buf))):
-                log(line, ns[i])
-        self._transforms(ctx, buf, ns)
-        log_ch = self._channel(ctx, TOPICS["events"], Log)
-        level = {"INFO": Log.INFO, "WARN": Log.WARNING, "ERROR": Log.ERROR}
-        for te, lvl, text in events:
-            te_ns = int(round(te * 1e9))
-            msg = Log(level=level.get(lvl, Log.INFO), message=text, name="hsmc-mj")
-            msg.timestamp.FromNanoseconds(te_ns)
-            log_ch.log(msg.SerializeToString(), log_time=te_ns)
-        writer.write_metadata("hsmc-mj.run", info.fields())
-        writer.write_metadata("hsmc-mj.scenario", {"yaml": info.scenario_yaml})
-
-    @classmethod
-    def _transforms(cls, ctx, buf: SampleBuffer, ns: list[int]) -> None:
-        log = _raw_log(cls._channel(ctx, TOPICS["tf"], FrameTransforms))
-        msg = FrameTransforms()
-        tfs = [msg.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=name) for name in buf.body_names]
-        parts = [(tf.timestamp, tf.translation, tf.rotation) for tf in tfs]
-        pos = buf.column("xpos").tolist()
-        quat = buf.column("xquat").tolist()
-        # one message object, mutated in place: building fresh messages costs twice as much
-        for i in range(buf.length):
-            sec, nsec = divmod(ns[i], 1_000_000_000)
-            for (stamp, tr, rot), p, q in zip(parts, pos[i], quat[i]):
-                stamp.seconds = sec
-                stamp.nanos = nsec
-                tr.x, tr.y, tr.z = p
-                rot.w, rot.x, rot.y, rot.z = q
-            log(msg.SerializeToString(), ns[i])

@@ -13,7 +13,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from .buffer import SampleBuffer
+from .buffer import LoggedRows
 from .files import PendingFile
 from .geometry import Geom, PLANE_HALF_SIZE, body_names, model_geoms
 from .meta import RunInfo
@@ -91,27 +91,41 @@ def blueprint(layer_names: list[str]) -> rrb.Blueprint:
 
 
 class RrdSink:
-    """Writes ``<out>/<scenario>-<run id>.rrd``."""
+    """Writes ``<out>/<scenario>-<run id>.rrd``: :meth:`open` (static data, blueprint), then
+    :meth:`append` for each batch of logged rows, then :meth:`close` (the outcome)."""
 
     suffix = ".rrd"
 
     def __init__(self, final: Path, source: str):
         self.file = PendingFile(final, source)
+        self.rec: rr.RecordingStream | None = None
 
-    def write(self, sim, buf: SampleBuffer, info: RunInfo, events: list[tuple[float, str, str]]) -> Path:
-        rec = rr.RecordingStream(APPLICATION_ID, recording_id=info.run_id, send_properties=True)
+    def open(self, sim, info: RunInfo) -> None:
+        self.rec = rec = rr.RecordingStream(APPLICATION_ID, recording_id=info.run_id, send_properties=True)
+        rec.save(self.file.tmp, default_blueprint=blueprint(info.layer_names))
+        rec.send_recording_name(f"{info.scenario} {info.run_id}")
+        self._static(rec, sim, info)
+
+    def append(self, rows: LoggedRows) -> None:
+        self._signals(self.rec, rows)
+
+    def close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> Path:
+        rec = self.rec
         try:
-            rec.save(self.file.tmp, default_blueprint=blueprint(info.layer_names))
-            rec.send_recording_name(f"{info.scenario} {info.run_id}")
-            self._static(rec, sim, info)
-            self._signals(rec, buf, info)
+            rec.log(ENTITY["meta"], rr.AnyValues(**info.fields()), static=True)
+            rec.send_property("run", rr.AnyValues(scenario=info.scenario, run_id=info.run_id, status=info.status,
+                                                  passed=str(info.passed), seed=str(info.seed)))
             self._events(rec, info, events)
             rec.flush()
         finally:
             rec.disconnect()
+            self.rec = None
         return self.file.commit()
 
     def discard(self) -> None:
+        if self.rec is not None:
+            self.rec.disconnect()
+            self.rec = None
         self.file.discard()
 
     # -- parts of the file -------------------------------------------------------------------
@@ -123,9 +137,6 @@ class RrdSink:
             base = "world" if g.body == 0 else f"world/{names[g.body]}"
             _log_geom(rec, f"{base}/geoms/{g.name}", g)
         rec.log(ENTITY["scenario"], rr.TextDocument(info.scenario_yaml, media_type="text/plain"), static=True)
-        rec.log(ENTITY["meta"], rr.AnyValues(**info.fields()), static=True)
-        rec.send_property("run", rr.AnyValues(scenario=info.scenario, run_id=info.run_id, status=info.status,
-                                              passed=str(info.passed), seed=str(info.seed)))
         n = len(info.coordinate_names)
         series = {
             "positions": [f"{info.state_names[2 * i]} {info.coordinate_names[i]}" for i in range(n)],
@@ -140,7 +151,7 @@ class RrdSink:
             rec.log(ENTITY[key], rr.SeriesLines(names=labels), static=True)
 
     @staticmethod
-    def _signals(rec: rr.RecordingStream, buf: SampleBuffer, info: RunInfo) -> None:
+    def _signals(rec: rr.RecordingStream, buf: LoggedRows) -> None:
         k = buf.length
         if k == 0:
             return

@@ -1,0 +1,159 @@
+"""The writer process: the recordings are written on another core while the run goes on.
+
+Before the run, the recorder moves the run's trajectory into shared memory (an anonymous
+shared mapping); when the run starts it forks this writer, which opens every file (static
+data, blueprint, scene) at once and then polls ``trajectory.progress[0]``, the number of rows
+the loop has stored, which the loop writes after the rows themselves. Each new batch of rows
+is taken (poses by ``mj_kinematics``), encoded and appended to every file while the
+simulation computes the next ones. When the run ends the parent sends the outcome (status,
+metrics, expectations, events); the writer appends the last rows, closes and publishes the
+files and answers with their paths. So the run's wall time grows only by the last batch and
+the closing, not by the whole encoding; the CPU time is the same.
+
+The writer ignores SIGINT (Ctrl-C stops the run, whose recorder then closes the files as for
+any other end), discards its temporary files if the parent goes away without an outcome,
+and never touches the parent's MuJoCo data. The parent itself never opens a recording stream,
+so every fork starts from the same clean state.
+
+Fork is POSIX only: elsewhere, or with ``HSMC_MJ_RECORD_IN_PROCESS=1``, the recorder writes
+the files in its own process when the run ends (same files, the old cost).
+"""
+
+from __future__ import annotations
+
+import gc
+import mmap
+import os
+import signal
+from multiprocessing.connection import Connection, Pipe
+
+import numpy as np
+
+__all__ = ["available", "shared_trajectory", "Writer", "BATCH_ROWS"]
+
+#: rows per appended batch: large enough that per-batch costs vanish, small enough that the
+#: last batch (written after the run ends) is short
+BATCH_ROWS = 512
+#: the writer's polling period [s]
+POLL_S = 0.002
+#: how long the parent waits for the files once the run ended, beyond which it gives up [s]
+CLOSE_TIMEOUT_S = 600.0
+
+
+def available() -> bool:
+    """Whether recordings are written by a forked writer process."""
+    return hasattr(os, "fork") and os.environ.get("HSMC_MJ_RECORD_IN_PROCESS", "") not in ("1", "true", "yes")
+
+
+def shared_trajectory(traj):
+    """A copy of ``traj`` (empty, same shape) whose block and progress live in shared memory."""
+    from ..simulation import Trajectory
+
+    rows, width = traj.block.shape
+    header = 64  # progress counter, padded to a cache line
+    mem = mmap.mmap(-1, header + max(rows * width, 1) * 8)  # anonymous, MAP_SHARED
+    progress = np.frombuffer(mem, dtype=np.int64, count=1, offset=0)
+    block = np.frombuffer(mem, dtype=np.float64, count=rows * width, offset=header).reshape(rows, width)
+    shared = Trajectory(rows, traj.n, traj.n_layers, block=block, extras=traj.extras, progress=progress)
+    shared._memory = mem  # keeps the mapping alive with the views
+    return shared
+
+
+class Writer:
+    """The parent's handle on one writer process."""
+
+    def __init__(self, sinks: list, buffer, sim, info, trajectory):
+        parent_end, child_end = Pipe(duplex=True)
+        pid = os.fork()
+        if pid == 0:  # the writer
+            code = 0
+            try:
+                parent_end.close()
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+                gc.disable()  # short-lived; writing makes many small objects and no cycles
+                _serve(child_end, sinks, buffer, sim, info, trajectory)
+            except BaseException:  # noqa: BLE001 - reported to the parent by _serve
+                code = 1
+            finally:
+                os._exit(code)
+        child_end.close()
+        self.pid, self.conn = pid, parent_end
+
+    def finish(self, length: int, info, events) -> list:
+        """Send the outcome; wait for the files. Raises RuntimeError with the writer's error."""
+        try:
+            self.conn.send(("end", length, info, events))
+            if not self.conn.poll(CLOSE_TIMEOUT_S):
+                raise RuntimeError(f"the recording writer gave no answer within {CLOSE_TIMEOUT_S:g} s")
+            kind, payload = self.conn.recv()
+        except (EOFError, OSError, BrokenPipeError):
+            kind, payload = "error", "the recording writer process died"
+        finally:
+            self._reap()
+        if kind != "ok":
+            raise RuntimeError(payload)
+        return payload
+
+    def abort(self) -> None:
+        """Stop the writer; it removes its temporary files."""
+        if self.pid is None:
+            return
+        try:
+            self.conn.send(("abort",))
+        except OSError:
+            pass
+        self._reap()
+
+    def _reap(self) -> None:
+        if self.pid is None:
+            return
+        try:
+            self.conn.close()
+            os.waitpid(self.pid, 0)
+        except ChildProcessError:
+            pass
+        self.pid = None
+
+
+def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None:
+    progress = trajectory.progress
+    done = 0  # trajectory rows appended so far
+    try:
+        for sink in sinks:
+            sink.open(sim, info)
+        while True:
+            if conn.poll(POLL_S):
+                try:
+                    message = conn.recv()
+                except EOFError:  # the parent went away without an outcome
+                    message = ("abort",)
+                break
+            ready = int(progress[0])
+            if ready - done >= BATCH_ROWS:
+                _append(sinks, buffer.take(trajectory, done, ready))
+                done = ready
+        if message[0] != "end":
+            for sink in sinks:
+                sink.discard()
+            return
+        _, length, info, events = message
+        if length > done:
+            _append(sinks, buffer.take(trajectory, done, length))
+        paths = [sink.close(info, events) for sink in sinks]
+    except BaseException as exc:
+        for sink in sinks:
+            try:
+                sink.discard()
+            except Exception:  # noqa: BLE001 - already failing; keep the first error
+                pass
+        try:
+            conn.send(("error", f"writing the recordings failed: {type(exc).__name__}: {exc}"))
+        except OSError:
+            pass
+        raise
+    conn.send(("ok", paths))
+
+
+def _append(sinks: list, rows) -> None:
+    for sink in sinks:
+        sink.append(rows)
