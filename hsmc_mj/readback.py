@@ -97,9 +97,10 @@ def read_meta(path: str | Path) -> dict[str, Any]:
 
     from .recorders.rerun_recorder import ENTITY
 
-    for chunk in RrdReader(path).stream().filter(content=f"/{ENTITY['meta']}").to_chunks():
-        return parse_meta(_any_values(chunk.to_record_batch()))
-    raise ValueError(f"{path}: no /{ENTITY['meta']} entity")
+    chunks = [c.to_record_batch() for c in RrdReader(path).stream().filter(content=f"/{ENTITY['meta']}").to_chunks()]
+    if not chunks:
+        raise ValueError(f"{path}: no /{ENTITY['meta']} entity")
+    return parse_meta(_any_values(*chunks))
 
 
 def list_recordings(folder: str | Path) -> list[tuple[Path, dict[str, Any] | None]]:
@@ -116,9 +117,14 @@ def list_recordings(folder: str | Path) -> list[tuple[Path, dict[str, Any] | Non
 
 
 # -- .rrd ----------------------------------------------------------------------------------------
-def _any_values(rb) -> dict[str, str]:
-    row = rb.to_pylist()[0]
-    return {k: (v[0] if isinstance(v, list) else v) for k, v in row.items() if not k.startswith("rerun.")}
+def _any_values(*rbs) -> dict[str, str]:
+    """The fields of AnyValues chunks (the recorder logs a run's identity at once and its
+    outcome at the end), merged."""
+    out = {}
+    for rb in rbs:
+        row = rb.to_pylist()[0]
+        out.update({k: (v[0] if isinstance(v, list) else v) for k, v in row.items() if not k.startswith("rerun.")})
+    return out
 
 
 def _index(rb, name: str) -> np.ndarray:
@@ -155,7 +161,7 @@ def _load_rrd(path: Path) -> Recording:
             events += [(float(ti), (lv or [""])[0], tx[0]) for ti, lv, tx in zip(t, levels, texts)]
         else:
             by_entity.setdefault(ent, []).append(rb)
-    meta = parse_meta(_any_values(static[ENTITY["meta"]][0]))
+    meta = parse_meta(_any_values(*static[ENTITY["meta"]]))
     scenario_yaml = static[ENTITY["scenario"]][0].column("TextDocument:text").to_pylist()[0][0]
 
     def series(ent: str, column: str, width: int | None = None):

@@ -21,6 +21,7 @@ the files in its own process when the run ends (same files, the old cost).
 
 from __future__ import annotations
 
+import atexit
 import gc
 import mmap
 import os
@@ -36,6 +37,8 @@ __all__ = ["available", "shared_trajectory", "Writer", "BATCH_ROWS"]
 BATCH_ROWS = 512
 #: the writer's polling period [s]
 POLL_S = 0.002
+#: the writer's scheduling priority below the run's (see nice(2))
+WRITER_NICENESS = 10
 #: how long the parent waits for the files once the run ended, beyond which it gives up [s]
 CLOSE_TIMEOUT_S = 600.0
 
@@ -63,6 +66,7 @@ class Writer:
     """The parent's handle on one writer process."""
 
     def __init__(self, sinks: list, buffer, sim, info, trajectory):
+        _reap_exited()
         parent_end, child_end = Pipe(duplex=True)
         pid = os.fork()
         if pid == 0:  # the writer
@@ -70,6 +74,9 @@ class Writer:
             try:
                 parent_end.close()
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
+                # background work: where it competes with the simulation for a core (its own
+                # threads, Rerun's and the MCAP writer's), the simulation goes first
+                os.nice(WRITER_NICENESS)
                 gc.disable()  # short-lived; writing makes many small objects and no cycles
                 _serve(child_end, sinks, buffer, sim, info, trajectory)
             except BaseException:  # noqa: BLE001 - reported to the parent by _serve
@@ -83,13 +90,14 @@ class Writer:
         """Send the outcome; wait for the files. Raises RuntimeError with the writer's error."""
         try:
             self.conn.send(("end", length, info, events))
-            if not self.conn.poll(CLOSE_TIMEOUT_S):
-                raise RuntimeError(f"the recording writer gave no answer within {CLOSE_TIMEOUT_S:g} s")
-            kind, payload = self.conn.recv()
-        except (EOFError, OSError, BrokenPipeError):
+            if self.conn.poll(CLOSE_TIMEOUT_S):
+                kind, payload = self.conn.recv()
+            else:
+                kind, payload = "error", f"the recording writer gave no answer within {CLOSE_TIMEOUT_S:g} s"
+                os.kill(self.pid, signal.SIGKILL)
+        except (EOFError, OSError):
             kind, payload = "error", "the recording writer process died"
-        finally:
-            self._reap()
+        self._reap(wait=kind != "ok")
         if kind != "ok":
             raise RuntimeError(payload)
         return payload
@@ -104,15 +112,35 @@ class Writer:
             pass
         self._reap()
 
-    def _reap(self) -> None:
+    def _reap(self, wait: bool = True) -> None:
         if self.pid is None:
             return
-        try:
-            self.conn.close()
-            os.waitpid(self.pid, 0)
-        except ChildProcessError:
-            pass
+        self.conn.close()
+        if wait:
+            try:
+                os.waitpid(self.pid, 0)
+            except ChildProcessError:
+                pass
+        else:  # it is exiting (tearing down its copy of the address space takes a few ms)
+            _exiting.append(self.pid)
         self.pid = None
+
+
+#: writers that answered and are exiting, reaped without waiting at the next fork or at exit
+_exiting: list[int] = []
+
+
+def _reap_exited(block: bool = False) -> None:
+    for pid in list(_exiting):
+        try:
+            done, _ = os.waitpid(pid, 0 if block else os.WNOHANG)
+        except ChildProcessError:
+            done = pid
+        if done:
+            _exiting.remove(pid)
+
+
+atexit.register(_reap_exited, True)
 
 
 def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None:
@@ -122,16 +150,22 @@ def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None
         for sink in sinks:
             sink.open(sim, info)
         while True:
-            if conn.poll(POLL_S):
-                try:
-                    message = conn.recv()
-                except EOFError:  # the parent went away without an outcome
-                    message = ("abort",)
-                break
             ready = int(progress[0])
-            if ready - done >= BATCH_ROWS:
+            if ready - done >= BATCH_ROWS:  # rows first: wait only when there are none
                 _append(sinks, buffer.take(trajectory, done, ready))
                 done = ready
+                if not conn.poll(0):
+                    continue
+            else:
+                for sink in sinks:  # nothing new yet: do any deferred work now
+                    getattr(sink, "idle", _nothing)()
+                if not conn.poll(POLL_S):
+                    continue
+            try:
+                message = conn.recv()
+            except EOFError:  # the parent went away without an outcome
+                message = ("abort",)
+            break
         if message[0] != "end":
             for sink in sinks:
                 sink.discard()
@@ -157,3 +191,7 @@ def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None
 def _append(sinks: list, rows) -> None:
     for sink in sinks:
         sink.append(rows)
+
+
+def _nothing() -> None:
+    pass

@@ -12,6 +12,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from . import compiled
 from .geometry import body_names
 
 __all__ = ["SampleBuffer", "LoggedRows"]
@@ -29,6 +30,14 @@ class LoggedRows:
 
     def column(self, name: str) -> np.ndarray:
         return self._columns[name]
+
+    @classmethod
+    def concatenate(cls, batches: list["LoggedRows"]) -> "LoggedRows":
+        """The rows of consecutive batches as one batch."""
+        if len(batches) == 1:
+            return batches[0]
+        names = batches[0]._columns.keys()
+        return cls(batches[0].body_names, {n: np.concatenate([b._columns[n] for b in batches]) for n in names})
 
 
 class SampleBuffer:
@@ -78,6 +87,9 @@ class SampleBuffer:
         # qpos = T^-1 x[0::2] for every row at once (what plant.write_state does per row);
         # the kinematics only read qpos
         qpos_rows = np.ascontiguousarray(x[:, 0::2] @ np.asarray(T_inv).T)
+        if compiled.ready():
+            compiled.poses(model, scratch, qpos_rows, out_pos, out_quat)
+            return out_pos, out_quat
         for row in range(k):
             qpos[:] = qpos_rows[row]
             kinematics(model, scratch)

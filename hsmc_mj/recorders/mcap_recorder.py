@@ -43,6 +43,7 @@ from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from .. import __version__
+from . import compiled
 from .buffer import LoggedRows
 from .files import PendingFile
 from .geometry import PLANE_HALF_SIZE, Geom, body_names, model_geoms
@@ -70,20 +71,25 @@ def _signal_columns(buf: LoggedRows) -> np.ndarray:
 
 
 def _json_lines(step: np.ndarray, t: np.ndarray, names: list[str], values: np.ndarray) -> list[bytes]:
-    """One JSON object per row, formatted in one vectorized pass: orjson writes every double as
-    its shortest round-tripping decimal (non-finite ones as ``null``), then the tokens are
-    interleaved with the constant key pieces and joined once."""
+    """One compact JSON object per row, ``{"step":0,"t":0.0,"x1":...}``: orjson writes every
+    double as its shortest round-tripping decimal (non-finite ones as ``null``) in one pass,
+    then the numbers are interleaved with the constant key pieces (compiled when the compiled
+    engine is loaded, else by list slicing and one join)."""
     k = len(step)
     if k == 0:
         return []
     table = np.ascontiguousarray(np.column_stack([t, values]), dtype=np.float64)
     m = table.shape[1]
-    tokens = orjson.dumps(table.ravel(), option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",")
-    keys = [b'{"step": ', b', "t": ', *(f', "{name}": '.encode() for name in names)]
+    numbers = orjson.dumps(table.ravel(), option=orjson.OPT_SERIALIZE_NUMPY)
+    steps = orjson.dumps(np.ascontiguousarray(step, dtype=np.int64), option=orjson.OPT_SERIALIZE_NUMPY)
+    keys = [b'{"step":', b',"t":', *(f',"{name}":'.encode() for name in names), b"}"]
+    if compiled.ready():
+        return compiled.json_rows(numbers, steps, keys, k)
+    tokens = numbers[1:-1].split(b",")
     stride = 2 * (m + 1) + 1
     parts: list = [b"}\n"] * (k * stride)
     parts[0::stride] = [keys[0]] * k
-    parts[1::stride] = orjson.dumps(np.ascontiguousarray(step, dtype=np.int64), option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",")
+    parts[1::stride] = steps[1:-1].split(b",")
     for j in range(m):
         parts[2 * j + 2::stride] = [keys[j + 1]] * k
         parts[2 * j + 3::stride] = tokens[j::m]

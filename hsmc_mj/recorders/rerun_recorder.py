@@ -21,6 +21,10 @@ from .meta import RunInfo
 __all__ = ["RrdSink", "APPLICATION_ID", "ENTITY"]
 
 APPLICATION_ID = "hsmc-mj"
+#: rows sent per send_columns call: each call costs about 0.2 ms whatever its length
+SEND_ROWS = 2048
+#: the fields of ``meta/run`` known only when the run has ended (logged then; the rest at once)
+OUTCOME_FIELDS = ("status", "reason", "passed", "end_time", "wall_time", "metrics", "expectations")
 
 #: entity paths of the logged signals (readback uses the same table)
 ENTITY = {
@@ -99,6 +103,8 @@ class RrdSink:
     def __init__(self, final: Path, source: str):
         self.file = PendingFile(final, source)
         self.rec: rr.RecordingStream | None = None
+        self._pending: list[LoggedRows] = []
+        self._pending_rows = 0
 
     def open(self, sim, info: RunInfo) -> None:
         self.rec = rec = rr.RecordingStream(APPLICATION_ID, recording_id=info.run_id, send_properties=True)
@@ -107,20 +113,34 @@ class RrdSink:
         self._static(rec, sim, info)
 
     def append(self, rows: LoggedRows) -> None:
-        self._signals(self.rec, rows)
+        self._pending.append(rows)
+        self._pending_rows += rows.length
+        if self._pending_rows >= SEND_ROWS:
+            self._send()
+
+    def _send(self) -> None:
+        if self._pending:
+            self._signals(self.rec, LoggedRows.concatenate(self._pending))
+        self._pending, self._pending_rows = [], 0
 
     def close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> Path:
         rec = self.rec
         try:
-            rec.log(ENTITY["meta"], rr.AnyValues(**info.fields()), static=True)
+            self._send()
+            fields = info.fields()
+            rec.log(ENTITY["meta"], rr.AnyValues(**{k: fields[k] for k in OUTCOME_FIELDS}), static=True)
             rec.send_property("run", rr.AnyValues(scenario=info.scenario, run_id=info.run_id, status=info.status,
                                                   passed=str(info.passed), seed=str(info.seed)))
             self._events(rec, info, events)
-            rec.flush()
-        finally:
+        finally:  # disconnecting flushes every pending chunk to the file and closes it
             rec.disconnect()
             self.rec = None
         return self.file.commit()
+
+    def idle(self) -> None:
+        """The writer has nothing else to do: send what is pending now rather than later."""
+        if self._pending:
+            self._send()
 
     def discard(self) -> None:
         if self.rec is not None:
@@ -137,6 +157,8 @@ class RrdSink:
             base = "world" if g.body == 0 else f"world/{names[g.body]}"
             _log_geom(rec, f"{base}/geoms/{g.name}", g)
         rec.log(ENTITY["scenario"], rr.TextDocument(info.scenario_yaml, media_type="text/plain"), static=True)
+        fields = info.fields()
+        rec.log(ENTITY["meta"], rr.AnyValues(**{k: v for k, v in fields.items() if k not in OUTCOME_FIELDS}), static=True)
         n = len(info.coordinate_names)
         series = {
             "positions": [f"{info.state_names[2 * i]} {info.coordinate_names[i]}" for i in range(n)],
@@ -176,8 +198,10 @@ class RrdSink:
 
     @staticmethod
     def _events(rec: rr.RecordingStream, info: RunInfo, events: list[tuple[float, str, str]]) -> None:
-        for t, level, text in events:
-            rec.set_time("sim_time", duration=t)
-            rec.set_time("step", sequence=int(round(t / info.control_period)))
-            rec.log(ENTITY["events"], rr.TextLog(text, level=level))
-        rec.reset_time()
+        if not events:
+            return
+        t = np.array([e[0] for e in events])
+        times = [rr.TimeColumn("sim_time", duration=t),
+                 rr.TimeColumn("step", sequence=np.rint(t / info.control_period).astype(np.int64))]
+        rec.send_columns(ENTITY["events"], indexes=times,
+                         columns=rr.TextLog.columns(text=[e[2] for e in events], level=[e[1] for e in events]))
