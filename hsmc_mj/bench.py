@@ -8,11 +8,13 @@ in this one process:
 * floor: a bare ``mj_step`` loop over the same number of steps, same model and integrator;
 * closed loop: HSMC + compensator + the paper's disturbances, no recording, with each engine:
   ``python`` (the pure-Python loop) and ``compiled`` (hsmc_mj.kernel, numba; when installed);
-* closed loop with recording (both recorders, default logging rate), on the best engine.
+* closed loop with recording: the paper's 10 s run with both recorders at the default
+  logging rate (every control step) against the same run without, on each engine.
 
 Prints microseconds per step (median of the repeats) and the ratio to the floor. Then the
 scaling: cost per step for run lengths 1 s, 10 s, 100 s (it must stay flat: cost grows linearly)
-with the peak traced memory of the run, and for the n = 2, 3, 4 models when they exist.
+with the peak traced memory of the run, keeping every row (memory grows with the run) and
+keeping a window of rows (``timing.keep_rows``: flat), and for the n = 2, 3, 4 models.
 The machines are noisy: every figure is a median, and ratios are taken within one run.
 """
 
@@ -34,6 +36,9 @@ from .simulation import INTEGRATORS
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "paper_fig3.yaml"
 TARGETS = {"rk4": 2.0, "euler": 3.0, "implicitfast": None}
+REC_TARGET = 1.15
+#: rows kept by the window runs of the run-length table
+WINDOW = 4096
 
 
 def floor_us(model_path: Path, integrator: str, timestep: float, steps: int) -> float:
@@ -61,6 +66,21 @@ def closed_loop_us(overrides: list[str], record: tuple[str, ...] = (), out: Path
     start = time.perf_counter()
     run_setup(setup, resolved)
     return (time.perf_counter() - start) / steps * 1e6, steps
+
+
+def run_s(overrides: list[str], record: tuple[str, ...] = (), out: Path | None = None, engine: str = "python") -> float:
+    """Wall time of one run of the paper's scenario [s]: the recorder's creation (its files)
+    and the run, which ends once every recording is written."""
+    start = time.perf_counter()
+    setup, resolved = prepare(SCENARIO, overrides)
+    setup.simulation.engine = engine
+    prepared = time.perf_counter()
+    if record:
+        from hsmc_mj.recorders import make_recorder
+
+        make_recorder(setup, resolved, out, record)
+    run_setup(setup, resolved)
+    return time.perf_counter() - prepared
 
 
 def median_of(fn, repeats: int) -> float:
@@ -98,8 +118,6 @@ def main(argv: list[str] | None = None) -> int:
     if compiled:
         header += f"{'compiled us':>13}{'ratio':>7}"
     header += f"{'target':>8}"
-    if record:
-        header += f"{'+rec us':>10}{'rec/loop':>10}"
     print(header)
     with tempfile.TemporaryDirectory() as tmp:
         for integ in ("euler", "implicitfast", "rk4"):
@@ -113,22 +131,40 @@ def main(argv: list[str] | None = None) -> int:
                 line += f"{loop:>13.2f}{loop / fl:>6.2f}x"
             target = TARGETS[integ]
             line += f"{(f'{target:.1f}x' if target else '—'):>8}"
-            if record:
-                rec = median_of(lambda: closed_loop_us(ov, ("rrd", "mcap"), Path(tmp), engine=best)[0], args.repeats)
-                line += f"{rec:>10.2f}{rec / loop:>9.2f}x"
             print(line)
 
+        if record:
+            engines = ["python"] + (["compiled"] if compiled else [])
+            print(f"\nrecording (both recorders, every control step; the 10 s paper run; target {REC_TARGET:.2f}x)")
+            print(f"{'integrator':<13}" + "".join(f"{e + ' s':>13}{'+rec s':>9}{'ratio':>7}" for e in engines))
+            for integ in ("euler", "implicitfast", "rk4"):
+                ov = [f"timing.integrator={integ}"]
+                line = f"{integ:<13}"
+                for engine in engines:
+                    # interleaved, so that drifts of the machine hit both alike
+                    bare, rec = [], []
+                    for _ in range(args.repeats):
+                        bare.append(run_s(ov, engine=engine))
+                        rec.append(run_s(ov, ("rrd", "mcap"), Path(tmp), engine=engine))
+                    b, r = statistics.median(bare), statistics.median(rec)
+                    line += f"{b:>13.3f}{r:>9.3f}{r / b:>6.2f}x"
+                print(line)
+
         if not args.no_scaling:
-            print(f"\nrun length (rk4, {best}): cost per step must stay flat; peak traced memory of the run")
-            print(f"{'duration s':>10}{'us/step':>10}{'peak MiB':>10}")
+            print(f"\nrun length (rk4, {best}): cost per step must stay flat; peak traced memory of the run,")
+            print(f"keeping every row and keeping a window of {WINDOW} rows (timing.keep_rows)")
+            print(f"{'duration s':>10}{'us/step':>10}{'peak MiB':>10}{'window us':>11}{'peak MiB':>10}")
             for seconds in (1, 10, 100):
-                ov = [f"timing.duration={seconds}"]
-                us = median_of(lambda: closed_loop_us(ov, engine=best)[0], 3 if seconds < 100 else 1)
-                tracemalloc.start()
-                closed_loop_us(ov, engine=best)
-                peak = tracemalloc.get_traced_memory()[1] / 2**20
-                tracemalloc.stop()
-                print(f"{seconds:>10}{us:>10.2f}{peak:>10.2f}")
+                line = f"{seconds:>10}"
+                for extra in ([], [f"timing.keep_rows={WINDOW}"]):
+                    ov = [f"timing.duration={seconds}", *extra]
+                    us = median_of(lambda: closed_loop_us(ov, engine=best)[0], 3 if seconds < 100 else 1)
+                    tracemalloc.start()
+                    closed_loop_us(ov, engine=best)
+                    peak = tracemalloc.get_traced_memory()[1] / 2**20
+                    tracemalloc.stop()
+                    line += f"{us:>10.2f}{peak:>10.2f}" if not extra else f"{us:>11.2f}{peak:>10.2f}"
+                print(line)
             print(f"\nmodels (rk4, {args.seconds:g} s, {best}): n = number of subsystems")
             for n, name in ((2, "cart_pendulum_hsmc.yaml"), (3, "paper_fig3.yaml"), (4, "cart_triple_pendulum_hsmc.yaml")):
                 scenario = ROOT / "scenarios" / name

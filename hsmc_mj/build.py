@@ -27,7 +27,7 @@ from .dynamics import Dynamics, linearize
 from .errors import ModelError, ScenarioError
 from .events import ParameterChange, Push
 from .expectations import Check, parse_expectations
-from .metrics import DEFAULT_TOLERANCE, metric_names
+from .metrics import DEFAULT_TOLERANCE, MetricsAccumulator, metric_names
 from .perturbation import Perturbation, PerturbationError, perturbed_model
 from .plant import Plant, state_names
 from .resources import resolve_model_path
@@ -160,7 +160,8 @@ def build(scenario: Scenario, source: str, scenario_dir: Path, observers: list[O
     sim = Simulation(
         plant_stepped, controller, disturbance, x0, t.duration, t.timestep, t.control_every,
         t.integrator, nominal=plant, limits=limits, seed=scenario.seed, observers=observers,
-        actuator=actuator, sensor=sensor, events=events,
+        actuator=actuator, sensor=sensor, events=events, keep_rows=t.keep_rows,
+        accumulator=MetricsAccumulator(2 * plant.n, tolerances, t.duration) if t.keep_rows else None,
     )
     return RunSetup(scenario, source, plant, sim, checks, tolerances, A, B, nominal=plant)
 

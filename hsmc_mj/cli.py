@@ -83,6 +83,11 @@ def run(
     from .runner import prepare, run_setup
 
     setup, resolved = prepare(scenario, set_)
+    keep = setup.scenario.timing.keep_rows
+    if trajectory is not None and keep is not None and keep < setup.simulation.rows:
+        raise ScenarioError(str(scenario), "timing.keep_rows", f"--trajectory writes every row of the run, but the "
+                            f"run keeps only the last {keep} of its {setup.simulation.rows} rows; unset timing.keep_rows "
+                            f"(the recordings hold every row)")
     for out in (json_out, trajectory):
         if out is not None:
             _check_writable(out, str(scenario))

@@ -86,7 +86,7 @@ def _load():
     def closed_loop(
         mp, dp, step_start, step_end, row_start, every, h, rk4,
         qpos, qvel, ctrl, qfrc_applied, qfrc_applied_p, bias, passive, has_passive,
-        rhs, rhs_p, sol, sol_p, T, G, accel, disturbed, D, gvec, gvec_p, lim, block, progress,
+        rhs, rhs_p, sol, sol_p, T, G, accel, disturbed, D, gvec, gvec_p, lim, block, progress, row_base,
         kind, order, c, w, lam, k, eta, comp_gain, comp_const, sw_kind, phi_inv, tol,
         C, CA, CB, n_layers, Pmat,
         separate, nmp, ndp, nqpos, nqvel, Tinv,
@@ -120,7 +120,7 @@ def _load():
                 for i in range(2 * n):
                     if not -lim[i] <= x[i] <= lim[i]:
                         return _LIMIT, row, step, i, x[i]
-                out = block[row]
+                out = block[row - row_base]
                 if kind == 0:
                     if separate:  # the nominal model at the measured state, on its own data
                         for i in range(nv):
@@ -215,7 +215,7 @@ def _load():
                         for j in range(n):
                             gij = G[i, j]
                             if gij != 0.0:
-                                acc += gij * D[row, j]
+                                acc += gij * D[row - row_base, j]
                         gvec[i] = acc
                     if not accel:
                         for i in range(nv):
@@ -307,13 +307,20 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     m, data, plant, traj = sim.model, sim.data, sim.plant, sim.trajectory
     n, nv = plant.n, m.nv
     every, h = sim.control_every, sim.timestep
-    rows = traj.block.shape[0]
-    # the disturbance depends on time only: draw it as the Python loop does, row by row
+    capacity = traj.block.shape[0]
+    # the disturbance depends on time only: draw it as the Python loop does, row by row (a
+    # block's worth at a time: a run that keeps a window refills the block)
     disturbed = sim.disturbance.active
-    if disturbed:
-        d = [0.0] * n
-        for row in range(rows):
-            traj.d[row] = sim.disturbance.sample(row * every * h, sim.draws, d)
+    d = [0.0] * n
+
+    def draw(base: int) -> None:
+        if disturbed:
+            for r in range(base, min(base + capacity, sim.rows)):
+                traj.d[r - base] = sim.disturbance.sample(r * every * h, sim.draws, d)
+
+    sim._fed = None if sim.accumulator is None else sim.accumulator.copy()
+    traj.base = base = 0
+    draw(base)
     accel = sim.disturbance.injection == "acceleration"
     G = np.ascontiguousarray(plant.T_inv if accel else plant.T.T)
     T_inv = np.ascontiguousarray(sim.nominal.T_inv)
@@ -334,22 +341,28 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     status, reason, row, step = "completed", None, 0, 0
     try:
         while step < sim.steps:
-            end = min(sim.steps, step + chunk_steps)
+            if row - base == capacity:  # the block is full and more rows come: hand it over
+                base = sim._window_full(base, row)
+                draw(base)
+            # stop before the row that would not fit (row r is written at step r * every)
+            end = min(sim.steps, step + chunk_steps, (base + capacity) * every)
             code, row, step, index, value = kernel(
                 m._address, data._address, step, end, row, every, h, sim.integrator == "rk4",
                 data.qpos, data.qvel, data.ctrl, data.qfrc_applied, data.qfrc_applied.ctypes.data,
                 ndata.qfrc_bias, ndata.qfrc_passive, dyn._passive, rhs, rhs.ctypes.data, sol,
                 sol.ctypes.data, np.ascontiguousarray(plant.T), G, accel, disturbed, traj.d, gvec,
-                gvec.ctypes.data, lim, traj.block, traj.progress, *ctrl_args,
+                gvec.ctypes.data, lim, traj.block, traj.progress, base, *ctrl_args,
                 separate, nmodel._address, ndata._address, ndata.qpos, ndata.qvel, T_inv,
             )
-            traj.length = traj.progress[0] = row
+            traj.length = row - base
+            traj.progress[0] = row
             if code != _COMPLETED:
                 status, reason = _outcome(sim, code, index, value, row)
                 break
     except KeyboardInterrupt:
         status, reason = "interrupted", f"interrupted (SIGINT) at t = {step * h:.6g} s"
-    traj.length = traj.progress[0] = row
+    traj.length = row - base
+    traj.progress[0] = row
     return status, reason, row, step
 
 

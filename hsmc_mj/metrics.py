@@ -13,7 +13,7 @@ import numpy as np
 from .plant import Plant, state_names
 from .simulation import RunResult
 
-__all__ = ["compute_metrics", "metric_names", "settle_time", "DEFAULT_TOLERANCE"]
+__all__ = ["compute_metrics", "metric_names", "settle_time", "MetricsAccumulator", "DEFAULT_TOLERANCE"]
 
 #: Settling tolerances by kind: 0.01 rad (0.57 deg), 0.05 m, 0.5 rad/s or m/s. In the paper's
 #: run these bands lie well above the steady chattering and away from late overshoot peaks, so
@@ -46,6 +46,116 @@ def metric_names(plant: Plant, n_layers: int | None = None) -> list[str]:
     return keys
 
 
+class MetricsAccumulator:
+    """The running sums, maxima and last band exits behind :func:`compute_metrics`, fed with
+    consecutive rows (``t``, ``x``, ``u``) in one or more :meth:`update` calls, so that a run
+    that keeps only a window of its trajectory (``timing.keep_rows``) still gets every metric
+    of the whole run. Fed the whole trajectory at once, it does exactly what the single-pass
+    formulas do (same numpy reductions, same order)."""
+
+    def __init__(self, n_states: int, tolerances: list[float], duration: float):
+        self.tolerances = [float(v) for v in tolerances]
+        self.duration = float(duration)
+        self.rows = 0
+        self.t0: float | None = None
+        self.max_abs_u = None
+        self.max_abs = [None] * n_states
+        self.last_out = [-1] * n_states  # last row outside the settling band
+        self.after_out: list[float | None] = [None] * n_states  # t of the row after it
+        self.sq = [None] * n_states  # sum of x_k^2
+        self.du = None  # sum |u_{j+1} - u_j|
+        self.du_late = None
+        self.last_u: float | None = None
+
+    def copy(self) -> "MetricsAccumulator":
+        new = MetricsAccumulator(len(self.max_abs), self.tolerances, self.duration)
+        new.__dict__.update({k: (list(v) if isinstance(v, list) else v) for k, v in self.__dict__.items()})
+        return new
+
+    @staticmethod
+    def _add(a, b):
+        return b if a is None else a + b
+
+    def update(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> None:
+        k = t.shape[0]
+        if k == 0:
+            return
+        first = self.rows
+        if self.t0 is None:
+            self.t0 = float(t[0])
+        m = np.max(np.abs(u))
+        self.max_abs_u = m if self.max_abs_u is None else max(self.max_abs_u, m)
+        for j in range(x.shape[1]):
+            col = x[:, j]
+            m = np.max(np.abs(col))
+            self.max_abs[j] = m if self.max_abs[j] is None else max(self.max_abs[j], m)
+            if self.last_out[j] == first - 1 and self.after_out[j] is None and first > 0:
+                self.after_out[j] = float(t[0])  # the row after a band exit at the end of the last batch
+            outside = np.flatnonzero(~(np.abs(col) <= self.tolerances[j]))
+            if outside.size:
+                last = int(outside[-1])
+                self.last_out[j] = first + last
+                self.after_out[j] = float(t[last + 1]) if last + 1 < k else None
+            if j % 2 == 0:
+                self.sq[j] = self._add(self.sq[j], np.sum(col**2))
+        du = np.abs(np.diff(u)) if self.last_u is None else np.abs(np.diff(np.concatenate(([self.last_u], u))))
+        lead = t[1:] if self.last_u is None else t
+        if du.size:
+            self.du = self._add(self.du, np.sum(du))
+            self.du_late = self._add(self.du_late, np.sum(du[lead >= 0.5 * self.duration]))
+        self.last_u = float(u[-1])
+        self.rows += k
+
+    def settle_time(self, j: int, completed: bool) -> float | None:
+        """As :func:`settle_time` over every row fed."""
+        if not completed or self.rows == 0:
+            return None
+        if self.last_out[j] < 0:
+            return self.t0
+        return None if self.last_out[j] + 1 >= self.rows else self.after_out[j]
+
+    def metrics(self, plant: Plant, result: RunResult, control_period: float) -> dict[str, float | bool | str | None]:
+        """The metrics of :func:`compute_metrics` from what was fed."""
+        names = state_names(plant.n)
+        completed = result.status == "completed"
+        rows = self.rows
+        m: dict[str, float | bool | str | None] = {
+            "status": result.status,
+            "diverged": result.status == "diverged",
+            "failed": result.status == "failed",
+            "interrupted": result.status == "interrupted",
+            "diverged_time": result.end_time if result.status != "completed" else None,
+            "end_time": result.end_time,
+            "max_abs_u": float(self.max_abs_u) if rows else 0.0,
+        }
+        for k, name in enumerate(names):
+            m[f"final.{name}"] = float(result.final_state[k])
+            m[f"final_abs.{name}"] = abs(float(result.final_state[k]))
+            m[f"max_abs.{name}"] = float(self.max_abs[k]) if rows else abs(float(result.final_state[k]))
+            m[f"settle_time.{name}"] = self.settle_time(k, completed)
+        if plant.n >= 3:
+            m["max_abs_x5"] = m["max_abs.x5"]
+        ise_angles = ise_positions = 0.0
+        for i, kind in enumerate(plant.kinds):
+            ise = float((self.sq[2 * i] if rows else 0.0) * control_period)
+            m[f"ise.{names[2 * i]}"] = ise
+            if kind == "angle":
+                ise_angles += ise
+            else:
+                ise_positions += ise
+        m["ise.angles"] = ise_angles
+        m["ise.positions"] = ise_positions
+        m["ise.cart"] = ise_positions
+        span = max(result.end_time, control_period)
+        m["chattering"] = float(self.du / span) if self.du is not None else 0.0
+        late_span = result.end_time - 0.5 * self.duration
+        m["chattering_late"] = float((self.du_late if self.du_late is not None else 0.0) / late_span) if completed and late_span > 0 else None
+        for key, value in m.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                m[key] = None
+        return m
+
+
 def compute_metrics(
     plant: Plant, result: RunResult, control_period: float, duration: float, tolerances: list[float]
 ) -> dict[str, float | bool | str | None]:
@@ -59,46 +169,17 @@ def compute_metrics(
     * ``chattering``: total variation of u per second, sum |u_{j+1} - u_j| / T, over the run;
       ``chattering_late`` over its second half (the sliding phase, after the transient).
     * ``status``, ``diverged`` / ``failed`` and ``diverged_time``.
+
+    A run that kept only a window of its rows carries the accumulator of the rows that left
+    the window (``result.extra["metrics"]``); the window's rows are added to a copy of it.
     """
     tr = result.trajectory
-    names = state_names(plant.n)
-    completed = result.status == "completed"
-    m: dict[str, float | bool | str | None] = {
-        "status": result.status,
-        "diverged": result.status == "diverged",
-        "failed": result.status == "failed",
-        "interrupted": result.status == "interrupted",
-        "diverged_time": result.end_time if result.status != "completed" else None,
-        "end_time": result.end_time,
-        "max_abs_u": float(np.max(np.abs(tr.u))) if tr.length else 0.0,
-    }
-    x = tr.x
-    for k, name in enumerate(names):
-        col = x[:, k]
-        m[f"final.{name}"] = float(result.final_state[k])
-        m[f"final_abs.{name}"] = abs(float(result.final_state[k]))
-        m[f"max_abs.{name}"] = float(np.max(np.abs(col))) if tr.length else abs(float(result.final_state[k]))
-        m[f"settle_time.{name}"] = settle_time(tr.t, col, tolerances[k], completed)
-    if plant.n >= 3:
-        m["max_abs_x5"] = m["max_abs.x5"]
-    ise_angles = ise_positions = 0.0
-    for i, kind in enumerate(plant.kinds):
-        ise = float(np.sum(x[:, 2 * i] ** 2) * control_period)
-        m[f"ise.{names[2 * i]}"] = ise
-        if kind == "angle":
-            ise_angles += ise
-        else:
-            ise_positions += ise
-    m["ise.angles"] = ise_angles
-    m["ise.positions"] = ise_positions
-    m["ise.cart"] = ise_positions
-    du = np.abs(np.diff(tr.u))
-    span = max(result.end_time, control_period)
-    m["chattering"] = float(np.sum(du) / span) if du.size else 0.0
-    late = tr.t[1:] >= 0.5 * duration
-    late_span = result.end_time - 0.5 * duration
-    m["chattering_late"] = float(np.sum(du[late]) / late_span) if completed and late_span > 0 else None
-    for key, value in m.items():
-        if isinstance(value, float) and not math.isfinite(value):
-            m[key] = None
-    return m
+    earlier = result.extra.get("metrics")
+    if earlier is not None:
+        if earlier.tolerances != [float(v) for v in tolerances]:
+            raise ValueError("the run accumulated its metrics with other settling tolerances")
+        acc = earlier.copy()
+    else:
+        acc = MetricsAccumulator(2 * plant.n, tolerances, duration)
+    acc.update(tr.t, tr.x, tr.u)
+    return acc.metrics(plant, result, control_period)

@@ -100,6 +100,10 @@ class TimingConfig(Part):
     integrator: Literal["rk4", "euler", "implicit", "implicitfast"] = "rk4"
     control_period: Positive | None = None  # default: every physics step
     duration: Positive = 10.0
+    # rows of the trajectory kept in memory (None: all). With a window, the metrics and the
+    # recordings take the rows as they leave it, so memory stays flat however long the run;
+    # the result's trajectory (and --trajectory) then holds only the last rows
+    keep_rows: Annotated[int, Field(ge=1)] | None = None
 
     @model_validator(mode="after")
     def _period_is_multiple(self):

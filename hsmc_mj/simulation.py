@@ -82,7 +82,8 @@ class Trajectory:
     ``u`` is the force applied to the plant. Optional ``extras``: ``u_cmd`` (the controller's
     force before the actuator chain) and ``y`` (the measured state the controller saw); when
     a run has no actuator chain or no sensor these names are views of ``u`` and ``x``.
-    ``length`` rows are valid. ``progress[0]`` is the number of rows written so far, stored by
+    ``length`` rows are valid; they are the run's rows ``base`` to ``base + length - 1`` (``base``
+    is 0 unless the run keeps only a window of its rows, ``keep_rows``). ``progress[0]`` is the number of rows written so far, stored by
     the loop after the rows themselves (every chunk of rows in the Python loop, every control
     step in the compiled one), so that another process sharing the block (the background
     recorder) can read the rows while the run goes on."""
@@ -97,6 +98,7 @@ class Trajectory:
         self.block = np.zeros((rows, self.width)) if block is None else block
         self.n, self.n_layers, self.length, self.extras = n, n_layers, length, tuple(extras)
         self.progress = np.zeros(1, dtype=np.int64) if progress is None else progress
+        self.base = 0  # the run's row number of block row 0 (a run that keeps a window moves it)
         start = 0
         for name, w in widths.items():
             view = self.block[:, start] if name in ("t", "u", "u_cmd") else self.block[:, start : start + w]
@@ -110,7 +112,9 @@ class Trajectory:
     def trimmed(self) -> "Trajectory":
         """The valid rows (views, no copy)."""
         k = self.length
-        return Trajectory(k, self.n, self.n_layers, self.block[:k], k, self.extras, self.progress)
+        out = Trajectory(k, self.n, self.n_layers, self.block[:k], k, self.extras, self.progress)
+        out.base = self.base
+        return out
 
 
 @dataclass
@@ -138,6 +142,9 @@ class Observer(Protocol):
     def start(self, sim: "Simulation") -> None: ...
     def control_step(self, sim: "Simulation", row: int) -> None: ...
     def finish(self, sim: "Simulation", result: RunResult) -> None: ...
+    # optional, for runs that keep a window of rows: the run's rows start..stop-1, which fill
+    # the trajectory block, are about to be overwritten; take what is needed of them now
+    # def window_full(self, sim: "Simulation", start: int, stop: int) -> None: ...
 
 
 class Simulation:
@@ -156,6 +163,12 @@ class Simulation:
         actuator: the chain from the commanded to the applied force (None or empty: u = u_cmd).
         sensor: what the controller measures (None: the exact state).
         events: timed pushes and parameter changes.
+        keep_rows: keep only this many rows of the trajectory in memory (None: every row). When
+            the block is full its rows go to ``accumulator`` (the metrics) and to the observers'
+            ``window_full``, then the block fills again from its top: memory stays flat
+            however long the run, and the result's trajectory holds the last rows.
+        accumulator: a :class:`hsmc_mj.metrics.MetricsAccumulator` fed with the rows that
+            leave the block (with ``keep_rows``; the result carries it as ``extra["metrics"]``).
     """
 
     def __init__(
@@ -176,6 +189,8 @@ class Simulation:
         actuator: ActuatorChain | None = None,
         sensor: Sensor | None = None,
         events: list[Event] | None = None,
+        keep_rows: int | None = None,
+        accumulator=None,
     ):
         self.plant = plant
         self.model = plant.model
@@ -209,8 +224,16 @@ class Simulation:
         self._pristine = copy.copy(self.model) if changes else None
         n = plant.n
         rows = (self.steps + self.control_every - 1) // self.control_every
+        self.rows = rows
+        if keep_rows is not None and keep_rows < 1:
+            raise ValueError("keep_rows must be at least 1")
+        if keep_rows is not None and keep_rows < rows and accumulator is None:
+            raise ValueError("a run that keeps a window of its rows needs a metrics accumulator")
+        self.keep_rows = keep_rows
+        self.accumulator = accumulator
+        capacity = rows if keep_rows is None else max(1, min(rows, int(keep_rows)))
         extras = (("u_cmd",) if self.actuator else ()) + (("y",) if sensor is not None else ())
-        self.trajectory = Trajectory(rows, n, len(controller.layer_names), extras=extras)
+        self.trajectory = Trajectory(capacity, n, len(controller.layer_names), extras=extras)
 
     # -- the run ----------------------------------------------------------------------------
     def run(self) -> RunResult:
@@ -243,6 +266,8 @@ class Simulation:
         traj = self.trajectory
         block, progress = traj.block, traj.progress
         progress[0] = 0
+        traj.base = base = 0
+        self._fed = None if self.accumulator is None else self.accumulator.copy()
         controller, dyn, disturbance, draws = self.controller, self.dynamics, self.disturbance, self.draws
         compute = controller.compute
         parts, layers, surfaces = controller.parts, controller.layers, controller.surfaces
@@ -333,9 +358,10 @@ class Simulation:
                         pending.append((t, *x, u, *parts, *layers, *surfaces, *d))
                     row += 1
                     if observers or len(pending) >= chunk:
-                        block[row - len(pending) : row] = pending
+                        base = self._store(pending, row, base)
                         pending.clear()
-                        traj.length = progress[0] = row
+                        traj.length = row - base
+                        progress[0] = row
                         for obs in observers:
                             obs.control_step(self, row - 1)
                 if disturbed and accel:
@@ -352,9 +378,43 @@ class Simulation:
             status, reason = "interrupted", f"interrupted (SIGINT) at t = {step * h:.6g} s"
         finally:
             if pending:
-                block[row - len(pending) : row] = pending
-            traj.length = progress[0] = row
+                base = self._store(pending, row, base)
+            traj.length = row - base
+            progress[0] = row
         return self._result(status, reason, step)
+
+    def _store(self, pending: list[tuple], row: int, base: int) -> int:
+        """Write the pending rows (the run's rows up to ``row``) into the block; where it is
+        full, hand it over first (a run that keeps a window). Returns the block's base."""
+        block = self.trajectory.block
+        capacity = block.shape[0]
+        first = row - len(pending)
+        if row - base <= capacity:  # every run that keeps all rows, and most chunks
+            block[first - base : row - base] = pending
+            return base
+        i = 0
+        while i < len(pending):
+            if first + i - base == capacity:
+                base = self._window_full(base, first + i)
+            k = min(len(pending) - i, base + capacity - (first + i))
+            block[first + i - base : first + i - base + k] = pending[i : i + k]
+            i += k
+        return base
+
+    def _window_full(self, start: int, stop: int) -> int:
+        """The block holds the run's rows start..stop-1 and more must come: feed them to the
+        metrics and the observers, then start the block again at row ``stop``."""
+        traj = self.trajectory
+        k = stop - start
+        if self._fed is not None:
+            self._fed.update(traj.t[:k], traj.x[:k], traj.u[:k])
+        for obs in self.observers:
+            hook = getattr(obs, "window_full", None)
+            if hook is not None:
+                hook(self, start, stop)
+        traj.base = stop
+        traj.length = 0
+        return stop
 
     def _result(self, status: str, reason: str | None, step: int) -> RunResult:
         """The outcome after the loop stopped at ``step``: final state, MuJoCo's own warnings."""
@@ -364,6 +424,8 @@ class Simulation:
             if problem or not np.all(np.isfinite(final)):
                 status, reason = "diverged", problem or "the final state is not finite"
         result = RunResult(status, reason, step * self.timestep, final, self.trajectory.trimmed(), step)
+        if getattr(self, "_fed", None) is not None and self.keep_rows is not None:
+            result.extra["metrics"] = self._fed  # the rows that left the block
         for obs in self.observers:
             obs.finish(self, result)
         return result

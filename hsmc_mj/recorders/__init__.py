@@ -60,6 +60,7 @@ class RunRecorder:
         self.setup = setup
         self._writer = None
         self._tried_writer = False
+        self._opened = False  # in this process: the sinks are open
         self.run_id = new_run_id()
         t = setup.scenario.timing
         self.info = RunInfo(
@@ -106,6 +107,17 @@ class RunRecorder:
     def control_step(self, sim, row: int) -> None:
         pass
 
+    def window_full(self, sim, start: int, stop: int) -> None:
+        """A run that keeps a window: rows start..stop-1 leave the block; record them now."""
+        if self._writer is not None:
+            try:
+                self._writer.take(stop)
+            except RuntimeError as exc:
+                self.discard()
+                raise ScenarioError(self.setup.source, "--out", str(exc)) from None
+            return
+        self._append_here(sim, sim.trajectory, start, stop)
+
     def finish(self, sim, result) -> None:
         info, setup = self.info, self.setup
         info.wall_time = time.perf_counter() - getattr(self, "_t0", time.perf_counter())
@@ -117,7 +129,8 @@ class RunRecorder:
         info.passed = all(e["passed"] for e in info.expectations)
         info.status, info.reason, info.end_time = result.status, result.reason, float(result.end_time)
         events = events_from_metrics(info, setup.tolerances)
-        trajectory, length = result.trajectory, result.trajectory.length
+        trajectory = result.trajectory
+        length = trajectory.base + trajectory.length  # rows of the whole run
         try:
             # rows that came without a run (an environment's episode) are written by a writer
             # all the same, so this process never opens a recording stream itself
@@ -134,20 +147,27 @@ class RunRecorder:
             self.discard()
             raise
 
-    def _write_here(self, sim, trajectory, length: int, info: RunInfo, events) -> None:
+    def _append_here(self, sim, trajectory, start: int, stop: int) -> None:
         # writing allocates many short-lived objects (rows, messages) and no cycles: the cyclic
         # garbage collector would only walk the whole heap again and again meanwhile
         gc_was_enabled = gc.isenabled()
         gc.disable()
         try:
-            rows = self.buffer.take(trajectory, 0, length)
+            if not self._opened:
+                for sink in self.sinks:
+                    sink.open(sim, self.info)
+                self._opened = True
+            rows = self.buffer.take(trajectory, start, stop, trajectory.base)
             for sink in self.sinks:
-                sink.open(sim, info)
                 sink.append(rows)
-                self.paths.append(sink.close(info, events))
         finally:
             if gc_was_enabled:
                 gc.enable()
+
+    def _write_here(self, sim, trajectory, length: int, info: RunInfo, events) -> None:
+        self._append_here(sim, trajectory, trajectory.base, length)
+        for sink in self.sinks:
+            self.paths.append(sink.close(info, events))
 
     def discard(self) -> None:
         """Remove any temporary file (a run that never finished leaves nothing behind)."""

@@ -102,6 +102,20 @@ class Writer:
             raise RuntimeError(payload)
         return payload
 
+    def take(self, stop: int) -> None:
+        """A run that keeps a window is about to overwrite its block: wait until the writer has
+        taken every row before ``stop`` (it then counts block rows from ``stop``)."""
+        try:
+            self.conn.send(("window", stop))
+            if self.conn.poll(CLOSE_TIMEOUT_S):
+                kind, payload = self.conn.recv()
+            else:
+                kind, payload = "error", f"the recording writer gave no answer within {CLOSE_TIMEOUT_S:g} s"
+        except (EOFError, OSError):
+            kind, payload = "error", "the recording writer process died"
+        if kind != "taken":
+            raise RuntimeError(payload)
+
     def abort(self) -> None:
         """Stop the writer; it removes its temporary files."""
         if self.pid is None:
@@ -145,14 +159,15 @@ atexit.register(_reap_exited, True)
 
 def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None:
     progress = trajectory.progress
-    done = 0  # trajectory rows appended so far
+    done = 0  # the run's rows appended so far
+    base = 0  # the run's row in block row 0 (a run that keeps a window moves it)
     try:
         for sink in sinks:
             sink.open(sim, info)
         while True:
             ready = int(progress[0])
             if ready - done >= BATCH_ROWS:  # rows first: wait only when there are none
-                _append(sinks, buffer.take(trajectory, done, ready))
+                _append(sinks, buffer.take(trajectory, done, ready, base))
                 done = ready
                 if not conn.poll(0):
                     continue
@@ -165,6 +180,13 @@ def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None
                 message = conn.recv()
             except EOFError:  # the parent went away without an outcome
                 message = ("abort",)
+            if message[0] == "window":  # the block is full: take the rest of it, then it refills
+                stop = message[1]
+                if stop > done:
+                    _append(sinks, buffer.take(trajectory, done, stop, base))
+                done = base = stop
+                conn.send(("taken", stop))
+                continue
             break
         if message[0] != "end":
             for sink in sinks:
@@ -172,7 +194,7 @@ def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None
             return
         _, length, info, events = message
         if length > done:
-            _append(sinks, buffer.take(trajectory, done, length))
+            _append(sinks, buffer.take(trajectory, done, length, base))
         paths = [sink.close(info, events) for sink in sinks]
     except BaseException as exc:
         for sink in sinks:

@@ -57,11 +57,12 @@ class SampleBuffer:
         """The first logged trajectory row at or after ``row``."""
         return -(-row // self.log_every) * self.log_every
 
-    def take(self, trajectory, start: int, stop: int) -> LoggedRows:
-        """The logged rows among trajectory rows ``start <= row < stop`` and the body poses that
-        MuJoCo's kinematics gives at each of them."""
+    def take(self, trajectory, start: int, stop: int, base: int = 0) -> LoggedRows:
+        """The logged rows among the run's rows ``start <= row < stop`` and the body poses that
+        MuJoCo's kinematics gives at each of them; block row 0 holds the run's row ``base``."""
         first, every = self.first_logged(start), self.log_every
-        columns = {name: getattr(trajectory, name)[first:stop:every] for name in self.SIGNALS}
+        # copies: a sink may keep a batch for later, and a run that keeps a window reuses its block
+        columns = {name: getattr(trajectory, name)[first - base : stop - base : every].copy() for name in self.SIGNALS}
         k = columns["t"].shape[0]
         columns["step"] = np.arange(first, first + k * every, every, dtype=np.int64)
         columns["xpos"], columns["xquat"] = self._poses(columns["x"])

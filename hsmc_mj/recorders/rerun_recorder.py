@@ -21,8 +21,11 @@ from .meta import RunInfo
 __all__ = ["RrdSink", "APPLICATION_ID", "ENTITY"]
 
 APPLICATION_ID = "hsmc-mj"
-#: rows sent per send_columns call: each call costs about 0.2 ms whatever its length
-SEND_ROWS = 2048
+#: rows are sent in few large send_columns calls: each costs 0.2-0.5 ms whatever its length
+#: (about 0.1 us per row on top), so rows wait until SEND_ROWS have come, or until the writer
+#: is idle with at least IDLE_SEND_ROWS waiting, or the end
+SEND_ROWS = 16384
+IDLE_SEND_ROWS = 4096
 #: the fields of ``meta/run`` known only when the run has ended (logged then; the rest at once)
 OUTCOME_FIELDS = ("status", "reason", "passed", "end_time", "wall_time", "metrics", "expectations")
 
@@ -138,8 +141,8 @@ class RrdSink:
         return self.file.commit()
 
     def idle(self) -> None:
-        """The writer has nothing else to do: send what is pending now rather than later."""
-        if self._pending:
+        """The writer has nothing else to do: send what is pending now rather than at the end."""
+        if self._pending_rows >= IDLE_SEND_ROWS:
             self._send()
 
     def discard(self) -> None:

@@ -1,0 +1,198 @@
+"""The recorders' fast paths: the writer process, the batch /tf encoder, the compiled helpers.
+
+References: the protobuf library's own serialization and parsing of foxglove.FrameTransforms,
+the recorders' plain Python paths, MuJoCo's kinematics, the in-memory trajectory of the run,
+and recordings written in process (HSMC_MJ_RECORD_IN_PROCESS=1).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+
+from conftest import SCENARIOS, hsmc_mj_command
+from hsmc_mj import kernel
+from hsmc_mj.readback import load
+from hsmc_mj.recorders import background, compiled, make_recorder
+from hsmc_mj.recorders import mcap_recorder
+from hsmc_mj.recorders.buffer import SampleBuffer
+from hsmc_mj.recorders.tf_batch import FrameTransformsBatch
+from hsmc_mj.runner import prepare, run_setup
+
+FIG3 = SCENARIOS / "paper_fig3.yaml"
+ENV = dict(os.environ, CI="1")
+needs_numba = pytest.mark.skipif(kernel.available() is not None, reason="the compiled engine is not available")
+needs_fork = pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork on this platform")
+
+
+def _reference_tf(names, ns, pos, quat) -> FrameTransforms:
+    msg = FrameTransforms()
+    for j, name in enumerate(names):
+        tf = msg.transforms.add(parent_frame_id="world", child_frame_id=name)
+        tf.timestamp.FromNanoseconds(int(ns))
+        tf.translation.x, tf.translation.y, tf.translation.z = pos[j]
+        tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z = quat[j]
+    return msg
+
+
+def test_frame_transforms_batch_parses_to_the_library_message():
+    rng = np.random.default_rng(7)
+    names = ["cart", "pole_1", "pole_2"]
+    # timestamps in every varint size class: 0, whole seconds, 1 ns, 1 ms steps, > 127 s, > 16383 s
+    ns = np.array([0, 1_000_000, 999_999_999, 1, 127, 128, 16_384, 2_097_152, 268_435_456,
+                   1_000_000_000, 5_000_000_000, 130_000_000_007, 20_000_000_000_000] + list(range(0, 3_000_000_000, 7_000_001)),
+                  dtype=np.int64)
+    k = ns.size
+    pos = rng.normal(size=(k, 3, 3))
+    pos[:, :, 1] = 0.0  # planar: a zero that the library leaves off the wire
+    pos[4, 0, 0] = -0.0
+    quat = rng.normal(size=(k, 3, 4))
+    quat[5] = np.nan
+    quat[6, 1] = np.inf
+    batch = FrameTransformsBatch("world", names)
+    messages = batch.encode(ns, pos, quat)
+    assert len(messages) == k
+    for i, wire in enumerate(messages):
+        got = FrameTransforms.FromString(wire)
+        ref = _reference_tf(names, ns[i], pos[i], quat[i])
+        if i in (5, 6):  # NaN != NaN: compare the doubles bit for bit instead
+            for a, b in zip(got.transforms, ref.transforms):
+                for field in ("x", "y", "z", "w"):
+                    assert np.float64(getattr(a.rotation, field)).tobytes() == np.float64(getattr(b.rotation, field)).tobytes()
+            continue
+        assert got == ref, i
+        # every byte but the explicit zeros is the library's own serialization
+        if not np.any(pos[i] == 0) and not np.any(quat[i] == 0):
+            assert wire == ref.SerializeToString()
+
+
+def test_frame_transforms_batch_is_the_library_bytes_without_zeros():
+    names = ["a", "b"]
+    ns = np.array([3_000_000_000 + 1_234_567, 7], dtype=np.int64)
+    pos = np.array([[[1.5, -2.0, 3.25], [4.0, 5.0, 6.0]]] * 2)
+    quat = np.array([[[0.5, 0.5, -0.5, 0.5], [1.0, 2.0, 3.0, 4.0]]] * 2)
+    for wire, t in zip(FrameTransformsBatch("world", names).encode(ns, pos, quat), ns):
+        assert wire == _reference_tf(names, t, pos[0], quat[0]).SerializeToString()
+
+
+@needs_numba
+def test_compiled_json_rows_are_the_python_paths_bytes(monkeypatch):
+    rng = np.random.default_rng(3)
+    k, names = 257, [f"v{i}" for i in range(9)]
+    values = rng.normal(size=(k, 9)) * 10.0 ** rng.integers(-300, 300, size=(k, 9))
+    values[3, 2], values[4, 0], values[5, 8], values[6, 1] = np.nan, np.inf, -np.inf, 0.0
+    step, t = np.arange(0, 3 * k, 3), np.arange(k) * 1e-3
+    kernel._load()
+    monkeypatch.setattr(kernel, "loaded", lambda: True)
+    assert compiled.ready()
+    fast = mcap_recorder._json_lines(step, t, names, values)
+    monkeypatch.setattr(compiled, "ready", lambda: False)
+    slow = mcap_recorder._json_lines(step, t, names, values)
+    assert fast == slow
+    for i, line in enumerate(fast):
+        row = json.loads(line)
+        assert row["step"] == step[i] and row["t"] == t[i]
+        for j, name in enumerate(names):
+            v = values[i, j]
+            assert (row[name] is None) if not np.isfinite(v) else row[name] == v  # exact round trip
+
+
+@needs_numba
+def test_compiled_poses_are_mujocos_kinematics(monkeypatch):
+    setup, _ = prepare(FIG3, ["timing.duration=0.3"])
+    result = setup.simulation.run()
+    kernel._load()
+    monkeypatch.setattr(kernel, "loaded", lambda: True)
+    assert compiled.ready()
+    fast = SampleBuffer(setup.simulation, 1).take(result.trajectory, 0, result.trajectory.length)
+    monkeypatch.setattr(compiled, "ready", lambda: False)
+    slow = SampleBuffer(setup.simulation, 1).take(result.trajectory, 0, result.trajectory.length)
+    np.testing.assert_array_equal(fast.column("xpos"), slow.column("xpos"))
+    np.testing.assert_array_equal(fast.column("xquat"), slow.column("xquat"))
+    # and the Python path is MuJoCo's own forward kinematics at the recorded state
+    model, data = setup.plant.model, mujoco.MjData(setup.plant.model)
+    for row in (0, 150, result.trajectory.length - 1):
+        setup.plant.write_state(data, result.trajectory.x[row])
+        mujoco.mj_kinematics(model, data)
+        np.testing.assert_allclose(slow.column("xpos")[row], data.xpos[1:], atol=1e-14)
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_the_loop_publishes_its_progress(engine):
+    if engine == "compiled" and kernel.available() is not None:
+        pytest.skip("the compiled engine is not available")
+    setup, _ = prepare(FIG3, ["timing.duration=0.5"])
+    setup.simulation.engine = engine
+    result = setup.simulation.run()
+    assert setup.simulation.engine_for_run() == engine
+    assert result.trajectory.length == 500 and int(setup.simulation.trajectory.progress[0]) == 500
+
+
+def _record(tmp: Path, overrides: list[str], engine: str, in_process: bool, monkeypatch):
+    monkeypatch.setenv("HSMC_MJ_RECORD_IN_PROCESS", "1" if in_process else "0")
+    setup, resolved = prepare(FIG3, overrides)
+    setup.simulation.engine = engine
+    rec = make_recorder(setup, resolved, tmp, ("rrd", "mcap"))
+    report = run_setup(setup, resolved)
+    return report, {p.suffix: load(p) for p in rec.paths}
+
+
+@needs_fork
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_the_writer_process_records_what_the_run_computed(tmp_path, engine, monkeypatch):
+    """Rows read from shared memory while the loop writes them, by the writer process, are the
+    run's rows; and the files hold what a recording written in this process holds."""
+    if engine == "compiled" and kernel.available() is not None:
+        pytest.skip("the compiled engine is not available")
+    overrides = ["timing.duration=3"]
+    report, streamed = _record(tmp_path / "writer", overrides, engine, False, monkeypatch)
+    _, here = _record(tmp_path / "here", overrides, engine, True, monkeypatch)
+    tr = report.result.trajectory
+    for suffix in (".rrd", ".mcap"):
+        a, b = streamed[suffix], here[suffix]
+        np.testing.assert_array_equal(a.step, np.arange(tr.length))
+        for name in ("t", "x", "u", "parts", "layers", "surfaces", "d"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(tr, name) if name != "t" else b.t)
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        np.testing.assert_array_equal(a.body_pos, b.body_pos)
+        np.testing.assert_array_equal(a.body_quat, b.body_quat)
+        assert a.events == b.events
+        assert a.meta["status"] == "completed" and a.meta["metrics"] == b.meta["metrics"]
+
+
+@needs_fork
+def test_a_killed_run_leaves_no_file_behind(tmp_path):
+    """The writer process notices that its run died (no outcome will come) and removes its
+    temporary files: no half-written recording is ever published."""
+    proc = subprocess.Popen([*hsmc_mj_command(), "run", str(FIG3), "--set", "timing.duration=120", "--out", str(tmp_path)],
+                            env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while not any(p.name.endswith(".tmp") for p in tmp_path.iterdir()):
+            assert proc.poll() is None and time.monotonic() < deadline, "the run never started"
+            time.sleep(0.05)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        proc.kill()
+    deadline = time.monotonic() + 30
+    while list(tmp_path.iterdir()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_background_writing_can_be_turned_off(monkeypatch):
+    monkeypatch.setenv("HSMC_MJ_RECORD_IN_PROCESS", "1")
+    assert not background.available()
+    monkeypatch.setenv("HSMC_MJ_RECORD_IN_PROCESS", "0")
+    assert background.available() == hasattr(os, "fork")

@@ -1,0 +1,105 @@
+"""Runs that keep only a window of their rows (timing.keep_rows): same run, flat memory.
+
+References: the same scenario run with every row kept (the trajectory, its metrics and its
+recordings), and tracemalloc's peak for runs ten times as long.
+"""
+
+from __future__ import annotations
+
+import tracemalloc
+
+import numpy as np
+import pytest
+
+from conftest import SCENARIOS, hsmc_mj_command  # noqa: F401
+from hsmc_mj import kernel
+from hsmc_mj.readback import load
+from hsmc_mj.recorders import make_recorder
+from hsmc_mj.runner import prepare, run_setup
+
+FIG3 = SCENARIOS / "paper_fig3.yaml"
+ENGINES = ["python", pytest.param("compiled", marks=pytest.mark.skipif(kernel.available() is not None,
+                                                                      reason="the compiled engine is not available"))]
+
+
+def _run(overrides, engine="python", record=None, log_every=1):
+    setup, resolved = prepare(FIG3, overrides)
+    setup.simulation.engine = engine
+    rec = make_recorder(setup, resolved, record, ("rrd", "mcap"), log_every) if record is not None else None
+    report = run_setup(setup, resolved)
+    return report, rec
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("keep", [1, 257, 700, 2999])
+def test_a_window_run_is_the_same_run(engine, keep):
+    full, _ = _run(["timing.duration=3"], engine)
+    win, _ = _run(["timing.duration=3", f"timing.keep_rows={keep}"], engine)
+    ft, wt = full.result.trajectory, win.result.trajectory
+    # the block holds keep rows and refills from its top: the last base is a multiple of keep
+    assert 0 < wt.length <= keep and wt.base % keep == 0 and wt.base + wt.length == ft.length == 3000
+    np.testing.assert_array_equal(wt.block[: wt.length], ft.block[wt.base :])
+    np.testing.assert_array_equal(win.result.final_state, full.result.final_state)
+    for key, value in full.metrics.items():
+        got = win.metrics[key]
+        if isinstance(value, float) and key.startswith(("ise.", "chattering")):
+            # sums taken window by window: the same sum in another order
+            assert got == pytest.approx(value, rel=1e-12, abs=1e-300), key
+        else:
+            assert got == value, key
+
+
+def test_settling_at_a_window_edge_is_found():
+    """A band exit on the last row of a window: the settling time is the next window's first row."""
+    full, _ = _run(["timing.duration=3"])
+    x1 = full.result.trajectory.x[:, 0]
+    last_out = int(np.flatnonzero(~(np.abs(x1) <= 0.01))[-1])
+    win, _ = _run(["timing.duration=3", f"timing.keep_rows={last_out + 1}"])
+    assert win.metrics["settle_time.x1"] == full.metrics["settle_time.x1"] == pytest.approx((last_out + 1) * 1e-3)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("writer", ["0", "1"])
+def test_a_window_run_records_every_row(tmp_path, engine, writer, monkeypatch):
+    monkeypatch.setenv("HSMC_MJ_RECORD_IN_PROCESS", writer)
+    full, _ = _run(["timing.duration=2.5"], engine)
+    _, rec = _run(["timing.duration=2.5", "timing.keep_rows=300"], engine, tmp_path, log_every=7)
+    ft = full.result.trajectory
+    for path in rec.paths:
+        r = load(path)
+        np.testing.assert_array_equal(r.step, np.arange(0, ft.length, 7))
+        np.testing.assert_array_equal(r.x, ft.x[::7])
+        np.testing.assert_array_equal(r.u, ft.u[::7])
+        np.testing.assert_array_equal(r.d, ft.d[::7])
+        assert r.meta["metrics"]["settle_time.x1"] == full.metrics["settle_time.x1"]
+
+
+def _peak_mib(overrides) -> float:
+    setup, resolved = prepare(FIG3, overrides)  # the trajectory block is allocated here
+    tracemalloc.start()
+    try:
+        setup, resolved = prepare(FIG3, overrides)
+        run_setup(setup, resolved)
+        return tracemalloc.get_traced_memory()[1] / 2**20
+    finally:
+        tracemalloc.stop()
+
+
+def test_memory_stays_flat_with_a_window_and_grows_without():
+    short, long_ = ["timing.duration=3"], ["timing.duration=30"]
+    window = ["timing.keep_rows=2000"]
+    flat = _peak_mib(short + window), _peak_mib(long_ + window)
+    grows = _peak_mib(short), _peak_mib(long_)
+    assert flat[1] < 1.2 * flat[0] + 0.1, flat
+    # 27 000 more rows of 20 doubles = 4.1 MiB more, kept without a window
+    assert grows[1] - grows[0] > 3.5, grows
+
+
+def test_trajectory_output_needs_every_row(tmp_path):
+    import subprocess
+
+    done = subprocess.run([*hsmc_mj_command(), "run", str(FIG3), "--set", "timing.duration=1", "--set", "timing.keep_rows=100",
+                           "--record", "none", "--trajectory", str(tmp_path / "t.csv")], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert "timing.keep_rows" in done.stderr and "--trajectory" in done.stderr
+    assert not (tmp_path / "t.csv").exists()
