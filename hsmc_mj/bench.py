@@ -87,6 +87,16 @@ def median_of(fn, repeats: int) -> float:
     return statistics.median(fn() for _ in range(repeats))
 
 
+def medians(fns, repeats: int) -> list[float]:
+    """The median of each measurement, taken in turn within each repeat (interleaved, so that
+    drifts of the machine hit them all alike)."""
+    samples = [[] for _ in fns]
+    for _ in range(repeats):
+        for out, fn in zip(samples, fns):
+            out.append(fn())
+    return [statistics.median(v) for v in samples]
+
+
 def recorders_available() -> bool:
     try:
         import hsmc_mj.recorders  # noqa: F401
@@ -122,13 +132,13 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for integ in ("euler", "implicitfast", "rk4"):
             ov = [f"timing.integrator={integ}", f"timing.duration={args.seconds}"]
-            fl = median_of(lambda: floor_us(model_path, integ, h, steps), args.repeats)
-            py = median_of(lambda: closed_loop_us(ov)[0], args.repeats)
-            line = f"{integ:<13}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
-            loop = py
+            fns = [lambda: floor_us(model_path, integ, h, steps), lambda: closed_loop_us(ov)[0]]
             if compiled:
-                loop = median_of(lambda: closed_loop_us(ov, engine="compiled")[0], args.repeats)
-                line += f"{loop:>13.2f}{loop / fl:>6.2f}x"
+                fns.append(lambda: closed_loop_us(ov, engine="compiled")[0])
+            fl, py, *comp = medians(fns, args.repeats)
+            line = f"{integ:<13}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
+            if compiled:
+                line += f"{comp[0]:>13.2f}{comp[0] / fl:>6.2f}x"
             target = TARGETS[integ]
             line += f"{(f'{target:.1f}x' if target else '—'):>8}"
             print(line)
@@ -173,8 +183,8 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 model = prepare(scenario)[0].plant.path
                 ov = [f"timing.duration={args.seconds}", f"timing.timestep={h}", "timing.integrator=rk4"]
-                fl = median_of(lambda: floor_us(model, "rk4", h, steps), args.repeats)
-                loop = median_of(lambda: closed_loop_us(ov, engine=best, scenario=scenario)[0], args.repeats)
+                fl, loop = medians([lambda: floor_us(model, "rk4", h, steps),
+                                    lambda: closed_loop_us(ov, engine=best, scenario=scenario)[0]], args.repeats)
                 print(f"  n = {n}: floor {fl:.2f} us, loop {loop:.2f} us, ratio {loop / fl:.2f}x")
     return 0
 

@@ -92,8 +92,7 @@ def test_compiled_json_rows_are_the_python_paths_bytes(monkeypatch):
     values[3, 2], values[4, 0], values[5, 8], values[6, 1] = np.nan, np.inf, -np.inf, 0.0
     step, t = np.arange(0, 3 * k, 3), np.arange(k) * 1e-3
     kernel._load()
-    monkeypatch.setattr(kernel, "loaded", lambda: True)
-    assert compiled.ready()
+    assert compiled.prepare() and compiled.ready()
     fast = mcap_recorder._json_lines(step, t, names, values)
     monkeypatch.setattr(compiled, "ready", lambda: False)
     slow = mcap_recorder._json_lines(step, t, names, values)
@@ -111,8 +110,7 @@ def test_compiled_poses_are_mujocos_kinematics(monkeypatch):
     setup, _ = prepare(FIG3, ["timing.duration=0.3"])
     result = setup.simulation.run()
     kernel._load()
-    monkeypatch.setattr(kernel, "loaded", lambda: True)
-    assert compiled.ready()
+    assert compiled.prepare() and compiled.ready()
     fast = SampleBuffer(setup.simulation, 1).take(result.trajectory, 0, result.trajectory.length)
     monkeypatch.setattr(compiled, "ready", lambda: False)
     slow = SampleBuffer(setup.simulation, 1).take(result.trajectory, 0, result.trajectory.length)

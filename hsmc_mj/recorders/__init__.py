@@ -23,6 +23,7 @@ from ..expectations import evaluate
 from ..metrics import compute_metrics
 from ..plant import state_names
 from ..runner import versions
+from .. import kernel
 from . import background, compiled
 from .buffer import SampleBuffer
 from .files import check_out_dir
@@ -85,8 +86,8 @@ class RunRecorder:
         self.info.scenario_yaml  # formatted once, here, before any writer process copies it
         if background.available():  # the run's rows go to shared memory, read by the writer
             sim.trajectory = background.shared_trajectory(sim.trajectory)
-            if sim.engine_for_run() == "compiled":
-                compiled.ready()  # loads the writer's compiled helpers before it is forked
+            if sim.engine_for_run() == "compiled" or kernel.loaded():
+                compiled.prepare()  # loads the writer's compiled helpers before it is forked
 
     # -- Observer ------------------------------------------------------------------------------
     def start(self, sim) -> None:

@@ -34,7 +34,7 @@ __all__ = ["available", "shared_trajectory", "Writer", "BATCH_ROWS"]
 
 #: rows per appended batch: large enough that per-batch costs vanish, small enough that the
 #: last batch (written after the run ends) is short
-BATCH_ROWS = 512
+BATCH_ROWS = 256
 #: the writer's polling period [s]
 POLL_S = 0.002
 #: the writer's scheduling priority below the run's (see nice(2))

@@ -37,22 +37,25 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--engine", choices=("auto", "python", "compiled"), default="auto",
                     help="the simulation loop (auto: what `hsmc-mj run` uses for this run)")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scenario override, e.g. timing.integrator=euler (repeatable)")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        _run(args.scenario, CONFIGS["rrd+mcap"], out, engine=args.engine)  # warm-up: imports, caches
+        ov = args.overrides
+        _run(args.scenario, CONFIGS["rrd+mcap"], out, ov, engine=args.engine)  # warm-up: imports, caches
         times: dict[str, list[float]] = {k: [] for k in CONFIGS}
         for _ in range(args.repeats):  # interleaved, so drifts of the machine hit all alike
             for name, kinds in CONFIGS.items():
-                times[name].append(_run(args.scenario, kinds, out, engine=args.engine)[0])
+                times[name].append(_run(args.scenario, kinds, out, ov, engine=args.engine)[0])
         base = statistics.median(times["none"])
-        print(f"{args.scenario}, engine {args.engine} ({args.repeats} runs each, median wall time)")
+        print(f"{args.scenario}{''.join(' ' + o for o in ov)}, engine {args.engine} ({args.repeats} runs each, median wall time)")
         for name in CONFIGS:
             med = statistics.median(times[name])
             print(f"  {name:9s} {med:7.3f} s   ratio {med / base:5.3f}")
         print("recording size by run length:")
         for duration in (2.5, 5.0, 10.0):
-            _, paths = _run(args.scenario, CONFIGS["rrd+mcap"], out, [f"timing.duration={duration}"])
+            _, paths = _run(args.scenario, CONFIGS["rrd+mcap"], out, [*ov, f"timing.duration={duration}"], engine=args.engine)
             sizes = "  ".join(f"{p.suffix[1:]} {p.stat().st_size / 1e6:6.2f} MB ({p.stat().st_size / duration / 1e3:5.0f} kB/s)" for p in paths)
             print(f"  {duration:5.1f} s   {sizes}")
 

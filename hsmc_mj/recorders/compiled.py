@@ -9,21 +9,28 @@ Python, with the same results as the Python paths they replace (tests compare bo
 * :func:`json_rows`: the ``/signals`` JSON objects assembled from ``orjson``'s numbers (the
   numbers themselves, shortest round-trip decimals or ``null``, are still orjson's).
 
-Only used where numba is already loaded (:func:`hsmc_mj.kernel.loaded`), so a run on the
-Python loop never pays numba's import.
+Only used where numba is already loaded (:func:`hsmc_mj.kernel.loaded`): a run on the
+Python loop never pays numba's import, and a writer process only uses helpers that its
+parent loaded.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["ready", "poses", "json_rows"]
+__all__ = ["ready", "prepare", "poses", "json_rows"]
 
 _funcs: dict | None = None
 
 
 def ready() -> bool:
-    """Whether the helpers can be used: the compiled engine is loaded in this process."""
+    """Whether the helpers are loaded (by :func:`prepare`) and can be used."""
+    return _funcs is not None
+
+
+def prepare() -> bool:
+    """Load the helpers if the compiled engine is loaded in this process (a recorder does this
+    before its writer is forked, so that the writer never pays numba's loading)."""
     from .. import kernel
 
     return kernel.loaded() and _load() is not None

@@ -25,7 +25,7 @@ APPLICATION_ID = "hsmc-mj"
 #: (about 0.1 us per row on top), so rows wait until SEND_ROWS have come, or until the writer
 #: is idle with at least IDLE_SEND_ROWS waiting, or the end
 SEND_ROWS = 16384
-IDLE_SEND_ROWS = 4096
+IDLE_SEND_ROWS = 1024
 #: the fields of ``meta/run`` known only when the run has ended (logged then; the rest at once)
 OUTCOME_FIELDS = ("status", "reason", "passed", "end_time", "wall_time", "metrics", "expectations")
 
