@@ -194,3 +194,46 @@ def test_background_writing_can_be_turned_off(monkeypatch):
     assert not background.available()
     monkeypatch.setenv("HSMC_MJ_RECORD_IN_PROCESS", "0")
     assert background.available() == hasattr(os, "fork")
+
+
+@pytest.mark.parametrize("writer", ["0", "1"])
+def test_a_failing_write_is_a_clear_error_and_leaves_no_file(tmp_path, writer, monkeypatch):
+    """A write that fails part way (here: a full disk) is one clear error naming --out, and no
+    recording, complete or not, is left behind."""
+    from hsmc_mj.errors import ScenarioError
+
+    monkeypatch.setenv("HSMC_MJ_RECORD_IN_PROCESS", writer)
+    calls = {"n": 0}
+    original = mcap_recorder.McapSink.append
+
+    def failing(self, rows):
+        calls["n"] += 1
+        if calls["n"] >= 2 or writer == "1":
+            raise OSError(28, "No space left on device")
+        original(self, rows)
+
+    monkeypatch.setattr(mcap_recorder.McapSink, "append", failing)
+    setup, resolved = prepare(FIG3, ["timing.duration=3"])
+    make_recorder(setup, resolved, tmp_path, ("rrd", "mcap"))
+    with pytest.raises(ScenarioError) as err:
+        run_setup(setup, resolved)
+    assert err.value.key == "--out" and "No space left on device" in str(err.value)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("writer", ["0", "1"])
+def test_a_failing_write_in_a_window_run_leaves_no_file(tmp_path, writer, monkeypatch):
+    from hsmc_mj.errors import ScenarioError
+
+    monkeypatch.setenv("HSMC_MJ_RECORD_IN_PROCESS", writer)
+
+    def failing(self, rows):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(mcap_recorder.McapSink, "append", failing)
+    setup, resolved = prepare(FIG3, ["timing.duration=3", "timing.keep_rows=500"])
+    make_recorder(setup, resolved, tmp_path, ("rrd", "mcap"))
+    with pytest.raises(ScenarioError) as err:
+        run_setup(setup, resolved)
+    assert err.value.key == "--out" and "No space left on device" in str(err.value)
+    assert list(tmp_path.iterdir()) == []

@@ -62,6 +62,7 @@ class RunRecorder:
         self._writer = None
         self._tried_writer = False
         self._opened = False  # in this process: the sinks are open
+        self._discarded = False
         self.run_id = new_run_id()
         t = setup.scenario.timing
         self.info = RunInfo(
@@ -110,6 +111,8 @@ class RunRecorder:
 
     def window_full(self, sim, start: int, stop: int) -> None:
         """A run that keeps a window: rows start..stop-1 leave the block; record them now."""
+        if self._discarded:
+            return
         if self._writer is not None:
             try:
                 self._writer.take(stop)
@@ -117,9 +120,17 @@ class RunRecorder:
                 self.discard()
                 raise ScenarioError(self.setup.source, "--out", str(exc)) from None
             return
-        self._append_here(sim, sim.trajectory, start, stop)
+        try:
+            self._append_here(sim, sim.trajectory, start, stop)
+        except BaseException as exc:
+            self.discard()
+            if isinstance(exc, OSError):
+                raise ScenarioError(self.setup.source, "--out", f"writing the recordings failed: {exc}") from None
+            raise
 
     def finish(self, sim, result) -> None:
+        if self._discarded:  # a failed write already ended this recording
+            return
         info, setup = self.info, self.setup
         info.wall_time = time.perf_counter() - getattr(self, "_t0", time.perf_counter())
         t = setup.scenario.timing
@@ -143,7 +154,10 @@ class RunRecorder:
                 except RuntimeError as exc:
                     raise ScenarioError(setup.source, "--out", str(exc)) from None
             else:
-                self._write_here(sim, trajectory, length, info, events)
+                try:
+                    self._write_here(sim, trajectory, length, info, events)
+                except OSError as exc:
+                    raise ScenarioError(setup.source, "--out", f"writing the recordings failed: {exc}") from None
         except BaseException:
             self.discard()
             raise
@@ -172,6 +186,7 @@ class RunRecorder:
 
     def discard(self) -> None:
         """Remove any temporary file (a run that never finished leaves nothing behind)."""
+        self._discarded = True
         if self._writer is not None:
             self._writer.abort()
             self._writer = None

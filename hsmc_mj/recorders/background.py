@@ -26,6 +26,8 @@ import gc
 import mmap
 import os
 import signal
+import sys
+import time
 from multiprocessing.connection import Connection, Pipe
 
 import numpy as np
@@ -39,13 +41,23 @@ BATCH_ROWS = 256
 POLL_S = 0.002
 #: the writer's scheduling priority below the run's (see nice(2))
 WRITER_NICENESS = 10
-#: how long the parent waits for the files once the run ended, beyond which it gives up [s]
-CLOSE_TIMEOUT_S = 600.0
+#: how long the parent waits for the writer, beyond which it gives up: the writer's backlog
+#: is at most a few times the run's own time, so 2 minutes plus 10 times the run so far [s]
+WAIT_BASE_S, WAIT_PER_RUN_S = 120.0, 10.0
+#: how long an aborted writer gets to remove its files before it is killed [s]
+ABORT_WAIT_S = 10.0
 
 
 def available() -> bool:
-    """Whether recordings are written by a forked writer process."""
-    return hasattr(os, "fork") and os.environ.get("HSMC_MJ_RECORD_IN_PROCESS", "") not in ("1", "true", "yes")
+    """Whether recordings are written by a forked writer process: on Linux unless
+    ``HSMC_MJ_RECORD_IN_PROCESS=1``; elsewhere only with ``HSMC_MJ_RECORD_IN_PROCESS=0``
+    (macOS's system frameworks are not safe to use in a forked child)."""
+    if not hasattr(os, "fork"):
+        return False
+    flag = os.environ.get("HSMC_MJ_RECORD_IN_PROCESS", "").strip().lower()
+    if flag in ("1", "true", "yes"):
+        return False
+    return sys.platform.startswith("linux") or flag in ("0", "false", "no")
 
 
 def shared_trajectory(traj):
@@ -85,46 +97,80 @@ class Writer:
                 os._exit(code)
         child_end.close()
         self.pid, self.conn = pid, parent_end
+        self.started = time.monotonic()
+
+    def _send(self, message) -> None:
+        """Send to the writer; if it has gone (it stops at its first error), raise its error."""
+        try:
+            self.conn.send(message)
+        except OSError:
+            reason = "the recording writer process died"
+            try:
+                if self.conn.poll(0):
+                    kind, payload = self.conn.recv()
+                    reason = payload if kind == "error" else reason
+            except (EOFError, OSError):
+                pass
+            raise RuntimeError(reason) from None
+
+    def _answer(self, expected: str):
+        """The writer's answer to the message just sent (RuntimeError if it has none)."""
+        timeout = WAIT_BASE_S + WAIT_PER_RUN_S * (time.monotonic() - self.started)
+        try:
+            if not self.conn.poll(timeout):
+                raise RuntimeError(f"the recording writer gave no answer within {timeout:.0f} s")
+            kind, payload = self.conn.recv()
+        except (EOFError, OSError):
+            raise RuntimeError("the recording writer process died") from None
+        if kind != expected:
+            raise RuntimeError(payload)
+        return payload
 
     def finish(self, length: int, info, events) -> list:
         """Send the outcome; wait for the files. Raises RuntimeError with the writer's error."""
         try:
-            self.conn.send(("end", length, info, events))
-            if self.conn.poll(CLOSE_TIMEOUT_S):
-                kind, payload = self.conn.recv()
-            else:
-                kind, payload = "error", f"the recording writer gave no answer within {CLOSE_TIMEOUT_S:g} s"
-                os.kill(self.pid, signal.SIGKILL)
-        except (EOFError, OSError):
-            kind, payload = "error", "the recording writer process died"
-        self._reap(wait=kind != "ok")
-        if kind != "ok":
-            raise RuntimeError(payload)
-        return payload
+            self._send(("end", length, info, events))
+            paths = self._answer("ok")
+        except BaseException:  # no files from it (the recorder removes what it left)
+            self._kill()
+            raise
+        self._reap(wait=False)
+        return paths
 
     def take(self, stop: int) -> None:
         """A run that keeps a window is about to overwrite its block: wait until the writer has
         taken every row before ``stop`` (it then counts block rows from ``stop``)."""
-        try:
-            self.conn.send(("window", stop))
-            if self.conn.poll(CLOSE_TIMEOUT_S):
-                kind, payload = self.conn.recv()
-            else:
-                kind, payload = "error", f"the recording writer gave no answer within {CLOSE_TIMEOUT_S:g} s"
-        except (EOFError, OSError):
-            kind, payload = "error", "the recording writer process died"
-        if kind != "taken":
-            raise RuntimeError(payload)
+        self._send(("window", stop))
+        self._answer("taken")
 
     def abort(self) -> None:
-        """Stop the writer; it removes its temporary files."""
+        """Stop the writer; it removes its temporary files (killed if it does not stop soon)."""
         if self.pid is None:
             return
         try:
             self.conn.send(("abort",))
         except OSError:
             pass
-        self._reap()
+        deadline = time.monotonic() + ABORT_WAIT_S
+        while time.monotonic() < deadline:
+            try:
+                done, _ = os.waitpid(self.pid, os.WNOHANG)
+            except ChildProcessError:
+                done = self.pid
+            if done:
+                self.conn.close()
+                self.pid = None
+                return
+            time.sleep(0.01)
+        self._kill()
+
+    def _kill(self) -> None:
+        if self.pid is not None:
+            try:
+                os.kill(self.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            self._reap(wait=True)
 
     def _reap(self, wait: bool = True) -> None:
         if self.pid is None:
