@@ -13,7 +13,8 @@ switching function), the single-layer SMC or the LQR, any integrator, any
 time-only disturbance (precomputed from the run's seeded stream, as the Python loop draws it),
 the nominal model (the plant's own, or a separate one evaluated at the state on its own
 MjData, as for a perturbed plant) and a joint-transmission actuator, with no actuator or sensor stages,
-events or per-step observers (the recorders are not: they read the trajectory at the end).
+events or per-step observers (the recorders are not: their writer reads the shared trajectory as
+the kernel publishes its progress, row by row).
 Anything else runs in Python. The first use in a process costs
 about a second (loading numba and its on-disk cache), so ``engine: auto`` uses the compiled
 path only for long runs or once it is loaded.

@@ -8,14 +8,16 @@ is taken (poses by ``mj_kinematics``), encoded and appended to every file while 
 simulation computes the next ones. When the run ends the parent sends the outcome (status,
 metrics, expectations, events); the writer appends the last rows, closes and publishes the
 files and answers with their paths. So the run's wall time grows only by the last batch and
-the closing, not by the whole encoding; the CPU time is the same.
+the closing, not by the whole encoding; the CPU time is the same. A run that keeps a window
+of rows (``timing.keep_rows``) asks the writer to take the block's rows before it refills it.
 
 The writer ignores SIGINT (Ctrl-C stops the run, whose recorder then closes the files as for
 any other end), discards its temporary files if the parent goes away without an outcome,
 and never touches the parent's MuJoCo data. The parent itself never opens a recording stream,
 so every fork starts from the same clean state.
 
-Fork is POSIX only: elsewhere, or with ``HSMC_MJ_RECORD_IN_PROCESS=1``, the recorder writes
+By default on Linux only (macOS's frameworks are not fork-safe; ``HSMC_MJ_RECORD_IN_PROCESS=0``
+forces it where ``os.fork`` exists); with ``HSMC_MJ_RECORD_IN_PROCESS=1``, or elsewhere, the recorder writes
 the files in its own process when the run ends (same files, the old cost).
 """
 
