@@ -82,9 +82,10 @@ class Trajectory:
     ``u`` is the force applied to the plant. Optional ``extras``: ``u_cmd`` (the controller's
     force before the actuator chain) and ``y`` (the measured state the controller saw); when
     a run has no actuator chain or no sensor these names are views of ``u`` and ``x``.
-    ``length`` rows are valid; they are the run's rows ``base`` to ``base + length - 1`` (``base``
-    is 0 unless the run keeps only a window of its rows, ``keep_rows``). ``progress[0]`` is the number of rows written so far, stored by
-    the loop after the rows themselves (every chunk of rows in the Python loop, every control
+    ``length`` rows are valid; they are the run's rows ``base`` to ``base + length - 1``
+    (``base`` is 0 unless the run keeps only a window of its rows, ``keep_rows``).
+    ``progress[0]`` is the number of the run's rows written so far, stored by the loop after
+    the rows themselves (every chunk of rows in the Python loop, every control
     step in the compiled one), so that another process sharing the block (the background
     recorder) can read the rows while the run goes on."""
 
@@ -137,14 +138,13 @@ class RunResult:
 class Observer(Protocol):
     """Attaches to a run (recorders). ``control_step`` is called after each control step's row
     is written, unless the observer sets ``per_step = False`` (it then reads the trajectory in
-    ``finish``, and the run may use the compiled loop)."""
+    ``finish``, and the run may use the compiled loop). An observer may also define
+    ``window_full(sim, start, stop)``: in a run that keeps a window of rows, the run's rows
+    ``start..stop-1`` fill the block and are about to be overwritten (take them now)."""
 
     def start(self, sim: "Simulation") -> None: ...
     def control_step(self, sim: "Simulation", row: int) -> None: ...
     def finish(self, sim: "Simulation", result: RunResult) -> None: ...
-    # optional, for runs that keep a window of rows: the run's rows start..stop-1, which fill
-    # the trajectory block, are about to be overwritten; take what is needed of them now
-    # def window_full(self, sim: "Simulation", start: int, stop: int) -> None: ...
 
 
 class Simulation:
