@@ -54,14 +54,10 @@ def floor_us(model_path: Path, integrator: str, timestep: float, steps: int) -> 
     return (time.perf_counter() - start) / steps * 1e6
 
 
-def closed_loop_us(overrides: list[str], record: tuple[str, ...] = (), out: Path | None = None,
-                   engine: str = "python", scenario: Path = SCENARIO) -> tuple[float, int]:
+def closed_loop_us(overrides: list[str], engine: str = "python", scenario: Path = SCENARIO) -> tuple[float, int]:
+    """Microseconds per physics step of one run without recording, and its steps."""
     setup, resolved = prepare(scenario, overrides)
     setup.simulation.engine = engine
-    if record:
-        from hsmc_mj.recorders import make_recorder
-
-        make_recorder(setup, resolved, out, record)
     steps = setup.simulation.steps
     start = time.perf_counter()
     run_setup(setup, resolved)
@@ -145,6 +141,8 @@ def main(argv: list[str] | None = None) -> int:
 
         if record:
             engines = ["python"] + (["compiled"] if compiled else [])
+            for engine in engines:  # warm-up: the recorders' imports and first-use caches
+                run_s(["timing.duration=0.1"], ("rrd", "mcap"), Path(tmp), engine=engine)
             print(f"\nrecording (both recorders, every control step; the 10 s paper run; target {REC_TARGET:.2f}x)")
             print(f"{'integrator':<13}" + "".join(f"{e + ' s':>13}{'+rec s':>9}{'ratio':>7}" for e in engines))
             for integ in ("euler", "implicitfast", "rk4"):
