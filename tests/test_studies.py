@@ -350,3 +350,21 @@ def test_ctrl_c_through_the_cli_keeps_finished_runs_and_resume_completes(tmp_pat
     assert sorted(r["index"] for r in rows) == list(range(160))
     kept_by_index = {r["index"]: r for r in comparable(kept)}
     assert all(kept_by_index[r["index"]] == r for r in comparable(rows) if r["index"] in kept_by_index)
+
+
+def test_an_unreachable_ray_address_is_a_prompt_usage_error(tmp_path):
+    """Ray would retry for minutes; the sweep says in one paragraph that nothing listens there."""
+    import socket
+    import time
+
+    pytest.importorskip("ray", reason="ray is not installed (pip install 'hsmc-mj[ray]')")
+    with socket.socket() as s:  # a port that was free a moment ago: nothing listens on it
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    path = write_study(tmp_path, axes=SMALL_AXES)
+    start = time.monotonic()
+    proc = run_cli("sweep", path, "--out", tmp_path / "out", "--executor", "ray", "--address", f"127.0.0.1:{port}")
+    assert proc.returncode == 2, proc.stderr
+    assert "--address" in proc.stderr and f"127.0.0.1:{port}" in proc.stderr and "Traceback" not in proc.stderr
+    assert time.monotonic() - start < 60
+    assert not (tmp_path / "out").exists()

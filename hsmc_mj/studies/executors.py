@@ -134,6 +134,8 @@ class RayExecutor(Executor):
         self._ray = ray
         self._started = False
         if not ray.is_initialized():
+            if address is not None:
+                _probe(address)
             options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "logging_level": "ERROR"}
             try:
                 if address is None:
@@ -171,6 +173,22 @@ class RayExecutor(Executor):
         if self._started:
             self._ray.shutdown()
             self._started = False
+
+
+def _probe(address: str, timeout: float = 5.0) -> None:
+    """Fail at once, in one line, if a ``HOST:PORT`` or ``ray://HOST:PORT`` address does not
+    accept connections (Ray itself retries for minutes before it gives up)."""
+    import socket
+
+    target = address.removeprefix("ray://")
+    host, sep, port = target.rpartition(":")
+    if address == "auto" or not sep or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise ScenarioError("--address", None, f"cannot connect to the Ray cluster at {address!r}: "
+                            f"nothing accepts connections at {host}:{port} ({exc.strerror or exc})") from None
 
 
 def make_executor(kind: str, jobs: int | None = None, address: str | None = None) -> Executor:
