@@ -23,6 +23,10 @@ OutOption = Annotated[Optional[Path], typer.Option("--out", help="Results folder
 AddressOption = Annotated[Optional[str], typer.Option("--address", help="Ray cluster: auto | HOST:PORT | ray://HOST:PORT (default: start a local Ray instance).")]
 
 
+ResumeOption = Annotated[bool, typer.Option("--resume", help="Continue the study in --out: skip the runs already there.")]
+OverwriteOption = Annotated[bool, typer.Option("--overwrite", help="Discard the results already in --out.")]
+
+
 def _default_out(name: str) -> Path:
     return Path("study-results") / name
 
@@ -33,8 +37,8 @@ def sweep(
     executor: ExecutorOption = "local",
     address: AddressOption = None,
     out: OutOption = None,
-    resume: Annotated[bool, typer.Option("--resume", help="Continue the study in --out: skip the runs already there.")] = False,
-    overwrite: Annotated[bool, typer.Option("--overwrite", help="Discard the results already in --out.")] = False,
+    resume: ResumeOption = False,
+    overwrite: OverwriteOption = False,
     fmt: Annotated[str, typer.Option("--format", help="auto (Parquet if pyarrow is installed, else CSV) | parquet | csv.")] = "auto",
     figure: Annotated[Optional[Path], typer.Option("--figure", help="ROA studies: also copy the map here (e.g. docs/figures/roa_paper.png).")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No live progress bar.")] = False,
@@ -89,6 +93,8 @@ def tune(
     out: OutOption = None,
     maxiter: Annotated[Optional[int], typer.Option("--maxiter", min=1, help="Override the optimizer's iterations.")] = None,
     fmt: Annotated[str, typer.Option("--format", help="auto | parquet | csv, for the evaluations.")] = "auto",
+    resume: ResumeOption = False,
+    overwrite: OverwriteOption = False,
 ) -> None:
     """Search the controller's gains: minimize ISE plus a force penalty, subject to no
     divergence and a force bound, with scipy.optimize; candidates run on the same executors."""
@@ -99,18 +105,23 @@ def tune(
     study, path = load_study(study_file)
     if study.type != "tune":
         raise ScenarioError(str(path), "type", "`hsmc-mj tune` needs a study of type: tune")
+    if resume and overwrite:
+        raise ScenarioError("--resume", None, "--resume and --overwrite exclude each other")
     out = out or _default_out(study.name)
     from .studies.tune import TunePlan
 
     plan = TunePlan(study, str(path))
     plan.validate()
     with make_executor(executor, jobs, address) as ex:
-        result = run_tune(plan, ex, out, fmt=fmt, maxiter=maxiter, console=console)
+        result = run_tune(plan, ex, out, fmt=fmt, maxiter=maxiter, console=console, resume=resume, overwrite=overwrite)
     console.print(f"best cost {result.cost:.6g} after {result.evaluations} candidates ({'feasible' if result.feasible else 'INFEASIBLE'})", highlight=False)
     for key, value in result.best.items():
         console.print(f"  --set {key}={value:.6g}", highlight=False)
+    if result.reused:
+        console.print(f"{result.reused} runs taken from the evaluations already in {out}", highlight=False)
     console.print(f"results in {out} (tune.json, evaluations/)", highlight=False)
     if result.interrupted:
+        err_console.print("interrupted: the finished runs are kept; continue with --resume")
         raise typer.Exit(130)
 
 

@@ -368,3 +368,32 @@ def test_an_unreachable_ray_address_is_a_prompt_usage_error(tmp_path):
     assert "--address" in proc.stderr and f"127.0.0.1:{port}" in proc.stderr and "Traceback" not in proc.stderr
     assert time.monotonic() - start < 60
     assert not (tmp_path / "out").exists()
+
+
+def test_tune_resume_repeats_the_search_without_rerunning_it(tmp_path):
+    """A search stopped part way and resumed ends where the uninterrupted search ends, taking
+    the runs on disk instead of running them again; a changed search is refused."""
+    import pyarrow.parquet as pq
+
+    fields = dict(name="tune_small", type="tune",
+                  tune={"parameters": {"controller.k": [0.5, 3.0], "controller.eta": [0.0, 0.2]},
+                        "cost": {"terms": {"ise.angles": 1.0, "max_abs_u": 1e-3}, "force_bound": 1000},
+                        "optimizer": {"method": "differential_evolution", "maxiter": 2, "popsize": 2}})
+    path = write_study(tmp_path, **fields)
+    whole = tmp_path / "whole"
+    assert run_cli("tune", path, "--out", whole, "--jobs", "1").returncode == 0
+    part = tmp_path / "part"
+    assert run_cli("tune", path, "--out", part, "--jobs", "1", "--maxiter", "1").returncode == 0
+    first = pq.read_table(part / "evaluations").to_pylist()
+    refused = run_cli("tune", path, "--out", part, "--jobs", "1")
+    assert refused.returncode == 2 and "--resume" in refused.stderr
+    resumed = run_cli("tune", path, "--out", part, "--jobs", "1", "--resume")
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    assert f"{len(first)} runs taken from the evaluations" in resumed.stdout
+    a, b = (json.loads((p / "tune.json").read_text()) for p in (whole, part))
+    assert (a["best"], a["cost"], a["candidates"]) == (b["best"], b["cost"], b["candidates"])
+    rows = pq.read_table(part / "evaluations").to_pylist()
+    assert len(rows) == b["candidates"] and len({r["candidate"] for r in rows}) == len(rows)  # no run twice
+    changed = write_study(tmp_path, **{**fields, "set": {"timing.duration": 5}})
+    other = run_cli("tune", changed, "--out", part, "--jobs", "1", "--resume")
+    assert other.returncode == 2 and "another search" in other.stderr

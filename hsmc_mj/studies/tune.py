@@ -11,6 +11,7 @@ Nelder-Mead point (its cases) at a time.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from dataclasses import dataclass, field
@@ -26,7 +27,7 @@ from ..runner import prepare
 from .executors import Executor
 from .keys import key_problem
 from .plan import RunSpec, lookup, encode_override, run_seed
-from .results import ResultWriter, clear
+from .results import ResultWriter, clear, read_meta, read_rows, write_meta
 from .schema import Study
 from .worker import Task, row_columns
 
@@ -101,6 +102,13 @@ class TunePlan:
             except ScenarioError as exc:
                 raise ScenarioError(self.source, "tune.parameters", f"the start point is invalid: {exc}") from None
         self.duration = base_setup.scenario.timing.duration
+        resolved = base_setup.scenario.model_dump(mode="json")
+        resolved.pop("seed", None)
+        # what the runs depend on; not the iteration budget, which a resumed search may raise
+        identity = self.study.model_dump(mode="json")
+        identity.get("tune", {}).get("optimizer", {}).pop("maxiter", None)
+        text = json.dumps([identity, resolved], sort_keys=True, default=str)
+        self.fingerprint = hashlib.sha256(text.encode()).hexdigest()[:16]
         axis = {"candidate": "int", "case": "str", **{k: "float" for k in self.keys}}
         self.columns = {**row_columns(axis, base_setup.plant), "cost": "float"}
 
@@ -134,31 +142,65 @@ class TuneResult:
     interrupted: bool = False
     history: list[float] = field(default_factory=list)
     message: str = ""
+    reused: int = 0  # runs taken from a resumed search's evaluations
+
+
+def _resumable(plan: TunePlan, out: Path, resume: bool, overwrite: bool) -> dict[tuple[int, str], dict]:
+    """The runs already in ``out/evaluations`` by (candidate, case), for ``resume``; checks that
+    they belong to this search. Without ``resume``, a folder with results is refused unless
+    ``overwrite`` (which clears it)."""
+    evaluations, meta_path = out / "evaluations", out / "tune_study.json"
+    existing = bool(list(evaluations.glob("part-*"))) if evaluations.is_dir() else False
+    if existing and not (resume or overwrite):
+        raise ScenarioError("--out", None, f"{out} already holds a search's evaluations; pass --resume to continue it or --overwrite to start again")
+    meta = read_meta(meta_path)
+    if resume and existing and (meta is None or meta.get("fingerprint") != plan.fingerprint):
+        raise ScenarioError("--resume", None, f"the evaluations in {out} belong to another search (or another version of it); use a new --out or --overwrite")
+    if not resume:
+        clear(evaluations)
+    write_meta(meta_path, {"study": plan.study.model_dump(mode="json"), "fingerprint": plan.fingerprint, "columns": plan.columns})
+    return {(r["candidate"], r["case"]): r for r in read_rows(evaluations, plan.columns)} if resume else {}
 
 
 def run_tune(plan: TunePlan, executor: Executor, out: Path, *, fmt: str = "auto", maxiter: int | None = None,
-             console: Console | None = None) -> TuneResult:
-    """Run the optimizer; every run is a row in ``out/evaluations``; the answer in ``out/tune.json``."""
+             console: Console | None = None, resume: bool = False, overwrite: bool = False) -> TuneResult:
+    """Run the optimizer; every run is a row in ``out/evaluations``; the answer in ``out/tune.json``.
+
+    ``resume`` continues a search in ``out``: the optimizer is deterministic (seeded), so it
+    proposes the same candidates again, and the runs already on disk are taken from there
+    instead of being run again (their parameters are checked against the proposal)."""
     from scipy.optimize import differential_evolution, minimize
 
     cfg = plan.cfg
     console = console or Console(stderr=True)
     task = Task(plan.study.base, plan.study.success)
-    state = {"index": 0, "candidate": 0, "best": math.inf, "best_x": np.array(plan.start), "history": []}
-    clear(out / "evaluations")
+    state = {"index": 0, "candidate": 0, "best": math.inf, "best_x": np.array(plan.start), "history": [], "reused": 0}
+    done = _resumable(plan, out, resume, overwrite)
     writer = ResultWriter(out / "evaluations", plan.columns, fmt)
 
+    def cost(row: dict) -> float:
+        return row_cost(row, cfg.cost.terms, cfg.cost.force_bound, cfg.cost.penalty, plan.duration)
+
     def evaluate(xs: np.ndarray) -> np.ndarray:
-        """Costs of candidates xs (S, N): all their runs submitted at once."""
+        """Costs of candidates xs (S, N): all their runs submitted at once (those not on disk)."""
         specs: list[RunSpec] = []
+        first = state["candidate"]
+        totals = np.zeros(len(xs))
         for x in xs:
-            specs += plan.specs(state["index"], state["candidate"], x)
+            for spec in plan.specs(state["index"], state["candidate"], x):
+                row = done.pop((spec.values["candidate"], spec.values["case"]), None)
+                if row is None:
+                    specs.append(spec)
+                    continue
+                if any(row[k] != spec.values[k] for k in plan.keys):
+                    raise ScenarioError("--resume", None, f"the evaluations in {out} do not follow this search "
+                                        f"(candidate {row['candidate']} differs); use a new --out or --overwrite")
+                totals[row["candidate"] - first] += cost(row) / len(plan.cases)
+                state["reused"] += 1
             state["index"] += len(plan.cases)
             state["candidate"] += 1
-        first = specs[0].values["candidate"]
-        totals = np.zeros(len(xs))
         for row in executor.imap(task, specs):
-            row["cost"] = row_cost(row, cfg.cost.terms, cfg.cost.force_bound, cfg.cost.penalty, plan.duration)
+            row["cost"] = cost(row)
             totals[row["candidate"] - first] += row["cost"] / len(plan.cases)
             writer.write(row)
         j = int(np.argmin(totals))
@@ -191,7 +233,8 @@ def run_tune(plan: TunePlan, executor: Executor, out: Path, *, fmt: str = "auto"
         writer.close()
     best = {k: float(v) for k, v in zip(plan.keys, state["best_x"])}
     feasible = state["best"] < cfg.cost.penalty
-    result = TuneResult(best, state["best"], feasible, state["candidate"], interrupted, state["history"], message)
+    result = TuneResult(best, state["best"], feasible, state["candidate"], interrupted, state["history"], message,
+                        reused=state["reused"])
     (out / "tune.json").write_text(json.dumps({
         "study": plan.study.name, "best": best, "cost": result.cost, "feasible": feasible,
         "candidates": result.evaluations, "runs": state["index"], "history": result.history,
