@@ -203,7 +203,8 @@ class _EpisodeRecorder:
         from .recorders import make_recorder
         from .runner import prepare
 
-        self.setup, resolved = prepare(self.scenario, self.overrides)
+        # an episode's rows are written into the block by the environment: keep them all
+        self.setup, resolved = prepare(self.scenario, [*(self.overrides or []), "timing.keep_rows=null"])
         self.sim = self.setup.simulation
         self.rec = make_recorder(self.setup, resolved, self.out, self.kinds, self.log_every)
         self.row = 0
