@@ -266,12 +266,13 @@ def validate(
 def replay(
     recording: Annotated[Path, typer.Argument(help="A .rrd or .mcap recording.")],
     web: Annotated[bool, typer.Option("--web", help="Serve Rerun's web viewer instead of opening a window.")] = False,
+    web_port: Annotated[int, typer.Option("--web-port", min=0, max=65535, help="The web viewer's HTTP port (with --web; 0: any free port).")] = 9090,
 ) -> None:
     """Open a recording in the Rerun viewer shipped with rerun-sdk (MCAP too; Foxglove shows an
     MCAP's full 3D scene). Without a display, says so and prints the command to use elsewhere."""
     from .recorders.commands import replay as do_replay
 
-    raise typer.Exit(do_replay(recording, web, console, err_console))
+    raise typer.Exit(do_replay(recording, web, console, err_console, web_port=web_port))
 
 
 @app.command()

@@ -303,3 +303,44 @@ def test_replay_without_a_display_says_so_in_one_line(fig3_run):
         lines = done.stderr.strip().splitlines()
         assert len(lines) == 1 and "no display" in lines[0] and f"replay {path}" in lines[0]
     assert cli("replay", rec.paths[0].with_name("missing.rrd")).returncode == 2
+
+
+def test_replay_web_serves_the_web_viewer_headless(fig3_run, tmp_path):
+    """`replay --web` needs no display: Rerun's web viewer is served over HTTP and its data
+    server holds the recording (we can fetch the viewer's page; a browser does the rest)."""
+    import re
+    import socket
+    import urllib.request
+
+    _, rec, _ = fig3_run
+    rrd = next(p for p in rec.paths if p.suffix == ".rrd")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    log = tmp_path / "replay.log"
+    with log.open("w") as fh:
+        # its own process group, as in a terminal, where Ctrl-C reaches the viewer it started too
+        proc = subprocess.Popen([*hsmc_mj_command(), "replay", str(rrd), "--web", "--web-port", str(port)],
+                                env=ENV, stdout=fh, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        page, deadline = "", time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            try:
+                page = urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2).read().decode()
+                break
+            except OSError:
+                time.sleep(0.2)
+        assert "<html" in page.lower() and "rerun" in page.lower(), log.read_text()
+        text = log.read_text()
+        assert f"http://127.0.0.1:{port}" in text
+        assert re.search(r"Loading .*" + re.escape(rrd.name), text), text
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            raise
+    time.sleep(0.5)
+    with pytest.raises(OSError):  # the viewer stopped with it
+        urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2)

@@ -36,8 +36,9 @@ def _existing(path: Path, what: str = "recording") -> Path:
     return path
 
 
-def replay(path: Path, web: bool, console: Console, err: Console) -> int:
-    """Open the recording in the Rerun viewer (native, or the web viewer with ``web``)."""
+def replay(path: Path, web: bool, console: Console, err: Console, web_port: int = 9090) -> int:
+    """Open the recording in the Rerun viewer (native, or the web viewer with ``web``, served
+    on ``web_port``; its data server takes a free port if Rerun's default is taken)."""
     path = _existing(path)
     quoted = shlex.quote(str(path))
     if not web and not display_available():
@@ -48,7 +49,9 @@ def replay(path: Path, web: bool, console: Console, err: Console) -> int:
     if path.suffix == ".mcap":
         console.print("Rerun opens the MCAP's signals; Foxglove (app.foxglove.dev or the desktop app) shows "
                       "its full 3D scene from /scene and /tf.", highlight=False)
-    cmd = rerun_command() + (["--web-viewer", str(path)] if web else [str(path)])
+    if web:
+        console.print(f"serving Rerun's web viewer at http://127.0.0.1:{web_port} (Ctrl-C stops it)", highlight=False)
+    cmd = rerun_command() + (["--web-viewer", "--web-viewer-port", str(web_port), "--port", "auto", str(path)] if web else [str(path)])
     return subprocess.call(cmd)
 
 
