@@ -10,10 +10,10 @@ state leaves the scenario's limits (discount 0) or after ``timing.duration`` sec
 
 One environment step is one control period (``timing.control_period``; the physics runs
 ``control_every`` steps with the action held). The disturbance d is sampled once per control
-step and, for ``acceleration`` injection, applied as M(q) T^-1 d with M(q) at the start of the
-control step (held over it; the closed loop of :mod:`hsmc_mj.simulation` refreshes M every
-physics step). Timed events (pushes, parameter changes) are played at the start of the control
-step their physics step falls in: exact when control runs every physics step (the default).
+step (held over it) and, for ``acceleration`` injection, applied as M(q) T^-1 d with M(q) of
+every physics step, and timed events (pushes, parameter changes) are played at their own
+physics step, as in the closed loop of :mod:`hsmc_mj.simulation`: the environment's physics
+runs a hook before each of its physics steps.
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ def make_env(scenario: str | Path, overrides: list[str] | None = None, record: s
     model.opt.integrator = INTEGRATORS[t.integrator]
     from dm_control.mujoco import wrapper
 
-    physics = dm_mujoco.Physics.from_model(wrapper.MjModel(model))  # shares the compiled model
+    physics = _physics_class().from_model(wrapper.MjModel(model))  # shares the compiled model
     limits = {j: v for j, v in enumerate(per_state(cfg.limits, plant, source, "limits", DEFAULT_LIMITS)) if v is not None}
     task = _ScenarioTask(plant, np.asarray(cfg.initial_state, dtype=float), _disturbance(cfg, n, source),
                          make_actuator(cfg, source), make_sensor(cfg, plant, source), limits, cfg.seed,
@@ -75,6 +75,31 @@ def make_env(scenario: str | Path, overrides: list[str] | None = None, record: s
     if kinds:
         task.recorder = _EpisodeRecorder(path, overrides, kinds, Path(out), log_every)
     return control.Environment(physics, task, time_limit=t.duration, n_sub_steps=t.control_every)
+
+
+_PHYSICS = None
+
+
+def _physics_class():
+    """dm_control's Physics with ``before_substep(physics, i)`` called before each physics step
+    (dm_control's control.Environment has no per-substep hook of its own)."""
+    global _PHYSICS
+    if _PHYSICS is None:
+        _, dm_mujoco = _dm_control()
+
+        class SubstepPhysics(dm_mujoco.Physics):
+            before_substep = None
+
+            def step(self, nstep: int = 1) -> None:
+                hook = self.before_substep
+                if hook is None:
+                    return super().step(nstep)
+                for i in range(nstep):
+                    hook(self, i)
+                    super().step(1)
+
+        _PHYSICS = SubstepPhysics
+    return _PHYSICS
 
 
 def _task_base():
@@ -95,6 +120,8 @@ class _ScenarioTask(_task_base()):
         self.n = plant.n
         self._x = np.zeros(2 * self.n)
         self._d = [0.0] * self.n
+        self._gd = None  # T^-1 d of this control step (acceleration injection)
+        self._tau = np.zeros(plant.model.nv)
         self._draws = UniformStream(np.random.default_rng(seed))
         self._t = 0.0
 
@@ -132,29 +159,33 @@ class _ScenarioTask(_task_base()):
         return specs.BoundedArray(shape=(1,), dtype=np.float64, minimum=-bound, maximum=bound, name="u")
 
     def before_step(self, action, physics):
-        model, data = physics.model.ptr, physics.data.ptr
-        end = (self._step + 1) * self.every  # the physics steps of this control step end here
-        plan, k = self._plan, self._next_event
-        while k < len(plan) and plan[k][0] < end:
-            plan[k][1]()
-            k += 1
-        self._next_event = k
+        data = physics.data.ptr
         u = float(np.asarray(action, dtype=float).reshape(-1)[0])
         ua = data.ctrl[0] = self.actuator.apply(u) if self.actuator else u
         dist = self.disturbance
         if dist.active:
-            h = model.opt.timestep
+            h = physics.model.ptr.opt.timestep
             dist.sample(self._step * self.every * h, self._draws, self._d)
-            d = np.asarray(self._d)
-            if dist.injection == "acceleration":
-                mujoco.mj_forward(model, data)
-                tau = np.zeros(model.nv)
-                mujoco.mj_mulM(model, data, tau, self.plant.T_inv @ d)
-                data.qfrc_applied[:] = tau
-            else:
-                data.qfrc_applied[:] = self.plant.T.T @ d
+            self._gd = self.plant.T_inv @ np.asarray(self._d) if dist.injection == "acceleration" else None
+            if self._gd is None:
+                data.qfrc_applied[:] = self.plant.T.T @ np.asarray(self._d)
+        physics.before_substep = self._before_substep
         if self.recorder is not None and self.recorder.active:
             self.recorder.add(self._step, self._true_state(physics), ua, u, self._d if dist.active else None, data)
+
+    def _before_substep(self, physics, i: int) -> None:
+        """Before physics step ``i`` of this control step: its events, then tau = M(q) T^-1 d at
+        this physics step's q (what the closed loop applies)."""
+        model, data = physics.model.ptr, physics.data.ptr
+        plan, k, step = self._plan, self._next_event, self._step * self.every + i
+        while k < len(plan) and plan[k][0] <= step:
+            plan[k][1]()
+            k += 1
+        self._next_event = k
+        if self.disturbance.active and self._gd is not None:
+            mujoco.mj_forward(model, data)
+            mujoco.mj_mulM(model, data, self._tau, self._gd)
+            data.qfrc_applied[:] = self._tau
 
     def after_step(self, physics):
         self._step += 1  # control steps

@@ -118,3 +118,27 @@ def test_episodes_are_recorded_like_runs(tmp_path):
             np.testing.assert_allclose(rec.x, np.array(states), rtol=0, atol=1e-12)
             np.testing.assert_allclose(rec.u, forces, rtol=0, atol=1e-12)
             np.testing.assert_allclose(rec.t, np.arange(len(states)) * 1e-3, atol=1e-9)
+
+
+def test_the_env_steps_what_the_closed_loop_steps_between_control_updates():
+    """With control every 4 physics steps, the paper's disturbances (M(q) T^-1 d refreshed at
+    every physics step) and a push that starts between two control updates, the HSMC driving
+    the environment sees the states of the closed loop of hsmc-mj run: to a few ulps (the two
+    map qpos to x in another order of operations; holding M(q) over the control step instead
+    was off by 2e-5 after one step and 1e-3 at the end)."""
+    from hsmc_mj.runner import prepare, run_setup
+
+    push = "events=[{type: push, time: 0.0105, body: upper_rod, force: [20, 0, 0], duration: 0.0113}]"
+    overrides = ["timing.duration=0.3", "timing.control_period=0.004", push]
+    setup, resolved = prepare(SCENARIOS / "paper_fig3.yaml", overrides)
+    setup.simulation.engine = "python"
+    reference = run_setup(setup, resolved).result.trajectory
+    env = hsmc_mj.make_env(SCENARIOS / "paper_fig3.yaml", overrides)
+    ctl, dyn = setup.simulation.controller, setup.simulation.dynamics
+    ts, states = env.reset(), []
+    while not ts.last():
+        x = ts.observation["state"]
+        states.append(x.copy())
+        ts = env.step(np.array([ctl.compute(list(x), *dyn.at_state(list(x)))]))
+    assert len(states) == reference.length == 75
+    np.testing.assert_allclose(np.array(states), reference.x, rtol=0, atol=1e-12)
