@@ -217,9 +217,10 @@ def make_sensor(scenario: Scenario, plant: Plant, source: str) -> Sensor | None:
             resolution.append(encoder_resolution(cfg.encoder_counts) if cfg.encoder_counts else 0.0)
         else:
             resolution.append(cfg.position_resolution or 0.0)
-    if not any(sigma) and not any(resolution):
+    if not any(sigma) and not any(resolution) and cfg.rates == "true":
         return None
-    return Sensor(plant.T, sigma, resolution, scenario.seed)
+    period = scenario.timing.control_every * scenario.timing.timestep
+    return Sensor(plant.T, sigma, resolution, scenario.seed, rates=cfg.rates, period=period, rate_filter=cfg.rate_filter)
 
 
 def make_events(scenario: Scenario, nominal: Plant, stepped: Plant, source: str) -> list:

@@ -240,11 +240,16 @@ ActuatorStage = Annotated[
 
 class SensorConfig(Part):
     """Measurement realism: Gaussian noise (standard deviation by kind or per state, e.g.
-    {angle: 1e-3, rate: 1e-2, x5: 1e-4}) and encoder quantization of the joints."""
+    {angle: 1e-3, rate: 1e-2, x5: 1e-4}), encoder quantization of the joints, and rates
+    estimated from the measured positions."""
 
     noise: dict[str, NonNegative] = Field(default_factory=dict)
     encoder_counts: Positive | None = None  # counts per revolution of each hinge encoder
     position_resolution: Positive | None = None  # metres per count of each slide encoder
+    # true: the rates are T v (plus noise); difference: estimated from the measured positions,
+    # backward difference over the control period through a low-pass of time constant rate_filter
+    rates: Literal["true", "difference"] = "true"
+    rate_filter: NonNegative = 0.0  # [s]
 
 
 class PushEvent(Part):

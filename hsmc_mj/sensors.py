@@ -7,7 +7,16 @@ Per control step, from the true joint positions q and velocities v (MuJoCo's qpo
 2. the map to the paper's coordinates:  y_{2i-1} = (T q)_i,  y_{2i} = (T v)_i;
 3. additive Gaussian noise:  y_k <- y_k + sigma_k z_k,  z_k ~ N(0, 1) independent, drawn from
    the sensor's own generator (seeded from the scenario seed, a stream apart from the
-   disturbance's: same seed -> the same noise, and turning noise on does not change d).
+   disturbance's: same seed -> the same noise, and turning noise on does not change d);
+4. with ``rates: difference``, the rates are not measured but estimated from the measured
+   positions, as on a rig with encoders only: the backward difference over the control period
+   Tc through a first-order low-pass of time constant tau (the "dirty derivative"
+   s / (tau s + 1), discretized by backward Euler):
+       y_{2i}[k] = (tau y_{2i}[k-1] + (p_i[k] - p_i[k-1])) / (tau + Tc),
+   p_i the measured (quantized, noisy) position; tau = 0 is the plain difference. At the first
+   control step there is no earlier position: the estimate starts at the true rate (the rig
+   starts at rest, or knows its initial rate). Noise on a rate (``rate`` sigma) is added to
+   the estimate.
 
 The controller (and its nominal f, b) sees y; the trajectory keeps the true x and logs y.
 """
@@ -41,9 +50,15 @@ class Sensor:
         sigma: noise standard deviation per paper state (length 2n; 0 = exact).
         resolution: quantum per joint (length n; 0 = none).
         seed: the scenario seed (the generator is ``default_rng([seed, SENSOR_STREAM])``).
+        rates: ``true`` (T v plus noise) or ``difference`` (estimated from the positions).
+        period: the control period Tc [s] (``difference``).
+        rate_filter: the low-pass time constant tau [s] of the estimate (``difference``).
     """
 
-    def __init__(self, T: np.ndarray, sigma: list[float], resolution: list[float], seed: int = 0):
+    def __init__(self, T: np.ndarray, sigma: list[float], resolution: list[float], seed: int = 0,
+                 rates: str = "true", period: float = 1e-3, rate_filter: float = 0.0):
+        if rates not in ("true", "difference"):
+            raise ValueError(f"rates must be 'true' or 'difference', got {rates!r}")
         T = np.asarray(T, dtype=float)
         self.n = T.shape[0]
         self.sigma = [float(s) for s in sigma]
@@ -54,9 +69,13 @@ class Sensor:
         self.seed = seed
         self.draws = GaussianStream(np.random.default_rng([seed, SENSOR_STREAM]))
         self.y = [0.0] * (2 * self.n)
+        self.differenced = rates == "difference"
+        self.period, self.tau = float(period), float(rate_filter)
+        self._last: list[float] | None = None  # the previous measured positions (difference)
 
     def reset(self) -> None:
         self.draws = GaussianStream(np.random.default_rng([self.seed, SENSOR_STREAM]))
+        self._last = None
 
     def measure(self, q: list[float], v: list[float]) -> list[float]:
         """y from the true joint state (lists; q is quantized in place). One normal draw per
@@ -64,16 +83,29 @@ class Sensor:
         for j, r in self._quant:
             q[j] = r * round(q[j] / r)
         y = self.y
+        first = self._last is None
         for i, row in enumerate(self._T_rows):
             p = w = 0.0
             for j, c in row:
                 p += c * q[j]
                 w += c * v[j]
             y[2 * i] = p
-            y[2 * i + 1] = w
+            # an estimated rate gets its noise on top of the estimate: start it from 0 here
+            y[2 * i + 1] = w if not self.differenced or first else 0.0
         nxt = self.draws.next
         for k, s in self._all_sigma:
             y[k] += s * nxt()
+        if self.differenced:
+            if first:  # no earlier position: start from the (noisy) true rate
+                self._last = [y[2 * i] for i in range(self.n)]
+                self._rate = [y[2 * i + 1] for i in range(self.n)]
+                return y
+            last, rates, tau, tc = self._last, self._rate, self.tau, self.period
+            for i in range(self.n):
+                p = y[2 * i]
+                rates[i] = (tau * rates[i] + (p - last[i])) / (tau + tc)
+                last[i] = p
+                y[2 * i + 1] += rates[i]
         return y
 
 

@@ -129,6 +129,36 @@ def test_encoder_quantization_rounds_each_joint_to_its_count():
     assert y[4] == pytest.approx(0.1235, abs=1e-15) and y[1] == 1.0 and y[3] == -1.0
 
 
+def test_differenced_rates_are_the_encoder_differences_through_the_filter():
+    """rates: difference replaces T v by (tau v[k-1] + p[k] - p[k-1]) / (tau + Tc) of the
+    measured positions; checked against scipy's lfilter of that difference equation."""
+    from scipy.signal import lfilter
+
+    plant = Plant.from_file(MODEL)
+    q_step, tc = 2 * np.pi / 4096, 2e-3
+    rng = np.random.default_rng(0)
+    qs = np.cumsum(rng.normal(scale=3e-3, size=(40, 3)), axis=0)
+    vs = rng.normal(size=(40, 3))
+    for tau in (0.0, 5e-3):
+        sensor = Sensor(plant.T, [0.0] * 6, [1e-4, q_step, q_step], seed=0, rates="difference", period=tc, rate_filter=tau)
+        ys = np.array([list(sensor.measure(list(q), list(v))) for q, v in zip(qs, vs)])
+        # the positions are the quantized ones, the first rates the true T v
+        assert ys[0, 1] == pytest.approx(float(plant.T[0] @ vs[0]), abs=1e-12)
+        b, a = [1 / (tau + tc), -1 / (tau + tc)], [1.0, -tau / (tau + tc)]
+        for i in range(3):
+            p, v0 = ys[:, 2 * i], ys[0, 2 * i + 1]
+            zi = [b[1] * p[0] - a[1] * v0]  # the filter's state after the first sample
+            expected, _ = lfilter(b, a, p[1:], zi=zi)
+            np.testing.assert_allclose(ys[1:, 2 * i + 1], expected, rtol=1e-12, atol=1e-9)
+    # and the run logs what the controller saw: the same recursion on the logged positions
+    rep = run_file(SCENARIOS / "realism" / "encoder_rates.yaml", ["timing.duration=0.3", "timing.control_period=0.002"])
+    y, tau, tc = rep.result.trajectory.y, 5e-3, 2e-3
+    for i in range(3):
+        p, v = y[:, 2 * i], y[:, 2 * i + 1]
+        np.testing.assert_allclose(v[1:], (tau * v[:-1] + np.diff(p)) / (tau + tc), rtol=1e-12, atol=1e-9)
+    assert np.max(np.abs(y[:, 1] - rep.result.trajectory.x[:, 1])) > 0.1  # not the true rate
+
+
 # -- plant mismatch ------------------------------------------------------------------------
 def test_perturbed_plant_mass_matrix_differs_while_the_controllers_does_not():
     rep = run_file(FIG3, ["plant.perturb.mass={cart: 1.2, lower_rod: 1.2}", "timing.duration=0.01"])
