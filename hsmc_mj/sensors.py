@@ -72,6 +72,7 @@ class Sensor:
         self.differenced = rates == "difference"
         self.period, self.tau = float(period), float(rate_filter)
         self._last: list[float] | None = None  # the previous measured positions (difference)
+        self._rate = [0.0] * self.n  # the estimate's filter state (difference)
 
     def reset(self) -> None:
         self.draws = GaussianStream(np.random.default_rng([self.seed, SENSOR_STREAM]))
@@ -90,21 +91,26 @@ class Sensor:
                 p += c * q[j]
                 w += c * v[j]
             y[2 * i] = p
-            # an estimated rate gets its noise on top of the estimate: start it from 0 here
-            y[2 * i + 1] = w if not self.differenced or first else 0.0
+            if self.differenced:  # the estimate replaces w below; its noise goes on top of it
+                y[2 * i + 1] = 0.0
+                if first:
+                    self._rate[i] = w  # no earlier position: the estimate starts at the true rate
+            else:
+                y[2 * i + 1] = w
         nxt = self.draws.next
         for k, s in self._all_sigma:
             y[k] += s * nxt()
         if self.differenced:
-            if first:  # no earlier position: start from the (noisy) true rate
+            rates = self._rate
+            if first:
                 self._last = [y[2 * i] for i in range(self.n)]
-                self._rate = [y[2 * i + 1] for i in range(self.n)]
-                return y
-            last, rates, tau, tc = self._last, self._rate, self.tau, self.period
+            else:
+                last, tau, tc = self._last, self.tau, self.period
+                for i in range(self.n):
+                    p = y[2 * i]
+                    rates[i] = (tau * rates[i] + (p - last[i])) / (tau + tc)
+                    last[i] = p
             for i in range(self.n):
-                p = y[2 * i]
-                rates[i] = (tau * rates[i] + (p - last[i])) / (tau + tc)
-                last[i] = p
                 y[2 * i + 1] += rates[i]
         return y
 
