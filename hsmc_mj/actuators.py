@@ -108,13 +108,18 @@ class DeadZone(Stage):
 
 
 class ActuatorChain:
-    """Stages applied in order; ``apply`` maps the commanded force to the applied one."""
+    """Stages applied in order; ``apply`` maps the commanded force to the applied one.
 
-    def __init__(self, stages: list[Stage]):
+    ``switch_steps`` (m): the applied force changes m physics steps into the control period
+    instead of at its start, the part of a delay shorter than a control period (for sampled
+    control, ``timing.control_period`` > ``timestep``): until then the previous force holds."""
+
+    def __init__(self, stages: list[Stage], switch_steps: int = 0):
         self.stages = list(stages)
+        self.switch_steps = int(switch_steps)
 
     def __bool__(self) -> bool:
-        return bool(self.stages)
+        return bool(self.stages) or self.switch_steps > 0
 
     def reset(self) -> None:
         for s in self.stages:

@@ -185,6 +185,7 @@ def make_actuator(scenario: Scenario, source: str) -> act.ActuatorChain:
     """The chain of actuator stages, in the scenario's order, at the control period."""
     period = scenario.timing.control_every * scenario.timing.timestep
     stages: list[act.Stage] = []
+    switch = 0  # physics steps into the control period at which the applied force changes
     for j, st in enumerate(scenario.actuator):
         if st.type == "saturation":
             stages.append(act.Saturation(st.u_max))
@@ -194,15 +195,22 @@ def make_actuator(scenario: Scenario, source: str) -> act.ActuatorChain:
             stages.append(act.Lag(st.tau, period))
         elif st.type == "delay":
             steps = st.steps
-            if steps is None:
-                ratio = st.time / period
+            if steps is None:  # a time: whole control periods, and physics steps of a period
+                h, every = scenario.timing.timestep, scenario.timing.control_every
+                ratio = st.time / h
                 if abs(ratio - round(ratio)) > 1e-6:
-                    raise ScenarioError(source, f"actuator.{j}.time", f"{st.time} s is not a whole number of control periods ({period:g} s)")
-                steps = int(round(ratio))
+                    raise ScenarioError(source, f"actuator.{j}.time", f"{st.time} s is not a whole number of physics "
+                                        f"steps ({h:g} s); delays are resolved to the physics step")
+                steps, rest = divmod(int(round(ratio)), every)
+                switch += rest
             stages.append(act.Delay(steps))
         elif st.type == "dead_zone":
             stages.append(act.DeadZone(st.width))
-    return act.ActuatorChain(stages)
+    every = scenario.timing.control_every
+    if switch >= every:  # sub-period remainders that add up to whole periods
+        stages.append(act.Delay(switch // every))
+        switch %= every
+    return act.ActuatorChain(stages, switch)
 
 
 def make_sensor(scenario: Scenario, plant: Plant, source: str) -> Sensor | None:

@@ -121,6 +121,7 @@ class _ScenarioTask(_task_base()):
         self._x = np.zeros(2 * self.n)
         self._d = [0.0] * self.n
         self._gd = None  # T^-1 d of this control step (acceleration injection)
+        self._switch, self._ua = 0, 0.0  # the applied force takes over _switch physics steps in
         self._tau = np.zeros(plant.model.nv)
         self._draws = UniformStream(np.random.default_rng(seed))
         self._t = 0.0
@@ -129,6 +130,7 @@ class _ScenarioTask(_task_base()):
         data = physics.data.ptr
         self.plant.write_state(data, self.x0)
         data.qfrc_applied[:] = 0.0
+        data.ctrl[:] = 0.0
         self.actuator.reset()
         if self.sensor is not None:
             self.sensor.reset()
@@ -161,7 +163,11 @@ class _ScenarioTask(_task_base()):
     def before_step(self, action, physics):
         data = physics.data.ptr
         u = float(np.asarray(action, dtype=float).reshape(-1)[0])
-        ua = data.ctrl[0] = self.actuator.apply(u) if self.actuator else u
+        ua = self.actuator.apply(u) if self.actuator else u
+        self._switch = self.actuator.switch_steps if self.actuator else 0
+        self._ua = ua
+        if not self._switch:
+            data.ctrl[0] = ua
         dist = self.disturbance
         if dist.active:
             h = physics.model.ptr.opt.timestep
@@ -182,6 +188,8 @@ class _ScenarioTask(_task_base()):
             plan[k][1]()
             k += 1
         self._next_event = k
+        if self._switch and i == self._switch:  # a delay shorter than the control period
+            data.ctrl[0] = self._ua
         if self.disturbance.active and self._gd is not None:
             mujoco.mj_forward(model, data)
             mujoco.mj_mulM(model, data, self._tau, self._gd)

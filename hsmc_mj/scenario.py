@@ -219,7 +219,9 @@ class LagStage(Part):
 class DelayStage(Part):
     type: Literal["delay"]
     steps: Annotated[int, Field(ge=0)] | None = None  # control steps
-    time: NonNegative | None = None  # or a time, a whole number of control periods [s]
+    # or a time, a whole number of physics steps [s]: whole control periods delay the command,
+    # the rest of a period delays the moment the applied force changes within the period
+    time: NonNegative | None = None
 
     @model_validator(mode="after")
     def _one(self):

@@ -252,12 +252,17 @@ class Simulation:
         plant.write_state(data, self.x0)
         data.time = 0.0
         data.xfrc_applied[:] = 0.0
+        data.ctrl[:] = 0.0  # no force before the first command (held over a delayed switch)
         chain, sensor = self.actuator, self.sensor
         if chain is not None:
             chain.reset()
         if sensor is not None:
             sensor.reset()
         actuate = chain.apply if chain is not None else None
+        # a delay shorter than a control period: the new force takes over this many physics
+        # steps into the period (the previous one holds until then)
+        switch_steps = chain.switch_steps if chain is not None else 0
+        switch_at, switched = -1, 0.0
         measure = sensor.measure if sensor is not None else None
         extended = actuate is not None or measure is not None
         plan = schedule(self.events, m, data, self.timestep)
@@ -304,6 +309,8 @@ class Simulation:
                         plan[event_i][1]()
                         event_i += 1
                     next_event = plan[event_i][0]
+                if step == switch_at:
+                    ctrl[0] = switched
                 step1(m, data)
                 if step % every == 0:
                     t = step * h  # exact, unlike the accumulated data.time
@@ -341,7 +348,10 @@ class Simulation:
                         status, reason = "failed", f"the control law returned u = {u}"
                         break
                     ua = u if actuate is None else actuate(u)
-                    ctrl[0] = ua
+                    if switch_steps:
+                        switch_at, switched = step + switch_steps, ua
+                    else:
+                        ctrl[0] = ua
                     if disturbed:
                         disturbance.sample(t, draws, d)
                         for i, grow in enumerate(G_rows):

@@ -120,7 +120,11 @@ def test_episodes_are_recorded_like_runs(tmp_path):
             np.testing.assert_allclose(rec.t, np.arange(len(states)) * 1e-3, atol=1e-9)
 
 
-def test_the_env_steps_what_the_closed_loop_steps_between_control_updates():
+import pytest
+
+
+@pytest.mark.parametrize("delay", [[], ["actuator=[{type: delay, time: 2e-3}]"]], ids=["no delay", "half a period"])
+def test_the_env_steps_what_the_closed_loop_steps_between_control_updates(delay):
     """With control every 4 physics steps, the paper's disturbances (M(q) T^-1 d refreshed at
     every physics step) and a push that starts between two control updates, the HSMC driving
     the environment sees the states of the closed loop of hsmc-mj run: to a few ulps (the two
@@ -129,12 +133,14 @@ def test_the_env_steps_what_the_closed_loop_steps_between_control_updates():
     from hsmc_mj.runner import prepare, run_setup
 
     push = "events=[{type: push, time: 0.0105, body: upper_rod, force: [20, 0, 0], duration: 0.0113}]"
-    overrides = ["timing.duration=0.3", "timing.control_period=0.004", push]
+    overrides = ["timing.duration=0.3", "timing.control_period=0.004", push, *delay]
     setup, resolved = prepare(SCENARIOS / "paper_fig3.yaml", overrides)
     setup.simulation.engine = "python"
     reference = run_setup(setup, resolved).result.trajectory
     env = hsmc_mj.make_env(SCENARIOS / "paper_fig3.yaml", overrides)
     ctl, dyn = setup.simulation.controller, setup.simulation.dynamics
+    if delay:
+        assert setup.simulation.actuator.switch_steps == 2  # 2 of the period's 4 physics steps
     ts, states = env.reset(), []
     while not ts.last():
         x = ts.observation["state"]

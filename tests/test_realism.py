@@ -12,6 +12,7 @@ import pytest
 from hsmc_mj import actuators as act
 from hsmc_mj.controllers.hsmc import HierarchicalSMC
 from hsmc_mj.disturbances import Disturbance, PaperEq39
+from hsmc_mj.errors import ScenarioError
 from hsmc_mj.events import ParameterChange, Push
 from hsmc_mj.perturbation import Perturbation, copy_parameters, perturbed_model
 from hsmc_mj.plant import Plant
@@ -157,6 +158,33 @@ def test_differenced_rates_are_the_encoder_differences_through_the_filter():
         p, v = y[:, 2 * i], y[:, 2 * i + 1]
         np.testing.assert_allclose(v[1:], (tau * v[:-1] + np.diff(p)) / (tau + tc), rtol=1e-12, atol=1e-9)
     assert np.max(np.abs(y[:, 1] - rep.result.trajectory.x[:, 1])) > 0.1  # not the true rate
+
+
+def _cart_momentum(sim) -> float:
+    """Horizontal momentum of the whole plant: only the cart force acts horizontally (gravity
+    is vertical, the rail leaves x free, no rail friction here)."""
+    model, data = sim.model, sim.data
+    mujoco.mj_forward(model, data)
+    mujoco.mj_subtreeVel(model, data)
+    return float(data.subtree_linvel[0, 0] * model.body_subtreemass[0])
+
+
+def test_a_delay_within_the_control_period_switches_the_force_at_its_physics_step():
+    """Sampled control (0.1 ms physics, 1 ms control): a 0.3 ms delay applies each command 3
+    physics steps into its period, a 1.3 ms delay one period and 3 steps later; before that the
+    previous force (at first none) holds. The plant's horizontal momentum is the impulse."""
+    h, base = 1e-4, ["disturbance.enabled=false", "timing.timestep=1e-4", "timing.control_period=1e-3"]
+    for delay, periods, applied in ((3e-4, 1, 7), (1.3e-3, 2, 7), (1e-3, 2, 10), (0.0, 1, 10)):
+        rep = run_file(FIG3, base + [f"timing.duration={periods * 1e-3}", f"actuator=[{{type: delay, time: {delay}}}]"])
+        u0 = float(rep.result.trajectory.u_cmd[0])  # the first command
+        assert abs(u0) > 10
+        assert _cart_momentum(rep.setup.simulation) == pytest.approx(u0 * applied * h, rel=1e-9), delay
+    # a whole number of periods as a time or as steps: the same run
+    a = run_file(FIG3, base + ["timing.duration=0.05", "actuator=[{type: delay, time: 2e-3}]"]).result.trajectory
+    b = run_file(FIG3, base + ["timing.duration=0.05", "actuator=[{type: delay, steps: 2}]"]).result.trajectory
+    np.testing.assert_array_equal(a.x, b.x)
+    with pytest.raises(ScenarioError, match="physics steps"):
+        run_file(FIG3, base + ["actuator=[{type: delay, time: 2.5e-4}]"])
 
 
 # -- plant mismatch ------------------------------------------------------------------------
