@@ -29,7 +29,6 @@ from pathlib import Path
 
 import mujoco
 
-from .resources import models_dir
 from .runner import prepare, run_setup
 from .simulation import INTEGRATORS
 
@@ -67,7 +66,6 @@ def closed_loop_us(overrides: list[str], engine: str = "python", scenario: Path 
 def run_s(overrides: list[str], record: tuple[str, ...] = (), out: Path | None = None, engine: str = "python") -> float:
     """Wall time of one run of the paper's scenario [s]: the recorder's creation (its files)
     and the run, which ends once every recording is written."""
-    start = time.perf_counter()
     setup, resolved = prepare(SCENARIO, overrides)
     setup.simulation.engine = engine
     prepared = time.perf_counter()

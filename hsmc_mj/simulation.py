@@ -231,6 +231,7 @@ class Simulation:
             raise ValueError("a run that keeps a window of its rows needs a metrics accumulator")
         self.keep_rows = keep_rows
         self.accumulator = accumulator
+        self._fed = None  # this run's accumulator (a copy of ``accumulator``), set by run()
         capacity = rows if keep_rows is None else max(1, min(rows, int(keep_rows)))
         extras = (("u_cmd",) if self.actuator else ()) + (("y",) if sensor is not None else ())
         self.trajectory = Trajectory(capacity, n, len(controller.layer_names), extras=extras)
@@ -269,7 +270,7 @@ class Simulation:
         plan.append((-1, None))  # sentinel: step never equals -1
         next_event, event_i = plan[0][0], 0
         traj = self.trajectory
-        block, progress = traj.block, traj.progress
+        progress = traj.progress
         progress[0] = 0
         traj.base = base = 0
         self._fed = None if self.accumulator is None else self.accumulator.copy()
@@ -434,7 +435,7 @@ class Simulation:
             if problem or not np.all(np.isfinite(final)):
                 status, reason = "diverged", problem or "the final state is not finite"
         result = RunResult(status, reason, step * self.timestep, final, self.trajectory.trimmed(), step)
-        if getattr(self, "_fed", None) is not None and self.keep_rows is not None:
+        if self._fed is not None and self.keep_rows is not None:
             result.extra["metrics"] = self._fed  # the rows that left the block
         for obs in self.observers:
             obs.finish(self, result)

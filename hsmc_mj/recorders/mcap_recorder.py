@@ -42,7 +42,6 @@ from foxglove_schemas_protobuf.TriangleListPrimitive_pb2 import TriangleListPrim
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from .. import __version__
 from . import compiled
 from .buffer import LoggedRows
 from .files import PendingFile
