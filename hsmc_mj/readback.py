@@ -197,21 +197,25 @@ def _load_mcap(path: Path) -> Recording:
     from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
     from foxglove_schemas_protobuf.Log_pb2 import Log
     from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
 
-    from .recorders.mcap_recorder import TOPICS
+    from .recorders.mcap_recorder import TOPICS, field_names
 
-    rows: list[dict] = []
+    rows = []
     topic_key = {v: k for k, v in TOPICS.items()}
     tf_msgs = []
     events = []
     meta = scenario_yaml = None
     with open(path, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages(
+                topics=[TOPICS["signals"]], log_time_order=True):
+            rows.append(decoded)
+        fh.seek(0)
         reader = make_reader(fh)
         for schema, channel, message in reader.iter_messages(log_time_order=True):
             key = topic_key.get(channel.topic)
-            if key == "signals":
-                rows.append(json.loads(message.data))
-            elif key == "tf":
+            if key == "tf":
                 tf_msgs.append(FrameTransforms.FromString(message.data))
             elif key == "events":
                 log = Log.FromString(message.data)
@@ -226,12 +230,10 @@ def _load_mcap(path: Path) -> Recording:
 
     n = len(meta["coordinate_names"])
     nl = len(meta["layer_names"])
-    names = [*meta["state_names"], "u", *(f"u_{p}" for p in meta["part_names"]), *meta["layer_names"],
-             *(f"s{i + 1}" for i in range(n)), *(f"d{i + 1}" for i in range(n))]
-    # JSON null (a non-finite value) becomes NaN
-    table = np.array([[r[nm] for nm in names] for r in rows], dtype=float).reshape(len(rows), len(names))
-    step = np.array([r["step"] for r in rows], dtype=np.int64)
-    t = np.array([r["t"] for r in rows], dtype=float)
+    names = field_names(meta["state_names"], meta["part_names"], meta["layer_names"], n)
+    table = np.array([[getattr(r, nm) for nm in names] for r in rows], dtype=float).reshape(len(rows), len(names))
+    step = np.array([r.step for r in rows], dtype=np.int64)
+    t = np.array([r.t for r in rows], dtype=float)
     cols = np.cumsum([0, 2 * n, 1, len(meta["part_names"]), nl, n, n])
     x, u, parts, layers, surfaces, d = (table[:, a:b] for a, b in zip(cols[:-1], cols[1:]))
     bodies = [tf.child_frame_id for tf in tf_msgs[0].transforms] if tf_msgs else []

@@ -7,7 +7,6 @@ and recordings written in process (HSMC_MJ_RECORD_IN_PROCESS=1).
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -82,27 +81,6 @@ def test_frame_transforms_batch_is_the_library_bytes_without_zeros():
     quat = np.array([[[0.5, 0.5, -0.5, 0.5], [1.0, 2.0, 3.0, 4.0]]] * 2)
     for wire, t in zip(FrameTransformsBatch("world", names).encode(ns, pos, quat), ns):
         assert wire == _reference_tf(names, t, pos[0], quat[0]).SerializeToString()
-
-
-@needs_numba
-def test_compiled_json_rows_are_the_python_paths_bytes(monkeypatch):
-    rng = np.random.default_rng(3)
-    k, names = 257, [f"v{i}" for i in range(9)]
-    values = rng.normal(size=(k, 9)) * 10.0 ** rng.integers(-300, 300, size=(k, 9))
-    values[3, 2], values[4, 0], values[5, 8], values[6, 1] = np.nan, np.inf, -np.inf, 0.0
-    step, t = np.arange(0, 3 * k, 3), np.arange(k) * 1e-3
-    kernel._load()
-    assert compiled.prepare() and compiled.ready()
-    fast = mcap_recorder._json_lines(step, t, names, values)
-    monkeypatch.setattr(compiled, "ready", lambda: False)
-    slow = mcap_recorder._json_lines(step, t, names, values)
-    assert fast == slow
-    for i, line in enumerate(fast):
-        row = json.loads(line)
-        assert row["step"] == step[i] and row["t"] == t[i]
-        for j, name in enumerate(names):
-            v = values[i, j]
-            assert (row[name] is None) if not np.isfinite(v) else row[name] == v  # exact round trip
 
 
 @needs_numba

@@ -11,7 +11,6 @@ Rerun's CLI sends usage analytics unless told not to; it turns them off whenever
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -22,6 +21,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from google.protobuf.descriptor_pb2 import FileDescriptorSet
 from mcap.reader import make_reader
 
 from conftest import SCENARIOS, hsmc_mj_command
@@ -182,9 +182,12 @@ def test_mcap_summary_counts_and_foxglove_schemas(fig3_run):
     schema = {t: summary.schemas[ch.schema_id] for t, ch in topics.items()}
     assert {t: schema[t].name for t in ("/tf", "/scene", "/events")} == {
         "/tf": "foxglove.FrameTransforms", "/scene": "foxglove.SceneUpdate", "/events": "foxglove.Log"}
-    assert (topics["/signals"].message_encoding, schema["/signals"].encoding) == ("json", "jsonschema")
-    props = json.loads(schema["/signals"].data)["properties"]
-    assert {"step", "t", "x1", "x6", "u", "u_compensator", "S1", "S3", "s1", "d3"} <= set(props)
+    assert (topics["/signals"].message_encoding, schema["/signals"].encoding, schema["/signals"].name) == (
+        "protobuf", "protobuf", "hsmc_mj.Signals")
+    (file,) = FileDescriptorSet.FromString(schema["/signals"].data).file
+    props = [f.name for f in file.message_type[0].field]
+    assert props[:2] == ["step", "t"]
+    assert {"x1", "x6", "u", "u_compensator", "layer_S1", "layer_S3", "s1", "d3"} <= set(props)
     rows = report.result.trajectory.length
     for t in ("/signals", "/tf"):
         assert counted[topics[t].id] == rows

@@ -181,8 +181,7 @@ class RunRecorder:
 
     def _write_here(self, sim, trajectory, length: int, info: RunInfo, events) -> None:
         self._append_here(sim, trajectory, trajectory.base, length)
-        for sink in self.sinks:
-            self.paths.append(sink.close(info, events))
+        self.paths.extend(background.close_sinks(self.sinks, info, events))
 
     def discard(self) -> None:
         """Remove any temporary file (a run that never finished leaves nothing behind)."""

@@ -241,9 +241,7 @@ def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None
                 sink.discard()
             return
         _, length, info, events = message
-        if length > done:
-            _append(sinks, buffer.take(trajectory, done, length, base))
-        paths = [sink.close(info, events) for sink in sinks]
+        paths = close_sinks(sinks, info, events, buffer.take(trajectory, done, length, base) if length > done else None)
     except BaseException as exc:
         for sink in sinks:
             try:
@@ -256,6 +254,25 @@ def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None
             pass
         raise
     conn.send(("ok", paths))
+
+
+def close_sinks(sinks: list, info, events, rows=None) -> list:
+    """Append the last ``rows`` (if any) and close every sink; the paths in the sinks' order.
+    A sink that can hand its last work to threads of its own (Rerun's encoder) gets it first
+    and finishes last, so that the others append and close meanwhile (the run is over: its
+    core is free)."""
+    early = [s for s in sinks if hasattr(s, "begin_close")]
+    late = [s for s in sinks if s not in early]
+    for sink in early:
+        if rows is not None:
+            sink.append(rows)
+        sink.begin_close(info, events)
+    paths = {}
+    for sink in late + early:
+        if rows is not None and sink in late:
+            sink.append(rows)
+        paths[id(sink)] = sink.close(info, events)
+    return [paths[id(s)] for s in sinks]
 
 
 def _append(sinks: list, rows) -> None:

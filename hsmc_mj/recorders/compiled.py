@@ -1,13 +1,10 @@
 """Compiled helpers of the recorders (numba), used when the compiled engine is loaded.
 
 A run on the compiled loop makes rows about three times as fast as the Python loop, faster
-than the Python encoders take them. These two helpers do the encoders' per-row work without
-Python, with the same results as the Python paths they replace (tests compare both):
-
-* :func:`poses`: MuJoCo's ``mj_kinematics`` at every logged state, called by name on the
-  bindings' own ``mjModel``/``mjData`` like :mod:`hsmc_mj.kernel` does;
-* :func:`json_rows`: the ``/signals`` JSON objects assembled from ``orjson``'s numbers (the
-  numbers themselves, shortest round-trip decimals or ``null``, are still orjson's).
+than the Python encoders take them. This helper does the poses' per-row work without
+Python, with the same results as the Python path it replaces (a test compares both):
+:func:`poses`, MuJoCo's ``mj_kinematics`` at every logged state, called by name on the
+bindings' own ``mjModel``/``mjData`` like :mod:`hsmc_mj.kernel` does.
 
 Only used where numba is already loaded (:func:`hsmc_mj.kernel.loaded`): a run on the
 Python loop never pays numba's import, and a writer process only uses helpers that its
@@ -18,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["ready", "prepare", "poses", "json_rows"]
+__all__ = ["ready", "prepare", "poses"]
 
 _funcs: dict | None = None
 
@@ -62,71 +59,22 @@ def _load() -> dict | None:
                 for c in range(4):
                     out_quat[r, b, c] = xquat[b + 1, c]
 
-    @njit(cache=True, nogil=True)
-    def _json_rows(numbers, steps, keys, key_start, m, out, row_end):
-        # numbers: orjson's "[a,b,...]" of the (rows, m) table, row-major; steps: "[0,1,...]"
-        # keys: the constant pieces '{"step":', ',"t":', ',"x1":', ..., '}' end to end
-        k = row_end.shape[0]
-        p = 1
-        q = 1
-        o = 0
-        for r in range(k):
-            for piece in range(m + 2):
-                for i in range(key_start[piece], key_start[piece + 1]):
-                    out[o] = keys[i]
-                    o += 1
-                if piece == m + 1:
-                    break
-                if piece == 0:  # the step
-                    while steps[q] != 44 and steps[q] != 93:  # ',' or ']'
-                        out[o] = steps[q]
-                        o += 1
-                        q += 1
-                    q += 1
-                else:
-                    while numbers[p] != 44 and numbers[p] != 93:
-                        out[o] = numbers[p]
-                        o += 1
-                        p += 1
-                    p += 1
-            row_end[r] = o
-        return o
-
-    _funcs = {"poses": _poses, "json_rows": _json_rows}
+    _funcs = {"poses": _poses}
     warm_up()
     return _funcs
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) both helpers now, on empty inputs of the real
+    """Compile (or load from numba's cache) the helpers now, on empty inputs of the real
     types, so that a forked writer finds them ready."""
     import mujoco
 
     model = mujoco.MjModel.from_xml_string("<mujoco><worldbody><body><joint/><geom size='.1'/></body></worldbody></mujoco>")
     scratch = mujoco.MjData(model)
     poses(model, scratch, np.zeros((0, model.nq)), np.zeros((0, 1, 3)), np.zeros((0, 1, 4)))
-    json_rows(b"[]", b"[]", [b'{"step":', b'}'], 0)
 
 
 def poses(model, scratch, qpos_rows: np.ndarray, out_pos: np.ndarray, out_quat: np.ndarray) -> None:
     """``out_pos[r], out_quat[r]`` = bodies 1.. of ``mj_kinematics`` at ``qpos = qpos_rows[r]``."""
     _load()["poses"](model._address, scratch._address, scratch.qpos, np.ascontiguousarray(qpos_rows),
                      scratch.xpos, scratch.xquat, out_pos, out_quat)
-
-
-def json_rows(numbers: bytes, steps: bytes, keys: list[bytes], rows: int) -> list[bytes]:
-    """The ``rows`` JSON objects: key piece 0, the step, then each key piece and number in turn,
-    and the last piece (``}``)."""
-    key_blob = np.frombuffer(b"".join(keys), dtype=np.uint8)
-    key_start = np.zeros(len(keys) + 1, dtype=np.int64)
-    key_start[1:] = np.cumsum([len(k) for k in keys])
-    m = len(keys) - 2
-    out = np.empty(len(numbers) + len(steps) + rows * key_blob.size, dtype=np.uint8)
-    row_end = np.empty(rows, dtype=np.int64)
-    total = _load()["json_rows"](np.frombuffer(numbers, dtype=np.uint8), np.frombuffer(steps, dtype=np.uint8),
-                                 key_blob, key_start, m, out, row_end)
-    if rows == 0:
-        return []
-    blob = out[:total].tobytes()
-    ends = row_end.tolist()
-    return [blob[a:b] for a, b in zip([0, *ends[:-1]], ends)]

@@ -71,8 +71,10 @@ class RunInfo:
 
     @cached_property
     def scenario_yaml(self) -> str:
-        """The resolved scenario as YAML (formatted once: every sink stores it)."""
-        return yaml.safe_dump(jsonable(self.resolved), sort_keys=False)
+        """The resolved scenario as YAML (formatted once: every sink stores it); by libyaml where
+        PyYAML has it (the pure-Python emitter takes ~5 ms of the run's start)."""
+        dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+        return yaml.dump(jsonable(self.resolved), Dumper=dumper, sort_keys=False, allow_unicode=False)
 
     def fields(self) -> dict[str, str]:
         """Every item as a string (MCAP metadata is string to string); JSON for structures."""

@@ -7,6 +7,7 @@ entity (logging one ``rr.log`` per step is about 100x slower). A dedicated
 
 from __future__ import annotations
 
+from datetime import timedelta
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,8 @@ APPLICATION_ID = "hsmc-mj"
 #: is idle with at least IDLE_SEND_ROWS waiting, or the end
 SEND_ROWS = 16384
 IDLE_SEND_ROWS = 1024
+#: how often Rerun's batcher passes what was sent to the file's encoder
+FLUSH_TICK = timedelta(milliseconds=20)
 #: the fields of ``meta/run`` known only when the run has ended (logged then; the rest at once)
 OUTCOME_FIELDS = ("status", "reason", "passed", "end_time", "wall_time", "metrics", "expectations")
 
@@ -108,9 +111,14 @@ class RrdSink:
         self.rec: rr.RecordingStream | None = None
         self._pending: list[LoggedRows] = []
         self._pending_rows = 0
+        self._closing = False
 
     def open(self, sim, info: RunInfo) -> None:
-        self.rec = rec = rr.RecordingStream(APPLICATION_ID, recording_id=info.run_id, send_properties=True)
+        # the batcher hands chunks to the file's encoder every FLUSH_TICK rather than every
+        # 200 ms (its default), so that little is left to encode when the run ends
+        batcher = rr.ChunkBatcherConfig(flush_tick=FLUSH_TICK)
+        self.rec = rec = rr.RecordingStream(APPLICATION_ID, recording_id=info.run_id, send_properties=True,
+                                            batcher_config=batcher)
         rec.save(self.file.tmp, default_blueprint=blueprint(info.layer_names))
         rec.send_recording_name(f"{info.scenario} {info.run_id}")
         self._static(rec, sim, info)
@@ -126,17 +134,25 @@ class RrdSink:
             self._signals(self.rec, LoggedRows.concatenate(self._pending))
         self._pending, self._pending_rows = [], 0
 
-    def close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> Path:
+    def begin_close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> None:
+        """Send the last rows and the outcome; Rerun's own threads encode them while the
+        caller does other work (the other sinks' closing) before :meth:`close`."""
+        if self._closing:
+            return
+        self._closing = True
         rec = self.rec
+        self._send()
+        fields = info.fields()
+        rec.log(ENTITY["meta"], rr.AnyValues(**{k: fields[k] for k in OUTCOME_FIELDS}), static=True)
+        rec.send_property("run", rr.AnyValues(scenario=info.scenario, run_id=info.run_id, status=info.status,
+                                              passed=str(info.passed), seed=str(info.seed)))
+        self._events(rec, info, events)
+
+    def close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> Path:
         try:
-            self._send()
-            fields = info.fields()
-            rec.log(ENTITY["meta"], rr.AnyValues(**{k: fields[k] for k in OUTCOME_FIELDS}), static=True)
-            rec.send_property("run", rr.AnyValues(scenario=info.scenario, run_id=info.run_id, status=info.status,
-                                                  passed=str(info.passed), seed=str(info.seed)))
-            self._events(rec, info, events)
+            self.begin_close(info, events)
         finally:  # disconnecting flushes every pending chunk to the file and closes it
-            rec.disconnect()
+            self.rec.disconnect()
             self.rec = None
         return self.file.commit()
 

@@ -27,13 +27,13 @@ __all__ = ["FrameTransformsBatch"]
 _MAX_VARINT = 10
 
 
+#: the smallest value of each varint length: 1 byte from 1 (0 is left out), 2 from 128, ...
+_VARINT_FROM = np.array([1 << (7 * i) for i in range(9)], dtype=np.int64)  # 9 bytes hold any int64 >= 0
+
+
 def _varint_length(v: np.ndarray) -> np.ndarray:
     """Bytes of each value's varint, 0 for 0 (a proto3 field that is left out)."""
-    length = np.zeros(v.shape, dtype=np.int64)
-    for i in range(_MAX_VARINT):
-        length[v >= (1 << (7 * i))] = i + 1
-    length[v == 0] = 0
-    return length
+    return np.searchsorted(_VARINT_FROM, v, side="right")
 
 
 class _Template:
@@ -74,16 +74,7 @@ class _Template:
                 if nsec_len:
                     self.nsec_at.append(i + (1 + sec_len + 1 if sec_len else 1))
         self.sec_len, self.nsec_len = sec_len, nsec_len
-        # the message as a packed record: the doubles and varint bytes as (unaligned) fields
-        names, formats, offsets = [], [], []
-        for j in range(nb):
-            for f in range(7):
-                names.append(f"d{j}_{f}"), formats.append("<f8"), offsets.append(int(self.double_at[j, f]))
-        for which, starts, length in (("s", self.sec_at, sec_len), ("n", self.nsec_at, nsec_len)):
-            for b, at in enumerate(starts):
-                for i in range(length):
-                    names.append(f"{which}{b}_{i}"), formats.append("u1"), offsets.append(at + i)
-        self.record = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": len(wire)})
+        self.double_runs = column_runs(self.double_at.ravel())
 
 
 def _varint_bytes(values: np.ndarray, length: int) -> list[np.ndarray]:
@@ -95,6 +86,34 @@ def _varint_bytes(values: np.ndarray, length: int) -> list[np.ndarray]:
             byte |= 0x80
         out.append(byte.astype(np.uint8))
     return out
+
+
+def column_runs(offsets) -> list[tuple[int, int, int, int]]:
+    """Group columns whose byte offsets are evenly spaced (a protobuf message's consecutive
+    double fields are 9 or 10 bytes apart): ``(first column, columns, first offset, stride)``."""
+    offsets = [int(o) for o in offsets]
+    runs, j = [], 0
+    while j < len(offsets):
+        n, stride = 1, 8
+        if j + 1 < len(offsets) and offsets[j + 1] - offsets[j] >= 8:  # else overlapping: alone
+            n, stride = 2, offsets[j + 1] - offsets[j]
+            while j + n < len(offsets) and offsets[j + n] - offsets[j + n - 1] == stride:
+                n += 1
+        runs.append((j, n, offsets[j], stride))
+        j += n
+    return runs
+
+
+def write_columns(raw: np.ndarray, runs: list[tuple[int, int, int, int]], values: np.ndarray, at: int = 0) -> None:
+    """``raw[r, at + offset_j : at + offset_j + 8] = values[r, j]`` as little-endian doubles for
+    every row r and column j: one strided copy per run of :func:`column_runs`. ``raw`` is a
+    C-contiguous (rows, row size) uint8 array."""
+    rows, width = raw.shape
+    if not (raw.flags.c_contiguous and raw.dtype == np.uint8):
+        raise ValueError("write_columns: raw must be a C-contiguous uint8 array")
+    for j, n, offset, stride in runs:
+        view = np.ndarray((rows, n), dtype="<f8", buffer=raw, offset=at + offset, strides=(width, stride))
+        view[...] = values[:, j : j + n]
 
 
 class FrameTransformsBatch:
@@ -110,32 +129,47 @@ class FrameTransformsBatch:
             self._templates[key] = _Template(self.parent, self.children, sec_len, nsec_len)
         return self._templates[key]
 
+    def classes(self, ns: np.ndarray) -> np.ndarray:
+        """Each message's size class (its timestamp's varint lengths) as one integer key."""
+        sec, nsec = np.divmod(np.asarray(ns, dtype=np.int64), 1_000_000_000)
+        return _varint_length(sec) * 16 + _varint_length(nsec)
+
+    def template(self, key: int) -> _Template:
+        """The template of size class ``key`` (see :meth:`classes`)."""
+        return self._template(key // 16, key % 16)
+
+    @staticmethod
+    def values(xpos: np.ndarray, xquat: np.ndarray) -> np.ndarray:
+        """The doubles of each message in wire order (rows, bodies, 7): translation x y z,
+        rotation x y z w, from MuJoCo's positions and (w, x, y, z) quaternions."""
+        return np.concatenate([xpos, xquat[:, :, 1:], xquat[:, :, :1]], axis=2).astype("<f8")
+
+    def fill(self, raw: np.ndarray, at: int, tpl: _Template, ns: np.ndarray, values: np.ndarray) -> None:
+        """Write the doubles ``values`` (rows, bodies, 7) and the timestamps ``ns`` of messages of
+        class ``tpl`` into ``raw`` (rows, row size) uint8, whose rows already hold the
+        template's bytes from column ``at`` on."""
+        sec, nsec = np.divmod(np.asarray(ns, dtype=np.int64), 1_000_000_000)
+        write_columns(raw, tpl.double_runs, values.reshape(len(ns), -1), at)
+        for starts, length, v in ((tpl.sec_at, tpl.sec_len, sec), (tpl.nsec_at, tpl.nsec_len, nsec)):
+            if starts:
+                varint = np.column_stack(_varint_bytes(v, length))
+                for start in starts:
+                    raw[:, at + start : at + start + length] = varint
+
     def encode(self, ns: np.ndarray, xpos: np.ndarray, xquat: np.ndarray) -> list[bytes]:
         """One serialized message per row: timestamps ``ns`` (k,) in nanoseconds (>= 0), body
         positions ``xpos`` (k, bodies, 3) and MuJoCo quaternions ``xquat`` (k, bodies, 4; w x y z)."""
         k = int(ns.shape[0])
         ns = np.asarray(ns, dtype=np.int64)
-        sec, nsec = np.divmod(ns, 1_000_000_000)
-        # Foxglove's order: translation x y z, rotation x y z w
-        values = np.concatenate([xpos, xquat[:, :, 1:], xquat[:, :, :1]], axis=2).astype("<f8")
+        values = self.values(xpos, xquat)
         messages = np.empty(k, dtype=object)
-        sec_len, nsec_len = _varint_length(sec), _varint_length(nsec)
-        classes = sec_len * 16 + nsec_len
+        classes = self.classes(ns)
         for key in np.unique(classes).tolist():
             rows = np.flatnonzero(classes == key)
-            tpl = self._template(key // 16, key % 16)
-            out = np.empty(rows.size, dtype=tpl.record)
-            out.view(np.uint8).reshape(rows.size, -1)[:] = tpl.bytes
-            mine = values[rows]
-            for j in range(len(self.children)):
-                for f in range(7):
-                    out[f"d{j}_{f}"] = mine[:, j, f]
-            for which, starts, length, v in (("s", tpl.sec_at, tpl.sec_len, sec), ("n", tpl.nsec_at, tpl.nsec_len, nsec)):
-                if starts:
-                    parts = _varint_bytes(v[rows], length)
-                    for b in range(len(starts)):
-                        for i in range(length):
-                            out[f"{which}{b}_{i}"] = parts[i]
-            blob, size = out.tobytes(), tpl.bytes.size
+            tpl = self.template(key)
+            raw = np.empty((rows.size, tpl.bytes.size), dtype=np.uint8)
+            raw[:] = tpl.bytes
+            self.fill(raw, 0, tpl, ns[rows], values[rows])
+            blob, size = raw.tobytes(), tpl.bytes.size
             messages[rows] = [blob[i : i + size] for i in range(0, rows.size * size, size)]
         return messages.tolist()
