@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import signal
+import struct
 import subprocess
 import time
 from pathlib import Path
@@ -24,6 +25,7 @@ from hsmc_mj.readback import load
 from hsmc_mj.recorders import background, compiled, make_recorder
 from hsmc_mj.recorders import mcap_recorder
 from hsmc_mj.recorders.buffer import SampleBuffer
+from hsmc_mj.recorders.mcap_rows import RowRecords, SignalsMessage
 from hsmc_mj.recorders.tf_batch import FrameTransformsBatch
 from hsmc_mj.runner import prepare, run_setup
 
@@ -43,6 +45,21 @@ def _reference_tf(names, ns, pos, quat) -> FrameTransforms:
     return msg
 
 
+def _tf_messages(names, ns, pos, quat) -> list[bytes]:
+    """The /tf message of each row, taken out of the Message records that the batch builds."""
+    k = len(ns)
+    rows = RowRecords(SignalsMessage(["x1"]), FrameTransformsBatch("world", names), 1, 2)
+    messages = []
+    for raw, channels, times, offsets in rows.runs(np.arange(k), ns, np.zeros((k, 2)), pos, quat):
+        buf = raw.tobytes()
+        for channel, at, when in zip(channels.tolist(), offsets.tolist(), times.tolist()):
+            opcode, length, ch, _, log_time = struct.unpack_from("<BQHIQ", buf, at)
+            assert (opcode, ch, log_time) == (0x05, channel, when)
+            if channel == 2:
+                messages.append(buf[at + 31 : at + 9 + length])
+    return messages
+
+
 def test_frame_transforms_batch_parses_to_the_library_message():
     rng = np.random.default_rng(7)
     names = ["cart", "pole_1", "pole_2"]
@@ -57,8 +74,7 @@ def test_frame_transforms_batch_parses_to_the_library_message():
     quat = rng.normal(size=(k, 3, 4))
     quat[5] = np.nan
     quat[6, 1] = np.inf
-    batch = FrameTransformsBatch("world", names)
-    messages = batch.encode(ns, pos, quat)
+    messages = _tf_messages(names, ns, pos, quat)
     assert len(messages) == k
     for i, wire in enumerate(messages):
         got = FrameTransforms.FromString(wire)
@@ -79,7 +95,7 @@ def test_frame_transforms_batch_is_the_library_bytes_without_zeros():
     ns = np.array([3_000_000_000 + 1_234_567, 7], dtype=np.int64)
     pos = np.array([[[1.5, -2.0, 3.25], [4.0, 5.0, 6.0]]] * 2)
     quat = np.array([[[0.5, 0.5, -0.5, 0.5], [1.0, 2.0, 3.0, 4.0]]] * 2)
-    for wire, t in zip(FrameTransformsBatch("world", names).encode(ns, pos, quat), ns):
+    for wire, t in zip(_tf_messages(names, ns, pos, quat), ns):
         assert wire == _reference_tf(names, t, pos[0], quat[0]).SerializeToString()
 
 

@@ -268,9 +268,11 @@ def close_sinks(sinks: list, info, events, rows=None) -> list:
             sink.append(rows)
         sink.begin_close(info, events)
     paths = {}
-    for sink in late + early:
-        if rows is not None and sink in late:
+    for sink in late:
+        if rows is not None:
             sink.append(rows)
+        paths[id(sink)] = sink.close(info, events)
+    for sink in early:
         paths[id(sink)] = sink.close(info, events)
     return [paths[id(s)] for s in sinks]
 

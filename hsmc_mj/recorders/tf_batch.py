@@ -6,7 +6,8 @@ protobuf library serializes one template message per timestamp size class (the v
 lengths of ``seconds`` and ``nanos``; proto3 leaves a zero field out), with every double set
 to a distinct non-zero sentinel so that each one is on the wire; the batch then writes each
 message's doubles (fixed 8 bytes, little-endian IEEE 754) and timestamp varints into a copy of
-its class's template with numpy, for all messages of the class at once. A pose component
+its class's template with numpy, for all messages of the class at once (in place, inside the
+rows' MCAP records: :mod:`.mcap_rows`). A pose component
 that is exactly zero stays on the wire as an explicit 0.0, which every protobuf parser reads
 as zero (the library would leave it out); everything else is byte for byte what the library
 writes. Building each message with the library costs about 9 us; this costs about 0.2 us.
@@ -155,21 +156,3 @@ class FrameTransformsBatch:
                 varint = np.column_stack(_varint_bytes(v, length))
                 for start in starts:
                     raw[:, at + start : at + start + length] = varint
-
-    def encode(self, ns: np.ndarray, xpos: np.ndarray, xquat: np.ndarray) -> list[bytes]:
-        """One serialized message per row: timestamps ``ns`` (k,) in nanoseconds (>= 0), body
-        positions ``xpos`` (k, bodies, 3) and MuJoCo quaternions ``xquat`` (k, bodies, 4; w x y z)."""
-        k = int(ns.shape[0])
-        ns = np.asarray(ns, dtype=np.int64)
-        values = self.values(xpos, xquat)
-        messages = np.empty(k, dtype=object)
-        classes = self.classes(ns)
-        for key in np.unique(classes).tolist():
-            rows = np.flatnonzero(classes == key)
-            tpl = self.template(key)
-            raw = np.empty((rows.size, tpl.bytes.size), dtype=np.uint8)
-            raw[:] = tpl.bytes
-            self.fill(raw, 0, tpl, ns[rows], values[rows])
-            blob, size = raw.tobytes(), tpl.bytes.size
-            messages[rows] = [blob[i : i + size] for i in range(0, rows.size * size, size)]
-        return messages.tolist()
