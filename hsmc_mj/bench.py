@@ -123,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
         header += f"{'compiled us':>13}{'ratio':>7}"
     header += f"{'target':>8}"
     print(header)
+    floors: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for integ in ("euler", "implicitfast", "rk4"):
             ov = [f"timing.integrator={integ}", f"timing.duration={args.seconds}"]
@@ -130,6 +131,7 @@ def main(argv: list[str] | None = None) -> int:
             if compiled:
                 fns.append(lambda: closed_loop_us(ov, engine="compiled")[0])
             fl, py, *comp = medians(fns, args.repeats)
+            floors[integ] = fl
             line = f"{integ:<13}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
             if compiled:
                 line += f"{comp[0]:>13.2f}{comp[0] / fl:>6.2f}x"
@@ -141,8 +143,12 @@ def main(argv: list[str] | None = None) -> int:
             engines = ["python"] + (["compiled"] if compiled else [])
             for engine in engines:  # warm-up: the recorders' imports and first-use caches
                 run_s(["timing.duration=0.1"], ("rrd", "mcap"), Path(tmp), engine=engine)
-            print(f"\nrecording (both recorders, every control step; the 10 s paper run; target {REC_TARGET:.2f}x)")
-            print(f"{'integrator':<13}" + "".join(f"{e + ' s':>13}{'+rec s':>9}{'ratio':>7}" for e in engines))
+            run_steps = int(round(setup.scenario.timing.duration / h))
+            print(f"\nrecording (both recorders, every control step; the {setup.scenario.timing.duration:g} s paper run, "
+                  f"{run_steps} steps; target {REC_TARGET:.2f}x);")
+            print("wall time from creating the recorder to complete files, per step and against the floor")
+            print(f"{'integrator':<13}" + "".join(f"{e + ' s':>12}{'+rec s':>8}{'ratio':>7}{'us/step':>9}{'floor':>7}"
+                                                  for e in engines))
             for integ in ("euler", "implicitfast", "rk4"):
                 ov = [f"timing.integrator={integ}"]
                 line = f"{integ:<13}"
@@ -153,8 +159,24 @@ def main(argv: list[str] | None = None) -> int:
                         bare.append(run_s(ov, engine=engine))
                         rec.append(run_s(ov, ("rrd", "mcap"), Path(tmp), engine=engine))
                     b, r = statistics.median(bare), statistics.median(rec)
-                    line += f"{b:>13.3f}{r:>9.3f}{r / b:>6.2f}x"
+                    us = r / run_steps * 1e6
+                    line += f"{b:>12.3f}{r:>8.3f}{r / b:>6.2f}x{us:>9.2f}{us / floors[integ]:>6.1f}x"
                 print(line)
+
+        if record and not args.no_scaling:
+            # the recording's cost is mostly fixed (the writer's fork, closing the files): it
+            # fades with the run's length where the writer keeps up with the rows
+            print(f"\nrecording by run length ({best}): wall time with both recorders against without")
+            print(f"{'integrator':<13}{'duration s':>11}{'s':>8}{'+rec s':>8}{'ratio':>7}{'+rec - s':>10}")
+            for integ in ("euler", "rk4"):
+                for seconds in (10, 100):
+                    ov = [f"timing.integrator={integ}", f"timing.duration={seconds}"]
+                    bare, rec = [], []
+                    for _ in range(args.repeats if seconds < 100 else 3):
+                        bare.append(run_s(ov, engine=best))
+                        rec.append(run_s(ov, ("rrd", "mcap"), Path(tmp), engine=best))
+                    b, r = statistics.median(bare), statistics.median(rec)
+                    print(f"{integ:<13}{seconds:>11}{b:>8.3f}{r:>8.3f}{r / b:>6.2f}x{(r - b) * 1e3:>8.0f} ms")
 
         if not args.no_scaling:
             print(f"\nrun length (rk4, {best}): cost per step must stay flat; peak traced memory of the run,")
