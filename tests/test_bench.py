@@ -1,0 +1,33 @@
+"""`hsmc-mj bench` runs end to end and prints its tables (a smoke test: speed itself is the
+benchmark's business, not the tests'). The one physical check: a closed loop cannot cost less
+than MuJoCo stepping the same model alone, whatever the machine's noise."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+
+from conftest import hsmc_mj_command
+
+ENV = dict(os.environ, CI="1")
+
+
+def test_bench_prints_the_loop_and_recording_tables():
+    done = subprocess.run([*hsmc_mj_command(), "bench", "--repeats", "1", "--seconds", "0.2", "--no-scaling"],
+                          env=ENV, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    out = done.stdout
+    assert "recording (both recorders" in out, out
+    loop_table, rec_table = out.split("recording (both recorders")
+    loop = {m[0]: [float(v) for v in m[1:]] for m in re.findall(
+        r"^(euler|implicitfast|rk4)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x", loop_table, re.M)}
+    assert set(loop) == {"euler", "implicitfast", "rk4"}, out
+    for integ, (floor, python, ratio) in loop.items():
+        assert python > floor > 0, (integ, out)
+        assert abs(ratio - python / floor) < 0.01 + 0.01 * ratio
+    rec = re.findall(r"^(euler|implicitfast|rk4)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x\s+([\d.]+)\s+([\d.]+)x", rec_table, re.M)
+    assert [r[0] for r in rec] == ["euler", "implicitfast", "rk4"], out
+    for _, bare, recorded, ratio, us, _ in rec:
+        assert abs(float(ratio) - float(recorded) / float(bare)) < 0.01 + 0.01 * float(ratio)
+        assert abs(float(us) - float(recorded) / 10_000 * 1e6) < 0.01 * float(us) + 0.01  # the 10 s run: 10 000 steps
