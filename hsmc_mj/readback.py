@@ -206,16 +206,20 @@ def _load_mcap(path: Path) -> Recording:
     tf_msgs = []
     events = []
     meta = scenario_yaml = None
+    decode_signals, legacy = None, False
     with open(path, "rb") as fh:
-        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-        for schema, channel, message, decoded in reader.iter_decoded_messages(
-                topics=[TOPICS["signals"]], log_time_order=True):
-            rows.append(decoded)
-        fh.seek(0)
         reader = make_reader(fh)
         for schema, channel, message in reader.iter_messages(log_time_order=True):
             key = topic_key.get(channel.topic)
-            if key == "tf":
+            if key == "signals":
+                if decode_signals is None:
+                    # protobuf hsmc_mj.Signals; recordings before it have JSON rows
+                    legacy = channel.message_encoding == "json"
+                    decode_signals = json.loads if legacy else DecoderFactory().decoder_for(channel.message_encoding, schema)
+                    if decode_signals is None:
+                        raise ValueError(f"{path}: /signals has an unknown encoding {channel.message_encoding!r}")
+                rows.append(decode_signals(message.data))
+            elif key == "tf":
                 tf_msgs.append(FrameTransforms.FromString(message.data))
             elif key == "events":
                 log = Log.FromString(message.data)
@@ -230,10 +234,12 @@ def _load_mcap(path: Path) -> Recording:
 
     n = len(meta["coordinate_names"])
     nl = len(meta["layer_names"])
-    names = field_names(meta["state_names"], meta["part_names"], meta["layer_names"], n)
-    table = np.array([[getattr(r, nm) for nm in names] for r in rows], dtype=float).reshape(len(rows), len(names))
-    step = np.array([r.step for r in rows], dtype=np.int64)
-    t = np.array([r.t for r in rows], dtype=float)
+    # JSON rows are objects (null for a non-finite value: NaN here), with unprefixed layer names
+    names = field_names(meta["state_names"], meta["part_names"], meta["layer_names"], n, "" if legacy else "layer_")
+    get = dict.__getitem__ if legacy else getattr
+    table = np.array([[get(r, nm) for nm in names] for r in rows], dtype=float).reshape(len(rows), len(names))
+    step = np.array([get(r, "step") for r in rows], dtype=np.int64)
+    t = np.array([get(r, "t") for r in rows], dtype=float)
     cols = np.cumsum([0, 2 * n, 1, len(meta["part_names"]), nl, n, n])
     x, u, parts, layers, surfaces, d = (table[:, a:b] for a, b in zip(cols[:-1], cols[1:]))
     bodies = [tf.child_frame_id for tf in tf_msgs[0].transforms] if tf_msgs else []

@@ -11,6 +11,7 @@ Rerun's CLI sends usage analytics unless told not to; it turns them off whenever
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -23,6 +24,8 @@ import numpy as np
 import pytest
 from google.protobuf.descriptor_pb2 import FileDescriptorSet
 from mcap.reader import make_reader
+from mcap.writer import Writer
+from mcap_protobuf.decoder import DecoderFactory
 
 from conftest import SCENARIOS, hsmc_mj_command
 from hsmc_mj.readback import blueprint_views, load, read_meta
@@ -68,7 +71,7 @@ def test_every_signal_round_trips_to_the_in_memory_trajectory(fig3_run, fmt):
     r = load(next(p for p in rec.paths if p.suffix == f".{fmt}"))
     assert r.step.size == tr.length > 1000
     np.testing.assert_array_equal(r.step, np.arange(tr.length))
-    # Rerun keeps sim_time as integer nanoseconds; MCAP's JSON keeps the double itself
+    # Rerun keeps sim_time as integer nanoseconds; MCAP's /signals keeps the double itself
     np.testing.assert_allclose(r.t, tr.t, rtol=0, atol=1e-9 if fmt == "rrd" else 0)
     for name in ("x", "u", "parts", "layers", "d"):
         np.testing.assert_array_equal(getattr(r, name), getattr(tr, name), err_msg=name)
@@ -164,6 +167,44 @@ def test_rrd_draws_every_geom_of_the_model(fig3_run):
     for path, pos in expected.items():
         got = np.asarray(static[path].column("Transform3D:translation").flatten().flatten(), dtype=float)
         np.testing.assert_allclose(got, pos, atol=1e-7)
+
+
+def test_an_mcap_with_the_earlier_json_signals_still_loads(fig3_run, tmp_path):
+    """Recordings made before /signals became protobuf hold JSON objects (unprefixed layer
+    names, null for a non-finite value): the same file rewritten so loads the same arrays."""
+    _, rec, _ = fig3_run
+    path = next(p for p in rec.paths if p.suffix == ".mcap")
+    legacy = tmp_path / "legacy.mcap"
+    current = load(path)
+    with open(path, "rb") as fh, open(legacy, "wb") as out:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        w = Writer(out)
+        w.start()
+        schemas = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
+        json_schema = w.register_schema("hsmc_mj.Signals", "jsonschema", b'{"type": "object"}')
+        channels = {}
+        for cid, c in summary.channels.items():
+            if c.topic == "/signals":
+                channels[cid] = w.register_channel(c.topic, "json", json_schema)
+            else:
+                channels[cid] = w.register_channel(c.topic, c.message_encoding, schemas[c.schema_id])
+        decoders = DecoderFactory()
+        for schema, c, m in reader.iter_messages():
+            data = m.data
+            if c.topic == "/signals":
+                msg = decoders.decoder_for(c.message_encoding, schema)(m.data)
+                row = {f.name.removeprefix("layer_"): getattr(msg, f.name) for f in msg.DESCRIPTOR.fields}
+                row = {k: (v if isinstance(v, int) or np.isfinite(v) else None) for k, v in row.items()}
+                data = json.dumps({"step": msg.step, "t": msg.t, **row}).encode()
+            w.add_message(channels[c.id], m.log_time, data, m.publish_time)
+        for record in reader.iter_metadata():
+            w.add_metadata(record.name, dict(record.metadata))
+        w.finish()
+    old = load(legacy)
+    for name in ("step", "t", "x", "u", "parts", "layers", "surfaces", "d", "body_pos", "body_quat"):
+        np.testing.assert_array_equal(getattr(old, name), getattr(current, name), err_msg=name)
+    assert old.meta == current.meta and old.events == current.events
 
 
 def test_mcap_summary_counts_and_foxglove_schemas(fig3_run):

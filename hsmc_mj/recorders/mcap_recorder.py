@@ -58,11 +58,12 @@ def signal_fields(info: RunInfo) -> list[str]:
     return field_names(info.state_names, info.part_names, info.layer_names, len(info.coordinate_names))
 
 
-def field_names(state_names, part_names, layer_names, n: int) -> list[str]:
+def field_names(state_names, part_names, layer_names, n: int, layer_prefix: str = "layer_") -> list[str]:
     """x1..x2n, u, u_<part>..., layer_<layer surface>..., s1..sn, d1..dn. The layer surfaces
     carry a prefix because protobuf (proto3) refuses field names that differ only in case
-    (``S1`` and ``s1``): their JSON names would clash."""
-    return [*state_names, "u", *(f"u_{p}" for p in part_names), *(f"layer_{name}" for name in layer_names),
+    (``S1`` and ``s1``): their JSON names would clash. (The JSON rows of recordings from before
+    had none.)"""
+    return [*state_names, "u", *(f"u_{p}" for p in part_names), *(f"{layer_prefix}{name}" for name in layer_names),
             *(f"s{i + 1}" for i in range(n)), *(f"d{i + 1}" for i in range(n))]
 
 
