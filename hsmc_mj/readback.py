@@ -5,7 +5,8 @@
     rec.meta["passed"], rec.resolved()                     # the run's metadata and scenario
 
 .rrd files are read with ``rerun.chunk.RrdReader`` (rerun-sdk 0.41 has no ``rerun.dataframe``),
-.mcap files with the ``mcap`` reader: JSON channels decoded as JSON, Foxglove ones as protobuf.
+.mcap files with the ``mcap`` reader: ``/signals`` decoded by the type in the file's own schema
+(mcap-protobuf-support; the JSON rows of earlier recordings too), Foxglove's messages as protobuf.
 """
 
 from __future__ import annotations
