@@ -109,6 +109,8 @@ class RowRecords:
         k = len(step)
         if k == 0:
             return
+        if step[-1] >= 1 << 32:  # fixed32: 50 days of 1 kHz rows
+            raise ValueError(f"/signals: step {step[-1]} does not fit the message's fixed32 field")
         classes = self.tf.classes(ns)
         cuts = np.flatnonzero(np.diff(classes)) + 1
         tf_values = self.tf.values(xpos, xquat)
