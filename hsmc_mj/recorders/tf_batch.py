@@ -22,14 +22,11 @@ import numpy as np
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from google.protobuf.timestamp_pb2 import Timestamp
 
-__all__ = ["FrameTransformsBatch"]
-
-#: nanos < 1e9 < 2**35: at most 5 varint bytes; seconds of any run: well under 10
-_MAX_VARINT = 10
-
+__all__ = ["FrameTransformsBatch", "column_runs", "write_columns"]
 
 #: the smallest value of each varint length: 1 byte from 1 (0 is left out), 2 from 128, ...
-_VARINT_FROM = np.array([1 << (7 * i) for i in range(9)], dtype=np.int64)  # 9 bytes hold any int64 >= 0
+#: (nanos < 1e9 < 2**35 takes at most 5 bytes; 9 bytes hold any int64 >= 0)
+_VARINT_FROM = np.array([1 << (7 * i) for i in range(9)], dtype=np.int64)
 
 
 def _varint_length(v: np.ndarray) -> np.ndarray:
@@ -118,7 +115,8 @@ def write_columns(raw: np.ndarray, runs: list[tuple[int, int, int, int]], values
 
 
 class FrameTransformsBatch:
-    """Encodes ``foxglove.FrameTransforms`` (``parent`` -> each child frame) for many poses."""
+    """``foxglove.FrameTransforms`` (``parent`` -> each child frame) for many poses: the size
+    class of each message, its template, and :meth:`fill` to write a batch into copies of it."""
 
     def __init__(self, parent: str, children: list[str]):
         self.parent, self.children = parent, list(children)
