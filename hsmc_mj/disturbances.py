@@ -58,6 +58,16 @@ class BlockStream:
         self._i = i + 1
         return self._buf[i]
 
+    def take(self, count: int) -> np.ndarray:
+        """The next ``count`` draws at once: the numbers ``count`` calls of :meth:`next` give."""
+        i = self._i
+        held = self._buf[i : i + count]
+        self._i = i + len(held)
+        rest = count - len(held)
+        if rest == 0:
+            return np.array(held, dtype=float)
+        return np.concatenate([np.array(held, dtype=float), self._draw(rest)])
+
 
 class UniformStream(BlockStream):
     """U[0, 1) draws (the random disturbance profiles)."""
@@ -66,12 +76,22 @@ class UniformStream(BlockStream):
 
 
 class Profile:
-    """One additive term of d(t); ``bound`` is its dbar (a numpy array, paper order)."""
+    """One additive term of d(t); ``bound`` is its dbar (a numpy array, paper order).
+
+    ``add`` gives one control step's term, ``add_block`` many steps' at once with the same
+    floating-point operations in the same order (so bit for bit the same numbers), from the
+    ``draws_per_row`` draws each step takes, in the order ``add`` takes them."""
 
     bound: np.ndarray
+    draws_per_row: int = 0
 
     def add(self, t: float, draws: UniformStream, out: list[float]) -> None:
         """Add this term's d(t) to ``out``."""
+        raise NotImplementedError
+
+    def add_block(self, t: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
+        """Add the term at each time ``t[r]`` to ``out[r]`` (rows, n); ``u[r]`` holds row r's
+        draws (rows, draws_per_row)."""
         raise NotImplementedError
 
 
@@ -90,10 +110,17 @@ class PaperEq39(Profile):
         self.bound = np.abs(self.offset) + np.abs(self.amplitude)
         self._terms = list(zip(np.asarray(self.offset, float).tolist(), np.asarray(self.amplitude, float).tolist()))
 
+    draws_per_row = 1
+
     def add(self, t, draws, out):
         rho = 2.0 * draws.next() - 1.0
         for i, (off, amp) in enumerate(self._terms):
             out[i] += off + amp * rho
+
+    def add_block(self, t, u, out):
+        rho = 2.0 * u[:, 0] - 1.0
+        for i, (off, amp) in enumerate(self._terms):
+            out[:, i] += off + amp * rho
 
 
 @dataclass
@@ -109,6 +136,10 @@ class Constant(Profile):
     def add(self, t, draws, out):
         for i, v in enumerate(self._value):
             out[i] += v
+
+    def add_block(self, t, u, out):
+        for i, v in enumerate(self._value):
+            out[:, i] += v
 
 
 @dataclass
@@ -128,6 +159,13 @@ class Step(Profile):
             for i, v in enumerate(self._value):
                 out[i] += v
 
+    def add_block(self, t, u, out):
+        on = t >= self.time
+        if self.until is not None:
+            on &= t < self.until
+        for i, v in enumerate(self._value):
+            out[on, i] += v
+
 
 @dataclass
 class Sine(Profile):
@@ -146,6 +184,12 @@ class Sine(Profile):
         for i, a in enumerate(self._amplitude):
             out[i] += a * s
 
+    def add_block(self, t, u, out):
+        # libm's sin, as add takes it (numpy's own may differ in the last bit)
+        s = np.array([math.sin(v) for v in (2.0 * math.pi * self.frequency * t + self.phase).tolist()])
+        for i, a in enumerate(self._amplitude):
+            out[:, i] += a * s
+
 
 @dataclass
 class UniformNoise(Profile):
@@ -156,10 +200,15 @@ class UniformNoise(Profile):
     def __post_init__(self):
         self.bound = np.abs(self.amplitude)
         self._amplitude = np.asarray(self.amplitude, float).tolist()
+        self.draws_per_row = len(self._amplitude)
 
     def add(self, t, draws, out):
         for i, a in enumerate(self._amplitude):
             out[i] += a * (2.0 * draws.next() - 1.0)
+
+    def add_block(self, t, u, out):
+        for i, a in enumerate(self._amplitude):
+            out[:, i] += a * (2.0 * u[:, i] - 1.0)
 
 
 @dataclass
@@ -192,4 +241,19 @@ class Disturbance:
             out[i] = 0.0
         for p in self.profiles:
             p.add(t, draws, out)
+        return out
+
+    def sample_block(self, t: np.ndarray, draws: UniformStream) -> np.ndarray:
+        """d at each of the control steps' times ``t`` (rows, n): bit for bit what
+        :meth:`sample` gives step by step, taking the same draws from ``draws`` in the same
+        order (each step's draws profile by profile), in a few numpy operations per profile."""
+        t = np.asarray(t, dtype=float)
+        out = np.zeros((t.size, self.n))
+        per_row = [p.draws_per_row for p in self.profiles]
+        total = sum(per_row)
+        u = draws.take(t.size * total).reshape(t.size, total) if total else np.zeros((t.size, 0))
+        col = 0
+        for p, k in zip(self.profiles, per_row):
+            p.add_block(t, u[:, col : col + k], out)
+            col += k
         return out

@@ -312,12 +312,11 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     # the disturbance depends on time only: draw it as the Python loop does, row by row (a
     # block's worth at a time: a run that keeps a window refills the block)
     disturbed = sim.disturbance.active
-    d = [0.0] * n
 
     def draw(base: int) -> None:
-        if disturbed:
-            for r in range(base, min(base + capacity, sim.rows)):
-                traj.d[r - base] = sim.disturbance.sample(r * every * h, sim.draws, d)
+        if disturbed:  # the rows' times as the Python loop takes them: step * h, step = row * every
+            rows = np.arange(base, min(base + capacity, sim.rows))
+            traj.d[: rows.size] = sim.disturbance.sample_block(rows * every * h, sim.draws)
 
     sim._fed = None if sim.accumulator is None else sim.accumulator.copy()
     traj.base = base = 0

@@ -147,6 +147,10 @@ class Observer(Protocol):
     def finish(self, sim: "Simulation", result: RunResult) -> None: ...
 
 
+#: rows of d drawn at a time by the Python loop (one Disturbance.sample_block call)
+D_AHEAD = 1024
+
+
 class Simulation:
     """A closed-loop run of a plant, a controller on a nominal model and a disturbance.
 
@@ -291,6 +295,8 @@ class Simulation:
         limits = sorted(self.limits.items())
         x = [0.0] * (2 * n)
         d = [0.0] * n
+        d_rows: list[list[float]] = []  # d of rows d_first.. (Disturbance.sample_block)
+        d_first = 0
         observers = [o for o in self.observers if getattr(o, "per_step", True)]  # control_step wanted
         step1, step2, mulM = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_mulM
         fwd_skip, rk, stage_vel = mujoco.mj_forwardSkip, mujoco.mj_RungeKutta, int(mujoco.mjtStage.mjSTAGE_VEL)
@@ -354,7 +360,11 @@ class Simulation:
                     else:
                         ctrl[0] = ua
                     if disturbed:
-                        disturbance.sample(t, draws, d)
+                        if row - d_first >= len(d_rows):  # the next rows' d, drawn as a block
+                            d_first = row
+                            ahead = np.arange(row, min(row + D_AHEAD, self.rows))
+                            d_rows = disturbance.sample_block(ahead * every * h, draws).tolist()
+                        d = d_rows[row - d_first]
                         for i, grow in enumerate(G_rows):
                             acc = 0.0
                             for j, c in grow:

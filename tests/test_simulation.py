@@ -76,6 +76,25 @@ def test_eq39_bounds_and_samples():
     assert samples[:, 2].min() < -0.49 and samples[:, 2].max() > 0.49
 
 
+def test_a_block_of_d_is_bit_for_bit_the_steps_one_by_one():
+    """Disturbance.sample_block (the loops draw d a block at a time) against sample, step by
+    step, with every profile kind, two random ones interleaving their draws, a window that
+    ends mid-way, and streams whose buffers the blocks straddle."""
+    from hsmc_mj.disturbances import Sine, Step, UniformNoise, UniformStream
+
+    dist = Disturbance(3, [PaperEq39(np.array([0.0872, -0.03, 0.0]), np.array([0.5, 0.25, 0.5])),
+                           Sine(np.array([0.1, -0.2, 0.3]), 1.7, 0.4), Step(np.array([1.0, 0.0, -2.0]), 0.25, 0.61),
+                           UniformNoise(np.array([0.05, 0.0, 0.2])), Constant(np.array([-0.0, 1e-3, 3.0]))])
+    h, every, rows = 1e-3, 3, 400
+    one = UniformStream(np.random.default_rng(11), block=7)
+    blocks = UniformStream(np.random.default_rng(11), block=64)
+    step_by_step = np.array([dist.sample(r * every * h, one, [0.0] * 3) for r in range(rows)])
+    r = np.arange(rows)
+    by_block = np.concatenate([dist.sample_block(r[a:b] * every * h, blocks) for a, b in ((0, 5), (5, 133), (133, 400))])
+    assert by_block.tobytes() == step_by_step.tobytes()  # bit for bit, -0.0 included
+    assert one.next() == blocks.next()  # the same draws consumed
+
+
 @pytest.mark.parametrize("integrator", ["rk4", "euler", "implicitfast"])
 @pytest.mark.parametrize("injection", ["acceleration", "force"])
 def test_optimized_loop_equals_the_reference_loop(integrator, injection):
