@@ -299,6 +299,10 @@ def _controller_args(ctrl, n: int):
     )
 
 
+#: rows of d drawn per Disturbance.sample_block call
+DRAW_ROWS = 8192
+
+
 def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     """Run ``sim`` in the compiled loop; returns (status, reason, row, step) like the Python
     loop's outcome, with ``sim.trajectory`` filled. Runs in chunks so Ctrl-C is honoured."""
@@ -314,9 +318,12 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     disturbed = sim.disturbance.active
 
     def draw(base: int) -> None:
-        if disturbed:  # the rows' times as the Python loop takes them: step * h, step = row * every
-            rows = np.arange(base, min(base + capacity, sim.rows))
-            traj.d[: rows.size] = sim.disturbance.sample_block(rows * every * h, sim.draws)
+        # the rows' times as the Python loop takes them (step * h, step = row * every), a part
+        # of the block at a time so that the temporaries stay small
+        stop = min(base + capacity, sim.rows)
+        for a in range(base, stop, DRAW_ROWS) if disturbed else ():
+            rows = np.arange(a, min(a + DRAW_ROWS, stop))
+            traj.d[a - base : a - base + rows.size] = sim.disturbance.sample_block(rows * every * h, sim.draws)
 
     sim._fed = None if sim.accumulator is None else sim.accumulator.copy()
     traj.base = base = 0
