@@ -11,7 +11,9 @@ in this one process:
 * closed loop with recording: the paper's 10 s run with both recorders at the default
   logging rate (every control step) against the same run without, on each engine.
 
-Prints microseconds per step (median of the repeats) and the ratio to the floor. Then the
+Prints microseconds per step (median of the repeats) and the ratio to the floor; with the
+compiled engine also the floor without Python (the same ``mj_step`` loop compiled) and the
+compiled loop's ratio to it, which is the controller's own cost. Then the
 scaling: cost per step for run lengths 1 s, 10 s, 100 s (it must stay flat: cost grows linearly)
 with the peak traced memory of the run, keeping every row (memory grows with the run) and
 keeping a window of rows (``timing.keep_rows``: flat), and for the n = 2, 3, 4 models.
@@ -50,6 +52,38 @@ def floor_us(model_path: Path, integrator: str, timestep: float, steps: int) -> 
     start = time.perf_counter()
     for _ in range(steps):
         step(model, data)
+    return (time.perf_counter() - start) / steps * 1e6
+
+
+_stepper = None
+
+
+def compiled_floor_us(model_path: Path, integrator: str, timestep: float, steps: int) -> float:
+    """The floor without Python: the same bare ``mj_step`` loop in compiled code (numba calling
+    libmujoco, as the compiled engine does). The closed loop's own cost is its time above this."""
+    global _stepper
+    if _stepper is None:
+        from numba import njit, types
+
+        from . import kernel
+
+        kernel._load()  # loads libmujoco into llvm's symbol space
+        mj_step = types.ExternalFunction("mj_step", types.void(types.uintp, types.uintp))
+
+        @njit(nogil=True)
+        def stepper(mp, dp, steps):
+            for _ in range(steps):
+                mj_step(mp, dp)
+
+        _stepper = stepper
+    model = mujoco.MjModel.from_xml_path(str(model_path))
+    model.opt.integrator = INTEGRATORS[integrator]
+    model.opt.timestep = timestep
+    data = mujoco.MjData(model)
+    data.qpos[1] = 0.3
+    _stepper(model._address, data._address, 1)  # compiled on the first call
+    start = time.perf_counter()
+    _stepper(model._address, data._address, steps)
     return (time.perf_counter() - start) / steps * 1e6
 
 
@@ -120,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"paper model, timestep {h:g} s, {steps} steps per measurement, median of {args.repeats}")
     header = f"{'integrator':<13}{'floor us':>9}{'python us':>11}{'ratio':>7}"
     if compiled:
-        header += f"{'compiled us':>13}{'ratio':>7}"
+        header += f"{'compiled us':>13}{'ratio':>7}{'C floor us':>12}{'ratio':>7}"
     header += f"{'target':>8}"
     print(header)
     floors: dict[str, float] = {}
@@ -130,11 +164,12 @@ def main(argv: list[str] | None = None) -> int:
             fns = [lambda: floor_us(model_path, integ, h, steps), lambda: closed_loop_us(ov)[0]]
             if compiled:
                 fns.append(lambda: closed_loop_us(ov, engine="compiled")[0])
+                fns.append(lambda: compiled_floor_us(model_path, integ, h, steps))
             fl, py, *comp = medians(fns, args.repeats)
             floors[integ] = fl
             line = f"{integ:<13}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
             if compiled:
-                line += f"{comp[0]:>13.2f}{comp[0] / fl:>6.2f}x"
+                line += f"{comp[0]:>13.2f}{comp[0] / fl:>6.2f}x{comp[1]:>12.2f}{comp[0] / comp[1]:>6.2f}x"
             target = TARGETS[integ]
             line += f"{(f'{target:.1f}x' if target else '—'):>8}"
             print(line)

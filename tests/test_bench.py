@@ -1,6 +1,6 @@
 """`hsmc-mj bench` runs end to end and prints its tables (a smoke test: speed itself is the
-benchmark's business, not the tests'). The one physical check: a closed loop cannot cost less
-than MuJoCo stepping the same model alone, whatever the machine's noise."""
+benchmark's business, not the tests'). The physical checks: a closed loop cannot cost less
+than MuJoCo stepping the same model alone in the same language, whatever the machine's noise."""
 
 from __future__ import annotations
 
@@ -26,6 +26,12 @@ def test_bench_prints_the_loop_and_recording_tables():
     for integ, (floor, python, ratio) in loop.items():
         assert python > floor > 0, (integ, out)
         assert abs(ratio - python / floor) < 0.01 + 0.01 * ratio
+    # with the compiled engine: the closed loop costs more than the same stepping compiled bare
+    compiled = re.findall(r"^(euler|implicitfast|rk4)\s+[\d.]+\s+[\d.]+\s+[\d.]+x\s+([\d.]+)\s+[\d.]+x\s+([\d.]+)\s+([\d.]+)x",
+                          loop_table, re.M)
+    assert len(compiled) == (3 if "C floor us" in loop_table else 0), out
+    for integ, loop_us, bare_us, ratio in compiled:
+        assert float(loop_us) > float(bare_us) > 0, (integ, out)
     rec = re.findall(r"^(euler|implicitfast|rk4)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x\s+([\d.]+)\s+([\d.]+)x", rec_table, re.M)
     assert [r[0] for r in rec] == ["euler", "implicitfast", "rk4"], out
     for _, bare, recorded, ratio, us, _ in rec:
