@@ -77,7 +77,10 @@ def run(
     out_dir: Annotated[Path, typer.Option("--out", help="Folder for the recordings (one file per run and format).")] = Path("recordings"),
     log_every: Annotated[Optional[int], typer.Option("--log-every", min=1, help="Record every N-th control step (default: the scenario's recording.log_every, 1).")] = None,
 ) -> None:
-    """Run one scenario, print its summary and record it; exit 0 if every expectation holds, else 1."""
+    """Run one scenario, print its summary and record it; exit 0 if every expectation holds, else 1
+    (2: invalid input or a failed write; 130, 143, 129: stopped by SIGINT, SIGTERM, SIGHUP)."""
+    from . import stops
+    from .fileio import check_output_file
     from .output import print_summary, write_json, write_trajectory_csv
     from .recorders import make_recorder, parse_kinds
     from .runner import prepare, run_setup
@@ -88,44 +91,37 @@ def run(
         raise ScenarioError(str(scenario), "timing.keep_rows", f"--trajectory writes every row of the run, but the "
                             f"run keeps only the last {keep} of its {setup.simulation.rows} rows; unset timing.keep_rows "
                             f"(the recordings hold every row)")
-    for out in (json_out, trajectory):
+    for option, out in (("--json", json_out), ("--trajectory", trajectory)):
         if out is not None:
-            _check_writable(out, str(scenario))
-    # opens the recordings' temporary files now: an unwritable --out fails before the run
+            check_output_file(out, option)
     if log_every is None:
         log_every = setup.scenario.recording.log_every
-    recorder = make_recorder(setup, resolved, out_dir, parse_kinds(record), log_every)
-    try:
-        report = run_setup(setup, resolved)
-    except BaseException:
-        if recorder is not None:
-            recorder.discard()
-        raise
-    if quiet:
-        console.print(f"{report.name}: {'PASSED' if report.passed else 'FAILED'} ({report.result.status})")
-    else:
-        print_summary(report, console)
-        for path in recorder.paths if recorder is not None else []:
-            console.print(f"recorded {path}", highlight=False, soft_wrap=True)
-    if json_out is not None:
-        write_json(report, json_out)
-    if trajectory is not None:
-        write_trajectory_csv(report, trajectory)
+    kinds = parse_kinds(record)
+    # from here on a stop signal ends the run at its next step and nothing is lost: the
+    # recordings, the summary and --json are all finished (hsmc_mj.stops)
+    with stops.guard():
+        # opens the recordings' temporary files now: an unwritable --out fails before the run
+        recorder = make_recorder(setup, resolved, out_dir, kinds, log_every)
+        try:
+            report = run_setup(setup, resolved)
+        except BaseException:
+            if recorder is not None:
+                recorder.discard()
+            raise
+        # the files first: a failed write is an error (exit 2), never printed over a PASSED
+        if json_out is not None:
+            write_json(report, json_out)
+        if trajectory is not None:
+            write_trajectory_csv(report, trajectory)
+        if quiet:
+            console.print(f"{report.name}: {'PASSED' if report.passed else 'FAILED'} ({report.result.status})")
+        else:
+            print_summary(report, console)
+            for path in recorder.paths if recorder is not None else []:
+                console.print(f"recorded {path}", highlight=False, soft_wrap=True)
     if report.result.status == "interrupted":
-        raise typer.Exit(130)
+        raise typer.Exit(stops.exit_code())
     raise typer.Exit(0 if report.passed else 1)
-
-
-def _check_writable(path: Path, source: str) -> None:
-    parent = path.resolve().parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ScenarioError(source, None, f"cannot create the output folder {parent}: {exc.strerror}") from None
-    import os
-
-    if not os.access(parent, os.W_OK):
-        raise ScenarioError(source, None, f"the output folder {parent} is not writable")
 
 
 def _find_scenarios(paths: list[Path]) -> list[Path]:

@@ -12,13 +12,12 @@ so nothing needs a display or global state.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from .fileio import write_atomic
 from .readback import Recording
 
 __all__ = ["plot_run", "paper_figures", "fig3", "fig4", "fig5", "fig6", "PAPER_SCENARIOS"]
@@ -35,18 +34,9 @@ _DPI = 120
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    """Write through a temporary file, then rename (never a half-written PNG)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=_DPI, bbox_inches="tight")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    """Write through a temporary file, synced, then rename (never a half-written PNG; the mode
+    by the umask)."""
+    return write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=_DPI, bbox_inches="tight"), binary=True)
 
 
 def _label(rec: Recording, k: int) -> str:

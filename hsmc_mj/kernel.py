@@ -29,6 +29,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import stops
+
 if TYPE_CHECKING:  # pragma: no cover
     from .simulation import Simulation
 
@@ -346,8 +348,12 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     plant.write_state(data, sim.x0)
     data.time = 0.0
     status, reason, row, step = "completed", None, 0, 0
+    stop = stops.flag  # a stop signal's number once one came (hsmc_mj.stops; the CLI's run)
     try:
         while step < sim.steps:
+            if stop[0]:  # a stop signal: end here, between chunks (the kernel ran to its row)
+                status, reason = "interrupted", stops.reason(step * h)
+                break
             if row - base == capacity:  # the block is full and more rows come: hand it over
                 base = sim._window_full(base, row)
                 draw(base)
@@ -367,7 +373,7 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
                 status, reason = _outcome(sim, code, index, value, row)
                 break
     except KeyboardInterrupt:
-        status, reason = "interrupted", f"interrupted (SIGINT) at t = {step * h:.6g} s"
+        status, reason = "interrupted", stops.reason(step * h)
     traj.length = row - base
     traj.progress[0] = row
     return status, reason, row, step

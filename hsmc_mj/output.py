@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +11,8 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from .errors import ScenarioError
+from .fileio import write_atomic
 from .plant import state_names
 from .runner import Report
 
@@ -66,18 +66,14 @@ def print_summary(report: Report, console: Console) -> None:
     console.print(f"{report.name}: {verdict}")
 
 
-def atomic_write(path: Path, write) -> None:
-    """Write through a temporary file in the same folder, then rename: never a half file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+def atomic_write(path: Path, write, option: str = "output") -> None:
+    """Write through a temporary file in the same folder, synced, then renamed: never a half
+    file (:func:`hsmc_mj.fileio.write_atomic`). A failed write (a full disk) is a ScenarioError
+    naming ``option`` and the file, and leaves the old file, if any, as it was."""
     try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        write_atomic(path, write)
+    except OSError as exc:
+        raise ScenarioError(option, None, f"writing {path} failed: {exc.strerror or exc}") from None
 
 
 def _clean(obj: Any) -> Any:
@@ -96,7 +92,7 @@ def _clean(obj: Any) -> Any:
 
 
 def write_json(report: Report, path: Path) -> None:
-    atomic_write(path, lambda fh: json.dump(_clean(report.to_json()), fh, indent=2))
+    atomic_write(path, lambda fh: json.dump(_clean(report.to_json()), fh, indent=2), "--json")
 
 
 def write_trajectory_csv(report: Report, path: Path) -> None:
@@ -109,4 +105,4 @@ def write_trajectory_csv(report: Report, path: Path) -> None:
         fh.write(",".join(["t", *names, "u"]) + "\n")
         np.savetxt(fh, table, delimiter=",", fmt="%.17g")
 
-    atomic_write(path, write)
+    atomic_write(path, write, "--trajectory")

@@ -165,11 +165,16 @@ def _load_rrd(path: Path) -> Recording:
     meta = parse_meta(_any_values(*static[ENTITY["meta"]]))
     scenario_yaml = static[ENTITY["scenario"]][0].column("TextDocument:text").to_pylist()[0][0]
 
+    n = len(meta["coordinate_names"])
+    # a run stopped before its first row has no signal chunk: its columns' widths come from the metadata
+    empty = {ENTITY["positions"]: n, ENTITY["rates"]: n, ENTITY["u"]: 1, ENTITY["parts"]: len(meta["part_names"]),
+             ENTITY["layers"]: len(meta["layer_names"]), ENTITY["surfaces"]: n, ENTITY["d"]: n}
+
     def series(ent: str, column: str, width: int | None = None):
         """(step, sim_time ns, values) of an entity, merged over its chunks, in step order."""
         rbs = by_entity.get(ent, [])
         if not rbs:
-            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, width or 0))
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, width or empty.get(ent, 0)))
         step = np.concatenate([_index(rb, "step") for rb in rbs])
         ns = np.concatenate([_index(rb, "sim_time") for rb in rbs])
         vals = np.concatenate([_values(rb, column, width) for rb in rbs])
@@ -178,7 +183,6 @@ def _load_rrd(path: Path) -> Recording:
 
     step, ns, pos = series(ENTITY["positions"], "Scalars:scalars")
     cols = {k: series(ENTITY[k], "Scalars:scalars")[2] for k in ("rates", "u", "parts", "layers", "surfaces", "d")}
-    n = pos.shape[1]
     x = np.zeros((step.size, 2 * n))
     x[:, 0::2], x[:, 1::2] = pos, cols["rates"]
     bodies = [e.split("/", 1)[1] for e in by_entity if e.startswith("world/") and e.count("/") == 1]

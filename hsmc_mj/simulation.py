@@ -48,6 +48,7 @@ from .events import Event, ParameterChange, schedule
 from .perturbation import copy_parameters
 from .plant import Plant
 from .sensors import Sensor
+from . import stops
 
 __all__ = ["Simulation", "Trajectory", "RunResult", "Observer", "INTEGRATORS", "DEFAULT_LIMITS", "MAX_FORCE"]
 
@@ -306,7 +307,9 @@ class Simulation:
         row = 0
         step = 0
         pending: list[tuple] = []  # rows not yet in the block: one numpy write per chunk
+        stored = 0  # the run's rows in the block (the rest are pending)
         chunk = 256
+        stop = stops.flag  # a stop signal's number once one came (hsmc_mj.stops; the CLI's run)
         for obs in self.observers:
             obs.start(self)
         try:
@@ -320,6 +323,9 @@ class Simulation:
                     ctrl[0] = switched
                 step1(m, data)
                 if step % every == 0:
+                    if stop[0]:  # a stop signal (SIGINT, SIGTERM, SIGHUP) came
+                        status, reason = "interrupted", stops.reason(step * h)
+                        break
                     t = step * h  # exact, unlike the accumulated data.time
                     q = qpos.tolist()
                     v = qvel.tolist()
@@ -380,6 +386,7 @@ class Simulation:
                     row += 1
                     if observers or len(pending) >= chunk:
                         base = self._store(pending, row, base)
+                        stored = row
                         pending.clear()
                         traj.length = row - base
                         progress[0] = row
@@ -396,11 +403,15 @@ class Simulation:
                 step = self.steps
         except KeyboardInterrupt:
             # Ctrl-C ends the run like any other stop: what ran so far is kept and recorded
-            status, reason = "interrupted", f"interrupted (SIGINT) at t = {step * h:.6g} s"
+            status, reason = "interrupted", stops.reason(step * h)
         finally:
+            # an interruption may fall between a row's append and its count, or in a store:
+            # the rows are those stored plus those pending (a store again writes the same rows)
+            row = stored + len(pending)
+            del pending[: max(0, traj.base - stored)]  # rows a window handover already took
             if pending:
-                base = self._store(pending, row, base)
-            traj.length = row - base
+                self._store(pending, row, traj.base)
+            traj.length = row - traj.base
             progress[0] = row
         return self._result(status, reason, step)
 

@@ -11,8 +11,8 @@ files and answers with their paths. So the run's wall time grows only by the las
 the closing, not by the whole encoding; the CPU time is the same. A run that keeps a window
 of rows (``timing.keep_rows``) asks the writer to take the block's rows before it refills it.
 
-The writer ignores SIGINT (Ctrl-C stops the run, whose recorder then closes the files as for
-any other end), discards its temporary files if the parent goes away without an outcome,
+The writer ignores SIGINT, SIGTERM and SIGHUP (they stop the run, whose recorder then closes
+the files as for any other end: :mod:`hsmc_mj.stops`), discards its temporary files if the parent goes away without an outcome,
 and never touches the parent's MuJoCo data. The parent itself never opens a recording stream,
 so every fork starts from the same clean state.
 
@@ -33,6 +33,8 @@ import time
 from multiprocessing.connection import Connection, Pipe
 
 import numpy as np
+
+from .. import stops
 
 __all__ = ["available", "shared_trajectory", "Writer", "BATCH_ROWS"]
 
@@ -87,7 +89,10 @@ class Writer:
             code = 0
             try:
                 parent_end.close()
-                signal.signal(signal.SIGINT, signal.SIG_IGN)
+                # a stop signal is its run's business (hsmc_mj.stops), even one sent to the
+                # whole process group: the run tells the writer how to end
+                for signum in stops.SIGNALS:
+                    signal.signal(signum, signal.SIG_IGN)
                 # background work: where it competes with the simulation for a core (its own
                 # threads, Rerun's and the MCAP writer's), the simulation goes first
                 os.nice(WRITER_NICENESS)
@@ -257,24 +262,24 @@ def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None
 
 
 def close_sinks(sinks: list, info, events, rows=None) -> list:
-    """Append the last ``rows`` (if any) and close every sink; the paths in the sinks' order.
-    A sink that can hand its last work to threads of its own (Rerun's encoder) gets it first
-    and finishes last, so that the others append and close meanwhile (the run is over: its
-    core is free)."""
+    """Append the last ``rows`` (if any), close every sink, then publish every file; the paths
+    in the sinks' order. Nothing is published until every file is complete, so a failed write
+    in one leaves no file of the run under a final name. A sink that can hand its last work to
+    threads of its own (Rerun's encoder) gets it first and finishes last, so that the others
+    append and close meanwhile (the run is over: its core is free)."""
     early = [s for s in sinks if hasattr(s, "begin_close")]
     late = [s for s in sinks if s not in early]
     for sink in early:
         if rows is not None:
             sink.append(rows)
         sink.begin_close(info, events)
-    paths = {}
     for sink in late:
         if rows is not None:
             sink.append(rows)
-        paths[id(sink)] = sink.close(info, events)
+        sink.close(info, events)
     for sink in early:
-        paths[id(sink)] = sink.close(info, events)
-    return [paths[id(s)] for s in sinks]
+        sink.close(info, events)
+    return [sink.publish() for sink in sinks]
 
 
 def _append(sinks: list, rows) -> None:

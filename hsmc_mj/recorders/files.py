@@ -1,5 +1,6 @@
-"""Recording files: a temporary file in the output folder while the run goes on, renamed to its
-final name only once complete, so neither a crash nor a second run leaves or clobbers a file."""
+"""Recording files: a temporary file in the output folder while the run goes on, linked to its
+final name only once complete and on the disk, so neither a crash nor a second run leaves or
+clobbers a file."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import tempfile
 from pathlib import Path
 
 from ..errors import ScenarioError
+from ..fileio import PublishError, public_mode, publish
 
 __all__ = ["PendingFile", "check_out_dir"]
 
@@ -26,39 +28,30 @@ def check_out_dir(out: Path, source: str) -> Path:
 
 
 class PendingFile:
-    """A hidden ``.<final name>.<random>.tmp`` in the final folder, published by :meth:`commit`."""
+    """A hidden ``.<final name>.<random>.tmp`` in the final folder, published by :meth:`commit`
+    once complete (synced, then linked under a free name: see :func:`hsmc_mj.fileio.publish`)."""
 
     def __init__(self, final: Path, source: str):
         self.final = Path(final)
+        self.kept = False  # publishing found no free name: the data stays in the temporary file
         try:
             fd, tmp = tempfile.mkstemp(dir=self.final.parent, prefix=f".{self.final.name}.", suffix=".tmp")
         except OSError as exc:
             raise ScenarioError(source, "--out", f"cannot write {self.final}: {exc.strerror or exc}") from None
         os.close(fd)
         self.tmp = Path(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(self.tmp, 0o666 & ~umask)  # mkstemp makes it private; a recording is not
+        os.chmod(self.tmp, public_mode())  # mkstemp makes it private; a recording is not
 
     def commit(self) -> Path:
-        """Give the file its final name; never replaces an existing file (a hard link fails if
-        the name is taken, and the rename would not), then drop the temporary name."""
-        target = self.final
-        for i in range(1, 1000):
-            try:
-                os.link(self.tmp, target)
-                break
-            except FileExistsError:
-                target = self.final.with_name(f"{self.final.stem}-{i}{self.final.suffix}")
-            except OSError:  # file systems without hard links: rename if the name is free
-                if not target.exists():
-                    os.replace(self.tmp, target)
-                    self.final = target
-                    return target
-                target = self.final.with_name(f"{self.final.stem}-{i}{self.final.suffix}")
-        self.tmp.unlink(missing_ok=True)
-        self.final = target
-        return target
+        """Give the finished file its final name (or the next free variant; never an existing
+        file's) and return it. If no name is free, the data stays in :attr:`tmp` (PublishError)."""
+        try:
+            self.final = publish(self.tmp, self.final)
+        except PublishError:
+            self.kept = True
+            raise
+        return self.final
 
     def discard(self) -> None:
-        self.tmp.unlink(missing_ok=True)
+        if not self.kept:
+            self.tmp.unlink(missing_ok=True)

@@ -157,7 +157,8 @@ class McapSink:
         for batch in self.rows.runs(rows.column("step"), ns, _signal_columns(rows), rows.column("xpos"), rows.column("xquat")):
             self.writer.add_records(*batch)
 
-    def close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> Path:
+    def close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> None:
+        """Finish the file: events, metadata, summary and footer (OSError if a write fails)."""
         try:
             level = {"INFO": Log.INFO, "WARN": Log.WARNING, "ERROR": Log.ERROR}
             for te, lvl, text in events:
@@ -172,6 +173,9 @@ class McapSink:
             self.discard()
             raise
         self.writer = None
+
+    def publish(self) -> Path:
+        """Give the finished file its name (after :meth:`close`)."""
         return self.file.commit()
 
     def discard(self) -> None:

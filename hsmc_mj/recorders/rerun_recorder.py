@@ -2,7 +2,10 @@
 
 Everything time-varying is sent with ``send_columns`` from the run's buffers in one call per
 entity (logging one ``rr.log`` per step is about 100x slower). A dedicated
-:class:`rerun.RecordingStream` writes to a temporary file that is renamed once complete.
+:class:`rerun.RecordingStream` writes to a temporary file that is published once complete.
+Rerun's file sink only logs a failed write, so it writes into a pipe whose bytes this sink
+copies to the file (:mod:`.pipe_file`): a failed write (a full disk, a file-size limit) is an
+OSError like any other, and the recording fails instead of leaving a truncated file.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from .buffer import LoggedRows
+from . import pipe_file
 from .files import PendingFile
 from .geometry import Geom, PLANE_HALF_SIZE, body_names, model_geoms
 from .meta import RunInfo
@@ -29,6 +33,10 @@ SEND_ROWS = 16384
 IDLE_SEND_ROWS = 1024
 #: how often Rerun's batcher passes what was sent to the file's encoder
 FLUSH_TICK = timedelta(milliseconds=20)
+#: how long closing waits for the last bytes to reach the file [s]
+CLOSE_WAIT_S = 600.0
+#: how an .rrd stream ends (rerun-sdk 0.41): the footer's magic and version
+FOOTER_END = b"RRF2FOOT\x01\x00\x00\x00"
 #: the fields of ``meta/run`` known only when the run has ended (logged then; the rest at once)
 OUTCOME_FIELDS = ("status", "reason", "passed", "end_time", "wall_time", "metrics", "expectations")
 
@@ -100,6 +108,16 @@ def blueprint(layer_names: list[str]) -> rrb.Blueprint:
     )
 
 
+def _check_footer(path: Path) -> None:
+    """OSError unless the file ends as a whole .rrd stream does (Rerun's file sink wrote it)."""
+    with open(path, "rb") as fh:
+        fh.seek(0, 2)
+        size = fh.tell()
+        fh.seek(max(0, size - len(FOOTER_END)))
+        if fh.read() != FOOTER_END:
+            raise OSError(f"Rerun's file sink left {path} incomplete ({size} bytes, no footer): a write failed")
+
+
 class RrdSink:
     """Writes ``<out>/<scenario>-<run id>.rrd``: :meth:`open` (static data, blueprint), then
     :meth:`append` for each batch of logged rows, then :meth:`close` (the outcome)."""
@@ -109,6 +127,7 @@ class RrdSink:
     def __init__(self, final: Path, source: str):
         self.file = PendingFile(final, source)
         self.rec: rr.RecordingStream | None = None
+        self._pipe: pipe_file.PipeFile | None = None
         self._pending: list[LoggedRows] = []
         self._pending_rows = 0
         self._closing = False
@@ -119,11 +138,18 @@ class RrdSink:
         batcher = rr.ChunkBatcherConfig(flush_tick=FLUSH_TICK)
         self.rec = rec = rr.RecordingStream(APPLICATION_ID, recording_id=info.run_id, send_properties=True,
                                             batcher_config=batcher)
-        rec.save(self.file.tmp, default_blueprint=blueprint(info.layer_names))
+        if pipe_file.available():
+            self._pipe = pipe_file.PipeFile(self.file.tmp)
+            rec.save(self._pipe.path, default_blueprint=blueprint(info.layer_names))
+            self._pipe.opened()
+        else:  # no pipe by name: Rerun writes the file itself (close checks that it ends whole)
+            rec.save(self.file.tmp, default_blueprint=blueprint(info.layer_names))
         rec.send_recording_name(f"{info.scenario} {info.run_id}")
         self._static(rec, sim, info)
 
     def append(self, rows: LoggedRows) -> None:
+        if self._pipe is not None and self._pipe.error is not None:  # the file failed: stop now
+            raise self._pipe.error
         self._pending.append(rows)
         self._pending_rows += rows.length
         if self._pending_rows >= SEND_ROWS:
@@ -148,12 +174,21 @@ class RrdSink:
                                               passed=str(info.passed), seed=str(info.seed)))
         self._events(rec, info, events)
 
-    def close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> Path:
+    def close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> None:
+        """Finish the file: the outcome, every pending chunk, the footer (OSError if a write fails)."""
         try:
             self.begin_close(info, events)
-        finally:  # disconnecting flushes every pending chunk to the file and closes it
+        finally:  # disconnecting flushes every pending chunk and ends the stream with its footer
             self.rec.disconnect()
             self.rec = None
+        if self._pipe is not None:
+            pipe, self._pipe = self._pipe, None
+            pipe.finish(CLOSE_WAIT_S)
+        else:
+            _check_footer(self.file.tmp)
+
+    def publish(self) -> Path:
+        """Give the finished file its name (after :meth:`close`)."""
         return self.file.commit()
 
     def idle(self) -> None:
@@ -165,6 +200,9 @@ class RrdSink:
         if self.rec is not None:
             self.rec.disconnect()
             self.rec = None
+        if self._pipe is not None:
+            pipe, self._pipe = self._pipe, None
+            pipe.abort()
         self.file.discard()
 
     # -- parts of the file -------------------------------------------------------------------

@@ -1,0 +1,98 @@
+"""Stopping a recorded run on a signal without losing what it recorded.
+
+``hsmc-mj run`` wraps everything from the moment its recordings exist in :func:`guard`. While
+guarded, SIGINT (Ctrl-C, to the process or to its whole process group), SIGTERM and SIGHUP
+all take the same path, and none of them raises an exception anywhere: the handler only
+records the first signal in :data:`flag` and says on stderr what happens next. The simulation
+loops poll :data:`flag` (the Python loop once per control step, the compiled loop between its
+chunks) and end the run as ``interrupted`` at that step, like any other stop; the recorder
+then finishes and publishes the files, the run prints its summary and writes ``--json``, and
+the command exits 128 + the signal's number (130, 143, 129). A signal that comes after the
+loop has ended changes nothing but the message: the files are finished all the same and the
+exit code is the run's own. Further signals are noted and never abort the finishing, so no
+signal can discard rows already computed (SIGKILL still can; the writer then removes its
+temporary files). The forked writer process ignores all three signals: it stops when its
+run tells it to, or when its run has gone.
+
+Outside :func:`guard` (library use, studies, the environment) nothing changes: SIGINT raises
+KeyboardInterrupt, which the loops also turn into ``interrupted``.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+from contextlib import contextmanager
+
+__all__ = ["SIGNALS", "flag", "guard", "requested", "signal_number", "reason", "exit_code"]
+
+#: the signals a guarded run turns into a stop (SIGHUP only where the platform has it)
+SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+#: flag[0] is the number of the first stop signal of the guarded run, 0 if none came. A list,
+#: so that the Python loop's per-step test is one index into a local (no attribute lookup).
+flag = [0]
+_seen = [0]  # how many stop signals came
+
+
+def _name(signum: int) -> str:
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+
+
+def _on_signal(signum: int, frame) -> None:
+    """Record the stop and say what happens; never raise (the finishing must not be cut)."""
+    _seen[0] += 1
+    if not flag[0]:
+        flag[0] = signum
+        text = (f"hsmc-mj: {_name(signum)}: stopping the run; its recordings keep every row so far "
+                "and are finished first\n")
+    elif _seen[0] == 2:
+        text = (f"hsmc-mj: {_name(signum)}: still finishing the recordings (kill -KILL {os.getpid()} "
+                "abandons them)\n")
+    else:
+        return
+    try:
+        os.write(2, text.encode("ascii", "replace"))
+    except OSError:  # no stderr to tell: the stop still happens
+        pass
+
+
+@contextmanager
+def guard():
+    """Turn SIGINT, SIGTERM and SIGHUP into a recorded stop request while the block runs (the
+    previous handlers come back after it). Off the main thread, where Python cannot install
+    handlers, it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    flag[0] = _seen[0] = 0
+    previous = {s: signal.signal(s, _on_signal) for s in SIGNALS}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def requested() -> bool:
+    """Whether a stop signal has come during the guarded block."""
+    return flag[0] != 0
+
+
+def signal_number() -> int:
+    """The first stop signal's number (SIGINT when the stop came as a KeyboardInterrupt)."""
+    return flag[0] or int(signal.SIGINT)
+
+
+def reason(t: float) -> str:
+    """The run's reason when it stops at time ``t`` on a signal."""
+    return f"interrupted ({_name(signal_number())}) at t = {t:.6g} s"
+
+
+def exit_code() -> int:
+    """The shell's code for a process stopped by the signal: 128 + its number."""
+    return 128 + signal_number()
