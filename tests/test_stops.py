@@ -1,0 +1,194 @@
+"""Stops never lose a run: SIGINT (to the process or its whole process group, once or twice),
+SIGTERM or SIGHUP at any moment of a recorded run -- before its first step, while it
+simulates, after its loop while the files are finished -- and the run prints its summary,
+writes --json, exits 130/143/129 (its own code if its loop had completed) and leaves one
+complete .rrd and .mcap holding every row up to the stop, which ``readback.load``, ``rerun rrd
+verify`` and the mcap reader accept; no temporary file is left.
+
+Every signal is sent once something observable shows the moment: the recordings' temporary
+files exist (the run is about to start), the MCAP has rows (the run is simulating), the .rrd
+starts growing when the files are written in-process (the loop has ended), or the run's
+process sleeps waiting for its writer after rows were written (the loop has ended).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from conftest import SCENARIOS, hsmc_mj_command
+from hsmc_mj import kernel
+from hsmc_mj.readback import load
+
+FIG3 = SCENARIOS / "paper_fig3.yaml"
+RERUN = Path(sys.executable).with_name("rerun")
+CODES = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGHUP: 129}
+linux = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the forked writer and /proc are Linux's")
+
+
+def _env(**extra) -> dict:
+    env = dict(os.environ, CI="1", COLUMNS="200", NO_COLOR="1", **extra)
+    env.pop("DISPLAY", None)
+    env.pop("WAYLAND_DISPLAY", None)
+    return env
+
+
+class Run:
+    """``hsmc-mj run`` of paper_fig3 in a session of its own (a terminal's process group)."""
+
+    def __init__(self, tmp_path: Path, duration: float, *args: str, **env):
+        self.out, self.report = tmp_path / "out", tmp_path / "report.json"
+        cmd = [*hsmc_mj_command(), "run", str(FIG3), "--set", f"timing.duration={duration}", *args,
+               "--out", str(self.out), "--json", str(self.report)]
+        self.proc = subprocess.Popen(cmd, env=_env(**env), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, start_new_session=True)
+
+    def wait_for(self, what: str, condition, timeout: float = 180.0) -> None:
+        """Poll ``condition`` until it holds (the run must still be going)."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            assert self.proc.poll() is None, f"the run ended before {what}: {self.proc.communicate()}"
+            assert time.monotonic() < deadline, f"no {what} within {timeout} s"
+            time.sleep(0.01)
+
+    def temporary(self, suffix: str) -> int | None:
+        """Size of the recording's temporary file of this format (None while there is none)."""
+        if not self.out.is_dir():
+            return None
+        for p in self.out.iterdir():
+            if p.name.startswith(".") and p.name.endswith(".tmp") and f"{suffix}." in p.name:
+                try:
+                    return p.stat().st_size
+                except FileNotFoundError:
+                    return None
+        return None
+
+    def send(self, *signals: int, group: bool = True) -> None:
+        for s in signals:  # back to back: the second comes while the first is being handled
+            if group:
+                os.killpg(self.proc.pid, s)
+            else:
+                self.proc.send_signal(s)
+
+    def finish(self, timeout: float = 300.0) -> tuple[int, str, str]:
+        try:
+            out, err = self.proc.communicate(timeout=timeout)
+        finally:
+            if self.proc.poll() is None:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+        return self.proc.returncode, out, err
+
+    def sleeping(self) -> bool:
+        """The run's process is asleep (waits for its writer), twenty samples in a row."""
+        for _ in range(20):
+            try:
+                stat = Path(f"/proc/{self.proc.pid}/stat").read_text()
+            except FileNotFoundError:
+                return False
+            if stat.rsplit(")", 1)[1].split()[0] != "S":
+                return False
+            time.sleep(0.005)
+        return True
+
+
+def check_complete(run: Run, code: int, out: str, err: str, signum: int, stopped: bool) -> int:
+    """The contract; returns the recordings' number of rows."""
+    report = json.loads(run.report.read_text())
+    assert report["status"] == ("interrupted" if stopped else "completed"), (report["status"], err)
+    if stopped:
+        assert report["reason"].startswith(f"interrupted ({signal.Signals(signum).name}) at t = ")
+        assert code == CODES[signum], err
+    else:
+        assert code == (0 if report["passed"] else 1), err
+    assert f"paper_fig3: {'PASSED' if report['passed'] else 'FAILED'}" in out  # the summary
+    assert "recorded " in out and "Traceback" not in err
+    files = sorted(run.out.iterdir())
+    assert not [p for p in files if p.name.startswith(".")], files  # no temporary file left
+    (rrd,) = [p for p in files if p.suffix == ".rrd"]
+    (mcap,) = [p for p in files if p.suffix == ".mcap"]
+    verify = subprocess.run([str(RERUN), "rrd", "verify", str(rrd)], env=_env(), capture_output=True, text=True, timeout=300)
+    assert verify.returncode == 0, verify.stderr
+    with open(mcap, "rb") as fh:  # the mcap reader, every chunk's CRC checked
+        messages = sum(1 for _ in make_reader(fh, validate_crcs=True).iter_messages())
+    a, b = load(rrd), load(mcap)
+    k = a.step.size
+    assert b.step.size == k and messages >= 2 * k + 1  # /signals and /tf per row, the scene
+    np.testing.assert_array_equal(a.step, np.arange(k))
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.meta["status"] == b.meta["status"] == report["status"]
+    assert a.meta["end_time"] == pytest.approx(report["end_time"])
+    if not stopped:
+        assert k == round(report["end_time"] / 1e-3)  # every row of the whole run
+    return k
+
+
+def test_a_stop_before_the_first_step_leaves_empty_readable_recordings(tmp_path):
+    """SIGINT as soon as the recordings exist, before the loop: 0 rows, still whole files."""
+    run = Run(tmp_path, 30)
+    run.wait_for("the recordings' temporary files", lambda: run.temporary(".mcap") is not None)
+    run.send(signal.SIGINT, group=False)
+    code, out, err = run.finish()
+    k = check_complete(run, code, out, err, signal.SIGINT, stopped=True)
+    assert k < 30_000
+
+
+@pytest.mark.parametrize("signals, group", [
+    ((signal.SIGINT,), False),
+    ((signal.SIGINT, signal.SIGINT), True),  # a terminal's double Ctrl-C
+    ((signal.SIGTERM,), True),
+    ((signal.SIGHUP, signal.SIGINT), True),
+], ids=["sigint", "double-sigint-group", "sigterm-group", "sighup-then-sigint"])
+def test_a_stop_while_simulating_keeps_every_row_so_far(tmp_path, signals, group):
+    # a run far longer than the test: its rows on the disk (the MCAP's first chunk holds
+    # ~2000) show that it simulates
+    run = Run(tmp_path, 300, HSMC_MJ_ENGINE="python")
+    run.wait_for("rows in the MCAP", lambda: (run.temporary(".mcap") or 0) > 100_000)
+    run.send(*signals, group=group)
+    code, out, err = run.finish()
+    k = check_complete(run, code, out, err, signals[0], stopped=True)
+    assert 1000 < k < 300_000
+
+
+@pytest.mark.skipif(kernel.available() is not None, reason="the compiled engine is not available")
+def test_a_stop_reaches_the_compiled_loop(tmp_path):
+    """The compiled loop checks for a stop between its chunks: a long run stops at once."""
+    run = Run(tmp_path, 400, "--set", "timing.integrator=implicit", HSMC_MJ_ENGINE="compiled")
+    run.wait_for("the recordings' temporary files", lambda: run.temporary(".mcap") is not None)
+    run.send(signal.SIGINT, signal.SIGINT)
+    code, out, err = run.finish()
+    assert check_complete(run, code, out, err, signal.SIGINT, stopped=True) < 400_000
+
+
+@pytest.mark.parametrize("signals", [(signal.SIGINT, signal.SIGINT), (signal.SIGTERM,)], ids=["double-sigint", "sigterm"])
+def test_a_stop_after_the_loop_finishes_the_files_written_in_process(tmp_path, signals):
+    """Written in this process, the files start only when the loop has ended: a stop then is
+    too late to stop the run, and must not cut its files."""
+    run = Run(tmp_path, 30, HSMC_MJ_RECORD_IN_PROCESS="1", HSMC_MJ_ENGINE="python")
+    run.wait_for("the .rrd being written", lambda: (run.temporary(".rrd") or 0) > 0)
+    run.send(*signals)
+    code, out, err = run.finish()
+    assert check_complete(run, code, out, err, signals[0], stopped=False) == 30_000
+    assert "max |x|" in out  # the whole summary
+
+
+@linux
+@pytest.mark.skipif(kernel.available() is not None, reason="the compiled engine is not available")
+def test_a_stop_after_the_loop_waits_for_the_writer_process(tmp_path):
+    """The issue's case: a long run whose writer process is still busy after the loop. The
+    compiled loop runs far ahead of the writer; once rows are on the disk and the run's process
+    sleeps (it waits for the writer), a double Ctrl-C to the process group finishes the files."""
+    run = Run(tmp_path, 100, "--set", "timing.integrator=implicit", HSMC_MJ_ENGINE="compiled")
+    run.wait_for("rows in the MCAP", lambda: (run.temporary(".mcap") or 0) > 1_000_000)
+    run.wait_for("the run waiting for its writer", run.sleeping)
+    run.send(signal.SIGINT, signal.SIGINT)
+    code, out, err = run.finish()
+    assert check_complete(run, code, out, err, signal.SIGINT, stopped=False) == 100_000
