@@ -1,7 +1,8 @@
 """The ``hsmc-mj`` command line: run, check, linearize, validate.
 
 Exit codes: 0 success; 1 a run whose expectations failed (or that diverged unexpectedly);
-2 invalid input (the message names the file, the key and what was expected).
+2 invalid input (the message names the file, the key and what was expected) or a failed write;
+130, 143, 129: a run stopped by SIGINT, SIGTERM, SIGHUP (its files finished: hsmc_mj.stops).
 """
 
 from __future__ import annotations

@@ -25,7 +25,8 @@ step for the next event.
 
 A run ends ``completed``, ``diverged`` (a non-finite state, or a state beyond the scenario's
 limits), ``failed`` (the control law is undefined at the state, or its force is not finite) or
-``interrupted`` (Ctrl-C), with the time and the reason; it never ends as an exception.
+``interrupted`` (Ctrl-C; under ``hsmc-mj run`` also SIGTERM and SIGHUP, polled once per control
+step: :mod:`hsmc_mj.stops`), with the time and the reason; it never ends as an exception.
 MuJoCo's automatic reset of a bad state is disabled so that a blow-up stays visible as one.
 """
 
