@@ -148,10 +148,10 @@ def test_a_stop_before_the_first_step_leaves_empty_readable_recordings(tmp_path)
     ((signal.SIGHUP, signal.SIGINT), True),
 ], ids=["sigint", "double-sigint-group", "sigterm-group", "sighup-then-sigint"])
 def test_a_stop_while_simulating_keeps_every_row_so_far(tmp_path, signals, group):
-    # a run far longer than the test: its rows on the disk (the MCAP's first chunk holds
-    # ~2000) show that it simulates
+    # a run far longer than the test: its rows on the disk (the MCAP's first chunk, ~2000
+    # rows, after ~10 kB of header and schemas) show that it simulates
     run = Run(tmp_path, 300, HSMC_MJ_ENGINE="python")
-    run.wait_for("rows in the MCAP", lambda: (run.temporary(".mcap") or 0) > 100_000)
+    run.wait_for("rows in the MCAP", lambda: (run.temporary(".mcap") or 0) > 30_000)
     run.send(*signals, group=group)
     code, out, err = run.finish()
     k = check_complete(run, code, out, err, signals[0], stopped=True)
@@ -172,11 +172,11 @@ def test_a_stop_reaches_the_compiled_loop(tmp_path):
 def test_a_stop_after_the_loop_finishes_the_files_written_in_process(tmp_path, signals):
     """Written in this process, the files start only when the loop has ended: a stop then is
     too late to stop the run, and must not cut its files."""
-    run = Run(tmp_path, 30, HSMC_MJ_RECORD_IN_PROCESS="1", HSMC_MJ_ENGINE="python")
+    run = Run(tmp_path, 15, HSMC_MJ_RECORD_IN_PROCESS="1", HSMC_MJ_ENGINE="python")
     run.wait_for("the .rrd being written", lambda: (run.temporary(".rrd") or 0) > 0)
     run.send(*signals)
     code, out, err = run.finish()
-    assert check_complete(run, code, out, err, signals[0], stopped=False) == 30_000
+    assert check_complete(run, code, out, err, signals[0], stopped=False) == 15_000
     assert "max |x|" in out  # the whole summary
 
 
@@ -186,9 +186,24 @@ def test_a_stop_after_the_loop_waits_for_the_writer_process(tmp_path):
     """The issue's case: a long run whose writer process is still busy after the loop. The
     compiled loop runs far ahead of the writer; once rows are on the disk and the run's process
     sleeps (it waits for the writer), a double Ctrl-C to the process group finishes the files."""
-    run = Run(tmp_path, 100, "--set", "timing.integrator=implicit", HSMC_MJ_ENGINE="compiled")
-    run.wait_for("rows in the MCAP", lambda: (run.temporary(".mcap") or 0) > 1_000_000)
+    run = Run(tmp_path, 30, "--set", "timing.integrator=implicit", HSMC_MJ_ENGINE="compiled")
+    run.wait_for("rows in the MCAP", lambda: (run.temporary(".mcap") or 0) > 300_000)
     run.wait_for("the run waiting for its writer", run.sleeping)
     run.send(signal.SIGINT, signal.SIGINT)
     code, out, err = run.finish()
-    assert check_complete(run, code, out, err, signal.SIGINT, stopped=False) == 100_000
+    assert check_complete(run, code, out, err, signal.SIGINT, stopped=False) == 30_000
+
+
+def test_a_run_that_diverges_at_its_first_step_leaves_readable_empty_recordings(tmp_path):
+    """x1 = 2 rad is beyond the angle limit (pi/2) at t = 0: no row, and the recordings load
+    with the run's column widths (the .rrd has no signal chunk to take them from)."""
+    out = tmp_path / "out"
+    done = subprocess.run([*hsmc_mj_command(), "run", str(FIG3), "--set", "initial_state=[2, 0, 0, 0, 0, 0]",
+                           "--out", str(out)], env=_env(), capture_output=True, text=True, timeout=300)
+    assert done.returncode == 1, done.stderr
+    loaded = [load(p) for p in sorted(out.iterdir())]
+    assert [r.format for r in loaded] == ["mcap", "rrd"]
+    for r in loaded:
+        assert r.meta["status"] == "diverged" and r.meta["end_time"] == 0
+        assert (r.step.size, r.x.shape, r.u.shape, r.parts.shape, r.layers.shape, r.surfaces.shape, r.d.shape) == (
+            0, (0, 6), (0,), (0, 3), (0, 3), (0, 3), (0, 3))
