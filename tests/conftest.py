@@ -6,6 +6,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -14,6 +15,30 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 MODEL = ROOT / "models" / "cart_double_pendulum.xml"
 DATA = Path(__file__).resolve().parent / "data"
+
+
+def wait_until(condition, what: str, timeout: float = 120.0, proc: subprocess.Popen | None = None, poll: float = 0.02):
+    """Poll ``condition()`` until it is true (and return its value). Fails, saying ``what`` was
+    awaited, after ``timeout`` seconds (generous: CI machines are busy) or as soon as ``proc``
+    exits first. The only waits in the suite: on something observable, never a fixed time."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = condition()
+        if value:
+            return value
+        if proc is not None and proc.poll() is not None:
+            pytest.fail(f"the process exited ({proc.returncode}) before {what}")
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out after {timeout:.0f} s waiting for {what}")
+        time.sleep(poll)
+
+
+def recording_rows_written(folder: Path) -> bool:
+    """Whether a run recording into ``folder`` has written rows: its temporary MCAP has grown
+    past the header, schemas and static data that it holds at open (rows are appended in
+    compressed chunks of many rows, each well over this)."""
+    sizes = [p.stat().st_size for p in Path(folder).glob(".*.mcap.*.tmp") if p.is_file()]
+    return any(size > 64 * 1024 for size in sizes)
 
 
 def hsmc_mj_command() -> list[str]:
@@ -39,3 +64,31 @@ def run_cli(*args: str, cwd: Path = ROOT, timeout: float = 300) -> subprocess.Co
 @pytest.fixture
 def cli():
     return run_cli
+
+
+def compiled_unavailable() -> str | None:
+    """Why the compiled engine cannot run here (None if it can); asked when a test runs, not
+    when it is collected, so collecting a file never loads the kernel."""
+    from hsmc_mj import kernel
+
+    return kernel.available()
+
+
+@pytest.fixture(autouse=True)
+def _explicit_engine(request, monkeypatch):
+    """Every test runs an explicit engine: ``python`` unless it takes the ``engine`` fixture.
+    Engine ``auto`` switches to the compiled loop once the kernel is loaded in the process,
+    so without this the engine of a test would depend on which other tests ran before it.
+    The CLI subprocesses inherit the variable."""
+    if "engine" not in request.fixturenames:
+        monkeypatch.setenv("HSMC_MJ_ENGINE", "python")
+
+
+@pytest.fixture(params=["python", "compiled"])
+def engine(request, monkeypatch):
+    """Parametrizes a test over both engines (``compiled`` skipped without numba); sets
+    HSMC_MJ_ENGINE for the simulations and CLI runs the test makes."""
+    if request.param == "compiled" and (why := compiled_unavailable()) is not None:
+        pytest.skip(f"the compiled engine is not available: {why}")
+    monkeypatch.setenv("HSMC_MJ_ENGINE", request.param)
+    return request.param

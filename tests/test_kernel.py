@@ -10,7 +10,11 @@ from hsmc_mj.runner import prepare, run_setup
 
 from conftest import SCENARIOS
 
-pytestmark = pytest.mark.skipif(kernel.available() is not None, reason=str(kernel.available()))
+
+@pytest.fixture(autouse=True)
+def _needs_the_kernel():
+    if (why := kernel.available()) is not None:  # asked at run time: collecting loads nothing
+        pytest.skip(f"the compiled engine is not available: {why}")
 
 CASES = [
     ("paper_fig3.yaml", []),

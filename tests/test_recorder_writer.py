@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
-from conftest import SCENARIOS, hsmc_mj_command
+from conftest import SCENARIOS, compiled_unavailable, hsmc_mj_command, recording_rows_written, wait_until
 from hsmc_mj import kernel
 from hsmc_mj.readback import load
 from hsmc_mj.recorders import background, compiled, make_recorder
@@ -31,7 +31,6 @@ from hsmc_mj.runner import prepare, run_setup
 
 FIG3 = SCENARIOS / "paper_fig3.yaml"
 ENV = dict(os.environ, CI="1")
-needs_numba = pytest.mark.skipif(kernel.available() is not None, reason="the compiled engine is not available")
 needs_fork = pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork on this platform")
 
 
@@ -99,8 +98,9 @@ def test_frame_transforms_batch_is_the_library_bytes_without_zeros():
         assert wire == _reference_tf(names, t, pos[0], quat[0]).SerializeToString()
 
 
-@needs_numba
 def test_compiled_poses_are_mujocos_kinematics(monkeypatch):
+    if (why := compiled_unavailable()) is not None:
+        pytest.skip(f"the compiled engine is not available: {why}")
     setup, _ = prepare(FIG3, ["timing.duration=0.3"])
     result = setup.simulation.run()
     kernel._load()
@@ -118,10 +118,7 @@ def test_compiled_poses_are_mujocos_kinematics(monkeypatch):
         np.testing.assert_allclose(slow.column("xpos")[row], data.xpos[1:], atol=1e-14)
 
 
-@pytest.mark.parametrize("engine", ["python", "compiled"])
 def test_the_loop_publishes_its_progress(engine):
-    if engine == "compiled" and kernel.available() is not None:
-        pytest.skip("the compiled engine is not available")
     setup, _ = prepare(FIG3, ["timing.duration=0.5"])
     setup.simulation.engine = engine
     result = setup.simulation.run()
@@ -139,12 +136,9 @@ def _record(tmp: Path, overrides: list[str], engine: str, in_process: bool, monk
 
 
 @needs_fork
-@pytest.mark.parametrize("engine", ["python", "compiled"])
 def test_the_writer_process_records_what_the_run_computed(tmp_path, engine, monkeypatch):
     """Rows read from shared memory while the loop writes them, by the writer process, are the
     run's rows; and the files hold what a recording written in this process holds."""
-    if engine == "compiled" and kernel.available() is not None:
-        pytest.skip("the compiled engine is not available")
     overrides = ["timing.duration=3"]
     report, streamed = _record(tmp_path / "writer", overrides, engine, False, monkeypatch)
     _, here = _record(tmp_path / "here", overrides, engine, True, monkeypatch)
@@ -168,19 +162,12 @@ def test_a_killed_run_leaves_no_file_behind(tmp_path):
     proc = subprocess.Popen([*hsmc_mj_command(), "run", str(FIG3), "--set", "timing.duration=120", "--out", str(tmp_path)],
                             env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + 60
-        while not any(p.name.endswith(".tmp") for p in tmp_path.iterdir()):
-            assert proc.poll() is None and time.monotonic() < deadline, "the run never started"
-            time.sleep(0.05)
-        time.sleep(1.0)
+        wait_until(lambda: recording_rows_written(tmp_path), "the first rows in the recording", proc=proc)
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
         proc.kill()
-    deadline = time.monotonic() + 30
-    while list(tmp_path.iterdir()) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert list(tmp_path.iterdir()) == []
+    wait_until(lambda: not list(tmp_path.iterdir()), "the writer process to remove its files", timeout=60)
 
 
 def test_background_writing_can_be_turned_off(monkeypatch):
@@ -191,18 +178,18 @@ def test_background_writing_can_be_turned_off(monkeypatch):
 
 
 @pytest.mark.parametrize("writer", ["0", "1"])
-def test_a_failing_write_is_a_clear_error_and_leaves_no_file(tmp_path, writer, monkeypatch):
-    """A write that fails part way (here: a full disk) is one clear error naming --out, and no
-    recording, complete or not, is left behind."""
+def test_a_failing_write_is_a_clear_error_and_leaves_no_file(tmp_path, writer, engine, monkeypatch):
+    """A write that fails part way (here: a full disk once the second half of the run is being
+    written) is one clear error naming --out, and no recording, complete or not, is left
+    behind. The disk fills at a row, not at an append: how the rows are batched (one append
+    or many, by how far the writer process keeps up) does not decide whether it fails."""
     from hsmc_mj.errors import ScenarioError
 
     monkeypatch.setenv("HSMC_MJ_RECORD_IN_PROCESS", writer)
-    calls = {"n": 0}
     original = mcap_recorder.McapSink.append
 
     def failing(self, rows):
-        calls["n"] += 1
-        if calls["n"] >= 2 or writer == "1":
+        if rows.length and rows.column("step")[-1] >= 1500:
             raise OSError(28, "No space left on device")
         original(self, rows)
 

@@ -27,7 +27,7 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 from mcap_protobuf.decoder import DecoderFactory
 
-from conftest import SCENARIOS, hsmc_mj_command
+from conftest import SCENARIOS, hsmc_mj_command, recording_rows_written, wait_until
 from hsmc_mj.readback import blueprint_views, load, read_meta
 from hsmc_mj.recorders import make_recorder, parse_kinds
 from hsmc_mj.recorders.geometry import model_geoms
@@ -272,11 +272,7 @@ def test_sigint_part_way_leaves_readable_recordings(tmp_path):
     proc = subprocess.Popen([*hsmc_mj_command(), "run", str(FIG3), "--set", "timing.duration=60", "--out", str(tmp_path)],
                             env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60
-        while not any(p.name.endswith(".tmp") for p in tmp_path.iterdir()):  # recorder made: run starting
-            assert proc.poll() is None and time.monotonic() < deadline, "the run never started"
-            time.sleep(0.05)
-        time.sleep(1.0)
+        wait_until(lambda: recording_rows_written(tmp_path), "the first rows in the recording", proc=proc)
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=60)
     finally:
@@ -385,6 +381,12 @@ def test_replay_web_serves_the_web_viewer_headless(fig3_run, tmp_path):
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             raise
-    time.sleep(0.5)
-    with pytest.raises(OSError):  # the viewer stopped with it
-        urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2)
+
+    def viewer_stopped() -> bool:  # it stops with it
+        try:
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2)
+        except OSError:
+            return True
+        return False
+
+    wait_until(viewer_stopped, "the web viewer to stop", timeout=30)

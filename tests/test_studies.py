@@ -321,23 +321,23 @@ def test_ctrl_c_through_the_cli_keeps_finished_runs_and_resume_completes(tmp_pat
     import os
     import signal
     import subprocess
-    import time
 
-    from conftest import hsmc_mj_command
+    from conftest import hsmc_mj_command, wait_until
 
     path = write_study(tmp_path, set={"timing.duration": 2, "expect": {}},
                        axes=[{"key": "initial_state.0", "grid": {"start": 0.0, "stop": 0.3, "num": 80}},
                              {"key": "controller.compensator", "values": ["robust", "none"]}])
     out = tmp_path / "out"
     env = dict(os.environ, COLUMNS="200", NO_COLOR="1")
-    proc = subprocess.Popen([*hsmc_mj_command(), "sweep", str(path), "--out", str(out), "--jobs", "2"],
-                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while not (out / "study.json").exists() and time.monotonic() < deadline:  # validated, runs begin
-        time.sleep(0.1)
-    time.sleep(2.0)
+    log = tmp_path / "sweep.err"
+    with log.open("w") as err:
+        proc = subprocess.Popen([*hsmc_mj_command(), "sweep", str(path), "--out", str(out), "--jobs", "2"],
+                                cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=err, text=True)
+    # a first run has finished (the progress line a log gets), most have not: stop it there
+    wait_until(lambda: "runs done" in log.read_text(), "the first finished run", proc=proc)
     proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=120)
+    stdout, _ = proc.communicate(timeout=120)
+    stderr = log.read_text()
     assert proc.returncode == 130, stdout + stderr
     assert "interrupted" in stderr and "Traceback" not in stderr
     import pyarrow.parquet as pq

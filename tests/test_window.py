@@ -12,14 +12,11 @@ import numpy as np
 import pytest
 
 from conftest import SCENARIOS, hsmc_mj_command  # noqa: F401
-from hsmc_mj import kernel
 from hsmc_mj.readback import load
 from hsmc_mj.recorders import make_recorder
 from hsmc_mj.runner import prepare, run_setup
 
 FIG3 = SCENARIOS / "paper_fig3.yaml"
-ENGINES = ["python", pytest.param("compiled", marks=pytest.mark.skipif(kernel.available() is not None,
-                                                                      reason="the compiled engine is not available"))]
 
 
 def _run(overrides, engine="python", record=None, log_every=1):
@@ -30,7 +27,6 @@ def _run(overrides, engine="python", record=None, log_every=1):
     return report, rec
 
 
-@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("keep", [1, 257, 700, 2999])
 def test_a_window_run_is_the_same_run(engine, keep):
     full, _ = _run(["timing.duration=3"], engine)
@@ -58,7 +54,6 @@ def test_settling_at_a_window_edge_is_found():
     assert win.metrics["settle_time.x1"] == full.metrics["settle_time.x1"] == pytest.approx((last_out + 1) * 1e-3)
 
 
-@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("writer", ["0", "1"])
 def test_a_window_run_records_every_row(tmp_path, engine, writer, monkeypatch):
     monkeypatch.setenv("HSMC_MJ_RECORD_IN_PROCESS", writer)
