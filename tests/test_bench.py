@@ -1,6 +1,7 @@
 """`hsmc-mj bench` runs end to end and prints its tables (a smoke test: speed itself is the
-benchmark's business, not the tests'). The physical checks: a closed loop cannot cost less
-than MuJoCo stepping the same model alone in the same language, whatever the machine's noise."""
+benchmark's business, not the tests'). The physical check: the Python closed loop cannot cost
+less than MuJoCo stepping the same model alone (it does that and 3-8x as much again), whatever
+the machine's noise; the compiled loop costs about the floor, so there only the ratios are checked."""
 
 from __future__ import annotations
 
@@ -31,7 +32,10 @@ def test_bench_prints_the_loop_and_recording_tables():
                           loop_table, re.M)
     assert len(compiled) == (3 if "C floor us" in loop_table else 0), out
     for integ, loop_us, bare_us, ratio in compiled:
-        assert float(loop_us) > float(bare_us) > 0, (integ, out)
+        # the compiled loop runs at the floor (about 1.0x): which of the two is faster in one
+        # short repeat is the machine's noise, so only the printed ratio is checked
+        assert float(loop_us) > 0 and float(bare_us) > 0, (integ, out)
+        assert abs(float(ratio) - float(loop_us) / float(bare_us)) < 0.01 + 0.01 * float(ratio)
     rec = re.findall(r"^(euler|implicitfast|rk4)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x\s+([\d.]+)\s+([\d.]+)x", rec_table, re.M)
     assert [r[0] for r in rec] == ["euler", "implicitfast", "rk4"], out
     for _, bare, recorded, ratio, us, _ in rec:
