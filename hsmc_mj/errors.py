@@ -29,3 +29,17 @@ class ModelError(HsmcError):
     """A model that does not fit the class of eq. (1); the caller re-raises it as a ScenarioError."""
 
     exit_code = 2
+
+
+class RecordingError(HsmcError, ValueError):
+    """A recording that cannot be trusted or read: missing, empty, truncated, foreign,
+    misnamed or corrupted (exit code 2). The message names the file and what is wrong.
+
+    A ValueError too, which is what ``readback`` raised for such files before."""
+
+    exit_code = 2
+
+    def __init__(self, path, message: str):
+        self.path = str(path)
+        self.detail = message
+        super().__init__(f"{path}: {message}")

@@ -7,11 +7,25 @@
 .rrd files are read with ``rerun.chunk.RrdReader`` (rerun-sdk 0.41 has no ``rerun.dataframe``),
 .mcap files with the ``mcap`` reader: ``/signals`` decoded by the type in the file's own schema
 (mcap-protobuf-support; the JSON rows of earlier recordings too), Foxglove's messages as protobuf.
+
+Nothing damaged loads: a file that is missing, not a regular file, empty, truncated, foreign
+(not a recording of hsmc-mj) or misnamed (.rrd content named .mcap or the reverse) is a
+:class:`~hsmc_mj.errors.RecordingError` naming it. An MCAP's CRCs are checked (its data
+section, summary and every chunk) before anything is decoded; the outcome record of either
+format holds digests of the rows and of the metadata (``recorders/meta.py``), recomputed from
+what was loaded (:func:`_verify`), so a flipped bit is an error, never altered values.
+Recordings from before the digests have none and load as they did.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import stat
+import struct
+import warnings
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,7 +33,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-__all__ = ["Recording", "load", "read_meta", "parse_meta", "list_recordings", "blueprint_views"]
+from .errors import RecordingError
+from .recorders.meta import DIGEST_KEYS, RowsDigest, meta_digest, rerun_ns
+
+__all__ = ["Recording", "load", "read_meta", "parse_meta", "list_recordings", "check_file", "blueprint_views"]
 
 _JSON_KEYS = ("passed", "versions", "state_names", "coordinate_names", "layer_names", "part_names",
               "metrics", "expectations")
@@ -75,46 +92,151 @@ class Recording:
 
 
 def load(path: str | Path) -> Recording:
+    """The recording at ``path``, verified (RecordingError if it cannot be trusted or read)."""
     path = Path(path)
-    if path.suffix == ".rrd":
-        return _load_rrd(path)
-    if path.suffix == ".mcap":
-        return _load_mcap(path)
-    raise ValueError(f"{path}: not a recording (expected .rrd or .mcap)")
+    kind = check_file(path)
+    with _reader_errors(path, kind):
+        return _load_rrd(path) if kind == "rrd" else _load_mcap(path)
 
 
 def read_meta(path: str | Path) -> dict[str, Any]:
-    """Only the run's metadata (fast: no signal is decoded)."""
+    """Only the run's metadata (fast: no signal is decoded), verified against its digest where
+    the recording has one (RecordingError if it cannot be trusted or read)."""
     path = Path(path)
-    if path.suffix == ".mcap":
-        from mcap.reader import make_reader
-
-        with open(path, "rb") as fh:
-            for record in make_reader(fh).iter_metadata():
-                if record.name == "hsmc-mj.run":
-                    return parse_meta(dict(record.metadata))
-        raise ValueError(f"{path}: no hsmc-mj.run metadata record")
-    from rerun.chunk import RrdReader
-
-    from .recorders.rerun_recorder import ENTITY
-
-    chunks = [c.to_record_batch() for c in RrdReader(path).stream().filter(content=f"/{ENTITY['meta']}").to_chunks()]
-    if not chunks:
-        raise ValueError(f"{path}: no /{ENTITY['meta']} entity")
-    return parse_meta(_any_values(*chunks))
+    kind = check_file(path)
+    with _reader_errors(path, kind):
+        fields, scenario_yaml = _mcap_meta(path) if kind == "mcap" else _rrd_meta(path)
+        _check_fields(path, fields, scenario_yaml)
+        return parse_meta(fields)
 
 
-def list_recordings(folder: str | Path) -> list[tuple[Path, dict[str, Any] | None]]:
-    """Every .rrd and .mcap in ``folder`` (temporary files skipped) with its metadata (None if
-    unreadable), oldest first."""
+def list_recordings(folder: str | Path, errors: dict[Path, RecordingError] | None = None,
+                    ) -> list[tuple[Path, dict[str, Any] | None]]:
+    """Every .rrd and .mcap in ``folder`` (temporary files, and what is not a regular file such
+    as a FIFO, skipped) with its metadata (None if unreadable; why, in ``errors`` if given),
+    oldest first."""
     out = []
     for p in sorted(Path(folder).glob("*")):
-        if p.suffix in (".rrd", ".mcap") and not p.name.startswith("."):
+        if p.suffix in (".rrd", ".mcap") and not p.name.startswith(".") and _is_regular(p):
             try:
                 out.append((p, read_meta(p)))
-            except Exception:  # noqa: BLE001 - a foreign or damaged file is listed as such
+            except RecordingError as exc:  # a foreign or damaged file is listed as such
                 out.append((p, None))
+                if errors is not None:
+                    errors[p] = exc
     return sorted(out, key=lambda e: (e[1] or {}).get("created", ""))
+
+
+# -- checks before and after reading -------------------------------------------------------------
+#: how each format's files begin (Rerun's RRF2 stream header; MCAP's magic)
+_MAGIC = {"rrd": b"RRF2", "mcap": b"\x89MCAP0\r\n"}
+#: the metadata every hsmc-mj recording has (the rest may be missing from older ones)
+_REQUIRED = ("scenario", "run_id", "status", "passed", "end_time", "duration", "control_period", "log_every",
+             "state_names", "coordinate_names", "layer_names", "part_names")
+#: the fields hsmc-mj writes (RunInfo.fields and the digests)
+_KNOWN = {"scenario", "run_id", "source", "created", "status", "reason", "passed", "end_time", "duration",
+          "control_period", "log_every", "seed", "wall_time", "versions", "state_names", "coordinate_names",
+          "layer_names", "part_names", "metrics", "expectations", *DIGEST_KEYS}
+
+
+def _is_regular(path: Path) -> bool:
+    try:
+        return stat.S_ISREG(path.stat().st_mode)
+    except OSError:
+        return False
+
+
+def check_file(path: str | Path) -> str:
+    """The format of the recording at ``path`` ("rrd" or "mcap"), after the checks that need no
+    decoding: a regular file (opened without blocking, so a FIFO cannot hang it), not empty,
+    beginning as its name says. RecordingError naming the file if not."""
+    path = Path(path)
+    kind = path.suffix.lstrip(".")
+    if kind not in _MAGIC:
+        raise RecordingError(path, "not a recording: expected a .rrd or .mcap file")
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except FileNotFoundError:
+        raise RecordingError(path, "no such recording file") from None
+    except OSError as exc:
+        raise RecordingError(path, f"cannot be opened: {exc.strerror or exc}") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise RecordingError(path, "not a regular file (a folder, FIFO, socket or device): not a recording")
+        head = os.read(fd, 8)
+    finally:
+        os.close(fd)
+    if not head:
+        raise RecordingError(path, "empty file (0 bytes): not a recording (a run that never finished?)")
+    actual = next((k for k, magic in _MAGIC.items() if head.startswith(magic)), None)
+    if actual is None:
+        expected = "Rerun's 'RRF2'" if kind == "rrd" else "MCAP's magic"
+        raise RecordingError(path, f"not a .{kind} recording: the file does not begin with {expected} "
+                                   "(a foreign or damaged file)")
+    if actual != kind:
+        raise RecordingError(path, f"named .{kind} but it is a .{actual} file: rename it "
+                                   f"{path.with_suffix('.' + actual).name}")
+    return kind
+
+
+@contextlib.contextmanager
+def _reader_errors(path: Path, kind: str):
+    """The format libraries' own errors on a damaged file (truncated records, bad frames,
+    protobuf or zstd errors...) as a RecordingError naming the file; Rerun's warnings on such
+    files are not printed (the error says it)."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            yield
+    except RecordingError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - hostile input: any failure to decode is a bad file
+        text = " ".join(str(exc).split())
+        text = text if len(text) <= 300 else text[:300] + "..."
+        raise RecordingError(path, f"cannot be read as an .{kind} recording of hsmc-mj (damaged, truncated or "
+                                   f"not written by it): {type(exc).__name__}: {text}") from None
+
+
+def _check_fields(path: Path, fields: dict[str, str], scenario_yaml: str | None) -> None:
+    """The run's stored metadata is complete and, where the recording has a digest of it
+    (every recording since the digests), unaltered."""
+    missing = [k for k in _REQUIRED if k not in fields]
+    if missing:
+        where = "no outcome (the run's end was never written: a truncated file?)" if "status" in missing else \
+            "incomplete metadata"
+        raise RecordingError(path, f"{where}: missing {', '.join(missing)}")
+    sealed = [k for k in DIGEST_KEYS if k in fields]
+    if not sealed:  # a recording from before the digests: nothing to check against
+        unknown = sorted(set(fields) - _KNOWN)
+        if unknown:
+            raise RecordingError(path, f"unknown metadata field(s) {', '.join(unknown)} and no digest: damaged")
+        return
+    if len(sealed) != len(DIGEST_KEYS):
+        raise RecordingError(path, f"damaged: its metadata has {sealed[0]} but not "
+                                   f"{', '.join(k for k in DIGEST_KEYS if k not in sealed)}")
+    if scenario_yaml is None:
+        raise RecordingError(path, "no embedded scenario (meta/scenario): damaged or incomplete")
+    if meta_digest(fields, scenario_yaml) != fields["meta_digest"]:
+        raise RecordingError(path, "corrupted: its metadata or embedded scenario differ from what was recorded "
+                                   "(meta_digest mismatch)")
+
+
+def _verify(path: Path, fields: dict[str, str], arrays: dict[str, np.ndarray], events) -> None:
+    """The loaded rows (and events) are what was recorded: their digest, computed as the
+    recorder did (``RowsDigest``), equals the stored one (recordings before it have none)."""
+    if "digest" not in fields:
+        return
+    digest = RowsDigest()
+    digest.update(arrays)
+    if digest.hexdigest([e[2] for e in events]) != fields["digest"]:
+        raise RecordingError(path, f"corrupted: its {digest.rows} rows of signals and poses (or its events) "
+                                   "differ from what was recorded (digest mismatch)")
+
+
+def _arrays(step, t_ns, x, u, parts, layers, surfaces, d, body_pos, body_quat) -> dict[str, np.ndarray]:
+    return dict(step=step, t_ns=t_ns, x=x, u=u, parts=parts, layers=layers, surfaces=surfaces, d=d,
+                body_pos=body_pos, body_quat=body_quat)
 
 
 # -- .rrd ----------------------------------------------------------------------------------------
@@ -162,8 +284,12 @@ def _load_rrd(path: Path) -> Recording:
             events += [(float(ti), (lv or [""])[0], tx[0]) for ti, lv, tx in zip(t, levels, texts)]
         else:
             by_entity.setdefault(ent, []).append(rb)
-    meta = parse_meta(_any_values(*static[ENTITY["meta"]]))
-    scenario_yaml = static[ENTITY["scenario"]][0].column("TextDocument:text").to_pylist()[0][0]
+    if ENTITY["meta"] not in static:
+        raise RecordingError(path, f"no /{ENTITY['meta']} entity: not a recording of hsmc-mj (or damaged)")
+    fields = _any_values(*static[ENTITY["meta"]])
+    scenario_yaml = _scenario_text(static.get(ENTITY["scenario"]))
+    _check_fields(path, fields, scenario_yaml)
+    meta = parse_meta(fields)
 
     def series(ent: str, column: str, width: int | None = None):
         """(step, sim_time ns, values) of an entity, merged over its chunks, in step order."""
@@ -189,49 +315,198 @@ def _load_rrd(path: Path) -> Recording:
     for j, b in enumerate(bodies):
         bpos[:, j] = series(f"world/{b}", "Transform3D:translation", 3)[2]
         bquat[:, j] = series(f"world/{b}", "Transform3D:quaternion", 4)[2][:, [3, 0, 1, 2]]  # xyzw -> wxyz
-    return Recording(path, "rrd", meta, scenario_yaml, step, ns / 1e9, x, cols["u"][:, 0], cols["parts"],
-                     cols["layers"], cols["surfaces"], cols["d"], bodies, bpos, bquat, sorted(events))
+    rec = Recording(path, "rrd", meta, scenario_yaml or "", step, ns / 1e9, x, cols["u"][:, 0], cols["parts"],
+                    cols["layers"], cols["surfaces"], cols["d"], bodies, bpos, bquat, sorted(events))
+    _verify(path, fields, _arrays(step, ns, x, rec.u, rec.parts, rec.layers, rec.surfaces, rec.d, bpos, bquat),
+            rec.events)
+    return rec
+
+
+def _scenario_text(rbs) -> str | None:
+    """The embedded scenario's YAML from the chunks of /meta/scenario (None if there are none)."""
+    if not rbs:
+        return None
+    return rbs[0].column("TextDocument:text").to_pylist()[0][0]
+
+
+def _rrd_meta(path: Path) -> tuple[dict[str, str], str | None]:
+    """The stored metadata fields and scenario of an .rrd, reading only those two entities."""
+    from rerun.chunk import RrdReader
+
+    from .recorders.rerun_recorder import ENTITY
+
+    wanted = [f"/{ENTITY['meta']}", f"/{ENTITY['scenario']}"]
+    by_entity: dict[str, list] = {}
+    for c in RrdReader(path).stream().filter(content=wanted).to_chunks():
+        by_entity.setdefault(c.entity_path.lstrip("/"), []).append(c.to_record_batch())
+    if ENTITY["meta"] not in by_entity:
+        raise RecordingError(path, f"no /{ENTITY['meta']} entity: not a recording of hsmc-mj (or damaged)")
+    return _any_values(*by_entity[ENTITY["meta"]]), _scenario_text(by_entity.get(ENTITY["scenario"]))
 
 
 # -- .mcap ---------------------------------------------------------------------------------------
+#: Footer record: opcode, length, summary start, summary offset start, summary CRC; Data End:
+#: opcode, length, data section CRC (MCAP spec)
+_FOOTER = struct.Struct("<BQQQI")
+_DATA_END = struct.Struct("<BQI")
+_CRC_BLOCK = 1 << 20
+
+
+def _mcap_tail(path: Path, fh, size: int) -> tuple[int, int]:
+    """Check an MCAP's end: the closing magic, the Footer and the summary CRC (the summary and
+    the footer up to the CRC). Returns where the Data End record and the Footer start."""
+    from mcap.opcode import Opcode
+
+    magic = _MAGIC["mcap"]
+    if size < 2 * len(magic) + _DATA_END.size + _FOOTER.size:
+        raise RecordingError(path, f"truncated: {size} bytes is too short for a whole MCAP file")
+    footer_at = size - len(magic) - _FOOTER.size
+    fh.seek(footer_at)
+    tail = fh.read(_FOOTER.size + len(magic))
+    if tail[_FOOTER.size:] != magic:
+        raise RecordingError(path, "truncated or damaged: the file does not end with MCAP's magic "
+                                   "(its writing was cut short?)")
+    opcode, length, summary_start, offsets_start, crc = _FOOTER.unpack(tail[:_FOOTER.size])
+    if opcode != Opcode.FOOTER or length != _FOOTER.size - 9:
+        raise RecordingError(path, "damaged: no MCAP footer before the closing magic")
+    if summary_start and not len(magic) + _DATA_END.size <= summary_start <= footer_at:
+        raise RecordingError(path, f"damaged: the footer's summary start {summary_start} is outside the file")
+    if offsets_start and not summary_start <= offsets_start <= footer_at:
+        raise RecordingError(path, f"damaged: the footer's summary offsets start {offsets_start} is outside the file")
+    start = summary_start or footer_at
+    if crc:
+        fh.seek(start)
+        got = zlib.crc32(tail[:_FOOTER.size - 4], _crc_of(fh, footer_at - start))
+        if got != crc:
+            raise RecordingError(path, f"corrupted: the MCAP summary CRC does not match (stored {crc:#010x}, "
+                                       f"computed {got:#010x})")
+    return start - _DATA_END.size, footer_at
+
+
+def _crc_of(fh, length: int, crc: int = 0) -> int:
+    """CRC-32 of the next ``length`` bytes of ``fh``, read in bounded blocks."""
+    while length > 0:
+        block = fh.read(min(length, _CRC_BLOCK))
+        if not block:
+            break
+        crc = zlib.crc32(block, crc)
+        length -= len(block)
+    return crc
+
+
+def _mcap_integrity(path: Path, fh, size: int) -> None:
+    """Every byte of an MCAP checked before anything is decoded: the summary and footer
+    (:func:`_mcap_tail`), the Data End record and the data section CRC it holds (everything
+    before it: header, chunks, indexes, metadata). The chunks' own CRCs are checked as they are
+    read; files whose writer stored no data section CRC (0: earlier hsmc-mj recordings) rely on
+    those and on the digests."""
+    from mcap.opcode import Opcode
+
+    data_end_at, _ = _mcap_tail(path, fh, size)
+    fh.seek(data_end_at)
+    opcode, length, data_crc = _DATA_END.unpack(fh.read(_DATA_END.size))
+    if opcode != Opcode.DATA_END or length != 4:
+        raise RecordingError(path, "damaged: no MCAP Data End record before the summary")
+    if data_crc:
+        fh.seek(0)
+        got = _crc_of(fh, data_end_at)
+        if got != data_crc:
+            raise RecordingError(path, f"corrupted: the MCAP data section CRC does not match (stored {data_crc:#010x}, "
+                                       f"computed {got:#010x})")
+    fh.seek(0)
+
+
+def _mcap_records(path: Path, fh, size: int):
+    """Schemas, channels, (channel id, log time, data) of every message and the metadata
+    records, read in file order by the ``mcap`` library's stream reader with its CRC checks
+    (chunks and data section); no record may be larger than the file, and no chunk may claim
+    to inflate beyond 1024 times its size (bounded memory on a damaged file)."""
+    from mcap.records import Channel, Chunk, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    schemas, channels, messages, metadata = {}, {}, [], {}
+
+    def take(record) -> None:
+        if isinstance(record, Message):
+            messages.append((record.channel_id, record.log_time, record.data))
+        elif isinstance(record, Schema):
+            schemas[record.id] = record
+        elif isinstance(record, Channel):
+            channels[record.id] = record
+        elif isinstance(record, Metadata):
+            metadata[record.name] = dict(record.metadata)
+
+    for record in StreamReader(fh, validate_crcs=True, emit_chunks=True, record_size_limit=size).records:
+        if isinstance(record, Chunk):
+            if record.uncompressed_size > 1024 * len(record.data) + _CRC_BLOCK:
+                raise RecordingError(path, f"damaged: a chunk of {len(record.data)} bytes claims to hold "
+                                           f"{record.uncompressed_size}")
+            for inner in breakup_chunk(record, validate_crc=True):
+                take(inner)
+        else:
+            take(record)
+    return schemas, channels, messages, metadata
+
+
+def _mcap_meta(path: Path) -> tuple[dict[str, str], str | None]:
+    """The stored metadata fields and scenario of an MCAP, from its summary's metadata index
+    (its footer and summary CRC checked; the fields by their digest): no chunk is read."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as fh:
+        _mcap_tail(path, fh, os.fstat(fh.fileno()).st_size)
+        fh.seek(0)
+        found = {r.name: dict(r.metadata) for r in make_reader(fh).iter_metadata()}
+    return _run_metadata(path, found)
+
+
+def _run_metadata(path: Path, metadata: dict[str, dict]) -> tuple[dict[str, str], str | None]:
+    if "hsmc-mj.run" not in metadata:
+        raise RecordingError(path, "no hsmc-mj.run metadata record: not a recording of hsmc-mj (or damaged)")
+    scenario = metadata.get("hsmc-mj.scenario", {}).get("yaml")
+    return metadata["hsmc-mj.run"], scenario
+
+
 def _load_mcap(path: Path) -> Recording:
     from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
     from foxglove_schemas_protobuf.Log_pb2 import Log
-    from mcap.reader import make_reader
     from mcap_protobuf.decoder import DecoderFactory
 
     from .recorders.mcap_recorder import TOPICS, field_names
+
+    with open(path, "rb") as fh:
+        size = os.fstat(fh.fileno()).st_size
+        _mcap_integrity(path, fh, size)
+        schemas, channels, messages, metadata = _mcap_records(path, fh, size)
+    fields, scenario_yaml = _run_metadata(path, metadata)
+    _check_fields(path, fields, scenario_yaml)
+    meta = parse_meta(fields)
 
     rows = []
     topic_key = {v: k for k, v in TOPICS.items()}
     tf_msgs = []
     events = []
-    meta = scenario_yaml = None
     decode_signals, legacy = None, False
-    with open(path, "rb") as fh:
-        reader = make_reader(fh)
-        for schema, channel, message in reader.iter_messages(log_time_order=True):
-            key = topic_key.get(channel.topic)
-            if key == "signals":
+    messages.sort(key=lambda m: m[1])  # log-time order (stable: a row's /signals before its /tf)
+    for channel_id, _, data in messages:
+        channel = channels.get(channel_id)
+        if channel is None:
+            raise RecordingError(path, f"damaged: a message on channel {channel_id}, which the file does not define")
+        key = topic_key.get(channel.topic)
+        if key == "signals":
+            if decode_signals is None:
+                # protobuf hsmc_mj.Signals; recordings before it have JSON rows
+                legacy = channel.message_encoding == "json"
+                schema = schemas.get(channel.schema_id)
+                decode_signals = json.loads if legacy else DecoderFactory().decoder_for(channel.message_encoding, schema)
                 if decode_signals is None:
-                    # protobuf hsmc_mj.Signals; recordings before it have JSON rows
-                    legacy = channel.message_encoding == "json"
-                    decode_signals = json.loads if legacy else DecoderFactory().decoder_for(channel.message_encoding, schema)
-                    if decode_signals is None:
-                        raise ValueError(f"{path}: /signals has an unknown encoding {channel.message_encoding!r}")
-                rows.append(decode_signals(message.data))
-            elif key == "tf":
-                tf_msgs.append(FrameTransforms.FromString(message.data))
-            elif key == "events":
-                log = Log.FromString(message.data)
-                events.append((log.timestamp.ToNanoseconds() / 1e9, Log.Level.Name(log.level), log.message))
-        for record in reader.iter_metadata():
-            if record.name == "hsmc-mj.run":
-                meta = parse_meta(dict(record.metadata))
-            elif record.name == "hsmc-mj.scenario":
-                scenario_yaml = record.metadata["yaml"]
-    if meta is None:
-        raise ValueError(f"{path}: no hsmc-mj.run metadata record")
+                    raise RecordingError(path, f"/signals has an unknown encoding {channel.message_encoding!r}")
+            rows.append(decode_signals(data))
+        elif key == "tf":
+            tf_msgs.append(FrameTransforms.FromString(data))
+        elif key == "events":
+            log = Log.FromString(data)
+            events.append((log.timestamp.ToNanoseconds() / 1e9, Log.Level.Name(log.level), log.message))
 
     n = len(meta["coordinate_names"])
     nl = len(meta["layer_names"])
@@ -246,8 +521,11 @@ def _load_mcap(path: Path) -> Recording:
     bodies = [tf.child_frame_id for tf in tf_msgs[0].transforms] if tf_msgs else []
     bpos = np.array([[[tf.translation.x, tf.translation.y, tf.translation.z] for tf in m.transforms] for m in tf_msgs]).reshape(len(tf_msgs), len(bodies), 3)
     bquat = np.array([[[tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z] for tf in m.transforms] for m in tf_msgs]).reshape(len(tf_msgs), len(bodies), 4)
-    return Recording(path, "mcap", meta, scenario_yaml or "", step, t, x, u[:, 0], parts, layers, surfaces, d,
-                     bodies, bpos, bquat, sorted(events))
+    rec = Recording(path, "mcap", meta, scenario_yaml or "", step, t, x, u[:, 0], parts, layers, surfaces, d,
+                    bodies, bpos, bquat, sorted(events))
+    # the same digest as the .rrd's: sim_time as Rerun's nanoseconds, the poses as float32
+    _verify(path, fields, _arrays(step, rerun_ns(t), x, rec.u, parts, layers, surfaces, d, bpos, bquat), rec.events)
+    return rec
 
 
 def blueprint_views(path: str | Path) -> list[tuple[str, str, str]]:

@@ -28,18 +28,21 @@ def rerun_command() -> list[str]:
     return [sys.executable, "-m", "rerun_cli"]
 
 
-def _existing(path: Path, what: str = "recording") -> Path:
-    if not path.is_file():
-        raise ScenarioError(str(path), None, f"no such {what} file")
-    if path.suffix not in (".rrd", ".mcap"):
-        raise ScenarioError(str(path), None, "not a recording: expected a .rrd or .mcap file")
+def _existing(path: Path) -> Path:
+    """``path`` if it can be a recording: a regular, non-empty .rrd or .mcap file whose content
+    is that format (RecordingError naming it, exit 2, if not)."""
+    from ..readback import check_file
+
+    check_file(path)
     return path
 
 
 def replay(path: Path, web: bool, console: Console, err: Console, web_port: int = 9090) -> int:
     """Open the recording in the Rerun viewer (native, or the web viewer with ``web``, served
     on ``web_port``; its data server takes a free port if Rerun's default is taken)."""
-    path = _existing(path)
+    from ..readback import load
+
+    load(path)  # the file first: a damaged or foreign one is an error wherever it is opened
     quoted = shlex.quote(str(path))
     if not web and not display_available():
         err.print(f"no display here (DISPLAY and WAYLAND_DISPLAY are unset): on a machine with one run "
@@ -56,12 +59,20 @@ def replay(path: Path, web: bool, console: Console, err: Console, web_port: int 
 
 
 def list_runs(folder: Path, console: Console) -> int:
-    from ..readback import list_recordings
+    """The table of the recordings in ``folder`` (or of the one recording ``folder`` names);
+    what is not a regular file is skipped, an unreadable recording is a row saying so and,
+    below the table, why."""
+    from ..readback import list_recordings, read_meta
 
-    if not folder.is_dir():
+    if folder.suffix in (".rrd", ".mcap") or (folder.exists() and not folder.is_dir()):
+        found = [(folder, read_meta(folder))]  # one recording: a bad one is an error (exit 2)
+        errors = {}
+    elif not folder.is_dir():
         console.print(f"no recordings: {folder} does not exist")
         return 0
-    found = list_recordings(folder)
+    else:
+        errors: dict = {}
+        found = list_recordings(folder, errors)
     if not found:
         console.print(f"no recordings in {folder}")
         return 0
@@ -73,9 +84,11 @@ def list_runs(folder: Path, console: Console) -> int:
             table.add_row(path.name, "?", "?", "?", "unreadable", "—")
             continue
         result = "[green]pass[/green]" if meta.get("passed") else "[red]FAIL[/red]"
-        table.add_row(path.name, meta["scenario"], meta["created"].replace("T", " ").replace("+00:00", ""),
+        table.add_row(path.name, meta["scenario"], meta.get("created", "?").replace("T", " ").replace("+00:00", ""),
                       f"{meta['end_time']:.4g} / {meta['duration']:.4g}", meta["status"], result)
     console.print(table)
+    for exc in errors.values():
+        console.print(f"unreadable: {exc}", highlight=False, soft_wrap=True, markup=False)
     return 0
 
 

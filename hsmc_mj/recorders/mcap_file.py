@@ -14,7 +14,7 @@ Every record except Message Index is serialized by the ``mcap`` library's own re
 each entry, are the record's fixed header followed by the (log time, offset) pairs as one
 little-endian uint64 array. The layout follows ``mcap.writer.Writer``: magic, Header, the
 schemas and channels, chunks (each followed by its Message Index records), metadata, Data
-End, then the summary (schemas, channels, statistics, chunk and metadata indexes, summary
+End (with the CRC of everything before it), then the summary (schemas, channels, statistics, chunk and metadata indexes, summary
 offsets), Footer and magic. The tests read the files with the ``mcap`` reader (indexed and
 streamed, CRCs checked), check every Message Index entry against the record it points at,
 and run Rerun's ``mcap check``.
@@ -68,8 +68,9 @@ class McapFile:
         self._counts: dict[int, int] = defaultdict(int)
         self._messages = 0
         self._start_time = self._end_time = None
+        self._data_crc = 0  # CRC-32 of every byte written so far: the Data End's data section CRC
         self._new_chunk()
-        self._fh.write(MCAP0_MAGIC)
+        self._put(MCAP0_MAGIC)
         self._write(Header(profile="", library=library))
 
     # -- records outside chunks ----------------------------------------------------------------
@@ -78,8 +79,13 @@ class McapFile:
         record.write(builder)
         data = builder.end()
         offset = self._fh.tell()
-        self._fh.write(data)
+        self._put(data)
         return offset, len(data)
+
+    def _put(self, data) -> None:
+        """Write bytes to the file, adding them to the data section CRC (readers check it)."""
+        self._fh.write(data)
+        self._data_crc = zlib.crc32(data, self._data_crc)
 
     def add_schema(self, name: str, encoding: str, data: bytes) -> int:
         schema = Schema(id=len(self._schemas) + 1, name=name, encoding=encoding, data=data)
@@ -152,8 +158,8 @@ class McapFile:
         for channel in sorted(self._index):
             entries = np.ascontiguousarray(np.concatenate(self._index[channel]), dtype="<u8")
             index_offsets[channel] = self._fh.tell()
-            self._fh.write(struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + entries.nbytes, channel, entries.nbytes))
-            self._fh.write(entries.tobytes())
+            self._put(struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + entries.nbytes, channel, entries.nbytes))
+            self._put(entries.tobytes())
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=self._chunk_start, message_end_time=self._chunk_end, chunk_start_offset=chunk_offset,
             chunk_length=chunk_length, message_index_offsets=index_offsets,
@@ -167,7 +173,7 @@ class McapFile:
         fh = self._fh
         try:
             self._finish_chunk()
-            self._write(DataEnd(data_section_crc=0))
+            self._write(DataEnd(data_section_crc=self._data_crc))
             summary_start = fh.tell()
             summary = RecordBuilder()
             groups: list[SummaryOffset] = []

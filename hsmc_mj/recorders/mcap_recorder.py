@@ -44,7 +44,7 @@ from .files import PendingFile
 from .geometry import PLANE_HALF_SIZE, Geom, body_names, model_geoms
 from .mcap_file import McapFile
 from .mcap_rows import SIGNALS_TYPE, RowRecords, SignalsMessage
-from .meta import RunInfo
+from .meta import RowsDigest, RunInfo, sealed_fields
 from .tf_batch import FrameTransformsBatch
 
 __all__ = ["McapSink", "TOPICS", "signal_fields", "field_names"]
@@ -135,6 +135,7 @@ class McapSink:
     def __init__(self, final: Path, source: str):
         self.file = PendingFile(final, source)
         self.writer = None
+        self.digest = RowsDigest()  # of the rows as appended, stored with the outcome
 
     def open(self, sim, info: RunInfo) -> None:
         self.writer = mcap = McapFile(self.file.tmp, library=f"hsmc-mj {__version__}")
@@ -153,6 +154,7 @@ class McapSink:
     def append(self, rows: LoggedRows) -> None:
         if rows.length == 0:
             return
+        self.digest.update_rows(rows)
         ns = np.rint(rows.column("t") * 1e9).astype(np.int64)
         for batch in self.rows.runs(rows.column("step"), ns, _signal_columns(rows), rows.column("xpos"), rows.column("xquat")):
             self.writer.add_records(*batch)
@@ -165,7 +167,8 @@ class McapSink:
                 msg = Log(level=level.get(lvl, Log.INFO), message=text, name="hsmc-mj")
                 msg.timestamp.FromNanoseconds(te_ns)
                 self.writer.add_message(self.channels["events"], te_ns, msg.SerializeToString())
-            self.writer.add_metadata("hsmc-mj.run", info.fields())
+            # the same digests as the .rrd's (readback verifies them, besides the CRCs)
+            self.writer.add_metadata("hsmc-mj.run", sealed_fields(info, self.digest, events))
             self.writer.add_metadata("hsmc-mj.scenario", {"yaml": info.scenario_yaml})
             self.writer.close()
         except BaseException:

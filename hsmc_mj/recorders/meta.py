@@ -3,6 +3,7 @@ as metadata records (MCAP), and read back by ``hsmc-mj runs`` without loading th
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -16,7 +17,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-__all__ = ["RunInfo", "new_run_id", "events_from_metrics", "jsonable"]
+__all__ = ["RunInfo", "new_run_id", "events_from_metrics", "jsonable", "RowsDigest", "meta_digest", "sealed_fields",
+           "rerun_ns", "DIGEST_KEYS"]
 
 
 def new_run_id() -> str:
@@ -104,3 +106,84 @@ def events_from_metrics(info: RunInfo, tolerances: list[float]) -> list[tuple[fl
     else:
         events.append((float(info.end_time), "INFO", f"run completed at t = {info.end_time:.4g} s"))
     return sorted(events, key=lambda e: e[0])
+
+
+# -- integrity ---------------------------------------------------------------------------------
+#: the fields that seal a recording (see :func:`sealed_fields`); recordings made before them have none
+DIGEST_KEYS = ("digest", "meta_digest")
+#: the arrays of the rows digest, in its order, each hashed in this dtype, row-major: what
+#: ``readback.load`` gives back from either format (.rrd keeps sim_time as integer nanoseconds
+#: and the body poses as float32, so those are hashed as such; MCAP keeps more, which its own
+#: CRCs cover)
+DIGEST_ARRAYS = (("step", "<i8"), ("t_ns", "<i8"), ("x", "<f8"), ("u", "<f8"), ("parts", "<f8"), ("layers", "<f8"),
+                 ("surfaces", "<f8"), ("d", "<f8"), ("body_pos", "<f4"), ("body_quat", "<f4"))
+_DIGEST_VERSION = "hsmc-mj rows sha256 v1"
+
+
+def rerun_ns(t: np.ndarray) -> np.ndarray:
+    """Simulation times [s] as the integer nanoseconds Rerun stores for them: its
+    ``TimeColumn(duration=...)`` converts a float array by exactly this expression (truncation)."""
+    return (np.asarray(t, dtype=float) * 1e9).astype("timedelta64[ns]").view(np.int64)
+
+
+def _canonical(values: np.ndarray, dtype: str) -> np.ndarray:
+    """``values`` as contiguous bytes of ``dtype``; every NaN as the one quiet NaN (a NaN's
+    payload is not a value, and the formats need not keep it)."""
+    a = np.ascontiguousarray(values, dtype=dtype)
+    if a.dtype.kind == "f":
+        nan = np.isnan(a)
+        if nan.any():
+            a = np.where(nan, np.array(np.nan, dtype=dtype), a)
+    return a
+
+
+class RowsDigest:
+    """SHA-256 of a run's logged rows, fed a batch at a time (the writer appends batches).
+
+    One hasher per array of :data:`DIGEST_ARRAYS`; a batch adds its rows' bytes to each, so
+    the hashed bytes of an array are its whole row-major layout whatever the batches: the
+    digest of the rows streamed in batches is the digest of the same arrays at once (readback
+    computes it so, from what it loaded). :meth:`hexdigest` hashes the row count, each array's
+    digest and the events' texts."""
+
+    def __init__(self):
+        self._hashers = {name: hashlib.sha256() for name, _ in DIGEST_ARRAYS}
+        self.rows = 0
+
+    def update(self, arrays: dict[str, np.ndarray]) -> None:
+        """Add rows: ``arrays`` maps each name of :data:`DIGEST_ARRAYS` to that many rows."""
+        for name, dtype in DIGEST_ARRAYS:
+            self._hashers[name].update(memoryview(_canonical(arrays[name], dtype)).cast("B"))
+        self.rows += int(np.shape(arrays["step"])[0])
+
+    def update_rows(self, rows) -> None:
+        """Add a batch of :class:`~.buffer.LoggedRows` (as a sink receives them)."""
+        if rows.length == 0:
+            return
+        self.update({"step": rows.column("step"), "t_ns": rerun_ns(rows.column("t")), "x": rows.column("x"),
+                     "u": rows.column("u"), "parts": rows.column("parts"), "layers": rows.column("layers"),
+                     "surfaces": rows.column("surfaces"), "d": rows.column("d"),
+                     "body_pos": rows.column("xpos"), "body_quat": rows.column("xquat")})
+
+    def hexdigest(self, event_texts: list[str]) -> str:
+        h = hashlib.sha256(f"{_DIGEST_VERSION}\nrows {self.rows}\n".encode())
+        for name, _ in DIGEST_ARRAYS:
+            h.update(f"{name} {self._hashers[name].hexdigest()}\n".encode())
+        h.update(json.dumps(sorted(event_texts)).encode())
+        return h.hexdigest()
+
+
+def meta_digest(fields: dict[str, str], scenario_yaml: str) -> str:
+    """SHA-256 of the stored metadata fields (all but the digests) and the resolved scenario.
+    Empty fields are left out: Rerun's AnyValues stores none for an empty string."""
+    body = json.dumps({k: v for k, v in fields.items() if k not in DIGEST_KEYS and v != ""}, sort_keys=True)
+    return hashlib.sha256(body.encode() + b"\0" + scenario_yaml.encode()).hexdigest()
+
+
+def sealed_fields(info: RunInfo, digest: RowsDigest, events: list[tuple[float, str, str]]) -> dict[str, str]:
+    """``info.fields()`` with the digests of the rows (and events) and of the metadata: what a
+    sink stores as the outcome when it closes, and what ``readback.load`` verifies."""
+    fields = info.fields()
+    fields["digest"] = digest.hexdigest([e[2] for e in events])
+    fields["meta_digest"] = meta_digest(fields, info.scenario_yaml)
+    return fields

@@ -17,7 +17,7 @@ import rerun.blueprint as rrb
 from .buffer import LoggedRows
 from .files import PendingFile
 from .geometry import Geom, PLANE_HALF_SIZE, body_names, model_geoms
-from .meta import RunInfo
+from .meta import DIGEST_KEYS, RowsDigest, RunInfo, sealed_fields
 
 __all__ = ["RrdSink", "APPLICATION_ID", "ENTITY"]
 
@@ -112,6 +112,7 @@ class RrdSink:
         self._pending: list[LoggedRows] = []
         self._pending_rows = 0
         self._closing = False
+        self.digest = RowsDigest()  # of the rows as appended, stored with the outcome
 
     def open(self, sim, info: RunInfo) -> None:
         # the batcher hands chunks to the file's encoder every FLUSH_TICK rather than every
@@ -124,6 +125,7 @@ class RrdSink:
         self._static(rec, sim, info)
 
     def append(self, rows: LoggedRows) -> None:
+        self.digest.update_rows(rows)
         self._pending.append(rows)
         self._pending_rows += rows.length
         if self._pending_rows >= SEND_ROWS:
@@ -142,8 +144,9 @@ class RrdSink:
         self._closing = True
         rec = self.rec
         self._send()
-        fields = info.fields()
-        rec.log(ENTITY["meta"], rr.AnyValues(**{k: fields[k] for k in OUTCOME_FIELDS}), static=True)
+        # the outcome, sealed: .rrd has no checksum of its own, readback verifies these digests
+        fields = sealed_fields(info, self.digest, events)
+        rec.log(ENTITY["meta"], rr.AnyValues(**{k: fields[k] for k in OUTCOME_FIELDS + DIGEST_KEYS}), static=True)
         rec.send_property("run", rr.AnyValues(scenario=info.scenario, run_id=info.run_id, status=info.status,
                                               passed=str(info.passed), seed=str(info.seed)))
         self._events(rec, info, events)
