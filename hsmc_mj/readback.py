@@ -95,8 +95,10 @@ def load(path: str | Path) -> Recording:
     """The recording at ``path``, verified (RecordingError if it cannot be trusted or read)."""
     path = Path(path)
     kind = check_file(path)
+    if kind == "rrd":
+        return _isolated(path, _load_rrd)
     with _reader_errors(path, kind):
-        return _load_rrd(path) if kind == "rrd" else _load_mcap(path)
+        return _load_mcap(path)
 
 
 def read_meta(path: str | Path) -> dict[str, Any]:
@@ -104,10 +106,18 @@ def read_meta(path: str | Path) -> dict[str, Any]:
     the recording has one (RecordingError if it cannot be trusted or read)."""
     path = Path(path)
     kind = check_file(path)
+    if kind == "rrd":
+        return _isolated(path, _read_rrd_meta)
     with _reader_errors(path, kind):
-        fields, scenario_yaml = _mcap_meta(path) if kind == "mcap" else _rrd_meta(path)
+        fields, scenario_yaml = _mcap_meta(path)
         _check_fields(path, fields, scenario_yaml)
         return parse_meta(fields)
+
+
+def _read_rrd_meta(path: Path) -> dict[str, Any]:
+    fields, scenario_yaml = _rrd_meta(path)
+    _check_fields(path, fields, scenario_yaml)
+    return parse_meta(fields)
 
 
 def list_recordings(folder: str | Path, errors: dict[Path, RecordingError] | None = None,
@@ -198,10 +208,79 @@ def _reader_errors(path: Path, kind: str):
                                    f"not written by it): {type(exc).__name__}: {text}") from None
 
 
+def _isolated(path: Path, read):
+    """``read(path)`` (an .rrd reader) in a forked child process where the platform forks
+    (Linux, as the recorders' writer): on some damaged files Rerun's decoder panics in one of
+    its threads, which aborts the whole process. The child sends back the result, or the
+    error; if it dies, that is a RecordingError naming the file with the panic's message. The
+    child's stderr (Rerun's log and panic backtrace) is kept out of the user's terminal."""
+    from .recorders import background
+
+    if not background.available():
+        with _reader_errors(path, "rrd"):
+            return read(path)
+    import signal
+    import tempfile
+    from multiprocessing.connection import Pipe
+
+    import pyarrow.compute  # noqa: F401 - imported once, here (readback casts with it): every child inherits them
+    import rerun.chunk  # noqa: F401
+
+    from .recorders import rerun_recorder  # noqa: F401
+
+    receiver, sender = Pipe(duplex=False)
+    log = tempfile.TemporaryFile()
+    pid = os.fork()
+    if pid == 0:  # the child: read, answer, exit without running the parent's cleanup
+        try:
+            receiver.close()
+            os.dup2(log.fileno(), 2)
+            try:
+                with _reader_errors(path, "rrd"):
+                    answer = ("ok", read(path))
+            except RecordingError as exc:
+                answer = ("error", exc.detail)
+            except BaseException as exc:  # noqa: BLE001 - anything else goes back as it is
+                answer = ("error", f"cannot be read: {type(exc).__name__}: {exc}")
+            sender.send(answer)
+        finally:
+            os._exit(0)
+    sender.close()
+    answer = None
+    try:
+        answer = receiver.recv()
+    except EOFError:  # the child died before it answered
+        pass
+    except BaseException:  # Ctrl-C while reading: stop the child too
+        os.kill(pid, signal.SIGKILL)
+        raise
+    finally:
+        receiver.close()
+        _, status = os.waitpid(pid, 0)
+    if answer is None:
+        log.seek(0)
+        why = next((line.strip() for line in log.read().decode(errors="replace").splitlines()[::-1]
+                    if line.strip() and not line.startswith((" ", "stack backtrace", "note:"))
+                    and "re_log_encoding" not in line), "")
+        log.close()
+        died = f"signal {signal.Signals(-os.waitstatus_to_exitcode(status)).name}" \
+            if os.WIFSIGNALED(status) else f"exit {os.waitstatus_to_exitcode(status)}"
+        raise RecordingError(path, f"cannot be read as an .rrd recording of hsmc-mj (damaged or truncated): Rerun's "
+                                   f"reader crashed on it ({died}{': ' + why[:200] if why else ''})")
+    log.close()
+    kind, value = answer
+    if kind == "error":
+        raise RecordingError(path, value)
+    return value
+
+
 def _check_fields(path: Path, fields: dict[str, str], scenario_yaml: str | None) -> None:
     """The run's stored metadata is complete and, where the recording has a digest of it
     (every recording since the digests), unaltered."""
     missing = [k for k in _REQUIRED if k not in fields]
+    if "scenario" in missing or "run_id" in missing:
+        raise RecordingError(path, "its run metadata has no scenario and run id: not a recording of hsmc-mj "
+                                   "(or damaged)")
     if missing:
         where = "no outcome (the run's end was never written: a truncated file?)" if "status" in missing else \
             "incomplete metadata"
