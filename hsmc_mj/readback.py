@@ -208,6 +208,10 @@ def _reader_errors(path: Path, kind: str):
                                    f"not written by it): {type(exc).__name__}: {text}") from None
 
 
+#: how long an .rrd's reader may take, beyond a second per MiB of file [s]
+_READ_TIMEOUT_S = 120.0
+
+
 def _isolated(path: Path, read):
     """``read(path)`` (an .rrd reader) in a forked child process where the platform forks
     (Linux, as the recorders' writer): on some damaged files Rerun's decoder panics in one of
@@ -219,6 +223,7 @@ def _isolated(path: Path, read):
     if not background.available():
         with _reader_errors(path, "rrd"):
             return read(path)
+    import faulthandler
     import signal
     import tempfile
     from multiprocessing.connection import Pipe
@@ -233,8 +238,10 @@ def _isolated(path: Path, read):
     pid = os.fork()
     if pid == 0:  # the child: read, answer, exit without running the parent's cleanup
         try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it kills the child
             receiver.close()
             os.dup2(log.fileno(), 2)
+            faulthandler.disable()  # an abort here is expected, not a Python bug to dump
             try:
                 with _reader_errors(path, "rrd"):
                     answer = ("ok", read(path))
@@ -247,7 +254,11 @@ def _isolated(path: Path, read):
             os._exit(0)
     sender.close()
     answer = None
+    timeout = _READ_TIMEOUT_S + path.stat().st_size / 2**20  # generous: a busy machine reads 100 MiB/min
     try:
+        if not receiver.poll(timeout):
+            os.kill(pid, signal.SIGKILL)
+            raise RecordingError(path, f"reading it took longer than {timeout:.0f} s (Rerun's reader hung on it)")
         answer = receiver.recv()
     except EOFError:  # the child died before it answered
         pass
