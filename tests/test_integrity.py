@@ -314,6 +314,23 @@ def test_plot_replay_and_runs_refuse_every_hostile_file_with_exit_2(hostile, tmp
             assert str(path) in " ".join(text.split()) or path.name in text, (command, text)
             assert "internal error" not in text and "Traceback" not in text and "no display" not in text
     assert not list(tmp_path.glob("*.png"))
+    # the folder of them: every file a row marked unreadable, with its reason; the folder named
+    # a-folder.rrd is not a file and is skipped
+    folder = next(iter(hostile.values())).parent
+    result = runner.invoke(app, ["runs", str(folder)], env={"COLUMNS": "200"})
+    assert result.exit_code == 0, result.stdout
+    reasons = [line for line in result.stdout.splitlines() if line.startswith("unreadable: ")]
+    assert len(reasons) == len(hostile) - 1 and "a-folder.rrd" not in result.stdout
+    assert result.stdout.count("unreadable") == 2 * len(reasons)  # the row's status and the reason
+
+
+def test_runs_given_one_good_recording_lists_it(recording, reference):
+    from hsmc_mj.cli import app
+
+    for fmt, path in recording.items():
+        result = CliRunner().invoke(app, ["runs", str(path)], env={"COLUMNS": "200"})
+        assert result.exit_code == 0, result.stdout
+        assert path.name in result.stdout and reference[fmt].meta["status"] in result.stdout
 
 
 def test_the_real_cli_refuses_a_damaged_file_and_runs_skips_a_fifo(recording, tmp_path):
