@@ -34,7 +34,6 @@ import numpy as np
 import yaml
 
 from .errors import RecordingError
-from .recorders.meta import DIGEST_KEYS, RowsDigest, meta_digest, rerun_ns
 
 __all__ = ["Recording", "load", "read_meta", "parse_meta", "list_recordings", "check_file", "blueprint_views"]
 
@@ -146,7 +145,7 @@ _REQUIRED = ("scenario", "run_id", "status", "passed", "end_time", "duration", "
 #: the fields hsmc-mj writes (RunInfo.fields and the digests)
 _KNOWN = {"scenario", "run_id", "source", "created", "status", "reason", "passed", "end_time", "duration",
           "control_period", "log_every", "seed", "wall_time", "versions", "state_names", "coordinate_names",
-          "layer_names", "part_names", "metrics", "expectations", *DIGEST_KEYS}
+          "layer_names", "part_names", "metrics", "expectations", "digest", "meta_digest"}
 
 
 def _is_regular(path: Path) -> bool:
@@ -288,6 +287,8 @@ def _isolated(path: Path, read):
 def _check_fields(path: Path, fields: dict[str, str], scenario_yaml: str | None) -> None:
     """The run's stored metadata is complete and, where the recording has a digest of it
     (every recording since the digests), unaltered."""
+    from .recorders.meta import DIGEST_KEYS, meta_digest  # (the recorders package is imported when used)
+
     missing = [k for k in _REQUIRED if k not in fields]
     if "scenario" in missing or "run_id" in missing:
         raise RecordingError(path, "its run metadata has no scenario and run id: not a recording of hsmc-mj "
@@ -315,6 +316,8 @@ def _check_fields(path: Path, fields: dict[str, str], scenario_yaml: str | None)
 def _verify(path: Path, fields: dict[str, str], arrays: dict[str, np.ndarray], events) -> None:
     """The loaded rows (and events) are what was recorded: their digest, computed as the
     recorder did (``RowsDigest``), equals the stored one (recordings before it have none)."""
+    from .recorders.meta import RowsDigest
+
     if "digest" not in fields:
         return
     digest = RowsDigest()
@@ -563,6 +566,7 @@ def _load_mcap(path: Path) -> Recording:
     from mcap_protobuf.decoder import DecoderFactory
 
     from .recorders.mcap_recorder import TOPICS, field_names
+    from .recorders.meta import rerun_ns
 
     with open(path, "rb") as fh:
         size = os.fstat(fh.fileno()).st_size
