@@ -377,12 +377,9 @@ def _load_rrd(path: Path) -> Recording:
             events += [(float(ti), (lv or [""])[0], tx[0]) for ti, lv, tx in zip(t, levels, texts)]
         else:
             by_entity.setdefault(ent, []).append(rb)
-    if ENTITY["meta"] not in static:
-        raise RecordingError(path, f"no /{ENTITY['meta']} entity: not a recording of hsmc-mj (or damaged)")
-    fields = _any_values(*static[ENTITY["meta"]])
-    scenario_yaml = _scenario_text(static.get(ENTITY["scenario"]))
-    _check_fields(path, fields, scenario_yaml)
-    meta = parse_meta(fields)
+    fields = _rrd_fields(path, static)
+    meta = parse_meta(_any_values(*static[ENTITY["meta"]]))
+    scenario_yaml = static[ENTITY["scenario"]][0].column("TextDocument:text").to_pylist()[0][0]
 
     def series(ent: str, column: str, width: int | None = None):
         """(step, sim_time ns, values) of an entity, merged over its chunks, in step order."""
@@ -408,11 +405,26 @@ def _load_rrd(path: Path) -> Recording:
     for j, b in enumerate(bodies):
         bpos[:, j] = series(f"world/{b}", "Transform3D:translation", 3)[2]
         bquat[:, j] = series(f"world/{b}", "Transform3D:quaternion", 4)[2][:, [3, 0, 1, 2]]  # xyzw -> wxyz
-    rec = Recording(path, "rrd", meta, scenario_yaml or "", step, ns / 1e9, x, cols["u"][:, 0], cols["parts"],
+    rec = Recording(path, "rrd", meta, scenario_yaml, step, ns / 1e9, x, cols["u"][:, 0], cols["parts"],
                     cols["layers"], cols["surfaces"], cols["d"], bodies, bpos, bquat, sorted(events))
     _verify(path, fields, _arrays(step, ns, x, rec.u, rec.parts, rec.layers, rec.surfaces, rec.d, bpos, bquat),
             rec.events)
     return rec
+
+
+def _rrd_fields(path: Path, static: dict[str, list]) -> dict[str, str]:
+    """The stored metadata fields of an .rrd (from its static chunks by entity), checked
+    (:func:`_check_fields`) before anything is parsed."""
+    from .recorders.rerun_recorder import ENTITY
+
+    if ENTITY["meta"] not in static:
+        raise RecordingError(path, f"no /{ENTITY['meta']} entity: not a recording of hsmc-mj (or damaged)")
+    fields = _any_values(*static[ENTITY["meta"]])
+    scenario_yaml = _scenario_text(static.get(ENTITY["scenario"]))
+    _check_fields(path, fields, scenario_yaml)
+    if scenario_yaml is None:  # (a recording from before the digests has no check of it)
+        raise RecordingError(path, f"no /{ENTITY['scenario']} entity: damaged or incomplete")
+    return fields
 
 
 def _scenario_text(rbs) -> str | None:
