@@ -125,7 +125,6 @@ class RrdSink:
         self._static(rec, sim, info)
 
     def append(self, rows: LoggedRows) -> None:
-        self.digest.update_rows(rows)
         self._pending.append(rows)
         self._pending_rows += rows.length
         if self._pending_rows >= SEND_ROWS:
@@ -133,7 +132,9 @@ class RrdSink:
 
     def _send(self) -> None:
         if self._pending:
-            self._signals(self.rec, LoggedRows.concatenate(self._pending))
+            rows = LoggedRows.concatenate(self._pending)
+            self.digest.update_rows(rows)  # the rows in order, as sent: streamed, it is the one-shot digest
+            self._signals(self.rec, rows)
         self._pending, self._pending_rows = [], 0
 
     def begin_close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> None:
