@@ -327,9 +327,12 @@ def _verify(path: Path, fields: dict[str, str], arrays: dict[str, np.ndarray], e
                                    "differ from what was recorded (digest mismatch)")
 
 
-def _arrays(step, t_ns, x, u, parts, layers, surfaces, d, body_pos, body_quat) -> dict[str, np.ndarray]:
-    return dict(step=step, t_ns=t_ns, x=x, u=u, parts=parts, layers=layers, surfaces=surfaces, d=d,
-                body_pos=body_pos, body_quat=body_quat)
+def _arrays(rec: Recording, t_ns: np.ndarray) -> dict[str, np.ndarray | None]:
+    """The loaded arrays the rows digest covers (``t`` as the integer nanoseconds Rerun keeps;
+    the optional signals ``u_cmd`` and ``y`` where the recording has them)."""
+    return dict(step=rec.step, t_ns=t_ns, x=rec.x, u=rec.u, parts=rec.parts, layers=rec.layers,
+                surfaces=rec.surfaces, d=rec.d, body_pos=rec.body_pos, body_quat=rec.body_quat,
+                u_cmd=getattr(rec, "u_cmd", None), y=getattr(rec, "y", None))
 
 
 # -- .rrd ----------------------------------------------------------------------------------------
@@ -407,8 +410,7 @@ def _load_rrd(path: Path) -> Recording:
         bquat[:, j] = series(f"world/{b}", "Transform3D:quaternion", 4)[2][:, [3, 0, 1, 2]]  # xyzw -> wxyz
     rec = Recording(path, "rrd", meta, scenario_yaml, step, ns / 1e9, x, cols["u"][:, 0], cols["parts"],
                     cols["layers"], cols["surfaces"], cols["d"], bodies, bpos, bquat, sorted(events))
-    _verify(path, fields, _arrays(step, ns, x, rec.u, rec.parts, rec.layers, rec.surfaces, rec.d, bpos, bquat),
-            rec.events)
+    _verify(path, fields, _arrays(rec, ns), rec.events)
     return rec
 
 
@@ -630,7 +632,7 @@ def _load_mcap(path: Path) -> Recording:
     rec = Recording(path, "mcap", meta, scenario_yaml or "", step, t, x, u[:, 0], parts, layers, surfaces, d,
                     bodies, bpos, bquat, sorted(events))
     # the same digest as the .rrd's: sim_time as Rerun's nanoseconds, the poses as float32
-    _verify(path, fields, _arrays(step, rerun_ns(t), x, rec.u, parts, layers, surfaces, d, bpos, bquat), rec.events)
+    _verify(path, fields, _arrays(rec, rerun_ns(t)), rec.events)
     return rec
 
 

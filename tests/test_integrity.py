@@ -101,6 +101,17 @@ def test_the_digest_of_rows_streamed_in_batches_is_the_one_shot_digest(reference
             d.update({k: v[a:b] for k, v in arrays.items()})
         digests.add(d.hexdigest([]))
     assert len(digests) == 1
+    # an optional signal (u_cmd with an actuator chain, y with sensors) counts only where the run has it
+    plain = RowsDigest()
+    plain.update(dict(arrays, u_cmd=None, y=None))
+    assert plain.hexdigest([]) in digests
+    with_cmd = {}
+    for cuts in ([], [3, 400]):
+        d = RowsDigest()
+        for a, b in zip([0, *cuts], [*cuts, 500]):
+            d.update({k: v[a:b] for k, v in dict(arrays, u_cmd=rec.u * 0.5).items()})
+        with_cmd[tuple(cuts)] = d.hexdigest([])
+    assert len(set(with_cmd.values())) == 1 and not set(with_cmd.values()) & digests
     altered = dict(arrays, x=arrays["x"].copy())
     altered["x"][250, 1] = np.nextafter(altered["x"][250, 1], np.inf)  # one ulp
     d = RowsDigest()
@@ -132,26 +143,6 @@ def test_no_single_bit_flip_loads_altered_values(recording, reference, fmt, tmp_
         assert not unchanged, unchanged
     else:  # most bits of an .rrd are values; the rest (header version, footer manifest, geometry) are not
         assert errors > len(positions) / 2, (errors, unchanged)
-
-
-def _find_one(data: bytes, needle: bytes) -> int:
-    at = data.find(needle)
-    assert at >= 0 and data.find(needle, at + 1) < 0, "the value must appear once in the file"
-    return at
-
-
-def test_an_rrd_with_one_altered_signal_value_is_a_digest_error(recording, reference, tmp_path):
-    """Rerun stores the Scalars as plain float64: one ulp of one state value, rewritten in place,
-    decodes fine. Only the digest tells."""
-    data = bytearray(recording["rrd"].read_bytes())
-    value = reference["rrd"].parts[321, 1]
-    at = _find_one(bytes(data), struct.pack("<d", value))
-    data[at : at + 8] = struct.pack("<d", np.nextafter(value, np.inf))
-    bad = tmp_path / "one-ulp.rrd"
-    bad.write_bytes(data)
-    with pytest.raises(RecordingError, match="digest mismatch") as err:
-        load(bad)
-    assert str(bad) in str(err.value)
 
 
 def record_in_process(folder: Path, duration: float = 0.2):

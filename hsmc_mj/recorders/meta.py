@@ -117,6 +117,10 @@ DIGEST_KEYS = ("digest", "meta_digest")
 #: CRCs cover)
 DIGEST_ARRAYS = (("step", "<i8"), ("t_ns", "<i8"), ("x", "<f8"), ("u", "<f8"), ("parts", "<f8"), ("layers", "<f8"),
                  ("surfaces", "<f8"), ("d", "<f8"), ("body_pos", "<f4"), ("body_quat", "<f4"))
+#: arrays only some runs have (the commanded force with an actuator chain, the measured state
+#: with sensors): hashed after the others, and only where the run has rows of them
+OPTIONAL_DIGEST_ARRAYS = (("u_cmd", "<f8"), ("y", "<f8"))
+_OPTIONAL = {name for name, _ in OPTIONAL_DIGEST_ARRAYS}
 _DIGEST_VERSION = "hsmc-mj rows sha256 v1"
 
 
@@ -144,31 +148,50 @@ class RowsDigest:
     the hashed bytes of an array are its whole row-major layout whatever the batches: the
     digest of the rows streamed in batches is the digest of the same arrays at once (readback
     computes it so, from what it loaded). :meth:`hexdigest` hashes the row count, each array's
-    digest and the events' texts."""
+    digest and the events' texts. An optional array (:data:`OPTIONAL_DIGEST_ARRAYS`) counts only
+    if the run has rows of it, so the digest of a run without one is the same as before it
+    existed."""
 
     def __init__(self):
-        self._hashers = {name: hashlib.sha256() for name, _ in DIGEST_ARRAYS}
+        self._hashers = {name: hashlib.sha256() for name, _ in DIGEST_ARRAYS + OPTIONAL_DIGEST_ARRAYS}
+        self._fed: set[str] = set()  # the optional arrays that had rows
         self.rows = 0
 
-    def update(self, arrays: dict[str, np.ndarray]) -> None:
-        """Add rows: ``arrays`` maps each name of :data:`DIGEST_ARRAYS` to that many rows."""
-        for name, dtype in DIGEST_ARRAYS:
-            self._hashers[name].update(memoryview(_canonical(arrays[name], dtype)).cast("B"))
-        self.rows += int(np.shape(arrays["step"])[0])
+    def update(self, arrays: dict[str, np.ndarray | None]) -> None:
+        """Add rows: ``arrays`` maps each name of :data:`DIGEST_ARRAYS` (and of
+        :data:`OPTIONAL_DIGEST_ARRAYS` the run has; absent or None otherwise) to that many rows."""
+        k = int(np.shape(arrays["step"])[0])
+        for name, dtype in DIGEST_ARRAYS + OPTIONAL_DIGEST_ARRAYS:
+            values = arrays.get(name)
+            if values is None:  # (only an optional array may be missing)
+                continue
+            self._hashers[name].update(memoryview(_canonical(values, dtype)).cast("B"))
+            if k and name in _OPTIONAL:
+                self._fed.add(name)
+        self.rows += k
 
     def update_rows(self, rows) -> None:
         """Add a batch of :class:`~.buffer.LoggedRows` (as a sink receives them)."""
         if rows.length == 0:
             return
-        self.update({"step": rows.column("step"), "t_ns": rerun_ns(rows.column("t")), "x": rows.column("x"),
-                     "u": rows.column("u"), "parts": rows.column("parts"), "layers": rows.column("layers"),
-                     "surfaces": rows.column("surfaces"), "d": rows.column("d"),
-                     "body_pos": rows.column("xpos"), "body_quat": rows.column("xquat")})
+        arrays = {"step": rows.column("step"), "t_ns": rerun_ns(rows.column("t")), "x": rows.column("x"),
+                  "u": rows.column("u"), "parts": rows.column("parts"), "layers": rows.column("layers"),
+                  "surfaces": rows.column("surfaces"), "d": rows.column("d"),
+                  "body_pos": rows.column("xpos"), "body_quat": rows.column("xquat")}
+        for name, _ in OPTIONAL_DIGEST_ARRAYS:
+            try:
+                arrays[name] = rows.column(name)
+            except KeyError:  # the run has no such signal
+                pass
+        self.update(arrays)
 
     def hexdigest(self, event_texts: list[str]) -> str:
         h = hashlib.sha256(f"{_DIGEST_VERSION}\nrows {self.rows}\n".encode())
         for name, _ in DIGEST_ARRAYS:
             h.update(f"{name} {self._hashers[name].hexdigest()}\n".encode())
+        for name, _ in OPTIONAL_DIGEST_ARRAYS:
+            if name in self._fed:
+                h.update(f"{name} {self._hashers[name].hexdigest()}\n".encode())
         h.update(json.dumps(sorted(event_texts)).encode())
         return h.hexdigest()
 
