@@ -101,6 +101,9 @@ def test_the_digest_of_rows_streamed_in_batches_is_the_one_shot_digest(reference
             d.update({k: v[a:b] for k, v in arrays.items()})
         digests.add(d.hexdigest([]))
     assert len(digests) == 1
+    empty = RowsDigest()  # a run stopped before its first row: empty arrays of any width
+    empty.update({k: v[:0] for k, v in arrays.items()})
+    assert empty.rows == 0 and empty.hexdigest([]) == RowsDigest().hexdigest([])
     # an optional signal (u_cmd with an actuator chain, y with sensors) counts only where the run has it
     plain = RowsDigest()
     plain.update(dict(arrays, u_cmd=None, y=None))

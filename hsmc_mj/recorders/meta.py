@@ -165,7 +165,9 @@ class RowsDigest:
             values = arrays.get(name)
             if values is None:  # (only an optional array may be missing)
                 continue
-            self._hashers[name].update(memoryview(_canonical(values, dtype)).cast("B"))
+            a = _canonical(values, dtype)
+            if a.size:  # (no bytes to add, and a memoryview of an empty shape cannot be cast)
+                self._hashers[name].update(memoryview(a).cast("B"))
             if k and name in _OPTIONAL:
                 self._fed.add(name)
         self.rows += k
