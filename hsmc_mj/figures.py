@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from .errors import ScenarioError
 from .fileio import write_atomic
 from .readback import Recording
 
@@ -35,8 +36,11 @@ _DPI = 120
 
 def _save(fig: Figure, path: Path) -> Path:
     """Write through a temporary file, synced, then rename (never a half-written PNG; the mode
-    by the umask)."""
-    return write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=_DPI, bbox_inches="tight"), binary=True)
+    by the umask). A failed write (a full disk) is a ScenarioError naming ``--out`` and the file."""
+    try:
+        return write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=_DPI, bbox_inches="tight"), binary=True)
+    except OSError as exc:
+        raise ScenarioError("--out", None, f"writing {path} failed: {exc.strerror or exc}") from None
 
 
 def _label(rec: Recording, k: int) -> str:

@@ -229,3 +229,17 @@ def test_without_a_named_pipe_rerun_writes_the_file_and_its_end_is_checked(tmp_p
     truncated.write_bytes(path.read_bytes()[:-100])
     with pytest.raises(OSError, match="no footer"):
         rerun_recorder._check_footer(truncated)
+
+
+def test_a_figure_that_cannot_be_written_is_an_error_and_no_file(tmp_path):
+    """A run's PNG is ~100 kB: under a 20 kB limit its write fails; exit 2 naming --out and the
+    file, nothing left in the folder."""
+    out = tmp_path / "out"
+    assert cli("run", FIG3, *SHORT, "--out", out, "--record", "mcap").returncode in (0, 1)
+    (recording,) = out.iterdir()
+    png = tmp_path / "png"
+    done = cli("plot", recording, "--out", png, fsize=20_000)
+    assert done.returncode == 2, done.stderr
+    assert f"--out: writing {png / (recording.stem + '.png')} failed: File too large" in done.stderr
+    assert "Traceback" not in done.stderr and "internal error" not in done.stderr
+    assert list(png.iterdir()) == []
