@@ -84,9 +84,9 @@ def run(
 
     setup, resolved = prepare(scenario, set_)
     keep = setup.scenario.timing.keep_rows
-    if trajectory is not None and keep is not None and keep < setup.simulation.rows:
+    if trajectory is not None and keep is not None and keep < setup.simulation.total_rows:
         raise ScenarioError(str(scenario), "timing.keep_rows", f"--trajectory writes every row of the run, but the "
-                            f"run keeps only the last {keep} of its {setup.simulation.rows} rows; unset timing.keep_rows "
+                            f"run keeps only the last {keep} of its {setup.simulation.total_rows} rows; unset timing.keep_rows "
                             f"(the recordings hold every row)")
     for out in (json_out, trajectory):
         if out is not None:

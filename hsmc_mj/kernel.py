@@ -12,7 +12,8 @@ The compiled path covers the paper's loop: the hierarchical controller (any comp
 switching function), the single-layer SMC or the LQR, any integrator, any
 time-only disturbance (precomputed from the run's seeded stream, as the Python loop draws it),
 the nominal model (the plant's own, or a separate one evaluated at the state on its own
-MjData, as for a perturbed plant) and a joint-transmission actuator, with no actuator or sensor stages,
+MjData, as for a perturbed plant), the limits checked at every physics step (between control
+steps the limited coordinates only, as the Python loop computes them) and a joint-transmission actuator, with no actuator or sensor stages,
 events or per-step observers (the recorders are not: their writer reads the shared trajectory as
 the kernel publishes its progress, row by row).
 Anything else runs in Python. The first use in a process costs
@@ -87,7 +88,7 @@ def _load():
     def closed_loop(
         mp, dp, step_start, step_end, row_start, every, h, rk4,
         qpos, qvel, ctrl, qfrc_applied, qfrc_applied_p, bias, passive, has_passive,
-        rhs, rhs_p, sol, sol_p, T, G, accel, disturbed, D, gvec, gvec_p, lim, block, progress, row_base,
+        rhs, rhs_p, sol, sol_p, T, G, accel, disturbed, D, gvec, gvec_p, lim, limited, block, progress, row_base,
         kind, order, c, w, lam, k, eta, comp_gain, comp_const, sw_kind, phi_inv, tol,
         C, CA, CB, n_layers, Pmat,
         separate, nmp, ndp, nqpos, nqvel, Tinv,
@@ -100,7 +101,38 @@ def _load():
         row = row_start
         for step in range(step_start, step_end):
             mj_step1(mp, dp)
-            if step % every == 0:
+            control = step % every == 0
+            outside = False
+            if not control:  # between control steps: the limited coordinates only
+                for i in limited:
+                    li = lim[i]
+                    r = i // 2
+                    acc = 0.0
+                    for j in range(nv):
+                        cij = T[r, j]
+                        if cij != 0.0:
+                            acc += cij * (qpos[j] if i % 2 == 0 else qvel[j])
+                    if not -li <= acc <= li:
+                        outside = True
+            if outside:  # word it as a control step would (non-finite first)
+                size = 0.0
+                for i in range(n):
+                    p = 0.0
+                    v = 0.0
+                    for j in range(nv):
+                        cij = T[i, j]
+                        if cij != 0.0:
+                            p += cij * qpos[j]
+                            v += cij * qvel[j]
+                    x[2 * i] = p
+                    x[2 * i + 1] = v
+                    size += abs(p) + abs(v)
+                if not size < 1e10:
+                    return _NOT_FINITE, row, step, -1, size
+                for i in range(2 * n):
+                    if not -lim[i] <= x[i] <= lim[i]:
+                        return _LIMIT, row, step, i, x[i]
+            if control:
                 # rows before this one are complete and stored (an external call came between)
                 progress[0] = row
                 t = step * h
@@ -334,6 +366,8 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     lim = np.full(2 * n, np.inf)
     for i, v in sim.limits.items():
         lim[i] = v
+    # the coordinates checked between control steps too (in index order, as the Python loop)
+    limited = np.array(sorted(sim.limits), dtype=np.int64)
     dyn = sim.dynamics  # built on the nominal plant
     separate = not sim.shared_dynamics
     ndata = dyn.data if separate else data  # the nominal's own MjData, or the plant's stages
@@ -358,7 +392,7 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
                 data.qpos, data.qvel, data.ctrl, data.qfrc_applied, data.qfrc_applied.ctypes.data,
                 ndata.qfrc_bias, ndata.qfrc_passive, dyn._passive, rhs, rhs.ctypes.data, sol,
                 sol.ctypes.data, np.ascontiguousarray(plant.T), G, accel, disturbed, traj.d, gvec,
-                gvec.ctypes.data, lim, traj.block, traj.progress, base, *ctrl_args,
+                gvec.ctypes.data, lim, limited, traj.block, traj.progress, base, *ctrl_args,
                 separate, nmodel._address, ndata._address, ndata.qpos, ndata.qvel, T_inv,
             )
             traj.length = row - base

@@ -76,7 +76,9 @@ class MetricsAccumulator:
     def _add(a, b):
         return b if a is None else a + b
 
-    def update(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> None:
+    def update(self, t: np.ndarray, x: np.ndarray, u: np.ndarray, end_row: bool = False) -> None:
+        """Add consecutive rows; ``end_row``: the last of them is the run's end row (a sample of
+        the state for the maxima and the settling, no weight in the integral)."""
         k = t.shape[0]
         if k == 0:
             return
@@ -97,7 +99,7 @@ class MetricsAccumulator:
                 self.last_out[j] = first + last
                 self.after_out[j] = float(t[last + 1]) if last + 1 < k else None
             if j % 2 == 0:
-                self.sq[j] = self._add(self.sq[j], np.sum(col**2))
+                self.sq[j] = self._add(self.sq[j], np.sum((col[:-1] if end_row else col) ** 2))
         du = np.abs(np.diff(u)) if self.last_u is None else np.abs(np.diff(np.concatenate(([self.last_u], u))))
         lead = t[1:] if self.last_u is None else t
         if du.size:
@@ -162,10 +164,13 @@ def compute_metrics(
     """The metrics of a run.
 
     * ``final.xk`` / ``final_abs.xk``: the state when the run ended (paper coordinates).
-    * ``max_abs_u``: max |u|; ``max_abs.xk``: max |x_k| (``max_abs_x5``, the cart's, for n = 3).
-    * ``settle_time.xk``: see :func:`settle_time`, with ``tolerances[k]``.
-    * ``ise.xk`` = int x_k^2 dt over the position coordinates; ``ise.angles`` and
-      ``ise.positions`` sum them by kind (``ise.cart`` is ``ise.positions``).
+    * ``max_abs_u``: max |u|; ``max_abs.xk``: max |x_k| (``max_abs_x5``, the cart's, for n = 3),
+      over every row, the end row (the state at the stop) included: max_abs >= final_abs.
+    * ``settle_time.xk``: see :func:`settle_time`, with ``tolerances[k]``; the end row is a
+      sample like the others (a state outside the band at t = duration has not settled).
+    * ``ise.xk`` = int x_k^2 dt over the position coordinates (x_k^2 times the control period
+      summed over the control-step rows; the end row is the integral's endpoint, no term);
+      ``ise.angles`` and ``ise.positions`` sum them by kind (``ise.cart`` is ``ise.positions``).
     * ``chattering``: total variation of u per second, sum |u_{j+1} - u_j| / T, over the run;
       ``chattering_late`` over its second half (the sliding phase, after the transient).
     * ``status``, ``diverged`` / ``failed`` and ``diverged_time``.
@@ -181,5 +186,5 @@ def compute_metrics(
         acc = earlier.copy()
     else:
         acc = MetricsAccumulator(2 * plant.n, tolerances, duration)
-    acc.update(tr.t, tr.x, tr.u)
+    acc.update(tr.t, tr.x, tr.u, end_row=getattr(tr, "closed", False))
     return acc.metrics(plant, result, control_period)

@@ -16,7 +16,7 @@ from rich.table import Table
 from .plant import state_names
 from .runner import Report
 
-__all__ = ["print_summary", "write_json", "write_trajectory_csv", "atomic_write"]
+__all__ = ["print_summary", "write_json", "write_trajectory_csv", "trajectory_columns", "atomic_write"]
 
 
 def _fmt(v: Any) -> str:
@@ -99,14 +99,32 @@ def write_json(report: Report, path: Path) -> None:
     atomic_write(path, lambda fh: json.dump(_clean(report.to_json()), fh, indent=2))
 
 
+def trajectory_columns(tr, names: list[str]) -> tuple[list[str], list[np.ndarray]]:
+    """The CSV's header and columns: ``t, x1..x2n, u`` (the applied force), then with an
+    actuator chain ``u_cmd`` (the commanded force) and with sensors ``y1..y2n`` (the measured
+    state the controller saw)."""
+    header, cols = ["t", *names, "u"], [tr.t, tr.x, tr.u]
+    if "u_cmd" in tr.extras:
+        header.append("u_cmd")
+        cols.append(tr.u_cmd)
+    if "y" in tr.extras:
+        header += [f"y{k + 1}" for k in range(len(names))]
+        cols.append(tr.y)
+    return header, cols
+
+
 def write_trajectory_csv(report: Report, path: Path) -> None:
-    """``t,x1,...,x{2n},u`` at every control step, paper coordinates."""
+    """One line per row of the run, paper coordinates: every control step (the state before
+    its control) and the end row (the state where the run stopped, t = duration for a
+    completed run; its u and u_cmd are the forces held, its y NaN). Columns: see
+    :func:`trajectory_columns`."""
     tr = report.result.trajectory
     names = state_names(report.setup.plant.n)
-    table = np.column_stack([tr.t, tr.x, tr.u])
+    header, cols = trajectory_columns(tr, names)
+    table = np.column_stack(cols)
 
     def write(fh):
-        fh.write(",".join(["t", *names, "u"]) + "\n")
+        fh.write(",".join(header) + "\n")
         np.savetxt(fh, table, delimiter=",", fmt="%.17g")
 
     atomic_write(path, write)

@@ -2,7 +2,12 @@
 
     rec = load("recordings/paper_fig3-....rrd")
     rec.t, rec.x[:, 0], rec.u, rec.layers, rec.body_pos   # one row per logged step
+    rec.u_cmd, rec.y                                       # commanded force, measured state (or None)
     rec.meta["passed"], rec.resolved()                     # the run's metadata and scenario
+
+The last row is the run's end row (the state where it stopped: t = duration for a completed
+run) whatever ``log_every``; its parts, surfaces and y are NaN (see
+:class:`hsmc_mj.simulation.Trajectory`).
 
 .rrd files are read with ``rerun.chunk.RrdReader`` (rerun-sdk 0.41 has no ``rerun.dataframe``),
 .mcap files with the ``mcap`` reader: ``/signals`` decoded by the type in the file's own schema
@@ -46,7 +51,10 @@ def parse_meta(fields: dict[str, str]) -> dict[str, Any]:
 
 @dataclass
 class Recording:
-    """A recorded run: metadata, signals (one row per logged step) and world-frame body poses."""
+    """A recorded run: metadata, signals (one row per logged step) and world-frame body poses.
+    ``u`` is the force applied to the plant; ``u_cmd`` the controller's commanded force (before
+    the actuator chain) and ``y`` (rows, 2n) the measured state the controller saw, each None
+    when the run had no actuator chain / no sensors (then they equal ``u`` / ``x``)."""
 
     path: Path
     format: str
@@ -64,6 +72,8 @@ class Recording:
     body_pos: np.ndarray  # (rows, bodies, 3)
     body_quat: np.ndarray  # (rows, bodies, 4), w x y z
     events: list[tuple[float, str, str]] = field(default_factory=list)
+    u_cmd: np.ndarray | None = None
+    y: np.ndarray | None = None
 
     @property
     def scenario(self) -> str:
@@ -181,6 +191,14 @@ def _load_rrd(path: Path) -> Recording:
     n = pos.shape[1]
     x = np.zeros((step.size, 2 * n))
     x[:, 0::2], x[:, 1::2] = pos, cols["rates"]
+    # a run with an actuator chain / sensors has these entities (their series names are static)
+    present = lambda key: ENTITY[key] in static or ENTITY[key] in by_entity  # noqa: E731
+    u_cmd = series(ENTITY["u_cmd"], "Scalars:scalars", 1)[2][:, 0] if present("u_cmd") else None
+    y = None
+    if present("y_positions"):
+        y = np.zeros((step.size, 2 * n))
+        y[:, 0::2] = series(ENTITY["y_positions"], "Scalars:scalars", n)[2]
+        y[:, 1::2] = series(ENTITY["y_rates"], "Scalars:scalars", n)[2]
     bodies = [e.split("/", 1)[1] for e in by_entity if e.startswith("world/") and e.count("/") == 1]
     # keep MuJoCo's body order (the order the recorder logged them: body ids)
     bodies.sort(key=lambda b: list(by_entity).index(f"world/{b}"))
@@ -190,7 +208,7 @@ def _load_rrd(path: Path) -> Recording:
         bpos[:, j] = series(f"world/{b}", "Transform3D:translation", 3)[2]
         bquat[:, j] = series(f"world/{b}", "Transform3D:quaternion", 4)[2][:, [3, 0, 1, 2]]  # xyzw -> wxyz
     return Recording(path, "rrd", meta, scenario_yaml, step, ns / 1e9, x, cols["u"][:, 0], cols["parts"],
-                     cols["layers"], cols["surfaces"], cols["d"], bodies, bpos, bquat, sorted(events))
+                     cols["layers"], cols["surfaces"], cols["d"], bodies, bpos, bquat, sorted(events), u_cmd, y)
 
 
 # -- .mcap ---------------------------------------------------------------------------------------
@@ -208,12 +226,14 @@ def _load_mcap(path: Path) -> Recording:
     events = []
     meta = scenario_yaml = None
     decode_signals, legacy = None, False
+    signals_schema = None
     with open(path, "rb") as fh:
         reader = make_reader(fh)
         for schema, channel, message in reader.iter_messages(log_time_order=True):
             key = topic_key.get(channel.topic)
             if key == "signals":
                 if decode_signals is None:
+                    signals_schema = schema
                     # protobuf hsmc_mj.Signals; recordings before it have JSON rows
                     legacy = channel.message_encoding == "json"
                     decode_signals = json.loads if legacy else DecoderFactory().decoder_for(channel.message_encoding, schema)
@@ -235,19 +255,39 @@ def _load_mcap(path: Path) -> Recording:
 
     n = len(meta["coordinate_names"])
     nl = len(meta["layer_names"])
+    extras = () if legacy else _signal_extras(signals_schema)
     # JSON rows are objects (null for a non-finite value: NaN here), with unprefixed layer names
-    names = field_names(meta["state_names"], meta["part_names"], meta["layer_names"], n, "" if legacy else "layer_")
+    names = field_names(meta["state_names"], meta["part_names"], meta["layer_names"], n, "" if legacy else "layer_",
+                        extras=extras)
     get = dict.__getitem__ if legacy else getattr
     table = np.array([[get(r, nm) for nm in names] for r in rows], dtype=float).reshape(len(rows), len(names))
     step = np.array([get(r, "step") for r in rows], dtype=np.int64)
     t = np.array([get(r, "t") for r in rows], dtype=float)
     cols = np.cumsum([0, 2 * n, 1, len(meta["part_names"]), nl, n, n])
     x, u, parts, layers, surfaces, d = (table[:, a:b] for a, b in zip(cols[:-1], cols[1:]))
+    at = int(cols[-1])
+    u_cmd = y = None
+    if "u_cmd" in extras:
+        u_cmd, at = table[:, at], at + 1
+    if "y" in extras:
+        y = table[:, at : at + 2 * n]
     bodies = [tf.child_frame_id for tf in tf_msgs[0].transforms] if tf_msgs else []
     bpos = np.array([[[tf.translation.x, tf.translation.y, tf.translation.z] for tf in m.transforms] for m in tf_msgs]).reshape(len(tf_msgs), len(bodies), 3)
     bquat = np.array([[[tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z] for tf in m.transforms] for m in tf_msgs]).reshape(len(tf_msgs), len(bodies), 4)
     return Recording(path, "mcap", meta, scenario_yaml or "", step, t, x, u[:, 0], parts, layers, surfaces, d,
-                     bodies, bpos, bquat, sorted(events))
+                     bodies, bpos, bquat, sorted(events), u_cmd, y)
+
+
+def _signal_extras(schema) -> tuple[str, ...]:
+    """Which optional signals (``u_cmd``, ``y``) the ``/signals`` message type of a recording
+    has, from its schema (the FileDescriptorSet written with the channel)."""
+    if schema is None or schema.encoding != "protobuf":
+        return ()
+    from google.protobuf import descriptor_pb2
+
+    fds = descriptor_pb2.FileDescriptorSet.FromString(schema.data)
+    fields = {f.name for file in fds.file for m in file.message_type for f in m.field}
+    return tuple(name for name, field_name in (("u_cmd", "u_cmd"), ("y", "y1")) if field_name in fields)
 
 
 def blueprint_views(path: str | Path) -> list[tuple[str, str, str]]:

@@ -27,6 +27,10 @@ A run ends ``completed``, ``diverged`` (a non-finite state, or a state beyond th
 limits), ``failed`` (the control law is undefined at the state, or its force is not finite) or
 ``interrupted`` (Ctrl-C), with the time and the reason; it never ends as an exception.
 MuJoCo's automatic reset of a bad state is disabled so that a blow-up stays visible as one.
+The state is checked against the limits at every physics step, the final one (t = duration)
+included: between control steps only the limited coordinates are computed (a few scalar sums
+over the nonzero entries of T), and a run that leaves its limits there ends ``diverged`` at
+that physics step's time. The run's last row is its end state (see :class:`Trajectory`).
 """
 
 from __future__ import annotations
@@ -82,15 +86,26 @@ class Trajectory:
     ``u`` is the force applied to the plant. Optional ``extras``: ``u_cmd`` (the controller's
     force before the actuator chain) and ``y`` (the measured state the controller saw); when
     a run has no actuator chain or no sensor these names are views of ``u`` and ``x``.
+
+    When ``closed`` is true, the last valid row is the run's *end row*: the state where the run
+    stopped (t = duration for a completed run; the time of the physics step at which it left
+    its limits, failed or was interrupted otherwise), so that max |x| over the rows covers the
+    final state. No control step follows it: its ``u``, ``u_cmd`` and ``d`` are the values
+    held from the last control step (0 before the first one), and what was not computed at
+    that instant (``parts``, ``layers``, ``surfaces``, ``y``) is NaN. It has no weight in the
+    integrals of the metrics (an endpoint). A run whose state at the stop is not finite, or an
+    interrupted run whose state had not moved past its last row, has no end row.
+
     ``length`` rows are valid; they are the run's rows ``base`` to ``base + length - 1``
     (``base`` is 0 unless the run keeps only a window of its rows, ``keep_rows``).
-    ``progress[0]`` is the number of the run's rows written so far, stored by the loop after
-    the rows themselves (every chunk of rows in the Python loop, every control
+    ``progress[0]`` is the number of the run's control-step rows written so far, stored by the
+    loop after the rows themselves (every chunk of rows in the Python loop, every control
     step in the compiled one), so that another process sharing the block (the background
-    recorder) can read the rows while the run goes on."""
+    recorder) can read the rows while the run goes on. The end row is not counted there: it is
+    handed over with the run's outcome (whose ``end_time`` is its ``t``)."""
 
     def __init__(self, rows: int, n: int, n_layers: int, block: np.ndarray | None = None, length: int = 0,
-                 extras: tuple[str, ...] = (), progress: np.ndarray | None = None):
+                 extras: tuple[str, ...] = (), progress: np.ndarray | None = None, closed: bool = False):
         widths = {"t": 1, "x": 2 * n, "u": 1, "parts": 3, "layers": n_layers, "surfaces": n, "d": n}
         optional = {"u_cmd": 1, "y": 2 * n}
         for name in extras:
@@ -98,6 +113,7 @@ class Trajectory:
         self.width = sum(widths.values())
         self.block = np.zeros((rows, self.width)) if block is None else block
         self.n, self.n_layers, self.length, self.extras = n, n_layers, length, tuple(extras)
+        self.closed = closed
         self.progress = np.zeros(1, dtype=np.int64) if progress is None else progress
         self.base = 0  # the run's row number of block row 0 (a run that keeps a window moves it)
         start = 0
@@ -113,7 +129,7 @@ class Trajectory:
     def trimmed(self) -> "Trajectory":
         """The valid rows (views, no copy)."""
         k = self.length
-        out = Trajectory(k, self.n, self.n_layers, self.block[:k], k, self.extras, self.progress)
+        out = Trajectory(k, self.n, self.n_layers, self.block[:k], k, self.extras, self.progress, self.closed)
         out.base = self.base
         return out
 
@@ -228,20 +244,28 @@ class Simulation:
         self._pristine = copy.copy(self.model) if changes else None
         n = plant.n
         rows = (self.steps + self.control_every - 1) // self.control_every
-        self.rows = rows
+        self.rows = rows  # control-step rows; a run has at most rows + 1 (its end row)
         if keep_rows is not None and keep_rows < 1:
             raise ValueError("keep_rows must be at least 1")
-        if keep_rows is not None and keep_rows < rows and accumulator is None:
+        if keep_rows is not None and keep_rows < self.total_rows and accumulator is None:
             raise ValueError("a run that keeps a window of its rows needs a metrics accumulator")
         self.keep_rows = keep_rows
         self.accumulator = accumulator
         self._fed = None  # this run's accumulator (a copy of ``accumulator``), set by run()
-        capacity = rows if keep_rows is None else max(1, min(rows, int(keep_rows)))
+        self._handed: np.ndarray | None = None  # the last row a full window handed over
+        capacity = self.total_rows if keep_rows is None else max(1, min(self.total_rows, int(keep_rows)))
         extras = (("u_cmd",) if self.actuator else ()) + (("y",) if sensor is not None else ())
         self.trajectory = Trajectory(capacity, n, len(controller.layer_names), extras=extras)
 
+    @property
+    def total_rows(self) -> int:
+        """The rows of a completed run: one per control step and the end row (t = duration)."""
+        return self.rows + 1
+
     # -- the run ----------------------------------------------------------------------------
     def run(self) -> RunResult:
+        self._handed = None
+        self.trajectory.closed = False
         if self.engine_for_run() == "compiled":  # the same loop, compiled: see hsmc_mj/kernel.py
             from .kernel import run_compiled
 
@@ -293,6 +317,11 @@ class Simulation:
         G_rows = [[(j, float(c)) for j, c in enumerate(row) if c != 0.0] for row in G]
         g_vec = np.zeros(m.nv)  # T^-1 d (then M(q) T^-1 d every physics step) or T^T d
         limits = sorted(self.limits.items())
+        # between control steps only the limited coordinates are computed: (limit, row of T)
+        # for the positions, from qpos, and for the rates, from qvel
+        between = self.control_every > 1 and bool(limits)
+        pos_checks = [(lim, T_rows[i // 2]) for i, lim in limits if i % 2 == 0]
+        rate_checks = [(lim, T_rows[i // 2]) for i, lim in limits if i % 2 == 1]
         x = [0.0] * (2 * n)
         d = [0.0] * n
         d_rows: list[list[float]] = []  # d of rows d_first.. (Disturbance.sample_block)
@@ -385,6 +414,26 @@ class Simulation:
                         progress[0] = row
                         for obs in observers:
                             obs.control_step(self, row - 1)
+                elif between:  # the limited coordinates of this physics step's state
+                    q = qpos.tolist()
+                    inside = True
+                    for lim, trow in pos_checks:
+                        p = 0.0
+                        for j, c in trow:
+                            p += c * q[j]
+                        if not -lim <= p <= lim:
+                            inside = False
+                    if rate_checks:
+                        v = qvel.tolist()
+                        for lim, trow in rate_checks:
+                            w = 0.0
+                            for j, c in trow:
+                                w += c * v[j]
+                            if not -lim <= w <= lim:
+                                inside = False
+                    if not inside:  # word it as a control step would (non-finite first)
+                        status, reason = "diverged", self._divergence(q, qvel.tolist(), T_rows, limits)
+                        break
                 if disturbed and accel:
                     mulM(m, data, qfrc_applied, g_vec)  # tau = M(q) T^-1 d at this step's q
                 if rk4:  # mj_step's RK4 is mj_forward (= mj_step1 + this skip) then mj_RungeKutta
@@ -403,6 +452,25 @@ class Simulation:
             traj.length = row - base
             progress[0] = row
         return self._result(status, reason, step)
+
+    @staticmethod
+    def _divergence(q: list, v: list, T_rows: list, limits: list) -> str:
+        """Why the state (qpos q, qvel v) has diverged, as the control step words it: the same
+        sums over T, then the size test, then the limits in index order."""
+        x, size = [], 0.0
+        for trow in T_rows:
+            p = w = 0.0
+            for j, c in trow:
+                p += c * q[j]
+                w += c * v[j]
+            x += [p, w]
+            size += abs(p) + abs(w)
+        if not size < HUGE:
+            return "the state is not finite or beyond 1e10"
+        for i, lim in limits:
+            if not -lim <= x[i] <= lim:
+                return f"|x{i + 1}| = {abs(x[i]):.4g} exceeds the limit {lim:.4g}"
+        raise AssertionError("_divergence called on a state within its limits")
 
     def _store(self, pending: list[tuple], row: int, base: int) -> int:
         """Write the pending rows (the run's rows up to ``row``) into the block; where it is
@@ -427,6 +495,7 @@ class Simulation:
         metrics and the observers, then start the block again at row ``stop``."""
         traj = self.trajectory
         k = stop - start
+        self._handed = traj.block[k - 1].copy() if k > 0 else self._handed  # its values are held
         if self._fed is not None:
             self._fed.update(traj.t[:k], traj.x[:k], traj.u[:k])
         for obs in self.observers:
@@ -438,18 +507,51 @@ class Simulation:
         return stop
 
     def _result(self, status: str, reason: str | None, step: int) -> RunResult:
-        """The outcome after the loop stopped at ``step``: final state, MuJoCo's own warnings."""
+        """The outcome after the loop stopped at ``step``: final state (checked against the
+        limits like every other), MuJoCo's own warnings, and the end row."""
         final = self.plant.read_state(self.data, np.zeros(2 * self.plant.n))
+        if status == "interrupted":  # the state may be a step past the loop's counter
+            step = int(round(self.data.time / self.timestep))
         if status == "completed":
             problem = self._bad_state(self.data)
             if problem or not np.all(np.isfinite(final)):
                 status, reason = "diverged", problem or "the final state is not finite"
+            else:
+                for i, lim in sorted(self.limits.items()):
+                    if not -lim <= final[i] <= lim:
+                        status, reason = "diverged", f"|x{i + 1}| = {abs(final[i]):.4g} exceeds the limit {lim:.4g}"
+                        break
+        self._end_row(step * self.timestep, final)
         result = RunResult(status, reason, step * self.timestep, final, self.trajectory.trimmed(), step)
         if self._fed is not None and self.keep_rows is not None:
             result.extra["metrics"] = self._fed  # the rows that left the block
         for obs in self.observers:
             obs.finish(self, result)
         return result
+
+    def _end_row(self, t: float, final: np.ndarray) -> None:
+        """Append the end row (see :class:`Trajectory`): the state ``final`` at time ``t``, the
+        force and disturbance held from the last row, NaN for what was not computed."""
+        traj = self.trajectory
+        traj.closed = False
+        length, base = traj.length, traj.base
+        last = traj.block[length - 1] if length else self._handed
+        if not np.all(np.isfinite(final)) or (last is not None and not last[0] < t):
+            return  # no meaningful state, or the last row is this state already (interrupted)
+        row = np.full(traj.width, np.nan)
+        end = Trajectory(1, traj.n, traj.n_layers, row[None, :], extras=traj.extras)
+        end.t[0] = t
+        end.x[0] = final
+        if last is None:  # no control step ran: no force, no disturbance yet
+            end.u[0] = end.u_cmd[0] = 0.0
+            end.d[0] = 0.0
+        else:
+            held = Trajectory(1, traj.n, traj.n_layers, last[None, :], extras=traj.extras)
+            end.u[0], end.u_cmd[0], end.d[0] = held.u[0], held.u_cmd[0], held.d[0]
+        stop = base + length + 1
+        base = self._store([row], stop, base)
+        traj.length = stop - base
+        traj.closed = True
 
     def engine_for_run(self) -> str:
         """``compiled`` when the numba loop (hsmc_mj.kernel) can run this run and is wanted,

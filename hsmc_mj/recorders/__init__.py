@@ -162,7 +162,7 @@ class RunRecorder:
             self.discard()
             raise
 
-    def _append_here(self, sim, trajectory, start: int, stop: int) -> None:
+    def _append_here(self, sim, trajectory, start: int, stop: int, end_time: float | None = None) -> None:
         # writing allocates many short-lived objects (rows, messages) and no cycles: the cyclic
         # garbage collector would only walk the whole heap again and again meanwhile
         gc_was_enabled = gc.isenabled()
@@ -172,7 +172,7 @@ class RunRecorder:
                 for sink in self.sinks:
                     sink.open(sim, self.info)
                 self._opened = True
-            rows = self.buffer.take(trajectory, start, stop, trajectory.base)
+            rows = self.buffer.take(trajectory, start, stop, trajectory.base, end_time)
             for sink in self.sinks:
                 sink.append(rows)
         finally:
@@ -180,7 +180,7 @@ class RunRecorder:
                 gc.enable()
 
     def _write_here(self, sim, trajectory, length: int, info: RunInfo, events) -> None:
-        self._append_here(sim, trajectory, trajectory.base, length)
+        self._append_here(sim, trajectory, trajectory.base, length, info.end_time)
         self.paths.extend(background.close_sinks(self.sinks, info, events))
 
     def discard(self) -> None:

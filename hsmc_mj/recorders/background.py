@@ -241,7 +241,7 @@ def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None
                 sink.discard()
             return
         _, length, info, events = message
-        paths = close_sinks(sinks, info, events, buffer.take(trajectory, done, length, base) if length > done else None)
+        paths = close_sinks(sinks, info, events, buffer.take(trajectory, done, length, base, info.end_time) if length > done else None)
     except BaseException as exc:
         for sink in sinks:
             try:

@@ -31,6 +31,10 @@ class LoggedRows:
     def column(self, name: str) -> np.ndarray:
         return self._columns[name]
 
+    def has(self, name: str) -> bool:
+        """Whether the batch has the column (``u_cmd`` and ``y`` only for runs with them)."""
+        return name in self._columns
+
     @classmethod
     def concatenate(cls, batches: list["LoggedRows"]) -> "LoggedRows":
         """The rows of consecutive batches as one batch."""
@@ -41,7 +45,9 @@ class LoggedRows:
 
 
 class SampleBuffer:
-    """Takes the logged rows (trajectory rows 0, N, 2N, ...) of a range of trajectory rows."""
+    """Takes the logged rows (trajectory rows 0, N, 2N, ... and the run's end row) of a range
+    of trajectory rows. The signals are :attr:`SIGNALS` and the trajectory's extras (``u_cmd``
+    with an actuator chain, ``y`` with sensors)."""
 
     SIGNALS = ("t", "x", "u", "parts", "layers", "surfaces", "d")
 
@@ -49,6 +55,7 @@ class SampleBuffer:
         if log_every < 1:
             raise ValueError("log_every must be >= 1")
         self.log_every = int(log_every)
+        self.signals = self.SIGNALS + tuple(sim.trajectory.extras)
         self.model, self.plant = sim.model, sim.plant
         self.body_names = body_names(sim.model)[1:]
         self._scratch: mujoco.MjData | None = None
@@ -57,14 +64,24 @@ class SampleBuffer:
         """The first logged trajectory row at or after ``row``."""
         return -(-row // self.log_every) * self.log_every
 
-    def take(self, trajectory, start: int, stop: int, base: int = 0) -> LoggedRows:
+    def take(self, trajectory, start: int, stop: int, base: int = 0, end_time: float | None = None) -> LoggedRows:
         """The logged rows among the run's rows ``start <= row < stop`` and the body poses that
-        MuJoCo's kinematics gives at each of them; block row 0 holds the run's row ``base``."""
+        MuJoCo's kinematics gives at each of them; block row 0 holds the run's row ``base``.
+        With ``end_time`` (the run's, when it has ended), row ``stop - 1`` is logged whatever
+        ``log_every`` if it is the state at that time (the run's end row), so that a recording
+        always holds the state where the run stopped."""
         first, every = self.first_logged(start), self.log_every
+        last = stop - 1
+        extra = (end_time is not None and start <= last and (last - first) % every != 0
+                 and float(trajectory.t[last - base]) == end_time)
         # copies: a sink may keep a batch for later, and a run that keeps a window reuses its block
-        columns = {name: getattr(trajectory, name)[first - base : stop - base : every].copy() for name in self.SIGNALS}
-        k = columns["t"].shape[0]
-        columns["step"] = np.arange(first, first + k * every, every, dtype=np.int64)
+        if extra:
+            rows = np.append(np.arange(first, stop, every, dtype=np.int64), last)
+            columns = {name: getattr(trajectory, name)[rows - base] for name in self.signals}
+        else:
+            columns = {name: getattr(trajectory, name)[first - base : stop - base : every].copy() for name in self.signals}
+            rows = np.arange(first, first + columns["t"].shape[0] * every, every, dtype=np.int64)
+        columns["step"] = rows
         columns["xpos"], columns["xquat"] = self._poses(columns["x"])
         return LoggedRows(self.body_names, columns)
 

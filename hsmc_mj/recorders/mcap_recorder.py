@@ -5,7 +5,8 @@
   ``/signals.u``, ``/signals.layer_S1``, ``/signals.d1``...): ``step`` and ``t``, the state
   x1..x2n, u and its parts u_equivalent, u_switching, u_compensator, the layer surfaces
   layer_S1.. (layer_S_s, layer_V), the subsystem surfaces s1..sn and the disturbances
-  d1..dn (non-finite values as they are).
+  d1..dn, then with an actuator chain ``u_cmd`` (the commanded force; ``u`` is the applied
+  one) and with sensors the measured state y1..y2n (non-finite values as they are).
 * ``/tf``: ``foxglove.FrameTransforms``, world -> each body, MuJoCo's poses at each logged step.
 * ``/scene``: one ``foxglove.SceneUpdate`` with every geom, frame-locked to its body.
 * ``/events``: ``foxglove.Log`` messages (settling times, how the run ended).
@@ -53,24 +54,32 @@ TOPICS = {"signals": "/signals", "tf": "/tf", "scene": "/scene", "events": "/eve
 WORLD_FRAME = "world"
 
 
-def signal_fields(info: RunInfo) -> list[str]:
+def signal_fields(info: RunInfo, extras: tuple[str, ...] = ()) -> list[str]:
     """The field names of ``/signals`` (after ``step`` and ``t``), in column order."""
-    return field_names(info.state_names, info.part_names, info.layer_names, len(info.coordinate_names))
+    return field_names(info.state_names, info.part_names, info.layer_names, len(info.coordinate_names),
+                       extras=extras)
 
 
-def field_names(state_names, part_names, layer_names, n: int, layer_prefix: str = "layer_") -> list[str]:
-    """x1..x2n, u, u_<part>..., layer_<layer surface>..., s1..sn, d1..dn. The layer surfaces
+def field_names(state_names, part_names, layer_names, n: int, layer_prefix: str = "layer_",
+                extras: tuple[str, ...] = ()) -> list[str]:
+    """x1..x2n, u, u_<part>..., layer_<layer surface>..., s1..sn, d1..dn, then for the
+    trajectory's ``extras`` u_cmd and y1..y2n. The layer surfaces
     carry a prefix because protobuf (proto3) refuses field names that differ only in case
     (``S1`` and ``s1``): their JSON names would clash. (The JSON rows of recordings from before
     had none.)"""
-    return [*state_names, "u", *(f"u_{p}" for p in part_names), *(f"{layer_prefix}{name}" for name in layer_names),
-            *(f"s{i + 1}" for i in range(n)), *(f"d{i + 1}" for i in range(n))]
+    names = [*state_names, "u", *(f"u_{p}" for p in part_names), *(f"{layer_prefix}{name}" for name in layer_names),
+             *(f"s{i + 1}" for i in range(n)), *(f"d{i + 1}" for i in range(n))]
+    if "u_cmd" in extras:
+        names.append("u_cmd")
+    if "y" in extras:
+        names += [f"y{k + 1}" for k in range(2 * n)]
+    return names
 
 
-def _signal_columns(buf: LoggedRows) -> np.ndarray:
+def _signal_columns(buf: LoggedRows, extras: tuple[str, ...] = ()) -> np.ndarray:
     """t and the signals of each row, in ``/signals`` field order after ``step``."""
-    return np.column_stack([buf.column("t"), buf.column("x"), buf.column("u"), buf.column("parts"),
-                            buf.column("layers"), buf.column("surfaces"), buf.column("d")])
+    names = ("t", "x", "u", "parts", "layers", "surfaces", "d") + tuple(e for e in ("u_cmd", "y") if e in extras)
+    return np.column_stack([buf.column(name) for name in names])
 
 
 def _color(rgba: np.ndarray) -> Color:
@@ -142,7 +151,8 @@ class McapSink:
         for key, cls in (("scene", SceneUpdate), ("tf", FrameTransforms), ("events", Log)):
             fds = build_file_descriptor_set(cls).SerializeToString()
             channels[key] = mcap.add_channel(TOPICS[key], "protobuf", mcap.add_schema(cls.DESCRIPTOR.full_name, "protobuf", fds))
-        signals = SignalsMessage(signal_fields(info))
+        self.extras = tuple(sim.trajectory.extras)
+        signals = SignalsMessage(signal_fields(info, self.extras))
         channels["signals"] = mcap.add_channel(TOPICS["signals"], "protobuf", mcap.add_schema(SIGNALS_TYPE, "protobuf", signals.schema))
         self.channels = channels
         # static first: the scene at t = 0, so a viewer has the geometry before the first pose
@@ -154,7 +164,7 @@ class McapSink:
         if rows.length == 0:
             return
         ns = np.rint(rows.column("t") * 1e9).astype(np.int64)
-        for batch in self.rows.runs(rows.column("step"), ns, _signal_columns(rows), rows.column("xpos"), rows.column("xquat")):
+        for batch in self.rows.runs(rows.column("step"), ns, _signal_columns(rows, self.extras), rows.column("xpos"), rows.column("xquat")):
             self.writer.add_records(*batch)
 
     def close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> Path:

@@ -36,7 +36,10 @@ OUTCOME_FIELDS = ("status", "reason", "passed", "end_time", "wall_time", "metric
 ENTITY = {
     "positions": "signals/state/positions",  # x1, x3, ..., x_{2n-1}: angles and cart position
     "rates": "signals/state/rates",  # x2, x4, ..., x_{2n}
-    "u": "signals/control/u",
+    "u": "signals/control/u",  # the force applied to the plant
+    "u_cmd": "signals/control/u_cmd",  # with an actuator chain: the controller's commanded force
+    "y_positions": "signals/measured/positions",  # with sensors: the measured state y
+    "y_rates": "signals/measured/rates",
     "parts": "signals/control/parts",  # equivalent, switching, compensator
     "layers": "signals/surfaces/layers",  # S_1..S_n (or S_s)
     "surfaces": "signals/surfaces/subsystems",  # s_1..s_n
@@ -78,8 +81,9 @@ def _log_geom(rec: rr.RecordingStream, path: str, g: Geom) -> None:
     rec.log(path, shape, static=True)
 
 
-def blueprint(layer_names: list[str]) -> rrb.Blueprint:
-    """The 3D view beside time-series panels laid out like the paper's figures."""
+def blueprint(layer_names: list[str], extras: tuple[str, ...] = ()) -> rrb.Blueprint:
+    """The 3D view beside time-series panels laid out like the paper's figures (and the
+    measured state, with sensors)."""
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -89,10 +93,12 @@ def blueprint(layer_names: list[str]) -> rrb.Blueprint:
             ),
             rrb.Vertical(
                 rrb.TimeSeriesView(origin=ENTITY["positions"], name="angles and cart position (Fig. 3)"),
-                rrb.TimeSeriesView(origin="signals/control", name="control force u and its parts (Fig. 4)"),
+                rrb.TimeSeriesView(origin="signals/control", name="control force u and its parts (Fig. 4)"
+                                   + (", commanded u_cmd" if "u_cmd" in extras else "")),
                 rrb.TimeSeriesView(origin=ENTITY["layers"], name="layer surfaces " + ", ".join(layer_names) + " (Fig. 5)"),
                 rrb.TimeSeriesView(origin=ENTITY["surfaces"], name="subsystem surfaces s_i (Fig. 5)"),
                 rrb.TimeSeriesView(origin=ENTITY["d"], name="disturbances d_i"),
+                *([rrb.TimeSeriesView(origin="signals/measured", name="measured state y (sensors)")] if "y" in extras else []),
             ),
             column_shares=[1, 1],
         ),
@@ -119,9 +125,10 @@ class RrdSink:
         batcher = rr.ChunkBatcherConfig(flush_tick=FLUSH_TICK)
         self.rec = rec = rr.RecordingStream(APPLICATION_ID, recording_id=info.run_id, send_properties=True,
                                             batcher_config=batcher)
-        rec.save(self.file.tmp, default_blueprint=blueprint(info.layer_names))
+        self.extras = tuple(sim.trajectory.extras)
+        rec.save(self.file.tmp, default_blueprint=blueprint(info.layer_names, self.extras))
         rec.send_recording_name(f"{info.scenario} {info.run_id}")
-        self._static(rec, sim, info)
+        self._static(rec, sim, info, self.extras)
 
     def append(self, rows: LoggedRows) -> None:
         self._pending.append(rows)
@@ -169,7 +176,7 @@ class RrdSink:
 
     # -- parts of the file -------------------------------------------------------------------
     @staticmethod
-    def _static(rec: rr.RecordingStream, sim, info: RunInfo) -> None:
+    def _static(rec: rr.RecordingStream, sim, info: RunInfo, extras: tuple[str, ...] = ()) -> None:
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         names = body_names(sim.model)
         for g in model_geoms(sim.model):
@@ -188,6 +195,11 @@ class RrdSink:
             "surfaces": [f"s{i + 1} ({info.coordinate_names[i]})" for i in range(n)],
             "d": [f"d{i + 1}" for i in range(n)],
         }
+        if "u_cmd" in extras:
+            series["u_cmd"] = ["u_cmd (commanded)"]
+        if "y" in extras:
+            series["y_positions"] = [f"y{2 * i + 1} {info.coordinate_names[i]} (measured)" for i in range(n)]
+            series["y_rates"] = [f"y{2 * i + 2} {info.coordinate_names[i]} rate (measured)" for i in range(n)]
         for key, labels in series.items():
             rec.log(ENTITY[key], rr.SeriesLines(names=labels), static=True)
 
@@ -206,6 +218,11 @@ class RrdSink:
             "parts": buf.column("parts"), "layers": buf.column("layers"),
             "surfaces": buf.column("surfaces"), "d": buf.column("d"),
         }
+        if buf.has("u_cmd"):
+            columns["u_cmd"] = buf.column("u_cmd")[:, None]
+        if buf.has("y"):
+            y = buf.column("y")
+            columns["y_positions"], columns["y_rates"] = y[:, 0::2], y[:, 1::2]
         for key, values in columns.items():
             rec.send_columns(ENTITY[key], indexes=times, columns=rr.Scalars.columns(scalars=values))
         # world-frame body poses: each body entity is a child of "world", not of its parent body
