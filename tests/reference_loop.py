@@ -14,7 +14,9 @@ from hsmc_mj.dynamics import Dynamics
 from hsmc_mj.plant import Plant
 
 
-def reference_run(plant: Plant, controller, disturbance, x0, steps, timestep, integrator, seed, control_every=1):
+def reference_run(plant: Plant, controller, disturbance, x0, steps, timestep, integrator, seed, control_every=1,
+                  final: bool = False):
+    """The rows (x, u, d) of each control step; with ``final`` also the state after the last step."""
     from hsmc_mj.simulation import INTEGRATORS
 
     model = plant.model
@@ -47,4 +49,7 @@ def reference_run(plant: Plant, controller, disturbance, x0, steps, timestep, in
         else:
             data.qfrc_applied[:] = plant.T.T @ d
         mujoco.mj_step(model, data)
+    if final:
+        x = np.concatenate([plant.T @ data.qpos, plant.T @ data.qvel])
+        return np.array(xs), np.array(us), np.array(ds), np.column_stack([x[: plant.n], x[plant.n :]]).reshape(-1)
     return np.array(xs), np.array(us), np.array(ds)

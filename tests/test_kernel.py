@@ -32,6 +32,9 @@ CASES = [
     ("realism/longer_rods_friction.yaml", ["timing.integrator=euler"]),
     ("realism/lqr_small.yaml", []),
     ("realism/lqr_large.yaml", []),  # diverges
+    # the limits between control steps: a force held 0.5 s (the pendulums fall), a rate limit
+    ("paper_fig3.yaml", ["timing.control_period=0.5"]),
+    ("paper_fig3.yaml", ["timing.control_period=7e-3", "limits={angle: pi/2, position: 10, x6: 0.4}"]),
 ]
 
 
@@ -70,3 +73,16 @@ def test_runs_the_kernel_cannot_take_fall_back_to_python():
     sim.observers.append(object())  # a per-step observer needs the Python loop
     assert kernel.eligible(sim) == "a per-step observer is attached"
     assert sim.engine_for_run() == "python"
+
+
+@pytest.mark.parametrize("overrides", [["timing.control_period=0.5"], ["timing.control_period=7e-3", "limits={x6: 0.4}"]])
+def test_both_engines_stop_at_the_physics_step_that_leaves_the_limits(overrides):
+    py = run(SCENARIOS / "paper_fig3.yaml", overrides, "python").result
+    co = run(SCENARIOS / "paper_fig3.yaml", overrides, "compiled").result
+    every = round(float(overrides[0].split("=")[1]) / 1e-3)
+    assert py.status == co.status == "diverged" and py.reason == co.reason and "exceeds the limit" in py.reason
+    assert py.steps == co.steps and py.steps % every != 0 and co.end_time == py.end_time == py.steps * 1e-3
+    # both end on the end row: the state beyond the limit, at that physics step's time
+    for res in (py, co):
+        assert res.trajectory.closed and res.trajectory.t[-1] == res.end_time
+        np.testing.assert_array_equal(res.trajectory.x[-1], res.final_state)

@@ -107,12 +107,19 @@ def test_optimized_loop_equals_the_reference_loop(integrator, injection):
     sim = Simulation(plant, paper_hsmc(dist.bound), dist, X0, steps * h, h, every, integrator, seed=7)
     res = sim.run()
     ref_plant = Plant.from_file(MODEL)
-    xs, us, ds = reference_run(ref_plant, paper_hsmc(dist.bound), dist, X0, steps, h, integrator, 7, every)
+    xs, us, ds, x_end = reference_run(ref_plant, paper_hsmc(dist.bound), dist, X0, steps, h, integrator, 7, every,
+                                      final=True)
     tr = res.trajectory
-    assert tr.length == len(us) == steps // every
-    np.testing.assert_allclose(tr.x, xs, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(tr.u, us, rtol=1e-12, atol=1e-9)
-    np.testing.assert_array_equal(tr.d, ds)
+    # one row per control step, then the end row: the state at t = duration, u and d held
+    assert tr.closed and tr.length == len(us) + 1 == steps // every + 1
+    np.testing.assert_allclose(tr.x[:-1], xs, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(tr.u[:-1], us, rtol=1e-12, atol=1e-9)
+    np.testing.assert_array_equal(tr.d[:-1], ds)
+    assert tr.t[-1] == steps * h == res.end_time
+    np.testing.assert_allclose(tr.x[-1], x_end, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(tr.x[-1], res.final_state)
+    assert tr.u[-1] == tr.u[-2] and np.array_equal(tr.d[-1], tr.d[-2])
+    assert np.all(np.isnan(tr.parts[-1])) and np.all(np.isnan(tr.layers[-1])) and np.all(np.isnan(tr.surfaces[-1]))
 
 
 def test_a_separate_nominal_model_gives_the_same_run_as_the_shared_one():
@@ -150,8 +157,9 @@ def test_halving_the_timestep_changes_settling_times_by_less_than_10_percent():
 def test_zero_order_hold_applies_u_between_control_updates():
     rep = run_file(SCENARIOS / "paper_fig3.yaml", ["timing.duration=1", "timing.control_period=5e-3"])
     tr = rep.result.trajectory
-    assert tr.length == 200
+    assert tr.length == 200 + 1  # and the end row
     np.testing.assert_allclose(np.diff(tr.t), 5e-3, rtol=1e-9)
+    assert tr.t[-1] == 1.0
     assert rep.result.status == "completed"
 
 
@@ -184,3 +192,77 @@ def test_a_non_finite_control_fails_the_run():
     plant = Plant.from_file(MODEL)
     res = Simulation(plant, Constant_u(float("nan")), Disturbance(3), X0, 1.0, 1e-3).run()
     assert res.status == "failed" and "nan" in res.reason
+
+
+LIMITS = {0: np.pi / 2, 2: np.pi / 2, 4: 10.0}
+
+
+def _falling(steps, every=500, limits=LIMITS):
+    """The pendulums fall under a zero force held for ``every`` physics steps at a time."""
+    sim = Simulation(Plant.from_file(MODEL), Constant_u(0.0), Disturbance(3), X0, steps * 1e-3, 1e-3,
+                     control_every=every, limits=limits, engine="python")
+    return sim.run()
+
+
+def test_a_run_that_leaves_its_limits_between_control_steps_diverges_at_that_physics_step():
+    res = _falling(2000)
+    assert res.status == "diverged" and "exceeds the limit" in res.reason
+    s = res.steps
+    assert s % 500 != 0 and res.end_time == s * 1e-3  # between two control steps
+    assert any(abs(res.final_state[i]) > lim for i, lim in LIMITS.items())
+    # the step before, the state was within every limit: a run that ends there completes
+    before = _falling(s - 1)
+    assert before.status == "completed" and before.end_time == (s - 1) * 1e-3
+    assert all(abs(before.final_state[i]) <= lim for i, lim in LIMITS.items())
+    # the end row is the state that left the limits, at that physics step's time
+    tr = res.trajectory
+    assert tr.closed and tr.t[-1] == res.end_time and np.array_equal(tr.x[-1], res.final_state)
+    assert tr.length == s // 500 + 2  # the control steps 0, 500, ... and the end row
+
+
+def test_the_final_state_is_checked_against_the_limits_too():
+    """A run whose state leaves its limits on its very last physics step is not completed."""
+    s = _falling(2000).steps  # the first physics step whose state is beyond the limits
+    res = _falling(s)  # the run ends at that state (t = duration)
+    assert res.status == "diverged" and "exceeds the limit" in res.reason and res.end_time == s * 1e-3
+
+
+def test_a_rate_limit_is_checked_between_control_steps():
+    res = _falling(2000, limits={1: 3.0})  # |x2| (the lower pendulum's rate) beyond 3 rad/s
+    assert res.status == "diverged" and res.reason.startswith("|x2|") and res.steps % 500 != 0
+    assert abs(res.final_state[1]) > 3.0 and abs(_falling(res.steps - 1, limits={1: 3.0}).final_state[1]) <= 3.0
+
+
+def test_without_limits_a_held_force_runs_to_the_end_between_control_steps():
+    res = _falling(300, limits={})
+    assert res.status == "completed" and res.trajectory.length == 1 + 1  # row 0 and the end row
+
+
+def test_the_end_row_makes_max_abs_cover_the_final_state(cli, tmp_path, monkeypatch):
+    """The issue's case: one control step a second. It ended "completed" with x5 = 48.9 against
+    a limit of 10 (the state was checked only at control steps)."""
+    import json
+
+    for engine in ("python", "compiled"):
+        monkeypatch.setenv("HSMC_MJ_ENGINE", engine)
+        out = tmp_path / f"{engine}.json"
+        res = cli("run", SCENARIOS / "paper_fig3.yaml", "--set", "timing.control_period=1", "--set", "timing.duration=1",
+                  "--record", "none", "--json", out)
+        assert res.returncode == 1, res.stdout + res.stderr  # an expectation failed (status: completed)
+        m = json.loads(out.read_text())["metrics"]
+        assert m["status"] == "diverged" and 0 < m["end_time"] < 1
+        assert round(m["end_time"] / 1e-3) % 1000 != 0  # at a physics step, not a control step
+        for k in range(1, 7):
+            assert m[f"max_abs.x{k}"] >= m[f"final_abs.x{k}"], k
+    assert json.loads((tmp_path / "python.json").read_text())["metrics"] == json.loads((tmp_path / "compiled.json").read_text())["metrics"]
+
+
+def test_the_last_row_of_a_completed_run_is_its_state_at_the_end():
+    rep = run_file(SCENARIOS / "paper_fig3.yaml", ["timing.duration=0.5", "timing.control_period=3e-3"])
+    tr, res = rep.result.trajectory, rep.result
+    assert res.status == "completed" and tr.closed
+    # 500 steps, a control step every 3: rows at steps 0, 3, ..., 498 and the end row at 500
+    assert tr.length == 167 + 1 and tr.t[-2] == 498e-3 and tr.t[-1] == 0.5 == res.end_time
+    np.testing.assert_array_equal(tr.x[-1], res.final_state)
+    for k in range(6):
+        assert rep.metrics[f"max_abs.x{k + 1}"] >= rep.metrics[f"final_abs.x{k + 1}"]
