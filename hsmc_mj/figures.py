@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 
 from .readback import Recording
 
-__all__ = ["plot_run", "paper_figures", "fig3", "fig4", "fig5", "fig6", "PAPER_SCENARIOS"]
+__all__ = ["plot_run", "run_figure", "paper_figures", "fig3", "fig4", "fig5", "fig6", "PAPER_SCENARIOS"]
 
 #: the scenarios `hsmc-mj report` runs, by their role in the figures
 PAPER_SCENARIOS = {
@@ -125,14 +125,23 @@ def fig6(hsmc: Recording, single: Recording, path: Path) -> Path:
     return _save(fig, path)
 
 
-def plot_run(rec: Recording, out_dir: Path) -> Path:
-    """One recording's panels: angles and cart position, control, surfaces, disturbances."""
+def run_figure(rec: Recording) -> Figure:
+    """One recording's panels: angles and cart position (and their measured values y, with
+    sensors), the control force (applied u, and the commanded u_cmd with an actuator chain)
+    and its parts, surfaces, disturbances."""
     fig = Figure(figsize=(8, 11))
     axes = fig.subplots(5, 1, sharex=True)
     n = len(rec.meta["coordinate_names"])
     for i in range(n):
-        axes[0].plot(rec.t, rec.x[:, 2 * i], lw=1.2, label=_label(rec, 2 * i))
-    axes[1].plot(rec.t, rec.u, lw=1.0, label="u")
+        line, = axes[0].plot(rec.t, rec.x[:, 2 * i], lw=1.2, label=_label(rec, 2 * i))
+        if rec.y is not None:
+            axes[0].plot(rec.t, rec.y[:, 2 * i], lw=0.7, ls=":", color=line.get_color(),
+                         label=f"y{2 * i + 1} (measured)")
+    if rec.u_cmd is not None:
+        axes[1].plot(rec.t, rec.u_cmd, lw=1.0, ls="--", color="0.3", label="u_cmd (commanded)")
+        axes[1].plot(rec.t, rec.u, lw=1.0, color="C0", label="u (applied)")
+    else:
+        axes[1].plot(rec.t, rec.u, lw=1.0, label="u")
     for j, part in enumerate(rec.meta["part_names"]):
         axes[1].plot(rec.t, rec.parts[:, j], lw=0.8, alpha=0.7, label=f"u_{part}")
     for j, name in enumerate(rec.meta["layer_names"]):
@@ -154,7 +163,12 @@ def plot_run(rec: Recording, out_dir: Path) -> Path:
     axes[0].set_title(f"{m['scenario']} ({m['run_id']}): {m['status']}, "
                       f"{'passed' if m['passed'] else 'FAILED'}, t end = {m['end_time']:.3g} s")
     axes[-1].set_xlabel("t [s]")
-    return _save(fig, Path(out_dir) / f"{rec.path.stem}.png")
+    return fig
+
+
+def plot_run(rec: Recording, out_dir: Path) -> Path:
+    """Draw :func:`run_figure` to ``<out_dir>/<recording stem>.png``."""
+    return _save(run_figure(rec), Path(out_dir) / f"{rec.path.stem}.png")
 
 
 def paper_figures(recs: dict[str, Recording], out_dir: Path) -> list[Path]:

@@ -116,14 +116,69 @@ def test_metadata_and_embedded_scenario_parse_back(fig3_run):
             assert v == pytest.approx(report.metrics[f"settle_time.{k}"])
 
 
-def test_log_every_keeps_every_nth_row(tmp_path):
-    report, rec, _ = run_in_process(FIG3, ["timing.duration=0.5"], tmp_path, log_every=7)
-    tr = report.result.trajectory
+def test_a_run_without_actuator_chain_or_sensors_loads_without_u_cmd_and_y(fig3_run):
+    _, rec, _ = fig3_run
     for path in rec.paths:
         r = load(path)
-        np.testing.assert_array_equal(r.step, np.arange(0, tr.length, 7))
-        np.testing.assert_array_equal(r.x, tr.x[::7])
-        np.testing.assert_array_equal(r.u, tr.u[::7])
+        assert r.u_cmd is None and r.y is None, path
+
+
+def test_the_commanded_force_and_the_measured_state_are_in_the_csv_both_recordings_and_the_plot(tmp_path):
+    from hsmc_mj.figures import run_figure
+
+    out, csv = tmp_path / "rec", tmp_path / "trajectory.csv"
+    proc = cli("run", SCENARIOS / "realism" / "saturation_100N.yaml", "--set", "timing.duration=0.3",
+               "--set", "sensors={noise: {angle: 1.0e-3, rate: 1.0e-2, position: 1.0e-3}}",
+               "--record", "rrd,mcap", "--out", out, "--trajectory", csv, "-q")
+    assert proc.returncode in (0, 1), proc.stderr
+    header = csv.read_text().splitlines()[0].split(",")
+    xs, ys = [f"x{k}" for k in range(1, 7)], [f"y{k}" for k in range(1, 7)]
+    assert header == ["t", *xs, "u", "u_cmd", *ys]
+    table = np.loadtxt(csv, delimiter=",", skiprows=1)
+    t, x, u, u_cmd, y = table[:, 0], table[:, 1:7], table[:, 7], table[:, 8], table[:, 9:]
+    assert t.size == 301 and t[-1] == 0.3  # 300 control steps and the end row
+    # the chain saturates at 100 N: the controller commands far more at the start
+    assert np.max(np.abs(u)) <= 100 < np.max(np.abs(u_cmd))
+    np.testing.assert_array_equal(u, np.clip(u_cmd, -100, 100))
+    # the sensors: y is near x but not x; the end row was not measured
+    assert 0 < np.max(np.abs(y[:-1, 0] - x[:-1, 0])) < 0.01 and np.all(np.isnan(y[-1]))
+    assert u[-1] == u[-2] and u_cmd[-1] == u_cmd[-2]  # the forces held at the end
+    for path in recorded(out, ".rrd") + recorded(out, ".mcap"):
+        r = load(path)
+        np.testing.assert_allclose(r.t, t, rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(r.u, u, err_msg=str(path))
+        np.testing.assert_array_equal(r.u_cmd, u_cmd, err_msg=str(path))
+        np.testing.assert_array_equal(r.y, y, err_msg=str(path))
+        # `hsmc-mj plot`: the force panel shows the commanded beside the applied force
+        lines = {ln.get_label(): ln for ln in run_figure(r).axes[1].lines}
+        np.testing.assert_array_equal(lines["u_cmd (commanded)"].get_ydata(), u_cmd)
+        np.testing.assert_array_equal(lines["u (applied)"].get_ydata(), u)
+        measured = [ln for ln in run_figure(r).axes[0].lines if ln.get_label() == "y1 (measured)"]
+        np.testing.assert_array_equal(measured[0].get_ydata(), y[:, 0])
+    (rrd,) = recorded(out, ".rrd")
+    done = cli("plot", rrd, "--out", tmp_path)
+    assert done.returncode == 0 and (tmp_path / f"{rrd.stem}.png").stat().st_size > 0, done.stderr
+
+
+def logged_rows(rows: int, every: int) -> np.ndarray:
+    """The rows a recording logs of a run with ``rows`` rows (its end row last): every
+    ``every``-th, and the end row whatever ``every``."""
+    return np.array(sorted(set(range(0, rows, every)) | {rows - 1}))
+
+
+def test_log_every_keeps_every_nth_row_and_the_end_row(tmp_path):
+    report, rec, _ = run_in_process(FIG3, ["timing.duration=0.5"], tmp_path, log_every=7)
+    tr = report.result.trajectory
+    assert tr.closed and tr.length == 501 and 500 % 7 != 0
+    for path in rec.paths:
+        r = load(path)
+        rows = logged_rows(tr.length, 7)
+        np.testing.assert_array_equal(r.step, rows)
+        np.testing.assert_array_equal(r.x, tr.x[rows])
+        np.testing.assert_array_equal(r.u, tr.u[rows])
+        # the last row is the state at t = duration: max |x| of the recording covers the final state
+        assert r.t[-1] == pytest.approx(0.5, abs=1e-9) and np.array_equal(r.x[-1], report.result.final_state)
+        assert np.all(np.nanmax(np.abs(r.x), axis=0) >= np.abs(report.result.final_state))
 
 
 def test_the_scenario_sets_the_logging_rate_and_the_cli_overrides_it(tmp_path):
@@ -132,7 +187,7 @@ def test_the_scenario_sets_the_logging_rate_and_the_cli_overrides_it(tmp_path):
         proc = cli("run", FIG3, "--set", "timing.duration=0.2", *extra, "--record", "rrd", "--out", out, "-q")
         assert proc.returncode in (0, 1), proc.stderr
         (path,) = recorded(out, ".rrd")
-        np.testing.assert_array_equal(load(path).step, np.arange(0, 200, every))
+        np.testing.assert_array_equal(load(path).step, logged_rows(201, every))  # 200 control steps, the end row
 
 
 def test_rrd_passes_rerun_verify_and_embeds_the_blueprint(fig3_run):
@@ -286,10 +341,13 @@ def test_sigint_part_way_leaves_readable_recordings(tmp_path):
     k = rrd.step.size
     assert 100 < k < 60_000 and mcap.step.size == k
     np.testing.assert_array_equal(rrd.step, np.arange(k))
-    # everything up to the stop: the same rows as a fresh run that ends there
-    reference = run_in_process(FIG3, [f"timing.duration={k * 1e-3}"])[0].result.trajectory
-    np.testing.assert_array_equal(rrd.x, reference.x[:k])
-    np.testing.assert_array_equal(mcap.u, reference.u[:k])
+    # everything up to the stop: the same rows as a fresh run that ends there (the last row is
+    # the state at the stop, as the end row of that run is its state at t = duration)
+    assert mcap.t[-1] == mcap.meta["end_time"] == pytest.approx((k - 1) * 1e-3)
+    reference = run_in_process(FIG3, [f"timing.duration={(k - 1) * 1e-3}"])[0].result.trajectory
+    assert reference.length == k
+    np.testing.assert_array_equal(rrd.x, reference.x)
+    np.testing.assert_array_equal(mcap.u[:-1], reference.u[:-1])  # the last: computed, or held at the stop
 
 
 def test_an_unwritable_out_is_an_error_before_the_run(tmp_path):
