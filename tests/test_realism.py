@@ -52,8 +52,10 @@ def test_a_delay_of_k_steps_shifts_the_applied_force_by_k_steps():
     k = 3
     res = run(actuator=act.ActuatorChain([act.Delay(k)]))
     tr = res.trajectory
-    np.testing.assert_array_equal(tr.u[:k], 0.0)
-    np.testing.assert_array_equal(tr.u[k:], tr.u_cmd[:-k])
+    u, u_cmd = tr.u[:-1], tr.u_cmd[:-1]  # the control steps' rows (the end row holds both)
+    np.testing.assert_array_equal(u[:k], 0.0)
+    np.testing.assert_array_equal(u[k:], u_cmd[:-k])
+    assert tr.closed and (tr.u[-1], tr.u_cmd[-1]) == (u[-1], u_cmd[-1])
 
 
 def test_the_applied_force_is_what_mujoco_receives():
@@ -102,7 +104,8 @@ def test_sigma_zero_is_bit_identical_to_no_sensor():
     zero = run(nominal=Plant.from_file(MODEL), sensor=Sensor(plant.T, [0.0] * 6, [0.0] * 3, seed=3))
     np.testing.assert_array_equal(exact.trajectory.x, zero.trajectory.x)
     np.testing.assert_array_equal(exact.trajectory.u, zero.trajectory.u)
-    np.testing.assert_array_equal(zero.trajectory.y, zero.trajectory.x)
+    np.testing.assert_array_equal(zero.trajectory.y[:-1], zero.trajectory.x[:-1])
+    assert np.all(np.isnan(zero.trajectory.y[-1]))  # the end row: no measurement was taken
 
 
 def test_noise_is_seeded_separate_from_the_disturbance_and_reaches_the_controller():
@@ -113,7 +116,7 @@ def test_noise_is_seeded_separate_from_the_disturbance_and_reaches_the_controlle
     np.testing.assert_array_equal(a.y, b.y)
     np.testing.assert_array_equal(a.u, b.u)
     np.testing.assert_array_equal(a.d, clean.d)  # the disturbance stream is untouched
-    err = a.y - a.x
+    err = (a.y - a.x)[:-1]  # the control steps' rows (the end row has no measurement)
     assert 0.5e-3 < np.std(err[:, 0]) < 2e-3 and 0.5e-2 < np.std(err[:, 1]) < 2e-2
     assert np.all(err[:, 4] == 0.0)  # no noise asked for on the cart position
     other = run_file(FIG3, noisy + ["seed=1"]).result.trajectory
@@ -153,11 +156,11 @@ def test_differenced_rates_are_the_encoder_differences_through_the_filter():
             np.testing.assert_allclose(ys[1:, 2 * i + 1], expected, rtol=1e-12, atol=1e-9)
     # and the run logs what the controller saw: the same recursion on the logged positions
     rep = run_file(SCENARIOS / "realism" / "encoder_rates.yaml", ["timing.duration=0.3", "timing.control_period=0.002"])
-    y, tau, tc = rep.result.trajectory.y, 5e-3, 2e-3
+    y, tau, tc = rep.result.trajectory.y[:-1], 5e-3, 2e-3  # the rows the controller measured
     for i in range(3):
         p, v = y[:, 2 * i], y[:, 2 * i + 1]
         np.testing.assert_allclose(v[1:], (tau * v[:-1] + np.diff(p)) / (tau + tc), rtol=1e-12, atol=1e-9)
-    assert np.max(np.abs(y[:, 1] - rep.result.trajectory.x[:, 1])) > 0.1  # not the true rate
+    assert np.max(np.abs(y[:, 1] - rep.result.trajectory.x[:-1, 1])) > 0.1  # not the true rate
 
 
 def _cart_momentum(sim) -> float:
