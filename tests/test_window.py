@@ -27,13 +27,15 @@ def _run(overrides, engine="python", record=None, log_every=1):
     return report, rec
 
 
-@pytest.mark.parametrize("keep", [1, 257, 700, 2999])
+@pytest.mark.parametrize("keep", [1, 257, 700, 2999, 3000])  # 3000: the end row alone refills the block
 def test_a_window_run_is_the_same_run(engine, keep):
     full, _ = _run(["timing.duration=3"], engine)
     win, _ = _run(["timing.duration=3", f"timing.keep_rows={keep}"], engine)
     ft, wt = full.result.trajectory, win.result.trajectory
     # the block holds keep rows and refills from its top: the last base is a multiple of keep
-    assert 0 < wt.length <= keep and wt.base % keep == 0 and wt.base + wt.length == ft.length == 3000
+    # 3000 control steps and the end row
+    assert 0 < wt.length <= keep and wt.base % keep == 0 and wt.base + wt.length == ft.length == 3001
+    assert wt.closed and ft.closed
     np.testing.assert_array_equal(wt.block[: wt.length], ft.block[wt.base :])
     np.testing.assert_array_equal(win.result.final_state, full.result.final_state)
     for key, value in full.metrics.items():
@@ -43,6 +45,28 @@ def test_a_window_run_is_the_same_run(engine, keep):
             assert got == pytest.approx(value, rel=1e-12, abs=1e-300), key
         else:
             assert got == value, key
+
+
+def test_a_run_that_stops_right_after_its_window_filled_ends_on_its_end_row(engine):
+    """The window is full when the run diverges: the end row holds the force of the row that
+    the window just handed over (the compiled loop hands the block over before the step that
+    diverges, the Python loop when the end row comes)."""
+    path = SCENARIOS / "paper_single_layer_large.yaml"
+    setup, resolved = prepare(path, [])
+    setup.simulation.engine = engine
+    full = run_setup(setup, resolved)
+    ft = full.result.trajectory
+    assert full.result.status == "diverged" and ft.closed
+    keep = ft.length - 1  # the control steps' rows fill the window exactly
+    setup, resolved = prepare(path, [f"timing.keep_rows={keep}"])
+    setup.simulation.engine = engine
+    win = run_setup(setup, resolved)
+    wt = win.result.trajectory
+    assert (win.result.status, win.result.reason, win.result.end_time) == (full.result.status, full.result.reason, full.result.end_time)
+    assert wt.closed and wt.base == keep and wt.length == 1
+    np.testing.assert_array_equal(wt.block[0], ft.block[-1])
+    assert wt.u[0] == ft.u[-2]  # the force held
+    assert win.metrics == full.metrics
 
 
 def test_settling_at_a_window_edge_is_found():
@@ -60,12 +84,13 @@ def test_a_window_run_records_every_row(tmp_path, engine, writer, monkeypatch):
     full, _ = _run(["timing.duration=2.5"], engine)
     _, rec = _run(["timing.duration=2.5", "timing.keep_rows=300"], engine, tmp_path, log_every=7)
     ft = full.result.trajectory
+    rows = np.array(sorted(set(range(0, ft.length, 7)) | {ft.length - 1}))  # and the end row
     for path in rec.paths:
         r = load(path)
-        np.testing.assert_array_equal(r.step, np.arange(0, ft.length, 7))
-        np.testing.assert_array_equal(r.x, ft.x[::7])
-        np.testing.assert_array_equal(r.u, ft.u[::7])
-        np.testing.assert_array_equal(r.d, ft.d[::7])
+        np.testing.assert_array_equal(r.step, rows)
+        np.testing.assert_array_equal(r.x, ft.x[rows])
+        np.testing.assert_array_equal(r.u, ft.u[rows])
+        np.testing.assert_array_equal(r.d, ft.d[rows])
         assert r.meta["metrics"]["settle_time.x1"] == full.metrics["settle_time.x1"]
 
 
