@@ -143,14 +143,18 @@ class _ScenarioTask(_task_base()):
         self._plan = schedule(self.events, model, data, model.opt.timestep)
         self._next_event = 0
         if self.recorder is not None:
-            self.finish_recording()  # an episode left unfinished ends as interrupted
+            # an episode left unfinished ends as interrupted (the reset has replaced its state)
+            self.finish_recording(end_row=False)
             self.recorder.begin()
 
-    def finish_recording(self, status: str = "interrupted", reason: str | None = "the episode was not finished") -> list[Path]:
-        """Write the current episode's recordings (if one is being recorded); their paths."""
+    def finish_recording(self, status: str = "interrupted", reason: str | None = "the episode was not finished",
+                         end_row: bool = True) -> list[Path]:
+        """Write the current episode's recordings (if one is being recorded); their paths. The
+        state where the episode stopped is its last row (``end_row``), unless a reset has
+        already replaced it."""
         if self.recorder is None or not self.recorder.active:
             return []
-        return self.recorder.end(status, reason, self._true_state_of(self.recorder.last_data))
+        return self.recorder.end(status, reason, self._true_state_of(self.recorder.last_data), end_row)
 
     def action_spec(self, physics):
         from dm_env import specs
@@ -251,11 +255,12 @@ class _EpisodeRecorder:
 
     @property
     def full(self) -> bool:
-        return self.row >= self.sim.trajectory.block.shape[0]
+        """Every control step of the episode has its row (the end row comes with :meth:`end`)."""
+        return self.row >= self.sim.rows
 
     def add(self, step: int, x: np.ndarray, u: float, u_cmd: float, d, data) -> None:
         tr, row = self.sim.trajectory, self.row
-        if row >= tr.block.shape[0]:
+        if row >= self.sim.rows:
             return
         tr.block[row] = np.nan  # parts, layers and surfaces of an outside controller are unknown
         tr.t[row] = step * self.sim.control_every * self.sim.timestep
@@ -269,13 +274,19 @@ class _EpisodeRecorder:
         self.row = row + 1
         self.last_data = data
 
-    def end(self, status: str, reason: str | None, final_state: np.ndarray) -> list[Path]:
+    def end(self, status: str, reason: str | None, final_state: np.ndarray, end_row: bool = True) -> list[Path]:
+        """Write the episode's recordings. With ``end_row`` (the state after the last step is
+        ``final_state``), the last row is the episode's end row, as in a run of the closed loop
+        (:class:`hsmc_mj.simulation.Trajectory`)."""
         from .simulation import RunResult
 
         tr = self.sim.trajectory
-        tr.length = self.row
+        tr.length, tr.base = self.row, 0
         steps = self.row * self.sim.control_every
-        result = RunResult(status, reason, steps * self.sim.timestep, np.asarray(final_state, dtype=float), tr.trimmed(), steps)
+        final = np.asarray(final_state, dtype=float)
+        if end_row:
+            self.sim._end_row(steps * self.sim.timestep, final)
+        result = RunResult(status, reason, steps * self.sim.timestep, final, tr.trimmed(), steps)
         self.rec.finish(self.sim, result)
         self.active = False
         self.paths.extend(self.rec.paths)

@@ -111,13 +111,19 @@ def test_episodes_are_recorded_like_runs(tmp_path):
         assert (len(states) == round(duration / 1e-3)) == (status == "completed")
         paths = env.task.recorder.paths
         assert sorted(p.suffix for p in paths) == [".mcap", ".rrd"]
+        final = env.task._true_state(env.physics).copy()  # where the episode stopped
         for path in paths:
             rec = load(path)
             assert rec.meta["status"] == status
-            assert rec.x.shape[0] == len(states)
-            np.testing.assert_allclose(rec.x, np.array(states), rtol=0, atol=1e-12)
-            np.testing.assert_allclose(rec.u, forces, rtol=0, atol=1e-12)
-            np.testing.assert_allclose(rec.t, np.arange(len(states)) * 1e-3, atol=1e-9)
+            # a row per step (the state before its action), then the end row: the state at the stop
+            assert rec.x.shape[0] == len(states) + 1
+            np.testing.assert_allclose(rec.x[:-1], np.array(states), rtol=0, atol=1e-12)
+            np.testing.assert_array_equal(rec.x[-1], final)
+            np.testing.assert_allclose(rec.u, [*forces, forces[-1]], rtol=0, atol=1e-12)  # the force held
+            np.testing.assert_allclose(rec.t, np.arange(len(states) + 1) * 1e-3, atol=1e-9)
+            assert rec.meta["end_time"] == pytest.approx(rec.t[-1])
+            if status == "diverged":
+                assert abs(final[0]) > np.pi / 2 or abs(final[2]) > np.pi / 2
 
 
 import pytest
@@ -146,5 +152,6 @@ def test_the_env_steps_what_the_closed_loop_steps_between_control_updates(delay)
         x = ts.observation["state"]
         states.append(x.copy())
         ts = env.step(np.array([ctl.compute(list(x), *dyn.at_state(list(x)))]))
-    assert len(states) == reference.length == 75
+    states.append(ts.observation["state"])  # the state at the end: the closed loop's end row
+    assert len(states) == reference.length == 75 + 1 and reference.closed
     np.testing.assert_allclose(np.array(states), reference.x, rtol=0, atol=1e-12)
