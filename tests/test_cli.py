@@ -56,8 +56,9 @@ def test_run_writes_json_and_trajectory(tmp_path, cli):
         rows = list(csv.reader(fh))
     assert rows[0] == ["t", "x1", "x2", "x3", "x4", "x5", "x6", "u"]
     data = np.array(rows[1:], dtype=float)
-    assert data.shape == (2000, 8)
+    assert data.shape == (2000 + 1, 8)  # every control step and the end row
     np.testing.assert_allclose(data[0, 1:7], [np.pi / 6, 0, np.pi / 18, 0, 0, 0], atol=1e-15)
+    assert data[-1, 0] == 2.0 and np.array_equal(data[-1, 1:7], report["final_state"])
     assert np.max(np.abs(data[:, 7])) == pytest.approx(report["max_abs_u"])
     assert "expectations" in proc.stdout and "paper_fig3" in proc.stdout
 

@@ -123,7 +123,8 @@ def test_the_loop_publishes_its_progress(engine):
     setup.simulation.engine = engine
     result = setup.simulation.run()
     assert setup.simulation.engine_for_run() == engine
-    assert result.trajectory.length == 500 and int(setup.simulation.trajectory.progress[0]) == 500
+    # the control steps' rows are published as they come; the end row comes with the outcome
+    assert result.trajectory.length == 501 and int(setup.simulation.trajectory.progress[0]) == 500
 
 
 def _record(tmp: Path, overrides: list[str], engine: str, in_process: bool, monkeypatch):
