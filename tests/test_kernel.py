@@ -64,6 +64,10 @@ def test_an_undefined_control_law_fails_alike():
     assert py.result.status == co.result.status == "failed"
     assert co.result.reason == py.result.reason and "b_i" in co.result.reason
     assert co.result.end_time == py.result.end_time
+    # both end on the end row: the state at which the law was undefined, the force held
+    np.testing.assert_array_equal(co.result.trajectory.block, py.result.trajectory.block)
+    tr = py.result.trajectory
+    assert tr.closed and tr.t[-1] == py.result.end_time and np.array_equal(tr.x[-1], py.result.final_state)
 
 
 def test_runs_the_kernel_cannot_take_fall_back_to_python():
