@@ -266,3 +266,14 @@ def test_the_last_row_of_a_completed_run_is_its_state_at_the_end():
     np.testing.assert_array_equal(tr.x[-1], res.final_state)
     for k in range(6):
         assert rep.metrics[f"max_abs.x{k + 1}"] >= rep.metrics[f"final_abs.x{k + 1}"]
+
+
+def test_a_run_that_starts_beyond_its_limits_ends_on_its_initial_state():
+    x0 = np.array([2.0, 0, 0, 0, 0, 0])  # the lower rod past horizontal
+    res = Simulation(Plant.from_file(MODEL), Constant_u(5.0), Disturbance(3), x0, 1.0, 1e-3, limits=LIMITS,
+                     engine="python").run()
+    tr = res.trajectory
+    assert res.status == "diverged" and res.end_time == 0.0 and res.reason.startswith("|x1| = 2")
+    # no control step ran: the end row alone, no force applied yet
+    assert tr.closed and tr.length == 1 and tr.t[0] == 0.0 and tr.u[0] == 0.0
+    np.testing.assert_array_equal(tr.x[0], x0)
