@@ -245,6 +245,11 @@ def _load_mcap(path: Path) -> Recording:
             elif key == "events":
                 log = Log.FromString(message.data)
                 events.append((log.timestamp.ToNanoseconds() / 1e9, Log.Level.Name(log.level), log.message))
+        if signals_schema is None:  # no row: the channel's schema is in the summary
+            summary = reader.get_summary()
+            for channel in (summary.channels.values() if summary is not None else ()):
+                if channel.topic == TOPICS["signals"]:
+                    signals_schema = summary.schemas.get(channel.schema_id)
         for record in reader.iter_metadata():
             if record.name == "hsmc-mj.run":
                 meta = parse_meta(dict(record.metadata))

@@ -155,3 +155,21 @@ def test_the_env_steps_what_the_closed_loop_steps_between_control_updates(delay)
     states.append(ts.observation["state"])  # the state at the end: the closed loop's end row
     assert len(states) == reference.length == 75 + 1 and reference.closed
     np.testing.assert_allclose(np.array(states), reference.x, rtol=0, atol=1e-12)
+
+
+def test_an_episode_stopped_early_ends_on_its_state_and_keeps_the_commanded_force(tmp_path):
+    from hsmc_mj.readback import load
+
+    env = hsmc_mj.make_env(SCENARIOS / "realism" / "saturation_100N.yaml", ["timing.duration=0.05"], record="mcap",
+                           out=tmp_path)
+    env.reset()
+    env.reset()  # the first episode had no step: its recording has no row, but says it had u_cmd
+    empty = load(env.task.recorder.paths[0])
+    assert empty.meta["status"] == "interrupted" and empty.t.shape == (0,) and empty.u_cmd.shape == (0,)
+    env.step(np.array([300.0]))
+    (path,) = env.task.finish_recording()
+    rec = load(path)
+    np.testing.assert_allclose(rec.t, [0.0, 1e-3], atol=1e-12)  # the step's row and the end row
+    np.testing.assert_array_equal(rec.u, [100.0, 100.0])  # applied: saturated, then held
+    np.testing.assert_array_equal(rec.u_cmd, [300.0, 300.0])  # commanded
+    np.testing.assert_array_equal(rec.x[-1], env.task._true_state(env.physics))
