@@ -167,6 +167,30 @@ class Observer(Protocol):
 D_AHEAD = 1024
 
 
+def _within_limits(T_rows: list, limits: list):
+    """``inside(q, v)``: whether the paper coordinates x = T (q, v) that have a limit are all
+    within it, for the check between control steps. It is the one expression
+    ``lo_0 <= T_0 q <= hi_0 and ...``, each T_i q written out as a sum over the nonzero entries
+    of row i of T (``q[1] + q[2]``) and compiled once per run: half the cost of looping over the
+    rows in the hot path. Its sums are the loop's (``0.0 + a`` is ``a``; the same order), so it
+    is true exactly when the limit test of a control step (and of the compiled loop) passes.
+    The source holds only indices and names; the constants are bound in its namespace."""
+    consts: dict[str, float] = {}
+    tests = []
+    for k, (i, lim) in enumerate(limits):
+        state = "q" if i % 2 == 0 else "v"
+        terms = []
+        for j, c in T_rows[i // 2]:
+            if c == 1.0:
+                terms.append(f"{state}[{j}]")
+            else:
+                consts[f"c{k}_{j}"] = c
+                terms.append(f"c{k}_{j} * {state}[{j}]")
+        consts[f"lo{k}"], consts[f"hi{k}"] = -lim, lim
+        tests.append(f"lo{k} <= {' + '.join(terms) or '0.0'} <= hi{k}")
+    return eval(f"lambda q, v: {' and '.join(tests) or 'True'}", {"__builtins__": {}, **consts})  # noqa: S307
+
+
 class Simulation:
     """A closed-loop run of a plant, a controller on a nominal model and a disturbance.
 
@@ -317,11 +341,10 @@ class Simulation:
         G_rows = [[(j, float(c)) for j, c in enumerate(row) if c != 0.0] for row in G]
         g_vec = np.zeros(m.nv)  # T^-1 d (then M(q) T^-1 d every physics step) or T^T d
         limits = sorted(self.limits.items())
-        # between control steps only the limited coordinates are computed: (limit, row of T)
-        # for the positions, from qpos, and for the rates, from qvel
+        # between control steps only the limited coordinates are computed
         between = self.control_every > 1 and bool(limits)
-        pos_checks = [(lim, T_rows[i // 2]) for i, lim in limits if i % 2 == 0]
-        rate_checks = [(lim, T_rows[i // 2]) for i, lim in limits if i % 2 == 1]
+        inside = _within_limits(T_rows, limits) if between else None
+        rates_limited = any(i % 2 for i, _ in limits)
         x = [0.0] * (2 * n)
         d = [0.0] * n
         d_rows: list[list[float]] = []  # d of rows d_first.. (Disturbance.sample_block)
@@ -416,22 +439,8 @@ class Simulation:
                             obs.control_step(self, row - 1)
                 elif between:  # the limited coordinates of this physics step's state
                     q = qpos.tolist()
-                    inside = True
-                    for lim, trow in pos_checks:
-                        p = 0.0
-                        for j, c in trow:
-                            p += c * q[j]
-                        if not -lim <= p <= lim:
-                            inside = False
-                    if rate_checks:
-                        v = qvel.tolist()
-                        for lim, trow in rate_checks:
-                            w = 0.0
-                            for j, c in trow:
-                                w += c * v[j]
-                            if not -lim <= w <= lim:
-                                inside = False
-                    if not inside:  # word it as a control step would (non-finite first)
+                    if not inside(q, qvel.tolist() if rates_limited else None):
+                        # word it as a control step would (non-finite first)
                         status, reason = "diverged", self._divergence(q, qvel.tolist(), T_rows, limits)
                         break
                 if disturbed and accel:
