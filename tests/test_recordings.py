@@ -156,6 +156,9 @@ def test_the_commanded_force_and_the_measured_state_are_in_the_csv_both_recordin
         measured = [ln for ln in run_figure(r).axes[0].lines if ln.get_label() == "y1 (measured)"]
         np.testing.assert_array_equal(measured[0].get_ydata(), y[:, 0])
     (rrd,) = recorded(out, ".rrd")
+    verified = subprocess.run([sys.executable, "-m", "rerun_cli", "rrd", "verify", str(rrd)], env=ENV,
+                              capture_output=True, text=True, timeout=120)
+    assert verified.returncode == 0, verified.stderr
     views = {(cls, origin) for cls, origin, _ in blueprint_views(rrd)}
     assert ("TimeSeries", "signals/measured") in views and ("TimeSeries", "signals/control") in views
     done = cli("plot", rrd, "--out", tmp_path)
