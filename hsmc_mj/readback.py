@@ -667,6 +667,20 @@ def _load_mcap(path: Path) -> Recording:
     return rec
 
 
+def _signal_extras(schema) -> tuple[str, ...]:
+    """Which optional signals (``u_cmd``, ``y``) the ``/signals`` message type of a recording
+    has, from its schema (the FileDescriptorSet written with the channel)."""
+    if schema is None or schema.encoding != "protobuf":
+        return ()
+    from google.protobuf import descriptor_pb2
+
+    fds = descriptor_pb2.FileDescriptorSet.FromString(schema.data)
+    fields = {f.name for file in fds.file for m in file.message_type for f in m.field}
+    return tuple(name for name, field_name in (("u_cmd", "u_cmd"), ("y", "y1")) if field_name in fields)
+
+
+
+
 def blueprint_views(path: str | Path) -> list[tuple[str, str, str]]:
     """(view class, space origin, display name) of each view in an .rrd's default blueprint."""
     from rerun.chunk import RrdReader

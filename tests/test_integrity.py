@@ -86,7 +86,7 @@ def test_both_formats_store_the_same_digests_and_they_are_the_loaded_arrays(reco
         one_shot.update(dict(step=rec.step, t_ns=rerun_ns(rec.t), x=rec.x, u=rec.u, parts=rec.parts,
                              layers=rec.layers, surfaces=rec.surfaces, d=rec.d, body_pos=rec.body_pos,
                              body_quat=rec.body_quat))
-        assert one_shot.rows == rec.step.size == 500
+        assert one_shot.rows == rec.step.size == 501  # 500 control steps and the end row
         assert one_shot.hexdigest([e[2] for e in rec.events]) == rec.meta["digest"], fmt
 
 
@@ -97,7 +97,7 @@ def test_the_digest_of_rows_streamed_in_batches_is_the_one_shot_digest(reference
     digests = set()
     for cuts in ([], [1], [7, 256, 257, 499], list(range(1, 500, 3))):
         d = RowsDigest()
-        for a, b in zip([0, *cuts], [*cuts, 500]):
+        for a, b in zip([0, *cuts], [*cuts, rec.step.size]):
             d.update({k: v[a:b] for k, v in arrays.items()})
         digests.add(d.hexdigest([]))
     assert len(digests) == 1
@@ -111,7 +111,7 @@ def test_the_digest_of_rows_streamed_in_batches_is_the_one_shot_digest(reference
     with_cmd = {}
     for cuts in ([], [3, 400]):
         d = RowsDigest()
-        for a, b in zip([0, *cuts], [*cuts, 500]):
+        for a, b in zip([0, *cuts], [*cuts, rec.step.size]):
             d.update({k: v[a:b] for k, v in dict(arrays, u_cmd=rec.u * 0.5).items()})
         with_cmd[tuple(cuts)] = d.hexdigest([])
     assert len(set(with_cmd.values())) == 1 and not set(with_cmd.values()) & digests
