@@ -1,7 +1,9 @@
 """The study commands of ``hsmc-mj``: sweep (sweeps, Monte Carlo, ROA maps) and tune.
 
 Exit codes as for the other commands: 0 done; 2 invalid input (the study, a key, an option),
-before anything runs; 130 stopped by Ctrl-C (the finished runs are kept; ``--resume`` goes on).
+before anything runs, or a results folder that another study is using (``OUT/study.lock``),
+that another study (or an edited model) wrote, or that cannot be written (a full disk: the
+finished runs are kept); 130 stopped by Ctrl-C (the finished runs are kept; ``--resume`` goes on).
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ def sweep(
     fmt: Annotated[str, typer.Option("--format", help="auto (Parquet if pyarrow is installed, else CSV) | parquet | csv.")] = "auto",
     figure: Annotated[Optional[Path], typer.Option("--figure", help="ROA studies: also copy the map here (e.g. docs/figures/roa_paper.png).")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No live progress bar.")] = False,
+    part_rows: Annotated[int, typer.Option("--part-rows", min=1, help="Rows per results part file (also written every 10 s): a killed study loses at most the runs of one part.")] = 256,
 ) -> None:
     """Run a study: every point of its axes, one row per run in --out/runs, then a summary
     (success rate with a 95% Wilson interval, percentiles, CVaR of the worst 10%) and, for
@@ -67,7 +70,7 @@ def sweep(
     with make_executor(executor, jobs, address) as ex:
         console.print(f"{study.name}: {len(plan)} runs on {ex.workers} worker(s) ({ex.name}) -> {out}", highlight=False)
         outcome = run_study(study, str(path), out, ex, resume=resume, overwrite=overwrite, fmt=fmt,
-                            console=err_console, progress=not no_progress)
+                            console=err_console, progress=not no_progress, part_rows=part_rows)
     wall = time.perf_counter() - start
     for table in summary_table(outcome.summary, f"{study.name}: {outcome.summary['runs']} of {outcome.planned} runs"):
         console.print(table)

@@ -3,12 +3,13 @@
 The output folder holds ``study.json`` (the study, its fingerprint and columns), ``runs/``
 (the rows, see :mod:`.results`), ``summary.json`` / ``summary.md`` and, for an ROA study,
 ``roa.png``. ``resume`` skips the indices already on disk; it refuses a folder written by a
-different study (another fingerprint), since mixing them would make the summary meaningless.
+different study (another fingerprint: another definition, scenario or compiled model), since
+mixing them would make the summary meaningless. ``study.lock`` keeps a second study out of
+the folder while one runs.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,13 +24,16 @@ from .axes import enumerated_values
 from .executors import Executor
 from .plan import Plan
 from .progress import StudyProgress
-from .results import ResultWriter, clear, done_indices, read_meta, read_rows, write_meta
+from .identity import check_resumable, fingerprint_of, study_identity
+from .lock import hold_out
+from .results import (ResultsWriteError, ResultWriter, clear, clear_temporary, read_meta, read_rows, scan_parts,
+                      set_aside, write_meta, write_text)
 from .roa import draw_roa, roa_grids, save_roa
 from .schema import Study
 from .summary import summarize, summary_markdown
 from .worker import Task, row_columns
 
-__all__ = ["StudyOutcome", "prepare_study", "run_study", "finish_study", "check_metric_keys"]
+__all__ = ["StudyOutcome", "PreparedStudy", "prepare", "prepare_study", "run_study", "finish_study", "check_metric_keys"]
 
 
 @dataclass
@@ -62,62 +66,113 @@ def check_metric_keys(study: Study, names: list[str], source: str) -> None:
             raise ScenarioError(source, where, f"{key!r} is not a metric; metrics: {', '.join(names)}")
 
 
-def _fingerprint(study: Study, first_resolved: dict) -> str:
-    text = json.dumps([study.model_dump(mode="json"), first_resolved], sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+@dataclass
+class PreparedStudy:
+    """A validated study: its plan, row columns, identity (what its results depend on, see
+    :mod:`.identity`) and the fingerprint of that identity."""
+
+    plan: Plan
+    columns: dict[str, str]
+    identity: dict[str, Any]
+    fingerprint: str
 
 
-def prepare_study(study: Study, source: str) -> tuple[Plan, dict[str, str], str]:
-    """Validate everything (exit 2 before anything runs); the plan, the columns, the fingerprint."""
+def prepare(study: Study, source: str) -> PreparedStudy:
+    """Validate everything (exit 2 before anything runs) and fix the study's identity."""
     plan = Plan(study, source)
     setup = plan.validate()
     check_metric_keys(study, metric_names(setup.plant), source)
     columns = row_columns(plan.columns(), setup.plant)
     resolved = setup.scenario.model_dump(mode="json")
     resolved.pop("seed", None)  # the first run's seed is derived, not part of the study's identity
-    return plan, columns, _fingerprint(study, resolved)
+    identity = study_identity(study, setup, resolved)
+    return PreparedStudy(plan, columns, identity, fingerprint_of(identity))
+
+
+def prepare_study(study: Study, source: str) -> tuple[Plan, dict[str, str], str]:
+    """Validate everything (exit 2 before anything runs); the plan, the columns, the fingerprint."""
+    p = prepare(study, source)
+    return p.plan, p.columns, p.fingerprint
 
 
 def run_study(study: Study, source: str, out: Path, executor: Executor, *, resume: bool = False,
               overwrite: bool = False, fmt: str = "auto", console: Console | None = None,
-              progress: bool = True) -> StudyOutcome:
-    """Run every pending run of the study, then summarize (and draw); Ctrl-C keeps what finished."""
-    plan, columns, fingerprint = prepare_study(study, source)
-    runs_dir = out / "runs"
-    meta_path = out / "study.json"
-    meta = read_meta(meta_path)
-    existing = bool(list(runs_dir.glob("part-*"))) if runs_dir.is_dir() else False
-    if existing and not (resume or overwrite):
-        raise ScenarioError("--out", None, f"{out} already holds a study's results; pass --resume to continue it or --overwrite to start again")
-    if resume and existing and (meta is None or meta.get("fingerprint") != fingerprint):
-        raise ScenarioError("--resume", None, f"the results in {out} belong to another study (or another version of it); use a new --out or --overwrite")
-    if overwrite:
-        clear(runs_dir)
-    write_meta(meta_path, {"study": study.model_dump(mode="json"), "source": source, "fingerprint": fingerprint,
-                           "runs": len(plan), "columns": columns})
-    done = done_indices(runs_dir, columns) if resume else set()
-    pending = (plan.spec(i) for i in range(len(plan)) if i not in done)
-    task = Task(study.base, study.success)
-    interrupted = False
-    ran = 0
-    with ResultWriter(runs_dir, columns, fmt) as writer:
+              progress: bool = True, part_rows: int = 256) -> StudyOutcome:
+    """Run every pending run of the study, then summarize (and draw); Ctrl-C keeps what finished.
+
+    The folder is locked for the whole study (:mod:`.lock`: a second study into it is exit 2).
+    ``resume`` refuses results of another study or of another version of this one (an edited
+    model included), and runs again the runs of a damaged part (said on stderr). A failed write
+    (a full disk) stops the study with exit 2; the parts written before stay, and ``resume``
+    completes it."""
+    prepared = prepare(study, source)
+    plan, columns = prepared.plan, prepared.columns
+    console = console or Console(stderr=True)
+    with hold_out(out):
+        runs_dir = out / "runs"
+        meta_path = out / "study.json"
+        meta = read_meta(meta_path)
+        existing = bool(list(runs_dir.glob("part-*"))) if runs_dir.is_dir() else False
+        if existing and not (resume or overwrite):
+            raise ScenarioError("--out", None, f"{out} already holds a study's results; pass --resume to continue it or --overwrite to start again")
+        if resume and existing:
+            check_resumable(out, "study", meta, prepared.identity, prepared.fingerprint)
+        if overwrite:
+            clear(runs_dir)
+            clear(out / "damaged")
+        clear_temporary(runs_dir)  # what a killed writer left: never a finished part
+        done = _done_on_resume(runs_dir, columns, out, console) if resume else set()
+        write_meta(meta_path, {"study": study.model_dump(mode="json"), "source": source,
+                               "fingerprint": prepared.fingerprint, "runs": len(plan), "columns": columns,
+                               "identity": prepared.identity})
+        pending = (plan.spec(i) for i in range(len(plan)) if i not in done)
+        task = Task(study.base, study.success)
+        interrupted = False
+        ran = 0
+        writer = ResultWriter(runs_dir, columns, fmt, flush_rows=part_rows)
         bar = StudyProgress(len(plan), len(done), study.name or "study", console) if progress else None
+        rows = executor.imap(task, pending)
         try:
-            if bar is not None:
-                bar.__enter__()
-            for row in executor.imap(task, pending):
-                writer.write(row)
-                ran += 1
+            with writer:
                 if bar is not None:
-                    bar.advance(not row["success"])
-        except KeyboardInterrupt:
-            interrupted = True
+                    bar.__enter__()
+                try:
+                    for row in rows:
+                        writer.write(row)
+                        ran += 1
+                        if bar is not None:
+                            bar.advance(not row["success"])
+                except KeyboardInterrupt:
+                    interrupted = True
+                finally:
+                    if bar is not None:
+                        bar.__exit__(None, None, None)
+        except ResultsWriteError as exc:
+            kept = len(done) + exc.written
+            raise ScenarioError("--out", None, f"cannot write the results to {out} ({exc.reason}; is the disk full?): "
+                                f"the study stopped. The {kept} finished runs on disk are kept (every part is written "
+                                f"whole); free space and continue with --resume, which runs the other {len(plan) - kept}") from None
         finally:
-            if bar is not None:
-                bar.__exit__(None, None, None)
-    outcome = finish_study(study, out, columns, len(plan))
+            rows.close()  # ends the executor's runs in flight, if any
+        outcome = finish_study(study, out, columns, len(plan))
     outcome.ran, outcome.interrupted, outcome.executor = ran, interrupted, executor.name
     return outcome
+
+
+def _done_on_resume(runs_dir: Path, columns: dict[str, str], out: Path, console: Console) -> set[int]:
+    """The indices already on disk. A damaged part (empty, truncated) counts as missing: it is
+    moved to ``out/damaged/`` and its runs run again, which stderr says."""
+    rows, damaged = scan_parts(runs_dir, columns)
+    if damaged:
+        try:
+            moved = set_aside(damaged, out / "damaged")
+        except OSError as exc:
+            raise ScenarioError(str(damaged[0].path), None, f"this results part {damaged[0].reason}, and it cannot be moved "
+                                f"aside ({exc.strerror or exc}); delete it to run its runs again") from None
+        for bad, target in zip(damaged, moved):
+            console.print(f"warning: the results part {bad.path} {bad.reason}: its runs are not on disk and will run "
+                          f"again (the file is moved to {target})", highlight=False, soft_wrap=True, markup=False)
+    return {r["index"] for r in rows}
 
 
 def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int) -> StudyOutcome:
@@ -125,8 +180,8 @@ def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int)
     rows = read_rows(out / "runs", columns)
     group_by = [a.name for a in study.axes if a.kind == "variants"]
     summary = summarize(rows, group_by, study.summary_metrics, planned)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    (out / "summary.md").write_text(summary_markdown(summary, study.name or "study"))
+    write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    write_text(out / "summary.md", summary_markdown(summary, study.name or "study"))
     outcome = StudyOutcome(out, planned, rows, summary)
     if study.type == "roa":
         roa = study.roa
@@ -139,10 +194,14 @@ def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int)
         title = study.description or study.name or "region of attraction"
         fig = draw_roa(grids, roa.x, roa.y, xs, ys, title, roa.mark)
         outcome.figure = out / "roa.png"
-        outcome.panels = save_roa(fig, outcome.figure)
         from .roa_rerun import log_roa_rrd
 
-        outcome.rrd = log_roa_rrd(grids, roa.x, roa.y, xs, ys, out / "roa.rrd", title)
+        try:
+            outcome.panels = save_roa(fig, outcome.figure)
+            outcome.rrd = log_roa_rrd(grids, roa.x, roa.y, xs, ys, out / "roa.rrd", title)
+        except OSError as exc:
+            raise ScenarioError("--out", None, f"cannot write the region-of-attraction map to {out} "
+                                f"({exc.strerror or exc}; is the disk full?); the runs are kept: --resume draws it") from None
     return outcome
 
 

@@ -5,20 +5,30 @@ in parts of up to ``flush_rows`` rows, or ``flush_seconds`` apart, so a study th
 (Ctrl-C, or killed) keeps everything up to its last part, and memory stays flat. Every part has
 the same columns and types, fixed before the study starts (``OUT/study.json``), so the folder
 reads as one table: ``pyarrow.parquet.read_table("OUT/runs")`` or :func:`read_rows`.
+
+A part is written whole or not at all (:func:`write_atomic`: a hidden temporary file, fsync,
+rename), so a crash or a full disk never leaves a partial part under its final name. A part
+damaged anyway (cut short or emptied by a copy, a disk error) is found on reading: an error
+naming it, or, when a study resumes, a part whose runs are missing and run again.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
+import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from ..errors import ScenarioError
 
-__all__ = ["ResultWriter", "read_rows", "done_indices", "have_pyarrow", "write_meta", "read_meta", "clear"]
+__all__ = ["ResultWriter", "ResultsWriteError", "DamagedPart", "read_rows", "read_part", "scan_parts", "set_aside",
+           "done_indices", "have_pyarrow", "write_meta", "write_text", "write_atomic", "read_meta", "clear",
+           "clear_temporary"]
 
 _TYPES = {"int": "int64", "float": "float64", "bool": "bool_", "str": "string"}
 
@@ -61,6 +71,7 @@ class ResultWriter:
         existing = [int(p.stem.split("-")[1]) for p in _parts(self.folder)]
         self._next = max(existing, default=-1) + 1
         self.written = 0
+        self.dropped = 0  # rows a failed write could not keep
 
     def write(self, row: dict[str, Any]) -> None:
         self._rows.append(row)
@@ -68,27 +79,36 @@ class ResultWriter:
             self.flush()
 
     def flush(self) -> None:
+        """Write the buffered rows as the next part, atomically (see :func:`write_atomic`). If
+        the disk is full (or any write fails), the part is not written, its rows are dropped
+        (their runs are not on disk, so ``--resume`` runs them again) and
+        :class:`ResultsWriteError` says so; the parts written before stay as they are."""
         if not self._rows:
             return
         path = self.folder / f"part-{self._next:06d}.{self.format}"
-        tmp = path.with_name(path.name + ".tmp")  # a part appears whole or not at all
         rows = [{c: _clean(r.get(c), kind) for c, kind in self.columns.items()} for r in self._rows]
+        self._rows = []
+        try:
+            write_atomic(path, lambda fh: self._encode(rows, fh))
+        except OSError as exc:
+            self.dropped += len(rows)
+            raise ResultsWriteError(self.folder, path, exc, self.written, len(rows)) from None
+        self.written += len(rows)
+        self._next += 1
+        self._last = time.monotonic()
+
+    def _encode(self, rows: list[dict[str, Any]], fh) -> None:
         if self.format == "parquet":
             import pyarrow as pa
             import pyarrow.parquet as pq
 
-            table = pa.Table.from_pylist(rows, schema=_arrow_schema(self.columns))
-            pq.write_table(table, tmp)
+            pq.write_table(pa.Table.from_pylist(rows, schema=_arrow_schema(self.columns)), fh)
         else:
-            with tmp.open("w", newline="") as fh:
-                w = csv.DictWriter(fh, fieldnames=list(self.columns))
-                w.writeheader()
-                w.writerows(rows)
-        tmp.replace(path)
-        self.written += len(rows)
-        self._next += 1
-        self._rows = []
-        self._last = time.monotonic()
+            text = io.StringIO(newline="")
+            w = csv.DictWriter(text, fieldnames=list(self.columns))
+            w.writeheader()
+            w.writerows(rows)
+            fh.write(text.getvalue().encode())
 
     def close(self) -> None:
         self.flush()
@@ -96,8 +116,15 @@ class ResultWriter:
     def __enter__(self) -> "ResultWriter":
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, kind, value, tb) -> None:
+        if kind is None:
+            self.close()
+        else:  # already failing (Ctrl-C, a full disk): keep what can be kept, without masking it
+            try:
+                self.close()
+            except ResultsWriteError:
+                if kind is KeyboardInterrupt:
+                    raise
 
 
 def _clean(value: Any, kind: str) -> Any:
@@ -114,6 +141,7 @@ def _clean(value: Any, kind: str) -> Any:
 
 
 def _parts(folder: Path) -> list[Path]:
+    """The finished part files (temporary files start with a dot, so readers skip them)."""
     if not folder.is_dir():
         return []
     return sorted(p for p in folder.iterdir() if p.name.startswith("part-") and p.suffix in (".parquet", ".csv"))
@@ -127,32 +155,176 @@ def _parse(text: str, kind: str) -> Any:
     if kind == "float":
         return float(text)
     if kind == "bool":
+        if text not in ("True", "False"):
+            raise ValueError(f"expected True or False, got {text!r}")
         return text == "True"
     return text
 
 
-def read_rows(folder: Path, columns: dict[str, str]) -> list[dict[str, Any]]:
-    """Every row in ``folder``'s parts (Parquet and CSV alike), sorted by index."""
-    rows: list[dict[str, Any]] = []
-    for part in _parts(Path(folder)):
-        if part.suffix == ".parquet":
-            import pyarrow.parquet as pq
+class DamagedPart(Exception):
+    """A part file that cannot be read whole: ``reason`` says why."""
 
-            rows += pq.read_table(part).to_pylist()
+    def __init__(self, path: Path, reason: str):
+        self.path, self.reason = path, reason
+        super().__init__(f"{path}: {reason}")
+
+
+def read_part(part: Path, columns: dict[str, str]) -> list[dict[str, Any]]:
+    """The rows of one part file; raises :class:`DamagedPart` if it is empty, truncated, not
+    of its format, or has rows without a run index. A Parquet file ends with its footer, so a
+    part cut short anywhere is detected; a CSV part must end with a complete line."""
+    try:
+        size = part.stat().st_size
+    except OSError as exc:
+        raise DamagedPart(part, f"cannot be read ({exc.strerror or exc})") from None
+    if size == 0:
+        raise DamagedPart(part, "is empty (0 bytes)")
+    try:
+        if part.suffix == ".parquet":
+            rows = _read_parquet(part)
         else:
-            with part.open(newline="") as fh:
-                rows += [{k: _parse(v, columns.get(k, "str")) for k, v in r.items()} for r in csv.DictReader(fh)]
-    rows.sort(key=lambda r: r["index"])
+            rows = _read_csv(part, columns)
+    except DamagedPart:
+        raise
+    except Exception as exc:  # pyarrow raises ArrowInvalid, OSError, ...: all say "unreadable"
+        raise DamagedPart(part, f"is not a readable {part.suffix[1:]} file, truncated or damaged "
+                                f"({type(exc).__name__}: {str(exc).strip()[:200]})") from None
+    for r in rows:
+        if not isinstance(r.get("index"), int):
+            raise DamagedPart(part, "has a row without a run index (not a results part of a study)")
     return rows
+
+
+def _read_parquet(part: Path) -> list[dict[str, Any]]:
+    import pyarrow.parquet as pq
+
+    return pq.read_table(part).to_pylist()
+
+
+def _read_csv(part: Path, columns: dict[str, str]) -> list[dict[str, Any]]:
+    data = part.read_bytes()
+    if not data.endswith(b"\n"):
+        raise DamagedPart(part, "is truncated (its last line is incomplete)")
+    reader = csv.DictReader(io.StringIO(data.decode(), newline=""))
+    rows = []
+    for r in reader:
+        if None in r or None in r.values():
+            raise DamagedPart(part, f"is damaged: line {reader.line_num} has {'more' if None in r else 'fewer'} "
+                                    f"fields than its header")
+        rows.append({k: _parse(v, columns.get(k, "str")) for k, v in r.items()})
+    if reader.fieldnames is None:
+        raise DamagedPart(part, "has no header line")
+    return rows
+
+
+def scan_parts(folder: Path, columns: dict[str, str]) -> tuple[list[dict[str, Any]], list[DamagedPart]]:
+    """The rows of every readable part in ``folder`` (sorted by index) and the damaged parts."""
+    rows: list[dict[str, Any]] = []
+    damaged: list[DamagedPart] = []
+    for part in _parts(Path(folder)):
+        try:
+            rows += read_part(part, columns)
+        except DamagedPart as exc:
+            damaged.append(exc)
+    rows.sort(key=lambda r: r["index"])
+    for a, b in zip(rows, rows[1:]):
+        if a["index"] == b["index"]:
+            raise ScenarioError(str(folder), None, f"run {a['index']} is in two result parts: the folder holds the "
+                                "rows of two studies (written before studies locked their folder?); start again "
+                                "with --overwrite")
+    return rows, damaged
+
+
+def read_rows(folder: Path, columns: dict[str, str]) -> list[dict[str, Any]]:
+    """Every row in ``folder``'s parts (Parquet and CSV alike), sorted by index; a damaged part
+    (empty, truncated) is a ScenarioError naming it (``--resume`` runs its runs again)."""
+    rows, damaged = scan_parts(folder, columns)
+    if damaged:
+        bad = damaged[0]
+        more = f" ({len(damaged) - 1} more damaged parts)" if len(damaged) > 1 else ""
+        raise ScenarioError(str(bad.path), None, f"this results part {bad.reason}{more}; its runs are not on disk: "
+                            "continue the study with --resume, which runs them again")
+    return rows
+
+
+def set_aside(damaged: list[DamagedPart], folder: Path) -> list[Path]:
+    """Move damaged parts into ``folder`` (kept for inspection, out of the results), by unique
+    names; returns where each went."""
+    folder.mkdir(parents=True, exist_ok=True)
+    moved = []
+    for bad in damaged:
+        target = folder / bad.path.name
+        n = 1
+        while target.exists():
+            target = folder / f"{bad.path.stem}.{n}{bad.path.suffix}"
+            n += 1
+        os.replace(bad.path, target)
+        moved.append(target)
+    return moved
 
 
 def done_indices(folder: Path, columns: dict[str, str]) -> set[int]:
     return {r["index"] for r in read_rows(folder, columns)}
 
 
+class ResultsWriteError(ScenarioError):
+    """A results part could not be written (a full disk, a quota, a file-size limit)."""
+
+    def __init__(self, folder: Path, path: Path, exc: OSError, written: int, dropped: int):
+        self.folder, self.path, self.written, self.dropped = folder, path, written, dropped
+        self.reason = exc.strerror or str(exc)
+        super().__init__(str(folder), None, f"cannot write the results part {path.name} ({self.reason}); the "
+                         f"{written} rows written before it are kept, the {dropped} rows it held are not")
+
+
+def fsync_folder(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (best effort: not every platform can)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def write_atomic(path: Path, write: Callable[[Any], None]) -> None:
+    """Write a file whole or not at all: ``write(fh)`` into a hidden temporary file beside it
+    (``.NAME.tmp``: the readers skip it), flushed and fsync'ed to disk, then renamed over
+    ``path`` (atomic), and the folder fsync'ed. A crash, a kill or a full disk leaves the old
+    ``path`` (or none), never a partial file under its final name. Raises OSError (the
+    temporary file is removed)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        with open(tmp, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise
+    fsync_folder(path.parent)
+
+
 def write_meta(path: Path, meta: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(meta, indent=2) + "\n")
+    """Write a study's metadata atomically; a failed write is a ScenarioError naming the file."""
+    write_text(path, json.dumps(meta, indent=2) + "\n")
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write a small text file of a study's folder atomically (exit 2 naming it if it fails)."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(path, lambda fh: fh.write(text.encode()))
+    except OSError as exc:
+        raise ScenarioError(str(path), None, f"cannot write the file ({exc.strerror or exc}; is the disk full?)") from None
 
 
 def read_meta(path: Path) -> dict[str, Any] | None:
@@ -168,6 +340,11 @@ def clear(folder: Path) -> None:
     """Remove the part files (and only those) of a previous study in ``folder``."""
     for p in _parts(folder):
         p.unlink()
+    clear_temporary(folder)
+
+
+def clear_temporary(folder: Path) -> None:
+    """Remove the temporary files a killed writer left (never a finished part)."""
     if folder.is_dir():
-        for p in folder.glob("part-*.tmp"):
+        for p in [*folder.glob("part-*.tmp"), *folder.glob(".part-*.tmp")]:
             p.unlink()

@@ -98,5 +98,8 @@ def save_roa(fig, path: Path) -> list[str]:
     """Write the PNG; its ``Panels`` metadata lists the heat-map axes actually in the figure."""
     panels = [ax.get_label() for ax in fig.axes if ax.images]
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, metadata={"Panels": json.dumps(panels), "Software": "hsmc-mj sweep"})
+    from .results import write_atomic  # whole or absent, like the results parts
+
+    write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=110,
+                                              metadata={"Panels": json.dumps(panels), "Software": "hsmc-mj sweep"}))
     return panels

@@ -11,7 +11,6 @@ Nelder-Mead point (its cases) at a time.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 from dataclasses import dataclass, field
@@ -27,7 +26,10 @@ from ..runner import prepare
 from .executors import Executor
 from .keys import key_problem
 from .plan import RunSpec, lookup, encode_override, run_seed
-from .results import ResultWriter, clear, read_meta, read_rows, write_meta
+from .identity import check_resumable, fingerprint_of, study_identity
+from .lock import hold_out
+from .results import (ResultsWriteError, ResultWriter, clear, clear_temporary, read_meta, scan_parts, set_aside,
+                      write_meta, write_text)
 from .schema import Study
 from .worker import Task, row_columns
 
@@ -105,10 +107,11 @@ class TunePlan:
         resolved = base_setup.scenario.model_dump(mode="json")
         resolved.pop("seed", None)
         # what the runs depend on; not the iteration budget, which a resumed search may raise
-        identity = self.study.model_dump(mode="json")
-        identity.get("tune", {}).get("optimizer", {}).pop("maxiter", None)
-        text = json.dumps([identity, resolved], sort_keys=True, default=str)
-        self.fingerprint = hashlib.sha256(text.encode()).hexdigest()[:16]
+        definition = self.study.model_dump(mode="json")
+        definition.get("tune", {}).get("optimizer", {}).pop("maxiter", None)
+        # and the models the runs step, as compiled (an edited model file changes the search)
+        self.identity = study_identity(self.study, base_setup, resolved, definition)
+        self.fingerprint = fingerprint_of(self.identity)
         axis = {"candidate": "int", "case": "str", **{k: "float" for k in self.keys}}
         self.columns = {**row_columns(axis, base_setup.plant), "cost": "float"}
 
@@ -154,12 +157,24 @@ def _resumable(plan: TunePlan, out: Path, resume: bool, overwrite: bool) -> dict
     if existing and not (resume or overwrite):
         raise ScenarioError("--out", None, f"{out} already holds a search's evaluations; pass --resume to continue it or --overwrite to start again")
     meta = read_meta(meta_path)
-    if resume and existing and (meta is None or meta.get("fingerprint") != plan.fingerprint):
-        raise ScenarioError("--resume", None, f"the evaluations in {out} belong to another search (or another version of it); use a new --out or --overwrite")
+    if resume and existing:
+        check_resumable(out, "search", meta, plan.identity, plan.fingerprint)
     if not resume:
         clear(evaluations)
-    write_meta(meta_path, {"study": plan.study.model_dump(mode="json"), "fingerprint": plan.fingerprint, "columns": plan.columns})
-    return {(r["candidate"], r["case"]): r for r in read_rows(evaluations, plan.columns)} if resume else {}
+        clear(out / "damaged")
+    clear_temporary(evaluations)
+    rows: list[dict] = []
+    if resume:
+        rows, damaged = scan_parts(evaluations, plan.columns)
+        if damaged:
+            moved = set_aside(damaged, out / "damaged")
+            warn = Console(stderr=True)
+            for bad, target in zip(damaged, moved):
+                warn.print(f"warning: the evaluations part {bad.path} {bad.reason}: its runs are not on disk and will "
+                           f"run again (the file is moved to {target})", highlight=False, soft_wrap=True, markup=False)
+    write_meta(meta_path, {"study": plan.study.model_dump(mode="json"), "fingerprint": plan.fingerprint,
+                           "columns": plan.columns, "identity": plan.identity})
+    return {(r["candidate"], r["case"]): r for r in rows}
 
 
 def run_tune(plan: TunePlan, executor: Executor, out: Path, *, fmt: str = "auto", maxiter: int | None = None,
@@ -168,7 +183,20 @@ def run_tune(plan: TunePlan, executor: Executor, out: Path, *, fmt: str = "auto"
 
     ``resume`` continues a search in ``out``: the optimizer is deterministic (seeded), so it
     proposes the same candidates again, and the runs already on disk are taken from there
-    instead of being run again (their parameters are checked against the proposal)."""
+    instead of being run again (their parameters are checked against the proposal). The folder
+    is locked while the search runs; a failed write (a full disk) is exit 2 and keeps the runs
+    written before it."""
+    with hold_out(out, "search"):
+        try:
+            return _run_tune(plan, executor, out, fmt, maxiter, console, resume, overwrite)
+        except ResultsWriteError as exc:
+            raise ScenarioError("--out", None, f"cannot write the evaluations to {out} ({exc.reason}; is the disk full?): "
+                                f"the search stopped. The {exc.written} runs written are kept (every part is written "
+                                "whole); free space and continue with --resume") from None
+
+
+def _run_tune(plan: TunePlan, executor: Executor, out: Path, fmt: str, maxiter: int | None, console: Console | None,
+              resume: bool, overwrite: bool) -> TuneResult:
     from scipy.optimize import differential_evolution, minimize
 
     cfg = plan.cfg
@@ -235,7 +263,7 @@ def run_tune(plan: TunePlan, executor: Executor, out: Path, *, fmt: str = "auto"
     feasible = state["best"] < cfg.cost.penalty
     result = TuneResult(best, state["best"], feasible, state["candidate"], interrupted, state["history"], message,
                         reused=state["reused"])
-    (out / "tune.json").write_text(json.dumps({
+    write_text(out / "tune.json", json.dumps({
         "study": plan.study.name, "best": best, "cost": result.cost, "feasible": feasible,
         "candidates": result.evaluations, "runs": state["index"], "history": result.history,
         "message": message, "set": [encode_override(k, v) for k, v in best.items()],
