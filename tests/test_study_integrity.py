@@ -92,7 +92,7 @@ def test_resume_refuses_a_study_whose_model_file_changed(tmp_path):
     proc = run_cli("sweep", path, "--out", out, "--resume", "--jobs", "1", "--no-progress")
     assert proc.returncode == 2, proc.stdout + proc.stderr
     message = " ".join(proc.stderr.split())
-    assert str(out) in message and f"the model {model} changed (edited: {model})" in message
+    assert str(out) in message and f"the model file {model} was edited" in message
     assert "Traceback" not in proc.stderr
     assert indices(out) == [0, 1]  # nothing was run or written
 
@@ -111,8 +111,8 @@ def test_resume_refuses_a_study_whose_included_model_file_changed(tmp_path):
     physics.write_text(physics.read_text().replace('gravity="0 0 -9.81"', 'gravity="0 0 -9.7"'))
     with pytest.raises(ScenarioError) as err:
         api_run(path, out, resume=True)
-    assert str(out) in str(err.value) and f"(edited: {physics.resolve()})" in str(err.value)
-    assert str(model) not in str(err.value).split("edited:")[1]  # the model file itself is unchanged
+    message = str(err.value)
+    assert str(out) in message and f"the model {model.resolve()} changed: edited {physics.resolve()};" in message
 
 
 def test_resume_refuses_a_changed_model_chosen_by_an_axis(tmp_path):
@@ -127,8 +127,33 @@ def test_resume_refuses_a_changed_model_chosen_by_an_axis(tmp_path):
     out = tmp_path / "out"
     assert api_run(path, out).ran == 2
     b.write_text(b.read_text().replace(CART, CART.replace('mass="1"', 'mass="2"')))
-    with pytest.raises(ScenarioError, match=f"the model {b} changed"):
+    with pytest.raises(ScenarioError, match=f"the model file {b} was edited"):
         api_run(path, out, resume=True)
+
+
+def test_resume_refuses_results_of_another_code_version_and_says_which(tmp_path):
+    """The versions of hsmc-mj and MuJoCo are part of the identity; a folder from before the
+    identity was recorded is refused too (its model is unknown)."""
+    import json
+
+    from hsmc_mj import __version__
+    from hsmc_mj.studies.identity import fingerprint_of
+
+    path = write_study(tmp_path, runs=2)
+    out = tmp_path / "out"
+    assert api_run(path, out).ran == 2
+    meta_path = out / "study.json"
+    meta = json.loads(meta_path.read_text())
+    old = json.loads(json.dumps(meta["identity"]))
+    old["versions"]["hsmc-mj"] = "0.0.9"
+    meta_path.write_text(json.dumps({**meta, "identity": old, "fingerprint": fingerprint_of(old)}))
+    with pytest.raises(ScenarioError, match=rf"hsmc-mj is now version {__version__} \(the results were run with 0.0.9\)"):
+        api_run(path, out, resume=True)
+    meta_path.write_text(json.dumps({k: v for k, v in meta.items() if k != "identity"} | {"fingerprint": "0" * 16}))
+    with pytest.raises(ScenarioError, match="written by an older hsmc-mj"):
+        api_run(path, out, resume=True)
+    meta_path.write_text(json.dumps(meta))  # the folder as written: it resumes (nothing left to run)
+    assert api_run(path, out, resume=True).ran == 0
 
 
 # ---------------------------------------------------------------------------------------------

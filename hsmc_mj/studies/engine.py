@@ -106,57 +106,70 @@ def run_study(study: Study, source: str, out: Path, executor: Executor, *, resum
     (a full disk) stops the study with exit 2; the parts written before stay, and ``resume``
     completes it."""
     prepared = prepare(study, source)
-    plan, columns = prepared.plan, prepared.columns
     console = console or Console(stderr=True)
     with hold_out(out):
-        runs_dir = out / "runs"
-        meta_path = out / "study.json"
-        meta = read_meta(meta_path)
-        existing = bool(list(runs_dir.glob("part-*"))) if runs_dir.is_dir() else False
-        if existing and not (resume or overwrite):
-            raise ScenarioError("--out", None, f"{out} already holds a study's results; pass --resume to continue it or --overwrite to start again")
-        if resume and existing:
-            check_resumable(out, "study", meta, prepared.identity, prepared.fingerprint)
-        if overwrite:
-            clear(runs_dir)
-            clear(out / "damaged")
-        clear_temporary(runs_dir)  # what a killed writer left: never a finished part
-        done = _done_on_resume(runs_dir, columns, out, console) if resume else set()
-        write_meta(meta_path, {"study": study.model_dump(mode="json"), "source": source,
-                               "fingerprint": prepared.fingerprint, "runs": len(plan), "columns": columns,
-                               "identity": prepared.identity})
-        pending = (plan.spec(i) for i in range(len(plan)) if i not in done)
-        task = Task(study.base, study.success)
-        interrupted = False
-        ran = 0
-        writer = ResultWriter(runs_dir, columns, fmt, flush_rows=part_rows)
-        bar = StudyProgress(len(plan), len(done), study.name or "study", console) if progress else None
-        rows = executor.imap(task, pending)
-        try:
-            with writer:
-                if bar is not None:
-                    bar.__enter__()
-                try:
-                    for row in rows:
-                        writer.write(row)
-                        ran += 1
-                        if bar is not None:
-                            bar.advance(not row["success"])
-                except KeyboardInterrupt:
-                    interrupted = True
-                finally:
-                    if bar is not None:
-                        bar.__exit__(None, None, None)
-        except ResultsWriteError as exc:
-            kept = len(done) + exc.written
-            raise ScenarioError("--out", None, f"cannot write the results to {out} ({exc.reason}; is the disk full?): "
-                                f"the study stopped. The {kept} finished runs on disk are kept (every part is written "
-                                f"whole); free space and continue with --resume, which runs the other {len(plan) - kept}") from None
-        finally:
-            rows.close()  # ends the executor's runs in flight, if any
-        outcome = finish_study(study, out, columns, len(plan))
+        done = _open_folder(study, source, out, prepared, resume, overwrite, console)
+        bar = StudyProgress(len(prepared.plan), len(done), study.name or "study", console) if progress else None
+        ran, interrupted = _run_pending(study, out, prepared, executor, done, fmt, part_rows, bar)
+        outcome = finish_study(study, out, prepared.columns, len(prepared.plan))
     outcome.ran, outcome.interrupted, outcome.executor = ran, interrupted, executor.name
     return outcome
+
+
+def _open_folder(study: Study, source: str, out: Path, prepared: PreparedStudy, resume: bool, overwrite: bool,
+                 console: Console) -> set[int]:
+    """Check that the study may write into ``out`` (a folder with results needs --resume of
+    the same study, or --overwrite), record the study in ``study.json``; the indices done."""
+    runs_dir = out / "runs"
+    meta = read_meta(out / "study.json")
+    existing = bool(list(runs_dir.glob("part-*"))) if runs_dir.is_dir() else False
+    if existing and not (resume or overwrite):
+        raise ScenarioError("--out", None, f"{out} already holds a study's results; pass --resume to continue it or --overwrite to start again")
+    if resume and existing:
+        check_resumable(out, "study", meta, prepared.identity, prepared.fingerprint)
+    if overwrite:
+        clear(runs_dir)
+        clear(out / "damaged")
+    clear_temporary(runs_dir)  # what a killed writer left: never a finished part
+    done = _done_on_resume(runs_dir, prepared.columns, out, console) if resume else set()
+    write_meta(out / "study.json", {"study": study.model_dump(mode="json"), "source": source,
+                                    "fingerprint": prepared.fingerprint, "runs": len(prepared.plan),
+                                    "columns": prepared.columns, "identity": prepared.identity})
+    return done
+
+
+def _run_pending(study: Study, out: Path, prepared: PreparedStudy, executor: Executor, done: set[int], fmt: str,
+                 part_rows: int, bar: StudyProgress | None) -> tuple[int, bool]:
+    """Run the runs not in ``done``, streaming their rows to ``out/runs``; (runs done, whether
+    Ctrl-C stopped it). A failed write is exit 2 naming ``out``, with what is kept."""
+    plan = prepared.plan
+    pending = (plan.spec(i) for i in range(len(plan)) if i not in done)
+    rows = executor.imap(Task(study.base, study.success), pending)
+    writer = ResultWriter(out / "runs", prepared.columns, fmt, flush_rows=part_rows)
+    ran, interrupted = 0, False
+    try:
+        with writer:
+            if bar is not None:
+                bar.__enter__()
+            try:
+                for row in rows:
+                    writer.write(row)
+                    ran += 1
+                    if bar is not None:
+                        bar.advance(not row["success"])
+            except KeyboardInterrupt:
+                interrupted = True
+            finally:
+                if bar is not None:
+                    bar.__exit__(None, None, None)
+    except ResultsWriteError as exc:
+        kept = len(done) + exc.written
+        raise ScenarioError("--out", None, f"cannot write the results to {out} ({exc.reason}; is the disk full?): "
+                            f"the study stopped. The {kept} finished runs on disk are kept (every part is written "
+                            f"whole); free space and continue with --resume, which runs the other {len(plan) - kept}") from None
+    finally:
+        rows.close()  # ends the executor's runs in flight, if any
+    return ran, interrupted
 
 
 def _done_on_resume(runs_dir: Path, columns: dict[str, str], out: Path, console: Console) -> set[int]:

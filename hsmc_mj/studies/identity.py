@@ -1,8 +1,8 @@
 """What a study's results depend on, as a fingerprint ``--resume`` checks, and what changed.
 
 A study's rows are only comparable if every run saw the same definition and the same plant.
-The study file and the resolved scenario are text the fingerprint has always covered; the
-plant is not: the scenario names its model file, and the file (or a file it ``<include>``s, a
+The study file, the resolved scenario and the versions of hsmc-mj and MuJoCo are covered; the
+plant needs more: the scenario names its model file, and the file (or a file it ``<include>``s, a
 mesh it loads, the perturbation code, the MuJoCo version) can change while the name stays. So
 the identity also holds the digest of every model the study steps, as MuJoCo compiled it (the
 model's binary MJB image: every mass, inertia, option and asset the simulation reads, and
@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import ScenarioError
 from ..resources import resolve_model_path
 
-__all__ = ["model_digest", "model_sources", "study_identity", "fingerprint_of", "explain_change"]
+__all__ = ["model_digest", "model_sources", "study_identity", "fingerprint_of", "explain_change", "check_resumable"]
 
 
 def model_digest(model: mujoco.MjModel) -> str:
@@ -115,7 +115,11 @@ def study_identity(study, setup, first_resolved: dict, definition: dict | None =
         path = resolve_model_path(name, scenario_dir)
         if path is not None and str(path) not in models:
             models[str(path)] = {"compiled": _compiled(path), "sources": model_sources(path)}
+    from .. import __version__
+
     return {
+        # the code that runs the plant and the law: another version may give other numbers
+        "versions": {"hsmc-mj": __version__, "mujoco": mujoco.__version__},
         "study": _digest(definition if definition is not None else study.model_dump(mode="json")),
         "scenario": _digest(first_resolved),
         "models": models,
@@ -141,11 +145,16 @@ def explain_change(old: dict[str, Any] | None, new: dict[str, Any]) -> str:
     if not old or not isinstance(old, dict) or "models" not in old:
         return "the folder was written by an older hsmc-mj, which did not record the model it used"
     reasons = []
+    for name, version in new["versions"].items():
+        before = (old.get("versions") or {}).get(name)
+        if before != version:
+            reasons.append(f"{name} is now version {version} (the results were run with {before})")
     if old.get("study") != new["study"]:
         reasons.append("the study file's definition changed")
     if old.get("scenario") != new["scenario"]:
         reasons.append("the base scenario (or a file it extends) changed")
     old_models = old.get("models") or {}
+    mujoco_changed = (old.get("versions") or {}).get("mujoco") != new["versions"]["mujoco"]
     for path, model in new["models"].items():
         before = old_models.get(path)
         if before is None:
@@ -154,10 +163,12 @@ def explain_change(old: dict[str, Any] | None, new: dict[str, Any]) -> str:
         if before.get("compiled") == model["compiled"]:
             continue
         changed = [p for p, h in model["sources"].items() if (before.get("sources") or {}).get(p) != h]
-        if changed:
-            reasons.append(f"the model {path} changed (edited: {', '.join(changed)})")
-        else:
-            reasons.append(f"the model {path} compiles differently (an asset it loads or the MuJoCo version changed)")
+        if changed == [path]:
+            reasons.append(f"the model file {path} was edited (it compiles to another model)")
+        elif changed:
+            reasons.append(f"the model {path} changed: edited {', '.join(changed)}")
+        elif not mujoco_changed:
+            reasons.append(f"the model {path} compiles differently (an asset it loads changed)")
     for path in old_models:
         if path not in new["models"]:
             reasons.append(f"the results used the model {path}, which the study no longer does")

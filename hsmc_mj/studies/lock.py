@@ -45,6 +45,17 @@ def _try_lock(fd: int) -> bool:
     return True
 
 
+def _lock(fd: int, out: Path) -> bool:
+    """Take the lock without waiting: False if another process holds it; exit 2 if the
+    folder's filesystem cannot lock (the study would not be protected)."""
+    try:
+        return _try_lock(fd)
+    except OSError as exc:
+        raise ScenarioError("--out", None, f"cannot lock {out} ({exc.strerror or exc}): its filesystem does not "
+                            "support file locks, so another study could write into it at the same time; "
+                            "use a results folder on a local disk") from None
+
+
 def _holder(path: Path) -> str:
     try:
         text = path.read_text().strip()
@@ -72,7 +83,7 @@ def hold_out(out: Path, what: str = "study") -> Iterator[Path]:
     except OSError as exc:
         raise ScenarioError("--out", None, f"cannot use {out} as the results folder: {exc.strerror or exc}") from None
     try:
-        if not _try_lock(fd):
+        if not _lock(fd, out):
             raise ScenarioError("--out", None, f"{out} is in use by another {what} that is still running{_holder(path)}; "
                                 "wait for it to end, or give this one another --out (two studies in one folder "
                                 "would run and write the same runs twice)")
