@@ -188,6 +188,20 @@ def test_a_second_sweep_into_a_folder_in_use_is_refused_and_the_first_finishes_a
     assert indices(out) == list(range(10))  # exactly the planned rows, none twice
 
 
+def test_a_tune_into_a_folder_in_use_is_refused(tmp_path):
+    """The gain search takes the same lock (here held by this test process)."""
+    study = {"name": "tune_lock", "type": "tune", "base": BASE, "set": {"timing.duration": 0.1, "expect": {}},
+             "tune": {"parameters": {"controller.k": [0.5, 3.0]}, "optimizer": {"maxiter": 1, "popsize": 1}}}
+    path = tmp_path / "tune_lock.yaml"
+    path.write_text(yaml.safe_dump(study))
+    out = tmp_path / "out"
+    with hold_out(out):
+        proc = run_cli("tune", path, "--out", out, "--jobs", "1")
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert f"{out} is in use by another search" in " ".join(proc.stderr.split()) and "Traceback" not in proc.stderr
+    assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]  # it wrote nothing
+
+
 def test_the_lock_goes_with_a_killed_process(tmp_path):
     """A study killed with SIGKILL leaves no stale lock: the next one takes the folder."""
     code = ("import sys, time; from pathlib import Path; from hsmc_mj.studies.lock import hold_out\n"
