@@ -12,6 +12,7 @@ compiled from the same file with PyMJCF (:mod:`hsmc_mj.perturbation`).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -52,20 +53,45 @@ class RunSetup:
     nominal: Plant | None = None  # what the controller knows (``plant`` is what MuJoCo steps)
 
 
+#: the trajectory block a run may hold in memory (every row, unless ``timing.keep_rows``)
+MAX_TRAJECTORY_BYTES = 2 << 30
+
+
 def load_plant(scenario: Scenario, source: str, scenario_dir: Path) -> Plant:
+    from .mujoco_log import install
+
+    install()  # MuJoCo's warnings to stderr, never a MUJOCO_LOG.TXT in the working folder
     cfg = scenario.plant
+    if "\x00" in cfg.model:
+        raise ScenarioError(source, "plant.model", "the path holds a NUL character")
     path = resolve_model_path(cfg.model, scenario_dir)
     if path is None:
+        odd = _not_a_file(cfg.model, scenario_dir)
         raise ScenarioError(
             source, "plant.model",
-            f"model file {cfg.model!r} not found (looked relative to {scenario_dir}, the working "
+            odd or f"model file {cfg.model!r} not found (looked relative to {scenario_dir}, the working "
             "folder and the bundled models/)",
         )
     try:
         return Plant.from_file(path, cfg.coordinates, cfg.coordinate_map)
     except ModelError as exc:
-        key = "plant.coordinate_map" if "map" in str(exc) else "plant.model"
+        key = f"plant.{exc.key}" if exc.key else "plant.model"
         raise ScenarioError(source, key, f"{path.name}: {exc}") from None
+
+
+def _not_a_file(name: str, scenario_dir: Path) -> str | None:
+    """Why a model path that exists is no model file (a folder, a device), if it exists."""
+    import stat
+
+    p = Path(name).expanduser()
+    for c in [p] if p.is_absolute() else [scenario_dir / p, Path.cwd() / p]:
+        try:
+            mode = c.stat().st_mode
+        except OSError:
+            continue
+        kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file (a device, FIFO or socket)"
+        return f"{c} is {kind}; expected an MJCF model file"
+    return None
 
 
 def _perturbation(cfg: PerturbConfig) -> Perturbation:
@@ -83,7 +109,10 @@ def _compile_perturbed(nominal: Plant, cfg: PerturbConfig, source: str, prefix: 
         raise ScenarioError(source, key, message) from None
     except ValueError as exc:  # MuJoCo rejects the perturbed model (e.g. a zero mass)
         raise ScenarioError(source, prefix, f"MuJoCo cannot compile the perturbed model: {str(exc).strip()}") from None
-    return Plant.from_model(model, nominal.path, list(nominal.names), nominal.T)
+    try:
+        return Plant.from_model(model, nominal.path, list(nominal.names), nominal.T)
+    except ModelError as exc:  # e.g. a factor that makes a mass infinite
+        raise ScenarioError(source, prefix, f"the perturbed model: {exc}") from None
 
 
 def stepped_plant(scenario: Scenario, nominal: Plant, source: str) -> Plant:
@@ -157,6 +186,7 @@ def build(scenario: Scenario, source: str, scenario_dir: Path, observers: list[O
 
     checks = _checks(scenario, plant, source)
     t = scenario.timing
+    _check_memory(scenario, plant, controller, actuator, sensor, source)
     sim = Simulation(
         plant_stepped, controller, disturbance, x0, t.duration, t.timestep, t.control_every,
         t.integrator, nominal=plant, limits=limits, seed=scenario.seed, observers=observers,
@@ -165,6 +195,51 @@ def build(scenario: Scenario, source: str, scenario_dir: Path, observers: list[O
     )
     return RunSetup(scenario, source, plant, sim, checks, tolerances, A, B, nominal=plant)
 
+
+
+def _human(nbytes: float) -> str:
+    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if nbytes < 1024 or unit == "PiB":
+            return f"{nbytes:.3g} {unit}" if unit != "bytes" else f"{int(nbytes)} bytes"
+        nbytes /= 1024
+    return f"{nbytes:.3g} EiB"
+
+
+def trajectory_limit() -> int:
+    """The bytes a run's trajectory block may take: MAX_TRAJECTORY_BYTES, or half the
+    machine's physical memory when that is less."""
+    try:
+        physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        physical = 0
+    return min(MAX_TRAJECTORY_BYTES, physical // 2) if physical > 0 else MAX_TRAJECTORY_BYTES
+
+
+def _check_memory(scenario: Scenario, plant: Plant, controller, actuator, sensor, source: str) -> None:
+    """Refuse, before anything is allocated, a run whose trajectory block would not fit in
+    memory: rows (one per control step, or ``timing.keep_rows``) x columns x 8 bytes."""
+    from .simulation import Trajectory
+
+    t = scenario.timing
+    steps = int(round(t.duration / t.timestep))
+    rows = (steps + t.control_every - 1) // t.control_every
+    kept = rows if t.keep_rows is None else min(rows, t.keep_rows)
+    extras = (("u_cmd",) if actuator else ()) + (("y",) if sensor is not None else ())
+    width = Trajectory(0, plant.n, len(controller.layer_names), extras=extras).width
+    need, limit = kept * width * 8, trajectory_limit()
+    if need <= limit:
+        return
+    if t.keep_rows is not None and t.keep_rows < rows:
+        raise ScenarioError(source, "timing.keep_rows", f"a window of {t.keep_rows} rows of {width} values takes "
+                            f"{_human(need)}, more than the {_human(limit)} a run may hold in memory; keep at most "
+                            f"{limit // (width * 8)} rows")
+    raise ScenarioError(
+        source, "timing.duration",
+        f"{t.duration:g} s at a control period of {t.control_every * t.timestep:g} s is {rows} rows of {width} "
+        f"values: {_human(need)} in memory, more than the {_human(limit)} a run may hold; set timing.keep_rows "
+        f"(e.g. 100000) to keep only the last rows in memory (the metrics and the recordings still take "
+        f"every row), or shorten timing.duration",
+    )
 
 
 def _gains_from_poles(plant: Plant, poles, order: list[int], source: str):
@@ -184,6 +259,8 @@ def _gains_from_poles(plant: Plant, poles, order: list[int], source: str):
 def make_actuator(scenario: Scenario, source: str) -> act.ActuatorChain:
     """The chain of actuator stages, in the scenario's order, at the control period."""
     period = scenario.timing.control_every * scenario.timing.timestep
+    steps_run = int(round(scenario.timing.duration / scenario.timing.timestep))
+    control_steps = (steps_run + scenario.timing.control_every - 1) // scenario.timing.control_every
     stages: list[act.Stage] = []
     switch = 0  # physics steps into the control period at which the applied force changes
     for j, st in enumerate(scenario.actuator):
@@ -201,8 +278,15 @@ def make_actuator(scenario: Scenario, source: str) -> act.ActuatorChain:
                 if abs(ratio - round(ratio)) > 1e-6:
                     raise ScenarioError(source, f"actuator.{j}.time", f"{st.time} s is not a whole number of physics "
                                         f"steps ({h:g} s); delays are resolved to the physics step")
+                if ratio > 1e15:
+                    raise ScenarioError(source, f"actuator.{j}.time", f"{st.time:g} s is longer than the run "
+                                        f"({scenario.timing.duration:g} s)")
                 steps, rest = divmod(int(round(ratio)), every)
                 switch += rest
+            if steps > control_steps:
+                key = f"actuator.{j}.steps" if st.steps is not None else f"actuator.{j}.time"
+                raise ScenarioError(source, key, f"a delay of {steps} control steps is longer than the run "
+                                    f"({control_steps} control steps): the command would never arrive")
             stages.append(act.Delay(steps))
         elif st.type == "dead_zone":
             stages.append(act.DeadZone(st.width))
@@ -236,7 +320,11 @@ def make_events(scenario: Scenario, nominal: Plant, stepped: Plant, source: str)
     import mujoco
 
     events = []
+    duration = scenario.timing.duration
     for j, ev in enumerate(scenario.events):
+        if ev.time > duration:
+            raise ScenarioError(source, f"events.{j}.time", f"{ev.time:g} s is after the run ends "
+                                f"(timing.duration = {duration:g} s)")
         if ev.type == "push":
             body = mujoco.mj_name2id(stepped.model, mujoco.mjtObj.mjOBJ_BODY, ev.body)
             if body < 0:
@@ -244,7 +332,9 @@ def make_events(scenario: Scenario, nominal: Plant, stepped: Plant, source: str)
                 raise ScenarioError(source, f"events.{j}.body", f"the model has no body {ev.body!r}; its bodies: {', '.join(names)}")
             if len(ev.force) != 3:
                 raise ScenarioError(source, f"events.{j}.force", f"expected 3 values (a Cartesian force in N), got {len(ev.force)}")
-            events.append(Push(ev.time, body, np.asarray(ev.force, dtype=float), ev.duration))
+            # a push that outlasts the run acts until its end: the same steps, a bounded count
+            events.append(Push(ev.time, body, np.asarray(ev.force, dtype=float),
+                               min(ev.duration, duration + scenario.timing.timestep)))
         else:
             changed = _compile_perturbed(nominal, ev.perturb, source, f"events.{j}.perturb")
             events.append(ParameterChange(ev.time, changed.model))

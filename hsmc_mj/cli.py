@@ -138,8 +138,17 @@ def _find_scenarios(paths: list[Path]) -> list[Path]:
     return found
 
 
+def _one_line(text: str, limit: int = 300) -> str:
+    """A reason as one line of at most ``limit`` characters (a table cell)."""
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
 def _check_one(path: Path, overrides: list[str] | None) -> tuple:
-    """(name, status, end time, failed checks, number of checks, wall s) or (path, error text)."""
+    """(name, status, end time, failed checks, number of checks, wall s) or (path, error text).
+
+    Never raises: an invalid file, and anything else that goes wrong with one file (a bug,
+    memory), is that file's row; the other files still run."""
     from .runner import prepare, run_setup
 
     start = time.perf_counter()
@@ -147,50 +156,84 @@ def _check_one(path: Path, overrides: list[str] | None) -> tuple:
         setup, resolved = prepare(path, overrides)
         report = run_setup(setup, resolved)
     except HsmcError as exc:
-        return (str(path), str(exc))
+        return (str(path), _one_line(exc))
+    except Exception as exc:  # noqa: BLE001 - the row says what happened; the table goes on
+        return (str(path), _one_line(f"internal error: {type(exc).__name__}: {exc}"))
     bad = [e["check"] for e in report.expectations if not e["passed"]]
     return (report.name, report.result.status, report.result.end_time, bad, len(report.expectations),
             time.perf_counter() - start)
 
 
+def _check_parallel(files: list[Path], overrides: list[str] | None, jobs: int) -> list[tuple]:
+    """_check_one for each file in worker processes, in the files' order; a worker that dies
+    (killed, out of memory) makes its file's row invalid, the others still run."""
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    rows: list[tuple | None] = [None] * len(files)
+    todo = list(range(len(files)))
+    while todo:
+        with ProcessPoolExecutor(min(jobs, len(todo))) as pool:
+            futures = {i: pool.submit(_check_one, files[i], overrides) for i in todo}
+            broken = []
+            for i, fut in futures.items():
+                try:
+                    rows[i] = fut.result()
+                except BrokenProcessPool:
+                    broken.append(i)
+                except Exception as exc:  # noqa: BLE001
+                    rows[i] = (str(files[i]), _one_line(f"internal error: {type(exc).__name__}: {exc}"))
+        if broken and jobs == 1:  # one worker, in order: the first unfinished file killed it
+            rows[broken[0]] = (str(files[broken[0]]), "its worker process died (killed, or out of memory)")
+            broken = broken[1:]
+        # a pool that broke: rerun what it did not finish with one worker, so the file that
+        # kills its worker is found and the others still get their rows
+        todo, jobs = broken, 1
+    return rows
+
+
 @app.command()
+@_guard
 def check(
     paths: Annotated[Optional[list[Path]], typer.Argument(help="Scenario files or folders (default: scenarios/).")] = None,
     set_: SetOption = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", min=0, help="Scenarios run at once in worker processes (0: all cores).")] = 1,
 ) -> None:
     """Run every scenario found (files starting with '_' are bases, skipped) and print a
-    pass/fail table; exit 0 only if all pass (1 if any fails, 2 if any is invalid)."""
+    pass/fail table; exit 0 only if all pass (1 if any fails, 2 if any is invalid). An invalid
+    file is a row with its reason; the others still run."""
     files = _find_scenarios(paths or [Path("scenarios")])
     if not files:
         err_console.print("error: no scenario files found in " + ", ".join(map(str, paths or ["scenarios"])))
         raise typer.Exit(2)
     jobs = jobs or os.cpu_count() or 1
     if jobs > 1 and len(files) > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(min(jobs, len(files))) as pool:  # the table keeps the files' order
-            rows = list(pool.map(_check_one, files, [set_] * len(files)))
+        rows = _check_parallel(files, set_, jobs)
     else:
         rows = [_check_one(f, set_) for f in files]
     table = Table(title="scenario checks")
-    for col in ("scenario", "status", "t end [s]", "checks", "result", "wall [s]"):
+    for col in ("scenario", "status", "t end [s]", "checks passed", "result", "wall [s]"):
         table.add_column(col)
     invalid = failed = 0
     for row in rows:
         if len(row) == 2:
             invalid += 1
-            table.add_row(row[0], "invalid", "—", escape(row[1]), "[red]INVALID[/red]", "—")
+            table.add_row(escape(row[0]), "invalid", "—", escape(row[1]), "[red]INVALID[/red]", "—")
             continue
         name, status, end, bad, total, wall = row
         failed += bool(bad)
         table.add_row(
-            name, status, f"{end:.3g}", f"{total - len(bad)}/{total}" + (f" failed: {'; '.join(bad)}" if bad else ""),
+            escape(name), status, f"{end:.3g}",
+            f"{total - len(bad)} of {total}" + (f"; failed: {escape('; '.join(bad))}" if bad else ""),
             "[green]pass[/green]" if not bad else "[red]FAIL[/red]", f"{wall:.2f}",
         )
     console.print(table)
     console.print(f"{len(files) - failed - invalid} passed, {failed} failed, {invalid} invalid")
     raise typer.Exit(2 if invalid else (1 if failed else 0))
+
+
+#: |x_i| beyond which ``linearize --at`` refuses a state (MuJoCo's mjMAXVAL, 1e10)
+LINEARIZE_BOUND = 1e10
 
 
 @app.command()
@@ -220,7 +263,14 @@ def linearize(
             raise ScenarioError("--at", None, f"cannot read {at!r}: {exc}") from None
         if x0.size != 2 * n:
             raise ScenarioError("--at", None, f"expected {2 * n} comma-separated values, got {x0.size}")
+        huge = [f"x{i + 1}" for i, v in enumerate(x0) if abs(v) > LINEARIZE_BOUND]
+        if huge:
+            raise ScenarioError("--at", None, f"{', '.join(huge)} beyond {LINEARIZE_BOUND:g} in magnitude: MuJoCo "
+                                "treats such a state as blown up (its mjMAXVAL), so A and B would mean nothing")
     A, B = lin(Dynamics(setup.plant), x0)
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise ScenarioError("--at" if x0 is not None else str(scenario), None,
+                            "the linearization is not finite at this state (the dynamics overflow there)")
     out = {"state_names": state_names(n), "at": (x0 if x0 is not None else np.zeros(2 * n)).tolist(), "A": A.tolist(), "B": B.tolist()}
     ctrl = setup.simulation.controller
     if isinstance(ctrl, SingleLayerSMC):
@@ -329,7 +379,63 @@ from .cli_studies import register as _register_studies
 _register_studies(app)
 
 
+class _PipeSafe:
+    """A text stream whose reader may go away: on the first BrokenPipeError (``hsmc-mj run ...
+    | head -1``) the file descriptor is pointed at /dev/null and output is dropped from then on,
+    so the command still finishes its work (recordings, --json) with its own exit code instead
+    of dying with a traceback."""
+
+    def __init__(self, stream):
+        self._stream = stream
+        self._broken = False
+
+    def write(self, text: str) -> int:
+        if not self._broken:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._silence()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self._broken:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._silence()
+
+    def _silence(self) -> None:
+        self._broken = True
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, self._stream.fileno())
+            os.close(devnull)
+        except (OSError, ValueError, AttributeError):
+            pass
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _safe_streams() -> None:
+    """stdout/stderr that survive any encoding (PYTHONIOENCODING=ascii: unencodable characters
+    become '?') and a closed pipe."""
+    for name in ("stdout", "stderr"):
+        stream = getattr(sys, name)
+        if stream is None or isinstance(stream, _PipeSafe):
+            continue
+        try:
+            stream.reconfigure(errors="replace")
+        except (AttributeError, ValueError, OSError):
+            pass
+        setattr(sys, name, _PipeSafe(stream))
+
+
 def main() -> None:
+    from .mujoco_log import install
+
+    _safe_streams()
+    install()
     try:
         app()
     except KeyboardInterrupt:

@@ -3,6 +3,13 @@
 from __future__ import annotations
 
 
+def _cap(text: str, limit: int) -> str:
+    """``text`` cut to ``limit`` characters, saying how much was left out."""
+    if len(text) <= limit:
+        return text
+    return text[:limit] + f"… ({len(text) - limit} more characters)"
+
+
 class HsmcError(Exception):
     """Base class for errors reported to the user without a traceback."""
 
@@ -17,7 +24,13 @@ class ScenarioError(HsmcError):
 
     exit_code = 2
 
+    #: characters of the message kept (a message quoting a hostile input stays one paragraph)
+    MAX_CHARS = 2000
+
     def __init__(self, source: str, key: str | None, message: str):
+        source = _cap(str(source), 1000)
+        key = _cap(str(key), 300) if key is not None else None
+        message = _cap(str(message), self.MAX_CHARS)
         self.source = source
         self.key = key
         self.detail = message
@@ -26,6 +39,13 @@ class ScenarioError(HsmcError):
 
 
 class ModelError(HsmcError):
-    """A model that does not fit the class of eq. (1); the caller re-raises it as a ScenarioError."""
+    """A model that does not fit the class of eq. (1); the caller re-raises it as a ScenarioError.
+
+    ``key`` names the scenario key at fault under ``plant.`` (``coordinates``,
+    ``coordinate_map``) when the scenario gave the bad part, else None (the model file)."""
 
     exit_code = 2
+
+    def __init__(self, message: str, key: str | None = None):
+        super().__init__(message)
+        self.key = key

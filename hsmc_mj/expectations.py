@@ -8,6 +8,7 @@ says otherwise (``status:`` or ``diverged:`` expected).
 
 from __future__ import annotations
 
+import math
 import operator
 from dataclasses import dataclass
 from typing import Any
@@ -48,30 +49,66 @@ class Check:
         return bool(COMPARISONS[self.op][0](actual, self.expected))
 
 
+#: the values the ``status`` metric takes
+STATUSES = ("completed", "diverged", "failed", "interrupted")
+#: metrics whose value is true or false
+FLAGS = ("diverged", "failed", "interrupted")
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and not math.isnan(value)
+
+
+def _check_value(key: str, op: str, value: Any) -> None:
+    """Refuse an expected value the metric can never take (a typo would otherwise be a check
+    that always fails): a status not in STATUSES, a flag that is not true/false, text for a
+    number. Raises ValueError(key, message)."""
+    if key == "status":
+        if op not in ("eq", "ne") or value not in STATUSES:
+            raise ValueError(key, f"expected one of {', '.join(STATUSES)} (with eq or ne), got {_short(value)}")
+    elif key in FLAGS:
+        if op not in ("eq", "ne") or not isinstance(value, bool):
+            raise ValueError(key, f"expected true or false, got {_short(value)}")
+    elif op in ("eq", "ne"):
+        if value is not None and not _is_number(value):
+            raise ValueError(key, f"expected a number (or null: never settled, undefined), got {_short(value)}")
+    elif not _is_number(value):
+        raise ValueError(key, f"{op} needs a number, got {_short(value)}")
+
+
+def _short(value: Any) -> str:
+    from .safe_input import excerpt
+
+    return excerpt(value, 60)
+
+
 def parse_expectations(block: dict[str, Any]) -> list[Check]:
     """Turn the raw ``expect:`` mapping into checks; raises ValueError(key, message)."""
     checks: list[Check] = []
     for key, spec in block.items():
+        key = str(key)
         if isinstance(spec, dict):
             if not spec:
                 raise ValueError(key, "an empty comparison; use e.g. {lt: 5}")
             if "approx" in spec:
-                if set(spec) - {"approx", "tol"} or not isinstance(spec.get("tol"), (int, float)):
-                    raise ValueError(key, "approx needs exactly {approx: value, tol: tolerance}")
+                if set(spec) - {"approx", "tol"} or not _is_number(spec.get("tol")) or not _is_number(spec["approx"]):
+                    raise ValueError(key, "approx needs exactly {approx: value, tol: tolerance}, both numbers")
+                if spec["tol"] < 0 or key == "status" or key in FLAGS:
+                    raise ValueError(key, "approx needs a numeric metric and a tolerance >= 0")
                 checks.append(Check(key, "approx", float(spec["approx"]), float(spec["tol"])))
                 continue
             for op, value in spec.items():
                 if op not in COMPARISONS:
                     raise ValueError(
-                        key, f"unknown comparison {op!r}; expected one of {', '.join(COMPARISONS)} or approx"
+                        key, f"unknown comparison {_short(op)}; expected one of {', '.join(COMPARISONS)} or approx"
                     )
-                if op not in ("eq", "ne") and (isinstance(value, bool) or not isinstance(value, (int, float))):
-                    raise ValueError(key, f"{op} needs a number, got {value!r}")
+                _check_value(key, op, value)
                 checks.append(Check(key, op, value))
         elif isinstance(spec, (bool, int, float, str)) or spec is None:
+            _check_value(key, "eq", spec)
             checks.append(Check(key, "eq", spec))
         else:
-            raise ValueError(key, f"expected a value or a mapping of comparisons, got {spec!r}")
+            raise ValueError(key, f"expected a value or a mapping of comparisons, got {_short(spec)}")
     if not any(c.key in ("status", "diverged", "failed") for c in checks):
         checks.insert(0, Check("status", "eq", "completed", implicit=True))
     return checks

@@ -39,7 +39,14 @@ def _evaluate(node: ast.AST) -> float:
         left, right = _evaluate(node.left), _evaluate(node.right)
         if isinstance(node.op, ast.Pow) and abs(right) > 64:
             raise ExpressionError("exponent too large")
-        return _BINARY[type(node.op)](left, right)
+        if isinstance(node.op, ast.Pow) and left < 0 and not right.is_integer():
+            raise ExpressionError("a negative number to a fractional power is not a real number")
+        result = _BINARY[type(node.op)](left, right)
+        if not isinstance(result, float):  # Python gives a complex number for some powers
+            raise ExpressionError("the result is not a real number")
+        if not math.isfinite(result):  # float * and + give inf instead of raising
+            raise OverflowError
+        return result
     if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
         return _UNARY[type(node.op)](_evaluate(node.operand))
     if isinstance(node, ast.Name):
@@ -56,7 +63,13 @@ def parse_number(value: str | int | float) -> float:
     if isinstance(value, bool):
         raise ExpressionError("a boolean is not a number")
     if isinstance(value, (int, float)):
-        result = float(value)
+        try:
+            result = float(value)
+        except OverflowError:  # an integer beyond the float range
+            raise ExpressionError(f"{str(value)[:20]}... ({len(str(abs(value)))} digits) is beyond the "
+                                  "range of a float") from None
+    elif not isinstance(value, str):
+        raise ExpressionError(f"expected a number or text, got {type(value).__name__}")
     else:
         text = str(value).strip()
         if not text:
@@ -65,7 +78,7 @@ def parse_number(value: str | int | float) -> float:
             raise ExpressionError("expression longer than 200 characters")
         try:
             tree = ast.parse(text, mode="eval")
-        except SyntaxError as exc:
+        except (SyntaxError, ValueError, MemoryError, RecursionError) as exc:  # ValueError: a NUL byte
             raise ExpressionError(f"cannot parse {text!r} as arithmetic") from exc
         try:
             result = _evaluate(tree)
@@ -73,6 +86,8 @@ def parse_number(value: str | int | float) -> float:
             raise ExpressionError(f"division by zero in {text!r}") from exc
         except OverflowError as exc:
             raise ExpressionError(f"overflow in {text!r}") from exc
+        except RecursionError as exc:
+            raise ExpressionError(f"{text!r} is nested too deeply") from exc
     if not math.isfinite(result):
         raise ExpressionError(f"{value!r} is not finite")
     return result

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from .plant import state_names
@@ -31,39 +32,82 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def _natural_width(console: Console, table: Table) -> int:
+    """The width a table takes with nothing wrapped or cut (rich clamps a measurement to the
+    console's width, so measure against an unbounded one)."""
+    from rich.measure import Measurement
+
+    return Measurement.get(console, console.options.update(max_width=10_000), table).maximum
+
+
+def print_table(console: Console, table: Table) -> None:
+    """Print a table whole: at the console's width when it fits, else at its natural width
+    uncropped (a CI log of 80 columns gets long lines, never a number cut to "0.71…")."""
+    need = _natural_width(console, table)
+    if need <= console.width:
+        console.print(table)
+        return
+    width = console.width
+    try:  # rich never prints wider than the console (print(width=) is capped by it)
+        console.width = need
+        console.print(table, crop=False)
+    finally:
+        console.width = width
+
+
+def _state_table(names: list[str], rows: list[tuple[str, list[str]]], console: Console) -> Table:
+    """The per-state table: one column per state, or, when that is wider than the console (an
+    80-column log, n >= 3), one row per state."""
+    wide = Table(title="state (paper coordinates)", show_edge=False)
+    for col in ("", *names):
+        wide.add_column(col, justify="right", no_wrap=True)
+    for label, values in rows:
+        wide.add_row(label, *values)
+    if _natural_width(console, wide) <= console.width:
+        return wide
+    tall = Table(title="state (paper coordinates)", show_edge=False)
+    tall.add_column("", no_wrap=True)
+    for label, _ in rows:
+        tall.add_column(label, justify="right", no_wrap=True)
+    for j, name in enumerate(names):
+        tall.add_row(name, *[values[j] for _, values in rows])
+    return tall
+
+
 def print_summary(report: Report, console: Console) -> None:
-    """The run's outcome, final state, key metrics and each expectation."""
+    """The run's outcome, final state, key metrics and each expectation. Numbers are never cut:
+    the state table turns to one row per state on a narrow console, and any table still too
+    wide is printed at its natural width."""
     res, m = report.result, report.metrics
     names = state_names(report.setup.plant.n)
     status_style = {"completed": "green"}.get(res.status, "red")
     console.print(
-        f"[bold]{report.name}[/bold]  [{status_style}]{res.status}[/{status_style}] at t = "
-        f"{res.end_time:.4g} s" + (f"  ({res.reason})" if res.reason else "")
+        f"[bold]{escape(report.name)}[/bold]  [{status_style}]{res.status}[/{status_style}] at t = "
+        f"{res.end_time:.4g} s" + (f"  ({escape(res.reason)})" if res.reason else "")
     )
-    table = Table(title="state (paper coordinates)", show_edge=False)
-    for col in ("", *names):
-        table.add_column(col, justify="right")
-    table.add_row("final", *[_fmt(m[f"final.{x}"]) for x in names])
-    table.add_row("max |x|", *[_fmt(m[f"max_abs.{x}"]) for x in names])
-    table.add_row("settle time [s]", *[_fmt(m[f"settle_time.{x}"]) for x in names])
-    table.add_row("tolerance", *[_fmt(t) for t in report.setup.tolerances])
-    console.print(table)
+    rows = [
+        ("final", [_fmt(m[f"final.{x}"]) for x in names]),
+        ("max |x|", [_fmt(m[f"max_abs.{x}"]) for x in names]),
+        ("settle time \\[s]", [_fmt(m[f"settle_time.{x}"]) for x in names]),
+        ("tolerance", [_fmt(t) for t in report.setup.tolerances]),
+    ]
+    print_table(console, _state_table(names, rows, console))
     mt = Table(title="metrics", show_edge=False)
-    mt.add_column("metric")
-    mt.add_column("value", justify="right")
+    mt.add_column("metric", no_wrap=True)
+    mt.add_column("value", justify="right", no_wrap=True)
     for key in ("max_abs_u", "ise.angles", "ise.cart", "chattering", "chattering_late"):
         mt.add_row(key, _fmt(m.get(key)))
-    console.print(mt)
+    print_table(console, mt)
     et = Table(title="expectations", show_edge=False)
-    et.add_column("check")
-    et.add_column("actual", justify="right")
-    et.add_column("", justify="center")
+    et.add_column("check", overflow="fold")
+    et.add_column("actual", justify="right", no_wrap=True)
+    et.add_column("", justify="center", no_wrap=True)
     for e in report.expectations:
         mark = "[green]pass[/green]" if e["passed"] else "[red]FAIL[/red]"
-        et.add_row(e["check"] + (" (implicit)" if e["implicit"] else ""), _fmt(e["actual"]), mark)
-    console.print(et)
+        et.add_row(escape(e["check"]) + (" (implicit)" if e["implicit"] else ""), _fmt(e["actual"]), mark)
+    print_table(console, et)
     verdict = "[green]PASSED[/green]" if report.passed else "[red]FAILED[/red]"
-    console.print(f"{report.name}: {verdict}")
+    console.print(f"{escape(report.name)}: {verdict}")
 
 
 def atomic_write(path: Path, write) -> None:

@@ -17,6 +17,7 @@ where p = (x1, x3, ..., x_{2n-1}). The model declares T in MJCF ``<custom>`` dat
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,11 +25,109 @@ import mujoco
 import numpy as np
 
 from .errors import ModelError
+from .safe_input import InputError, read_bounded
 
 __all__ = ["Plant", "state_names"]
 
 _MAP_NUMERIC = "hsmc:map"
 _NAMES_TEXT = "hsmc:coordinates"
+
+#: an MJCF file larger than this is refused (the shipped ones are a few KiB)
+MAX_MJCF_BYTES = 16 << 20
+#: an asset (mesh, texture, included file) larger than this is refused
+MAX_ASSET_BYTES = 512 << 20
+
+
+def _float_fields(obj) -> list[str]:
+    """Names of the float arrays and floats of a MuJoCo struct (cached per type)."""
+    cache = _FLOAT_FIELDS.get(type(obj))
+    if cache is None:
+        cache = []
+        for name in dir(obj):
+            if name.startswith("_"):
+                continue
+            try:
+                value = getattr(obj, name)
+            except Exception:
+                continue
+            if isinstance(value, float) or (isinstance(value, np.ndarray) and value.dtype.kind == "f"):
+                cache.append(name)
+        _FLOAT_FIELDS[type(obj)] = cache
+    return cache
+
+
+_FLOAT_FIELDS: dict[type, list[str]] = {}
+
+
+def non_finite_fields(model: mujoco.MjModel) -> list[str]:
+    """The model's float fields (``actuator_gear``, ``opt.gravity``, ...) holding NaN or inf."""
+    bad = []
+    for prefix, obj in (("", model), ("opt.", model.opt)):
+        for name in _float_fields(obj):
+            value = getattr(obj, name)
+            if not np.all(np.isfinite(value)):
+                bad.append(prefix + name)
+    return bad
+
+
+def check_model_files(path: Path) -> None:
+    """Refuse an MJCF file, or a file it names (``<include file=>``, meshes, textures), that is
+    not a regular file of bounded size: MuJoCo would read ``/dev/zero`` or a FIFO forever.
+    Paths are tried relative to the model's folder and its compiler ``meshdir``/``texturedir``/
+    ``assetdir``; one that exists nowhere is left to MuJoCo to report."""
+    import xml.etree.ElementTree as ET
+
+    seen: set[Path] = set()
+    todo = [Path(path)]
+    while todo:
+        current = todo.pop()
+        if current in seen or len(seen) > 256:
+            continue
+        seen.add(current)
+        try:
+            data = read_bounded(current, MAX_MJCF_BYTES)
+        except InputError as exc:
+            what = "the model file" if current == Path(path) else f"the file {current} included by the model"
+            raise ModelError(f"{what} {exc}") from None
+        try:
+            root = ET.fromstring(data)
+        except (ET.ParseError, ValueError):
+            continue  # MuJoCo reports its own parse error
+        folder = current.parent
+        dirs = [folder]
+        for compiler in root.iter("compiler"):
+            for attr in ("meshdir", "texturedir", "assetdir"):
+                if compiler.get(attr):
+                    dirs.append(folder / compiler.get(attr))
+        for element in root.iter():
+            name = element.get("file")
+            if not name:
+                continue
+            for base in dirs:
+                candidate = (base / name)
+                if os.path.lexists(candidate):
+                    if element.tag == "include":
+                        todo.append(candidate)
+                        break
+                    try:
+                        read_bounded_size(candidate, MAX_ASSET_BYTES)
+                    except InputError as exc:
+                        raise ModelError(f"the file {candidate} named by <{element.tag} file=...> {exc}") from None
+                    break
+
+
+def read_bounded_size(path: Path, limit: int) -> None:
+    """Check that ``path`` is a regular file of at most ``limit`` bytes (without reading it)."""
+    import stat
+
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        raise InputError(f"cannot be read: {exc.strerror}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise InputError("is not a regular file")
+    if info.st_size > limit:
+        raise InputError(f"is {info.st_size} bytes; at most {limit} bytes are read")
 
 
 def state_names(n: int) -> list[str]:
@@ -48,7 +147,7 @@ def _custom_text(model: mujoco.MjModel, name: str) -> str | None:
     for i in range(model.ntext):
         if mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_TEXT, i) == name:
             adr, size = model.text_adr[i], model.text_size[i]
-            return bytes(model.text_data[adr : adr + size]).split(b"\x00")[0].decode()
+            return bytes(model.text_data[adr : adr + size]).split(b"\x00")[0].decode("utf-8", "replace")
     return None
 
 
@@ -86,6 +185,10 @@ class Plant:
     ) -> "Plant":
         """Wrap ``model``, reading the coordinate map from its ``<custom>`` data unless given."""
         nq, nv = model.nq, model.nv
+        bad = non_finite_fields(model)
+        if bad:
+            raise ModelError(f"the model holds non-finite numbers (NaN or inf) in {', '.join(bad[:6])}"
+                             f"{' and more' if len(bad) > 6 else ''}; every parameter must be a finite number")
         if nq != nv:
             raise ModelError(
                 f"the model has nq={nq} != nv={nv}; only hinge and slide joints fit eq. (1)"
@@ -124,22 +227,30 @@ class Plant:
                 )
             T = flat.reshape(nv, nv)
         else:
-            T = np.asarray(coordinate_map, dtype=float)
+            rows = list(coordinate_map)
+            if any(np.ndim(r) != 1 or len(r) != len(rows[0]) for r in rows):
+                raise ModelError(f"the coordinate map's rows differ in length ({[np.size(r) for r in rows[:8]]}); "
+                                 f"expected {nv} rows of {nv} numbers", "coordinate_map")
+            T = np.asarray(rows, dtype=float)
             if T.shape != (nv, nv):
                 raise ModelError(
                     f"the coordinate map is {T.shape[0] if T.ndim else 0}x"
                     f"{T.shape[1] if T.ndim > 1 else 0}; the model has {nv} joints, so it must be "
-                    f"{nv}x{nv} and cover every joint"
+                    f"{nv}x{nv} and cover every joint", "coordinate_map",
                 )
+        map_key = None if coordinate_map is None else "coordinate_map"
         if not np.all(np.isfinite(T)) or abs(np.linalg.det(T)) < 1e-12:
-            raise ModelError("the coordinate map is singular: it must cover every joint exactly once")
+            raise ModelError("the coordinate map is singular: it must cover every joint exactly once", map_key)
 
+        names_key = None if names is None else "coordinates"
         if names is None:
             text = _custom_text(model, _NAMES_TEXT)
             names = text.split() if text else [f"q{i + 1}" for i in range(nv)]
         names = list(names)
         if len(names) != nv or len(set(names)) != nv:
-            raise ModelError(f"expected {nv} distinct coordinate names, got {names}")
+            shown = names if len(names) <= 12 else names[:12] + ["..."]
+            raise ModelError(f"expected {nv} distinct coordinate names (one per joint), got {len(names)}: {shown}",
+                             names_key)
 
         kinds = []
         for row, name in zip(T, names):
@@ -149,7 +260,7 @@ class Plant:
             elif types == {int(mujoco.mjtJoint.mjJNT_SLIDE)}:
                 kinds.append("position")
             else:
-                raise ModelError(f"coordinate {name!r} mixes hinge and slide joints")
+                raise ModelError(f"coordinate {name!r} mixes hinge and slide joints", map_key)
         T = np.ascontiguousarray(T)
         return cls(model, Path(path), tuple(names), tuple(kinds), T, np.linalg.inv(T))
 
@@ -160,7 +271,9 @@ class Plant:
         names: list[str] | None = None,
         coordinate_map: list[list[float]] | np.ndarray | None = None,
     ) -> "Plant":
-        """Load an MJCF file (see :meth:`from_model`)."""
+        """Load an MJCF file (see :meth:`from_model`); the file and those it names must be
+        regular files of bounded size (:func:`check_model_files`)."""
+        check_model_files(Path(path))
         try:
             model = mujoco.MjModel.from_xml_path(str(path))
         except ValueError as exc:  # MuJoCo reports parse and compile errors as ValueError

@@ -15,7 +15,8 @@ from .build import RunSetup, build
 from .expectations import evaluate
 from .metrics import compute_metrics
 from .plant import state_names
-from .scenario import load_scenario
+from .errors import ScenarioError
+from .scenario import attribute_to_override, load_scenario
 from .simulation import Observer, RunResult
 
 __all__ = ["Report", "prepare", "run_file", "versions"]
@@ -67,7 +68,10 @@ class Report:
 def prepare(path: str | Path, overrides: list[str] | None = None, observers: list[Observer] | None = None) -> tuple[RunSetup, dict]:
     """Load and build a scenario (raises ScenarioError on invalid input); nothing runs."""
     scenario, _, path = load_scenario(path, overrides)
-    setup = build(scenario, str(path), path.resolve().parent, observers)
+    try:
+        setup = build(scenario, str(path), path.resolve().parent, observers)
+    except ScenarioError as exc:  # a --set that builds no run names --set, not the file
+        raise attribute_to_override(exc, overrides) from None
     resolved = scenario.model_dump(mode="json", exclude={"extends"})
     return setup, resolved
 

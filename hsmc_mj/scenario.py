@@ -10,12 +10,12 @@ Numbers may be written as arithmetic on pi (``pi/6``, ``-pi/36``; see :mod:`hsmc
 
 from __future__ import annotations
 
+import math
 import types
 import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-import yaml
 from pydantic import (
     BaseModel,
     BeforeValidator,
@@ -24,11 +24,14 @@ from pydantic import (
     Field,
     Tag,
     ValidationError,
+    ValidationInfo,
+    field_validator,
     model_validator,
 )
 
 from .errors import ScenarioError
 from .expr import ExpressionError, parse_number
+from .safe_input import MAX_YAML_BYTES, InputError, excerpt, load_yaml, read_text
 
 __all__ = ["Scenario", "load_scenario", "apply_override", "PAPER"]
 
@@ -50,15 +53,18 @@ def _number(value: Any) -> float:
             return parse_number(value)
         except ExpressionError as exc:
             raise ValueError(f"expected a number or arithmetic on pi such as 'pi/6': {exc}") from None
-    raise ValueError(f"expected a number, got {type(value).__name__} {value!r}")
+    raise ValueError(f"expected a number, got {type(value).__name__} {excerpt(value, 60)}")
 
 
 def _complex(value: Any) -> complex:
     if isinstance(value, str) and "j" in value:
         try:
-            return complex(value.replace(" ", ""))
+            pole = complex(value.replace(" ", ""))
         except ValueError:
-            raise ValueError(f"cannot read {value!r} as a complex pole such as '-5+5j'") from None
+            raise ValueError(f"cannot read {excerpt(value, 60)} as a complex pole such as '-5+5j'") from None
+        if not (math.isfinite(pole.real) and math.isfinite(pole.imag)):
+            raise ValueError(f"the pole {excerpt(value, 60)} is not finite")
+        return pole
     return complex(_number(value))
 
 
@@ -86,6 +92,16 @@ class PerturbConfig(Part):
     gravity: NonNegative | None = None  # |g| [m/s^2]
 
 
+def _rectangular(rows):
+    """A matrix given as rows must have rows of one length (``[[1, 2], [3]]`` is refused)."""
+    if rows and isinstance(rows[0], list):
+        lengths = [len(r) for r in rows]
+        if len(set(lengths)) > 1:
+            raise ValueError(f"the rows of a matrix must have one length; these have {lengths[:12]}"
+                             f"{' ...' if len(lengths) > 12 else ''}")
+    return rows
+
+
 class PlantConfig(Part):
     """The MJCF model MuJoCo steps and, optionally, its coordinate map (else read from the model)."""
 
@@ -93,6 +109,15 @@ class PlantConfig(Part):
     coordinates: list[str] | None = None
     coordinate_map: list[list[Number]] | None = None
     perturb: PerturbConfig = Field(default_factory=PerturbConfig)
+
+    @field_validator("coordinate_map")
+    @classmethod
+    def _rectangular(cls, rows):
+        return None if rows is None else _rectangular(rows)
+
+
+#: physics steps a run may have (1e12 steps of the paper's loop would take weeks)
+MAX_STEPS = 1e12
 
 
 class TimingConfig(Part):
@@ -105,8 +130,22 @@ class TimingConfig(Part):
     # the result's trajectory (and --trajectory) then holds only the last rows
     keep_rows: Annotated[int, Field(ge=1)] | None = None
 
+    @field_validator("duration")
+    @classmethod
+    def _bounded_steps(cls, duration: float, info: ValidationInfo) -> float:
+        timestep = info.data.get("timestep")
+        if timestep:
+            steps = duration / timestep
+            if not math.isfinite(steps) or steps > MAX_STEPS:
+                raise ValueError(f"{duration:g} s / timestep {timestep:g} s is {steps:.3g} physics steps; "
+                                 f"a run has at most {MAX_STEPS:.0e}")
+        return duration
+
     @model_validator(mode="after")
     def _period_is_multiple(self):
+        if self.control_period is not None and self.control_period > self.duration:
+            raise ValueError(f"control_period ({self.control_period:g}) is longer than the run "
+                             f"(duration {self.duration:g})")
         if self.control_period is not None:
             ratio = self.control_period / self.timestep
             if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
@@ -189,6 +228,11 @@ class LQRConfig(Part):
     type: Literal["lqr"] = "lqr"
     Q: list[NonNegative] | list[list[Number]] = Field(default_factory=lambda: [1.0])  # diagonal or 2n x 2n
     R: Positive = 1.0
+
+    @field_validator("Q")
+    @classmethod
+    def _rectangular(cls, Q):
+        return _rectangular(Q)
 
 
 Controller = Annotated[
@@ -368,32 +412,51 @@ def _deep_merge(base: dict, over: dict) -> dict:
     return out
 
 
+#: ``extends:`` chains longer than this are refused (the shipped ones have one level).
+MAX_EXTENDS = 16
+#: dotted parts of a ``--set`` key path (the deepest schema key has 5)
+MAX_KEY_PARTS = 32
+
+
 def _read_yaml(path: Path, chain: tuple[Path, ...] = ()) -> dict:
+    """The raw mapping of a scenario file with its ``extends:`` chain merged in.
+
+    Reading is bounded (:mod:`hsmc_mj.safe_input`): only a regular UTF-8 file of at most
+    MAX_YAML_BYTES, aliases and nesting limited. A problem with a base names the file that
+    extends it and the key ``extends``."""
     source = str(path)
     if path in chain:
-        raise ScenarioError(source, "extends", "circular extends: " + " -> ".join(map(str, chain + (path,))))
+        raise ScenarioError(str(chain[-1]), "extends", "circular extends: " + " -> ".join(map(str, chain + (path,))))
+    if len(chain) > MAX_EXTENDS:
+        raise ScenarioError(str(chain[-1]), "extends", f"the extends chain is longer than {MAX_EXTENDS} files "
+                            f"(from {chain[0]})")
     try:
-        text = path.read_text()
-    except FileNotFoundError:
-        where = f"{chain[-1]}: extends" if chain else None
-        raise ScenarioError(where or source, None, f"scenario file {path} does not exist") from None
-    except OSError as exc:
-        raise ScenarioError(source, None, f"cannot read the file: {exc.strerror}") from None
+        text = read_text(path)
+    except InputError as exc:
+        if chain:
+            raise ScenarioError(str(chain[-1]), "extends", f"the base scenario {path} {exc}") from None
+        raise ScenarioError(source, None, f"the scenario file {exc}" if "exist" not in str(exc)
+                            else f"scenario file {path} {exc}") from None
     try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ScenarioError(source, None, f"not valid YAML{at}: {problem}") from None
+        raw = load_yaml(text)
+    except InputError as exc:
+        raise ScenarioError(source, None, str(exc)) from None
     if raw is None:
-        raw = {}
+        raise ScenarioError(source, None, "empty scenario: the file holds no keys (write {} for a scenario "
+                            "of all defaults)")
     if not isinstance(raw, dict):
-        raise ScenarioError(source, None, f"expected a mapping of scenario keys, got {type(raw).__name__}")
+        raise ScenarioError(source, None, f"expected a mapping of scenario keys, got {type(raw).__name__} "
+                            f"{excerpt(raw, 60)}")
+    bad_keys = [k for k in raw if not isinstance(k, str)]
+    if bad_keys:
+        raise ScenarioError(source, excerpt(bad_keys[0], 40), "a scenario key must be a name (text), "
+                            f"not {type(bad_keys[0]).__name__}")
     parent = raw.get("extends")
     if parent is not None:
-        if not isinstance(parent, str):
-            raise ScenarioError(source, "extends", "expected the path of a base scenario file")
+        if not isinstance(parent, str) or not parent.strip():
+            raise ScenarioError(source, "extends", f"expected the path of a base scenario file, got {excerpt(parent, 60)}")
+        if "\x00" in parent:
+            raise ScenarioError(source, "extends", "the path holds a NUL character")
         base = _read_yaml((path.parent / parent).resolve(), chain + (path,))
         base.pop("name", None)
         base.pop("description", None)
@@ -404,36 +467,67 @@ def _read_yaml(path: Path, chain: tuple[Path, ...] = ()) -> dict:
 
 
 def apply_override(raw: dict, assignment: str, source: str) -> None:
-    """Apply ``key.path=value`` (value read as YAML) to the raw scenario mapping in place."""
+    """Apply ``key.path=value`` (value read as YAML) to the raw scenario mapping in place.
+
+    Errors name ``--set`` and the assignment (not the scenario file: the file is fine)."""
     key, sep, text = assignment.partition("=")
     key = key.strip()
+    where = f"--set {excerpt(assignment, 120)[1:-1]}"
     if not sep or not key:
-        raise ScenarioError(source, None, f"--set {assignment!r}: expected key.path=value")
+        raise ScenarioError(where, None, "expected key.path=value")
+    parts = key.split(".")
+    if len(parts) > MAX_KEY_PARTS or any(not p.strip() for p in parts):
+        raise ScenarioError(where, None, f"expected a key path of at most {MAX_KEY_PARTS} dotted names, "
+                            "none empty (e.g. timing.duration)")
     try:
-        value = yaml.safe_load(text) if text.strip() else None
-    except yaml.YAMLError:
+        value = load_yaml(text) if text.strip() else None
+    except InputError as exc:
+        if len(text) > MAX_YAML_BYTES or "expands to" in str(exc) or "deeper than" in str(exc) or "recursive" in str(exc):
+            raise ScenarioError(where, key, f"the value is {exc}") from None
         value = text
     node: Any = raw
-    parts = key.split(".")
     for i, part in enumerate(parts):
         last = i == len(parts) - 1
         if isinstance(node, list):
             if not part.isdigit() or int(part) >= len(node):
-                raise ScenarioError(source, key, f"--set: {'.'.join(parts[:i]) or 'the scenario'} has "
-                                    f"{len(node)} entries; {part!r} is not an index into it")
+                raise ScenarioError(where, key, f"{'.'.join(parts[:i]) or 'the scenario'} has "
+                                    f"{len(node)} entries; {excerpt(part, 40)} is not an index into it")
             if last:
                 node[int(part)] = value
             else:
                 node = node[int(part)]
             continue
         if not isinstance(node, dict):
-            raise ScenarioError(source, key, f"--set: {'.'.join(parts[:i])} is a value, not a mapping")
+            raise ScenarioError(where, key, f"{'.'.join(parts[:i])} is a value, not a mapping")
         if last:
             node[part] = value
         else:
             if not isinstance(node.get(part), (dict, list)):
                 node[part] = {}
             node = node[part]
+
+
+def _from_override(key: str | None, overrides: list[str]) -> str | None:
+    """The ``--set`` assignment that an error at ``key`` comes from, if any: the one whose key
+    path is the error's, inside it, or holds it (``controller.type=pid`` for ``controller``)."""
+    if not key:
+        return None
+    for assignment in reversed(overrides):
+        set_key = assignment.partition("=")[0].strip()
+        if not set_key:
+            continue
+        if key == set_key or key.startswith(set_key + ".") or set_key.startswith(key + "."):
+            return assignment
+    return None
+
+
+def attribute_to_override(exc: ScenarioError, overrides: list[str] | None) -> ScenarioError:
+    """``exc`` re-sourced to the ``--set`` assignment that caused it (the file stays named in
+    the message), or ``exc`` itself when the scenario file is at fault."""
+    assignment = _from_override(exc.key, list(overrides or []))
+    if assignment is None or exc.source.startswith("--set"):
+        return exc
+    return ScenarioError(f"--set {excerpt(assignment, 120)[1:-1]} (on {exc.source})", exc.key, exc.detail)
 
 
 def _model_at(loc: tuple) -> type[BaseModel] | None:
@@ -502,11 +596,13 @@ def _format_validation(exc: ValidationError) -> tuple[str, str]:
         else:
             msg = err["msg"].removeprefix("Value error, ")
             if "input" in err and kind not in ("value_error",) and not isinstance(err["input"], dict):
-                msg += f" (got {err['input']!r})"
+                msg += f" (got {excerpt(err['input'], 80)})"
         if first_key is None:
             first_key = key
         messages.append(f"{key}: {msg}")
-    more = f" ({len(messages) - 1} more: " + "; ".join(messages[1:]) + ")" if len(messages) > 1 else ""
+    shown = messages[1:6]
+    rest = f"; and {len(messages) - 1 - len(shown)} more" if len(messages) > 1 + len(shown) else ""
+    more = f" ({len(messages) - 1} more: " + "; ".join(shown) + rest + ")" if len(messages) > 1 else ""
     return first_key, messages[0].split(": ", 1)[1] + more
 
 
@@ -526,7 +622,9 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> tuple
         scenario = Scenario.model_validate(raw)
     except ValidationError as exc:
         key, message = _format_validation(exc)
-        raise ScenarioError(source, key, message) from None
+        raise attribute_to_override(ScenarioError(source, key, message), overrides) from None
+    except RecursionError:  # a structure nested past what the schema holds (bounded by load_yaml)
+        raise ScenarioError(source, None, "the scenario is nested deeper than its schema allows") from None
     if scenario.name is None:
         scenario = scenario.model_copy(update={"name": path.stem})
     raw = dict(raw)

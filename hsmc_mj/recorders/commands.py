@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from ..errors import ScenarioError
@@ -65,17 +66,23 @@ def list_runs(folder: Path, console: Console) -> int:
     if not found:
         console.print(f"no recordings in {folder}")
         return 0
-    table = Table(title=f"recordings in {folder}")
-    for col in ("file", "scenario", "date (UTC)", "duration [s]", "status", "result"):
-        table.add_column(col)
+    from ..output import print_table
+
+    table = Table(title=f"recordings in {escape(str(folder))}")
+    # the file column holds the path a user can copy, whole: never wrapped nor cut (the table is
+    # printed at its natural width when that is wider than the console)
+    table.add_column("file", no_wrap=True, overflow="ignore")
+    for col in ("scenario", "date (UTC)", "duration \\[s]", "status", "result"):
+        table.add_column(col, no_wrap=True)
     for path, meta in found:
+        shown = escape(str(path))
         if meta is None:
-            table.add_row(path.name, "?", "?", "?", "unreadable", "—")
+            table.add_row(shown, "?", "?", "?", "unreadable", "—")
             continue
         result = "[green]pass[/green]" if meta.get("passed") else "[red]FAIL[/red]"
-        table.add_row(path.name, meta["scenario"], meta["created"].replace("T", " ").replace("+00:00", ""),
-                      f"{meta['end_time']:.4g} / {meta['duration']:.4g}", meta["status"], result)
-    console.print(table)
+        table.add_row(shown, escape(str(meta["scenario"])), meta["created"].replace("T", " ").replace("+00:00", ""),
+                      f"{meta['end_time']:.4g} / {meta['duration']:.4g}", escape(str(meta["status"])), result)
+    print_table(console, table)
     return 0
 
 
