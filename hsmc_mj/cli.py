@@ -215,10 +215,12 @@ def check(
     for col in ("scenario", "status", "t end [s]", "checks passed", "result", "wall [s]"):
         table.add_column(col)
     invalid = failed = 0
+    reasons = []
     for row in rows:
         if len(row) == 2:
             invalid += 1
-            table.add_row(escape(row[0]), "invalid", "—", escape(row[1]), "[red]INVALID[/red]", "—")
+            reasons.append(row)
+            table.add_row(escape(row[0]), "invalid", "—", f"reason {len(reasons)} below", "[red]INVALID[/red]", "—")
             continue
         name, status, end, bad, total, wall = row
         failed += bool(bad)
@@ -228,6 +230,8 @@ def check(
             "[green]pass[/green]" if not bad else "[red]FAIL[/red]", f"{wall:.2f}",
         )
     console.print(table)
+    for i, (path, reason) in enumerate(reasons, 1):  # whole lines, never wrapped inside a cell
+        console.print(f"invalid ({i}): {escape(reason)}", highlight=False, soft_wrap=True)
     console.print(f"{len(files) - failed - invalid} passed, {failed} failed, {invalid} invalid")
     raise typer.Exit(2 if invalid else (1 if failed else 0))
 

@@ -106,6 +106,8 @@ def read_text(path: str | Path, limit: int = MAX_YAML_BYTES) -> str:
 
 def decode_text(data: bytes) -> str:
     """UTF-8 text (a leading byte-order mark is dropped); binary data is an InputError."""
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise InputError("is UTF-16 text (it starts with a UTF-16 byte-order mark); save it as UTF-8")
     nul = data.find(b"\x00")
     if nul >= 0:
         raise InputError(f"is a binary file (a NUL byte at offset {nul}), not YAML text")
@@ -171,6 +173,9 @@ def load_yaml(text: str, max_nodes: int = MAX_YAML_NODES, max_depth: int = MAX_Y
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or str(exc)
+        context = getattr(exc, "context", None)
+        if context and getattr(exc, "problem", None):
+            problem = f"{context}, {problem}"
         raise InputError(f"not valid YAML{at}: {_bounded(problem, 300)}") from None
     except (ValueError, OverflowError, RecursionError) as exc:  # e.g. int('9' * 5000)
         raise InputError(f"not valid YAML: {_bounded(str(exc), 300)}") from None

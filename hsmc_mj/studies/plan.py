@@ -25,6 +25,42 @@ from .schema import Axis, Study
 __all__ = ["RunSpec", "Plan", "run_seed", "encode_override"]
 
 
+#: runs a study may have (its plan, draws and results stay in memory as lists of this length)
+MAX_RUNS = 10_000_000
+
+
+def axis_length(axis: Axis) -> int:
+    """How many values an enumerating axis takes, without enumerating them."""
+    if axis.values is not None:
+        return len(axis.values)
+    if axis.grid is not None:
+        return axis.grid.num
+    if axis.range is not None:
+        r = axis.range  # len(range()) overflows beyond 2**63
+        return max(0, (r.stop - r.start + r.step - 1) // r.step)
+    return len(axis.variants or {})
+
+
+def check_size(study: Study, source: str) -> None:
+    """Refuse, before any value is enumerated or drawn, an axis or a product of axes of more
+    than MAX_RUNS runs (a grid of 1e12 points would take terabytes before the first run)."""
+    total = 1
+    for a in study.axes:
+        if a.sampled:
+            continue
+        size = axis_length(a)
+        if size > MAX_RUNS:
+            raise ScenarioError(source, f"axes.{a.name}", f"{size} values; a study has at most {MAX_RUNS} runs")
+        total *= size
+    if any(a.sampled for a in study.axes):
+        if (study.samples or 0) > MAX_RUNS:
+            raise ScenarioError(source, "samples", f"{study.samples} draws; a study has at most {MAX_RUNS} runs")
+        total *= study.samples or 0
+    if total > MAX_RUNS:
+        raise ScenarioError(source, "axes", f"the axes make {total} runs; a study has at most {MAX_RUNS} "
+                            "(split it into several studies)")
+
+
 def run_seed(study_seed: int, index: int) -> int:
     """Run ``index``'s scenario seed (a uint32), from the study seed and the index alone."""
     return int(np.random.SeedSequence(study_seed, spawn_key=(0, index)).generate_state(1, np.uint32)[0])
@@ -57,6 +93,7 @@ class Plan:
     """The runs of a sweep or ROA study, with its checks done up front (:meth:`validate`)."""
 
     def __init__(self, study: Study, source: str = "study"):
+        check_size(study, source)
         self.study = study
         self.source = source
         self.enumerated = [a for a in study.axes if not a.sampled]

@@ -12,11 +12,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import yaml
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 
 from ..errors import ScenarioError
 from ..expr import ExpressionError, parse_number
+from ..safe_input import InputError, load_yaml, read_text
 
 __all__ = ["Axis", "Study", "RoaConfig", "TuneConfig", "load_study", "AXIS_KINDS"]
 
@@ -239,14 +239,11 @@ def load_study(path: str | Path) -> tuple[Study, Path]:
     The base scenario's path is made absolute (it is relative to the study file)."""
     path = Path(path)
     source = str(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ScenarioError(source, None, "study file does not exist") from None
-    except OSError as exc:
-        raise ScenarioError(source, None, f"cannot read the file: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ScenarioError(source, None, f"not valid YAML: {getattr(exc, 'problem', None) or exc}") from None
+    try:  # bounded: a regular UTF-8 file, YAML aliases and nesting limited (hsmc_mj.safe_input)
+        raw = load_yaml(read_text(path))
+    except InputError as exc:
+        text = str(exc)
+        raise ScenarioError(source, None, text if text.startswith("not valid YAML") else f"the study file {text}") from None
     if not isinstance(raw, dict):
         raise ScenarioError(source, None, "expected a mapping of study keys")
     try:
