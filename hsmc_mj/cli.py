@@ -138,7 +138,7 @@ def _find_scenarios(paths: list[Path]) -> list[Path]:
     return found
 
 
-def _one_line(text: str, limit: int = 300) -> str:
+def _one_line(text: str, limit: int = 1000) -> str:
     """A reason as one line of at most ``limit`` characters (a table cell)."""
     text = " ".join(str(text).split())
     return text if len(text) <= limit else text[: limit - 1] + "…"
@@ -212,7 +212,7 @@ def check(
     else:
         rows = [_check_one(f, set_) for f in files]
     table = Table(title="scenario checks")
-    for col in ("scenario", "status", "t end [s]", "checks passed", "result", "wall [s]"):
+    for col in ("scenario", "status", "t end \\[s]", "checks passed", "result", "wall \\[s]"):
         table.add_column(col)
     invalid = failed = 0
     reasons = []

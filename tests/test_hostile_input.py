@@ -416,29 +416,41 @@ def test_an_empty_mapping_is_all_defaults(tmp_path):
 
 
 def test_an_ascii_terminal(tmp_path):
-    proc = bounded_cli("run", FIG3, "--set", "timing.duration=0.05", "--record", "none",
-                       env={"PYTHONIOENCODING": "ascii", "LANG": "C", "LC_ALL": "C"})
-    assert proc.returncode in (0, 1), proc.stderr
-    assert "Traceback" not in proc.stdout + proc.stderr and "paper_fig3: FAILED" in proc.stdout
-    bad = write(tmp_path, "controller: {kk: 1}\n")
+    """PYTHONIOENCODING=ascii: the summary's '—' and box lines cannot be encoded; they become
+    ASCII (rich's ASCII boxes, '?'), and the run passes (exit 0) instead of an internal error."""
+    scenario = write(tmp_path, f"extends: {FIG3}\ntiming: {{duration: 0.05}}\nexpect: {{status: completed}}\n")
+    proc = bounded_cli("run", scenario, "--record", "none", env={"PYTHONIOENCODING": "ascii", "LANG": "C", "LC_ALL": "C"})
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stdout + proc.stderr and "s: PASSED" in proc.stdout
+    assert proc.stdout.isascii()
+    bad = write(tmp_path, "controller: {kk: 1}\n", "bad.yaml")
     assert_clear_error(bounded_cli("validate", bad, env={"PYTHONIOENCODING": "ascii"}), "controller.kk")
 
 
+def _closed_pipe(*args) -> tuple[int, bytes]:
+    """Run the CLI with its stdout a pipe whose reader has gone (``| head -1`` once head has its
+    line): the reader closes before the command prints anything, so every write meets EPIPE."""
+    env = {**os.environ, "COLUMNS": "200", "NO_COLOR": "1", "CI": "1"}
+    proc = subprocess.Popen([*hsmc_mj_command(), *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=env, preexec_fn=_limit_memory)
+    proc.stdout.close()
+    _, err = proc.communicate(timeout=TIMEOUT)
+    return proc.returncode, err
+
+
 def test_a_closed_pipe_ends_quietly_and_the_run_still_writes_its_files(tmp_path):
-    """``hsmc-mj run ... | head -1``: the reader leaves after one line; the run still writes its
-    JSON and recordings and exits with its own code, without a BrokenPipeError traceback."""
+    """``hsmc-mj run ... | head -1``: the run still writes its JSON and recordings and exits with
+    its own code (0: it passed), without a BrokenPipeError (rich would exit 1 mid-way, before
+    --json; ``linearize --json`` was an internal error)."""
+    scenario = write(tmp_path, f"extends: {FIG3}\ntiming: {{duration: 0.05}}\nexpect: {{status: completed}}\n")
     out = tmp_path / "r.json"
-    cmd = [*hsmc_mj_command(), "run", str(FIG3), "--set", "timing.duration=0.05", "--json", str(out), "--out", str(tmp_path)]
-    env = dict(os.environ, COLUMNS="200", NO_COLOR="1", CI="1")
-    writer = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, preexec_fn=_limit_memory)
-    first = writer.stdout.readline()
-    writer.stdout.close()  # what head does after its line
-    _, err = writer.communicate(timeout=TIMEOUT)
-    assert b"paper_fig3" in first
-    assert writer.returncode == 1, err  # the 0.05 s run fails its 10 s expectations: exit 1, not a crash
-    assert b"Traceback" not in err and b"BrokenPipe" not in err, err
-    assert json.loads(out.read_text())["scenario"] == "paper_fig3"
+    code, err = _closed_pipe("run", scenario, "--json", out, "--out", tmp_path)
+    assert code == 0, err
+    assert b"Traceback" not in err and b"BrokenPipe" not in err and b"internal error" not in err, err
+    assert json.loads(out.read_text())["passed"] is True
     assert len(list(tmp_path.glob("*.rrd"))) == 1 and len(list(tmp_path.glob("*.mcap"))) == 1
+    code, err = _closed_pipe("linearize", scenario, "--json")
+    assert code == 0 and not err, err
 
 
 def test_mujoco_warnings_leave_no_log_file_in_the_working_folder(tmp_path):
@@ -520,3 +532,40 @@ def test_runs_prints_whole_paths(tmp_path, columns):
     assert proc.returncode == 0 and "…" not in proc.stdout
     for f in files:
         assert str(f) in proc.stdout, (str(f), proc.stdout)
+
+
+# ---------------------------------------------------------------------------------------------
+# 8. one case of each class through the real command line (exit 2, one paragraph naming the
+#    file and the key, no traceback), under the memory limit
+
+
+NAN_GEAR = ('gear="1"', 'gear="nan"')
+CLI_CASES = {  # name -> (command, make(tmp_path) -> (scenario path, extra args), fragments)
+    "latin-1 scenario": ("validate", lambda t: (write(t, "name: caf\xe9\n".encode("latin-1")), []), ["not UTF-8"]),
+    "scenario is /dev/zero": ("run", lambda t: (Path("/dev/zero"), []), ["/dev/zero", "character device"]),
+    "extends a FIFO": ("validate", lambda t: (write(t, f"extends: {_fifo(t)}\n"), []), ["extends", "FIFO"]),
+    "extends a folder": ("run", lambda t: (write(t, f"extends: {t}\n"), []), ["extends", "is a folder"]),
+    "model with gear=nan": ("run", lambda t: (write(t, json.dumps({"plant": {"model": str(mjcf(t, NAN_GEAR))}})), []),
+                            ["plant.model", "actuator_gear"]),
+    "10000 nested lists": ("validate", lambda t: (write(t, "initial_state: " + "[" * 10000 + "]" * 10000 + "\n"), []),
+                           ["nested deeper than"]),
+    "duration=1e308": ("run", lambda t: (FIG3, ["--set", "timing.duration=1e308"]), ["--set", "timing.duration"]),
+    "ragged Q": ("validate", lambda t: (write(t, "controller: {type: lqr, Q: [[1, 2], [3]]}\n"), []), ["controller.Q"]),
+    "a delay of 1e11 steps": ("run", lambda t: (write(t, "actuator: [{type: delay, steps: 100000000000}]\n"), []),
+                              ["actuator.0.steps"]),
+    "empty scenario": ("run", lambda t: (write(t, ""), []), ["empty scenario"]),
+    "plant.coordinates": ("validate", lambda t: (write(t, "plant: {coordinates: [a, b]}\n"), []), ["plant.coordinates"]),
+    "a complex initial state": ("validate", lambda t: (write(t, "initial_state: ['(-1)**0.5', 0, 0, 0, 0, 0]\n"), []),
+                                ["initial_state.0", "not a real number"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CLI_CASES))
+def test_each_class_through_the_cli(tmp_path, case):
+    command, make, fragments = CLI_CASES[case]
+    path, extra = make(tmp_path)
+    args = [command, path, *extra] + (["--out", tmp_path / "rec", "--record", "none"] if command == "run" else [])
+    proc = bounded_cli(*args)
+    named = "--set" if extra else str(path)
+    assert_clear_error(proc, named, *fragments)
+    assert not (tmp_path / "rec").exists()
