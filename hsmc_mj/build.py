@@ -320,11 +320,12 @@ def make_events(scenario: Scenario, nominal: Plant, stepped: Plant, source: str)
     import mujoco
 
     events = []
-    duration = scenario.timing.duration
+    duration, h = scenario.timing.duration, scenario.timing.timestep
+    # an event after the run's end never happens (a run shortened with --set); its time is held
+    # at one step past the end, so that its step index stays a small integer (time: 1e308)
+    never = duration + h
     for j, ev in enumerate(scenario.events):
-        if ev.time > duration:
-            raise ScenarioError(source, f"events.{j}.time", f"{ev.time:g} s is after the run ends "
-                                f"(timing.duration = {duration:g} s)")
+        time = min(ev.time, never)
         if ev.type == "push":
             body = mujoco.mj_name2id(stepped.model, mujoco.mjtObj.mjOBJ_BODY, ev.body)
             if body < 0:
@@ -333,11 +334,10 @@ def make_events(scenario: Scenario, nominal: Plant, stepped: Plant, source: str)
             if len(ev.force) != 3:
                 raise ScenarioError(source, f"events.{j}.force", f"expected 3 values (a Cartesian force in N), got {len(ev.force)}")
             # a push that outlasts the run acts until its end: the same steps, a bounded count
-            events.append(Push(ev.time, body, np.asarray(ev.force, dtype=float),
-                               min(ev.duration, duration + scenario.timing.timestep)))
+            events.append(Push(time, body, np.asarray(ev.force, dtype=float), min(ev.duration, never)))
         else:
             changed = _compile_perturbed(nominal, ev.perturb, source, f"events.{j}.perturb")
-            events.append(ParameterChange(ev.time, changed.model))
+            events.append(ParameterChange(time, changed.model))
     return events
 
 

@@ -286,7 +286,6 @@ NUMBERS = {  # --set assignment -> (key, fragments)
     "controller={type: single_layer, poles: [1e400j, -1, -2, -3, -4]}": ("controller.poles", ["not finite"]),
     "actuator=[{type: delay, steps: 100000000000}]": ("actuator.0.steps", ["longer than the run"]),
     "actuator=[{type: delay, time: 1e300}]": ("actuator.0.time", ["longer than the run"]),
-    "events=[{type: push, time: 1e308, body: cart, force: [1, 0, 0]}]": ("events.0.time", ["after the run ends"]),
     "plant.perturb.mass={cart: .inf}": ("plant.perturb.mass.cart", ["not finite"]),
 }
 
@@ -299,10 +298,22 @@ def test_a_number_that_makes_no_sense(assignment):
         assert text.startswith(f"--set {assignment.split('=')[0]}="), text
 
 
-def test_a_push_that_outlasts_the_run_is_fine():
-    setup, _ = prepare(FIG3, ["events=[{type: push, time: 0.5, body: cart, force: [1, 0, 0], duration: 1e308}]",
-                              "timing.duration=1"])
-    assert setup.simulation.steps == 1000
+def test_events_past_the_end_of_the_run_are_bounded():
+    """A push at t = 1e308 or one lasting 1e308 s is scheduled (not an OverflowError) and the
+    run's rows are those of a run without it (neither ever changes the plant within the run)."""
+    from hsmc_mj.runner import run_setup
+
+    base = ["timing.duration=0.05", "disturbance.enabled=false"]
+    plain = run_setup(*prepare(FIG3, base)).result.trajectory.x
+    for event in ("{type: push, time: 1e308, body: cart, force: [1, 0, 0]}",
+                  "{type: push, time: 0.04, body: cart, force: [1, 0, 0], duration: 1e308}"):
+        setup, resolved = prepare(FIG3, base + [f"events=[{event}]"])
+        x = run_setup(setup, resolved).result.trajectory.x
+        assert x.shape == plain.shape
+        if "time: 1e308" in event:
+            assert (x == plain).all()
+        else:  # the push acts from 0.04 s to the end
+            assert (x[:40] == plain[:40]).all() and not (x[-1] == plain[-1]).all()
 
 
 def test_linearize_at_a_meaningless_state_is_refused():
@@ -458,9 +469,14 @@ def test_mujoco_warnings_leave_no_log_file_in_the_working_folder(tmp_path):
     MUJOCO_LOG.TXT in the working folder. They go to stderr once instead."""
     work = tmp_path / "work"
     work.mkdir()
-    diverging = write(tmp_path, f"extends: {SCENARIOS / 'paper_single_layer_large.yaml'}\ntiming: {{duration: 0.5}}\n")
-    proc = bounded_cli("run", diverging, "--record", "none", cwd=work)
-    assert proc.returncode == 0 and "diverged" in proc.stdout, proc.stdout + proc.stderr
+    # a state MuJoCo itself finds huge within a step (its mjWARN_BADQVEL), limits set past it
+    diverging = write(tmp_path, f"extends: {FIG3}\ntiming: {{duration: 0.2}}\ninitial_state: [0, 1e9, 0, 0, 0, 0]\n"
+                      "limits: {rate: 1e300, angle: 1e300}\n")
+    for engine in ("python", "compiled"):
+        proc = bounded_cli("run", diverging, "--record", "none", cwd=work, env={"HSMC_MJ_ENGINE": engine})
+        assert proc.returncode == 1 and "diverged" in proc.stdout, proc.stdout + proc.stderr
+        assert "WARNING" not in proc.stdout  # MuJoCo's own printf went to stdout
+        assert list(work.iterdir()) == [], engine
     model = mjcf(tmp_path, ('gear="1"', 'gear="nan"'))
     scenario = write(tmp_path, json.dumps({"plant": {"model": str(model)}}) + "\n", "nan.yaml")
     proc = bounded_cli("validate", scenario, cwd=work)
