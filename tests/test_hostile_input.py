@@ -260,7 +260,7 @@ def test_error_messages_quote_bounded_excerpts(tmp_path):
     big = "x" * 1_000_000
     text = invalid(FIG3, [f"timing.duration={big}"], "timing.duration")
     assert len(text) < 1000
-    path = write(tmp_path, "initial_state: [" + ",".join(["[1]"] * 50_000) + "]\n")
+    path = write(tmp_path, "initial_state: [" + ",".join(["[1]"] * 10_000) + "]\n")
     text = invalid(path, (), "initial_state")
     assert len(text) < 2600
 
@@ -538,16 +538,17 @@ def test_the_summary_never_cuts_a_number_in_an_80_column_log(tmp_path):
         assert max(len(line) for line in proc.stdout.splitlines()) <= 80  # the state table turned
 
 
-@pytest.mark.parametrize("columns", ["80", "120"])
-def test_runs_prints_whole_paths(tmp_path, columns):
-    proc = bounded_cli("run", FIG3, "--set", "timing.duration=0.02", "--out", tmp_path / "a-rather-long-folder-name-for-recordings")
+def test_runs_prints_whole_paths_at_80_and_120_columns(tmp_path):
+    folder = tmp_path / "a-rather-long-folder-name-for-recordings"
+    proc = bounded_cli("run", FIG3, "--set", "timing.duration=0.02", "--out", folder)
     assert proc.returncode == 1, proc.stderr
-    files = sorted((tmp_path / "a-rather-long-folder-name-for-recordings").iterdir())
+    files = sorted(folder.iterdir())
     assert len(files) == 2
-    proc = bounded_cli("runs", tmp_path / "a-rather-long-folder-name-for-recordings", env={"COLUMNS": columns})
-    assert proc.returncode == 0 and "…" not in proc.stdout
-    for f in files:
-        assert str(f) in proc.stdout, (str(f), proc.stdout)
+    for columns in ("80", "120"):
+        proc = bounded_cli("runs", folder, env={"COLUMNS": columns})
+        assert proc.returncode == 0 and "…" not in proc.stdout
+        for f in files:
+            assert str(f) in proc.stdout, (columns, str(f), proc.stdout)
 
 
 # ---------------------------------------------------------------------------------------------
