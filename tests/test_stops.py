@@ -127,7 +127,7 @@ def check_complete(run: Run, code: int, out: str, err: str, signum: int, stopped
     assert a.meta["status"] == b.meta["status"] == report["status"]
     assert a.meta["end_time"] == pytest.approx(report["end_time"])
     if not stopped:
-        assert k == round(report["end_time"] / 1e-3)  # every row of the whole run
+        assert k == round(report["end_time"] / 1e-3) + 1  # every row of the whole run, and its end row
     return k
 
 
@@ -176,7 +176,7 @@ def test_a_stop_after_the_loop_finishes_the_files_written_in_process(tmp_path, s
     run.wait_for("the .rrd being written", lambda: (run.temporary(".rrd") or 0) > 0)
     run.send(*signals)
     code, out, err = run.finish()
-    assert check_complete(run, code, out, err, signals[0], stopped=False) == 15_000
+    assert check_complete(run, code, out, err, signals[0], stopped=False) == 15_001
     assert "max |x|" in out  # the whole summary
 
 
@@ -191,12 +191,12 @@ def test_a_stop_after_the_loop_waits_for_the_writer_process(tmp_path):
     run.wait_for("the run waiting for its writer", run.sleeping)
     run.send(signal.SIGINT, signal.SIGINT)
     code, out, err = run.finish()
-    assert check_complete(run, code, out, err, signal.SIGINT, stopped=False) == 30_000
+    assert check_complete(run, code, out, err, signal.SIGINT, stopped=False) == 30_001
 
 
-def test_a_run_that_diverges_at_its_first_step_leaves_readable_empty_recordings(tmp_path):
-    """x1 = 2 rad is beyond the angle limit (pi/2) at t = 0: no row, and the recordings load
-    with the run's column widths (the .rrd has no signal chunk to take them from)."""
+def test_a_run_that_diverges_at_its_first_step_leaves_readable_recordings(tmp_path):
+    """x1 = 2 rad is beyond the angle limit (pi/2) at t = 0: only the end row (the state at
+    t = 0), and the recordings load with the run's column widths."""
     out = tmp_path / "out"
     done = subprocess.run([*hsmc_mj_command(), "run", str(FIG3), "--set", "initial_state=[2, 0, 0, 0, 0, 0]",
                            "--out", str(out)], env=_env(), capture_output=True, text=True, timeout=300)
@@ -205,5 +205,23 @@ def test_a_run_that_diverges_at_its_first_step_leaves_readable_empty_recordings(
     assert [r.format for r in loaded] == ["mcap", "rrd"]
     for r in loaded:
         assert r.meta["status"] == "diverged" and r.meta["end_time"] == 0
+        assert (r.step.size, r.x.shape, r.u.shape, r.parts.shape, r.layers.shape, r.surfaces.shape, r.d.shape) == (
+            1, (1, 6), (1,), (1, 3), (1, 3), (1, 3), (1, 3))
+        assert r.x[0, 0] == 2.0
+
+
+def test_a_recording_without_rows_loads_with_the_runs_widths(tmp_path):
+    """A recording closed before any row (an .rrd then has no signal chunk to take the widths
+    from: readback raised IndexError) loads as empty arrays of the run's widths."""
+    from hsmc_mj.recorders import make_recorder
+    from hsmc_mj.runner import prepare
+
+    setup, resolved = prepare(FIG3, [])
+    rec = make_recorder(setup, resolved, tmp_path, ("rrd", "mcap"))
+    rec.info.status, rec.info.end_time = "interrupted", 0.0
+    for sink in rec.sinks:
+        sink.open(setup.simulation, rec.info)
+        sink.close(rec.info, [])
+        r = load(sink.publish())
         assert (r.step.size, r.x.shape, r.u.shape, r.parts.shape, r.layers.shape, r.surfaces.shape, r.d.shape) == (
             0, (0, 6), (0,), (0, 3), (0, 3), (0, 3), (0, 3))

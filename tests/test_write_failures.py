@@ -73,7 +73,7 @@ def test_the_same_run_without_the_limit_records_normally(tmp_path):
     done = cli("run", FIG3, *SHORT, "--out", out, "--record", "rrd", fsize=50_000_000)
     assert done.returncode in (0, 1), done.stderr
     (rrd,) = out.iterdir()
-    assert load(rrd).step.size == 2000
+    assert load(rrd).step.size == 2001  # every control step and the end row
 
 
 @pytest.mark.parametrize("option", ["--json", "--trajectory"])
@@ -224,7 +224,7 @@ def test_without_a_named_pipe_rerun_writes_the_file_and_its_end_is_checked(tmp_p
     rec = make_recorder(setup, resolved, tmp_path, ("rrd",))
     run_setup(setup, resolved)
     (path,) = rec.paths
-    assert load(path).step.size == 500
+    assert load(path).step.size == 501
     truncated = tmp_path / "truncated.rrd"
     truncated.write_bytes(path.read_bytes()[:-100])
     with pytest.raises(OSError, match="no footer"):
