@@ -92,3 +92,12 @@ def engine(request, monkeypatch):
         pytest.skip(f"the compiled engine is not available: {why}")
     monkeypatch.setenv("HSMC_MJ_ENGINE", request.param)
     return request.param
+
+
+@pytest.fixture
+def compiled_engine(monkeypatch):
+    """The test needs the compiled engine (skipped without numba); sets HSMC_MJ_ENGINE."""
+    if (why := compiled_unavailable()) is not None:
+        pytest.skip(f"the compiled engine is not available: {why}")
+    monkeypatch.setenv("HSMC_MJ_ENGINE", "compiled")
+    return "compiled"

@@ -26,7 +26,6 @@ import pytest
 from mcap.reader import make_reader
 
 from conftest import SCENARIOS, hsmc_mj_command
-from hsmc_mj import kernel
 from hsmc_mj.readback import load
 
 FIG3 = SCENARIOS / "paper_fig3.yaml"
@@ -88,15 +87,16 @@ class Run:
         return self.proc.returncode, out, err
 
     def sleeping(self) -> bool:
-        """The run's process is asleep (waits for its writer), twenty samples in a row."""
-        for _ in range(20):
+        """The run's process is asleep (waits for its writer), ten samples over 20 ms in a row
+        (a simulating loop is never asleep that long: it only computes)."""
+        for _ in range(10):
             try:
                 stat = Path(f"/proc/{self.proc.pid}/stat").read_text()
             except FileNotFoundError:
                 return False
             if stat.rsplit(")", 1)[1].split()[0] != "S":
                 return False
-            time.sleep(0.005)
+            time.sleep(0.002)
         return True
 
 
@@ -158,7 +158,7 @@ def test_a_stop_while_simulating_keeps_every_row_so_far(tmp_path, signals, group
     assert 1000 < k < 300_000
 
 
-@pytest.mark.skipif(kernel.available() is not None, reason="the compiled engine is not available")
+@pytest.mark.usefixtures("compiled_engine")
 def test_a_stop_reaches_the_compiled_loop(tmp_path):
     """The compiled loop checks for a stop between its chunks: a long run stops at once."""
     run = Run(tmp_path, 400, "--set", "timing.integrator=implicit", HSMC_MJ_ENGINE="compiled")
@@ -181,17 +181,19 @@ def test_a_stop_after_the_loop_finishes_the_files_written_in_process(tmp_path, s
 
 
 @linux
-@pytest.mark.skipif(kernel.available() is not None, reason="the compiled engine is not available")
+@pytest.mark.usefixtures("compiled_engine")
 def test_a_stop_after_the_loop_waits_for_the_writer_process(tmp_path):
     """The issue's case: a long run whose writer process is still busy after the loop. The
     compiled loop runs far ahead of the writer; once rows are on the disk and the run's process
     sleeps (it waits for the writer), a double Ctrl-C to the process group finishes the files."""
-    run = Run(tmp_path, 30, "--set", "timing.integrator=implicit", HSMC_MJ_ENGINE="compiled")
+    # 60 000 rows: the loop ends about a second before its writer does (the writer needs some
+    # 10-20 us a row, the compiled loop a few), ample time to see the run's process asleep
+    run = Run(tmp_path, 60, "--set", "timing.integrator=implicit", HSMC_MJ_ENGINE="compiled")
     run.wait_for("rows in the MCAP", lambda: (run.temporary(".mcap") or 0) > 300_000)
     run.wait_for("the run waiting for its writer", run.sleeping)
     run.send(signal.SIGINT, signal.SIGINT)
     code, out, err = run.finish()
-    assert check_complete(run, code, out, err, signal.SIGINT, stopped=False) == 30_001
+    assert check_complete(run, code, out, err, signal.SIGINT, stopped=False) == 60_001
 
 
 def test_a_run_that_diverges_at_its_first_step_leaves_readable_recordings(tmp_path):
@@ -225,3 +227,22 @@ def test_a_recording_without_rows_loads_with_the_runs_widths(tmp_path):
         r = load(sink.publish())
         assert (r.step.size, r.x.shape, r.u.shape, r.parts.shape, r.layers.shape, r.surfaces.shape, r.d.shape) == (
             0, (0, 6), (0,), (0, 3), (0, 3), (0, 3), (0, 3))
+
+
+def test_a_ctrl_c_while_the_command_line_loads_is_one_line_and_exit_130(monkeypatch, capsys):
+    """A Ctrl-C in the few hundred ms the console script spends importing the command line
+    (before any handler is installed) ends it like a stop: 'interrupted', exit 130, no traceback.
+    The import is made to be interrupted: a signal's timing could not choose that moment."""
+    import types
+
+    from hsmc_mj import entry
+
+    class Loading(types.ModuleType):
+        def __getattr__(self, name):
+            raise KeyboardInterrupt
+
+    monkeypatch.setitem(sys.modules, "hsmc_mj.cli", Loading("hsmc_mj.cli"))
+    with pytest.raises(SystemExit) as stop:
+        entry.main()
+    assert stop.value.code == 130
+    assert capsys.readouterr().err == "interrupted\n"
