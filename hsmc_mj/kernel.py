@@ -87,6 +87,28 @@ def _load():
         return math.tanh(s * phi_inv)
 
     @njit(cache=True, nogil=True)
+    def paper_state(T, qpos, qvel, lim, x):
+        """x = (T q, T v) interleaved (as the Python loop's sums, same order); returns the sum of
+        |x| (non-finite or huge: diverged) and the first index beyond its limit, or -1."""
+        n, nv = T.shape
+        size = 0.0
+        for i in range(n):
+            p = 0.0
+            v = 0.0
+            for j in range(nv):
+                cij = T[i, j]
+                if cij != 0.0:
+                    p += cij * qpos[j]
+                    v += cij * qvel[j]
+            x[2 * i] = p
+            x[2 * i + 1] = v
+            size += abs(p) + abs(v)
+        for i in range(2 * n):
+            if not -lim[i] <= x[i] <= lim[i]:
+                return size, i
+        return size, -1
+
+    @njit(cache=True, nogil=True)
     def closed_loop(
         mp, dp, step_start, step_end, row_start, every, h, rk4,
         qpos, qvel, ctrl, qfrc_applied, qfrc_applied_p, bias, passive, has_passive,
@@ -117,44 +139,20 @@ def _load():
                     if not -li <= acc <= li:
                         outside = True
             if outside:  # word it as a control step would (non-finite first)
-                size = 0.0
-                for i in range(n):
-                    p = 0.0
-                    v = 0.0
-                    for j in range(nv):
-                        cij = T[i, j]
-                        if cij != 0.0:
-                            p += cij * qpos[j]
-                            v += cij * qvel[j]
-                    x[2 * i] = p
-                    x[2 * i + 1] = v
-                    size += abs(p) + abs(v)
+                size, bad = paper_state(T, qpos, qvel, lim, x)
                 if not size < 1e10:
                     return _NOT_FINITE, row, step, -1, size
-                for i in range(2 * n):
-                    if not -lim[i] <= x[i] <= lim[i]:
-                        return _LIMIT, row, step, i, x[i]
+                if bad >= 0:
+                    return _LIMIT, row, step, bad, x[bad]
             if control:
                 # rows before this one are complete and stored (an external call came between)
                 progress[0] = row
                 t = step * h
-                size = 0.0
-                for i in range(n):
-                    p = 0.0
-                    v = 0.0
-                    for j in range(nv):
-                        cij = T[i, j]
-                        if cij != 0.0:
-                            p += cij * qpos[j]
-                            v += cij * qvel[j]
-                    x[2 * i] = p
-                    x[2 * i + 1] = v
-                    size += abs(p) + abs(v)
+                size, bad = paper_state(T, qpos, qvel, lim, x)
                 if not size < 1e10:
                     return _NOT_FINITE, row, step, -1, size
-                for i in range(2 * n):
-                    if not -lim[i] <= x[i] <= lim[i]:
-                        return _LIMIT, row, step, i, x[i]
+                if bad >= 0:
+                    return _LIMIT, row, step, bad, x[bad]
                 out = block[row - row_base]
                 if kind == 0:
                     if separate:  # the nominal model at the measured state, on its own data
