@@ -36,7 +36,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from .errors import RecordingError
 
@@ -96,8 +95,14 @@ class Recording:
         return self.meta["scenario"]
 
     def resolved(self) -> dict:
-        """The resolved scenario the run was built from."""
-        return yaml.safe_load(self.scenario_yaml)
+        """The resolved scenario the run was built from (read within the same alias, size and
+        depth limits as a scenario file: a recording is input too)."""
+        from .safe_input import InputError, load_yaml
+
+        try:
+            return load_yaml(self.scenario_yaml)
+        except InputError as exc:
+            raise RecordingError(self.path, f"its embedded scenario is {exc}") from None
 
 
 def load(path: str | Path) -> Recording:

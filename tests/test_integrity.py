@@ -344,3 +344,19 @@ def test_the_real_cli_refuses_a_damaged_file_and_runs_skips_a_fifo(recording, tm
         done = subprocess.run([*hsmc_mj_command(), *command], env=ENV, capture_output=True, text=True, timeout=120)
         assert done.returncode == 2 and str(bad if "pipe" not in command[1] else command[1]) in done.stderr, done
         assert "no display" not in done.stderr and "Traceback" not in done.stderr
+
+
+def test_an_embedded_scenario_is_read_within_the_yaml_limits(reference):
+    """A recording's scenario is input too: a billion-laughs document in it (a file forged
+    with valid digests) is a RecordingError naming the file, read in bounded memory; the
+    real one reads back as the scenario that ran."""
+    import dataclasses
+
+    rec = reference["mcap"]
+    assert rec.resolved()["name"] == "paper_fig3"
+    bomb = "a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"{c}: &{c} [{', '.join(['*' + p] * 10)}]\n" for p, c in zip("abcdefgh", "bcdefghi"))
+    forged = dataclasses.replace(rec, scenario_yaml=bomb)
+    with pytest.raises(RecordingError) as err:
+        forged.resolved()
+    assert str(rec.path) in str(err.value) and "embedded scenario" in str(err.value)
