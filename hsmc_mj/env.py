@@ -82,21 +82,25 @@ _PHYSICS = None
 
 def _physics_class():
     """dm_control's Physics with ``before_substep(physics, i)`` called before each physics step
-    (dm_control's control.Environment has no per-substep hook of its own)."""
+    and ``after_substep(physics, i)`` after it (dm_control's control.Environment has no
+    per-substep hook of its own); ``after_substep`` returning True ends the control step there."""
     global _PHYSICS
     if _PHYSICS is None:
         _, dm_mujoco = _dm_control()
 
         class SubstepPhysics(dm_mujoco.Physics):
             before_substep = None
+            after_substep = None
 
             def step(self, nstep: int = 1) -> None:
-                hook = self.before_substep
+                hook, after = self.before_substep, self.after_substep
                 if hook is None:
                     return super().step(nstep)
                 for i in range(nstep):
                     hook(self, i)
                     super().step(1)
+                    if after is not None and after(self, i):
+                        return
 
         _PHYSICS = SubstepPhysics
     return _PHYSICS
@@ -180,6 +184,7 @@ class _ScenarioTask(_task_base()):
             if self._gd is None:
                 data.qfrc_applied[:] = self.plant.T.T @ np.asarray(self._d)
         physics.before_substep = self._before_substep
+        physics.after_substep = self._after_substep
         if self.recorder is not None and self.recorder.active:
             self.recorder.add(self._step, self._true_state(physics), ua, u, self._d if dist.active else None, data)
 
@@ -198,6 +203,15 @@ class _ScenarioTask(_task_base()):
             mujoco.mj_forward(model, data)
             mujoco.mj_mulM(model, data, self._tau, self._gd)
             data.qfrc_applied[:] = self._tau
+
+    def _after_substep(self, physics, i: int) -> bool:
+        """Whether the state has left the limits after this physics step: the episode then ends
+        at it, as a run does (its limits are checked at every physics step, not only at control
+        steps); :meth:`get_termination` sees the same state."""
+        return self._outside(self._true_state(physics))
+
+    def _outside(self, x: np.ndarray) -> bool:
+        return not np.all(np.isfinite(x)) or any(not -lim <= x[j] <= lim for j, lim in self.limits.items())
 
     def after_step(self, physics):
         self._step += 1  # control steps
@@ -225,7 +239,7 @@ class _ScenarioTask(_task_base()):
 
     def get_termination(self, physics):
         x = self._true_state(physics)
-        if not np.all(np.isfinite(x)) or any(not -lim <= x[j] <= lim for j, lim in self.limits.items()):
+        if self._outside(x):
             if self.recorder is not None and self.recorder.active:
                 self.recorder.end("diverged", "the state left the scenario's limits", x.copy())
             return 0.0

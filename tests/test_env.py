@@ -59,6 +59,21 @@ def test_leaving_the_limits_terminates_with_discount_zero():
     assert ts.discount == 0.0 and abs(ts.observation["state"][0]) > np.pi / 2 - 0.1
 
 
+def test_an_episode_ends_at_the_physics_step_that_leaves_the_limits():
+    """Control every 0.5 s, no force: the rod falls past horizontal within the first control
+    step. The episode ends at that physics step (as a run does), not at the control step's end
+    with the rod far beyond: the angle is past pi/2 by at most one physics step's motion."""
+    env = hsmc_mj.make_env(SCENARIOS / "paper_fig3.yaml", ["timing.duration=1", "timing.control_period=0.5",
+                                                          "disturbance.enabled=false"])
+    env.reset()
+    ts = env.step(np.array([0.0]))
+    x = ts.observation["state"]
+    h = env.physics.model.opt.timestep
+    assert ts.last() and ts.discount == 0.0
+    assert 0 < env.physics.data.time < 0.5
+    assert np.pi / 2 < abs(x[0]) <= np.pi / 2 + abs(x[1]) * h * 1.01
+
+
 def test_timed_events_play_in_the_env():
     """A push of F for tau seconds adds exactly F tau of horizontal momentum (u = 0, no other
     horizontal external force: gravity is vertical and the rail leaves x free)."""
