@@ -72,7 +72,7 @@ def run(
     scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
     set_: SetOption = None,
     json_out: Annotated[Optional[Path], typer.Option("--json", help="Write the report as JSON here.")] = None,
-    trajectory: Annotated[Optional[Path], typer.Option("--trajectory", help="Write t,x1..x2n,u as CSV here.")] = None,
+    trajectory: Annotated[Optional[Path], typer.Option("--trajectory", help="Write t,x1..x2n,u[,u_cmd][,y1..y2n] as CSV here (every control step and the end row).")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print only the verdict line.")] = False,
     record: Annotated[str, typer.Option("--record", help="Recordings to write: rrd,mcap | rrd | mcap | none.")] = "rrd,mcap",
     out_dir: Annotated[Path, typer.Option("--out", help="Folder for the recordings (one file per run and format).")] = Path("recordings"),
