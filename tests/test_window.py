@@ -94,25 +94,29 @@ def test_a_window_run_records_every_row(tmp_path, engine, writer, monkeypatch):
         assert r.meta["metrics"]["settle_time.x1"] == full.metrics["settle_time.x1"]
 
 
-def _peak_mib(overrides) -> float:
-    setup, resolved = prepare(FIG3, overrides)  # the trajectory block is allocated here
+def _peak_mib(overrides) -> tuple[float, int]:
+    """The traced peak [MiB] of building and running the scenario, and its trajectory's row
+    width [doubles]."""
+    setup, resolved = prepare(FIG3, overrides)  # warm: imports and caches outside the trace
     tracemalloc.start()
     try:
         setup, resolved = prepare(FIG3, overrides)
         run_setup(setup, resolved)
-        return tracemalloc.get_traced_memory()[1] / 2**20
+        return tracemalloc.get_traced_memory()[1] / 2**20, setup.simulation.trajectory.width
     finally:
         tracemalloc.stop()
 
 
 def test_memory_stays_flat_with_a_window_and_grows_without():
-    short, long_ = ["timing.duration=3"], ["timing.duration=30"]
-    window = ["timing.keep_rows=2000"]
-    flat = _peak_mib(short + window), _peak_mib(long_ + window)
-    grows = _peak_mib(short), _peak_mib(long_)
+    """Ten times as long a run: with a window the peak stays where it was; without, it grows by
+    the extra rows' doubles (the block is the only thing that grows with the run)."""
+    short, long_ = ["timing.duration=1"], ["timing.duration=10"]
+    window = ["timing.keep_rows=1000"]
+    flat = _peak_mib(short + window)[0], _peak_mib(long_ + window)[0]
+    (small, width), (big, _) = _peak_mib(short), _peak_mib(long_)
     assert flat[1] < 1.2 * flat[0] + 0.1, flat
-    # 27 000 more rows of 20 doubles = 4.1 MiB more, kept without a window
-    assert grows[1] - grows[0] > 3.5, grows
+    extra = 9000 * width * 8 / 2**20  # 9000 more rows kept without a window (1.4 MiB)
+    assert 0.9 * extra < big - small < 1.5 * extra + 0.5, (small, big, extra)
 
 
 def test_trajectory_output_needs_every_row(tmp_path):
