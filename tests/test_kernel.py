@@ -90,3 +90,25 @@ def test_both_engines_stop_at_the_physics_step_that_leaves_the_limits(overrides)
     for res in (py, co):
         assert res.trajectory.closed and res.trajectory.t[-1] == res.end_time
         np.testing.assert_array_equal(res.trajectory.x[-1], res.final_state)
+
+
+def test_a_second_process_loads_the_compiled_loop_from_numbas_cache():
+    """The kernel is compiled once per machine, not once per process: a second process finds
+    it in numba's on-disk cache (no new cache file, no compilation). A cached closure would
+    miss every time, as its closure variables pickle differently in each process."""
+    import subprocess
+    import sys
+
+    probe = ("from hsmc_mj.runner import prepare, run_setup\n"
+             "from hsmc_mj import _compiled_loop as c\n"
+             "s, r = prepare(%r, ['timing.duration=0.01']); s.simulation.engine = 'compiled'\n"
+             "assert s.simulation.engine_for_run() == 'compiled'; run_setup(s, r)\n"
+             "st = c.closed_loop.stats; print(sum(st.cache_hits.values()), sum(st.cache_misses.values()))\n"
+             % str(SCENARIOS / "paper_fig3.yaml"))
+    counts = []
+    for _ in range(2):
+        done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr
+        counts.append(tuple(map(int, done.stdout.split())))
+    hits, misses = counts[1]
+    assert hits >= 1 and misses == 0, counts

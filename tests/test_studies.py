@@ -325,7 +325,7 @@ def test_ctrl_c_through_the_cli_keeps_finished_runs_and_resume_completes(tmp_pat
     from conftest import hsmc_mj_command, wait_until
 
     path = write_study(tmp_path, set={"timing.duration": 2, "expect": {}},
-                       axes=[{"key": "initial_state.0", "grid": {"start": 0.0, "stop": 0.3, "num": 80}},
+                       axes=[{"key": "initial_state.0", "grid": {"start": 0.0, "stop": 0.3, "num": 20}},
                              {"key": "controller.compensator", "values": ["robust", "none"]}])
     out = tmp_path / "out"
     env = dict(os.environ, COLUMNS="200", NO_COLOR="1")
@@ -343,11 +343,11 @@ def test_ctrl_c_through_the_cli_keeps_finished_runs_and_resume_completes(tmp_pat
     import pyarrow.parquet as pq
 
     kept = pq.read_table(out / "runs").to_pylist()
-    assert len(kept) < 160 and len({r["index"] for r in kept}) == len(kept)
+    assert 0 < len(kept) < 40 and len({r["index"] for r in kept}) == len(kept)
     resumed = run_cli("sweep", path, "--out", out, "--jobs", "2", "--resume")
     assert resumed.returncode == 0, resumed.stdout + resumed.stderr
     rows = pq.read_table(out / "runs").to_pylist()
-    assert sorted(r["index"] for r in rows) == list(range(160))
+    assert sorted(r["index"] for r in rows) == list(range(40))
     kept_by_index = {r["index"]: r for r in comparable(kept)}
     assert all(kept_by_index[r["index"]] == r for r in comparable(rows) if r["index"] in kept_by_index)
 
