@@ -27,7 +27,11 @@ def wait_until(condition, what: str, timeout: float = 120.0, proc: subprocess.Po
         if value:
             return value
         if proc is not None and proc.poll() is not None:
-            pytest.fail(f"the process exited ({proc.returncode}) before {what}")
+            try:  # what it said, where its output is a pipe
+                said = proc.communicate(timeout=5)
+            except (ValueError, subprocess.TimeoutExpired):
+                said = None
+            pytest.fail(f"the process exited ({proc.returncode}) before {what}: {said}")
         if time.monotonic() > deadline:
             pytest.fail(f"timed out after {timeout:.0f} s waiting for {what}")
         time.sleep(poll)

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from conftest import SCENARIOS, hsmc_mj_command
+from conftest import SCENARIOS, hsmc_mj_command, wait_until
 from hsmc_mj.readback import load
 
 FIG3 = SCENARIOS / "paper_fig3.yaml"
@@ -53,11 +53,7 @@ class Run:
 
     def wait_for(self, what: str, condition, timeout: float = 180.0) -> None:
         """Poll ``condition`` until it holds (the run must still be going)."""
-        deadline = time.monotonic() + timeout
-        while not condition():
-            assert self.proc.poll() is None, f"the run ended before {what}: {self.proc.communicate()}"
-            assert time.monotonic() < deadline, f"no {what} within {timeout} s"
-            time.sleep(0.01)
+        wait_until(condition, what, timeout=timeout, proc=self.proc, poll=0.01)
 
     def temporary(self, suffix: str) -> int | None:
         """Size of the recording's temporary file of this format (None while there is none)."""
