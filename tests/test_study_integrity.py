@@ -14,14 +14,13 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from conftest import MODEL, ROOT, hsmc_mj_command, run_cli
+from conftest import MODEL, ROOT, hsmc_mj_command, run_cli, wait_until
 from hsmc_mj.errors import ScenarioError
 from hsmc_mj.studies.engine import run_study
 from hsmc_mj.studies.executors import SerialExecutor
@@ -58,18 +57,6 @@ def popen(*args: str, **kw) -> subprocess.Popen:
     env = dict(os.environ, COLUMNS="200", NO_COLOR="1", CI="1")
     return subprocess.Popen([*hsmc_mj_command(), *map(str, args)], cwd=ROOT, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
-
-
-def wait_for(condition, what: str, proc: subprocess.Popen | None = None, timeout: float = 180) -> None:
-    """Poll ``condition`` until it holds (fail after ``timeout``, or if ``proc`` ends first)."""
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if proc is not None and proc.poll() is not None:
-            out, err = proc.communicate()
-            pytest.fail(f"the process ended before {what}: {out}{err}")
-        if time.monotonic() > deadline:
-            pytest.fail(f"timed out waiting for {what}")
-        time.sleep(0.02)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -167,7 +154,7 @@ def test_a_second_sweep_into_a_folder_in_use_is_refused_and_the_first_finishes_a
     lock = out / LOCK_NAME
     try:
         # the lock file names its holder once the lock is held
-        wait_for(lambda: lock.exists() and f"pid {first.pid}," in lock.read_text(), "the first sweep's lock", first)
+        wait_until(lambda: lock.exists() and f"pid {first.pid}," in lock.read_text(), "the first sweep's lock", timeout=180, proc=first)
         first.send_signal(signal.SIGSTOP)  # it cannot end while the second tries: no race on timing
         try:
             seconds = [popen("sweep", path, "--out", out, "--jobs", "1", "--no-progress", *extra)
@@ -277,7 +264,7 @@ def test_a_failed_write_mid_study_is_exit_2_keeps_the_parts_and_resume_completes
     out = tmp_path / "out"
     proc = popen("sweep", path, "--out", out, "--jobs", "1", "--part-rows", "2", "--no-progress")
     try:
-        wait_for(lambda: (out / "runs" / "part-000000.parquet").exists(), "the first results part", proc)
+        wait_until(lambda: (out / "runs" / "part-000000.parquet").exists(), "the first results part", timeout=180, proc=proc)
         resource.prlimit(proc.pid, resource.RLIMIT_FSIZE, (1024, 1024))  # Python ignores SIGXFSZ: writes fail
         stdout, stderr = proc.communicate(timeout=300)
     finally:
