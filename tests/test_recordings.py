@@ -330,8 +330,10 @@ def test_a_diverged_run_leaves_readable_recordings_up_to_the_stop(tmp_path):
 
 
 def test_sigint_part_way_leaves_readable_recordings(tmp_path):
-    proc = subprocess.Popen([*hsmc_mj_command(), "run", str(FIG3), "--set", "timing.duration=60", "--out", str(tmp_path)],
-                            env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # far longer than the test: the writer process (nice 10) may be starved behind other work
+    # and write its first rows late, but never after a loop of 600 000 steps has ended
+    proc = subprocess.Popen([*hsmc_mj_command(), "run", str(FIG3), "--set", "timing.duration=600", "--out", str(tmp_path)],
+                            env=dict(ENV, HSMC_MJ_ENGINE="python"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         wait_until(lambda: recording_rows_written(tmp_path), "the first rows in the recording", proc=proc)
         proc.send_signal(signal.SIGINT)
@@ -345,7 +347,7 @@ def test_sigint_part_way_leaves_readable_recordings(tmp_path):
     rrd, mcap = load(files[".rrd"][0]), load(files[".mcap"][0])
     assert rrd.meta["status"] == "interrupted" == mcap.meta["status"]
     k = rrd.step.size
-    assert 100 < k < 60_000 and mcap.step.size == k
+    assert 100 < k < 600_000 and mcap.step.size == k
     np.testing.assert_array_equal(rrd.step, np.arange(k))
     # everything up to the stop: the same rows as a fresh run that ends there (the last row is
     # the state at the stop, as the end row of that run is its state at t = duration)
