@@ -27,7 +27,7 @@ from .disturbances import Constant, Disturbance, PaperEq39, Profile, Sine, Step,
 from .dynamics import Dynamics, linearize
 from .errors import ModelError, ScenarioError
 from .events import ParameterChange, Push
-from .expectations import Check, parse_expectations
+from .expectations import Check, Over, parse_expectations, parse_over
 from .metrics import DEFAULT_TOLERANCE, MetricsAccumulator, metric_names
 from .perturbation import Perturbation, PerturbationError, perturbed_model
 from .plant import Plant, state_names
@@ -51,6 +51,7 @@ class RunSetup:
     A: np.ndarray | None = None
     B: np.ndarray | None = None
     nominal: Plant | None = None  # what the controller knows (``plant`` is what MuJoCo steps)
+    over: Over | None = None  # expect.over: the checks are claims over this many seeds
 
 
 #: the trajectory block a run may hold in memory (every row, unless ``timing.keep_rows``)
@@ -147,26 +148,29 @@ def _vector(values: list[float], n: int, source: str, key: str, what: str) -> np
 
 
 def _disturbance(scenario: Scenario, n: int, source: str) -> Disturbance:
+    """The scenario's d(t) and its bound dbar. ``enabled: false`` changes the plant only: the
+    terms still give dbar (a design constant of the controller in the paper, eq. 18/24), so
+    the compensator is the one designed for the disturbance that was switched off."""
     cfg = scenario.disturbance
     profiles: list[Profile] = []
-    if cfg.enabled:
-        for j, term in enumerate(cfg.terms):
-            key = f"disturbance.terms.{j}"
-            vec = lambda name: _vector(getattr(term, name), n, source, f"{key}.{name}", "one per paper coordinate")
-            if term.type == "paper_eq39":
-                profiles.append(PaperEq39(vec("offset"), vec("amplitude")))
-            elif term.type == "constant":
-                profiles.append(Constant(vec("value")))
-            elif term.type == "step":
-                profiles.append(Step(vec("value"), term.time, term.until))
-            elif term.type == "sine":
-                profiles.append(Sine(vec("amplitude"), term.frequency, term.phase))
-            elif term.type == "uniform":
-                profiles.append(UniformNoise(vec("amplitude")))
-    bound = None
+    for j, term in enumerate(cfg.terms):  # built and checked even when they do not act
+        key = f"disturbance.terms.{j}"
+        vec = lambda name: _vector(getattr(term, name), n, source, f"{key}.{name}", "one per paper coordinate")
+        if term.type == "paper_eq39":
+            profiles.append(PaperEq39(vec("offset"), vec("amplitude")))
+        elif term.type == "constant":
+            profiles.append(Constant(vec("value")))
+        elif term.type == "step":
+            profiles.append(Step(vec("value"), term.time, term.until))
+        elif term.type == "sine":
+            profiles.append(Sine(vec("amplitude"), term.frequency, term.phase))
+        elif term.type == "uniform":
+            profiles.append(UniformNoise(vec("amplitude")))
     if cfg.bound is not None:
         bound = _vector(cfg.bound, n, source, "disturbance.bound", "dbar, one per paper coordinate")
-    return Disturbance(n, profiles, cfg.injection, bound)
+    else:
+        bound = sum((p.bound for p in profiles), np.zeros(n))
+    return Disturbance(n, profiles if cfg.enabled else [], cfg.injection, bound)
 
 
 def build(scenario: Scenario, source: str, scenario_dir: Path, observers: list[Observer] | None = None) -> RunSetup:
@@ -184,7 +188,7 @@ def build(scenario: Scenario, source: str, scenario_dir: Path, observers: list[O
     limits = {j: v for j, v in enumerate(limits_list) if v is not None}
     tolerances = per_state(scenario.metrics.tolerance, plant, source, "metrics.tolerance", DEFAULT_TOLERANCE)
 
-    checks = _checks(scenario, plant, source)
+    checks, over = _checks(scenario, plant, source)
     t = scenario.timing
     _check_memory(scenario, plant, controller, actuator, sensor, source)
     sim = Simulation(
@@ -193,7 +197,7 @@ def build(scenario: Scenario, source: str, scenario_dir: Path, observers: list[O
         actuator=actuator, sensor=sensor, events=events, keep_rows=t.keep_rows,
         accumulator=MetricsAccumulator(2 * plant.n, tolerances, t.duration) if t.keep_rows else None,
     )
-    return RunSetup(scenario, source, plant, sim, checks, tolerances, A, B, nominal=plant)
+    return RunSetup(scenario, source, plant, sim, checks, tolerances, A, B, nominal=plant, over=over)
 
 
 
@@ -342,8 +346,9 @@ def make_events(scenario: Scenario, nominal: Plant, stepped: Plant, source: str)
 
 
 
-def _checks(scenario: Scenario, plant: Plant, source: str) -> list[Check]:
+def _checks(scenario: Scenario, plant: Plant, source: str) -> tuple[list[Check], Over | None]:
     try:
+        over = parse_over(scenario.expect)
         checks = parse_expectations(scenario.expect)
     except ValueError as exc:
         key, message = exc.args
@@ -352,7 +357,7 @@ def _checks(scenario: Scenario, plant: Plant, source: str) -> list[Check]:
     for check in checks:
         if check.key not in known:
             raise ScenarioError(source, f"expect.{check.key}", "unknown metric; expected one of " + ", ".join(sorted(known)))
-    return checks
+    return checks, over
 
 
 def _b_at_origin_nonzero(plant: Plant, order: list[int], tol: float, source: str) -> None:

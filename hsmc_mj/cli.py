@@ -142,23 +142,40 @@ def _one_line(text: str, limit: int = 1000) -> str:
 
 
 def _check_one(path: Path, overrides: list[str] | None) -> tuple:
-    """(name, status, end time, failed checks, number of checks, wall s) or (path, error text).
+    """(name, status, end time, failed checks, number of checks, wall s, JSON record) or
+    (path, error text). A scenario with ``expect.over`` runs once per derived seed, and its
+    failed checks are the claims whose rate does not hold (:mod:`hsmc_mj.claims`).
 
     Never raises: an invalid file, and anything else that goes wrong with one file (a bug,
     memory), is that file's row; the other files still run."""
+    from .claims import check_over_seeds
     from .runner import prepare, run_setup
 
     start = time.perf_counter()
     try:
         setup, resolved = prepare(path, overrides)
-        report = run_setup(setup, resolved)
+        if setup.over is not None:
+            claim = check_over_seeds(path, overrides, setup)
+        else:
+            report = run_setup(setup, resolved)
     except HsmcError as exc:
         return (str(path), _one_line(exc))
     except Exception as exc:  # noqa: BLE001 - the row says what happened; the table goes on
         return (str(path), _one_line(f"internal error: {type(exc).__name__}: {exc}"))
-    bad = [e["check"] for e in report.expectations if not e["passed"]]
-    return (report.name, report.result.status, report.result.end_time, bad, len(report.expectations),
-            time.perf_counter() - start)
+    wall = time.perf_counter() - start
+    if setup.over is not None:
+        statuses: dict[str, int] = {}
+        for r in claim.runs:
+            statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+        status = ", ".join(f"{k} {v}/{len(claim.runs)}" for k, v in statuses.items())
+        end = max(r["end_time"] for r in claim.runs)
+        total = len(claim.checks) + (claim.joint is not None)
+        return (claim.name, status, end, claim.failures(), total, wall, claim.to_json())
+    bad = [e["check"] for e in report.expectations if not e["passed"] and e["decides"]]
+    record = {"scenario": report.name, "source": report.source if hasattr(report, "source") else str(path),
+              "seed": report.setup.scenario.seed, "status": report.result.status,
+              "end_time": report.result.end_time, "passed": report.passed, "expectations": report.expectations}
+    return (report.name, report.result.status, report.result.end_time, bad, len(report.expectations), wall, record)
 
 
 def _check_parallel(files: list[Path], overrides: list[str] | None, jobs: int) -> list[tuple]:
@@ -195,10 +212,18 @@ def check(
     paths: Annotated[Optional[list[Path]], typer.Argument(help="Scenario files or folders (default: scenarios/).")] = None,
     set_: SetOption = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", min=0, help="Scenarios run at once in worker processes (0: all cores).")] = 1,
+    json_out: Annotated[Optional[Path], typer.Option("--json", help="Write every scenario's result as JSON here (claims over seeds: every seed's checks).")] = None,
 ) -> None:
     """Run every scenario found (files starting with '_' are bases, skipped) and print a
     pass/fail table; exit 0 only if all pass (1 if any fails, 2 if any is invalid). An invalid
-    file is a row with its reason; the others still run."""
+    file is a row with its reason; the others still run. A scenario whose ``expect`` has
+    ``over: {seeds: N}`` runs for N seeds and each claim is judged as a rate, printed with its
+    95% Wilson interval."""
+    from .fileio import check_output_file
+    from .output import atomic_write
+
+    if json_out is not None:
+        check_output_file(json_out, "--json")
     files = _find_scenarios(paths or [Path("scenarios")])
     if not files:
         err_console.print("error: no scenario files found in " + ", ".join(map(str, paths or ["scenarios"])))
@@ -219,7 +244,7 @@ def check(
             reasons.append(row)
             table.add_row(escape(row[0]), "invalid", "—", f"reason {len(reasons)} below", "[red]INVALID[/red]", "—")
             continue
-        name, status, end, bad, total, wall = row
+        name, status, end, bad, total, wall, _ = row
         failed += bool(bad)
         table.add_row(
             escape(name), status, f"{end:.3g}",
@@ -229,8 +254,29 @@ def check(
     console.print(table)
     for i, (path, reason) in enumerate(reasons, 1):  # whole lines, never wrapped inside a cell
         console.print(f"invalid ({i}): {escape(reason)}", highlight=False, soft_wrap=True)
+    claims = [row[6] for row in rows if len(row) == 7 and "over" in row[6]]
+    for rec in claims:
+        _print_claims(rec)
     console.print(f"{len(files) - failed - invalid} passed, {failed} failed, {invalid} invalid")
+    if json_out is not None:
+        doc = {"scenarios": [row[6] if len(row) == 7 else {"source": row[0], "invalid": row[1]} for row in rows],
+               "passed": len(files) - failed - invalid, "failed": failed, "invalid": invalid}
+        atomic_write(json_out, lambda fh: json.dump(doc, fh, indent=2, default=float), "--json")
     raise typer.Exit(2 if invalid else (1 if failed else 0))
+
+
+def _print_claims(rec: dict) -> None:
+    """One table per claim over seeds: each check's rate, its 95% Wilson interval, what it needs."""
+    over = rec["over"]
+    table = Table(title=f"{escape(rec['scenario'])}: claims over {over['seeds']} seeds derived from seed {rec['base_seed']}")
+    for col in ("check", "holds on", "rate", "95% CI (Wilson)", "needs", ""):
+        table.add_column(col)
+    rows = list(rec["checks"]) + ([rec["joint"]] if rec["joint"] else [])
+    for c in rows:
+        mark = "—" if not c["claim"] else ("[green]pass[/green]" if c["passed"] else "[red]FAIL[/red]")
+        table.add_row(escape(c["check"]), f"{c['holds_on']}/{c['seeds']}", f"{c['rate']:.0%}",
+                      f"[{c['ci95'][0]:.0%}, {c['ci95'][1]:.0%}]", escape(c["claim"] or "(the set)"), mark)
+    console.print(table)
 
 
 #: |x_i| beyond which ``linearize --at`` refuses a state (MuJoCo's mjMAXVAL, 1e10)

@@ -4,6 +4,16 @@ Each entry maps a metric key to either a literal (``diverged: false``, ``status:
 or comparisons: ``{lt: 5}``, ``{le:, gt:, ge:, eq:, ne:}``, several at once (``{gt: 0, lt: 1}``),
 or ``{approx: 0.72, tol: 0.05}``. A run that does not complete is a failure unless the block
 says otherwise (``status:`` or ``diverged:`` expected).
+
+A claim about a distribution runs the scenario for many seeds (:mod:`hsmc_mj.claims`)::
+
+    expect:
+      over: {seeds: 20}                       # 20 seeds derived from the scenario's seed
+      settle_time.x1: {lt: 4}                 # on every seed
+      final_abs.x5: {gt: 0.02, rate: {ge: 0.8}}   # on at least 80% of the seeds
+
+``over: {seeds: N, rate: {ge: p}}`` relaxes the checks without a ``rate`` of their own: on a
+share of at least p of the seeds they all hold together (default: on every seed).
 """
 
 from __future__ import annotations
@@ -13,7 +23,7 @@ import operator
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Check", "parse_expectations", "evaluate", "COMPARISONS"]
+__all__ = ["Check", "Rate", "Over", "parse_expectations", "parse_over", "evaluate", "verdict", "decides_one_run", "COMPARISONS", "MAX_SEEDS"]
 
 COMPARISONS = {
     "lt": (operator.lt, "<"),
@@ -25,6 +35,41 @@ COMPARISONS = {
 }
 
 
+#: at most this many seeds in ``over`` (a claim is checked in one process, run after run)
+MAX_SEEDS = 10_000
+
+
+@dataclass(frozen=True)
+class Rate:
+    """A bound on the share of seeds on which a check holds: ``{ge: 0.95}``, ``{gt: 0.5}``."""
+
+    op: str  # ge, gt, le, lt or eq
+    value: float
+
+    def holds(self, rate: float) -> bool:
+        return bool(COMPARISONS[self.op][0](rate, self.value))
+
+    def describe(self) -> str:
+        return f"rate {COMPARISONS[self.op][1]} {self.value:g}"
+
+    @property
+    def every_seed(self) -> bool:
+        return self.op in ("ge", "eq") and self.value >= 1.0
+
+
+#: the rate of a check with none of its own, when ``over`` gives none: every seed
+EVERY_SEED = Rate("ge", 1.0)
+
+
+@dataclass(frozen=True)
+class Over:
+    """``expect.over``: the number of derived seeds, and the rate the checks without their own
+    ``rate`` must reach together."""
+
+    seeds: int
+    rate: Rate = EVERY_SEED
+
+
 @dataclass(frozen=True)
 class Check:
     key: str
@@ -32,6 +77,7 @@ class Check:
     expected: Any
     tol: float | None = None
     implicit: bool = False
+    rate: Rate | None = None  # its own rate over seeds (expect.over); None: part of the set
 
     def describe(self) -> str:
         if self.op == "approx":
@@ -87,7 +133,15 @@ def parse_expectations(block: dict[str, Any]) -> list[Check]:
     checks: list[Check] = []
     for key, spec in block.items():
         key = str(key)
+        if key == "over":
+            continue  # parse_over's
         if isinstance(spec, dict):
+            spec = dict(spec)
+            rate = None
+            if "rate" in spec:
+                if "over" not in block:
+                    raise ValueError(f"{key}.rate", "a rate is a claim over seeds; add e.g. over: {seeds: 20} to expect")
+                rate = _parse_rate(f"{key}.rate", spec.pop("rate"))
             if not spec:
                 raise ValueError(key, "an empty comparison; use e.g. {lt: 5}")
             if "approx" in spec:
@@ -95,15 +149,15 @@ def parse_expectations(block: dict[str, Any]) -> list[Check]:
                     raise ValueError(key, "approx needs exactly {approx: value, tol: tolerance}, both numbers")
                 if spec["tol"] < 0 or key == "status" or key in FLAGS:
                     raise ValueError(key, "approx needs a numeric metric and a tolerance >= 0")
-                checks.append(Check(key, "approx", float(spec["approx"]), float(spec["tol"])))
+                checks.append(Check(key, "approx", float(spec["approx"]), float(spec["tol"]), rate=rate))
                 continue
             for op, value in spec.items():
                 if op not in COMPARISONS:
                     raise ValueError(
-                        key, f"unknown comparison {_short(op)}; expected one of {', '.join(COMPARISONS)} or approx"
+                        key, f"unknown comparison {_short(op)}; expected one of {', '.join(COMPARISONS)}, approx or rate"
                     )
                 _check_value(key, op, value)
-                checks.append(Check(key, op, value))
+                checks.append(Check(key, op, value, rate=rate))
         elif isinstance(spec, (bool, int, float, str)) or spec is None:
             _check_value(key, "eq", spec)
             checks.append(Check(key, "eq", spec))
@@ -114,8 +168,41 @@ def parse_expectations(block: dict[str, Any]) -> list[Check]:
     return checks
 
 
-def evaluate(checks: list[Check], metrics: dict[str, Any]) -> list[dict[str, Any]]:
-    """One record per check: key, the check as text, expected, actual, passed."""
+def _parse_rate(key: str, spec: Any) -> Rate:
+    if not isinstance(spec, dict) or len(spec) != 1:
+        raise ValueError(key, f"expected one bound on the share of seeds, e.g. {{ge: 0.95}}, got {_short(spec)}")
+    (op, value), = spec.items()
+    if op not in ("ge", "gt", "le", "lt", "eq"):
+        raise ValueError(key, f"unknown comparison {_short(op)}; expected ge, gt, le, lt or eq")
+    if not _is_number(value) or not 0.0 <= value <= 1.0:
+        raise ValueError(key, f"expected a share of seeds between 0 and 1, got {_short(value)}")
+    return Rate(op, float(value))
+
+
+def parse_over(block: dict[str, Any]) -> Over | None:
+    """``expect.over`` (None without it); raises ValueError(key, message)."""
+    if "over" not in block:
+        return None
+    spec = block["over"]
+    if not isinstance(spec, dict) or set(spec) - {"seeds", "rate"} or "seeds" not in spec:
+        raise ValueError("over", f"expected {{seeds: N}} or {{seeds: N, rate: {{ge: p}}}}, got {_short(spec)}")
+    seeds = spec["seeds"]
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_SEEDS:
+        raise ValueError("over.seeds", f"expected a whole number of seeds from 1 to {MAX_SEEDS}, got {_short(seeds)}")
+    rate = _parse_rate("over.rate", spec["rate"]) if "rate" in spec else EVERY_SEED
+    return Over(seeds, rate)
+
+
+def decides_one_run(check: Check, over: Over | None) -> bool:
+    """Whether one run can refute the check: it must hold on every seed (no rate of its own,
+    and the set's rate is every seed). A rate below 1 is decided over seeds only."""
+    rate = check.rate or (over.rate if over else EVERY_SEED)
+    return rate.every_seed
+
+
+def evaluate(checks: list[Check], metrics: dict[str, Any], over: Over | None = None) -> list[dict[str, Any]]:
+    """One record per check: key, the check as text, expected, actual, passed, and whether
+    this one run decides it (``decides``: false for a claim that holds only as a rate)."""
     out = []
     for c in checks:
         actual = metrics.get(c.key)
@@ -127,6 +214,12 @@ def evaluate(checks: list[Check], metrics: dict[str, Any]) -> list[dict[str, Any
                 "actual": actual,
                 "passed": c.holds(actual),
                 "implicit": c.implicit,
+                "decides": decides_one_run(c, over),
             }
         )
     return out
+
+
+def verdict(records: list[dict[str, Any]]) -> bool:
+    """A single run passes when every check it decides holds."""
+    return all(e["passed"] for e in records if e.get("decides", True))

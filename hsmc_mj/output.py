@@ -104,8 +104,15 @@ def print_summary(report: Report, console: Console) -> None:
     et.add_column("", justify="center", no_wrap=True)
     for e in report.expectations:
         mark = "[green]pass[/green]" if e["passed"] else "[red]FAIL[/red]"
+        if not e.get("decides", True):  # a rate over seeds: one run is a sample, not a verdict
+            mark = "holds" if e["passed"] else "misses"
         et.add_row(escape(e["check"]) + (" (implicit)" if e["implicit"] else ""), _fmt(e["actual"]), mark)
     print_table(console, et)
+    over = report.setup.over
+    if over is not None:
+        console.print(f"the expectations are claims over {over.seeds} seeds; this run is one of them "
+                      f"(seed {report.setup.scenario.seed}). `hsmc-mj check {escape(report.setup.source)}` "
+                      "judges them as rates", highlight=False, soft_wrap=True)
     verdict = "[green]PASSED[/green]" if report.passed else "[red]FAILED[/red]"
     console.print(f"{escape(report.name)}: {verdict}")
 

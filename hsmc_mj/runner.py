@@ -12,7 +12,7 @@ import numpy as np
 
 from . import __version__
 from .build import RunSetup, build
-from .expectations import evaluate
+from .expectations import evaluate, verdict
 from .metrics import compute_metrics
 from .plant import state_names
 from .errors import ScenarioError
@@ -38,7 +38,9 @@ class Report:
 
     @property
     def passed(self) -> bool:
-        return all(e["passed"] for e in self.expectations)
+        """Every check this run decides holds (a claim that holds only as a rate over seeds
+        is decided by :func:`hsmc_mj.claims.check_over_seeds`, not by one run)."""
+        return verdict(self.expectations)
 
     @property
     def name(self) -> str:
@@ -82,7 +84,7 @@ def run_setup(setup: RunSetup, resolved: dict) -> Report:
     metrics = compute_metrics(
         setup.plant, result, t.control_every * t.timestep, t.duration, setup.tolerances
     )
-    return Report(setup, resolved, result, metrics, evaluate(setup.checks, metrics))
+    return Report(setup, resolved, result, metrics, evaluate(setup.checks, metrics, setup.over))
 
 
 def run_file(path: str | Path, overrides: list[str] | None = None, observers: list[Observer] | None = None) -> Report:

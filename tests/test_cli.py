@@ -83,6 +83,21 @@ def test_disturbances_turn_off_in_one_line():
     assert np.all(np.abs(on.result.trajectory.d[:, 2]) > 0)
 
 
+def test_disturbance_off_changes_the_plant_only_not_the_controllers_dbar():
+    """d-bar is a design constant of the controller (eqs. 18, 24): with the disturbance off, the
+    compensator is still the one for eq. (39)'s bound, the paper's (0.5872, 0.5872, 0.5)."""
+    off = ["disturbance.enabled=false", "timing.duration=2"]
+    implied = run_file(SCENARIOS / "paper_fig3.yaml", off).result.trajectory
+    explicit = run_file(SCENARIOS / "paper_fig3.yaml", off + ["controller.dbar=[0.5872, 0.5872, 0.5]"]).result.trajectory
+    # eq. (39)'s 0.0872 + 0.5 is one ulp below the printed 0.5872: equal to rounding, not bits
+    np.testing.assert_allclose(implied.x, explicit.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(implied.u, explicit.u, rtol=0, atol=1e-9)
+    assert np.all(implied.d == 0)
+    # and the compensator acts: without it (or with a smaller dbar) the force differs
+    none = run_file(SCENARIOS / "paper_fig3.yaml", off + ["controller.compensator=none"]).result.trajectory
+    assert np.max(np.abs(none.u - implied.u)) > 1.0
+
+
 def test_linearize_prints_the_papers_linear_model_and_poles(cli):
     proc = cli("linearize", SCENARIOS / "paper_fig6_single_layer.yaml", "--json")
     assert proc.returncode == 0, proc.stderr

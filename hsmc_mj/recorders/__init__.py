@@ -19,7 +19,7 @@ from pathlib import Path
 
 from ..controllers.base import PART_NAMES
 from ..errors import ScenarioError
-from ..expectations import evaluate
+from ..expectations import evaluate, verdict
 from ..metrics import compute_metrics
 from ..plant import state_names
 from ..runner import versions
@@ -137,8 +137,8 @@ class RunRecorder:
         # the runner computes these right after the run from the same trajectory; doing it
         # here too puts the verdict in the file even if the process dies afterwards
         info.metrics = compute_metrics(setup.plant, result, info.control_period, t.duration, setup.tolerances)
-        info.expectations = evaluate(setup.checks, info.metrics)
-        info.passed = all(e["passed"] for e in info.expectations)
+        info.expectations = evaluate(setup.checks, info.metrics, setup.over)
+        info.passed = verdict(info.expectations)
         info.status, info.reason, info.end_time = result.status, result.reason, float(result.end_time)
         events = events_from_metrics(info, setup.tolerances)
         trajectory = result.trajectory

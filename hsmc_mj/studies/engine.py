@@ -53,6 +53,9 @@ class StudyOutcome:
 def check_metric_keys(study: Study, names: list[str], source: str) -> None:
     """The study's success checks, summary metrics and ROA settle metrics must be metrics."""
     try:
+        if "over" in study.success:
+            raise ValueError("over", "a study's success is judged run by run; its seeds are the study's own "
+                             "(a seed axis or samples), and its summary gives the rate with a Wilson interval")
         checks = parse_expectations(study.success)
     except ValueError as exc:
         key, message = exc.args

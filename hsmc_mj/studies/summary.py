@@ -44,7 +44,8 @@ def _metric_summary(values: list[Any]) -> dict[str, Any]:
     v = np.array([x for x in values if x is not None and not (isinstance(x, float) and math.isnan(x))], dtype=float)
     out: dict[str, Any] = {"n": int(v.size)}
     if v.size == 0:
-        return out | {f"p{q}": None for q in PERCENTILES} | {"max": None, "cvar10": None}
+        return out | {"min": None} | {f"p{q}": None for q in PERCENTILES} | {"max": None, "cvar10": None}
+    out["min"] = float(v.min())
     for q in PERCENTILES:
         out[f"p{q}"] = float(np.percentile(v, q))
     out["max"] = float(v.max())
@@ -97,11 +98,12 @@ def _success_rows(summary: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
 
 
 def _metric_rows(summary: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
-    header = ["group", "metric", "n", "p5", "p50", "p95", "max", "CVaR10"]
+    header = ["group", "metric", "n", "min", "p5", "p50", "p95", "max", "CVaR10"]
     out = []
     for label, g in summary["groups"].items():
         for i, (m, ms) in enumerate(g["metrics"].items()):
-            out.append([label if i == 0 else "", m, str(ms["n"]), *(_fmt(ms[k]) for k in ("p5", "p50", "p95", "max", "cvar10"))])
+            out.append([label if i == 0 else "", m, str(ms["n"]),
+                        *(_fmt(ms[k]) for k in ("min", "p5", "p50", "p95", "max", "cvar10"))])
     return header, out
 
 

@@ -1,0 +1,116 @@
+"""Claims over seeds (``expect.over``): each check judged as a rate with its Wilson interval,
+through the real CLI; the per-seed results are real runs (rerun one seed alone: the same)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.stats import binomtest
+
+from hsmc_mj.claims import derived_seeds
+from hsmc_mj.studies.summary import wilson_interval
+
+from conftest import SCENARIOS
+
+
+def _scenario(tmp_path, body: str, name: str = "claim") -> str:
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(f"extends: {SCENARIOS / 'paper_fig3.yaml'}\nname: {name}\ntiming: {{duration: 3}}\n" + body)
+    return path
+
+
+def test_derived_seeds_follow_the_scenarios_seed_alone():
+    a = derived_seeds(0, 20)
+    assert len(set(a)) == 20 and a == derived_seeds(0, 20)
+    assert derived_seeds(0, 5) == a[:5]  # more seeds extend the list, never reshuffle it
+    assert not set(derived_seeds(1, 20)) & set(a)
+    assert all(0 <= s < 2**32 for s in a)
+
+
+@pytest.mark.parametrize("k,n", [(0, 20), (7, 20), (19, 20), (20, 20), (1, 3), (37, 40)])
+def test_the_interval_is_scipys_wilson_interval(k, n):
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    np.testing.assert_allclose(wilson_interval(k, n), (ci.low, ci.high), atol=1e-12)
+
+
+def test_a_rate_claim_passes_or_fails_by_its_share_of_seeds(tmp_path, cli):
+    """A threshold between the seeds' values of settle_time.x1 (3 s runs) makes a check hold on
+    some seeds only: its rate is what the per-seed runs say, and the claim is judged on it."""
+    # x1 settles within 3 s in its 0.02 rad band on every seed; its settling times vary
+    probe2 = _scenario(tmp_path, "expect:\n  over: {seeds: 12}\n  settle_time.x1: {lt: 100}\n", "probe2")
+    out2 = tmp_path / "probe2.json"
+    assert cli("check", probe2, "--json", out2).returncode == 0
+    times = [r["checks"][1]["actual"] for r in json.loads(out2.read_text())["scenarios"][0]["runs"]]
+    assert [r["seed"] for r in json.loads(out2.read_text())["scenarios"][0]["runs"]] == derived_seeds(0, 12)
+    assert len(set(times)) > 3, "the seeds must give different settling times"
+    threshold = float(np.median(times))
+    holds = sum(t < threshold for t in times)
+    assert 0 < holds < 12
+
+    for need, code in ((holds / 12, 0), (holds / 12 + 0.01, 1)):
+        path = _scenario(tmp_path, f"expect:\n  over: {{seeds: 12}}\n  settle_time.x1: {{lt: {threshold}, rate: {{ge: {need}}}}}\n",
+                         f"rate_{code}")
+        js = tmp_path / f"rate_{code}.json"
+        proc = cli("check", path, "--json", js)
+        assert proc.returncode == code, proc.stdout + proc.stderr
+        rec = json.loads(js.read_text())["scenarios"][0]
+        check = next(c for c in rec["checks"] if c["key"] == "settle_time.x1")
+        assert check["holds_on"] == holds and check["seeds"] == 12
+        np.testing.assert_allclose(check["ci95"], wilson_interval(holds, 12))
+        assert f"{holds}/12" in proc.stdout and "Wilson" in proc.stdout
+        failing = {r["seed"] for r in rec["runs"] if not r["checks"][1]["passed"]}
+        assert set(check["failing_seeds"]) == failing and len(failing) == 12 - holds
+
+    # one failing seed rerun alone, as a user would: the same value, the same verdict
+    seed = sorted(failing)[0]
+    alone = tmp_path / "alone.json"
+    cli("run", path, "--set", f"seed={seed}", "--record", "none", "--json", alone)
+    one = json.loads(alone.read_text())
+    expected = next(r for r in rec["runs"] if r["seed"] == seed)["checks"][1]["actual"]
+    assert one["metrics"]["settle_time.x1"] == expected
+
+
+def test_without_a_rate_a_check_must_hold_on_every_seed_and_a_set_rate_relaxes_it(tmp_path, cli):
+    every = _scenario(tmp_path, "expect:\n  over: {seeds: 6}\n  final_abs.x5: {lt: 0.0}\n", "every")
+    proc = cli("check", every)
+    assert proc.returncode == 1 and "0/6" in proc.stdout and "every seed" in proc.stdout
+    relaxed = _scenario(tmp_path, "expect:\n  over: {seeds: 6, rate: {ge: 0.0}}\n  final_abs.x5: {lt: 0.0}\n", "relaxed")
+    proc = cli("check", relaxed)
+    assert proc.returncode == 0, proc.stdout
+    assert "every check without its own rate" in proc.stdout
+
+
+def test_one_run_of_a_rate_claim_is_a_sample_not_a_verdict(tmp_path, cli):
+    """`run` runs one seed: a check that must hold on every seed decides it; a rate does not."""
+    path = _scenario(tmp_path, "expect:\n  over: {seeds: 4}\n  final_abs.x5: {lt: 0.0, rate: {ge: 0.5}}\n")
+    proc = cli("run", path, "--record", "none")
+    assert proc.returncode == 0, proc.stdout
+    assert "misses" in proc.stdout and "claims over 4 seeds" in proc.stdout
+    strict = _scenario(tmp_path, "expect:\n  over: {seeds: 4}\n  final_abs.x5: {lt: 0.0}\n", "strict")
+    assert cli("run", strict, "--record", "none").returncode == 1
+
+
+@pytest.mark.parametrize("body,key", [
+    ("over: {seeds: 0}", "expect.over.seeds"),
+    ("over: {seeds: 2.5}", "expect.over.seeds"),
+    ("over: {seeds: 100000000}", "expect.over.seeds"),
+    ("over: {samples: 3}", "expect.over"),
+    ("over: {seeds: 3, rate: {ge: 1.5}}", "expect.over.rate"),
+    ("over: {seeds: 3}\n  max_abs_u: {gt: 1, rate: {at_least: 0.5}}", "expect.max_abs_u.rate"),
+    ("max_abs_u: {gt: 1, rate: {ge: 0.5}}", "expect.max_abs_u.rate"),
+])
+def test_a_bad_claim_is_a_clear_error(tmp_path, cli, body, key):
+    path = _scenario(tmp_path, "expect:\n  " + body + "\n")
+    proc = cli("check", path)
+    assert proc.returncode == 2
+    assert key in proc.stdout and "claim.yaml" in proc.stdout and "Traceback" not in proc.stdout + proc.stderr
+
+
+def test_a_studys_success_is_per_run(tmp_path, cli):
+    study = tmp_path / "s.yaml"
+    study.write_text(f"name: s\nbase: {SCENARIOS / 'paper_fig3.yaml'}\nsuccess: {{over: {{seeds: 3}}, status: completed}}\n"
+                     "axes:\n  - {key: seed, values: [1, 2]}\n")
+    proc = cli("sweep", study, "--out", tmp_path / "out")
+    assert proc.returncode == 2 and "success.over" in proc.stderr + proc.stdout
