@@ -2,7 +2,8 @@
 
 * Fig. 3: angles and cart position, with (solid) and without (dashed) the compensator.
 * Fig. 4: the control force u.
-* Fig. 5: the layer surfaces S_i and the subsystem surfaces s_i.
+* Fig. 5: the layer surfaces S_i and the subsystem surfaces s_i, a panel each, with their
+  RMS and total variation after settling.
 * Fig. 6: single-layer SMC vs hierarchical SMC from the small initial state.
 
 :func:`plot_run` draws one recording's panels; :func:`paper_figures` the four figures from the
@@ -17,11 +18,13 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .errors import ScenarioError
+from .errors import RecordingError, ScenarioError
 from .fileio import write_atomic
 from .readback import Recording
+from .surface_stats import surface_smoothness
 
-__all__ = ["plot_run", "run_figure", "paper_figures", "fig3", "fig4", "fig5", "fig6", "PAPER_SCENARIOS"]
+__all__ = ["plot_run", "run_figure", "paper_figures", "fig3", "fig4", "fig5", "fig6", "settled_from",
+           "PAPER_SCENARIOS"]
 
 #: the scenarios `hsmc-mj report` runs, by their role in the figures
 PAPER_SCENARIOS = {
@@ -94,21 +97,62 @@ def fig4(rec: Recording, path: Path) -> Path:
     return _save(fig, path)
 
 
+def settled_from(rec: Recording) -> tuple[float, str]:
+    """Start of the after-settling window: the latest settling time of the angles (from the
+    recording's metrics), or half the run where an angle has not settled (a short run)."""
+    names, m = rec.meta["coordinate_names"], rec.meta.get("metrics") or {}
+    times = [m.get(f"settle_time.{rec.meta['state_names'][2 * i]}") for i, c in enumerate(names) if c != "cart"]
+    if times and all(v is not None for v in times):
+        return float(max(times)), "angles settled"
+    return 0.5 * float(rec.t[-1]), "second half"
+
+
+def _surface_labels(rec: Recording) -> tuple[list[str], list[str]]:
+    """y labels of the layer surfaces (the coordinates each nests, eq. (7)) and the s_i (eq. (3))."""
+    names = rec.meta["coordinate_names"]
+    unit = {c: "m/s" if c == "cart" else "rad/s" for c in names}
+    try:
+        order = rec.resolved().get("controller", {}).get("ordering") or list(names)
+    except RecordingError:  # an unreadable embedded scenario: the model's order
+        order = list(names)
+    layers = []
+    for r, name in enumerate(rec.meta["layer_names"]):
+        coords = order[: r + 1] if len(rec.meta["layer_names"]) == len(order) else []
+        units = sorted({unit[c] for c in coords if c in unit}, reverse=True)
+        layers.append(f"{name}" + (f" ({', '.join(coords)})\n[{', '.join(units)}]" if coords else ""))
+    subs = [f"s{i + 1} ({c})\n[{unit[c]}]" for i, c in enumerate(names)]
+    return layers, subs
+
+
 def fig5(rec: Recording, path: Path) -> Path:
-    fig = Figure(figsize=(7, 6))
-    top, bottom = fig.subplots(2, 1, sharex=True)
-    for j, name in enumerate(rec.meta["layer_names"]):
-        top.plot(rec.t, rec.layers[:, j], lw=1.2, label=name)
-    for i, name in enumerate(rec.meta["coordinate_names"]):
-        if np.isfinite(rec.surfaces[:, i]).any():
-            bottom.plot(rec.t, rec.surfaces[:, i], lw=1.2, label=f"s{i + 1} ({name})")
-    top.set_title("Fig. 5: layer surfaces (top) and subsystem surfaces (bottom)")
-    for a, lab in ((top, "S_i"), (bottom, "s_i")):
-        a.axhline(0, color="0.6", lw=0.6)
-        a.grid(alpha=0.3)
-        a.legend(loc="upper right", fontsize=8)
-        a.set_ylabel(lab)
-    bottom.set_xlabel("t [s]")
+    """One row per layer surface S_i, then per subsystem surface s_i, each with its own scale:
+    the whole run (left) and the window after settling (right), whose RMS and total variation
+    (:func:`hsmc_mj.metrics.surface_smoothness`) head the panel."""
+    t0, why = settled_from(rec)
+    layer_labels, sub_labels = _surface_labels(rec)
+    rows = [(rec.layers[:, j], lab) for j, lab in enumerate(layer_labels)]
+    rows += [(rec.surfaces[:, i], lab) for i, lab in enumerate(sub_labels) if np.isfinite(rec.surfaces[:, i]).any()]
+    fig = Figure(figsize=(11, 2.0 * len(rows) + 1), layout="constrained")
+    axes = fig.subplots(len(rows), 2, sharex="col", squeeze=False)
+    late = rec.t >= t0
+    for (v, lab), (full, zoom) in zip(rows, axes):
+        full.plot(rec.t, v, lw=1.0, color="C0")
+        full.axvspan(t0, rec.t[-1], color="0.9", lw=0)
+        zoom.plot(rec.t[late], v[late], lw=0.6, color="C0")
+        for a in (full, zoom):
+            a.axhline(0, color="0.6", lw=0.6)
+            a.grid(alpha=0.3)
+        full.set_ylabel(lab, fontsize=9)
+        try:
+            st = surface_smoothness(rec.t, v, t0)
+            zoom.set_title(f"RMS {st['rms']:.3g}, TV {st['tv']:.3g} ({st['tv_per_s']:.3g} /s)", fontsize=9)
+        except ValueError:  # nothing finite after t0
+            zoom.set_title("no samples after settling", fontsize=9)
+    fig.suptitle("Fig. 5: layer surfaces S_i (eq. 7; S1 = s1) and subsystem surfaces s_i (eq. 3)\n"
+                 f"left: the run (shaded: t >= {t0:.3g} s, {why}); right: that part, headed by its RMS and "
+                 "total variation TV = sum |S[k+1] - S[k]|", fontsize=10)
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[-1, 1].set_xlabel(f"t [s] (from {t0:.3g} s)")
     return _save(fig, path)
 
 
