@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from conftest import SCENARIOS, hsmc_mj_command
-from hsmc_mj.figures import PAPER_SCENARIOS, paper_figures
+from hsmc_mj.figures import PAPER_SCENARIOS, paper_figures, settled_from
 from hsmc_mj.readback import load
 from hsmc_mj.recorders import make_recorder
 from hsmc_mj.runner import prepare, run_setup
+from hsmc_mj.surface_stats import surface_smoothness
 
 ENV = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MPLBACKEND")}
 ENV.update(CI="1", NO_COLOR="1", COLUMNS="200")
@@ -82,3 +83,109 @@ def test_figures_show_the_recorded_data(paper_recordings, tmp_path, monkeypatch)
     line = captured["f4.png"].axes[0].lines[0]
     np.testing.assert_array_equal(line.get_xdata(), rec.t)
     np.testing.assert_array_equal(line.get_ydata(), rec.u)
+
+
+def _drawn(monkeypatch, draw, *args):
+    """The Figure that ``draw(*args, path)`` saves (it is still saved, to a temporary path)."""
+    import hsmc_mj.figures as figures
+
+    captured = []
+    original = figures._save
+    monkeypatch.setattr(figures, "_save", lambda fig, path: (captured.append(fig), original(fig, path))[1])
+    draw(*args)
+    return captured[0]
+
+
+def test_fig5_has_a_panel_per_layer_with_its_own_scale(paper_recordings, tmp_path, monkeypatch):
+    """Each layer surface S_i (and each s_i) in a panel of its own, beside a zoom on the part
+    after settling headed by that part's RMS and total variation."""
+    import hsmc_mj.figures as figures
+
+    rec = load(paper_recordings["hsmc"][0])
+    fig = _drawn(monkeypatch, figures.fig5, rec, tmp_path / "f5.png")
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    layer_axes = {name: [ax for ax in fig.axes if ax.get_ylabel().startswith(f"{name} ")] for name in ("S1", "S2", "S3")}
+    assert {k: len(v) for k, v in layer_axes.items()} == {"S1": 1, "S2": 1, "S3": 1}, labels
+    assert layer_axes["S2"][0].get_ylabel().startswith("S2 (lower, upper)")  # the coordinates it nests
+    assert "[rad/s]" in layer_axes["S1"][0].get_ylabel() and "m/s" in layer_axes["S3"][0].get_ylabel()
+    assert sum(lab.startswith(("s1 ", "s2 ", "s3 ")) for lab in labels) == 3
+    t0, _ = settled_from(rec)
+    late = rec.t >= t0
+    spans = []
+    for j, name in enumerate(("S1", "S2", "S3")):
+        full = layer_axes[name][0]
+        np.testing.assert_array_equal(full.lines[0].get_ydata(), rec.layers[:, j])
+        zoom = fig.axes[fig.axes.index(full) + 1]  # the same row, right
+        np.testing.assert_array_equal(zoom.lines[0].get_xdata(), rec.t[late])
+        np.testing.assert_array_equal(zoom.lines[0].get_ydata(), rec.layers[late, j])
+        st = surface_smoothness(rec.t, rec.layers[:, j], t0)
+        assert zoom.get_title() == f"RMS {st['rms']:.3g}, TV {st['tv']:.3g} ({st['tv_per_s']:.3g} /s)"
+        lo, hi = full.get_ylim()
+        assert lo <= np.nanmin(rec.layers[:, j]) and np.nanmax(rec.layers[:, j]) <= hi
+        spans.append(hi - lo)
+    assert spans[2] < spans[0] / 10  # own scales: S3's panel is not stretched to S1's swing
+
+
+def test_surface_smoothness_of_signals_with_known_rms_and_variation():
+    """Against closed forms: a sine of amplitude A over P whole periods, sampled N times a
+    period (N a multiple of 4, so the peaks are samples): RMS A/sqrt(2), TV 4 A P; a square
+    wave of amplitude A with J jumps: RMS A, TV 2 A J. Rows before t0 (large) and the NaN end
+    row of a recording are left out."""
+    A, P, N = 0.3, 5, 400
+    k = np.arange(P * N + 1)
+    t = k / N  # 1 s periods, 0 .. P inclusive
+    sine = A * np.sin(2 * np.pi * t)
+    B, m = 2.0, 50  # square wave: blocks of m samples at +B, -B, ...
+    square = B * np.where((k // m) % 2 == 0, 1.0, -1.0)
+    jumps = np.count_nonzero(np.diff(square))
+    assert jumps == (k.size - 1) // m
+    before = np.arange(-10, 0) / N
+    tt = np.concatenate((before, t, [t[-1] + 1 / N]))
+    S = np.column_stack((sine, square))
+    S = np.vstack((np.full((before.size, 2), 1e3), S, np.full((1, 2), np.nan)))
+    st = surface_smoothness(tt, S, 0.0)
+    assert (st["t0"], st["t1"]) == (0.0, P)
+    # the sine's RMS over the P N + 1 samples: P N of whole periods (mean square A^2/2 exactly
+    # for N > 2) and the endpoint, where it is 0
+    np.testing.assert_allclose(st["rms"][0], A / np.sqrt(2) * np.sqrt(P * N / (P * N + 1)), rtol=1e-12)
+    np.testing.assert_allclose(st["rms"][0], A / np.sqrt(2), rtol=1 / (P * N))
+    np.testing.assert_allclose(st["tv"][0], 4 * A * P, rtol=1e-12)
+    np.testing.assert_allclose(st["tv_per_s"][0], 4 * A, rtol=1e-12)
+    np.testing.assert_allclose(st["rms"][1], B, rtol=1e-15)
+    np.testing.assert_allclose(st["tv"][1], 2 * B * jumps, rtol=1e-15)
+    # from a later t0: the sine's last two periods
+    late = surface_smoothness(tt, S[:, 0], P - 2)
+    np.testing.assert_allclose(late["tv"], 8 * A, rtol=1e-12)
+    # a NaN inside the window is not skipped over
+    S[before.size + 7, 0] = np.nan
+    assert np.isnan(surface_smoothness(tt, S, 0.0)["tv"][0])
+    with pytest.raises(ValueError):
+        surface_smoothness(tt, S, P + 1.0)
+
+
+@pytest.fixture(scope="module")
+def fig3_full(tmp_path_factory):
+    """paper_fig3 as the scenario stands (10 s, seed 0) on the python engine, recorded and
+    loaded back (the module's fixtures are set up before the per-test engine is chosen)."""
+    out = tmp_path_factory.mktemp("fig3full")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("HSMC_MJ_ENGINE", "python")
+        setup, resolved = prepare(SCENARIOS / "paper_fig3.yaml")
+        rec = make_recorder(setup, resolved, out, ("rrd",))
+        run_setup(setup, resolved)
+    return load(rec.paths[0])
+
+
+def test_fig5_claim_s3_varies_least_after_settling(fig3_full):
+    """The paper's Fig. 5 claim, "S_3 is smoother than S_2 and S_1": after the angles settle,
+    S_3 has a smaller total variation and RMS than S_1 and S_2. (It held for seeds 0..19, TV
+    S_3 / S_2 from 0.64 to 0.65, see README.) What it does not mean: S_3 switches at the control
+    rate, so relative to its size it varies the most (TV per second over RMS)."""
+    t0, why = settled_from(fig3_full)
+    assert why == "angles settled" and 1.0 < t0 < 9.0
+    st = surface_smoothness(fig3_full.t, fig3_full.layers, t0)
+    tv, rms = st["tv"], st["rms"]
+    assert tv[2] < tv[1] and tv[2] < tv[0], tv
+    assert rms[2] < rms[1] < rms[0], rms
+    relative = st["tv_per_s"] / rms
+    assert relative[2] > relative[1] > relative[0], relative
