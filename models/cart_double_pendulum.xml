@@ -1,7 +1,7 @@
 <!--
   The plant of Qian, Liu & Yi (2009), section 4: a cart on a frictionless rail carrying two
-  serially hinged inverted pendulums. The paper never prints its model; the notes in
-  shared/notes/paper-model.md identify it: thin uniform rods of FULL length l = 0.1 m,
+  serially hinged inverted pendulums. The paper never prints its model;
+  docs/paper-model.md identifies it: thin uniform rods of FULL length l = 0.1 m,
   m1 = m2 = 1 kg, centre of mass at l/2, inertia m l^2 / 12 about the centre of mass; M = 1 kg.
 
   Mass properties come only from the explicit <inertial> elements. The geoms are for drawing:

@@ -23,7 +23,9 @@ DBAR = [0.5872, 0.5872, 0.5]
 X = np.array([0.3, -1.2, 0.1, 0.7, -0.25, 0.4])
 F = np.array([103.8, -121.5, -2.97])
 B = np.array([-7.15, -0.669, 0.686])
+# eq. (40) as printed; docs/paper-model.md, "Identification by eq. (40)"
 EQ40 = np.array([-2.2296, -0.0121, 3.1639, 0.1982, 0.2026, 0.2813])
+EQ40_POLES = [-13, -9, -5 + 5j, -5 - 5j, -1]
 
 
 def sgn(v):
@@ -128,11 +130,47 @@ def linear_model():
 
 
 def test_ackermann_reproduces_eq_40(linear_model):
-    """Pole placement on MuJoCo's linearization gives the paper's surface to its 4 decimals."""
+    """Pole placement on MuJoCo's linearization gives the paper's surface to its 4 decimals
+    (docs/paper-model.md, "Identification by eq. (40)")."""
     A, B = linear_model
-    surface = ackermann_surface(A, B, [-13, -9, -5 + 5j, -5 - 5j, -1])
+    surface = ackermann_surface(A, B, EQ40_POLES)
     np.testing.assert_allclose(surface, EQ40, atol=5e-5)
+    np.testing.assert_array_equal(np.round(surface, 4), EQ40)
     assert surface @ B == pytest.approx(1.0, abs=1e-12)
+
+
+def _two_rods(rod_length=0.1, com=None, inertia=None):
+    """The generator's cart + 2 rods (hsmc_mj.models_gen), optionally with each rod's centre of
+    mass moved to ``com`` above its hinge and its inertia about it set to ``inertia``."""
+    import mujoco
+
+    from hsmc_mj.models_gen import cart_pendulum
+
+    root = cart_pendulum(2, rod_length=rod_length)
+    if com is not None:
+        for body in root.find_all("body"):
+            if body.name.endswith("_rod"):
+                body.inertial.pos = [0, 0, com]
+                body.inertial.diaginertia = [inertia, inertia, 1e-12]
+    return Plant.from_model(mujoco.MjModel.from_xml_string(root.to_xml_string()))
+
+
+# docs/paper-model.md, "Identification by eq. (40)": each candidate plant's C from the same poles
+@pytest.mark.parametrize("build, C_ref", [
+    pytest.param({}, EQ40, id="thin rods, full length l"),
+    pytest.param({"com": 0.1, "inertia": 1e-12}, [-3.2696, -0.0578, 4.6846, 0.3557, 0.3039, 0.4219],
+                 id="point masses at the tips"),
+    pytest.param({"rod_length": 0.2}, [-3.8896, 0.2111, 7.7530, 0.7084, 0.8105, 1.1250],
+                 id="l read as the half length"),  # hinge 2 at 2l, COM at l, I = m (2l)^2 / 12
+    pytest.param({"com": 0.05, "inertia": 1e-12}, [-0.7075, -0.0008, 0.9400, 0.0457, 0.0507, 0.0703],
+                 id="point masses at the middles"),
+])
+def test_only_thin_rods_of_full_length_reproduce_eq_40(build, C_ref):
+    A, B = linearize(Dynamics(_two_rods(**build)))
+    surface = ackermann_surface(A, B, EQ40_POLES)
+    np.testing.assert_array_equal(np.round(surface, 4), C_ref)
+    if build:  # the other readings of the paper miss eq. (40) by far more than its rounding
+        assert np.max(np.abs(surface - EQ40)) > 1.5
 
 
 def test_ackermann_places_the_poles_it_is_given(linear_model):

@@ -1,4 +1,8 @@
-"""f and b from MuJoCo against the analytic Lagrangian model of the notes; the linearization."""
+"""f and b from MuJoCo against the analytic Lagrangian model; the linearization at the origin.
+
+The reference values are those of docs/paper-model.md: the model of its section "Analytic model",
+the f, b of "Check values" and the coefficients of "Linearization at the origin".
+"""
 
 from __future__ import annotations
 
@@ -14,7 +18,8 @@ M_CART, M1, M2, L1, L2, G = 1.0, 1.0, 1.0, 0.1, 0.1, 9.81
 
 
 def analytic_fb(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """D(q) q'' + h(q, q') = (0, 0, u) with q = (x1, x3, x5), thin uniform rods (notes)."""
+    """D(q) q'' + h(q, q') = (0, 0, u) with q = (x1, x3, x5), thin uniform rods of full length l
+    (docs/paper-model.md, "Analytic model")."""
     x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
     D = np.array(
         [
@@ -46,6 +51,25 @@ def test_model_declares_the_paper_coordinates(dynamics):
     np.testing.assert_array_equal(plant.T, [[0, 1, 0], [0, 1, 1], [1, 0, 0]])
 
 
+def test_positive_angles_lean_toward_plus_x(dynamics):
+    """docs/paper-model.md, "Coordinates and signs": at x1 = x3 = 0.2 the upper rod's hinge is at
+    l sin 0.2 and its centre of mass at 1.5 l sin 0.2 (x = 0.0298 m); u > 0 accelerates the cart
+    toward +x and tips the lower rod back."""
+    import mujoco
+
+    plant = dynamics.plant
+    data = mujoco.MjData(plant.model)
+    plant.write_state(data, [0.2, 0, 0.2, 0, 0, 0])
+    mujoco.mj_forward(plant.model, data)
+    np.testing.assert_allclose(data.qpos, [0, 0.2, 0], atol=1e-15)  # hinge2 is relative: 0
+    upper = plant.model.body("upper_rod").id
+    np.testing.assert_allclose(data.xpos[upper][[0, 2]], [L1 * np.sin(0.2), L1 * np.cos(0.2)], rtol=1e-12)
+    np.testing.assert_allclose(data.xipos[upper][0], 1.5 * L1 * np.sin(0.2), rtol=1e-12)
+    assert round(data.xipos[upper][0], 4) == 0.0298
+    _, b = dynamics.at_state(np.zeros(6))
+    assert b[2] > 0 and b[0] < 0
+
+
 def test_model_mass_properties_are_the_papers():
     model = Plant.from_file(MODEL).model
     np.testing.assert_allclose(model.body_mass[1:], [1.0, 1.0, 1.0])
@@ -55,19 +79,36 @@ def test_model_mass_properties_are_the_papers():
     assert np.all(model.dof_damping == 0) and np.all(model.dof_frictionloss == 0)
 
 
-@pytest.mark.parametrize(
-    "x, f_ref, b_ref",
-    [
-        (np.zeros(6), (0, 0, 0), (-10, 3.3333, 0.7778)),
-        ((np.pi / 6, 0, np.pi / 18, 0, 0, 0), (127.29, -95.63, -3.942), (-5.2194, -1.1955, 0.5790)),
-        ((0.3, 1, -0.2, -2, 0.5, 0.1), (103.84, -121.48, -2.9742), (-7.1508, -0.6694, 0.6858)),
-    ],
-)
-def test_check_values_of_the_notes(dynamics, x, f_ref, b_ref):
+# docs/paper-model.md, "Check values", as printed there (strings: the printed digits matter)
+CHECK_VALUES = [
+    (np.zeros(6), ("0", "0", "0"), ("-10", "3.3333", "0.7778")),
+    ((np.pi / 6, 0, np.pi / 18, 0, 0, 0), ("127.29", "-95.63", "-3.942"), ("-5.2194", "-1.1955", "0.5790")),
+    ((0.3, 1, -0.2, -2, 0.5, 0.1), ("103.84", "-121.48", "-2.9742"), ("-7.1508", "-0.6694", "0.6858")),
+]
+
+
+def assert_rounds_to(values, printed):
+    """Each value rounds to its printed decimal string: |value - printed| <= half a unit in the
+    last printed place (an integer string, such as "-10" or "0", is held to 1e-12)."""
+    for value, text in zip(values, printed):
+        decimals = len(text.split(".")[1]) if "." in text else None
+        tol = 0.5 * 10.0 ** -decimals if decimals is not None else 1e-12
+        assert abs(value - float(text)) <= tol, (value, text)
+
+
+@pytest.mark.parametrize("x, f_ref, b_ref", CHECK_VALUES)
+def test_check_values_of_docs_paper_model(dynamics, x, f_ref, b_ref):
     f, b = dynamics.at_state(np.asarray(x, dtype=float))
-    # the notes print 4-5 significant figures
-    np.testing.assert_allclose(f, f_ref, rtol=1e-4, atol=1e-12)
-    np.testing.assert_allclose(b, b_ref, rtol=1e-4)
+    assert_rounds_to(f, f_ref)
+    assert_rounds_to(b, b_ref)
+
+
+@pytest.mark.parametrize("x, f_ref, b_ref", CHECK_VALUES)
+def test_analytic_model_gives_the_check_values(x, f_ref, b_ref):
+    """The check values belong to the analytic model as written, not only to MuJoCo's."""
+    f, b = analytic_fb(np.asarray(x, dtype=float))
+    assert_rounds_to(f, f_ref)
+    assert_rounds_to(b, b_ref)
 
 
 def test_f_and_b_equal_the_analytic_model_at_random_states(dynamics):
@@ -96,7 +137,10 @@ def test_f_from_stepped_data_equals_f_at_state(dynamics):
     np.testing.assert_allclose(b1, b2, rtol=1e-14)
 
 
-def test_linearization_at_the_origin_equals_the_notes(dynamics):
+def test_linearization_at_the_origin_equals_docs_paper_model(dynamics):
+    """docs/paper-model.md, "Linearization at the origin": x2' = 441.45 x1 - 147.15 x3 - 10 u,
+    x4' = -441.45 x1 + 343.35 x3 + 3.3333 u, x6' = -14.715 x1 + 1.635 x3 + 0.7778 u (exact
+    decimals: the finite differences agree to 1e-6)."""
     A, B = linearize(dynamics)
     expected_rows = {
         1: [441.45, 0, -147.15, 0, 0, 0],

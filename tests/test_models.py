@@ -53,8 +53,9 @@ def analytic_fb(x, masses, lengths, M=1.0, g=G):
     return -np.linalg.solve(D, h), np.linalg.solve(D, e)
 
 
-def test_the_analytic_model_reproduces_the_notes_check_values_for_n_3():
-    """The general formula is the notes' n = 3 model (independently established)."""
+def test_the_analytic_model_reproduces_the_check_values_for_n_3():
+    """The general formula is the n = 3 model of docs/paper-model.md ("Analytic model"), at its
+    "Check values" (independently established)."""
     f, b = analytic_fb([np.pi / 6, 0, np.pi / 18, 0, 0, 0], [1, 1], [0.1, 0.1])
     np.testing.assert_allclose(f, [127.29, -95.63, -3.942], rtol=1e-3)
     np.testing.assert_allclose(b, [-5.2194, -1.1955, 0.5790], rtol=1e-4)
