@@ -15,10 +15,11 @@ from .simulation import RunResult
 
 __all__ = ["compute_metrics", "metric_names", "settle_time", "MetricsAccumulator", "DEFAULT_TOLERANCE"]
 
-#: Settling tolerances by kind: 0.01 rad (0.57 deg), 0.05 m, 0.5 rad/s or m/s. In the paper's
-#: run these bands lie well above the steady chattering and away from late overshoot peaks, so
-#: settling times are well conditioned (they move < 3% when the timestep is halved).
-DEFAULT_TOLERANCE = {"angle": 0.01, "position": 0.05, "rate": 0.5}
+#: Settling tolerances by kind: 0.02 rad (1.15 deg), 0.05 m, 0.5 rad/s or m/s. In the paper's
+#: run the eq. (39) disturbance keeps the angles wandering after settling with peaks up to
+#: 0.012 rad (RMS 0.004 rad, seeds 0..39); 0.02 rad lies above that, so whether a run settles
+#: does not depend on its seed (0.01 rad did: 15 of 40 seeds "never settled" in 4 s).
+DEFAULT_TOLERANCE = {"angle": 0.02, "position": 0.05, "rate": 0.5}
 
 
 def settle_time(t: np.ndarray, v: np.ndarray, tol: float, completed: bool) -> float | None:
@@ -41,7 +42,7 @@ def metric_names(plant: Plant, n_layers: int | None = None) -> list[str]:
     if plant.n >= 3:
         keys.append("max_abs_x5")
     for x in names:
-        keys += [f"settle_time.{x}", f"max_abs.{x}", f"final.{x}", f"final_abs.{x}"]
+        keys += [f"settle_time.{x}", f"max_abs.{x}", f"late_max_abs.{x}", f"final.{x}", f"final_abs.{x}"]
     keys += [f"ise.{x}" for x in names[0::2]]
     return keys
 
@@ -60,6 +61,7 @@ class MetricsAccumulator:
         self.t0: float | None = None
         self.max_abs_u = None
         self.max_abs = [None] * n_states
+        self.late_max_abs = [None] * n_states  # over t >= duration / 2
         self.last_out = [-1] * n_states  # last row outside the settling band
         self.after_out: list[float | None] = [None] * n_states  # t of the row after it
         self.sq = [None] * n_states  # sum of x_k^2
@@ -91,6 +93,10 @@ class MetricsAccumulator:
             col = x[:, j]
             m = np.max(np.abs(col))
             self.max_abs[j] = m if self.max_abs[j] is None else max(self.max_abs[j], m)
+            late = col[t >= 0.5 * self.duration]
+            if late.size:
+                m = np.max(np.abs(late))
+                self.late_max_abs[j] = m if self.late_max_abs[j] is None else max(self.late_max_abs[j], m)
             if self.last_out[j] == first - 1 and self.after_out[j] is None and first > 0:
                 self.after_out[j] = float(t[0])  # the row after a band exit at the end of the last batch
             outside = np.flatnonzero(~(np.abs(col) <= self.tolerances[j]))
@@ -135,6 +141,8 @@ class MetricsAccumulator:
             m[f"final_abs.{name}"] = abs(float(result.final_state[k]))
             m[f"max_abs.{name}"] = float(self.max_abs[k]) if rows else abs(float(result.final_state[k]))
             m[f"settle_time.{name}"] = self.settle_time(k, completed)
+            late = self.late_max_abs[k]
+            m[f"late_max_abs.{name}"] = float(late) if completed and late is not None else None
         if plant.n >= 3:
             m["max_abs_x5"] = m["max_abs.x5"]
         ise_angles = ise_positions = 0.0
@@ -166,6 +174,8 @@ def compute_metrics(
     * ``final.xk`` / ``final_abs.xk``: the state when the run ended (paper coordinates).
     * ``max_abs_u``: max |u|; ``max_abs.xk``: max |x_k| (``max_abs_x5``, the cart's, for n = 3),
       over every row, the end row (the state at the stop) included: max_abs >= final_abs.
+      ``late_max_abs.xk``: max |x_k| over the run's second half (t >= T/2, the end row
+      included), the residual after the transient; None unless the run completed.
     * ``settle_time.xk``: see :func:`settle_time`, with ``tolerances[k]``; the end row is a
       sample like the others (a state outside the band at t = duration has not settled).
     * ``ise.xk`` = int x_k^2 dt over the position coordinates (x_k^2 times the control period

@@ -110,9 +110,10 @@ def print_summary(report: Report, console: Console) -> None:
     print_table(console, et)
     over = report.setup.over
     if over is not None:
-        console.print(f"the expectations are claims over {over.seeds} seeds; this run is one of them "
-                      f"(seed {report.setup.scenario.seed}). `hsmc-mj check {escape(report.setup.source)}` "
-                      "judges them as rates", highlight=False, soft_wrap=True)
+        console.print(f"the expectations are claims over {over.seeds} seeds derived from seed "
+                      f"{report.setup.scenario.seed}; this run is seed {report.setup.scenario.seed} itself, a "
+                      f"sample. `hsmc-mj check {escape(report.setup.source)}` runs the {over.seeds} and judges "
+                      "each check by its rate", highlight=False, soft_wrap=True)
     verdict = "[green]PASSED[/green]" if report.passed else "[red]FAILED[/red]"
     console.print(f"{escape(report.name)}: {verdict}")
 

@@ -7,6 +7,7 @@ description: HSMC with eq. (18) as printed, from (pi/6, 0, pi/18, 0, 0, 0)
 controller:
   compensator: as_printed
 expect:
+  over: {seeds: 20}                        # on every one of 20 derived seeds (seeds 0..39: final |x5| 0.70-0.73 m)
   status: completed
   final_abs.x1: {lt: 0.02}
   final_abs.x3: {lt: 0.02}

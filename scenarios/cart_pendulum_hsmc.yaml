@@ -16,5 +16,5 @@ disturbance:
 expect:
   status: completed
   settle_time.x1: {lt: 3}
-  final_abs.x1: {lt: 0.01}
+  final_abs.x1: {lt: 0.02}
   final_abs.x3: {lt: 0.05}

@@ -17,5 +17,5 @@ expect:
   status: completed
   settle_time.x1: {lt: 5}
   settle_time.x5: {lt: 5}
-  final_abs.x1: {lt: 0.01}
+  final_abs.x1: {lt: 0.02}
   final_abs.x7: {lt: 0.1}

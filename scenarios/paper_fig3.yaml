@@ -44,6 +44,9 @@ metrics:
   tolerance: {angle: 0.02, position: 0.05, rate: 0.5}
 
 expect:                                    # the paper's claims, checked by `hsmc-mj check`
+  # on every one of 20 seeds derived from `seed` (seeds 0..39 measured: settle x1 1.80-2.49 s,
+  # x3 1.79-1.86 s, x5 2.75-2.97 s; final |x5| 0.002-0.011 m; ISE cart 0.100-0.112)
+  over: {seeds: 20}
   status: completed
   settle_time.x1: {lt: 4}                  # both pendulums upright ...
   settle_time.x3: {lt: 4}

@@ -6,14 +6,18 @@ description: HSMC without the compensator, from (pi/6, 0, pi/18, 0, 0, 0)
 controller:
   compensator: none
 expect:
+  # on every one of 20 derived seeds (seeds 0..39 measured: max |x5| 0.446-0.472 m, ISE cart
+  # 0.30-0.33, cart settles at 3.69-4.02 s, final |x5| 0.011-0.038 m)
+  over: {seeds: 20}
   status: completed
   settle_time.x1: {lt: 5}
   settle_time.x3: {lt: 5}
   final_abs.x1: {lt: 0.02}
   final_abs.x3: {lt: 0.02}
   # the cart swings out farther and returns later than with the compensator (paper_fig3:
-  # max |x5| ~0.37 m, ISE ~0.10 m^2 s, settles in ~2.9 s; tests/test_paper_claims.py compares
-  # the final cart offsets of the two over several seeds)
+  # max |x5| 0.37-0.38 m, ISE 0.10-0.11 m^2 s, settles by 3.0 s). Most of that difference is
+  # the compensator's gain, not disturbance rejection: studies/compensator_paper.yaml and
+  # tests/test_compensator.py compare the two over seeds, with the disturbance on and off.
   max_abs_x5: {gt: 0.42}
   ise.cart: {gt: 0.2}
   settle_time.x5: {gt: 3.5}

@@ -4,6 +4,7 @@ name: paper_fig6_hsmc
 description: HSMC + robust compensator from (pi/18, 0, pi/36, 0, 0, 0)
 initial_state: [pi/18, 0, pi/36, 0, 0, 0]
 expect:
+  over: {seeds: 20}                        # on every one of 20 derived seeds
   status: completed
   settle_time.x1: {lt: 4}
   settle_time.x3: {lt: 4}

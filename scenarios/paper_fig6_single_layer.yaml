@@ -12,6 +12,7 @@ controller:
   eta: 0.02
   compensator: none
 expect:
+  over: {seeds: 20}                        # on every one of 20 derived seeds (seeds 0..39: max |x5| 0.078-0.107 m vs HSMC's 0.056-0.059 m)
   status: completed
   settle_time.x1: {lt: 5}
   settle_time.x3: {lt: 5}

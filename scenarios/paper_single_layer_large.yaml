@@ -5,5 +5,6 @@ name: paper_single_layer_large
 description: single-layer SMC from the large initial state (expected to diverge)
 initial_state: [pi/6, 0, pi/18, 0, 0, 0]
 expect:
+  over: {seeds: 20}                        # on every one of 20 derived seeds (seeds 0..39: diverges at 0.252-0.254 s)
   diverged: true
   diverged_time: {lt: 2}

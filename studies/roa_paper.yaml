@@ -2,7 +2,8 @@
 # domain is larger than the single-layer controller's. Every start (x1(0), x3(0)) on a 41 x 41
 # grid of +-60 degrees (3-degree steps; rates and cart at zero) runs for 5 s under the eq. (39)
 # disturbances (each run its own seed, derived from the study seed); a start counts as settled
-# when the run completes and both angles are within 0.01 rad from some time on to the end.
+# when the run completes and both angles are within their 0.02 rad band (paper_fig3.yaml)
+# from some time on to the end.
 #   hsmc-mj sweep studies/roa_paper.yaml --figure docs/figures/roa_paper.png
 name: roa_paper
 description: "Region of attraction, 41 x 41 starts, 5 s horizon, eq. (39) disturbances"

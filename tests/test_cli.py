@@ -26,6 +26,24 @@ def test_check_runs_the_papers_claims(cli):
     assert "0 failed, 0 invalid" in proc.stdout
 
 
+def test_the_shipped_claims_hold_on_a_seed_nobody_tuned_them_on(cli):
+    """Every shipped scenario's expectations for another base seed a user might give: each
+    paper scenario (and each rate claim) runs 20 seeds derived from it, the others one run."""
+    proc = cli("check", "scenarios", "--set", "seed=20261216", "--jobs", "2")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "0 failed, 0 invalid" in proc.stdout
+    assert "claims over 20 seeds derived from seed 20261216" in proc.stdout
+
+
+def test_late_max_abs_is_the_largest_deviation_over_the_second_half():
+    rep = run_file(SCENARIOS / "paper_fig3.yaml", ["timing.duration=3"])
+    tr = rep.result.trajectory
+    late = tr.t >= 1.5
+    for k in range(6):
+        assert rep.metrics[f"late_max_abs.x{k + 1}"] == float(np.max(np.abs(tr.x[late, k])))
+    assert run_file(SCENARIOS / "paper_single_layer_large.yaml").metrics["late_max_abs.x1"] is None  # diverged
+
+
 def test_check_fails_when_an_expectation_fails(tmp_path, cli):
     bad = tmp_path / "wrong_claim.yaml"
     bad.write_text(f"extends: {SCENARIOS / 'paper_fig6_hsmc.yaml'}\ntiming: {{duration: 1}}\nexpect:\n  max_abs_u: {{gt: 200}}\n")

@@ -45,7 +45,7 @@ def test_the_compensator_study_separates_rejection_from_gain(tmp_path, cli):
     proc = cli("sweep", path, "--jobs", "2", "--out", tmp_path / "out", "--no-progress")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     groups = json.loads((tmp_path / "out" / "summary.json").read_text())["groups"]
-    assert len(groups) == 8
+    assert len(groups) == 10
     med = {g: {m: v["p50"] for m, v in s["metrics"].items()} for g, s in groups.items()}
     spread = {g: {m: (v["min"], v["max"]) for m, v in s["metrics"].items()} for g, s in groups.items()}
     for dist in ("on", "off"):

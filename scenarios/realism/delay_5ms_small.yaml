@@ -5,5 +5,5 @@ description: 5 ms actuator delay from (pi/18, 0, pi/36, 0, 0, 0)
 initial_state: [pi/18, 0, pi/36, 0, 0, 0]
 expect:
   status: completed
-  final_abs.x1: {lt: 0.01}
+  final_abs.x1: {lt: 0.02}
   final_abs.x5: {lt: 0.05}

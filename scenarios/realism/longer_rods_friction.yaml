@@ -8,8 +8,8 @@ plant:
     length: {lower_rod: 1.1, upper_rod: 1.1}
     damping: {hinge1: 1.0e-3, hinge2: 1.0e-3}
     rail_friction: 0.2
-expect:                            # stays up; x1 settles only at the very end
-  status: completed
-  final_abs.x1: {lt: 0.01}
-  final_abs.x5: {lt: 0.02}
-  settle_time.x1: {gt: 5}
+expect:                            # stays up; the rods settle late and the cart swings farther
+  status: completed                # (seeds 0..39: x1 settles at 5.7-9.3 s or not at all, its
+  late_max_abs.x1: {gt: 0.02}      # late max 0.032-0.062 rad; cart 0.52-0.54 m vs 0.37-0.38 m;
+  max_abs.x5: {gt: 0.45}           # final |x5| 0.003-0.013 m)
+  final_abs.x5: {lt: 0.03}

@@ -9,5 +9,5 @@ controller:
 expect:
   status: completed
   settle_time.x1: {lt: 2}
-  final_abs.x1: {lt: 0.01}
+  final_abs.x1: {lt: 0.02}
   max_abs_u: {lt: 30}

@@ -4,7 +4,8 @@ description: plant masses -20 %, controller on the nominal model
 plant:
   perturb:
     mass: {cart: 0.8, lower_rod: 0.8, upper_rod: 0.8}
-expect:                            # stays up (no divergence), but far off: x1 ends ~0.35 rad off
-  status: completed
-  final_abs.x1: {gt: 0.1}
+expect:                            # stays within the limits but never settles: the lower rod
+  status: completed                # keeps swinging 0.74 rad (42 deg) each way, the cart 0.6-0.7 m
+  late_max_abs.x1: {gt: 0.5}       # (seeds 0..39: late max |x1| 0.742-0.748 rad)
+  late_max_abs.x5: {gt: 0.3}
   settle_time.x1: {eq: null}

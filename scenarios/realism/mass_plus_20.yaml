@@ -6,8 +6,8 @@ description: plant masses +20 %, controller on the nominal model
 plant:
   perturb:
     mass: {cart: 1.2, lower_rod: 1.2, upper_rod: 1.2}
-expect:                            # stays up, but the rods do not settle into the 0.01 rad band
-  status: completed
-  final_abs.x1: {lt: 0.1}
-  final_abs.x5: {lt: 0.1}
+expect:                            # stays within the limits but never settles: a sustained swing
+  status: completed                # of the lower rod with amplitude 0.60 rad (34 deg; late max
+  late_max_abs.x1: {gt: 0.4}       # |x1| 0.596-0.599 rad, seeds 0..39); the last sample (|x1| =
+  late_max_abs.x5: {gt: 0.1}       # 0.011-0.036 rad at 10 s) hides it
   settle_time.x1: {eq: null}

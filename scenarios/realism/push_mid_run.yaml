@@ -6,7 +6,8 @@ description: paper_fig3 plus a 0.2 N s push on the upper rod at t = 5 s
 events:
   - {type: push, time: 5, body: upper_rod, force: [20, 0, 0], duration: 0.01}
 expect:                            # knocked out of the bands at 5 s, back within 3 s
-  status: completed
-  settle_time.x1: {gt: 5, lt: 8}
-  final_abs.x1: {lt: 0.01}
+  status: completed                # (seeds 0..39: x1 settles again at 6.87-7.60 s, the cart at
+  settle_time.x1: {gt: 5, lt: 8}   # 7.39-7.80 s)
+  settle_time.x5: {gt: 5, lt: 8.5}
+  final_abs.x1: {lt: 0.02}
   final_abs.x5: {lt: 0.05}

@@ -5,9 +5,10 @@ name: saturation_100N
 description: paper_fig3 with an actuator that saturates at 100 N
 actuator:
   - {type: saturation, u_max: 100}
-expect:                            # still stabilizes, a little slower, the cart swings farther
-  status: completed
+expect:
+  # On the edge: whether it stabilizes depends on the disturbance. Over 240 seeds 199 diverge
+  # (83%, Wilson 95% [78%, 87%]), at 0.5-0.74 s; the other 41 settle by 3.1 s (seed 0 is one
+  # of them). Claimed as a rate over 20 seeds: at least half diverge.
+  over: {seeds: 20}
   max_abs_u: {le: 100}
-  settle_time.x1: {lt: 4}
-  final_abs.x1: {lt: 0.01}
-  max_abs.x5: {gt: 0.4}
+  diverged: {eq: true, rate: {ge: 0.5}}

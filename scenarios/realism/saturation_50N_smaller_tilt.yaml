@@ -8,4 +8,4 @@ expect:
   status: completed
   max_abs_u: {le: 50}
   settle_time.x1: {lt: 4}
-  final_abs.x1: {lt: 0.01}
+  final_abs.x1: {lt: 0.02}

@@ -6,8 +6,8 @@ description: paper_fig3 with noisy, quantized measurements
 sensors:
   noise: {angle: 1.0e-3, rate: 1.0e-2, position: 1.0e-3}
   encoder_counts: 4096
-expect:                            # stabilizes; the noise keeps x1 from staying in 0.01 rad until late
-  status: completed
-  final_abs.x1: {lt: 0.01}
+expect:                            # stabilizes, the rods wander a little wider than without noise
+  status: completed                # (seeds 0..39: late max |x1| 0.009-0.016 rad vs 0.006-0.012;
+  settle_time.x1: {lt: 4}          # settles at 1.79-2.56 s; the force's peak varies with the
+  late_max_abs.x1: {lt: 0.03}      # noise, 278-321 N vs 293 N)
   final_abs.x5: {lt: 0.05}
-  max_abs_u: {gt: 290}
