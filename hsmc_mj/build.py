@@ -152,8 +152,16 @@ def _disturbance(scenario: Scenario, n: int, source: str) -> Disturbance:
     terms still give dbar (a design constant of the controller in the paper, eq. 18/24), so
     the compensator is the one designed for the disturbance that was switched off."""
     cfg = scenario.disturbance
+    if not cfg.enabled:
+        try:  # the bound of the terms switched off; terms that do not fit this plant bound nothing
+            bound = _disturbance(scenario.model_copy(update={"disturbance": cfg.model_copy(update={"enabled": True})}),
+                                 n, source).bound
+        except ScenarioError:
+            bound = np.zeros(n) if cfg.bound is None else _vector(
+                cfg.bound, n, source, "disturbance.bound", "dbar, one per paper coordinate")
+        return Disturbance(n, [], cfg.injection, bound)
     profiles: list[Profile] = []
-    for j, term in enumerate(cfg.terms):  # built and checked even when they do not act
+    for j, term in enumerate(cfg.terms):
         key = f"disturbance.terms.{j}"
         vec = lambda name: _vector(getattr(term, name), n, source, f"{key}.{name}", "one per paper coordinate")
         if term.type == "paper_eq39":
@@ -170,7 +178,7 @@ def _disturbance(scenario: Scenario, n: int, source: str) -> Disturbance:
         bound = _vector(cfg.bound, n, source, "disturbance.bound", "dbar, one per paper coordinate")
     else:
         bound = sum((p.bound for p in profiles), np.zeros(n))
-    return Disturbance(n, profiles if cfg.enabled else [], cfg.injection, bound)
+    return Disturbance(n, profiles, cfg.injection, bound)
 
 
 def build(scenario: Scenario, source: str, scenario_dir: Path, observers: list[Observer] | None = None) -> RunSetup:

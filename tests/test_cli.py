@@ -13,11 +13,18 @@ from hsmc_mj.runner import run_file
 from conftest import DATA, SCENARIOS
 
 
-def test_check_runs_the_papers_claims(cli):
+def test_check_runs_the_papers_claims(cli, tmp_path):
     """The paper's section 4, encoded in the scenarios' expect: blocks, through the real CLI
     (two scenarios at a time, as a user's CI on two cores would)."""
-    proc = cli("check", "scenarios", "--jobs", "2")
+    out = tmp_path / "check.json"
+    proc = cli("check", "scenarios", "--jobs", "2", "--json", out)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+    # each paper scenario is a claim over 20 seeds derived from its own: every check, every seed
+    claims = {r["scenario"]: r for r in json.loads(out.read_text())["scenarios"] if "over" in r}
+    for name in ("paper_fig3", "paper_fig3_no_compensator", "as_printed_compensator", "paper_fig6_hsmc",
+                 "paper_fig6_single_layer", "paper_single_layer_large", "single_layer_from_poles"):
+        assert len(claims[name]["runs"]) == 20 and claims[name]["passed"], name
+        assert all(c["holds_on"] == 20 for c in claims[name]["checks"]), name
     for name in (
         "paper_fig3", "paper_fig3_no_compensator", "paper_fig6_hsmc", "paper_fig6_single_layer",
         "paper_single_layer_large", "as_printed_compensator",
@@ -26,13 +33,14 @@ def test_check_runs_the_papers_claims(cli):
     assert "0 failed, 0 invalid" in proc.stdout
 
 
-def test_the_shipped_claims_hold_on_a_seed_nobody_tuned_them_on(cli):
-    """Every shipped scenario's expectations for another base seed a user might give: each
-    paper scenario (and each rate claim) runs 20 seeds derived from it, the others one run."""
-    proc = cli("check", "scenarios", "--set", "seed=20261216", "--jobs", "2")
+def test_the_realism_claims_hold_on_a_seed_nobody_tuned_them_on(cli):
+    """The realism scenarios' expectations for another base seed a user might give (the paper
+    scenarios already run 20 derived seeds each above): one run each, or 20 derived seeds
+    where the claim is a rate."""
+    proc = cli("check", SCENARIOS / "realism", "--set", "seed=20261216", "--jobs", "2")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "0 failed, 0 invalid" in proc.stdout
-    assert "claims over 20 seeds derived from seed 20261216" in proc.stdout
+    assert "derived from seed 20261216" in " ".join(proc.stdout.split())
 
 
 def test_late_max_abs_is_the_largest_deviation_over_the_second_half():

@@ -146,9 +146,12 @@ def test_same_seed_is_bit_identical_and_another_seed_differs():
 
 
 def test_halving_the_timestep_changes_settling_times_by_less_than_10_percent():
+    """The integration step alone, with the disturbance off: eq. (39)'s white noise is drawn per
+    control step, so its effect changes with the step by itself, and x1's transient peak near
+    2.4 s (0.014-0.021 rad with the disturbance on) straddles the 0.02 rad band."""
     path = SCENARIOS / "paper_fig3.yaml"
-    coarse = run_file(path).metrics
-    fine = run_file(path, ["timing.timestep=5e-4"]).metrics
+    coarse = run_file(path, ["disturbance.enabled=false"]).metrics
+    fine = run_file(path, ["disturbance.enabled=false", "timing.timestep=5e-4"]).metrics
     for key in ("settle_time.x1", "settle_time.x3", "settle_time.x5"):
         assert coarse[key] is not None and fine[key] is not None, key
         assert abs(fine[key] - coarse[key]) < 0.10 * coarse[key], (key, coarse[key], fine[key])

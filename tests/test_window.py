@@ -73,7 +73,8 @@ def test_settling_at_a_window_edge_is_found():
     """A band exit on the last row of a window: the settling time is the next window's first row."""
     full, _ = _run(["timing.duration=3"])
     x1 = full.result.trajectory.x[:, 0]
-    last_out = int(np.flatnonzero(~(np.abs(x1) <= 0.01))[-1])
+    band = full.setup.tolerances[0]  # the scenario's settling band of x1
+    last_out = int(np.flatnonzero(~(np.abs(x1) <= band))[-1])
     win, _ = _run(["timing.duration=3", f"timing.keep_rows={last_out + 1}"])
     assert win.metrics["settle_time.x1"] == full.metrics["settle_time.x1"] == pytest.approx((last_out + 1) * 1e-3)
 
