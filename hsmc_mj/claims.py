@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from .expectations import Check, Over
+from .studies.plan import stream_seed
 from .studies.summary import wilson_interval
 
 __all__ = ["derived_seeds", "ClaimReport", "check_over_seeds", "SCENARIO_SEEDS"]
@@ -27,8 +28,7 @@ SCENARIO_SEEDS = 2
 
 def derived_seeds(seed: int, n: int) -> list[int]:
     """The N seeds (uint32) a claim over seeds runs, from the scenario's seed alone."""
-    return [int(np.random.SeedSequence(seed, spawn_key=(SCENARIO_SEEDS, i)).generate_state(1, np.uint32)[0])
-            for i in range(n)]
+    return [stream_seed(seed, SCENARIO_SEEDS, i) for i in range(n)]
 
 
 def _rate_record(what: str, claim: str, holds: list[bool], rate_ok: bool) -> dict[str, Any]:

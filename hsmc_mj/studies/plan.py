@@ -61,9 +61,15 @@ def check_size(study: Study, source: str) -> None:
                             "(split it into several studies)")
 
 
+def stream_seed(root: int, stream: int, index: int) -> int:
+    """A uint32 seed from ``SeedSequence(root, spawn_key=(stream, index))``: streams keep the
+    seeds of different uses apart (0: a study's runs; claims.SCENARIO_SEEDS: a claim's seeds)."""
+    return int(np.random.SeedSequence(root, spawn_key=(stream, index)).generate_state(1, np.uint32)[0])
+
+
 def run_seed(study_seed: int, index: int) -> int:
     """Run ``index``'s scenario seed (a uint32), from the study seed and the index alone."""
-    return int(np.random.SeedSequence(study_seed, spawn_key=(0, index)).generate_state(1, np.uint32)[0])
+    return stream_seed(study_seed, 0, index)
 
 
 def encode_override(key: str, value: Any) -> str:
