@@ -94,9 +94,8 @@ def _judge(checks: list[Check], over: Over, runs: list[dict[str, Any]]) -> tuple
     joint = None
     if joint_keys and not over.rate.every_seed:  # with every seed, each check says it already
         together = [all(r["checks"][j]["passed"] for j in joint_keys) for r in runs]
-        rate = over.rate
-        joint = _rate_record("every check without its own rate", "every seed" if rate.every_seed else rate.describe(),
-                             together, rate.holds(sum(together) / len(together)))
+        joint = _rate_record("every check without its own rate", over.rate.describe(),
+                             together, over.rate.holds(sum(together) / len(together)))
     return records, joint
 
 

@@ -172,7 +172,7 @@ def _check_one(path: Path, overrides: list[str] | None) -> tuple:
         total = len(claim.checks) + (claim.joint is not None)
         return (claim.name, status, end, claim.failures(), total, wall, claim.to_json())
     bad = [e["check"] for e in report.expectations if not e["passed"] and e["decides"]]
-    record = {"scenario": report.name, "source": report.source if hasattr(report, "source") else str(path),
+    record = {"scenario": report.name, "source": report.setup.source,
               "seed": report.setup.scenario.seed, "status": report.result.status,
               "end_time": report.result.end_time, "passed": report.passed, "expectations": report.expectations}
     return (report.name, report.result.status, report.result.end_time, bad, len(report.expectations), wall, record)
