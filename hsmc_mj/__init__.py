@@ -8,8 +8,18 @@ __version__ = "0.1.0"
 
 
 def make_env(scenario, overrides=None, **kwargs):
-    """A dm_env.Environment over a scenario's plant (see :func:`hsmc_mj.env.make_env`;
+    """A dm_env.Environment over a scenario's run (see :func:`hsmc_mj.env.make_env`;
+    ``seed=`` seeds its episodes as dm_control's suite does, None: the scenario's seed;
     ``record=``, ``out=`` and ``log_every=`` record its episodes)."""
     from .env import make_env as _make_env
 
     return _make_env(scenario, overrides, **kwargs)
+
+
+def scenario_policy(env):
+    """The scenario's own controller as a policy ``observation -> action`` for a
+    :func:`make_env` environment or a Gymnasium wrapper of one (see
+    :func:`hsmc_mj.env.scenario_policy`)."""
+    from .env import scenario_policy as _scenario_policy
+
+    return _scenario_policy(env)

@@ -1,12 +1,15 @@
 """A dm_env interface to a scenario's plant: drop any dm_env agent or outside controller in.
 
-``make_env(scenario)`` returns dm_control's ``control.Environment`` with a task built from the
-scenario: the stepped plant (with its PyMJCF perturbation), the initial state, the disturbance,
-the actuator chain and the sensors. The action is the commanded cart force u_cmd (shape (1,));
-the actuator chain turns it into the applied force. The observation ``state`` is the measured
-state y in the paper's coordinates (the exact x without sensors). Reward: -(x^T x) with the
-true state (a placeholder cost; agents usually bring their own). An episode ends when the
-state leaves the scenario's limits (discount 0) or after ``timing.duration`` seconds.
+``make_env(scenario)`` returns dm_control's ``control.Environment`` over the run that
+``hsmc-mj run`` builds from the scenario (:func:`hsmc_mj.runner.prepare`, i.e.
+:func:`hsmc_mj.build.build`): its stepped plant (with its PyMJCF perturbation), initial state,
+disturbance, actuator chain, sensor, timed events and limits are those of the
+:class:`~hsmc_mj.simulation.Simulation` it holds, not a second wiring. The action is the
+commanded cart force u_cmd (shape (1,)); the actuator chain turns it into the applied force.
+The observation ``state`` is the measured state y in the paper's coordinates (the exact
+x = (T q, T qdot) interleaved, without sensors). Reward: -(x^T x) with the true state (a
+placeholder cost; agents usually bring their own). An episode ends when the state leaves the
+scenario's limits (discount 0) or after ``timing.duration`` seconds.
 
 One environment step is one control period (``timing.control_period``; the physics runs
 ``control_every`` steps with the action held). The disturbance d is sampled once per control
@@ -14,6 +17,19 @@ step (held over it) and, for ``acceleration`` injection, applied as M(q) T^-1 d 
 every physics step, and timed events (pushes, parameter changes) are played at their own
 physics step, as in the closed loop of :mod:`hsmc_mj.simulation`: the environment's physics
 runs a hook before each of its physics steps.
+
+Seeding follows dm_control's suite (``dm_control.suite.base.Task``): the task's ``random``, an
+``np.random.RandomState`` built from ``make_env(..., seed=)`` (an int, a RandomState, or None
+for the scenario's own ``seed``), draws one *episode seed* per episode, and that seed drives
+the episode's random disturbance terms and sensor noise exactly as the scenario's ``seed``
+drives them in ``hsmc-mj run``: episode k of ``make_env(scenario, seed=S)`` is the run
+``hsmc-mj run scenario --set seed=<env.task.episode_seed>``. Consecutive episodes draw fresh
+disturbances; the same ``seed`` gives the same sequence of episodes; Gymnasium's
+``reset(seed=...)`` through shimmy's ``DmControlCompatibilityV0`` replaces ``task.random``
+and so reproduces an episode as well.
+
+``env.task.policy(observation)`` is the scenario's own controller acting through the
+environment (the force ``hsmc-mj run`` would command at that state); see the README.
 """
 
 from __future__ import annotations
@@ -25,14 +41,14 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .build import _disturbance, load_plant, make_actuator, make_events, make_sensor, per_state, stepped_plant
+from .disturbances import UniformStream
 from .events import ParameterChange, schedule
 from .perturbation import copy_parameters
-from .disturbances import UniformStream
-from .scenario import load_scenario
-from .simulation import DEFAULT_LIMITS, INTEGRATORS
 
-__all__ = ["make_env"]
+__all__ = ["make_env", "scenario_policy", "EPISODE_SEEDS"]
+
+#: episode seeds are drawn from the task's RandomState in [0, EPISODE_SEEDS)
+EPISODE_SEEDS = 2**32
 
 
 def _dm_control():
@@ -44,37 +60,50 @@ def _dm_control():
 
 
 def make_env(scenario: str | Path, overrides: list[str] | None = None, record: str = "none",
-             out: str | Path = "recordings", log_every: int = 1):
+             out: str | Path = "recordings", log_every: int = 1, seed=None):
     """A ``dm_env.Environment`` for the scenario file (ScenarioError on invalid input).
+
+    ``seed`` (an int, an ``np.random.RandomState`` or None) becomes the task's ``random``, as
+    in ``dm_control.suite``; None uses the scenario's own ``seed`` (so that by default the
+    environment is as reproducible as ``hsmc-mj run``). Each episode draws its episode seed
+    (``env.task.episode_seed``) from it: see the module's docstring.
 
     ``record`` (``rrd,mcap`` | ``rrd`` | ``mcap`` | ``none``) records every episode like a run
     of ``hsmc-mj run``: one file per episode and format in ``out``, read by the same readers;
     u is the applied force, and the parts and surfaces of a controller are NaN (the agent's
     own are unknown). An episode's files are written when it ends (its time limit, or leaving
-    the limits); ``env.task.finish_recording()`` ends an episode stopped early."""
-    control, dm_mujoco = _dm_control()
-    cfg, _, path = load_scenario(scenario, overrides)
-    source = str(path)
-    nominal = load_plant(cfg, source, path.resolve().parent)
-    plant = stepped_plant(cfg, nominal, source)
-    n = plant.n
-    t = cfg.timing
-    model = plant.model
-    model.opt.timestep = t.timestep
-    model.opt.integrator = INTEGRATORS[t.integrator]
+    the limits); ``env.task.finish_recording()`` ends an episode stopped early. A recording's
+    scenario carries the episode's seed."""
+    from .runner import prepare
+
+    control, _ = _dm_control()
+    setup, _ = prepare(scenario, overrides)  # the run hsmc-mj run builds (ScenarioError names --set)
+    sim, path, t = setup.simulation, Path(setup.source), setup.scenario.timing
     from dm_control.mujoco import wrapper
 
-    physics = _physics_class().from_model(wrapper.MjModel(model))  # shares the compiled model
-    limits = {j: v for j, v in enumerate(per_state(cfg.limits, plant, source, "limits", DEFAULT_LIMITS)) if v is not None}
-    task = _ScenarioTask(plant, np.asarray(cfg.initial_state, dtype=float), _disturbance(cfg, n, source),
-                         make_actuator(cfg, source), make_sensor(cfg, plant, source), limits, cfg.seed,
-                         make_events(cfg, nominal, plant, source), t.control_every)
+    physics = _physics_class().from_model(wrapper.MjModel(sim.model))  # shares the compiled model
+    task = _ScenarioTask(sim, setup.scenario.seed if seed is None else seed)
     from .recorders import parse_kinds
 
     kinds = parse_kinds(record)
     if kinds:
         task.recorder = _EpisodeRecorder(path, overrides, kinds, Path(out), log_every)
-    return control.Environment(physics, task, time_limit=t.duration, n_sub_steps=t.control_every)
+    return control.Environment(physics, task, time_limit=t.duration, n_sub_steps=sim.control_every)
+
+
+def scenario_policy(env):
+    """The scenario's own controller as a policy ``observation -> action`` for ``env``: a
+    :func:`make_env` environment or a Gymnasium wrapper of one (shimmy's
+    ``DmControlCompatibilityV0``). It is ``env.task.policy``: see :meth:`_ScenarioTask.policy`."""
+    inner = env
+    for _ in range(16):  # Gymnasium wrappers, then shimmy's wrapper of the dm_env environment
+        task = getattr(inner, "task", None)
+        if isinstance(task, _ScenarioTask):
+            return task.policy
+        inner = getattr(inner, "_env", None) or getattr(inner, "env", None) or getattr(inner, "unwrapped", None)
+        if inner is None:
+            break
+    raise TypeError(f"{type(env).__name__} is no hsmc_mj.make_env environment (nor a wrapper of one)")
 
 
 _PHYSICS = None
@@ -107,38 +136,59 @@ def _physics_class():
 
 
 def _task_base():
-    control, _ = _dm_control()
-    return control.Task
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from dm_control.suite import base
+    return base.Task
 
 
 class _ScenarioTask(_task_base()):
-    def __init__(self, plant, x0, disturbance, actuator, sensor, limits, seed, events=(), every=1):
-        self.plant, self.x0, self.disturbance = plant, x0, disturbance
-        self.actuator, self.sensor, self.limits, self.seed = actuator, sensor, limits, seed
-        self.events, self.every = list(events), int(every)
+    """The scenario's run as a dm_control task. Everything it steps is the
+    :class:`~hsmc_mj.simulation.Simulation` ``simulation``'s (built by ``hsmc-mj run``'s
+    build): ``plant`` (stepped), ``nominal``, ``controller``, ``disturbance``, ``actuator``,
+    ``sensor``, ``events``, ``limits``, ``x0``. ``random`` (dm_control's) draws each episode's
+    ``episode_seed``."""
+
+    def __init__(self, simulation, random=None):
+        super().__init__(random=random)
+        sim = self.simulation = simulation
+        self.plant, self.nominal, self.x0 = sim.plant, sim.nominal, sim.x0
+        self.controller, self.disturbance = sim.controller, sim.disturbance
+        self.actuator, self.sensor, self.limits = sim.actuator, sim.sensor, sim.limits
+        self.events, self.every = sim.events, sim.control_every
+        self.dynamics = sim.dynamics  # the nominal model's f, b (what the controller knows)
         # a parameter change rewrites the stepped model: keep its start so every episode starts alike
         changes = any(isinstance(ev, ParameterChange) for ev in self.events)
-        self._pristine = copy.copy(plant.model) if changes else None
+        self._pristine = copy.copy(self.plant.model) if changes else None
         self._plan: list = []
         self.recorder: _EpisodeRecorder | None = None
-        self.n = plant.n
+        self.n = self.plant.n
+        self.episode_seed: int | None = None
+        self._physics = None
         self._x = np.zeros(2 * self.n)
         self._d = [0.0] * self.n
         self._gd = None  # T^-1 d of this control step (acceleration injection)
         self._switch, self._ua = 0, 0.0  # the applied force takes over _switch physics steps in
-        self._tau = np.zeros(plant.model.nv)
-        self._draws = UniformStream(np.random.default_rng(seed))
-        self._t = 0.0
+        self._tau = np.zeros(self.plant.model.nv)
+        self._draws = None
+        self._fb = None
 
     def initialize_episode(self, physics):
         data = physics.data.ptr
+        # the episode's seed, from dm_control's random (shimmy's reset(seed=) replaces it)
+        self.episode_seed = int(self.random.randint(EPISODE_SEEDS, dtype=np.int64))
+        self._draws = UniformStream(np.random.default_rng(self.episode_seed))  # as Simulation's draws
+        if self.sensor is not None:
+            self.sensor.seed = self.episode_seed
+            self.sensor.reset()
+        if self.actuator is not None:
+            self.actuator.reset()
+        reset = getattr(self.controller, "reset", None)
+        if reset is not None:
+            reset()
         self.plant.write_state(data, self.x0)
         data.qfrc_applied[:] = 0.0
         data.ctrl[:] = 0.0
-        self.actuator.reset()
-        if self.sensor is not None:
-            self.sensor.reset()
-        self._draws = UniformStream(np.random.default_rng(self.seed))
         self._step = 0
         model = physics.model.ptr
         if self._pristine is not None:
@@ -146,10 +196,36 @@ class _ScenarioTask(_task_base()):
         data.xfrc_applied[:] = 0.0
         self._plan = schedule(self.events, model, data, model.opt.timestep)
         self._next_event = 0
+        self._physics = physics
+        # f, b from the stepped plant's own stage results, as the closed loop reads them when
+        # the nominal model is the stepped one and the state is measured exactly
+        self._fb = self.dynamics.bind(data) if self.simulation.shared_dynamics and self.sensor is None else None
         if self.recorder is not None:
             # an episode left unfinished ends as interrupted (the reset has replaced its state)
             self.finish_recording(end_row=False)
-            self.recorder.begin()
+            self.recorder.begin(self.episode_seed)
+
+    def policy(self, observation) -> np.ndarray:
+        """The scenario's controller's command u_cmd (shape (1,), the action) for an observation
+        (``timestep.observation``, its ``"state"`` array, or a dm_env TimeStep): exactly what
+        ``hsmc-mj run`` computes at that state, u = controller.compute(y, f(y), b(y)) with f, b
+        of the nominal model at the measured y (None for a controller with
+        ``needs_dynamics = False``). When the nominal model is the stepped plant, there is no
+        sensor and y is the environment's current state, f and b come from the plant's own
+        MuJoCo data, as in the closed loop. Raises ControlUndefined where the law is
+        undefined (a run then ends ``failed``)."""
+        obs = getattr(observation, "observation", observation)
+        y = np.asarray(obs["state"] if isinstance(obs, dict) else obs, dtype=float)
+        f = b = None
+        if self.controller.needs_dynamics:
+            if self._fb is not None and np.array_equal(y, self._true_state(self._physics)):
+                m, data = self._physics.model.ptr, self._physics.data.ptr
+                mujoco.mj_fwdPosition(m, data)  # the stages mj_step1 computes (already current
+                mujoco.mj_fwdVelocity(m, data)  # after dm_control's step: the same values)
+                f, b = self._fb()
+            else:
+                f, b = self.dynamics.at_state(y.tolist())
+        return np.array([float(self.controller.compute(y.tolist(), f, b))])
 
     def finish_recording(self, status: str = "interrupted", reason: str | None = "the episode was not finished",
                          end_row: bool = True) -> list[Path]:
@@ -163,10 +239,19 @@ class _ScenarioTask(_task_base()):
     def action_spec(self, physics):
         from dm_env import specs
 
+        # in newtons, bounded by the chain's saturation; without one the force is unbounded (a
+        # finite stand-in such as 1e10 N would have agents sample forces that blow MuJoCo up)
         bound = self.actuator.u_max if self.actuator else None
         if bound is None:
             return specs.Array(shape=(1,), dtype=np.float64, name="u")
         return specs.BoundedArray(shape=(1,), dtype=np.float64, minimum=-bound, maximum=bound, name="u")
+
+    def observation_spec(self, physics):
+        """``state``: the measured y, 2n floats in the paper's coordinates (unbounded: the
+        rates have no limit, and the last observation of an episode is past its limit)."""
+        from dm_env import specs
+
+        return {"state": specs.Array(shape=(2 * self.n,), dtype=np.float64, name="state")}
 
     def before_step(self, action, physics):
         data = physics.data.ptr
@@ -219,6 +304,11 @@ class _ScenarioTask(_task_base()):
         if rec is not None and rec.active and rec.full:
             rec.end("completed", None, self._true_state(physics).copy())
 
+    def state(self) -> np.ndarray:
+        """The true state x (paper coordinates) at the environment's current physics step, a
+        fresh array (the observation is the measured y, which differs with sensors)."""
+        return self._true_state(self._physics).copy()
+
     def _true_state(self, physics):
         return self.plant.read_state(physics.data.ptr, self._x)
 
@@ -256,12 +346,14 @@ class _EpisodeRecorder:
         self.last_data = None
         self.paths: list[Path] = []
 
-    def begin(self) -> None:
+    def begin(self, seed: int) -> None:
+        """Start recording an episode whose episode seed is ``seed`` (the recording's scenario
+        seed: its resolved scenario, run by ``hsmc-mj run``, draws the same disturbances)."""
         from .recorders import make_recorder
         from .runner import prepare
 
         # an episode's rows are written into the block by the environment: keep them all
-        self.setup, resolved = prepare(self.scenario, [*(self.overrides or []), "timing.keep_rows=null"])
+        self.setup, resolved = prepare(self.scenario, [*(self.overrides or []), "timing.keep_rows=null", f"seed={seed}"])
         self.sim = self.setup.simulation
         self.rec = make_recorder(self.setup, resolved, self.out, self.kinds, self.log_every)
         self.row = 0

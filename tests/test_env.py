@@ -1,10 +1,14 @@
-"""hsmc_mj.make_env: a dm_env.Environment over a scenario's plant, checked with dm_env's own
-EnvironmentTestMixin, plus: the action reaches the cart through the actuator chain, and the
-HSMC driving the environment from its observations keeps the pendulums up."""
+"""hsmc_mj.make_env: a dm_env.Environment over a scenario's run, checked with dm_env's own
+EnvironmentTestMixin and (through shimmy) gymnasium's check_env, plus: the action reaches the
+cart through the actuator chain, the HSMC driving the environment from its observations keeps
+the pendulums up, episodes are seeded as in dm_control's suite (fresh disturbances per
+episode, the same sequence for the same seed, Gymnasium's reset(seed=)), and the scenario's
+own policy through the environment is hsmc-mj run bit for bit."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from absl.testing import absltest
 from dm_env import test_utils
 
@@ -141,37 +145,6 @@ def test_episodes_are_recorded_like_runs(tmp_path):
                 assert abs(final[0]) > np.pi / 2 or abs(final[2]) > np.pi / 2
 
 
-import pytest
-
-
-@pytest.mark.parametrize("delay", [[], ["actuator=[{type: delay, time: 2e-3}]"]], ids=["no delay", "half a period"])
-def test_the_env_steps_what_the_closed_loop_steps_between_control_updates(delay):
-    """With control every 4 physics steps, the paper's disturbances (M(q) T^-1 d refreshed at
-    every physics step) and a push that starts between two control updates, the HSMC driving
-    the environment sees the states of the closed loop of hsmc-mj run: to a few ulps (the two
-    map qpos to x in another order of operations; holding M(q) over the control step instead
-    was off by 2e-5 after one step and 1e-3 at the end)."""
-    from hsmc_mj.runner import prepare, run_setup
-
-    push = "events=[{type: push, time: 0.0105, body: upper_rod, force: [20, 0, 0], duration: 0.0113}]"
-    overrides = ["timing.duration=0.3", "timing.control_period=0.004", push, *delay]
-    setup, resolved = prepare(SCENARIOS / "paper_fig3.yaml", overrides)
-    setup.simulation.engine = "python"
-    reference = run_setup(setup, resolved).result.trajectory
-    env = hsmc_mj.make_env(SCENARIOS / "paper_fig3.yaml", overrides)
-    ctl, dyn = setup.simulation.controller, setup.simulation.dynamics
-    if delay:
-        assert setup.simulation.actuator.switch_steps == 2  # 2 of the period's 4 physics steps
-    ts, states = env.reset(), []
-    while not ts.last():
-        x = ts.observation["state"]
-        states.append(x.copy())
-        ts = env.step(np.array([ctl.compute(list(x), *dyn.at_state(list(x)))]))
-    states.append(ts.observation["state"])  # the state at the end: the closed loop's end row
-    assert len(states) == reference.length == 75 + 1 and reference.closed
-    np.testing.assert_allclose(np.array(states), reference.x, rtol=0, atol=1e-12)
-
-
 def test_an_episode_stopped_early_ends_on_its_state_and_keeps_the_commanded_force(tmp_path):
     from hsmc_mj.readback import load
 
@@ -188,3 +161,190 @@ def test_an_episode_stopped_early_ends_on_its_state_and_keeps_the_commanded_forc
     np.testing.assert_array_equal(rec.u, [100.0, 100.0])  # applied: saturated, then held
     np.testing.assert_array_equal(rec.u_cmd, [300.0, 300.0])  # commanded
     np.testing.assert_array_equal(rec.x[-1], env.task._true_state(env.physics))
+
+
+# -- seeding (dm_control's convention), Gymnasium through shimmy, the scenario's own policy --
+
+def _episode(env, steps=None, policy=None):
+    """One episode's observations (and the disturbance each control step held), from reset."""
+    ts = env.reset()
+    obs, ds = [ts.observation["state"].copy()], []
+    while not ts.last() and (steps is None or len(ds) < steps):
+        ts = env.step(policy(ts.observation) if policy else np.zeros(1))
+        obs.append(ts.observation["state"].copy())
+        ds.append(list(env.task._d))
+    return np.array(obs), np.array(ds)
+
+
+FIG3_SHORT = [SCENARIOS / "paper_fig3.yaml", ["timing.duration=0.05"]]
+
+
+def test_consecutive_episodes_draw_fresh_disturbances():
+    """The eq. (39) term draws rho ~ U[-1, 1] every control step: two episodes of one
+    environment see other draws (today's bug: every episode was bit-identical), hence other
+    states; both are the plant's response to |d_i| <= dbar_i."""
+    env = hsmc_mj.make_env(*FIG3_SHORT, seed=3)
+    (x1, d1), seed1 = _episode(env), env.task.episode_seed
+    (x2, d2), seed2 = _episode(env), env.task.episode_seed
+    assert seed1 != seed2
+    assert not np.array_equal(d1, d2) and not np.array_equal(x1[1:], x2[1:])
+    np.testing.assert_array_equal(x1[0], x2[0])  # the same initial state
+    dbar = env.task.disturbance.bound
+    assert np.all(np.abs(d1) <= dbar + 1e-15) and np.all(np.abs(d2) <= dbar + 1e-15)
+
+
+def test_the_same_seed_reproduces_the_sequence_of_episodes():
+    """make_env(s, seed=S) replays the same episodes bit for bit; S as an int or as a
+    RandomState (dm_control.suite's ``random``); None is the scenario's own seed (0 here)."""
+    def episodes(**kwargs):
+        env = hsmc_mj.make_env(*FIG3_SHORT, **kwargs)
+        return [(_episode(env)[0], env.task.episode_seed) for _ in range(3)]
+
+    a, b = episodes(seed=5), episodes(seed=np.random.RandomState(5))
+    for (xa, sa), (xb, sb) in zip(a, b):
+        assert sa == sb
+        np.testing.assert_array_equal(xa, xb)
+    other = episodes(seed=6)
+    assert not np.array_equal(a[0][0], other[0][0])
+    default, zero = episodes(), episodes(seed=0)
+    assert default[0][1] == np.random.RandomState(0).randint(2**32, dtype=np.int64)  # the first draw of random
+    for (xa, sa), (xb, sb) in zip(default, zero):
+        assert sa == sb
+        np.testing.assert_array_equal(xa, xb)
+
+
+def test_sensor_noise_is_fresh_per_episode_and_reproducible_by_seed():
+    scenario = [SCENARIOS / "realism" / "sensor_noise.yaml", ["timing.duration=0.02", "disturbance.enabled=false"]]
+    env = hsmc_mj.make_env(*scenario, seed=1)
+    y1, y2 = _episode(env)[0], _episode(env)[0]
+    assert not np.array_equal(y1, y2)
+    again = hsmc_mj.make_env(*scenario, seed=1)
+    np.testing.assert_array_equal(_episode(again)[0], y1)
+    np.testing.assert_array_equal(_episode(again)[0], y2)
+
+
+def _gym(scenario, overrides):
+    from shimmy import DmControlCompatibilityV0
+
+    return DmControlCompatibilityV0(hsmc_mj.make_env(scenario, overrides))
+
+
+def _gym_episode(genv, seed, steps=30):
+    obs, _ = genv.reset(seed=seed)
+    out = [obs["state"].copy()]
+    for _ in range(steps):
+        obs, reward, terminated, truncated, _ = genv.step(np.zeros(1))
+        out.append(obs["state"].copy())
+        if terminated or truncated:
+            break
+    return np.array(out)
+
+
+def test_gymnasium_reset_seed_reproduces_an_episode():
+    genv = _gym(*FIG3_SHORT)
+    a = _gym_episode(genv, 11)
+    _gym_episode(genv, None)  # an unseeded episode between: the next seeded one is replayed anyway
+    b = _gym_episode(genv, 11)
+    c = _gym_episode(genv, 12)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a[1:], c[1:])
+    # and it is the dm_env environment's episode for that seed
+    np.testing.assert_array_equal(_episode(hsmc_mj.make_env(*FIG3_SHORT, seed=11), steps=30)[0], a)
+
+
+#: what gymnasium's check_env advises on this environment's spaces, all of them what the
+#: physics is: the action is a force in newtons, unbounded without a saturation (an agent's
+#: force goes to the plant as it is) and not normalized to [-1, 1] (RL agents rescale it, e.g.
+#: gymnasium.wrappers.RescaleAction); the observation holds rates, which no limit bounds
+SPACE_ADVICE = ("A Box action space minimum value is -infinity", "A Box action space maximum value is infinity",
+                "For Box action spaces, we recommend using a symmetric and normalized space",
+                "A Box observation space minimum value is -infinity", "A Box observation space maximum value is infinity")
+
+
+@pytest.mark.parametrize("scenario", ["paper_fig3.yaml", "realism/saturation_100N.yaml", "realism/sensor_noise.yaml",
+                                      "realism/push_mid_run.yaml"])
+def test_gymnasium_check_env_passes(scenario):
+    """check_env raises nothing (spaces, dtypes, reset/step seeding determinism, the
+    observation inside its space) and warns of nothing but the spaces' physical ranges."""
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env
+
+    genv = _gym(SCENARIOS / scenario, ["timing.duration=0.05"])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(genv, skip_render_check=True)
+    said = [str(w.message) for w in caught]
+    assert all(any(a in m for a in SPACE_ADVICE) for m in said), said
+
+
+PUSH = "events=[{type: push, time: 0.0105, body: upper_rod, force: [20, 0, 0], duration: 0.0113}]"
+PARITY = {
+    "fig3, control every 4 steps, a push": ("paper_fig3.yaml", ["timing.control_period=0.004", PUSH]),
+    "the same, a half-period delay": ("paper_fig3.yaml", ["timing.control_period=0.004", PUSH,
+                                                         "actuator=[{type: delay, time: 2e-3}]"]),
+    "euler": ("paper_fig6_hsmc.yaml", ["timing.integrator=euler"]),
+    "sensor noise": ("realism/sensor_noise.yaml", []),
+    "a perturbed plant": ("realism/mass_plus_20.yaml", []),
+    "saturation": ("realism/saturation_100N.yaml", []),
+    "lqr": ("realism/lqr_small.yaml", []),
+    "single layer": ("paper_fig6_single_layer.yaml", []),
+}
+
+
+@pytest.mark.parametrize("case", list(PARITY), ids=list(PARITY))
+def test_the_scenario_policy_through_the_env_is_the_run(case):
+    """The scenario's own controller acting through the environment (hsmc_mj.scenario_policy)
+    is ``hsmc-mj run`` with the episode's seed, bit for bit: the same commanded forces, the
+    same states in every row (the end row included), the same MuJoCo state at the end (the
+    environment's physics steps are the closed loop's operations, in the same order). The
+    cases cover what happens between control updates (control every 4 physics steps, the
+    paper's M(q) T^-1 d refreshed at every physics step, a push that starts between two
+    updates, a delay of half a period; holding M(q) over the control step instead was off by
+    2e-5 after one step), both integrators, a sensor (the controller's f, b at the measured
+    y), a perturbed plant (f, b of the nominal model) and every built-in controller."""
+    from hsmc_mj.runner import prepare, run_setup
+
+    name, extra = PARITY[case]
+    overrides = ["timing.duration=0.3", *extra]
+    env = hsmc_mj.make_env(SCENARIOS / name, overrides, seed=21)
+    policy = hsmc_mj.scenario_policy(env)
+    ts = env.reset()
+    states, commands = [], []
+    while not ts.last():
+        states.append(env.task.state())
+        action = policy(ts.observation)
+        commands.append(action[0])
+        ts = env.step(action)
+    states.append(env.task.state())
+    setup, resolved = prepare(SCENARIOS / name, [*overrides, f"seed={env.task.episode_seed}"])
+    setup.simulation.engine = "python"
+    run = run_setup(setup, resolved).result
+    ref = run.trajectory
+    assert run.status == "completed" and ts.discount == 1.0 and ref.closed
+    assert len(states) == ref.length
+    np.testing.assert_array_equal(np.array(commands), ref.u_cmd[:-1])
+    np.testing.assert_array_equal(np.array(states), ref.x)
+    np.testing.assert_array_equal(env.physics.data.qpos, setup.simulation.data.qpos)
+    np.testing.assert_array_equal(env.physics.data.qvel, setup.simulation.data.qvel)
+
+
+def test_the_readme_example_runs_as_written(monkeypatch, capsys):
+    """The README's make_env example, extracted from the README and run verbatim from the
+    repository's root: it keeps the pendulums up with the scenario's own HSMC."""
+    import re
+
+    from conftest import ROOT
+
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("### Outside controllers"):]
+    section = section[: section.index("\n## ")]
+    blocks = re.findall(r"```python\n(.*?)```", section, re.S)
+    assert blocks, "the README's make_env section has no python example"
+    monkeypatch.chdir(ROOT)
+    namespace: dict = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102
+    ts = namespace["ts"]
+    assert ts.last() and ts.discount == 1.0
+    assert np.max(np.abs(ts.observation["state"][[0, 2]])) < 0.02
