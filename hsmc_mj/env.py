@@ -77,7 +77,9 @@ def make_env(scenario: str | Path, overrides: list[str] | None = None, record: s
     from .runner import prepare
 
     control, _ = _dm_control()
-    setup, _ = prepare(scenario, overrides)  # the run hsmc-mj run builds (ScenarioError names --set)
+    # the run hsmc-mj run builds (a ScenarioError names the file or --set); it is never run,
+    # so its trajectory block keeps one row (the recorder builds its own, see _EpisodeRecorder)
+    setup, _ = prepare(scenario, [*(overrides or []), "timing.keep_rows=1"])
     sim, path, t = setup.simulation, Path(setup.source), setup.scenario.timing
     from dm_control.mujoco import wrapper
 
@@ -94,16 +96,13 @@ def make_env(scenario: str | Path, overrides: list[str] | None = None, record: s
 def scenario_policy(env):
     """The scenario's own controller as a policy ``observation -> action`` for ``env``: a
     :func:`make_env` environment or a Gymnasium wrapper of one (shimmy's
-    ``DmControlCompatibilityV0``). It is ``env.task.policy``: see :meth:`_ScenarioTask.policy`."""
-    inner = env
-    for _ in range(16):  # Gymnasium wrappers, then shimmy's wrapper of the dm_env environment
-        task = getattr(inner, "task", None)
-        if isinstance(task, _ScenarioTask):
-            return task.policy
-        inner = getattr(inner, "_env", None) or getattr(inner, "env", None) or getattr(inner, "unwrapped", None)
-        if inner is None:
-            break
-    raise TypeError(f"{type(env).__name__} is no hsmc_mj.make_env environment (nor a wrapper of one)")
+    ``DmControlCompatibilityV0``, and wrappers around that). It is ``env.task.policy``: see
+    :meth:`_ScenarioTask.policy`."""
+    inner = getattr(env, "unwrapped", env)  # the innermost Gymnasium environment (or env itself)
+    task = getattr(getattr(inner, "_env", inner), "task", None)  # shimmy keeps the dm_env in _env
+    if not isinstance(task, _ScenarioTask):
+        raise TypeError(f"{type(env).__name__} is no hsmc_mj.make_env environment (nor a Gymnasium wrapper of one)")
+    return task.policy
 
 
 _PHYSICS = None
@@ -136,10 +135,8 @@ def _physics_class():
 
 
 def _task_base():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        from dm_control.suite import base
-    return base.Task
+    control, _ = _dm_control()
+    return control.Task
 
 
 class _ScenarioTask(_task_base()):
@@ -150,7 +147,11 @@ class _ScenarioTask(_task_base()):
     ``episode_seed``."""
 
     def __init__(self, simulation, random=None):
-        super().__init__(random=random)
+        # dm_control.suite.base.Task's convention, restated (importing dm_control.suite loads
+        # every suite domain, over a second): ``random`` is an int seed, a RandomState or None
+        if not isinstance(random, np.random.RandomState):
+            random = np.random.RandomState(random)
+        self._random = random  # the attribute shimmy's reset(seed=) replaces
         sim = self.simulation = simulation
         self.plant, self.nominal, self.x0 = sim.plant, sim.nominal, sim.x0
         self.controller, self.disturbance = sim.controller, sim.disturbance
@@ -172,6 +173,11 @@ class _ScenarioTask(_task_base()):
         self._tau = np.zeros(self.plant.model.nv)
         self._draws = None
         self._fb = None
+
+    @property
+    def random(self) -> np.random.RandomState:
+        """The task's RandomState (dm_control's ``Task.random``): it draws the episode seeds."""
+        return self._random
 
     def initialize_episode(self, physics):
         data = physics.data.ptr

@@ -134,6 +134,7 @@ def test_episodes_are_recorded_like_runs(tmp_path):
         for path in paths:
             rec = load(path)
             assert rec.meta["status"] == status
+            assert rec.meta["seed"] == env.task.episode_seed  # hsmc-mj run with it replays the episode
             # a row per step (the state before its action), then the end row: the state at the stop
             assert rec.x.shape[0] == len(states) + 1
             np.testing.assert_allclose(rec.x[:-1], np.array(states), rtol=0, atol=1e-12)
@@ -348,3 +349,29 @@ def test_the_readme_example_runs_as_written(monkeypatch, capsys):
     ts = namespace["ts"]
     assert ts.last() and ts.discount == 1.0
     assert np.max(np.abs(ts.observation["state"][[0, 2]])) < 0.02
+
+
+def test_the_task_seeds_as_dm_control_suite_tasks_do():
+    """task.random is what dm_control.suite.base.Task(random=...) makes of the same argument,
+    and scenario_policy finds the task through Gymnasium wrappers (or says what it got)."""
+    import warnings
+
+    from gymnasium.wrappers import RescaleAction
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from dm_control.suite import base
+
+    class SuiteTask(base.Task):
+        get_observation = get_reward = lambda self, physics: None
+
+    for make in (lambda: 4, lambda: np.random.RandomState(4)):
+        ours, suite = hsmc_mj.make_env(*FIG3_SHORT, seed=make()).task.random, SuiteTask(random=make()).random
+        assert isinstance(ours, np.random.RandomState)
+        assert ours.get_state()[1].tolist() == suite.get_state()[1].tolist()
+    given = np.random.RandomState(9)
+    assert hsmc_mj.make_env(*FIG3_SHORT, seed=given).task.random is given  # used, not copied
+    genv = RescaleAction(_gym(SCENARIOS / "realism" / "saturation_100N.yaml", ["timing.duration=0.05"]), -1.0, 1.0)
+    assert hsmc_mj.scenario_policy(genv) == genv.unwrapped._env.task.policy
+    with pytest.raises(TypeError, match="no hsmc_mj.make_env environment"):
+        hsmc_mj.scenario_policy(object())
