@@ -244,8 +244,9 @@ def _gym_episode(genv, seed, steps=30):
 def test_gymnasium_reset_seed_reproduces_an_episode():
     genv = _gym(*FIG3_SHORT)
     a = _gym_episode(genv, 11)
-    _gym_episode(genv, None)  # an unseeded episode between: the next seeded one is replayed anyway
-    b = _gym_episode(genv, 11)
+    fresh = _gym_episode(genv, None)  # unseeded: the next episode of the same random, a fresh one
+    b = _gym_episode(genv, 11)  # seeded again: replayed whatever came between
+    assert not np.array_equal(a[1:], fresh[1:])
     c = _gym_episode(genv, 12)
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a[1:], c[1:])
