@@ -225,7 +225,11 @@ def test_sensor_noise_is_fresh_per_episode_and_reproducible_by_seed():
 
 
 def _gym(scenario, overrides):
-    from shimmy import DmControlCompatibilityV0
+    import warnings
+
+    with warnings.catch_warnings():  # gymnasium's MuJoCo renderer probes GLFW: no display here
+        warnings.simplefilter("ignore")
+        from shimmy import DmControlCompatibilityV0
 
     return DmControlCompatibilityV0(hsmc_mj.make_env(scenario, overrides))
 
