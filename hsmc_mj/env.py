@@ -158,6 +158,9 @@ class _ScenarioTask(_task_base()):
         self.actuator, self.sensor, self.limits = sim.actuator, sim.sensor, sim.limits
         self.events, self.every = sim.events, sim.control_every
         self.dynamics = sim.dynamics  # the nominal model's f, b (what the controller knows)
+        # f, b from the stepped plant's own stage results, as the closed loop reads them when
+        # the nominal model is the stepped one and the state is measured exactly
+        self._shared_fb = sim.shared_dynamics and self.sensor is None
         # a parameter change rewrites the stepped model: keep its start so every episode starts alike
         changes = any(isinstance(ev, ParameterChange) for ev in self.events)
         self._pristine = copy.copy(self.plant.model) if changes else None
@@ -203,9 +206,7 @@ class _ScenarioTask(_task_base()):
         self._plan = schedule(self.events, model, data, model.opt.timestep)
         self._next_event = 0
         self._physics = physics
-        # f, b from the stepped plant's own stage results, as the closed loop reads them when
-        # the nominal model is the stepped one and the state is measured exactly
-        self._fb = self.dynamics.bind(data) if self.simulation.shared_dynamics and self.sensor is None else None
+        self._fb = self.dynamics.bind(data) if self._shared_fb else None
         if self.recorder is not None:
             # an episode left unfinished ends as interrupted (the reset has replaced its state)
             self.finish_recording(end_row=False)
