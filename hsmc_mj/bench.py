@@ -142,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     from hsmc_mj import kernel
 
     setup, _ = prepare(SCENARIO)
-    model_path, h = setup.plant.path, setup.scenario.timing.timestep
+    model_path, h = setup.nominal_plant.path, setup.scenario.timing.timestep
     steps = int(round(args.seconds / h))
     record = recorders_available()
     compiled = kernel.available() is None
@@ -234,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
                 if not scenario.exists():
                     print(f"  n = {n}: {name} not found")
                     continue
-                model = prepare(scenario)[0].plant.path
+                model = prepare(scenario)[0].nominal_plant.path
                 ov = [f"timing.duration={args.seconds}", f"timing.timestep={h}", "timing.integrator=rk4"]
                 fl, loop = medians([lambda: floor_us(model, "rk4", h, steps),
                                     lambda: closed_loop_us(ov, engine=best, scenario=scenario)[0]], args.repeats)

@@ -19,38 +19,41 @@ from pathlib import Path
 import numpy as np
 
 from . import actuators as act
-from .controllers.base import ControlUndefined
-from .controllers.hsmc import HierarchicalSMC, gains_from_surface
-from .controllers.lqr import LQR, lqr_gain
-from .controllers.single_layer import SingleLayerSMC, ackermann_surface
-from .disturbances import Constant, Disturbance, PaperEq39, Profile, Sine, Step, UniformNoise
-from .dynamics import Dynamics, linearize
+from . import registry
+from .disturbances import Disturbance, Profile
 from .errors import ModelError, ScenarioError
-from .events import ParameterChange, Push
 from .expectations import Check, Over, parse_expectations, parse_over
 from .metrics import DEFAULT_TOLERANCE, MetricsAccumulator, metric_names
 from .perturbation import Perturbation, PerturbationError, perturbed_model
 from .plant import Plant, state_names
+from .registry import BuildContext
 from .resources import resolve_model_path
 from .scenario import PerturbConfig, Scenario
 from .sensors import Sensor, encoder_resolution
 from .simulation import DEFAULT_LIMITS, Observer, Simulation
 
 __all__ = ["RunSetup", "build", "load_plant", "per_state", "stepped_plant", "make_controller",
-           "make_actuator", "make_sensor", "make_events"]
+           "make_actuator", "make_sensor", "make_events", "compile_perturbed"]
 
 
 @dataclass
 class RunSetup:
+    """A run ready to go: the scenario, its built simulation and its checks.
+
+    ``nominal_plant`` is the model the controller knows (its f, b and linearization);
+    ``stepped_plant`` the one MuJoCo integrates: the same object unless ``plant.perturb`` or a
+    parameter event asks for a mismatch. (A, B) is the nominal linearization at the origin
+    when a builder used it."""
+
     scenario: Scenario
     source: str
-    plant: Plant
+    nominal_plant: Plant
+    stepped_plant: Plant
     simulation: Simulation
     checks: list[Check]
     tolerances: list[float]
     A: np.ndarray | None = None
     B: np.ndarray | None = None
-    nominal: Plant | None = None  # what the controller knows (``plant`` is what MuJoCo steps)
     over: Over | None = None  # expect.over: the checks are claims over this many seeds
 
 
@@ -102,7 +105,7 @@ def _perturbation(cfg: PerturbConfig) -> Perturbation:
     )
 
 
-def _compile_perturbed(nominal: Plant, cfg: PerturbConfig, source: str, prefix: str) -> Plant:
+def compile_perturbed(nominal: Plant, cfg: PerturbConfig, source: str, prefix: str) -> Plant:
     try:
         model = perturbed_model(nominal.path, _perturbation(cfg), prefix)
     except PerturbationError as exc:
@@ -120,10 +123,10 @@ def stepped_plant(scenario: Scenario, nominal: Plant, source: str) -> Plant:
     """The plant MuJoCo steps: the nominal one, or a PyMJCF-perturbed copy of the same file when
     ``plant.perturb`` is set or a parameter event will rewrite it during the run."""
     perturb = scenario.plant.perturb
-    changes = any(ev.type == "parameter" for ev in scenario.events)
+    changes = any(getattr(ev, "changes_plant", False) for ev in scenario.events)
     if perturb == PerturbConfig() and not changes:
         return nominal
-    return _compile_perturbed(nominal, perturb, source, "plant.perturb")
+    return compile_perturbed(nominal, perturb, source, "plant.perturb")
 
 
 def per_state(values: dict[str, float], plant: Plant, source: str, key: str, defaults: dict[str, float | None]) -> list[float | None]:
@@ -147,33 +150,25 @@ def _vector(values: list[float], n: int, source: str, key: str, what: str) -> np
     return np.asarray(values, dtype=float)
 
 
-def _disturbance(scenario: Scenario, n: int, source: str) -> Disturbance:
+def _context(scenario: Scenario, source: str, n: int, scenario_dir: Path | None = None, **plants) -> BuildContext:
+    return BuildContext(scenario, source, Path(scenario_dir) if scenario_dir is not None else Path.cwd(), n, **plants)
+
+
+def make_disturbance(scenario: Scenario, ctx: BuildContext) -> Disturbance:
     """The scenario's d(t) and its bound dbar. ``enabled: false`` changes the plant only: the
     terms still give dbar (a design constant of the controller in the paper, eq. 18/24), so
     the compensator is the one designed for the disturbance that was switched off."""
-    cfg = scenario.disturbance
+    cfg, n, source = scenario.disturbance, ctx.n, ctx.source
     if not cfg.enabled:
         try:  # the bound of the terms switched off; terms that do not fit this plant bound nothing
-            bound = _disturbance(scenario.model_copy(update={"disturbance": cfg.model_copy(update={"enabled": True})}),
-                                 n, source).bound
+            bound = make_disturbance(scenario.model_copy(update={"disturbance": cfg.model_copy(update={"enabled": True})}),
+                                     ctx).bound
         except ScenarioError:
             bound = np.zeros(n) if cfg.bound is None else _vector(
                 cfg.bound, n, source, "disturbance.bound", "dbar, one per paper coordinate")
         return Disturbance(n, [], cfg.injection, bound)
-    profiles: list[Profile] = []
-    for j, term in enumerate(cfg.terms):
-        key = f"disturbance.terms.{j}"
-        vec = lambda name: _vector(getattr(term, name), n, source, f"{key}.{name}", "one per paper coordinate")
-        if term.type == "paper_eq39":
-            profiles.append(PaperEq39(vec("offset"), vec("amplitude")))
-        elif term.type == "constant":
-            profiles.append(Constant(vec("value")))
-        elif term.type == "step":
-            profiles.append(Step(vec("value"), term.time, term.until))
-        elif term.type == "sine":
-            profiles.append(Sine(vec("amplitude"), term.frequency, term.phase))
-        elif term.type == "uniform":
-            profiles.append(UniformNoise(vec("amplitude")))
+    profiles: list[Profile] = [registry.kind("disturbance", term.type).builder(term, ctx, f"disturbance.terms.{j}")
+                               for j, term in enumerate(cfg.terms)]
     if cfg.bound is not None:
         bound = _vector(cfg.bound, n, source, "disturbance.bound", "dbar, one per paper coordinate")
     else:
@@ -181,32 +176,40 @@ def _disturbance(scenario: Scenario, n: int, source: str) -> Disturbance:
     return Disturbance(n, profiles, cfg.injection, bound)
 
 
+def _disturbance(scenario: Scenario, n: int, source: str) -> Disturbance:
+    """:func:`make_disturbance` for a plant of n subsystems (what :mod:`hsmc_mj.env` calls)."""
+    return make_disturbance(scenario, _context(scenario, source, n))
+
+
 def build(scenario: Scenario, source: str, scenario_dir: Path, observers: list[Observer] | None = None) -> RunSetup:
-    plant = load_plant(scenario, source, scenario_dir)
-    n = plant.n
+    """Every object of a run, each ``type:`` built by its registered kind (:mod:`hsmc_mj.registry`)."""
+    nominal = load_plant(scenario, source, scenario_dir)
+    n = nominal.n
     names = state_names(n)
     x0 = _vector(scenario.initial_state, 2 * n, source, "initial_state", f"the paper's state {names[0]}..{names[-1]}")
-    disturbance = _disturbance(scenario, n, source)
-    controller, A, B = make_controller(scenario, plant, disturbance.bound, source)
-    plant_stepped = stepped_plant(scenario, plant, source)
-    actuator = make_actuator(scenario, source)
-    sensor = make_sensor(scenario, plant, source)
-    events = make_events(scenario, plant, plant_stepped, source)
-    limits_list = per_state(scenario.limits, plant, source, "limits", DEFAULT_LIMITS)
+    ctx = BuildContext(scenario, source, Path(scenario_dir), n, nominal_plant=nominal)
+    disturbance = make_disturbance(scenario, ctx)
+    ctx.dbar = disturbance.bound
+    controller = registry.kind("controller", scenario.controller.type).builder(scenario.controller, ctx)
+    ctx.stepped_plant = stepped = stepped_plant(scenario, nominal, source)
+    actuator = _actuator(scenario, ctx)
+    sensor = make_sensor(scenario, nominal, source)
+    events = _events(scenario, ctx)
+    limits_list = per_state(scenario.limits, nominal, source, "limits", DEFAULT_LIMITS)
     limits = {j: v for j, v in enumerate(limits_list) if v is not None}
-    tolerances = per_state(scenario.metrics.tolerance, plant, source, "metrics.tolerance", DEFAULT_TOLERANCE)
+    tolerances = per_state(scenario.metrics.tolerance, nominal, source, "metrics.tolerance", DEFAULT_TOLERANCE)
 
-    checks, over = _checks(scenario, plant, source)
+    checks, over = _checks(scenario, nominal, source)
     t = scenario.timing
-    _check_memory(scenario, plant, controller, actuator, sensor, source)
+    _check_memory(scenario, nominal, controller, actuator, sensor, source)
     sim = Simulation(
-        plant_stepped, controller, disturbance, x0, t.duration, t.timestep, t.control_every,
-        t.integrator, nominal=plant, limits=limits, seed=scenario.seed, observers=observers,
+        stepped, controller, disturbance, x0, t.duration, t.timestep, t.control_every,
+        t.integrator, nominal=nominal, limits=limits, seed=scenario.seed, observers=observers,
         actuator=actuator, sensor=sensor, events=events, keep_rows=t.keep_rows,
-        accumulator=MetricsAccumulator(2 * plant.n, tolerances, t.duration) if t.keep_rows else None,
+        accumulator=MetricsAccumulator(2 * n, tolerances, t.duration) if t.keep_rows else None,
     )
-    return RunSetup(scenario, source, plant, sim, checks, tolerances, A, B, nominal=plant, over=over)
-
+    A, B = ctx.linearization() if ctx.linearized else (None, None)
+    return RunSetup(scenario, source, nominal, stepped, sim, checks, tolerances, A, B, over=over)
 
 
 def _human(nbytes: float) -> str:
@@ -254,59 +257,23 @@ def _check_memory(scenario: Scenario, plant: Plant, controller, actuator, sensor
     )
 
 
-def _gains_from_poles(plant: Plant, poles, order: list[int], source: str):
-    n = plant.n
-    if len(poles) != 2 * n - 1:
-        raise ScenarioError(source, "controller.poles", f"expected {2 * n - 1} sliding-mode poles (2n-1), got {len(poles)}")
-    A, B = linearize(Dynamics(plant))
-    try:
-        c, lambdas = gains_from_surface(ackermann_surface(A, B, poles), order)
-    except ValueError as exc:
-        raise ScenarioError(source, "controller.poles", str(exc)) from None
-    if min(c) <= 0:
-        raise ScenarioError(source, "controller.poles", f"these poles give slopes c = {c}; eq. (3) needs every c_i > 0")
-    return c, lambdas
-
-
-def make_actuator(scenario: Scenario, source: str) -> act.ActuatorChain:
-    """The chain of actuator stages, in the scenario's order, at the control period."""
-    period = scenario.timing.control_every * scenario.timing.timestep
-    steps_run = int(round(scenario.timing.duration / scenario.timing.timestep))
-    control_steps = (steps_run + scenario.timing.control_every - 1) // scenario.timing.control_every
+def _actuator(scenario: Scenario, ctx: BuildContext) -> act.ActuatorChain:
     stages: list[act.Stage] = []
     switch = 0  # physics steps into the control period at which the applied force changes
     for j, st in enumerate(scenario.actuator):
-        if st.type == "saturation":
-            stages.append(act.Saturation(st.u_max))
-        elif st.type == "slew_rate":
-            stages.append(act.SlewRate(st.rate, period))
-        elif st.type == "lag":
-            stages.append(act.Lag(st.tau, period))
-        elif st.type == "delay":
-            steps = st.steps
-            if steps is None:  # a time: whole control periods, and physics steps of a period
-                h, every = scenario.timing.timestep, scenario.timing.control_every
-                ratio = st.time / h
-                if abs(ratio - round(ratio)) > 1e-6:
-                    raise ScenarioError(source, f"actuator.{j}.time", f"{st.time} s is not a whole number of physics "
-                                        f"steps ({h:g} s); delays are resolved to the physics step")
-                if ratio > 1e15:
-                    raise ScenarioError(source, f"actuator.{j}.time", f"{st.time:g} s is longer than the run "
-                                        f"({scenario.timing.duration:g} s)")
-                steps, rest = divmod(int(round(ratio)), every)
-                switch += rest
-            if steps > control_steps:
-                key = f"actuator.{j}.steps" if st.steps is not None else f"actuator.{j}.time"
-                raise ScenarioError(source, key, f"a delay of {steps} control steps is longer than the run "
-                                    f"({control_steps} control steps): the command would never arrive")
-            stages.append(act.Delay(steps))
-        elif st.type == "dead_zone":
-            stages.append(act.DeadZone(st.width))
+        stage, rest = registry.kind("actuator", st.type).builder(st, ctx, f"actuator.{j}")
+        stages.append(stage)
+        switch += rest
     every = scenario.timing.control_every
     if switch >= every:  # sub-period remainders that add up to whole periods
         stages.append(act.Delay(switch // every))
         switch %= every
     return act.ActuatorChain(stages, switch)
+
+
+def make_actuator(scenario: Scenario, source: str) -> act.ActuatorChain:
+    """The chain of actuator stages, in the scenario's order, at the control period."""
+    return _actuator(scenario, _context(scenario, source, 0))
 
 
 def make_sensor(scenario: Scenario, plant: Plant, source: str) -> Sensor | None:
@@ -327,30 +294,13 @@ def make_sensor(scenario: Scenario, plant: Plant, source: str) -> Sensor | None:
     return Sensor(plant.T, sigma, resolution, scenario.seed, rates=cfg.rates, period=period, rate_filter=cfg.rate_filter)
 
 
+def _events(scenario: Scenario, ctx: BuildContext) -> list:
+    return [registry.kind("event", ev.type).builder(ev, ctx, f"events.{j}") for j, ev in enumerate(scenario.events)]
+
+
 def make_events(scenario: Scenario, nominal: Plant, stepped: Plant, source: str) -> list:
     """Timed events compiled against the stepped plant (bodies by name, perturbed models)."""
-    import mujoco
-
-    events = []
-    duration, h = scenario.timing.duration, scenario.timing.timestep
-    # an event after the run's end never happens (a run shortened with --set); its time is held
-    # at one step past the end, so that its step index stays a small integer (time: 1e308)
-    never = duration + h
-    for j, ev in enumerate(scenario.events):
-        time = min(ev.time, never)
-        if ev.type == "push":
-            body = mujoco.mj_name2id(stepped.model, mujoco.mjtObj.mjOBJ_BODY, ev.body)
-            if body < 0:
-                names = [mujoco.mj_id2name(stepped.model, mujoco.mjtObj.mjOBJ_BODY, i) for i in range(1, stepped.model.nbody)]
-                raise ScenarioError(source, f"events.{j}.body", f"the model has no body {ev.body!r}; its bodies: {', '.join(names)}")
-            if len(ev.force) != 3:
-                raise ScenarioError(source, f"events.{j}.force", f"expected 3 values (a Cartesian force in N), got {len(ev.force)}")
-            # a push that outlasts the run acts until its end: the same steps, a bounded count
-            events.append(Push(time, body, np.asarray(ev.force, dtype=float), min(ev.duration, never)))
-        else:
-            changed = _compile_perturbed(nominal, ev.perturb, source, f"events.{j}.perturb")
-            events.append(ParameterChange(time, changed.model))
-    return events
+    return _events(scenario, _context(scenario, source, nominal.n, nominal_plant=nominal, stepped_plant=stepped))
 
 
 
@@ -368,83 +318,9 @@ def _checks(scenario: Scenario, plant: Plant, source: str) -> tuple[list[Check],
     return checks, over
 
 
-def _b_at_origin_nonzero(plant: Plant, order: list[int], tol: float, source: str) -> None:
-    """Eq. (6) divides by every b_i: the HSMC is undefined where one vanishes, and the origin is
-    where it must work."""
-    b = np.abs(np.array(Dynamics(plant).at_state(np.zeros(2 * plant.n))[1]))
-    small = [plant.names[i] for i in order if b[i] <= tol * b.max()]
-    if b.max() == 0.0 or small:
-        raise ScenarioError(
-            source, "plant.model",
-            f"{plant.path.name}: b_i vanishes at the origin for {small or list(plant.names)} "
-            f"(b(0) = {[float(f'{v:.4g}') for v in b]}): the force u does not reach "
-            "that subsystem, so u_eq,i of eq. (6) is undefined; eq. (1) needs every b_i != 0",
-        )
-
-
-def make_controller(scenario: Scenario, plant: Plant, dbar: np.ndarray, source: str):
-    """The scenario's controller on the nominal plant, and (A, B) when it uses the linearization."""
-    n = plant.n
-    ctrl = scenario.controller
-    if getattr(ctrl, "dbar", None) is not None:
-        dbar = _vector(ctrl.dbar, n, source, "controller.dbar", "one bound per paper coordinate")
-    A = B = None
-    if ctrl.type == "lqr":
-        A, B = linearize(Dynamics(plant))
-        if ctrl.Q and isinstance(ctrl.Q[0], list):
-            Q = np.asarray(ctrl.Q, dtype=float)
-            if Q.shape != (2 * n, 2 * n):
-                raise ScenarioError(source, "controller.Q", f"expected a {2 * n}x{2 * n} matrix or {2 * n} diagonal weights")
-            if not np.allclose(Q, Q.T) or np.min(np.linalg.eigvalsh(Q)) < -1e-12:
-                raise ScenarioError(source, "controller.Q", "expected a symmetric positive semidefinite matrix")
-        else:
-            Q = np.diag(_vector(ctrl.Q, 2 * n, source, "controller.Q", "diagonal weights, one per state x1..x2n"))
-        try:
-            K, P = lqr_gain(A, B, Q, ctrl.R)
-        except ValueError as exc:
-            raise ScenarioError(source, "controller.Q", str(exc)) from None
-        return LQR(K, P), A, B
-    sw = ctrl.switching
-    if ctrl.type == "hsmc":
-        ordering = ctrl.ordering if ctrl.ordering is not None else list(plant.names)
-        unknown = [o for o in ordering if o not in plant.names]
-        missing = [p for p in plant.names if p not in ordering]
-        if unknown or missing or len(ordering) != n:
-            problems = []
-            if unknown:
-                problems.append(f"unknown {unknown}")
-            if missing:
-                problems.append(f"missing {missing}")
-            if len(ordering) != n and not (unknown or missing):
-                problems.append("a subsystem appears twice")
-            raise ScenarioError(
-                source, "controller.ordering",
-                f"expected each of the model's subsystems {list(plant.names)} exactly once ({'; '.join(problems)})",
-            )
-        order = [plant.index(o) for o in ordering]
-        _b_at_origin_nonzero(plant, order, ctrl.singular_tol, source)
-        if ctrl.poles is not None:
-            c, lambdas = _gains_from_poles(plant, ctrl.poles, order, source)
-        else:
-            c = _vector(ctrl.c, n, source, "controller.c", "one slope c_i per subsystem")
-            lambdas = _vector(ctrl.lambdas, n - 1, source, "controller.lambdas", "lambda_1..lambda_{n-1}")
-        controller = HierarchicalSMC(
-            order, c, lambdas, ctrl.k, ctrl.eta, dbar,
-            ctrl.compensator, sw.function, sw.phi or 0.0, ctrl.singular_tol,
-        )
-    else:
-        A, B = linearize(Dynamics(plant))
-        if ctrl.surface is not None:
-            C = _vector(ctrl.surface, 2 * n, source, "controller.surface", "C of eq. (40), one per state")
-        else:
-            if len(ctrl.poles) != 2 * n - 1:
-                raise ScenarioError(source, "controller.poles", f"expected {2 * n - 1} sliding-mode poles (2n-1), got {len(ctrl.poles)}")
-            try:
-                C = ackermann_surface(A, B, ctrl.poles)
-            except ValueError as exc:
-                raise ScenarioError(source, "controller.poles", str(exc)) from None
-        try:
-            controller = SingleLayerSMC(A, B, C, ctrl.k, ctrl.eta, dbar, ctrl.compensator, sw.function, sw.phi or 0.0)
-        except ControlUndefined as exc:
-            raise ScenarioError(source, "controller.surface", str(exc)) from None
+def make_controller(scenario: Scenario, plant: Plant, dbar: np.ndarray, source: str, scenario_dir: Path | None = None):
+    """The scenario's controller on the nominal plant, and (A, B) when it used the linearization."""
+    ctx = _context(scenario, source, plant.n, scenario_dir, nominal_plant=plant, dbar=dbar)
+    controller = registry.kind("controller", scenario.controller.type).builder(scenario.controller, ctx)
+    A, B = ctx.linearization() if ctx.linearized else (None, None)
     return controller, A, B

@@ -301,7 +301,7 @@ def linearize(
     from .runner import prepare
 
     setup, _ = prepare(scenario, set_)
-    n = setup.plant.n
+    n = setup.nominal_plant.n
     x0 = None
     if at is not None:
         try:
@@ -314,7 +314,7 @@ def linearize(
         if huge:
             raise ScenarioError("--at", None, f"{', '.join(huge)} beyond {LINEARIZE_BOUND:g} in magnitude: MuJoCo "
                                 "treats such a state as blown up (its mjMAXVAL), so A and B would mean nothing")
-    A, B = lin(Dynamics(setup.plant), x0)
+    A, B = lin(Dynamics(setup.nominal_plant), x0)
     if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
         raise ScenarioError("--at" if x0 is not None else str(scenario), None,
                             "the linearization is not finite at this state (the dynamics overflow there)")
@@ -349,7 +349,7 @@ def validate(
     from .runner import prepare
 
     setup, _ = prepare(scenario, set_)
-    p = setup.plant
+    p = setup.nominal_plant
     sim = setup.simulation
     console.print(
         f"{scenario}: ok — {setup.scenario.name}: model {p.path.name} (n = {p.n}: {', '.join(p.names)}), "

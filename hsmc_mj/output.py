@@ -79,7 +79,7 @@ def print_summary(report: Report, console: Console) -> None:
     the state table turns to one row per state on a narrow console, and any table still too
     wide is printed at its natural width."""
     res, m = report.result, report.metrics
-    names = state_names(report.setup.plant.n)
+    names = state_names(report.setup.nominal_plant.n)
     status_style = {"completed": "green"}.get(res.status, "red")
     console.print(
         f"[bold]{escape(report.name)}[/bold]  [{status_style}]{res.status}[/{status_style}] at t = "
@@ -167,7 +167,7 @@ def write_trajectory_csv(report: Report, path: Path) -> None:
     completed run; its u and u_cmd are the forces held, its y NaN). Columns: see
     :func:`trajectory_columns`."""
     tr = report.result.trajectory
-    names = state_names(report.setup.plant.n)
+    names = state_names(report.setup.nominal_plant.n)
     header, cols = trajectory_columns(tr, names)
     table = np.column_stack(cols)
 

@@ -47,7 +47,7 @@ class Report:
         return self.setup.scenario.name
 
     def to_json(self) -> dict[str, Any]:
-        names = state_names(self.setup.plant.n)
+        names = state_names(self.setup.nominal_plant.n)
         return {
             "scenario": self.name,
             "source": self.setup.source,
@@ -82,7 +82,7 @@ def run_setup(setup: RunSetup, resolved: dict) -> Report:
     result = setup.simulation.run()
     t = setup.scenario.timing
     metrics = compute_metrics(
-        setup.plant, result, t.control_every * t.timestep, t.duration, setup.tolerances
+        setup.nominal_plant, result, t.control_every * t.timestep, t.duration, setup.tolerances
     )
     return Report(setup, resolved, result, metrics, evaluate(setup.checks, metrics, setup.over))
 

@@ -16,90 +16,19 @@ import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import (
-    BaseModel,
-    BeforeValidator,
-    ConfigDict,
-    Discriminator,
-    Field,
-    Tag,
-    ValidationError,
-    ValidationInfo,
-    field_validator,
-    model_validator,
-)
+from pydantic import BaseModel, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
+from . import registry
+# the built-in kinds register themselves (config + builder) on import, as a plug-in does
+from . import actuator_kinds, controller_kinds, disturbance_kinds, event_kinds  # noqa: F401
+from .controller_kinds import HSMCConfig, LQRConfig, SingleLayerConfig  # noqa: F401
+from .disturbance_kinds import Eq39Term
 from .errors import ScenarioError
-from .expr import ExpressionError, parse_number
+from .plugin_controllers import InstalledControllerConfig, PythonControllerConfig  # noqa: F401
 from .safe_input import MAX_YAML_BYTES, InputError, excerpt, load_yaml, read_text
+from .schema_base import PAPER, NonNegative, Number, Part, PerturbConfig, Positive, SwitchingConfig, rectangular  # noqa: F401
 
 __all__ = ["Scenario", "load_scenario", "apply_override", "PAPER"]
-
-# The paper's section 4, for the defaults.
-PAPER = {
-    "c": [184.26, 15.96, 0.72],
-    "lambdas": [-0.06, 0.45],
-    "k": 1.5,
-    "eta": 0.02,
-    "initial_state": ["pi/6", 0, "pi/18", 0, 0, 0],
-    "eq39_offset": [0.0872, 0.0872, 0.0],
-    "eq39_amplitude": [0.5, 0.5, 0.5],
-}
-
-
-def _number(value: Any) -> float:
-    if isinstance(value, str) or (isinstance(value, (int, float)) and not isinstance(value, bool)):
-        try:
-            return parse_number(value)
-        except ExpressionError as exc:
-            raise ValueError(f"expected a number or arithmetic on pi such as 'pi/6': {exc}") from None
-    raise ValueError(f"expected a number, got {type(value).__name__} {excerpt(value, 60)}")
-
-
-def _complex(value: Any) -> complex:
-    if isinstance(value, str) and "j" in value:
-        try:
-            pole = complex(value.replace(" ", ""))
-        except ValueError:
-            raise ValueError(f"cannot read {excerpt(value, 60)} as a complex pole such as '-5+5j'") from None
-        if not (math.isfinite(pole.real) and math.isfinite(pole.imag)):
-            raise ValueError(f"the pole {excerpt(value, 60)} is not finite")
-        return pole
-    return complex(_number(value))
-
-
-Number = Annotated[float, BeforeValidator(_number)]
-Positive = Annotated[float, BeforeValidator(_number), Field(gt=0)]
-NonNegative = Annotated[float, BeforeValidator(_number), Field(ge=0)]
-Pole = Annotated[complex, BeforeValidator(_complex)]
-
-
-class Part(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_default=True)
-
-
-class PerturbConfig(Part):
-    """How the plant MuJoCo steps differs from the nominal model the controller uses
-    (see :mod:`hsmc_mj.perturbation`): factors on body masses and lengths, joint damping and
-    friction loss, rail friction, gravity."""
-
-    mass: dict[str, Positive] = Field(default_factory=dict)  # body -> factor on mass and inertia
-    length: dict[str, Positive] = Field(default_factory=dict)  # body -> factor on its extent
-    damping: dict[str, NonNegative] = Field(default_factory=dict)  # joint -> viscous damping
-    frictionloss: dict[str, NonNegative] = Field(default_factory=dict)  # joint -> dry friction
-    rail_friction: NonNegative | None = None  # dry friction on the slide joint(s) [N]
-    rail_damping: NonNegative | None = None  # viscous damping on the slide joint(s) [N s/m]
-    gravity: NonNegative | None = None  # |g| [m/s^2]
-
-
-def _rectangular(rows):
-    """A matrix given as rows must have rows of one length (``[[1, 2], [3]]`` is refused)."""
-    if rows and isinstance(rows[0], list):
-        lengths = [len(r) for r in rows]
-        if len(set(lengths)) > 1:
-            raise ValueError(f"the rows of a matrix must have one length; these have {lengths[:12]}"
-                             f"{' ...' if len(lengths) > 12 else ''}")
-    return rows
 
 
 class PlantConfig(Part):
@@ -113,7 +42,7 @@ class PlantConfig(Part):
     @field_validator("coordinate_map")
     @classmethod
     def _rectangular(cls, rows):
-        return None if rows is None else _rectangular(rows)
+        return None if rows is None else rectangular(rows)
 
 
 #: physics steps a run may have (1e12 steps of the paper's loop would take weeks)
@@ -162,126 +91,10 @@ class TimingConfig(Part):
         return 1 if self.control_period is None else int(round(self.control_period / self.timestep))
 
 
-class SwitchingConfig(Part):
-    function: Literal["sign", "sat", "tanh"] = "sign"
-    phi: Positive | None = None
-
-    @model_validator(mode="after")
-    def _phi_for_boundary_layer(self):
-        if self.function != "sign" and self.phi is None:
-            raise ValueError(f"switching function {self.function!r} needs a boundary-layer width phi > 0")
-        return self
-
-
-class HSMCConfig(Part):
-    """The hierarchical controller, eqs. (3)-(19); defaults are the paper's gains. With ``poles``
-    the c_i and lambdas follow from the pole-placement surface C (Ackermann, on MuJoCo's
-    linearization): c_r = C_{2i-1} / C_{2i}, lambdas from the ratios of the C_{2i}
-    (:func:`hsmc_mj.controllers.hsmc.gains_from_surface`)."""
-
-    type: Literal["hsmc"] = "hsmc"
-    ordering: list[str] | None = None  # default: the model's coordinate order
-    c: list[Positive] = Field(default_factory=lambda: list(PAPER["c"]))
-    lambdas: list[Number] = Field(default_factory=lambda: list(PAPER["lambdas"]))
-    poles: list[Pole] | None = None
-    k: Positive = PAPER["k"]
-    eta: NonNegative = PAPER["eta"]
-    compensator: Literal["robust", "as_printed", "none"] = "robust"
-    dbar: list[NonNegative] | None = None  # default: the disturbance's own bound
-    switching: SwitchingConfig = Field(default_factory=SwitchingConfig)
-    singular_tol: Positive = 1e-9
-
-    @model_validator(mode="after")
-    def _gains_or_poles(self):
-        if self.poles is not None and ({"c", "lambdas"} & self.model_fields_set):
-            raise ValueError("give either 'poles' (c and lambdas designed from them) or 'c' and 'lambdas', not both")
-        return self
-
-
-class SingleLayerConfig(Part):
-    """The single-layer SMC of eq. (40): a given surface, or one placed by Ackermann's formula."""
-
-    type: Literal["single_layer"] = "single_layer"
-    surface: list[Number] | None = None
-    poles: list[Pole] | None = None
-    k: Positive = PAPER["k"]
-    eta: NonNegative = PAPER["eta"]
-    compensator: Literal["none", "robust"] = "none"
-    dbar: list[NonNegative] | None = None
-    switching: SwitchingConfig = Field(default_factory=SwitchingConfig)
-
-    @model_validator(mode="after")
-    def _one_surface(self):
-        if (self.surface is None) == (self.poles is None):
-            raise ValueError("give exactly one of 'surface' (C of eq. 40) or 'poles' (to design C)")
-        return self
-
-
-def _controller_type(value: Any) -> str:
-    """A controller without ``type`` is the paper's hierarchical one."""
-    return value.get("type", "hsmc") if isinstance(value, dict) else getattr(value, "type", "hsmc")
-
-
-class LQRConfig(Part):
-    """LQR on MuJoCo's linearization at the origin: u = -K x minimizing int x'Qx + R u^2 dt."""
-
-    type: Literal["lqr"] = "lqr"
-    Q: list[NonNegative] | list[list[Number]] = Field(default_factory=lambda: [1.0])  # diagonal or 2n x 2n
-    R: Positive = 1.0
-
-    @field_validator("Q")
-    @classmethod
-    def _rectangular(cls, Q):
-        return _rectangular(Q)
-
-
-Controller = Annotated[
-    Union[
-        Annotated[HSMCConfig, Tag("hsmc")],
-        Annotated[SingleLayerConfig, Tag("single_layer")],
-        Annotated[LQRConfig, Tag("lqr")],
-    ],
-    Discriminator(_controller_type),
-]
-
-
-class SaturationStage(Part):
-    type: Literal["saturation"]
-    u_max: Positive  # |u| <= u_max [N]
-
-
-class SlewRateStage(Part):
-    type: Literal["slew_rate"]
-    rate: Positive  # |du/dt| <= rate [N/s]
-
-
-class LagStage(Part):
-    type: Literal["lag"]
-    tau: Positive  # first-order time constant [s]
-
-
-class DelayStage(Part):
-    type: Literal["delay"]
-    steps: Annotated[int, Field(ge=0)] | None = None  # control steps
-    # or a time, a whole number of physics steps [s]: whole control periods delay the command,
-    # the rest of a period delays the moment the applied force changes within the period
-    time: NonNegative | None = None
-
-    @model_validator(mode="after")
-    def _one(self):
-        if (self.steps is None) == (self.time is None):
-            raise ValueError("give exactly one of 'steps' (control steps) or 'time' (seconds)")
-        return self
-
-
-class DeadZoneStage(Part):
-    type: Literal["dead_zone"]
-    width: Positive  # |u| <= width gives 0 [N]
-
-
-ActuatorStage = Annotated[
-    Union[SaturationStage, SlewRateStage, LagStage, DelayStage, DeadZoneStage], Field(discriminator="type")
-]
+Controller = registry.union("controller", {registry.INSTALLED_TAG: InstalledControllerConfig})
+ActuatorStage = registry.union("actuator")
+Term = registry.union("disturbance")
+Event = registry.union("event")
 
 
 class SensorConfig(Part):
@@ -296,60 +109,6 @@ class SensorConfig(Part):
     # backward difference over the control period through a low-pass of time constant rate_filter
     rates: Literal["true", "difference"] = "true"
     rate_filter: NonNegative = 0.0  # [s]
-
-
-class PushEvent(Part):
-    type: Literal["push"]
-    time: NonNegative
-    body: str
-    force: list[Number]  # Cartesian force on the body's centre of mass [N], 3 values
-    duration: Positive = 0.01  # impulse = force * duration
-
-
-class ParameterEvent(Part):
-    type: Literal["parameter"]
-    time: NonNegative
-    perturb: PerturbConfig  # the stepped plant from then on (relative to the nominal file)
-
-
-Event = Annotated[Union[PushEvent, ParameterEvent], Field(discriminator="type")]
-
-
-class Eq39Term(Part):
-    """d_i = offset_i + amplitude_i rho, rho ~ U[-1, 1] shared, eq. (39)."""
-
-    type: Literal["paper_eq39"]
-    offset: list[Number] = Field(default_factory=lambda: list(PAPER["eq39_offset"]))
-    amplitude: list[Number] = Field(default_factory=lambda: list(PAPER["eq39_amplitude"]))
-
-
-class ConstantTerm(Part):
-    type: Literal["constant"]
-    value: list[Number]
-
-
-class StepTerm(Part):
-    type: Literal["step"]
-    value: list[Number]
-    time: NonNegative
-    until: NonNegative | None = None
-
-
-class SineTerm(Part):
-    type: Literal["sine"]
-    amplitude: list[Number]
-    frequency: Positive
-    phase: Number = 0.0
-
-
-class UniformTerm(Part):
-    type: Literal["uniform"]
-    amplitude: list[NonNegative]
-
-
-Term = Annotated[
-    Union[Eq39Term, ConstantTerm, StepTerm, SineTerm, UniformTerm], Field(discriminator="type")
-]
 
 
 class DisturbanceConfig(Part):
@@ -540,7 +299,7 @@ def _model_at(loc: tuple) -> type[BaseModel] | None:
         if isinstance(current, type) and issubclass(current, BaseModel) and part in current.model_fields:
             current = _strip(current.model_fields[part].annotation)
         elif isinstance(current, list):  # a discriminated union: this part is the tag
-            tagged = [m for m in current if m.model_fields["type"].default == part]
+            tagged = [m for m in current if m is registry.config_of(part)]
             if not tagged:
                 return None
             current = tagged[0]
@@ -569,10 +328,6 @@ def _strip(annotation: Any) -> Any:
     return annotation
 
 
-_TAGS = {"hsmc", "single_layer", "lqr", "paper_eq39", "constant", "step", "sine", "uniform",
-         "saturation", "slew_rate", "lag", "delay", "dead_zone", "push", "parameter"}
-
-
 def _format_validation(exc: ValidationError) -> tuple[str, str]:
     """(key path, message) for the first error, plus a count of the rest."""
     messages = []
@@ -580,7 +335,7 @@ def _format_validation(exc: ValidationError) -> tuple[str, str]:
     for err in exc.errors():
         # pydantic names a BeforeValidator's branch 'function-before[...]': not a key
         raw_loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
-        loc = tuple(p for p in raw_loc if not (isinstance(p, str) and p in _TAGS))
+        loc = tuple(p for p in raw_loc if not (isinstance(p, str) and p in registry.tags()))
         key = ".".join(str(p) for p in loc) or "(top level)"
         kind = err["type"]
         if kind == "extra_forbidden":
@@ -588,9 +343,13 @@ def _format_validation(exc: ValidationError) -> tuple[str, str]:
             allowed = f"; allowed keys here: {', '.join(holder.model_fields)}" if holder else ""
             msg = f"unknown key{allowed}"
         elif kind == "union_tag_invalid":
-            msg = f"unknown type {err['ctx']['tag']!r}; expected one of {err['ctx']['expected_tags']}"
+            tag = err["ctx"]["tag"]
+            group = registry.group_of(str(err["ctx"]["expected_tags"]).split(",")[0].strip(" '\""))
+            expected = registry.allowed(group) if group else err["ctx"]["expected_tags"]
+            msg = f"unknown type {tag!r}; expected one of {expected}"
         elif kind == "union_tag_not_found":
-            msg = f"needs a 'type' key; one of {err['ctx'].get('discriminator', 'type')}"
+            group = registry.group_of(str(err["ctx"].get("discriminator", "")))
+            msg = f"needs a 'type' key; one of {registry.allowed(group) if group else err['ctx'].get('discriminator', 'type')}"
         elif kind == "missing":
             msg = "required key is missing"
         else:

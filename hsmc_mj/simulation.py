@@ -193,6 +193,10 @@ def _within_limits(T_rows: list, limits: list):
     return eval(f"lambda q, v: {' and '.join(tests) or 'True'}", {"__builtins__": {}, **consts})  # noqa: S307
 
 
+def _no_reset() -> None:
+    pass
+
+
 class Simulation:
     """A closed-loop run of a plant, a controller on a nominal model and a disturbance.
 
@@ -290,6 +294,7 @@ class Simulation:
 
     # -- the run ----------------------------------------------------------------------------
     def run(self) -> RunResult:
+        getattr(self.controller, "reset", _no_reset)()  # a controller with state starts afresh
         self._handed = None
         self.trajectory.closed = False
         if self.engine_for_run() == "compiled":  # the same loop, compiled: see hsmc_mj/kernel.py

@@ -129,7 +129,7 @@ def test_hsmc_gains_from_poles_and_the_runs(scenario, c_ref, lambdas_ref):
     np.testing.assert_allclose(ctl.c, c_ref, rtol=1e-4)
     np.testing.assert_allclose(ctl.lambdas, lambdas_ref, rtol=1e-3)
     # the last layer is the pole-placement surface (up to scale): S_n = C x / C_2n
-    plant = rep.setup.plant
+    plant = rep.setup.nominal_plant
     A, B = linearize(Dynamics(plant))
     C = ackermann_surface(A, B, rep.setup.scenario.controller.poles)
     x = np.random.default_rng(0).normal(size=2 * plant.n)

@@ -111,9 +111,9 @@ def test_compiled_poses_are_mujocos_kinematics(monkeypatch):
     np.testing.assert_array_equal(fast.column("xpos"), slow.column("xpos"))
     np.testing.assert_array_equal(fast.column("xquat"), slow.column("xquat"))
     # and the Python path is MuJoCo's own forward kinematics at the recorded state
-    model, data = setup.plant.model, mujoco.MjData(setup.plant.model)
+    model, data = setup.stepped_plant.model, mujoco.MjData(setup.stepped_plant.model)
     for row in (0, 150, result.trajectory.length - 1):
-        setup.plant.write_state(data, result.trajectory.x[row])
+        setup.stepped_plant.write_state(data, result.trajectory.x[row])
         mujoco.mj_kinematics(model, data)
         np.testing.assert_allclose(slow.column("xpos")[row], data.xpos[1:], atol=1e-14)
 

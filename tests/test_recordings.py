@@ -82,7 +82,7 @@ def test_every_signal_round_trips_to_the_in_memory_trajectory(fig3_run, fmt):
 def test_body_poses_are_mujocos_kinematics_of_the_recorded_state(fig3_run, fmt):
     report, rec, _ = fig3_run
     r = load(next(p for p in rec.paths if p.suffix == f".{fmt}"))
-    plant = report.setup.plant
+    plant = report.setup.stepped_plant
     model = plant.model
     data = mujoco.MjData(model)
     names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, model.nbody)]
@@ -215,7 +215,7 @@ def test_rrd_draws_every_geom_of_the_model(fig3_run):
 
     report, rec, _ = fig3_run
     rrd = next(p for p in rec.paths if p.suffix == ".rrd")
-    model = report.setup.plant.model
+    model = report.setup.stepped_plant.model
     static = {c.entity_path: c.to_record_batch() for c in RrdReader(rrd).stream().to_chunks()
               if c.is_static and "/geoms/" in c.entity_path and "Transform3D:translation" in c.to_record_batch().schema.names}
     expected = {}
@@ -309,7 +309,7 @@ def test_mcap_summary_counts_and_foxglove_schemas(fig3_run):
     with open(path, "rb") as fh:
         msg = next(m for _, ch, m in make_reader(fh).iter_messages(topics=["/scene"]))
     scene = SceneUpdate.FromString(msg.data)
-    geoms = model_geoms(report.setup.plant.model)
+    geoms = model_geoms(report.setup.stepped_plant.model)
     assert sum(len(e.cylinders) for e in scene.entities) == sum(g.kind in ("capsule", "cylinder") for g in geoms)
     assert sum(len(e.cubes) for e in scene.entities) == sum(g.kind in ("box", "plane") for g in geoms)
 

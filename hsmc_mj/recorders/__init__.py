@@ -67,8 +67,8 @@ class RunRecorder:
         t = setup.scenario.timing
         self.info = RunInfo(
             scenario=setup.scenario.name, run_id=self.run_id, source=setup.source, resolved=resolved,
-            seed=setup.scenario.seed, versions=versions(), state_names=state_names(setup.plant.n),
-            coordinate_names=list(setup.plant.names), layer_names=list(sim.controller.layer_names),
+            seed=setup.scenario.seed, versions=versions(), state_names=state_names(setup.nominal_plant.n),
+            coordinate_names=list(setup.nominal_plant.names), layer_names=list(sim.controller.layer_names),
             part_names=list(PART_NAMES), duration=float(t.duration),
             control_period=float(t.control_every * t.timestep), log_every=int(log_every),
         )
@@ -136,7 +136,7 @@ class RunRecorder:
         t = setup.scenario.timing
         # the runner computes these right after the run from the same trajectory; doing it
         # here too puts the verdict in the file even if the process dies afterwards
-        info.metrics = compute_metrics(setup.plant, result, info.control_period, t.duration, setup.tolerances)
+        info.metrics = compute_metrics(setup.nominal_plant, result, info.control_period, t.duration, setup.tolerances)
         info.expectations = evaluate(setup.checks, info.metrics, setup.over)
         info.passed = verdict(info.expectations)
         info.status, info.reason, info.end_time = result.status, result.reason, float(result.end_time)

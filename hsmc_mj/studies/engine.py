@@ -84,8 +84,8 @@ def prepare(study: Study, source: str) -> PreparedStudy:
     """Validate everything (exit 2 before anything runs) and fix the study's identity."""
     plan = Plan(study, source)
     setup = plan.validate()
-    check_metric_keys(study, metric_names(setup.plant), source)
-    columns = row_columns(plan.columns(), setup.plant)
+    check_metric_keys(study, metric_names(setup.nominal_plant), source)
+    columns = row_columns(plan.columns(), setup.nominal_plant)
     resolved = setup.scenario.model_dump(mode="json")
     resolved.pop("seed", None)  # the first run's seed is derived, not part of the study's identity
     identity = study_identity(study, setup, resolved)

@@ -108,7 +108,7 @@ def study_identity(study, setup, first_resolved: dict, definition: dict | None =
     files. ``definition`` is what of the study counts (default: all of it)."""
     scenario_dir = Path(setup.source).resolve().parent
     models: dict[str, dict[str, Any]] = {}
-    nominal = setup.nominal or setup.plant
+    nominal = setup.nominal_plant
     # the file as MuJoCo compiles it (before the scenario sets its timestep and integrator)
     models[str(nominal.path)] = {"compiled": _compiled(nominal.path), "sources": model_sources(nominal.path)}
     for name in _model_names(study):
@@ -124,7 +124,7 @@ def study_identity(study, setup, first_resolved: dict, definition: dict | None =
         "scenario": _digest(first_resolved),
         "models": models,
         # the plant MuJoCo steps in the first run: the nominal one or a perturbed copy of it
-        "stepped": model_digest(setup.plant.model),
+        "stepped": model_digest(setup.stepped_plant.model),
     }
 
 

@@ -94,7 +94,7 @@ class TunePlan:
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 value = 0.5 * (low + high)
             self.start.append(min(max(float(value), low), high))
-        names = metric_names(base_setup.plant)
+        names = metric_names(base_setup.nominal_plant)
         for term in self.cfg.cost.terms:
             if term not in names:
                 raise ScenarioError(self.source, "tune.cost.terms", f"{term!r} is not a metric; metrics: {', '.join(names)}")
@@ -113,7 +113,7 @@ class TunePlan:
         self.identity = study_identity(self.study, base_setup, resolved, definition)
         self.fingerprint = fingerprint_of(self.identity)
         axis = {"candidate": "int", "case": "str", **{k: "float" for k in self.keys}}
-        self.columns = {**row_columns(axis, base_setup.plant), "cost": "float"}
+        self.columns = {**row_columns(axis, base_setup.nominal_plant), "cost": "float"}
 
 
 def row_cost(row: dict[str, Any], terms: dict[str, float], force_bound: float | None, penalty: float, duration: float) -> float:
