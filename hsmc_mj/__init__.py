@@ -13,3 +13,16 @@ def make_env(scenario, overrides=None, **kwargs):
     from .env import make_env as _make_env
 
     return _make_env(scenario, overrides, **kwargs)
+
+
+def __getattr__(name):
+    # the plug-in API, imported on first use (``import hsmc_mj`` stays cheap)
+    if name in ("ControllerContext", "PluginFailure"):
+        from . import plugin_controllers
+
+        return getattr(plugin_controllers, name)
+    if name == "register":
+        from .registry import register
+
+        return register
+    raise AttributeError(f"module 'hsmc_mj' has no attribute {name!r}")

@@ -235,7 +235,7 @@ def config_of(tag: str) -> type | None:
 def group_of(tag: str) -> str | None:
     """The group whose kinds include ``tag`` (or whose discriminator names it)."""
     for g in GROUPS:
-        if tag in _KINDS[g] or f"'{g}'" in tag or f"_discriminate, '{g}'" in tag:
+        if tag in _KINDS[g] or tag.startswith(f"{g}_type"):
             return g
     return "controller" if tag == INSTALLED_TAG else None
 

@@ -1,0 +1,1 @@
+raise ImportError("this plug-in needs a package that is not installed")

@@ -1,0 +1,304 @@
+"""Plug-in controllers (``type: python``, installed entry-point kinds) and the one registry of
+``type:`` kinds: a plug-in LQR written against the public protocol reproduces the built-in LQR
+through the real CLI; the context, reset(), f and b are what the protocol says; bad targets are
+exit 2 naming file and key; failing laws end the run ``failed`` naming the plug-in; sweeps over
+``controller.params.*`` run in worker processes from another folder; recordings carry the
+plug-in's named signals."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import DATA, ROOT, run_cli
+from hsmc_mj import registry
+from hsmc_mj.dynamics import Dynamics, linearize
+from hsmc_mj.errors import ScenarioError
+from hsmc_mj.runner import prepare, run_file, run_setup
+
+PLUGINS = DATA / "plugins"
+SITE = PLUGINS / "site"
+LQR_SMALL = ROOT / "scenarios" / "realism" / "lqr_small.yaml"
+
+
+def scenario(folder: Path, controller: dict, name: str = "plug", **extra) -> Path:
+    """A short scenario file in ``folder`` with this controller (the probes beside it)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for f in ("probes.py", "lqr_plugin.py", "broken_import.py"):
+        if not (folder / f).exists():
+            shutil.copy(PLUGINS / f, folder / f)
+    body = {"name": name, "initial_state": ["pi/18", 0, "pi/36", 0, 0, 0], "timing": {"duration": 0.2},
+            "controller": controller, **extra}
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(body, sort_keys=False))
+    return path
+
+
+def trajectory(csv: Path) -> np.ndarray:
+    return np.loadtxt(csv, delimiter=",", skiprows=1)
+
+
+# ---------------------------------------------------------------------------------------------
+# the plug-in LQR is the built-in LQR
+
+
+def test_plugin_lqr_reproduces_the_builtin_lqr_through_the_cli(tmp_path):
+    plug = run_cli("run", PLUGINS / "lqr_plugin.yaml", "--record", "none", "--trajectory", tmp_path / "plug.csv",
+                   "--json", tmp_path / "plug.json", "-q", cwd=tmp_path)
+    assert plug.returncode == 0, plug.stderr
+    ref = run_cli("run", LQR_SMALL, "--set", "timing.duration=3", "--record", "none",
+                  "--trajectory", tmp_path / "ref.csv", "-q", cwd=tmp_path)
+    assert ref.returncode == 0, ref.stderr
+    a, b = trajectory(tmp_path / "plug.csv"), trajectory(tmp_path / "ref.csv")
+    assert a.shape == b.shape == (3001, 8)
+    assert np.abs(b[:, 1:7]).max() > 1e-3  # the state moves: the comparison means something
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+    report = json.loads((tmp_path / "plug.json").read_text())
+    assert report["status"] == "completed"
+    assert report["resolved_scenario"]["controller"]["type"] == "python"
+
+
+def test_context_is_the_nominal_linearization_and_read_only(tmp_path):
+    setup, _ = prepare(scenario(tmp_path, {"type": "python", "target": "probes.py:Probe", "params": {"gain": 2}}))
+    probe = setup.simulation.controller.obj
+    ctx = probe.context
+    A, B = linearize(Dynamics(setup.nominal_plant))
+    np.testing.assert_array_equal(ctx.A, A)
+    np.testing.assert_array_equal(ctx.B, B)
+    assert ctx.n == 3 and ctx.state_names == ("x1", "x2", "x3", "x4", "x5", "x6")
+    assert ctx.timestep == 1e-3 and ctx.control_period == 1e-3 and ctx.seed == 0
+    np.testing.assert_array_equal(ctx.dbar, setup.simulation.disturbance.bound)
+    for arr in (ctx.A, ctx.B, ctx.dbar):
+        with pytest.raises(ValueError):
+            arr[0] = 1.0
+    with pytest.raises(AttributeError):
+        ctx.n = 4  # frozen
+    import hsmc_mj
+
+    assert type(ctx) is hsmc_mj.ControllerContext
+    assert probe.gain == 2
+
+
+def test_reset_per_run_and_f_b_are_the_nominal_models(tmp_path):
+    setup, resolved = prepare(scenario(tmp_path, {"type": "python", "target": "probes.py:Probe"}),
+                              # u = 0: the pendulum falls, within the limits; no disturbance, so
+                              # that a second run of the same simulation repeats the first
+                              ["timing.duration=0.1", "disturbance.enabled=false"])
+    probe = setup.simulation.controller.obj
+    assert probe.resets == 0
+    first = run_setup(setup, resolved)
+    assert first.result.status == "completed" and probe.resets == 1
+    seen = list(probe.seen)
+    second = run_setup(setup, resolved)
+    assert probe.resets == 2
+    assert probe.seen == seen  # reset() started it afresh: the same calls again
+    np.testing.assert_array_equal(first.result.trajectory.x, second.result.trajectory.x)
+    dyn = Dynamics(setup.nominal_plant)
+    assert len(seen) == 5
+    for x, f, b in seen:
+        f_ref, b_ref = dyn.at_state(np.array(x))
+        np.testing.assert_allclose(f, f_ref, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(b, b_ref, rtol=1e-9, atol=1e-12)
+    # and x is the trajectory's state at those control steps
+    np.testing.assert_array_equal(np.array([s[0] for s in seen]), first.result.trajectory.x[:5])
+
+
+def test_needs_dynamics_false_passes_none(tmp_path):
+    setup, resolved = prepare(scenario(tmp_path, {"type": "python", "target": "probes.py:Probe",
+                                                  "params": {"needs_dynamics": False}}))
+    run_setup(setup, resolved)
+    seen = setup.simulation.controller.obj.seen
+    assert seen and all(f is None and b is None for _, f, b in seen)
+
+
+# ---------------------------------------------------------------------------------------------
+# what cannot be built: exit 2 before the run, file and key named, no traceback
+
+
+BAD = [
+    ("no such file", {"target": "missing.py:X"}, "controller.target", "missing.py does not exist"),
+    ("no such module", {"target": "no_such_pkg_h1.mod:X"}, "controller.target", "no module named 'no_such_pkg_h1'"),
+    ("no such class", {"target": "probes.py:Nope"}, "controller.target", "has no attribute 'Nope'"),
+    ("not callable", {"target": "probes.py:not_a_class"}, "controller.target", "not a class"),
+    ("import fails", {"target": "broken_import.py:X"}, "controller.target", "ImportError"),
+    ("constructor raises", {"target": "probes.py:Raises", "params": {"gain": -1}}, "controller.params",
+     "gain must be positive"),
+    ("wrong params", {"target": "probes.py:Probe", "params": {"gian": 1}}, "controller.params", "gian"),
+    ("missing params", {"target": "probes.py:Raises"}, "controller.params", "gain"),
+    ("no compute", {"target": "probes.py:NoCompute"}, "controller.target", "compute"),
+    ("malformed target", {"target": "probes.py"}, "controller.target", "file.py:ClassName"),
+]
+
+
+@pytest.mark.parametrize("what,ctrl,key,words", BAD, ids=[b[0] for b in BAD])
+def test_a_bad_target_is_exit_2_naming_file_and_key(tmp_path, what, ctrl, key, words):
+    path = scenario(tmp_path / "scen", {"type": "python", **ctrl})
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    out = run_cli("run", path, "--record", "none", cwd=elsewhere)
+    assert out.returncode == 2, (out.stdout, out.stderr)
+    assert f"{path}: {key}:" in out.stderr.replace("\n", " ")
+    assert words in out.stderr.replace("\n", " ")
+    assert "Traceback" not in out.stderr + out.stdout
+    assert not (elsewhere / "recordings").exists()
+
+
+# ---------------------------------------------------------------------------------------------
+# laws that fail while running: status failed, the plug-in named
+
+
+@pytest.mark.parametrize("target,words", [
+    ("probes.py:ComputeRaises", "compute raised ZeroDivisionError: the plug-in divided by zero"),
+    ("probes.py:ComputeNaN", "compute returned u = nan, not a finite number"),
+    ("probes.py:ComputeText", "compute returned str '1.5', not a number"),
+    ("probes.py:ResetRaises", "reset() raised RuntimeError: no reset today"),
+])
+def test_a_failing_compute_ends_the_run_failed(tmp_path, target, words):
+    report = run_file(scenario(tmp_path, {"type": "python", "target": target}))
+    assert report.result.status == "failed"
+    assert f"plug-in controller {target}" in report.result.reason
+    assert words in report.result.reason
+    assert report.metrics["failed"] is True
+
+
+def test_a_failing_compute_through_the_cli(tmp_path):
+    path = scenario(tmp_path, {"type": "python", "target": "probes.py:ComputeRaises", "params": {"after": 10}})
+    out = run_cli("run", path, "--record", "none", "--json", tmp_path / "r.json", cwd=tmp_path)
+    assert out.returncode == 1, out.stderr
+    assert "Traceback" not in out.stderr
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["status"] == "failed" and "ZeroDivisionError" in report["reason"]
+    assert report["end_time"] == pytest.approx(10e-3)  # the 11th control step
+
+
+# ---------------------------------------------------------------------------------------------
+# studies: controller.params.* as an axis, in worker processes, from another folder
+
+
+def test_a_sweep_over_plugin_params_in_worker_processes_from_another_folder(tmp_path):
+    base = scenario(tmp_path / "scen", {"type": "python", "target": "lqr_plugin.py:PluginLQR",
+                                        "params": {"Q": [100, 1, 100, 1, 10, 1], "R": 0.01}}, name="base")
+    study = {"name": "plug_sweep", "base": str(Path("..") / "scen" / base.name), "seed": 3,
+             "set": {"timing.duration": 0.3, "expect": {}},
+             "axes": [{"key": "controller.params.R", "values": [0.01, 0.1, 1.0]}]}
+    (tmp_path / "study").mkdir()
+    (tmp_path / "study" / "s.yaml").write_text(yaml.safe_dump(study, sort_keys=False))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    out = run_cli("sweep", tmp_path / "study" / "s.yaml", "-j", "2", "--out", tmp_path / "res", "--format", "csv",
+                  "--no-progress", cwd=elsewhere)
+    assert out.returncode == 0, out.stdout + out.stderr
+    import csv
+
+    rows = [r for part in sorted((tmp_path / "res").rglob("*.csv")) for r in csv.DictReader(part.open())
+            if "controller.params.R" in r]
+    rows.sort(key=lambda r: float(r["controller.params.R"]))
+    assert [float(r["controller.params.R"]) for r in rows] == [0.01, 0.1, 1.0]
+    assert all(r["status"] == "completed" for r in rows), rows
+    peaks = [float(r["max_abs_u"]) for r in rows]
+    assert peaks[0] > peaks[1] > peaks[2]  # a costlier force: a gentler law
+    # each row is the run of that R, as one run in this process gives it
+    one = run_file(base, ["timing.duration=0.3", "controller.params.R=0.1", "expect={}", f"seed={rows[1]['seed']}"])
+    assert one.metrics["max_abs_u"] == pytest.approx(peaks[1], rel=1e-12)
+    assert one.metrics["final.x1"] == pytest.approx(float(rows[1]["final.x1"]), rel=1e-12, abs=1e-15)
+
+
+def test_study_keys_accept_controller_params():
+    from hsmc_mj.studies.keys import key_problem
+
+    assert key_problem("controller.params.gain") is None
+    assert key_problem("controller.target") is None
+    assert key_problem("controller.paramz.gain") is not None
+
+
+# ---------------------------------------------------------------------------------------------
+# installed kinds (entry points), read lazily
+
+
+def test_an_installed_kind_through_its_entry_point(tmp_path):
+    env_path = os.pathsep.join([str(SITE), os.environ.get("PYTHONPATH", "")])
+    os.environ["PYTHONPATH"], old = env_path, os.environ.get("PYTHONPATH")
+    try:
+        out = run_cli("run", PLUGINS / "my_smc.yaml", "--record", "none", "--json", tmp_path / "r.json", cwd=tmp_path)
+        bad = run_cli("run", PLUGINS / "my_smc.yaml", "--record", "none", "--set", "controller.params.k=-1", cwd=tmp_path)
+        typo = run_cli("run", PLUGINS / "my_smc.yaml", "--record", "none", "--set", "controller.params.kk=1", cwd=tmp_path)
+    finally:
+        if old is None:
+            del os.environ["PYTHONPATH"]
+        else:
+            os.environ["PYTHONPATH"] = old
+    assert out.returncode == 0, out.stderr
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["status"] == "completed" and report["passed"]
+    assert report["metrics"]["final_abs.x1"] < 0.05
+    assert bad.returncode == 2 and "controller.params.k" in bad.stderr and "greater than 0" in bad.stderr
+    assert typo.returncode == 2 and "controller.params.kk" in typo.stderr
+    # without the package on the path the kind is unknown, and the message says where kinds come from
+    gone = run_cli("run", PLUGINS / "my_smc.yaml", "--record", "none", cwd=tmp_path)
+    assert gone.returncode == 2 and "unknown type 'my_smc'" in gone.stderr
+    assert "hsmc_mj.controllers" in gone.stderr and "Traceback" not in gone.stderr
+
+
+def test_entry_points_are_read_only_for_an_unknown_type(monkeypatch):
+    """Built-in scenarios never read the installed packages' metadata."""
+    from hsmc_mj.scenario import load_scenario
+
+    def refuse():
+        raise AssertionError("entry points read for a built-in kind")
+
+    monkeypatch.setattr(registry, "_entry_points", refuse)
+    for path in [*sorted((ROOT / "scenarios").glob("*.yaml")), PLUGINS / "lqr_plugin.yaml"]:
+        load_scenario(path)
+    monkeypatch.setattr(registry, "_entry_points", lambda: [])
+    with pytest.raises(ScenarioError, match="unknown type 'pid'"):
+        load_scenario(scenario(Path(os.environ.get("TMPDIR", "/tmp")) / "h1_registry", {"type": "pid"}))
+
+
+def test_builtins_are_registered_like_a_plugin():
+    """Every ``type:`` a scenario can name is one registry entry: config and builder."""
+    groups = {g: set(registry.kinds(g)) for g in registry.GROUPS}
+    assert groups == {
+        "controller": {"hsmc", "single_layer", "lqr", "python"},
+        "actuator": {"saturation", "slew_rate", "lag", "delay", "dead_zone"},
+        "disturbance": {"paper_eq39", "constant", "step", "sine", "uniform"},
+        "event": {"push", "parameter"},
+    }
+    for g in registry.GROUPS:
+        for name, k in registry.kinds(g).items():
+            assert k.config.model_fields["type"].annotation.__args__ == (name,)
+            assert callable(k.builder)
+    build_src = (ROOT / "hsmc_mj" / "build.py").read_text()
+    assert ".type ==" not in build_src and "elif" not in build_src
+
+
+# ---------------------------------------------------------------------------------------------
+# recordings carry the plug-in's named signals
+
+
+def test_recordings_hold_the_plugins_named_signals(tmp_path):
+    from hsmc_mj.readback import load
+
+    path = scenario(tmp_path, {"type": "python", "target": "lqr_plugin.py:PluginLQR",
+                               "params": {"Q": [100, 1, 100, 1, 10, 1], "R": 0.01}})
+    out = run_cli("run", path, "--out", tmp_path / "rec", "-q", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    files = sorted((tmp_path / "rec").iterdir())
+    assert {p.suffix for p in files} == {".rrd", ".mcap"}
+    recs = {p.suffix: load(p) for p in files}
+    for fmt, rec in recs.items():
+        assert rec.meta["layer_names"] == ["lyapunov", "u_linear"], fmt
+        assert rec.layers.shape[1] == 2
+        live = np.isfinite(rec.u) & np.isfinite(rec.layers[:, 1])
+        assert live.sum() >= 200
+        tol = 1e-6 if fmt == ".rrd" else 0.0  # Rerun's scalars may be stored at lower precision
+        np.testing.assert_allclose(rec.layers[live, 1], rec.u[live], rtol=tol, atol=tol)  # u_linear is u
+        assert np.all(rec.layers[live, 0] > 0)  # x'Px
+    mcap = next(p for p in files if p.suffix == ".mcap")
+    assert b"layer_lyapunov" in mcap.read_bytes() and b"layer_u_linear" in mcap.read_bytes()
