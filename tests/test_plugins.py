@@ -302,3 +302,53 @@ def test_recordings_hold_the_plugins_named_signals(tmp_path):
         assert np.all(rec.layers[live, 0] > 0)  # x'Px
     mcap = next(p for p in files if p.suffix == ".mcap")
     assert b"layer_lyapunov" in mcap.read_bytes() and b"layer_u_linear" in mcap.read_bytes()
+
+
+def _study(tmp_path: Path, settings: dict | None = None, **fields) -> Path:
+    base = scenario(tmp_path / "scen", {"type": "python", "target": "lqr_plugin.py:PluginLQR",
+                                        "params": {"Q": [100, 1, 100, 1, 10, 1], "R": 0.01}}, name="base")
+    study = {"name": "plug", "base": str(base), "seed": 5,
+             "set": {"timing.duration": 0.3, "expect": {}, **(settings or {})}, **fields}
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump(study, sort_keys=False))
+    return path
+
+
+def test_a_roa_study_with_a_plugin_panel_beside_a_builtin(tmp_path):
+    import csv
+
+    # no disturbance: every run of a start is the same whatever its seed
+    path = _study(tmp_path, {"disturbance.enabled": False}, type="roa", success={"status": "completed"},
+                  axes=[{"name": "controller", "variants": {
+                      "plugin_lqr": {},
+                      "lqr": {"controller": {"type": "lqr", "Q": [100, 1, 100, 1, 10, 1], "R": 0.01}}}},
+                        {"key": "initial_state.0", "grid": {"start": -0.2, "stop": 0.2, "num": 2}},
+                        {"key": "initial_state.2", "grid": {"start": -0.1, "stop": 0.1, "num": 2}}],
+                  roa={"x": "initial_state.0", "y": "initial_state.2", "panels": "controller",
+                       "settle": ["settle_time.x1"]})
+    out = run_cli("sweep", path, "--out", tmp_path / "res", "-j", "2", "--format", "csv", "--no-progress",
+                  cwd=tmp_path / "scen")
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert (tmp_path / "res" / "roa.png").exists()
+    rows = [r for part in sorted((tmp_path / "res").rglob("*.csv")) for r in csv.DictReader(part.open())
+            if "controller" in r and "initial_state.0" in r]
+    assert len(rows) == 8
+    by = {}
+    for r in rows:
+        by.setdefault((r["initial_state.0"], r["initial_state.2"]), {})[r["controller"]] = r
+    assert len(by) == 4 and all(len(pair) == 2 for pair in by.values())
+    for pair in by.values():  # the plug-in panel's run of a start is the built-in's
+        assert pair["plugin_lqr"]["status"] == pair["lqr"]["status"] == "completed"
+        assert pair["plugin_lqr"]["final.x1"] == pair["lqr"]["final.x1"]
+        assert pair["plugin_lqr"]["max_abs_u"] == pair["lqr"]["max_abs_u"]
+
+
+def test_tune_searches_a_plugins_params(tmp_path):
+    path = _study(tmp_path, type="tune",
+                  tune={"parameters": {"controller.params.R": [0.005, 0.5]},
+                        "cost": {"terms": {"ise.angles": 1.0, "max_abs_u": 1e-3}, "force_bound": 1000},
+                        "optimizer": {"method": "differential_evolution", "maxiter": 1, "popsize": 2}})
+    out = run_cli("tune", path, "--out", tmp_path / "res", "--jobs", "2", cwd=tmp_path)
+    assert out.returncode == 0, out.stdout + out.stderr
+    result = json.loads((tmp_path / "res" / "tune.json").read_text())
+    assert 0.005 <= result["best"]["controller.params.R"] <= 0.5 and result["feasible"]
