@@ -97,9 +97,10 @@ _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]{0,63}$")
 class PluginController:
     """An outside controller object in the ``Controller`` protocol (see the module docstring)."""
 
-    def __init__(self, obj: Any, label: str, n: int):
+    def __init__(self, obj: Any, label: str, n: int, source_files: tuple[str, ...] = ()):
         self.obj = obj
         self.label = label
+        self.source_files = tuple(source_files)  # the law's code (a study's identity digests it)
         self.needs_dynamics = bool(getattr(obj, "needs_dynamics", True))
         names = getattr(obj, "layer_names", ())
         self.layer_names = tuple(names) if isinstance(names, (tuple, list)) else names
@@ -257,6 +258,13 @@ def load_target(target: str, scenario_dir: Path, source: str) -> tuple[Any, str]
     return obj, found
 
 
+def _source_files(factory: Any) -> tuple[str, ...]:
+    """The file that defines ``factory`` (its module's), if it has one."""
+    module = sys.modules.get(getattr(factory, "__module__", "") or "")
+    path = getattr(module, "__file__", None)
+    return (str(Path(path).resolve()),) if path else ()
+
+
 def instantiate(factory: Any, label: str, params: dict, ctx: BuildContext) -> PluginController:
     """``factory(context, **params)`` wrapped in a :class:`PluginController`."""
     source = ctx.source
@@ -283,7 +291,7 @@ def instantiate(factory: Any, label: str, params: dict, ctx: BuildContext) -> Pl
         raise ScenarioError(source, "controller.target", f"{label} built a {type(obj).__name__} without a callable "
                             "compute(x, f, b) (the method that returns the force u)")
     try:
-        return PluginController(obj, label, ctx.n)
+        return PluginController(obj, label, ctx.n, _source_files(factory))
     except ValueError as exc:
         raise ScenarioError(source, "controller.target", f"{label}: {exc}") from None
 

@@ -352,3 +352,18 @@ def test_tune_searches_a_plugins_params(tmp_path):
     assert out.returncode == 0, out.stdout + out.stderr
     result = json.loads((tmp_path / "res" / "tune.json").read_text())
     assert 0.005 <= result["best"]["controller.params.R"] <= 0.5 and result["feasible"]
+
+
+def test_resuming_a_study_after_the_plugin_was_edited_is_refused(tmp_path):
+    path = _study(tmp_path, axes=[{"key": "controller.params.R", "values": [0.01, 0.1]}])
+    first = run_cli("sweep", path, "--out", tmp_path / "res", "-j", "1", "--format", "csv", "--no-progress", cwd=tmp_path)
+    assert first.returncode == 0, first.stdout + first.stderr
+    again = run_cli("sweep", path, "--out", tmp_path / "res", "-j", "1", "--format", "csv", "--no-progress",
+                    "--resume", cwd=tmp_path)
+    assert again.returncode == 0, again.stdout + again.stderr  # nothing changed: resumable
+    law = tmp_path / "scen" / "lqr_plugin.py"
+    law.write_text(law.read_text().replace("self.layers[1] = u", "self.layers[1] = 2 * u"))
+    edited = run_cli("sweep", path, "--out", tmp_path / "res", "-j", "1", "--format", "csv", "--no-progress",
+                     "--resume", cwd=tmp_path)
+    assert edited.returncode == 2
+    assert f"the plug-in controller's source {law} changed" in edited.stderr.replace("\n", " ")

@@ -117,7 +117,7 @@ def study_identity(study, setup, first_resolved: dict, definition: dict | None =
             models[str(path)] = {"compiled": _compiled(path), "sources": model_sources(path)}
     from .. import __version__
 
-    return {
+    identity = {
         # the code that runs the plant and the law: another version may give other numbers
         "versions": {"hsmc-mj": __version__, "mujoco": mujoco.__version__},
         "study": _digest(definition if definition is not None else study.model_dump(mode="json")),
@@ -126,6 +126,18 @@ def study_identity(study, setup, first_resolved: dict, definition: dict | None =
         # the plant MuJoCo steps in the first run: the nominal one or a perturbed copy of it
         "stepped": model_digest(setup.stepped_plant.model),
     }
+    # a plug-in controller's source files (hsmc_mj.plugin_controllers): an edited law is another study
+    files = getattr(setup.simulation.controller, "source_files", ())
+    if files:
+        identity["controller_sources"] = {str(f): _file_digest(f) for f in files}
+    return identity
+
+
+def _file_digest(path) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as exc:
+        return f"unreadable: {exc.strerror or exc}"
 
 
 def _digest(value: Any) -> str:
@@ -172,6 +184,9 @@ def explain_change(old: dict[str, Any] | None, new: dict[str, Any]) -> str:
     for path in old_models:
         if path not in new["models"]:
             reasons.append(f"the results used the model {path}, which the study no longer does")
+    for path, digest in (new.get("controller_sources") or {}).items():
+        if (old.get("controller_sources") or {}).get(path) != digest:
+            reasons.append(f"the plug-in controller's source {path} changed")
     if not reasons and old.get("stepped") != new["stepped"]:
         reasons.append("the plant MuJoCo steps (the perturbed model) compiles differently")
     return "; ".join(reasons) or "its fingerprint differs"
