@@ -367,3 +367,17 @@ def test_resuming_a_study_after_the_plugin_was_edited_is_refused(tmp_path):
                      "--resume", cwd=tmp_path)
     assert edited.returncode == 2
     assert f"the plug-in controller's source {law} changed" in edited.stderr.replace("\n", " ")
+
+
+def test_check_and_linearize_take_a_plugin_scenario(tmp_path):
+    out = run_cli("check", PLUGINS / "lqr_plugin.yaml", cwd=tmp_path)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "lqr_plugin" in out.stdout
+    # the context's A, B are what `hsmc-mj linearize` prints for the scenario
+    path = scenario(tmp_path, {"type": "python", "target": "probes.py:Probe"})
+    lin = run_cli("linearize", path, "--json", cwd=tmp_path)
+    assert lin.returncode == 0, lin.stderr
+    printed = json.loads(lin.stdout)
+    ctx = prepare(path)[0].simulation.controller.obj.context
+    np.testing.assert_allclose(ctx.A, printed["A"], rtol=1e-15, atol=0)
+    np.testing.assert_allclose(ctx.B, printed["B"], rtol=1e-15, atol=0)
