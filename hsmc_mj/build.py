@@ -8,6 +8,10 @@ Two plants: the *nominal* one, loaded from the file, is what the controller know
 its linearization); the *stepped* one is what MuJoCo integrates. They are the same object
 unless ``plant.perturb`` or a parameter event asks for a mismatch; then the stepped plant is
 compiled from the same file with PyMJCF (:mod:`hsmc_mj.perturbation`).
+
+Each ``type:`` of the scenario is built by the builder its kind registered
+(:mod:`hsmc_mj.registry`) with a :class:`~hsmc_mj.registry.BuildContext`; nothing here
+dispatches on a type name.
 """
 
 from __future__ import annotations

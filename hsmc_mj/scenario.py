@@ -6,6 +6,10 @@ limits, metrics and expectations - and every key has a default that reproduces t
 base scenario and deep-merges this file over it (mappings merge, lists and values replace;
 an ``expect:`` block given in the variant replaces the base's whole block).
 Numbers may be written as arithmetic on pi (``pi/6``, ``-pi/36``; see :mod:`hsmc_mj.expr`).
+
+Every ``type:`` (controller, actuator stage, disturbance term, event) is a kind of
+:mod:`hsmc_mj.registry`: the unions below, and the allowed types that error messages list,
+come from the kinds registered there (the built-ins in the ``*_kinds`` modules).
 """
 
 from __future__ import annotations
