@@ -23,3 +23,16 @@ def scenario_policy(env):
     from .env import scenario_policy as _scenario_policy
 
     return _scenario_policy(env)
+
+
+def __getattr__(name):
+    # the plug-in API, imported on first use (``import hsmc_mj`` stays cheap)
+    if name in ("ControllerContext", "PluginFailure"):
+        from . import plugin_controllers
+
+        return getattr(plugin_controllers, name)
+    if name == "register":
+        from .registry import register
+
+        return register
+    raise AttributeError(f"module 'hsmc_mj' has no attribute {name!r}")
