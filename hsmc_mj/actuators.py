@@ -11,100 +11,164 @@ zero-order hold) and applies its stages in the order the scenario lists them, u_
 * ``delay``:       u <- the stage's input k control steps ago (0 for the first k steps)
 * ``dead_zone``:   u <- 0 if |u| <= w else u - w sgn(u)
 
-Each stage is a small object with ``apply(u) -> u`` and ``reset()``; with no stages the loop
-never calls the chain at all.
+Every stage's arithmetic is written once, in :func:`chain_apply`: a plain function over
+arrays and scalars that CPython runs for the Python engine and numba compiles for the compiled
+one (hsmc_mj/_compiled_loop.py), so that both engines apply the very same operations. A chain
+is three arrays (``kinds``, ``params``, ``offsets``, one entry per stage) and one float array
+``memory`` holding every stage's state (slew: the previous output; lag: u_a; delay of k steps:
+the ring's head index, then the k held inputs, oldest at the head). The stage objects below
+are the builders' and the tests' form: ``apply(u) -> u`` and ``reset()`` on a stage's own
+memory; an :class:`ActuatorChain` holds its stages' memory in one array of its own. With no
+stages the loop never calls the chain at all.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 
-__all__ = ["Stage", "Saturation", "SlewRate", "Lag", "Delay", "DeadZone", "ActuatorChain"]
+import numpy as np
+
+__all__ = ["Stage", "Saturation", "SlewRate", "Lag", "Delay", "DeadZone", "ActuatorChain", "chain_apply",
+           "SATURATION", "SLEW_RATE", "LAG", "DELAY", "DEAD_ZONE"]
+
+#: stage kinds (``kinds`` entries of :func:`chain_apply`)
+SATURATION, SLEW_RATE, LAG, DELAY, DEAD_ZONE = 0, 1, 2, 3, 4
+
+
+def chain_apply(kinds, params, offsets, memory, u):
+    """u after the stages ``kinds[i]`` with parameter ``params[i]`` and state at
+    ``memory[offsets[i]:]``, in order (one control step; the memory advances):
+
+    * SATURATION (param u_max):  u <- u_max if u > u_max, -u_max if u < -u_max, else u
+    * SLEW_RATE (param s = r T):  du = u - u_prev; u <- u_prev + s if du > s, u_prev - s if
+      du < -s, else u; u_prev <- u
+    * LAG (param alpha = 1 - exp(-T / tau)):  u_a <- u_a + alpha (u - u_a); u <- u_a
+    * DELAY (param k):  u <- the input of k calls ago (0 for the first k), k = 0: u
+    * DEAD_ZONE (param w):  u <- u - w if u > w, u + w if u < -w, else 0
+
+    Plain Python over arrays and scalars (one function, no calls: numba compiles it as it is).
+    """
+    for i in range(len(kinds)):
+        kind = kinds[i]
+        a = params[i]
+        at = offsets[i]
+        if kind == SATURATION:
+            u = a if u > a else (-a if u < -a else u)
+        elif kind == SLEW_RATE:
+            prev = memory[at]
+            du = u - prev
+            if du > a:
+                u = prev + a
+            elif du < -a:
+                u = prev - a
+            memory[at] = u
+        elif kind == LAG:
+            ua = memory[at]
+            ua += a * (u - ua)
+            memory[at] = ua
+            u = ua
+        elif kind == DELAY:
+            k = int(a)
+            if k > 0:
+                head = int(memory[at])
+                slot = at + 1 + head
+                held = memory[slot]
+                memory[slot] = u
+                head += 1
+                memory[at] = 0.0 if head == k else float(head)
+                u = held
+        else:  # DEAD_ZONE
+            u = u - a if u > a else (u + a if u < -a else 0.0)
+    return u
 
 
 class Stage:
-    def apply(self, u: float) -> float:
+    """One stage: its ``kind``, its parameter ``param`` and ``size`` floats of state."""
+
+    kind: int = -1
+    size: int = 0
+
+    @property
+    def param(self) -> float:
         raise NotImplementedError
 
+    def _memory(self) -> np.ndarray:
+        if getattr(self, "_mem", None) is None or self._mem.size != self.size:
+            self._mem = np.zeros(self.size)
+        return self._mem
+
+    def apply(self, u: float) -> float:
+        """This stage alone on its own memory (:func:`chain_apply` with one stage)."""
+        return float(chain_apply((self.kind,), (self.param,), (0,), self._memory(), u))
+
     def reset(self) -> None:
-        pass
+        self._memory()[:] = 0.0
 
 
 class Saturation(Stage):
     """|u| <= u_max."""
 
+    kind = SATURATION
+
     def __init__(self, u_max: float):
         self.u_max = float(u_max)
 
-    def apply(self, u: float) -> float:
-        m = self.u_max
-        return m if u > m else (-m if u < -m else u)
+    @property
+    def param(self) -> float:
+        return self.u_max
 
 
 class SlewRate(Stage):
     """|u_j - u_{j-1}| <= rate * period."""
 
+    kind, size = SLEW_RATE, 1
+
     def __init__(self, rate: float, period: float):
         self.step = float(rate) * float(period)
-        self.prev = 0.0
 
-    def apply(self, u: float) -> float:
-        du = u - self.prev
-        s = self.step
-        if du > s:
-            u = self.prev + s
-        elif du < -s:
-            u = self.prev - s
-        self.prev = u
-        return u
-
-    def reset(self) -> None:
-        self.prev = 0.0
+    @property
+    def param(self) -> float:
+        return self.step
 
 
 class Lag(Stage):
     """tau u_a' = u - u_a, exact for an input held over the period: u_a += alpha (u - u_a)."""
 
+    kind, size = LAG, 1
+
     def __init__(self, tau: float, period: float):
         self.alpha = 1.0 - math.exp(-float(period) / float(tau))
-        self.state = 0.0
 
-    def apply(self, u: float) -> float:
-        self.state += self.alpha * (u - self.state)
-        return self.state
-
-    def reset(self) -> None:
-        self.state = 0.0
+    @property
+    def param(self) -> float:
+        return self.alpha
 
 
 class Delay(Stage):
     """u_j <- u_{j-k}: a pure delay of k control steps (zeros before the first input)."""
 
+    kind = DELAY
+
     def __init__(self, steps: int):
         self.steps = int(steps)
-        self.reset()
+        self.size = 1 + self.steps if self.steps > 0 else 0
 
-    def apply(self, u: float) -> float:
-        if self.steps == 0:
-            return u
-        buf = self.buffer
-        buf.append(u)
-        return buf.popleft()
-
-    def reset(self) -> None:
-        self.buffer = deque([0.0] * self.steps)
+    @property
+    def param(self) -> float:
+        return float(self.steps)
 
 
 class DeadZone(Stage):
     """0 inside |u| <= width, shifted by the width outside (continuous)."""
 
+    kind = DEAD_ZONE
+
     def __init__(self, width: float):
         self.width = float(width)
 
-    def apply(self, u: float) -> float:
-        w = self.width
-        return u - w if u > w else (u + w if u < -w else 0.0)
+    @property
+    def param(self) -> float:
+        return self.width
 
 
 class ActuatorChain:
@@ -117,18 +181,21 @@ class ActuatorChain:
     def __init__(self, stages: list[Stage], switch_steps: int = 0):
         self.stages = list(stages)
         self.switch_steps = int(switch_steps)
+        sizes = [s.size for s in self.stages]
+        #: the chain as :func:`chain_apply` takes it (the compiled engine passes the same arrays)
+        self.kinds = np.array([s.kind for s in self.stages], dtype=np.int64)
+        self.params = np.array([s.param for s in self.stages], dtype=float)
+        self.offsets = np.array(np.cumsum([0] + sizes[:-1]) if sizes else [], dtype=np.int64)
+        self.memory = np.zeros(max(1, sum(sizes)))  # never empty: numba wants a typed array
 
     def __bool__(self) -> bool:
         return bool(self.stages) or self.switch_steps > 0
 
     def reset(self) -> None:
-        for s in self.stages:
-            s.reset()
+        self.memory[:] = 0.0
 
     def apply(self, u: float) -> float:
-        for s in self.stages:
-            u = s.apply(u)
-        return u
+        return chain_apply(self.kinds, self.params, self.offsets, self.memory, u)
 
     @property
     def u_max(self) -> float | None:

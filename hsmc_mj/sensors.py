@@ -19,6 +19,11 @@ Per control step, from the true joint positions q and velocities v (MuJoCo's qpo
    the estimate.
 
 The controller (and its nominal f, b) sees y; the trajectory keeps the true x and logs y.
+
+The arithmetic is written once, in :func:`sensor_measure`: a plain function over arrays and
+scalars that CPython runs for the Python engine and numba compiles for the compiled one. It
+takes the step's 2n normal draws ``z`` as an argument: both engines take them from the
+sensor's generator in blocks (:meth:`Sensor.noise_block`), the same numbers in the same order.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ import numpy as np
 
 from .disturbances import BlockStream
 
-__all__ = ["Sensor", "GaussianStream", "SENSOR_STREAM"]
+__all__ = ["Sensor", "GaussianStream", "SENSOR_STREAM", "sensor_measure"]
 
 #: Second word of the sensor generator's seed, [seed, SENSOR_STREAM]: a stream apart from the
 #: disturbance's np.random.default_rng(seed).
@@ -40,6 +45,56 @@ class GaussianStream(BlockStream):
     """N(0, 1) draws taken in blocks (the generator's own sequence whatever the block size)."""
 
     method = "standard_normal"
+
+
+def sensor_measure(T, resolution, sigma, differenced, tau, period, q, v, z, memory, y):
+    """y (length 2n, written in place) from the true joint positions q and velocities v.
+
+    T: the map to the paper's coordinates (n x nv); resolution[j]: joint j's quantum (0: none);
+    sigma[k]: the noise on y_k; z: this step's 2n standard normal draws; differenced: rates
+    estimated from the positions through the filter of time constant tau at the period;
+    memory (1 + 2n floats): [started, the n rate estimates, the n last positions], all 0 at
+    the start of a run. Per row i of T, over its nonzero entries c_ij in column order:
+        p_i = sum c_ij r_j round(q_j / r_j)   (q_j itself where r_j = 0),  w_i = sum c_ij v_j
+        y_{2i} = p_i + sigma_{2i} z_{2i}
+        y_{2i+1} = w_i + sigma_{2i+1} z_{2i+1}                      (rates measured)
+        y_{2i+1} = (0 + sigma_{2i+1} z_{2i+1}) + e_i                 (differenced)
+    with e_i = w_i at the first step, then e_i <- (tau e_i + (y_{2i} - y_{2i}[k-1])) / (tau + Tc).
+    q and v are not changed. Plain Python over arrays and scalars (numba compiles it as it is).
+    """
+    n = T.shape[0]
+    nv = T.shape[1]
+    first = memory[0] == 0.0
+    for i in range(n):
+        p = 0.0
+        w = 0.0
+        for j in range(nv):
+            c = T[i, j]
+            if c != 0.0:
+                qj = q[j]
+                r = resolution[j]
+                if r > 0.0:
+                    qj = r * round(qj / r)
+                p += c * qj
+                w += c * v[j]
+        y[2 * i] = p
+        if differenced:  # the estimate replaces w below; its noise goes on top of it
+            y[2 * i + 1] = 0.0
+            if first:
+                memory[1 + i] = w  # no earlier position: the estimate starts at the true rate
+        else:
+            y[2 * i + 1] = w
+    for k in range(2 * n):
+        y[k] += sigma[k] * z[k]
+    if differenced:
+        for i in range(n):
+            p = y[2 * i]
+            if not first:
+                memory[1 + i] = (tau * memory[1 + i] + (p - memory[1 + n + i])) / (tau + period)
+            memory[1 + n + i] = p
+            y[2 * i + 1] += memory[1 + i]
+    memory[0] = 1.0
+    return y
 
 
 class Sensor:
@@ -53,66 +108,44 @@ class Sensor:
         rates: ``true`` (T v plus noise) or ``difference`` (estimated from the positions).
         period: the control period Tc [s] (``difference``).
         rate_filter: the low-pass time constant tau [s] of the estimate (``difference``).
+
+    The arrays :func:`sensor_measure` takes are attributes (``T``, ``resolution_array``,
+    ``sigma_array``, ``memory``, ``y``), passed as they are by both engines.
     """
 
     def __init__(self, T: np.ndarray, sigma: list[float], resolution: list[float], seed: int = 0,
                  rates: str = "true", period: float = 1e-3, rate_filter: float = 0.0):
         if rates not in ("true", "difference"):
             raise ValueError(f"rates must be 'true' or 'difference', got {rates!r}")
-        T = np.asarray(T, dtype=float)
-        self.n = T.shape[0]
+        self.T = np.ascontiguousarray(T, dtype=float)
+        self.n = self.T.shape[0]
         self.sigma = [float(s) for s in sigma]
         self.resolution = [float(r) for r in resolution]
-        self._T_rows = [[(j, float(c)) for j, c in enumerate(row) if c != 0.0] for row in T]
-        self._quant = [(j, r) for j, r in enumerate(self.resolution) if r > 0.0]
-        self._all_sigma = list(enumerate(self.sigma))
+        self.sigma_array = np.array(self.sigma, dtype=float)
+        self.resolution_array = np.array(self.resolution, dtype=float)
         self.seed = seed
         self.draws = GaussianStream(np.random.default_rng([seed, SENSOR_STREAM]))
-        self.y = [0.0] * (2 * self.n)
+        self.y = np.zeros(2 * self.n)
         self.differenced = rates == "difference"
         self.period, self.tau = float(period), float(rate_filter)
-        self._last: list[float] | None = None  # the previous measured positions (difference)
-        self._rate = [0.0] * self.n  # the estimate's filter state (difference)
+        self.memory = np.zeros(1 + 2 * self.n)  # [started, rate estimates, last positions]
 
     def reset(self) -> None:
         self.draws = GaussianStream(np.random.default_rng([self.seed, SENSOR_STREAM]))
-        self._last = None
+        self.memory[:] = 0.0
 
-    def measure(self, q: list[float], v: list[float]) -> list[float]:
-        """y from the true joint state (lists; q is quantized in place). One normal draw per
-        state, also where sigma = 0, so that the noise on x_k never depends on the other sigmas."""
-        for j, r in self._quant:
-            q[j] = r * round(q[j] / r)
-        y = self.y
-        first = self._last is None
-        for i, row in enumerate(self._T_rows):
-            p = w = 0.0
-            for j, c in row:
-                p += c * q[j]
-                w += c * v[j]
-            y[2 * i] = p
-            if self.differenced:  # the estimate replaces w below; its noise goes on top of it
-                y[2 * i + 1] = 0.0
-                if first:
-                    self._rate[i] = w  # no earlier position: the estimate starts at the true rate
-            else:
-                y[2 * i + 1] = w
-        nxt = self.draws.next
-        for k, s in self._all_sigma:
-            y[k] += s * nxt()
-        if self.differenced:
-            rates = self._rate
-            if first:
-                self._last = [y[2 * i] for i in range(self.n)]
-            else:
-                last, tau, tc = self._last, self.tau, self.period
-                for i in range(self.n):
-                    p = y[2 * i]
-                    rates[i] = (tau * rates[i] + (p - last[i])) / (tau + tc)
-                    last[i] = p
-            for i in range(self.n):
-                y[2 * i + 1] += rates[i]
-        return y
+    def noise_block(self, rows: int) -> np.ndarray:
+        """The next ``rows`` control steps' draws, (rows, 2n): one normal draw per state and
+        step, also where sigma = 0, so that the noise on x_k never depends on the other sigmas."""
+        return self.draws.take(rows * 2 * self.n).reshape(rows, 2 * self.n)
+
+    def measure(self, q, v, z=None) -> np.ndarray:
+        """y from the true joint state (q, v are not changed), with this step's draws ``z``
+        (default: the next 2n of the stream). Returns the sensor's own buffer ``y``."""
+        if z is None:
+            z = self.draws.take(2 * self.n)
+        return sensor_measure(self.T, self.resolution_array, self.sigma_array, self.differenced, self.tau,
+                              self.period, q, v, z, self.memory, self.y)
 
 
 def encoder_resolution(counts: float) -> float:

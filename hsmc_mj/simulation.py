@@ -292,16 +292,9 @@ class Simulation:
     def run(self) -> RunResult:
         self._handed = None
         self.trajectory.closed = False
-        if self.engine_for_run() == "compiled":  # the same loop, compiled: see hsmc_mj/kernel.py
-            from .kernel import run_compiled
-
-            self.trajectory.progress[0] = 0
-            for obs in self.observers:
-                obs.start(self)
-            status, reason, _, step = run_compiled(self)
-            return self._result(status, reason, step)
         m, data, plant = self.model, self.data, self.plant
         n = plant.n
+        # the start of every run, on either engine
         if self._pristine is not None:
             copy_parameters(m, self._pristine)
         plant.write_state(data, self.x0)
@@ -313,6 +306,14 @@ class Simulation:
             chain.reset()
         if sensor is not None:
             sensor.reset()
+        if self.engine_for_run() == "compiled":  # the same loop, compiled: see hsmc_mj/kernel.py
+            from .kernel import run_compiled
+
+            self.trajectory.progress[0] = 0
+            for obs in self.observers:
+                obs.start(self)
+            status, reason, _, step = run_compiled(self)
+            return self._result(status, reason, step)
         actuate = chain.apply if chain is not None else None
         # a delay shorter than a control period: the new force takes over this many physics
         # steps into the period (the previous one holds until then)
@@ -351,6 +352,8 @@ class Simulation:
         d = [0.0] * n
         d_rows: list[list[float]] = []  # d of rows d_first.. (Disturbance.sample_block)
         d_first = 0
+        z_rows: np.ndarray | list = []  # the sensor's draws for rows z_first.. (Sensor.noise_block)
+        z_first = 0
         observers = [o for o in self.observers if getattr(o, "per_step", True)]  # control_step wanted
         step1, step2, mulM = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_mulM
         fwd_skip, rk, stage_vel = mujoco.mj_forwardSkip, mujoco.mj_RungeKutta, int(mujoco.mjtStage.mjSTAGE_VEL)
@@ -400,7 +403,13 @@ class Simulation:
                             break
                     if status != "completed":
                         break
-                    y = x if measure is None else measure(q, v)
+                    if measure is None:
+                        y = x
+                    else:  # sensors.sensor_measure, with this row's draws (taken in blocks)
+                        if row - z_first >= len(z_rows):
+                            z_first = row
+                            z_rows = sensor.noise_block(min(D_AHEAD, self.rows - row))
+                        y = measure(q, v, z_rows[row - z_first]).tolist()
                     if needs_fb:
                         f, b = fb() if shared else dyn.at_state(y)
                     else:
