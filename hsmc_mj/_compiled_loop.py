@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 from numba import njit, types
 
+from . import actuators, sensors
 from .kernel import _COMPLETED, _FORCE, _LIMIT, _NOT_FINITE, _UNDEFINED  # noqa: F401 - used in the loop
 
 P, I, V = types.uintp, types.intc, types.void
@@ -28,6 +29,10 @@ mj_RungeKutta = types.ExternalFunction("mj_RungeKutta", V(P, P, I))
 mj_fwdPosition = types.ExternalFunction("mj_fwdPosition", V(P, P))
 mj_fwdVelocity = types.ExternalFunction("mj_fwdVelocity", V(P, P))
 stage_vel = int(mujoco.mjtStage.mjSTAGE_VEL)
+
+# the actuator and sensor stages: the very functions the Python engine calls, compiled here
+chain_apply = njit(cache=True, nogil=True)(actuators.chain_apply)
+sensor_measure = njit(cache=True, nogil=True)(sensors.sensor_measure)
 
 
 @njit(cache=True, nogil=True)
@@ -70,14 +75,19 @@ def closed_loop(
     kind, order, c, w, lam, k, eta, comp_gain, comp_const, sw_kind, phi_inv, tol,
     C, CA, CB, n_layers, Pmat,
     separate, nmp, ndp, nqpos, nqvel, Tinv,
+    has_chain, kinds, params, offsets, memory, switch_steps, hold, col_ucmd,
+    has_sensor, sT, s_res, s_sigma, s_diff, s_tau, s_period, s_memory, Z, z_base, col_y, ym,
 ):
     n = T.shape[0]
     nv = qpos.shape[0]
-    x = np.empty(2 * n)
+    xt = np.empty(2 * n)  # the true state (recorded)
+    x = ym if has_sensor else xt  # what the controller sees (ym: the measured state, a sensor's)
     f = np.empty(n)
     b = np.empty(n)
     row = row_start
     for step in range(step_start, step_end):
+        if switch_steps > 0 and step == hold[0]:  # a delayed switch of the applied force
+            ctrl[0] = hold[1]
         mj_step1(mp, dp)
         control = step % every == 0
         outside = False
@@ -93,20 +103,22 @@ def closed_loop(
                 if not -li <= acc <= li:
                     outside = True
         if outside:  # word it as a control step would (non-finite first)
-            size, bad = paper_state(T, qpos, qvel, lim, x)
+            size, bad = paper_state(T, qpos, qvel, lim, xt)
             if not size < 1e10:
                 return _NOT_FINITE, row, step, -1, size
             if bad >= 0:
-                return _LIMIT, row, step, bad, x[bad]
+                return _LIMIT, row, step, bad, xt[bad]
         if control:
             # rows before this one are complete and stored (an external call came between)
             progress[0] = row
             t = step * h
-            size, bad = paper_state(T, qpos, qvel, lim, x)
+            size, bad = paper_state(T, qpos, qvel, lim, xt)
             if not size < 1e10:
                 return _NOT_FINITE, row, step, -1, size
             if bad >= 0:
-                return _LIMIT, row, step, bad, x[bad]
+                return _LIMIT, row, step, bad, xt[bad]
+            if has_sensor:
+                sensor_measure(sT, s_res, s_sigma, s_diff, s_tau, s_period, qpos, qvel, Z[row - z_base], s_memory, ym)
             out = block[row - row_base]
             if kind == 0:
                 if separate:  # the nominal model at the measured state, on its own data
@@ -195,7 +207,12 @@ def closed_loop(
             u = p0 + p1 + p2
             if not -1e10 < u < 1e10:
                 return _FORCE, row, step, -1, u
-            ctrl[0] = u
+            ua = chain_apply(kinds, params, offsets, memory, u) if has_chain else u
+            if switch_steps > 0:
+                hold[0] = step + switch_steps
+                hold[1] = ua
+            else:
+                ctrl[0] = ua
             if disturbed:
                 for i in range(nv):
                     acc = 0.0
@@ -209,8 +226,13 @@ def closed_loop(
                         qfrc_applied[i] = gvec[i]
             out[0] = t
             for i in range(2 * n):
-                out[1 + i] = x[i]
-            out[1 + 2 * n] = u
+                out[1 + i] = xt[i]
+            out[1 + 2 * n] = ua
+            if col_ucmd >= 0:
+                out[col_ucmd] = u
+            if col_y >= 0:
+                for i in range(2 * n):
+                    out[col_y + i] = ym[i]
             out[2 + 2 * n] = p0
             out[3 + 2 * n] = p1
             out[4 + 2 * n] = p2

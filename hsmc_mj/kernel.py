@@ -13,9 +13,15 @@ switching function), the single-layer SMC or the LQR, any integrator, any
 time-only disturbance (precomputed from the run's seeded stream, as the Python loop draws it),
 the nominal model (the plant's own, or a separate one evaluated at the state on its own
 MjData, as for a perturbed plant), the limits checked at every physics step (between control
-steps the limited coordinates only, as the Python loop computes them) and a joint-transmission actuator, with no actuator or sensor stages,
-events or per-step observers (the recorders are not: their writer reads the shared trajectory as
-the kernel publishes its progress, row by row).
+steps the limited coordinates only, as the Python loop computes them) and a joint-transmission
+actuator; and the realism stages: the actuator chain and its sub-period switch
+(:func:`hsmc_mj.actuators.chain_apply`, compiled from the very function the Python loop calls),
+the sensor (:func:`hsmc_mj.sensors.sensor_measure`, likewise, with the sensor's normal draws
+taken from its stream in blocks of rows, as the Python loop takes them) and timed events (the
+kernel's chunks end at each event's physics step and the event's Python action runs between
+two chunks, before that step's physics, as in the Python loop). Per-step observers are not
+covered (the recorders are not per-step: their writer reads the shared trajectory as the kernel
+publishes its progress, row by row).
 Anything else runs in Python. The first use in a process costs
 about a second (loading numba and its on-disk cache), so ``engine: auto`` uses the compiled
 path only for long runs or once it is loaded.
@@ -94,11 +100,6 @@ def eligible(sim: "Simulation") -> str | None:
         return f"the controller {type(sim.controller).__name__} has no compiled form"
     if isinstance(sim.controller, HierarchicalSMC) and not sim.dynamics._joint_actuator:
         return "the actuator's moment arm depends on the state"
-    for stage in ("actuator", "sensor"):
-        if getattr(sim, stage, None):
-            return f"an {stage} stage is active"
-    if getattr(sim, "events", None):
-        return "timed events are active"
     if any(getattr(obs, "per_step", True) for obs in sim.observers):
         return "a per-step observer is attached"
     if sim.disturbance.injection not in ("acceleration", "force"):
@@ -134,9 +135,26 @@ def _controller_args(ctrl, n: int):
 DRAW_ROWS = 8192
 
 
+def _extra_columns(traj) -> tuple[int, int]:
+    """The block columns of ``u_cmd`` and ``y`` (-1 where the trajectory has none)."""
+    n = traj.n
+    at = 1 + 2 * n + 1 + 3 + traj.n_layers + n + n  # t, x, u, parts, layers, surfaces, d
+    cols = {}
+    for name, width in (("u_cmd", 1), ("y", 2 * n)):
+        if name in traj.extras:
+            cols[name] = at
+            at += width
+    return cols.get("u_cmd", -1), cols.get("y", -1)
+
+
 def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     """Run ``sim`` in the compiled loop; returns (status, reason, row, step) like the Python
-    loop's outcome, with ``sim.trajectory`` filled. Runs in chunks so Ctrl-C is honoured."""
+    loop's outcome, with ``sim.trajectory`` filled. Runs in chunks so Ctrl-C is honoured; a
+    chunk also ends at the next timed event (its Python action runs between two chunks, before
+    that step's physics, as in the Python loop) and where the sensor's block of draws ends.
+    The run's start (state, stage memories, a parameter change undone) is :meth:`Simulation.run`'s."""
+    from .events import schedule
+
     kernel = _load()
     if kernel is None:
         raise RuntimeError(_unavailable)
@@ -168,7 +186,9 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     # the coordinates checked between control steps too (in index order, as the Python loop)
     limited = np.array(sorted(sim.limits), dtype=np.int64)
     dyn = sim.dynamics  # built on the nominal plant
-    separate = not sim.shared_dynamics
+    sensor, chain = sim.sensor, sim.actuator
+    # with a sensor, f and b are the nominal model's at the measured state, on its own data
+    separate = not sim.shared_dynamics or sensor is not None
     ndata = dyn.data if separate else data  # the nominal's own MjData, or the plant's stages
     nmodel = dyn.model if separate else m
     rhs = np.zeros((2, nv))
@@ -176,8 +196,24 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     sol = np.zeros((2, nv))
     gvec = np.zeros(nv)
     ctrl_args = _controller_args(sim.controller, n)
-    plant.write_state(data, sim.x0)
-    data.time = 0.0
+    # the actuator chain (actuators.chain_apply on the chain's own arrays) and its delayed switch
+    col_ucmd, col_y = _extra_columns(traj)
+    if chain is not None:
+        chain_args = (bool(chain.stages), chain.kinds, chain.params, chain.offsets, chain.memory, chain.switch_steps)
+    else:
+        chain_args = (False, np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(1), 0)
+    hold = np.array([-1.0, 0.0])  # the step at which the applied force switches, and to what
+    # the sensor (sensors.sensor_measure) and its draws, a block of rows at a time
+    if sensor is not None:
+        sensor_args = (True, sensor.T, sensor.resolution_array, sensor.sigma_array, sensor.differenced, sensor.tau,
+                       sensor.period, sensor.memory)
+    else:
+        sensor_args = (False, np.zeros((n, nv)), np.zeros(nv), np.zeros(2 * n), False, 0.0, 1.0, np.zeros(1 + 2 * n))
+    Z, z_base = np.zeros((1, 2 * n)), 0
+    ym = sensor.y if sensor is not None else np.zeros(2 * n)  # the measured state (the last one)
+    plan = schedule(sim.events, m, data, h)
+    plan = [(s, fn) for s, fn in plan if s < sim.steps]
+    event_i = 0
     status, reason, row, step = "completed", None, 0, 0
     stop = stops.flag  # a stop signal's number once one came (hsmc_mj.stops; the CLI's run)
     try:
@@ -185,11 +221,22 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
             if stop[0]:  # a stop signal: end here, between chunks (the kernel ran to its row)
                 status, reason = "interrupted", stops.reason(step * h)
                 break
+            while event_i < len(plan) and plan[event_i][0] == step:  # before this step's physics
+                plan[event_i][1]()
+                event_i += 1
             if row - base == capacity:  # the block is full and more rows come: hand it over
                 base = sim._window_full(base, row)
                 draw(base)
-            # stop before the row that would not fit (row r is written at step r * every)
+            if sensor is not None and (row - z_base >= Z.shape[0] or step == 0):  # the next rows' draws
+                z_base = row
+                Z = np.ascontiguousarray(sensor.noise_block(min(DRAW_ROWS, sim.rows - row)))
+            # stop before the row that would not fit (row r is written at step r * every), at
+            # the next event, and before the first row without its draws
             end = min(sim.steps, step + chunk_steps, (base + capacity) * every)
+            if event_i < len(plan):
+                end = min(end, plan[event_i][0])
+            if sensor is not None:
+                end = min(end, (z_base + Z.shape[0]) * every)
             code, row, step, index, value = kernel(
                 m._address, data._address, step, end, row, every, h, sim.integrator == "rk4",
                 data.qpos, data.qvel, data.ctrl, data.qfrc_applied, data.qfrc_applied.ctypes.data,
@@ -197,6 +244,7 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
                 sol.ctypes.data, np.ascontiguousarray(plant.T), G, accel, disturbed, traj.d, gvec,
                 gvec.ctypes.data, lim, limited, traj.block, traj.progress, base, *ctrl_args,
                 separate, nmodel._address, ndata._address, ndata.qpos, ndata.qvel, T_inv,
+                *chain_args, hold, col_ucmd, *sensor_args, Z, z_base, col_y, ym,
             )
             traj.length = row - base
             traj.progress[0] = row
@@ -220,8 +268,12 @@ def _outcome(sim, code: int, index: int, value: float, row: int) -> tuple[str, s
     # undefined control law: let the Python controller word it, at the very same state
     from .controllers.base import ControlUndefined
 
-    x = sim.plant.read_state(sim.data, np.zeros(2 * sim.plant.n)).tolist()
-    fb = sim.dynamics.bind(sim.data)() if sim.shared_dynamics else sim.dynamics.at_state(x)
+    if sim.sensor is not None:  # the measured state the law saw
+        x = sim.sensor.y.tolist()
+    else:
+        x = sim.plant.read_state(sim.data, np.zeros(2 * sim.plant.n)).tolist()
+    shared = sim.shared_dynamics and sim.sensor is None
+    fb = sim.dynamics.bind(sim.data)() if shared else sim.dynamics.at_state(x)
     try:
         sim.controller.compute(x, *fb)
     except ControlUndefined as exc:
