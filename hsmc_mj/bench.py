@@ -8,6 +8,10 @@ in this one process:
 * floor: a bare ``mj_step`` loop over the same number of steps, same model and integrator;
 * closed loop: HSMC + compensator + the paper's disturbances, no recording, with each engine:
   ``python`` (the pure-Python loop) and ``compiled`` (hsmc_mj.kernel, numba; when installed);
+* realism scenarios (``REALISM``: the actuator chain, sensors, timed events, a perturbed plant,
+  sampled control), RK4 and Euler: the floor of the scenario's own stepped model at its own
+  timestep, the Python and the compiled engine, and the compiled engine's ratio to that floor
+  against ``REALISM_TARGETS`` (a run with events lasts past its last event);
 * closed loop with recording: the paper's 10 s run with both recorders at the default
   logging rate (every control step) against the same run without, on each engine.
 
@@ -23,6 +27,7 @@ The machines are noisy: every figure is a median, and ratios are taken within on
 from __future__ import annotations
 
 import argparse
+import copy
 import statistics
 import tempfile
 import time
@@ -40,6 +45,12 @@ TARGETS = {"rk4": 2.0, "euler": 3.0, "implicitfast": None}
 REC_TARGET = 1.15
 #: rows kept by the window runs of the run-length table
 WINDOW = 4096
+#: the realism rows: scenarios/realism/<name>.yaml (the ones that diverge early, saturation_50N
+#: and delay_5ms, are measured from their smaller initial tilt, where they run to the end)
+REALISM = ("saturation_50N_smaller_tilt", "delay_5ms_small", "sensor_noise", "encoder_rates", "push_mid_run",
+           "mass_change_mid_run", "sampled_1kHz_over_10kHz")
+#: the compiled engine's cost per step on a realism scenario, at most this times the floor
+REALISM_TARGETS = {"rk4": 1.3, "euler": 1.5}
 
 
 def floor_us(model_path: Path, integrator: str, timestep: float, steps: int) -> float:
@@ -48,6 +59,20 @@ def floor_us(model_path: Path, integrator: str, timestep: float, steps: int) -> 
     model.opt.timestep = timestep
     data = mujoco.MjData(model)
     data.qpos[1] = 0.3  # a moving state, not a resting one
+    step = mujoco.mj_step
+    start = time.perf_counter()
+    for _ in range(steps):
+        step(model, data)
+    return (time.perf_counter() - start) / steps * 1e6
+
+
+def model_floor_us(model: mujoco.MjModel, integrator: str, timestep: float, steps: int) -> float:
+    """:func:`floor_us` on a copy of a built model (a scenario's stepped plant, perturbed or not)."""
+    model = copy.copy(model)
+    model.opt.integrator = INTEGRATORS[integrator]
+    model.opt.timestep = timestep
+    data = mujoco.MjData(model)
+    data.qpos[1] = 0.3
     step = mujoco.mj_step
     start = time.perf_counter()
     for _ in range(steps):
@@ -125,6 +150,36 @@ def medians(fns, repeats: int) -> list[float]:
     return [statistics.median(v) for v in samples]
 
 
+def realism_table(seconds: float, repeats: int, compiled: bool) -> None:
+    """The realism rows: per scenario and integrator, the medians of the floor (its stepped
+    model, its timestep) and of each engine, and the ratios to the floor."""
+    print(f"\nrealism scenarios, {seconds:g} s (past the last event), median of {repeats}; the compiled "
+          f"engine against the floor: target {REALISM_TARGETS['rk4']:.1f}x (rk4), {REALISM_TARGETS['euler']:.1f}x (euler)")
+    header = f"{'scenario':<30}{'integrator':<11}{'floor us':>9}{'python us':>11}{'ratio':>7}"
+    if compiled:
+        header += f"{'compiled us':>13}{'ratio':>7}"
+    print(header + f"{'target':>8}")
+    for name in REALISM:
+        scenario = ROOT / "scenarios" / "realism" / f"{name}.yaml"
+        setup, _ = prepare(scenario)
+        events = [ev.time for ev in setup.scenario.events]
+        duration = max([seconds] + [t + 1.0 for t in events])
+        for integ in REALISM_TARGETS:
+            ov = [f"timing.integrator={integ}", f"timing.duration={duration}"]
+            setup, _ = prepare(scenario, ov)
+            sim = setup.simulation
+            model, h, steps = sim.model, sim.timestep, sim.steps
+            fns = [lambda: model_floor_us(model, integ, h, steps),
+                   lambda: closed_loop_us(ov, scenario=scenario)[0]]
+            if compiled:
+                fns.append(lambda: closed_loop_us(ov, engine="compiled", scenario=scenario)[0])
+            fl, py, *comp = medians(fns, repeats)
+            line = f"{name:<30}{integ:<11}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
+            if compiled:
+                line += f"{comp[0]:>13.2f}{comp[0] / fl:>6.2f}x"
+            print(line + f"{REALISM_TARGETS[integ]:>7.1f}x")
+
+
 def recorders_available() -> bool:
     try:
         import hsmc_mj.recorders  # noqa: F401
@@ -173,6 +228,8 @@ def main(argv: list[str] | None = None) -> int:
             target = TARGETS[integ]
             line += f"{(f'{target:.1f}x' if target else '—'):>8}"
             print(line)
+
+        realism_table(args.seconds, args.repeats, compiled)
 
         if record:
             engines = ["python"] + (["compiled"] if compiled else [])
