@@ -2,21 +2,30 @@
 only, once libmujoco's symbols are loadable, so that importing :mod:`hsmc_mj.kernel` never
 imports numba.
 
-Every compiled function is a module-level function and reaches MuJoCo's C functions through
-module-level ``ExternalFunction`` globals: numba keys a cached closure by its pickled closure
-variables, which differ in every process (so a closure never hits the on-disk cache and adds a
-new cache file each time), while globals are not part of the key.
+It is orchestration only: the arithmetic is the Python engine's own functions, compiled
+(:func:`hsmc_mj.compilable.compiled`): the state map :func:`hsmc_mj.plant.paper_state`, the
+nominal model's state :func:`hsmc_mj.plant.joint_state`, f and b
+(:func:`hsmc_mj.dynamics.nominal_rhs`, :func:`hsmc_mj.dynamics.f_and_b`), the limits
+(:mod:`hsmc_mj.limits`), the disturbance map (:func:`hsmc_mj.plant.sparse_matvec`) and the
+control law, which comes as an argument (a controller's ``compiled_law``, see
+:mod:`hsmc_mj.controllers.base`).
+
+MuJoCo's C functions are module-level ``ExternalFunction`` globals: numba keys a cached
+closure by its pickled closure variables, which differ in every process (so a closure never
+hits the on-disk cache), while globals are not part of the key.
 """
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
-from numba import njit, types
+from numba import types
 
-from .kernel import _COMPLETED, _FORCE, _LIMIT, _NOT_FINITE, _UNDEFINED  # noqa: F401 - used in the loop
+from . import dynamics as _dynamics
+from . import limits as _limits
+from . import plant as _plant
+from .compilable import compiled, specialized
+from .kernel import _COMPLETED, _FORCE, _LIMIT, _NOT_FINITE, _UNDEFINED
 
 P, I, V = types.uintp, types.intc, types.void
 mj_step1 = types.ExternalFunction("mj_step1", V(P, P))
@@ -29,198 +38,105 @@ mj_fwdPosition = types.ExternalFunction("mj_fwdPosition", V(P, P))
 mj_fwdVelocity = types.ExternalFunction("mj_fwdVelocity", V(P, P))
 stage_vel = int(mujoco.mjtStage.mjSTAGE_VEL)
 
-
-@njit(cache=True, nogil=True)
-def switch(kind, s, phi_inv):
-    if kind == 0:
-        return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
-    if kind == 1:
-        return max(-1.0, min(1.0, s * phi_inv))
-    return math.tanh(s * phi_inv)
-
-
-@njit(cache=True, nogil=True)
-def paper_state(T, qpos, qvel, lim, x):
-    """x = (T q, T v) interleaved (as the Python loop's sums, same order); returns the sum of
-    |x| (non-finite or huge: diverged) and the first index beyond its limit, or -1."""
-    n, nv = T.shape
-    size = 0.0
-    for i in range(n):
-        p = 0.0
-        v = 0.0
-        for j in range(nv):
-            cij = T[i, j]
-            if cij != 0.0:
-                p += cij * qpos[j]
-                v += cij * qvel[j]
-        x[2 * i] = p
-        x[2 * i + 1] = v
-        size += abs(p) + abs(v)
-    for i in range(2 * n):
-        if not -lim[i] <= x[i] <= lim[i]:
-            return size, i
-    return size, -1
+paper_state = compiled(_plant.paper_state)
+joint_state = compiled(_plant.joint_state)
+nominal_rhs = compiled(_dynamics.nominal_rhs)
+f_and_b = compiled(_dynamics.f_and_b)
+first_beyond = compiled(_limits.first_beyond)
+within_limits = compiled(_limits.within_limits)
+sparse_matvec = compiled(_plant.sparse_matvec)
+MAX_FORCE = _limits.MAX_FORCE
+HUGE = _limits.HUGE
 
 
-@njit(cache=True, nogil=True)
-def closed_loop(
-    mp, dp, step_start, step_end, row_start, every, h, rk4,
-    qpos, qvel, ctrl, qfrc_applied, qfrc_applied_p, bias, passive, has_passive,
-    rhs, rhs_p, sol, sol_p, T, G, accel, disturbed, D, gvec, gvec_p, lim, limited, block, progress, row_base,
-    kind, order, c, w, lam, k, eta, comp_gain, comp_const, sw_kind, phi_inv, tol,
-    C, CA, CB, n_layers, Pmat,
-    separate, nmp, ndp, nqpos, nqvel, Tinv,
-):
-    n = T.shape[0]
-    nv = qpos.shape[0]
+def kernel_for(law):
+    """:func:`closed_loop` compiled with ``law`` (a numba dispatcher) as its control law, cached
+    on disk per law (:func:`hsmc_mj.compilable.specialized`)."""
+    return specialized(closed_loop, law=law)
+
+
+def law(x, f, b, params, state, parts, layers, surfaces):  # pragma: no cover - bound by kernel_for
+    raise NotImplementedError("closed_loop runs compiled, through kernel_for(law)")
+
+
+def closed_loop(span, addr, flags, data, maps, work, cols, params, state):
+    """Physics steps ``span[0]..span[1]-1`` of the run; returns (code, row, step, index, value).
+
+    span = (step_start, step_end, row_start, row_base, every); addr = the addresses of
+    (model, data, nominal model, nominal data, qfrc_applied, rhs, sol, gvec); flags = (h, rk4,
+    accel, disturbed, separate, needs_fb, has_passive); data = (qpos, qvel, ctrl, qfrc_applied,
+    bias, passive, nominal qpos, nominal qvel); maps = (T, T_inv, G, lim, limited) (T, T_inv,
+    G :class:`~hsmc_mj.plant.Sparse`); work = (rhs, sol, gvec, D, block, progress); cols = the
+    first columns of (x, u, parts, layers, surfaces) and the number of layers
+    (:class:`hsmc_mj.columns.Layout`); params, state: the controller's compiled law's (the
+    law itself is the global ``law`` of the :func:`kernel_for` copy).
+    """
+    step_start, step_end, row_start, row_base, every = span
+    mp, dp, nmp, ndp, applied_p, rhs_p, sol_p, gvec_p = addr
+    h, rk4, accel, disturbed, separate, needs_fb, has_passive = flags
+    qpos, qvel, ctrl, qfrc_applied, bias, passive, nqpos, nqvel = data
+    T, T_inv, G, lim, limited = maps
+    rhs, sol, gvec, D, block, progress = work
+    o_x, o_u, o_parts, o_layers, o_surfaces, n_layers = cols
+    n = len(T[0]) - 1
     x = np.empty(2 * n)
-    f = np.empty(n)
-    b = np.empty(n)
+    f = np.zeros(n)
+    b = np.zeros(n)
     row = row_start
     for step in range(step_start, step_end):
         mj_step1(mp, dp)
         control = step % every == 0
-        outside = False
-        if not control:  # between control steps: the limited coordinates only
-            for i in limited:
-                li = lim[i]
-                r = i // 2
-                acc = 0.0
-                for j in range(nv):
-                    cij = T[r, j]
-                    if cij != 0.0:
-                        acc += cij * (qpos[j] if i % 2 == 0 else qvel[j])
-                if not -li <= acc <= li:
-                    outside = True
-        if outside:  # word it as a control step would (non-finite first)
-            size, bad = paper_state(T, qpos, qvel, lim, x)
-            if not size < 1e10:
+        if not control and not within_limits(T, limited, lim, qpos, qvel):
+            # between control steps the limited coordinates left their limits: word it as a
+            # control step would (non-finite first)
+            size = paper_state(T, qpos, qvel, x)
+            if not size < HUGE:
                 return _NOT_FINITE, row, step, -1, size
+            bad = first_beyond(x, lim)
             if bad >= 0:
                 return _LIMIT, row, step, bad, x[bad]
         if control:
             # rows before this one are complete and stored (an external call came between)
             progress[0] = row
-            t = step * h
-            size, bad = paper_state(T, qpos, qvel, lim, x)
-            if not size < 1e10:
+            size = paper_state(T, qpos, qvel, x)
+            if not size < HUGE:
                 return _NOT_FINITE, row, step, -1, size
+            bad = first_beyond(x, lim)
             if bad >= 0:
                 return _LIMIT, row, step, bad, x[bad]
+            # stage hook (measurement): the controller sees y = x here
             out = block[row - row_base]
-            if kind == 0:
+            if needs_fb:
                 if separate:  # the nominal model at the measured state, on its own data
-                    for i in range(nv):
-                        p = 0.0
-                        v = 0.0
-                        for j in range(n):
-                            cij = Tinv[i, j]
-                            if cij != 0.0:
-                                p += cij * x[2 * j]
-                                v += cij * x[2 * j + 1]
-                        nqpos[i] = p
-                        nqvel[i] = v
+                    joint_state(T_inv, x, nqpos, nqvel)
                     mj_fwdPosition(nmp, ndp)
                     mj_fwdVelocity(nmp, ndp)
-                for j in range(nv):
-                    rhs[0, j] = passive[j] - bias[j] if has_passive else -bias[j]
+                nominal_rhs(passive, bias, has_passive, rhs[0])
                 mj_solveM(nmp, ndp, sol_p, rhs_p, 2)
-                for i in range(n):
-                    fi = 0.0
-                    bi = 0.0
-                    for j in range(nv):
-                        cij = T[i, j]
-                        if cij != 0.0:
-                            fi += cij * sol[0, j]
-                            bi += cij * sol[1, j]
-                    f[i] = fi
-                    b[i] = bi
-                S = 0.0
-                num = 0.0
-                den = 0.0
-                den_abs = 0.0
-                b_max = 0.0
-                b_min = np.inf
-                for r in range(n):
-                    i = order[r]
-                    b_r = b[i]
-                    vel = x[2 * i + 1]
-                    s_r = c[r] * x[2 * i] + vel
-                    S = lam[r] * S + s_r
-                    out[1 + 2 * n + 1 + 3 + n_layers + i] = s_r
-                    out[1 + 2 * n + 1 + 3 + r] = S
-                    num -= w[r] * (c[r] * vel + f[i])
-                    wb = w[r] * b_r
-                    den += wb
-                    den_abs += wb if wb > 0.0 else -wb
-                    ab = b_r if b_r > 0.0 else -b_r
-                    if ab > b_max:
-                        b_max = ab
-                    if ab < b_min:
-                        b_min = ab
-                if b_min <= tol * b_max or (den if den > 0.0 else -den) <= tol * den_abs:
-                    return _UNDEFINED, row, step, -1, den
-                sw = switch(sw_kind, S, phi_inv)
-                inv = 1.0 / den
-                p0 = num * inv
-                p1 = -(k * S + eta * sw) * inv
-                p2 = comp_gain * sw * inv + comp_const * inv
-            elif kind == 2:  # LQR: u = -K x (C holds -K), V = x^T P x
-                p0 = 0.0
-                V = 0.0
-                for i in range(2 * n):
-                    p0 += C[i] * x[i]
-                    acc = 0.0
-                    for j in range(2 * n):
-                        acc += Pmat[i, j] * x[j]
-                    V += x[i] * acc
-                out[1 + 2 * n + 1 + 3] = V
-                for i in range(n):
-                    out[1 + 2 * n + 1 + 3 + n_layers + i] = np.nan
-                p1 = 0.0
-                p2 = 0.0
-            else:
-                S = 0.0
-                CAx = 0.0
-                for i in range(2 * n):
-                    S += C[i] * x[i]
-                    CAx += CA[i] * x[i]
-                out[1 + 2 * n + 1 + 3] = S
-                for i in range(n):
-                    out[1 + 2 * n + 1 + 3 + n_layers + i] = np.nan
-                sw = switch(sw_kind, S, phi_inv)
-                p0 = -CAx / CB
-                p1 = -(k * S + eta * sw) / CB
-                p2 = -comp_gain * sw / CB
-            u = p0 + p1 + p2
-            if not -1e10 < u < 1e10:
+                f_and_b(T, sol[0], sol[1], f, b)
+            status, u = law(x, f, b, params, state, out[o_parts : o_parts + 3],
+                            out[o_layers : o_layers + n_layers], out[o_surfaces : o_surfaces + n])
+            if status != 0:
+                return _UNDEFINED, row, step, status, u
+            if not -MAX_FORCE < u < MAX_FORCE:
                 return _FORCE, row, step, -1, u
+            # stage hook (actuator): the commanded u becomes the applied force here
             ctrl[0] = u
             if disturbed:
-                for i in range(nv):
-                    acc = 0.0
-                    for j in range(n):
-                        gij = G[i, j]
-                        if gij != 0.0:
-                            acc += gij * D[row - row_base, j]
-                    gvec[i] = acc
+                sparse_matvec(G, D[row - row_base], gvec)
                 if not accel:
-                    for i in range(nv):
+                    for i in range(len(gvec)):
                         qfrc_applied[i] = gvec[i]
-            out[0] = t
+            out[0] = step * h
             for i in range(2 * n):
-                out[1 + i] = x[i]
-            out[1 + 2 * n] = u
-            out[2 + 2 * n] = p0
-            out[3 + 2 * n] = p1
-            out[4 + 2 * n] = p2
+                out[o_x + i] = x[i]
+            out[o_u] = u
             row += 1
         if disturbed and accel:
-            mj_mulM(mp, dp, qfrc_applied_p, gvec_p)
+            mj_mulM(mp, dp, applied_p, gvec_p)
         if rk4:
             mj_forwardSkip(mp, dp, stage_vel, 0)
             mj_RungeKutta(mp, dp, 4)
         else:
             mj_step2(mp, dp)
     return _COMPLETED, row, step_end, -1, 0.0
-

@@ -17,9 +17,39 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from .compilable import compilable
 from .plant import Plant
 
-__all__ = ["Dynamics", "linearize"]
+__all__ = ["Dynamics", "linearize", "nominal_rhs", "f_and_b"]
+
+
+@compilable
+def nominal_rhs(passive, bias, has_passive, out) -> None:
+    """out = tau_passive - c (the first right-hand side of M^-1 (...), the second is g):
+    ``-bias`` alone when the model has no passive forces."""
+    if has_passive:
+        for j in range(len(bias)):
+            out[j] = passive[j] - bias[j]
+    else:
+        for j in range(len(bias)):
+            out[j] = -bias[j]
+
+
+@compilable
+def f_and_b(T, sol_f, sol_b, f, b) -> None:
+    """f = T M^-1 (tau_passive - c), b = T M^-1 g into f, b (n), from the solutions
+    sol_f = M^-1 (tau_passive - c), sol_b = M^-1 g (nv) and T :class:`~hsmc_mj.plant.Sparse`."""
+    ptr, col, val = T
+    for i in range(len(ptr) - 1):
+        fi = 0.0
+        bi = 0.0
+        for k in range(ptr[i], ptr[i + 1]):
+            c = val[k]
+            j = col[k]
+            fi += c * sol_f[j]
+            bi += c * sol_b[j]
+        f[i] = fi
+        b[i] = bi
 
 
 def _has_passive_forces(model: mujoco.MjModel) -> bool:
@@ -35,8 +65,13 @@ class Dynamics:
     """Evaluates f, b of eq. (1) for a model, either at a given state or from computed MjData.
 
     The controller holds one of these built on its *nominal* plant. It owns its MjData, so it
-    never touches the data of the plant MuJoCo is stepping. Results are Python lists of floats
-    (the controllers' scalar arithmetic is faster on them than on numpy scalars for small n).
+    never touches the data of the plant MuJoCo is stepping. Results are fresh Python lists of
+    floats (the controllers' scalar arithmetic is faster on them than on numpy scalars for
+    small n).
+
+    Public for the compiled engine: ``has_passive`` (qfrc_passive may be non-zero),
+    ``joint_actuator`` (a constant moment arm), ``g`` (M^-1 g's right-hand side, length nv,
+    for a joint actuator), ``T`` (:class:`~hsmc_mj.plant.Sparse`).
     """
 
     def __init__(self, plant: Plant):
@@ -45,17 +80,14 @@ class Dynamics:
         self.data = mujoco.MjData(model)
         nv = model.nv
         self._gain = float(model.actuator_gainprm[0, 0])
-        self._passive = _has_passive_forces(model)
+        self.has_passive = _has_passive_forces(model)
         # a joint transmission has a constant moment arm (the gear): g is a constant vector
-        self._joint_actuator = int(model.actuator_trntype[0]) == int(mujoco.mjtTrn.mjTRN_JOINT)
-        self._g = np.zeros((1, nv))
-        if self._joint_actuator:
+        self.joint_actuator = int(model.actuator_trntype[0]) == int(mujoco.mjtTrn.mjTRN_JOINT)
+        self.g = np.zeros(nv)
+        if self.joint_actuator:
             dof = model.jnt_dofadr[model.actuator_trnid[0, 0]]
-            self._g[0, dof] = model.actuator_gear[0, 0] * self._gain
-        # sparse rows of T: f_i = sum_j T_ij (M^-1 rhs)_j
-        self._T_rows = [[(j, float(c)) for j, c in enumerate(row) if c != 0.0] for row in plant.T]
-        self.f = [0.0] * nv
-        self.b = [0.0] * nv
+            self.g[dof] = model.actuator_gear[0, 0] * self._gain
+        self.T = plant.T_sparse  # f_i = sum_j T_ij (M^-1 rhs)_j
 
     def at_state(self, x) -> tuple[list[float], list[float]]:
         """f(x), b(x) at a paper state x (length 2n), on this object's own MjData."""
@@ -71,31 +103,26 @@ class Dynamics:
         return self.bind(data)()
 
     def bind(self, data: mujoco.MjData):
-        """A function of no arguments returning (f, b) from ``data``'s current stage results.
+        """A function of no arguments returning fresh (f, b) lists from ``data``'s current stage results.
 
         The views of ``data``'s arrays, the right-hand sides and the solution buffer are made
         once here, so a call is two small copies, one ``mj_solveM`` with two right-hand sides
         (the factorization ``mj_step1`` left in ``data``) and the map T in scalar arithmetic.
         """
-        m, nv = self.model, self.model.nv
+        m, nv, n = self.model, self.model.nv, self.plant.n
         rhs = np.zeros((2, nv))  # rows: tau_passive - c, and g
         sol = np.zeros((2, nv))
-        rhs[1] = self._g[0]
+        rhs[1] = self.g
         row_f, row_g = rhs[0], rhs[1]
         bias, passive = data.qfrc_bias, data.qfrc_passive
         moment, colind = data.actuator_moment, data.moment_colind
         rowadr, rownnz = data.moment_rowadr, data.moment_rownnz
-        has_passive, joint_actuator, gain = self._passive, self._joint_actuator, self._gain
+        has_passive, joint_actuator, gain = self.has_passive, self.joint_actuator, self._gain
         solve = mujoco.mj_solveM
-        T_rows = self._T_rows
-        f, b = self.f, self.b
-        negative, subtract = np.negative, np.subtract
+        T = self.T
 
         def evaluate() -> tuple[list[float], list[float]]:
-            if has_passive:
-                subtract(passive, bias, out=row_f)
-            else:
-                negative(bias, out=row_f)
+            nominal_rhs(passive, bias, has_passive, row_f)
             if not joint_actuator:  # the moment arm depends on the state: sparse row 0
                 row_g[:] = 0.0
                 adr = rowadr[0]
@@ -103,13 +130,8 @@ class Dynamics:
                     row_g[colind[k]] = moment[k] * gain
             solve(m, data, sol, rhs)
             sf, sb = sol.tolist()
-            for i, row in enumerate(T_rows):
-                fi = bi = 0.0
-                for j, c in row:
-                    fi += c * sf[j]
-                    bi += c * sb[j]
-                f[i] = fi
-                b[i] = bi
+            f, b = [0.0] * n, [0.0] * n
+            f_and_b(T, sf, sb, f, b)
             return f, b
 
         return evaluate

@@ -8,8 +8,10 @@ and the trajectory rows are computed in the same order of floating-point operati
 Python loop. The two paths give the same trajectory (tests/test_kernel.py checks it bit for
 bit); only the cost per step differs (bench/closed_loop.py).
 
-The compiled path covers the paper's loop: the hierarchical controller (any compensator and
-switching function), the single-layer SMC or the LQR, any integrator, any
+The kernel is orchestration only: every law it runs is a function the Python engine calls
+too (:mod:`hsmc_mj.compilable`), and the control law is the controller's ``compiled_law()``
+(:mod:`hsmc_mj.controllers.base`; the built-in HSMC, single-layer SMC and LQR offer one, and so
+may a plug-in). The compiled path covers: any controller with a compiled law, any integrator, any
 time-only disturbance (precomputed from the run's seeded stream, as the Python loop draws it),
 the nominal model (the plant's own, or a separate one evaluated at the state on its own
 MjData, as for a perturbed plant), the limits checked at every physics step (between control
@@ -31,6 +33,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import stops
+from .plant import sparse_rows
 
 if TYPE_CHECKING:  # pragma: no cover
     from .simulation import Simulation
@@ -43,8 +46,6 @@ AUTO_MIN_STEPS = 200_000
 
 # result codes of the kernel
 _COMPLETED, _NOT_FINITE, _LIMIT, _UNDEFINED, _FORCE = 0, 1, 2, 3, 4
-_SIGN, _SAT, _TANH = 0, 1, 2
-_HSMC, _LINEAR, _LQR = 0, 1, 2
 
 _kernel = None
 _unavailable: str | None = None
@@ -69,7 +70,7 @@ def _load():
     llvm.load_library_permanently(libs[0])  # the library the bindings already loaded
     from . import _compiled_loop  # compiled at its first call, or loaded from numba's cache
 
-    _kernel = _compiled_loop.closed_loop
+    _kernel = _compiled_loop.kernel_for
     return _kernel
 
 
@@ -86,13 +87,9 @@ def available() -> str | None:
 
 def eligible(sim: "Simulation") -> str | None:
     """None if this run can use the compiled loop, else the reason it cannot."""
-    from .controllers.hsmc import HierarchicalSMC
-    from .controllers.lqr import LQR
-    from .controllers.single_layer import SingleLayerSMC
-
-    if not isinstance(sim.controller, (HierarchicalSMC, SingleLayerSMC, LQR)):
-        return f"the controller {type(sim.controller).__name__} has no compiled form"
-    if isinstance(sim.controller, HierarchicalSMC) and not sim.dynamics._joint_actuator:
+    if _compiled_law(sim.controller) is None:
+        return f"the controller {type(sim.controller).__name__} has no compiled law"
+    if sim.controller.needs_dynamics and not sim.dynamics.joint_actuator:
         return "the actuator's moment arm depends on the state"
     for stage in ("actuator", "sensor"):
         if getattr(sim, stage, None):
@@ -106,28 +103,10 @@ def eligible(sim: "Simulation") -> str | None:
     return None
 
 
-def _controller_args(ctrl, n: int):
-    """The kernel's controller arguments: kind, the hierarchical law's arrays and gains, the
-    linear laws' vectors (C and CA, or -K), and P (LQR's Lyapunov matrix)."""
-    from .controllers.hsmc import HierarchicalSMC
-    from .controllers.lqr import LQR
-
-    empty, no_P = np.zeros(0), np.zeros((0, 0))
-    no_order = np.zeros(0, dtype=np.int64)
-    if isinstance(ctrl, LQR):
-        return (_LQR, no_order, empty, empty, empty, 0.0, 0.0, 0.0, 0.0, _SIGN, 0.0, 0.0,
-                np.asarray(ctrl._negK, float), empty, 1.0, 1, np.ascontiguousarray(ctrl.P, float))
-    sw = {"sign": _SIGN, "sat": _SAT, "tanh": _TANH}[ctrl.switching]
-    if isinstance(ctrl, HierarchicalSMC):
-        return (
-            _HSMC, np.asarray(ctrl.order, dtype=np.int64), np.asarray(ctrl.c, float),
-            np.asarray(ctrl.w, float), np.asarray([0.0] + ctrl.lambdas, float), ctrl.k, ctrl.eta,
-            ctrl._comp_gain, ctrl._comp_const, sw, ctrl.phi_inv, ctrl.tol, empty, empty, 1.0, n, no_P,
-        )
-    return (
-        _LINEAR, no_order, empty, empty, empty, ctrl.k, ctrl.eta, ctrl._comp, 0.0, sw, ctrl.phi_inv,
-        0.0, np.asarray(ctrl.C, float), np.asarray(ctrl.CA, float), ctrl.CB, 1, no_P,
-    )
+def _compiled_law(controller):
+    """The controller's :class:`~hsmc_mj.controllers.base.CompiledLaw`, or None."""
+    offer = getattr(controller, "compiled_law", None)
+    return offer() if callable(offer) else None
 
 
 #: rows of d drawn per Disturbance.sample_block call
@@ -140,6 +119,8 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     kernel = _load()
     if kernel is None:
         raise RuntimeError(_unavailable)
+    from .compilable import compiled
+
     m, data, plant, traj = sim.model, sim.data, sim.plant, sim.trajectory
     n, nv = plant.n, m.nv
     every, h = sim.control_every, sim.timestep
@@ -159,23 +140,29 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     sim._fed = None if sim.accumulator is None else sim.accumulator.copy()
     traj.base = base = 0
     draw(base)
+    law, params, state = _compiled_law(sim.controller)
+    loop = kernel(compiled(law))
     accel = sim.disturbance.injection == "acceleration"
-    G = np.ascontiguousarray(plant.T_inv if accel else plant.T.T)
-    T_inv = np.ascontiguousarray(sim.nominal.T_inv)
-    lim = np.full(2 * n, np.inf)
-    for i, v in sim.limits.items():
-        lim[i] = v
-    # the coordinates checked between control steps too (in index order, as the Python loop)
-    limited = np.array(sorted(sim.limits), dtype=np.int64)
     dyn = sim.dynamics  # built on the nominal plant
     separate = not sim.shared_dynamics
     ndata = dyn.data if separate else data  # the nominal's own MjData, or the plant's stages
     nmodel = dyn.model if separate else m
     rhs = np.zeros((2, nv))
-    rhs[1] = dyn._g[0]
+    rhs[1] = dyn.g
     sol = np.zeros((2, nv))
     gvec = np.zeros(nv)
-    ctrl_args = _controller_args(sim.controller, n)
+    layout = traj.layout
+    cols = tuple(layout.start(name) for name in ("x", "u", "parts", "layers", "surfaces")) + (layout.n_layers,)
+    maps = (plant.T_sparse.arrays(), sim.nominal.T_inv_sparse.arrays(),
+            sparse_rows(plant.T_inv if accel else plant.T.T).arrays(), sim.limit_vector(),
+            np.asarray(sim.limited, dtype=np.int64))
+    flags = (float(h), sim.integrator == "rk4", accel, bool(disturbed), separate,
+             bool(sim.controller.needs_dynamics), bool(dyn.has_passive))
+    arrays = (data.qpos, data.qvel, data.ctrl, data.qfrc_applied, ndata.qfrc_bias, ndata.qfrc_passive,
+              ndata.qpos, ndata.qvel)
+    addr = (m._address, data._address, nmodel._address, ndata._address, data.qfrc_applied.ctypes.data,
+            rhs.ctypes.data, sol.ctypes.data, gvec.ctypes.data)
+    work = (rhs, sol, gvec, traj.d, traj.block, traj.progress)
     plant.write_state(data, sim.x0)
     data.time = 0.0
     status, reason, row, step = "completed", None, 0, 0
@@ -188,16 +175,11 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
             if row - base == capacity:  # the block is full and more rows come: hand it over
                 base = sim._window_full(base, row)
                 draw(base)
-            # stop before the row that would not fit (row r is written at step r * every)
+            # stop before the row that would not fit (row r is written at step r * every);
+            # stage hook (chunks): a run with timed events would end a chunk at each event
             end = min(sim.steps, step + chunk_steps, (base + capacity) * every)
-            code, row, step, index, value = kernel(
-                m._address, data._address, step, end, row, every, h, sim.integrator == "rk4",
-                data.qpos, data.qvel, data.ctrl, data.qfrc_applied, data.qfrc_applied.ctypes.data,
-                ndata.qfrc_bias, ndata.qfrc_passive, dyn._passive, rhs, rhs.ctypes.data, sol,
-                sol.ctypes.data, np.ascontiguousarray(plant.T), G, accel, disturbed, traj.d, gvec,
-                gvec.ctypes.data, lim, limited, traj.block, traj.progress, base, *ctrl_args,
-                separate, nmodel._address, ndata._address, ndata.qpos, ndata.qvel, T_inv,
-            )
+            span = (step, end, row, base, every)
+            code, row, step, index, value = loop(span, addr, flags, arrays, maps, work, cols, params, state)
             traj.length = row - base
             traj.progress[0] = row
             if code != _COMPLETED:
@@ -220,10 +202,15 @@ def _outcome(sim, code: int, index: int, value: float, row: int) -> tuple[str, s
     # undefined control law: let the Python controller word it, at the very same state
     from .controllers.base import ControlUndefined
 
-    x = sim.plant.read_state(sim.data, np.zeros(2 * sim.plant.n)).tolist()
-    fb = sim.dynamics.bind(sim.data)() if sim.shared_dynamics else sim.dynamics.at_state(x)
+    from .plant import paper_state
+
+    x = [0.0] * (2 * sim.plant.n)
+    paper_state(sim.plant.T_sparse, sim.data.qpos.tolist(), sim.data.qvel.tolist(), x)
+    fb = (None, None)
+    if sim.controller.needs_dynamics:
+        fb = sim.dynamics.bind(sim.data)() if sim.shared_dynamics else sim.dynamics.at_state(x)
     try:
         sim.controller.compute(x, *fb)
     except ControlUndefined as exc:
         return "failed", f"control law undefined: {exc}"
-    return "failed", f"control law undefined: sum_r w_r b_r = {value:.3g}"
+    return "failed", f"control law undefined (status {index}, value {value:.3g})"

@@ -24,10 +24,82 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from .compilable import compilable
 from .errors import ModelError
 from .safe_input import InputError, read_bounded
 
-__all__ = ["Plant", "state_names"]
+__all__ = ["Plant", "state_names", "Sparse", "sparse_rows", "paper_state", "joint_state", "sparse_matvec"]
+
+
+class Sparse(tuple):
+    """A matrix's nonzero entries row by row (CSR): ``(ptr, col, val)``, row i's entries are
+    ``col[k], val[k]`` for k in ``range(ptr[i], ptr[i + 1])``, in column order. Lists for the
+    Python engine; :meth:`arrays` gives the numpy form the compiled engine takes."""
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        ptr, col, val = self
+        return np.asarray(ptr, dtype=np.int64), np.asarray(col, dtype=np.int64), np.asarray(val, dtype=float)
+
+
+def sparse_rows(M: np.ndarray) -> Sparse:
+    """The :class:`Sparse` form of the matrix M (its entries != 0, each row in column order)."""
+    ptr, col, val = [0], [], []
+    for row in np.asarray(M, dtype=float):
+        for j, c in enumerate(row):
+            if c != 0.0:
+                col.append(j)
+                val.append(float(c))
+        ptr.append(len(col))
+    return Sparse((ptr, col, val))
+
+
+@compilable
+def paper_state(T, qpos, qvel, x) -> float:
+    """x = T(q, v): x_{2i-1} = sum_j T_ij q_j, x_{2i} = sum_j T_ij v_j (T :class:`Sparse`, sums
+    over its nonzero entries in column order) into x (2n); returns sum_i |x_i| (not finite or
+    huge: the state has blown up)."""
+    ptr, col, val = T
+    size = 0.0
+    for i in range(len(ptr) - 1):
+        p = 0.0
+        v = 0.0
+        for k in range(ptr[i], ptr[i + 1]):
+            c = val[k]
+            j = col[k]
+            p += c * qpos[j]
+            v += c * qvel[j]
+        x[2 * i] = p
+        x[2 * i + 1] = v
+        size += abs(p) + abs(v)
+    return size
+
+
+@compilable
+def sparse_matvec(M, v, out) -> None:
+    """out = M v (M :class:`Sparse`; sums over its nonzero entries in column order)."""
+    ptr, col, val = M
+    for i in range(len(ptr) - 1):
+        acc = 0.0
+        for k in range(ptr[i], ptr[i + 1]):
+            acc += val[k] * v[col[k]]
+        out[i] = acc
+
+
+@compilable
+def joint_state(T_inv, x, qpos, qvel) -> None:
+    """q = T^-1 (x1, x3, ...), v = T^-1 (x2, x4, ...) into qpos, qvel (T_inv :class:`Sparse`):
+    the inverse of :func:`paper_state`, the nominal model's state at a measured x."""
+    ptr, col, val = T_inv
+    for i in range(len(ptr) - 1):
+        p = 0.0
+        v = 0.0
+        for k in range(ptr[i], ptr[i + 1]):
+            c = val[k]
+            j = col[k]
+            p += c * x[2 * j]
+            v += c * x[2 * j + 1]
+        qpos[i] = p
+        qvel[i] = v
 
 _MAP_NUMERIC = "hsmc:map"
 _NAMES_TEXT = "hsmc:coordinates"
@@ -293,21 +365,25 @@ class Plant:
         out[1::2] = self.T @ data.qvel
         return out
 
-    def write_state(self, data: mujoco.MjData, x) -> None:
-        """Set qpos = T^-1 (x1, x3, ...), qvel = T^-1 (x2, x4, ...) from a paper state x.
+    @property
+    def T_sparse(self) -> Sparse:
+        """T as :class:`Sparse` (the state map of :func:`paper_state`), made once."""
+        return self._sparse("T")
 
-        Scalar sums over the nonzero entries of T^-1 in column order: the nominal model is
-        evaluated this way at every control step, and hsmc_mj.kernel repeats the same sums."""
-        rows = self.__dict__.get("_inv_rows")
-        if rows is None:  # frozen dataclass: cache the sparse rows beside the fields
-            rows = [[(j, float(c)) for j, c in enumerate(row) if c != 0.0] for row in self.T_inv]
-            object.__setattr__(self, "_inv_rows", rows)
-        x = x.tolist() if isinstance(x, np.ndarray) else x
-        qpos, qvel = data.qpos, data.qvel
-        for i, row in enumerate(rows):
-            p = v = 0.0
-            for j, c in row:
-                p += c * x[2 * j]
-                v += c * x[2 * j + 1]
-            qpos[i] = p
-            qvel[i] = v
+    @property
+    def T_inv_sparse(self) -> Sparse:
+        """T^-1 as :class:`Sparse` (the state write of :func:`joint_state`), made once."""
+        return self._sparse("T_inv")
+
+    def _sparse(self, name: str) -> Sparse:
+        key = f"_{name}_sparse"
+        done = self.__dict__.get(key)
+        if done is None:  # frozen dataclass: cache beside the fields
+            done = sparse_rows(getattr(self, name))
+            object.__setattr__(self, key, done)
+        return done
+
+    def write_state(self, data: mujoco.MjData, x) -> None:
+        """Set qpos = T^-1 (x1, x3, ...), qvel = T^-1 (x2, x4, ...) from a paper state x
+        (:func:`joint_state`, the one definition both engines use)."""
+        joint_state(self.T_inv_sparse, x.tolist() if isinstance(x, np.ndarray) else x, data.qpos, data.qvel)

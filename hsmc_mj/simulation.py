@@ -46,12 +46,14 @@ import mujoco
 import numpy as np
 
 from .actuators import ActuatorChain
+from .columns import Layout
 from .controllers.base import Controller, ControlUndefined
 from .disturbances import Disturbance, UniformStream
 from .dynamics import Dynamics
 from .events import Event, ParameterChange, schedule
+from .limits import HUGE, MAX_FORCE, first_beyond, within_limits
 from .perturbation import copy_parameters
-from .plant import Plant
+from .plant import Plant, paper_state, sparse_matvec, sparse_rows
 from .sensors import Sensor
 from . import stops
 
@@ -60,10 +62,6 @@ __all__ = ["Simulation", "Trajectory", "RunResult", "Observer", "INTEGRATORS", "
 #: |x| beyond which a run has diverged: an angle past horizontal, the cart 10 m away.
 DEFAULT_LIMITS = {"angle": math.pi / 2, "position": 10.0}
 
-#: A control force beyond this is treated as non-finite (MuJoCo itself rejects ctrl > 1e10).
-MAX_FORCE = 1e10
-#: A state whose entries sum in magnitude beyond this has blown up (MuJoCo's mjMAXVAL).
-HUGE = 1e10
 
 INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -82,7 +80,8 @@ _BAD_STATE_WARNINGS = (
 
 class Trajectory:
     """One row per control step (the state *before* the step's control), in one preallocated
-    block whose named columns are views: ``t`` (s), ``x`` (2n, paper coordinates), ``u``,
+    block whose named columns are views (their columns: :class:`hsmc_mj.columns.Layout`,
+    ``layout``): ``t`` (s), ``x`` (2n, paper coordinates), ``u``,
     ``parts`` (equivalent, switching, compensator), ``layers`` (S_1..S_n, or S_s),
     ``surfaces`` (s_1..s_n, paper order), ``d`` (the disturbance held over the step).
     ``u`` is the force applied to the plant. Optional ``extras``: ``u_cmd`` (the controller's
@@ -108,21 +107,15 @@ class Trajectory:
 
     def __init__(self, rows: int, n: int, n_layers: int, block: np.ndarray | None = None, length: int = 0,
                  extras: tuple[str, ...] = (), progress: np.ndarray | None = None, closed: bool = False):
-        widths = {"t": 1, "x": 2 * n, "u": 1, "parts": 3, "layers": n_layers, "surfaces": n, "d": n}
-        optional = {"u_cmd": 1, "y": 2 * n}
-        for name in extras:
-            widths[name] = optional[name]
-        self.width = sum(widths.values())
+        layout = self.layout = Layout(n, n_layers, extras)
+        self.width = layout.width
         self.block = np.zeros((rows, self.width)) if block is None else block
-        self.n, self.n_layers, self.length, self.extras = n, n_layers, length, tuple(extras)
+        self.n, self.n_layers, self.length, self.extras = n, n_layers, length, layout.extras
         self.closed = closed
         self.progress = np.zeros(1, dtype=np.int64) if progress is None else progress
         self.base = 0  # the run's row number of block row 0 (a run that keeps a window moves it)
-        start = 0
-        for name, w in widths.items():
-            view = self.block[:, start] if name in ("t", "u", "u_cmd") else self.block[:, start : start + w]
-            setattr(self, name, view)
-            start += w
+        for name in layout.names:
+            setattr(self, name, layout.view(self.block, name))
         if "u_cmd" not in extras:
             self.u_cmd = self.u
         if "y" not in extras:
@@ -167,30 +160,6 @@ class Observer(Protocol):
 
 #: rows of d drawn at a time by the Python loop (one Disturbance.sample_block call)
 D_AHEAD = 1024
-
-
-def _within_limits(T_rows: list, limits: list):
-    """``inside(q, v)``: whether the paper coordinates x = T (q, v) that have a limit are all
-    within it, for the check between control steps. It is the one expression
-    ``lo_0 <= T_0 q <= hi_0 and ...``, each T_i q written out as a sum over the nonzero entries
-    of row i of T (``q[1] + q[2]``) and compiled once per run: half the cost of looping over the
-    rows in the hot path. Its sums are the loop's (``0.0 + a`` is ``a``; the same order), so it
-    is true exactly when the limit test of a control step (and of the compiled loop) passes.
-    The source holds only indices and names; the constants are bound in its namespace."""
-    consts: dict[str, float] = {}
-    tests = []
-    for k, (i, lim) in enumerate(limits):
-        state = "q" if i % 2 == 0 else "v"
-        terms = []
-        for j, c in T_rows[i // 2]:
-            if c == 1.0:
-                terms.append(f"{state}[{j}]")
-            else:
-                consts[f"c{k}_{j}"] = c
-                terms.append(f"c{k}_{j} * {state}[{j}]")
-        consts[f"lo{k}"], consts[f"hi{k}"] = -lim, lim
-        tests.append(f"lo{k} <= {' + '.join(terms) or '0.0'} <= hi{k}")
-    return eval(f"lambda q, v: {' and '.join(tests) or 'True'}", {"__builtins__": {}, **consts})  # noqa: S307
 
 
 class Simulation:
@@ -284,6 +253,18 @@ class Simulation:
         self.trajectory = Trajectory(capacity, n, len(controller.layer_names), extras=extras)
 
     @property
+    def limited(self) -> list[int]:
+        """The paper coordinates that have a limit, ascending."""
+        return sorted(self.limits)
+
+    def limit_vector(self) -> np.ndarray:
+        """|x_i|'s limit per paper coordinate (inf where none), for :mod:`hsmc_mj.limits`."""
+        lim = np.full(2 * self.plant.n, np.inf)
+        for i, v in self.limits.items():
+            lim[i] = v
+        return lim
+
+    @property
     def total_rows(self) -> int:
         """The rows of a completed run: one per control step and the end row (t = duration)."""
         return self.rows + 1
@@ -337,16 +318,13 @@ class Simulation:
         disturbed = disturbance.active
         accel = disturbance.injection == "acceleration"
         qpos, qvel, ctrl, qfrc_applied = data.qpos, data.qvel, data.ctrl, data.qfrc_applied
-        # sparse rows of T (state map) and of T^-1 or T^T (disturbance map), as (col, coef)
-        T_rows = [[(j, float(c)) for j, c in enumerate(row) if c != 0.0] for row in plant.T]
-        G = plant.T_inv if accel else plant.T.T
-        G_rows = [[(j, float(c)) for j, c in enumerate(row) if c != 0.0] for row in G]
+        # the state map T and the disturbance map T^-1 or T^T (hsmc_mj.plant.Sparse)
+        T = plant.T_sparse
+        G = sparse_rows(plant.T_inv if accel else plant.T.T)
         g_vec = np.zeros(m.nv)  # T^-1 d (then M(q) T^-1 d every physics step) or T^T d
-        limits = sorted(self.limits.items())
+        lim, limited = self.limit_vector().tolist(), self.limited
         # between control steps only the limited coordinates are computed
-        between = self.control_every > 1 and bool(limits)
-        inside = _within_limits(T_rows, limits) if between else None
-        rates_limited = any(i % 2 for i, _ in limits)
+        between = self.control_every > 1 and bool(limited)
         x = [0.0] * (2 * n)
         d = [0.0] * n
         d_rows: list[list[float]] = []  # d of rows d_first.. (Disturbance.sample_block)
@@ -382,23 +360,12 @@ class Simulation:
                     t = step * h  # exact, unlike the accumulated data.time
                     q = qpos.tolist()
                     v = qvel.tolist()
-                    size = 0.0
-                    for i, trow in enumerate(T_rows):
-                        p = w = 0.0
-                        for j, c in trow:
-                            p += c * q[j]
-                            w += c * v[j]
-                        x[2 * i] = p
-                        x[2 * i + 1] = w
-                        size += abs(p) + abs(w)
-                    if not size < HUGE:  # also catches NaN
+                    if not paper_state(T, q, v, x) < HUGE:  # also catches NaN
                         status, reason = "diverged", "the state is not finite or beyond 1e10"
                         break
-                    for i, lim in limits:
-                        if not -lim <= x[i] <= lim:
-                            status, reason = "diverged", f"|x{i + 1}| = {abs(x[i]):.4g} exceeds the limit {lim:.4g}"
-                            break
-                    if status != "completed":
+                    bad = first_beyond(x, lim)
+                    if bad >= 0:
+                        status, reason = "diverged", self._beyond(bad, x[bad])
                         break
                     y = x if measure is None else measure(q, v)
                     if needs_fb:
@@ -424,11 +391,7 @@ class Simulation:
                             ahead = np.arange(row, min(row + D_AHEAD, self.rows))
                             d_rows = disturbance.sample_block(ahead * every * h, draws).tolist()
                         d = d_rows[row - d_first]
-                        for i, grow in enumerate(G_rows):
-                            acc = 0.0
-                            for j, c in grow:
-                                acc += c * d[j]
-                            g_vec[i] = acc
+                        sparse_matvec(G, d, g_vec)
                         if not accel:
                             qfrc_applied[:] = g_vec
                     if extended:
@@ -446,10 +409,14 @@ class Simulation:
                         for obs in observers:
                             obs.control_step(self, row - 1)
                 elif between:  # the limited coordinates of this physics step's state
-                    q = qpos.tolist()
-                    if not inside(q, qvel.tolist() if rates_limited else None):
+                    q, v = qpos.tolist(), qvel.tolist()
+                    if not within_limits(T, limited, lim, q, v):
                         # word it as a control step would (non-finite first)
-                        status, reason = "diverged", self._divergence(q, qvel.tolist(), T_rows, limits)
+                        if not paper_state(T, q, v, x) < HUGE:
+                            status, reason = "diverged", "the state is not finite or beyond 1e10"
+                        else:
+                            bad = first_beyond(x, lim)
+                            status, reason = "diverged", self._beyond(bad, x[bad])
                         break
                 if disturbed and accel:
                     mulM(m, data, qfrc_applied, g_vec)  # tau = M(q) T^-1 d at this step's q
@@ -474,24 +441,9 @@ class Simulation:
             progress[0] = row
         return self._result(status, reason, step)
 
-    @staticmethod
-    def _divergence(q: list, v: list, T_rows: list, limits: list) -> str:
-        """Why the state (qpos q, qvel v) has diverged, as the control step words it: the same
-        sums over T, then the size test, then the limits in index order."""
-        x, size = [], 0.0
-        for trow in T_rows:
-            p = w = 0.0
-            for j, c in trow:
-                p += c * q[j]
-                w += c * v[j]
-            x += [p, w]
-            size += abs(p) + abs(w)
-        if not size < HUGE:
-            return "the state is not finite or beyond 1e10"
-        for i, lim in limits:
-            if not -lim <= x[i] <= lim:
-                return f"|x{i + 1}| = {abs(x[i]):.4g} exceeds the limit {lim:.4g}"
-        raise AssertionError("_divergence called on a state within its limits")
+    def _beyond(self, i: int, value: float) -> str:
+        """Why a run whose x_i = value left its limit has diverged."""
+        return f"|x{i + 1}| = {abs(value):.4g} exceeds the limit {self.limits[i]:.4g}"
 
     def _store(self, pending: list[tuple], row: int, base: int) -> int:
         """Write the pending rows (the run's rows up to ``row``) into the block; where it is

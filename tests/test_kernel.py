@@ -92,10 +92,12 @@ def test_both_engines_stop_at_the_physics_step_that_leaves_the_limits(overrides)
         np.testing.assert_array_equal(res.trajectory.x[-1], res.final_state)
 
 
-def test_a_second_process_loads_the_compiled_loop_from_numbas_cache():
+def test_a_second_process_loads_the_compiled_loop_from_numbas_cache(tmp_path):
     """The kernel is compiled once per machine, not once per process: a second process finds
-    it in numba's on-disk cache (no new cache file, no compilation). A cached closure would
-    miss every time, as its closure variables pickle differently in each process."""
+    it in numba's on-disk cache (no new cache file, no compilation). A cached closure, or a
+    law passed as a dispatcher argument, would miss every time (their keys differ per
+    process). Runs against an isolated NUMBA_CACHE_DIR, so the first process compiles."""
+    import os
     import subprocess
     import sys
 
@@ -103,12 +105,17 @@ def test_a_second_process_loads_the_compiled_loop_from_numbas_cache():
              "from hsmc_mj import _compiled_loop as c\n"
              "s, r = prepare(%r, ['timing.duration=0.01']); s.simulation.engine = 'compiled'\n"
              "assert s.simulation.engine_for_run() == 'compiled'; run_setup(s, r)\n"
-             "st = c.closed_loop.stats; print(sum(st.cache_hits.values()), sum(st.cache_misses.values()))\n"
+             "loop = c.kernel_for(c.compiled(s.simulation.controller.compiled_law().law))\n"
+             "st = loop.stats; print(sum(st.cache_hits.values()), sum(st.cache_misses.values()))\n"
              % str(SCENARIOS / "paper_fig3.yaml"))
-    counts = []
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    counts, files = [], []
     for _ in range(2):
-        done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600)
+        done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600, env=env)
         assert done.returncode == 0, done.stderr
         counts.append(tuple(map(int, done.stdout.split())))
+        files.append(sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file()))
+    assert counts[0] == (0, 1)  # compiled in the first process
     hits, misses = counts[1]
     assert hits >= 1 and misses == 0, counts
+    assert files[0] and files[1] == files[0]  # the cache did not grow

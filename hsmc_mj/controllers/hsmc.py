@@ -20,14 +20,20 @@ The compensator u_cn (18) has three modes:
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .base import ControlUndefined
-from .switching import make_switching
+from ..compilable import compilable
+from .base import LAW_OK, CompiledLaw, ControlUndefined
+from .switching import switch, switching_kind
 
-__all__ = ["HierarchicalSMC", "COMPENSATOR_MODES", "layer_weights"]
+__all__ = ["HierarchicalSMC", "COMPENSATOR_MODES", "layer_weights", "hsmc_law", "B_VANISHES", "DEN_VANISHES"]
 
 COMPENSATOR_MODES = ("robust", "as_printed", "none")
+
+#: statuses of :func:`hsmc_law` where the law is undefined: a b_i, or sum_r w_r b_r, vanishes
+B_VANISHES, DEN_VANISHES = 1, 2
 
 
 def layer_weights(lambdas: np.ndarray | list[float]) -> np.ndarray:
@@ -40,8 +46,63 @@ def layer_weights(lambdas: np.ndarray | list[float]) -> np.ndarray:
     return w
 
 
+@compilable
+def hsmc_law(x, f, b, params, state, parts, layers, surfaces):
+    """u = u_n + u_cn of eqs. (17)-(19) at the paper state x, given f(x), b(x) of eq. (1).
+
+    ``params`` = (order, c, w, lam, k, eta, comp_gain, comp_const, sw_kind, phi_inv, tol):
+    for subsystem r (paper coordinate i = order[r]) s_r = c_r x_{2i-1} + x_{2i} (3),
+    S_r = lam_r S_{r-1} + s_r with lam_0 = 0 (7), so S_n = sum_r w_r s_r (9);
+    num = sum_r w_r b_r u_eq,r = -sum_r w_r (c_r x_2i + f_i) (6), den = sum_r w_r b_r;
+    u_n = [num - k S_n - eta sw(S_n)] / den (17) and u_cn = (comp_gain sw(S_n) + comp_const) / den
+    (18: comp_gain = -sum |w_r| dbar_r for the robust form, comp_const = sum w_r dbar_r as
+    printed). Fills parts (u_eq, switching, compensator), layers (S_r, subsystem order) and
+    surfaces (s_r, paper order). Undefined (status B_VANISHES or DEN_VANISHES, value den) when
+    min |b_i| <= tol max |b_i| or |den| <= tol sum |w_r b_r|. ``state`` is unused."""
+    order, c, w, lam, k, eta, comp_gain, comp_const, sw_kind, phi_inv, tol = params
+    S = 0.0
+    num = 0.0
+    den = 0.0
+    den_abs = 0.0
+    b_max = 0.0
+    b_min = math.inf
+    for r in range(len(order)):
+        i = order[r]
+        b_r = b[i]
+        w_r = w[r]
+        c_r = c[r]
+        vel = x[2 * i + 1]
+        s_r = c_r * x[2 * i] + vel
+        S = lam[r] * S + s_r  # lambda_0 = 0: S_1 = s_1
+        surfaces[i] = s_r
+        layers[r] = S
+        num -= w_r * (c_r * vel + f[i])
+        wb = w_r * b_r
+        den += wb
+        den_abs += wb if wb > 0.0 else -wb
+        ab = b_r if b_r > 0.0 else -b_r
+        if ab > b_max:
+            b_max = ab
+        if ab < b_min:
+            b_min = ab
+    if b_min <= tol * b_max:
+        return B_VANISHES, den
+    if (den if den > 0.0 else -den) <= tol * den_abs:
+        return DEN_VANISHES, den
+    sw = switch(sw_kind, S, phi_inv)
+    inv = 1.0 / den
+    p0 = num * inv
+    p1 = -(k * S + eta * sw) * inv
+    p2 = comp_gain * sw * inv + comp_const * inv
+    parts[0] = p0
+    parts[1] = p1
+    parts[2] = p2
+    return LAW_OK, p0 + p1 + p2
+
+
 class HierarchicalSMC:
-    """The HSMC law (17) plus the lumped compensator (18-19) for eq. (1) of any n.
+    """The HSMC law (17) plus the lumped compensator (18-19) for eq. (1) of any n
+    (:func:`hsmc_law`).
 
     Args:
         order: paper-coordinate index (0-based) of subsystem r = 1..n.
@@ -88,62 +149,37 @@ class HierarchicalSMC:
         # the numerators of u_cn are constants: sum |w_r| dbar_r (robust), sum w_r dbar_r (printed)
         self._comp_robust = sum(abs(w) * d for w, d in zip(self.w, dbar_sub))
         self._comp_printed = sum(w * d for w, d in zip(self.w, dbar_sub))
-        self.sw = make_switching(switching, phi)
-        self.switching, self.phi_inv = switching, (1.0 / phi if phi > 0.0 else 0.0)  # for hsmc_mj.kernel
+        self.switching = switching
+        sw_kind, self.phi_inv = switching_kind(switching, phi)
         self.tol = float(singular_tol)
         self.layer_names = tuple(f"S{r + 1}" for r in range(n))
         self.parts = [0.0, 0.0, 0.0]
         self.layers = [0.0] * n
         self.surfaces = [0.0] * n
-        self._terms = [
-            (r, i, 2 * i, 2 * i + 1, c_r, w_r, lam)
-            for r, (i, c_r, w_r, lam) in enumerate(zip(self.order, self.c, self.w, [0.0] + self.lambdas))
-        ]
-        self._sign = switching == "sign"
         # u_cn * den = comp_gain * sw(S_n) + comp_const for each mode of eq. (18)
-        self._comp_gain = -self._comp_robust if compensator == "robust" else 0.0
-        self._comp_const = self._comp_printed if compensator == "as_printed" else 0.0
+        comp_gain = -self._comp_robust if compensator == "robust" else 0.0
+        comp_const = self._comp_printed if compensator == "as_printed" else 0.0
+        self.params = (self.order, self.c, self.w, [0.0] + self.lambdas, self.k, self.eta,
+                       comp_gain, comp_const, sw_kind, self.phi_inv, self.tol)
+        self._state: list[float] = []
 
     def compute(self, x, f, b) -> float:
-        """u of eq. (19) at state x (paper coordinates) given f(x), b(x) of the nominal model.
-
-        Scalar arithmetic on sequences of floats (lists are fastest): this runs every step."""
-        S = num = den = den_abs = b_max = 0.0  # num = sum_r w_r b_r u_eq,r = -sum_r w_r (c_r x_2r + f_r)
-        b_min = float("inf")
-        layers, surfaces = self.layers, self.surfaces
-        for r, i, ip, iv, c_r, w_r, lam in self._terms:
-            b_r = b[i]
-            vel = x[iv]
-            s_r = c_r * x[ip] + vel
-            S = lam * S + s_r  # lambda_0 = 0: S_1 = s_1
-            surfaces[i] = s_r
-            layers[r] = S
-            num -= w_r * (c_r * vel + f[i])
-            wb = w_r * b_r
-            den += wb
-            den_abs += wb if wb > 0.0 else -wb
-            ab = b_r if b_r > 0.0 else -b_r
-            if ab > b_max:
-                b_max = ab
-            if ab < b_min:
-                b_min = ab
-        tol = self.tol
-        if b_min <= tol * b_max or (den if den > 0.0 else -den) <= tol * den_abs:
-            worst = "a b_i" if b_min <= tol * b_max else "sum_r w_r b_r"
+        """u of eq. (19) at state x (paper coordinates) given f(x), b(x) of the nominal model."""
+        status, u = hsmc_law(x, f, b, self.params, self._state, self.parts, self.layers, self.surfaces)
+        if status != LAW_OK:
+            worst = "a b_i" if status == B_VANISHES else "sum_r w_r b_r"
             raise ControlUndefined(
-                f"{worst} vanishes (b = {[round(float(v), 12) for v in b]}, sum w_r b_r = {den:.3g}): "
+                f"{worst} vanishes (b = {[round(float(v), 12) for v in b]}, sum w_r b_r = {u:.3g}): "
                 "u_eq,i of eq. (6) or u_n of eq. (17) is undefined"
             )
-        if self._sign:
-            sw = 1.0 if S > 0.0 else (-1.0 if S < 0.0 else 0.0)
-        else:
-            sw = self.sw(S)
-        parts = self.parts
-        inv = 1.0 / den
-        p0 = parts[0] = num * inv
-        p1 = parts[1] = -(self.k * S + self.eta * sw) * inv
-        p2 = parts[2] = self._comp_gain * sw * inv + self._comp_const * inv
-        return p0 + p1 + p2
+        return u
+
+    def compiled_law(self) -> CompiledLaw:
+        """:func:`hsmc_law` with its params as arrays, for the compiled engine."""
+        order, c, w, lam, k, eta, comp_gain, comp_const, sw_kind, phi_inv, tol = self.params
+        arrays = (np.asarray(order, dtype=np.int64), np.asarray(c, float), np.asarray(w, float), np.asarray(lam, float))
+        params = arrays + (k, eta, comp_gain, comp_const, int(sw_kind), phi_inv, tol)
+        return CompiledLaw(hsmc_law, params, np.zeros(0))
 
 
 def gains_from_surface(C: np.ndarray | list[float], order: list[int]) -> tuple[list[float], list[float]]:

@@ -12,9 +12,14 @@ one "layer" (it has no sliding surfaces; ``surfaces`` are NaN).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-__all__ = ["LQR", "lqr_gain"]
+from ..compilable import compilable
+from .base import LAW_OK, CompiledLaw
+
+__all__ = ["LQR", "lqr_gain", "lqr_law"]
 
 
 def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: float) -> tuple[np.ndarray, np.ndarray]:
@@ -38,6 +43,30 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: float) -> tuple[np.
     return K, P
 
 
+@compilable
+def lqr_law(x, f, b, params, state, parts, layers, surfaces):
+    """u = -K x and its Lyapunov value V = x^T P x (into layers[0]); ``params`` = (-K, P).
+
+    parts = (u, 0, 0), surfaces NaN; f, b and ``state`` are unused; always defined."""
+    negK, P = params
+    u = 0.0
+    V = 0.0
+    for i in range(len(negK)):
+        u += negK[i] * x[i]
+        row = P[i]
+        acc = 0.0
+        for j in range(len(negK)):
+            acc += row[j] * x[j]
+        V += x[i] * acc
+    layers[0] = V
+    parts[0] = u
+    parts[1] = 0.0
+    parts[2] = 0.0
+    for i in range(len(surfaces)):
+        surfaces[i] = math.nan
+    return LAW_OK, u
+
+
 class LQR:
     """u = -K x on the paper's state; K from :func:`lqr_gain` (or given)."""
 
@@ -48,22 +77,16 @@ class LQR:
         self.K = np.asarray(K, dtype=float).reshape(-1)
         m = self.K.size
         self.P = np.zeros((m, m)) if P is None else np.asarray(P, dtype=float)
-        self._negK = (-self.K).tolist()
-        self._P = self.P.tolist()
+        self.params = ((-self.K).tolist(), self.P.tolist())
         self.parts = [0.0, 0.0, 0.0]
         self.layers = [0.0]
         self.surfaces = [float("nan")] * (m // 2)
 
     def compute(self, x, f=None, b=None) -> float:
         """u = -K x; also V = x^T P x into ``layers`` (f, b unused: the law is linear)."""
-        u = 0.0
-        V = 0.0
-        for xi, k, row in zip(x, self._negK, self._P):
-            u += k * xi
-            acc = 0.0
-            for xj, p in zip(x, row):
-                acc += p * xj
-            V += xi * acc
-        self.layers[0] = V
-        self.parts[0] = u
-        return u
+        return lqr_law(x, f, b, self.params, (), self.parts, self.layers, self.surfaces)[1]
+
+    def compiled_law(self) -> CompiledLaw:
+        """:func:`lqr_law` with its params as arrays, for the compiled engine."""
+        negK, P = self.params
+        return CompiledLaw(lqr_law, (np.asarray(negK, float), np.ascontiguousarray(P, dtype=float)), np.zeros(0))

@@ -15,12 +15,15 @@ which gives C B = 1 and puts the 2n-1 poles of the motion on S_s = 0 at p_j.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .base import ControlUndefined
-from .switching import make_switching
+from ..compilable import compilable
+from .base import LAW_OK, CompiledLaw, ControlUndefined
+from .switching import switch, switching_kind
 
-__all__ = ["SingleLayerSMC", "ackermann_surface", "sliding_poles"]
+__all__ = ["SingleLayerSMC", "ackermann_surface", "sliding_poles", "single_layer_law"]
 
 
 def ackermann_surface(A: np.ndarray, B: np.ndarray, poles: list[complex] | np.ndarray) -> np.ndarray:
@@ -60,6 +63,32 @@ def sliding_poles(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
     return eig[np.lexsort((eig.imag, eig.real))]
 
 
+@compilable
+def single_layer_law(x, f, b, params, state, parts, layers, surfaces):
+    """u of eq. (40) at x: S_s = C x, u = -(C A x) / (C B) - (k S_s + eta sw(S_s)) / (C B)
+    - comp sw(S_s) / (C B) (comp = sum_i |C_2i| dbar_i for the robust compensator, else 0).
+
+    ``params`` = (C, CA, CB, k, eta, comp, sw_kind, phi_inv); f, b and ``state`` are unused
+    (the law is linear). Fills parts, layers[0] = S_s and NaN surfaces; always defined."""
+    C, CA, CB, k, eta, comp, sw_kind, phi_inv = params
+    S = 0.0
+    CAx = 0.0
+    for i in range(len(C)):
+        S += C[i] * x[i]
+        CAx += CA[i] * x[i]
+    layers[0] = S
+    for i in range(len(surfaces)):
+        surfaces[i] = math.nan
+    sw = switch(sw_kind, S, phi_inv)
+    p0 = -CAx / CB
+    p1 = -(k * S + eta * sw) / CB
+    p2 = -comp * sw / CB
+    parts[0] = p0
+    parts[1] = p1
+    parts[2] = p2
+    return LAW_OK, p0 + p1 + p2
+
+
 class SingleLayerSMC:
     """Single-layer SMC of eq. (40) on the linear model (A, B), optional robust compensator."""
 
@@ -94,23 +123,18 @@ class SingleLayerSMC:
         dbar = np.zeros(n) if dbar is None else np.asarray(dbar, dtype=float)
         # the disturbances enter the rate equations: S_s' gets sum_i C_{2i} d_i
         self._comp = float(np.abs(self.C[1::2]) @ dbar) if compensator == "robust" else 0.0
-        self.sw = make_switching(switching, phi)
-        self.switching, self.phi_inv = switching, (1.0 / phi if phi > 0.0 else 0.0)  # for hsmc_mj.kernel
+        self.switching = switching
+        sw_kind, self.phi_inv = switching_kind(switching, phi)
         self.parts = [0.0, 0.0, 0.0]
         self.layers = [0.0]
         self.surfaces = [float("nan")] * n
-        self._rows = list(zip(self.C.tolist(), self.CA.tolist()))
+        self.params = (self.C.tolist(), self.CA.tolist(), self.CB, self.k, self.eta, self._comp, sw_kind, self.phi_inv)
 
     def compute(self, x, f=None, b=None) -> float:
         """u at state x (paper coordinates); f and b are not used (the law is linear)."""
-        S = CAx = 0.0
-        for xi, (c, ca) in zip(x, self._rows):
-            S += c * xi
-            CAx += ca * xi
-        self.layers[0] = S
-        sw = self.sw(S)
-        parts = self.parts
-        parts[0] = -CAx / self.CB
-        parts[1] = -(self.k * S + self.eta * sw) / self.CB
-        parts[2] = -self._comp * sw / self.CB
-        return parts[0] + parts[1] + parts[2]
+        return single_layer_law(x, f, b, self.params, (), self.parts, self.layers, self.surfaces)[1]
+
+    def compiled_law(self) -> CompiledLaw:
+        """:func:`single_layer_law` with its params as arrays, for the compiled engine."""
+        C, CA, *scalars = self.params
+        return CompiledLaw(single_layer_law, (np.asarray(C, float), np.asarray(CA, float), *scalars), np.zeros(0))

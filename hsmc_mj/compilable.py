@@ -1,0 +1,119 @@
+"""One source for the loop's arithmetic: plain functions that CPython runs and numba compiles.
+
+A function decorated with :func:`compilable` stays the plain Python function (the Python engine
+calls it as it is, on lists and floats). :func:`compiled` builds its numba version lazily, on
+first request, with ``njit(cache=True, nogil=True)``: importing this module (or the package)
+never imports numba, which is optional (``pip install 'hsmc-mj[fast]'``).
+
+A compilable function may call other compilable functions by their global names: its compiled
+version is a copy of the function whose globals see the compiled versions of those callees
+(the same code object, so numba's on-disk cache is keyed by the very same source and bytecode
+in every process; no closure variables, whose pickles differ per process and would make every
+process miss the cache).
+
+Rules for the body (both engines run it): scalar arithmetic and indexing on sequences, ``for``
+over ``range``, tuple unpacking, ``math`` functions, calls of other compilable functions. It
+must not allocate per call (the compiled loop calls it every control step) or raise: a law that
+is undefined at a state returns a status code (see :mod:`hsmc_mj.controllers.base`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import types
+from typing import Callable, TypeVar
+
+__all__ = ["compilable", "compiled", "is_compilable", "specialized", "fingerprint"]
+
+F = TypeVar("F", bound=Callable)
+
+_COMPILED: dict = {}  # python function -> its numba dispatcher
+
+
+def compilable(fn: F) -> F:
+    """Mark ``fn`` as written for both engines; returns ``fn`` itself (see the module doc)."""
+    fn.__compilable__ = True  # type: ignore[attr-defined]
+    return fn
+
+
+def is_compilable(fn) -> bool:
+    """Whether ``fn`` is a plain function marked with :func:`compilable`."""
+    return bool(getattr(fn, "__compilable__", False))
+
+
+def compiled(fn):
+    """The numba dispatcher (``njit(cache=True, nogil=True)``) of a :func:`compilable` function
+    (or ``fn`` itself when it is a numba dispatcher already, e.g. a plug-in's own njit law).
+    Imports numba; raises ImportError when it is missing."""
+    if hasattr(fn, "py_func"):  # a numba dispatcher already
+        return fn
+    done = _COMPILED.get(fn)
+    if done is not None:
+        return done
+    if not is_compilable(fn):
+        raise TypeError(f"{getattr(fn, '__qualname__', fn)!r} is neither @compilable nor a numba dispatcher")
+    from numba import njit
+
+    namespace = dict(fn.__globals__)
+    copy = types.FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
+    copy.__qualname__, copy.__module__, copy.__doc__ = fn.__qualname__, fn.__module__, fn.__doc__
+    dispatcher = _COMPILED[fn] = njit(cache=True, nogil=True)(copy)  # compiles at its first call
+    for name in fn.__code__.co_names:  # the callees it names, seen through their compiled versions
+        value = fn.__globals__.get(name)
+        if is_compilable(value):
+            namespace[name] = compiled(value)
+    return dispatcher
+
+
+def fingerprint(fn) -> str:
+    """A digest of a function's code (bytecode, constants, names) and of the compilable
+    callees it names, recursively: it changes when the function or a callee is edited."""
+    seen: set = set()
+    digest = hashlib.sha256()
+
+    def add(f) -> None:
+        f = getattr(f, "py_func", f)
+        if f in seen:
+            return
+        seen.add(f)
+        code = f.__code__
+        digest.update(f"{f.__module__}.{f.__qualname__}".encode())
+        digest.update(code.co_code)
+        digest.update(repr(code.co_consts).encode())
+        digest.update(repr(code.co_names).encode())
+        for name in code.co_names:
+            value = f.__globals__.get(name)
+            if is_compilable(value) or hasattr(value, "py_func"):
+                add(value)
+
+    add(fn)
+    return digest.hexdigest()[:16]
+
+
+_SPECIALIZED: dict = {}
+
+
+def specialized(fn, **bound):
+    """``njit(cache=True, nogil=True)`` of a copy of the plain function ``fn`` whose globals
+    ``bound`` (names to numba dispatchers) replace ``fn``'s own, e.g. the control law a kernel
+    calls. The copy's name carries the bound functions' :func:`fingerprint`, so that numba's
+    on-disk cache holds one entry per bound law, found again by every process (a dispatcher
+    passed as an argument instead would key the cache by an address that differs per process)
+    and never confused with another law's (or with an edited law's)."""
+    tag = "_".join(f"{name}_{getattr(v, '__name__', 'f')}_{fingerprint(v)}" for name, v in sorted(bound.items()))
+    key = (fn, tag)
+    done = _SPECIALIZED.get(key)
+    if done is not None:
+        return done
+    from numba import njit
+
+    namespace = dict(fn.__globals__)
+    for name in fn.__code__.co_names:
+        value = fn.__globals__.get(name)
+        if is_compilable(value):
+            namespace[name] = compiled(value)
+    namespace.update(bound)
+    copy = types.FunctionType(fn.__code__, namespace, f"{fn.__name__}__{tag}", fn.__defaults__, fn.__closure__)
+    copy.__qualname__, copy.__module__, copy.__doc__ = f"{fn.__qualname__}__{tag}", fn.__module__, fn.__doc__
+    done = _SPECIALIZED[key] = njit(cache=True, nogil=True)(copy)
+    return done
