@@ -55,6 +55,8 @@ class Report:
             "reason": self.result.reason,
             "diverged": self.result.diverged,
             "end_time": self.result.end_time,
+            "engine": self.result.engine,
+            "engine_reason": self.result.engine_reason,
             "state_names": names,
             "final_state": [float(v) for v in self.result.final_state],
             "max_abs_u": self.metrics["max_abs_u"],

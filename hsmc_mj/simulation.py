@@ -140,6 +140,8 @@ class RunResult:
     trajectory: Trajectory
     steps: int
     extra: dict = field(default_factory=dict)
+    engine: str = "python"  # the engine that ran: python | compiled
+    engine_reason: str | None = None  # why not the compiled one (None when it ran)
 
     @property
     def diverged(self) -> bool:
@@ -273,7 +275,8 @@ class Simulation:
     def run(self) -> RunResult:
         self._handed = None
         self.trajectory.closed = False
-        if self.engine_for_run() == "compiled":  # the same loop, compiled: see hsmc_mj/kernel.py
+        self._engine = self.engine_choice()
+        if self._engine[0] == "compiled":  # the same loop, compiled: see hsmc_mj/kernel.py
             from .kernel import run_compiled
 
             self.trajectory.progress[0] = 0
@@ -496,6 +499,7 @@ class Simulation:
                         break
         self._end_row(step * self.timestep, final)
         result = RunResult(status, reason, step * self.timestep, final, self.trajectory.trimmed(), step)
+        result.engine, result.engine_reason = getattr(self, "_engine", ("python", None))
         if self._fed is not None and self.keep_rows is not None:
             result.extra["metrics"] = self._fed  # the rows that left the block
         for obs in self.observers:
@@ -530,12 +534,23 @@ class Simulation:
         """``compiled`` when the numba loop (hsmc_mj.kernel) can run this run and is wanted,
         else ``python``. Engine ``compiled`` uses it whenever it can, ``auto`` for long runs or
         once it is loaded in this process, ``python`` never. Both give the same trajectory."""
+        return self.engine_choice()[0]
+
+    def engine_choice(self) -> tuple[str, str | None]:
+        """(engine, why not compiled): the engine :meth:`engine_for_run` picks, and when it
+        is ``python``, the reason (``kernel.eligible``/``kernel.available``, or the setting)."""
         from . import kernel
 
-        if self.engine == "python" or kernel.eligible(self) is not None:
-            return "python"
-        wanted = self.engine == "compiled" or self.steps >= kernel.AUTO_MIN_STEPS or kernel.loaded()
-        return "compiled" if wanted and kernel.available() is None else "python"
+        if self.engine == "python":
+            return "python", "engine: python was asked for"
+        why = kernel.eligible(self)
+        if why is not None:
+            return "python", why
+        if not (self.engine == "compiled" or self.steps >= kernel.AUTO_MIN_STEPS or kernel.loaded()):
+            return "python", (f"engine auto: a short run ({self.steps} < {kernel.AUTO_MIN_STEPS} steps) "
+                              "with the compiled engine not loaded yet")
+        why = kernel.available()
+        return ("python", why) if why is not None else ("compiled", None)
 
     @staticmethod
     def _bad_state(data: mujoco.MjData) -> str | None:

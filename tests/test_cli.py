@@ -78,6 +78,9 @@ def test_run_writes_json_and_trajectory(tmp_path, cli):
     assert proc.returncode == (0 if report["passed"] else 1)
     assert report["resolved_scenario"]["timing"]["duration"] == 2
     assert report["versions"]["mujoco"]
+    # the report names the engine that ran, and why not the compiled one when it did not
+    assert report["engine"] in ("python", "compiled")
+    assert (report["engine_reason"] is None) == (report["engine"] == "compiled")
     with traj.open() as fh:
         rows = list(csv.reader(fh))
     assert rows[0] == ["t", "x1", "x2", "x3", "x4", "x5", "x6", "u"]

@@ -56,6 +56,23 @@ def test_compiled_run_is_bit_identical_to_the_python_run(name, overrides):
     assert co.metrics == py.metrics
 
 
+def test_the_report_names_the_engine_and_why_not_compiled():
+    co = run(SCENARIOS / "paper_fig3.yaml", [], "compiled").to_json()
+    py = run(SCENARIOS / "paper_fig3.yaml", [], "python").to_json()
+    assert (co["engine"], co["engine_reason"]) == ("compiled", None)
+    assert (py["engine"], py["engine_reason"]) == ("python", "engine: python was asked for")
+    setup, resolved = prepare(SCENARIOS / "paper_fig3.yaml", ["timing.duration=0.1"])
+    setup.simulation.engine = "compiled"
+    class PerStep:  # a per-step observer needs the Python loop
+        def start(self, sim): pass
+        def control_step(self, sim, row): pass
+        def finish(self, sim, result): pass
+
+    setup.simulation.observers.append(PerStep())
+    report = run_setup(setup, resolved).to_json()
+    assert (report["engine"], report["engine_reason"]) == ("python", "a per-step observer is attached")
+
+
 def test_an_undefined_control_law_fails_alike():
     # a singular tolerance this large declares the law undefined where |b_i| is small
     ov = ["controller.singular_tol=0.05", "initial_state=[0.44, 0, 0.17, 0, 0, 0]"]  # |b2| / |b1| = 0.014
