@@ -12,13 +12,13 @@ zero-order hold) and applies its stages in the order the scenario lists them, u_
 * ``dead_zone``:   u <- 0 if |u| <= w else u - w sgn(u)
 
 Every stage's arithmetic is written once, in :func:`chain_apply`: a plain function over
-arrays and scalars that CPython runs for the Python engine and numba compiles for the compiled
-one (hsmc_mj/_compiled_loop.py), so that both engines apply the very same operations. A chain
-is three arrays (``kinds``, ``params``, ``offsets``, one entry per stage) and one float array
-``memory`` holding every stage's state (slew: the previous output; lag: u_a; delay of k steps:
+sequences and scalars that CPython runs for the Python engine and numba compiles for the
+compiled one (:mod:`hsmc_mj.compilable`), so that both engines apply the very same operations.
+A chain is three sequences (``kinds``, ``params``, ``offsets``, one entry per stage) and one
+of floats, ``memory``, holding every stage's state (slew: the previous output; lag: u_a; delay of k steps:
 the ring's head index, then the k held inputs, oldest at the head). The stage objects below
 are the builders' and the tests' form: ``apply(u) -> u`` and ``reset()`` on a stage's own
-memory; an :class:`ActuatorChain` holds its stages' memory in one array of its own. With no
+memory; an :class:`ActuatorChain` holds its stages' memory in one list of its own. With no
 stages the loop never calls the chain at all.
 """
 
@@ -28,6 +28,8 @@ import math
 
 import numpy as np
 
+from .compilable import compilable
+
 __all__ = ["Stage", "Saturation", "SlewRate", "Lag", "Delay", "DeadZone", "ActuatorChain", "chain_apply",
            "SATURATION", "SLEW_RATE", "LAG", "DELAY", "DEAD_ZONE"]
 
@@ -35,6 +37,7 @@ __all__ = ["Stage", "Saturation", "SlewRate", "Lag", "Delay", "DeadZone", "Actua
 SATURATION, SLEW_RATE, LAG, DELAY, DEAD_ZONE = 0, 1, 2, 3, 4
 
 
+@compilable
 def chain_apply(kinds, params, offsets, memory, u):
     """u after the stages ``kinds[i]`` with parameter ``params[i]`` and state at
     ``memory[offsets[i]:]``, in order (one control step; the memory advances):
@@ -46,7 +49,8 @@ def chain_apply(kinds, params, offsets, memory, u):
     * DELAY (param k):  u <- the input of k calls ago (0 for the first k), k = 0: u
     * DEAD_ZONE (param w):  u <- u - w if u > w, u + w if u < -w, else 0
 
-    Plain Python over arrays and scalars (one function, no calls: numba compiles it as it is).
+    Plain Python over sequences and scalars (:func:`hsmc_mj.compilable.compilable`): the Python
+    engine runs it on lists, the compiled engine on the arrays of :meth:`ActuatorChain.arrays`.
     """
     for i in range(len(kinds)):
         kind = kinds[i]
@@ -92,17 +96,17 @@ class Stage:
     def param(self) -> float:
         raise NotImplementedError
 
-    def _memory(self) -> np.ndarray:
-        if getattr(self, "_mem", None) is None or self._mem.size != self.size:
-            self._mem = np.zeros(self.size)
+    def _memory(self) -> list[float]:
+        if getattr(self, "_mem", None) is None or len(self._mem) != self.size:
+            self._mem = [0.0] * self.size
         return self._mem
 
     def apply(self, u: float) -> float:
         """This stage alone on its own memory (:func:`chain_apply` with one stage)."""
-        return float(chain_apply((self.kind,), (self.param,), (0,), self._memory(), u))
+        return chain_apply((self.kind,), (self.param,), (0,), self._memory(), u)
 
     def reset(self) -> None:
-        self._memory()[:] = 0.0
+        self._mem = [0.0] * self.size
 
 
 class Saturation(Stage):
@@ -182,20 +186,26 @@ class ActuatorChain:
         self.stages = list(stages)
         self.switch_steps = int(switch_steps)
         sizes = [s.size for s in self.stages]
-        #: the chain as :func:`chain_apply` takes it (the compiled engine passes the same arrays)
-        self.kinds = np.array([s.kind for s in self.stages], dtype=np.int64)
-        self.params = np.array([s.param for s in self.stages], dtype=float)
-        self.offsets = np.array(np.cumsum([0] + sizes[:-1]) if sizes else [], dtype=np.int64)
-        self.memory = np.zeros(max(1, sum(sizes)))  # never empty: numba wants a typed array
+        #: the chain as :func:`chain_apply` takes it (lists; :meth:`arrays` for the compiled engine)
+        self.kinds = [s.kind for s in self.stages]
+        self.params = [s.param for s in self.stages]
+        self.offsets = [sum(sizes[:i]) for i in range(len(sizes))]
+        self.memory = [0.0] * sum(sizes)
 
     def __bool__(self) -> bool:
         return bool(self.stages) or self.switch_steps > 0
 
     def reset(self) -> None:
-        self.memory[:] = 0.0
+        self.memory = [0.0] * len(self.memory)
 
     def apply(self, u: float) -> float:
         return chain_apply(self.kinds, self.params, self.offsets, self.memory, u)
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(kinds, params, offsets, memory) as numpy arrays for the compiled engine; the memory
+        is a fresh copy of the chain's (never empty: numba wants a typed array)."""
+        return (np.array(self.kinds, dtype=np.int64), np.array(self.params, dtype=float),
+                np.array(self.offsets, dtype=np.int64), np.array(self.memory + [0.0], dtype=float))
 
     @property
     def u_max(self) -> float | None:

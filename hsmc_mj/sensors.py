@@ -20,8 +20,9 @@ Per control step, from the true joint positions q and velocities v (MuJoCo's qpo
 
 The controller (and its nominal f, b) sees y; the trajectory keeps the true x and logs y.
 
-The arithmetic is written once, in :func:`sensor_measure`: a plain function over arrays and
-scalars that CPython runs for the Python engine and numba compiles for the compiled one. It
+The arithmetic is written once, in :func:`sensor_measure`: a plain function over sequences and
+scalars that CPython runs for the Python engine and numba compiles for the compiled one
+(:mod:`hsmc_mj.compilable`; the state map is :func:`hsmc_mj.plant.paper_state`'s). It
 takes the step's 2n normal draws ``z`` as an argument: both engines take them from the
 sensor's generator in blocks (:meth:`Sensor.noise_block`), the same numbers in the same order.
 """
@@ -32,7 +33,9 @@ import math
 
 import numpy as np
 
+from .compilable import compilable
 from .disturbances import BlockStream
+from .plant import paper_state, sparse_rows
 
 __all__ = ["Sensor", "GaussianStream", "SENSOR_STREAM", "sensor_measure"]
 
@@ -47,43 +50,38 @@ class GaussianStream(BlockStream):
     method = "standard_normal"
 
 
-def sensor_measure(T, resolution, sigma, differenced, tau, period, q, v, z, memory, y):
-    """y (length 2n, written in place) from the true joint positions q and velocities v.
+@compilable
+def sensor_measure(T, resolution, sigma, differenced, tau, period, q, v, z, memory, qbuf, y):
+    """y (length 2n, written in place and returned) from the true joint positions q and
+    velocities v.
 
-    T: the map to the paper's coordinates (n x nv); resolution[j]: joint j's quantum (0: none);
-    sigma[k]: the noise on y_k; z: this step's 2n standard normal draws; differenced: rates
-    estimated from the positions through the filter of time constant tau at the period;
-    memory (1 + 2n floats): [started, the n rate estimates, the n last positions], all 0 at
-    the start of a run. Per row i of T, over its nonzero entries c_ij in column order:
-        p_i = sum c_ij r_j round(q_j / r_j)   (q_j itself where r_j = 0),  w_i = sum c_ij v_j
+    T: the map to the paper's coordinates (:class:`~hsmc_mj.plant.Sparse`); resolution[j]:
+    joint j's quantum (0: none); sigma[k]: the noise on y_k; z: this step's 2n standard normal
+    draws; differenced: rates estimated from the positions through the filter of time constant
+    tau at the period; memory (1 + 2n floats): [started, the n rate estimates, the n last
+    positions], all 0 at the start of a run; qbuf (nv floats): work space. With
+    qbuf_j = r_j round(q_j / r_j) (q_j itself where r_j = 0) and (p, w) =
+    :func:`~hsmc_mj.plant.paper_state` (T, qbuf, v):
         y_{2i} = p_i + sigma_{2i} z_{2i}
         y_{2i+1} = w_i + sigma_{2i+1} z_{2i+1}                      (rates measured)
         y_{2i+1} = (0 + sigma_{2i+1} z_{2i+1}) + e_i                 (differenced)
     with e_i = w_i at the first step, then e_i <- (tau e_i + (y_{2i} - y_{2i}[k-1])) / (tau + Tc).
-    q and v are not changed. Plain Python over arrays and scalars (numba compiles it as it is).
+    q and v are not changed. Plain Python over sequences and scalars (:mod:`hsmc_mj.compilable`).
     """
-    n = T.shape[0]
-    nv = T.shape[1]
+    n = len(y) // 2
     first = memory[0] == 0.0
-    for i in range(n):
-        p = 0.0
-        w = 0.0
-        for j in range(nv):
-            c = T[i, j]
-            if c != 0.0:
-                qj = q[j]
-                r = resolution[j]
-                if r > 0.0:
-                    qj = r * round(qj / r)
-                p += c * qj
-                w += c * v[j]
-        y[2 * i] = p
-        if differenced:  # the estimate replaces w below; its noise goes on top of it
-            y[2 * i + 1] = 0.0
+    for j in range(len(qbuf)):
+        qj = q[j]
+        r = resolution[j]
+        if r > 0.0:
+            qj = r * round(qj / r)
+        qbuf[j] = qj
+    paper_state(T, qbuf, v, y)
+    if differenced:  # the estimate replaces w below; its noise goes on top of it
+        for i in range(n):
             if first:
-                memory[1 + i] = w  # no earlier position: the estimate starts at the true rate
-        else:
-            y[2 * i + 1] = w
+                memory[1 + i] = y[2 * i + 1]  # no earlier position: the estimate starts at the true rate
+            y[2 * i + 1] = 0.0
     for k in range(2 * n):
         y[k] += sigma[k] * z[k]
     if differenced:
@@ -109,43 +107,50 @@ class Sensor:
         period: the control period Tc [s] (``difference``).
         rate_filter: the low-pass time constant tau [s] of the estimate (``difference``).
 
-    The arrays :func:`sensor_measure` takes are attributes (``T``, ``resolution_array``,
-    ``sigma_array``, ``memory``, ``y``), passed as they are by both engines.
+    :func:`sensor_measure` runs on this object's lists in the Python engine and on
+    :meth:`arrays` in the compiled one.
     """
 
     def __init__(self, T: np.ndarray, sigma: list[float], resolution: list[float], seed: int = 0,
                  rates: str = "true", period: float = 1e-3, rate_filter: float = 0.0):
         if rates not in ("true", "difference"):
             raise ValueError(f"rates must be 'true' or 'difference', got {rates!r}")
-        self.T = np.ascontiguousarray(T, dtype=float)
-        self.n = self.T.shape[0]
+        T = np.asarray(T, dtype=float)
+        self.n = T.shape[0]
+        self.T = sparse_rows(T)
         self.sigma = [float(s) for s in sigma]
         self.resolution = [float(r) for r in resolution]
-        self.sigma_array = np.array(self.sigma, dtype=float)
-        self.resolution_array = np.array(self.resolution, dtype=float)
         self.seed = seed
         self.draws = GaussianStream(np.random.default_rng([seed, SENSOR_STREAM]))
-        self.y = np.zeros(2 * self.n)
+        self.y = [0.0] * (2 * self.n)
         self.differenced = rates == "difference"
         self.period, self.tau = float(period), float(rate_filter)
-        self.memory = np.zeros(1 + 2 * self.n)  # [started, rate estimates, last positions]
+        self.memory = [0.0] * (1 + 2 * self.n)  # [started, rate estimates, last positions]
+        self._q = [0.0] * T.shape[1]
 
     def reset(self) -> None:
         self.draws = GaussianStream(np.random.default_rng([self.seed, SENSOR_STREAM]))
-        self.memory[:] = 0.0
+        self.memory = [0.0] * len(self.memory)
 
     def noise_block(self, rows: int) -> np.ndarray:
         """The next ``rows`` control steps' draws, (rows, 2n): one normal draw per state and
         step, also where sigma = 0, so that the noise on x_k never depends on the other sigmas."""
         return self.draws.take(rows * 2 * self.n).reshape(rows, 2 * self.n)
 
-    def measure(self, q, v, z=None) -> np.ndarray:
+    def measure(self, q, v, z=None) -> list[float]:
         """y from the true joint state (q, v are not changed), with this step's draws ``z``
         (default: the next 2n of the stream). Returns the sensor's own buffer ``y``."""
         if z is None:
-            z = self.draws.take(2 * self.n)
-        return sensor_measure(self.T, self.resolution_array, self.sigma_array, self.differenced, self.tau,
-                              self.period, q, v, z, self.memory, self.y)
+            z = self.draws.take(2 * self.n).tolist()
+        return sensor_measure(self.T, self.resolution, self.sigma, self.differenced, self.tau, self.period,
+                              q, v, z, self.memory, self._q, self.y)
+
+    def arrays(self) -> tuple:
+        """:func:`sensor_measure`'s arguments but the state and draws, as numpy arrays for the
+        compiled engine: (T, resolution, sigma, differenced, tau, period), then a fresh copy of
+        the memory and the work space (memory, qbuf)."""
+        return ((self.T.arrays(), np.array(self.resolution), np.array(self.sigma), self.differenced, self.tau,
+                 self.period), (np.array(self.memory), np.zeros(len(self._q))))
 
 
 def encoder_resolution(counts: float) -> float:

@@ -56,6 +56,23 @@ def test_compiled_run_is_bit_identical_to_the_python_run(name, overrides):
     assert co.metrics == py.metrics
 
 
+def test_the_report_names_the_engine_and_why_not_compiled():
+    co = run(SCENARIOS / "paper_fig3.yaml", [], "compiled").to_json()
+    py = run(SCENARIOS / "paper_fig3.yaml", [], "python").to_json()
+    assert (co["engine"], co["engine_reason"]) == ("compiled", None)
+    assert (py["engine"], py["engine_reason"]) == ("python", "engine: python was asked for")
+    setup, resolved = prepare(SCENARIOS / "paper_fig3.yaml", ["timing.duration=0.1"])
+    setup.simulation.engine = "compiled"
+    class PerStep:  # a per-step observer needs the Python loop
+        def start(self, sim): pass
+        def control_step(self, sim, row): pass
+        def finish(self, sim, result): pass
+
+    setup.simulation.observers.append(PerStep())
+    report = run_setup(setup, resolved).to_json()
+    assert (report["engine"], report["engine_reason"]) == ("python", "a per-step observer is attached")
+
+
 def test_an_undefined_control_law_fails_alike():
     # a singular tolerance this large declares the law undefined where |b_i| is small
     ov = ["controller.singular_tol=0.05", "initial_state=[0.44, 0, 0.17, 0, 0, 0]"]  # |b2| / |b1| = 0.014
@@ -92,10 +109,12 @@ def test_both_engines_stop_at_the_physics_step_that_leaves_the_limits(overrides)
         np.testing.assert_array_equal(res.trajectory.x[-1], res.final_state)
 
 
-def test_a_second_process_loads_the_compiled_loop_from_numbas_cache():
+def test_a_second_process_loads_the_compiled_loop_from_numbas_cache(tmp_path):
     """The kernel is compiled once per machine, not once per process: a second process finds
-    it in numba's on-disk cache (no new cache file, no compilation). A cached closure would
-    miss every time, as its closure variables pickle differently in each process."""
+    it in numba's on-disk cache (no new cache file, no compilation). A cached closure, or a
+    law passed as a dispatcher argument, would miss every time (their keys differ per
+    process). Runs against an isolated NUMBA_CACHE_DIR, so the first process compiles."""
+    import os
     import subprocess
     import sys
 
@@ -103,12 +122,17 @@ def test_a_second_process_loads_the_compiled_loop_from_numbas_cache():
              "from hsmc_mj import _compiled_loop as c\n"
              "s, r = prepare(%r, ['timing.duration=0.01']); s.simulation.engine = 'compiled'\n"
              "assert s.simulation.engine_for_run() == 'compiled'; run_setup(s, r)\n"
-             "st = c.closed_loop.stats; print(sum(st.cache_hits.values()), sum(st.cache_misses.values()))\n"
+             "loop = c.kernel_for(c.compiled(s.simulation.controller.compiled_law().law))\n"
+             "st = loop.stats; print(sum(st.cache_hits.values()), sum(st.cache_misses.values()))\n"
              % str(SCENARIOS / "paper_fig3.yaml"))
-    counts = []
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    counts, files = [], []
     for _ in range(2):
-        done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600)
+        done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600, env=env)
         assert done.returncode == 0, done.stderr
         counts.append(tuple(map(int, done.stdout.split())))
+        files.append(sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file()))
+    assert counts[0] == (0, 1)  # compiled in the first process
     hits, misses = counts[1]
     assert hits >= 1 and misses == 0, counts
+    assert files[0] and files[1] == files[0]  # the cache did not grow
