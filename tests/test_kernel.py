@@ -38,8 +38,37 @@ CASES = [
 ]
 
 
+def _controllers(n: int) -> dict[str, str]:
+    """Every controller kind for a model of n subsystems, as a --set override."""
+    poles = ", ".join(str(-2.0 - k) for k in range(2 * n - 1))
+    Q = ", ".join(["100, 1"] * n)
+    return {"hsmc": "controller.compensator=robust",
+            "single_layer": f"controller={{type: single_layer, poles: [{poles}], k: 5, eta: 1}}",
+            "lqr": f"controller={{type: lqr, Q: [{Q}], R: 0.01}}"}
+
+
+GRID = [(name, integrator, kind, override)
+        for name, n in (("cart_pendulum_hsmc.yaml", 2), ("paper_fig3.yaml", 3), ("cart_triple_pendulum_hsmc.yaml", 4))
+        for integrator in ("euler", "rk4", "implicit", "implicitfast")
+        for kind, override in _controllers(n).items()]
+
+
+@pytest.mark.parametrize("name, integrator, kind, override", GRID, ids=[f"{g[0][:-5]}-{g[1]}-{g[2]}" for g in GRID])
+def test_both_engines_agree_for_n_2_3_4_every_integrator_and_controller(name, integrator, kind, override):
+    ov = [f"timing.integrator={integrator}", override, "timing.duration=1"]
+    py_report = run(SCENARIOS / name, ov, "python")
+    built = type(py_report.setup.simulation.controller).__name__
+    assert built == {"hsmc": "HierarchicalSMC", "single_layer": "SingleLayerSMC", "lqr": "LQR"}[kind]
+    py, co = py_report.result, run(SCENARIOS / name, ov, "compiled").result
+    assert (co.status, co.reason, co.steps) == (py.status, py.reason, py.steps)
+    assert co.trajectory.length == py.trajectory.length > 0
+    assert np.array_equal(co.trajectory.block, py.trajectory.block, equal_nan=True)
+    assert np.array_equal(co.final_state, py.final_state, equal_nan=True)
+
+
 def run(path, overrides, engine):
-    setup, resolved = prepare(path, overrides + ["timing.duration=3"])
+    durations = [o for o in overrides if o.startswith("timing.duration=")]
+    setup, resolved = prepare(path, overrides + ([] if durations else ["timing.duration=3"]))
     setup.simulation.engine = engine
     assert setup.simulation.engine_for_run() == engine
     return run_setup(setup, resolved)
