@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -165,3 +167,51 @@ def test_a_second_process_loads_the_compiled_loop_from_numbas_cache(tmp_path):
     hits, misses = counts[1]
     assert hits >= 1 and misses == 0, counts
     assert files[0] and files[1] == files[0]  # the cache did not grow
+
+
+def _with_plugin(engine):
+    """paper_fig3 with the plug-in controller of tests/plugin_laws.py (LQR-like gains)."""
+    from plugin_laws import ClippedFeedback
+
+    from hsmc_mj.simulation import Trajectory
+
+    setup, resolved = prepare(SCENARIOS / "paper_fig3.yaml", ["timing.duration=2"])
+    sim = setup.simulation
+    sim.controller = ClippedFeedback(run(SCENARIOS / "realism/lqr_small.yaml", ["timing.duration=0.01"],
+                                         "python").setup.simulation.controller.K, u_max=40.0)
+    sim.trajectory = Trajectory(sim.trajectory.block.shape[0], setup.plant.n, 1)
+    sim.engine = engine
+    assert sim.engine_for_run() == engine
+    return sim.run()
+
+
+def test_a_plugin_law_runs_compiled_bit_for_bit_as_in_python():
+    py, co = _with_plugin("python"), _with_plugin("compiled")
+    assert (co.status, co.reason, co.steps, co.engine) == (py.status, py.reason, py.steps, "compiled")
+    assert np.array_equal(co.trajectory.block, py.trajectory.block, equal_nan=True)
+    assert co.trajectory.layers[co.trajectory.length - 2, 0] == co.trajectory.length - 1  # its state counted
+
+
+def test_a_plugin_law_hits_numbas_cache_in_every_process(tmp_path):
+    """A law given to the kernel (not one it knows) is cached on disk too: over three fresh
+    processes, the first compiles, the others load, and the cache's files stay the same."""
+    import os
+    import subprocess
+    import sys
+
+    probe = ("import sys; sys.path.insert(0, %r)\n"
+             "from test_kernel import _with_plugin\n"
+             "from hsmc_mj import _compiled_loop as c\n"
+             "from plugin_laws import clipped_feedback_law\n"
+             "_with_plugin('compiled')\n"
+             "st = c.kernel_for(c.compiled(clipped_feedback_law)).stats\n"
+             "print(sum(st.cache_hits.values()), sum(st.cache_misses.values()))\n" % str(Path(__file__).parent))
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    counts, files = [], []
+    for _ in range(3):
+        done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600, env=env)
+        assert done.returncode == 0, done.stderr
+        counts.append(tuple(map(int, done.stdout.split()[-2:])))
+        files.append(sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file()))
+    assert counts == [(0, 1), (1, 0), (1, 0)], counts
+    assert files[0] and files[0] == files[1] == files[2]
