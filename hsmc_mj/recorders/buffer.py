@@ -12,6 +12,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from ..columns import COLUMNS
 from . import compiled
 from .geometry import body_names
 
@@ -46,16 +47,17 @@ class LoggedRows:
 
 class SampleBuffer:
     """Takes the logged rows (trajectory rows 0, N, 2N, ... and the run's end row) of a range
-    of trajectory rows. The signals are :attr:`SIGNALS` and the trajectory's extras (``u_cmd``
-    with an actuator chain, ``y`` with sensors)."""
+    of trajectory rows. The signals are :attr:`SIGNALS` (the trajectory layout's columns,
+    :data:`hsmc_mj.columns.COLUMNS`) and the trajectory's extras (``u_cmd`` with an actuator
+    chain, ``y`` with sensors), in the layout's order."""
 
-    SIGNALS = ("t", "x", "u", "parts", "layers", "surfaces", "d")
+    SIGNALS = COLUMNS
 
     def __init__(self, sim, log_every: int = 1):
         if log_every < 1:
             raise ValueError("log_every must be >= 1")
         self.log_every = int(log_every)
-        self.signals = self.SIGNALS + tuple(sim.trajectory.extras)
+        self.signals = sim.trajectory.layout.names
         self.model, self.plant = sim.model, sim.plant
         self.body_names = body_names(sim.model)[1:]
         self._scratch: mujoco.MjData | None = None

@@ -40,6 +40,7 @@ from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from .. import __version__
+from ..columns import COLUMNS, OPTIONAL
 from .buffer import LoggedRows
 from .files import PendingFile
 from .geometry import PLANE_HALF_SIZE, Geom, body_names, model_geoms
@@ -78,7 +79,7 @@ def field_names(state_names, part_names, layer_names, n: int, layer_prefix: str 
 
 def _signal_columns(buf: LoggedRows, extras: tuple[str, ...] = ()) -> np.ndarray:
     """t and the signals of each row, in ``/signals`` field order after ``step``."""
-    names = ("t", "x", "u", "parts", "layers", "surfaces", "d") + tuple(e for e in ("u_cmd", "y") if e in extras)
+    names = COLUMNS + tuple(e for e in OPTIONAL if e in extras)  # the trajectory's column order
     return np.column_stack([buf.column(name) for name in names])
 
 
