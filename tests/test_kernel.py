@@ -215,3 +215,16 @@ def test_a_plugin_law_hits_numbas_cache_in_every_process(tmp_path):
         files.append(sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file()))
     assert counts == [(0, 1), (1, 0), (1, 0)], counts
     assert files[0] and files[0] == files[1] == files[2]
+
+
+def test_importing_the_package_and_its_laws_does_not_import_numba():
+    import subprocess
+    import sys
+
+    probe = ("import sys\n"
+             "import hsmc_mj, hsmc_mj.simulation, hsmc_mj.kernel, hsmc_mj.runner, hsmc_mj.compilable\n"
+             "import hsmc_mj.controllers.hsmc, hsmc_mj.controllers.lqr, hsmc_mj.controllers.single_layer\n"
+             "print('numba' in sys.modules)\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["False"]
