@@ -6,8 +6,11 @@
   perturbation of the same file (:func:`hsmc_mj.perturbation.copy_parameters`). The controller's
   nominal model does not change.
 
-Events are compiled to physics-step indices before the run; the loop compares one integer per
-physics step against the next event's step, and does nothing else when there are none.
+Events are compiled to physics-step indices before the run (:func:`schedule`); the Python loop
+compares one integer per physics step against the next event's step, and does nothing else
+when there are none. The compiled engine (:func:`hsmc_mj.kernel.run_compiled`) ends a chunk of
+its kernel at each event's step and runs the very same actions between two chunks, before that
+step's physics: the two engines apply them at the same instant, in the same order.
 """
 
 from __future__ import annotations
