@@ -84,3 +84,21 @@ def test_every_shipped_scenario_runs_compiled_bit_for_bit(path):
 @pytest.mark.parametrize("name, overrides", COMBINED, ids=[f"{c[0]}{c[1]}" for c in COMBINED])
 def test_every_stage_runs_compiled_bit_for_bit(name, overrides):
     assert_same_run(SCENARIOS / name, ["timing.duration=1", *overrides])
+
+
+def test_a_window_of_rows_with_stages_and_events_runs_compiled_bit_for_bit():
+    """A run that keeps 300 rows (the block handed over and refilled 18 times), a sensor whose
+    draws come in blocks, an actuator chain and a push: the kernel's chunks end at the window,
+    at the event and at the end of the draws; the result is still the Python run's."""
+    assert_same_run(SCENARIOS / "realism" / "push_mid_run.yaml",
+                    ["timing.duration=5.5", "timing.keep_rows=300", f"sensors={SENSE}", f"actuator={STAGES}"])
+
+
+def test_an_undefined_law_at_the_measured_state_fails_alike():
+    """The law is undefined at the state the sensor measured: both engines word it alike."""
+    ov = ["timing.duration=1", "controller.singular_tol=0.05", "initial_state=[0.44, 0, 0.17, 0, 0, 0]",
+          "sensors={noise: {angle: 1e-3}}"]
+    py = run(SCENARIOS / "paper_fig3.yaml", ov, "python").result
+    co = run(SCENARIOS / "paper_fig3.yaml", ov, "compiled").result
+    assert py.status == co.status == "failed" and co.reason == py.reason and "b_i" in co.reason
+    assert np.array_equal(co.trajectory.block, py.trajectory.block, equal_nan=True)
