@@ -99,8 +99,11 @@ def specialized(fn, **bound):
     calls. The copy's name carries the bound functions' :func:`fingerprint`, so that numba's
     on-disk cache holds one entry per bound law, found again by every process (a dispatcher
     passed as an argument instead would key the cache by an address that differs per process)
-    and never confused with another law's (or with an edited law's)."""
+    and never confused with another law's (or with an edited law's). The name carries ``fn``'s
+    own fingerprint too: numba checks only the stamp of ``fn``'s file, so an edit of a callee in
+    another file (a stage, the state map) would otherwise load a stale kernel."""
     tag = "_".join(f"{name}_{getattr(v, '__name__', 'f')}_{fingerprint(v)}" for name, v in sorted(bound.items()))
+    tag += f"_{fingerprint(fn)}"  # and fn's own callees (an edited stage or map is a new entry)
     key = (fn, tag)
     done = _SPECIALIZED.get(key)
     if done is not None:
