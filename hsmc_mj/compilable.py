@@ -42,7 +42,8 @@ def is_compilable(fn) -> bool:
 
 
 def compiled(fn):
-    """The numba dispatcher (``njit(cache=True, nogil=True)``) of a :func:`compilable` function
+    """The numba dispatcher (``njit(cache=True, nogil=True, inline="always")``: inlined into
+    its compiled callers, the kernel above all) of a :func:`compilable` function
     (or ``fn`` itself when it is a numba dispatcher already, e.g. a plug-in's own njit law).
     Imports numba; raises ImportError when it is missing."""
     if hasattr(fn, "py_func"):  # a numba dispatcher already
@@ -57,7 +58,7 @@ def compiled(fn):
     namespace = dict(fn.__globals__)
     copy = types.FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
     copy.__qualname__, copy.__module__, copy.__doc__ = fn.__qualname__, fn.__module__, fn.__doc__
-    dispatcher = _COMPILED[fn] = njit(cache=True, nogil=True)(copy)  # compiles at its first call
+    dispatcher = _COMPILED[fn] = njit(cache=True, nogil=True, inline="always")(copy)  # compiles at its first call
     for name in fn.__code__.co_names:  # the callees it names, seen through their compiled versions
         value = fn.__globals__.get(name)
         if is_compilable(value):
@@ -66,8 +67,9 @@ def compiled(fn):
 
 
 def fingerprint(fn) -> str:
-    """A digest of a function's code (bytecode, constants, names) and of the compilable
-    callees it names, recursively: it changes when the function or a callee is edited."""
+    """A digest of a function's code (bytecode, constants, names), the global constants it
+    reads and the compilable callees it names, recursively: it changes when the function, a
+    constant or a callee is edited."""
     seen: set = set()
     digest = hashlib.sha256()
 
@@ -85,6 +87,8 @@ def fingerprint(fn) -> str:
             value = f.__globals__.get(name)
             if is_compilable(value) or hasattr(value, "py_func"):
                 add(value)
+            elif isinstance(value, (bool, int, float, str)):  # numba freezes global constants
+                digest.update(f"{name}={value!r}".encode())
 
     add(fn)
     return digest.hexdigest()[:16]
@@ -99,8 +103,11 @@ def specialized(fn, **bound):
     calls. The copy's name carries the bound functions' :func:`fingerprint`, so that numba's
     on-disk cache holds one entry per bound law, found again by every process (a dispatcher
     passed as an argument instead would key the cache by an address that differs per process)
-    and never confused with another law's (or with an edited law's)."""
-    tag = "_".join(f"{name}_{getattr(v, '__name__', 'f')}_{fingerprint(v)}" for name, v in sorted(bound.items()))
+    and never confused with another law's (or with an edited law's, or the kernel's before an
+    edit of a law it calls: numba itself only checks the caller's own source file)."""
+    # fn's own fingerprint too: numba does not notice that a cached caller's callee changed
+    tag = "_".join([fingerprint(fn)] + [f"{name}_{getattr(v, '__name__', 'f')}_{fingerprint(v)}"
+                                        for name, v in sorted(bound.items())])
     key = (fn, tag)
     done = _SPECIALIZED.get(key)
     if done is not None:
