@@ -41,3 +41,15 @@ def test_bench_prints_the_loop_and_recording_tables():
     for _, bare, recorded, ratio, us, _ in rec:
         assert abs(float(ratio) - float(recorded) / float(bare)) < 0.01 + 0.01 * float(ratio)
         assert abs(float(us) - float(recorded) / 10_000 * 1e6) < 0.01 * float(us) + 0.01  # the 10 s run: 10 000 steps
+    # the realism rows: every scenario on RK4 and Euler, each engine's ratio to that row's floor
+    from hsmc_mj.bench import REALISM, REALISM_TARGETS
+
+    realism = re.findall(r"^(\w+)\s+(rk4|euler)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x(?:\s+([\d.]+)\s+([\d.]+)x)?\s+([\d.]+)x$",
+                         loop_table, re.M)
+    assert [(r[0], r[1]) for r in realism] == [(s, i) for s in REALISM for i in REALISM_TARGETS], out
+    for name, integ, floor, python, ratio, compiled_us, compiled_ratio, target in realism:
+        assert float(python) > float(floor) > 0, (name, integ, out)  # the Python loop steps the plant and more
+        assert abs(float(ratio) - float(python) / float(floor)) < 0.01 + 0.01 * float(ratio)
+        if compiled_us:
+            assert abs(float(compiled_ratio) - float(compiled_us) / float(floor)) < 0.01 + 0.01 * float(compiled_ratio)
+        assert float(target) == REALISM_TARGETS[integ]
