@@ -41,25 +41,9 @@ def _load() -> dict | None:
 
     if kernel._load() is None:  # numba or libmujoco missing; also loads libmujoco for llvm
         return None
-    from numba import njit, types
+    from . import _compiled_poses  # compiled at its first call, or loaded from numba's cache
 
-    P, V = types.uintp, types.void
-    mj_kinematics = types.ExternalFunction("mj_kinematics", V(P, P))
-
-    @njit(cache=True, nogil=True)
-    def _poses(mp, dp, qpos, qpos_rows, xpos, xquat, out_pos, out_quat):
-        nb = out_pos.shape[1]
-        for r in range(qpos_rows.shape[0]):
-            for j in range(qpos.shape[0]):
-                qpos[j] = qpos_rows[r, j]
-            mj_kinematics(mp, dp)
-            for b in range(nb):
-                for c in range(3):
-                    out_pos[r, b, c] = xpos[b + 1, c]
-                for c in range(4):
-                    out_quat[r, b, c] = xquat[b + 1, c]
-
-    _funcs = {"poses": _poses}
+    _funcs = {"poses": _compiled_poses.poses}
     warm_up()
     return _funcs
 
