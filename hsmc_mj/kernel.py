@@ -8,14 +8,21 @@ and the trajectory rows are computed in the same order of floating-point operati
 Python loop. The two paths give the same trajectory (tests/test_kernel.py checks it bit for
 bit); only the cost per step differs (bench/closed_loop.py).
 
-The compiled path covers the paper's loop: the hierarchical controller (any compensator and
-switching function), the single-layer SMC or the LQR, any integrator, any
+The kernel is orchestration only: every law it runs is a function the Python engine calls
+too (:mod:`hsmc_mj.compilable`), and the control law is the controller's ``compiled_law()``
+(:mod:`hsmc_mj.controllers.base`; the built-in HSMC, single-layer SMC and LQR offer one, and so
+may a plug-in). The compiled path covers: any controller with a compiled law, any integrator, any
 time-only disturbance (precomputed from the run's seeded stream, as the Python loop draws it),
 the nominal model (the plant's own, or a separate one evaluated at the state on its own
 MjData, as for a perturbed plant), the limits checked at every physics step (between control
-steps the limited coordinates only, as the Python loop computes them) and a joint-transmission actuator, with no actuator or sensor stages,
-events or per-step observers (the recorders are not: their writer reads the shared trajectory as
-the kernel publishes its progress, row by row).
+steps the limited coordinates only, as the Python loop computes them), a joint-transmission
+actuator, and the realism stages: the actuator chain and its sub-period switch
+(:func:`hsmc_mj.actuators.chain_apply`), the sensor (:func:`hsmc_mj.sensors.sensor_measure`,
+its normal draws taken from the sensor's stream in blocks of rows, as the Python loop takes
+them) and timed events (a chunk of the kernel ends at each event's physics step, and the
+event's Python action runs between two chunks, before that step's physics, as in the Python
+loop). Per-step observers are not covered (the recorders are not per-step: their writer reads
+the shared trajectory as the kernel publishes its progress, row by row).
 Anything else runs in Python. The first use in a process costs
 about a second (loading numba and its on-disk cache), so ``engine: auto`` uses the compiled
 path only for long runs or once it is loaded.
@@ -31,6 +38,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import stops
+from .plant import sparse_rows
 
 if TYPE_CHECKING:  # pragma: no cover
     from .simulation import Simulation
@@ -43,8 +51,6 @@ AUTO_MIN_STEPS = 200_000
 
 # result codes of the kernel
 _COMPLETED, _NOT_FINITE, _LIMIT, _UNDEFINED, _FORCE = 0, 1, 2, 3, 4
-_SIGN, _SAT, _TANH = 0, 1, 2
-_HSMC, _LINEAR, _LQR = 0, 1, 2
 
 _kernel = None
 _unavailable: str | None = None
@@ -69,7 +75,7 @@ def _load():
     llvm.load_library_permanently(libs[0])  # the library the bindings already loaded
     from . import _compiled_loop  # compiled at its first call, or loaded from numba's cache
 
-    _kernel = _compiled_loop.closed_loop
+    _kernel = _compiled_loop.kernel_for
     return _kernel
 
 
@@ -86,19 +92,10 @@ def available() -> str | None:
 
 def eligible(sim: "Simulation") -> str | None:
     """None if this run can use the compiled loop, else the reason it cannot."""
-    from .controllers.hsmc import HierarchicalSMC
-    from .controllers.lqr import LQR
-    from .controllers.single_layer import SingleLayerSMC
-
-    if not isinstance(sim.controller, (HierarchicalSMC, SingleLayerSMC, LQR)):
-        return f"the controller {type(sim.controller).__name__} has no compiled form"
-    if isinstance(sim.controller, HierarchicalSMC) and not sim.dynamics._joint_actuator:
+    if _compiled_law(sim.controller) is None:
+        return f"the controller {type(sim.controller).__name__} has no compiled law"
+    if sim.controller.needs_dynamics and not sim.dynamics.joint_actuator:
         return "the actuator's moment arm depends on the state"
-    for stage in ("actuator", "sensor"):
-        if getattr(sim, stage, None):
-            return f"an {stage} stage is active"
-    if getattr(sim, "events", None):
-        return "timed events are active"
     if any(getattr(obs, "per_step", True) for obs in sim.observers):
         return "a per-step observer is attached"
     if sim.disturbance.injection not in ("acceleration", "force"):
@@ -106,28 +103,10 @@ def eligible(sim: "Simulation") -> str | None:
     return None
 
 
-def _controller_args(ctrl, n: int):
-    """The kernel's controller arguments: kind, the hierarchical law's arrays and gains, the
-    linear laws' vectors (C and CA, or -K), and P (LQR's Lyapunov matrix)."""
-    from .controllers.hsmc import HierarchicalSMC
-    from .controllers.lqr import LQR
-
-    empty, no_P = np.zeros(0), np.zeros((0, 0))
-    no_order = np.zeros(0, dtype=np.int64)
-    if isinstance(ctrl, LQR):
-        return (_LQR, no_order, empty, empty, empty, 0.0, 0.0, 0.0, 0.0, _SIGN, 0.0, 0.0,
-                np.asarray(ctrl._negK, float), empty, 1.0, 1, np.ascontiguousarray(ctrl.P, float))
-    sw = {"sign": _SIGN, "sat": _SAT, "tanh": _TANH}[ctrl.switching]
-    if isinstance(ctrl, HierarchicalSMC):
-        return (
-            _HSMC, np.asarray(ctrl.order, dtype=np.int64), np.asarray(ctrl.c, float),
-            np.asarray(ctrl.w, float), np.asarray([0.0] + ctrl.lambdas, float), ctrl.k, ctrl.eta,
-            ctrl._comp_gain, ctrl._comp_const, sw, ctrl.phi_inv, ctrl.tol, empty, empty, 1.0, n, no_P,
-        )
-    return (
-        _LINEAR, no_order, empty, empty, empty, ctrl.k, ctrl.eta, ctrl._comp, 0.0, sw, ctrl.phi_inv,
-        0.0, np.asarray(ctrl.C, float), np.asarray(ctrl.CA, float), ctrl.CB, 1, no_P,
-    )
+def _compiled_law(controller):
+    """The controller's :class:`~hsmc_mj.controllers.base.CompiledLaw`, or None."""
+    offer = getattr(controller, "compiled_law", None)
+    return offer() if callable(offer) else None
 
 
 #: rows of d drawn per Disturbance.sample_block call
@@ -136,10 +115,17 @@ DRAW_ROWS = 8192
 
 def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     """Run ``sim`` in the compiled loop; returns (status, reason, row, step) like the Python
-    loop's outcome, with ``sim.trajectory`` filled. Runs in chunks so Ctrl-C is honoured."""
+    loop's outcome, with ``sim.trajectory`` filled. Runs in chunks so Ctrl-C is honoured; a
+    chunk also ends at the next timed event (its Python action runs between two chunks, before
+    that step's physics, as in the Python loop) and where the sensor's block of draws ends.
+    The run's start (the state, the stages' memories, a parameter change undone) is
+    :meth:`Simulation.run`'s."""
     kernel = _load()
     if kernel is None:
         raise RuntimeError(_unavailable)
+    from .compilable import compiled
+    from .events import schedule
+
     m, data, plant, traj = sim.model, sim.data, sim.plant, sim.trajectory
     n, nv = plant.n, m.nv
     every, h = sim.control_every, sim.timestep
@@ -159,25 +145,48 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     sim._fed = None if sim.accumulator is None else sim.accumulator.copy()
     traj.base = base = 0
     draw(base)
+    law, params, state = _compiled_law(sim.controller)
+    loop = kernel(compiled(law))
     accel = sim.disturbance.injection == "acceleration"
-    G = np.ascontiguousarray(plant.T_inv if accel else plant.T.T)
-    T_inv = np.ascontiguousarray(sim.nominal.T_inv)
-    lim = np.full(2 * n, np.inf)
-    for i, v in sim.limits.items():
-        lim[i] = v
-    # the coordinates checked between control steps too (in index order, as the Python loop)
-    limited = np.array(sorted(sim.limits), dtype=np.int64)
     dyn = sim.dynamics  # built on the nominal plant
-    separate = not sim.shared_dynamics
+    sensor, chain = sim.sensor, sim.actuator
+    # with a sensor, f and b are the nominal model's at the measured state, on its own data
+    separate = not sim.shared_dynamics or sensor is not None
     ndata = dyn.data if separate else data  # the nominal's own MjData, or the plant's stages
     nmodel = dyn.model if separate else m
     rhs = np.zeros((2, nv))
-    rhs[1] = dyn._g[0]
+    rhs[1] = dyn.g
     sol = np.zeros((2, nv))
     gvec = np.zeros(nv)
-    ctrl_args = _controller_args(sim.controller, n)
-    plant.write_state(data, sim.x0)
-    data.time = 0.0
+    layout = traj.layout
+    cols = tuple(layout.start(name) for name in ("x", "u", "parts", "layers", "surfaces")) + (layout.n_layers,)
+    cols += tuple(layout.start(name) if name in layout.extras else -1 for name in ("u_cmd", "y"))
+    # the actuator chain (actuators.chain_apply) and its delayed switch: [step, force]
+    hold = np.array([-1.0, 0.0])
+    if chain is not None:
+        chain_args = (bool(chain.stages), *chain.arrays(), chain.switch_steps, hold)
+    else:
+        chain_args = (False, np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(1), 0, hold)
+    # the sensor (sensors.sensor_measure), its draws a block of rows at a time, the measured y
+    ym = np.zeros(2 * n)
+    if sensor is not None:
+        fixed, swork = sensor.arrays()
+    else:
+        fixed = (plant.T_sparse.arrays(), np.zeros(nv), np.zeros(2 * n), False, 0.0, 1.0)
+        swork = (np.zeros(1 + 2 * n), np.zeros(nv))
+    Z, z_base = np.zeros((0, 2 * n)), 0
+    plan = [(s, fn) for s, fn in schedule(sim.events, m, data, h) if s < sim.steps]
+    event_i = 0
+    maps = (plant.T_sparse.arrays(), sim.nominal.T_inv_sparse.arrays(),
+            sparse_rows(plant.T_inv if accel else plant.T.T).arrays(), sim.limit_vector(),
+            np.asarray(sim.limited, dtype=np.int64))
+    flags = (float(h), sim.integrator == "rk4", accel, bool(disturbed), separate,
+             bool(sim.controller.needs_dynamics), bool(dyn.has_passive))
+    arrays = (data.qpos, data.qvel, data.ctrl, data.qfrc_applied, ndata.qfrc_bias, ndata.qfrc_passive,
+              ndata.qpos, ndata.qvel)
+    addr = (m._address, data._address, nmodel._address, ndata._address, data.qfrc_applied.ctypes.data,
+            rhs.ctypes.data, sol.ctypes.data, gvec.ctypes.data)
+    work = (rhs, sol, gvec, traj.d, traj.block, traj.progress)
     status, reason, row, step = "completed", None, 0, 0
     stop = stops.flag  # a stop signal's number once one came (hsmc_mj.stops; the CLI's run)
     try:
@@ -185,23 +194,30 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
             if stop[0]:  # a stop signal: end here, between chunks (the kernel ran to its row)
                 status, reason = "interrupted", stops.reason(step * h)
                 break
+            while event_i < len(plan) and plan[event_i][0] == step:  # before this step's physics
+                plan[event_i][1]()
+                event_i += 1
             if row - base == capacity:  # the block is full and more rows come: hand it over
                 base = sim._window_full(base, row)
                 draw(base)
-            # stop before the row that would not fit (row r is written at step r * every)
+            if sensor is not None and row - z_base >= Z.shape[0] and row < sim.rows:  # the next rows' draws
+                z_base = row
+                Z = np.ascontiguousarray(sensor.noise_block(min(DRAW_ROWS, sim.rows - row)))
+            # stop before the row that would not fit (row r is written at step r * every), at
+            # the next event, and before the first row without its draws
             end = min(sim.steps, step + chunk_steps, (base + capacity) * every)
-            code, row, step, index, value = kernel(
-                m._address, data._address, step, end, row, every, h, sim.integrator == "rk4",
-                data.qpos, data.qvel, data.ctrl, data.qfrc_applied, data.qfrc_applied.ctypes.data,
-                ndata.qfrc_bias, ndata.qfrc_passive, dyn._passive, rhs, rhs.ctypes.data, sol,
-                sol.ctypes.data, np.ascontiguousarray(plant.T), G, accel, disturbed, traj.d, gvec,
-                gvec.ctypes.data, lim, limited, traj.block, traj.progress, base, *ctrl_args,
-                separate, nmodel._address, ndata._address, ndata.qpos, ndata.qvel, T_inv,
-            )
+            if event_i < len(plan):
+                end = min(end, plan[event_i][0])
+            if sensor is not None:
+                end = min(end, (z_base + Z.shape[0]) * every)
+            span = (step, end, row, base, every)
+            sensed = (sensor is not None, fixed, swork, Z, z_base, ym)
+            code, row, step, index, value = loop(span, addr, flags, arrays, maps, work, cols, params, state,
+                                                 chain_args, sensed)
             traj.length = row - base
             traj.progress[0] = row
             if code != _COMPLETED:
-                status, reason = _outcome(sim, code, index, value, row)
+                status, reason = _outcome(sim, code, index, value, row, ym if sensor is not None else None)
                 break
     except KeyboardInterrupt:
         status, reason = "interrupted", stops.reason(step * h)
@@ -210,7 +226,7 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     return status, reason, row, step
 
 
-def _outcome(sim, code: int, index: int, value: float, row: int) -> tuple[str, str]:
+def _outcome(sim, code: int, index: int, value: float, row: int, measured=None) -> tuple[str, str]:
     if code == _NOT_FINITE:
         return "diverged", "the state is not finite or beyond 1e10"
     if code == _LIMIT:
@@ -220,10 +236,18 @@ def _outcome(sim, code: int, index: int, value: float, row: int) -> tuple[str, s
     # undefined control law: let the Python controller word it, at the very same state
     from .controllers.base import ControlUndefined
 
-    x = sim.plant.read_state(sim.data, np.zeros(2 * sim.plant.n)).tolist()
-    fb = sim.dynamics.bind(sim.data)() if sim.shared_dynamics else sim.dynamics.at_state(x)
+    from .plant import paper_state
+
+    x = [0.0] * (2 * sim.plant.n)
+    paper_state(sim.plant.T_sparse, sim.data.qpos.tolist(), sim.data.qvel.tolist(), x)
+    if measured is not None:  # the measured state the law saw
+        x = measured.tolist()
+    fb = (None, None)
+    if sim.controller.needs_dynamics:
+        shared = sim.shared_dynamics and measured is None
+        fb = sim.dynamics.bind(sim.data)() if shared else sim.dynamics.at_state(x)
     try:
         sim.controller.compute(x, *fb)
     except ControlUndefined as exc:
         return "failed", f"control law undefined: {exc}"
-    return "failed", f"control law undefined: sum_r w_r b_r = {value:.3g}"
+    return "failed", f"control law undefined (status {index}, value {value:.3g})"
