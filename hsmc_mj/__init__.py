@@ -31,6 +31,14 @@ def __getattr__(name):
         from . import plugin_controllers
 
         return getattr(plugin_controllers, name)
+    if name in ("LAW_OK", "CompiledLaw", "ControlUndefined"):
+        from .controllers import base
+
+        return getattr(base, name)
+    if name == "compilable":
+        from .compilable import compilable
+
+        return compilable
     if name == "register":
         from .registry import register
 

@@ -26,6 +26,11 @@ axes:
     variants:
       hsmc_compensator: {}
       hsmc_no_compensator: {controller.compensator: none}
+      super_twisting:         # a plug-in (examples/super_twisting): the HSMC's surfaces, a continuous reaching law
+        controller:
+          type: python
+          target: ../examples/super_twisting/super_twisting.py:SuperTwistingHSMC
+          params: {c: [184.26, 15.96, 0.72], lambdas: [-0.06, 0.45], k: 1.5, alpha: 2.0, beta: 2.0}
   - {key: plant.perturb.mass.cart, sobol: {low: 0.9, high: 1.1}}
   - {key: plant.perturb.mass.lower_rod, sobol: {low: 0.9, high: 1.1}}
   - {key: plant.perturb.mass.upper_rod, sobol: {low: 0.9, high: 1.1}}

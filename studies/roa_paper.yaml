@@ -31,6 +31,11 @@ axes:
           compensator: none
       lqr:                                                 # on MuJoCo's linearization; our weights
         controller: {type: lqr, Q: [10, 1, 10, 1, 1, 1], R: 0.1}
+      super_twisting:                                      # a plug-in (examples/super_twisting): the
+        controller:                                        # HSMC's surfaces, a continuous reaching law
+          type: python
+          target: ../examples/super_twisting/super_twisting.py:SuperTwistingHSMC
+          params: {c: [184.26, 15.96, 0.72], lambdas: [-0.06, 0.45], k: 1.5, alpha: 2.0, beta: 2.0}
   - key: initial_state.0
     grid: {start: -pi/3, stop: pi/3, num: 41}
   - key: initial_state.2

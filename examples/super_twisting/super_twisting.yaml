@@ -1,0 +1,35 @@
+# A controller the paper does not have, plugged in from a file: the super-twisting
+# (second-order) sliding-mode law on the HSMC's last layer S_n (super_twisting.py beside this
+# file; README: "Bring your own controller"). Same plant, start, disturbances, bands and
+# surfaces (c, lambdas) as paper_fig3.yaml; only the reaching law differs: u is continuous.
+#   hsmc-mj run examples/super_twisting/super_twisting.yaml
+#   hsmc-mj check examples/super_twisting/super_twisting.yaml
+extends: ../../scenarios/paper_fig3.yaml
+name: super_twisting
+description: super-twisting SMC on the HSMC's S_n (a plug-in), eq. (39) disturbances
+
+controller:
+  type: python
+  target: super_twisting.py:SuperTwistingHSMC
+  params:
+    c: [184.26, 15.96, 0.72]      # the paper's slopes, eq. (3)
+    lambdas: [-0.06, 0.45]        # the paper's a1, a2, eq. (7)
+    k: 1.5                        # the HSMC's linear reaching gain
+    alpha: 2.0                    # super-twisting gains (see super_twisting.py)
+    beta: 2.0
+
+expect:
+  # Seeds 0..39 measured (the HSMC of paper_fig3.yaml in brackets): settle x1 1.84-2.56 s
+  # [1.80-2.49], x3 1.83-1.88 s [1.79-1.86], x5 1.56-1.65 s [2.75-2.97]; final |x5|
+  # 0.002-0.011 m [the same]; ISE cart 0.033-0.038 [0.098-0.112]; chattering_late (total
+  # variation of u per second, second half) 7.1-8.4 N/s [445-461 N/s].
+  over: {seeds: 20}
+  status: completed
+  settle_time.x1: {lt: 4}
+  settle_time.x3: {lt: 4}
+  settle_time.x5: {lt: 2.5}
+  final_abs.x1: {lt: 0.02}
+  final_abs.x3: {lt: 0.02}
+  final_abs.x5: {lt: 0.02}
+  ise.cart: {lt: 0.06}
+  chattering_late: {lt: 20}       # the HSMC's sgn(S_n) gives more than 400 N/s

@@ -1,0 +1,98 @@
+"""examples/super_twisting: a controller the paper does not have, plugged in from a file and
+written against the public protocol only (README: "Bring your own controller")."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import types
+
+import numpy as np
+import pytest
+
+from hsmc_mj.controllers.hsmc import HierarchicalSMC
+from hsmc_mj.dynamics import Dynamics
+from hsmc_mj.plant import Plant
+
+from conftest import MODEL, ROOT
+
+EXAMPLE = ROOT / "examples" / "super_twisting"
+SCENARIO = EXAMPLE / "super_twisting.yaml"
+C, LAMBDAS = [184.26, 15.96, 0.72], [-0.06, 0.45]
+
+
+def _module():
+    spec = importlib.util.spec_from_file_location("super_twisting_example", EXAMPLE / "super_twisting.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _context(period=1e-3):
+    return types.SimpleNamespace(n=3, control_period=period)
+
+
+def test_without_its_twisting_terms_the_law_is_the_papers_eq17():
+    """alpha = beta = 0 leaves u = [sum w_r b_r u_eq,r - k S_n] / sum w_r b_r: the built-in
+    HSMC with eta = 0 and no compensator (eq. 17), at random states with MuJoCo's f, b."""
+    st = _module().SuperTwistingHSMC(_context(), C, LAMBDAS, k=1.5, alpha=0.0, beta=0.0)
+    ref = HierarchicalSMC([0, 1, 2], C, LAMBDAS, 1.5, 0.0, [0.0] * 3, compensator="none")
+    dyn = Dynamics(Plant.from_file(MODEL))
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        x = rng.uniform(-0.5, 0.5, 6)
+        f, b = (list(v) for v in dyn.at_state(x))
+        u, u_ref = st.compute(list(x), f, b), ref.compute(list(x), f, b)
+        assert u == pytest.approx(u_ref, rel=1e-12, abs=1e-9)
+        assert st.layers[0] == pytest.approx(ref.layers[-1], rel=1e-12, abs=1e-12)  # S_n, eq. (9)
+
+
+def test_v_integrates_minus_beta_sgn_S_over_the_control_period_and_reset_clears_it():
+    st = _module().SuperTwistingHSMC(_context(2e-3), C, LAMBDAS, k=0.0, alpha=1.0, beta=3.0)
+    x, f, b = [0.1, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0] * 3, [1.0, 1.0, 1.0]  # S_n = w_1 c_1 x_1
+    S = (LAMBDAS[0] * LAMBDAS[1]) * C[0] * 0.1
+    for _ in range(10):
+        st.compute(x, f, b)
+    assert st.state[0] == pytest.approx(-np.sign(S) * 3.0 * 10 * 2e-3, rel=1e-12)
+    st.reset()
+    assert st.state[0] == 0.0
+
+
+def test_bad_params_are_an_error_before_the_run(cli, tmp_path):
+    done = cli("run", SCENARIO, "--record", "none", "--set", "controller.params.lambdas=[0.5]")
+    assert done.returncode == 2, done.stderr
+    assert str(SCENARIO) in done.stderr and "controller" in done.stderr
+    assert "lambdas" in done.stderr and "Traceback" not in done.stderr
+
+
+def _run(cli, tmp_path, scenario, name, engine):
+    out = tmp_path / name
+    done = cli("run", scenario, "--record", "none", "--json", f"{out}.json", "--trajectory", f"{out}.csv")
+    assert done.returncode == 0, done.stdout + done.stderr
+    return json.loads((tmp_path / f"{name}.json").read_text()), np.loadtxt(f"{out}.csv", delimiter=",", skiprows=1)
+
+
+def test_it_runs_on_both_engines_bit_for_bit_and_its_u_is_smooth(cli, tmp_path, monkeypatch, compiled_engine):
+    """Its compiled law runs compiled with the Python engine's trajectory; on the paper's run
+    its control's total variation after the transient is a small fraction of the HSMC's."""
+    rep_c, traj_c = _run(cli, tmp_path, SCENARIO, "st_compiled", "compiled")
+    monkeypatch.setenv("HSMC_MJ_ENGINE", "python")
+    rep_p, traj_p = _run(cli, tmp_path, SCENARIO, "st_python", "python")
+    assert (rep_c["engine"], rep_p["engine"]) == ("compiled", "python")
+    assert np.array_equal(traj_c, traj_p)
+    _, hsmc = _run(cli, tmp_path, ROOT / "scenarios" / "paper_fig3.yaml", "hsmc", "python")
+    assert rep_p["status"] == "completed"
+    late = lambda traj: np.abs(np.diff(traj[traj[:, 0] >= 5.0][:, 7])).sum() / 5.0  # column 7: u
+    assert late(traj_p) < late(hsmc) / 20
+
+
+def test_its_claims_hold_over_twenty_seeds(cli, tmp_path, compiled_engine):
+    """The scenario's claims (measured over seeds 0..39, stated in its expect: block) on the 20
+    seeds derived from its own, and on 20 derived from a seed nobody tuned them on."""
+    for base in ("0", "20261216"):
+        out = tmp_path / f"check_{base}.json"
+        done = cli("check", SCENARIO, "--set", f"seed={base}", "--json", out)
+        assert done.returncode == 0, done.stdout + done.stderr
+        (claim,) = json.loads(out.read_text())["scenarios"]
+        assert len(claim["runs"]) == 20 and claim["passed"]
+        assert all(c["holds_on"] == 20 for c in claim["checks"])
