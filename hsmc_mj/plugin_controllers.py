@@ -12,7 +12,9 @@ A scenario names a plug-in controller in one of two ways::
       params: {gain: 3.0}
 
 Either way the class is built as ``MyController(context, **params)`` with a
-:class:`ControllerContext`, and the object it returns provides
+:class:`ControllerContext` (when the class has a pydantic model as its ``Config`` attribute, the
+params are validated with it first, and its fields are the keyword arguments), and the object
+it returns provides
 
 * ``compute(x, f, b) -> float``: x the measured state in paper coordinates (length 2n), f and b
   the nominal model's f(x), b(x) of eq. (1) (length n), exactly what the built-in laws receive;
@@ -149,9 +151,7 @@ class PluginController:
             raise PluginFailure(self._failed_reset)
         try:
             u = self._compute(x, f, b)
-        except ControlUndefined as exc:
-            raise PluginFailure(f"{self.label}: compute raised {type(exc).__name__}: {exc}") from None
-        except Exception as exc:
+        except Exception as exc:  # its own ControlUndefined too: the reason names the plug-in
             raise PluginFailure(f"{self.label}: compute raised {type(exc).__name__}: {exc}") from None
         if isinstance(u, bool) or not isinstance(u, numbers.Real):
             raise PluginFailure(f"{self.label}: compute returned {type(u).__name__} {str(u)[:80]!r}, not a number")
@@ -265,12 +265,33 @@ def _source_files(factory: Any) -> tuple[str, ...]:
     return (str(Path(path).resolve()),) if path else ()
 
 
+def _validated(factory: Any, params: dict, source: str) -> dict:
+    """``params`` checked by the class's pydantic ``Config``, when it has one (its fields then
+    are the keyword arguments), else as they are."""
+    from pydantic import BaseModel, ValidationError
+
+    schema = getattr(factory, "Config", None)
+    if not (isinstance(schema, type) and issubclass(schema, BaseModel)):
+        return params
+    try:
+        checked = schema.model_validate(params)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(p) for p in err["loc"])
+        key = f"controller.params.{loc}" if loc else "controller.params"
+        more = f" ({exc.error_count() - 1} more)" if exc.error_count() > 1 else ""
+        what = "unknown parameter" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
+        raise ScenarioError(source, key, what + more) from None
+    return {k: getattr(checked, k) for k in type(checked).model_fields}
+
+
 def instantiate(factory: Any, label: str, params: dict, ctx: BuildContext) -> PluginController:
     """``factory(context, **params)`` wrapped in a :class:`PluginController`."""
     source = ctx.source
     if not callable(factory):
         raise ScenarioError(source, "controller.target", f"{label} is a {type(factory).__name__}, not a class "
                             "or function to build a controller with")
+    params = _validated(factory, params, source)
     context = _context(ctx)
     try:
         signature = inspect.signature(factory)
@@ -352,21 +373,7 @@ class InstalledControllerConfig(Part):
 
 
 def _build_installed(factory: Any, name: str, origin: str, cfg: InstalledControllerConfig, ctx: BuildContext):
-    from pydantic import BaseModel, ValidationError
-
-    params = dict(cfg.params)
-    schema = getattr(factory, "Config", None)
-    if isinstance(schema, type) and issubclass(schema, BaseModel):
-        try:
-            checked = schema.model_validate(params)
-        except ValidationError as exc:
-            err = exc.errors()[0]
-            loc = ".".join(str(p) for p in err["loc"])
-            key = f"controller.params.{loc}" if loc else "controller.params"
-            more = f" ({exc.error_count() - 1} more)" if exc.error_count() > 1 else ""
-            raise ScenarioError(ctx.source, key, err["msg"].removeprefix("Value error, ") + more) from None
-        params = {k: getattr(checked, k) for k in type(checked).model_fields}
-    return instantiate(factory, f"controller kind {name!r} ({origin})", params, ctx)
+    return instantiate(factory, f"controller kind {name!r} ({origin})", dict(cfg.params), ctx)
 
 
 def register_installed(name: str, factory: Any, origin: str) -> None:

@@ -134,6 +134,10 @@ BAD = [
     ("missing params", {"target": "probes.py:Raises"}, "controller.params", "gain"),
     ("no compute", {"target": "probes.py:NoCompute"}, "controller.target", "compute"),
     ("malformed target", {"target": "probes.py"}, "controller.target", "file.py:ClassName"),
+    ("params its Config refuses", {"target": "probes.py:Validated", "params": {"gain": -2}}, "controller.params.gain",
+     "greater than 0"),
+    ("a param its Config lacks", {"target": "probes.py:Validated", "params": {"gian": 2}}, "controller.params.gian",
+     "unknown parameter"),
 ]
 
 

@@ -2,6 +2,8 @@
 
 import math
 
+from pydantic import BaseModel, Field
+
 
 class Probe:
     """u = 0 (for a short run: the pendulum falls, but not past the limits): it records
@@ -90,3 +92,19 @@ class ResetRaises:
 
 
 not_a_class = 42
+
+
+class Validated:
+    """Its params are checked by its pydantic Config before it is built."""
+
+    class Config(BaseModel):
+        model_config = {"extra": "forbid"}
+        gain: float = Field(1.0, gt=0)
+
+    needs_dynamics = False
+
+    def __init__(self, context, gain=1.0):
+        self.gain = gain
+
+    def compute(self, x, f, b):
+        return -self.gain * x[0]
