@@ -226,18 +226,16 @@ def test_study_keys_accept_controller_params():
 # installed kinds (entry points), read lazily
 
 
-def test_an_installed_kind_through_its_entry_point(tmp_path):
-    env_path = os.pathsep.join([str(SITE), os.environ.get("PYTHONPATH", "")])
-    os.environ["PYTHONPATH"], old = env_path, os.environ.get("PYTHONPATH")
-    try:
-        out = run_cli("run", PLUGINS / "my_smc.yaml", "--record", "none", "--json", tmp_path / "r.json", cwd=tmp_path)
-        bad = run_cli("run", PLUGINS / "my_smc.yaml", "--record", "none", "--set", "controller.params.k=-1", cwd=tmp_path)
-        typo = run_cli("run", PLUGINS / "my_smc.yaml", "--record", "none", "--set", "controller.params.kk=1", cwd=tmp_path)
-    finally:
-        if old is None:
-            del os.environ["PYTHONPATH"]
-        else:
-            os.environ["PYTHONPATH"] = old
+def test_an_installed_kind_through_its_entry_point(tmp_path, monkeypatch):
+    old = os.environ.get("PYTHONPATH")
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(SITE), *([old] if old else [])]))
+    out = run_cli("run", PLUGINS / "my_smc.yaml", "--record", "none", "--json", tmp_path / "r.json", cwd=tmp_path)
+    bad = run_cli("run", PLUGINS / "my_smc.yaml", "--record", "none", "--set", "controller.params.k=-1", cwd=tmp_path)
+    typo = run_cli("run", PLUGINS / "my_smc.yaml", "--record", "none", "--set", "controller.params.kk=1", cwd=tmp_path)
+    if old is None:
+        monkeypatch.delenv("PYTHONPATH")
+    else:
+        monkeypatch.setenv("PYTHONPATH", old)
     assert out.returncode == 0, out.stderr
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["status"] == "completed" and report["passed"]
