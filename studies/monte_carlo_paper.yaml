@@ -4,7 +4,7 @@
 # Sobol design in [0.9, 1.1]: the plant MuJoCo steps differs from the nominal model the
 # controller uses. Both HSMC variants see the same 256 mass draws; their disturbance seeds
 # differ (a run's seed follows its index), so the two compare as distributions.
-# 512 runs of 10 s: about 1.5 minutes on 2 cores with compiled workers (the perturbed plant is
+# 768 runs of 10 s (512 of them took about 1.5 minutes on 2 cores with compiled workers) (the perturbed plant is
 # rebuilt per run).
 #   hsmc-mj sweep studies/monte_carlo_paper.yaml
 name: monte_carlo_paper
