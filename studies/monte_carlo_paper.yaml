@@ -2,13 +2,14 @@
 # Every run draws its own eq. (39) disturbance (its seed derives from the study seed and its
 # index) and scales the cart's and both rods' masses (and inertias) by factors from a scrambled
 # Sobol design in [0.9, 1.1]: the plant MuJoCo steps differs from the nominal model the
-# controller uses. Both HSMC variants see the same 256 mass draws; their disturbance seeds
-# differ (a run's seed follows its index), so the two compare as distributions.
-# 768 runs of 10 s (512 of them took about 1.5 minutes on 2 cores with compiled workers) (the perturbed plant is
-# rebuilt per run).
+# controller uses. The three controllers (the HSMC with and without the compensator, and the
+# super-twisting plug-in of examples/super_twisting) see the same 256 mass draws; their
+# disturbance seeds differ (a run's seed follows its index), so they compare as distributions.
+# 768 runs of 10 s, all on compiled workers (the plug-in offers its compiled law); the
+# perturbed plant is rebuilt per run.
 #   hsmc-mj sweep studies/monte_carlo_paper.yaml
 name: monte_carlo_paper
-description: "HSMC with and without the compensator: 256 plants with +-10% masses, eq. (39) disturbances"
+description: "HSMC with and without the compensator, and a super-twisting plug-in: 256 plants with +-10% masses, eq. (39) disturbances"
 base: ../scenarios/paper_fig3.yaml
 seed: 2009
 set:
