@@ -35,10 +35,6 @@ def __getattr__(name):
         from .controllers import base
 
         return getattr(base, name)
-    if name == "compilable":
-        from .compilable import compilable
-
-        return compilable
     if name == "register":
         from .registry import register
 
