@@ -49,6 +49,7 @@ COMBINED = [
                                    "actuator=[{type: delay, steps: 1}]"]),
     ("realism/mass_change_mid_run.yaml", ["timing.duration=5.2", "timing.integrator=implicitfast", f"actuator={STAGES}"]),
     ("cart_pendulum_hsmc.yaml", [f"sensors={SENSE}", f"actuator={STAGES}"]),
+    ("cart_pendulum_hsmc.yaml", [f"sensors={SENSE}", f"actuator={STAGES}", "timing.integrator=implicit"]),
     ("cart_triple_pendulum_hsmc.yaml", [f"sensors={SENSE}", "actuator=[{type: delay, steps: 3}, {type: saturation, u_max: 300}]"]),
     ("cart_triple_pendulum_hsmc.yaml", ["timing.integrator=euler", "sensors={noise: {angle: 1e-3}}",
                                         "events=[{type: push, time: 0.3, body: upper_rod, force: [5, 0, 0], duration: 0.01}]"]),
