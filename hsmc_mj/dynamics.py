@@ -120,9 +120,11 @@ class Dynamics:
         has_passive, joint_actuator, gain = self.has_passive, self.joint_actuator, self._gain
         solve = mujoco.mj_solveM
         T = self.T
+        first = [0.0] * nv
 
         def evaluate() -> tuple[list[float], list[float]]:
-            nominal_rhs(passive, bias, has_passive, row_f)
+            nominal_rhs(passive.tolist(), bias.tolist(), has_passive, first)  # on lists: faster in Python
+            row_f[:] = first
             if not joint_actuator:  # the moment arm depends on the state: sparse row 0
                 row_g[:] = 0.0
                 adr = rowadr[0]

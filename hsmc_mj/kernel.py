@@ -137,8 +137,8 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
             rows = np.arange(a, min(a + DRAW_ROWS, stop))
             traj.d[a - base : a - base + rows.size] = sim.disturbance.sample_block(rows * every * h, sim.draws)
 
-    sim._fed = None if sim.accumulator is None else sim.accumulator.copy()
-    traj.base = base = 0
+    sink = sim.sink  # started by Simulation.run: an empty block at row 0
+    base = traj.base
     draw(base)
     law, params, state = _compiled_law(sim.controller)
     loop = kernel(compiled(law))
@@ -163,8 +163,6 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     addr = (m._address, data._address, nmodel._address, ndata._address, data.qfrc_applied.ctypes.data,
             rhs.ctypes.data, sol.ctypes.data, gvec.ctypes.data)
     work = (rhs, sol, gvec, traj.d, traj.block, traj.progress)
-    plant.write_state(data, sim.x0)
-    data.time = 0.0
     status, reason, row, step = "completed", None, 0, 0
     stop = stops.flag  # a stop signal's number once one came (hsmc_mj.stops; the CLI's run)
     try:
@@ -173,22 +171,20 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
                 status, reason = "interrupted", stops.reason(step * h)
                 break
             if row - base == capacity:  # the block is full and more rows come: hand it over
-                base = sim._window_full(base, row)
+                base = sink.window_full(base, row)
                 draw(base)
             # stop before the row that would not fit (row r is written at step r * every);
             # stage hook (chunks): a run with timed events would end a chunk at each event
             end = min(sim.steps, step + chunk_steps, (base + capacity) * every)
             span = (step, end, row, base, every)
             code, row, step, index, value = loop(span, addr, flags, arrays, maps, work, cols, params, state)
-            traj.length = row - base
-            traj.progress[0] = row
+            sink.publish(row)
             if code != _COMPLETED:
                 status, reason = _outcome(sim, code, index, value, row)
                 break
     except KeyboardInterrupt:
         status, reason = "interrupted", stops.reason(step * h)
-    traj.length = row - base
-    traj.progress[0] = row
+    sink.publish(row)
     return status, reason, row, step
 
 

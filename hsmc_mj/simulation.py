@@ -54,6 +54,7 @@ from .events import Event, ParameterChange, schedule
 from .limits import HUGE, MAX_FORCE, first_beyond, within_limits
 from .perturbation import copy_parameters
 from .plant import Plant, paper_state, sparse_matvec, sparse_rows
+from .rows import RowSink
 from .sensors import Sensor
 from . import stops
 
@@ -164,6 +165,24 @@ class Observer(Protocol):
 D_AHEAD = 1024
 
 
+class _DisturbanceRows:
+    """d of the run's rows, drawn from the run's stream as blocks of :data:`D_AHEAD` rows
+    (:meth:`Disturbance.sample_block` at the rows' times step * h, step = row * every)."""
+
+    def __init__(self, sim: "Simulation"):
+        self.sim = sim
+        self.first = 0
+        self.rows: list[list[float]] = []
+
+    def at(self, row: int) -> list[float]:
+        if row - self.first >= len(self.rows):  # the next rows' d, drawn as a block
+            sim = self.sim
+            self.first = row
+            ahead = np.arange(row, min(row + D_AHEAD, sim.rows))
+            self.rows = sim.disturbance.sample_block(ahead * sim.control_every * sim.timestep, sim.draws).tolist()
+        return self.rows[row - self.first]
+
+
 class Simulation:
     """A closed-loop run of a plant, a controller on a nominal model and a disturbance.
 
@@ -248,8 +267,7 @@ class Simulation:
             raise ValueError("a run that keeps a window of its rows needs a metrics accumulator")
         self.keep_rows = keep_rows
         self.accumulator = accumulator
-        self._fed = None  # this run's accumulator (a copy of ``accumulator``), set by run()
-        self._handed: np.ndarray | None = None  # the last row a full window handed over
+        self.sink = RowSink(self)  # the rows' bookkeeping, shared by both engines (hsmc_mj.rows)
         capacity = self.total_rows if keep_rows is None else max(1, min(self.total_rows, int(keep_rows)))
         extras = (("u_cmd",) if self.actuator else ()) + (("y",) if sensor is not None else ())
         self.trajectory = Trajectory(capacity, n, len(controller.layer_names), extras=extras)
@@ -273,79 +291,62 @@ class Simulation:
 
     # -- the run ----------------------------------------------------------------------------
     def run(self) -> RunResult:
-        self._handed = None
-        self.trajectory.closed = False
+        """Run from x0 to the duration (or the stop), on the engine :meth:`engine_choice` picks."""
         self._engine = self.engine_choice()
+        self.sink.start()
+        self._reset()
+        for obs in self.observers:
+            obs.start(self)
         if self._engine[0] == "compiled":  # the same loop, compiled: see hsmc_mj/kernel.py
             from .kernel import run_compiled
 
-            self.trajectory.progress[0] = 0
-            for obs in self.observers:
-                obs.start(self)
             status, reason, _, step = run_compiled(self)
-            return self._result(status, reason, step)
-        m, data, plant = self.model, self.data, self.plant
-        n = plant.n
+        else:
+            status, reason, step = self._run_python()
+        return self._result(status, reason, step)
+
+    def _reset(self) -> None:
+        """The plant at x0, t = 0, no force, the model's parameters and the stages as at the start."""
+        m, data = self.model, self.data
         if self._pristine is not None:
             copy_parameters(m, self._pristine)
-        plant.write_state(data, self.x0)
+        self.plant.write_state(data, self.x0)
         data.time = 0.0
         data.xfrc_applied[:] = 0.0
         data.ctrl[:] = 0.0  # no force before the first command (held over a delayed switch)
-        chain, sensor = self.actuator, self.sensor
-        if chain is not None:
-            chain.reset()
-        if sensor is not None:
-            sensor.reset()
-        actuate = chain.apply if chain is not None else None
-        # a delay shorter than a control period: the new force takes over this many physics
-        # steps into the period (the previous one holds until then)
-        switch_steps = chain.switch_steps if chain is not None else 0
-        switch_at, switched = -1, 0.0
-        measure = sensor.measure if sensor is not None else None
-        extended = actuate is not None or measure is not None
+        for stage in (self.actuator, self.sensor):
+            if stage is not None:
+                stage.reset()
+
+    def _run_python(self) -> tuple[str, str | None, int]:
+        """The Python engine: (status, reason, the physics step it stopped at). The hot path
+        is scalar Python on lists plus MuJoCo calls into preallocated buffers."""
+        m, data, plant, n = self.model, self.data, self.plant, self.plant.n
+        control, pending, g_vec, held = self._control_step()
         plan = schedule(self.events, m, data, self.timestep)
         plan.append((-1, None))  # sentinel: step never equals -1
         next_event, event_i = plan[0][0], 0
-        traj = self.trajectory
-        progress = traj.progress
-        progress[0] = 0
-        traj.base = base = 0
-        self._fed = None if self.accumulator is None else self.accumulator.copy()
-        controller, dyn, disturbance, draws = self.controller, self.dynamics, self.disturbance, self.draws
-        compute = controller.compute
-        parts, layers, surfaces = controller.parts, controller.layers, controller.surfaces
-        needs_fb = controller.needs_dynamics
-        shared = self.shared_dynamics and measure is None  # f, b at the true state from the plant's data
-        fb = dyn.bind(data) if shared else None
-        disturbed = disturbance.active
-        accel = disturbance.injection == "acceleration"
-        qpos, qvel, ctrl, qfrc_applied = data.qpos, data.qvel, data.ctrl, data.qfrc_applied
-        # the state map T and the disturbance map T^-1 or T^T (hsmc_mj.plant.Sparse)
-        T = plant.T_sparse
-        G = sparse_rows(plant.T_inv if accel else plant.T.T)
-        g_vec = np.zeros(m.nv)  # T^-1 d (then M(q) T^-1 d every physics step) or T^T d
-        lim, limited = self.limit_vector().tolist(), self.limited
-        # between control steps only the limited coordinates are computed
-        between = self.control_every > 1 and bool(limited)
+        chain = self.actuator
+        # a delay shorter than a control period: the new force takes over this many physics
+        # steps into the period (the previous one holds until then)
+        switch_steps = chain.switch_steps if chain is not None else 0
+        switch_at = -1
+        T, lim, limited = plant.T_sparse, self.limit_vector().tolist(), self.limited
+        between = self.control_every > 1 and bool(limited)  # then the limited coordinates only
         x = [0.0] * (2 * n)
-        d = [0.0] * n
-        d_rows: list[list[float]] = []  # d of rows d_first.. (Disturbance.sample_block)
-        d_first = 0
+        accel = self.disturbance.active and self.disturbance.injection == "acceleration"
+        qpos, qvel, ctrl = data.qpos, data.qvel, data.ctrl
         observers = [o for o in self.observers if getattr(o, "per_step", True)]  # control_step wanted
         step1, step2, mulM = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_mulM
         fwd_skip, rk, stage_vel = mujoco.mj_forwardSkip, mujoco.mj_RungeKutta, int(mujoco.mjtStage.mjSTAGE_VEL)
         rk4 = self.integrator == "rk4"
         every, h = self.control_every, self.timestep
+        sink = self.sink
         status, reason = "completed", None
-        row = 0
-        step = 0
-        pending: list[tuple] = []  # rows not yet in the block: one numpy write per chunk
+        row = step = 0
         stored = 0  # the run's rows in the block (the rest are pending)
         chunk = 256
         stop = stops.flag  # a stop signal's number once one came (hsmc_mj.stops; the CLI's run)
-        for obs in self.observers:
-            obs.start(self)
         try:
             for step in range(self.steps):
                 if step == next_event:
@@ -354,75 +355,33 @@ class Simulation:
                         event_i += 1
                     next_event = plan[event_i][0]
                 if step == switch_at:
-                    ctrl[0] = switched
+                    ctrl[0] = held[0]
                 step1(m, data)
                 if step % every == 0:
                     if stop[0]:  # a stop signal (SIGINT, SIGTERM, SIGHUP) came
                         status, reason = "interrupted", stops.reason(step * h)
                         break
-                    t = step * h  # exact, unlike the accumulated data.time
-                    q = qpos.tolist()
-                    v = qvel.tolist()
-                    if not paper_state(T, q, v, x) < HUGE:  # also catches NaN
-                        status, reason = "diverged", "the state is not finite or beyond 1e10"
+                    failure = control(step, row)
+                    if failure is not None:
+                        status, reason = failure
                         break
-                    bad = first_beyond(x, lim)
-                    if bad >= 0:
-                        status, reason = "diverged", self._beyond(bad, x[bad])
-                        break
-                    y = x if measure is None else measure(q, v)
-                    if needs_fb:
-                        f, b = fb() if shared else dyn.at_state(y)
-                    else:
-                        f = b = None
-                    try:
-                        u = compute(y, f, b)
-                    except ControlUndefined as exc:
-                        status, reason = "failed", f"control law undefined: {exc}"
-                        break
-                    if not -MAX_FORCE < u < MAX_FORCE:
-                        status, reason = "failed", f"the control law returned u = {u}"
-                        break
-                    ua = u if actuate is None else actuate(u)
                     if switch_steps:
-                        switch_at, switched = step + switch_steps, ua
-                    else:
-                        ctrl[0] = ua
-                    if disturbed:
-                        if row - d_first >= len(d_rows):  # the next rows' d, drawn as a block
-                            d_first = row
-                            ahead = np.arange(row, min(row + D_AHEAD, self.rows))
-                            d_rows = disturbance.sample_block(ahead * every * h, draws).tolist()
-                        d = d_rows[row - d_first]
-                        sparse_matvec(G, d, g_vec)
-                        if not accel:
-                            qfrc_applied[:] = g_vec
-                    if extended:
-                        extra = ((u,) if actuate is not None else ()) + (tuple(y) if measure is not None else ())
-                        pending.append((t, *x, ua, *parts, *layers, *surfaces, *d, *extra))
-                    else:
-                        pending.append((t, *x, u, *parts, *layers, *surfaces, *d))
+                        switch_at = step + switch_steps
                     row += 1
                     if observers or len(pending) >= chunk:
-                        base = self._store(pending, row, base)
+                        sink.store(pending, row)
                         stored = row
                         pending.clear()
-                        traj.length = row - base
-                        progress[0] = row
+                        sink.publish(row)
                         for obs in observers:
                             obs.control_step(self, row - 1)
                 elif between:  # the limited coordinates of this physics step's state
                     q, v = qpos.tolist(), qvel.tolist()
                     if not within_limits(T, limited, lim, q, v):
-                        # word it as a control step would (non-finite first)
-                        if not paper_state(T, q, v, x) < HUGE:
-                            status, reason = "diverged", "the state is not finite or beyond 1e10"
-                        else:
-                            bad = first_beyond(x, lim)
-                            status, reason = "diverged", self._beyond(bad, x[bad])
+                        status, reason = "diverged", self._divergence(q, v, x, lim)
                         break
-                if disturbed and accel:
-                    mulM(m, data, qfrc_applied, g_vec)  # tau = M(q) T^-1 d at this step's q
+                if accel:
+                    mulM(m, data, data.qfrc_applied, g_vec)  # tau = M(q) T^-1 d at this step's q
                 if rk4:  # mj_step's RK4 is mj_forward (= mj_step1 + this skip) then mj_RungeKutta
                     fwd_skip(m, data, stage_vel, 0)
                     rk(m, data, 4)
@@ -437,50 +396,97 @@ class Simulation:
             # an interruption may fall between a row's append and its count, or in a store:
             # the rows are those stored plus those pending (a store again writes the same rows)
             row = stored + len(pending)
-            del pending[: max(0, traj.base - stored)]  # rows a window handover already took
+            del pending[: max(0, self.trajectory.base - stored)]  # rows a window handover already took
             if pending:
-                self._store(pending, row, traj.base)
-            traj.length = row - traj.base
-            progress[0] = row
-        return self._result(status, reason, step)
+                sink.store(pending, row)
+            sink.publish(row)
+        return status, reason, step
+
+    def _control_step(self):
+        """``(control, pending, g_vec, held)`` for the Python engine. ``control(step, row)``
+        is one control step at physics step ``step`` (row ``row``): measure x (and y), f and
+        b of the nominal model, the law's u, the actuator chain, the disturbance d and its
+        generalized force into ``g_vec``, and the row appended to ``pending`` (in the column
+        order of :class:`hsmc_mj.columns.Layout`); it returns None, or (status, reason) when
+        the run ends there. With a sub-period delay, the force to switch to is ``held[0]``."""
+        data, plant, n = self.data, self.plant, self.plant.n
+        chain, sensor = self.actuator, self.sensor
+        actuate = chain.apply if chain is not None else None
+        switching = chain is not None and chain.switch_steps > 0
+        measure = sensor.measure if sensor is not None else None
+        extended = actuate is not None or measure is not None
+        controller, dyn = self.controller, self.dynamics
+        compute = controller.compute
+        parts, layers, surfaces = controller.parts, controller.layers, controller.surfaces
+        needs_fb = controller.needs_dynamics
+        shared = self.shared_dynamics and measure is None  # f, b at the true state from the plant's data
+        fb = dyn.bind(data) if shared else None
+        disturbed = self.disturbance.active
+        accel = self.disturbance.injection == "acceleration"
+        d_at = _DisturbanceRows(self).at if disturbed else None
+        qpos, qvel, ctrl, qfrc_applied = data.qpos, data.qvel, data.ctrl, data.qfrc_applied
+        # the state map T and the disturbance map T^-1 or T^T (hsmc_mj.plant.Sparse)
+        T = plant.T_sparse
+        G = sparse_rows(plant.T_inv if accel else plant.T.T)
+        g_vec = np.zeros(self.model.nv)  # T^-1 d (then M(q) T^-1 d every physics step) or T^T d
+        lim = self.limit_vector().tolist()
+        x = [0.0] * (2 * n)
+        zeros = [0.0] * n
+        h = self.timestep
+        pending: list[tuple] = []
+        held = [0.0]
+
+        def control(step: int, row: int):
+            q = qpos.tolist()
+            v = qvel.tolist()
+            if not paper_state(T, q, v, x) < HUGE:  # also catches NaN
+                return "diverged", "the state is not finite or beyond 1e10"
+            bad = first_beyond(x, lim)
+            if bad >= 0:
+                return "diverged", self._beyond(bad, x[bad])
+            y = x if measure is None else measure(q, v)  # stage hook: the measurement
+            if needs_fb:
+                f, b = fb() if shared else dyn.at_state(y)
+            else:
+                f = b = None
+            try:
+                u = compute(y, f, b)
+            except ControlUndefined as exc:
+                return "failed", f"control law undefined: {exc}"
+            if not -MAX_FORCE < u < MAX_FORCE:
+                return "failed", f"the control law returned u = {u}"
+            ua = u if actuate is None else actuate(u)  # stage hook: the applied force
+            if switching:
+                held[0] = ua
+            else:
+                ctrl[0] = ua
+            d = zeros
+            if disturbed:
+                d = d_at(row)
+                sparse_matvec(G, d, g_vec)
+                if not accel:
+                    qfrc_applied[:] = g_vec
+            t = step * h  # exact, unlike the accumulated data.time
+            if extended:
+                extra = ((u,) if actuate is not None else ()) + (tuple(y) if measure is not None else ())
+                pending.append((t, *x, ua, *parts, *layers, *surfaces, *d, *extra))
+            else:
+                pending.append((t, *x, u, *parts, *layers, *surfaces, *d))
+            return None
+
+        return control, pending, g_vec, held
+
+    def _divergence(self, q: list, v: list, x: list, lim: list) -> str:
+        """Why the state (qpos q, qvel v) has diverged, worded as a control step would:
+        non-finite first, then the first coordinate beyond its limit."""
+        if not paper_state(self.plant.T_sparse, q, v, x) < HUGE:
+            return "the state is not finite or beyond 1e10"
+        bad = first_beyond(x, lim)
+        return self._beyond(bad, x[bad])
 
     def _beyond(self, i: int, value: float) -> str:
         """Why a run whose x_i = value left its limit has diverged."""
         return f"|x{i + 1}| = {abs(value):.4g} exceeds the limit {self.limits[i]:.4g}"
-
-    def _store(self, pending: list[tuple], row: int, base: int) -> int:
-        """Write the pending rows (the run's rows up to ``row``) into the block; where it is
-        full, hand it over first (a run that keeps a window). Returns the block's base."""
-        block = self.trajectory.block
-        capacity = block.shape[0]
-        first = row - len(pending)
-        if row - base <= capacity:  # every run that keeps all rows, and most chunks
-            block[first - base : row - base] = pending
-            return base
-        i = 0
-        while i < len(pending):
-            if first + i - base == capacity:
-                base = self._window_full(base, first + i)
-            k = min(len(pending) - i, base + capacity - (first + i))
-            block[first + i - base : first + i - base + k] = pending[i : i + k]
-            i += k
-        return base
-
-    def _window_full(self, start: int, stop: int) -> int:
-        """The block holds the run's rows start..stop-1 and more must come: feed them to the
-        metrics and the observers, then start the block again at row ``stop``."""
-        traj = self.trajectory
-        k = stop - start
-        self._handed = traj.block[k - 1].copy() if k > 0 else self._handed  # its values are held
-        if self._fed is not None:
-            self._fed.update(traj.t[:k], traj.x[:k], traj.u[:k])
-        for obs in self.observers:
-            hook = getattr(obs, "window_full", None)
-            if hook is not None:
-                hook(self, start, stop)
-        traj.base = stop
-        traj.length = 0
-        return stop
 
     def _result(self, status: str, reason: str | None, step: int) -> RunResult:
         """The outcome after the loop stopped at ``step``: final state (checked against the
@@ -500,35 +506,15 @@ class Simulation:
         self._end_row(step * self.timestep, final)
         result = RunResult(status, reason, step * self.timestep, final, self.trajectory.trimmed(), step)
         result.engine, result.engine_reason = getattr(self, "_engine", ("python", None))
-        if self._fed is not None and self.keep_rows is not None:
-            result.extra["metrics"] = self._fed  # the rows that left the block
+        if self.sink.fed is not None and self.keep_rows is not None:
+            result.extra["metrics"] = self.sink.fed  # the rows that left the block
         for obs in self.observers:
             obs.finish(self, result)
         return result
 
     def _end_row(self, t: float, final: np.ndarray) -> None:
-        """Append the end row (see :class:`Trajectory`): the state ``final`` at time ``t``, the
-        force and disturbance held from the last row, NaN for what was not computed."""
-        traj = self.trajectory
-        traj.closed = False
-        length, base = traj.length, traj.base
-        last = traj.block[length - 1] if length else self._handed
-        if not np.all(np.isfinite(final)) or (last is not None and not last[0] < t):
-            return  # no meaningful state, or the last row is this state already (interrupted)
-        row = np.full(traj.width, np.nan)
-        end = Trajectory(1, traj.n, traj.n_layers, row[None, :], extras=traj.extras)
-        end.t[0] = t
-        end.x[0] = final
-        if last is None:  # no control step ran: no force, no disturbance yet
-            end.u[0] = end.u_cmd[0] = 0.0
-            end.d[0] = 0.0
-        else:
-            held = Trajectory(1, traj.n, traj.n_layers, last[None, :], extras=traj.extras)
-            end.u[0], end.u_cmd[0], end.d[0] = held.u[0], held.u_cmd[0], held.d[0]
-        stop = base + length + 1
-        base = self._store([row], stop, base)
-        traj.length = stop - base
-        traj.closed = True
+        """Append the end row (see :class:`Trajectory` and :meth:`hsmc_mj.rows.RowSink.end_row`)."""
+        self.sink.end_row(t, final)
 
     def engine_for_run(self) -> str:
         """``compiled`` when the numba loop (hsmc_mj.kernel) can run this run and is wanted,
