@@ -86,9 +86,9 @@ def closed_loop(span, addr, flags, data, maps, work, cols, params, state):
     for step in range(step_start, step_end):
         mj_step1(mp, dp)
         control = step % every == 0
-        if not control and not within_limits(T, limited, lim, qpos, qvel):
-            # between control steps the limited coordinates left their limits: word it as a
-            # control step would (non-finite first)
+        # the whole state at a control step; between them, only where a limited coordinate
+        # left its limit (then worded as a control step would: non-finite first)
+        if control or not within_limits(T, limited, lim, qpos, qvel):
             size = paper_state(T, qpos, qvel, x)
             if not size < HUGE:
                 return _NOT_FINITE, row, step, -1, size
@@ -98,12 +98,6 @@ def closed_loop(span, addr, flags, data, maps, work, cols, params, state):
         if control:
             # rows before this one are complete and stored (an external call came between)
             progress[0] = row
-            size = paper_state(T, qpos, qvel, x)
-            if not size < HUGE:
-                return _NOT_FINITE, row, step, -1, size
-            bad = first_beyond(x, lim)
-            if bad >= 0:
-                return _LIMIT, row, step, bad, x[bad]
             # stage hook (measurement): the controller sees y = x here
             out = block[row - row_base]
             if needs_fb:

@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from .compilable import compilable
-from .plant import Plant
+from .plant import Plant, sparse_matvec
 
 __all__ = ["Dynamics", "linearize", "nominal_rhs", "f_and_b"]
 
@@ -39,17 +39,8 @@ def nominal_rhs(passive, bias, has_passive, out) -> None:
 def f_and_b(T, sol_f, sol_b, f, b) -> None:
     """f = T M^-1 (tau_passive - c), b = T M^-1 g into f, b (n), from the solutions
     sol_f = M^-1 (tau_passive - c), sol_b = M^-1 g (nv) and T :class:`~hsmc_mj.plant.Sparse`."""
-    ptr, col, val = T
-    for i in range(len(ptr) - 1):
-        fi = 0.0
-        bi = 0.0
-        for k in range(ptr[i], ptr[i + 1]):
-            c = val[k]
-            j = col[k]
-            fi += c * sol_f[j]
-            bi += c * sol_b[j]
-        f[i] = fi
-        b[i] = bi
+    sparse_matvec(T, sol_f, f)
+    sparse_matvec(T, sol_b, b)
 
 
 def _has_passive_forces(model: mujoco.MjModel) -> bool:

@@ -89,17 +89,8 @@ def sparse_matvec(M, v, out) -> None:
 def joint_state(T_inv, x, qpos, qvel) -> None:
     """q = T^-1 (x1, x3, ...), v = T^-1 (x2, x4, ...) into qpos, qvel (T_inv :class:`Sparse`):
     the inverse of :func:`paper_state`, the nominal model's state at a measured x."""
-    ptr, col, val = T_inv
-    for i in range(len(ptr) - 1):
-        p = 0.0
-        v = 0.0
-        for k in range(ptr[i], ptr[i + 1]):
-            c = val[k]
-            j = col[k]
-            p += c * x[2 * j]
-            v += c * x[2 * j + 1]
-        qpos[i] = p
-        qvel[i] = v
+    sparse_matvec(T_inv, x[0::2], qpos)
+    sparse_matvec(T_inv, x[1::2], qvel)
 
 _MAP_NUMERIC = "hsmc:map"
 _NAMES_TEXT = "hsmc:coordinates"
