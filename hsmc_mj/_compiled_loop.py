@@ -78,7 +78,7 @@ def closed_loop(span, addr, flags, data, maps, work, cols, params, state):
     T, T_inv, G, lim, limited = maps
     rhs, sol, gvec, D, block, progress = work
     o_x, o_u, o_parts, o_layers, o_surfaces, n_layers = cols
-    n = len(T[0]) - 1
+    n = len(qpos)  # n = nv: one paper coordinate per joint (hsmc_mj.plant.Plant)
     x = np.empty(2 * n)
     f = np.zeros(n)
     b = np.zeros(n)

@@ -153,8 +153,8 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     gvec = np.zeros(nv)
     layout = traj.layout
     cols = tuple(layout.start(name) for name in ("x", "u", "parts", "layers", "surfaces")) + (layout.n_layers,)
-    maps = (plant.T_sparse.arrays(), sim.nominal.T_inv_sparse.arrays(),
-            sparse_rows(plant.T_inv if accel else plant.T.T).arrays(), sim.limit_vector(),
+    maps = (plant.T_sparse.typed(), sim.nominal.T_inv_sparse.typed(),
+            sparse_rows(plant.T_inv if accel else plant.T.T).typed(), sim.limit_vector(),
             np.asarray(sim.limited, dtype=np.int64))
     flags = (float(h), sim.integrator == "rk4", accel, bool(disturbed), separate,
              bool(sim.controller.needs_dynamics), bool(dyn.has_passive))

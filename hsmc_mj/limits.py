@@ -33,13 +33,13 @@ def within_limits(T, limited, lim, qpos, qvel) -> bool:
     """Whether the coordinates ``limited`` (indices into x, ascending) of x = T(q, v) are all
     within their limits (T :class:`~hsmc_mj.plant.Sparse`; the sums of
     :func:`~hsmc_mj.plant.paper_state`, so it agrees with :func:`first_beyond` on them)."""
-    ptr, col, val = T
     for k in range(len(limited)):
         i = limited[k]
         r = i // 2
         acc = 0.0
-        for m in range(ptr[r], ptr[r + 1]):
-            acc += val[m] * (qpos[col[m]] if i % 2 == 0 else qvel[col[m]])
+        for row, j, c in T:
+            if row == r:
+                acc += c * (qpos[j] if i % 2 == 0 else qvel[j])
         if not -lim[i] <= acc <= lim[i]:
             return False
     return True

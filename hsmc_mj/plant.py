@@ -31,26 +31,25 @@ from .safe_input import InputError, read_bounded
 __all__ = ["Plant", "state_names", "Sparse", "sparse_rows", "paper_state", "joint_state", "sparse_matvec"]
 
 
-class Sparse(tuple):
-    """A matrix's nonzero entries row by row (CSR): ``(ptr, col, val)``, row i's entries are
-    ``col[k], val[k]`` for k in ``range(ptr[i], ptr[i + 1])``, in column order. Lists for the
-    Python engine; :meth:`arrays` gives the numpy form the compiled engine takes."""
+class Sparse(list):
+    """A matrix's nonzero entries as (row, column, value) triples, row by row and each row in
+    column order: the form both engines iterate (``for i, j, c in M``; a Python list of
+    tuples is the fastest form for CPython). :meth:`typed` gives the numba typed list the
+    compiled engine takes."""
 
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        ptr, col, val = self
-        return np.asarray(ptr, dtype=np.int64), np.asarray(col, dtype=np.int64), np.asarray(val, dtype=float)
+    def typed(self):
+        """The entries as a ``numba.typed.List`` of (int64, int64, float64) (imports numba)."""
+        from numba.typed import List
+
+        out = List()
+        for i, j, c in self:
+            out.append((np.int64(i), np.int64(j), np.float64(c)))
+        return out
 
 
 def sparse_rows(M: np.ndarray) -> Sparse:
-    """The :class:`Sparse` form of the matrix M (its entries != 0, each row in column order)."""
-    ptr, col, val = [0], [], []
-    for row in np.asarray(M, dtype=float):
-        for j, c in enumerate(row):
-            if c != 0.0:
-                col.append(j)
-                val.append(float(c))
-        ptr.append(len(col))
-    return Sparse((ptr, col, val))
+    """The :class:`Sparse` form of the matrix M (its entries != 0, row-major)."""
+    return Sparse((i, j, float(c)) for i, row in enumerate(np.asarray(M, dtype=float)) for j, c in enumerate(row) if c != 0.0)
 
 
 @compilable
@@ -58,31 +57,24 @@ def paper_state(T, qpos, qvel, x) -> float:
     """x = T(q, v): x_{2i-1} = sum_j T_ij q_j, x_{2i} = sum_j T_ij v_j (T :class:`Sparse`, sums
     over its nonzero entries in column order) into x (2n); returns sum_i |x_i| (not finite or
     huge: the state has blown up)."""
-    ptr, col, val = T
+    for k in range(len(x)):
+        x[k] = 0.0
+    for i, j, c in T:
+        x[2 * i] += c * qpos[j]
+        x[2 * i + 1] += c * qvel[j]
     size = 0.0
-    for i in range(len(ptr) - 1):
-        p = 0.0
-        v = 0.0
-        for k in range(ptr[i], ptr[i + 1]):
-            c = val[k]
-            j = col[k]
-            p += c * qpos[j]
-            v += c * qvel[j]
-        x[2 * i] = p
-        x[2 * i + 1] = v
-        size += abs(p) + abs(v)
+    for k in range(0, len(x), 2):
+        size += abs(x[k]) + abs(x[k + 1])
     return size
 
 
 @compilable
 def sparse_matvec(M, v, out) -> None:
     """out = M v (M :class:`Sparse`; sums over its nonzero entries in column order)."""
-    ptr, col, val = M
-    for i in range(len(ptr) - 1):
-        acc = 0.0
-        for k in range(ptr[i], ptr[i + 1]):
-            acc += val[k] * v[col[k]]
-        out[i] = acc
+    for k in range(len(out)):
+        out[k] = 0.0
+    for i, j, c in M:
+        out[i] += c * v[j]
 
 
 @compilable

@@ -429,6 +429,7 @@ class Simulation:
         T = plant.T_sparse
         G = sparse_rows(plant.T_inv if accel else plant.T.T)
         g_vec = np.zeros(self.model.nv)  # T^-1 d (then M(q) T^-1 d every physics step) or T^T d
+        g_list = [0.0] * self.model.nv
         lim = self.limit_vector().tolist()
         x = [0.0] * (2 * n)
         zeros = [0.0] * n
@@ -463,9 +464,10 @@ class Simulation:
             d = zeros
             if disturbed:
                 d = d_at(row)
-                sparse_matvec(G, d, g_vec)
+                sparse_matvec(G, d, g_list)  # into a list: faster than numpy items in Python
+                g_vec[:] = g_list
                 if not accel:
-                    qfrc_applied[:] = g_vec
+                    qfrc_applied[:] = g_list
             t = step * h  # exact, unlike the accumulated data.time
             if extended:
                 extra = ((u,) if actuate is not None else ()) + (tuple(y) if measure is not None else ())
