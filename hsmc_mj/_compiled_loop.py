@@ -76,11 +76,11 @@ def closed_loop(span, addr, flags, data, maps, work, cols, params, state, chain,
     (:class:`hsmc_mj.columns.Layout`), then those of u_cmd and y (-1: none); params, state: the
     controller's compiled law's (the law itself is the global ``law`` of the :func:`kernel_for`
     copy); chain = (active, kinds, params, offsets, memory, switch_steps, hold): the actuator
-    chain (:meth:`hsmc_mj.actuators.ActuatorChain.arrays`), its delayed switch after
-    switch_steps physics steps and hold = [the step it happens at, the force], kept between
-    calls; sensor = (active, (T, resolution, sigma, differenced, tau, period), (memory, qbuf),
-    Z, z_base, y): the sensor (:meth:`hsmc_mj.sensors.Sensor.arrays`), its draws for rows
-    z_base.. and the measured state y.
+    chain (:func:`hsmc_mj.actuators.chain_apply` on :meth:`~hsmc_mj.actuators.ActuatorChain.arrays`),
+    its delayed switch after switch_steps physics steps and hold = [the step it happens at, the
+    force], kept between calls; sensor = (active, (T, resolution, sigma, differenced, tau,
+    period), (memory, qbuf), Z, z_base, y): the sensor (:func:`hsmc_mj.sensors.sensor_measure`
+    on :meth:`~hsmc_mj.sensors.Sensor.arrays`), its draws for rows z_base.. and the measured y.
     """
     step_start, step_end, row_start, row_base, every = span
     mp, dp, nmp, ndp, applied_p, rhs_p, sol_p, gvec_p = addr
@@ -93,7 +93,7 @@ def closed_loop(span, addr, flags, data, maps, work, cols, params, state, chain,
     sensed, sfixed, swork, Z, z_base, ym = sensor
     sT, s_res, s_sigma, s_diff, s_tau, s_period = sfixed
     s_memory, s_q = swork
-    n = len(T[0]) - 1
+    n = len(qpos)  # n = nv: one paper coordinate per joint (hsmc_mj.plant.Plant)
     xt = np.empty(2 * n)  # the true state (recorded)
     x = ym if sensed else xt  # what the controller sees
     f = np.zeros(n)
@@ -104,9 +104,9 @@ def closed_loop(span, addr, flags, data, maps, work, cols, params, state, chain,
             ctrl[0] = hold[1]
         mj_step1(mp, dp)
         control = step % every == 0
-        if not control and not within_limits(T, limited, lim, qpos, qvel):
-            # between control steps the limited coordinates left their limits: word it as a
-            # control step would (non-finite first)
+        # the whole state at a control step; between them, only where a limited coordinate
+        # left its limit (then worded as a control step would: non-finite first)
+        if control or not within_limits(T, limited, lim, qpos, qvel):
             size = paper_state(T, qpos, qvel, xt)
             if not size < HUGE:
                 return _NOT_FINITE, row, step, -1, size
@@ -116,12 +116,6 @@ def closed_loop(span, addr, flags, data, maps, work, cols, params, state, chain,
         if control:
             # rows before this one are complete and stored (an external call came between)
             progress[0] = row
-            size = paper_state(T, qpos, qvel, xt)
-            if not size < HUGE:
-                return _NOT_FINITE, row, step, -1, size
-            bad = first_beyond(xt, lim)
-            if bad >= 0:
-                return _LIMIT, row, step, bad, xt[bad]
             if sensed:  # the controller sees the measured y
                 sensor_measure(sT, s_res, s_sigma, s_diff, s_tau, s_period, qpos, qvel, Z[row - z_base], s_memory, s_q, ym)
             out = block[row - row_base]

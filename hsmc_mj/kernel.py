@@ -142,8 +142,8 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
             rows = np.arange(a, min(a + DRAW_ROWS, stop))
             traj.d[a - base : a - base + rows.size] = sim.disturbance.sample_block(rows * every * h, sim.draws)
 
-    sim._fed = None if sim.accumulator is None else sim.accumulator.copy()
-    traj.base = base = 0
+    sink = sim.sink  # started by Simulation.run: an empty block at row 0
+    base = traj.base
     draw(base)
     law, params, state = _compiled_law(sim.controller)
     loop = kernel(compiled(law))
@@ -172,13 +172,13 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
     if sensor is not None:
         fixed, swork = sensor.arrays()
     else:
-        fixed = (plant.T_sparse.arrays(), np.zeros(nv), np.zeros(2 * n), False, 0.0, 1.0)
+        fixed = (plant.T_sparse.typed(), np.zeros(nv), np.zeros(2 * n), False, 0.0, 1.0)
         swork = (np.zeros(1 + 2 * n), np.zeros(nv))
     Z, z_base = np.zeros((0, 2 * n)), 0
     plan = [(s, fn) for s, fn in schedule(sim.events, m, data, h) if s < sim.steps]
     event_i = 0
-    maps = (plant.T_sparse.arrays(), sim.nominal.T_inv_sparse.arrays(),
-            sparse_rows(plant.T_inv if accel else plant.T.T).arrays(), sim.limit_vector(),
+    maps = (plant.T_sparse.typed(), sim.nominal.T_inv_sparse.typed(),
+            sparse_rows(plant.T_inv if accel else plant.T.T).typed(), sim.limit_vector(),
             np.asarray(sim.limited, dtype=np.int64))
     flags = (float(h), sim.integrator == "rk4", accel, bool(disturbed), separate,
              bool(sim.controller.needs_dynamics), bool(dyn.has_passive))
@@ -198,7 +198,7 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
                 plan[event_i][1]()
                 event_i += 1
             if row - base == capacity:  # the block is full and more rows come: hand it over
-                base = sim._window_full(base, row)
+                base = sink.window_full(base, row)
                 draw(base)
             if sensor is not None and row - z_base >= Z.shape[0] and row < sim.rows:  # the next rows' draws
                 z_base = row
@@ -214,15 +214,13 @@ def run_compiled(sim: "Simulation", chunk_steps: int = 50_000):
             sensed = (sensor is not None, fixed, swork, Z, z_base, ym)
             code, row, step, index, value = loop(span, addr, flags, arrays, maps, work, cols, params, state,
                                                  chain_args, sensed)
-            traj.length = row - base
-            traj.progress[0] = row
+            sink.publish(row)
             if code != _COMPLETED:
                 status, reason = _outcome(sim, code, index, value, row, ym if sensor is not None else None)
                 break
     except KeyboardInterrupt:
         status, reason = "interrupted", stops.reason(step * h)
-    traj.length = row - base
-    traj.progress[0] = row
+    sink.publish(row)
     return status, reason, row, step
 
 
