@@ -26,7 +26,6 @@ path only for long runs or once it is loaded.
 from __future__ import annotations
 
 import glob
-import math
 import os
 from typing import TYPE_CHECKING
 
