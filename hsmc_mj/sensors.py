@@ -37,7 +37,7 @@ from .compilable import compilable
 from .disturbances import BlockStream
 from .plant import paper_state, sparse_rows
 
-__all__ = ["Sensor", "GaussianStream", "SENSOR_STREAM", "sensor_measure"]
+__all__ = ["Sensor", "GaussianStream", "SENSOR_STREAM", "sensor_measure", "NoiseRows"]
 
 #: Second word of the sensor generator's seed, [seed, SENSOR_STREAM]: a stream apart from the
 #: disturbance's np.random.default_rng(seed).
@@ -149,8 +149,24 @@ class Sensor:
         """:func:`sensor_measure`'s arguments but the state and draws, as numpy arrays for the
         compiled engine: (T, resolution, sigma, differenced, tau, period), then a fresh copy of
         the memory and the work space (memory, qbuf)."""
-        return ((self.T.arrays(), np.array(self.resolution), np.array(self.sigma), self.differenced, self.tau,
+        return ((self.T.typed(), np.array(self.resolution), np.array(self.sigma), self.differenced, self.tau,
                  self.period), (np.array(self.memory), np.zeros(len(self._q))))
+
+
+class NoiseRows:
+    """The sensor's draws by row for the Python engine, taken from its stream in blocks of
+    ``ahead`` rows (:meth:`Sensor.noise_block`; the compiled engine takes blocks too)."""
+
+    def __init__(self, sensor: Sensor, rows: int, ahead: int = 1024):
+        self.sensor, self.total, self.ahead = sensor, rows, ahead
+        self.first = 0
+        self.rows: list[list[float]] = []
+
+    def at(self, row: int) -> list[float]:
+        if row - self.first >= len(self.rows):
+            self.first = row
+            self.rows = self.sensor.noise_block(min(self.ahead, self.total - row)).tolist()
+        return self.rows[row - self.first]
 
 
 def encoder_resolution(counts: float) -> float:
