@@ -7,6 +7,17 @@ systems with mismatched uncertainties", Proc. IMechE Part I 223, 785-795.
 __version__ = "0.1.0"
 
 
+def versions() -> dict[str, str]:
+    """The versions a run's results depend on (its reports and recordings carry them)."""
+    import platform
+
+    import mujoco
+    import numpy
+
+    return {"hsmc_mj": __version__, "mujoco": mujoco.__version__, "numpy": numpy.__version__,
+            "python": platform.python_version()}
+
+
 def make_env(scenario, overrides=None, **kwargs):
     """A dm_env.Environment over a scenario's run (see :func:`hsmc_mj.env.make_env`;
     ``seed=`` seeds its episodes as dm_control's suite does, None: the scenario's seed;
@@ -28,7 +39,7 @@ def scenario_policy(env):
 def __getattr__(name):
     # the plug-in API, imported on first use (``import hsmc_mj`` stays cheap)
     if name in ("ControllerContext", "PluginFailure"):
-        from . import plugin_controllers
+        from .kinds import plugins as plugin_controllers
 
         return getattr(plugin_controllers, name)
     if name in ("LAW_OK", "CompiledLaw", "ControlUndefined"):
@@ -36,7 +47,7 @@ def __getattr__(name):
 
         return getattr(base, name)
     if name == "register":
-        from .registry import register
+        from .kinds.registry import register
 
         return register
     raise AttributeError(f"module 'hsmc_mj' has no attribute {name!r}")

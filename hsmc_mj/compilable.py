@@ -23,7 +23,7 @@ import hashlib
 import types
 from typing import Callable, TypeVar
 
-__all__ = ["compilable", "compiled", "is_compilable", "specialized", "fingerprint"]
+__all__ = ["compilable", "compiled", "is_compilable", "specialized", "fingerprint", "load_native", "native_loaded"]
 
 F = TypeVar("F", bound=Callable)
 
@@ -124,3 +124,35 @@ def specialized(fn, **bound):
     copy.__qualname__, copy.__module__, copy.__doc__ = f"{fn.__qualname__}__{tag}", fn.__module__, fn.__doc__
     done = _SPECIALIZED[key] = njit(cache=True, nogil=True)(copy)
     return done
+
+
+_native: list = []  # [None] once numba and libmujoco's symbols are loaded, [reason] if they cannot be
+
+
+def load_native() -> str | None:
+    """Import numba and make libmujoco's C functions callable by name from compiled code (the
+    library the bindings already loaded); None when done, else why it cannot be."""
+    if _native:
+        return _native[0]
+    import glob
+    import os
+
+    try:
+        import llvmlite.binding as llvm
+        import mujoco
+        import numba  # noqa: F401
+    except ImportError as exc:
+        _native.append(f"numba is not installed ({exc.name}); pip install 'hsmc-mj[fast]'")
+        return _native[0]
+    libs = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*.so*")))
+    if not libs:
+        _native.append("libmujoco was not found beside the mujoco package")
+        return _native[0]
+    llvm.load_library_permanently(libs[0])
+    _native.append(None)
+    return None
+
+
+def native_loaded() -> bool:
+    """Whether :func:`load_native` has loaded numba in this process (a compiled run did)."""
+    return _native == [None]

@@ -1,10 +1,10 @@
 """A dm_env interface to a scenario's plant: drop any dm_env agent or outside controller in.
 
 ``make_env(scenario)`` returns dm_control's ``control.Environment`` over the run that
-``hsmc-mj run`` builds from the scenario (:func:`hsmc_mj.runner.prepare`, i.e.
-:func:`hsmc_mj.build.build`): its stepped plant (with its PyMJCF perturbation), initial state,
+``hsmc-mj run`` builds from the scenario (:func:`hsmc_mj.scenario.runner.prepare`, i.e.
+:func:`hsmc_mj.scenario.build.build`): its stepped plant (with its PyMJCF perturbation), initial state,
 disturbance, actuator chain, sensor, timed events and limits are those of the
-:class:`~hsmc_mj.simulation.Simulation` it holds, not a second wiring. The action is the
+:class:`~hsmc_mj.loop.simulation.Simulation` it holds, not a second wiring. The action is the
 commanded cart force u_cmd (shape (1,)); the actuator chain turns it into the applied force.
 The observation ``state`` is the measured state y in the paper's coordinates (the exact
 x = (T q, T qdot) interleaved, without sensors). Reward: -(x^T x) with the true state (a
@@ -15,7 +15,7 @@ One environment step is one control period (``timing.control_period``; the physi
 ``control_every`` steps with the action held). The disturbance d is sampled once per control
 step (held over it) and, for ``acceleration`` injection, applied as M(q) T^-1 d with M(q) of
 every physics step, and timed events (pushes, parameter changes) are played at their own
-physics step, as in the closed loop of :mod:`hsmc_mj.simulation`: the environment's physics
+physics step, as in the closed loop of :mod:`hsmc_mj.loop.simulation`: the environment's physics
 runs a hook before each of its physics steps.
 
 Seeding follows dm_control's suite (``dm_control.suite.base.Task``): the task's ``random``, an
@@ -41,9 +41,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .disturbances import UniformStream
-from .events import ParameterChange, schedule
-from .perturbation import copy_parameters
+from .loop.disturbances import UniformStream
+from .loop.events import ParameterChange, schedule
+from .plant.perturbation import copy_parameters
 
 __all__ = ["make_env", "scenario_policy", "EPISODE_SEEDS"]
 
@@ -74,7 +74,7 @@ def make_env(scenario: str | Path, overrides: list[str] | None = None, record: s
     own are unknown). An episode's files are written when it ends (its time limit, or leaving
     the limits); ``env.task.finish_recording()`` ends an episode stopped early. A recording's
     scenario carries the episode's seed."""
-    from .runner import prepare
+    from .scenario.runner import prepare
 
     control, _ = _dm_control()
     # the run hsmc-mj run builds (a ScenarioError names the file or --set); it is never run,
@@ -141,7 +141,7 @@ def _task_base():
 
 class _ScenarioTask(_task_base()):
     """The scenario's run as a dm_control task. Everything it steps is the
-    :class:`~hsmc_mj.simulation.Simulation` ``simulation``'s (built by ``hsmc-mj run``'s
+    :class:`~hsmc_mj.loop.simulation.Simulation` ``simulation``'s (built by ``hsmc-mj run``'s
     build): ``plant`` (stepped), ``nominal``, ``controller``, ``disturbance``, ``actuator``,
     ``sensor``, ``events``, ``limits``, ``x0``. ``random`` (dm_control's) draws each episode's
     ``episode_seed``."""
@@ -357,7 +357,7 @@ class _EpisodeRecorder:
         """Start recording an episode whose episode seed is ``seed`` (the recording's scenario
         seed: its resolved scenario, run by ``hsmc-mj run``, draws the same disturbances)."""
         from .recorders import make_recorder
-        from .runner import prepare
+        from .scenario.runner import prepare
 
         # an episode's rows are written into the block by the environment: keep them all
         self.setup, resolved = prepare(self.scenario, [*(self.overrides or []), "timing.keep_rows=null", f"seed={seed}"])
@@ -390,8 +390,8 @@ class _EpisodeRecorder:
     def end(self, status: str, reason: str | None, final_state: np.ndarray, end_row: bool = True) -> list[Path]:
         """Write the episode's recordings. With ``end_row`` (the state after the last step is
         ``final_state``), the last row is the episode's end row, as in a run of the closed loop
-        (:class:`hsmc_mj.simulation.Trajectory`)."""
-        from .simulation import RunResult
+        (:class:`hsmc_mj.loop.simulation.Trajectory`)."""
+        from .loop.simulation import RunResult
 
         tr = self.sim.trajectory
         tr.length, tr.base = self.row, 0

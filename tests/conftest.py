@@ -73,7 +73,7 @@ def cli():
 def compiled_unavailable() -> str | None:
     """Why the compiled engine cannot run here (None if it can); asked when a test runs, not
     when it is collected, so collecting a file never loads the kernel."""
-    from hsmc_mj import kernel
+    from hsmc_mj.loop import kernel
 
     return kernel.available()
 

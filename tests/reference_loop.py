@@ -1,6 +1,6 @@
 """A straightforward reference implementation of the closed loop, kept for tests.
 
-Everything the optimized loop in hsmc_mj.simulation shares or skips is done the plain way
+Everything the optimized loop in hsmc_mj.loop.simulation shares or skips is done the plain way
 here: a second MjData and a full evaluation of the nominal model at the measured state,
 numpy arrays formed per step, and MuJoCo's own ``mj_step`` for the integration.
 """
@@ -10,21 +10,21 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from hsmc_mj.dynamics import Dynamics
-from hsmc_mj.plant import Plant
+from hsmc_mj.plant.dynamics import Dynamics
+from hsmc_mj.plant.model import Plant
 
 
 def reference_run(plant: Plant, controller, disturbance, x0, steps, timestep, integrator, seed, control_every=1,
                   final: bool = False):
     """The rows (x, u, d) of each control step; with ``final`` also the state after the last step."""
-    from hsmc_mj.simulation import INTEGRATORS
+    from hsmc_mj.loop.simulation import INTEGRATORS
 
     model = plant.model
     model.opt.timestep = timestep
     model.opt.integrator = INTEGRATORS[integrator]
     data = mujoco.MjData(model)
     nominal = Dynamics(plant)
-    from hsmc_mj.disturbances import UniformStream
+    from hsmc_mj.loop.disturbances import UniformStream
 
     draws = UniformStream(np.random.default_rng(seed), block=1)  # one generator call per draw
     plant.write_state(data, np.asarray(x0, dtype=float))

@@ -42,7 +42,7 @@ def test_bench_prints_the_loop_and_recording_tables():
         assert abs(float(ratio) - float(recorded) / float(bare)) < 0.01 + 0.01 * float(ratio)
         assert abs(float(us) - float(recorded) / 10_000 * 1e6) < 0.01 * float(us) + 0.01  # the 10 s run: 10 000 steps
     # the realism rows: every scenario on RK4 and Euler, each engine's ratio to that row's floor
-    from hsmc_mj.bench import REALISM, REALISM_TARGETS
+    from hsmc_mj.cli.bench import REALISM, REALISM_TARGETS
 
     realism = re.findall(r"^(\w+)\s+(rk4|euler)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x(?:\s+([\d.]+)\s+([\d.]+)x)?\s+([\d.]+)x$",
                          loop_table, re.M)

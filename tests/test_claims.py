@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.stats import binomtest
 
-from hsmc_mj.claims import derived_seeds
+from hsmc_mj.analysis.claims import derived_seeds
 from hsmc_mj.studies.summary import wilson_interval
 
 from conftest import SCENARIOS

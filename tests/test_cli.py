@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from hsmc_mj.runner import run_file
+from hsmc_mj.scenario.runner import run_file
 
 from conftest import DATA, SCENARIOS
 

@@ -9,7 +9,7 @@ import json
 import numpy as np
 import yaml
 
-from hsmc_mj.runner import run_file
+from hsmc_mj.scenario.runner import run_file
 
 from conftest import ROOT, SCENARIOS
 

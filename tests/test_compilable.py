@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from hsmc_mj import kernel
+from hsmc_mj.loop import kernel
 from hsmc_mj.compilable import compilable, fingerprint, is_compilable
 from hsmc_mj.controllers.hsmc import B_VANISHES, DEN_VANISHES, HierarchicalSMC, hsmc_law
 from hsmc_mj.controllers.lqr import LQR

@@ -11,8 +11,8 @@ from hsmc_mj.controllers.base import ControlUndefined
 from hsmc_mj.controllers.hsmc import HierarchicalSMC, layer_weights
 from hsmc_mj.controllers.single_layer import SingleLayerSMC, ackermann_surface, sliding_poles
 from hsmc_mj.controllers.switching import make_switching
-from hsmc_mj.dynamics import Dynamics, linearize
-from hsmc_mj.plant import Plant
+from hsmc_mj.plant.dynamics import Dynamics, linearize
+from hsmc_mj.plant.model import Plant
 
 from conftest import MODEL
 
@@ -140,11 +140,11 @@ def test_ackermann_reproduces_eq_40(linear_model):
 
 
 def _two_rods(rod_length=0.1, com=None, inertia=None):
-    """The generator's cart + 2 rods (hsmc_mj.models_gen), optionally with each rod's centre of
+    """The generator's cart + 2 rods (hsmc_mj.plant.models_gen), optionally with each rod's centre of
     mass moved to ``com`` above its hinge and its inertia about it set to ``inertia``."""
     import mujoco
 
-    from hsmc_mj.models_gen import cart_pendulum
+    from hsmc_mj.plant.models_gen import cart_pendulum
 
     root = cart_pendulum(2, rod_length=rod_length)
     if com is not None:

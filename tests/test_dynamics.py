@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hsmc_mj.dynamics import Dynamics, linearize
-from hsmc_mj.plant import Plant
+from hsmc_mj.plant.dynamics import Dynamics, linearize
+from hsmc_mj.plant.model import Plant
 
 from conftest import MODEL
 

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hsmc_mj import kernel
-from hsmc_mj.runner import prepare, run_setup
+from hsmc_mj.loop import kernel
+from hsmc_mj.scenario.runner import prepare, run_setup
 
 from conftest import SCENARIOS
 

@@ -14,8 +14,8 @@ from dm_env import test_utils
 
 import hsmc_mj
 from hsmc_mj.controllers.hsmc import HierarchicalSMC
-from hsmc_mj.dynamics import Dynamics
-from hsmc_mj.plant import Plant
+from hsmc_mj.plant.dynamics import Dynamics
+from hsmc_mj.plant.model import Plant
 
 from conftest import MODEL, SCENARIOS
 
@@ -115,7 +115,7 @@ def test_episodes_are_recorded_like_runs(tmp_path):
     """An outside controller's episodes land in .rrd and .mcap files that the readers open,
     holding exactly the states and forces the environment went through: a short episode that
     ends at its time limit, and a long one in which the unforced pendulums fall."""
-    from hsmc_mj.readback import load
+    from hsmc_mj.recorders.readback import load
 
     for duration, status in ((0.05, "completed"), (3.0, "diverged")):
         out = tmp_path / status
@@ -147,7 +147,7 @@ def test_episodes_are_recorded_like_runs(tmp_path):
 
 
 def test_an_episode_stopped_early_ends_on_its_state_and_keeps_the_commanded_force(tmp_path):
-    from hsmc_mj.readback import load
+    from hsmc_mj.recorders.readback import load
 
     env = hsmc_mj.make_env(SCENARIOS / "realism" / "saturation_100N.yaml", ["timing.duration=0.05"], record="mcap",
                            out=tmp_path)
@@ -309,7 +309,7 @@ def test_the_scenario_policy_through_the_env_is_the_run(case):
     updates, a delay of half a period; holding M(q) over the control step instead was off by
     2e-5 after one step), both integrators, a sensor (the controller's f, b at the measured
     y), a perturbed plant (f, b of the nominal model) and every built-in controller."""
-    from hsmc_mj.runner import prepare, run_setup
+    from hsmc_mj.scenario.runner import prepare, run_setup
 
     name, extra = PARITY[case]
     overrides = ["timing.duration=0.3", *extra]

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from hsmc_mj.controllers.hsmc import HierarchicalSMC
-from hsmc_mj.dynamics import Dynamics
-from hsmc_mj.plant import Plant
+from hsmc_mj.plant.dynamics import Dynamics
+from hsmc_mj.plant.model import Plant
 
 from conftest import MODEL, ROOT
 

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from conftest import SCENARIOS, hsmc_mj_command
-from hsmc_mj.figures import PAPER_SCENARIOS, paper_figures, settled_from
-from hsmc_mj.readback import load
+from hsmc_mj.analysis.figures import PAPER_SCENARIOS, paper_figures, settled_from
+from hsmc_mj.recorders.readback import load
 from hsmc_mj.recorders import make_recorder
-from hsmc_mj.runner import prepare, run_setup
-from hsmc_mj.surface_stats import surface_smoothness
+from hsmc_mj.scenario.runner import prepare, run_setup
+from hsmc_mj.analysis.surface_stats import surface_smoothness
 
 ENV = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MPLBACKEND")}
 ENV.update(CI="1", NO_COLOR="1", COLUMNS="200")
@@ -68,7 +68,7 @@ def test_figures_show_the_recorded_data(paper_recordings, tmp_path, monkeypatch)
     """The figure's lines are the recording's arrays (drawn from the file, not recomputed)."""
     from matplotlib.figure import Figure
 
-    import hsmc_mj.figures as figures
+    import hsmc_mj.analysis.figures as figures
 
     rec = load(paper_recordings["hsmc"][0])
     captured = {}
@@ -87,7 +87,7 @@ def test_figures_show_the_recorded_data(paper_recordings, tmp_path, monkeypatch)
 
 def _drawn(monkeypatch, draw, *args):
     """The Figure that ``draw(*args, path)`` saves (it is still saved, to a temporary path)."""
-    import hsmc_mj.figures as figures
+    import hsmc_mj.analysis.figures as figures
 
     captured = []
     original = figures._save
@@ -99,7 +99,7 @@ def _drawn(monkeypatch, draw, *args):
 def test_fig5_has_a_panel_per_layer_with_its_own_scale(paper_recordings, tmp_path, monkeypatch):
     """Each layer surface S_i (and each s_i) in a panel of its own, beside a zoom on the part
     after settling headed by that part's RMS and total variation."""
-    import hsmc_mj.figures as figures
+    import hsmc_mj.analysis.figures as figures
 
     rec = load(paper_recordings["hsmc"][0])
     fig = _drawn(monkeypatch, figures.fig5, rec, tmp_path / "f5.png")

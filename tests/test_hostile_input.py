@@ -26,7 +26,7 @@ from pathlib import Path
 import pytest
 
 from hsmc_mj.errors import ScenarioError
-from hsmc_mj.runner import prepare
+from hsmc_mj.scenario.runner import prepare
 
 from conftest import MODEL, SCENARIOS, hsmc_mj_command
 
@@ -301,7 +301,7 @@ def test_a_number_that_makes_no_sense(assignment):
 def test_events_past_the_end_of_the_run_are_bounded():
     """A push at t = 1e308 or one lasting 1e308 s is scheduled (not an OverflowError) and the
     run's rows are those of a run without it (neither ever changes the plant within the run)."""
-    from hsmc_mj.runner import run_setup
+    from hsmc_mj.scenario.runner import run_setup
 
     base = ["timing.duration=0.05", "disturbance.enabled=false"]
     plain = run_setup(*prepare(FIG3, base)).result.trajectory.x
@@ -521,7 +521,7 @@ def _numbers(text: str) -> set[str]:
 
 
 def test_the_summary_never_cuts_a_number_in_an_80_column_log(tmp_path):
-    from hsmc_mj.output import _fmt
+    from hsmc_mj.cli.output import _fmt
 
     for scenario in (FIG3, SCENARIOS / "cart_triple_pendulum_hsmc.yaml"):
         out = tmp_path / f"{scenario.stem}.json"

@@ -23,7 +23,7 @@ from typer.testing import CliRunner
 
 from conftest import SCENARIOS, hsmc_mj_command
 from hsmc_mj.errors import RecordingError
-from hsmc_mj.readback import load, read_meta
+from hsmc_mj.recorders.readback import load, read_meta
 from hsmc_mj.recorders.meta import DIGEST_KEYS, RowsDigest, rerun_ns
 
 ARRAYS = ("step", "t", "x", "u", "parts", "layers", "surfaces", "d", "body_pos", "body_quat")
@@ -151,7 +151,7 @@ def test_no_single_bit_flip_loads_altered_values(recording, reference, fmt, tmp_
 def record_in_process(folder: Path, duration: float = 0.2):
     """A short paper_fig3 run recorded in this process's recorder (and its writer process)."""
     from hsmc_mj.recorders import make_recorder
-    from hsmc_mj.runner import prepare, run_setup
+    from hsmc_mj.scenario.runner import prepare, run_setup
 
     setup, resolved = prepare(SCENARIOS / "paper_fig3.yaml", [f"timing.duration={duration}"])
     rec = make_recorder(setup, resolved, folder, ("rrd", "mcap"))
@@ -297,7 +297,7 @@ def test_every_hostile_file_is_a_recording_error_naming_it(hostile):
 def test_plot_replay_and_runs_refuse_every_hostile_file_with_exit_2(hostile, tmp_path):
     """Through the CLI's own code (typer's runner, in this process): one paragraph naming the
     file, exit 2, never an internal error; replay says it before it looks for a display."""
-    from hsmc_mj.cli import app
+    from hsmc_mj.cli.app import app
 
     runner = CliRunner()
     for name, path in hostile.items():
@@ -319,7 +319,7 @@ def test_plot_replay_and_runs_refuse_every_hostile_file_with_exit_2(hostile, tmp
 
 
 def test_runs_given_one_good_recording_lists_it(recording, reference):
-    from hsmc_mj.cli import app
+    from hsmc_mj.cli.app import app
 
     for fmt, path in recording.items():
         result = CliRunner().invoke(app, ["runs", str(path)], env={"COLUMNS": "200"})

@@ -1,4 +1,4 @@
-"""The compiled loop (hsmc_mj.kernel) gives the very same runs as the Python loop."""
+"""The compiled loop (hsmc_mj.loop.kernel) gives the very same runs as the Python loop."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hsmc_mj import kernel
-from hsmc_mj.runner import prepare, run_setup
+from hsmc_mj.loop import kernel
+from hsmc_mj.scenario.runner import prepare, run_setup
 
 from conftest import SCENARIOS
 
@@ -150,8 +150,8 @@ def test_a_second_process_loads_the_compiled_loop_from_numbas_cache(tmp_path):
     import subprocess
     import sys
 
-    probe = ("from hsmc_mj.runner import prepare, run_setup\n"
-             "from hsmc_mj import _compiled_loop as c\n"
+    probe = ("from hsmc_mj.scenario.runner import prepare, run_setup\n"
+             "from hsmc_mj.loop import _compiled_loop as c\n"
              "s, r = prepare(%r, ['timing.duration=0.01']); s.simulation.engine = 'compiled'\n"
              "assert s.simulation.engine_for_run() == 'compiled'; run_setup(s, r)\n"
              "from hsmc_mj.recorders import compiled as rc; assert rc._load() is not None\n"  # the recorders' too
@@ -175,7 +175,7 @@ def _with_plugin(engine):
     """paper_fig3 with the plug-in controller of tests/plugin_laws.py (LQR-like gains)."""
     from plugin_laws import ClippedFeedback
 
-    from hsmc_mj.simulation import Trajectory
+    from hsmc_mj.loop.simulation import Trajectory
 
     setup, resolved = prepare(SCENARIOS / "paper_fig3.yaml", ["timing.duration=2"])
     sim = setup.simulation
@@ -203,7 +203,7 @@ def test_a_plugin_law_hits_numbas_cache_in_every_process(tmp_path):
 
     probe = ("import sys; sys.path.insert(0, %r)\n"
              "from test_kernel import _with_plugin\n"
-             "from hsmc_mj import _compiled_loop as c\n"
+             "from hsmc_mj.loop import _compiled_loop as c\n"
              "from plugin_laws import clipped_feedback_law\n"
              "_with_plugin('compiled')\n"
              "st = c.kernel_for(c.compiled(clipped_feedback_law)).stats\n"
@@ -224,7 +224,7 @@ def test_importing_the_package_and_its_laws_does_not_import_numba():
     import sys
 
     probe = ("import sys\n"
-             "import hsmc_mj, hsmc_mj.simulation, hsmc_mj.kernel, hsmc_mj.runner, hsmc_mj.compilable\n"
+             "import hsmc_mj, hsmc_mj.loop.simulation, hsmc_mj.loop.kernel, hsmc_mj.scenario.runner, hsmc_mj.compilable\n"
              "import hsmc_mj.controllers.hsmc, hsmc_mj.controllers.lqr, hsmc_mj.controllers.single_layer\n"
              "print('numba' in sys.modules)\n")
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300)

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from hsmc_mj.controllers.lqr import LQR, lqr_gain
-from hsmc_mj.dynamics import Dynamics, linearize
-from hsmc_mj.plant import Plant
-from hsmc_mj.runner import run_file
+from hsmc_mj.plant.dynamics import Dynamics, linearize
+from hsmc_mj.plant.model import Plant
+from hsmc_mj.scenario.runner import run_file
 
 from conftest import MODEL, ROOT, SCENARIOS
 

@@ -8,10 +8,10 @@ import pytest
 
 from hsmc_mj.controllers.hsmc import gains_from_surface, layer_weights
 from hsmc_mj.controllers.single_layer import ackermann_surface
-from hsmc_mj.dynamics import Dynamics, linearize
-from hsmc_mj.models_gen import SHIPPED, cart_pendulum
-from hsmc_mj.plant import Plant
-from hsmc_mj.runner import run_file
+from hsmc_mj.plant.dynamics import Dynamics, linearize
+from hsmc_mj.plant.models_gen import SHIPPED, cart_pendulum
+from hsmc_mj.plant.model import Plant
+from hsmc_mj.scenario.runner import run_file
 
 import mujoco
 

@@ -17,10 +17,10 @@ import pytest
 import yaml
 
 from conftest import DATA, ROOT, run_cli
-from hsmc_mj import registry
-from hsmc_mj.dynamics import Dynamics, linearize
+from hsmc_mj.kinds import registry
+from hsmc_mj.plant.dynamics import Dynamics, linearize
 from hsmc_mj.errors import ScenarioError
-from hsmc_mj.runner import prepare, run_file, run_setup
+from hsmc_mj.scenario.runner import prepare, run_file, run_setup
 
 PLUGINS = DATA / "plugins"
 SITE = PLUGINS / "site"
@@ -249,7 +249,7 @@ def test_an_installed_kind_through_its_entry_point(tmp_path, monkeypatch):
 
 def test_entry_points_are_read_only_for_an_unknown_type(monkeypatch):
     """Built-in scenarios never read the installed packages' metadata."""
-    from hsmc_mj.scenario import load_scenario
+    from hsmc_mj.scenario.schema import load_scenario
 
     def refuse():
         raise AssertionError("entry points read for a built-in kind")
@@ -284,7 +284,7 @@ def test_builtins_are_registered_like_a_plugin():
 
 
 def test_recordings_hold_the_plugins_named_signals(tmp_path):
-    from hsmc_mj.readback import load
+    from hsmc_mj.recorders.readback import load
 
     path = scenario(tmp_path, {"type": "python", "target": "lqr_plugin.py:PluginLQR",
                                "params": {"Q": [100, 1, 100, 1, 10, 1], "R": 0.01}})

@@ -9,16 +9,16 @@ import mujoco
 import numpy as np
 import pytest
 
-from hsmc_mj import actuators as act
+from hsmc_mj.loop import actuators as act
 from hsmc_mj.controllers.hsmc import HierarchicalSMC
-from hsmc_mj.disturbances import Disturbance, PaperEq39
+from hsmc_mj.loop.disturbances import Disturbance, PaperEq39
 from hsmc_mj.errors import ScenarioError
-from hsmc_mj.events import ParameterChange, Push
-from hsmc_mj.perturbation import Perturbation, copy_parameters, perturbed_model
-from hsmc_mj.plant import Plant
-from hsmc_mj.runner import run_file
-from hsmc_mj.sensors import Sensor
-from hsmc_mj.simulation import Simulation
+from hsmc_mj.loop.events import ParameterChange, Push
+from hsmc_mj.plant.perturbation import Perturbation, copy_parameters, perturbed_model
+from hsmc_mj.plant.model import Plant
+from hsmc_mj.scenario.runner import run_file
+from hsmc_mj.loop.sensors import Sensor
+from hsmc_mj.loop.simulation import Simulation
 
 from conftest import MODEL, SCENARIOS
 

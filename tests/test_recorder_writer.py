@@ -20,14 +20,14 @@ import pytest
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
 from conftest import SCENARIOS, compiled_unavailable, hsmc_mj_command, recording_rows_written, wait_until
-from hsmc_mj import kernel
-from hsmc_mj.readback import load
+from hsmc_mj.loop import kernel
+from hsmc_mj.recorders.readback import load
 from hsmc_mj.recorders import background, compiled, make_recorder
 from hsmc_mj.recorders import mcap_recorder
 from hsmc_mj.recorders.buffer import SampleBuffer
 from hsmc_mj.recorders.mcap_rows import RowRecords, SignalsMessage
 from hsmc_mj.recorders.tf_batch import FrameTransformsBatch
-from hsmc_mj.runner import prepare, run_setup
+from hsmc_mj.scenario.runner import prepare, run_setup
 
 FIG3 = SCENARIOS / "paper_fig3.yaml"
 ENV = dict(os.environ, CI="1")

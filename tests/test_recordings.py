@@ -28,11 +28,12 @@ from mcap.writer import Writer
 from mcap_protobuf.decoder import DecoderFactory
 
 from conftest import SCENARIOS, hsmc_mj_command, recording_rows_written, wait_until
-from hsmc_mj.readback import blueprint_views, load, read_meta
+from hsmc_mj.recorders.readback import blueprint_views, load, read_meta
 from hsmc_mj.recorders import make_recorder, parse_kinds
 from hsmc_mj.recorders.geometry import model_geoms
 from hsmc_mj.recorders.meta import jsonable
-from hsmc_mj.runner import prepare, run_setup, versions
+from hsmc_mj import versions
+from hsmc_mj.scenario.runner import prepare, run_setup
 
 FIG3 = SCENARIOS / "paper_fig3.yaml"
 SHORT = ["timing.duration=2"]
@@ -124,7 +125,7 @@ def test_a_run_without_actuator_chain_or_sensors_loads_without_u_cmd_and_y(fig3_
 
 
 def test_the_commanded_force_and_the_measured_state_are_in_the_csv_both_recordings_and_the_plot(tmp_path):
-    from hsmc_mj.figures import run_figure
+    from hsmc_mj.analysis.figures import run_figure
 
     out, csv = tmp_path / "rec", tmp_path / "trajectory.csv"
     proc = cli("run", SCENARIOS / "realism" / "saturation_100N.yaml", "--set", "timing.duration=0.3",

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from hsmc_mj.expr import ExpressionError, parse_number
+from hsmc_mj.scenario.expr import ExpressionError, parse_number
 
 from conftest import DATA, MODEL, SCENARIOS
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from hsmc_mj.controllers.hsmc import HierarchicalSMC
-from hsmc_mj.disturbances import Constant, Disturbance, PaperEq39
-from hsmc_mj.plant import Plant
-from hsmc_mj.runner import run_file
-from hsmc_mj.simulation import Simulation
+from hsmc_mj.loop.disturbances import Constant, Disturbance, PaperEq39
+from hsmc_mj.plant.model import Plant
+from hsmc_mj.scenario.runner import run_file
+from hsmc_mj.loop.simulation import Simulation
 
 from conftest import MODEL, SCENARIOS
 from reference_loop import reference_run
@@ -66,7 +66,7 @@ def test_force_injection_applies_the_conjugate_generalized_force():
 def test_eq39_bounds_and_samples():
     dist = PAPER_D()
     np.testing.assert_allclose(dist.bound, [0.5872, 0.5872, 0.5])
-    from hsmc_mj.disturbances import UniformStream
+    from hsmc_mj.loop.disturbances import UniformStream
 
     draws = UniformStream(np.random.default_rng(0))
     samples = np.array([list(dist.sample(0.0, draws, [0.0] * 3)) for _ in range(2000)])
@@ -80,7 +80,7 @@ def test_a_block_of_d_is_bit_for_bit_the_steps_one_by_one():
     """Disturbance.sample_block (the loops draw d a block at a time) against sample, step by
     step, with every profile kind, two random ones interleaving their draws, a window that
     ends mid-way, and streams whose buffers the blocks straddle."""
-    from hsmc_mj.disturbances import Sine, Step, UniformNoise, UniformStream
+    from hsmc_mj.loop.disturbances import Sine, Step, UniformNoise, UniformStream
 
     dist = Disturbance(3, [PaperEq39(np.array([0.0872, -0.03, 0.0]), np.array([0.5, 0.25, 0.5])),
                            Sine(np.array([0.1, -0.2, 0.3]), 1.7, 0.4), Step(np.array([1.0, 0.0, -2.0]), 0.25, 0.61),

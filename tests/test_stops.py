@@ -26,7 +26,7 @@ import pytest
 from mcap.reader import make_reader
 
 from conftest import SCENARIOS, hsmc_mj_command, wait_until
-from hsmc_mj.readback import load
+from hsmc_mj.recorders.readback import load
 
 FIG3 = SCENARIOS / "paper_fig3.yaml"
 RERUN = Path(sys.executable).with_name("rerun")
@@ -212,7 +212,7 @@ def test_a_recording_without_rows_loads_with_the_runs_widths(tmp_path):
     """A recording closed before any row (an .rrd then has no signal chunk to take the widths
     from: readback raised IndexError) loads as empty arrays of the run's widths."""
     from hsmc_mj.recorders import make_recorder
-    from hsmc_mj.runner import prepare
+    from hsmc_mj.scenario.runner import prepare
 
     setup, resolved = prepare(FIG3, [])
     rec = make_recorder(setup, resolved, tmp_path, ("rrd", "mcap"))
@@ -231,13 +231,13 @@ def test_a_ctrl_c_while_the_command_line_loads_is_one_line_and_exit_130(monkeypa
     The import is made to be interrupted: a signal's timing could not choose that moment."""
     import types
 
-    from hsmc_mj import entry
+    from hsmc_mj.cli import entry
 
     class Loading(types.ModuleType):
         def __getattr__(self, name):
             raise KeyboardInterrupt
 
-    monkeypatch.setitem(sys.modules, "hsmc_mj.cli", Loading("hsmc_mj.cli"))
+    monkeypatch.setitem(sys.modules, "hsmc_mj.cli.app", Loading("hsmc_mj.cli.app"))
     with pytest.raises(SystemExit) as stop:
         entry.main()
     assert stop.value.code == 130

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from conftest import SCENARIOS, hsmc_mj_command  # noqa: F401
-from hsmc_mj.readback import load
+from hsmc_mj.recorders.readback import load
 from hsmc_mj.recorders import make_recorder
-from hsmc_mj.runner import prepare, run_setup
+from hsmc_mj.scenario.runner import prepare, run_setup
 
 FIG3 = SCENARIOS / "paper_fig3.yaml"
 

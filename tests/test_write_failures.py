@@ -22,11 +22,11 @@ from pathlib import Path
 import pytest
 
 from conftest import SCENARIOS, hsmc_mj_command
-from hsmc_mj import fileio
-from hsmc_mj.readback import load
+from hsmc_mj.recorders import fileio
+from hsmc_mj.recorders.readback import load
 from hsmc_mj.recorders import files as recorder_files
 from hsmc_mj.recorders import make_recorder, pipe_file, rerun_recorder
-from hsmc_mj.runner import prepare, run_setup
+from hsmc_mj.scenario.runner import prepare, run_setup
 
 FIG3 = SCENARIOS / "paper_fig3.yaml"
 SHORT = ("--set", "timing.duration=2")

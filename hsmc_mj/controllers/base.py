@@ -4,7 +4,7 @@ optional compiled law through which a controller runs on the compiled engine.
 The compiled-law protocol
 -------------------------
 A controller may offer ``compiled_law() -> CompiledLaw | None``. The compiled engine
-(:mod:`hsmc_mj.kernel`) calls, at every control step,
+(:mod:`hsmc_mj.loop.kernel`) calls, at every control step,
 
     status, value = law(x, f, b, params, state, parts, layers, surfaces)
 

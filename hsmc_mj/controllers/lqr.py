@@ -1,6 +1,6 @@
 """Linear-quadratic regulator on MuJoCo's linearization at the origin: a baseline for the SMCs.
 
-For x' = A x + B u (paper coordinates, :func:`hsmc_mj.dynamics.linearize`) and the cost
+For x' = A x + B u (paper coordinates, :func:`hsmc_mj.plant.dynamics.linearize`) and the cost
 J = int (x^T Q x + R u^2) dt, the optimal state feedback is
 
     u = -K x,    K = R^-1 B^T P,    A^T P + P A - P B R^-1 B^T P + Q = 0   (the CARE),

@@ -19,11 +19,11 @@ from pathlib import Path
 
 from ..controllers.base import PART_NAMES
 from ..errors import ScenarioError
-from ..expectations import evaluate, verdict
-from ..metrics import compute_metrics
-from ..plant import state_names
-from ..runner import versions
-from .. import kernel
+from ..analysis.expectations import evaluate, verdict
+from ..analysis.metrics import compute_metrics
+from ..plant.model import state_names
+from .. import versions
+from ..compilable import native_loaded
 from . import background, compiled
 from .buffer import SampleBuffer
 from .files import check_out_dir
@@ -51,7 +51,7 @@ def _safe(name: str) -> str:
 
 
 class RunRecorder:
-    """An :class:`hsmc_mj.simulation.Observer` that records the run to one file per format."""
+    """An :class:`hsmc_mj.loop.simulation.Observer` that records the run to one file per format."""
 
     def __init__(self, setup, resolved: dict, out: Path, kinds: tuple[str, ...], log_every: int = 1):
         from .mcap_recorder import McapSink
@@ -87,7 +87,7 @@ class RunRecorder:
         self.info.scenario_yaml  # formatted once, here, before any writer process copies it
         if background.available():  # the run's rows go to shared memory, read by the writer
             sim.trajectory = background.shared_trajectory(sim.trajectory)
-            if sim.engine_for_run() == "compiled" or kernel.loaded():
+            if sim.engine_for_run() == "compiled" or native_loaded():
                 compiled.prepare()  # loads the writer's compiled helpers before it is forked
 
     # -- Observer ------------------------------------------------------------------------------

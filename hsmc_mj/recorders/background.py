@@ -12,7 +12,7 @@ the closing, not by the whole encoding; the CPU time is the same. A run that kee
 of rows (``timing.keep_rows``) asks the writer to take the block's rows before it refills it.
 
 The writer ignores SIGINT, SIGTERM and SIGHUP (they stop the run, whose recorder then closes
-the files as for any other end: :mod:`hsmc_mj.stops`), discards its temporary files if the parent goes away without an outcome,
+the files as for any other end: :mod:`hsmc_mj.loop.stops`), discards its temporary files if the parent goes away without an outcome,
 and never touches the parent's MuJoCo data. The parent itself never opens a recording stream,
 so every fork starts from the same clean state.
 
@@ -34,7 +34,7 @@ from multiprocessing.connection import Connection, Pipe
 
 import numpy as np
 
-from .. import stops
+from ..loop import stops
 
 __all__ = ["available", "shared_trajectory", "Writer", "BATCH_ROWS"]
 
@@ -66,7 +66,7 @@ def available() -> bool:
 
 def shared_trajectory(traj):
     """A copy of ``traj`` (empty, same shape) whose block and progress live in shared memory."""
-    from ..simulation import Trajectory
+    from ..loop.simulation import Trajectory
 
     rows, width = traj.block.shape
     header = 64  # progress counter, padded to a cache line
@@ -89,7 +89,7 @@ class Writer:
             code = 0
             try:
                 parent_end.close()
-                # a stop signal is its run's business (hsmc_mj.stops), even one sent to the
+                # a stop signal is its run's business (hsmc_mj.loop.stops), even one sent to the
                 # whole process group: the run tells the writer how to end
                 for signum in stops.SIGNALS:
                     signal.signal(signum, signal.SIG_IGN)

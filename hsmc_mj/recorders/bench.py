@@ -16,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..runner import prepare, run_setup
+from ..scenario.runner import prepare, run_setup
 from . import make_recorder
 
 CONFIGS = {"none": (), "rrd": ("rrd",), "mcap": ("mcap",), "rrd+mcap": ("rrd", "mcap")}

@@ -12,7 +12,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ..columns import COLUMNS
+from ..loop.columns import COLUMNS
 from . import compiled
 from .geometry import body_names
 
@@ -48,7 +48,7 @@ class LoggedRows:
 class SampleBuffer:
     """Takes the logged rows (trajectory rows 0, N, 2N, ... and the run's end row) of a range
     of trajectory rows. The signals are :attr:`SIGNALS` (the trajectory layout's columns,
-    :data:`hsmc_mj.columns.COLUMNS`) and the trajectory's extras (``u_cmd`` with an actuator
+    :data:`hsmc_mj.loop.columns.COLUMNS`) and the trajectory's extras (``u_cmd`` with an actuator
     chain, ``y`` with sensors), in the layout's order."""
 
     SIGNALS = COLUMNS

@@ -32,7 +32,7 @@ def rerun_command() -> list[str]:
 def _existing(path: Path) -> Path:
     """``path`` if it can be a recording: a regular, non-empty .rrd or .mcap file whose content
     is that format (RecordingError naming it, exit 2, if not)."""
-    from ..readback import check_file
+    from .readback import check_file
 
     check_file(path)
     return path
@@ -41,7 +41,7 @@ def _existing(path: Path) -> Path:
 def replay(path: Path, web: bool, console: Console, err: Console, web_port: int = 9090) -> int:
     """Open the recording in the Rerun viewer (native, or the web viewer with ``web``, served
     on ``web_port``; its data server takes a free port if Rerun's default is taken)."""
-    from ..readback import load
+    from .readback import load
 
     load(path)  # the file first: a damaged or foreign one is an error wherever it is opened
     quoted = shlex.quote(str(path))
@@ -63,7 +63,7 @@ def list_runs(folder: Path, console: Console) -> int:
     """The table of the recordings in ``folder`` (or of the one recording ``folder`` names);
     what is not a regular file is skipped, an unreadable recording is a row saying so and,
     below the table, why."""
-    from ..readback import list_recordings, read_meta
+    from .readback import list_recordings, read_meta
 
     if folder.suffix in (".rrd", ".mcap") or (folder.exists() and not folder.is_dir()):
         found = [(folder, read_meta(folder))]  # one recording: a bad one is an error (exit 2)
@@ -77,7 +77,7 @@ def list_runs(folder: Path, console: Console) -> int:
     if not found:
         console.print(f"no recordings in {folder}")
         return 0
-    from ..output import print_table
+    from ..cli.output import print_table
 
     table = Table(title=f"recordings in {escape(str(folder))}")
     # the file column holds the path a user can copy, whole: never wrapped nor cut (the table is
@@ -100,8 +100,8 @@ def list_runs(folder: Path, console: Console) -> int:
 
 
 def plot(path: Path, out: Path | None, console: Console) -> int:
-    from ..figures import plot_run
-    from ..readback import load
+    from ..analysis.figures import plot_run
+    from .readback import load
 
     path = _existing(path)
     png = plot_run(load(path), out if out is not None else path.parent)
@@ -111,9 +111,9 @@ def plot(path: Path, out: Path | None, console: Console) -> int:
 
 def report(scenarios: Path, recordings: Path, out: Path, fmt: str, console: Console) -> int:
     """Run the paper's scenarios with recording, then draw Figs 3-6 from the recordings."""
-    from ..figures import PAPER_SCENARIOS, paper_figures
-    from ..readback import load
-    from ..runner import prepare, run_setup
+    from ..analysis.figures import PAPER_SCENARIOS, paper_figures
+    from .readback import load
+    from ..scenario.runner import prepare, run_setup
     from . import make_recorder
 
     files = {role: scenarios / f"{name}.yaml" for role, name in PAPER_SCENARIOS.items()}

@@ -4,9 +4,9 @@ A run on the compiled loop makes rows about three times as fast as the Python lo
 than the Python encoders take them. This helper does the poses' per-row work without
 Python, with the same results as the Python path it replaces (a test compares both):
 :func:`poses`, MuJoCo's ``mj_kinematics`` at every logged state, called by name on the
-bindings' own ``mjModel``/``mjData`` like :mod:`hsmc_mj.kernel` does.
+bindings' own ``mjModel``/``mjData`` like :mod:`hsmc_mj.loop.kernel` does.
 
-Only used where numba is already loaded (:func:`hsmc_mj.kernel.loaded`): a run on the
+Only used where numba is already loaded (:func:`hsmc_mj.loop.kernel.loaded`): a run on the
 Python loop never pays numba's import, and a writer process only uses helpers that its
 parent loaded.
 """
@@ -28,18 +28,18 @@ def ready() -> bool:
 def prepare() -> bool:
     """Load the helpers if the compiled engine is loaded in this process (a recorder does this
     before its writer is forked, so that the writer never pays numba's loading)."""
-    from .. import kernel
+    from ..compilable import native_loaded
 
-    return kernel.loaded() and _load() is not None
+    return native_loaded() and _load() is not None
 
 
 def _load() -> dict | None:
     global _funcs
     if _funcs is not None:
         return _funcs
-    from .. import kernel
+    from ..compilable import load_native
 
-    if kernel._load() is None:  # numba or libmujoco missing; also loads libmujoco for llvm
+    if load_native() is not None:  # numba or libmujoco missing
         return None
     from . import _compiled_poses  # compiled at its first call, or loaded from numba's cache
 

@@ -9,7 +9,7 @@ import tempfile
 from pathlib import Path
 
 from ..errors import ScenarioError
-from ..fileio import PublishError, public_mode, publish
+from .fileio import PublishError, public_mode, publish
 
 __all__ = ["PendingFile", "check_out_dir"]
 
@@ -29,7 +29,7 @@ def check_out_dir(out: Path, source: str) -> Path:
 
 class PendingFile:
     """A hidden ``.<final name>.<random>.tmp`` in the final folder, published by :meth:`commit`
-    once complete (synced, then linked under a free name: see :func:`hsmc_mj.fileio.publish`)."""
+    once complete (synced, then linked under a free name: see :func:`hsmc_mj.recorders.fileio.publish`)."""
 
     def __init__(self, final: Path, source: str):
         self.final = Path(final)

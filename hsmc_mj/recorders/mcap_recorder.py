@@ -40,7 +40,7 @@ from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from .. import __version__
-from ..columns import COLUMNS, OPTIONAL
+from ..loop.columns import COLUMNS, OPTIONAL
 from .buffer import LoggedRows
 from .files import PendingFile
 from .geometry import PLANE_HALF_SIZE, Geom, body_names, model_geoms

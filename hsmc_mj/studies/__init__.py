@@ -3,7 +3,7 @@
 A study file (:mod:`.schema`) names a base scenario and axes over any scenario key; its runs
 (:mod:`.plan`) execute on an executor (:mod:`.executors`: this process, local processes, Ray),
 stream to disk (:mod:`.results`) and are summarized (:mod:`.summary`, :mod:`.roa`).
-``hsmc-mj sweep`` and ``hsmc-mj tune`` (:mod:`hsmc_mj.cli_studies`) are the commands.
+``hsmc-mj sweep`` and ``hsmc-mj tune`` (:mod:`hsmc_mj.cli.studies`) are the commands.
 """
 
 from .schema import Study, load_study

@@ -18,16 +18,15 @@ from typing import Any
 from rich.console import Console
 
 from ..errors import ScenarioError
-from ..expectations import parse_expectations
-from ..metrics import metric_names
+from ..analysis.expectations import parse_expectations
+from ..analysis.metrics import metric_names
 from .axes import enumerated_values
 from .executors import Executor
 from .plan import Plan
 from .progress import StudyProgress
 from .identity import check_resumable, fingerprint_of, study_identity
 from .lock import hold_out
-from .results import (ResultsWriteError, ResultWriter, clear, clear_temporary, read_meta, read_rows, scan_parts,
-                      set_aside, write_meta, write_text)
+from .results import ResultsWriteError, ResultWriter, clear, clear_temporary, read_meta, read_rows, scan_parts, set_aside, write_meta, write_text
 from .roa import draw_roa, roa_grids, save_roa
 from .schema import Study
 from .summary import summarize, summary_markdown

@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from ..errors import ScenarioError
-from ..resources import resolve_model_path
+from ..plant.resources import resolve_model_path
 
 __all__ = ["model_digest", "model_sources", "study_identity", "fingerprint_of", "explain_change", "check_resumable"]
 
@@ -126,7 +126,7 @@ def study_identity(study, setup, first_resolved: dict, definition: dict | None =
         # the plant MuJoCo steps in the first run: the nominal one or a perturbed copy of it
         "stepped": model_digest(setup.stepped_plant.model),
     }
-    # a plug-in controller's source files (hsmc_mj.plugin_controllers): an edited law is another study
+    # a plug-in controller's source files (hsmc_mj.kinds.plugins): an edited law is another study
     files = getattr(setup.simulation.controller, "source_files", ())
     if files:
         identity["controller_sources"] = {str(f): _file_digest(f) for f in files}

@@ -13,7 +13,7 @@ from typing import Annotated, Any, Union
 
 from pydantic import BaseModel
 
-from ..scenario import Scenario
+from ..scenario.schema import Scenario
 
 __all__ = ["key_problem"]
 

@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import ScenarioError
-from ..build import RunSetup
-from ..runner import prepare
+from ..scenario.build import RunSetup
+from ..scenario.runner import prepare
 from .axes import column_type, column_value, enumerated_values, sampled_table
 from .keys import key_problem
 from .schema import Axis, Study

@@ -21,15 +21,14 @@ import numpy as np
 from rich.console import Console
 
 from ..errors import ScenarioError
-from ..metrics import metric_names
-from ..runner import prepare
+from ..analysis.metrics import metric_names
+from ..scenario.runner import prepare
 from .executors import Executor
 from .keys import key_problem
 from .plan import RunSpec, lookup, encode_override, run_seed
 from .identity import check_resumable, fingerprint_of, study_identity
 from .lock import hold_out
-from .results import (ResultsWriteError, ResultWriter, clear, clear_temporary, read_meta, scan_parts, set_aside,
-                      write_meta, write_text)
+from .results import ResultsWriteError, ResultWriter, clear, clear_temporary, read_meta, scan_parts, set_aside, write_meta, write_text
 from .schema import Study
 from .worker import Task, row_columns
 

@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import ScenarioError
-from ..expectations import Check, evaluate, parse_expectations
-from ..metrics import metric_names
-from ..plant import Plant
-from ..runner import prepare, run_setup
+from ..analysis.expectations import Check, evaluate, parse_expectations
+from ..analysis.metrics import metric_names
+from ..plant.model import Plant
+from ..scenario.runner import prepare, run_setup
 from .plan import RunSpec
 
 __all__ = ["Task", "execute", "execute_chunk", "execute_chunk_quietly", "quiet_mujoco", "row_columns", "metric_columns", "FIXED_COLUMNS"]
@@ -33,7 +33,7 @@ class Task:
 
     base: str
     success: dict[str, Any] = field(default_factory=dict)
-    # a worker amortizes loading the compiled loop (hsmc_mj.kernel) over its runs; the results
+    # a worker amortizes loading the compiled loop (hsmc_mj.loop.kernel) over its runs; the results
     # are the same bit for bit, and runs it cannot take go to the Python loop
     engine: str = "compiled"
 

@@ -1,0 +1,1 @@
+"""what a run means: metrics, expectations, claims over seeds, figures."""

@@ -1,0 +1,200 @@
+"""Metrics of a run, computed from its trajectory (the rows the recorders log too).
+
+All are plain numbers (or None) in a flat dict keyed by dotted paths, the names that
+``expect:`` blocks use, e.g. ``settle_time.x1``, ``max_abs_u``, ``ise.angles``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..plant.model import Plant, state_names
+from ..loop.simulation import RunResult
+
+__all__ = ["compute_metrics", "metric_names", "settle_time", "MetricsAccumulator", "DEFAULT_TOLERANCE"]
+
+#: Settling tolerances by kind: 0.02 rad (1.15 deg), 0.05 m, 0.5 rad/s or m/s. In the paper's
+#: run the eq. (39) disturbance keeps the angles wandering after settling with peaks up to
+#: 0.012 rad (RMS 0.004 rad, seeds 0..39); 0.02 rad lies above that, so whether a run settles
+#: does not depend on its seed (0.01 rad did: 15 of 40 seeds "never settled" in 4 s).
+DEFAULT_TOLERANCE = {"angle": 0.02, "position": 0.05, "rate": 0.5}
+
+
+def settle_time(t: np.ndarray, v: np.ndarray, tol: float, completed: bool) -> float | None:
+    """First time after which |v| stays within tol to the end of the run; None if it never does
+    (or if the run did not complete: a state that is within tol when a run dies has not settled)."""
+    if not completed or v.size == 0:
+        return None
+    outside = np.flatnonzero(~(np.abs(v) <= tol))
+    if outside.size == 0:
+        return float(t[0])
+    last = outside[-1]
+    return None if last + 1 >= t.size else float(t[last + 1])
+
+
+def metric_names(plant: Plant, n_layers: int | None = None) -> list[str]:
+    """Every metric key a run of this plant produces (for validating ``expect:`` blocks)."""
+    names = state_names(plant.n)
+    keys = ["status", "diverged", "diverged_time", "failed", "interrupted", "end_time", "max_abs_u",
+            "ise.angles", "ise.positions", "ise.cart", "chattering", "chattering_late"]
+    if plant.n >= 3:
+        keys.append("max_abs_x5")
+    for x in names:
+        keys += [f"settle_time.{x}", f"max_abs.{x}", f"late_max_abs.{x}", f"final.{x}", f"final_abs.{x}"]
+    keys += [f"ise.{x}" for x in names[0::2]]
+    return keys
+
+
+class MetricsAccumulator:
+    """The running sums, maxima and last band exits behind :func:`compute_metrics`, fed with
+    consecutive rows (``t``, ``x``, ``u``) in one or more :meth:`update` calls, so that a run
+    that keeps only a window of its trajectory (``timing.keep_rows``) still gets every metric
+    of the whole run. Fed the whole trajectory at once, it does exactly what the single-pass
+    formulas do (same numpy reductions, same order)."""
+
+    def __init__(self, n_states: int, tolerances: list[float], duration: float):
+        self.tolerances = [float(v) for v in tolerances]
+        self.duration = float(duration)
+        self.rows = 0
+        self.t0: float | None = None
+        self.max_abs_u = None
+        self.max_abs = [None] * n_states
+        self.late_max_abs = [None] * n_states  # over t >= duration / 2
+        self.last_out = [-1] * n_states  # last row outside the settling band
+        self.after_out: list[float | None] = [None] * n_states  # t of the row after it
+        self.sq = [None] * n_states  # sum of x_k^2
+        self.du = None  # sum |u_{j+1} - u_j|
+        self.du_late = None
+        self.last_u: float | None = None
+
+    def copy(self) -> "MetricsAccumulator":
+        new = MetricsAccumulator(len(self.max_abs), self.tolerances, self.duration)
+        new.__dict__.update({k: (list(v) if isinstance(v, list) else v) for k, v in self.__dict__.items()})
+        return new
+
+    @staticmethod
+    def _add(a, b):
+        return b if a is None else a + b
+
+    def update(self, t: np.ndarray, x: np.ndarray, u: np.ndarray, end_row: bool = False) -> None:
+        """Add consecutive rows; ``end_row``: the last of them is the run's end row (a sample of
+        the state for the maxima and the settling, no weight in the integral)."""
+        k = t.shape[0]
+        if k == 0:
+            return
+        first = self.rows
+        if self.t0 is None:
+            self.t0 = float(t[0])
+        m = np.max(np.abs(u))
+        self.max_abs_u = m if self.max_abs_u is None else max(self.max_abs_u, m)
+        for j in range(x.shape[1]):
+            col = x[:, j]
+            m = np.max(np.abs(col))
+            self.max_abs[j] = m if self.max_abs[j] is None else max(self.max_abs[j], m)
+            late = col[t >= 0.5 * self.duration]
+            if late.size:
+                m = np.max(np.abs(late))
+                self.late_max_abs[j] = m if self.late_max_abs[j] is None else max(self.late_max_abs[j], m)
+            if self.last_out[j] == first - 1 and self.after_out[j] is None and first > 0:
+                self.after_out[j] = float(t[0])  # the row after a band exit at the end of the last batch
+            outside = np.flatnonzero(~(np.abs(col) <= self.tolerances[j]))
+            if outside.size:
+                last = int(outside[-1])
+                self.last_out[j] = first + last
+                self.after_out[j] = float(t[last + 1]) if last + 1 < k else None
+            if j % 2 == 0:
+                self.sq[j] = self._add(self.sq[j], np.sum((col[:-1] if end_row else col) ** 2))
+        du = np.abs(np.diff(u)) if self.last_u is None else np.abs(np.diff(np.concatenate(([self.last_u], u))))
+        lead = t[1:] if self.last_u is None else t
+        if du.size:
+            self.du = self._add(self.du, np.sum(du))
+            self.du_late = self._add(self.du_late, np.sum(du[lead >= 0.5 * self.duration]))
+        self.last_u = float(u[-1])
+        self.rows += k
+
+    def settle_time(self, j: int, completed: bool) -> float | None:
+        """As :func:`settle_time` over every row fed."""
+        if not completed or self.rows == 0:
+            return None
+        if self.last_out[j] < 0:
+            return self.t0
+        return None if self.last_out[j] + 1 >= self.rows else self.after_out[j]
+
+    def metrics(self, plant: Plant, result: RunResult, control_period: float) -> dict[str, float | bool | str | None]:
+        """The metrics of :func:`compute_metrics` from what was fed."""
+        names = state_names(plant.n)
+        completed = result.status == "completed"
+        rows = self.rows
+        m: dict[str, float | bool | str | None] = {
+            "status": result.status,
+            "diverged": result.status == "diverged",
+            "failed": result.status == "failed",
+            "interrupted": result.status == "interrupted",
+            "diverged_time": result.end_time if result.status != "completed" else None,
+            "end_time": result.end_time,
+            "max_abs_u": float(self.max_abs_u) if rows else 0.0,
+        }
+        for k, name in enumerate(names):
+            m[f"final.{name}"] = float(result.final_state[k])
+            m[f"final_abs.{name}"] = abs(float(result.final_state[k]))
+            m[f"max_abs.{name}"] = float(self.max_abs[k]) if rows else abs(float(result.final_state[k]))
+            m[f"settle_time.{name}"] = self.settle_time(k, completed)
+            late = self.late_max_abs[k]
+            m[f"late_max_abs.{name}"] = float(late) if completed and late is not None else None
+        if plant.n >= 3:
+            m["max_abs_x5"] = m["max_abs.x5"]
+        ise_angles = ise_positions = 0.0
+        for i, kind in enumerate(plant.kinds):
+            ise = float((self.sq[2 * i] if rows else 0.0) * control_period)
+            m[f"ise.{names[2 * i]}"] = ise
+            if kind == "angle":
+                ise_angles += ise
+            else:
+                ise_positions += ise
+        m["ise.angles"] = ise_angles
+        m["ise.positions"] = ise_positions
+        m["ise.cart"] = ise_positions
+        span = max(result.end_time, control_period)
+        m["chattering"] = float(self.du / span) if self.du is not None else 0.0
+        late_span = result.end_time - 0.5 * self.duration
+        m["chattering_late"] = float((self.du_late if self.du_late is not None else 0.0) / late_span) if completed and late_span > 0 else None
+        for key, value in m.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                m[key] = None
+        return m
+
+
+def compute_metrics(
+    plant: Plant, result: RunResult, control_period: float, duration: float, tolerances: list[float]
+) -> dict[str, float | bool | str | None]:
+    """The metrics of a run.
+
+    * ``final.xk`` / ``final_abs.xk``: the state when the run ended (paper coordinates).
+    * ``max_abs_u``: max |u|; ``max_abs.xk``: max |x_k| (``max_abs_x5``, the cart's, for n = 3),
+      over every row, the end row (the state at the stop) included: max_abs >= final_abs.
+      ``late_max_abs.xk``: max |x_k| over the run's second half (t >= T/2, the end row
+      included), the residual after the transient; None unless the run completed.
+    * ``settle_time.xk``: see :func:`settle_time`, with ``tolerances[k]``; the end row is a
+      sample like the others (a state outside the band at t = duration has not settled).
+    * ``ise.xk`` = int x_k^2 dt over the position coordinates (x_k^2 times the control period
+      summed over the control-step rows; the end row is the integral's endpoint, no term);
+      ``ise.angles`` and ``ise.positions`` sum them by kind (``ise.cart`` is ``ise.positions``).
+    * ``chattering``: total variation of u per second, sum |u_{j+1} - u_j| / T, over the run;
+      ``chattering_late`` over its second half (the sliding phase, after the transient).
+    * ``status``, ``diverged`` / ``failed`` and ``diverged_time``.
+
+    A run that kept only a window of its rows carries the accumulator of the rows that left
+    the window (``result.extra["metrics"]``); the window's rows are added to a copy of it.
+    """
+    tr = result.trajectory
+    earlier = result.extra.get("metrics")
+    if earlier is not None:
+        if earlier.tolerances != [float(v) for v in tolerances]:
+            raise ValueError("the run accumulated its metrics with other settling tolerances")
+        acc = earlier.copy()
+    else:
+        acc = MetricsAccumulator(2 * plant.n, tolerances, duration)
+    acc.update(tr.t, tr.x, tr.u, end_row=getattr(tr, "closed", False))
+    return acc.metrics(plant, result, control_period)

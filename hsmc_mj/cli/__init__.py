@@ -1,0 +1,1 @@
+"""the hsmc-mj command line."""

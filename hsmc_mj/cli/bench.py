@@ -1,0 +1,303 @@
+"""Closed-loop cost per step against the floor of bare MuJoCo stepping, measured side by side.
+
+    hsmc-mj bench [--repeats 5] [--seconds 2]      (also: python bench/closed_loop.py)
+
+For the paper's model and each integrator (Euler, implicitfast, RK4) at the default timestep,
+in this one process:
+
+* floor: a bare ``mj_step`` loop over the same number of steps, same model and integrator;
+* closed loop: HSMC + compensator + the paper's disturbances, no recording, with each engine:
+  ``python`` (the pure-Python loop) and ``compiled`` (hsmc_mj.loop.kernel, numba; when installed);
+* realism scenarios (``REALISM``: the actuator chain, sensors, timed events, a perturbed plant,
+  sampled control), RK4 and Euler: the floor of the scenario's own stepped model at its own
+  timestep, the Python and the compiled engine, and the compiled engine's ratio to that floor
+  against ``REALISM_TARGETS`` (a run with events lasts past its last event);
+* closed loop with recording: the paper's 10 s run with both recorders at the default
+  logging rate (every control step) against the same run without, on each engine.
+
+Prints microseconds per step (median of the repeats) and the ratio to the floor; with the
+compiled engine also the floor without Python (the same ``mj_step`` loop compiled) and the
+compiled loop's ratio to it, which is the controller's own cost. Then the
+scaling: cost per step for run lengths 1 s, 10 s, 100 s (it must stay flat: cost grows linearly)
+with the peak traced memory of the run, keeping every row (memory grows with the run) and
+keeping a window of rows (``timing.keep_rows``: flat), and for the n = 2, 3, 4 models.
+The machines are noisy: every figure is a median, and ratios are taken within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import statistics
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+import mujoco
+
+from ..scenario.runner import prepare, run_setup
+from ..loop.simulation import INTEGRATORS
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIO = ROOT / "scenarios" / "paper_fig3.yaml"
+TARGETS = {"rk4": 2.0, "euler": 3.0, "implicitfast": None}
+REC_TARGET = 1.15
+#: rows kept by the window runs of the run-length table
+WINDOW = 4096
+#: the realism rows: scenarios/realism/<name>.yaml (the ones that diverge early, saturation_50N
+#: and delay_5ms, are measured from their smaller initial tilt, where they run to the end)
+REALISM = ("saturation_50N_smaller_tilt", "delay_5ms_small", "sensor_noise", "encoder_rates", "push_mid_run",
+           "mass_change_mid_run", "sampled_1kHz_over_10kHz")
+#: the compiled engine's cost per step on a realism scenario, at most this times the floor
+REALISM_TARGETS = {"rk4": 1.3, "euler": 1.5}
+
+
+def floor_us(model_path: Path, integrator: str, timestep: float, steps: int) -> float:
+    model = mujoco.MjModel.from_xml_path(str(model_path))
+    model.opt.integrator = INTEGRATORS[integrator]
+    model.opt.timestep = timestep
+    data = mujoco.MjData(model)
+    data.qpos[1] = 0.3  # a moving state, not a resting one
+    step = mujoco.mj_step
+    start = time.perf_counter()
+    for _ in range(steps):
+        step(model, data)
+    return (time.perf_counter() - start) / steps * 1e6
+
+
+def model_floor_us(model: mujoco.MjModel, integrator: str, timestep: float, steps: int) -> float:
+    """:func:`floor_us` on a copy of a built model (a scenario's stepped plant, perturbed or not)."""
+    model = copy.copy(model)
+    model.opt.integrator = INTEGRATORS[integrator]
+    model.opt.timestep = timestep
+    data = mujoco.MjData(model)
+    data.qpos[1] = 0.3
+    step = mujoco.mj_step
+    start = time.perf_counter()
+    for _ in range(steps):
+        step(model, data)
+    return (time.perf_counter() - start) / steps * 1e6
+
+
+_stepper = None
+
+
+def compiled_floor_us(model_path: Path, integrator: str, timestep: float, steps: int) -> float:
+    """The floor without Python: the same bare ``mj_step`` loop in compiled code (numba calling
+    libmujoco, as the compiled engine does). The closed loop's own cost is its time above this."""
+    global _stepper
+    if _stepper is None:
+        from numba import njit, types
+
+        from ..compilable import load_native
+
+        load_native()  # loads libmujoco into llvm's symbol space
+        mj_step = types.ExternalFunction("mj_step", types.void(types.uintp, types.uintp))
+
+        @njit(nogil=True)
+        def stepper(mp, dp, steps):
+            for _ in range(steps):
+                mj_step(mp, dp)
+
+        _stepper = stepper
+    model = mujoco.MjModel.from_xml_path(str(model_path))
+    model.opt.integrator = INTEGRATORS[integrator]
+    model.opt.timestep = timestep
+    data = mujoco.MjData(model)
+    data.qpos[1] = 0.3
+    _stepper(model._address, data._address, 1)  # compiled on the first call
+    start = time.perf_counter()
+    _stepper(model._address, data._address, steps)
+    return (time.perf_counter() - start) / steps * 1e6
+
+
+def closed_loop_us(overrides: list[str], engine: str = "python", scenario: Path = SCENARIO) -> tuple[float, int]:
+    """Microseconds per physics step of one run without recording, and its steps."""
+    setup, resolved = prepare(scenario, overrides)
+    setup.simulation.engine = engine
+    steps = setup.simulation.steps
+    start = time.perf_counter()
+    run_setup(setup, resolved)
+    return (time.perf_counter() - start) / steps * 1e6, steps
+
+
+def run_s(overrides: list[str], record: tuple[str, ...] = (), out: Path | None = None, engine: str = "python") -> float:
+    """Wall time of one run of the paper's scenario [s]: the recorder's creation (its files)
+    and the run, which ends once every recording is written."""
+    setup, resolved = prepare(SCENARIO, overrides)
+    setup.simulation.engine = engine
+    prepared = time.perf_counter()
+    if record:
+        from hsmc_mj.recorders import make_recorder
+
+        make_recorder(setup, resolved, out, record)
+    run_setup(setup, resolved)
+    return time.perf_counter() - prepared
+
+
+def median_of(fn, repeats: int) -> float:
+    return statistics.median(fn() for _ in range(repeats))
+
+
+def medians(fns, repeats: int) -> list[float]:
+    """The median of each measurement, taken in turn within each repeat (interleaved, so that
+    drifts of the machine hit them all alike)."""
+    samples = [[] for _ in fns]
+    for _ in range(repeats):
+        for out, fn in zip(samples, fns):
+            out.append(fn())
+    return [statistics.median(v) for v in samples]
+
+
+def realism_table(seconds: float, repeats: int, compiled: bool) -> None:
+    """The realism rows: per scenario and integrator, the medians of the floor (its stepped
+    model, its timestep) and of each engine, and the ratios to the floor."""
+    print(f"\nrealism scenarios, {seconds:g} s (past the last event), median of {repeats}; the compiled "
+          f"engine against the floor: target {REALISM_TARGETS['rk4']:.1f}x (rk4), {REALISM_TARGETS['euler']:.1f}x (euler)")
+    header = f"{'scenario':<30}{'integrator':<11}{'floor us':>9}{'python us':>11}{'ratio':>7}"
+    if compiled:
+        header += f"{'compiled us':>13}{'ratio':>7}"
+    print(header + f"{'target':>8}")
+    for name in REALISM:
+        scenario = ROOT / "scenarios" / "realism" / f"{name}.yaml"
+        setup, _ = prepare(scenario)
+        events = [ev.time for ev in setup.scenario.events]
+        duration = max([seconds] + [t + 1.0 for t in events])
+        for integ in REALISM_TARGETS:
+            ov = [f"timing.integrator={integ}", f"timing.duration={duration}"]
+            setup, _ = prepare(scenario, ov)
+            sim = setup.simulation
+            model, h, steps = sim.model, sim.timestep, sim.steps
+            fns = [lambda: model_floor_us(model, integ, h, steps),
+                   lambda: closed_loop_us(ov, scenario=scenario)[0]]
+            if compiled:
+                fns.append(lambda: closed_loop_us(ov, engine="compiled", scenario=scenario)[0])
+            fl, py, *comp = medians(fns, repeats)
+            line = f"{name:<30}{integ:<11}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
+            if compiled:
+                line += f"{comp[0]:>13.2f}{comp[0] / fl:>6.2f}x"
+            print(line + f"{REALISM_TARGETS[integ]:>7.1f}x")
+
+
+def recorders_available() -> bool:
+    try:
+        import hsmc_mj.recorders  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per measurement")
+    parser.add_argument("--no-scaling", action="store_true")
+    args = parser.parse_args(argv)
+    from hsmc_mj.loop import kernel
+
+    setup, _ = prepare(SCENARIO)
+    model_path, h = setup.nominal_plant.path, setup.scenario.timing.timestep
+    steps = int(round(args.seconds / h))
+    record = recorders_available()
+    compiled = kernel.available() is None
+    best = "compiled" if compiled else "python"
+    if compiled:  # load the kernel once, outside the measurements (about a second)
+        closed_loop_us(["timing.duration=0.01"], engine="compiled")
+    else:
+        print(f"compiled engine unavailable: {kernel.available()}")
+    print(f"paper model, timestep {h:g} s, {steps} steps per measurement, median of {args.repeats}")
+    header = f"{'integrator':<13}{'floor us':>9}{'python us':>11}{'ratio':>7}"
+    if compiled:
+        header += f"{'compiled us':>13}{'ratio':>7}{'C floor us':>12}{'ratio':>7}"
+    header += f"{'target':>8}"
+    print(header)
+    floors: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for integ in ("euler", "implicitfast", "rk4"):
+            ov = [f"timing.integrator={integ}", f"timing.duration={args.seconds}"]
+            fns = [lambda: floor_us(model_path, integ, h, steps), lambda: closed_loop_us(ov)[0]]
+            if compiled:
+                fns.append(lambda: closed_loop_us(ov, engine="compiled")[0])
+                fns.append(lambda: compiled_floor_us(model_path, integ, h, steps))
+            fl, py, *comp = medians(fns, args.repeats)
+            floors[integ] = fl
+            line = f"{integ:<13}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
+            if compiled:
+                line += f"{comp[0]:>13.2f}{comp[0] / fl:>6.2f}x{comp[1]:>12.2f}{comp[0] / comp[1]:>6.2f}x"
+            target = TARGETS[integ]
+            line += f"{(f'{target:.1f}x' if target else '—'):>8}"
+            print(line)
+
+        realism_table(args.seconds, args.repeats, compiled)
+
+        if record:
+            engines = ["python"] + (["compiled"] if compiled else [])
+            for engine in engines:  # warm-up: the recorders' imports and first-use caches
+                run_s(["timing.duration=0.1"], ("rrd", "mcap"), Path(tmp), engine=engine)
+            run_steps = int(round(setup.scenario.timing.duration / h))
+            print(f"\nrecording (both recorders, every control step; the {setup.scenario.timing.duration:g} s paper run, "
+                  f"{run_steps} steps; target {REC_TARGET:.2f}x);")
+            print("wall time from creating the recorder to complete files, per step and against the floor")
+            print(f"{'integrator':<13}" + "".join(f"{e + ' s':>12}{'+rec s':>8}{'ratio':>7}{'us/step':>9}{'floor':>7}"
+                                                  for e in engines))
+            for integ in ("euler", "implicitfast", "rk4"):
+                ov = [f"timing.integrator={integ}"]
+                line = f"{integ:<13}"
+                for engine in engines:
+                    # interleaved, so that drifts of the machine hit both alike
+                    bare, rec = [], []
+                    for _ in range(args.repeats):
+                        bare.append(run_s(ov, engine=engine))
+                        rec.append(run_s(ov, ("rrd", "mcap"), Path(tmp), engine=engine))
+                    b, r = statistics.median(bare), statistics.median(rec)
+                    us = r / run_steps * 1e6
+                    line += f"{b:>12.3f}{r:>8.3f}{r / b:>6.2f}x{us:>9.2f}{us / floors[integ]:>6.1f}x"
+                print(line)
+
+        if record and not args.no_scaling:
+            # the recording's cost is mostly fixed (the writer's fork, closing the files): it
+            # fades with the run's length where the writer keeps up with the rows
+            print(f"\nrecording by run length ({best}): wall time with both recorders against without")
+            print(f"{'integrator':<13}{'duration s':>11}{'s':>8}{'+rec s':>8}{'ratio':>7}{'+rec - s':>10}")
+            for integ in ("euler", "rk4"):
+                for seconds in (10, 100):
+                    ov = [f"timing.integrator={integ}", f"timing.duration={seconds}"]
+                    bare, rec = [], []
+                    for _ in range(args.repeats if seconds < 100 else 3):
+                        bare.append(run_s(ov, engine=best))
+                        rec.append(run_s(ov, ("rrd", "mcap"), Path(tmp), engine=best))
+                    b, r = statistics.median(bare), statistics.median(rec)
+                    print(f"{integ:<13}{seconds:>11}{b:>8.3f}{r:>8.3f}{r / b:>6.2f}x{(r - b) * 1e3:>8.0f} ms")
+
+        if not args.no_scaling:
+            print(f"\nrun length (rk4, {best}): cost per step must stay flat; peak traced memory of the run,")
+            print(f"keeping every row and keeping a window of {WINDOW} rows (timing.keep_rows)")
+            print(f"{'duration s':>10}{'us/step':>10}{'peak MiB':>10}{'window us':>11}{'peak MiB':>10}")
+            for seconds in (1, 10, 100):
+                line = f"{seconds:>10}"
+                for extra in ([], [f"timing.keep_rows={WINDOW}"]):
+                    ov = [f"timing.duration={seconds}", *extra]
+                    us = median_of(lambda: closed_loop_us(ov, engine=best)[0], 3 if seconds < 100 else 1)
+                    tracemalloc.start()
+                    closed_loop_us(ov, engine=best)
+                    peak = tracemalloc.get_traced_memory()[1] / 2**20
+                    tracemalloc.stop()
+                    line += f"{us:>10.2f}{peak:>10.2f}" if not extra else f"{us:>11.2f}{peak:>10.2f}"
+                print(line)
+            print(f"\nmodels (rk4, {args.seconds:g} s, {best}): n = number of subsystems")
+            for n, name in ((2, "cart_pendulum_hsmc.yaml"), (3, "paper_fig3.yaml"), (4, "cart_triple_pendulum_hsmc.yaml")):
+                scenario = ROOT / "scenarios" / name
+                if not scenario.exists():
+                    print(f"  n = {n}: {name} not found")
+                    continue
+                model = prepare(scenario)[0].nominal_plant.path
+                ov = [f"timing.duration={args.seconds}", f"timing.timestep={h}", "timing.integrator=rk4"]
+                fl, loop = medians([lambda: floor_us(model, "rk4", h, steps),
+                                    lambda: closed_loop_us(ov, engine=best, scenario=scenario)[0]], args.repeats)
+                print(f"  n = {n}: floor {fl:.2f} us, loop {loop:.2f} us, ratio {loop / fl:.2f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,44 @@
+"""What every hsmc-mj command shares: its consoles, and the guard that turns errors into
+one-paragraph messages and exit codes (never a traceback)."""
+
+from __future__ import annotations
+
+import os
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+
+from ..errors import HsmcError
+
+console = Console()
+err_console = Console(stderr=True)
+
+
+def _fail(exc: HsmcError) -> None:
+    err_console.print(f"[bold red]error:[/bold red] {escape(str(exc))}", highlight=False, soft_wrap=True)
+    raise typer.Exit(exc.exit_code)
+
+
+def _guard(fn):
+    """Turn known errors into one-paragraph messages and exit codes, never a traceback."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except HsmcError as exc:
+            _fail(exc)
+        except (typer.Exit, typer.Abort, KeyboardInterrupt):
+            raise
+        except Exception as exc:  # a bug, not bad input: say so in one line, keep the trace on demand
+            if os.environ.get("HSMC_MJ_DEBUG"):
+                raise
+            err_console.print(
+                f"[bold red]internal error:[/bold red] {type(exc).__name__}: {escape(str(exc))} "
+                "(set HSMC_MJ_DEBUG=1 for the traceback; please report it)", highlight=False, soft_wrap=True,
+            )
+            raise typer.Exit(1)
+
+    return wrapper

@@ -1,0 +1,178 @@
+"""What a run writes: the summary table (rich), the JSON report and the trajectory CSV."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from ..errors import ScenarioError
+from ..recorders.fileio import write_atomic
+from ..plant.model import state_names
+from ..scenario.runner import Report
+
+__all__ = ["print_summary", "write_json", "write_trajectory_csv", "trajectory_columns", "atomic_write"]
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        if v == 0 or 1e-3 <= abs(v) < 1e5:
+            return f"{v:.4g}"
+        return f"{v:.3e}"
+    return str(v)
+
+
+def _natural_width(console: Console, table: Table) -> int:
+    """The width a table takes with nothing wrapped or cut (rich clamps a measurement to the
+    console's width, so measure against an unbounded one)."""
+    from rich.measure import Measurement
+
+    return Measurement.get(console, console.options.update(max_width=10_000), table).maximum
+
+
+def print_table(console: Console, table: Table) -> None:
+    """Print a table whole: at the console's width when it fits, else at its natural width
+    uncropped (a CI log of 80 columns gets long lines, never a number cut to "0.71…")."""
+    need = _natural_width(console, table)
+    if need <= console.width:
+        console.print(table)
+        return
+    width = console.width
+    try:  # rich never prints wider than the console (print(width=) is capped by it)
+        console.width = need
+        console.print(table, crop=False)
+    finally:
+        console.width = width
+
+
+def _state_table(names: list[str], rows: list[tuple[str, list[str]]], console: Console) -> Table:
+    """The per-state table: one column per state, or, when that is wider than the console (an
+    80-column log, n >= 3), one row per state."""
+    wide = Table(title="state (paper coordinates)", show_edge=False)
+    for col in ("", *names):
+        wide.add_column(col, justify="right", no_wrap=True)
+    for label, values in rows:
+        wide.add_row(label, *values)
+    if _natural_width(console, wide) <= console.width:
+        return wide
+    tall = Table(title="state (paper coordinates)", show_edge=False)
+    tall.add_column("", no_wrap=True)
+    for label, _ in rows:
+        tall.add_column(label, justify="right", no_wrap=True)
+    for j, name in enumerate(names):
+        tall.add_row(name, *[values[j] for _, values in rows])
+    return tall
+
+
+def print_summary(report: Report, console: Console) -> None:
+    """The run's outcome, final state, key metrics and each expectation. Numbers are never cut:
+    the state table turns to one row per state on a narrow console, and any table still too
+    wide is printed at its natural width."""
+    res, m = report.result, report.metrics
+    names = state_names(report.setup.nominal_plant.n)
+    status_style = {"completed": "green"}.get(res.status, "red")
+    console.print(
+        f"[bold]{escape(report.name)}[/bold]  [{status_style}]{res.status}[/{status_style}] at t = "
+        f"{res.end_time:.4g} s" + (f"  ({escape(res.reason)})" if res.reason else "")
+    )
+    rows = [
+        ("final", [_fmt(m[f"final.{x}"]) for x in names]),
+        ("max |x|", [_fmt(m[f"max_abs.{x}"]) for x in names]),
+        ("settle time \\[s]", [_fmt(m[f"settle_time.{x}"]) for x in names]),
+        ("tolerance", [_fmt(t) for t in report.setup.tolerances]),
+    ]
+    print_table(console, _state_table(names, rows, console))
+    mt = Table(title="metrics", show_edge=False)
+    mt.add_column("metric", no_wrap=True)
+    mt.add_column("value", justify="right", no_wrap=True)
+    for key in ("max_abs_u", "ise.angles", "ise.cart", "chattering", "chattering_late"):
+        mt.add_row(key, _fmt(m.get(key)))
+    print_table(console, mt)
+    et = Table(title="expectations", show_edge=False)
+    et.add_column("check", overflow="fold")
+    et.add_column("actual", justify="right", no_wrap=True)
+    et.add_column("", justify="center", no_wrap=True)
+    for e in report.expectations:
+        mark = "[green]pass[/green]" if e["passed"] else "[red]FAIL[/red]"
+        if not e.get("decides", True):  # a rate over seeds: one run is a sample, not a verdict
+            mark = "holds" if e["passed"] else "misses"
+        et.add_row(escape(e["check"]) + (" (implicit)" if e["implicit"] else ""), _fmt(e["actual"]), mark)
+    print_table(console, et)
+    over = report.setup.over
+    if over is not None:
+        console.print(f"the expectations are claims over {over.seeds} seeds derived from seed "
+                      f"{report.setup.scenario.seed}; this run is seed {report.setup.scenario.seed} itself, a "
+                      f"sample. `hsmc-mj check {escape(report.setup.source)}` runs the {over.seeds} and judges "
+                      "each check by its rate", highlight=False)  # wrapped at the terminal's width
+    verdict = "[green]PASSED[/green]" if report.passed else "[red]FAILED[/red]"
+    console.print(f"{escape(report.name)}: {verdict}")
+
+
+def atomic_write(path: Path, write, option: str = "output") -> None:
+    """Write through a temporary file in the same folder, synced, then renamed: never a half
+    file (:func:`hsmc_mj.recorders.fileio.write_atomic`). A failed write (a full disk) is a ScenarioError
+    naming ``option`` and the file, and leaves the old file, if any, as it was."""
+    try:
+        write_atomic(path, write)
+    except OSError as exc:
+        raise ScenarioError(option, None, f"writing {path} failed: {exc.strerror or exc}") from None
+
+
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def write_json(report: Report, path: Path) -> None:
+    atomic_write(path, lambda fh: json.dump(_clean(report.to_json()), fh, indent=2), "--json")
+
+
+def trajectory_columns(tr, names: list[str]) -> tuple[list[str], list[np.ndarray]]:
+    """The CSV's header and columns: ``t, x1..x2n, u`` (the applied force), then with an
+    actuator chain ``u_cmd`` (the commanded force) and with sensors ``y1..y2n`` (the measured
+    state the controller saw)."""
+    header, cols = ["t", *names, "u"], [tr.t, tr.x, tr.u]
+    if "u_cmd" in tr.extras:
+        header.append("u_cmd")
+        cols.append(tr.u_cmd)
+    if "y" in tr.extras:
+        header += [f"y{k + 1}" for k in range(len(names))]
+        cols.append(tr.y)
+    return header, cols
+
+
+def write_trajectory_csv(report: Report, path: Path) -> None:
+    """One line per row of the run, paper coordinates: every control step (the state before
+    its control) and the end row (the state where the run stopped, t = duration for a
+    completed run; its u and u_cmd are the forces held, its y NaN). Columns: see
+    :func:`trajectory_columns`."""
+    tr = report.result.trajectory
+    names = state_names(report.setup.nominal_plant.n)
+    header, cols = trajectory_columns(tr, names)
+    table = np.column_stack(cols)
+
+    def write(fh):
+        fh.write(",".join(header) + "\n")
+        np.savetxt(fh, table, delimiter=",", fmt="%.17g")
+
+    atomic_write(path, write, "--trajectory")

@@ -1,0 +1,134 @@
+"""The study commands of ``hsmc-mj``: sweep (sweeps, Monte Carlo, ROA maps) and tune.
+
+Exit codes as for the other commands: 0 done; 2 invalid input (the study, a key, an option),
+before anything runs, or a results folder that another study is using (``OUT/study.lock``),
+that another study (or an edited model) wrote, or that cannot be written (a full disk: the
+finished runs are kept); 130 stopped by Ctrl-C (the finished runs are kept; ``--resume`` goes on).
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from .guard import _guard, console, err_console
+from ..errors import ScenarioError
+
+__all__ = ["register"]
+
+JobsOption = Annotated[Optional[int], typer.Option("--jobs", "-j", min=1, help="Worker processes (default: all cores; 1 runs in this process). With --executor ray and no --address: the local Ray instance's CPUs.")]
+ExecutorOption = Annotated[str, typer.Option("--executor", help="local (processes on this machine) or ray (hsmc-mj's ray extra).")]
+OutOption = Annotated[Optional[Path], typer.Option("--out", help="Results folder (default: study-results/NAME).")]
+AddressOption = Annotated[Optional[str], typer.Option("--address", help="Ray cluster: auto | HOST:PORT | ray://HOST:PORT (default: start a local Ray instance).")]
+
+
+ResumeOption = Annotated[bool, typer.Option("--resume", help="Continue the study in --out: skip the runs already there.")]
+OverwriteOption = Annotated[bool, typer.Option("--overwrite", help="Discard the results already in --out.")]
+
+
+def _default_out(name: str) -> Path:
+    return Path("study-results") / name
+
+
+def sweep(
+    study_file: Annotated[Path, typer.Argument(help="Study YAML file (see studies/).")],
+    jobs: JobsOption = None,
+    executor: ExecutorOption = "local",
+    address: AddressOption = None,
+    out: OutOption = None,
+    resume: ResumeOption = False,
+    overwrite: OverwriteOption = False,
+    fmt: Annotated[str, typer.Option("--format", help="auto (Parquet if pyarrow is installed, else CSV) | parquet | csv.")] = "auto",
+    figure: Annotated[Optional[Path], typer.Option("--figure", help="ROA studies: also copy the map here (e.g. docs/figures/roa_paper.png).")] = None,
+    no_progress: Annotated[bool, typer.Option("--no-progress", help="No live progress bar.")] = False,
+    part_rows: Annotated[int, typer.Option("--part-rows", min=1, help="Rows per results part file (also written every 10 s): a killed study loses at most the runs of one part.")] = 256,
+) -> None:
+    """Run a study: every point of its axes, one row per run in --out/runs, then a summary
+    (success rate with a 95% Wilson interval, percentiles, CVaR of the worst 10%) and, for
+    type: roa, the region-of-attraction map --out/roa.png (and --out/roa.rrd for Rerun)."""
+    import time
+
+    from ..studies.engine import run_study
+    from ..studies.executors import make_executor
+    from ..studies.schema import load_study
+    from ..studies.summary import summary_table
+
+    study, path = load_study(study_file)
+    if study.type == "tune":
+        raise ScenarioError(str(path), "type", "a tune study runs with `hsmc-mj tune`")
+    if resume and overwrite:
+        raise ScenarioError("--resume", None, "--resume and --overwrite exclude each other")
+    out = out or _default_out(study.name)
+    # validate the whole study before starting workers or a Ray instance
+    from ..studies.engine import prepare_study
+
+    plan, _, _ = prepare_study(study, str(path))
+    start = time.perf_counter()
+    with make_executor(executor, jobs, address) as ex:
+        console.print(f"{study.name}: {len(plan)} runs on {ex.workers} worker(s) ({ex.name}) -> {out}", highlight=False)
+        outcome = run_study(study, str(path), out, ex, resume=resume, overwrite=overwrite, fmt=fmt,
+                            console=err_console, progress=not no_progress, part_rows=part_rows)
+    wall = time.perf_counter() - start
+    for table in summary_table(outcome.summary, f"{study.name}: {outcome.summary['runs']} of {outcome.planned} runs"):
+        console.print(table)
+    per_run = wall * ex.workers / outcome.ran if outcome.ran else float("nan")
+    console.print(f"ran {outcome.ran} runs in {wall:.1f} s ({per_run * 1000:.0f} ms per run per worker); results in {out}", highlight=False)
+    if outcome.figure is not None:
+        console.print(f"region-of-attraction map: {outcome.figure} (panels: {', '.join(outcome.panels)}); "
+                      f"in Rerun: {outcome.rrd} (hsmc-mj replay)", highlight=False)
+        if figure is not None:
+            figure.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(outcome.figure, figure)
+            console.print(f"copied to {figure}", highlight=False)
+    if outcome.interrupted:
+        err_console.print(f"interrupted: {outcome.summary['runs']} of {outcome.planned} runs kept; continue with --resume")
+        raise typer.Exit(130)
+
+
+def tune(
+    study_file: Annotated[Path, typer.Argument(help="Tune study YAML file (type: tune, see studies/tune_paper.yaml).")],
+    jobs: JobsOption = None,
+    executor: ExecutorOption = "local",
+    address: AddressOption = None,
+    out: OutOption = None,
+    maxiter: Annotated[Optional[int], typer.Option("--maxiter", min=1, help="Override the optimizer's iterations.")] = None,
+    fmt: Annotated[str, typer.Option("--format", help="auto | parquet | csv, for the evaluations.")] = "auto",
+    resume: ResumeOption = False,
+    overwrite: OverwriteOption = False,
+) -> None:
+    """Search the controller's gains: minimize ISE plus a force penalty, subject to no
+    divergence and a force bound, with scipy.optimize; candidates run on the same executors."""
+    from ..studies.executors import make_executor
+    from ..studies.schema import load_study
+    from ..studies.tune import run_tune
+
+    study, path = load_study(study_file)
+    if study.type != "tune":
+        raise ScenarioError(str(path), "type", "`hsmc-mj tune` needs a study of type: tune")
+    if resume and overwrite:
+        raise ScenarioError("--resume", None, "--resume and --overwrite exclude each other")
+    out = out or _default_out(study.name)
+    from ..studies.tune import TunePlan
+
+    plan = TunePlan(study, str(path))
+    plan.validate()
+    with make_executor(executor, jobs, address) as ex:
+        result = run_tune(plan, ex, out, fmt=fmt, maxiter=maxiter, console=console, resume=resume, overwrite=overwrite)
+    console.print(f"best cost {result.cost:.6g} after {result.evaluations} candidates ({'feasible' if result.feasible else 'INFEASIBLE'})", highlight=False)
+    for key, value in result.best.items():
+        console.print(f"  --set {key}={value:.6g}", highlight=False)
+    if result.reused:
+        console.print(f"{result.reused} runs taken from the evaluations already in {out}", highlight=False)
+    console.print(f"results in {out} (tune.json, evaluations/)", highlight=False)
+    if result.interrupted:
+        err_console.print("interrupted: the finished runs are kept; continue with --resume")
+        raise typer.Exit(130)
+
+
+def register(app: typer.Typer) -> None:
+    """Add the study commands to the ``hsmc-mj`` app."""
+    app.command()(_guard(sweep))
+    app.command()(_guard(tune))

@@ -1,0 +1,198 @@
+"""The built-in controller kinds: the paper's HSMC, the single-layer SMC and the LQR.
+
+Each kind is its config (the scenario's ``controller:`` mapping) and its builder, registered
+with :func:`hsmc_mj.kinds.registry.register` exactly as a plug-in kind is. The builders check what
+needs the model (vector lengths, the ordering, b_i at the origin) and raise ScenarioError.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, field_validator, model_validator
+
+from ..errors import ScenarioError
+from .registry import BuildContext, register
+from ..scenario.schema_base import PAPER, NonNegative, Number, Part, Pole, Positive, SwitchingConfig, rectangular
+
+__all__ = ["HSMCConfig", "SingleLayerConfig", "LQRConfig"]
+
+
+class HSMCConfig(Part):
+    """The hierarchical controller, eqs. (3)-(19); defaults are the paper's gains. With ``poles``
+    the c_i and lambdas follow from the pole-placement surface C (Ackermann, on MuJoCo's
+    linearization): c_r = C_{2i-1} / C_{2i}, lambdas from the ratios of the C_{2i}
+    (:func:`hsmc_mj.controllers.hsmc.gains_from_surface`)."""
+
+    type: Literal["hsmc"] = "hsmc"
+    ordering: list[str] | None = None  # default: the model's coordinate order
+    c: list[Positive] = Field(default_factory=lambda: list(PAPER["c"]))
+    lambdas: list[Number] = Field(default_factory=lambda: list(PAPER["lambdas"]))
+    poles: list[Pole] | None = None
+    k: Positive = PAPER["k"]
+    eta: NonNegative = PAPER["eta"]
+    compensator: Literal["robust", "as_printed", "none"] = "robust"
+    dbar: list[NonNegative] | None = None  # default: the disturbance's own bound
+    switching: SwitchingConfig = Field(default_factory=SwitchingConfig)
+    singular_tol: Positive = 1e-9
+
+    @model_validator(mode="after")
+    def _gains_or_poles(self):
+        if self.poles is not None and ({"c", "lambdas"} & self.model_fields_set):
+            raise ValueError("give either 'poles' (c and lambdas designed from them) or 'c' and 'lambdas', not both")
+        return self
+
+
+class SingleLayerConfig(Part):
+    """The single-layer SMC of eq. (40): a given surface, or one placed by Ackermann's formula."""
+
+    type: Literal["single_layer"] = "single_layer"
+    surface: list[Number] | None = None
+    poles: list[Pole] | None = None
+    k: Positive = PAPER["k"]
+    eta: NonNegative = PAPER["eta"]
+    compensator: Literal["none", "robust"] = "none"
+    dbar: list[NonNegative] | None = None
+    switching: SwitchingConfig = Field(default_factory=SwitchingConfig)
+
+    @model_validator(mode="after")
+    def _one_surface(self):
+        if (self.surface is None) == (self.poles is None):
+            raise ValueError("give exactly one of 'surface' (C of eq. 40) or 'poles' (to design C)")
+        return self
+
+
+class LQRConfig(Part):
+    """LQR on MuJoCo's linearization at the origin: u = -K x minimizing int x'Qx + R u^2 dt."""
+
+    type: Literal["lqr"] = "lqr"
+    Q: list[NonNegative] | list[list[Number]] = Field(default_factory=lambda: [1.0])  # diagonal or 2n x 2n
+    R: Positive = 1.0
+
+    @field_validator("Q")
+    @classmethod
+    def _rectangular(cls, Q):
+        return rectangular(Q)
+
+
+
+def _dbar(cfg, ctx: BuildContext) -> np.ndarray:
+    """The controller's design bound: its own ``dbar``, else the disturbance's."""
+    if cfg.dbar is not None:
+        return ctx.vector(cfg.dbar, "controller.dbar", "one bound per paper coordinate")
+    return ctx.dbar
+
+
+def _b_at_origin_nonzero(plant, order: list[int], tol: float, source: str) -> None:
+    """Eq. (6) divides by every b_i: the HSMC is undefined where one vanishes, and the origin is
+    where it must work."""
+    from ..plant.dynamics import Dynamics
+
+    b = np.abs(np.array(Dynamics(plant).at_state(np.zeros(2 * plant.n))[1]))
+    small = [plant.names[i] for i in order if b[i] <= tol * b.max()]
+    if b.max() == 0.0 or small:
+        raise ScenarioError(
+            source, "plant.model",
+            f"{plant.path.name}: b_i vanishes at the origin for {small or list(plant.names)} "
+            f"(b(0) = {[float(f'{v:.4g}') for v in b]}): the force u does not reach "
+            "that subsystem, so u_eq,i of eq. (6) is undefined; eq. (1) needs every b_i != 0",
+        )
+
+
+def _gains_from_poles(ctx: BuildContext, poles, order: list[int]):
+    from ..controllers.hsmc import gains_from_surface
+    from ..controllers.single_layer import ackermann_surface
+
+    n, source = ctx.n, ctx.source
+    if len(poles) != 2 * n - 1:
+        raise ScenarioError(source, "controller.poles", f"expected {2 * n - 1} sliding-mode poles (2n-1), got {len(poles)}")
+    A, B = ctx.linearization()
+    try:
+        c, lambdas = gains_from_surface(ackermann_surface(A, B, poles), order)
+    except ValueError as exc:
+        raise ScenarioError(source, "controller.poles", str(exc)) from None
+    if min(c) <= 0:
+        raise ScenarioError(source, "controller.poles", f"these poles give slopes c = {c}; eq. (3) needs every c_i > 0")
+    return c, lambdas
+
+
+@register("controller", "hsmc", HSMCConfig)
+def build_hsmc(cfg: HSMCConfig, ctx: BuildContext):
+    """The hierarchical SMC of eqs. (3)-(19) on the nominal plant."""
+    from ..controllers.hsmc import HierarchicalSMC
+
+    plant, n, source = ctx.nominal_plant, ctx.n, ctx.source
+    dbar = _dbar(cfg, ctx)
+    ordering = cfg.ordering if cfg.ordering is not None else list(plant.names)
+    unknown = [o for o in ordering if o not in plant.names]
+    missing = [p for p in plant.names if p not in ordering]
+    if unknown or missing or len(ordering) != n:
+        problems = []
+        if unknown:
+            problems.append(f"unknown {unknown}")
+        if missing:
+            problems.append(f"missing {missing}")
+        if len(ordering) != n and not (unknown or missing):
+            problems.append("a subsystem appears twice")
+        raise ScenarioError(
+            source, "controller.ordering",
+            f"expected each of the model's subsystems {list(plant.names)} exactly once ({'; '.join(problems)})",
+        )
+    order = [plant.index(o) for o in ordering]
+    _b_at_origin_nonzero(plant, order, cfg.singular_tol, source)
+    if cfg.poles is not None:
+        c, lambdas = _gains_from_poles(ctx, cfg.poles, order)
+    else:
+        c = ctx.vector(cfg.c, "controller.c", "one slope c_i per subsystem")
+        lambdas = ctx.vector(cfg.lambdas, "controller.lambdas", "lambda_1..lambda_{n-1}", n - 1)
+    sw = cfg.switching
+    return HierarchicalSMC(order, c, lambdas, cfg.k, cfg.eta, dbar, cfg.compensator, sw.function,
+                           sw.phi or 0.0, cfg.singular_tol)
+
+
+@register("controller", "single_layer", SingleLayerConfig)
+def build_single_layer(cfg: SingleLayerConfig, ctx: BuildContext):
+    """The single-layer SMC of eq. (40) on the nominal plant's linearization."""
+    from ..controllers.base import ControlUndefined
+    from ..controllers.single_layer import SingleLayerSMC, ackermann_surface
+
+    n, source = ctx.n, ctx.source
+    dbar = _dbar(cfg, ctx)
+    A, B = ctx.linearization()
+    if cfg.surface is not None:
+        C = ctx.vector(cfg.surface, "controller.surface", "C of eq. (40), one per state", 2 * n)
+    else:
+        if len(cfg.poles) != 2 * n - 1:
+            raise ScenarioError(source, "controller.poles", f"expected {2 * n - 1} sliding-mode poles (2n-1), got {len(cfg.poles)}")
+        try:
+            C = ackermann_surface(A, B, cfg.poles)
+        except ValueError as exc:
+            raise ScenarioError(source, "controller.poles", str(exc)) from None
+    sw = cfg.switching
+    try:
+        return SingleLayerSMC(A, B, C, cfg.k, cfg.eta, dbar, cfg.compensator, sw.function, sw.phi or 0.0)
+    except ControlUndefined as exc:
+        raise ScenarioError(source, "controller.surface", str(exc)) from None
+
+
+@register("controller", "lqr", LQRConfig)
+def build_lqr(cfg: LQRConfig, ctx: BuildContext):
+    """u = -K x with K from the CARE on the nominal plant's linearization."""
+    from ..controllers.lqr import LQR, lqr_gain
+
+    n, source = ctx.n, ctx.source
+    A, B = ctx.linearization()
+    if cfg.Q and isinstance(cfg.Q[0], list):
+        Q = np.asarray(cfg.Q, dtype=float)
+        if Q.shape != (2 * n, 2 * n):
+            raise ScenarioError(source, "controller.Q", f"expected a {2 * n}x{2 * n} matrix or {2 * n} diagonal weights")
+        if not np.allclose(Q, Q.T) or np.min(np.linalg.eigvalsh(Q)) < -1e-12:
+            raise ScenarioError(source, "controller.Q", "expected a symmetric positive semidefinite matrix")
+    else:
+        Q = np.diag(ctx.vector(cfg.Q, "controller.Q", "diagonal weights, one per state x1..x2n", 2 * n))
+    try:
+        K, P = lqr_gain(A, B, Q, cfg.R)
+    except ValueError as exc:
+        raise ScenarioError(source, "controller.Q", str(exc)) from None
+    return LQR(K, P)

@@ -1,0 +1,67 @@
+"""The built-in timed events: a push on a body, a change of the stepped plant's parameters.
+
+Each ``events:`` entry is one kind (config + builder, :mod:`hsmc_mj.kinds.registry`), compiled
+against the stepped plant (bodies by name, perturbed models; :mod:`hsmc_mj.loop.events`). An event
+after the run's end never happens (a run shortened with ``--set``): its time is held at one
+step past the end, so that its step index stays a small integer (``time: 1e308``).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar, Literal
+
+from ..errors import ScenarioError
+from .registry import BuildContext, register
+from ..scenario.schema_base import NonNegative, Number, Part, PerturbConfig, Positive
+
+__all__ = ["PushEvent", "ParameterEvent"]
+
+
+def _never(ctx: BuildContext) -> float:
+    return ctx.scenario.timing.duration + ctx.scenario.timing.timestep
+
+
+class PushEvent(Part):
+    type: Literal["push"]
+    time: NonNegative
+    body: str
+    force: list[Number]  # Cartesian force on the body's centre of mass [N], 3 values
+    duration: Positive = 0.01  # impulse = force * duration
+
+
+class ParameterEvent(Part):
+    type: Literal["parameter"]
+    time: NonNegative
+    perturb: PerturbConfig  # the stepped plant from then on (relative to the nominal file)
+    #: the stepped plant must be a model apart from the nominal one (:func:`hsmc_mj.scenario.build.stepped_plant`)
+    changes_plant: ClassVar[bool] = True
+
+
+@register("event", "push", PushEvent)
+def build_push(cfg: PushEvent, ctx: BuildContext, key: str):
+    """A Cartesian force on a body's centre of mass for ``duration`` seconds (xfrc_applied)."""
+    import mujoco
+    import numpy as np
+
+    from ..loop.events import Push
+
+    model = ctx.stepped_plant.model
+    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, cfg.body)
+    if body < 0:
+        names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i) for i in range(1, model.nbody)]
+        raise ScenarioError(ctx.source, f"{key}.body", f"the model has no body {cfg.body!r}; its bodies: {', '.join(names)}")
+    if len(cfg.force) != 3:
+        raise ScenarioError(ctx.source, f"{key}.force", f"expected 3 values (a Cartesian force in N), got {len(cfg.force)}")
+    never = _never(ctx)
+    # a push that outlasts the run acts until its end: the same steps, a bounded count
+    return Push(min(cfg.time, never), body, np.asarray(cfg.force, dtype=float), min(cfg.duration, never))
+
+
+@register("event", "parameter", ParameterEvent)
+def build_parameter(cfg: ParameterEvent, ctx: BuildContext, key: str):
+    """From ``time`` on, the stepped plant is the nominal file perturbed by ``perturb``."""
+    from ..scenario.build import compile_perturbed
+    from ..loop.events import ParameterChange
+
+    changed = compile_perturbed(ctx.nominal_plant, cfg.perturb, ctx.source, f"{key}.perturb")
+    return ParameterChange(min(cfg.time, _never(ctx)), changed.model)

@@ -1,0 +1,383 @@
+"""Controllers from outside the package: ``type: python`` and installed (entry-point) kinds.
+
+A scenario names a plug-in controller in one of two ways::
+
+    controller:
+      type: python
+      target: my_controller.py:MyController   # a .py file relative to the scenario, or pkg.module:Name
+      params: {gain: 3.0}
+
+    controller:
+      type: my_smc             # an installed package's entry point in group hsmc_mj.controllers
+      params: {gain: 3.0}
+
+Either way the class is built as ``MyController(context, **params)`` with a
+:class:`ControllerContext` (when the class has a pydantic model as its ``Config`` attribute, the
+params are validated with it first, and its fields are the keyword arguments), and the object
+it returns provides
+
+* ``compute(x, f, b) -> float``: x the measured state in paper coordinates (length 2n), f and b
+  the nominal model's f(x), b(x) of eq. (1) (length n), exactly what the built-in laws receive;
+* optionally ``needs_dynamics = False`` (then f and b are None), ``reset()`` (called at the
+  start of every run and episode), ``layer_names`` (a tuple of names of extra recorded signals,
+  whose values it writes into ``self.layers``), ``parts`` (3 values: the equivalent, switching
+  and compensator parts of u), ``surfaces`` (n values s_i) and ``compiled_law`` (forwarded
+  unchanged, for the compiled engine).
+
+:class:`PluginController` wraps the object in the package's ``Controller`` protocol
+(:mod:`hsmc_mj.controllers.base`): it checks every ``compute`` result (a number, finite) and
+turns an exception in ``compute`` or ``reset`` into :class:`PluginFailure` (a
+``ControlUndefined``), so that the run ends ``failed`` with a reason naming the plug-in. What
+cannot be built (no file, no module, no class, a constructor that raises or refuses the params,
+an object without ``compute``) is a ScenarioError at ``controller.target`` or
+``controller.params`` before anything runs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.util
+import inspect
+import math
+import numbers
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import Field, field_validator
+
+from ..controllers.base import ControlUndefined
+from ..errors import ScenarioError
+from .registry import BuildContext, register
+from ..scenario.schema_base import Part
+
+__all__ = ["ControllerContext", "PluginController", "PluginFailure", "PythonControllerConfig",
+           "InstalledControllerConfig", "load_target", "register_installed"]
+
+
+@dataclass(frozen=True)
+class ControllerContext:
+    """What a plug-in controller is built with (``MyController(context, **params)``).
+
+    ``A`` (2n x 2n) and ``B`` (2n) are the nominal model's linearization x' = A x + B u at the
+    origin in the paper's coordinates (:func:`hsmc_mj.plant.dynamics.linearize`, what
+    ``hsmc-mj linearize`` prints); ``dbar`` (n) the disturbance bound of eq. (18). The arrays
+    are read-only copies: no controller can change them under another."""
+
+    n: int  # subsystems; the state has 2n entries x1..x2n
+    state_names: tuple[str, ...]  # x1..x2n
+    coordinate_names: tuple[str, ...]  # the model's subsystems, paper order
+    timestep: float  # physics step [s]
+    control_period: float  # the controller acts every control_period [s] (zero-order hold)
+    duration: float  # of a run [s]
+    A: Any  # np.ndarray (2n, 2n), read-only
+    B: Any  # np.ndarray (2n,), read-only
+    dbar: Any  # np.ndarray (n,), read-only
+    seed: int  # the scenario's seed
+    scenario_file: str  # the scenario the controller was built for
+
+
+class PluginFailure(ControlUndefined):
+    """A plug-in's ``compute`` (or ``reset``) raised, or returned something that is not a
+    finite number: the run ends ``failed`` with this reason."""
+
+
+def _read_only(a):
+    import numpy as np
+
+    out = np.array(a, dtype=float, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]{0,63}$")
+
+
+class PluginController:
+    """An outside controller object in the ``Controller`` protocol (see the module docstring)."""
+
+    def __init__(self, obj: Any, label: str, n: int, source_files: tuple[str, ...] = ()):
+        self.obj = obj
+        self.label = label
+        self.source_files = tuple(source_files)  # the law's code (a study's identity digests it)
+        self.needs_dynamics = bool(getattr(obj, "needs_dynamics", True))
+        names = getattr(obj, "layer_names", ())
+        self.layer_names = tuple(names) if isinstance(names, (tuple, list)) else names
+        if not isinstance(self.layer_names, tuple) or not all(isinstance(s, str) and _NAME.match(s) for s in self.layer_names) \
+                or len(set(self.layer_names)) != len(self.layer_names):
+            raise ValueError(f"layer_names must be a tuple of distinct names (letters, digits, _ . -; "
+                             f"at most 64 characters), got {names!r}")
+        self.parts = [math.nan] * 3
+        self.layers = [math.nan] * len(self.layer_names)
+        self.surfaces = [math.nan] * n
+        if self.layer_names and not hasattr(obj, "layers"):
+            obj.layers = [math.nan] * len(self.layer_names)  # it writes its values here
+        # what to copy from the object after each compute: (its attribute, our list)
+        self._copies = [(name, buf) for name, buf in (("parts", self.parts), ("layers", self.layers),
+                                                      ("surfaces", self.surfaces)) if buf and hasattr(obj, name)]
+        for name, buf in self._copies:
+            self._check_length(name, getattr(obj, name), len(buf), ValueError)
+        self._compute = obj.compute
+        reset = getattr(obj, "reset", None)
+        self._reset = reset if callable(reset) else None
+        self._failed_reset: str | None = None
+        if hasattr(obj, "compiled_law"):
+            self.compiled_law = obj.compiled_law
+
+    @staticmethod
+    def _check_length(name, values, length, error):
+        try:
+            got = len(values)
+        except TypeError:
+            raise error(f"{name} must be a sequence of {length} numbers, got {type(values).__name__}") from None
+        if got != length:
+            raise error(f"{name} must hold {length} values, got {got}")
+
+    def reset(self) -> None:
+        """The object's ``reset()``; an exception there fails the run at its first control step."""
+        self._failed_reset = None
+        if self._reset is not None:
+            try:
+                self._reset()
+            except Exception as exc:
+                self._failed_reset = f"{self.label}: reset() raised {type(exc).__name__}: {exc}"
+
+    def compute(self, x, f, b) -> float:
+        """u from the object's ``compute(x, f, b)``, checked to be a finite number."""
+        if self._failed_reset is not None:
+            raise PluginFailure(self._failed_reset)
+        try:
+            u = self._compute(x, f, b)
+        except Exception as exc:  # its own ControlUndefined too: the reason names the plug-in
+            raise PluginFailure(f"{self.label}: compute raised {type(exc).__name__}: {exc}") from None
+        if isinstance(u, bool) or not isinstance(u, numbers.Real):
+            raise PluginFailure(f"{self.label}: compute returned {type(u).__name__} {str(u)[:80]!r}, not a number")
+        u = float(u)
+        if not math.isfinite(u):
+            raise PluginFailure(f"{self.label}: compute returned u = {u}, not a finite number")
+        for name, buf in self._copies:
+            values = getattr(self.obj, name)
+            self._check_length(name, values, len(buf), PluginFailure)
+            try:
+                buf[:] = [float(v) for v in values]
+            except (TypeError, ValueError):
+                raise PluginFailure(f"{self.label}: its {name} are not numbers") from None
+        return u
+
+
+# ---------------------------------------------------------------------------------------------
+# building
+
+
+def _context(ctx: BuildContext) -> ControllerContext:
+    from ..plant.model import state_names
+
+    A, B = ctx.linearization()
+    t = ctx.scenario.timing
+    plant = ctx.nominal_plant
+    return ControllerContext(
+        n=plant.n, state_names=tuple(state_names(plant.n)), coordinate_names=tuple(plant.names),
+        timestep=float(t.timestep), control_period=float(t.control_every * t.timestep),
+        duration=float(t.duration), A=_read_only(A), B=_read_only(B), dbar=_read_only(ctx.dbar),
+        seed=int(ctx.scenario.seed), scenario_file=str(ctx.source),
+    )
+
+
+def _file_module(path: Path, source: str):
+    """The module of a .py file, imported under a name unique to its path and contents (the
+    same file gives the same module in every process; an edited file, a new one)."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(source, "controller.target", f"cannot read {path}: {exc.strerror or exc}") from None
+    digest = hashlib.sha256(str(path).encode() + b"\0" + data).hexdigest()[:16]
+    name = f"hsmc_mj_plugin_{re.sub(r'[^A-Za-z0-9_]', '_', path.stem)}_{digest}"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise ScenarioError(source, "controller.target", f"{path} cannot be imported as a Python module")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException as exc:
+        del sys.modules[name]
+        if isinstance(exc, KeyboardInterrupt):
+            raise
+        raise ScenarioError(source, "controller.target",
+                            f"importing {path} failed: {type(exc).__name__}: {exc}") from None
+    return module
+
+
+def split_target(target: str) -> tuple[str, str]:
+    """``file.py:Name`` or ``pkg.module:Name`` -> (where, attribute path)."""
+    where, sep, attr = target.rpartition(":")
+    return where, attr
+
+
+def is_file_target(where: str) -> bool:
+    return where.endswith(".py") or "/" in where or "\\" in where
+
+
+def load_target(target: str, scenario_dir: Path, source: str) -> tuple[Any, str]:
+    """The object ``target`` names, and where it was found (an absolute file, or a module).
+
+    ``file.py:Name`` resolves relative to ``scenario_dir`` (the scenario file's folder)."""
+    where, attr = split_target(target)
+    if is_file_target(where):
+        path = Path(where).expanduser()
+        path = (path if path.is_absolute() else Path(scenario_dir) / path).resolve()
+        if not path.is_file():
+            what = "is not a file" if path.exists() else "does not exist"
+            raise ScenarioError(source, "controller.target", f"{path} {what} (a .py file is looked for relative "
+                                f"to the scenario's folder {scenario_dir})")
+        module, found = _file_module(path, source), str(path)
+    else:
+        try:
+            module = importlib.import_module(where)
+        except ModuleNotFoundError as exc:
+            raise ScenarioError(source, "controller.target", f"no module named {exc.name!r} (importing {where!r}; "
+                                "is its package installed, or is the .py file's path meant?)") from None
+        except Exception as exc:
+            raise ScenarioError(source, "controller.target",
+                                f"importing {where} failed: {type(exc).__name__}: {exc}") from None
+        found = where
+    obj: Any = module
+    for i, part in enumerate(attr.split(".")):
+        if not hasattr(obj, part):
+            holder = found if i == 0 else f"{found}:{'.'.join(attr.split('.')[:i])}"
+            names = [n for n in dir(obj) if not n.startswith("_")]
+            shown = ", ".join(names[:20]) + (" ..." if len(names) > 20 else "")
+            raise ScenarioError(source, "controller.target", f"{holder} has no attribute {part!r} "
+                                f"(it defines: {shown or 'nothing public'})")
+        obj = getattr(obj, part)
+    return obj, found
+
+
+def _source_files(factory: Any) -> tuple[str, ...]:
+    """The file that defines ``factory`` (its module's), if it has one."""
+    module = sys.modules.get(getattr(factory, "__module__", "") or "")
+    path = getattr(module, "__file__", None)
+    return (str(Path(path).resolve()),) if path else ()
+
+
+def _validated(factory: Any, params: dict, source: str) -> dict:
+    """``params`` checked by the class's pydantic ``Config``, when it has one (its fields then
+    are the keyword arguments), else as they are."""
+    from pydantic import BaseModel, ValidationError
+
+    schema = getattr(factory, "Config", None)
+    if not (isinstance(schema, type) and issubclass(schema, BaseModel)):
+        return params
+    try:
+        checked = schema.model_validate(params)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(p) for p in err["loc"])
+        key = f"controller.params.{loc}" if loc else "controller.params"
+        more = f" ({exc.error_count() - 1} more)" if exc.error_count() > 1 else ""
+        what = "unknown parameter" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
+        raise ScenarioError(source, key, what + more) from None
+    return {k: getattr(checked, k) for k in type(checked).model_fields}
+
+
+def instantiate(factory: Any, label: str, params: dict, ctx: BuildContext) -> PluginController:
+    """``factory(context, **params)`` wrapped in a :class:`PluginController`."""
+    source = ctx.source
+    if not callable(factory):
+        raise ScenarioError(source, "controller.target", f"{label} is a {type(factory).__name__}, not a class "
+                            "or function to build a controller with")
+    params = _validated(factory, params, source)
+    context = _context(ctx)
+    try:
+        signature = inspect.signature(factory)
+    except (TypeError, ValueError):
+        signature = None
+    if signature is not None:
+        try:
+            signature.bind(context, **params)
+        except TypeError as exc:
+            raise ScenarioError(source, "controller.params", f"{label}{signature} does not take these params "
+                                f"({', '.join(params) or 'none'}): {exc}") from None
+    try:
+        obj = factory(context, **params)
+    except Exception as exc:
+        key = "controller.params" if params else "controller.target"
+        raise ScenarioError(source, key, f"{label}(context, **params) raised {type(exc).__name__}: {exc}") from None
+    if not callable(getattr(obj, "compute", None)):
+        raise ScenarioError(source, "controller.target", f"{label} built a {type(obj).__name__} without a callable "
+                            "compute(x, f, b) (the method that returns the force u)")
+    try:
+        return PluginController(obj, label, ctx.n, _source_files(factory))
+    except ValueError as exc:
+        raise ScenarioError(source, "controller.target", f"{label}: {exc}") from None
+
+
+_TARGET = re.compile(r"^.+:[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$", re.S)
+
+
+class PythonControllerConfig(Part):
+    """A controller class from a .py file (relative to the scenario) or an importable module,
+    built as ``Class(context, **params)``."""
+
+    type: Literal["python"]
+    target: str  # my_controller.py:MyController or pkg.module:Name
+    params: dict[str, Any] = Field(default_factory=dict)  # keyword arguments of the constructor
+
+    @field_validator("target")
+    @classmethod
+    def _form(cls, target: str) -> str:
+        if "\x00" in target or not _TARGET.match(target):
+            raise ValueError("expected file.py:ClassName (a file relative to the scenario) or "
+                             f"package.module:ClassName, got {target[:120]!r}")
+        return target
+
+    @field_validator("params")
+    @classmethod
+    def _names(cls, params: dict) -> dict:
+        bad = [k for k in params if not k.isidentifier()]
+        if bad:
+            raise ValueError(f"params are keyword arguments: {bad[0][:60]!r} is not a Python name")
+        return params
+
+
+@register("controller", "python", PythonControllerConfig)
+def build_python(cfg: PythonControllerConfig, ctx: BuildContext) -> PluginController:
+    """The ``target`` class built as ``Class(context, **params)``."""
+    factory, _ = load_target(cfg.target, ctx.scenario_dir, ctx.source)
+    return instantiate(factory, f"plug-in controller {cfg.target}", dict(cfg.params), ctx)
+
+
+class InstalledControllerConfig(Part):
+    """A controller kind an installed package adds (entry-point group ``hsmc_mj.controllers``):
+    ``{type: <its name>, params: {...}}``."""
+
+    type: str
+    params: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("type")
+    @classmethod
+    def _installed(cls, name: str) -> str:
+        from .registry import EntryPointError, allowed, find
+
+        try:
+            if find("controller", name) is None:
+                raise ValueError(f"unknown type {name!r}; expected one of {allowed('controller')}")
+        except EntryPointError as exc:
+            raise ValueError(str(exc)) from None
+        return name
+
+
+def _build_installed(factory: Any, name: str, origin: str, cfg: InstalledControllerConfig, ctx: BuildContext):
+    return instantiate(factory, f"controller kind {name!r} ({origin})", dict(cfg.params), ctx)
+
+
+def register_installed(name: str, factory: Any, origin: str) -> None:
+    """Register an installed package's controller class as kind ``name``."""
+    from functools import partial
+
+    register("controller", name, InstalledControllerConfig, partial(_build_installed, factory, name, origin), origin)

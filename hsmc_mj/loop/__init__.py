@@ -1,0 +1,1 @@
+"""the closed loop and its two engines (Python and compiled), with its stages."""

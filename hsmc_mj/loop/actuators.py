@@ -1,0 +1,220 @@
+"""The actuator chain: what happens to the controller's force before it reaches the cart.
+
+The chain runs once per control step (the applied force is then held until the next one,
+zero-order hold) and applies its stages in the order the scenario lists them, u_0 = u_cmd:
+
+* ``saturation``:  u <- clip(u, -u_max, u_max)
+* ``slew_rate``:   u <- u_prev + clip(u - u_prev, -r T, r T)   (r in N/s, T the control period,
+                   u_prev this stage's previous output, initially 0)
+* ``lag``:         first-order lag tau u_a' = u - u_a, discretized exactly for a held input:
+                   u_a <- u_a + (1 - exp(-T / tau)) (u - u_a), initially 0
+* ``delay``:       u <- the stage's input k control steps ago (0 for the first k steps)
+* ``dead_zone``:   u <- 0 if |u| <= w else u - w sgn(u)
+
+Every stage's arithmetic is written once, in :func:`chain_apply`: a plain function over
+sequences and scalars that CPython runs for the Python engine and numba compiles for the
+compiled one (:mod:`hsmc_mj.compilable`), so that both engines apply the very same operations.
+A chain is three sequences (``kinds``, ``params``, ``offsets``, one entry per stage) and one
+of floats, ``memory``, holding every stage's state (slew: the previous output; lag: u_a; delay of k steps:
+the ring's head index, then the k held inputs, oldest at the head). The stage objects below
+are the builders' and the tests' form: ``apply(u) -> u`` and ``reset()`` on a stage's own
+memory; an :class:`ActuatorChain` holds its stages' memory in one list of its own. With no
+stages the loop never calls the chain at all.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..compilable import compilable
+
+__all__ = ["Stage", "Saturation", "SlewRate", "Lag", "Delay", "DeadZone", "ActuatorChain", "chain_apply",
+           "SATURATION", "SLEW_RATE", "LAG", "DELAY", "DEAD_ZONE"]
+
+#: stage kinds (``kinds`` entries of :func:`chain_apply`)
+SATURATION, SLEW_RATE, LAG, DELAY, DEAD_ZONE = 0, 1, 2, 3, 4
+
+
+@compilable
+def chain_apply(kinds, params, offsets, memory, u):
+    """u after the stages ``kinds[i]`` with parameter ``params[i]`` and state at
+    ``memory[offsets[i]:]``, in order (one control step; the memory advances):
+
+    * SATURATION (param u_max):  u <- u_max if u > u_max, -u_max if u < -u_max, else u
+    * SLEW_RATE (param s = r T):  du = u - u_prev; u <- u_prev + s if du > s, u_prev - s if
+      du < -s, else u; u_prev <- u
+    * LAG (param alpha = 1 - exp(-T / tau)):  u_a <- u_a + alpha (u - u_a); u <- u_a
+    * DELAY (param k):  u <- the input of k calls ago (0 for the first k), k = 0: u
+    * DEAD_ZONE (param w):  u <- u - w if u > w, u + w if u < -w, else 0
+
+    Plain Python over sequences and scalars (:func:`hsmc_mj.compilable.compilable`): the Python
+    engine runs it on lists, the compiled engine on the arrays of :meth:`ActuatorChain.arrays`.
+    """
+    for i in range(len(kinds)):
+        kind = kinds[i]
+        a = params[i]
+        at = offsets[i]
+        if kind == SATURATION:
+            u = a if u > a else (-a if u < -a else u)
+        elif kind == SLEW_RATE:
+            prev = memory[at]
+            du = u - prev
+            if du > a:
+                u = prev + a
+            elif du < -a:
+                u = prev - a
+            memory[at] = u
+        elif kind == LAG:
+            ua = memory[at]
+            ua += a * (u - ua)
+            memory[at] = ua
+            u = ua
+        elif kind == DELAY:
+            k = int(a)
+            if k > 0:
+                head = int(memory[at])
+                slot = at + 1 + head
+                held = memory[slot]
+                memory[slot] = u
+                head += 1
+                memory[at] = 0.0 if head == k else float(head)
+                u = held
+        else:  # DEAD_ZONE
+            u = u - a if u > a else (u + a if u < -a else 0.0)
+    return u
+
+
+class Stage:
+    """One stage: its ``kind``, its parameter ``param`` and ``size`` floats of state."""
+
+    kind: int = -1
+    size: int = 0
+
+    @property
+    def param(self) -> float:
+        raise NotImplementedError
+
+    def _memory(self) -> list[float]:
+        if getattr(self, "_mem", None) is None or len(self._mem) != self.size:
+            self._mem = [0.0] * self.size
+        return self._mem
+
+    def apply(self, u: float) -> float:
+        """This stage alone on its own memory (:func:`chain_apply` with one stage)."""
+        return chain_apply((self.kind,), (self.param,), (0,), self._memory(), u)
+
+    def reset(self) -> None:
+        self._mem = [0.0] * self.size
+
+
+class Saturation(Stage):
+    """|u| <= u_max."""
+
+    kind = SATURATION
+
+    def __init__(self, u_max: float):
+        self.u_max = float(u_max)
+
+    @property
+    def param(self) -> float:
+        return self.u_max
+
+
+class SlewRate(Stage):
+    """|u_j - u_{j-1}| <= rate * period."""
+
+    kind, size = SLEW_RATE, 1
+
+    def __init__(self, rate: float, period: float):
+        self.step = float(rate) * float(period)
+
+    @property
+    def param(self) -> float:
+        return self.step
+
+
+class Lag(Stage):
+    """tau u_a' = u - u_a, exact for an input held over the period: u_a += alpha (u - u_a)."""
+
+    kind, size = LAG, 1
+
+    def __init__(self, tau: float, period: float):
+        self.alpha = 1.0 - math.exp(-float(period) / float(tau))
+
+    @property
+    def param(self) -> float:
+        return self.alpha
+
+
+class Delay(Stage):
+    """u_j <- u_{j-k}: a pure delay of k control steps (zeros before the first input)."""
+
+    kind = DELAY
+
+    def __init__(self, steps: int):
+        self.steps = int(steps)
+        self.size = 1 + self.steps if self.steps > 0 else 0
+
+    @property
+    def param(self) -> float:
+        return float(self.steps)
+
+
+class DeadZone(Stage):
+    """0 inside |u| <= width, shifted by the width outside (continuous)."""
+
+    kind = DEAD_ZONE
+
+    def __init__(self, width: float):
+        self.width = float(width)
+
+    @property
+    def param(self) -> float:
+        return self.width
+
+
+class ActuatorChain:
+    """Stages applied in order; ``apply`` maps the commanded force to the applied one.
+
+    ``switch_steps`` (m): the applied force changes m physics steps into the control period
+    instead of at its start, the part of a delay shorter than a control period (for sampled
+    control, ``timing.control_period`` > ``timestep``): until then the previous force holds."""
+
+    def __init__(self, stages: list[Stage], switch_steps: int = 0):
+        self.stages = list(stages)
+        self.switch_steps = int(switch_steps)
+        sizes = [s.size for s in self.stages]
+        #: the chain as :func:`chain_apply` takes it (lists; :meth:`arrays` for the compiled engine)
+        self.kinds = [s.kind for s in self.stages]
+        self.params = [s.param for s in self.stages]
+        self.offsets = [sum(sizes[:i]) for i in range(len(sizes))]
+        self.memory = [0.0] * sum(sizes)
+
+    def __bool__(self) -> bool:
+        return bool(self.stages) or self.switch_steps > 0
+
+    def reset(self) -> None:
+        self.memory = [0.0] * len(self.memory)
+
+    def apply(self, u: float) -> float:
+        return chain_apply(self.kinds, self.params, self.offsets, self.memory, u)
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(kinds, params, offsets, memory) as numpy arrays for the compiled engine; the memory
+        is a fresh copy of the chain's (never empty: numba wants a typed array)."""
+        return (np.array(self.kinds, dtype=np.int64), np.array(self.params, dtype=float),
+                np.array(self.offsets, dtype=np.int64), np.array(self.memory + [0.0], dtype=float))
+
+    @property
+    def u_max(self) -> float | None:
+        """The tightest saturation bound in the chain that no later stage can exceed
+        (a dead zone only shrinks |u|), else None."""
+        bound = None
+        for s in self.stages:
+            if isinstance(s, Saturation):
+                bound = s.u_max if bound is None else min(bound, s.u_max)
+            elif not isinstance(s, (DeadZone, Delay, Lag)):
+                bound = None  # a slew limiter can follow its own trajectory; stay conservative
+        return bound

@@ -1,0 +1,54 @@
+"""The trajectory's column layout, defined once: which columns of a row hold which signal.
+
+A row (one per control step, see :class:`hsmc_mj.loop.simulation.Trajectory`) is, in this order:
+``t`` (1), ``x`` (2n, paper coordinates), ``u`` (1, the applied force), ``parts`` (3,
+:data:`~hsmc_mj.controllers.base.PART_NAMES`), ``layers`` (the controller's layer surfaces),
+``surfaces`` (n, s_1..s_n in paper order), ``d`` (n, the disturbance held over the step), then
+the optional ``u_cmd`` (1, the force before the actuator chain) and ``y`` (2n, the measured
+state) when the run has them. :class:`Layout` gives each name's columns; the trajectory's
+views, both engines' row writes and the recorders all take them from here.
+"""
+
+from __future__ import annotations
+
+__all__ = ["Layout", "COLUMNS", "OPTIONAL", "SCALARS"]
+
+#: the columns every row has, in order
+COLUMNS = ("t", "x", "u", "parts", "layers", "surfaces", "d")
+#: the columns a run may add after them, in order
+OPTIONAL = ("u_cmd", "y")
+#: the names whose one column is viewed as a vector (the rest are 2-D views)
+SCALARS = ("t", "u", "u_cmd")
+
+
+class Layout:
+    """The columns of a trajectory row for n subsystems, ``n_layers`` layer surfaces and the
+    optional columns ``extras`` (a subset of :data:`OPTIONAL`).
+
+    ``names`` lists the row's names in column order; ``slices[name]`` is its slice of a row,
+    ``start(name)`` its first column, ``width`` the row's length."""
+
+    def __init__(self, n: int, n_layers: int, extras: tuple[str, ...] = ()):
+        unknown = set(extras) - set(OPTIONAL)
+        if unknown:
+            raise ValueError(f"unknown optional columns {sorted(unknown)} (known: {', '.join(OPTIONAL)})")
+        widths = {"t": 1, "x": 2 * n, "u": 1, "parts": 3, "layers": n_layers, "surfaces": n, "d": n,
+                  "u_cmd": 1, "y": 2 * n}
+        self.n, self.n_layers = n, n_layers
+        self.extras = tuple(e for e in OPTIONAL if e in extras)
+        self.names = COLUMNS + self.extras
+        self.slices: dict[str, slice] = {}
+        start = 0
+        for name in self.names:
+            self.slices[name] = slice(start, start + widths[name])
+            start += widths[name]
+        self.width = start
+
+    def start(self, name: str) -> int:
+        """The first column of ``name``."""
+        return self.slices[name].start
+
+    def view(self, block, name: str):
+        """``name``'s columns of a block of rows (a vector for :data:`SCALARS`)."""
+        sl = self.slices[name]
+        return block[:, sl.start] if name in SCALARS else block[:, sl]

@@ -1,0 +1,372 @@
+"""The plant: an MJCF model with one actuator and the linear map to the paper's coordinates.
+
+Eq. (1) is written in n second-order coordinates (x1, x3, ..., x_{2n-1}) with rates
+(x2, x4, ..., x_{2n}). MuJoCo's generalized coordinates need not be those: nested hinges are
+relative angles while the paper's angles are absolute. A model therefore declares, beside its
+XML, a constant invertible matrix T with
+
+    p = T qpos,   p' = T qvel,   p'' = T qacc,
+
+where p = (x1, x3, ..., x_{2n-1}). The model declares T in MJCF ``<custom>`` data::
+
+    <text name="hsmc:coordinates" data="lower upper cart"/>
+    <numeric name="hsmc:map" size="9" data="0 1 0  0 1 1  1 0 0"/>
+
+(rows = paper coordinates, columns = qpos), and a scenario may override both.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from ..compilable import compilable
+from ..errors import ModelError
+from ..scenario.safe_input import InputError, read_bounded
+
+__all__ = ["Plant", "state_names", "Sparse", "sparse_rows", "paper_state", "joint_state", "sparse_matvec"]
+
+
+class Sparse(list):
+    """A matrix's nonzero entries as (row, column, value) triples, row by row and each row in
+    column order: the form both engines iterate (``for i, j, c in M``; a Python list of
+    tuples is the fastest form for CPython). :meth:`typed` gives the numba typed list the
+    compiled engine takes."""
+
+    def typed(self):
+        """The entries as a ``numba.typed.List`` of (int64, int64, float64) (imports numba)."""
+        from numba.typed import List
+
+        out = List()
+        for i, j, c in self:
+            out.append((np.int64(i), np.int64(j), np.float64(c)))
+        return out
+
+
+def sparse_rows(M: np.ndarray) -> Sparse:
+    """The :class:`Sparse` form of the matrix M (its entries != 0, row-major)."""
+    return Sparse((i, j, float(c)) for i, row in enumerate(np.asarray(M, dtype=float)) for j, c in enumerate(row) if c != 0.0)
+
+
+@compilable
+def paper_state(T, qpos, qvel, x) -> float:
+    """x = T(q, v): x_{2i-1} = sum_j T_ij q_j, x_{2i} = sum_j T_ij v_j (T :class:`Sparse`, sums
+    over its nonzero entries in column order) into x (2n); returns sum_i |x_i| (not finite or
+    huge: the state has blown up)."""
+    for k in range(len(x)):
+        x[k] = 0.0
+    for i, j, c in T:
+        x[2 * i] += c * qpos[j]
+        x[2 * i + 1] += c * qvel[j]
+    size = 0.0
+    for k in range(0, len(x), 2):
+        size += abs(x[k]) + abs(x[k + 1])
+    return size
+
+
+@compilable
+def sparse_matvec(M, v, out) -> None:
+    """out = M v (M :class:`Sparse`; sums over its nonzero entries in column order)."""
+    for k in range(len(out)):
+        out[k] = 0.0
+    for i, j, c in M:
+        out[i] += c * v[j]
+
+
+@compilable
+def joint_state(T_inv, x, qpos, qvel) -> None:
+    """q = T^-1 (x1, x3, ...), v = T^-1 (x2, x4, ...) into qpos, qvel (T_inv :class:`Sparse`):
+    the inverse of :func:`paper_state`, the nominal model's state at a measured x."""
+    sparse_matvec(T_inv, x[0::2], qpos)
+    sparse_matvec(T_inv, x[1::2], qvel)
+
+_MAP_NUMERIC = "hsmc:map"
+_NAMES_TEXT = "hsmc:coordinates"
+
+#: an MJCF file larger than this is refused (the shipped ones are a few KiB)
+MAX_MJCF_BYTES = 16 << 20
+#: an asset (mesh, texture, included file) larger than this is refused
+MAX_ASSET_BYTES = 512 << 20
+
+
+def _float_fields(obj) -> list[str]:
+    """Names of the float arrays and floats of a MuJoCo struct (cached per type)."""
+    cache = _FLOAT_FIELDS.get(type(obj))
+    if cache is None:
+        cache = []
+        for name in dir(obj):
+            if name.startswith("_"):
+                continue
+            try:
+                value = getattr(obj, name)
+            except Exception:
+                continue
+            if isinstance(value, float) or (isinstance(value, np.ndarray) and value.dtype.kind == "f"):
+                cache.append(name)
+        _FLOAT_FIELDS[type(obj)] = cache
+    return cache
+
+
+_FLOAT_FIELDS: dict[type, list[str]] = {}
+
+
+def non_finite_fields(model: mujoco.MjModel) -> list[str]:
+    """The model's float fields (``actuator_gear``, ``opt.gravity``, ...) holding NaN or inf."""
+    bad = []
+    for prefix, obj in (("", model), ("opt.", model.opt)):
+        for name in _float_fields(obj):
+            value = getattr(obj, name)
+            if not np.all(np.isfinite(value)):
+                bad.append(prefix + name)
+    return bad
+
+
+def check_model_files(path: Path) -> None:
+    """Refuse an MJCF file, or a file it names (``<include file=>``, meshes, textures), that is
+    not a regular file of bounded size: MuJoCo would read ``/dev/zero`` or a FIFO forever.
+    Paths are tried relative to the model's folder and its compiler ``meshdir``/``texturedir``/
+    ``assetdir``; one that exists nowhere is left to MuJoCo to report."""
+    import xml.etree.ElementTree as ET
+
+    seen: set[Path] = set()
+    todo = [Path(path)]
+    while todo:
+        current = todo.pop()
+        if current in seen or len(seen) > 256:
+            continue
+        seen.add(current)
+        try:
+            data = read_bounded(current, MAX_MJCF_BYTES)
+        except InputError as exc:
+            what = "the model file" if current == Path(path) else f"the file {current} included by the model"
+            raise ModelError(f"{what} {exc}") from None
+        try:
+            root = ET.fromstring(data)
+        except (ET.ParseError, ValueError):
+            continue  # MuJoCo reports its own parse error
+        folder = current.parent
+        dirs = [folder]
+        for compiler in root.iter("compiler"):
+            for attr in ("meshdir", "texturedir", "assetdir"):
+                if compiler.get(attr):
+                    dirs.append(folder / compiler.get(attr))
+        for element in root.iter():
+            name = element.get("file")
+            if not name:
+                continue
+            for base in dirs:
+                candidate = (base / name)
+                if os.path.lexists(candidate):
+                    if element.tag == "include":
+                        todo.append(candidate)
+                        break
+                    try:
+                        read_bounded_size(candidate, MAX_ASSET_BYTES)
+                    except InputError as exc:
+                        raise ModelError(f"the file {candidate} named by <{element.tag} file=...> {exc}") from None
+                    break
+
+
+def read_bounded_size(path: Path, limit: int) -> None:
+    """Check that ``path`` is a regular file of at most ``limit`` bytes (without reading it)."""
+    import stat
+
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        raise InputError(f"cannot be read: {exc.strerror}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise InputError("is not a regular file")
+    if info.st_size > limit:
+        raise InputError(f"is {info.st_size} bytes; at most {limit} bytes are read")
+
+
+def state_names(n: int) -> list[str]:
+    """The paper's state names x1..x_{2n}: x_{2i-1} the i-th coordinate, x_{2i} its rate."""
+    return [f"x{i}" for i in range(1, 2 * n + 1)]
+
+
+def _custom_numeric(model: mujoco.MjModel, name: str) -> np.ndarray | None:
+    for i in range(model.nnumeric):
+        if mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_NUMERIC, i) == name:
+            adr, size = model.numeric_adr[i], model.numeric_size[i]
+            return np.array(model.numeric_data[adr : adr + size], dtype=float)
+    return None
+
+
+def _custom_text(model: mujoco.MjModel, name: str) -> str | None:
+    for i in range(model.ntext):
+        if mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_TEXT, i) == name:
+            adr, size = model.text_adr[i], model.text_size[i]
+            return bytes(model.text_data[adr : adr + size]).split(b"\x00")[0].decode("utf-8", "replace")
+    return None
+
+
+@dataclass(frozen=True)
+class Plant:
+    """An MJCF model that fits eq. (1): one force-like actuator, n = nv hinge/slide joints.
+
+    Attributes:
+        model: the compiled MuJoCo model.
+        path: the MJCF file it came from.
+        names: one name per paper coordinate (``lower``, ``upper``, ``cart``).
+        kinds: ``angle`` (hinges only) or ``position`` (slides only) per paper coordinate.
+        T: the map qpos -> paper coordinates (n x n); ``T_inv`` its inverse.
+    """
+
+    model: mujoco.MjModel
+    path: Path
+    names: tuple[str, ...]
+    kinds: tuple[str, ...]
+    T: np.ndarray
+    T_inv: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """Number of subsystems (second-order coordinates) of eq. (1)."""
+        return len(self.names)
+
+    @classmethod
+    def from_model(
+        cls,
+        model: mujoco.MjModel,
+        path: Path | str = "<memory>",
+        names: list[str] | None = None,
+        coordinate_map: list[list[float]] | np.ndarray | None = None,
+    ) -> "Plant":
+        """Wrap ``model``, reading the coordinate map from its ``<custom>`` data unless given."""
+        nq, nv = model.nq, model.nv
+        bad = non_finite_fields(model)
+        if bad:
+            raise ModelError(f"the model holds non-finite numbers (NaN or inf) in {', '.join(bad[:6])}"
+                             f"{' and more' if len(bad) > 6 else ''}; every parameter must be a finite number")
+        if nq != nv:
+            raise ModelError(
+                f"the model has nq={nq} != nv={nv}; only hinge and slide joints fit eq. (1)"
+            )
+        for j in range(model.njnt):
+            if int(model.jnt_type[j]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+                raise ModelError(
+                    f"joint {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)!r} is not a "
+                    "hinge or slide; only hinge and slide joints fit eq. (1)"
+                )
+        if model.nu != 1:
+            raise ModelError(
+                f"the model has {model.nu} actuators; eq. (1) is single-input: exactly one is needed"
+            )
+        if (
+            int(model.actuator_dyntype[0]) != int(mujoco.mjtDyn.mjDYN_NONE)
+            or int(model.actuator_gaintype[0]) != int(mujoco.mjtGain.mjGAIN_FIXED)
+            or int(model.actuator_biastype[0]) != int(mujoco.mjtBias.mjBIAS_NONE)
+        ):
+            raise ModelError(
+                "the actuator must be a force (a <motor>: no dynamics, fixed gain, no bias) so that "
+                "u enters eq. (1) linearly"
+            )
+
+        if coordinate_map is None:
+            flat = _custom_numeric(model, _MAP_NUMERIC)
+            if flat is None:
+                raise ModelError(
+                    f"the model declares no coordinate map (<numeric name={_MAP_NUMERIC!r}>) and "
+                    "the scenario gives none (plant.coordinate_map)"
+                )
+            if flat.size != nv * nv:
+                raise ModelError(
+                    f"<numeric name={_MAP_NUMERIC!r}> has {flat.size} entries; expected "
+                    f"{nv}x{nv}={nv * nv} (one row per paper coordinate, one column per joint)"
+                )
+            T = flat.reshape(nv, nv)
+        else:
+            rows = list(coordinate_map)
+            if any(np.ndim(r) != 1 or len(r) != len(rows[0]) for r in rows):
+                raise ModelError(f"the coordinate map's rows differ in length ({[np.size(r) for r in rows[:8]]}); "
+                                 f"expected {nv} rows of {nv} numbers", "coordinate_map")
+            T = np.asarray(rows, dtype=float)
+            if T.shape != (nv, nv):
+                raise ModelError(
+                    f"the coordinate map is {T.shape[0] if T.ndim else 0}x"
+                    f"{T.shape[1] if T.ndim > 1 else 0}; the model has {nv} joints, so it must be "
+                    f"{nv}x{nv} and cover every joint", "coordinate_map",
+                )
+        map_key = None if coordinate_map is None else "coordinate_map"
+        if not np.all(np.isfinite(T)) or abs(np.linalg.det(T)) < 1e-12:
+            raise ModelError("the coordinate map is singular: it must cover every joint exactly once", map_key)
+
+        names_key = None if names is None else "coordinates"
+        if names is None:
+            text = _custom_text(model, _NAMES_TEXT)
+            names = text.split() if text else [f"q{i + 1}" for i in range(nv)]
+        names = list(names)
+        if len(names) != nv or len(set(names)) != nv:
+            shown = names if len(names) <= 12 else names[:12] + ["..."]
+            raise ModelError(f"expected {nv} distinct coordinate names (one per joint), got {len(names)}: {shown}",
+                             names_key)
+
+        kinds = []
+        for row, name in zip(T, names):
+            types = {int(model.jnt_type[model.dof_jntid[k]]) for k in np.flatnonzero(row)}
+            if types == {int(mujoco.mjtJoint.mjJNT_HINGE)}:
+                kinds.append("angle")
+            elif types == {int(mujoco.mjtJoint.mjJNT_SLIDE)}:
+                kinds.append("position")
+            else:
+                raise ModelError(f"coordinate {name!r} mixes hinge and slide joints", map_key)
+        T = np.ascontiguousarray(T)
+        return cls(model, Path(path), tuple(names), tuple(kinds), T, np.linalg.inv(T))
+
+    @classmethod
+    def from_file(
+        cls,
+        path: Path | str,
+        names: list[str] | None = None,
+        coordinate_map: list[list[float]] | np.ndarray | None = None,
+    ) -> "Plant":
+        """Load an MJCF file (see :meth:`from_model`); the file and those it names must be
+        regular files of bounded size (:func:`check_model_files`)."""
+        check_model_files(Path(path))
+        try:
+            model = mujoco.MjModel.from_xml_path(str(path))
+        except ValueError as exc:  # MuJoCo reports parse and compile errors as ValueError
+            raise ModelError(f"MuJoCo cannot load the model: {str(exc).strip()}") from exc
+        return cls.from_model(model, path, names, coordinate_map)
+
+    def index(self, name: str) -> int:
+        """Position of a named coordinate in the paper's ordering."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f"no coordinate {name!r}; known: {', '.join(self.names)}") from None
+
+    def read_state(self, data: mujoco.MjData, out: np.ndarray) -> np.ndarray:
+        """Fill ``out`` (length 2n) with the paper's state: out[0::2] = T qpos, out[1::2] = T qvel."""
+        out[0::2] = self.T @ data.qpos
+        out[1::2] = self.T @ data.qvel
+        return out
+
+    @property
+    def T_sparse(self) -> Sparse:
+        """T as :class:`Sparse` (the state map of :func:`paper_state`), made once."""
+        return self._sparse("T")
+
+    @property
+    def T_inv_sparse(self) -> Sparse:
+        """T^-1 as :class:`Sparse` (the state write of :func:`joint_state`), made once."""
+        return self._sparse("T_inv")
+
+    def _sparse(self, name: str) -> Sparse:
+        key = f"_{name}_sparse"
+        done = self.__dict__.get(key)
+        if done is None:  # frozen dataclass: cache beside the fields
+            done = sparse_rows(getattr(self, name))
+            object.__setattr__(self, key, done)
+        return done
+
+    def write_state(self, data: mujoco.MjData, x) -> None:
+        """Set qpos = T^-1 (x1, x3, ...), qvel = T^-1 (x2, x4, ...) from a paper state x
+        (:func:`joint_state`, the one definition both engines use)."""
+        joint_state(self.T_inv_sparse, x.tolist() if isinstance(x, np.ndarray) else x, data.qpos, data.qvel)

@@ -1,0 +1,153 @@
+"""Writing files that are complete or absent: durable, published without replacing anything
+by surprise, with the permissions the user's umask gives.
+
+* :func:`write_atomic` writes a report, table or figure through a temporary file in the
+  target's folder, flushes it to the disk (fsync) and then renames it over the target, so a
+  reader sees the old file or the whole new one, never a part. A target that exists and is not
+  a regular file (``/dev/stdout``, a FIFO) is written directly: there is nothing to replace.
+* :func:`publish` gives a finished temporary recording its final name with a hard link, which
+  never replaces an existing file; if the name is taken it takes the next free variant.
+* :func:`check_output_file` refuses, before anything runs, an output path that cannot be
+  written (a folder, a folder that cannot be created or written).
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import secrets
+import stat
+import tempfile
+from pathlib import Path
+
+from ..errors import ScenarioError
+
+__all__ = ["public_mode", "sync_file", "sync_dir", "write_atomic", "publish", "check_output_file",
+           "PublishError", "NAME_VARIANTS"]
+
+#: variants of a taken final name tried before random ones: name-1 ... name-9
+NAME_VARIANTS = 9
+#: random variants tried after those (32 random bits each: a collision needs a planted file)
+RANDOM_VARIANTS = 16
+
+
+class PublishError(OSError):
+    """No free name for a finished file; the data stays in the temporary file named here."""
+
+
+def public_mode() -> int:
+    """0o666 less the process's umask: the mode ``open()`` gives a new file (``mkstemp`` gives 0o600)."""
+    umask = os.umask(0o022)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def sync_file(path: str | Path) -> None:
+    """Flush a closed file's data to the disk (what is linked into place must be on it)."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def sync_dir(path: str | Path) -> None:
+    """Make a new name in ``path`` durable; file systems that cannot sync a folder are let be."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # EINVAL/EBADF on some file systems: the rename itself is still atomic
+        pass
+    finally:
+        os.close(fd)
+
+
+def _is_special(path: Path) -> bool:
+    """An existing path that is not a regular file nor a folder (a device, a FIFO, a socket)."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return not stat.S_ISREG(mode) and not stat.S_ISDIR(mode)
+
+
+def check_output_file(path: Path, option: str) -> None:
+    """Refuse now, before a run, an output file that cannot be written: ``path`` is a folder,
+    or its folder cannot be created or holds no new file (ScenarioError naming ``option``)."""
+    path = Path(path)
+    if path.is_dir():
+        raise ScenarioError(option, None, f"{path} is a folder; expected the name of a file to write")
+    if _is_special(path):
+        return  # written directly (e.g. /dev/stdout)
+    parent = path.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ScenarioError(option, None, f"cannot write {path}: {exc.strerror or exc}") from None
+
+
+def write_atomic(path: str | Path, write, *, binary: bool = False) -> Path:
+    """Call ``write(fh)`` on a temporary file next to ``path``, sync it and rename it to ``path``
+    (mode by the umask). On any error the temporary file is removed and the error raised: the
+    target is the old file or the complete new one."""
+    path = Path(path)
+    if _is_special(path):
+        with open(path, "wb" if binary else "w", **({} if binary else {"newline": ""})) as fh:
+            write(fh)
+        return path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"newline": ""})) as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, public_mode())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    sync_dir(path.parent)
+    return path
+
+
+def _candidates(final: Path):
+    yield final
+    for i in range(1, NAME_VARIANTS + 1):
+        yield final.with_name(f"{final.stem}-{i}{final.suffix}")
+    for _ in range(RANDOM_VARIANTS):
+        yield final.with_name(f"{final.stem}-{secrets.token_hex(4)}{final.suffix}")
+
+
+def publish(tmp: Path, final: Path) -> Path:
+    """Sync the finished file ``tmp`` and give it ``final`` as its name, or the first free of
+    ``final-1`` ... ``final-9`` and then random variants: a hard link never replaces an existing
+    file, so another file is never clobbered, nor returned as this one. Where the file system
+    has no hard links, a rename to a name that is free. If no name is free (only planted files
+    can do that: the final name holds the run id) the data stays in ``tmp`` and PublishError
+    says so."""
+    tmp, final = Path(tmp), Path(final)
+    sync_file(tmp)
+    for target in _candidates(final):
+        try:
+            os.link(tmp, target)
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EMLINK, errno.ENOSYS):
+                raise
+            if os.path.lexists(target):  # no hard links here: rename, if the name is free
+                continue
+            os.rename(tmp, target)
+        else:
+            tmp.unlink()
+        sync_dir(target.parent)
+        return target
+    raise PublishError(errno.EEXIST, f"every name for {final.name} is taken ({final.stem}-1..-{NAME_VARIANTS} and "
+                                     f"{RANDOM_VARIANTS} random variants); the recording is kept as {tmp}")

@@ -1,0 +1,87 @@
+"""Run a scenario file end to end: load, build, simulate, measure, check expectations."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+
+from .. import versions
+from .build import RunSetup, build
+from ..analysis.expectations import evaluate, verdict
+from ..analysis.metrics import compute_metrics
+from ..plant.model import state_names
+from ..errors import ScenarioError
+from .schema import attribute_to_override, load_scenario
+from ..loop.simulation import Observer, RunResult
+
+__all__ = ["Report", "prepare", "run_file"]
+
+
+@dataclass
+class Report:
+    """Everything a run produced: setup, result, metrics and the checked expectations."""
+
+    setup: RunSetup
+    resolved: dict[str, Any]
+    result: RunResult
+    metrics: dict[str, Any]
+    expectations: list[dict[str, Any]]
+
+    @property
+    def passed(self) -> bool:
+        """Every check this run decides holds (a claim that holds only as a rate over seeds
+        is decided by :func:`hsmc_mj.analysis.claims.check_over_seeds`, not by one run)."""
+        return verdict(self.expectations)
+
+    @property
+    def name(self) -> str:
+        return self.setup.scenario.name
+
+    def to_json(self) -> dict[str, Any]:
+        names = state_names(self.setup.nominal_plant.n)
+        return {
+            "scenario": self.name,
+            "source": self.setup.source,
+            "status": self.result.status,
+            "reason": self.result.reason,
+            "diverged": self.result.diverged,
+            "end_time": self.result.end_time,
+            "engine": self.result.engine,
+            "engine_reason": self.result.engine_reason,
+            "state_names": names,
+            "final_state": [float(v) for v in self.result.final_state],
+            "max_abs_u": self.metrics["max_abs_u"],
+            "metrics": self.metrics,
+            "expectations": self.expectations,
+            "passed": self.passed,
+            "seed": self.setup.scenario.seed,
+            "resolved_scenario": self.resolved,
+            "versions": versions(),
+        }
+
+
+def prepare(path: str | Path, overrides: list[str] | None = None, observers: list[Observer] | None = None) -> tuple[RunSetup, dict]:
+    """Load and build a scenario (raises ScenarioError on invalid input); nothing runs."""
+    scenario, _, path = load_scenario(path, overrides)
+    try:
+        setup = build(scenario, str(path), path.resolve().parent, observers)
+    except ScenarioError as exc:  # a --set that builds no run names --set, not the file
+        raise attribute_to_override(exc, overrides) from None
+    resolved = scenario.model_dump(mode="json", exclude={"extends"})
+    return setup, resolved
+
+
+def run_setup(setup: RunSetup, resolved: dict) -> Report:
+    result = setup.simulation.run()
+    t = setup.scenario.timing
+    metrics = compute_metrics(
+        setup.nominal_plant, result, t.control_every * t.timestep, t.duration, setup.tolerances
+    )
+    return Report(setup, resolved, result, metrics, evaluate(setup.checks, metrics, setup.over))
+
+
+def run_file(path: str | Path, overrides: list[str] | None = None, observers: list[Observer] | None = None) -> Report:
+    setup, raw = prepare(path, overrides, observers)
+    return run_setup(setup, raw)

@@ -1,0 +1,395 @@
+"""Scenario files: the YAML schema (pydantic), ``extends:`` composition and ``--set`` overrides.
+
+A scenario is composed from parts - plant, timing, initial state, controller, disturbance,
+limits, metrics and expectations - and every key has a default that reproduces the paper
+(section 4). Unknown keys are rejected. ``extends: base.yaml`` (relative to the file) loads a
+base scenario and deep-merges this file over it (mappings merge, lists and values replace;
+an ``expect:`` block given in the variant replaces the base's whole block).
+Numbers may be written as arithmetic on pi (``pi/6``, ``-pi/36``; see :mod:`hsmc_mj.scenario.expr`).
+
+Every ``type:`` (controller, actuator stage, disturbance term, event) is a kind of
+:mod:`hsmc_mj.kinds.registry`: the unions below, and the allowed types that error messages list,
+come from the kinds registered there (the built-ins in the ``*_kinds`` modules).
+"""
+
+from __future__ import annotations
+
+import math
+import types
+import typing
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, Field, ValidationError, ValidationInfo, field_validator, model_validator
+
+from ..kinds import registry
+# the built-in kinds register themselves (config + builder) on import, as a plug-in does
+from ..kinds import actuators as actuator_kinds, controllers as controller_kinds, disturbances as disturbance_kinds, events as event_kinds  # noqa: F401
+from ..kinds.controllers import HSMCConfig, LQRConfig, SingleLayerConfig  # noqa: F401
+from ..kinds.disturbances import Eq39Term
+from ..errors import ScenarioError
+from ..kinds.plugins import InstalledControllerConfig, PythonControllerConfig  # noqa: F401
+from .safe_input import MAX_YAML_BYTES, InputError, excerpt, load_yaml, read_text
+from .schema_base import PAPER, NonNegative, Number, Part, PerturbConfig, Positive, SwitchingConfig, rectangular  # noqa: F401
+
+__all__ = ["Scenario", "load_scenario", "apply_override", "PAPER"]
+
+
+class PlantConfig(Part):
+    """The MJCF model MuJoCo steps and, optionally, its coordinate map (else read from the model)."""
+
+    model: str = "cart_double_pendulum.xml"
+    coordinates: list[str] | None = None
+    coordinate_map: list[list[Number]] | None = None
+    perturb: PerturbConfig = Field(default_factory=PerturbConfig)
+
+    @field_validator("coordinate_map")
+    @classmethod
+    def _rectangular(cls, rows):
+        return None if rows is None else rectangular(rows)
+
+
+#: physics steps a run may have (1e12 steps of the paper's loop would take weeks)
+MAX_STEPS = 1e12
+
+
+class TimingConfig(Part):
+    timestep: Positive = 1e-3
+    integrator: Literal["rk4", "euler", "implicit", "implicitfast"] = "rk4"
+    control_period: Positive | None = None  # default: every physics step
+    duration: Positive = 10.0
+    # rows of the trajectory kept in memory (None: all). With a window, the metrics and the
+    # recordings take the rows as they leave it, so memory stays flat however long the run;
+    # the result's trajectory (and --trajectory) then holds only the last rows
+    keep_rows: Annotated[int, Field(ge=1)] | None = None
+
+    @field_validator("duration")
+    @classmethod
+    def _bounded_steps(cls, duration: float, info: ValidationInfo) -> float:
+        timestep = info.data.get("timestep")
+        if timestep:
+            steps = duration / timestep
+            if not math.isfinite(steps) or steps > MAX_STEPS:
+                raise ValueError(f"{duration:g} s / timestep {timestep:g} s is {steps:.3g} physics steps; "
+                                 f"a run has at most {MAX_STEPS:.0e}")
+        return duration
+
+    @model_validator(mode="after")
+    def _period_is_multiple(self):
+        if self.control_period is not None and self.control_period > self.duration:
+            raise ValueError(f"control_period ({self.control_period:g}) is longer than the run "
+                             f"(duration {self.duration:g})")
+        if self.control_period is not None:
+            ratio = self.control_period / self.timestep
+            if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+                raise ValueError(
+                    f"control_period ({self.control_period}) must be a whole multiple of timestep "
+                    f"({self.timestep})"
+                )
+        if self.duration < self.timestep:
+            raise ValueError("duration must be at least one timestep")
+        return self
+
+    @property
+    def control_every(self) -> int:
+        return 1 if self.control_period is None else int(round(self.control_period / self.timestep))
+
+
+Controller = registry.union("controller", {registry.INSTALLED_TAG: InstalledControllerConfig})
+ActuatorStage = registry.union("actuator")
+Term = registry.union("disturbance")
+Event = registry.union("event")
+
+
+class SensorConfig(Part):
+    """Measurement realism: Gaussian noise (standard deviation by kind or per state, e.g.
+    {angle: 1e-3, rate: 1e-2, x5: 1e-4}), encoder quantization of the joints, and rates
+    estimated from the measured positions."""
+
+    noise: dict[str, NonNegative] = Field(default_factory=dict)
+    encoder_counts: Positive | None = None  # counts per revolution of each hinge encoder
+    position_resolution: Positive | None = None  # metres per count of each slide encoder
+    # true: the rates are T v (plus noise); difference: estimated from the measured positions,
+    # backward difference over the control period through a low-pass of time constant rate_filter
+    rates: Literal["true", "difference"] = "true"
+    rate_filter: NonNegative = 0.0  # [s]
+
+
+class DisturbanceConfig(Part):
+    enabled: bool = True
+    injection: Literal["acceleration", "force"] = "acceleration"
+    terms: list[Term] = Field(default_factory=lambda: [Eq39Term(type="paper_eq39")])
+    bound: list[NonNegative] | None = None  # default: the sum of the terms' bounds
+
+
+class MetricsConfig(Part):
+    # settling tolerance by kind (angle, position, rate) or per state (x1, x5, ...)
+    # (defaults: hsmc_mj.analysis.metrics.DEFAULT_TOLERANCE; given keys override them)
+    tolerance: dict[str, Positive] = Field(default_factory=dict)
+
+
+class RecordingConfig(Part):
+    """What ``hsmc-mj run`` records (``--log-every`` overrides): every N-th control step."""
+
+    log_every: Annotated[int, Field(ge=1)] = 1
+
+
+class Scenario(Part):
+    """A whole experiment. Its defaults are the paper's Fig. 3 run with the robust compensator."""
+
+    name: str | None = None
+    description: str = ""
+    extends: str | None = None
+    seed: Annotated[int, Field(ge=0)] = 0
+    plant: PlantConfig = Field(default_factory=PlantConfig)
+    timing: TimingConfig = Field(default_factory=TimingConfig)
+    initial_state: list[Number] = Field(default_factory=lambda: list(PAPER["initial_state"]))
+    controller: Controller = Field(default_factory=HSMCConfig)
+    disturbance: DisturbanceConfig = Field(default_factory=DisturbanceConfig)
+    actuator: list[ActuatorStage] = Field(default_factory=list)  # applied in order, at the control rate
+    sensors: SensorConfig = Field(default_factory=SensorConfig)
+    events: list[Event] = Field(default_factory=list)
+    # |x| beyond which the run has diverged, by kind (angle, position, rate) or per state (x5);
+    # defaults: hsmc_mj.loop.simulation.DEFAULT_LIMITS, which given keys override
+    limits: dict[str, Positive] = Field(default_factory=dict)
+    metrics: MetricsConfig = Field(default_factory=MetricsConfig)
+    recording: RecordingConfig = Field(default_factory=RecordingConfig)
+    expect: dict[str, Any] = Field(default_factory=dict)
+
+
+# ---------------------------------------------------------------------------------------------
+# loading
+
+
+def _deep_merge(base: dict, over: dict) -> dict:
+    """Mappings merge key by key; a mapping whose ``type`` changes (another controller or
+    disturbance kind) replaces the base's, since the base's keys belong to the other kind."""
+    if "type" in over and "type" in base and over["type"] != base["type"]:
+        return dict(over)
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+#: ``extends:`` chains longer than this are refused (the shipped ones have one level).
+MAX_EXTENDS = 16
+#: dotted parts of a ``--set`` key path (the deepest schema key has 5)
+MAX_KEY_PARTS = 32
+
+
+def _read_yaml(path: Path, chain: tuple[Path, ...] = ()) -> dict:
+    """The raw mapping of a scenario file with its ``extends:`` chain merged in.
+
+    Reading is bounded (:mod:`hsmc_mj.scenario.safe_input`): only a regular UTF-8 file of at most
+    MAX_YAML_BYTES, aliases and nesting limited. A problem with a base names the file that
+    extends it and the key ``extends``."""
+    source = str(path)
+    if path in chain:
+        raise ScenarioError(str(chain[-1]), "extends", "circular extends: " + " -> ".join(map(str, chain + (path,))))
+    if len(chain) > MAX_EXTENDS:
+        raise ScenarioError(str(chain[-1]), "extends", f"the extends chain is longer than {MAX_EXTENDS} files "
+                            f"(from {chain[0]})")
+    try:
+        text = read_text(path)
+    except InputError as exc:
+        if chain:
+            raise ScenarioError(str(chain[-1]), "extends", f"the base scenario {path} {exc}") from None
+        raise ScenarioError(source, None, f"the scenario file {exc}" if "exist" not in str(exc)
+                            else f"scenario file {path} {exc}") from None
+    try:
+        raw = load_yaml(text)
+    except InputError as exc:
+        raise ScenarioError(source, None, str(exc)) from None
+    if raw is None:
+        raise ScenarioError(source, None, "empty scenario: the file holds no keys (write {} for a scenario "
+                            "of all defaults)")
+    if not isinstance(raw, dict):
+        raise ScenarioError(source, None, f"expected a mapping of scenario keys, got {type(raw).__name__} "
+                            f"{excerpt(raw, 60)}")
+    bad_keys = [k for k in raw if not isinstance(k, str)]
+    if bad_keys:
+        raise ScenarioError(source, excerpt(bad_keys[0], 40), "a scenario key must be a name (text), "
+                            f"not {type(bad_keys[0]).__name__}")
+    parent = raw.get("extends")
+    if parent is not None:
+        if not isinstance(parent, str) or not parent.strip():
+            raise ScenarioError(source, "extends", f"expected the path of a base scenario file, got {excerpt(parent, 60)}")
+        if "\x00" in parent:
+            raise ScenarioError(source, "extends", "the path holds a NUL character")
+        base = _read_yaml((path.parent / parent).resolve(), chain + (path,))
+        base.pop("name", None)
+        base.pop("description", None)
+        if "expect" in raw:  # a variant states its own expectations; they never mix with the base's
+            base.pop("expect", None)
+        raw = _deep_merge(base, {k: v for k, v in raw.items() if k != "extends"})
+    return raw
+
+
+def apply_override(raw: dict, assignment: str, source: str) -> None:
+    """Apply ``key.path=value`` (value read as YAML) to the raw scenario mapping in place.
+
+    Errors name ``--set`` and the assignment (not the scenario file: the file is fine)."""
+    key, sep, text = assignment.partition("=")
+    key = key.strip()
+    where = f"--set {excerpt(assignment, 120)[1:-1]}"
+    if not sep or not key:
+        raise ScenarioError(where, None, "expected key.path=value")
+    parts = key.split(".")
+    if len(parts) > MAX_KEY_PARTS or any(not p.strip() for p in parts):
+        raise ScenarioError(where, None, f"expected a key path of at most {MAX_KEY_PARTS} dotted names, "
+                            "none empty (e.g. timing.duration)")
+    try:
+        value = load_yaml(text) if text.strip() else None
+    except InputError as exc:
+        if len(text) > MAX_YAML_BYTES or "expands to" in str(exc) or "deeper than" in str(exc) or "recursive" in str(exc):
+            raise ScenarioError(where, key, f"the value is {exc}") from None
+        value = text
+    node: Any = raw
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ScenarioError(where, key, f"{'.'.join(parts[:i]) or 'the scenario'} has "
+                                    f"{len(node)} entries; {excerpt(part, 40)} is not an index into it")
+            if last:
+                node[int(part)] = value
+            else:
+                node = node[int(part)]
+            continue
+        if not isinstance(node, dict):
+            raise ScenarioError(where, key, f"{'.'.join(parts[:i])} is a value, not a mapping")
+        if last:
+            node[part] = value
+        else:
+            if not isinstance(node.get(part), (dict, list)):
+                node[part] = {}
+            node = node[part]
+
+
+def _from_override(key: str | None, overrides: list[str]) -> str | None:
+    """The ``--set`` assignment that an error at ``key`` comes from, if any: the one whose key
+    path is the error's, inside it, or holds it (``controller.type=pid`` for ``controller``)."""
+    if not key:
+        return None
+    for assignment in reversed(overrides):
+        set_key = assignment.partition("=")[0].strip()
+        if not set_key:
+            continue
+        if key == set_key or key.startswith(set_key + ".") or set_key.startswith(key + "."):
+            return assignment
+    return None
+
+
+def attribute_to_override(exc: ScenarioError, overrides: list[str] | None) -> ScenarioError:
+    """``exc`` re-sourced to the ``--set`` assignment that caused it (the file stays named in
+    the message), or ``exc`` itself when the scenario file is at fault."""
+    assignment = _from_override(exc.key, list(overrides or []))
+    if assignment is None or exc.source.startswith("--set"):
+        return exc
+    return ScenarioError(f"--set {excerpt(assignment, 120)[1:-1]} (on {exc.source})", exc.key, exc.detail)
+
+
+def _model_at(loc: tuple) -> type[BaseModel] | None:
+    """The pydantic model class holding the last key of ``loc`` (pydantic's own error location,
+    which names the chosen member of a discriminated union by its tag), to list allowed keys."""
+    current: Any = Scenario
+    for part in loc[:-1]:
+        if isinstance(part, int):
+            continue
+        if isinstance(current, type) and issubclass(current, BaseModel) and part in current.model_fields:
+            current = _strip(current.model_fields[part].annotation)
+        elif isinstance(current, list):  # a discriminated union: this part is the tag
+            tagged = [m for m in current if m is registry.config_of(part)]
+            if not tagged:
+                return None
+            current = tagged[0]
+        else:
+            return None
+    return current if isinstance(current, type) and issubclass(current, BaseModel) else None
+
+
+def _strip(annotation: Any) -> Any:
+    """Unwrap Annotated / Optional / list / dict; a union of models becomes a list of them."""
+    for _ in range(8):
+        origin = typing.get_origin(annotation)
+        if origin is Annotated:
+            annotation = typing.get_args(annotation)[0]
+        elif origin in (list, dict):
+            annotation = typing.get_args(annotation)[-1]
+        elif origin in (Union, types.UnionType):
+            members = [a for a in typing.get_args(annotation) if a is not type(None)]
+            members = [typing.get_args(m)[0] if typing.get_origin(m) is Annotated else m for m in members]
+            if len(members) == 1:
+                annotation = members[0]
+            else:
+                return [m for m in members if isinstance(m, type) and issubclass(m, BaseModel)]
+        else:
+            break
+    return annotation
+
+
+def _format_validation(exc: ValidationError) -> tuple[str, str]:
+    """(key path, message) for the first error, plus a count of the rest."""
+    messages = []
+    first_key = None
+    for err in exc.errors():
+        # pydantic names a BeforeValidator's branch 'function-before[...]': not a key
+        raw_loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
+        loc = tuple(p for p in raw_loc if not (isinstance(p, str) and p in registry.tags()))
+        key = ".".join(str(p) for p in loc) or "(top level)"
+        kind = err["type"]
+        if kind == "extra_forbidden":
+            holder = _model_at(raw_loc)
+            allowed = f"; allowed keys here: {', '.join(holder.model_fields)}" if holder else ""
+            msg = f"unknown key{allowed}"
+        elif kind == "union_tag_invalid":
+            tag = err["ctx"]["tag"]
+            group = registry.group_of(str(err["ctx"]["expected_tags"]).split(",")[0].strip(" '\""))
+            expected = registry.allowed(group) if group else err["ctx"]["expected_tags"]
+            msg = f"unknown type {tag!r}; expected one of {expected}"
+        elif kind == "union_tag_not_found":
+            group = registry.group_of(str(err["ctx"].get("discriminator", "")))
+            msg = f"needs a 'type' key; one of {registry.allowed(group) if group else err['ctx'].get('discriminator', 'type')}"
+        elif kind == "missing":
+            msg = "required key is missing"
+        else:
+            msg = err["msg"].removeprefix("Value error, ")
+            if "input" in err and kind not in ("value_error",) and not isinstance(err["input"], dict):
+                msg += f" (got {excerpt(err['input'], 80)})"
+        if first_key is None:
+            first_key = key
+        messages.append(f"{key}: {msg}")
+    shown = messages[1:6]
+    rest = f"; and {len(messages) - 1 - len(shown)} more" if len(messages) > 1 + len(shown) else ""
+    more = f" ({len(messages) - 1} more: " + "; ".join(shown) + rest + ")" if len(messages) > 1 else ""
+    return first_key, messages[0].split(": ", 1)[1] + more
+
+
+def load_scenario(path: str | Path, overrides: list[str] | None = None) -> tuple[Scenario, dict, Path]:
+    """Read, compose (``extends``), override (``--set``) and validate a scenario file.
+
+    Returns the validated scenario, the resolved raw mapping (what gets recorded) and the path.
+    Raises :class:`ScenarioError` naming the file, the key path and what was expected.
+    """
+    path = Path(path)
+    source = str(path)
+    raw = _read_yaml(path.resolve())
+    raw.pop("extends", None)
+    for assignment in overrides or []:
+        apply_override(raw, assignment, source)
+    try:
+        scenario = Scenario.model_validate(raw)
+    except ValidationError as exc:
+        key, message = _format_validation(exc)
+        raise attribute_to_override(ScenarioError(source, key, message), overrides) from None
+    except RecursionError:  # a structure nested past what the schema holds (bounded by load_yaml)
+        raise ScenarioError(source, None, "the scenario is nested deeper than its schema allows") from None
+    if scenario.name is None:
+        scenario = scenario.model_copy(update={"name": path.stem})
+    raw = dict(raw)
+    raw["name"] = scenario.name
+    return scenario, raw, path
