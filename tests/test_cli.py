@@ -13,9 +13,11 @@ from hsmc_mj.scenario.runner import run_file
 from conftest import DATA, SCENARIOS
 
 
-def test_check_runs_the_papers_claims(cli, tmp_path):
+def test_check_runs_the_papers_claims(cli, tmp_path, compiled_engine):
     """The paper's section 4, encoded in the scenarios' expect: blocks, through the real CLI
-    (two scenarios at a time, as a user's CI on two cores would)."""
+    (two scenarios at a time, as a user's CI on two cores would). On the compiled engine: its
+    140 runs cost a third of the Python engine's, and the engines' trajectories are the same
+    bit for bit (tests/test_engine_parity.py)."""
     out = tmp_path / "check.json"
     proc = cli("check", "scenarios", "--jobs", "2", "--json", out)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -33,7 +35,7 @@ def test_check_runs_the_papers_claims(cli, tmp_path):
     assert "0 failed, 0 invalid" in proc.stdout
 
 
-def test_the_realism_claims_hold_on_a_seed_nobody_tuned_them_on(cli):
+def test_the_realism_claims_hold_on_a_seed_nobody_tuned_them_on(cli, compiled_engine):
     """The realism scenarios' expectations for another base seed a user might give (the paper
     scenarios already run 20 derived seeds each above): one run each, or 20 derived seeds
     where the claim is a rate."""

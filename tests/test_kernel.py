@@ -181,7 +181,7 @@ def _with_plugin(engine):
     sim = setup.simulation
     sim.controller = ClippedFeedback(run(SCENARIOS / "realism/lqr_small.yaml", ["timing.duration=0.01"],
                                          "python").setup.simulation.controller.K, u_max=40.0)
-    sim.trajectory = Trajectory(sim.trajectory.block.shape[0], setup.plant.n, 1)
+    sim.trajectory = Trajectory(sim.trajectory.block.shape[0], setup.stepped_plant.n, 1)
     sim.engine = engine
     assert sim.engine_for_run() == engine
     return sim.run()

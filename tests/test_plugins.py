@@ -275,7 +275,7 @@ def test_builtins_are_registered_like_a_plugin():
         for name, k in registry.kinds(g).items():
             assert k.config.model_fields["type"].annotation.__args__ == (name,)
             assert callable(k.builder)
-    build_src = (ROOT / "hsmc_mj" / "build.py").read_text()
+    build_src = (ROOT / "hsmc_mj" / "scenario" / "build.py").read_text()
     assert ".type ==" not in build_src and "elif" not in build_src
 
 
