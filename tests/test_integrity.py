@@ -24,7 +24,7 @@ from typer.testing import CliRunner
 from conftest import SCENARIOS, hsmc_mj_command
 from hsmc_mj.errors import RecordingError
 from hsmc_mj.recorders.readback import load, read_meta
-from hsmc_mj.recorders.meta import DIGEST_KEYS, RowsDigest, rerun_ns
+from hsmc_mj.recorders.meta import DIGEST_KEYS, RowsDigest, event_keys, event_ns, rerun_ns
 
 ARRAYS = ("step", "t", "x", "u", "parts", "layers", "surfaces", "d", "body_pos", "body_quat")
 ENV = dict(os.environ, CI="1", COLUMNS="200", NO_COLOR="1")
@@ -87,7 +87,8 @@ def test_both_formats_store_the_same_digests_and_they_are_the_loaded_arrays(reco
                              layers=rec.layers, surfaces=rec.surfaces, d=rec.d, body_pos=rec.body_pos,
                              body_quat=rec.body_quat))
         assert one_shot.rows == rec.step.size == 501  # 500 control steps and the end row
-        assert one_shot.hexdigest([e[2] for e in rec.events]) == rec.meta["digest"], fmt
+        keys = event_keys([(event_ns(t), level, text) for t, level, text in rec.events])
+        assert one_shot.hexdigest(keys) == rec.meta["digest"], fmt
 
 
 def test_the_digest_of_rows_streamed_in_batches_is_the_one_shot_digest(reference):
@@ -178,6 +179,28 @@ def test_an_outcome_altered_after_it_was_sealed_is_a_meta_digest_error(monkeypat
             with pytest.raises(RecordingError, match="meta_digest mismatch") as err:
                 reader(path)
             assert str(path) in str(err.value)
+
+
+@pytest.mark.parametrize("alter", ["level", "time"])
+def test_an_event_altered_after_it_was_sealed_is_a_digest_error(monkeypatch, tmp_path, alter):
+    """The digest seals each event's time and level, not only its text: an .rrd (which has no
+    checksum of its own) whose event was stored with another level or time is an error."""
+    from hsmc_mj.recorders import rerun_recorder
+
+    events_of = rerun_recorder.RrdSink._events
+
+    def altered(rec, info, events):
+        t, level, text = events[-1]
+        last = (t, "WARN", text) if alter == "level" else (t + 1e-3, level, text)
+        events_of(rec, info, [*events[:-1], last])
+
+    monkeypatch.setattr(rerun_recorder.RrdSink, "_events", staticmethod(altered))
+    monkeypatch.setenv("HSMC_MJ_RECORD_IN_PROCESS", "1")
+    _, paths = record_in_process(tmp_path)
+    rrd = next(p for p in paths if p.suffix == ".rrd")
+    with pytest.raises(RecordingError, match="digest mismatch") as err:
+        load(rrd)
+    assert str(rrd) in str(err.value)
 
 
 @pytest.mark.parametrize("where", ["data section", "summary"])

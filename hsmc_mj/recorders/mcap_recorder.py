@@ -46,7 +46,7 @@ from .files import PendingFile
 from .geometry import PLANE_HALF_SIZE, Geom, body_names, model_geoms
 from .mcap_file import McapFile
 from .mcap_rows import SIGNALS_TYPE, RowRecords, SignalsMessage
-from .meta import RowsDigest, RunInfo, sealed_fields
+from .meta import RowsDigest, RunInfo, event_ns, sealed_fields
 from .tf_batch import FrameTransformsBatch
 
 __all__ = ["McapSink", "TOPICS", "signal_fields", "field_names"]
@@ -175,7 +175,7 @@ class McapSink:
         try:
             level = {"INFO": Log.INFO, "WARN": Log.WARNING, "ERROR": Log.ERROR}
             for te, lvl, text in events:
-                te_ns = int(round(te * 1e9))
+                te_ns = event_ns(te)  # as the .rrd stores it (the digest seals it)
                 msg = Log(level=level.get(lvl, Log.INFO), message=text, name="hsmc-mj")
                 msg.timestamp.FromNanoseconds(te_ns)
                 self.writer.add_message(self.channels["events"], te_ns, msg.SerializeToString())

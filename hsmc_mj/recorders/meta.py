@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 
 __all__ = ["RunInfo", "new_run_id", "events_from_metrics", "jsonable", "RowsDigest", "meta_digest", "sealed_fields",
-           "rerun_ns", "DIGEST_KEYS"]
+           "rerun_ns", "event_ns", "event_keys", "DIGEST_KEYS", "DIGEST_SCHEME"]
 
 
 def new_run_id() -> str:
@@ -122,12 +122,30 @@ DIGEST_ARRAYS = (("step", "<i8"), ("t_ns", "<i8"), ("x", "<f8"), ("u", "<f8"), (
 OPTIONAL_DIGEST_ARRAYS = (("u_cmd", "<f8"), ("y", "<f8"))
 _OPTIONAL = {name for name, _ in OPTIONAL_DIGEST_ARRAYS}
 _DIGEST_VERSION = "hsmc-mj rows sha256 v1"
+#: what ``digest`` seals of each event: "2" its time (integer ns), level and text. Recordings
+#: without the ``digest_scheme`` field sealed the texts only (a damaged level or time loaded)
+DIGEST_SCHEME = "2"
+#: level names as both formats give them back (foxglove.Log's enum names)
+_LEVEL_NAMES = {"WARN": "WARNING"}
 
 
 def rerun_ns(t: np.ndarray) -> np.ndarray:
     """Simulation times [s] as the integer nanoseconds Rerun stores for them: its
     ``TimeColumn(duration=...)`` converts a float array by exactly this expression (truncation)."""
     return (np.asarray(t, dtype=float) * 1e9).astype("timedelta64[ns]").view(np.int64)
+
+
+def event_ns(t: float) -> int:
+    """An event's time [s] as the integer nanoseconds both formats store (:func:`rerun_ns`)."""
+    return int(rerun_ns(np.array([t]))[0])
+
+
+def event_keys(events_ns: list[tuple[int, str, str]], scheme: str | None = DIGEST_SCHEME) -> list[str]:
+    """What the digest seals of events given as (time [ns], level, text): all three, or with
+    ``scheme`` None (recordings before :data:`DIGEST_SCHEME`) the texts only."""
+    if scheme is None:
+        return [text for _, _, text in events_ns]
+    return [f"{int(ns)} {_LEVEL_NAMES.get(level, level)} {text}" for ns, level, text in events_ns]
 
 
 def _canonical(values: np.ndarray, dtype: str) -> np.ndarray:
@@ -188,6 +206,7 @@ class RowsDigest:
         self.update(arrays)
 
     def hexdigest(self, event_texts: list[str]) -> str:
+        """The digest of the rows so far and of ``event_texts`` (:func:`event_keys`)."""
         h = hashlib.sha256(f"{_DIGEST_VERSION}\nrows {self.rows}\n".encode())
         for name, _ in DIGEST_ARRAYS:
             h.update(f"{name} {self._hashers[name].hexdigest()}\n".encode())
@@ -209,6 +228,7 @@ def sealed_fields(info: RunInfo, digest: RowsDigest, events: list[tuple[float, s
     """``info.fields()`` with the digests of the rows (and events) and of the metadata: what a
     sink stores as the outcome when it closes, and what ``readback.load`` verifies."""
     fields = info.fields()
-    fields["digest"] = digest.hexdigest([e[2] for e in events])
+    fields["digest_scheme"] = DIGEST_SCHEME
+    fields["digest"] = digest.hexdigest(event_keys([(event_ns(t), level, text) for t, level, text in events]))
     fields["meta_digest"] = meta_digest(fields, info.scenario_yaml)
     return fields

@@ -160,7 +160,7 @@ _REQUIRED = ("scenario", "run_id", "status", "passed", "end_time", "duration", "
 #: the fields hsmc-mj writes (RunInfo.fields and the digests)
 _KNOWN = {"scenario", "run_id", "source", "created", "status", "reason", "passed", "end_time", "duration",
           "control_period", "log_every", "seed", "wall_time", "versions", "state_names", "coordinate_names",
-          "layer_names", "part_names", "metrics", "expectations", "digest", "meta_digest"}
+          "layer_names", "part_names", "metrics", "expectations", "digest", "meta_digest", "digest_scheme"}
 
 
 def _is_regular(path: Path) -> bool:
@@ -328,18 +328,24 @@ def _check_fields(path: Path, fields: dict[str, str], scenario_yaml: str | None)
                                    "(meta_digest mismatch)")
 
 
-def _verify(path: Path, fields: dict[str, str], arrays: dict[str, np.ndarray], events) -> None:
-    """The loaded rows (and events) are what was recorded: their digest, computed as the
-    recorder did (``RowsDigest``), equals the stored one (recordings before it have none)."""
-    from .meta import RowsDigest
+def _verify(path: Path, fields: dict[str, str], arrays: dict[str, np.ndarray], events_ns) -> None:
+    """The loaded rows and events (time [ns], level, text) are what was recorded: their digest,
+    computed as the recorder did (``RowsDigest``, ``event_keys``), equals the stored one
+    (recordings before it have none)."""
+    from .meta import RowsDigest, event_keys
 
     if "digest" not in fields:
         return
     digest = RowsDigest()
     digest.update(arrays)
-    if digest.hexdigest([e[2] for e in events]) != fields["digest"]:
+    if digest.hexdigest(event_keys(events_ns, fields.get("digest_scheme"))) != fields["digest"]:
         raise RecordingError(path, f"corrupted: its {digest.rows} rows of signals and poses (or its events) "
                                    "differ from what was recorded (digest mismatch)")
+
+
+def _events_s(events_ns) -> list[tuple[float, str, str]]:
+    """Events (time [ns], level, text) as a Recording gives them: time in seconds, in time order."""
+    return sorted((ns / 1e9, level, text) for ns, level, text in events_ns)
 
 
 def _arrays(rec: Recording, t_ns: np.ndarray) -> dict[str, np.ndarray | None]:
@@ -389,10 +395,10 @@ def _load_rrd(path: Path) -> Recording:
         if chunk.is_static:
             static.setdefault(ent, []).append(rb)
         elif ent == ENTITY["events"]:
-            t = _index(rb, "sim_time") / 1e9
+            t_ns = _index(rb, "sim_time")
             texts = rb.column("TextLog:text").to_pylist()
             levels = rb.column("TextLog:level").to_pylist() if "TextLog:level" in rb.schema.names else [None] * rb.num_rows
-            events += [(float(ti), (lv or [""])[0], tx[0]) for ti, lv, tx in zip(t, levels, texts)]
+            events += [(int(ti), (lv or [""])[0], tx[0]) for ti, lv, tx in zip(t_ns, levels, texts)]
         else:
             by_entity.setdefault(ent, []).append(rb)
     fields = _rrd_fields(path, static)
@@ -436,8 +442,8 @@ def _load_rrd(path: Path) -> Recording:
         bpos[:, j] = series(f"world/{b}", "Transform3D:translation", 3)[2]
         bquat[:, j] = series(f"world/{b}", "Transform3D:quaternion", 4)[2][:, [3, 0, 1, 2]]  # xyzw -> wxyz
     rec = Recording(path, "rrd", meta, scenario_yaml, step, ns / 1e9, x, cols["u"][:, 0], cols["parts"],
-                    cols["layers"], cols["surfaces"], cols["d"], bodies, bpos, bquat, sorted(events), u_cmd, y)
-    _verify(path, fields, _arrays(rec, ns), rec.events)
+                    cols["layers"], cols["surfaces"], cols["d"], bodies, bpos, bquat, _events_s(events), u_cmd, y)
+    _verify(path, fields, _arrays(rec, ns), events)
     return rec
 
 
@@ -642,7 +648,7 @@ def _load_mcap(path: Path) -> Recording:
             tf_msgs.append(FrameTransforms.FromString(data))
         elif key == "events":
             log = Log.FromString(data)
-            events.append((log.timestamp.ToNanoseconds() / 1e9, Log.Level.Name(log.level), log.message))
+            events.append((log.timestamp.ToNanoseconds(), Log.Level.Name(log.level), log.message))
     if signals_schema is None:  # no row: the channel's schema is the one the file defines for /signals
         for channel in channels.values():
             if channel.topic == TOPICS["signals"]:
@@ -670,9 +676,9 @@ def _load_mcap(path: Path) -> Recording:
     bpos = np.array([[[tf.translation.x, tf.translation.y, tf.translation.z] for tf in m.transforms] for m in tf_msgs]).reshape(len(tf_msgs), len(bodies), 3)
     bquat = np.array([[[tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z] for tf in m.transforms] for m in tf_msgs]).reshape(len(tf_msgs), len(bodies), 4)
     rec = Recording(path, "mcap", meta, scenario_yaml or "", step, t, x, u[:, 0], parts, layers, surfaces, d,
-                    bodies, bpos, bquat, sorted(events), u_cmd, y)
+                    bodies, bpos, bquat, _events_s(events), u_cmd, y)
     # the same digest as the .rrd's: sim_time as Rerun's nanoseconds, the poses as float32
-    _verify(path, fields, _arrays(rec, rerun_ns(t)), rec.events)
+    _verify(path, fields, _arrays(rec, rerun_ns(t)), events)
     return rec
 
 

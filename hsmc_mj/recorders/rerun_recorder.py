@@ -38,7 +38,7 @@ CLOSE_WAIT_S = 600.0
 #: how an .rrd stream ends (rerun-sdk 0.41): the footer's magic and version
 FOOTER_END = b"RRF2FOOT\x01\x00\x00\x00"
 #: the fields of ``meta/run`` known only when the run has ended (logged then; the rest at once)
-OUTCOME_FIELDS = ("status", "reason", "passed", "end_time", "wall_time", "metrics", "expectations")
+OUTCOME_FIELDS = ("status", "reason", "passed", "end_time", "wall_time", "metrics", "expectations", "digest_scheme")
 
 #: entity paths of the logged signals (readback uses the same table)
 ENTITY = {
@@ -181,7 +181,7 @@ class RrdSink:
         self._send()
         # the outcome, sealed: .rrd has no checksum of its own, readback verifies these digests
         fields = sealed_fields(info, self.digest, events)
-        rec.log(ENTITY["meta"], rr.AnyValues(**{k: fields[k] for k in OUTCOME_FIELDS + DIGEST_KEYS}), static=True)
+        rec.log(ENTITY["meta"], rr.AnyValues(**{k: fields[k] for k in OUTCOME_FIELDS + DIGEST_KEYS if k in fields}), static=True)
         rec.send_property("run", rr.AnyValues(scenario=info.scenario, run_id=info.run_id, status=info.status,
                                               passed=str(info.passed), seed=str(info.seed)))
         self._events(rec, info, events)
