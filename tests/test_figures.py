@@ -189,3 +189,50 @@ def test_fig5_claim_s3_varies_least_after_settling(fig3_full):
     assert rms[2] < rms[1] < rms[0], rms
     relative = st["tv_per_s"] / rms
     assert relative[2] > relative[1] > relative[0], relative
+
+
+def _axes_by_label(fig) -> dict:
+    return {ax.get_ylabel().split("\n")[0]: ax for ax in fig.axes}
+
+
+def test_plot_has_units_on_every_axis_and_angles_apart_from_the_cart(paper_recordings):
+    """`hsmc-mj plot`'s figure: each axis names its quantity and unit; the angles [rad] and the
+    cart position [m] on axes of their own, each line its recorded column."""
+    from hsmc_mj.analysis.figures import run_figure
+
+    rec = load(paper_recordings["hsmc"][0])
+    fig = run_figure(rec)
+    units = {name: ax.get_ylabel().split("\n")[1] for name, ax in _axes_by_label(fig).items()}
+    assert units == {"angles": "[rad]", "cart position": "[m]", "force": "[N]", "layer surfaces": "[rad/s, m/s]",
+                     "subsystem surfaces": "[rad/s, m/s]", "disturbances": "[rad/s², m/s²]"}
+    assert fig.axes[-1].get_xlabel() == "t [s]"
+    axes = _axes_by_label(fig)
+    names = rec.meta["coordinate_names"]
+    angle_cols = [2 * i for i, c in enumerate(names) if c != "cart"]
+    assert [ln.get_label() for ln in axes["angles"].lines] == [f"x{k + 1} ({names[k // 2]}) [rad]" for k in angle_cols]
+    for ln, k in zip(axes["angles"].lines, angle_cols):
+        np.testing.assert_array_equal(ln.get_ydata(), rec.x[:, k])
+    (cart,) = axes["cart position"].lines
+    np.testing.assert_array_equal(cart.get_ydata(), rec.x[:, 2 * names.index("cart")])
+    assert cart.get_label() == f"x{2 * names.index('cart') + 1} (cart) [m]"
+    d_labels = [ln.get_label() for ln in axes["disturbances"].lines]
+    assert d_labels == ["d1 (lower) [rad/s²]", "d2 (upper) [rad/s²]", "d3 (cart) [m/s²]"]
+
+
+def test_plot_of_a_diverged_run_has_a_labelled_line_at_the_divergence(tmp_path):
+    """A run that diverges: a vertical line at the divergence time on every axis, named in the
+    top axis's legend by the recorded event."""
+    from hsmc_mj.analysis.figures import run_figure
+
+    setup, resolved = prepare(SCENARIOS / "paper_single_layer_large.yaml")
+    rec = make_recorder(setup, resolved, tmp_path, ("mcap",))
+    run_setup(setup, resolved)
+    r = load(rec.paths[0])
+    assert r.meta["status"] == "diverged"
+    (t, _, text), = [e for e in r.events if e[1] == "ERROR"]
+    fig = run_figure(r)
+    for ax in fig.axes:
+        vertical = [ln for ln in ax.lines if np.all(np.asarray(ln.get_xdata()) == t) and len(ln.get_xdata()) == 2]
+        assert len(vertical) == 1, ax.get_ylabel()
+    legend = [tx.get_text() for tx in fig.axes[0].get_legend().get_texts()]
+    assert f"t = {t:.4g} s: {text}" in legend and "diverged" in text

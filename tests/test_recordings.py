@@ -152,10 +152,11 @@ def test_the_commanded_force_and_the_measured_state_are_in_the_csv_both_recordin
         np.testing.assert_array_equal(r.y, y, err_msg=str(path))
         # `hsmc-mj plot`: the force panel shows the commanded beside the applied force
         fig = run_figure(r)
-        lines = {ln.get_label(): ln for ln in fig.axes[1].lines}
+        axis = {ax.get_ylabel().split("\n")[0]: ax for ax in fig.axes}
+        lines = {ln.get_label(): ln for ln in axis["force"].lines}
         np.testing.assert_array_equal(lines["u_cmd (commanded)"].get_ydata(), u_cmd)
         np.testing.assert_array_equal(lines["u (applied)"].get_ydata(), u)
-        measured = [ln for ln in fig.axes[0].lines if ln.get_label() == "y1 (measured)"]
+        measured = [ln for ln in axis["angles"].lines if ln.get_label() == "y1 (measured)"]
         np.testing.assert_array_equal(measured[0].get_ydata(), y[:, 0])
     (rrd,) = recorded(out, ".rrd")
     verified = subprocess.run([sys.executable, "-m", "rerun_cli", "rrd", "verify", str(rrd)], env=ENV,

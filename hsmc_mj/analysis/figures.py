@@ -163,40 +163,74 @@ def fig6(hsmc: Recording, single: Recording, path: Path) -> Path:
     return _save(fig, path)
 
 
+def _d_units(rec: Recording) -> dict[str, str]:
+    """The unit of each d_i by coordinate: accelerations (the default ``disturbance.injection``)
+    or generalized forces (``force``: N m on an angle, N on the cart)."""
+    try:
+        injection = (rec.resolved().get("disturbance") or {}).get("injection", "acceleration")
+    except RecordingError:
+        injection = "acceleration"
+    rod, cart = ("N m", "N") if injection == "force" else ("rad/s²", "m/s²")
+    return {c: cart if c == "cart" else rod for c in rec.meta["coordinate_names"]}
+
+
+def _units(units) -> str:
+    return ", ".join(dict.fromkeys(units))  # in order, once each
+
+
 def run_figure(rec: Recording) -> Figure:
-    """One recording's panels: angles and cart position (and their measured values y, with
-    sensors), the control force (applied u, and the commanded u_cmd with an actuator chain)
-    and its parts, surfaces, disturbances."""
-    fig = Figure(figsize=(8, 11))
-    axes = fig.subplots(5, 1, sharex=True)
-    n = len(rec.meta["coordinate_names"])
-    for i in range(n):
-        line, = axes[0].plot(rec.t, rec.x[:, 2 * i], lw=1.2, label=_label(rec, 2 * i))
-        if rec.y is not None:
-            axes[0].plot(rec.t, rec.y[:, 2 * i], lw=0.7, ls=":", color=line.get_color(),
-                         label=f"y{2 * i + 1} (measured)")
+    """One recording's panels, each axis with its units: the angles [rad] and the cart
+    position [m] apart (and their measured values y, with sensors), the control force [N]
+    (applied u, the commanded u_cmd with an actuator chain, its parts), the layer and subsystem
+    surfaces, the disturbances; a run that ended on an error (a divergence) has a labelled
+    vertical line at that time on every panel."""
+    names = rec.meta["coordinate_names"]
+    angles = [i for i, c in enumerate(names) if c != "cart"]
+    carts = [i for i, c in enumerate(names) if c == "cart"]
+    state_axes = [angles, carts] if angles and carts else [angles or carts]
+    fig = Figure(figsize=(8, 12.5))
+    axes = fig.subplots(len(state_axes) + 4, 1, sharex=True)
+    for ax, coords in zip(axes, state_axes):
+        for i in coords:
+            line, = ax.plot(rec.t, rec.x[:, 2 * i], lw=1.2, label=_label(rec, 2 * i))
+            if rec.y is not None:
+                ax.plot(rec.t, rec.y[:, 2 * i], lw=0.7, ls=":", color=line.get_color(), label=f"y{2 * i + 1} (measured)")
+        ax.set_ylabel("angles\n[rad]" if coords is angles else "cart position\n[m]")
+    force, layer_ax, sub_ax, d_ax = axes[len(state_axes):]
     if rec.u_cmd is not None:
-        axes[1].plot(rec.t, rec.u_cmd, lw=1.0, ls="--", color="0.3", label="u_cmd (commanded)")
-        axes[1].plot(rec.t, rec.u, lw=1.0, color="C0", label="u (applied)")
+        force.plot(rec.t, rec.u_cmd, lw=1.0, ls="--", color="0.3", label="u_cmd (commanded)")
+        force.plot(rec.t, rec.u, lw=1.0, color="C0", label="u (applied)")
     else:
-        axes[1].plot(rec.t, rec.u, lw=1.0, label="u")
+        force.plot(rec.t, rec.u, lw=1.0, label="u")
     for j, part in enumerate(rec.meta["part_names"]):
-        axes[1].plot(rec.t, rec.parts[:, j], lw=0.8, alpha=0.7, label=f"u_{part}")
+        force.plot(rec.t, rec.parts[:, j], lw=0.8, alpha=0.7, label=f"u_{part}")
+    force.set_ylabel("force\n[N]")
+    # the surfaces' units: a rate of each coordinate they sum (S_r nests coordinates 1..r)
+    layer_labels, sub_labels = _surface_labels(rec)
+    rate = {c: "m/s" if c == "cart" else "rad/s" for c in names}
     for j, name in enumerate(rec.meta["layer_names"]):
-        axes[2].plot(rec.t, rec.layers[:, j], lw=1.2, label=name)
-    for i, name in enumerate(rec.meta["coordinate_names"]):
+        layer_ax.plot(rec.t, rec.layers[:, j], lw=1.2, label=layer_labels[j].replace("\n", " "))
+    layer_ax.set_ylabel(f"layer surfaces\n[{_units(rate[c] for c in names)}]")
+    for i, name in enumerate(names):
         if np.isfinite(rec.surfaces[:, i]).any():
-            axes[3].plot(rec.t, rec.surfaces[:, i], lw=1.2, label=f"s{i + 1} ({name})")
-        axes[4].plot(rec.t, rec.d[:, i], lw=1.0, label=f"d{i + 1}")
-    for ax, lab in zip(axes, ("state", "force [N]", "layer surfaces", "subsystem surfaces", "disturbances")):
-        ax.set_ylabel(lab)
+            sub_ax.plot(rec.t, rec.surfaces[:, i], lw=1.2, label=sub_labels[i].replace("\n", " "))
+    sub_ax.set_ylabel(f"subsystem surfaces\n[{_units(rate[c] for c in names)}]")
+    if not sub_ax.lines:  # a single-layer controller has no s_i
+        sub_ax.text(0.5, 0.5, "no subsystem surfaces s_i (single-layer controller)", transform=sub_ax.transAxes,
+                    ha="center", va="center", color="0.4")
+    d_units = _d_units(rec)
+    for i, name in enumerate(names):
+        d_ax.plot(rec.t, rec.d[:, i], lw=0.8, alpha=0.8, label=f"d{i + 1} ({name}) [{d_units[name]}]")
+    d_ax.set_ylabel(f"disturbances\n[{_units(d_units.values())}]")
+    for ax in axes:
         ax.grid(alpha=0.3)
-        if ax.lines:
+    stops = [(t, text) for t, level, text in rec.events if level.upper().startswith(("ERROR", "WARN"))]
+    for t, text in stops:
+        for ax in axes:
+            ax.axvline(t, color="red", lw=1.0, ls=":", label=f"t = {t:.4g} s: {text}" if ax is axes[0] else None)
+    for ax in axes:
+        if any(not ln.get_label().startswith("_") for ln in ax.lines):
             ax.legend(loc="upper right", fontsize=7)
-    for t, level, text in rec.events:
-        if level.upper().startswith(("ERROR", "WARN")):
-            for ax in axes:
-                ax.axvline(t, color="red", lw=0.8, ls=":")
     m = rec.meta
     axes[0].set_title(f"{m['scenario']} ({m['run_id']}): {m['status']}, "
                       f"{'passed' if m['passed'] else 'FAILED'}, t end = {m['end_time']:.3g} s")

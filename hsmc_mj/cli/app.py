@@ -334,12 +334,15 @@ def replay(
     recording: Annotated[Path, typer.Argument(help="A .rrd or .mcap recording.")],
     web: Annotated[bool, typer.Option("--web", help="Serve Rerun's web viewer instead of opening a window.")] = False,
     web_port: Annotated[int, typer.Option("--web-port", min=0, max=65535, help="The web viewer's HTTP port (with --web; 0: any free port).")] = 9090,
+    grpc_port: Annotated[int, typer.Option("--grpc-port", min=0, max=65535, help="The port of Rerun's gRPC server that holds the recording (with --web; default 0: any free port).")] = 0,
+    bind: Annotated[str, typer.Option("--bind", help="The IP address both servers listen on (with --web; 0.0.0.0 or :: for every interface).")] = "127.0.0.1",
 ) -> None:
-    """Open a recording in the Rerun viewer shipped with rerun-sdk (MCAP too; Foxglove shows an
-    MCAP's full 3D scene). Without a display, says so and prints the command to use elsewhere."""
+    """Open a recording in the Rerun viewer shipped with rerun-sdk (an MCAP through a temporary
+    .rrd: the same view). With --web, serve Rerun's web viewer until Ctrl-C and print the URL that
+    opens the recording. Without a display, says so and prints the command to use elsewhere."""
     from ..recorders.commands import replay as do_replay
 
-    raise typer.Exit(do_replay(recording, web, console, err_console, web_port=web_port))
+    raise typer.Exit(do_replay(recording, web, console, err_console, web_port=web_port, grpc_port=grpc_port, bind=bind))
 
 
 @app.command()

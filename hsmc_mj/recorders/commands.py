@@ -14,7 +14,7 @@ from rich.table import Table
 
 from ..errors import ScenarioError
 
-__all__ = ["display_available", "rerun_command", "replay", "list_runs", "plot", "report"]
+__all__ = ["display_available", "rerun_command", "rerun_executable", "replay", "list_runs", "plot", "report"]
 
 
 def display_available() -> bool:
@@ -29,6 +29,21 @@ def rerun_command() -> list[str]:
     return [sys.executable, "-m", "rerun_cli"]
 
 
+def rerun_executable() -> list[str]:
+    """Rerun's binary itself, where ``rerun_cli`` finds it (``$RERUN_CLI_PATH``, else the one in
+    the wheel): a server started this way is the process signalled and watched, not a Python
+    wrapper whose child would outlive it. Else :func:`rerun_command`."""
+    override = os.environ.get("RERUN_CLI_PATH")
+    if override:
+        return [override]
+    try:
+        import rerun_cli
+    except ImportError:
+        return rerun_command()
+    binary = Path(rerun_cli.__file__).with_name("rerun" + (".exe" if sys.platform == "win32" else ""))
+    return [str(binary)] if sys.platform != "darwin" and binary.is_file() else rerun_command()
+
+
 def _existing(path: Path) -> Path:
     """``path`` if it can be a recording: a regular, non-empty .rrd or .mcap file whose content
     is that format (RecordingError naming it, exit 2, if not)."""
@@ -38,25 +53,45 @@ def _existing(path: Path) -> Path:
     return path
 
 
-def replay(path: Path, web: bool, console: Console, err: Console, web_port: int = 9090) -> int:
-    """Open the recording in the Rerun viewer (native, or the web viewer with ``web``, served
-    on ``web_port``; its data server takes a free port if Rerun's default is taken)."""
+def replay(path: Path, web: bool, console: Console, err: Console, web_port: int = 9090, grpc_port: int = 0,
+           bind: str = "127.0.0.1") -> int:
+    """Open the recording in the Rerun viewer: a native window, or with ``web`` Rerun's web
+    viewer served on ``bind`` (``web_port``, ``grpc_port``; 0: any free port) until Ctrl-C,
+    printing the URL that opens the recording. An MCAP is shown through a temporary .rrd of the
+    same rows, entities and blueprint (:mod:`.to_rrd`), removed at the end."""
+    import tempfile
+
     from .readback import load
 
-    load(path)  # the file first: a damaged or foreign one is an error wherever it is opened
+    rec = load(path)  # the file first: a damaged or foreign one is an error wherever it is opened
     quoted = shlex.quote(str(path))
-    if not web and not display_available():
+    if web:
+        from .web_viewer import check_bind, check_port
+
+        bind = check_bind(bind)  # bad options before any work
+        check_port(bind, web_port, "--web-port")
+        check_port(bind, grpc_port, "--grpc-port")
+    elif not display_available():
         err.print(f"no display here (DISPLAY and WAYLAND_DISPLAY are unset): on a machine with one run "
                   f"`hsmc-mj replay {quoted}` (or `rerun {quoted}`), or here `hsmc-mj replay {quoted} --web`",
                   highlight=False, soft_wrap=True)
         return 1
-    if path.suffix == ".mcap":
-        console.print("Rerun opens the MCAP's signals; Foxglove (app.foxglove.dev or the desktop app) shows "
-                      "its full 3D scene from /scene and /tf.", highlight=False)
-    if web:
-        console.print(f"serving Rerun's web viewer at http://127.0.0.1:{web_port} (Ctrl-C stops it)", highlight=False)
-    cmd = rerun_command() + (["--web-viewer", "--web-viewer-port", str(web_port), "--port", "auto", str(path)] if web else [str(path)])
-    return subprocess.call(cmd)
+    with tempfile.TemporaryDirectory(prefix="hsmc-mj-replay-") as tmp:
+        rrd = path
+        if path.suffix == ".mcap":
+            from .to_rrd import rrd_from, stepped_model
+
+            model, why = stepped_model(rec)
+            if model is None:
+                err.print(f"the 3D view shows the bodies' frames only: {why}", highlight=False, soft_wrap=True)
+            rrd = rrd_from(rec, Path(tmp) / f"{path.stem}.rrd", model)
+            console.print(f"Rerun shows {path.name} through a temporary .rrd of its rows (the same view as the "
+                          "run's .rrd); Foxglove opens the MCAP itself (see the README).", highlight=False, soft_wrap=True)
+        if web:
+            from .web_viewer import serve_web
+
+            return serve_web(rerun_executable(), rrd, bind, web_port, grpc_port, console, err, shown=path)
+        return subprocess.call(rerun_command() + [str(rrd)])
 
 
 def list_runs(folder: Path, console: Console) -> int:

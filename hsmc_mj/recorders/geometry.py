@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-__all__ = ["Geom", "model_geoms", "body_names", "PLANE_HALF_SIZE"]
+__all__ = ["Geom", "model_geoms", "body_names", "plant_frame", "PLANE_HALF_SIZE"]
 
 #: half size drawn for an infinite plane (MuJoCo's size 0 means "infinite")
 PLANE_HALF_SIZE = 1.0
@@ -79,3 +79,39 @@ def model_geoms(model: mujoco.MjModel) -> list[Geom]:
             rgba, verts, faces,
         ))
     return out
+
+
+def _radius(g: Geom) -> float:
+    """A sphere about the geom's centre that holds it."""
+    s = g.size
+    if g.kind == "mesh" and g.vertices is not None and len(g.vertices):
+        return float(np.linalg.norm(g.vertices, axis=1).max())
+    if g.kind == "capsule":
+        return float(s[0] + s[1])
+    if g.kind == "cylinder":
+        return float(np.hypot(s[0], s[1]))
+    if g.kind == "sphere":
+        return float(s[0])
+    return float(np.linalg.norm(s[:3]))  # box, ellipsoid
+
+
+def plant_frame(model: mujoco.MjModel, qpos: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi): the box in world coordinates that holds the geoms of the moving bodies (not the
+    world's floor and rail) at ``qpos`` (default: the model's reference pose, rods upright), so a
+    viewer can frame the cart and the rods rather than the whole scene."""
+    data = mujoco.MjData(model)
+    if qpos is not None:
+        data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for g in model_geoms(model):
+        if g.body == 0:
+            continue
+        rot = data.xmat[g.body].reshape(3, 3)
+        centre = data.xpos[g.body] + rot @ g.pos
+        r = _radius(g)
+        lo, hi = np.minimum(lo, centre - r), np.maximum(hi, centre + r)
+    if not np.isfinite(lo).all():  # nothing moves: the bodies' origins
+        pts = data.xpos[1:] if model.nbody > 1 else np.zeros((1, 3))
+        lo, hi = pts.min(axis=0) - 0.1, pts.max(axis=0) + 0.1
+    return lo, hi

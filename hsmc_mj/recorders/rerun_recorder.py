@@ -77,7 +77,8 @@ def _log_geom(rec: rr.RecordingStream, path: str, g: Geom) -> None:
         hx, hy = (s[0] or PLANE_HALF_SIZE), (s[1] or PLANE_HALF_SIZE)
         shape = rr.Boxes3D(half_sizes=[[hx, hy, 1e-4]], colors=color, fill_mode="solid")
     elif g.kind == "capsule":  # Rerun's capsule runs from the origin along +z; MuJoCo's is centred
-        shape = rr.Capsules3D(lengths=[2 * s[1]], radii=[s[0]], translations=[[0, 0, -s[1]]], colors=color)
+        shape = rr.Capsules3D(lengths=[2 * s[1]], radii=[s[0]], translations=[[0, 0, -s[1]]], colors=color,
+                              fill_mode="solid")
     elif g.kind == "cylinder":
         shape = rr.Cylinders3D(lengths=[2 * s[1]], radii=[s[0]], colors=color, fill_mode="solid")
     elif g.kind == "sphere":
@@ -89,27 +90,69 @@ def _log_geom(rec: rr.RecordingStream, path: str, g: Geom) -> None:
     rec.log(path, shape, static=True)
 
 
-def blueprint(layer_names: list[str], extras: tuple[str, ...] = ()) -> rrb.Blueprint:
+#: the default 3D camera: from the -y side (the rods swing in the x-z plane), a little above,
+#: at EYE_DISTANCE times the size of the cart and rods (so the cart's travel stays in view)
+EYE_DIRECTION = np.array([0.0, -1.0, 0.3])
+EYE_DISTANCE = 3.0
+#: the disturbances' series: a colour each
+D_COLORS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75)]
+
+
+def eye_controls(model) -> rrb.EyeControls3D:
+    """The 3D view's camera framing the cart and rods of ``model`` at its reference pose."""
+    from .geometry import plant_frame
+
+    lo, hi = plant_frame(model)
+    target = (lo + hi) / 2
+    size = float(max(hi - lo))
+    eye = target + EYE_DISTANCE * size * EYE_DIRECTION / np.linalg.norm(EYE_DIRECTION)
+    return rrb.EyeControls3D(kind="Orbital", position=eye.tolist(), look_target=target.tolist(), eye_up=[0, 0, 1])
+
+
+def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
+              coordinate_names: list[str] | None = None) -> rrb.Blueprint:
     """The 3D view beside time-series panels laid out like the paper's figures (and the
-    measured state, with sensors)."""
+    measured state, with sensors). With the MuJoCo ``model``, the 3D camera frames its cart and
+    rods; with the ``coordinate_names``, each disturbance d_i has a plot of its own, side by side
+    (d1 and d2 are often equal, and noise at the control rate hides whatever lies below it). The
+    time panel shows ``sim_time``, and every plot the whole run (not a window about the cursor)."""
+    whole = rrb.VisibleTimeRanges([rr.VisibleTimeRange(timeline, start=rr.TimeRangeBoundary.infinite(),
+                                                       end=rr.TimeRangeBoundary.infinite())
+                                   for timeline in ("sim_time", "step")])
+
+    def plot(origin: str, name: str) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(origin=origin, name=name, time_ranges=whole)
+
+    def disturbances():
+        if not coordinate_names:
+            return plot(ENTITY["d"], "disturbances d_i")
+        n = len(coordinate_names)
+        return rrb.Horizontal(*[
+            rrb.TimeSeriesView(origin=ENTITY["d"], name=f"disturbance d{i + 1} ({c})", time_ranges=whole,
+                               plot_legend=rrb.PlotLegend(visible=False),  # the title names its one series
+                               overrides={"/" + ENTITY["d"]: rr.SeriesLines(visible_series=[j == i for j in range(n)]).visualizer()})
+            for i, c in enumerate(coordinate_names)])
+
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial3DView(origin="world", name="plant (MuJoCo body poses)"),
+                rrb.Spatial3DView(origin="world", name="plant (MuJoCo body poses)",
+                                  eye_controls=eye_controls(model) if model is not None else None),
                 rrb.TextLogView(origin=ENTITY["events"], name="events"),
                 row_shares=[3, 1],
             ),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin=ENTITY["positions"], name="angles and cart position (Fig. 3)"),
-                rrb.TimeSeriesView(origin="signals/control", name="control force u and its parts (Fig. 4)"
-                                   + (", commanded u_cmd" if "u_cmd" in extras else "")),
-                rrb.TimeSeriesView(origin=ENTITY["layers"], name="layer surfaces " + ", ".join(layer_names) + " (Fig. 5)"),
-                rrb.TimeSeriesView(origin=ENTITY["surfaces"], name="subsystem surfaces s_i (Fig. 5)"),
-                rrb.TimeSeriesView(origin=ENTITY["d"], name="disturbances d_i"),
-                *([rrb.TimeSeriesView(origin="signals/measured", name="measured state y (sensors)")] if "y" in extras else []),
+                plot(ENTITY["positions"], "angles [rad] and cart position [m] (Fig. 3)"),
+                plot("signals/control", "control force u and its parts [N] (Fig. 4)"
+                     + (", commanded u_cmd" if "u_cmd" in extras else "")),
+                plot(ENTITY["layers"], "layer surfaces " + ", ".join(layer_names) + " (Fig. 5)"),
+                plot(ENTITY["surfaces"], "subsystem surfaces s_i (Fig. 5)"),
+                disturbances(),
+                *([plot("signals/measured", "measured state y (sensors)")] if "y" in extras else []),
             ),
             column_shares=[1, 1],
         ),
+        rrb.TimePanel(timeline="sim_time", state="collapsed"),
         collapse_panels=True,
     )
 
@@ -146,7 +189,7 @@ class RrdSink:
         self.rec = rec = rr.RecordingStream(APPLICATION_ID, recording_id=info.run_id, send_properties=True,
                                             batcher_config=batcher)
         self.extras = tuple(sim.trajectory.extras)
-        default = blueprint(info.layer_names, self.extras)
+        default = blueprint(info.layer_names, self.extras, model=sim.model, coordinate_names=info.coordinate_names)
         if pipe_file.available():
             self._pipe = pipe_file.PipeFile(self.file.tmp)
             rec.save(self._pipe.path, default_blueprint=default)
@@ -221,10 +264,11 @@ class RrdSink:
     @staticmethod
     def _static(rec: rr.RecordingStream, sim, info: RunInfo, extras: tuple[str, ...] = ()) -> None:
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        names = body_names(sim.model)
-        for g in model_geoms(sim.model):
-            base = "world" if g.body == 0 else f"world/{names[g.body]}"
-            _log_geom(rec, f"{base}/geoms/{g.name}", g)
+        if sim.model is not None:  # None: a recording rewritten without its model (poses only)
+            names = body_names(sim.model)
+            for g in model_geoms(sim.model):
+                base = "world" if g.body == 0 else f"world/{names[g.body]}"
+                _log_geom(rec, f"{base}/geoms/{g.name}", g)
         rec.log(ENTITY["scenario"], rr.TextDocument(info.scenario_yaml, media_type="text/plain"), static=True)
         fields = info.fields()
         rec.log(ENTITY["meta"], rr.AnyValues(**{k: v for k, v in fields.items() if k not in OUTCOME_FIELDS}), static=True)
@@ -244,7 +288,12 @@ class RrdSink:
             series["y_positions"] = [f"y{2 * i + 1} {info.coordinate_names[i]} (measured)" for i in range(n)]
             series["y_rates"] = [f"y{2 * i + 2} {info.coordinate_names[i]} rate (measured)" for i in range(n)]
         for key, labels in series.items():
-            rec.log(ENTITY[key], rr.SeriesLines(names=labels), static=True)
+            if key == "d":  # noise at the control rate, zoomed out: the envelope (min and max per pixel)
+                style = rr.SeriesLines(names=labels, colors=[D_COLORS[i % len(D_COLORS)] for i in range(n)],
+                                       aggregation_policy="MinMax")
+            else:
+                style = rr.SeriesLines(names=labels)
+            rec.log(ENTITY[key], style, static=True)
 
     @staticmethod
     def _signals(rec: rr.RecordingStream, buf: LoggedRows) -> None:

@@ -1,0 +1,210 @@
+"""`hsmc-mj replay RUN --web` in a real browser: headless Debian Chromium (software WebGL)
+driven by puppeteer-core loads the URL the command prints and must show the run: the cart's
+and rods' materials in the 3D view and the disturbance series in their colours, which the
+welcome page (what the bare viewer URL shows) has none of.
+
+Needs ``chromium`` (Debian's package; ``.ci/run`` installs it) and ``npm``: puppeteer-core is
+installed once into a cache folder (``$HSMC_MJ_NODE_CACHE``, default ``~/.cache/hsmc-mj/node``).
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import re
+import shutil
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from conftest import ROOT, SCENARIOS, hsmc_mj_command, wait_until
+from hsmc_mj.recorders.geometry import model_geoms
+from hsmc_mj.recorders.rerun_recorder import D_COLORS
+
+PUPPETEER = "puppeteer-core@26.1.0"
+DRIVER = Path(__file__).parent / "web" / "screenshots.cjs"
+ENV = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+ENV.update(CI="1", NO_COLOR="1", COLUMNS="400")
+#: what a page may take to load the wasm viewer and the recording (on a loaded 2-core machine)
+PAGE_DEADLINE_S = 90
+URL = re.compile(r"^http://127\.0\.0\.1:(\d+)/\?url=rerun%2Bhttp%3A%2F%2F127\.0\.0\.1%3A(\d+)%2Fproxy$")
+
+
+@pytest.fixture(scope="session")
+def puppeteer_dir() -> Path:
+    """A folder whose node_modules holds puppeteer-core (npm-installed on first use)."""
+    missing = [tool for tool in ("npm", "node") if shutil.which(tool) is None]
+    chromium = os.environ.get("CHROMIUM", "/usr/bin/chromium")
+    if not Path(chromium).exists():
+        missing.append(chromium)
+    assert not missing, f"the browser test needs {', '.join(missing)} (apt-get install chromium nodejs npm; see .ci/run)"
+    cache = Path(os.environ.get("HSMC_MJ_NODE_CACHE", Path.home() / ".cache" / "hsmc-mj" / "node"))
+    folder = cache / PUPPETEER.replace("@", "-")
+    if not (folder / "node_modules" / "puppeteer-core" / "package.json").is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        done = subprocess.run(["npm", "install", "--prefix", str(folder), "--no-audit", "--no-fund", "--silent", PUPPETEER],
+                              capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr
+    return folder
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory) -> dict[str, Path]:
+    """A 2 s paper_fig3 run recorded by the real CLI: its .rrd and .mcap."""
+    out = tmp_path_factory.mktemp("web")
+    done = subprocess.run([*hsmc_mj_command(), "run", str(SCENARIOS / "paper_fig3.yaml"), "--set", "timing.duration=2",
+                           "--out", str(out), "-q"], env=ENV, capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert done.returncode in (0, 1), done.stderr
+    return {p.suffix[1:]: p for p in out.iterdir()}
+
+
+def _lines(stream) -> queue.Queue:
+    """The stream's lines, read by a thread (so a test can wait on them with a deadline)."""
+    q: queue.Queue = queue.Queue()
+
+    def pump():
+        for line in iter(stream.readline, ""):
+            q.put(line.rstrip("\n"))
+        q.put(None)
+
+    threading.Thread(target=pump, daemon=True).start()
+    return q
+
+
+def _next(q: queue.Queue, want, deadline: float, what: str) -> str:
+    while time.monotonic() < deadline:
+        try:
+            line = q.get(timeout=max(0.01, min(1.0, deadline - time.monotonic())))
+        except queue.Empty:
+            continue
+        if line is None:
+            break
+        if want(line):
+            return line
+    raise AssertionError(f"no {what} before the deadline (or the stream ended)")
+
+
+def listening(port: int) -> set[str]:
+    """The local addresses (hex, as in /proc/net/tcp*) of the sockets listening on ``port``."""
+    found = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            rows = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for row in rows:
+            local, state = row.split()[1], row.split()[3]
+            addr, hexport = local.split(":")
+            if state == "0A" and int(hexport, 16) == port:  # 0A: LISTEN
+                found.add(addr)
+    return found
+
+
+def _material_colours() -> dict[str, np.ndarray]:
+    """The materials of the moving bodies' geoms (cart and rods) of the run's model, 0..255."""
+    model = mujoco.MjModel.from_xml_path(str(ROOT / "models" / "cart_double_pendulum.xml"))
+    return {g.name: 255 * g.rgba[:3] for g in model_geoms(model) if g.body != 0}
+
+
+def _hue_pixels(img: np.ndarray, rgb: np.ndarray) -> int:
+    """Pixels of a shaded surface of colour ``rgb``: same chromaticity (direction in RGB), saturated."""
+    px = img[..., :3].reshape(-1, 3).astype(float)
+    norm = np.linalg.norm(px, axis=1) + 1e-9
+    cos = px @ (rgb / np.linalg.norm(rgb)) / norm
+    saturated = px.max(axis=1) - px.min(axis=1) > 40
+    return int(np.count_nonzero((cos > 0.995) & saturated))
+
+
+def _exact_pixels(img: np.ndarray, rgb, tol: int = 10) -> int:
+    return int(np.count_nonzero(np.all(np.abs(img[..., :3].astype(int) - np.asarray(rgb)) <= tol, axis=-1)))
+
+
+def what_it_shows(png: Path) -> dict[str, int]:
+    """Pixel counts: each body material in the 3D view (left column, above the event log), and
+    the d1 and d2 series colours in the plots (right column)."""
+    from PIL import Image
+
+    img = np.asarray(Image.open(png).convert("RGB"))
+    h, w = img.shape[:2]
+    view3d, plots = img[int(0.04 * h): int(0.72 * h), : w // 2], img[: int(0.97 * h), w // 2:]
+    counts = {f"3D {name}": _hue_pixels(view3d, rgb) for name, rgb in _material_colours().items()}
+    counts.update({f"plot d{i + 1}": _exact_pixels(plots, D_COLORS[i]) for i in range(2)})
+    return counts
+
+
+def shows_the_run(counts: dict[str, int]) -> bool:
+    # a rod 12 mm thick and 0.1 m long framed by the default camera covers hundreds of pixels;
+    # a series line across the plot hundreds (its legend dot alone, a few dozen)
+    return all(v >= 150 for v in counts.values())
+
+
+def _stop(proc: subprocess.Popen) -> int:
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C in a terminal reaches the whole process group
+    try:
+        return proc.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise
+
+
+@pytest.mark.parametrize("fmt", ["rrd", "mcap"])
+def test_replay_web_opens_the_recording_in_a_browser(short_run, puppeteer_dir, tmp_path, fmt):
+    """The printed URL opens the recording itself (an MCAP too, through its temporary .rrd), on
+    the ports really used, served on 127.0.0.1 only; Ctrl-C stops both servers and removes the
+    temporary file."""
+    recording = short_run[fmt]
+    err = tmp_path / "replay.err"
+    with err.open("w") as fh:
+        proc = subprocess.Popen([*hsmc_mj_command(), "replay", str(recording), "--web", "--web-port", "0"],
+                                env=ENV, stdout=subprocess.PIPE, stderr=fh, text=True, start_new_session=True)
+    browser = None
+    try:
+        out = _lines(proc.stdout)
+        url = _next(out, URL.match, time.monotonic() + 120, "viewer URL on stdout: " + err.read_text())
+        web, grpc = (int(p) for p in URL.match(url).groups())
+        assert web and grpc and web != grpc
+        for port in (web, grpc):  # bound to the loopback address only (127.0.0.1 is 0100007F)
+            assert listening(port) == {"0100007F"}, (port, listening(port))
+        shots = tmp_path / "shots"
+        shots.mkdir()
+        browser = subprocess.Popen(["node", str(DRIVER), url, str(shots), str(PAGE_DEADLINE_S)],
+                                   env={**ENV, "PUPPETEER_DIR": str(puppeteer_dir)}, stdin=subprocess.PIPE,
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        pages = _lines(browser.stdout)
+        deadline, counts, shown = time.monotonic() + PAGE_DEADLINE_S + 60, {}, None
+        while shown is None:
+            line = _next(pages, lambda ln: ln.startswith("shot "), deadline,
+                         f"screenshot showing the run (last pixel counts {counts})")
+            png = Path(line[5:])
+            counts = what_it_shows(png)
+            if shows_the_run(counts):
+                shown = png
+            elif int(png.stem.split("-")[1]) > 0:  # keep the first and the last screenshot (for a failure)
+                previous = png.with_name(f"shot-{int(png.stem.split('-')[1]) - 1}.png")
+                if previous.stem != "shot-0" and previous.exists():
+                    previous.unlink()
+        browser.stdin.write("done\n")
+        browser.stdin.close()
+        assert browser.wait(timeout=120) == 0, browser.stderr.read()
+        kept = os.environ.get("HSMC_MJ_KEEP_SCREENSHOT")  # e.g. docs/figures/replay_web.png
+        if kept and fmt == "rrd":
+            shutil.copyfile(shown, kept)
+    finally:
+        if browser is not None and browser.poll() is None:
+            browser.kill()
+        code = _stop(proc)
+    assert code == 0, err.read_text()
+    log = err.read_text()
+    loaded = re.search(r'Loading "([^"]+\.rrd)"', log)
+    assert loaded, log
+    if fmt == "mcap":  # Rerun served a temporary .rrd of the MCAP, gone with the command
+        assert Path(loaded.group(1)) != recording and not Path(loaded.group(1)).exists()
+    else:
+        assert Path(loaded.group(1)) == recording
+    wait_until(lambda: not listening(web) and not listening(grpc), "both servers to stop", timeout=30)
