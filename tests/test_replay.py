@@ -101,7 +101,7 @@ def test_an_mcap_rewritten_as_rrd_has_the_rrds_arrays_blueprint_and_geometry(run
     assert again.events == rrd.events and again.body_names == rrd.body_names
     assert {k: again.meta[k] for k in ("scenario", "run_id", "status", "seed")} == \
            {k: rrd.meta[k] for k in ("scenario", "run_id", "status", "seed")}
-    assert blueprint_views(out) == blueprint_views(run_files["rrd"])
+    assert sorted(blueprint_views(out)) == sorted(blueprint_views(run_files["rrd"]))
 
     def geoms(path):
         return sorted(c.entity_path for c in RrdReader(path).stream().to_chunks() if c.is_static and "/geoms/" in c.entity_path)

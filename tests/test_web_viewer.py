@@ -125,12 +125,15 @@ def _exact_pixels(img: np.ndarray, rgb, tol: int = 10) -> int:
     return int(np.count_nonzero(np.all(np.abs(img[..., :3].astype(int) - np.asarray(rgb)) <= tol, axis=-1)))
 
 
-def what_it_shows(png: Path) -> dict[str, int]:
-    """Pixel counts: each body material in the 3D view (left column, above the event log), and
-    the d1 and d2 series colours in the plots (right column)."""
+def _pixels(png: Path) -> np.ndarray:
     from PIL import Image
 
-    img = np.asarray(Image.open(png).convert("RGB"))
+    return np.asarray(Image.open(png).convert("RGB"))
+
+
+def what_it_shows(img: np.ndarray) -> dict[str, int]:
+    """Pixel counts: each body material in the 3D view (left column, above the event log), and
+    the d1 and d2 series colours in the plots (right column)."""
     h, w = img.shape[:2]
     view3d, plots = img[int(0.04 * h): int(0.72 * h), : w // 2], img[: int(0.97 * h), w // 2:]
     counts = {f"3D {name}": _hue_pixels(view3d, rgb) for name, rgb in _material_colours().items()}
@@ -177,18 +180,18 @@ def test_replay_web_opens_the_recording_in_a_browser(short_run, puppeteer_dir, t
                                    env={**ENV, "PUPPETEER_DIR": str(puppeteer_dir)}, stdin=subprocess.PIPE,
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         pages = _lines(browser.stdout)
-        deadline, counts, shown = time.monotonic() + PAGE_DEADLINE_S + 60, {}, None
-        while shown is None:
+        deadline, counts, shown, last = time.monotonic() + PAGE_DEADLINE_S + 60, {}, None, None
+        while shown is None:  # until a screenshot shows the run and the next one is the same (all loaded)
             line = _next(pages, lambda ln: ln.startswith("shot "), deadline,
-                         f"screenshot showing the run (last pixel counts {counts})")
+                         f"screenshot showing the run, twice alike (last pixel counts {counts})")
             png = Path(line[5:])
-            counts = what_it_shows(png)
-            if shows_the_run(counts):
+            pixels = _pixels(png)
+            counts = what_it_shows(pixels)
+            if shows_the_run(counts) and last is not None and np.array_equal(pixels, last[1]):
                 shown = png
-            elif int(png.stem.split("-")[1]) > 0:  # keep the first and the last screenshot (for a failure)
-                previous = png.with_name(f"shot-{int(png.stem.split('-')[1]) - 1}.png")
-                if previous.stem != "shot-0" and previous.exists():
-                    previous.unlink()
+            if last is not None and last[0].stem != "shot-0":  # keep the first and the last (for a failure)
+                last[0].unlink()
+            last = (png, pixels)
         browser.stdin.write("done\n")
         browser.stdin.close()
         assert browser.wait(timeout=120) == 0, browser.stderr.read()
