@@ -62,13 +62,33 @@ def _serve(rrd: Path, *args) -> tuple[subprocess.Popen, str]:
     return proc, url
 
 
-def test_bind_every_interface_then_sigterm_stops_both_servers(run_files):
-    proc, url = _serve(run_files["rrd"], "--bind", "0.0.0.0")
+def _ipv6_loopback() -> bool:
     try:
-        host, web, host2, grpc = ANY_URL.match(url).groups()
-        assert host == host2 == "127.0.0.1"  # what a browser on this machine can open
+        with socket.socket(socket.AF_INET6) as s:
+            s.bind(("::1", 0))
+        return True
+    except OSError:
+        return False
+
+
+# (--bind, the host in the URL, the listening address as /proc/net/tcp* writes it)
+BINDS = [("0.0.0.0", "127.0.0.1", "00000000"),
+         pytest.param("::1", "[::1]", "00000000000000000000000001000000",
+                      marks=pytest.mark.skipif(not _ipv6_loopback(), reason="no IPv6 loopback here"))]
+
+
+@pytest.mark.parametrize("bind, host, address", BINDS)
+def test_bind_then_sigterm_stops_both_servers(run_files, bind, host, address):
+    """Both servers listen on --bind (every interface, or IPv6's loopback), the URL names a host
+    a browser here can open; SIGTERM stops them, exit 143."""
+    from urllib.parse import quote
+
+    proc, url = _serve(run_files["rrd"], "--bind", bind)
+    try:
+        url_host, web, grpc_host, grpc = ANY_URL.match(url).groups()
+        assert url_host == host and grpc_host == quote(host, safe="")
         for port in (int(web), int(grpc)):
-            assert listening(port) == {"00000000"}  # 0.0.0.0
+            assert listening(port) == {address}
     finally:
         os.kill(proc.pid, signal.SIGTERM)
         code = proc.wait(timeout=60)

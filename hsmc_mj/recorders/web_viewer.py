@@ -31,8 +31,9 @@ START_TIMEOUT_S = 90.0
 #: how long a stopped Rerun may take to exit before it is killed
 STOP_TIMEOUT_S = 10.0
 #: what Rerun 0.41 logs when its servers listen (after ANSI colours are stripped)
-_GRPC_LINE = re.compile(r"Listening for gRPC connections on (\S+):(\d+)")
-_WEB_LINE = re.compile(r"Hosting a web-viewer at http://(\S+?):(\d+)")
+_HOST_PORT = r"(\[[0-9a-fA-F:.]+\]|[^\s:\[\]]+):(\d+)"  # 127.0.0.1:9876, [::1]:9876
+_GRPC_LINE = re.compile(r"Listening for gRPC connections on " + _HOST_PORT)
+_WEB_LINE = re.compile(r"Hosting a web-viewer at http://" + _HOST_PORT)
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
