@@ -121,14 +121,20 @@ def _answers(host: str, web_port: int, grpc_port: int) -> bool:
         return False
 
 
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
-    """Linux: the kernel sends Rerun SIGTERM when this process dies (even by SIGKILL)."""
+def _die_with_parent():
+    """Linux: a function for the child to run before exec, after which the kernel sends Rerun
+    SIGTERM when this process dies (even by SIGKILL); None elsewhere. libc's prctl is looked up
+    here, in the parent: the child between fork and exec must not load anything (another
+    thread may have held the loader's lock at the fork)."""
+    if not sys.platform.startswith("linux"):
+        return None
     try:
         import ctypes
 
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
     except (OSError, AttributeError):
-        pass
+        return None
+    return lambda: prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG = 1
 
 
 def _stop(proc: subprocess.Popen) -> None:
@@ -167,7 +173,7 @@ def serve_web(rerun: list[str], rrd: Path, bind: str, web_port: int, grpc_port: 
     cmd = rerun + ["--serve-web", "--bind", bind, "--web-viewer-port", str(web_port), "--port", str(grpc_port), str(rrd)]
     proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, errors="replace",
-                            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
+                            preexec_fn=_die_with_parent())
     try:
         log = _Log(proc.stdout, sys.stderr)
         deadline = time.monotonic() + START_TIMEOUT_S
