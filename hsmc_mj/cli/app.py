@@ -50,10 +50,14 @@ def run(
 ) -> None:
     """Run one scenario, print its summary and record it; exit 0 if every expectation holds, else 1
     (2: invalid input or a failed write; 130, 143, 129: stopped by SIGINT, SIGTERM, SIGHUP)."""
+    from ..recorders import make_recorder, parse_kinds, writer
+
+    kinds = parse_kinds(record)
+    if kinds:  # the writer imports Rerun, mcap and protobuf while this process builds and runs
+        writer.prestart()
     from ..loop import stops
     from ..recorders.fileio import check_output_file
     from .output import print_summary, write_json, write_trajectory_csv
-    from ..recorders import make_recorder, parse_kinds
     from ..scenario.runner import prepare, run_setup
 
     setup, resolved = prepare(scenario, set_)
@@ -67,7 +71,6 @@ def run(
             check_output_file(out, option)
     if log_every is None:
         log_every = setup.scenario.recording.log_every
-    kinds = parse_kinds(record)
     # from here on a stop signal ends the run at its next step and nothing is lost: the
     # recordings, the summary and --json are all finished (hsmc_mj.loop.stops)
     with stops.guard():

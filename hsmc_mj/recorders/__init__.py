@@ -3,11 +3,14 @@
 :func:`make_recorder` builds one :class:`RunRecorder` observer for a prepared run; it creates
 the (temporary) output files at once, so an unwritable folder is an error before the
 simulation starts. Every ``log_every``-th control step is recorded. Where the platform can
-fork, a writer process (:mod:`.background`) writes the files from the trajectory in shared
-memory while the run goes on; when the run ends (completed, diverged, failed or interrupted)
-the recorder computes the run's metrics and expectations exactly as the runner does and the
-writer appends the last rows and the outcome. Elsewhere the files are written when the run
-ends, in this process.
+fork, a writer process (:mod:`.writer`) writes the files from the trajectory in shared
+memory while the run goes on; this process never imports Rerun, mcap nor protobuf. When the
+run ends (completed, diverged, failed or interrupted) the recorder computes the run's metrics
+and expectations exactly as the runner does and the writer appends the last rows and the
+outcome. Elsewhere the files are written when the run ends, in this process.
+
+Importing this package is cheap (``hsmc-mj run`` forks the writer, :func:`.writer.prestart`,
+before it imports MuJoCo).
 """
 
 from __future__ import annotations
@@ -17,17 +20,8 @@ import re
 import time
 from pathlib import Path
 
-from ..controllers.base import PART_NAMES
 from ..errors import ScenarioError
-from ..analysis.expectations import evaluate, verdict
-from ..analysis.metrics import compute_metrics
-from ..plant.model import state_names
-from .. import versions
-from ..compilable import native_loaded
-from . import background, compiled
-from .buffer import SampleBuffer
-from .files import check_out_dir
-from .meta import RunInfo, events_from_metrics, new_run_id
+from . import writer
 
 __all__ = ["RunRecorder", "make_recorder", "parse_kinds", "KINDS", "DEFAULT_OUT"]
 
@@ -54,8 +48,12 @@ class RunRecorder:
     """An :class:`hsmc_mj.loop.simulation.Observer` that records the run to one file per format."""
 
     def __init__(self, setup, resolved: dict, out: Path, kinds: tuple[str, ...], log_every: int = 1):
-        from .mcap_recorder import McapSink
-        from .rerun_recorder import RrdSink
+        from .. import versions
+        from ..controllers.base import PART_NAMES
+        from ..plant.model import state_names
+        from .buffer import SampleBuffer
+        from .files import PendingFile, check_out_dir
+        from .meta import RunInfo, new_run_id
 
         sim = setup.simulation
         self.setup = setup
@@ -74,21 +72,20 @@ class RunRecorder:
         )
         out = check_out_dir(out, setup.source)
         stem = f"{_safe(self.info.scenario)}-{self.run_id}"
-        sinks = {"rrd": RrdSink, "mcap": McapSink}
-        self.sinks = []
+        # the temporary files, now (the sinks that write them are made where they write)
+        self.files: list[tuple[str, PendingFile]] = []
+        self.sinks: list = []
         try:
             for kind in kinds:
-                self.sinks.append(sinks[kind](out / f"{stem}.{kind}", setup.source))
+                self.files.append((kind, PendingFile(out / f"{stem}.{kind}", setup.source)))
         except BaseException:
             self.discard()
             raise
-        self.buffer = SampleBuffer(sim, log_every)
+        self.buffer = SampleBuffer.of(sim, log_every)
         self.paths: list[Path] = []
         self.info.scenario_yaml  # formatted once, here, before any writer process copies it
-        if background.available():  # the run's rows go to shared memory, read by the writer
-            sim.trajectory = background.shared_trajectory(sim.trajectory)
-            if sim.engine_for_run() == "compiled" or native_loaded():
-                compiled.prepare()  # loads the writer's compiled helpers before it is forked
+        if writer.available():  # the run's rows go to shared memory, read by the writer
+            sim.trajectory = writer.shared_trajectory(sim.trajectory)
 
     # -- Observer ------------------------------------------------------------------------------
     def start(self, sim) -> None:
@@ -96,10 +93,12 @@ class RunRecorder:
         self._start_writer(sim, sim.trajectory)
 
     def _start_writer(self, sim, trajectory) -> None:
-        if self._writer is None and not self._tried_writer and background.available():
+        if (self._writer is None and not self._tried_writer and writer.available()
+                and getattr(trajectory, "_fd", None) is not None):
             self._tried_writer = True
+            job = {"buffer": self.buffer, "info": self.info, "files": self.files, "source": self.setup.source}
             try:
-                self._writer = background.Writer(self.sinks, self.buffer, sim, self.info, trajectory)
+                self._writer = writer.Writer(job, trajectory)
             except OSError:  # no process to spare: write in this process when the run ends
                 self._writer = None
 
@@ -131,6 +130,10 @@ class RunRecorder:
     def finish(self, sim, result) -> None:
         if self._discarded:  # a failed write already ended this recording
             return
+        from ..analysis.expectations import evaluate, verdict
+        from ..analysis.metrics import compute_metrics
+        from .meta import events_from_metrics
+
         info, setup = self.info, self.setup
         info.wall_time = time.perf_counter() - getattr(self, "_t0", time.perf_counter())
         t = setup.scenario.timing
@@ -169,6 +172,7 @@ class RunRecorder:
         gc.disable()
         try:
             if not self._opened:
+                self.sinks = writer.make_sinks(self.files, self.setup.source)
                 for sink in self.sinks:
                     sink.open(sim, self.info)
                 self._opened = True
@@ -181,7 +185,7 @@ class RunRecorder:
 
     def _write_here(self, sim, trajectory, length: int, info: RunInfo, events) -> None:
         self._append_here(sim, trajectory, trajectory.base, length, info.end_time)
-        self.paths.extend(background.close_sinks(self.sinks, info, events))
+        self.paths.extend(writer.close_sinks(self.sinks, info, events))
 
     def discard(self) -> None:
         """Remove any temporary file (a run that never finished leaves nothing behind)."""
@@ -191,6 +195,8 @@ class RunRecorder:
             self._writer = None
         for sink in self.sinks:
             sink.discard()
+        for _, pending in getattr(self, "files", ()):
+            pending.discard()
 
 
 def make_recorder(setup, resolved: dict, out: Path | str = DEFAULT_OUT, kinds: tuple[str, ...] = KINDS,

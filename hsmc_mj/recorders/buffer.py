@@ -3,8 +3,8 @@
 A row is logged every ``log_every`` control steps: the run's own trajectory row (the data the
 metrics are computed from) and MuJoCo's body poses at that row's state. The poses are
 computed by MuJoCo's own ``mj_kinematics`` on the stepped model at each logged state
-(qpos = T^-1 x), outside the simulation loop, so recording adds nothing to the hot path and a
-run that is recorded can still use the compiled loop.
+(qpos = T^-1 x), outside the simulation loop (in the writer process, where there is one), so
+recording adds nothing to the hot path and a run that is recorded can still use the compiled loop.
 """
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ import mujoco
 import numpy as np
 
 from ..loop.columns import COLUMNS
-from . import compiled
 from .geometry import body_names
 
 __all__ = ["SampleBuffer", "LoggedRows"]
@@ -53,14 +52,25 @@ class SampleBuffer:
 
     SIGNALS = COLUMNS
 
-    def __init__(self, sim, log_every: int = 1):
+    def __init__(self, model, plant, signals: tuple[str, ...], log_every: int = 1):
+        """``model``: the stepped MjModel; ``plant``: its :class:`~hsmc_mj.plant.model.Plant`;
+        ``signals``: the trajectory layout's names (``sim.trajectory.layout.names``). All three
+        pickle, so a writer process gets its own copy."""
         if log_every < 1:
             raise ValueError("log_every must be >= 1")
         self.log_every = int(log_every)
-        self.signals = sim.trajectory.layout.names
-        self.model, self.plant = sim.model, sim.plant
-        self.body_names = body_names(sim.model)[1:]
+        self.signals = tuple(signals)
+        self.model, self.plant = model, plant
+        self.body_names = body_names(model)[1:]
         self._scratch: mujoco.MjData | None = None
+
+    @classmethod
+    def of(cls, sim, log_every: int = 1) -> "SampleBuffer":
+        """The buffer of a :class:`~hsmc_mj.loop.simulation.Simulation`'s rows."""
+        return cls(sim.model, sim.plant, sim.trajectory.layout.names, log_every)
+
+    def __getstate__(self):  # the scratch MjData stays behind (a new one where it is used)
+        return {**self.__dict__, "_scratch": None}
 
     def first_logged(self, row: int) -> int:
         """The first logged trajectory row at or after ``row``."""
@@ -107,9 +117,6 @@ class SampleBuffer:
         # qpos = T^-1 x[0::2] for every row at once (what plant.write_state does per row);
         # the kinematics only read qpos
         qpos_rows = np.ascontiguousarray(x[:, 0::2] @ np.asarray(T_inv).T)
-        if compiled.ready():
-            compiled.poses(model, scratch, qpos_rows, out_pos, out_quat)
-            return out_pos, out_quat
         for row in range(k):
             qpos[:] = qpos_rows[row]
             kinematics(model, scratch)

@@ -14,14 +14,16 @@
   and ``hsmc-mj.scenario`` (the resolved scenario as YAML).
 
 Log times are simulation time in nanoseconds from 0; a row's ``/signals`` and ``/tf`` messages
-follow each other, so the file is in log-time order. The rows are encoded a batch at a time
-into Message records with numpy (:mod:`.mcap_rows`, from templates that the protobuf library
-serializes) and appended to the file by :class:`.mcap_file.McapFile`, whose records are the
-``mcap`` library's; chunked and zstd-compressed.
+follow each other, so the file is in log-time order. Every message is a real protobuf message
+serialized by the protobuf library, written by the ``mcap`` library's :class:`mcap.writer.Writer`
+(chunked, zstd, chunk and data-section CRCs). A row costs ~25 us here (two messages built and
+added in Python): in the writer process that runs beside the simulation it is off the run's
+critical path.
 """
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +39,8 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
 from foxglove_schemas_protobuf.TriangleListPrimitive_pb2 import TriangleListPrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from .. import __version__
@@ -44,15 +48,35 @@ from ..loop.columns import COLUMNS, OPTIONAL
 from .buffer import LoggedRows
 from .files import PendingFile
 from .geometry import PLANE_HALF_SIZE, Geom, body_names, model_geoms
-from .mcap_file import McapFile
-from .mcap_rows import SIGNALS_TYPE, RowRecords, SignalsMessage
 from .meta import RowsDigest, RunInfo, sealed_fields
-from .tf_batch import FrameTransformsBatch
 
-__all__ = ["McapSink", "TOPICS", "signal_fields", "field_names"]
+__all__ = ["McapSink", "TOPICS", "SIGNALS_TYPE", "signals_type", "signal_fields", "field_names"]
 
 TOPICS = {"signals": "/signals", "tf": "/tf", "scene": "/scene", "events": "/events"}
 WORLD_FRAME = "world"
+SIGNALS_TYPE = "hsmc_mj.Signals"
+_FIELD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+def signals_type(names: list[str]) -> tuple[type, bytes]:
+    """The ``hsmc_mj.Signals`` message class with fields ``step`` (fixed32), ``t`` and ``names``
+    (doubles), built with protobuf's descriptor API, and its schema (a FileDescriptorSet)."""
+    fields = ["step", "t", *names]
+    bad = [f for f in fields if not _FIELD.match(f)]
+    # protoc's rule: names equal up to case and underscores would share a JSON name
+    folded = [f.replace("_", "").lower() for f in fields]
+    if bad or len(set(folded)) != len(fields):
+        raise ValueError(f"signal names must be identifiers distinct up to case and underscores, got {bad or fields}")
+    F = descriptor_pb2.FieldDescriptorProto
+    proto = descriptor_pb2.FileDescriptorProto(name="hsmc_mj/signals.proto", package="hsmc_mj", syntax="proto3")
+    msg = proto.message_type.add(name="Signals")
+    for number, name in enumerate(fields, start=1):
+        msg.field.add(name=name, number=number, type=F.TYPE_FIXED32 if name == "step" else F.TYPE_DOUBLE,
+                      label=F.LABEL_OPTIONAL)
+    pool = descriptor_pool.DescriptorPool()
+    pool.Add(proto)
+    cls = message_factory.GetMessageClass(pool.FindMessageTypeByName(SIGNALS_TYPE))
+    return cls, descriptor_pb2.FileDescriptorSet(file=[proto]).SerializeToString()
 
 
 def signal_fields(info: RunInfo, extras: tuple[str, ...] = ()) -> list[str]:
@@ -142,33 +166,61 @@ class McapSink:
 
     suffix = ".mcap"
 
-    def __init__(self, final: Path, source: str):
-        self.file = PendingFile(final, source)
-        self.writer = None
+    def __init__(self, final: Path, source: str, file: PendingFile | None = None):
+        self.file = file if file is not None else PendingFile(final, source)
+        self.writer: Writer | None = None
+        self._fh = None
         self.digest = RowsDigest()  # of the rows as appended, stored with the outcome
 
     def open(self, sim, info: RunInfo) -> None:
-        self.writer = mcap = McapFile(self.file.tmp, library=f"hsmc-mj {__version__}")
-        channels = {}
-        for key, cls in (("scene", SceneUpdate), ("tf", FrameTransforms), ("events", Log)):
-            fds = build_file_descriptor_set(cls).SerializeToString()
-            channels[key] = mcap.add_channel(TOPICS[key], "protobuf", mcap.add_schema(cls.DESCRIPTOR.full_name, "protobuf", fds))
+        """Channels and the scene (``sim``: anything with the stepped ``model`` and the
+        ``trajectory``'s ``extras``)."""
+        self._fh = open(self.file.tmp, "wb")
+        self.writer = mcap = Writer(self._fh, compression=CompressionType.ZSTD, enable_data_crcs=True)
+        mcap.start(profile="", library=f"hsmc-mj {__version__}")
         self.extras = tuple(sim.trajectory.extras)
-        signals = SignalsMessage(signal_fields(info, self.extras))
-        channels["signals"] = mcap.add_channel(TOPICS["signals"], "protobuf", mcap.add_schema(SIGNALS_TYPE, "protobuf", signals.schema))
+        fields = signal_fields(info, self.extras)
+        self.signals, signals_schema = signals_type(fields)
+        self._names = ["t", *fields]  # the columns of _signal_columns
+        channels = {}
+        for key, name, schema in (
+            ("scene", SceneUpdate.DESCRIPTOR.full_name, build_file_descriptor_set(SceneUpdate).SerializeToString()),
+            ("tf", FrameTransforms.DESCRIPTOR.full_name, build_file_descriptor_set(FrameTransforms).SerializeToString()),
+            ("events", Log.DESCRIPTOR.full_name, build_file_descriptor_set(Log).SerializeToString()),
+            ("signals", SIGNALS_TYPE, signals_schema),
+        ):
+            channels[key] = mcap.register_channel(TOPICS[key], "protobuf", mcap.register_schema(name, "protobuf", schema))
         self.channels = channels
         # static first: the scene at t = 0, so a viewer has the geometry before the first pose
-        mcap.add_message(channels["scene"], 0, scene_update(sim.model).SerializeToString())
-        tf = FrameTransformsBatch(WORLD_FRAME, body_names(sim.model)[1:])
-        self.rows = RowRecords(signals, tf, channels["signals"], channels["tf"])
+        mcap.add_message(channels["scene"], 0, scene_update(sim.model).SerializeToString(), 0)
+        # one /tf message, reused: only its numbers change from row to row
+        self._tf = FrameTransforms()
+        for name in body_names(sim.model)[1:]:
+            self._tf.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=name)
 
     def append(self, rows: LoggedRows) -> None:
         if rows.length == 0:
             return
+        step = rows.column("step")
+        if step[-1] >= 1 << 32:  # fixed32: 50 days of 1 kHz rows
+            raise ValueError(f"/signals: step {step[-1]} does not fit the message's fixed32 field")
         self.digest.update_rows(rows)
-        ns = np.rint(rows.column("t") * 1e9).astype(np.int64)
-        for batch in self.rows.runs(rows.column("step"), ns, _signal_columns(rows, self.extras), rows.column("xpos"), rows.column("xquat")):
-            self.writer.add_records(*batch)
+        names = self._names
+        ns = np.rint(rows.column("t") * 1e9).astype(np.int64).tolist()
+        values = _signal_columns(rows, self.extras).tolist()
+        # poses in wire order: translation x y z, rotation w x y z (MuJoCo's quaternion order)
+        poses = np.concatenate([rows.column("xpos"), rows.column("xquat")], axis=2).tolist()
+        add, signals, tf = self.writer.add_message, self.signals, self._tf
+        transforms = list(tf.transforms)
+        ch_signals, ch_tf = self.channels["signals"], self.channels["tf"]
+        for k, when in enumerate(ns):
+            add(ch_signals, when, signals(step=int(step[k]), **dict(zip(names, values[k]))).SerializeToString(), when)
+            sec, nsec = divmod(when, 1_000_000_000)
+            for transform, p in zip(transforms, poses[k]):
+                transform.timestamp.seconds, transform.timestamp.nanos = sec, nsec
+                tr, rot = transform.translation, transform.rotation
+                tr.x, tr.y, tr.z, rot.w, rot.x, rot.y, rot.z = p
+            add(ch_tf, when, tf.SerializeToString(), when)
 
     def close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> None:
         """Finish the file: events, metadata, summary and footer (OSError if a write fails)."""
@@ -178,24 +230,27 @@ class McapSink:
                 te_ns = int(round(te * 1e9))
                 msg = Log(level=level.get(lvl, Log.INFO), message=text, name="hsmc-mj")
                 msg.timestamp.FromNanoseconds(te_ns)
-                self.writer.add_message(self.channels["events"], te_ns, msg.SerializeToString())
+                self.writer.add_message(self.channels["events"], te_ns, msg.SerializeToString(), te_ns)
             # the same digests as the .rrd's (readback verifies them, besides the CRCs)
             self.writer.add_metadata("hsmc-mj.run", sealed_fields(info, self.digest, events))
             self.writer.add_metadata("hsmc-mj.scenario", {"yaml": info.scenario_yaml})
-            self.writer.close()
+            self.writer.finish()
+            self._fh.close()
         except BaseException:
             self.discard()
             raise
-        self.writer = None
+        self.writer = self._fh = None
 
     def publish(self) -> Path:
         """Give the finished file its name (after :meth:`close`)."""
         return self.file.commit()
 
     def discard(self) -> None:
-        if self.writer is not None:
+        self.writer = None
+        if getattr(self, "_fh", None) is not None:
             try:
-                self.writer.discard()
-            finally:
-                self.writer = None
+                self._fh.close()
+            except OSError:  # the file goes anyway
+                pass
+            self._fh = None
         self.file.discard()

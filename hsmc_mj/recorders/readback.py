@@ -232,9 +232,9 @@ def _isolated(path: Path, read):
     its threads, which aborts the whole process. The child sends back the result, or the
     error; if it dies, that is a RecordingError naming the file with the panic's message. The
     child's stderr (Rerun's log and panic backtrace) is kept out of the user's terminal."""
-    from . import background
+    from . import writer
 
-    if not background.available():
+    if not writer.available():
         with _reader_errors(path, "rrd"):
             return read(path)
     import faulthandler

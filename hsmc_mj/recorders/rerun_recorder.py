@@ -130,8 +130,8 @@ class RrdSink:
 
     suffix = ".rrd"
 
-    def __init__(self, final: Path, source: str):
-        self.file = PendingFile(final, source)
+    def __init__(self, final: Path, source: str, file: PendingFile | None = None):
+        self.file = file if file is not None else PendingFile(final, source)
         self.rec: rr.RecordingStream | None = None
         self._pipe: pipe_file.PipeFile | None = None
         self._pending: list[LoggedRows] = []
@@ -140,6 +140,8 @@ class RrdSink:
         self.digest = RowsDigest()  # of the rows as appended, stored with the outcome
 
     def open(self, sim, info: RunInfo) -> None:
+        """Static data and blueprint (``sim``: anything with the stepped ``model`` and the
+        ``trajectory``'s ``extras``)."""
         # the batcher hands chunks to the file's encoder every FLUSH_TICK rather than every
         # 200 ms (its default), so that little is left to encode when the run ends
         batcher = rr.ChunkBatcherConfig(flush_tick=FLUSH_TICK)

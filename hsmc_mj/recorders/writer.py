@@ -1,24 +1,30 @@
 """The writer process: the recordings are written on another core while the run goes on.
 
-Before the run, the recorder moves the run's trajectory into shared memory (an anonymous
-shared mapping); when the run starts it forks this writer, which opens every file (static
-data, blueprint, scene) at once and then polls ``trajectory.progress[0]``, the number of rows
-the loop has stored, which the loop writes after the rows themselves. Each new batch of rows
-is taken (poses by ``mj_kinematics``), encoded and appended to every file while the
-simulation computes the next ones. When the run ends the parent sends the outcome (status,
-metrics, expectations, events); the writer appends the last rows, closes and publishes the
-files and answers with their paths. So the run's wall time grows only by the last batch and
-the closing, not by the whole encoding; the CPU time is the same. A run that keeps a window
-of rows (``timing.keep_rows``) asks the writer to take the block's rows before it refills it.
+What a user waits for is the whole command. Importing Rerun, mcap and protobuf takes about
+half a second, as long as the paper's run itself, so they are never imported by the process
+that runs the simulation: ``hsmc-mj run`` calls :func:`prestart` first thing, which forks a
+writer that imports them while the parent imports MuJoCo, builds the model and runs. (A
+recorder made without it, from Python, forks its writer when the run starts; the writer
+imports them then.)
+
+When the run starts, the recorder sends the writer its job (pickled: the stepped model and
+plant, the run's identity, the temporary files) and the run's trajectory, which lives in a
+shared memory file (``memfd``) whose descriptor goes over the same socket. The writer opens
+every file (static data, blueprint, scene) and then polls ``trajectory.progress[0]``, the
+number of rows the loop has stored (written after the rows themselves). Each new batch is
+taken (poses by ``mj_kinematics``) and appended to every file while the simulation computes
+the next ones. When the run ends the parent sends the outcome (status, metrics,
+expectations, events); the writer appends the last rows, closes and publishes the files and
+answers with their paths. A run that keeps a window of rows (``timing.keep_rows``) asks the
+writer to take the block's rows before it refills it.
 
 The writer ignores SIGINT, SIGTERM and SIGHUP (they stop the run, whose recorder then closes
-the files as for any other end: :mod:`hsmc_mj.loop.stops`), discards its temporary files if the parent goes away without an outcome,
-and never touches the parent's MuJoCo data. The parent itself never opens a recording stream,
-so every fork starts from the same clean state.
-
-By default on Linux only (macOS's frameworks are not fork-safe; ``HSMC_MJ_RECORD_IN_PROCESS=0``
-forces it where ``os.fork`` exists); with ``HSMC_MJ_RECORD_IN_PROCESS=1``, or elsewhere, the recorder writes
-the files in its own process when the run ends (same files, the old cost).
+the files as for any other end: :mod:`hsmc_mj.loop.stops`), discards its temporary files if
+the parent goes away without an outcome, and writes nothing to the terminal (its errors go
+to the parent). By default on Linux only (macOS's frameworks are not fork-safe;
+``HSMC_MJ_RECORD_IN_PROCESS=0`` forces it where ``os.fork`` exists); with
+``HSMC_MJ_RECORD_IN_PROCESS=1``, or elsewhere, the recorder writes the files in its own
+process when the run ends (same files).
 """
 
 from __future__ import annotations
@@ -28,35 +34,36 @@ import gc
 import mmap
 import os
 import signal
+import socket
 import sys
+import tempfile
 import time
 from multiprocessing.connection import Connection, Pipe
+from types import SimpleNamespace
 
-import numpy as np
-
-from ..loop import stops
-
-__all__ = ["available", "shared_trajectory", "Writer", "BATCH_ROWS"]
+__all__ = ["available", "prestart", "shared_trajectory", "Writer", "make_sinks", "close_sinks", "BATCH_ROWS"]
 
 #: rows per appended batch: large enough that per-batch costs vanish, small enough that the
 #: last batch (written after the run ends) is short
 BATCH_ROWS = 256
 #: the writer's polling period [s]
 POLL_S = 0.002
-#: the writer's scheduling priority below the run's (see nice(2))
-WRITER_NICENESS = 10
 #: how long the parent waits for the writer, beyond which it gives up: the writer's backlog
 #: is at most a few times the run's own time, so 2 minutes plus 10 times the run so far [s]
 WAIT_BASE_S, WAIT_PER_RUN_S = 120.0, 10.0
 #: how long an aborted writer gets to remove its files before it is killed [s]
 ABORT_WAIT_S = 10.0
+#: the progress counter before the block, padded to a cache line [bytes]
+HEADER = 64
+#: the stop signals the writer leaves to its run (hsmc_mj.loop.stops.SIGNALS)
+_STOPS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
 
 
 def available() -> bool:
     """Whether recordings are written by a forked writer process: on Linux unless
     ``HSMC_MJ_RECORD_IN_PROCESS=1``; elsewhere only with ``HSMC_MJ_RECORD_IN_PROCESS=0``
     (macOS's system frameworks are not safe to use in a forked child)."""
-    if not hasattr(os, "fork"):
+    if not hasattr(os, "fork") or not hasattr(socket, "send_fds"):
         return False
     flag = os.environ.get("HSMC_MJ_RECORD_IN_PROCESS", "").strip().lower()
     if flag in ("1", "true", "yes"):
@@ -64,47 +71,123 @@ def available() -> bool:
     return sys.platform.startswith("linux") or flag in ("0", "false", "no")
 
 
+# -- the process -------------------------------------------------------------------------------
+#: a writer forked by prestart() that has no job yet: (pid, connection)
+_spare: tuple[int, Connection] | None = None
+
+
+def prestart() -> None:
+    """Fork the writer now (where :func:`available`), so that it imports what writing needs
+    while this process builds and runs the simulation; the next :class:`Writer` takes it."""
+    global _spare
+    if _spare is None and available():
+        try:
+            _spare = _fork()
+        except OSError:  # no process to spare: a Writer tries again, or the files are written here
+            _spare = None
+
+
+def _fork() -> tuple[int, Connection]:
+    _reap_exited()
+    parent_end, child_end = Pipe(duplex=True)  # a socket pair: it carries the trajectory's descriptor too
+    pid = os.fork()
+    if pid == 0:  # the writer
+        code = 0
+        try:
+            parent_end.close()
+            _child(child_end)
+        except BaseException:  # noqa: BLE001 - reported to the parent by _serve
+            code = 1
+        finally:
+            os._exit(code)
+    child_end.close()
+    return pid, parent_end
+
+
+def _child(conn: Connection) -> None:
+    # a stop signal is its run's business (hsmc_mj.loop.stops), even one sent to the whole
+    # process group: the run tells the writer how to end
+    for signum in _STOPS:
+        signal.signal(signum, signal.SIG_IGN)
+    # nothing to say on the terminal (errors go to the parent), and no hold on the parent's
+    # pipes: whoever reads its output sees the end when the parent ends
+    devnull = os.open(os.devnull, os.O_RDWR)
+    for fd in (0, 1, 2):
+        os.dup2(devnull, fd)
+    gc.disable()  # short-lived; writing makes many small objects and no cycles
+    from . import mcap_recorder, rerun_recorder  # noqa: F401 - the slow imports, while the parent works
+    from ..loop.simulation import Trajectory
+
+    try:
+        job = conn.recv()
+    except EOFError:  # the parent ended (or gave up recording) before its run
+        return
+    with socket.socket(fileno=os.dup(conn.fileno())) as sock:
+        _, fds, _, _ = socket.recv_fds(sock, 1, 1)
+    rows, width = job["shape"]
+    mem = mmap.mmap(fds[0], HEADER + max(rows * width, 1) * 8)
+    os.close(fds[0])
+    trajectory = _trajectory(Trajectory, mem, rows, width, job["n"], job["n_layers"], job["extras"])
+    sinks = make_sinks(job["files"], job["source"])
+    view = SimpleNamespace(model=job["buffer"].model, trajectory=trajectory)  # what a sink's open reads
+    _serve(conn, sinks, job["buffer"], view, job["info"], trajectory)
+
+
+def _trajectory(cls, mem: mmap.mmap, rows: int, width: int, n: int, n_layers: int, extras):
+    import numpy as np
+
+    progress = np.frombuffer(mem, dtype=np.int64, count=1, offset=0)
+    block = np.frombuffer(mem, dtype=np.float64, count=rows * width, offset=HEADER).reshape(rows, width)
+    traj = cls(rows, n, n_layers, block=block, extras=extras, progress=progress)
+    traj._memory = mem  # keeps the mapping alive with the views
+    return traj
+
+
 def shared_trajectory(traj):
-    """A copy of ``traj`` (empty, same shape) whose block and progress live in shared memory."""
+    """A copy of ``traj`` (empty, same shape) whose block and progress live in a shared memory
+    file (its descriptor ``_fd`` goes to the writer)."""
     from ..loop.simulation import Trajectory
 
     rows, width = traj.block.shape
-    header = 64  # progress counter, padded to a cache line
-    mem = mmap.mmap(-1, header + max(rows * width, 1) * 8)  # anonymous, MAP_SHARED
-    progress = np.frombuffer(mem, dtype=np.int64, count=1, offset=0)
-    block = np.frombuffer(mem, dtype=np.float64, count=rows * width, offset=header).reshape(rows, width)
-    shared = Trajectory(rows, traj.n, traj.n_layers, block=block, extras=traj.extras, progress=progress)
-    shared._memory = mem  # keeps the mapping alive with the views
+    size = HEADER + max(rows * width, 1) * 8
+    if hasattr(os, "memfd_create"):
+        fd = os.memfd_create("hsmc-mj trajectory", getattr(os, "MFD_CLOEXEC", 0))
+    else:
+        with tempfile.TemporaryFile() as fh:
+            fd = os.dup(fh.fileno())
+    os.ftruncate(fd, size)
+    shared = _trajectory(Trajectory, mmap.mmap(fd, size), rows, width, traj.n, traj.n_layers, traj.extras)
+    shared._fd = fd
     return shared
 
 
-class Writer:
-    """The parent's handle on one writer process."""
+def make_sinks(files, source: str) -> list:
+    """One sink per ``(kind, PendingFile)``: the .rrd's or the .mcap's, writing to that file."""
+    from .mcap_recorder import McapSink
+    from .rerun_recorder import RrdSink
 
-    def __init__(self, sinks: list, buffer, sim, info, trajectory):
-        _reap_exited()
-        parent_end, child_end = Pipe(duplex=True)
-        pid = os.fork()
-        if pid == 0:  # the writer
-            code = 0
-            try:
-                parent_end.close()
-                # a stop signal is its run's business (hsmc_mj.loop.stops), even one sent to the
-                # whole process group: the run tells the writer how to end
-                for signum in stops.SIGNALS:
-                    signal.signal(signum, signal.SIG_IGN)
-                # background work: where it competes with the simulation for a core (its own
-                # threads, Rerun's and the MCAP writer's), the simulation goes first
-                os.nice(WRITER_NICENESS)
-                gc.disable()  # short-lived; writing makes many small objects and no cycles
-                _serve(child_end, sinks, buffer, sim, info, trajectory)
-            except BaseException:  # noqa: BLE001 - reported to the parent by _serve
-                code = 1
-            finally:
-                os._exit(code)
-        child_end.close()
-        self.pid, self.conn = pid, parent_end
+    kinds = {"rrd": RrdSink, "mcap": McapSink}
+    return [kinds[kind](pending.final, source, file=pending) for kind, pending in files]
+
+
+class Writer:
+    """The parent's handle on one writer process, given its job: ``job`` (picklable: the
+    ``buffer``, ``info``, ``files``, ``source``) and the shared ``trajectory``."""
+
+    def __init__(self, job: dict, trajectory):
+        global _spare
+        spare, _spare = _spare, None
+        self.pid, self.conn = spare if spare is not None else _fork()
         self.started = time.monotonic()
+        job = dict(job, shape=trajectory.block.shape, n=trajectory.n, n_layers=trajectory.n_layers,
+                   extras=tuple(trajectory.extras))
+        try:
+            self.conn.send(job)
+            with socket.socket(fileno=os.dup(self.conn.fileno())) as sock:
+                socket.send_fds(sock, [b"m"], [trajectory._fd])
+        except OSError:
+            self._kill()
+            raise
 
     def _send(self, message) -> None:
         """Send to the writer; if it has gone (it stops at its first error), raise its error."""
@@ -207,7 +290,14 @@ def _reap_exited(block: bool = False) -> None:
             _exiting.remove(pid)
 
 
-atexit.register(_reap_exited, True)
+def _at_exit() -> None:
+    # an unused spare ends when it reads the end of its pipe (it may still be importing: not waited for)
+    if _spare is not None:
+        _spare[1].close()
+    _reap_exited(True)
+
+
+atexit.register(_at_exit)
 
 
 def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None:
