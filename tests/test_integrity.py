@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.records import DataEnd
 from typer.testing import CliRunner
 
 from conftest import SCENARIOS, hsmc_mj_command
@@ -198,13 +197,15 @@ def test_an_mcap_crc_mismatch_names_the_crc(recording, tmp_path, where):
 # -- recordings from before the digests -----------------------------------------------------------
 def test_recordings_without_digests_or_data_crc_still_load(monkeypatch, tmp_path):
     """What hsmc-mj wrote before: no digests in the outcome, no data section CRC in the MCAP."""
-    from hsmc_mj.recorders import mcap_file, mcap_recorder, rerun_recorder
+    from mcap.writer import Writer
+
+    from hsmc_mj.recorders import mcap_recorder, rerun_recorder
 
     unsealed = lambda info, digest, events: info.fields()  # noqa: E731
     monkeypatch.setattr(rerun_recorder, "sealed_fields", unsealed)
     monkeypatch.setattr(rerun_recorder, "DIGEST_KEYS", ())
     monkeypatch.setattr(mcap_recorder, "sealed_fields", unsealed)
-    monkeypatch.setattr(mcap_file, "DataEnd", lambda data_section_crc: DataEnd(data_section_crc=0))
+    monkeypatch.setattr(mcap_recorder, "Writer", lambda fh, **kw: Writer(fh, **{**kw, "enable_data_crcs": False}))
     report, paths = record_in_process(tmp_path)
     for path in paths:
         r = load(path)

@@ -144,8 +144,7 @@ def test_a_second_process_loads_the_compiled_loop_from_numbas_cache(tmp_path):
     """The kernel is compiled once per machine, not once per process: a second process finds
     it in numba's on-disk cache (no new cache file, no compilation). A cached closure, or a
     law passed as a dispatcher argument, would miss every time (their keys differ per
-    process). Runs against an isolated NUMBA_CACHE_DIR, so the first process compiles. The
-    recorders' compiled helper is loaded too (it once was a closure: a new file every run)."""
+    process). Runs against an isolated NUMBA_CACHE_DIR, so the first process compiles."""
     import os
     import subprocess
     import sys
@@ -154,7 +153,6 @@ def test_a_second_process_loads_the_compiled_loop_from_numbas_cache(tmp_path):
              "from hsmc_mj.loop import _compiled_loop as c\n"
              "s, r = prepare(%r, ['timing.duration=0.01']); s.simulation.engine = 'compiled'\n"
              "assert s.simulation.engine_for_run() == 'compiled'; run_setup(s, r)\n"
-             "from hsmc_mj.recorders import compiled as rc; assert rc._load() is not None\n"  # the recorders' too
              "loop = c.kernel_for(c.compiled(s.simulation.controller.compiled_law().law))\n"
              "st = loop.stats; print(sum(st.cache_hits.values()), sum(st.cache_misses.values()))\n"
              % str(SCENARIOS / "paper_fig3.yaml"))

@@ -1,32 +1,26 @@
-"""The recorders' fast paths: the writer process, the batch /tf encoder, the compiled helpers.
+"""The writer processes (hsmc_mj/recorders/writer.py) and the logged poses.
 
-References: the protobuf library's own serialization and parsing of foxglove.FrameTransforms,
-the recorders' plain Python paths, MuJoCo's kinematics, the in-memory trajectory of the run,
-and recordings written in process (HSMC_MJ_RECORD_IN_PROCESS=1).
+References: MuJoCo's kinematics, the in-memory trajectory of the run, recordings written in
+process (HSMC_MJ_RECORD_IN_PROCESS=1), and the modules a process has imported.
 """
 
 from __future__ import annotations
 
 import os
 import signal
-import struct
 import subprocess
-import time
+import sys
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
-from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
-from conftest import SCENARIOS, compiled_unavailable, hsmc_mj_command, recording_rows_written, wait_until
-from hsmc_mj.loop import kernel
+from conftest import SCENARIOS, hsmc_mj_command, recording_rows_written, wait_until
 from hsmc_mj.recorders.readback import load
-from hsmc_mj.recorders import background, compiled, make_recorder
+from hsmc_mj.recorders import make_recorder, writer as background
 from hsmc_mj.recorders import mcap_recorder
 from hsmc_mj.recorders.buffer import SampleBuffer
-from hsmc_mj.recorders.mcap_rows import RowRecords, SignalsMessage
-from hsmc_mj.recorders.tf_batch import FrameTransformsBatch
 from hsmc_mj.scenario.runner import prepare, run_setup
 
 FIG3 = SCENARIOS / "paper_fig3.yaml"
@@ -34,88 +28,38 @@ ENV = dict(os.environ, CI="1")
 needs_fork = pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork on this platform")
 
 
-def _reference_tf(names, ns, pos, quat) -> FrameTransforms:
-    msg = FrameTransforms()
-    for j, name in enumerate(names):
-        tf = msg.transforms.add(parent_frame_id="world", child_frame_id=name)
-        tf.timestamp.FromNanoseconds(int(ns))
-        tf.translation.x, tf.translation.y, tf.translation.z = pos[j]
-        tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z = quat[j]
-    return msg
-
-
-def _tf_messages(names, ns, pos, quat) -> list[bytes]:
-    """The /tf message of each row, taken out of the Message records that the batch builds."""
-    k = len(ns)
-    rows = RowRecords(SignalsMessage(["x1"]), FrameTransformsBatch("world", names), 1, 2)
-    messages = []
-    for raw, channels, times, offsets in rows.runs(np.arange(k), ns, np.zeros((k, 2)), pos, quat):
-        buf = raw.tobytes()
-        for channel, at, when in zip(channels.tolist(), offsets.tolist(), times.tolist()):
-            opcode, length, ch, _, log_time = struct.unpack_from("<BQHIQ", buf, at)
-            assert (opcode, ch, log_time) == (0x05, channel, when)
-            if channel == 2:
-                messages.append(buf[at + 31 : at + 9 + length])
-    return messages
-
-
-def test_frame_transforms_batch_parses_to_the_library_message():
-    rng = np.random.default_rng(7)
-    names = ["cart", "pole_1", "pole_2"]
-    # timestamps in every varint size class: 0, whole seconds, 1 ns, 1 ms steps, > 127 s, > 16383 s
-    ns = np.array([0, 1_000_000, 999_999_999, 1, 127, 128, 16_384, 2_097_152, 268_435_456,
-                   1_000_000_000, 5_000_000_000, 130_000_000_007, 20_000_000_000_000] + list(range(0, 3_000_000_000, 7_000_001)),
-                  dtype=np.int64)
-    k = ns.size
-    pos = rng.normal(size=(k, 3, 3))
-    pos[:, :, 1] = 0.0  # planar: a zero that the library leaves off the wire
-    pos[4, 0, 0] = -0.0
-    quat = rng.normal(size=(k, 3, 4))
-    quat[5] = np.nan
-    quat[6, 1] = np.inf
-    messages = _tf_messages(names, ns, pos, quat)
-    assert len(messages) == k
-    for i, wire in enumerate(messages):
-        got = FrameTransforms.FromString(wire)
-        ref = _reference_tf(names, ns[i], pos[i], quat[i])
-        if i in (5, 6):  # NaN != NaN: compare the doubles bit for bit instead
-            for a, b in zip(got.transforms, ref.transforms):
-                for field in ("x", "y", "z", "w"):
-                    assert np.float64(getattr(a.rotation, field)).tobytes() == np.float64(getattr(b.rotation, field)).tobytes()
-            continue
-        assert got == ref, i
-        # every byte but the explicit zeros is the library's own serialization
-        if not np.any(pos[i] == 0) and not np.any(quat[i] == 0):
-            assert wire == ref.SerializeToString()
-
-
-def test_frame_transforms_batch_is_the_library_bytes_without_zeros():
-    names = ["a", "b"]
-    ns = np.array([3_000_000_000 + 1_234_567, 7], dtype=np.int64)
-    pos = np.array([[[1.5, -2.0, 3.25], [4.0, 5.0, 6.0]]] * 2)
-    quat = np.array([[[0.5, 0.5, -0.5, 0.5], [1.0, 2.0, 3.0, 4.0]]] * 2)
-    for wire, t in zip(_tf_messages(names, ns, pos, quat), ns):
-        assert wire == _reference_tf(names, t, pos[0], quat[0]).SerializeToString()
-
-
-def test_compiled_poses_are_mujocos_kinematics(monkeypatch):
-    if (why := compiled_unavailable()) is not None:
-        pytest.skip(f"the compiled engine is not available: {why}")
+def test_poses_are_mujocos_kinematics():
     setup, _ = prepare(FIG3, ["timing.duration=0.3"])
     result = setup.simulation.run()
-    kernel._load()
-    assert compiled.prepare() and compiled.ready()
-    fast = SampleBuffer(setup.simulation, 1).take(result.trajectory, 0, result.trajectory.length)
-    monkeypatch.setattr(compiled, "ready", lambda: False)
-    slow = SampleBuffer(setup.simulation, 1).take(result.trajectory, 0, result.trajectory.length)
-    np.testing.assert_array_equal(fast.column("xpos"), slow.column("xpos"))
-    np.testing.assert_array_equal(fast.column("xquat"), slow.column("xquat"))
-    # and the Python path is MuJoCo's own forward kinematics at the recorded state
+    rows = SampleBuffer.of(setup.simulation, 1).take(result.trajectory, 0, result.trajectory.length)
     model, data = setup.stepped_plant.model, mujoco.MjData(setup.stepped_plant.model)
     for row in (0, 150, result.trajectory.length - 1):
         setup.stepped_plant.write_state(data, result.trajectory.x[row])
         mujoco.mj_kinematics(model, data)
-        np.testing.assert_allclose(slow.column("xpos")[row], data.xpos[1:], atol=1e-14)
+        np.testing.assert_allclose(rows.column("xpos")[row], data.xpos[1:], atol=1e-14)
+        np.testing.assert_allclose(rows.column("xquat")[row], data.xquat[1:], atol=1e-14)
+
+
+@needs_fork
+def test_the_recording_process_never_imports_rerun_mcap_nor_protobuf(tmp_path):
+    """What the user waits for: the writer processes import the writing libraries; the run's
+    own process does not (their import is as long as the paper's run)."""
+    code = (
+        "import sys\n"
+        "from pathlib import Path\n"
+        "from hsmc_mj.scenario.runner import prepare, run_setup\n"
+        "from hsmc_mj.recorders import make_recorder\n"
+        f"setup, resolved = prepare(Path({str(FIG3)!r}), ['timing.duration=0.5'])\n"
+        f"rec = make_recorder(setup, resolved, Path({str(tmp_path)!r}), ('rrd', 'mcap'))\n"
+        "run_setup(setup, resolved)\n"
+        "print(sorted(p.suffix for p in rec.paths))\n"
+        "print(sorted(m for m in ('rerun', 'mcap', 'mcap_protobuf', 'google.protobuf', 'foxglove_schemas_protobuf') if m in sys.modules))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], env=dict(ENV, HSMC_MJ_RECORD_IN_PROCESS="0"),
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == ["['.mcap', '.rrd']", "[]"], done.stdout
+    assert {p.suffix: load(p).step.size for p in tmp_path.iterdir()} == {".rrd": 501, ".mcap": 501}
 
 
 def test_the_loop_publishes_its_progress(engine):

@@ -296,7 +296,11 @@ def test_mcap_summary_counts_and_foxglove_schemas(fig3_run):
         assert counted[topics[t].id] == rows
     assert counted[topics["/scene"].id] == 1
     assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {"zstd"}
-    assert len(summary.chunk_indexes) > 1  # chunked, not one blob
+    # chunked: a chunk closes once it holds CHUNK_SIZE bytes (a row's messages are < 2 kB)
+    from hsmc_mj.recorders.mcap_recorder import CHUNK_SIZE
+
+    sizes = [c.uncompressed_size for c in summary.chunk_indexes]
+    assert all(CHUNK_SIZE <= size < CHUNK_SIZE + 2048 for size in sizes[:-1]) and 0 < sizes[-1] < CHUNK_SIZE + 2048
     # Rerun, which replays MCAP too, finds no structural or timeline issue
     check = subprocess.run([sys.executable, "-m", "rerun_cli", "mcap", "check", str(path)], env=ENV,
                            capture_output=True, text=True, timeout=120)

@@ -57,13 +57,25 @@ def assert_nothing_published(folder: Path) -> None:
                          ids=["rrd-writer", "mcap-writer", "rrd-in-process", "both-writer"])
 def test_a_recording_that_hits_a_full_disk_is_an_error_and_no_file(tmp_path, record, in_process):
     """Before: Rerun's file sink logged the error, the truncated .rrd was published and the run
-    said PASSED with exit 0. A 2 s run's .rrd is ~0.9 MB and its .mcap ~0.6 MB: 200 kB is too little."""
+    said PASSED with exit 0. A 2 s run's .rrd is ~0.9 MB and its .mcap ~0.6 MB: 500 kB is too little.
+    (The limit covers the writer processes' shared memory file too: the trajectory's 320 kB fit.)"""
     out = tmp_path / "out"
-    done = cli("run", FIG3, *SHORT, "--out", out, "--record", record, fsize=200_000, HSMC_MJ_RECORD_IN_PROCESS=in_process)
+    done = cli("run", FIG3, *SHORT, "--out", out, "--record", record, fsize=500_000, HSMC_MJ_RECORD_IN_PROCESS=in_process)
     assert done.returncode == 2, (done.stdout, done.stderr)
     assert "--out" in done.stderr and "writing the recordings failed" in done.stderr
     assert "File too large" in done.stderr and "Traceback" not in done.stderr
     assert "PASSED" not in done.stdout and "FAILED" not in done.stdout
+    assert_nothing_published(out)
+
+
+def test_a_file_size_limit_below_the_trajectory_records_in_process_and_fails_cleanly(tmp_path):
+    """Under 200 kB not even the writer's shared memory file fits: the recording is written in
+    this process, and its write fails as clearly."""
+    out = tmp_path / "out"
+    done = cli("run", FIG3, *SHORT, "--out", out, fsize=200_000)
+    assert done.returncode == 2, (done.stdout, done.stderr)
+    assert "writing the recordings failed" in done.stderr and "File too large" in done.stderr
+    assert "Traceback" not in done.stderr and "PASSED" not in done.stdout
     assert_nothing_published(out)
 
 

@@ -54,7 +54,7 @@ def run(
 
     kinds = parse_kinds(record)
     if kinds:  # the writer imports Rerun, mcap and protobuf while this process builds and runs
-        writer.prestart()
+        writer.prestart(kinds)
     from ..loop import stops
     from ..recorders.fileio import check_output_file
     from .output import print_summary, write_json, write_trajectory_csv

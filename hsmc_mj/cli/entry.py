@@ -4,6 +4,10 @@ Loading the command line (typer, rich, numpy) takes a few hundred milliseconds b
 :func:`hsmc_mj.cli.app.main` can install its handlers; a Ctrl-C in that time ends the command
 like any other stop before a run: one line and exit 130, never a traceback (nothing has been
 recorded yet).
+
+``hsmc-mj run`` that records forks its writer process first of all (before that loading),
+so that the writer's own imports (Rerun, mcap, protobuf: about half a second) overlap this
+process's (:func:`hsmc_mj.recorders.writer.prestart`).
 """
 
 from __future__ import annotations
@@ -13,8 +17,27 @@ import sys
 __all__ = ["main"]
 
 
+def _records(argv: list[str]) -> tuple[str, ...]:
+    """The formats a ``run`` command line records (a guess that may err: a writer forked for
+    nothing ends when this process does; the command parses its options for real later)."""
+    if not argv or argv[0] != "run":
+        return ()
+    spec = "rrd,mcap"
+    for i, arg in enumerate(argv):
+        if arg == "--record" and i + 1 < len(argv):
+            spec = argv[i + 1]
+        elif arg.startswith("--record="):
+            spec = arg.split("=", 1)[1]
+    return tuple(k for k in ("rrd", "mcap") if k in spec.lower())
+
+
 def main() -> None:
     try:
+        kinds = _records(sys.argv[1:])
+        if kinds:
+            from ..recorders.writer import prestart
+
+            prestart(kinds)
         from .app import main as cli_main
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")

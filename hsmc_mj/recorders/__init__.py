@@ -57,7 +57,7 @@ class RunRecorder:
 
         sim = setup.simulation
         self.setup = setup
-        self._writer = None
+        self._writers: list = []  # one writer process per format, or none (written here)
         self._tried_writer = False
         self._opened = False  # in this process: the sinks are open
         self._discarded = False
@@ -84,8 +84,11 @@ class RunRecorder:
         self.buffer = SampleBuffer.of(sim, log_every)
         self.paths: list[Path] = []
         self.info.scenario_yaml  # formatted once, here, before any writer process copies it
-        if writer.available():  # the run's rows go to shared memory, read by the writer
-            sim.trajectory = writer.shared_trajectory(sim.trajectory)
+        if writer.available():  # the run's rows go to shared memory, read by the writers
+            try:
+                sim.trajectory = writer.shared_trajectory(sim.trajectory)
+            except OSError:  # no shared memory file of that size (a file-size limit): written here
+                pass
 
     # -- Observer ------------------------------------------------------------------------------
     def start(self, sim) -> None:
@@ -93,14 +96,17 @@ class RunRecorder:
         self._start_writer(sim, sim.trajectory)
 
     def _start_writer(self, sim, trajectory) -> None:
-        if (self._writer is None and not self._tried_writer and writer.available()
+        if (not self._writers and not self._tried_writer and writer.available()
                 and getattr(trajectory, "_fd", None) is not None):
             self._tried_writer = True
-            job = {"buffer": self.buffer, "info": self.info, "files": self.files, "source": self.setup.source}
             try:
-                self._writer = writer.Writer(job, trajectory)
+                for kind, pending in self.files:
+                    job = {"buffer": self.buffer, "info": self.info, "file": pending, "source": self.setup.source}
+                    self._writers.append(writer.Writer(kind, job, trajectory))
             except OSError:  # no process to spare: write in this process when the run ends
-                self._writer = None
+                for w in self._writers:
+                    w.abort()
+                self._writers = []
 
     #: the recorder reads the trajectory as it fills or when the run ends: nothing per step
     per_step = False
@@ -112,9 +118,10 @@ class RunRecorder:
         """A run that keeps a window: rows start..stop-1 leave the block; record them now."""
         if self._discarded:
             return
-        if self._writer is not None:
+        if self._writers:
             try:
-                self._writer.take(stop)
+                for w in self._writers:
+                    w.take(stop)
             except RuntimeError as exc:
                 self.discard()
                 raise ScenarioError(self.setup.source, "--out", str(exc)) from None
@@ -150,12 +157,19 @@ class RunRecorder:
             # rows that came without a run (an environment's episode) are written by a writer
             # all the same, so this process never opens a recording stream itself
             self._start_writer(sim, trajectory)
-            if self._writer is not None:
-                writer, self._writer = self._writer, None
+            if self._writers:
                 try:
-                    self.paths.extend(writer.finish(length, info, events))
+                    for w in self._writers:  # every writer closes its file, side by side
+                        w.end(length, info, events)
+                    for w in self._writers:
+                        w.closed()
                 except RuntimeError as exc:
                     raise ScenarioError(setup.source, "--out", str(exc)) from None
+                self._writers = []
+                try:  # every file is complete: now they get their names
+                    self.paths.extend(pending.commit() for _, pending in self.files)
+                except OSError as exc:
+                    raise ScenarioError(setup.source, "--out", f"writing the recordings failed: {exc}") from None
             else:
                 try:
                     self._write_here(sim, trajectory, length, info, events)
@@ -190,9 +204,9 @@ class RunRecorder:
     def discard(self) -> None:
         """Remove any temporary file (a run that never finished leaves nothing behind)."""
         self._discarded = True
-        if self._writer is not None:
-            self._writer.abort()
-            self._writer = None
+        for w in self._writers:
+            w.abort()
+        self._writers = []
         for sink in self.sinks:
             sink.discard()
         for _, pending in getattr(self, "files", ()):

@@ -55,6 +55,8 @@ __all__ = ["McapSink", "TOPICS", "SIGNALS_TYPE", "signals_type", "signal_fields"
 TOPICS = {"signals": "/signals", "tf": "/tf", "scene": "/scene", "events": "/events"}
 WORLD_FRAME = "world"
 SIGNALS_TYPE = "hsmc_mj.Signals"
+#: uncompressed bytes per chunk (mcap's default): a reader seeks to about a second of rows
+CHUNK_SIZE = 1 << 20
 _FIELD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
@@ -176,7 +178,7 @@ class McapSink:
         """Channels and the scene (``sim``: anything with the stepped ``model`` and the
         ``trajectory``'s ``extras``)."""
         self._fh = open(self.file.tmp, "wb")
-        self.writer = mcap = Writer(self._fh, compression=CompressionType.ZSTD, enable_data_crcs=True)
+        self.writer = mcap = Writer(self._fh, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, enable_data_crcs=True)
         mcap.start(profile="", library=f"hsmc-mj {__version__}")
         self.extras = tuple(sim.trajectory.extras)
         fields = signal_fields(info, self.extras)
@@ -201,7 +203,7 @@ class McapSink:
     def append(self, rows: LoggedRows) -> None:
         if rows.length == 0:
             return
-        step = rows.column("step")
+        step = rows.column("step").tolist()
         if step[-1] >= 1 << 32:  # fixed32: 50 days of 1 kHz rows
             raise ValueError(f"/signals: step {step[-1]} does not fit the message's fixed32 field")
         self.digest.update_rows(rows)
@@ -211,14 +213,14 @@ class McapSink:
         # poses in wire order: translation x y z, rotation w x y z (MuJoCo's quaternion order)
         poses = np.concatenate([rows.column("xpos"), rows.column("xquat")], axis=2).tolist()
         add, signals, tf = self.writer.add_message, self.signals, self._tf
-        transforms = list(tf.transforms)
+        # the submessages, looked up once (half the cost of a row's /tf otherwise)
+        parts = [(t.timestamp, t.translation, t.rotation) for t in tf.transforms]
         ch_signals, ch_tf = self.channels["signals"], self.channels["tf"]
-        for k, when in enumerate(ns):
-            add(ch_signals, when, signals(step=int(step[k]), **dict(zip(names, values[k]))).SerializeToString(), when)
+        for k, (when, row, pose) in enumerate(zip(ns, values, poses)):
+            add(ch_signals, when, signals(step=step[k], **dict(zip(names, row))).SerializeToString(), when)
             sec, nsec = divmod(when, 1_000_000_000)
-            for transform, p in zip(transforms, poses[k]):
-                transform.timestamp.seconds, transform.timestamp.nanos = sec, nsec
-                tr, rot = transform.translation, transform.rotation
+            for (stamp, tr, rot), p in zip(parts, pose):
+                stamp.seconds, stamp.nanos = sec, nsec
                 tr.x, tr.y, tr.z, rot.w, rot.x, rot.y, rot.z = p
             add(ch_tf, when, tf.SerializeToString(), when)
 

@@ -72,22 +72,25 @@ def available() -> bool:
 
 
 # -- the process -------------------------------------------------------------------------------
-#: a writer forked by prestart() that has no job yet: (pid, connection)
-_spare: tuple[int, Connection] | None = None
+#: writers forked by prestart() that have no job yet: format -> (pid, connection)
+_spares: dict[str, tuple[int, Connection]] = {}
 
 
-def prestart() -> None:
-    """Fork the writer now (where :func:`available`), so that it imports what writing needs
-    while this process builds and runs the simulation; the next :class:`Writer` takes it."""
-    global _spare
-    if _spare is None and available():
-        try:
-            _spare = _fork()
-        except OSError:  # no process to spare: a Writer tries again, or the files are written here
-            _spare = None
+def prestart(kinds=("rrd", "mcap")) -> None:
+    """Fork a writer per format now (where :func:`available`), so that each imports what
+    writing its format needs while this process builds and runs the simulation; the next
+    :class:`Writer` of that format takes it."""
+    if not available():
+        return
+    for kind in kinds:
+        if kind not in _spares:
+            try:
+                _spares[kind] = _fork(kind)
+            except OSError:  # no process to spare: a Writer tries again, or the files are written here
+                return
 
 
-def _fork() -> tuple[int, Connection]:
+def _fork(kind: str) -> tuple[int, Connection]:
     _reap_exited()
     parent_end, child_end = Pipe(duplex=True)  # a socket pair: it carries the trajectory's descriptor too
     pid = os.fork()
@@ -95,7 +98,7 @@ def _fork() -> tuple[int, Connection]:
         code = 0
         try:
             parent_end.close()
-            _child(child_end)
+            _child(kind, child_end)
         except BaseException:  # noqa: BLE001 - reported to the parent by _serve
             code = 1
         finally:
@@ -104,7 +107,7 @@ def _fork() -> tuple[int, Connection]:
     return pid, parent_end
 
 
-def _child(conn: Connection) -> None:
+def _child(kind: str, conn: Connection) -> None:
     # a stop signal is its run's business (hsmc_mj.loop.stops), even one sent to the whole
     # process group: the run tells the writer how to end
     for signum in _STOPS:
@@ -115,7 +118,7 @@ def _child(conn: Connection) -> None:
     for fd in (0, 1, 2):
         os.dup2(devnull, fd)
     gc.disable()  # short-lived; writing makes many small objects and no cycles
-    from . import mcap_recorder, rerun_recorder  # noqa: F401 - the slow imports, while the parent works
+    _sink_class(kind)  # the slow imports (Rerun's alone is ~0.5 s), while the parent works
     from ..loop.simulation import Trajectory
 
     try:
@@ -128,9 +131,9 @@ def _child(conn: Connection) -> None:
     mem = mmap.mmap(fds[0], HEADER + max(rows * width, 1) * 8)
     os.close(fds[0])
     trajectory = _trajectory(Trajectory, mem, rows, width, job["n"], job["n_layers"], job["extras"])
-    sinks = make_sinks(job["files"], job["source"])
+    sink = _sink_class(kind)(job["file"].final, job["source"], file=job["file"])
     view = SimpleNamespace(model=job["buffer"].model, trajectory=trajectory)  # what a sink's open reads
-    _serve(conn, sinks, job["buffer"], view, job["info"], trajectory)
+    _serve(conn, sink, job["buffer"], view, job["info"], trajectory)
 
 
 def _trajectory(cls, mem: mmap.mmap, rows: int, width: int, n: int, n_layers: int, extras):
@@ -155,29 +158,40 @@ def shared_trajectory(traj):
     else:
         with tempfile.TemporaryFile() as fh:
             fd = os.dup(fh.fileno())
-    os.ftruncate(fd, size)
+    try:
+        os.ftruncate(fd, size)
+    except OSError:
+        os.close(fd)
+        raise
     shared = _trajectory(Trajectory, mmap.mmap(fd, size), rows, width, traj.n, traj.n_layers, traj.extras)
     shared._fd = fd
     return shared
 
 
+def _sink_class(kind: str):
+    if kind == "rrd":
+        from .rerun_recorder import RrdSink
+
+        return RrdSink
+    from .mcap_recorder import McapSink
+
+    return McapSink
+
+
 def make_sinks(files, source: str) -> list:
     """One sink per ``(kind, PendingFile)``: the .rrd's or the .mcap's, writing to that file."""
-    from .mcap_recorder import McapSink
-    from .rerun_recorder import RrdSink
-
-    kinds = {"rrd": RrdSink, "mcap": McapSink}
-    return [kinds[kind](pending.final, source, file=pending) for kind, pending in files]
+    return [_sink_class(kind)(pending.final, source, file=pending) for kind, pending in files]
 
 
 class Writer:
-    """The parent's handle on one writer process, given its job: ``job`` (picklable: the
-    ``buffer``, ``info``, ``files``, ``source``) and the shared ``trajectory``."""
+    """The parent's handle on the writer process of one format ``kind``, given its job:
+    ``job`` (picklable: the ``buffer``, ``info``, ``file``, ``source``) and the shared
+    ``trajectory``. One process per format: when the run ends, its core is free, and the
+    formats' last rows and closing go on side by side."""
 
-    def __init__(self, job: dict, trajectory):
-        global _spare
-        spare, _spare = _spare, None
-        self.pid, self.conn = spare if spare is not None else _fork()
+    def __init__(self, kind: str, job: dict, trajectory):
+        spare = _spares.pop(kind, None)
+        self.pid, self.conn = spare if spare is not None else _fork(kind)
         self.started = time.monotonic()
         job = dict(job, shape=trajectory.block.shape, n=trajectory.n, n_layers=trajectory.n_layers,
                    extras=tuple(trajectory.extras))
@@ -216,16 +230,23 @@ class Writer:
             raise RuntimeError(payload)
         return payload
 
-    def finish(self, length: int, info, events) -> list:
-        """Send the outcome; wait for the files. Raises RuntimeError with the writer's error."""
+    def end(self, length: int, info, events) -> None:
+        """Send the outcome (the writer appends the last rows and closes its file)."""
         try:
             self._send(("end", length, info, events))
-            paths = self._answer("ok")
-        except BaseException:  # no files from it (the recorder removes what it left)
+        except BaseException:
+            self._kill()
+            raise
+
+    def closed(self) -> None:
+        """Wait until the file is complete (then the caller publishes it). RuntimeError with
+        the writer's error if it failed."""
+        try:
+            self._answer("closed")
+        except BaseException:  # no file from it (the recorder removes what it left)
             self._kill()
             raise
         self._reap(wait=False)
-        return paths
 
     def take(self, stop: int) -> None:
         """A run that keeps a window is about to overwrite its block: wait until the writer has
@@ -292,31 +313,30 @@ def _reap_exited(block: bool = False) -> None:
 
 def _at_exit() -> None:
     # an unused spare ends when it reads the end of its pipe (it may still be importing: not waited for)
-    if _spare is not None:
-        _spare[1].close()
+    for _, conn in _spares.values():
+        conn.close()
     _reap_exited(True)
 
 
 atexit.register(_at_exit)
 
 
-def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None:
+def _serve(conn: Connection, sink, buffer, sim, info, trajectory) -> None:
     progress = trajectory.progress
     done = 0  # the run's rows appended so far
     base = 0  # the run's row in block row 0 (a run that keeps a window moves it)
+    idle = getattr(sink, "idle", _nothing)
     try:
-        for sink in sinks:
-            sink.open(sim, info)
+        sink.open(sim, info)
         while True:
             ready = int(progress[0])
             if ready - done >= BATCH_ROWS:  # rows first: wait only when there are none
-                _append(sinks, buffer.take(trajectory, done, ready, base))
+                sink.append(buffer.take(trajectory, done, ready, base))
                 done = ready
                 if not conn.poll(0):
                     continue
             else:
-                for sink in sinks:  # nothing new yet: do any deferred work now
-                    getattr(sink, "idle", _nothing)()
+                idle()  # nothing new yet: do any deferred work now
                 if not conn.poll(POLL_S):
                     continue
             try:
@@ -326,29 +346,29 @@ def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None
             if message[0] == "window":  # the block is full: take the rest of it, then it refills
                 stop = message[1]
                 if stop > done:
-                    _append(sinks, buffer.take(trajectory, done, stop, base))
+                    sink.append(buffer.take(trajectory, done, stop, base))
                 done = base = stop
                 conn.send(("taken", stop))
                 continue
             break
         if message[0] != "end":
-            for sink in sinks:
-                sink.discard()
+            sink.discard()
             return
         _, length, info, events = message
-        paths = close_sinks(sinks, info, events, buffer.take(trajectory, done, length, base, info.end_time) if length > done else None)
+        if length > done:
+            sink.append(buffer.take(trajectory, done, length, base, info.end_time))
+        sink.close(info, events)
     except BaseException as exc:
-        for sink in sinks:
-            try:
-                sink.discard()
-            except Exception:  # noqa: BLE001 - already failing; keep the first error
-                pass
+        try:
+            sink.discard()
+        except Exception:  # noqa: BLE001 - already failing; keep the first error
+            pass
         try:
             conn.send(("error", f"writing the recordings failed: {type(exc).__name__}: {exc}"))
         except OSError:
             pass
         raise
-    conn.send(("ok", paths))
+    conn.send(("closed", None))
 
 
 def close_sinks(sinks: list, info, events, rows=None) -> list:
@@ -370,11 +390,6 @@ def close_sinks(sinks: list, info, events, rows=None) -> list:
     for sink in early:
         sink.close(info, events)
     return [sink.publish() for sink in sinks]
-
-
-def _append(sinks: list, rows) -> None:
-    for sink in sinks:
-        sink.append(rows)
 
 
 def _nothing() -> None:
