@@ -3,12 +3,13 @@
     python bench/record_overhead.py [--repeats 11] [--scenario scenarios/paper_fig3.yaml] [--set KEY=VALUE]
 
 Runs the real command (``hsmc-mj run SCENARIO -q --record R --out TMP``) as a new process
-for R in rrd,mcap | rrd | mcap | none, interleaved (each repeat runs every configuration
-once, in turn, so drifts of the machine hit all alike), and prints each configuration's
-median wall time and its ratio to the ``--record none`` median of the same session
-(target for rrd,mcap: at most 1.25). One warm-up round runs first (disk caches, numba's
-and Python's bytecode caches). Timing is the whole process, start to exit: the command
-returns only once its files are complete.
+for R in rrd,mcap | rrd | mcap | none, and rrd,mcap once more without writer processes
+(``HSMC_MJ_RECORD_IN_PROCESS=1``: what the writers save), interleaved (each repeat runs
+every configuration once, in turn, so drifts of the machine hit all alike), and prints each
+configuration's median and minimum wall time and the median's ratio to the ``--record none``
+median of the same session (target for rrd,mcap: at most 1.25). One warm-up round runs
+first (disk caches, numba's and Python's bytecode caches). Timing is the whole process,
+start to exit: the command returns only once its files are complete.
 """
 
 from __future__ import annotations
@@ -24,7 +25,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = ("rrd,mcap", "rrd", "mcap", "none")
+#: (label, --record, environment)
+CONFIGS = (("rrd,mcap", "rrd,mcap", {}), ("rrd", "rrd", {}), ("mcap", "mcap", {}), ("none", "none", {}),
+           ("rrd,mcap in process", "rrd,mcap", {"HSMC_MJ_RECORD_IN_PROCESS": "1"}))
 TARGET = 1.25
 
 
@@ -34,13 +37,13 @@ def command() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "hsmc_mj.cli.entry"]
 
 
-def run_once(scenario: Path, record: str, out: Path, overrides: list[str]) -> float:
+def run_once(scenario: Path, record: str, out: Path, overrides: list[str], env: dict | None = None) -> float:
     """Wall time of one whole `hsmc-mj run` process [s] (an error if it fails)."""
     args = [*command(), "run", str(scenario), "-q", "--record", record, "--out", str(out)]
     for ov in overrides:
         args += ["--set", ov]
     start = time.perf_counter()
-    done = subprocess.run(args, capture_output=True, text=True, env=dict(os.environ, NO_COLOR="1"))
+    done = subprocess.run(args, capture_output=True, text=True, env=dict(os.environ, NO_COLOR="1", **(env or {})))
     elapsed = time.perf_counter() - start
     if done.returncode not in (0, 1):  # 1: the run's expectations failed, still a run
         raise SystemExit(f"`{' '.join(args)}` failed (exit {done.returncode}):\n{done.stderr}")
@@ -56,21 +59,21 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
-    times: dict[str, list[float]] = {c: [] for c in CONFIGS}
+    times: dict[str, list[float]] = {label: [] for label, _, _ in CONFIGS}
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out"
-        for record in CONFIGS:  # warm-up
-            run_once(args.scenario, record, out, args.overrides)
+        for _, record, env in CONFIGS:  # warm-up
+            run_once(args.scenario, record, out, args.overrides, env)
         for _ in range(args.repeats):
-            for record in CONFIGS:
-                times[record].append(run_once(args.scenario, record, out, args.overrides))
+            for label, record, env in CONFIGS:
+                times[label].append(run_once(args.scenario, record, out, args.overrides, env))
     base = statistics.median(times["none"])
     print(f"hsmc-mj run {args.scenario.name}{''.join(' --set ' + o for o in args.overrides)}: whole process, "
           f"median of {args.repeats} interleaved runs (target rrd,mcap <= {TARGET:.2f}x none)")
-    print(f"{'--record':<10}{'median s':>9}{'min s':>8}{'ratio':>8}")
-    for record in CONFIGS:
-        med = statistics.median(times[record])
-        print(f"{record:<10}{med:>9.3f}{min(times[record]):>8.3f}{med / base:>7.2f}x")
+    print(f"{'--record':<22}{'median s':>9}{'min s':>8}{'ratio':>8}")
+    for label, _, _ in CONFIGS:
+        med = statistics.median(times[label])
+        print(f"{label:<22}{med:>9.3f}{min(times[label]):>8.3f}{med / base:>7.2f}x")
     return 0
 
 

@@ -53,3 +53,22 @@ def test_bench_prints_the_loop_and_recording_tables():
         if compiled_us:
             assert abs(float(compiled_ratio) - float(compiled_us) / float(floor)) < 0.01 + 0.01 * float(compiled_ratio)
         assert float(target) == REALISM_TARGETS[integ]
+
+
+def test_the_record_overhead_bench_times_every_configuration(tmp_path):
+    """bench/record_overhead.py runs the real command for each --record and prints medians and
+    ratios against --record none measured in the same session (two repeats: it works, no
+    timing is asserted)."""
+    import sys
+
+    from conftest import ROOT
+
+    done = subprocess.run([sys.executable, str(ROOT / "bench" / "record_overhead.py"), "--repeats", "1",
+                           "--set", "timing.duration=0.5"], env=ENV, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    rows = {m[0]: (float(m[1]), float(m[2])) for m in re.findall(
+        r"^(rrd,mcap in process|rrd,mcap|rrd|mcap|none)\s+([\d.]+)\s+[\d.]+\s+([\d.]+)x$", done.stdout, re.M)}
+    assert set(rows) == {"rrd,mcap", "rrd", "mcap", "none", "rrd,mcap in process"}, done.stdout
+    base = rows["none"][0]
+    for median, ratio in rows.values():
+        assert median > 0 and abs(ratio - median / base) < 0.01 + 0.01 * ratio, done.stdout

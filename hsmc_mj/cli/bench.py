@@ -42,7 +42,6 @@ from ..loop.simulation import INTEGRATORS
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "scenarios" / "paper_fig3.yaml"
 TARGETS = {"rk4": 2.0, "euler": 3.0, "implicitfast": None}
-REC_TARGET = 1.15
 #: rows kept by the window runs of the run-length table
 WINDOW = 4096
 #: the realism rows: scenarios/realism/<name>.yaml (the ones that diverge early, saturation_50N
@@ -237,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
                 run_s(["timing.duration=0.1"], ("rrd", "mcap"), Path(tmp), engine=engine)
             run_steps = int(round(setup.scenario.timing.duration / h))
             print(f"\nrecording (both recorders, every control step; the {setup.scenario.timing.duration:g} s paper run, "
-                  f"{run_steps} steps; target {REC_TARGET:.2f}x);")
+                  f"{run_steps} steps; the wait a user sees is bench/record_overhead.py's, whole processes);")
             print("wall time from creating the recorder to complete files, per step and against the floor")
             print(f"{'integrator':<13}" + "".join(f"{e + ' s':>12}{'+rec s':>8}{'ratio':>7}{'us/step':>9}{'floor':>7}"
                                                   for e in engines))

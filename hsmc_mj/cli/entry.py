@@ -5,9 +5,9 @@ Loading the command line (typer, rich, numpy) takes a few hundred milliseconds b
 like any other stop before a run: one line and exit 130, never a traceback (nothing has been
 recorded yet).
 
-``hsmc-mj run`` that records forks its writer process first of all (before that loading),
-so that the writer's own imports (Rerun, mcap, protobuf: about half a second) overlap this
-process's (:func:`hsmc_mj.recorders.writer.prestart`).
+``hsmc-mj run`` that records forks its writer processes first of all, once numpy and MuJoCo
+are loaded (both sides need them), so that the writers' own imports (Rerun ~0.3 s, mcap and
+protobuf) overlap this process's (:func:`hsmc_mj.recorders.writer.prestart`).
 """
 
 from __future__ import annotations
@@ -35,6 +35,9 @@ def main() -> None:
     try:
         kinds = _records(sys.argv[1:])
         if kinds:
+            # numpy, MuJoCo and the trajectory first: both processes need them, so the writers
+            # inherit them instead of importing them again (~0.2 s of CPU each)
+            from ..loop import simulation  # noqa: F401
             from ..recorders.writer import prestart
 
             prestart(kinds)
