@@ -178,6 +178,8 @@ class RunRecorder:
         except BaseException:
             self.discard()
             raise
+        finally:
+            writer.release(sim.trajectory)
 
     def _append_here(self, sim, trajectory, start: int, stop: int, end_time: float | None = None) -> None:
         # writing allocates many short-lived objects (rows, messages) and no cycles: the cyclic
@@ -207,6 +209,8 @@ class RunRecorder:
         for w in self._writers:
             w.abort()
         self._writers = []
+        if getattr(self, "setup", None) is not None:
+            writer.release(self.setup.simulation.trajectory)
         for sink in self.sinks:
             sink.discard()
         for _, pending in getattr(self, "files", ()):

@@ -41,7 +41,7 @@ import time
 from multiprocessing.connection import Connection, Pipe
 from types import SimpleNamespace
 
-__all__ = ["available", "prestart", "shared_trajectory", "Writer", "make_sinks", "close_sinks", "BATCH_ROWS"]
+__all__ = ["available", "prestart", "shared_trajectory", "release", "Writer", "make_sinks", "close_sinks", "BATCH_ROWS"]
 
 #: rows per appended batch: large enough that per-batch costs vanish, small enough that the
 #: last batch (written after the run ends) is short
@@ -98,6 +98,8 @@ def _fork(kind: str) -> tuple[int, Connection]:
         code = 0
         try:
             parent_end.close()
+            for _, other in _spares.values():  # the other writers' pipes are not this one's
+                other.close()
             _child(kind, child_end)
         except BaseException:  # noqa: BLE001 - reported to the parent by _serve
             code = 1
@@ -166,6 +168,14 @@ def shared_trajectory(traj):
     shared = _trajectory(Trajectory, mmap.mmap(fd, size), rows, width, traj.n, traj.n_layers, traj.extras)
     shared._fd = fd
     return shared
+
+
+def release(traj) -> None:
+    """Close the descriptor of a :func:`shared_trajectory` (the mapping stays while it is used)."""
+    fd = getattr(traj, "_fd", None)
+    if fd is not None:
+        traj._fd = None
+        os.close(fd)
 
 
 def _sink_class(kind: str):
