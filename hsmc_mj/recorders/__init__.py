@@ -120,8 +120,10 @@ class RunRecorder:
             return
         if self._writers:
             try:
-                for w in self._writers:
+                for w in self._writers:  # side by side
                     w.take(stop)
+                for w in self._writers:
+                    w.taken()
             except RuntimeError as exc:
                 self.discard()
                 raise ScenarioError(self.setup.source, "--out", str(exc)) from None

@@ -120,7 +120,7 @@ def _child(kind: str, conn: Connection) -> None:
     for fd in (0, 1, 2):
         os.dup2(devnull, fd)
     gc.disable()  # short-lived; writing makes many small objects and no cycles
-    _sink_class(kind)  # the slow imports (Rerun's alone is ~0.5 s), while the parent works
+    _sink_class(kind)  # the slow imports (Rerun's alone is ~0.3 s), while the parent works
     from ..loop.simulation import Trajectory
 
     try:
@@ -259,9 +259,11 @@ class Writer:
         self._reap(wait=False)
 
     def take(self, stop: int) -> None:
-        """A run that keeps a window is about to overwrite its block: wait until the writer has
-        taken every row before ``stop`` (it then counts block rows from ``stop``)."""
+        """A run that keeps a window is about to overwrite its block: the writer is to take
+        every row before ``stop`` (it then counts block rows from ``stop``); :meth:`taken` waits."""
         self._send(("window", stop))
+
+    def taken(self) -> None:
         self._answer("taken")
 
     def abort(self) -> None:
