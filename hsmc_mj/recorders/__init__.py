@@ -3,11 +3,14 @@
 :func:`make_recorder` builds one :class:`RunRecorder` observer for a prepared run; it creates
 the (temporary) output files at once, so an unwritable folder is an error before the
 simulation starts. Every ``log_every``-th control step is recorded. Where the platform can
-fork, a writer process (:mod:`.background`) writes the files from the trajectory in shared
-memory while the run goes on; when the run ends (completed, diverged, failed or interrupted)
-the recorder computes the run's metrics and expectations exactly as the runner does and the
-writer appends the last rows and the outcome. Elsewhere the files are written when the run
-ends, in this process.
+fork, a writer process (:mod:`.writer`) writes the files from the trajectory in shared
+memory while the run goes on; this process never imports Rerun, mcap nor protobuf. When the
+run ends (completed, diverged, failed or interrupted) the recorder computes the run's metrics
+and expectations exactly as the runner does and the writer appends the last rows and the
+outcome. Elsewhere the files are written when the run ends, in this process.
+
+Importing this package is cheap (``hsmc-mj run`` forks the writer, :func:`.writer.prestart`,
+before it imports MuJoCo).
 """
 
 from __future__ import annotations
@@ -17,17 +20,8 @@ import re
 import time
 from pathlib import Path
 
-from ..controllers.base import PART_NAMES
 from ..errors import ScenarioError
-from ..analysis.expectations import evaluate, verdict
-from ..analysis.metrics import compute_metrics
-from ..plant.model import state_names
-from .. import versions
-from ..compilable import native_loaded
-from . import background, compiled
-from .buffer import SampleBuffer
-from .files import check_out_dir
-from .meta import RunInfo, events_from_metrics, new_run_id
+from . import writer
 
 __all__ = ["RunRecorder", "make_recorder", "parse_kinds", "KINDS", "DEFAULT_OUT"]
 
@@ -54,12 +48,16 @@ class RunRecorder:
     """An :class:`hsmc_mj.loop.simulation.Observer` that records the run to one file per format."""
 
     def __init__(self, setup, resolved: dict, out: Path, kinds: tuple[str, ...], log_every: int = 1):
-        from .mcap_recorder import McapSink
-        from .rerun_recorder import RrdSink
+        from .. import versions
+        from ..controllers.base import PART_NAMES
+        from ..plant.model import state_names
+        from .buffer import SampleBuffer
+        from .files import PendingFile, check_out_dir
+        from .meta import RunInfo, new_run_id
 
         sim = setup.simulation
         self.setup = setup
-        self._writer = None
+        self._writers: list = []  # one writer process per format, or none (written here)
         self._tried_writer = False
         self._opened = False  # in this process: the sinks are open
         self._discarded = False
@@ -74,21 +72,23 @@ class RunRecorder:
         )
         out = check_out_dir(out, setup.source)
         stem = f"{_safe(self.info.scenario)}-{self.run_id}"
-        sinks = {"rrd": RrdSink, "mcap": McapSink}
-        self.sinks = []
+        # the temporary files, now (the sinks that write them are made where they write)
+        self.files: list[tuple[str, PendingFile]] = []
+        self.sinks: list = []
         try:
             for kind in kinds:
-                self.sinks.append(sinks[kind](out / f"{stem}.{kind}", setup.source))
+                self.files.append((kind, PendingFile(out / f"{stem}.{kind}", setup.source)))
         except BaseException:
             self.discard()
             raise
-        self.buffer = SampleBuffer(sim, log_every)
+        self.buffer = SampleBuffer.of(sim, log_every)
         self.paths: list[Path] = []
         self.info.scenario_yaml  # formatted once, here, before any writer process copies it
-        if background.available():  # the run's rows go to shared memory, read by the writer
-            sim.trajectory = background.shared_trajectory(sim.trajectory)
-            if sim.engine_for_run() == "compiled" or native_loaded():
-                compiled.prepare()  # loads the writer's compiled helpers before it is forked
+        if writer.available():  # the run's rows go to shared memory, read by the writers
+            try:
+                sim.trajectory = writer.shared_trajectory(sim.trajectory)
+            except OSError:  # no shared memory file of that size (a file-size limit): written here
+                pass
 
     # -- Observer ------------------------------------------------------------------------------
     def start(self, sim) -> None:
@@ -96,12 +96,17 @@ class RunRecorder:
         self._start_writer(sim, sim.trajectory)
 
     def _start_writer(self, sim, trajectory) -> None:
-        if self._writer is None and not self._tried_writer and background.available():
+        if (not self._writers and not self._tried_writer and writer.available()
+                and getattr(trajectory, "_fd", None) is not None):
             self._tried_writer = True
             try:
-                self._writer = background.Writer(self.sinks, self.buffer, sim, self.info, trajectory)
+                for kind, pending in self.files:
+                    job = {"buffer": self.buffer, "info": self.info, "file": pending, "source": self.setup.source}
+                    self._writers.append(writer.Writer(kind, job, trajectory))
             except OSError:  # no process to spare: write in this process when the run ends
-                self._writer = None
+                for w in self._writers:
+                    w.abort()
+                self._writers = []
 
     #: the recorder reads the trajectory as it fills or when the run ends: nothing per step
     per_step = False
@@ -113,9 +118,12 @@ class RunRecorder:
         """A run that keeps a window: rows start..stop-1 leave the block; record them now."""
         if self._discarded:
             return
-        if self._writer is not None:
+        if self._writers:
             try:
-                self._writer.take(stop)
+                for w in self._writers:  # side by side
+                    w.take(stop)
+                for w in self._writers:
+                    w.taken()
             except RuntimeError as exc:
                 self.discard()
                 raise ScenarioError(self.setup.source, "--out", str(exc)) from None
@@ -131,6 +139,10 @@ class RunRecorder:
     def finish(self, sim, result) -> None:
         if self._discarded:  # a failed write already ended this recording
             return
+        from ..analysis.expectations import evaluate, verdict
+        from ..analysis.metrics import compute_metrics
+        from .meta import events_from_metrics
+
         info, setup = self.info, self.setup
         info.wall_time = time.perf_counter() - getattr(self, "_t0", time.perf_counter())
         t = setup.scenario.timing
@@ -147,12 +159,19 @@ class RunRecorder:
             # rows that came without a run (an environment's episode) are written by a writer
             # all the same, so this process never opens a recording stream itself
             self._start_writer(sim, trajectory)
-            if self._writer is not None:
-                writer, self._writer = self._writer, None
+            if self._writers:
                 try:
-                    self.paths.extend(writer.finish(length, info, events))
+                    for w in self._writers:  # every writer closes its file, side by side
+                        w.end(length, info, events)
+                    for w in self._writers:
+                        w.closed()
                 except RuntimeError as exc:
                     raise ScenarioError(setup.source, "--out", str(exc)) from None
+                self._writers = []
+                try:  # every file is complete: now they get their names
+                    self.paths.extend(pending.commit() for _, pending in self.files)
+                except OSError as exc:
+                    raise ScenarioError(setup.source, "--out", f"writing the recordings failed: {exc}") from None
             else:
                 try:
                     self._write_here(sim, trajectory, length, info, events)
@@ -161,6 +180,8 @@ class RunRecorder:
         except BaseException:
             self.discard()
             raise
+        finally:
+            writer.release(sim.trajectory)
 
     def _append_here(self, sim, trajectory, start: int, stop: int, end_time: float | None = None) -> None:
         # writing allocates many short-lived objects (rows, messages) and no cycles: the cyclic
@@ -169,6 +190,7 @@ class RunRecorder:
         gc.disable()
         try:
             if not self._opened:
+                self.sinks = writer.make_sinks(self.files, self.setup.source)
                 for sink in self.sinks:
                     sink.open(sim, self.info)
                 self._opened = True
@@ -181,16 +203,20 @@ class RunRecorder:
 
     def _write_here(self, sim, trajectory, length: int, info: RunInfo, events) -> None:
         self._append_here(sim, trajectory, trajectory.base, length, info.end_time)
-        self.paths.extend(background.close_sinks(self.sinks, info, events))
+        self.paths.extend(writer.close_sinks(self.sinks, info, events))
 
     def discard(self) -> None:
         """Remove any temporary file (a run that never finished leaves nothing behind)."""
         self._discarded = True
-        if self._writer is not None:
-            self._writer.abort()
-            self._writer = None
+        for w in self._writers:
+            w.abort()
+        self._writers = []
+        if getattr(self, "setup", None) is not None:
+            writer.release(self.setup.simulation.trajectory)
         for sink in self.sinks:
             sink.discard()
+        for _, pending in getattr(self, "files", ()):
+            pending.discard()
 
 
 def make_recorder(setup, resolved: dict, out: Path | str = DEFAULT_OUT, kinds: tuple[str, ...] = KINDS,

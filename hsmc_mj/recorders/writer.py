@@ -1,0 +1,408 @@
+"""The writer process: the recordings are written on another core while the run goes on.
+
+What a user waits for is the whole command. Importing Rerun, mcap and protobuf takes about
+half a second, as long as the paper's run itself, so they are never imported by the process
+that runs the simulation: ``hsmc-mj run`` calls :func:`prestart` first thing, which forks a
+writer that imports them while the parent imports MuJoCo, builds the model and runs. (A
+recorder made without it, from Python, forks its writer when the run starts; the writer
+imports them then.)
+
+When the run starts, the recorder sends the writer its job (pickled: the stepped model and
+plant, the run's identity, the temporary files) and the run's trajectory, which lives in a
+shared memory file (``memfd``) whose descriptor goes over the same socket. The writer opens
+every file (static data, blueprint, scene) and then polls ``trajectory.progress[0]``, the
+number of rows the loop has stored (written after the rows themselves). Each new batch is
+taken (poses by ``mj_kinematics``) and appended to every file while the simulation computes
+the next ones. When the run ends the parent sends the outcome (status, metrics,
+expectations, events); the writer appends the last rows, closes and publishes the files and
+answers with their paths. A run that keeps a window of rows (``timing.keep_rows``) asks the
+writer to take the block's rows before it refills it.
+
+The writer ignores SIGINT, SIGTERM and SIGHUP (they stop the run, whose recorder then closes
+the files as for any other end: :mod:`hsmc_mj.loop.stops`), discards its temporary files if
+the parent goes away without an outcome, and writes nothing to the terminal (its errors go
+to the parent). By default on Linux only (macOS's frameworks are not fork-safe;
+``HSMC_MJ_RECORD_IN_PROCESS=0`` forces it where ``os.fork`` exists); with
+``HSMC_MJ_RECORD_IN_PROCESS=1``, or elsewhere, the recorder writes the files in its own
+process when the run ends (same files).
+"""
+
+from __future__ import annotations
+
+import atexit
+import gc
+import mmap
+import os
+import signal
+import socket
+import sys
+import tempfile
+import time
+from multiprocessing.connection import Connection, Pipe
+from types import SimpleNamespace
+
+__all__ = ["available", "prestart", "shared_trajectory", "release", "Writer", "make_sinks", "close_sinks", "BATCH_ROWS"]
+
+#: rows per appended batch: large enough that per-batch costs vanish, small enough that the
+#: last batch (written after the run ends) is short
+BATCH_ROWS = 256
+#: the writer's polling period [s]
+POLL_S = 0.002
+#: how long the parent waits for the writer, beyond which it gives up: the writer's backlog
+#: is at most a few times the run's own time, so 2 minutes plus 10 times the run so far [s]
+WAIT_BASE_S, WAIT_PER_RUN_S = 120.0, 10.0
+#: how long an aborted writer gets to remove its files before it is killed [s]
+ABORT_WAIT_S = 10.0
+#: the progress counter before the block, padded to a cache line [bytes]
+HEADER = 64
+#: the stop signals the writer leaves to its run (hsmc_mj.loop.stops.SIGNALS)
+_STOPS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+def available() -> bool:
+    """Whether recordings are written by a forked writer process: on Linux unless
+    ``HSMC_MJ_RECORD_IN_PROCESS=1``; elsewhere only with ``HSMC_MJ_RECORD_IN_PROCESS=0``
+    (macOS's system frameworks are not safe to use in a forked child)."""
+    if not hasattr(os, "fork") or not hasattr(socket, "send_fds"):
+        return False
+    flag = os.environ.get("HSMC_MJ_RECORD_IN_PROCESS", "").strip().lower()
+    if flag in ("1", "true", "yes"):
+        return False
+    return sys.platform.startswith("linux") or flag in ("0", "false", "no")
+
+
+# -- the process -------------------------------------------------------------------------------
+#: writers forked by prestart() that have no job yet: format -> (pid, connection)
+_spares: dict[str, tuple[int, Connection]] = {}
+
+
+def prestart(kinds=("rrd", "mcap")) -> None:
+    """Fork a writer per format now (where :func:`available`), so that each imports what
+    writing its format needs while this process builds and runs the simulation; the next
+    :class:`Writer` of that format takes it."""
+    if not available():
+        return
+    for kind in kinds:
+        if kind not in _spares:
+            try:
+                _spares[kind] = _fork(kind)
+            except OSError:  # no process to spare: a Writer tries again, or the files are written here
+                return
+
+
+def _fork(kind: str) -> tuple[int, Connection]:
+    _reap_exited()
+    parent_end, child_end = Pipe(duplex=True)  # a socket pair: it carries the trajectory's descriptor too
+    pid = os.fork()
+    if pid == 0:  # the writer
+        code = 0
+        try:
+            parent_end.close()
+            for _, other in _spares.values():  # the other writers' pipes are not this one's
+                other.close()
+            _child(kind, child_end)
+        except BaseException:  # noqa: BLE001 - reported to the parent by _serve
+            code = 1
+        finally:
+            os._exit(code)
+    child_end.close()
+    return pid, parent_end
+
+
+def _child(kind: str, conn: Connection) -> None:
+    # a stop signal is its run's business (hsmc_mj.loop.stops), even one sent to the whole
+    # process group: the run tells the writer how to end
+    for signum in _STOPS:
+        signal.signal(signum, signal.SIG_IGN)
+    # nothing to say on the terminal (errors go to the parent), and no hold on the parent's
+    # pipes: whoever reads its output sees the end when the parent ends
+    devnull = os.open(os.devnull, os.O_RDWR)
+    for fd in (0, 1, 2):
+        os.dup2(devnull, fd)
+    gc.disable()  # short-lived; writing makes many small objects and no cycles
+    _sink_class(kind)  # the slow imports (Rerun's alone is ~0.3 s), while the parent works
+    from ..loop.simulation import Trajectory
+
+    try:
+        job = conn.recv()
+    except EOFError:  # the parent ended (or gave up recording) before its run
+        return
+    with socket.socket(fileno=os.dup(conn.fileno())) as sock:
+        _, fds, _, _ = socket.recv_fds(sock, 1, 1)
+    rows, width = job["shape"]
+    mem = mmap.mmap(fds[0], HEADER + max(rows * width, 1) * 8)
+    os.close(fds[0])
+    trajectory = _trajectory(Trajectory, mem, rows, width, job["n"], job["n_layers"], job["extras"])
+    sink = _sink_class(kind)(job["file"].final, job["source"], file=job["file"])
+    view = SimpleNamespace(model=job["buffer"].model, trajectory=trajectory)  # what a sink's open reads
+    _serve(conn, sink, job["buffer"], view, job["info"], trajectory)
+
+
+def _trajectory(cls, mem: mmap.mmap, rows: int, width: int, n: int, n_layers: int, extras):
+    import numpy as np
+
+    progress = np.frombuffer(mem, dtype=np.int64, count=1, offset=0)
+    block = np.frombuffer(mem, dtype=np.float64, count=rows * width, offset=HEADER).reshape(rows, width)
+    traj = cls(rows, n, n_layers, block=block, extras=extras, progress=progress)
+    traj._memory = mem  # keeps the mapping alive with the views
+    return traj
+
+
+def shared_trajectory(traj):
+    """A copy of ``traj`` (empty, same shape) whose block and progress live in a shared memory
+    file (its descriptor ``_fd`` goes to the writer)."""
+    from ..loop.simulation import Trajectory
+
+    rows, width = traj.block.shape
+    size = HEADER + max(rows * width, 1) * 8
+    if hasattr(os, "memfd_create"):
+        fd = os.memfd_create("hsmc-mj trajectory", getattr(os, "MFD_CLOEXEC", 0))
+    else:
+        with tempfile.TemporaryFile() as fh:
+            fd = os.dup(fh.fileno())
+    try:
+        os.ftruncate(fd, size)
+    except OSError:
+        os.close(fd)
+        raise
+    shared = _trajectory(Trajectory, mmap.mmap(fd, size), rows, width, traj.n, traj.n_layers, traj.extras)
+    shared._fd = fd
+    return shared
+
+
+def release(traj) -> None:
+    """Close the descriptor of a :func:`shared_trajectory` (the mapping stays while it is used)."""
+    fd = getattr(traj, "_fd", None)
+    if fd is not None:
+        traj._fd = None
+        os.close(fd)
+
+
+def _sink_class(kind: str):
+    if kind == "rrd":
+        from .rerun_recorder import RrdSink
+
+        return RrdSink
+    from .mcap_recorder import McapSink
+
+    return McapSink
+
+
+def make_sinks(files, source: str) -> list:
+    """One sink per ``(kind, PendingFile)``: the .rrd's or the .mcap's, writing to that file."""
+    return [_sink_class(kind)(pending.final, source, file=pending) for kind, pending in files]
+
+
+class Writer:
+    """The parent's handle on the writer process of one format ``kind``, given its job:
+    ``job`` (picklable: the ``buffer``, ``info``, ``file``, ``source``) and the shared
+    ``trajectory``. One process per format: when the run ends, its core is free, and the
+    formats' last rows and closing go on side by side."""
+
+    def __init__(self, kind: str, job: dict, trajectory):
+        spare = _spares.pop(kind, None)
+        self.pid, self.conn = spare if spare is not None else _fork(kind)
+        self.started = time.monotonic()
+        job = dict(job, shape=trajectory.block.shape, n=trajectory.n, n_layers=trajectory.n_layers,
+                   extras=tuple(trajectory.extras))
+        try:
+            self.conn.send(job)
+            with socket.socket(fileno=os.dup(self.conn.fileno())) as sock:
+                socket.send_fds(sock, [b"m"], [trajectory._fd])
+        except OSError:
+            self._kill()
+            raise
+
+    def _send(self, message) -> None:
+        """Send to the writer; if it has gone (it stops at its first error), raise its error."""
+        try:
+            self.conn.send(message)
+        except OSError:
+            reason = "the recording writer process died"
+            try:
+                if self.conn.poll(0):
+                    kind, payload = self.conn.recv()
+                    reason = payload if kind == "error" else reason
+            except (EOFError, OSError):
+                pass
+            raise RuntimeError(reason) from None
+
+    def _answer(self, expected: str):
+        """The writer's answer to the message just sent (RuntimeError if it has none)."""
+        timeout = WAIT_BASE_S + WAIT_PER_RUN_S * (time.monotonic() - self.started)
+        try:
+            if not self.conn.poll(timeout):
+                raise RuntimeError(f"the recording writer gave no answer within {timeout:.0f} s")
+            kind, payload = self.conn.recv()
+        except (EOFError, OSError):
+            raise RuntimeError("the recording writer process died") from None
+        if kind != expected:
+            raise RuntimeError(payload)
+        return payload
+
+    def end(self, length: int, info, events) -> None:
+        """Send the outcome (the writer appends the last rows and closes its file)."""
+        try:
+            self._send(("end", length, info, events))
+        except BaseException:
+            self._kill()
+            raise
+
+    def closed(self) -> None:
+        """Wait until the file is complete (then the caller publishes it). RuntimeError with
+        the writer's error if it failed."""
+        try:
+            self._answer("closed")
+        except BaseException:  # no file from it (the recorder removes what it left)
+            self._kill()
+            raise
+        self._reap(wait=False)
+
+    def take(self, stop: int) -> None:
+        """A run that keeps a window is about to overwrite its block: the writer is to take
+        every row before ``stop`` (it then counts block rows from ``stop``); :meth:`taken` waits."""
+        self._send(("window", stop))
+
+    def taken(self) -> None:
+        self._answer("taken")
+
+    def abort(self) -> None:
+        """Stop the writer; it removes its temporary files (killed if it does not stop soon)."""
+        if self.pid is None:
+            return
+        try:
+            self.conn.send(("abort",))
+        except OSError:
+            pass
+        deadline = time.monotonic() + ABORT_WAIT_S
+        while time.monotonic() < deadline:
+            try:
+                done, _ = os.waitpid(self.pid, os.WNOHANG)
+            except ChildProcessError:
+                done = self.pid
+            if done:
+                self.conn.close()
+                self.pid = None
+                return
+            time.sleep(0.01)
+        self._kill()
+
+    def _kill(self) -> None:
+        if self.pid is not None:
+            try:
+                os.kill(self.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            self._reap(wait=True)
+
+    def _reap(self, wait: bool = True) -> None:
+        if self.pid is None:
+            return
+        self.conn.close()
+        if wait:
+            try:
+                os.waitpid(self.pid, 0)
+            except ChildProcessError:
+                pass
+        else:  # it is exiting (tearing down its copy of the address space takes a few ms)
+            _exiting.append(self.pid)
+        self.pid = None
+
+
+#: writers that answered and are exiting, reaped without waiting at the next fork or at exit
+_exiting: list[int] = []
+
+
+def _reap_exited(block: bool = False) -> None:
+    for pid in list(_exiting):
+        try:
+            done, _ = os.waitpid(pid, 0 if block else os.WNOHANG)
+        except ChildProcessError:
+            done = pid
+        if done:
+            _exiting.remove(pid)
+
+
+def _at_exit() -> None:
+    # an unused spare ends when it reads the end of its pipe (it may still be importing: not waited for)
+    for _, conn in _spares.values():
+        conn.close()
+    _reap_exited(True)
+
+
+atexit.register(_at_exit)
+
+
+def _serve(conn: Connection, sink, buffer, sim, info, trajectory) -> None:
+    progress = trajectory.progress
+    done = 0  # the run's rows appended so far
+    base = 0  # the run's row in block row 0 (a run that keeps a window moves it)
+    idle = getattr(sink, "idle", _nothing)
+    try:
+        sink.open(sim, info)
+        while True:
+            ready = int(progress[0])
+            if ready - done >= BATCH_ROWS:  # rows first: wait only when there are none
+                sink.append(buffer.take(trajectory, done, ready, base))
+                done = ready
+                if not conn.poll(0):
+                    continue
+            else:
+                idle()  # nothing new yet: do any deferred work now
+                if not conn.poll(POLL_S):
+                    continue
+            try:
+                message = conn.recv()
+            except EOFError:  # the parent went away without an outcome
+                message = ("abort",)
+            if message[0] == "window":  # the block is full: take the rest of it, then it refills
+                stop = message[1]
+                if stop > done:
+                    sink.append(buffer.take(trajectory, done, stop, base))
+                done = base = stop
+                conn.send(("taken", stop))
+                continue
+            break
+        if message[0] != "end":
+            sink.discard()
+            return
+        _, length, info, events = message
+        if length > done:
+            sink.append(buffer.take(trajectory, done, length, base, info.end_time))
+        sink.close(info, events)
+    except BaseException as exc:
+        try:
+            sink.discard()
+        except Exception:  # noqa: BLE001 - already failing; keep the first error
+            pass
+        try:
+            conn.send(("error", f"writing the recordings failed: {type(exc).__name__}: {exc}"))
+        except OSError:
+            pass
+        raise
+    conn.send(("closed", None))
+
+
+def close_sinks(sinks: list, info, events, rows=None) -> list:
+    """Append the last ``rows`` (if any), close every sink, then publish every file; the paths
+    in the sinks' order. Nothing is published until every file is complete, so a failed write
+    in one leaves no file of the run under a final name. A sink that can hand its last work to
+    threads of its own (Rerun's encoder) gets it first and finishes last, so that the others
+    append and close meanwhile (the run is over: its core is free)."""
+    early = [s for s in sinks if hasattr(s, "begin_close")]
+    late = [s for s in sinks if s not in early]
+    for sink in early:
+        if rows is not None:
+            sink.append(rows)
+        sink.begin_close(info, events)
+    for sink in late:
+        if rows is not None:
+            sink.append(rows)
+        sink.close(info, events)
+    for sink in early:
+        sink.close(info, events)
+    return [sink.publish() for sink in sinks]
+
+
+def _nothing() -> None:
+    pass
