@@ -21,6 +21,7 @@ from rich.table import Table
 
 from ..errors import HsmcError, ScenarioError
 from .guard import _guard, console, err_console
+from . import live as live_cli
 from .studies import register as _register_studies
 
 app = typer.Typer(
@@ -47,14 +48,22 @@ def run(
     record: Annotated[str, typer.Option("--record", help="Recordings to write: rrd,mcap | rrd | mcap | none.")] = "rrd,mcap",
     out_dir: Annotated[Path, typer.Option("--out", help="Folder for the recordings (one file per run and format).")] = Path("recordings"),
     log_every: Annotated[Optional[int], typer.Option("--log-every", min=1, help="Record every N-th control step (default: the scenario's recording.log_every, 1).")] = None,
+    spawn: Annotated[bool, typer.Option("--spawn", help="Start Rerun's native viewer and stream the run into it as it happens.")] = False,
+    connect: Annotated[Optional[str], typer.Option("--connect", help="Stream the run to a running Rerun viewer or server at this URL, e.g. rerun+http://127.0.0.1:9876/proxy.")] = None,
+    serve_web: Annotated[bool, typer.Option("--serve-web", help="Serve Rerun's web viewer on 127.0.0.1, stream the run into it and print the URL that opens it; serves on after the run until Ctrl-C.")] = False,
+    web_port: Annotated[Optional[int], typer.Option("--web-port", min=0, max=65535, help="With --serve-web: the web viewer's HTTP port (default: any free port).")] = None,
+    grpc_port: Annotated[Optional[int], typer.Option("--grpc-port", min=0, max=65535, help="With --serve-web: the gRPC port the stream goes through (default: any free port); with --spawn: the viewer's port (default 9876).")] = None,
+    realtime: Annotated[bool, typer.Option("--realtime", help="Pace the run to wall-clock time (sim time = wall time; see --realtime-factor).")] = False,
+    realtime_factor: Annotated[Optional[float], typer.Option("--realtime-factor", help="Pace the run to FACTOR x wall-clock time (0.1: ten times slower); implies --realtime.")] = None,
 ) -> None:
     """Run one scenario, print its summary and record it; exit 0 if every expectation holds, else 1
-    (2: invalid input or a failed write; 130, 143, 129: stopped by SIGINT, SIGTERM, SIGHUP)."""
+    (2: invalid input or a failed write; 130, 143, 129: stopped by SIGINT, SIGTERM, SIGHUP).
+    With --spawn, --connect or --serve-web the .rrd recording is streamed live as well (with
+    --record none, only streamed); a viewer that goes away costs only the stream."""
     from ..loop import stops
     from ..recorders.fileio import check_output_file
-    from .output import print_summary, write_json, write_trajectory_csv
-    from ..recorders import make_recorder, parse_kinds
-    from ..scenario.runner import prepare, run_setup
+    from ..recorders import parse_kinds
+    from ..scenario.runner import prepare
 
     setup, resolved = prepare(scenario, set_)
     keep = setup.scenario.timing.keep_rows
@@ -68,17 +77,62 @@ def run(
     if log_every is None:
         log_every = setup.scenario.recording.log_every
     kinds = parse_kinds(record)
+    factor = live_cli.realtime_factor(realtime, realtime_factor)
+    target, server = live_cli.start_live(spawn, connect, serve_web, web_port, grpc_port, console)
+    try:
+        report = _run_recorded(setup, resolved, out_dir, kinds, log_every, target, factor, json_out, trajectory, quiet)
+        if server is not None and report.result.status != "interrupted":
+            console.print(f"the run is over; still serving it at {server.url} (Ctrl-C stops)", highlight=False, soft_wrap=True)
+            console.file.flush()
+            try:
+                server.wait()
+            except KeyboardInterrupt:
+                pass
+    finally:
+        if server is not None:
+            server.stop()
+    if report.result.status == "interrupted":
+        raise typer.Exit(stops.exit_code())
+    raise typer.Exit(0 if report.passed else 1)
+
+
+def _run_recorded(setup, resolved, out_dir, kinds, log_every, target, factor, json_out, trajectory, quiet,
+                  session=None):
+    """Run ``setup`` recorded (and streamed to ``target``, paced by ``factor``), write --json and
+    --trajectory, print the summary; the report. ``session``: MuJoCo's viewer (``view``)."""
+    from ..loop import stops
+    from .output import print_summary, write_json, write_trajectory_csv
+    from ..recorders import make_recorder
+    from ..scenario.runner import run_setup
+
     # from here on a stop signal ends the run at its next step and nothing is lost: the
     # recordings, the summary and --json are all finished (hsmc_mj.loop.stops)
     with stops.guard():
         # opens the recordings' temporary files now: an unwritable --out fails before the run
-        recorder = make_recorder(setup, resolved, out_dir, kinds, log_every)
+        recorder = make_recorder(setup, resolved, out_dir, kinds, log_every, target)
+        if factor is not None:
+            on_step = on_finish = None
+            if session is not None:
+                on_step = session.on_step
+
+                def on_finish(sim, result):
+                    session.finish()
+                    if recorder is not None:
+                        recorder.extra_events.extend(session.events())
+                        recorder.info.push_series = session.series()
+
+            live_cli.attach_pacer(setup.simulation, factor, on_step, on_finish)
         try:
+            if session is not None:
+                session.launch()
             report = run_setup(setup, resolved)
         except BaseException:
             if recorder is not None:
                 recorder.discard()
             raise
+        finally:
+            if session is not None:
+                session.close()
         # the files first: a failed write is an error (exit 2), never printed over a PASSED
         if json_out is not None:
             write_json(report, json_out)
@@ -90,7 +144,44 @@ def run(
             print_summary(report, console)
             for path in recorder.paths if recorder is not None else []:
                 console.print(f"recorded {path}", highlight=False, soft_wrap=True)
-    if report.result.status == "interrupted":
+    return report
+
+
+@app.command()
+@_guard
+def view(
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
+    set_: SetOption = None,
+    json_out: Annotated[Optional[Path], typer.Option("--json", help="Write the report as JSON here.")] = None,
+    record: Annotated[str, typer.Option("--record", help="Recordings to write: rrd,mcap | rrd | mcap | none.")] = "rrd,mcap",
+    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the recordings (one file per run and format).")] = Path("recordings"),
+    realtime_factor: Annotated[float, typer.Option("--realtime-factor", help="Pace the run to FACTOR x wall-clock time (0.5: half speed).")] = 1.0,
+) -> None:
+    """Run one scenario inside MuJoCo's interactive viewer at real time. Ctrl+double-click
+    selects a body, Ctrl+right-drag pushes it: the push acts on the plant and is recorded (its
+    times and forces: /events and signals/disturbances/push). Ends when the window is closed
+    (status interrupted) or at the scenario's duration; exit codes as for ``run``."""
+    from ..loop import stops
+    from ..loop.interactive import ViewerSession
+    from ..recorders import parse_kinds
+    from ..recorders.commands import display_available
+    from ..recorders.fileio import check_output_file
+    from ..scenario.runner import prepare
+
+    setup, resolved = prepare(scenario, set_)
+    if json_out is not None:
+        check_output_file(json_out, "--json")
+    kinds = parse_kinds(record)
+    factor = live_cli.realtime_factor(True, realtime_factor)
+    if not display_available():
+        raise ScenarioError("view", None, "MuJoCo's viewer needs a display (DISPLAY or WAYLAND_DISPLAY is not set); "
+                            "run it under a desktop session, or headless with `xvfb-run -a -s '-screen 0 1280x1024x24' hsmc-mj view ...`")
+    session = ViewerSession(setup.simulation)
+    report = _run_recorded(setup, resolved, out_dir, kinds, setup.scenario.recording.log_every, None, factor,
+                           json_out, None, False, session)
+    for push in session.pushes:
+        console.print(push.summary(), highlight=False, soft_wrap=True)
+    if report.result.status == "interrupted" and not stops.requested_by_program():
         raise typer.Exit(stops.exit_code())
     raise typer.Exit(0 if report.passed else 1)
 

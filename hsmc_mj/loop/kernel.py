@@ -86,8 +86,9 @@ def eligible(sim: "Simulation") -> str | None:
         return f"the controller {type(sim.controller).__name__} has no compiled law"
     if sim.controller.needs_dynamics and not sim.dynamics.joint_actuator:
         return "the actuator's moment arm depends on the state"
-    if any(getattr(obs, "per_step", True) for obs in sim.observers):
-        return "a per-step observer is attached"
+    for obs in sim.observers:
+        if getattr(obs, "per_step", True):  # e.g. real-time pacing (hsmc_mj.loop.pacing) says why
+            return getattr(obs, "engine_reason", "a per-step observer is attached")
     if sim.disturbance.injection not in ("acceleration", "force"):
         return f"the injection {sim.disturbance.injection!r} has no compiled form"
     return None

@@ -34,6 +34,7 @@ SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP"
 #: so that the Python loop's per-step test is one index into a local (no attribute lookup).
 flag = [0]
 _seen = [0]  # how many stop signals came
+_why = [None]  # a stop requested by the program itself (request): why
 
 
 def _name(signum: int) -> str:
@@ -46,7 +47,7 @@ def _name(signum: int) -> str:
 def _on_signal(signum: int, frame) -> None:
     """Record the stop and say what happens; never raise (the finishing must not be cut)."""
     _seen[0] += 1
-    if not flag[0]:
+    if not flag[0] or (_seen[0] == 1 and _why[0] is not None):
         flag[0] = signum
         text = (f"hsmc-mj: {_name(signum)}: stopping the run; its recordings keep every row so far "
                 "and are finished first\n")
@@ -70,6 +71,7 @@ def guard():
         yield
         return
     flag[0] = _seen[0] = 0
+    _why[0] = None
     previous = {s: signal.signal(s, _on_signal) for s in SIGNALS}
     try:
         yield
@@ -88,8 +90,23 @@ def signal_number() -> int:
     return flag[0] or int(signal.SIGINT)
 
 
+def request(why: str) -> None:
+    """Stop the run at its next step as a signal would, for a reason of the program's own
+    (the interactive viewer's window was closed); :func:`reason` then gives ``why``."""
+    if not flag[0]:
+        _why[0] = why
+        flag[0] = int(signal.SIGINT)
+
+
+def requested_by_program() -> bool:
+    """Whether the stop came from :func:`request` rather than from a signal."""
+    return _why[0] is not None
+
+
 def reason(t: float) -> str:
-    """The run's reason when it stops at time ``t`` on a signal."""
+    """The run's reason when it stops at time ``t`` on a signal (or a :func:`request`)."""
+    if _why[0] is not None:
+        return f"interrupted: {_why[0]} at t = {t:.6g} s"
     return f"interrupted ({_name(signal_number())}) at t = {t:.6g} s"
 
 

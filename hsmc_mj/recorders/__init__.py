@@ -53,7 +53,7 @@ def _safe(name: str) -> str:
 class RunRecorder:
     """An :class:`hsmc_mj.loop.simulation.Observer` that records the run to one file per format."""
 
-    def __init__(self, setup, resolved: dict, out: Path, kinds: tuple[str, ...], log_every: int = 1):
+    def __init__(self, setup, resolved: dict, out: Path, kinds: tuple[str, ...], log_every: int = 1, live=None):
         from .mcap_recorder import McapSink
         from .rerun_recorder import RrdSink
 
@@ -72,13 +72,20 @@ class RunRecorder:
             part_names=list(PART_NAMES), duration=float(t.duration),
             control_period=float(t.control_every * t.timestep), log_every=int(log_every),
         )
-        out = check_out_dir(out, setup.source)
+        out = check_out_dir(out, setup.source) if kinds else out  # a stream alone writes no file
         stem = f"{_safe(self.info.scenario)}-{self.run_id}"
         sinks = {"rrd": RrdSink, "mcap": McapSink}
         self.sinks = []
+        #: (t, level, text) entries added to the run's /events when it ends (the viewer's pushes)
+        self.extra_events: list[tuple[float, str, str]] = []
         try:
-            for kind in kinds:
-                self.sinks.append(sinks[kind](out / f"{stem}.{kind}", setup.source))
+            for kind in kinds:  # live: the .rrd's stream is teed to the viewer (hsmc_mj.recorders.live)
+                extra = {"live": live} if kind == "rrd" and live is not None else {}
+                self.sinks.append(sinks[kind](out / f"{stem}.{kind}", setup.source, **extra))
+            if live is not None and "rrd" not in kinds:
+                from .live import stream_sink
+
+                self.sinks.append(stream_sink(live))
         except BaseException:
             self.discard()
             raise
@@ -140,7 +147,7 @@ class RunRecorder:
         info.expectations = evaluate(setup.checks, info.metrics, setup.over)
         info.passed = verdict(info.expectations)
         info.status, info.reason, info.end_time = result.status, result.reason, float(result.end_time)
-        events = events_from_metrics(info, setup.tolerances)
+        events = events_from_metrics(info, setup.tolerances) + self.extra_events
         trajectory = result.trajectory
         length = trajectory.base + trajectory.length  # rows of the whole run
         try:
@@ -150,7 +157,7 @@ class RunRecorder:
             if self._writer is not None:
                 writer, self._writer = self._writer, None
                 try:
-                    self.paths.extend(writer.finish(length, info, events))
+                    self.paths.extend(p for p in writer.finish(length, info, events) if p is not None)
                 except RuntimeError as exc:
                     raise ScenarioError(setup.source, "--out", str(exc)) from None
             else:
@@ -181,7 +188,7 @@ class RunRecorder:
 
     def _write_here(self, sim, trajectory, length: int, info: RunInfo, events) -> None:
         self._append_here(sim, trajectory, trajectory.base, length, info.end_time)
-        self.paths.extend(background.close_sinks(self.sinks, info, events))
+        self.paths.extend(p for p in background.close_sinks(self.sinks, info, events) if p is not None)
 
     def discard(self) -> None:
         """Remove any temporary file (a run that never finished leaves nothing behind)."""
@@ -194,12 +201,13 @@ class RunRecorder:
 
 
 def make_recorder(setup, resolved: dict, out: Path | str = DEFAULT_OUT, kinds: tuple[str, ...] = KINDS,
-                  log_every: int = 1) -> RunRecorder | None:
-    """Attach a recorder to ``setup.simulation`` (None, and nothing attached, if ``kinds`` is empty)."""
+                  log_every: int = 1, live=None) -> RunRecorder | None:
+    """Attach a recorder to ``setup.simulation`` (None, and nothing attached, if ``kinds`` is
+    empty and nothing is streamed). ``live``: a :class:`.live.Live` the .rrd is streamed to."""
     if log_every < 1:
         raise ScenarioError("--log-every", None, f"expected a whole number >= 1, got {log_every}")
-    if not kinds:
+    if not kinds and live is None:
         return None
-    rec = RunRecorder(setup, resolved, Path(out), tuple(kinds), log_every)
+    rec = RunRecorder(setup, resolved, Path(out), tuple(kinds), log_every, live)
     setup.simulation.observers.append(rec)
     return rec

@@ -214,12 +214,14 @@ def _serve(conn: Connection, sinks: list, buffer, sim, info, trajectory) -> None
     progress = trajectory.progress
     done = 0  # the run's rows appended so far
     base = 0  # the run's row in block row 0 (a run that keeps a window moves it)
+    # a live stream (hsmc_mj.recorders.live) wants rows as they come, not in large batches
+    batch = min([BATCH_ROWS] + [getattr(sink, "batch_rows", BATCH_ROWS) for sink in sinks])
     try:
         for sink in sinks:
             sink.open(sim, info)
         while True:
             ready = int(progress[0])
-            if ready - done >= BATCH_ROWS:  # rows first: wait only when there are none
+            if ready - done >= batch:  # rows first: wait only when there are none
                 _append(sinks, buffer.take(trajectory, done, ready, base))
                 done = ready
                 if not conn.poll(0):

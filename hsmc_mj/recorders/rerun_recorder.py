@@ -10,6 +10,7 @@ OSError like any other, and the recording fails instead of leaving a truncated f
 
 from __future__ import annotations
 
+import time
 from datetime import timedelta
 from pathlib import Path
 
@@ -52,6 +53,7 @@ ENTITY = {
     "layers": "signals/surfaces/layers",  # S_1..S_n (or S_s)
     "surfaces": "signals/surfaces/subsystems",  # s_1..s_n
     "d": "signals/disturbances/d",
+    "push": "signals/disturbances/push",  # hsmc-mj view: the viewer's pushes, generalized forces
     "events": "events",
     "meta": "meta/run",
     "scenario": "meta/scenario",
@@ -130,8 +132,15 @@ class RrdSink:
 
     suffix = ".rrd"
 
-    def __init__(self, final: Path, source: str):
-        self.file = PendingFile(final, source)
+    def __init__(self, final: Path | None, source: str, live=None):
+        # live: a :class:`.live.Live` target the recording is streamed to as well; no final
+        # path: only the stream (``--record none``)
+        self.file = PendingFile(final, source) if final is not None else None
+        self.live = live
+        self.send_rows = SEND_ROWS if live is None else 1  # live: rows go at least every LIVE_SEND_S
+        if live is not None:
+            self.batch_rows = 1  # the writer process hands over rows as soon as they come
+        self._sent_at = 0.0
         self.rec: rr.RecordingStream | None = None
         self._pipe: pipe_file.PipeFile | None = None
         self._pending: list[LoggedRows] = []
@@ -147,7 +156,9 @@ class RrdSink:
                                             batcher_config=batcher)
         self.extras = tuple(sim.trajectory.extras)
         default = blueprint(info.layer_names, self.extras)
-        if pipe_file.available():
+        if self.live is not None:  # the file and the viewer get the one stream (hsmc_mj.recorders.live)
+            self._open_live(rec, default)
+        elif pipe_file.available():
             self._pipe = pipe_file.PipeFile(self.file.tmp)
             rec.save(self._pipe.path, default_blueprint=default)
             self._pipe.opened()
@@ -156,13 +167,30 @@ class RrdSink:
         rec.send_recording_name(f"{info.scenario} {info.run_id}")
         self._static(rec, sim, info, self.extras)
 
+    def _open_live(self, rec: rr.RecordingStream, default: rrb.Blueprint) -> None:
+        sinks = [rr.GrpcSink(self.live.url)]
+        if self.file is not None:
+            self._pipe = pipe_file.PipeFile(self.file.tmp) if pipe_file.available() else None
+            sinks.append(rr.FileSink(self._pipe.path if self._pipe is not None else self.file.tmp))
+        rr.set_sinks(*sinks, default_blueprint=default, recording=rec)
+        if self._pipe is not None:
+            self._pipe.opened()
+
     def append(self, rows: LoggedRows) -> None:
         if self._pipe is not None and self._pipe.error is not None:  # the file failed: stop now
             raise self._pipe.error
         self._pending.append(rows)
         self._pending_rows += rows.length
-        if self._pending_rows >= SEND_ROWS:
-            self._send()
+        if self._pending_rows >= self.send_rows:
+            if self.live is None or self._pending_rows >= SEND_ROWS:
+                self._send()
+            else:  # live: not more often than every LIVE_SEND_S (each send has a fixed cost)
+                from .live import LIVE_SEND_S
+
+                now = time.monotonic()
+                if now - self._sent_at >= LIVE_SEND_S:
+                    self._sent_at = now
+                    self._send()
 
     def _send(self) -> None:
         if self._pending:
@@ -185,6 +213,7 @@ class RrdSink:
         rec.send_property("run", rr.AnyValues(scenario=info.scenario, run_id=info.run_id, status=info.status,
                                               passed=str(info.passed), seed=str(info.seed)))
         self._events(rec, info, events)
+        self._pushes(rec, info)
 
     def close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> None:
         """Finish the file: the outcome, every pending chunk, the footer (OSError if a write fails)."""
@@ -196,16 +225,16 @@ class RrdSink:
         if self._pipe is not None:
             pipe, self._pipe = self._pipe, None
             pipe.finish(CLOSE_WAIT_S)
-        else:
+        elif self.file is not None:
             _check_footer(self.file.tmp)
 
-    def publish(self) -> Path:
-        """Give the finished file its name (after :meth:`close`)."""
-        return self.file.commit()
+    def publish(self) -> Path | None:
+        """Give the finished file its name (after :meth:`close`); None for a stream alone."""
+        return self.file.commit() if self.file is not None else None
 
     def idle(self) -> None:
         """The writer has nothing else to do: send what is pending now rather than at the end."""
-        if self._pending_rows >= IDLE_SEND_ROWS:
+        if self._pending_rows >= (IDLE_SEND_ROWS if self.live is None else 1):
             self._send()
 
     def discard(self) -> None:
@@ -215,7 +244,8 @@ class RrdSink:
         if self._pipe is not None:
             pipe, self._pipe = self._pipe, None
             pipe.abort()
-        self.file.discard()
+        if self.file is not None:
+            self.file.discard()
 
     # -- parts of the file -------------------------------------------------------------------
     @staticmethod
@@ -274,6 +304,19 @@ class RrdSink:
                 f"world/{name}", indexes=times,
                 columns=rr.Transform3D.columns(translation=buf.column("xpos")[:, j], quaternion=_xyzw(buf.column("xquat")[:, j])),
             )
+
+    @staticmethod
+    def _pushes(rec: rr.RecordingStream, info: RunInfo) -> None:
+        """The interactive viewer's pushes (``info.push_series``: times, generalized forces in
+        the paper's coordinates), if the run had any (:mod:`hsmc_mj.loop.interactive`)."""
+        series = getattr(info, "push_series", None)
+        if series is None:
+            return
+        t, tau = series
+        rec.log(ENTITY["push"], rr.SeriesLines(names=[f"push on {c}" for c in info.coordinate_names]), static=True)
+        times = [rr.TimeColumn("sim_time", duration=t),
+                 rr.TimeColumn("step", sequence=np.rint(t / info.control_period).astype(np.int64))]
+        rec.send_columns(ENTITY["push"], indexes=times, columns=rr.Scalars.columns(scalars=tau))
 
     @staticmethod
     def _events(rec: rr.RecordingStream, info: RunInfo, events: list[tuple[float, str, str]]) -> None:

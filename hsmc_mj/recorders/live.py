@@ -1,0 +1,177 @@
+"""Live viewing: the run's Rerun recording streamed to a viewer while the run goes on.
+
+The stream is the .rrd itself: :class:`.rerun_recorder.RrdSink` tees its one recording stream
+to the file and to a :class:`rerun.GrpcSink` (``RecordingStream.set_sinks``), so the viewer
+gets the same entities, blueprint and timelines as the file. Live, rows are sent every
+:data:`LIVE_SEND_S` rather than in batches of thousands. With ``--record none`` only the
+stream is written (:func:`stream_sink`).
+
+Where the stream goes (:class:`Live`): ``--connect URL`` (a running viewer or server),
+``--spawn`` (Rerun's native viewer, started as ``rr.spawn`` does) or ``--serve-web`` (the
+Rerun CLI serving its gRPC proxy and the web viewer on 127.0.0.1, in a process of its own
+that outlives the run until the user stops it). A viewer that goes away mid-run costs only
+the stream: Rerun's gRPC sink logs the failure, the file sink and the run go on.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from urllib.parse import quote
+
+from ..errors import ScenarioError
+
+__all__ = ["Live", "stream_sink", "DEFAULT_URL", "LIVE_SEND_S", "grpc_url", "web_url", "WebServer",
+           "spawn_viewer", "rerun_binary"]
+
+DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
+#: Rerun's default viewer port (``rr.spawn``)
+SPAWN_PORT = 9876
+#: live, pending rows are sent at least this often [s] (each send_columns call costs 0.2-0.5 ms)
+LIVE_SEND_S = 0.05
+#: how long a started server or viewer gets to listen [s]
+START_WAIT_S = 30.0
+
+
+def grpc_url(port: int, host: str = "127.0.0.1") -> str:
+    return f"rerun+http://{host}:{port}/proxy"
+
+
+def web_url(web_port: int, grpc_port: int, host: str = "127.0.0.1") -> str:
+    """The web viewer's URL that opens the recording served on ``grpc_port`` (not the welcome page)."""
+    return f"http://{host}:{web_port}/?url={quote(grpc_url(grpc_port, host), safe='')}"
+
+
+@dataclass
+class Live:
+    """Where a run's recording is streamed: ``url`` of a gRPC proxy (viewer or server)."""
+
+    url: str
+    what: str  # "connect" | "spawn" | "serve-web", for messages
+
+
+def check_url(url: str) -> str:
+    """``url`` if Rerun can connect to it (rerun://, rerun+http(s)://, path /proxy), else ScenarioError."""
+    ok = url.startswith(("rerun://", "rerun+http://", "rerun+https://")) and url.rstrip("/").endswith("/proxy")
+    if not ok:
+        raise ScenarioError("--connect", None, f"expected a Rerun gRPC URL such as {DEFAULT_URL} (scheme rerun://, "
+                            f"rerun+http:// or rerun+https://, path /proxy); got {url!r}")
+    return url
+
+
+def rerun_binary() -> str:
+    """The Rerun CLI/viewer executable shipped in the rerun-sdk wheel (the real binary, not the
+    Python wrapper that runs it as a child: a signal to the wrapper would orphan it)."""
+    import rerun_cli
+
+    path = Path(rerun_cli.__file__).with_name("rerun.exe" if sys.platform.startswith("win") else "rerun")
+    return str(path) if path.exists() else (shutil.which("rerun") or "rerun")
+
+
+def free_port(host: str = "127.0.0.1") -> int:
+    with socket.socket() as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+def wait_listening(port: int, deadline: float, proc: subprocess.Popen | None = None, host: str = "127.0.0.1") -> bool:
+    """Poll until ``host:port`` accepts a connection (False at the deadline or if ``proc`` exits)."""
+    while time.monotonic() < deadline:
+        if proc is not None and proc.poll() is not None:
+            return False
+        try:
+            socket.create_connection((host, port), 0.2).close()
+            return True
+        except OSError:
+            time.sleep(0.05)
+    return False
+
+
+def _port_taken(port: int, option: str) -> None:
+    try:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", port))
+    except OSError as exc:
+        raise ScenarioError(option, None, f"port {port} on 127.0.0.1 is not free ({exc.strerror or exc}); "
+                            "pick another or 0 for any free port") from None
+
+
+def spawn_viewer(port: int = SPAWN_PORT) -> Live:
+    """Start Rerun's native viewer listening on ``port`` as ``rr.spawn`` does (a viewer already
+    listening there is reused), and return where to stream. A ``rerun`` on PATH is used if
+    there is one (``rr.spawn``'s lookup), else the binary in the rerun-sdk wheel."""
+    from rerun._spawn import _spawn_viewer  # rr.spawn without connecting a recording stream
+
+    exe = None if shutil.which("rerun") else rerun_binary()
+    try:
+        _spawn_viewer(port=port, hide_welcome_screen=True, detach_process=True, executable_path=exe)
+    except Exception as exc:  # noqa: BLE001 - Rerun's own error says what failed
+        raise ScenarioError("--spawn", None, f"could not start Rerun's viewer on port {port}: {exc}") from None
+    return Live(grpc_url(port), "spawn")
+
+
+def _die_with_parent() -> None:
+    """In the server's child (Linux): SIGTERM when hsmc-mj dies, so no server is orphaned."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+class WebServer:
+    """``rerun --serve-web`` on 127.0.0.1: its gRPC proxy takes the stream and keeps every
+    message for viewers that open later; its HTTP server serves the web viewer. Its own
+    session: a Ctrl-C that stops the run does not stop the server (:meth:`stop` does)."""
+
+    def __init__(self, web_port: int = 0, grpc_port: int = 0):
+        for port, option in ((web_port, "--web-port"), (grpc_port, "--grpc-port")):
+            if port:
+                _port_taken(port, option)
+        self.web_port = web_port or free_port()
+        self.grpc_port = grpc_port or free_port()
+        cmd = [rerun_binary(), "--serve-web", "--bind", "127.0.0.1", "--port", str(self.grpc_port),
+               "--web-viewer-port", str(self.web_port), "--hide-welcome-screen"]
+        env = dict(os.environ, CI=os.environ.get("CI", "1"), RERUN_APP_ONLY="true")  # no analytics prompt
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                     start_new_session=True, env=env,
+                                     preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
+        deadline = time.monotonic() + START_WAIT_S
+        if not (wait_listening(self.grpc_port, deadline, self.proc) and wait_listening(self.web_port, deadline, self.proc)):
+            self.stop()
+            raise ScenarioError("--serve-web", None, f"Rerun's web viewer did not start serving on 127.0.0.1 ports "
+                                f"{self.web_port} (HTTP) and {self.grpc_port} (gRPC) within {START_WAIT_S:.0f} s")
+        self.live = Live(grpc_url(self.grpc_port), "serve-web")
+        self.url = web_url(self.web_port, self.grpc_port)
+
+    def wait(self) -> None:
+        """Serve until the server exits or the user interrupts (KeyboardInterrupt is the caller's)."""
+        while self.proc.poll() is None:
+            try:
+                self.proc.wait(1.0)
+            except subprocess.TimeoutExpired:
+                pass
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+def stream_sink(live: Live):
+    """The stream alone (``--record none`` with a live option): an :class:`RrdSink` without a file."""
+    from .rerun_recorder import RrdSink
+
+    return RrdSink(None, live.what, live=live)
