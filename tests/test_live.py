@@ -1,0 +1,247 @@
+"""Live viewing through the real CLI: runs streamed to Rerun (--connect, --spawn, --serve-web)
+and compared with the .rrd they also write, a viewer killed mid-run, and --realtime pacing.
+
+The receiving end is Rerun's own CLI, ``rerun --save OUT.rrd --port P --bind 127.0.0.1``: it
+listens as a viewer does and writes what it receives, which is then read back with Rerun's
+reader (``rerun.chunk.RrdReader``) and with ``hsmc_mj.recorders.readback``."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hsmc_mj.recorders import readback
+from hsmc_mj.recorders.live import free_port, rerun_binary
+
+from conftest import ROOT, SCENARIOS, hsmc_mj_command, run_cli, wait_until
+
+SCENARIO = SCENARIOS / "paper_fig3.yaml"
+ENV = dict(os.environ, COLUMNS="200", NO_COLOR="1", CI="1")
+
+
+def _listening(port: int) -> bool:
+    try:
+        socket.create_connection(("127.0.0.1", port), 0.2).close()
+        return True
+    except OSError:
+        return False
+
+
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # a background job may have inherited SIG_IGN
+
+
+def _saving_server(out: Path, port: int) -> subprocess.Popen:
+    """Rerun's CLI saving what it receives on ``port`` to ``out`` (stopped with SIGINT)."""
+    proc = subprocess.Popen([rerun_binary(), "--save", str(out), "--port", str(port), "--bind", "127.0.0.1"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=ENV, preexec_fn=_default_sigint)
+    wait_until(lambda: _listening(port), f"rerun --save listening on {port}", timeout=60, proc=proc)
+    return proc
+
+
+def _stop(proc: subprocess.Popen, sig=signal.SIGINT) -> None:
+    if proc.poll() is None:
+        proc.send_signal(sig)
+        try:
+            proc.wait(60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(10)
+
+
+def _entities(path: Path) -> set[str]:
+    from rerun.chunk import RrdReader
+
+    return {c.entity_path for c in RrdReader(path).stream()}
+
+
+def _assert_same_recording(received: Path, written: Path) -> None:
+    """The stream a viewer got holds the file's entities, blueprint and arrays."""
+    from rerun.chunk import RrdReader
+
+    assert _entities(received) == _entities(written)
+    assert len(RrdReader(received).blueprints()) == len(RrdReader(written).blueprints()) == 1
+    a, b = readback.load(received), readback.load(written)  # readback also checks the sealed digests
+    for name in ("step", "t", "x", "u", "parts", "layers", "surfaces", "d", "body_pos", "body_quat"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert a.events == b.events and a.meta["run_id"] == b.meta["run_id"]
+
+
+def test_connect_streams_the_same_recording_as_the_file(tmp_path):
+    port = free_port()
+    server = _saving_server(tmp_path / "received.rrd", port)
+    try:
+        proc = run_cli("run", SCENARIO, "--set", "timing.duration=1", "--out", tmp_path / "rec",
+                       "--connect", f"rerun+http://127.0.0.1:{port}/proxy", "--json", tmp_path / "r.json")
+    finally:
+        _stop(server)
+    assert proc.returncode in (0, 1), proc.stdout + proc.stderr
+    written = next((tmp_path / "rec").glob("*.rrd"))
+    assert len(list((tmp_path / "rec").glob("*.mcap"))) == 1  # the files are still written
+    _assert_same_recording(tmp_path / "received.rrd", written)
+    assert len(readback.load(written).t) == 1001  # 1000 control steps and the end row
+
+
+def test_record_none_with_connect_streams_only(tmp_path):
+    port = free_port()
+    server = _saving_server(tmp_path / "received.rrd", port)
+    try:
+        proc = run_cli("run", SCENARIO, "--set", "timing.duration=0.5", "--out", tmp_path / "rec", "--record", "none",
+                       "--connect", f"rerun+http://127.0.0.1:{port}/proxy")
+    finally:
+        _stop(server)
+    assert proc.returncode in (0, 1), proc.stdout + proc.stderr
+    assert not (tmp_path / "rec").exists() or not any((tmp_path / "rec").iterdir())
+    rec = readback.load(tmp_path / "received.rrd")
+    assert len(rec.t) == 501 and rec.meta["status"] == "completed"
+
+
+def test_viewer_killed_mid_run_leaves_the_run_and_its_files_whole(tmp_path):
+    """The receiving server is killed while the (paced) run streams into it: the run goes on
+    to its end and writes complete files."""
+    port = free_port()
+    received = tmp_path / "received.rrd"
+    server = _saving_server(received, port)
+    cmd = [*hsmc_mj_command(), "run", str(SCENARIO), "--set", "timing.duration=2", "--out", str(tmp_path / "rec"),
+           "--connect", f"rerun+http://127.0.0.1:{port}/proxy", "--realtime", "--json", str(tmp_path / "r.json")]
+    run = subprocess.Popen(cmd, cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        # rows have reached the server: its file grows past the static data and blueprint
+        wait_until(lambda: received.exists() and received.stat().st_size > 200_000, "rows streamed to the server",
+                   timeout=120, proc=run)
+        server.kill()
+        server.wait(30)
+        out, err = run.communicate(timeout=300)
+    finally:
+        _stop(server, signal.SIGKILL)
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode in (0, 1), out + err
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["status"] == "completed" and report["end_time"] == 2.0
+    rec = readback.load(next((tmp_path / "rec").glob("*.rrd")))
+    assert len(rec.t) == 2001 and rec.meta["status"] == "completed"
+    readback.load(next((tmp_path / "rec").glob("*.mcap")))
+
+
+FAKE_RERUN = """#!{python}
+# stands in for Rerun's native viewer (which cannot render here): it listens where the
+# viewer would, as `rerun --save`, so what the viewer would have received is kept
+import os, signal, sys
+args = sys.argv[1:]
+port = next(a.split("=", 1)[1] if "=" in a else args[i + 1] for i, a in enumerate(args) if a.split("=")[0] == "--port")
+with open({argv!r}, "w") as fh:
+    fh.write(" ".join(args) + "\\n" + str(os.getpid()))
+signal.signal(signal.SIGINT, signal.SIG_DFL)
+os.execv({binary!r}, [{binary!r}, "--save", {out!r}, "--port", port, "--bind", "127.0.0.1"])
+"""
+
+
+def test_spawn_starts_the_viewer_as_rr_spawn_does_and_streams_to_it(tmp_path):
+    """--spawn runs ``rerun`` from PATH as ``rr.spawn`` does (here a stand-in that saves what it
+    gets: the native viewer does not render on this machine) and streams the run into it."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    argv, received = tmp_path / "argv.txt", tmp_path / "received.rrd"
+    fake = bin_dir / "rerun"
+    fake.write_text(FAKE_RERUN.format(python=sys.executable, argv=str(argv), binary=rerun_binary(), out=str(received)))
+    fake.chmod(0o755)
+    port = free_port()
+    env = dict(ENV, PATH=f"{bin_dir}{os.pathsep}{ENV['PATH']}")
+    # output to files: the detached viewer inherits them and keeps them open after the run
+    with open(tmp_path / "out.txt", "w") as out, open(tmp_path / "err.txt", "w") as err:
+        try:
+            code = subprocess.run([*hsmc_mj_command(), "run", str(SCENARIO), "--set", "timing.duration=0.5", "--out",
+                                   str(tmp_path / "rec"), "--spawn", "--grpc-port", str(port)],
+                                  cwd=ROOT, env=env, stdout=out, stderr=err, timeout=300).returncode
+        finally:
+            pid = int(argv.read_text().split("\n")[1]) if argv.exists() else None
+            if pid is not None:
+                os.kill(pid, signal.SIGINT)  # it saves what it got and exits
+    said = (tmp_path / "out.txt").read_text() + (tmp_path / "err.txt").read_text()
+    assert pid is not None and code in (0, 1), said
+    assert re.search(rf"--port[ =]{port}\b", argv.read_text()), argv.read_text()
+    wait_until(lambda: _pid_gone(pid), "the stand-in viewer to exit", timeout=60)
+    _assert_same_recording(received, next((tmp_path / "rec").glob("*.rrd")))
+
+
+def _pid_gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    try:  # our own child would be a zombie until reaped; it is not ours (detached)
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split(")")[1].split()[0] == "Z"
+    except OSError:
+        return True
+
+
+def test_serve_web_prints_the_url_that_opens_the_live_run_and_serves_on(tmp_path):
+    cmd = [*hsmc_mj_command(), "run", str(SCENARIO), "--set", "timing.duration=0.5", "--out", str(tmp_path / "rec"),
+           "--serve-web"]
+    run = subprocess.Popen(cmd, cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                           preexec_fn=_default_sigint)
+    lines: list[str] = []
+    try:
+        def said(pattern):
+            line = run.stdout.readline()
+            lines.append(line)
+            return re.search(pattern, " ".join(lines))
+
+        m = wait_until(lambda: said(r"http://127\.0\.0\.1:(\d+)/\?url=rerun%2Bhttp%3A%2F%2F127\.0\.0\.1%3A(\d+)%2Fproxy"),
+                       "the web viewer's URL", timeout=120, proc=run)
+        web, grpc = int(m.group(1)), int(m.group(2))
+        assert web != 0 and grpc != 0 and _listening(web) and _listening(grpc)
+        page = urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=30).read().decode()
+        assert "<html" in page.lower()
+        wait_until(lambda: said(r"still serving it at"), "the run's end", timeout=120, proc=run)
+        assert _listening(web) and _listening(grpc)  # serving on after the run
+        assert any("recorded" in line for line in lines)
+        run.send_signal(signal.SIGINT)
+        run.wait(60)
+    finally:
+        if run.poll() is None:
+            run.kill()
+            run.wait()
+    assert run.returncode in (0, 1), "".join(lines) + run.stderr.read()
+    wait_until(lambda: not _listening(web) and not _listening(grpc), "the servers to stop", timeout=60)
+
+
+def test_realtime_paces_the_run_to_the_wall_clock(tmp_path, monkeypatch):
+    """0.6 s of sim time at factor 0.5 takes at least 1.2 s of wall time (a slow machine can
+    only make it longer); asked for the compiled engine, the JSON says the Python one paced it
+    and why."""
+    monkeypatch.setenv("HSMC_MJ_ENGINE", "compiled")
+    start = time.monotonic()
+    proc = run_cli("run", SCENARIO, "--set", "timing.duration=0.6", "--record", "none", "--realtime-factor", "0.5",
+                   "--json", tmp_path / "r.json")
+    wall = time.monotonic() - start
+    assert proc.returncode in (0, 1), proc.stdout + proc.stderr
+    assert wall >= 0.6 / 0.5 - 0.02
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["status"] == "completed" and report["engine"] == "python"
+    assert "--realtime 0.5" in report["engine_reason"]
+
+
+@pytest.mark.parametrize("args, option", [
+    (["--realtime-factor", "0"], "--realtime-factor"),
+    (["--connect", "http://127.0.0.1:9876"], "--connect"),
+    (["--spawn", "--serve-web"], "--serve-web"),
+    (["--web-port", "9090"], "--web-port"),
+])
+def test_live_options_bad_input_is_one_paragraph_and_exit_2(args, option):
+    proc = run_cli("run", SCENARIO, "--record", "none", *args)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert option in proc.stderr and "Traceback" not in proc.stderr
