@@ -125,6 +125,9 @@ def _run_recorded(setup, resolved, out_dir, kinds, log_every, target, factor, js
         try:
             if session is not None:
                 session.launch()
+                console.print("MuJoCo's viewer is open: Ctrl+double-click selects a body, Ctrl+right-drag pushes it; "
+                              "closing the window ends the run", highlight=False, soft_wrap=True)
+                console.file.flush()
             report = run_setup(setup, resolved)
         except BaseException:
             if recorder is not None:

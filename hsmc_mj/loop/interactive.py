@@ -17,6 +17,8 @@ the window ends the run (``interrupted``, "the viewer window was closed"), like 
 
 from __future__ import annotations
 
+import threading
+
 import mujoco
 import numpy as np
 
@@ -26,6 +28,10 @@ __all__ = ["ViewerSession", "SYNC_S", "Push"]
 
 #: sim time between two viewer syncs [s] (60 frames a second at real time)
 SYNC_S = 1.0 / 60.0
+#: the camera's distance from the tracked cart [m]
+FRAME_DISTANCE = 0.8
+#: how long closing waits for the window's thread to end [s]
+CLOSE_WAIT_S = 10.0
 
 
 class Push:
@@ -73,7 +79,23 @@ class ViewerSession:
         viewer = self.viewer_module
         if viewer is None:
             import mujoco.viewer as viewer
+        before = set(threading.enumerate())
         self.handle = viewer.launch_passive(self.sim.model, self.sim.data)
+        self._threads = [t for t in threading.enumerate() if t not in before]  # the window's thread
+        self._frame()
+        self.handle.sync()  # the plant at its start, not "loading", until the run's first sync
+
+    def _frame(self) -> None:
+        """The camera follows the cart (the body of the first slide joint) from close by: the
+        plant stays in view, and large enough to pick and push, wherever the cart goes."""
+        m = self.sim.model
+        slides = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE]
+        body = int(m.jnt_bodyid[slides[0]]) if slides else 1
+        with self.handle.lock():
+            cam = self.handle.cam
+            cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+            cam.trackbodyid = body
+            cam.distance = FRAME_DISTANCE
 
     def on_step(self, sim, row: int) -> None:
         """After control step ``row``: every SYNC_S, sync the window and take its perturbation."""
@@ -129,5 +151,9 @@ class ViewerSession:
         return np.array([s[0] for s in self.samples]), np.array([s[1] for s in self.samples])
 
     def close(self) -> None:
+        """Close the window and wait for its thread: a process that exits while the thread
+        still renders crashes in GLFW's teardown."""
         if self.handle is not None:
             self.handle.close()
+            for t in getattr(self, "_threads", []):
+                t.join(CLOSE_WAIT_S)

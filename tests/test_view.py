@@ -1,0 +1,70 @@
+"""``hsmc-mj view`` in MuJoCo's real viewer under Xvfb, driven with xdotool as a user would:
+the window opens, the run goes at real time, a Ctrl+double-click on the cart and a
+Ctrl+right-drag push it, and the push is in the recording (its event and its generalized
+force) and in the plant's motion."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hsmc_mj.recorders import readback
+
+from conftest import ROOT, SCENARIOS, hsmc_mj_command, run_cli
+
+SCENARIO = SCENARIOS / "paper_fig3.yaml"
+DURATION = 6.0
+#: Xvfb's screen (24-bit: GLFW's OpenGL needs it)
+SCREEN = "1280x1024x24"
+DRIVER = Path(__file__).with_name("view_driver.py")
+
+
+@pytest.mark.skipif(shutil.which("xvfb-run") is None or shutil.which("xdotool") is None,
+                    reason="needs Debian's xvfb and xdotool (.ci/run installs them)")
+def test_a_push_through_the_real_viewer_acts_on_the_plant_and_is_recorded(tmp_path):
+    out, report = tmp_path / "rec", tmp_path / "view.json"
+    view = [*hsmc_mj_command(), "view", str(SCENARIO), "--set", f"timing.duration={DURATION}", "--out", str(out),
+            "--record", "rrd", "--json", str(report)]
+    env = dict(os.environ, CI="1", NO_COLOR="1", COLUMNS="200")
+    start = time.monotonic()
+    proc = subprocess.run(["xvfb-run", "-a", "-s", f"-screen 0 {SCREEN}", sys.executable, str(DRIVER),
+                           str(tmp_path / "view.log"), *view], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=300)
+    wall = time.monotonic() - start
+    log = (tmp_path / "view.log").read_text() if (tmp_path / "view.log").exists() else ""
+    assert proc.returncode in (0, 1), proc.stdout + proc.stderr + log
+    result = json.loads(report.read_text())
+    assert result["status"] in ("completed", "diverged")  # a strong push may topple it: still a push
+    assert wall >= result["end_time"] - 0.05  # paced to real time (a slow machine only adds)
+    # the click lands on the cart or the lower rod in front of it: either is a body of the plant
+    m = re.search(r"push at t = ([\d.]+) s to ([\d.]+) s on (cart|lower_rod|upper_rod) \(viewer\): peak force ([\d.]+) N", log)
+    assert m, log
+    t0, t1, force = float(m.group(1)), float(m.group(2)), float(m.group(4))
+    assert 0 < t0 < t1 <= result["end_time"] and force > 0
+
+    rec = readback.load(next(out.glob("*.rrd")))
+    pushes = [e for e in rec.events if e[2].startswith("push at")]
+    assert len(pushes) == 1 and abs(pushes[0][0] - t0) < 1e-3
+    from rerun.chunk import RrdReader
+
+    assert "/signals/disturbances/push" in {c.entity_path for c in RrdReader(next(out.glob("*.rrd"))).stream()}
+
+    # the same run without the viewer: identical until the push, different after it
+    plain = run_cli("run", SCENARIO, "--set", f"timing.duration={DURATION}", "--out", tmp_path / "plain", "--record", "rrd")
+    assert plain.returncode in (0, 1), plain.stdout + plain.stderr
+    ref = readback.load(next((tmp_path / "plain").glob("*.rrd")))
+    k = len(rec.t)
+    np.testing.assert_array_equal(rec.t, ref.t[:k])
+    ref_x = ref.x[:k]
+    before, after = rec.t < t0, rec.t > t1
+    np.testing.assert_array_equal(rec.x[before], ref_x[before])
+    assert np.max(np.abs(rec.x[after] - ref_x[after])) > 1e-3

@@ -1,0 +1,54 @@
+"""Drives ``hsmc-mj view`` under Xvfb as a user would (run by tests/test_view.py inside
+``xvfb-run``): waits until the window shows the cart (its blue pixels on screen), then
+Ctrl+double-clicks it and Ctrl+right-drags it with xdotool. Usage: view_driver.py LOG CMD..."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+from PIL import ImageGrab
+import numpy as np
+
+#: the cart's colour in the model (rgba 0.2 0.35 0.7), as MuJoCo's lighting draws it
+CART_RGB = np.array([51, 89, 178])
+
+
+def cart_on_screen():
+    """A point low on the cart's pixels (below where the rod meets it), or None."""
+    img = np.asarray(ImageGrab.grab().convert("RGB"), dtype=int)
+    near = np.abs(img - CART_RGB).sum(axis=2) < 60
+    ys, xs = np.nonzero(near)
+    return (int(np.median(xs)), int(np.percentile(ys, 80))) if xs.size > 200 else None
+
+
+def xdotool(*args) -> None:
+    subprocess.run(["xdotool", *map(str, args)], check=True, timeout=60)
+
+
+def main() -> int:
+    log, cmd = sys.argv[1], sys.argv[2:]
+    with open(log, "w") as fh:
+        view = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 120
+    where = None
+    while where is None:  # poll the screen until the cart is drawn (bounded)
+        if view.poll() is not None or time.monotonic() > deadline:
+            print("the cart never appeared on screen", file=sys.stderr)
+            view.kill()
+            return 90
+        where = cart_on_screen()
+        time.sleep(0.05)
+    x, y = where
+    xdotool("mousemove", "--sync", x, y)
+    xdotool("keydown", "ctrl", "click", "--repeat", 2, "--delay", 80, 1)
+    xdotool("mousedown", 3)
+    xdotool("mousemove_relative", "--sync", "--", 2, 0)  # a gentle push: a few newtons
+    xdotool("sleep", 0.3)  # the push's own duration: the viewer takes the perturbation at each sync
+    xdotool("mouseup", 3, "keyup", "ctrl")
+    return view.wait(300)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
