@@ -28,17 +28,46 @@ SCREEN = "1280x1024x24"
 DRIVER = Path(__file__).with_name("view_driver.py")
 
 
-@pytest.mark.skipif(shutil.which("xvfb-run") is None or shutil.which("xdotool") is None,
-                    reason="needs Debian's xvfb and xdotool (.ci/run installs them)")
+needs_xvfb = pytest.mark.skipif(shutil.which("xvfb-run") is None or shutil.which("xdotool") is None,
+                                reason="needs Debian's xvfb and xdotool (.ci/run installs them)")
+
+
+def _under_xvfb(mode: str, log: Path, view: list[str]) -> subprocess.CompletedProcess:
+    env = dict(os.environ, CI="1", NO_COLOR="1", COLUMNS="200")
+    return subprocess.run(["xvfb-run", "-a", "-s", f"-screen 0 {SCREEN}", sys.executable, str(DRIVER), mode, str(log),
+                           *view], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+
+
+@needs_xvfb
+def test_closing_the_viewer_ends_the_run_and_keeps_its_recording(tmp_path):
+    """The viewer's own Quit button: the run ends there (interrupted, and why), its recording
+    is complete, the exit code is the verdict's (not a signal's)."""
+    out, report = tmp_path / "rec", tmp_path / "view.json"
+    proc = _under_xvfb("quit", tmp_path / "view.log", [*hsmc_mj_command(), "view", str(SCENARIO), "--out", str(out),
+                                                       "--record", "rrd", "--json", str(report)])
+    assert proc.returncode in (0, 1), proc.stdout + proc.stderr + (tmp_path / "view.log").read_text()
+    result = json.loads(report.read_text())
+    assert result["status"] == "interrupted" and "the viewer window was closed" in result["reason"]
+    assert 0 < result["end_time"] < 10.0
+    rec = readback.load(next(out.glob("*.rrd")))
+    assert rec.meta["status"] == "interrupted" and rec.t[-1] == result["end_time"]
+
+
+def test_view_without_a_display_says_how_to_run_it_headless(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = subprocess.run([*hsmc_mj_command(), "view", str(SCENARIO), "--out", str(tmp_path)], cwd=ROOT,
+                          env=dict(env, CI="1"), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "xvfb-run" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+    assert not any(tmp_path.iterdir())  # nothing ran, nothing recorded
+
+
+@needs_xvfb
 def test_a_push_through_the_real_viewer_acts_on_the_plant_and_is_recorded(tmp_path):
     out, report = tmp_path / "rec", tmp_path / "view.json"
     view = [*hsmc_mj_command(), "view", str(SCENARIO), "--set", f"timing.duration={DURATION}", "--out", str(out),
             "--record", "rrd", "--json", str(report)]
-    env = dict(os.environ, CI="1", NO_COLOR="1", COLUMNS="200")
     start = time.monotonic()
-    proc = subprocess.run(["xvfb-run", "-a", "-s", f"-screen 0 {SCREEN}", sys.executable, str(DRIVER),
-                           str(tmp_path / "view.log"), *view], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=300)
+    proc = _under_xvfb("push", tmp_path / "view.log", view)
     wall = time.monotonic() - start
     log = (tmp_path / "view.log").read_text() if (tmp_path / "view.log").exists() else ""
     assert proc.returncode in (0, 1), proc.stdout + proc.stderr + log
@@ -52,6 +81,8 @@ def test_a_push_through_the_real_viewer_acts_on_the_plant_and_is_recorded(tmp_pa
     assert 0 < t0 < t1 <= result["end_time"] and force > 0
 
     rec = readback.load(next(out.glob("*.rrd")))
+    # the loop itself, start to end (the recorder's wall_time), kept pace with the sim time
+    assert float(rec.meta["wall_time"]) >= result["end_time"] - 0.05
     pushes = [e for e in rec.events if e[2].startswith("push at")]
     assert len(pushes) == 1 and abs(pushes[0][0] - t0) < 1e-3
     from rerun.chunk import RrdReader

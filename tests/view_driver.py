@@ -1,6 +1,7 @@
 """Drives ``hsmc-mj view`` under Xvfb as a user would (run by tests/test_view.py inside
 ``xvfb-run``): waits until the window shows the cart (its blue pixels on screen), then
-Ctrl+double-clicks it and Ctrl+right-drags it with xdotool. Usage: view_driver.py LOG CMD..."""
+Ctrl+double-clicks it and Ctrl+right-drags it with xdotool (``push``), or clicks the viewer's
+own Quit button (``quit``). Usage: view_driver.py push|quit LOG CMD..."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ import time
 from PIL import ImageGrab
 import numpy as np
 
+#: the Quit button of MuJoCo's File panel (top left; the panels' layout is fixed in pixels)
+QUIT_XY = (70, 110)
 #: the cart's colour in the model (rgba 0.2 0.35 0.7), as MuJoCo's lighting draws it
 CART_RGB = np.array([51, 89, 178])
 
@@ -28,7 +31,7 @@ def xdotool(*args) -> None:
 
 
 def main() -> int:
-    log, cmd = sys.argv[1], sys.argv[2:]
+    mode, log, cmd = sys.argv[1], sys.argv[2], sys.argv[3:]
     with open(log, "w") as fh:
         view = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT)
     deadline = time.monotonic() + 120
@@ -40,6 +43,10 @@ def main() -> int:
             return 90
         where = cart_on_screen()
         time.sleep(0.05)
+    if mode == "quit":
+        xdotool("mousemove", "--sync", *QUIT_XY)
+        xdotool("click", 1)
+        return view.wait(300)
     x, y = where
     xdotool("mousemove", "--sync", x, y)
     xdotool("keydown", "ctrl", "click", "--repeat", 2, "--delay", 80, 1)

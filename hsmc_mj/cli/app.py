@@ -108,20 +108,21 @@ def _run_recorded(setup, resolved, out_dir, kinds, log_every, target, factor, js
     # from here on a stop signal ends the run at its next step and nothing is lost: the
     # recordings, the summary and --json are all finished (hsmc_mj.loop.stops)
     with stops.guard():
-        # opens the recordings' temporary files now: an unwritable --out fails before the run
-        recorder = make_recorder(setup, resolved, out_dir, kinds, log_every, target)
-        if factor is not None:
+        recorder = None
+        if factor is not None:  # first: the recorder then knows the run is on the Python engine
             on_step = on_finish = None
             if session is not None:
                 on_step = session.on_step
 
-                def on_finish(sim, result):
+                def on_finish(sim, result):  # before the recorder's finish (the pacer goes first)
                     session.finish()
                     if recorder is not None:
                         recorder.extra_events.extend(session.events())
                         recorder.info.push_series = session.series()
 
             live_cli.attach_pacer(setup.simulation, factor, on_step, on_finish)
+        # opens the recordings' temporary files now: an unwritable --out fails before the run
+        recorder = make_recorder(setup, resolved, out_dir, kinds, log_every, target)
         try:
             if session is not None:
                 session.launch()

@@ -5,6 +5,12 @@ from __future__ import annotations
 
 from ..errors import ScenarioError
 
+
+def err_console():
+    from .guard import err_console as console
+
+    return console
+
 __all__ = ["start_live", "attach_pacer", "realtime_factor"]
 
 
@@ -20,7 +26,11 @@ def start_live(spawn: bool, connect: str | None, serve_web: bool, web_port: int 
     if grpc_port is not None and not (spawn or serve_web):
         raise ScenarioError("--grpc-port", None, "applies only with --spawn or --serve-web (--connect takes a URL)")
     if connect is not None:
-        return live.Live(live.check_url(connect), "connect"), None
+        target = live.Live(live.check_url(connect), "connect")
+        if not live.reachable(target.url):  # Rerun retries, then drops the stream: say so now
+            err_console().print(f"hsmc-mj: warning: nothing listens at {connect} yet; the run goes on, "
+                                "and the stream reaches a viewer only if one starts there within seconds", highlight=False, soft_wrap=True)
+        return target, None
     if spawn:
         return live.spawn_viewer(grpc_port if grpc_port is not None else live.SPAWN_PORT), None
     if serve_web:

@@ -94,6 +94,19 @@ def wait_listening(port: int, deadline: float, proc: subprocess.Popen | None = N
     return False
 
 
+def reachable(url: str) -> bool:
+    """Whether something accepts TCP connections at ``url``'s host and port (a quick check)."""
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(url.replace("rerun+", "", 1).replace("rerun://", "http://", 1))
+    port = parts.port or (443 if parts.scheme == "https" else 9876 if url.startswith("rerun://") else 80)
+    try:
+        socket.create_connection((parts.hostname or "127.0.0.1", port), 1.0).close()
+        return True
+    except OSError:
+        return False
+
+
 def _port_taken(port: int, option: str) -> None:
     try:
         with socket.socket() as s:
