@@ -130,14 +130,19 @@ def spawn_viewer(port: int = SPAWN_PORT) -> Live:
     return Live(grpc_url(port), "spawn")
 
 
-def _die_with_parent() -> None:
-    """In the server's child (Linux): SIGTERM when hsmc-mj dies, so no server is orphaned."""
+def _die_with_parent():
+    """Linux: a function for the server's child to run before exec, after which the kernel
+    sends it SIGTERM when hsmc-mj dies (no orphaned server); None elsewhere. libc's prctl is
+    looked up here, in the parent: between fork and exec the child must load nothing."""
+    if not sys.platform.startswith("linux"):
+        return None
     try:
         import ctypes
 
-        ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
     except (OSError, AttributeError):
-        pass
+        return None
+    return lambda: prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG = 1
 
 
 class WebServer:
@@ -156,7 +161,7 @@ class WebServer:
         env = dict(os.environ, CI=os.environ.get("CI", "1"), RERUN_APP_ONLY="true")  # no analytics prompt
         self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                      start_new_session=True, env=env,
-                                     preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
+                                     preexec_fn=_die_with_parent())
         deadline = time.monotonic() + START_WAIT_S
         if not (wait_listening(self.grpc_port, deadline, self.proc) and wait_listening(self.web_port, deadline, self.proc)):
             self.stop()
