@@ -14,6 +14,8 @@ import numpy as np
 
 #: the Quit button of MuJoCo's File panel (top left; the panels' layout is fixed in pixels)
 QUIT_XY = (70, 110)
+#: gestures tried before giving up
+ATTEMPTS = 3
 #: the cart's colour in the model (rgba 0.2 0.35 0.7), as MuJoCo's lighting draws it
 CART_RGB = np.array([51, 89, 178])
 
@@ -34,27 +36,39 @@ def main() -> int:
     mode, log, cmd = sys.argv[1], sys.argv[2], sys.argv[3:]
     with open(log, "w") as fh:
         view = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT)
-    deadline = time.monotonic() + 120
-    where = None
-    while where is None:  # poll the screen until the cart is drawn (bounded)
-        if view.poll() is not None or time.monotonic() > deadline:
-            print("the cart never appeared on screen", file=sys.stderr)
-            view.kill()
-            return 90
-        where = cart_on_screen()
-        time.sleep(0.05)
     if mode == "quit":
+        where_cart(view)
         xdotool("mousemove", "--sync", *QUIT_XY)
         xdotool("click", 1)
         return view.wait(300)
-    x, y = where
-    xdotool("mousemove", "--sync", x, y)
-    xdotool("keydown", "ctrl", "click", "--repeat", 2, "--delay", 80, 1)
-    xdotool("mousedown", 3)
-    xdotool("mousemove_relative", "--sync", "--", 2, 0)  # a gentle push: a few newtons
-    xdotool("sleep", 0.3)  # the push's own duration: the viewer takes the perturbation at each sync
-    xdotool("mouseup", 3, "keyup", "ctrl")
+    # a loaded machine renders slowly and may merge a gesture's events into one frame: push
+    # again until hsmc-mj says it recorded a push (it prints each as it ends), a few times
+    for _ in range(ATTEMPTS):
+        x, y = where_cart(view)
+        xdotool("mousemove", "--sync", x, y)
+        xdotool("keydown", "ctrl", "click", "--repeat", 2, "--delay", 80, 1)
+        xdotool("mousedown", 3)
+        xdotool("mousemove_relative", "--sync", "--", 2, 0)  # a gentle push: a few newtons
+        xdotool("sleep", 0.5)  # the push's own duration: the viewer takes the perturbation at each sync
+        xdotool("mouseup", 3, "keyup", "ctrl")
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and view.poll() is None:
+            with open(log) as fh:
+                if "push at" in fh.read():
+                    return view.wait(300)
+            time.sleep(0.05)
     return view.wait(300)
+
+
+def where_cart(view):
+    """Poll the screen until the cart is drawn (bounded): where to click it."""
+    deadline = time.monotonic() + 120
+    while (where := cart_on_screen()) is None:
+        if view.poll() is not None or time.monotonic() > deadline:
+            view.kill()
+            sys.exit("the cart never appeared on screen")
+        time.sleep(0.05)
+    return where
 
 
 if __name__ == "__main__":

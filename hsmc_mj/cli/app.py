@@ -180,11 +180,13 @@ def view(
     if not display_available():
         raise ScenarioError("view", None, "MuJoCo's viewer needs a display (DISPLAY or WAYLAND_DISPLAY is not set); "
                             "run it under a desktop session, or headless with `xvfb-run -a -s '-screen 0 1280x1024x24' hsmc-mj view ...`")
-    session = ViewerSession(setup.simulation)
+    def said(push):  # each push as it ends, while the run goes on
+        console.print(push.summary(), highlight=False, soft_wrap=True)
+        console.file.flush()
+
+    session = ViewerSession(setup.simulation, on_push=said)
     report = _run_recorded(setup, resolved, out_dir, kinds, setup.scenario.recording.log_every, None, factor,
                            json_out, None, False, session)
-    for push in session.pushes:
-        console.print(push.summary(), highlight=False, soft_wrap=True)
     if report.result.status == "interrupted" and not stops.requested_by_program():
         raise typer.Exit(stops.exit_code())
     raise typer.Exit(0 if report.passed else 1)

@@ -63,8 +63,9 @@ class Push:
 class ViewerSession:
     """MuJoCo's passive viewer on ``sim``'s model and data, synced from the loop (``on_step``)."""
 
-    def __init__(self, sim, viewer_module=None):
+    def __init__(self, sim, viewer_module=None, on_push=None):
         self.sim = sim
+        self.on_push = on_push  # called with each Push as it ends (the CLI says so at once)
         self.viewer_module = viewer_module
         self.handle = None
         self.pushes: list[Push] = []
@@ -119,8 +120,7 @@ class ViewerSession:
         if bodies.size == 0:
             if self._push is not None:  # the push ended: a zero sample closes its step in the signal
                 self.samples.append((t, np.zeros(sim.plant.n)))
-                self.pushes.append(self._push)
-                self._push = None
+                self._end_push()
             return
         m, d = sim.model, sim.data
         self._qfrc[:] = 0.0
@@ -135,11 +135,16 @@ class ViewerSession:
         self._push.update(t, force, tau)
         self.samples.append((t, tau))
 
+    def _end_push(self) -> None:
+        push, self._push = self._push, None
+        self.pushes.append(push)
+        if self.on_push is not None:
+            self.on_push(push)
+
     def finish(self) -> None:
         """The run has ended: close any push still on."""
         if self._push is not None:
-            self.pushes.append(self._push)
-            self._push = None
+            self._end_push()
 
     def events(self) -> list[tuple[float, str, str]]:
         return [p.event(list(self.sim.plant.names)) for p in self.pushes]

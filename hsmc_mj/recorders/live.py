@@ -3,7 +3,7 @@
 The stream is the .rrd itself: :class:`.rerun_recorder.RrdSink` tees its one recording stream
 to the file and to a :class:`rerun.GrpcSink` (``RecordingStream.set_sinks``), so the viewer
 gets the same entities, blueprint and timelines as the file. Live, rows are sent every
-:data:`LIVE_SEND_S` rather than in batches of thousands. With ``--record none`` only the
+``rerun_recorder.LIVE_SEND_S`` rather than in batches of thousands. With ``--record none`` only the
 stream is written (:func:`stream_sink`).
 
 Where the stream goes (:class:`Live`): ``--connect URL`` (a running viewer or server),
@@ -28,14 +28,12 @@ from urllib.parse import quote
 
 from ..errors import ScenarioError
 
-__all__ = ["Live", "stream_sink", "DEFAULT_URL", "LIVE_SEND_S", "grpc_url", "web_url", "WebServer",
+__all__ = ["Live", "stream_sink", "DEFAULT_URL", "grpc_url", "web_url", "WebServer",
            "spawn_viewer", "rerun_binary"]
 
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 #: Rerun's default viewer port (``rr.spawn``)
 SPAWN_PORT = 9876
-#: live, pending rows are sent at least this often [s] (each send_columns call costs 0.2-0.5 ms)
-LIVE_SEND_S = 0.05
 #: how long a started server or viewer gets to listen [s]
 START_WAIT_S = 30.0
 

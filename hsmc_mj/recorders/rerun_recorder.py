@@ -32,6 +32,8 @@ APPLICATION_ID = "hsmc-mj"
 #: is idle with at least IDLE_SEND_ROWS waiting, or the end
 SEND_ROWS = 16384
 IDLE_SEND_ROWS = 1024
+#: streamed live (hsmc_mj.recorders.live), pending rows are sent at least this often [s]
+LIVE_SEND_S = 0.05
 #: how often Rerun's batcher passes what was sent to the file's encoder
 FLUSH_TICK = timedelta(milliseconds=20)
 #: how long closing waits for the last bytes to reach the file [s]
@@ -137,7 +139,6 @@ class RrdSink:
         # path: only the stream (``--record none``)
         self.file = PendingFile(final, source) if final is not None else None
         self.live = live
-        self.send_rows = SEND_ROWS if live is None else 1  # live: rows go at least every LIVE_SEND_S
         if live is not None:
             self.batch_rows = 1  # the writer process hands over rows as soon as they come
         self._sent_at = 0.0
@@ -181,18 +182,12 @@ class RrdSink:
             raise self._pipe.error
         self._pending.append(rows)
         self._pending_rows += rows.length
-        if self._pending_rows >= self.send_rows:
-            if self.live is None or self._pending_rows >= SEND_ROWS:
-                self._send()
-            else:  # live: not more often than every LIVE_SEND_S (each send has a fixed cost)
-                from .live import LIVE_SEND_S
-
-                now = time.monotonic()
-                if now - self._sent_at >= LIVE_SEND_S:
-                    self._sent_at = now
-                    self._send()
+        # live, rows go as they come, though not more often than every LIVE_SEND_S
+        if self._pending_rows >= SEND_ROWS or (self.live is not None and time.monotonic() - self._sent_at >= LIVE_SEND_S):
+            self._send()
 
     def _send(self) -> None:
+        self._sent_at = time.monotonic()
         if self._pending:
             rows = LoggedRows.concatenate(self._pending)
             self.digest.update_rows(rows)  # the rows in order, as sent: streamed, it is the one-shot digest
