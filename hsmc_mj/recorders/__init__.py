@@ -47,7 +47,7 @@ def _safe(name: str) -> str:
 class RunRecorder:
     """An :class:`hsmc_mj.loop.simulation.Observer` that records the run to one file per format."""
 
-    def __init__(self, setup, resolved: dict, out: Path, kinds: tuple[str, ...], log_every: int = 1):
+    def __init__(self, setup, resolved: dict, out: Path, kinds: tuple[str, ...], log_every: int = 1, live=None):
         from .. import versions
         from ..controllers.base import PART_NAMES
         from ..plant.model import state_names
@@ -70,14 +70,21 @@ class RunRecorder:
             part_names=list(PART_NAMES), duration=float(t.duration),
             control_period=float(t.control_every * t.timestep), log_every=int(log_every),
         )
-        out = check_out_dir(out, setup.source)
+        out = check_out_dir(out, setup.source) if kinds else out  # a stream alone writes no file
         stem = f"{_safe(self.info.scenario)}-{self.run_id}"
-        # the temporary files, now (the sinks that write them are made where they write)
-        self.files: list[tuple[str, PendingFile]] = []
+        # the temporary files, now (the sinks that write them are made where they write); live,
+        # the .rrd's stream is teed to the viewer (hsmc_mj.recorders.live), with --record none
+        # an .rrd sink without a file (None) streams alone
+        self.live = live
+        self.files: list[tuple[str, PendingFile | None]] = []
         self.sinks: list = []
+        #: (t, level, text) entries added to the run's /events when it ends (the viewer's pushes)
+        self.extra_events: list[tuple[float, str, str]] = []
         try:
             for kind in kinds:
                 self.files.append((kind, PendingFile(out / f"{stem}.{kind}", setup.source)))
+            if live is not None and "rrd" not in kinds:
+                self.files.append(("rrd", None))
         except BaseException:
             self.discard()
             raise
@@ -101,7 +108,8 @@ class RunRecorder:
             self._tried_writer = True
             try:
                 for kind, pending in self.files:
-                    job = {"buffer": self.buffer, "info": self.info, "file": pending, "source": self.setup.source}
+                    job = {"buffer": self.buffer, "info": self.info, "file": pending, "source": self.setup.source,
+                           "live": self.live if kind == "rrd" else None}
                     self._writers.append(writer.Writer(kind, job, trajectory))
             except OSError:  # no process to spare: write in this process when the run ends
                 for w in self._writers:
@@ -152,7 +160,7 @@ class RunRecorder:
         info.expectations = evaluate(setup.checks, info.metrics, setup.over)
         info.passed = verdict(info.expectations)
         info.status, info.reason, info.end_time = result.status, result.reason, float(result.end_time)
-        events = events_from_metrics(info, setup.tolerances)
+        events = events_from_metrics(info, setup.tolerances) + self.extra_events
         trajectory = result.trajectory
         length = trajectory.base + trajectory.length  # rows of the whole run
         try:
@@ -169,7 +177,7 @@ class RunRecorder:
                     raise ScenarioError(setup.source, "--out", str(exc)) from None
                 self._writers = []
                 try:  # every file is complete: now they get their names
-                    self.paths.extend(pending.commit() for _, pending in self.files)
+                    self.paths.extend(pending.commit() for _, pending in self.files if pending is not None)
                 except OSError as exc:
                     raise ScenarioError(setup.source, "--out", f"writing the recordings failed: {exc}") from None
             else:
@@ -190,7 +198,7 @@ class RunRecorder:
         gc.disable()
         try:
             if not self._opened:
-                self.sinks = writer.make_sinks(self.files, self.setup.source)
+                self.sinks = writer.make_sinks(self.files, self.setup.source, self.live)
                 for sink in self.sinks:
                     sink.open(sim, self.info)
                 self._opened = True
@@ -216,16 +224,18 @@ class RunRecorder:
         for sink in self.sinks:
             sink.discard()
         for _, pending in getattr(self, "files", ()):
-            pending.discard()
+            if pending is not None:
+                pending.discard()
 
 
 def make_recorder(setup, resolved: dict, out: Path | str = DEFAULT_OUT, kinds: tuple[str, ...] = KINDS,
-                  log_every: int = 1) -> RunRecorder | None:
-    """Attach a recorder to ``setup.simulation`` (None, and nothing attached, if ``kinds`` is empty)."""
+                  log_every: int = 1, live=None) -> RunRecorder | None:
+    """Attach a recorder to ``setup.simulation`` (None, and nothing attached, if ``kinds`` is
+    empty and nothing is streamed). ``live``: a :class:`.live.Live` the .rrd is streamed to."""
     if log_every < 1:
         raise ScenarioError("--log-every", None, f"expected a whole number >= 1, got {log_every}")
-    if not kinds:
+    if not kinds and live is None:
         return None
-    rec = RunRecorder(setup, resolved, Path(out), tuple(kinds), log_every)
+    rec = RunRecorder(setup, resolved, Path(out), tuple(kinds), log_every, live)
     setup.simulation.observers.append(rec)
     return rec

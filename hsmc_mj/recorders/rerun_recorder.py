@@ -10,6 +10,7 @@ OSError like any other, and the recording fails instead of leaving a truncated f
 
 from __future__ import annotations
 
+import time
 from datetime import timedelta
 from pathlib import Path
 
@@ -31,6 +32,8 @@ APPLICATION_ID = "hsmc-mj"
 #: is idle with at least IDLE_SEND_ROWS waiting, or the end
 SEND_ROWS = 16384
 IDLE_SEND_ROWS = 1024
+#: streamed live (hsmc_mj.recorders.live), pending rows are sent at least this often [s]
+LIVE_SEND_S = 0.05
 #: how often Rerun's batcher passes what was sent to the file's encoder
 FLUSH_TICK = timedelta(milliseconds=20)
 #: how long closing waits for the last bytes to reach the file [s]
@@ -52,6 +55,7 @@ ENTITY = {
     "layers": "signals/surfaces/layers",  # S_1..S_n (or S_s)
     "surfaces": "signals/surfaces/subsystems",  # s_1..s_n
     "d": "signals/disturbances/d",
+    "push": "signals/disturbances/push",  # hsmc-mj view: the viewer's pushes, generalized forces
     "events": "events",
     "meta": "meta/run",
     "scenario": "meta/scenario",
@@ -173,8 +177,14 @@ class RrdSink:
 
     suffix = ".rrd"
 
-    def __init__(self, final: Path, source: str, file: PendingFile | None = None):
-        self.file = file if file is not None else PendingFile(final, source)
+    def __init__(self, final: Path | None, source: str, file: PendingFile | None = None, live=None):
+        # live: a :class:`.live.Live` target the recording is streamed to as well; neither a
+        # final path nor a file: only the stream (``--record none``)
+        self.file = file if file is not None else PendingFile(final, source) if final is not None else None
+        self.live = live
+        if live is not None:
+            self.batch_rows = 1  # the writer process hands over rows as soon as they come
+        self._sent_at = 0.0
         self.rec: rr.RecordingStream | None = None
         self._pipe: pipe_file.PipeFile | None = None
         self._pending: list[LoggedRows] = []
@@ -192,7 +202,9 @@ class RrdSink:
                                             batcher_config=batcher)
         self.extras = tuple(sim.trajectory.extras)
         default = blueprint(info.layer_names, self.extras, model=sim.model, coordinate_names=info.coordinate_names)
-        if pipe_file.available():
+        if self.live is not None:  # the file and the viewer get the one stream (hsmc_mj.recorders.live)
+            self._open_live(rec, default)
+        elif pipe_file.available():
             self._pipe = pipe_file.PipeFile(self.file.tmp)
             rec.save(self._pipe.path, default_blueprint=default)
             self._pipe.opened()
@@ -201,15 +213,26 @@ class RrdSink:
         rec.send_recording_name(f"{info.scenario} {info.run_id}")
         self._static(rec, sim, info, self.extras)
 
+    def _open_live(self, rec: rr.RecordingStream, default: rrb.Blueprint) -> None:
+        sinks = [rr.GrpcSink(self.live.url)]
+        if self.file is not None:
+            self._pipe = pipe_file.PipeFile(self.file.tmp) if pipe_file.available() else None
+            sinks.append(rr.FileSink(self._pipe.path if self._pipe is not None else self.file.tmp))
+        rr.set_sinks(*sinks, default_blueprint=default, recording=rec)
+        if self._pipe is not None:
+            self._pipe.opened()
+
     def append(self, rows: LoggedRows) -> None:
         if self._pipe is not None and self._pipe.error is not None:  # the file failed: stop now
             raise self._pipe.error
         self._pending.append(rows)
         self._pending_rows += rows.length
-        if self._pending_rows >= SEND_ROWS:
+        # live, rows go as they come, though not more often than every LIVE_SEND_S
+        if self._pending_rows >= SEND_ROWS or (self.live is not None and time.monotonic() - self._sent_at >= LIVE_SEND_S):
             self._send()
 
     def _send(self) -> None:
+        self._sent_at = time.monotonic()
         if self._pending:
             rows = LoggedRows.concatenate(self._pending)
             self.digest.update_rows(rows)  # the rows in order, as sent: streamed, it is the one-shot digest
@@ -230,6 +253,7 @@ class RrdSink:
         rec.send_property("run", rr.AnyValues(scenario=info.scenario, run_id=info.run_id, status=info.status,
                                               passed=str(info.passed), seed=str(info.seed)))
         self._events(rec, info, events)
+        self._pushes(rec, info)
 
     def close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> None:
         """Finish the file: the outcome, every pending chunk, the footer (OSError if a write fails)."""
@@ -241,16 +265,16 @@ class RrdSink:
         if self._pipe is not None:
             pipe, self._pipe = self._pipe, None
             pipe.finish(CLOSE_WAIT_S)
-        else:
+        elif self.file is not None:
             _check_footer(self.file.tmp)
 
-    def publish(self) -> Path:
-        """Give the finished file its name (after :meth:`close`)."""
-        return self.file.commit()
+    def publish(self) -> Path | None:
+        """Give the finished file its name (after :meth:`close`); None for a stream alone."""
+        return self.file.commit() if self.file is not None else None
 
     def idle(self) -> None:
         """The writer has nothing else to do: send what is pending now rather than at the end."""
-        if self._pending_rows >= IDLE_SEND_ROWS:
+        if self._pending_rows >= (IDLE_SEND_ROWS if self.live is None else 1):
             self._send()
 
     def discard(self) -> None:
@@ -260,7 +284,8 @@ class RrdSink:
         if self._pipe is not None:
             pipe, self._pipe = self._pipe, None
             pipe.abort()
-        self.file.discard()
+        if self.file is not None:
+            self.file.discard()
 
     # -- parts of the file -------------------------------------------------------------------
     @staticmethod
@@ -325,6 +350,19 @@ class RrdSink:
                 f"world/{name}", indexes=times,
                 columns=rr.Transform3D.columns(translation=buf.column("xpos")[:, j], quaternion=_xyzw(buf.column("xquat")[:, j])),
             )
+
+    @staticmethod
+    def _pushes(rec: rr.RecordingStream, info: RunInfo) -> None:
+        """The interactive viewer's pushes (``info.push_series``: times, generalized forces in
+        the paper's coordinates), if the run had any (:mod:`hsmc_mj.loop.interactive`)."""
+        series = getattr(info, "push_series", None)
+        if series is None:
+            return
+        t, tau = series
+        rec.log(ENTITY["push"], rr.SeriesLines(names=[f"push on {c}" for c in info.coordinate_names]), static=True)
+        times = [rr.TimeColumn("sim_time", duration=t),
+                 rr.TimeColumn("step", sequence=np.rint(t / info.control_period).astype(np.int64))]
+        rec.send_columns(ENTITY["push"], indexes=times, columns=rr.Scalars.columns(scalars=tau))
 
     @staticmethod
     def _events(rec: rr.RecordingStream, info: RunInfo, events: list[tuple[float, str, str]]) -> None:

@@ -41,7 +41,7 @@ import time
 from multiprocessing.connection import Connection, Pipe
 from types import SimpleNamespace
 
-__all__ = ["available", "prestart", "shared_trajectory", "release", "Writer", "make_sinks", "close_sinks", "BATCH_ROWS"]
+__all__ = ["available", "prestart", "shared_trajectory", "release", "Writer", "make_sink", "make_sinks", "close_sinks", "BATCH_ROWS"]
 
 #: rows per appended batch: large enough that per-batch costs vanish, small enough that the
 #: last batch (written after the run ends) is short
@@ -133,7 +133,7 @@ def _child(kind: str, conn: Connection) -> None:
     mem = mmap.mmap(fds[0], HEADER + max(rows * width, 1) * 8)
     os.close(fds[0])
     trajectory = _trajectory(Trajectory, mem, rows, width, job["n"], job["n_layers"], job["extras"])
-    sink = _sink_class(kind)(job["file"].final, job["source"], file=job["file"])
+    sink = make_sink(kind, job["file"], job["source"], job.get("live"))
     view = SimpleNamespace(model=job["buffer"].model, trajectory=trajectory)  # what a sink's open reads
     _serve(conn, sink, job["buffer"], view, job["info"], trajectory)
 
@@ -188,9 +188,17 @@ def _sink_class(kind: str):
     return McapSink
 
 
-def make_sinks(files, source: str) -> list:
-    """One sink per ``(kind, PendingFile)``: the .rrd's or the .mcap's, writing to that file."""
-    return [_sink_class(kind)(pending.final, source, file=pending) for kind, pending in files]
+def make_sink(kind: str, pending, source: str, live=None):
+    """The .rrd's or the .mcap's sink writing to ``pending`` (a PendingFile); the .rrd's also
+    streamed to ``live`` (:class:`.live.Live`), or only streamed if ``pending`` is None."""
+    if kind == "rrd":
+        return _sink_class(kind)(None if pending is None else pending.final, source, file=pending, live=live)
+    return _sink_class(kind)(pending.final, source, file=pending)
+
+
+def make_sinks(files, source: str, live=None) -> list:
+    """One sink per ``(kind, PendingFile)`` (:func:`make_sink`)."""
+    return [make_sink(kind, pending, source, live) for kind, pending in files]
 
 
 class Writer:
@@ -338,11 +346,13 @@ def _serve(conn: Connection, sink, buffer, sim, info, trajectory) -> None:
     done = 0  # the run's rows appended so far
     base = 0  # the run's row in block row 0 (a run that keeps a window moves it)
     idle = getattr(sink, "idle", _nothing)
+    # a live stream (hsmc_mj.recorders.live) wants rows as they come, not in large batches
+    batch = getattr(sink, "batch_rows", BATCH_ROWS)
     try:
         sink.open(sim, info)
         while True:
             ready = int(progress[0])
-            if ready - done >= BATCH_ROWS:  # rows first: wait only when there are none
+            if ready - done >= batch:  # rows first: wait only when there are none
                 sink.append(buffer.take(trajectory, done, ready, base))
                 done = ready
                 if not conn.poll(0):
@@ -401,7 +411,7 @@ def close_sinks(sinks: list, info, events, rows=None) -> list:
         sink.close(info, events)
     for sink in early:
         sink.close(info, events)
-    return [sink.publish() for sink in sinks]
+    return [path for path in (sink.publish() for sink in sinks) if path is not None]
 
 
 def _nothing() -> None:
