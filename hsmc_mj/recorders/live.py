@@ -17,34 +17,26 @@ from __future__ import annotations
 
 import os
 import shutil
-import signal
 import socket
 import subprocess
-import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
-from urllib.parse import quote
 
 from ..errors import ScenarioError
+from .web_viewer import START_TIMEOUT_S, _die_with_parent, check_port, viewer_url
 
-__all__ = ["Live", "stream_sink", "DEFAULT_URL", "grpc_url", "web_url", "WebServer",
+__all__ = ["Live", "stream_sink", "DEFAULT_URL", "grpc_url", "WebServer",
            "spawn_viewer", "rerun_binary"]
 
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 #: Rerun's default viewer port (``rr.spawn``)
 SPAWN_PORT = 9876
-#: how long a started server or viewer gets to listen [s]
-START_WAIT_S = 30.0
+#: how long a started server or viewer gets to listen [s] (as long as replay's web viewer)
+START_WAIT_S = START_TIMEOUT_S
 
 
 def grpc_url(port: int, host: str = "127.0.0.1") -> str:
     return f"rerun+http://{host}:{port}/proxy"
-
-
-def web_url(web_port: int, grpc_port: int, host: str = "127.0.0.1") -> str:
-    """The web viewer's URL that opens the recording served on ``grpc_port`` (not the welcome page)."""
-    return f"http://{host}:{web_port}/?url={quote(grpc_url(grpc_port, host), safe='')}"
 
 
 @dataclass
@@ -65,12 +57,12 @@ def check_url(url: str) -> str:
 
 
 def rerun_binary() -> str:
-    """The Rerun CLI/viewer executable shipped in the rerun-sdk wheel (the real binary, not the
-    Python wrapper that runs it as a child: a signal to the wrapper would orphan it)."""
-    import rerun_cli
+    """The Rerun CLI/viewer executable (:func:`.commands.rerun_executable`, the real binary where
+    there is one: a signal to a Python wrapper would orphan its child)."""
+    from .commands import rerun_executable
 
-    path = Path(rerun_cli.__file__).with_name("rerun.exe" if sys.platform.startswith("win") else "rerun")
-    return str(path) if path.exists() else (shutil.which("rerun") or "rerun")
+    cmd = rerun_executable()
+    return cmd[0] if len(cmd) == 1 else (shutil.which("rerun") or "rerun")
 
 
 def free_port(host: str = "127.0.0.1") -> int:
@@ -105,15 +97,6 @@ def reachable(url: str) -> bool:
         return False
 
 
-def _port_taken(port: int, option: str) -> None:
-    try:
-        with socket.socket() as s:
-            s.bind(("127.0.0.1", port))
-    except OSError as exc:
-        raise ScenarioError(option, None, f"port {port} on 127.0.0.1 is not free ({exc.strerror or exc}); "
-                            "pick another or 0 for any free port") from None
-
-
 def spawn_viewer(port: int = SPAWN_PORT) -> Live:
     """Start Rerun's native viewer listening on ``port`` as ``rr.spawn`` does (a viewer already
     listening there is reused), and return where to stream. A ``rerun`` on PATH is used if
@@ -128,33 +111,20 @@ def spawn_viewer(port: int = SPAWN_PORT) -> Live:
     return Live(grpc_url(port), "spawn")
 
 
-def _die_with_parent():
-    """Linux: a function for the server's child to run before exec, after which the kernel
-    sends it SIGTERM when hsmc-mj dies (no orphaned server); None elsewhere. libc's prctl is
-    looked up here, in the parent: between fork and exec the child must load nothing."""
-    if not sys.platform.startswith("linux"):
-        return None
-    try:
-        import ctypes
-
-        prctl = ctypes.CDLL(None, use_errno=True).prctl
-    except (OSError, AttributeError):
-        return None
-    return lambda: prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG = 1
-
-
 class WebServer:
     """``rerun --serve-web`` on 127.0.0.1: its gRPC proxy takes the stream and keeps every
     message for viewers that open later; its HTTP server serves the web viewer. Its own
     session: a Ctrl-C that stops the run does not stop the server (:meth:`stop` does)."""
 
     def __init__(self, web_port: int = 0, grpc_port: int = 0):
+        from .commands import rerun_executable
+
         for port, option in ((web_port, "--web-port"), (grpc_port, "--grpc-port")):
             if port:
-                _port_taken(port, option)
+                check_port("127.0.0.1", port, option)
         self.web_port = web_port or free_port()
         self.grpc_port = grpc_port or free_port()
-        cmd = [rerun_binary(), "--serve-web", "--bind", "127.0.0.1", "--port", str(self.grpc_port),
+        cmd = [*rerun_executable(), "--serve-web", "--bind", "127.0.0.1", "--port", str(self.grpc_port),
                "--web-viewer-port", str(self.web_port), "--hide-welcome-screen"]
         env = dict(os.environ, CI=os.environ.get("CI", "1"), RERUN_APP_ONLY="true")  # no analytics prompt
         self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
@@ -166,7 +136,7 @@ class WebServer:
             raise ScenarioError("--serve-web", None, f"Rerun's web viewer did not start serving on 127.0.0.1 ports "
                                 f"{self.web_port} (HTTP) and {self.grpc_port} (gRPC) within {START_WAIT_S:.0f} s")
         self.live = Live(grpc_url(self.grpc_port), "serve-web")
-        self.url = web_url(self.web_port, self.grpc_port)
+        self.url = viewer_url("127.0.0.1", self.web_port, self.grpc_port)
 
     def wait(self) -> None:
         """Serve until the server exits or the user interrupts (KeyboardInterrupt is the caller's)."""
