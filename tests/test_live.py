@@ -219,13 +219,14 @@ def test_serve_web_prints_the_url_that_opens_the_live_run_and_serves_on(tmp_path
     wait_until(lambda: not _listening(web) and not _listening(grpc), "the servers to stop", timeout=60)
 
 
-def test_realtime_paces_the_run_to_the_wall_clock(tmp_path, monkeypatch):
+@pytest.mark.parametrize("pace", [["--realtime-factor", "0.5"], ["--realtime", "0.5"], ["--realtime=0.5"]])
+def test_realtime_paces_the_run_to_the_wall_clock(tmp_path, monkeypatch, pace):
     """0.6 s of sim time at factor 0.5 takes at least 1.2 s of wall time (a slow machine can
-    only make it longer); asked for the compiled engine, the JSON says the Python one paced it
-    and why."""
+    only make it longer), however the factor is given (``--realtime [FACTOR]``); asked for the
+    compiled engine, the JSON says the Python one paced it and why."""
     monkeypatch.setenv("HSMC_MJ_ENGINE", "compiled")
     start = time.monotonic()
-    proc = run_cli("run", SCENARIO, "--set", "timing.duration=0.6", "--record", "none", "--realtime-factor", "0.5",
+    proc = run_cli("run", SCENARIO, "--set", "timing.duration=0.6", "--record", "none", *pace,
                    "--json", tmp_path / "r.json")
     wall = time.monotonic() - start
     assert proc.returncode in (0, 1), proc.stdout + proc.stderr

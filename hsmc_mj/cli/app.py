@@ -53,7 +53,7 @@ def run(
     serve_web: Annotated[bool, typer.Option("--serve-web", help="Serve Rerun's web viewer on 127.0.0.1, stream the run into it and print the URL that opens it; serves on after the run until Ctrl-C.")] = False,
     web_port: Annotated[Optional[int], typer.Option("--web-port", min=0, max=65535, help="With --serve-web: the web viewer's HTTP port (default: any free port).")] = None,
     grpc_port: Annotated[Optional[int], typer.Option("--grpc-port", min=0, max=65535, help="With --serve-web: the gRPC port the stream goes through (default: any free port); with --spawn: the viewer's port (default 9876).")] = None,
-    realtime: Annotated[bool, typer.Option("--realtime", help="Pace the run to wall-clock time (sim time = wall time; see --realtime-factor).")] = False,
+    realtime: Annotated[bool, typer.Option("--realtime", help="Pace the run to wall-clock time; `--realtime F` (or --realtime-factor F) paces it to F x wall-clock time (0.1: ten times slower).")] = False,
     realtime_factor: Annotated[Optional[float], typer.Option("--realtime-factor", help="Pace the run to FACTOR x wall-clock time (0.1: ten times slower); implies --realtime.")] = None,
 ) -> None:
     """Run one scenario, print its summary and record it; exit 0 if every expectation holds, else 1

@@ -31,7 +31,34 @@ def _records(argv: list[str]) -> tuple[str, ...]:
     return tuple(k for k in ("rrd", "mcap") if k in spec.lower())
 
 
+def _realtime_value(argv: list[str]) -> list[str]:
+    """``--realtime FACTOR`` and ``--realtime=FACTOR`` as ``--realtime-factor FACTOR`` (click's
+    options take a value always or never; ``--realtime`` alone stays the flag)."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg.startswith("--realtime="):
+            out += ["--realtime-factor", arg.split("=", 1)[1]]
+        elif arg == "--realtime" and i + 1 < len(argv) and _is_number(argv[i + 1]):
+            out += ["--realtime-factor", argv[i + 1]]
+            i += 1
+        else:
+            out.append(arg)
+        i += 1
+    return out
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def main() -> None:
+    sys.argv[1:] = _realtime_value(sys.argv[1:])
     try:
         kinds = _records(sys.argv[1:])
         if kinds:
