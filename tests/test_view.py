@@ -22,7 +22,7 @@ from hsmc_mj.recorders import readback
 from conftest import ROOT, SCENARIOS, hsmc_mj_command, run_cli
 
 SCENARIO = SCENARIOS / "paper_fig3.yaml"
-DURATION = 10.0  # room for a retried gesture on a loaded machine
+DURATION = 60.0  # room for retried gestures on a loaded machine (the driver quits once a push is in)
 #: Xvfb's screen (24-bit: GLFW's OpenGL needs it)
 SCREEN = "1280x1024x24"
 DRIVER = Path(__file__).with_name("view_driver.py")
@@ -50,7 +50,8 @@ def test_closing_the_viewer_ends_the_run_and_keeps_its_recording(tmp_path):
     assert result["status"] == "interrupted" and "the viewer window was closed" in result["reason"]
     assert 0 < result["end_time"] < 10.0
     rec = readback.load(next(out.glob("*.rrd")))
-    assert rec.meta["status"] == "interrupted" and rec.t[-1] == result["end_time"]
+    # (the .rrd keeps sim_time in whole nanoseconds)
+    assert rec.meta["status"] == "interrupted" and abs(rec.t[-1] - result["end_time"]) <= 1e-9
 
 
 def test_view_without_a_display_says_how_to_run_it_headless(tmp_path):
@@ -72,7 +73,8 @@ def test_a_push_through_the_real_viewer_acts_on_the_plant_and_is_recorded(tmp_pa
     log = (tmp_path / "view.log").read_text() if (tmp_path / "view.log").exists() else ""
     assert proc.returncode in (0, 1), proc.stdout + proc.stderr + log
     result = json.loads(report.read_text())
-    assert result["status"] in ("completed", "diverged")  # a strong push may topple it: still a push
+    # the driver closed the window once the push was in (a strong push may topple it first)
+    assert result["status"] in ("interrupted", "diverged"), result["reason"]
     assert wall >= result["end_time"] - 0.05  # paced to real time (a slow machine only adds)
     # the click lands on the cart or the lower rod in front of it: either is a body of the plant
     m = re.search(r"push at t = ([\d.]+) s to ([\d.]+) s on (cart|lower_rod|upper_rod) \(viewer\): peak force ([\d.]+) N", log)

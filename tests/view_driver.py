@@ -1,7 +1,7 @@
 """Drives ``hsmc-mj view`` under Xvfb as a user would (run by tests/test_view.py inside
 ``xvfb-run``): waits until the window shows the cart (its blue pixels on screen), then
-Ctrl+double-clicks it and Ctrl+right-drags it with xdotool (``push``), or clicks the viewer's
-own Quit button (``quit``). Usage: view_driver.py push|quit LOG CMD..."""
+Ctrl+double-clicks it and Ctrl+right-drags it with xdotool until hsmc-mj reports a push, then
+clicks the viewer's own Quit button (``push``), or only clicks Quit (``quit``). Usage: view_driver.py push|quit LOG CMD..."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ import numpy as np
 
 #: the Quit button of MuJoCo's File panel (top left; the panels' layout is fixed in pixels)
 QUIT_XY = (70, 110)
-#: gestures tried before giving up
-ATTEMPTS = 3
+#: how long a gesture's push may take to be reported before the gesture is tried again [s]
+RECORDED_WAIT_S = 4.0
 #: the cart's colour in the model (rgba 0.2 0.35 0.7), as MuJoCo's lighting draws it
 CART_RGB = np.array([51, 89, 178])
 
@@ -42,8 +42,9 @@ def main() -> int:
         xdotool("click", 1)
         return view.wait(300)
     # a loaded machine renders slowly and may merge a gesture's events into one frame: push
-    # again until hsmc-mj says it recorded a push (it prints each as it ends), a few times
-    for _ in range(ATTEMPTS):
+    # again until hsmc-mj says it recorded a push (it prints each as it ends), as long as the
+    # run lasts; then close the window with the viewer's Quit (the run ends there)
+    while view.poll() is None:
         x, y = where_cart(view)
         xdotool("mousemove", "--sync", x, y)
         xdotool("keydown", "ctrl", "click", "--repeat", 2, "--delay", 80, 1)
@@ -51,10 +52,12 @@ def main() -> int:
         xdotool("mousemove_relative", "--sync", "--", 2, 0)  # a gentle push: a few newtons
         xdotool("sleep", 0.5)  # the push's own duration: the viewer takes the perturbation at each sync
         xdotool("mouseup", 3, "keyup", "ctrl")
-        deadline = time.monotonic() + 5
+        deadline = time.monotonic() + RECORDED_WAIT_S
         while time.monotonic() < deadline and view.poll() is None:
             with open(log) as fh:
                 if "push at" in fh.read():
+                    xdotool("mousemove", "--sync", *QUIT_XY)
+                    xdotool("click", 1)
                     return view.wait(300)
             time.sleep(0.05)
     return view.wait(300)
