@@ -53,6 +53,9 @@ POLL_S = 0.002
 WAIT_BASE_S, WAIT_PER_RUN_S = 120.0, 10.0
 #: how long an aborted writer gets to remove its files before it is killed [s]
 ABORT_WAIT_S = 10.0
+#: the writers' scheduling priority below the run's (nice(2)): where they compete with the
+#: simulation for a core (two writers and the run on two cores), the simulation goes first
+WRITER_NICENESS = 10
 #: the progress counter before the block, padded to a cache line [bytes]
 HEADER = 64
 #: the stop signals the writer leaves to its run (hsmc_mj.loop.stops.SIGNALS)
@@ -116,6 +119,10 @@ def _child(kind: str, conn: Connection) -> None:
         signal.signal(signum, signal.SIG_IGN)
     # nothing to say on the terminal (errors go to the parent), and no hold on the parent's
     # pipes: whoever reads its output sees the end when the parent ends
+    try:
+        os.nice(WRITER_NICENESS)
+    except OSError:  # not allowed here: the same priority as the run
+        pass
     devnull = os.open(os.devnull, os.O_RDWR)
     for fd in (0, 1, 2):
         os.dup2(devnull, fd)
