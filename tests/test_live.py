@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from hsmc_mj.recorders import readback
-from hsmc_mj.recorders.live import free_port, rerun_binary
+from hsmc_mj.viewing.live import free_port, rerun_binary
 
 from conftest import ROOT, SCENARIOS, hsmc_mj_command, run_cli, wait_until
 

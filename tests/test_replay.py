@@ -17,7 +17,7 @@ import pytest
 from conftest import ROOT, SCENARIOS, hsmc_mj_command, wait_until
 from test_web_viewer import ENV, _lines, _next, listening
 from hsmc_mj.recorders.readback import blueprint_views, load
-from hsmc_mj.recorders.to_rrd import rrd_from, stepped_model
+from hsmc_mj.viewing.to_rrd import rrd_from, stepped_model
 
 ANY_URL = re.compile(r"^http://(\S+?):(\d+)/\?url=rerun%2Bhttp%3A%2F%2F(\S+?)%3A(\d+)%2Fproxy$")
 

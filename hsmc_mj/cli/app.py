@@ -183,7 +183,7 @@ def view(
     _prestart_writers(kinds)
     from ..loop import stops
     from ..loop.interactive import ViewerSession
-    from ..recorders.commands import display_available
+    from ..viewing.commands import display_available
     from ..recorders.fileio import check_output_file
     from ..scenario.runner import prepare
 
@@ -451,7 +451,7 @@ def replay(
     """Open a recording in the Rerun viewer shipped with rerun-sdk (an MCAP through a temporary
     .rrd: the same view). With --web, serve Rerun's web viewer until Ctrl-C and print the URL that
     opens the recording. Without a display, says so and prints the command to use elsewhere."""
-    from ..recorders.commands import replay as do_replay
+    from ..viewing.commands import replay as do_replay
 
     raise typer.Exit(do_replay(recording, web, console, err_console, web_port=web_port, grpc_port=grpc_port, bind=bind))
 
@@ -462,7 +462,7 @@ def runs(
     folder: Annotated[Path, typer.Argument(help="Folder of recordings.")] = Path("recordings"),
 ) -> None:
     """List the recordings in a folder: scenario, date, duration, status and pass/fail."""
-    from ..recorders.commands import list_runs
+    from ..viewing.commands import list_runs
 
     raise typer.Exit(list_runs(folder, console))
 
@@ -474,7 +474,7 @@ def plot(
     out: Annotated[Optional[Path], typer.Option("--out", help="Folder for the PNG (default: the recording's).")] = None,
 ) -> None:
     """Draw a recording's angles, cart position, force, surfaces and disturbances as a PNG."""
-    from ..recorders.commands import plot as do_plot
+    from ..viewing.commands import plot as do_plot
 
     raise typer.Exit(do_plot(recording, out, console))
 
@@ -489,7 +489,7 @@ def report(
 ) -> None:
     """Run the paper's scenarios with recording and draw Figs 3-6 from the recordings."""
     from ..recorders import parse_kinds
-    from ..recorders.commands import report as do_report
+    from ..viewing.commands import report as do_report
 
     kinds = parse_kinds(record)
     if len(kinds) != 1:

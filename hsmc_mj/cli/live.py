@@ -16,7 +16,7 @@ __all__ = ["start_live", "attach_pacer", "realtime_factor"]
 
 def start_live(spawn: bool, connect: str | None, serve_web: bool, web_port: int | None, grpc_port: int | None, console):
     """(Live target or None, WebServer or None) for the options given (ScenarioError if they clash)."""
-    from ..recorders import live
+    from ..viewing import live
 
     chosen = [name for name, on in (("--spawn", spawn), ("--connect", connect is not None), ("--serve-web", serve_web)) if on]
     if len(chosen) > 1:

@@ -73,7 +73,7 @@ class RunRecorder:
         out = check_out_dir(out, setup.source) if kinds else out  # a stream alone writes no file
         stem = f"{_safe(self.info.scenario)}-{self.run_id}"
         # the temporary files, now (the sinks that write them are made where they write); live,
-        # the .rrd's stream is teed to the viewer (hsmc_mj.recorders.live), with --record none
+        # the .rrd's stream is teed to the viewer (hsmc_mj.viewing.live), with --record none
         # an .rrd sink without a file (None) streams alone
         self.live = live
         self.files: list[tuple[str, PendingFile | None]] = []

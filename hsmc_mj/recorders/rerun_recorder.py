@@ -32,7 +32,7 @@ APPLICATION_ID = "hsmc-mj"
 #: is idle with at least IDLE_SEND_ROWS waiting, or the end
 SEND_ROWS = 16384
 IDLE_SEND_ROWS = 1024
-#: streamed live (hsmc_mj.recorders.live), pending rows are sent at least this often [s]
+#: streamed live (hsmc_mj.viewing.live), pending rows are sent at least this often [s]
 LIVE_SEND_S = 0.05
 #: how often Rerun's batcher passes what was sent to the file's encoder
 FLUSH_TICK = timedelta(milliseconds=20)
@@ -202,7 +202,7 @@ class RrdSink:
                                             batcher_config=batcher)
         self.extras = tuple(sim.trajectory.extras)
         default = blueprint(info.layer_names, self.extras, model=sim.model, coordinate_names=info.coordinate_names)
-        if self.live is not None:  # the file and the viewer get the one stream (hsmc_mj.recorders.live)
+        if self.live is not None:  # the file and the viewer get the one stream (hsmc_mj.viewing.live)
             self._open_live(rec, default)
         elif pipe_file.available():
             self._pipe = pipe_file.PipeFile(self.file.tmp)

@@ -353,7 +353,7 @@ def _serve(conn: Connection, sink, buffer, sim, info, trajectory) -> None:
     done = 0  # the run's rows appended so far
     base = 0  # the run's row in block row 0 (a run that keeps a window moves it)
     idle = getattr(sink, "idle", _nothing)
-    # a live stream (hsmc_mj.recorders.live) wants rows as they come, not in large batches
+    # a live stream (hsmc_mj.viewing.live) wants rows as they come, not in large batches
     batch = getattr(sink, "batch_rows", BATCH_ROWS)
     try:
         sink.open(sim, info)

@@ -47,7 +47,7 @@ def rerun_executable() -> list[str]:
 def _existing(path: Path) -> Path:
     """``path`` if it can be a recording: a regular, non-empty .rrd or .mcap file whose content
     is that format (RecordingError naming it, exit 2, if not)."""
-    from .readback import check_file
+    from ..recorders.readback import check_file
 
     check_file(path)
     return path
@@ -61,7 +61,7 @@ def replay(path: Path, web: bool, console: Console, err: Console, web_port: int 
     same rows, entities and blueprint (:mod:`.to_rrd`), removed at the end."""
     import tempfile
 
-    from .readback import load
+    from ..recorders.readback import load
 
     rec = load(path)  # the file first: a damaged or foreign one is an error wherever it is opened
     quoted = shlex.quote(str(path))
@@ -98,7 +98,7 @@ def list_runs(folder: Path, console: Console) -> int:
     """The table of the recordings in ``folder`` (or of the one recording ``folder`` names);
     what is not a regular file is skipped, an unreadable recording is a row saying so and,
     below the table, why."""
-    from .readback import list_recordings, read_meta
+    from ..recorders.readback import list_recordings, read_meta
 
     if folder.suffix in (".rrd", ".mcap") or (folder.exists() and not folder.is_dir()):
         found = [(folder, read_meta(folder))]  # one recording: a bad one is an error (exit 2)
@@ -136,7 +136,7 @@ def list_runs(folder: Path, console: Console) -> int:
 
 def plot(path: Path, out: Path | None, console: Console) -> int:
     from ..analysis.figures import plot_run
-    from .readback import load
+    from ..recorders.readback import load
 
     path = _existing(path)
     png = plot_run(load(path), out if out is not None else path.parent)
@@ -147,9 +147,9 @@ def plot(path: Path, out: Path | None, console: Console) -> int:
 def report(scenarios: Path, recordings: Path, out: Path, fmt: str, console: Console) -> int:
     """Run the paper's scenarios with recording, then draw Figs 3-6 from the recordings."""
     from ..analysis.figures import PAPER_SCENARIOS, paper_figures
-    from .readback import load
+    from ..recorders.readback import load
     from ..scenario.runner import prepare, run_setup
-    from . import make_recorder
+    from ..recorders import make_recorder
 
     files = {role: scenarios / f"{name}.yaml" for role, name in PAPER_SCENARIOS.items()}
     missing = [str(f) for f in files.values() if not f.is_file()]

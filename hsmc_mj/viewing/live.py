@@ -158,6 +158,6 @@ class WebServer:
 
 def stream_sink(live: Live):
     """The stream alone (``--record none`` with a live option): an :class:`RrdSink` without a file."""
-    from .rerun_recorder import RrdSink
+    from ..recorders.rerun_recorder import RrdSink
 
     return RrdSink(None, live.what, live=live)

@@ -14,9 +14,9 @@ from pathlib import Path
 from types import SimpleNamespace
 
 from ..errors import HsmcError
-from .buffer import LoggedRows
-from .meta import RunInfo
-from .readback import Recording
+from ..recorders.buffer import LoggedRows
+from ..recorders.meta import RunInfo
+from ..recorders.readback import Recording
 
 __all__ = ["rrd_from", "stepped_model"]
 
@@ -58,7 +58,7 @@ def _info(rec: Recording) -> RunInfo:
 def rrd_from(rec: Recording, out: Path, model=None) -> Path:
     """Write ``rec`` to the .rrd ``out`` (complete or absent) with :class:`RrdSink`; ``model``
     gives the bodies' shapes (None: the poses are drawn as frames only)."""
-    from .rerun_recorder import RrdSink
+    from ..recorders.rerun_recorder import RrdSink
 
     extras = tuple(name for name in ("u_cmd", "y") if getattr(rec, name) is not None)
     columns = {"step": rec.step, "t": rec.t, "x": rec.x, "u": rec.u, "parts": rec.parts, "layers": rec.layers,
