@@ -65,6 +65,15 @@ def run_cli(*args: str, cwd: Path = ROOT, timeout: float = 300) -> subprocess.Co
     )
 
 
+def recorded_paper_run(out: Path, duration: float, env: dict | None = None) -> dict[str, Path]:
+    """paper_fig3 for ``duration`` s recorded by the real CLI into ``out``: its files by format."""
+    done = subprocess.run([*hsmc_mj_command(), "run", str(SCENARIOS / "paper_fig3.yaml"), "--set",
+                           f"timing.duration={duration}", "--out", str(out), "-q"], env=env, capture_output=True,
+                          text=True, timeout=300, cwd=ROOT)
+    assert done.returncode in (0, 1), done.stderr
+    return {p.suffix[1:]: p for p in out.iterdir()}
+
+
 @pytest.fixture
 def cli():
     return run_cli

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT, SCENARIOS, hsmc_mj_command, wait_until
+from conftest import hsmc_mj_command, recorded_paper_run, wait_until
 from test_web_viewer import ENV, _lines, _next, listening
 from hsmc_mj.recorders.readback import blueprint_views, load
 from hsmc_mj.viewing.to_rrd import rrd_from, stepped_model
@@ -24,11 +24,7 @@ ANY_URL = re.compile(r"^http://(\S+?):(\d+)/\?url=rerun%2Bhttp%3A%2F%2F(\S+?)%3A
 
 @pytest.fixture(scope="module")
 def run_files(tmp_path_factory) -> dict[str, Path]:
-    out = tmp_path_factory.mktemp("replay")
-    done = subprocess.run([*hsmc_mj_command(), "run", str(SCENARIOS / "paper_fig3.yaml"), "--set", "timing.duration=0.5",
-                           "--out", str(out), "-q"], env=ENV, capture_output=True, text=True, timeout=300, cwd=ROOT)
-    assert done.returncode in (0, 1), done.stderr
-    return {p.suffix[1:]: p for p in out.iterdir()}
+    return recorded_paper_run(tmp_path_factory.mktemp("replay"), 0.5, ENV)
 
 
 def _replay(*args) -> subprocess.CompletedProcess:

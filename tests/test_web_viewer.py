@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from conftest import ROOT, SCENARIOS, hsmc_mj_command, wait_until
+from conftest import ROOT, hsmc_mj_command, recorded_paper_run, wait_until
 from hsmc_mj.recorders.geometry import model_geoms
 from hsmc_mj.recorders.rerun_recorder import D_COLORS
 
@@ -57,11 +57,7 @@ def puppeteer_dir() -> Path:
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory) -> dict[str, Path]:
     """A 2 s paper_fig3 run recorded by the real CLI: its .rrd and .mcap."""
-    out = tmp_path_factory.mktemp("web")
-    done = subprocess.run([*hsmc_mj_command(), "run", str(SCENARIOS / "paper_fig3.yaml"), "--set", "timing.duration=2",
-                           "--out", str(out), "-q"], env=ENV, capture_output=True, text=True, timeout=300, cwd=ROOT)
-    assert done.returncode in (0, 1), done.stderr
-    return {p.suffix[1:]: p for p in out.iterdir()}
+    return recorded_paper_run(tmp_path_factory.mktemp("web"), 2, ENV)
 
 
 def _lines(stream) -> queue.Queue:
