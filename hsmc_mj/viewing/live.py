@@ -101,11 +101,14 @@ def spawn_viewer(port: int = SPAWN_PORT) -> Live:
     """Start Rerun's native viewer listening on ``port`` as ``rr.spawn`` does (a viewer already
     listening there is reused), and return where to stream. A ``rerun`` on PATH is used if
     there is one (``rr.spawn``'s lookup), else the binary in the rerun-sdk wheel."""
-    from rerun._spawn import _spawn_viewer  # rr.spawn without connecting a recording stream
+    import rerun as rr
 
     exe = None if shutil.which("rerun") else rerun_binary()
+    # rr.spawn without connecting: the stream is the .rrd writer's own (set_sinks); a recording
+    # is named only because rr.spawn does nothing for a disabled (absent) one
     try:
-        _spawn_viewer(port=port, hide_welcome_screen=True, detach_process=True, executable_path=exe)
+        rr.spawn(port=port, connect=False, hide_welcome_screen=True, detach_process=True, executable_path=exe,
+                 recording=rr.RecordingStream("hsmc-mj"))
     except Exception as exc:  # noqa: BLE001 - Rerun's own error says what failed
         raise ScenarioError("--spawn", None, f"could not start Rerun's viewer on port {port}: {exc}") from None
     return Live(grpc_url(port), "spawn")
