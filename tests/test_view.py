@@ -32,10 +32,14 @@ needs_xvfb = pytest.mark.skipif(shutil.which("xvfb-run") is None or shutil.which
                                 reason="needs Debian's xvfb and xdotool (.ci/run installs them)")
 
 
-def _under_xvfb(mode: str, log: Path, view: list[str]) -> subprocess.CompletedProcess:
+def _under_xvfb(mode: str, log: Path, view: list[str]) -> tuple[subprocess.CompletedProcess, str]:
+    """Run ``view`` under the driver in Xvfb: the process (the exit code is hsmc-mj's, or the
+    driver's own DRIVER_FAILED) and, for every assertion's message, all that was said."""
     env = dict(os.environ, CI="1", NO_COLOR="1", COLUMNS="200")
-    return subprocess.run(["xvfb-run", "-a", "-s", f"-screen 0 {SCREEN}", sys.executable, str(DRIVER), mode, str(log),
+    proc = subprocess.run(["xvfb-run", "-a", "-s", f"-screen 0 {SCREEN}", sys.executable, str(DRIVER), mode, str(log),
                            *view], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    said = log.read_text() if log.exists() else "(no log)"
+    return proc, f"exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}\nhsmc-mj said:\n{said}"
 
 
 @needs_xvfb
@@ -43,12 +47,12 @@ def test_closing_the_viewer_ends_the_run_and_keeps_its_recording(tmp_path):
     """The viewer's own Quit button: the run ends there (interrupted, and why), its recording
     is complete, the exit code is the verdict's (not a signal's)."""
     out, report = tmp_path / "rec", tmp_path / "view.json"
-    proc = _under_xvfb("quit", tmp_path / "view.log", [*hsmc_mj_command(), "view", str(SCENARIO), "--out", str(out),
-                                                       "--record", "rrd", "--json", str(report)])
-    assert proc.returncode in (0, 1), proc.stdout + proc.stderr + (tmp_path / "view.log").read_text()
+    proc, said = _under_xvfb("quit", tmp_path / "view.log", [*hsmc_mj_command(), "view", str(SCENARIO), "--out",
+                                                             str(out), "--record", "rrd", "--json", str(report)])
+    assert proc.returncode == 1 and report.exists(), said  # the run was cut short: its claims fail
     result = json.loads(report.read_text())
-    assert result["status"] == "interrupted" and "the viewer window was closed" in result["reason"]
-    assert 0 < result["end_time"] < 10.0
+    assert result["status"] == "interrupted" and "the viewer window was closed" in result["reason"], said
+    assert 0 < result["end_time"] < 10.0, said
     rec = readback.load(next(out.glob("*.rrd")))
     # (the .rrd keeps sim_time in whole nanoseconds)
     assert rec.meta["status"] == "interrupted" and abs(rec.t[-1] - result["end_time"]) <= 1e-9
@@ -68,17 +72,17 @@ def test_a_push_through_the_real_viewer_acts_on_the_plant_and_is_recorded(tmp_pa
     view = [*hsmc_mj_command(), "view", str(SCENARIO), "--set", f"timing.duration={DURATION}", "--out", str(out),
             "--record", "rrd", "--json", str(report)]
     start = time.monotonic()
-    proc = _under_xvfb("push", tmp_path / "view.log", view)
+    proc, said = _under_xvfb("push", tmp_path / "view.log", view)
     wall = time.monotonic() - start
-    log = (tmp_path / "view.log").read_text() if (tmp_path / "view.log").exists() else ""
-    assert proc.returncode in (0, 1), proc.stdout + proc.stderr + log
+    log = (tmp_path / "view.log").read_text()
+    assert proc.returncode == 1 and report.exists(), said
     result = json.loads(report.read_text())
     # the driver closed the window once the push was in (a strong push may topple it first)
-    assert result["status"] in ("interrupted", "diverged"), result["reason"]
+    assert result["status"] in ("interrupted", "diverged"), said
     assert wall >= result["end_time"] - 0.05  # paced to real time (a slow machine only adds)
     # the click lands on the cart or the lower rod in front of it: either is a body of the plant
     m = re.search(r"push at t = ([\d.]+) s to ([\d.]+) s on (cart|lower_rod|upper_rod) \(viewer\): peak force ([\d.]+) N", log)
-    assert m, log
+    assert m, said
     t0, t1, force = float(m.group(1)), float(m.group(2)), float(m.group(4))
     assert 0 < t0 < t1 <= result["end_time"] and force > 0
 

@@ -1,7 +1,10 @@
 """Drives ``hsmc-mj view`` under Xvfb as a user would (run by tests/test_view.py inside
 ``xvfb-run``): waits until the window shows the cart (its blue pixels on screen), then
 Ctrl+double-clicks it and Ctrl+right-drags it with xdotool until hsmc-mj reports a push, then
-clicks the viewer's own Quit button (``push``), or only clicks Quit (``quit``). Usage: view_driver.py push|quit LOG CMD..."""
+clicks the viewer's own Quit button (``push``), or only clicks Quit (``quit``). Usage: view_driver.py push|quit LOG CMD...
+
+Exits with hsmc-mj's exit code, or DRIVER_FAILED (and why, on stderr) if the driver itself
+could not do its part: never a code the test could take for hsmc-mj's verdict."""
 
 from __future__ import annotations
 
@@ -18,6 +21,8 @@ QUIT_XY = (70, 110)
 RECORDED_WAIT_S = 4.0
 #: the cart's colour in the model (rgba 0.2 0.35 0.7), as MuJoCo's lighting draws it
 CART_RGB = np.array([51, 89, 178])
+#: the driver's own failure (the cart never showed, xdotool failed), apart from hsmc-mj's codes
+DRIVER_FAILED = 90
 
 
 def cart_on_screen():
@@ -36,6 +41,24 @@ def main() -> int:
     mode, log, cmd = sys.argv[1], sys.argv[2], sys.argv[3:]
     with open(log, "w") as fh:
         view = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT)
+    try:
+        return drive(mode, log, view)
+    except Exception as exc:  # noqa: BLE001 - say what the driver could not do, with its own code
+        fail(view, f"the driver failed: {type(exc).__name__}: {exc}")
+
+
+def fail(view, why: str):
+    """End hsmc-mj (if still running) and the driver, saying why and how hsmc-mj ended."""
+    code = view.poll()
+    if code is None:
+        view.kill()
+        view.wait(60)
+    print(f"view_driver: {why} (hsmc-mj {'was killed' if code is None else f'had exited with {code}'})",
+          file=sys.stderr, flush=True)
+    sys.exit(DRIVER_FAILED)
+
+
+def drive(mode: str, log: str, view) -> int:
     if mode == "quit":
         where_cart(view)
         xdotool("mousemove", "--sync", *QUIT_XY)
@@ -68,8 +91,7 @@ def where_cart(view):
     deadline = time.monotonic() + 120
     while (where := cart_on_screen()) is None:
         if view.poll() is not None or time.monotonic() > deadline:
-            view.kill()
-            sys.exit("the cart never appeared on screen")
+            fail(view, "the cart never appeared on screen")
         time.sleep(0.05)
     return where
 

@@ -12,6 +12,9 @@ from rich.markup import escape
 from ..errors import HsmcError
 
 console = Console()
+#: the exit code of a bug in hsmc-mj, apart from a verdict's 1 and bad input's 2: a CI job
+#: must not read a crash as a failed claim
+INTERNAL_ERROR_EXIT = 3
 err_console = Console(stderr=True)
 
 
@@ -39,6 +42,6 @@ def _guard(fn):
                 f"[bold red]internal error:[/bold red] {type(exc).__name__}: {escape(str(exc))} "
                 "(set HSMC_MJ_DEBUG=1 for the traceback; please report it)", highlight=False, soft_wrap=True,
             )
-            raise typer.Exit(1)
+            raise typer.Exit(INTERNAL_ERROR_EXIT)
 
     return wrapper

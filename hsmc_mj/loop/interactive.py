@@ -83,8 +83,12 @@ class ViewerSession:
         before = set(threading.enumerate())
         self.handle = viewer.launch_passive(self.sim.model, self.sim.data)
         self._threads = [t for t in threading.enumerate() if t not in before]  # the window's thread
-        self._frame()
-        self.handle.sync()  # the plant at its start, not "loading", until the run's first sync
+        try:
+            self._frame()
+        except mujoco.UnexpectedError:  # closed as soon as it opened
+            pass
+        if not self._sync():  # the plant at its start, not "loading", until the run's first sync
+            self._window_closed()
 
     def _frame(self) -> None:
         """The camera follows the cart (the body of the first slide joint) from close by: the
@@ -102,18 +106,35 @@ class ViewerSession:
         """After control step ``row``: every SYNC_S, sync the window and take its perturbation."""
         if row % self._every:
             return
-        h = self.handle
-        if not h.is_running():
-            if not self.closed:
-                self.closed = True
-                stops.request("the viewer window was closed")
+        if self.closed:
             return
         xfrc = sim.data.xfrc_applied
-        own = xfrc - self._mouse  # the scenario's timed pushes, which sync would zero
-        h.sync()
+        before = xfrc.copy()
+        own = before - self._mouse  # the scenario's timed pushes, which sync would zero
+        if not self._sync():
+            xfrc[:] = before  # (a sync cut short may have zeroed it) to the stop, one step on
+            self._window_closed()
+            return
         self._mouse = xfrc.copy()
         xfrc += own
         self._record(sim, float(sim.data.time))
+
+    def _window_closed(self) -> None:
+        self.closed = True
+        stops.request("the viewer window was closed")
+
+    def _sync(self) -> bool:
+        """``viewer.sync()``; False if the window has been closed. The window's thread may
+        close and delete the viewer between ``is_running()`` and ``sync()`` (a Quit click at
+        that moment); MuJoCo then raises UnexpectedError, which means closed too."""
+        h = self.handle
+        try:
+            if not h.is_running():
+                return False
+            h.sync()
+        except mujoco.UnexpectedError:
+            return False
+        return True
 
     def _record(self, sim, t: float) -> None:
         bodies = np.flatnonzero(np.any(self._mouse != 0.0, axis=1))
@@ -159,6 +180,9 @@ class ViewerSession:
         """Close the window and wait for its thread: a process that exits while the thread
         still renders crashes in GLFW's teardown."""
         if self.handle is not None:
-            self.handle.close()
+            try:
+                self.handle.close()
+            except mujoco.UnexpectedError:  # already closed and deleted by its window
+                pass
             for t in getattr(self, "_threads", []):
                 t.join(CLOSE_WAIT_S)
