@@ -1,6 +1,6 @@
 """What a user waits for: the whole `hsmc-mj run` process with each recording against none.
 
-    python bench/record_overhead.py [--repeats 11] [--scenario scenarios/paper_fig3.yaml] [--set KEY=VALUE]
+    python bench/record_overhead.py [--repeats 11] [--busy N] [--scenario scenarios/paper_fig3.yaml] [--set KEY=VALUE]
 
 Runs the real command (``hsmc-mj run SCENARIO -q --record R --out TMP``) as a new process
 for R in rrd,mcap | rrd | mcap | none, and rrd,mcap once more without writer processes
@@ -9,7 +9,9 @@ every configuration once, in turn, so drifts of the machine hit all alike), and 
 configuration's median and minimum wall time and the median's ratio to the ``--record none``
 median of the same session (target for rrd,mcap: at most 1.25). One warm-up round runs
 first (disk caches, numba's and Python's bytecode caches). Timing is the whole process,
-start to exit: the command returns only once its files are complete.
+start to exit: the command returns only once its files are complete. ``--busy N`` keeps N
+other CPU-bound processes running throughout (a busy machine: the writers then compete with
+programs that are not hsmc-mj's, at whatever priority they have).
 """
 
 from __future__ import annotations
@@ -56,10 +58,30 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "paper_fig3.yaml")
     ap.add_argument("--repeats", type=int, default=11)
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--busy", type=int, default=0, metavar="N", help="N CPU-bound processes beside the runs")
     args = ap.parse_args(argv)
-    if args.repeats < 1:
-        ap.error("--repeats must be >= 1")
+    if args.repeats < 1 or args.busy < 0:
+        ap.error("--repeats must be >= 1 and --busy >= 0")
     times: dict[str, list[float]] = {label: [] for label, _, _ in CONFIGS}
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.busy)]
+    try:
+        _measure(args, times)
+    finally:
+        for proc in busy:
+            proc.kill()
+            proc.wait()
+    base = statistics.median(times["none"])
+    print(f"hsmc-mj run {args.scenario.name}{''.join(' --set ' + o for o in args.overrides)}: whole process, "
+          f"median of {args.repeats} interleaved runs{f', {args.busy} busy processes beside' if args.busy else ''} "
+          f"(target rrd,mcap <= {TARGET:.2f}x none)")
+    print(f"{'--record':<22}{'median s':>9}{'min s':>8}{'ratio':>8}")
+    for label, _, _ in CONFIGS:
+        med = statistics.median(times[label])
+        print(f"{label:<22}{med:>9.3f}{min(times[label]):>8.3f}{med / base:>7.2f}x")
+    return 0
+
+
+def _measure(args, times: dict[str, list[float]]) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out"
         for _, record, env in CONFIGS:  # warm-up
@@ -67,14 +89,6 @@ def main(argv: list[str] | None = None) -> int:
         for _ in range(args.repeats):
             for label, record, env in CONFIGS:
                 times[label].append(run_once(args.scenario, record, out, args.overrides, env))
-    base = statistics.median(times["none"])
-    print(f"hsmc-mj run {args.scenario.name}{''.join(' --set ' + o for o in args.overrides)}: whole process, "
-          f"median of {args.repeats} interleaved runs (target rrd,mcap <= {TARGET:.2f}x none)")
-    print(f"{'--record':<22}{'median s':>9}{'min s':>8}{'ratio':>8}")
-    for label, _, _ in CONFIGS:
-        med = statistics.median(times[label])
-        print(f"{label:<22}{med:>9.3f}{min(times[label]):>8.3f}{med / base:>7.2f}x")
-    return 0
 
 
 if __name__ == "__main__":

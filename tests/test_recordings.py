@@ -336,7 +336,7 @@ def test_a_diverged_run_leaves_readable_recordings_up_to_the_stop(tmp_path):
 
 
 def test_sigint_part_way_leaves_readable_recordings(tmp_path):
-    # far longer than the test: the writer process (nice 10) may be starved behind other work
+    # far longer than the test: the writer processes (niced, writer.WRITER_NICENESS) may be starved behind other work
     # and write its first rows late, but never after a loop of 600 000 steps has ended
     proc = subprocess.Popen([*hsmc_mj_command(), "run", str(FIG3), "--set", "timing.duration=600", "--out", str(tmp_path)],
                             env=dict(ENV, HSMC_MJ_ENGINE="python"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

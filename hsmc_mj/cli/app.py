@@ -105,7 +105,7 @@ def _prestart_writers(kinds: tuple[str, ...], streamed: bool = False) -> None:
 
     wanted = kinds + (("rrd",) if streamed and "rrd" not in kinds else ())
     if wanted:
-        writer.prestart(wanted)
+        writer.prestart(wanted, streamed=streamed)
 
 
 def _run_recorded(setup, resolved, out_dir, kinds, log_every, target, factor, json_out, trajectory, quiet,

@@ -17,6 +17,15 @@ import sys
 __all__ = ["main"]
 
 
+#: the options of ``run`` that stream it live (through the .rrd's writer)
+STREAM_OPTIONS = ("--spawn", "--connect", "--serve-web")
+
+
+def _streamed(argv: list[str]) -> bool:
+    """Whether a ``run`` command line streams the run live (a guess, as :func:`_records`)."""
+    return any(a == o or a.startswith(o + "=") for a in argv for o in STREAM_OPTIONS)
+
+
 def _records(argv: list[str]) -> tuple[str, ...]:
     """The formats a ``run`` command line records (a guess that may err: a writer forked for
     nothing ends when this process does; the command parses its options for real later)."""
@@ -57,7 +66,18 @@ def _is_number(text: str) -> bool:
     return True
 
 
+def _one_blas_thread() -> None:
+    """One OpenBLAS thread unless the user chose: hsmc-mj's linear algebra is on matrices of a
+    few rows, where OpenBLAS's worker threads only spin after each call, on the core the
+    recordings' writers need (~0.1 s of CPU in the paper's run); studies run in parallel
+    processes instead. (Before numpy loads OpenBLAS, which reads it once.)"""
+    import os
+
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
 def main() -> None:
+    _one_blas_thread()
     sys.argv[1:] = _realtime_value(sys.argv[1:])
     try:
         kinds = _records(sys.argv[1:])
@@ -67,7 +87,7 @@ def main() -> None:
             from ..loop import simulation  # noqa: F401
             from ..recorders.writer import prestart
 
-            prestart(kinds)
+            prestart(kinds, streamed=_streamed(sys.argv[1:]))
         from .app import main as cli_main
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")

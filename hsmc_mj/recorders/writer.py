@@ -53,9 +53,16 @@ POLL_S = 0.002
 WAIT_BASE_S, WAIT_PER_RUN_S = 120.0, 10.0
 #: how long an aborted writer gets to remove its files before it is killed [s]
 ABORT_WAIT_S = 10.0
-#: the writers' scheduling priority below the run's (nice(2)): where they compete with the
-#: simulation for a core (two writers and the run on two cores), the simulation goes first
-WRITER_NICENESS = 10
+#: each writer's scheduling priority (nice(2)), for where the run and two writers share two
+#: cores. The MCAP writer has the most work while the run goes on (mcap's writer costs a few
+#: microseconds of Python per message, two messages a row), so it keeps the run's priority;
+#: Rerun's mostly imports Rerun (~0.3 s), which has until the run ends, so it yields a little.
+#: Only a little: niceness also yields to every other program, and on a busy machine a writer
+#: at nice 10 or more waits seconds for its share (bench/record_overhead.py --busy 2:
+#: 4.6x at nice 10 for both, 1.7x with these; quiet: 1.31x and 1.17x). A streamed run's Rerun
+#: writer is what a person is watching: it keeps the run's priority (STREAMED_NICENESS).
+WRITER_NICENESS = {"mcap": 0, "rrd": 4}
+STREAMED_NICENESS = 0
 #: the progress counter before the block, padded to a cache line [bytes]
 HEADER = 64
 #: the stop signals the writer leaves to its run (hsmc_mj.loop.stops.SIGNALS)
@@ -79,21 +86,24 @@ def available() -> bool:
 _spares: dict[str, tuple[int, Connection]] = {}
 
 
-def prestart(kinds=("rrd", "mcap")) -> None:
+def prestart(kinds=("rrd", "mcap"), streamed: bool = False) -> None:
     """Fork a writer per format now (where :func:`available`), so that each imports what
     writing its format needs while this process builds and runs the simulation; the next
-    :class:`Writer` of that format takes it."""
+    :class:`Writer` of that format takes it. ``streamed``: the .rrd's writer also streams
+    the run live (its priority, :data:`STREAMED_NICENESS`)."""
     if not available():
         return
     for kind in kinds:
         if kind not in _spares:
             try:
-                _spares[kind] = _fork(kind)
+                _spares[kind] = _fork(kind, STREAMED_NICENESS if streamed and kind == "rrd" else None)
             except OSError:  # no process to spare: a Writer tries again, or the files are written here
                 return
 
 
-def _fork(kind: str) -> tuple[int, Connection]:
+def _fork(kind: str, niceness: int | None = None) -> tuple[int, Connection]:
+    """A writer of ``kind`` at ``niceness`` (default :data:`WRITER_NICENESS`)."""
+    niceness = WRITER_NICENESS[kind] if niceness is None else niceness
     _reap_exited()
     parent_end, child_end = Pipe(duplex=True)  # a socket pair: it carries the trajectory's descriptor too
     pid = os.fork()
@@ -103,7 +113,7 @@ def _fork(kind: str) -> tuple[int, Connection]:
             parent_end.close()
             for _, other in _spares.values():  # the other writers' pipes are not this one's
                 other.close()
-            _child(kind, child_end)
+            _child(kind, child_end, niceness)
         except BaseException:  # noqa: BLE001 - reported to the parent by _serve
             code = 1
         finally:
@@ -112,17 +122,18 @@ def _fork(kind: str) -> tuple[int, Connection]:
     return pid, parent_end
 
 
-def _child(kind: str, conn: Connection) -> None:
+def _child(kind: str, conn: Connection, niceness: int) -> None:
     # a stop signal is its run's business (hsmc_mj.loop.stops), even one sent to the whole
     # process group: the run tells the writer how to end
     for signum in _STOPS:
         signal.signal(signum, signal.SIG_IGN)
     # nothing to say on the terminal (errors go to the parent), and no hold on the parent's
     # pipes: whoever reads its output sees the end when the parent ends
-    try:
-        os.nice(WRITER_NICENESS)
-    except OSError:  # not allowed here: the same priority as the run
-        pass
+    if niceness:
+        try:
+            os.nice(niceness)
+        except OSError:  # not allowed here: the same priority as the run
+            pass
     devnull = os.open(os.devnull, os.O_RDWR)
     for fd in (0, 1, 2):
         os.dup2(devnull, fd)
