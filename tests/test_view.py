@@ -22,7 +22,7 @@ from hsmc_mj.recorders import readback
 from conftest import ROOT, SCENARIOS, hsmc_mj_command, run_cli
 
 SCENARIO = SCENARIOS / "paper_fig3.yaml"
-DURATION = 60.0  # room for retried gestures on a loaded machine (the driver quits once a push is in)
+DURATION = 60.0  # room for retried gestures and clicks on a loaded machine (the driver quits once it is done)
 #: Xvfb's screen (24-bit: GLFW's OpenGL needs it)
 SCREEN = "1280x1024x24"
 DRIVER = Path(__file__).with_name("view_driver.py")
@@ -47,12 +47,13 @@ def test_closing_the_viewer_ends_the_run_and_keeps_its_recording(tmp_path):
     """The viewer's own Quit button: the run ends there (interrupted, and why), its recording
     is complete, the exit code is the verdict's (not a signal's)."""
     out, report = tmp_path / "rec", tmp_path / "view.json"
-    proc, said = _under_xvfb("quit", tmp_path / "view.log", [*hsmc_mj_command(), "view", str(SCENARIO), "--out",
-                                                             str(out), "--record", "rrd", "--json", str(report)])
+    proc, said = _under_xvfb("quit", tmp_path / "view.log", [*hsmc_mj_command(), "view", str(SCENARIO), "--set",
+                                                             f"timing.duration={DURATION}", "--out", str(out),
+                                                             "--record", "rrd", "--json", str(report)])
     assert proc.returncode == 1 and report.exists(), said  # the run was cut short: its claims fail
     result = json.loads(report.read_text())
     assert result["status"] == "interrupted" and "the viewer window was closed" in result["reason"], said
-    assert 0 < result["end_time"] < 10.0, said
+    assert 0 < result["end_time"] < DURATION, said
     rec = readback.load(next(out.glob("*.rrd")))
     # (the .rrd keeps sim_time in whole nanoseconds)
     assert rec.meta["status"] == "interrupted" and abs(rec.t[-1] - result["end_time"]) <= 1e-9
