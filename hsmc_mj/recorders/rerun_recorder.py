@@ -6,9 +6,9 @@ entity (logging one ``rr.log`` per step is about 100x slower). A dedicated
 Rerun's file sink only logs a failed write (a full disk, a file-size limit), and its writer
 stops there, so the file then lacks the stream's footer: closing checks that the file ends
 with it, and a file without one is an OSError like any other write error (the recording
-fails instead of leaving a truncated file; tests/test_write_failures.py). The footer is the
-file's own evidence, whatever a live stream teed beside it does (a viewer that goes away must
-not fail the file).
+fails instead of leaving a truncated file; tests/test_write_failures.py). The footer, not
+``flush()``'s errors, decides: a live stream's viewer that went away fails a flush too,
+and must not fail the file.
 """
 
 from __future__ import annotations
