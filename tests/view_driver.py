@@ -21,6 +21,9 @@ QUIT_XY = (70, 110)
 RECORDED_WAIT_S = 4.0
 #: the cart's colour in the model (rgba 0.2 0.35 0.7), as MuJoCo's lighting draws it
 CART_RGB = np.array([51, 89, 178])
+#: how long hsmc-mj may take to end after a Quit click before the click is tried again [s]
+#: (it finishes its recordings first), and how many clicks at most
+QUIT_WAIT_S, QUIT_TRIES = 5.0, 6
 #: the driver's own failure (the cart never showed, xdotool failed), apart from hsmc-mj's codes
 DRIVER_FAILED = 90
 
@@ -61,9 +64,7 @@ def fail(view, why: str):
 def drive(mode: str, log: str, view) -> int:
     if mode == "quit":
         where_cart(view)
-        xdotool("mousemove", "--sync", *QUIT_XY)
-        xdotool("click", 1)
-        return view.wait(300)
+        return quit_viewer(view)
     # a loaded machine renders slowly and may merge a gesture's events into one frame: push
     # again until hsmc-mj says it recorded a push (it prints each as it ends), as long as the
     # run lasts; then close the window with the viewer's Quit (the run ends there)
@@ -79,10 +80,23 @@ def drive(mode: str, log: str, view) -> int:
         while time.monotonic() < deadline and view.poll() is None:
             with open(log) as fh:
                 if "push at" in fh.read():
-                    xdotool("mousemove", "--sync", *QUIT_XY)
-                    xdotool("click", 1)
-                    return view.wait(300)
+                    return quit_viewer(view)
             time.sleep(0.05)
+    return view.wait(300)
+
+
+def quit_viewer(view) -> int:
+    """Click the viewer's Quit until hsmc-mj ends (a loaded machine may drop a click that comes
+    with the first frames; once the window has gone a click lands on the bare screen): its code."""
+    for _ in range(QUIT_TRIES):
+        if view.poll() is not None:
+            break
+        xdotool("mousemove", "--sync", *QUIT_XY)
+        xdotool("click", 1)
+        try:
+            return view.wait(QUIT_WAIT_S)
+        except subprocess.TimeoutExpired:
+            continue
     return view.wait(300)
 
 
