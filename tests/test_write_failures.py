@@ -25,7 +25,7 @@ from conftest import SCENARIOS, hsmc_mj_command
 from hsmc_mj.recorders import fileio
 from hsmc_mj.recorders.readback import load
 from hsmc_mj.recorders import files as recorder_files
-from hsmc_mj.recorders import make_recorder, rerun_recorder
+from hsmc_mj.recorders import make_recorder, pipe_file, rerun_recorder
 from hsmc_mj.scenario.runner import prepare, run_setup
 
 FIG3 = SCENARIOS / "paper_fig3.yaml"
@@ -227,10 +227,11 @@ def test_a_failed_write_atomic_keeps_the_old_file(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["report.json"]
 
 
-def test_an_rrd_is_complete_only_with_its_footer(tmp_path, monkeypatch):
-    """Rerun's file sink writes the .rrd; closing checks that the file ends with the stream's
-    footer (a write that failed leaves none: Rerun's writer stops at its first error)."""
+def test_without_a_named_pipe_rerun_writes_the_file_and_its_end_is_checked(tmp_path, monkeypatch):
+    """Where no pipe can be opened by name, Rerun's file sink writes the .rrd itself; closing
+    checks that the file ends with the stream's footer (a write that failed leaves none)."""
     monkeypatch.setenv("HSMC_MJ_RECORD_IN_PROCESS", "1")
+    monkeypatch.setattr(pipe_file, "available", lambda: False)
     setup, resolved = prepare(FIG3, ["timing.duration=0.5"])
     rec = make_recorder(setup, resolved, tmp_path, ("rrd",))
     run_setup(setup, resolved)

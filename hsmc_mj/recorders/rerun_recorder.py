@@ -3,12 +3,9 @@
 Everything time-varying is sent with ``send_columns`` from the run's buffers in one call per
 entity (logging one ``rr.log`` per step is about 100x slower). A dedicated
 :class:`rerun.RecordingStream` writes to a temporary file that is published once complete.
-Rerun's file sink only logs a failed write (a full disk, a file-size limit), and its writer
-stops there, so the file then lacks the stream's footer: closing checks that the file ends
-with it, and a file without one is an OSError like any other write error (the recording
-fails instead of leaving a truncated file; tests/test_write_failures.py). The footer, not
-``flush()``'s errors, decides: a live stream's viewer that went away fails a flush too,
-and must not fail the file.
+Rerun's file sink only logs a failed write, so it writes into a pipe whose bytes this sink
+copies to the file (:mod:`.pipe_file`): a failed write (a full disk, a file-size limit) is an
+OSError like any other, and the recording fails instead of leaving a truncated file.
 """
 
 from __future__ import annotations
@@ -22,6 +19,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from .buffer import LoggedRows
+from . import pipe_file
 from .files import PendingFile
 from .geometry import Geom, PLANE_HALF_SIZE, body_names, model_geoms
 from .meta import DIGEST_KEYS, RowsDigest, RunInfo, sealed_fields
@@ -38,6 +36,8 @@ IDLE_SEND_ROWS = 1024
 LIVE_SEND_S = 0.05
 #: how often Rerun's batcher passes what was sent to the file's encoder
 FLUSH_TICK = timedelta(milliseconds=20)
+#: how long closing waits for the last bytes to reach the file [s]
+CLOSE_WAIT_S = 600.0
 #: how an .rrd stream ends (rerun-sdk 0.41): the footer's magic and version
 FOOTER_END = b"RRF2FOOT\x01\x00\x00\x00"
 #: the fields of ``meta/run`` known only when the run has ended (logged then; the rest at once)
@@ -162,22 +162,13 @@ def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
 
 
 def _check_footer(path: Path) -> None:
-    """OSError unless the file ends as a whole .rrd stream does (Rerun's file sink wrote it).
-    Rerun's writer stopped at a failed write without saying why: one more byte written here
-    meets the same condition (a full disk, a file-size limit), whose error is the reason."""
+    """OSError unless the file ends as a whole .rrd stream does (Rerun's file sink wrote it)."""
     with open(path, "rb") as fh:
         fh.seek(0, 2)
         size = fh.tell()
         fh.seek(max(0, size - len(FOOTER_END)))
-        if fh.read() == FOOTER_END:
-            return
-    why = "a write failed"
-    try:
-        with open(path, "ab") as fh:  # the file is discarded anyway
-            fh.write(b"\0")
-    except OSError as exc:
-        why = exc.strerror or str(exc)
-    raise OSError(f"Rerun's file sink left {path} incomplete ({size} bytes, no footer): {why}")
+        if fh.read() != FOOTER_END:
+            raise OSError(f"Rerun's file sink left {path} incomplete ({size} bytes, no footer): a write failed")
 
 
 class RrdSink:
@@ -195,6 +186,7 @@ class RrdSink:
             self.batch_rows = 1  # the writer process hands over rows as soon as they come
         self._sent_at = 0.0
         self.rec: rr.RecordingStream | None = None
+        self._pipe: pipe_file.PipeFile | None = None
         self._pending: list[LoggedRows] = []
         self._pending_rows = 0
         self._closing = False
@@ -212,7 +204,11 @@ class RrdSink:
         default = blueprint(info.layer_names, self.extras, model=sim.model, coordinate_names=info.coordinate_names)
         if self.live is not None:  # the file and the viewer get the one stream (hsmc_mj.viewing.live)
             self._open_live(rec, default)
-        else:
+        elif pipe_file.available():
+            self._pipe = pipe_file.PipeFile(self.file.tmp)
+            rec.save(self._pipe.path, default_blueprint=default)
+            self._pipe.opened()
+        else:  # no pipe by name: Rerun writes the file itself (close checks that it ends whole)
             rec.save(self.file.tmp, default_blueprint=default)
         rec.send_recording_name(f"{info.scenario} {info.run_id}")
         self._static(rec, sim, info, self.extras)
@@ -220,10 +216,15 @@ class RrdSink:
     def _open_live(self, rec: rr.RecordingStream, default: rrb.Blueprint) -> None:
         sinks = [rr.GrpcSink(self.live.url)]
         if self.file is not None:
-            sinks.append(rr.FileSink(self.file.tmp))
+            self._pipe = pipe_file.PipeFile(self.file.tmp) if pipe_file.available() else None
+            sinks.append(rr.FileSink(self._pipe.path if self._pipe is not None else self.file.tmp))
         rr.set_sinks(*sinks, default_blueprint=default, recording=rec)
+        if self._pipe is not None:
+            self._pipe.opened()
 
     def append(self, rows: LoggedRows) -> None:
+        if self._pipe is not None and self._pipe.error is not None:  # the file failed: stop now
+            raise self._pipe.error
         self._pending.append(rows)
         self._pending_rows += rows.length
         # live, rows go as they come, though not more often than every LIVE_SEND_S
@@ -261,7 +262,10 @@ class RrdSink:
         finally:  # disconnecting flushes every pending chunk and ends the stream with its footer
             self.rec.disconnect()
             self.rec = None
-        if self.file is not None:
+        if self._pipe is not None:
+            pipe, self._pipe = self._pipe, None
+            pipe.finish(CLOSE_WAIT_S)
+        elif self.file is not None:
             _check_footer(self.file.tmp)
 
     def publish(self) -> Path | None:
@@ -277,6 +281,9 @@ class RrdSink:
         if self.rec is not None:
             self.rec.disconnect()
             self.rec = None
+        if self._pipe is not None:
+            pipe, self._pipe = self._pipe, None
+            pipe.abort()
         if self.file is not None:
             self.file.discard()
 
