@@ -37,14 +37,11 @@ class Sparse(list):
     tuples is the fastest form for CPython). :meth:`typed` gives the numba typed list the
     compiled engine takes."""
 
-    def typed(self):
-        """The entries as a ``numba.typed.List`` of (int64, int64, float64) (imports numba)."""
-        from numba.typed import List
-
-        out = List()
-        for i, j, c in self:
-            out.append((np.int64(i), np.int64(j), np.float64(c)))
-        return out
+    def typed(self) -> tuple:
+        """The entries as a tuple of (int, int, float) triples: numba types it as a homogeneous
+        tuple of (int64, int64, float64), iterated as the list is. (Not a ``numba.typed.List``:
+        its methods compile in every process, about a second, and are never cached.)"""
+        return tuple((int(i), int(j), float(c)) for i, j, c in self)
 
 
 def sparse_rows(M: np.ndarray) -> Sparse:
