@@ -23,8 +23,11 @@ from conftest import ROOT, SCENARIOS, hsmc_mj_command, run_cli
 
 SCENARIO = SCENARIOS / "paper_fig3.yaml"
 DURATION = 60.0  # room for retried gestures and clicks on a loaded machine (the driver quits once it is done)
-#: Xvfb's screen (24-bit: GLFW's OpenGL needs it)
+#: Xvfb's screen (24-bit: GLFW's OpenGL needs it); -noreset: the server stays up when its last
+#: client (the viewer's window, when the run ends by itself) goes, so the driver's xdotool can
+#: still connect (without it, an X server resetting at that moment refuses it)
 SCREEN = "1280x1024x24"
+XVFB_ARGS = f"-screen 0 {SCREEN} -noreset"
 DRIVER = Path(__file__).with_name("view_driver.py")
 
 
@@ -36,7 +39,7 @@ def _under_xvfb(mode: str, log: Path, view: list[str]) -> tuple[subprocess.Compl
     """Run ``view`` under the driver in Xvfb: the process (the exit code is hsmc-mj's, or the
     driver's own DRIVER_FAILED) and, for every assertion's message, all that was said."""
     env = dict(os.environ, CI="1", NO_COLOR="1", COLUMNS="200")
-    proc = subprocess.run(["xvfb-run", "-a", "-s", f"-screen 0 {SCREEN}", sys.executable, str(DRIVER), mode, str(log),
+    proc = subprocess.run(["xvfb-run", "-a", "-s", XVFB_ARGS, sys.executable, str(DRIVER), mode, str(log),
                            *view], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     said = log.read_text() if log.exists() else "(no log)"
     return proc, f"exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}\nhsmc-mj said:\n{said}"

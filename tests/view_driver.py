@@ -91,8 +91,11 @@ def quit_viewer(view) -> int:
     for _ in range(QUIT_TRIES):
         if view.poll() is not None:
             break
-        xdotool("mousemove", "--sync", *QUIT_XY)
-        xdotool("click", 1)
+        try:
+            xdotool("mousemove", "--sync", *QUIT_XY)
+            xdotool("click", 1)
+        except subprocess.CalledProcessError:  # the run may be ending by itself (diverged): see below
+            pass
         try:
             return view.wait(QUIT_WAIT_S)
         except subprocess.TimeoutExpired:
