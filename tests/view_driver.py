@@ -63,14 +63,15 @@ def fail(view, why: str):
 
 def drive(mode: str, log: str, view) -> int:
     if mode == "quit":
-        where_cart(view)
-        return quit_viewer(view)
+        return view.wait(300) if where_cart(view) is None else quit_viewer(view)
     # a loaded machine renders slowly and may merge a gesture's events into one frame: push
     # again until hsmc-mj says it recorded a push (it prints each as it ends), as long as the
     # run lasts; then close the window with the viewer's Quit (the run ends there)
     while view.poll() is None:
-        x, y = where_cart(view)
-        xdotool("mousemove", "--sync", x, y)
+        where = where_cart(view)
+        if where is None:  # the run ended by itself (a push toppled it): its code is the answer
+            break
+        xdotool("mousemove", "--sync", *where)
         xdotool("keydown", "ctrl", "click", "--repeat", 2, "--delay", 80, 1)
         xdotool("mousedown", 3)
         xdotool("mousemove_relative", "--sync", "--", 2, 0)  # a gentle push: a few newtons
@@ -104,10 +105,13 @@ def quit_viewer(view) -> int:
 
 
 def where_cart(view):
-    """Poll the screen until the cart is drawn (bounded): where to click it."""
+    """Poll the screen until the cart is drawn (bounded): where to click it; None if hsmc-mj
+    has ended meanwhile (a run that diverged closes its window and finishes its files first)."""
     deadline = time.monotonic() + 120
     while (where := cart_on_screen()) is None:
-        if view.poll() is not None or time.monotonic() > deadline:
+        if view.poll() is not None:
+            return None
+        if time.monotonic() > deadline:
             fail(view, "the cart never appeared on screen")
         time.sleep(0.05)
     return where
