@@ -123,3 +123,55 @@ def test_report_writes_the_papers_study_as_one_page(tmp_path, puppeteer_dir):
         from PIL import Image
 
         Image.open(tmp_path / "report.png").crop((0, 0, 1400, 1800)).save(kept)
+
+
+def _small_roa_study(tmp_path: Path) -> Path:
+    """The shipped ROA study on a 4 x 4 grid of starts, two of its controllers, a 1 s horizon."""
+    import yaml
+
+    study = yaml.safe_load((ROOT / "studies" / "roa_paper.yaml").read_text())
+    study["base"] = str(ROOT / "scenarios" / "paper_fig3.yaml")
+    study["set"]["timing.duration"] = 1
+    variants = study["axes"][0]["variants"]
+    study["axes"][0]["variants"] = {k: variants[k] for k in ("hsmc_compensator", "single_layer")}
+    for axis in study["axes"][1:]:
+        axis["grid"]["num"] = 4
+    study["roa"].pop("refine", None)
+    path = tmp_path / "roa_small.yaml"
+    path.write_text(yaml.safe_dump(study, sort_keys=False))
+    return path
+
+
+@pytest.mark.browser
+@pytest.mark.slow
+def test_a_sweep_studys_page_in_a_browser_shows_its_summary(tmp_path, puppeteer_dir):
+    """`hsmc-mj sweep` writes OUT/study.html: its success table is summary.json's (rate and
+    Wilson interval per controller, as summary.md prints them), its metrics table has a row per
+    group and metric, the map is embedded and decoded, every link is a file of the study, and
+    the browser fetches nothing else."""
+    out = tmp_path / "out"
+    done = _cli("sweep", _small_roa_study(tmp_path), "--jobs", "1", "--out", out, "--no-progress", timeout=600)
+    assert done.returncode == 0, done.stderr
+    page = out / "study.html"
+    assert f"page: {page}" in done.stdout
+    shown = _open(page, tmp_path / "study.png", puppeteer_dir)
+    summary = json.loads((out / "summary.json").read_text())
+    assert f"{summary['runs']} of {summary['planned']} runs" in shown["title"] and summary["runs"] == 32
+    success, metrics = shown["tables"]
+    assert success[0][:4] == ["group", "runs", "success", "95% CI"]
+    assert {row[0] for row in success[1:]} == set(summary["groups"]) == {"hsmc_compensator", "single_layer"}
+    for row in success[1:]:
+        g = summary["groups"][row[0]]
+        assert int(row[1]) == g["runs"] == 16
+        assert row[2] == f"{g['success']['rate']:.1%}"
+        low, high = g["success"]["ci95"]
+        assert row[3] == f"[{low:.1%}, {high:.1%}]"
+        assert int(row[4]) + int(row[5]) + int(row[6]) + int(row[7]) == 16
+    n_metrics = sum(len(g["metrics"]) for g in summary["groups"].values())
+    assert len(metrics) - 1 == n_metrics > 0
+    (image,) = shown["images"]
+    assert image["complete"] and image["width"] > 400
+    files = {Path(unquote(urlparse(href).path)) for href in shown["links"]}
+    assert {f.name for f in files} >= {"study.json", "summary.json", "summary.md", "roa.png", "roa.rrd", "runs"}
+    assert all(f.exists() and out.resolve() in (f, *f.parents) for f in files)
+    assert all(r.startswith(("file:", "data:")) for r in shown["requests"]), shown["requests"]

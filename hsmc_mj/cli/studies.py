@@ -90,6 +90,8 @@ def sweep(
 
     for line in plugin_cost_lines(study, str(path), outcome.rows):  # a plug-in's engine and cost per run
         console.print(escape(line), highlight=False, soft_wrap=True)
+    if outcome.page is not None:
+        console.print(f"page: {outcome.page} (a browser opens it: summary, success rule, map, files)", highlight=False)
     if outcome.figure is not None:
         console.print(f"region-of-attraction map: {outcome.figure} (panels: {', '.join(outcome.panels)}); "
                       f"in Rerun: {outcome.rrd} (hsmc-mj replay)", highlight=False)

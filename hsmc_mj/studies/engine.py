@@ -1,8 +1,8 @@
 """Running a sweep or ROA study: validate, stream rows to disk, summarize, draw.
 
 The output folder holds ``study.json`` (the study, its fingerprint and columns), ``runs/``
-(the rows, see :mod:`.results`), ``summary.json`` / ``summary.md`` and, for an ROA study,
-``roa.png``. ``resume`` skips the indices already on disk; it refuses a folder written by a
+(the rows, see :mod:`.results`), ``summary.json`` / ``summary.md``, the page ``study.html`` and, for an ROA
+study, ``roa.png``. ``resume`` skips the indices already on disk; it refuses a folder written by a
 different study (another fingerprint: another definition, scenario or compiled model), since
 mixing them would make the summary meaningless. ``study.lock`` keeps a second study out of
 the folder while one runs.
@@ -27,6 +27,7 @@ from .progress import StudyProgress
 from .identity import check_resumable, fingerprint_of, study_identity
 from .lock import hold_out
 from .results import ResultsWriteError, ResultWriter, clear, clear_temporary, read_meta, read_rows, scan_parts, set_aside, write_meta, write_text
+from .page import write_study_page
 from .refine import refined_rows
 from .roa import draw_roa, roa_grids, save_roa
 from .schema import Study
@@ -47,6 +48,7 @@ class StudyOutcome:
     figure: Path | None = None
     rrd: Path | None = None  # the map as a Rerun recording (roa/<panel>/success, settle_time)
     panels: list[str] = field(default_factory=list)
+    page: Path | None = None  # study.html
     executor: str = ""
 
 
@@ -116,7 +118,7 @@ def run_study(study: Study, source: str, out: Path, executor: Executor, *, resum
         done = _open_folder(study, source, out, prepared, resume, overwrite, console)
         bar = StudyProgress(len(prepared.plan), len(done), study.name or "study", console) if progress else None
         ran, interrupted = _run_pending(study, out, prepared, executor, done, fmt, part_rows, bar)
-        outcome = finish_study(study, out, prepared.columns, len(prepared.plan))
+        outcome = finish_study(study, out, prepared.columns, len(prepared.plan), source)
     outcome.ran, outcome.interrupted, outcome.executor = ran, interrupted, executor.name
     return outcome
 
@@ -197,8 +199,9 @@ def _done_on_resume(runs_dir: Path, columns: dict[str, str], out: Path, console:
     return {r["index"] for r in rows}
 
 
-def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int) -> StudyOutcome:
-    """Summarize the rows on disk (and draw the ROA map): also what a resumed study ends with."""
+def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int, source: str) -> StudyOutcome:
+    """Summarize the rows on disk (and draw the ROA map), then the study's page
+    (``study.html``, :mod:`.page`): also what a resumed study ends with."""
     rows = read_rows(out / "runs", columns)
     group_by = [a.name for a in study.axes if a.kind == "variants"]
     summary = summarize(rows, group_by, study.summary_metrics, planned)
@@ -224,6 +227,7 @@ def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int)
         except OSError as exc:
             raise ScenarioError("--out", None, f"cannot write the region-of-attraction map to {out} "
                                 f"({exc.strerror or exc}; is the disk full?); the runs are kept: --resume draws it") from None
+    outcome.page = write_study_page(study, source, out, summary, outcome.figure, outcome.rrd)
     return outcome
 
 

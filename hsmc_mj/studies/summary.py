@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from rich.table import Table
 
-__all__ = ["wilson_interval", "cvar", "summarize", "summary_table", "summary_markdown", "STATUSES"]
+__all__ = ["wilson_interval", "cvar", "summarize", "summary_table", "summary_markdown", "success_rows", "metric_rows", "STATUSES"]
 
 #: a run's status; "inferred": a start of a refined ROA map taken from its cell, not simulated
 STATUSES = ("completed", "diverged", "failed", "invalid", "error", "inferred")
@@ -89,7 +89,7 @@ def _fmt(v: Any) -> str:
     return f"{v:.3g}" if isinstance(v, float) else str(v)
 
 
-def _success_rows(summary: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
+def success_rows(summary: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
     header = ["group", "runs", "success", "95% CI", "completed", "diverged", "failed", "invalid"]
     inferred = any(g["status"].get("inferred") for g in summary["groups"].values())
     if inferred:  # a refined ROA map: the starts taken from their cells
@@ -104,7 +104,7 @@ def _success_rows(summary: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
     return header, out
 
 
-def _metric_rows(summary: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
+def metric_rows(summary: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
     header = ["group", "metric", "n", "min", "p5", "p50", "p95", "max", "CVaR10"]
     out = []
     for label, g in summary["groups"].items():
@@ -117,7 +117,7 @@ def _metric_rows(summary: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
 def summary_table(summary: dict[str, Any], title: str) -> list[Table]:
     """Two tables: success by group, then the metrics' percentiles and CVaR."""
     tables = []
-    for caption, (header, rows) in ((title, _success_rows(summary)), ("metrics of the completed runs", _metric_rows(summary))):
+    for caption, (header, rows) in ((title, success_rows(summary)), ("metrics of the completed runs", metric_rows(summary))):
         table = Table(title=caption)
         for h in header:
             table.add_column(h, justify="left" if h in ("group", "metric") else "right")
@@ -130,7 +130,7 @@ def summary_table(summary: dict[str, Any], title: str) -> list[Table]:
 def summary_markdown(summary: dict[str, Any], title: str) -> str:
     """The same two tables in Markdown (for a README)."""
     lines = [f"**{title}** ({summary['runs']} runs; success with a 95% Wilson interval)", ""]
-    for header, rows in (_success_rows(summary), _metric_rows(summary)):
+    for header, rows in (success_rows(summary), metric_rows(summary)):
         lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         lines += ["| " + " | ".join(r) + " |" for r in rows]
         lines.append("")
