@@ -28,6 +28,12 @@ SLOW_TESTS = {
     "test_class_study.py": {"test_every_member_records_runs_a_plug_in_and_steps_as_an_environment"},
 }
 MARKED_FILES = {"browser": {"test_web_viewer.py"}, "display": {"test_view.py"}}
+# Under pytest-xdist (the README's command runs ``-n auto --dist loadgroup``), tests that share
+# a machine-wide resource run in one worker, one after another: the viewers (Rerun's default
+# port 9876, Chromium, Xvfb's displays) and Ray's local instance. Every other test is
+# independent: its own tmp_path, its own subprocesses.
+SHARED = {"viewers": {"test_web_viewer.py", "test_live.py", "test_view.py", "test_report_html.py"},
+          "ray": {"test_bounded_resources.py", "test_studies.py"}}
 #: single tests measured slow (their node ids: tests/slow_tests.txt says how they were chosen)
 SLOW_IDS = {line.strip() for line in (Path(__file__).parent / "slow_tests.txt").read_text().splitlines()
             if line.strip() and not line.startswith("#")}
@@ -43,6 +49,9 @@ def pytest_collection_modifyitems(config, items):
             marks.add("slow")
         for mark in sorted(marks):
             item.add_marker(getattr(pytest.mark, mark))
+        for group, files in SHARED.items():
+            if file in files:
+                item.add_marker(pytest.mark.xdist_group(group))
 
 
 def wait_until(condition, what: str, timeout: float = 120.0, proc: subprocess.Popen | None = None, poll: float = 0.02):

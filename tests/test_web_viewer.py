@@ -9,6 +9,7 @@ installed once into a cache folder (``$HSMC_MJ_NODE_CACHE``, default ``~/.cache/
 
 from __future__ import annotations
 
+import fcntl
 import os
 import queue
 import re
@@ -48,11 +49,13 @@ def puppeteer_dir() -> Path:
     assert not missing, f"the browser test needs {', '.join(missing)} (apt-get install chromium nodejs npm; see .ci/run)"
     cache = Path(os.environ.get("HSMC_MJ_NODE_CACHE", Path.home() / ".cache" / "hsmc-mj" / "node"))
     folder = cache / PUPPETEER.replace("@", "-")
-    if not (folder / "node_modules" / "puppeteer-core" / "package.json").is_file():
-        folder.mkdir(parents=True, exist_ok=True)
-        done = subprocess.run(["npm", "install", "--prefix", str(folder), "--no-audit", "--no-fund", "--silent", PUPPETEER],
-                              capture_output=True, text=True, timeout=600)
-        assert done.returncode == 0, done.stderr
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(cache / ".install.lock", "w") as lock:  # one install at a time (parallel workers, two checkouts)
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (folder / "node_modules" / "puppeteer-core" / "package.json").is_file():
+            done = subprocess.run(["npm", "install", "--prefix", str(folder), "--no-audit", "--no-fund", "--silent", PUPPETEER],
+                                  capture_output=True, text=True, timeout=600)
+            assert done.returncode == 0, done.stderr
     return folder
 
 
