@@ -4,18 +4,7 @@ Built around Qian, Liu & Yi (2009), "Robust sliding mode control for a class of 
 systems with mismatched uncertainties", Proc. IMechE Part I 223, 785-795.
 """
 
-__version__ = "0.1.0"
-
-
-def versions() -> dict[str, str]:
-    """The versions a run's results depend on (its reports and recordings carry them)."""
-    import platform
-
-    import mujoco
-    import numpy
-
-    return {"hsmc_mj": __version__, "mujoco": mujoco.__version__, "numpy": numpy.__version__,
-            "python": platform.python_version()}
+from .base.versions import __version__, versions  # noqa: F401  (the public names)
 
 
 def make_env(scenario, overrides=None, **kwargs):

@@ -117,6 +117,28 @@ def test_metadata_and_embedded_scenario_parse_back(fig3_run):
             assert v == pytest.approx(report.metrics[f"settle_time.{k}"])
 
 
+def test_a_recorded_run_is_judged_once_and_the_files_seal_the_report_it_returns(tmp_path, monkeypatch):
+    """The metrics and expectations are computed once per run: the recorders seal the report
+    the run returns (the same objects), not a second judgement of their own."""
+    import hsmc_mj.analysis.expectations as expectations
+    import hsmc_mj.analysis.metrics as metrics
+    import hsmc_mj.scenario.runner as runner
+
+    calls = []
+    for module in (runner, metrics):  # wherever the recorders or the runner could reach it
+        real = metrics.compute_metrics
+        monkeypatch.setattr(module, "compute_metrics", lambda *a, _real=real, **k: calls.append("m") or _real(*a, **k))
+    real_evaluate = expectations.evaluate
+    for module in (runner, expectations):
+        monkeypatch.setattr(module, "evaluate", lambda *a, **k: calls.append("e") or real_evaluate(*a, **k))
+    report, rec, _ = run_in_process(FIG3, ["timing.duration=0.5"], tmp_path)
+    assert calls == ["m", "e"]
+    assert rec.info.metrics is report.metrics and rec.info.expectations is report.expectations
+    for path in rec.paths:  # and what the files hold is that report
+        meta = load(path).meta
+        assert meta["metrics"] == jsonable(report.metrics) and meta["passed"] == report.passed
+
+
 def test_a_run_without_actuator_chain_or_sensors_loads_without_u_cmd_and_y(fig3_run):
     _, rec, _ = fig3_run
     for path in rec.paths:

@@ -5,7 +5,7 @@ or comparisons: ``{lt: 5}``, ``{le:, gt:, ge:, eq:, ne:}``, several at once (``{
 or ``{approx: 0.72, tol: 0.05}``. A run that does not complete is a failure unless the block
 says otherwise (``status:`` or ``diverged:`` expected).
 
-A claim about a distribution runs the scenario for many seeds (:mod:`hsmc_mj.analysis.claims`)::
+A claim about a distribution runs the scenario for many seeds (:mod:`hsmc_mj.scenario.claims`)::
 
     expect:
       over: {seeds: 20}                       # 20 seeds derived from the scenario's seed
@@ -131,7 +131,7 @@ def _check_value(key: str, op: str, value: Any) -> None:
 
 
 def _short(value: Any) -> str:
-    from ..scenario.safe_input import excerpt
+    from ..base.safe_input import excerpt
 
     return excerpt(value, 60)
 

@@ -271,11 +271,11 @@ def _one_line(text: str, limit: int = 1000) -> str:
 def _check_one(path: Path, overrides: list[str] | None) -> tuple:
     """(name, status, end time, failed checks, number of checks, wall s, JSON record) or
     (path, error text). A scenario with ``expect.over`` runs once per derived seed, and its
-    failed checks are the claims whose rate does not hold (:mod:`hsmc_mj.analysis.claims`).
+    failed checks are the claims whose rate does not hold (:mod:`hsmc_mj.scenario.claims`).
 
     Never raises: an invalid file, and anything else that goes wrong with one file (a bug,
     memory), is that file's row; the other files still run."""
-    from ..analysis.claims import check_over_seeds
+    from ..scenario.claims import check_over_seeds
     from ..loop import stops
     from ..scenario.runner import prepare, run_setup
 
@@ -517,7 +517,7 @@ def linearize(
     from ..controllers.single_layer import SingleLayerSMC, sliding_poles
     from ..plant.dynamics import Dynamics
     from ..plant.dynamics import linearize as lin
-    from ..scenario.expr import ExpressionError, parse_number
+    from ..base.expr import ExpressionError, parse_number
     from ..plant.model import state_names
     from ..scenario.runner import prepare
 

@@ -12,8 +12,10 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from ..base.console import print_table  # noqa: F401  (its old home)
+from ..base.jsonable import clean as _clean
 from ..errors import ScenarioError
-from ..kinds.plugin_errors import where
+from ..kinds.plugin_errors import COMPILE_HINT, where  # noqa: F401  (COMPILE_HINT: its old home)
 from ..recorders.fileio import write_atomic
 from ..plant.model import state_names
 from ..scenario.runner import Report
@@ -31,29 +33,6 @@ def _fmt(v: Any) -> str:
             return f"{v:.4g}"
         return f"{v:.3e}"
     return str(v)
-
-
-def _natural_width(console: Console, table: Table) -> int:
-    """The width a table takes with nothing wrapped or cut (rich clamps a measurement to the
-    console's width, so measure against an unbounded one)."""
-    from rich.measure import Measurement
-
-    return Measurement.get(console, console.options.update(max_width=10_000), table).maximum
-
-
-def print_table(console: Console, table: Table) -> None:
-    """Print a table whole: at the console's width when it fits, else at its natural width
-    uncropped (a CI log of 80 columns gets long lines, never a number cut to "0.71…")."""
-    need = _natural_width(console, table)
-    if need <= console.width:
-        console.print(table)
-        return
-    width = console.width
-    try:  # rich never prints wider than the console (print(width=) is capped by it)
-        console.width = need
-        console.print(table, crop=False)
-    finally:
-        console.width = width
 
 
 def _state_table(names: list[str], rows: list[tuple[str, list[str]]], console: Console) -> Table:
@@ -148,12 +127,6 @@ def print_summary(report: Report, console: Console) -> None:
     console.print(f"{escape(report.name)}: {verdict}")
 
 
-#: how a plug-in runs on the compiled engine, in one line (docs/plugins.md, "Compiled laws")
-COMPILE_HINT = ("to run it compiled, give the class a compiled_law() returning hsmc_mj.CompiledLaw(law, params, state) "
-                "of an @hsmc_mj.compilable.compilable law that its compute calls too (docs/plugins.md, \"Compiled laws\"; "
-                "examples/compiled_plugin/)")
-
-
 def engine_line(report: Report) -> str:
     """Which engine ran the run and, on the Python engine, why; for a plug-in without a compiled
     law, the one-line way to compile it."""
@@ -177,21 +150,6 @@ def atomic_write(path: Path, write, option: str = "output") -> None:
         write_atomic(path, write)
     except OSError as exc:
         raise ScenarioError(option, None, f"writing {path} failed: {exc.strerror or exc}") from None
-
-
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
 
 
 def write_json(report: Report, path: Path) -> None:

@@ -14,13 +14,13 @@ from pydantic import Field, model_validator
 
 from ..errors import ScenarioError
 from .registry import BuildContext, register
-from ..scenario.schema_base import NonNegative, Part, Positive
+from ..base.config import NonNegative, Part, Positive
 
 __all__ = ["SaturationStage", "SlewRateStage", "LagStage", "DelayStage", "DeadZoneStage"]
 
 
 def _period(ctx: BuildContext) -> float:
-    return ctx.scenario.timing.control_every * ctx.scenario.timing.timestep
+    return ctx.scenario.timing.period
 
 
 class SaturationStage(Part):

@@ -14,7 +14,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ..errors import OutsideClass, ScenarioError
 from .registry import BuildContext, register
-from ..scenario.schema_base import PAPER, NonNegative, Number, Part, Pole, Positive, SwitchingConfig, rectangular
+from ..base.config import PAPER, NonNegative, Number, Part, Pole, Positive, SwitchingConfig, rectangular
 
 __all__ = ["HSMCConfig", "SingleLayerConfig", "LQRConfig"]
 

@@ -12,7 +12,7 @@ from typing import Literal
 from pydantic import Field
 
 from .registry import BuildContext, register
-from ..scenario.schema_base import PAPER, NonNegative, Number, Part, Positive
+from ..base.config import PAPER, NonNegative, Number, Part, Positive
 
 __all__ = ["Eq39Term", "ConstantTerm", "StepTerm", "SineTerm", "UniformTerm"]
 

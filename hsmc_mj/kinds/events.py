@@ -12,7 +12,7 @@ from typing import ClassVar, Literal
 
 from ..errors import ScenarioError
 from .registry import BuildContext, register
-from ..scenario.schema_base import NonNegative, Number, Part, PerturbConfig, Positive
+from ..base.config import NonNegative, Number, Part, PerturbConfig, Positive
 
 __all__ = ["PushEvent", "ParameterEvent"]
 
@@ -68,7 +68,7 @@ def build_push(cfg: PushEvent, ctx: BuildContext, key: str):
 @register("event", "parameter", ParameterEvent)
 def build_parameter(cfg: ParameterEvent, ctx: BuildContext, key: str):
     """From ``time`` on, the stepped plant is the nominal file perturbed by ``perturb``."""
-    from ..scenario.build import compile_perturbed
+    from ..plant.perturbation import compile_perturbed
     from ..loop.events import ParameterChange
 
     changed = compile_perturbed(ctx.nominal_plant, cfg.perturb, ctx.source, f"{key}.perturb")

@@ -18,7 +18,12 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-__all__ = ["MAX_MESSAGE", "clean", "safe_str", "describe", "user_frames", "full_traceback", "where"]
+__all__ = ["COMPILE_HINT", "MAX_MESSAGE", "clean", "safe_str", "describe", "user_frames", "full_traceback", "where"]
+
+#: how a plug-in runs on the compiled engine, in one line (docs/plugins.md, "Compiled laws")
+COMPILE_HINT = ("to run it compiled, give the class a compiled_law() returning hsmc_mj.CompiledLaw(law, params, state) "
+                "of an @hsmc_mj.compilable.compilable law that its compute calls too (docs/plugins.md, \"Compiled laws\"; "
+                "examples/compiled_plugin/)")
 
 #: characters of a plug-in's exception message kept in a reason
 MAX_MESSAGE = 500

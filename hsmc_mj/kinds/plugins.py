@@ -62,8 +62,9 @@ from ..controllers.base import ControlUndefined
 from ..errors import ScenarioError
 from ..loop import stops
 from .plugin_errors import clean, describe, full_traceback, user_frames, where
+from . import registry
 from .registry import BuildContext, register
-from ..scenario.schema_base import Part
+from ..base.config import Part
 
 __all__ = ["ControllerContext", "PluginController", "PluginFailure", "PythonControllerConfig",
            "InstalledControllerConfig", "load_target", "register_installed"]
@@ -188,7 +189,7 @@ def _as_force(u: Any) -> float | str:
 
 
 def excerpt(value: Any, limit: int) -> str:
-    from ..scenario.safe_input import excerpt as _excerpt
+    from ..base.safe_input import excerpt as _excerpt
 
     return clean(_excerpt(value, limit), limit + 20)
 
@@ -349,7 +350,7 @@ def _context(ctx: BuildContext) -> ControllerContext:
     plant = ctx.nominal_plant
     return ControllerContext(
         n=plant.n, state_names=tuple(state_names(plant.n)), coordinate_names=tuple(plant.names),
-        timestep=float(t.timestep), control_period=float(t.control_every * t.timestep),
+        timestep=float(t.timestep), control_period=float(t.period),
         duration=float(t.duration), A=_read_only(A), B=_read_only(B), dbar=_read_only(ctx.dbar),
         seed=int(ctx.scenario.seed), scenario_file=str(ctx.source),
     )
@@ -577,12 +578,10 @@ class InstalledControllerConfig(Part):
     @field_validator("type")
     @classmethod
     def _installed(cls, name: str) -> str:
-        from .registry import EntryPointError, allowed, find
-
         try:
-            if find("controller", name) is None:
-                raise ValueError(f"unknown type {name!r}; expected one of {allowed('controller')}")
-        except EntryPointError as exc:
+            if registry.find("controller", name) is None:
+                raise ValueError(f"unknown type {name!r}; expected one of {registry.allowed('controller')}")
+        except registry.EntryPointError as exc:
             raise ValueError(str(exc)) from None
         return name
 
@@ -596,3 +595,24 @@ def register_installed(name: str, factory: Any, origin: str) -> None:
     from functools import partial
 
     register("controller", name, InstalledControllerConfig, partial(_build_installed, factory, name, origin), origin)
+
+
+def _load_entry_point(name: str) -> None:
+    """Load the installed entry point ``name`` (group ``hsmc_mj.controllers``), if there is one,
+    and register its class as a controller kind; one that does not import is an EntryPointError."""
+    for ep in registry._entry_points():  # through the module: a test replaces it
+        if ep.name != name:
+            continue
+        try:
+            target = ep.load()
+        except Exception as exc:  # an installed package that does not import
+            raise registry.EntryPointError(f"the entry point {ep.name} = {ep.value} (group {registry.ENTRY_POINT_GROUP}) "
+                                           f"cannot be loaded: {type(exc).__name__}: {exc}") from None
+        with registry._lock:
+            if name in registry.kinds("controller"):
+                return
+        register_installed(name, target, f"entry point {ep.value}")
+        return
+
+
+registry.set_installer(_load_entry_point, InstalledControllerConfig)

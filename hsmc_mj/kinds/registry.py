@@ -100,6 +100,17 @@ class BuildContext:
 _KINDS: dict[str, dict[str, Kind]] = {g: {} for g in GROUPS}
 _lock = threading.Lock()
 _entry_points_read = False
+#: what loads an installed package's controller kind by name and registers it, and the schema's
+#: member config for such kinds: :mod:`hsmc_mj.kinds.plugins` sets both when it is imported
+#: (``hsmc_mj.kinds`` imports it), so the registry never imports the plug-in code above it
+_installer: Callable[[str], None] | None = None
+_installed_config: type | None = None
+
+
+def set_installer(load: Callable[[str], None], config: type) -> None:
+    """Install the loader of entry-point controller kinds and their config class."""
+    global _installer, _installed_config
+    _installer, _installed_config = load, config
 
 
 def register(group: str, name: str, config: type, builder: Callable | None = None, origin: str = "built-in"):
@@ -136,8 +147,8 @@ def find(group: str, name: str) -> Kind | None:
     if not isinstance(name, str):
         return None
     found = _KINDS[group].get(name)
-    if found is None and group == "controller":
-        _load_entry_point(name)
+    if found is None and group == "controller" and _installer is not None:
+        _installer(name)
         found = _KINDS[group].get(name)
     return found
 
@@ -150,24 +161,6 @@ def _entry_points():
 
 class EntryPointError(Exception):
     """An installed entry point of this name exists but cannot be loaded."""
-
-
-def _load_entry_point(name: str) -> None:
-    for ep in _entry_points():
-        if ep.name != name:
-            continue
-        try:
-            target = ep.load()
-        except Exception as exc:  # an installed package that does not import
-            raise EntryPointError(f"the entry point {ep.name} = {ep.value} (group {ENTRY_POINT_GROUP}) "
-                                  f"cannot be loaded: {type(exc).__name__}: {exc}") from None
-        from .plugins import register_installed
-
-        with _lock:
-            if name in _KINDS["controller"]:
-                return
-        register_installed(name, target, f"entry point {ep.value}")
-        return
 
 
 def installed_names() -> list[str]:
@@ -223,9 +216,7 @@ def union(group: str, extra: dict[str, type] | None = None):
 def config_of(tag: str) -> type | None:
     """The config class of the schema's union member tagged ``tag`` (any group)."""
     if tag == INSTALLED_TAG:
-        from .plugins import InstalledControllerConfig
-
-        return InstalledControllerConfig
+        return _installed_config
     for g in GROUPS:
         if tag in _KINDS[g]:
             return _KINDS[g][tag].config

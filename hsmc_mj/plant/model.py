@@ -35,7 +35,7 @@ import numpy as np
 
 from ..compilable import compilable
 from ..errors import ModelError
-from ..scenario.safe_input import InputError, read_bounded
+from ..base.safe_input import InputError, read_bounded
 
 __all__ = ["Plant", "state_names", "Sparse", "sparse_rows", "paper_state", "joint_state", "sparse_matvec"]
 

@@ -27,7 +27,9 @@ import warnings
 import mujoco
 import numpy as np
 
-__all__ = ["Perturbation", "perturbed_model", "copy_parameters", "PerturbationError", "load_mjcf"]
+from ..errors import ModelError, ScenarioError
+
+__all__ = ["Perturbation", "perturbed_model", "compile_perturbed", "copy_parameters", "PerturbationError", "load_mjcf"]
 
 
 def load_mjcf():
@@ -52,6 +54,12 @@ class Perturbation:
     rail_friction: float | None = None
     rail_damping: float | None = None
     gravity: float | None = None
+
+    @classmethod
+    def of(cls, cfg) -> "Perturbation":
+        """From a config with these fields (the scenario's ``plant.perturb``, an event's ``perturb``)."""
+        return cls(dict(cfg.mass), dict(cfg.length), dict(cfg.damping), dict(cfg.frictionloss),
+                   cfg.rail_friction, cfg.rail_damping, cfg.gravity)
 
     @property
     def empty(self) -> bool:
@@ -147,3 +155,22 @@ def copy_parameters(dst: mujoco.MjModel, src: mujoco.MjModel) -> None:
             if isinstance(value, np.ndarray) and value.flags.writeable:
                 getattr(dst, name)[...] = value
     dst.opt.gravity[:] = src.opt.gravity
+
+
+def compile_perturbed(nominal, cfg, source: str, prefix: str):
+    """The :class:`~hsmc_mj.plant.model.Plant` of ``nominal``'s file perturbed by ``cfg`` (a
+    config with :class:`Perturbation`'s fields), with the nominal's coordinates and map. What
+    the model refuses is a ScenarioError naming ``source`` and the key under ``prefix``."""
+    from .model import Plant
+
+    try:
+        model = perturbed_model(nominal.path, Perturbation.of(cfg), prefix)
+    except PerturbationError as exc:
+        key, message = exc.args
+        raise ScenarioError(source, key, message) from None
+    except ValueError as exc:  # MuJoCo rejects the perturbed model (e.g. a zero mass)
+        raise ScenarioError(source, prefix, f"MuJoCo cannot compile the perturbed model: {str(exc).strip()}") from None
+    try:
+        return Plant.from_model(model, nominal.path, list(nominal.names), nominal.T, list(nominal.kinds))
+    except ModelError as exc:  # e.g. a factor that makes a mass infinite
+        raise ScenarioError(source, prefix, f"the perturbed model: {exc}") from None

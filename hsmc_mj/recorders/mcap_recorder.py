@@ -43,7 +43,7 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from .. import __version__
+from ..base.versions import __version__
 from ..loop.columns import COLUMNS, OPTIONAL
 from .buffer import LoggedRows
 from .files import PendingFile

@@ -97,7 +97,7 @@ class Recording:
     def resolved(self) -> dict:
         """The resolved scenario the run was built from (read within the same alias, size and
         depth limits as a scenario file: a recording is input too)."""
-        from ..scenario.safe_input import InputError, load_yaml
+        from ..base.safe_input import InputError, load_yaml
 
         try:
             return load_yaml(self.scenario_yaml)
@@ -107,7 +107,7 @@ class Recording:
     def to_pandas(self):
         """The signals as a pandas DataFrame, the columns of ``hsmc_mj.run(...).trajectory``
         (:func:`hsmc_mj.api.recording_frame`), indexed by the control step."""
-        from ..api import recording_frame
+        from ..analysis.frames import recording_frame
 
         return recording_frame(self)
 

@@ -17,7 +17,8 @@ dispatches on a type name.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +29,7 @@ from ..loop.disturbances import Disturbance, Profile
 from ..errors import ModelError, ScenarioError
 from ..analysis.expectations import Check, Over, parse_expectations, parse_over
 from ..analysis.metrics import DEFAULT_TOLERANCE, MetricsAccumulator, metric_names
-from ..plant.perturbation import Perturbation, PerturbationError, perturbed_model
+from ..plant.perturbation import compile_perturbed
 from ..plant.model import Plant, state_names
 from ..kinds.registry import BuildContext
 from ..plant.resources import resolve_model_path
@@ -59,6 +60,8 @@ class RunSetup:
     A: np.ndarray | None = None
     B: np.ndarray | None = None
     over: Over | None = None  # expect.over: the checks are claims over this many seeds
+    #: the report of the run last judged (:func:`hsmc_mj.scenario.runner.judge`): made once per run
+    report: Any = field(default=None, repr=False, compare=False)
 
 
 #: the trajectory block a run may hold in memory (every row, unless ``timing.keep_rows``)
@@ -100,27 +103,6 @@ def _not_a_file(name: str, scenario_dir: Path) -> str | None:
         kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file (a device, FIFO or socket)"
         return f"{c} is {kind}; expected an MJCF model file"
     return None
-
-
-def _perturbation(cfg: PerturbConfig) -> Perturbation:
-    return Perturbation(
-        dict(cfg.mass), dict(cfg.length), dict(cfg.damping), dict(cfg.frictionloss),
-        cfg.rail_friction, cfg.rail_damping, cfg.gravity,
-    )
-
-
-def compile_perturbed(nominal: Plant, cfg: PerturbConfig, source: str, prefix: str) -> Plant:
-    try:
-        model = perturbed_model(nominal.path, _perturbation(cfg), prefix)
-    except PerturbationError as exc:
-        key, message = exc.args
-        raise ScenarioError(source, key, message) from None
-    except ValueError as exc:  # MuJoCo rejects the perturbed model (e.g. a zero mass)
-        raise ScenarioError(source, prefix, f"MuJoCo cannot compile the perturbed model: {str(exc).strip()}") from None
-    try:
-        return Plant.from_model(model, nominal.path, list(nominal.names), nominal.T, list(nominal.kinds))
-    except ModelError as exc:  # e.g. a factor that makes a mass infinite
-        raise ScenarioError(source, prefix, f"the perturbed model: {exc}") from None
 
 
 def stepped_plant(scenario: Scenario, nominal: Plant, source: str) -> Plant:
@@ -254,7 +236,7 @@ def _check_memory(scenario: Scenario, plant: Plant, controller, actuator, sensor
                             f"{limit // (width * 8)} rows")
     raise ScenarioError(
         source, "timing.duration",
-        f"{t.duration:g} s at a control period of {t.control_every * t.timestep:g} s is {rows} rows of {width} "
+        f"{t.duration:g} s at a control period of {t.period:g} s is {rows} rows of {width} "
         f"values: {_human(need)} in memory, more than the {_human(limit)} a run may hold; set timing.keep_rows "
         f"(e.g. 100000) to keep only the last rows in memory (the metrics and the recordings still take "
         f"every row), or shorten timing.duration",
@@ -296,7 +278,7 @@ def make_sensor(scenario: Scenario, plant: Plant, source: str) -> Sensor | None:
             resolution.append(cfg.position_resolution or 0.0)
     if not any(sigma) and not any(resolution) and cfg.rates == "true":
         return None
-    period = scenario.timing.control_every * scenario.timing.timestep
+    period = scenario.timing.period
     return Sensor(plant.T, sigma, resolution, scenario.seed, rates=cfg.rates, period=period, rate_filter=cfg.rate_filter)
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 
-from .. import versions
+from ..base.versions import versions
 from .build import RunSetup, build
 from ..analysis.expectations import evaluate, verdict
 from ..analysis.metrics import compute_metrics
@@ -17,7 +17,7 @@ from .schema import attribute_to_override, load_scenario
 from ..loop.actuators import model_range
 from ..loop.simulation import Observer, RunResult
 
-__all__ = ["Report", "prepare", "run_file"]
+__all__ = ["Report", "prepare", "run_setup", "judge", "run_file"]
 
 
 @dataclass
@@ -33,7 +33,7 @@ class Report:
     @property
     def passed(self) -> bool:
         """Every check this run decides holds (a claim that holds only as a rate over seeds
-        is decided by :func:`hsmc_mj.analysis.claims.check_over_seeds`, not by one run)."""
+        is decided by :func:`hsmc_mj.scenario.claims.check_over_seeds`, not by one run)."""
         return verdict(self.expectations)
 
     @property
@@ -90,13 +90,23 @@ def prepare(path: str | Path, overrides: list[str] | None = None, observers: lis
     return setup, resolved
 
 
-def run_setup(setup: RunSetup, resolved: dict) -> Report:
-    result = setup.simulation.run()
+def judge(setup: RunSetup, resolved: dict, result: RunResult) -> Report:
+    """The run's report: its metrics (:func:`~hsmc_mj.analysis.metrics.compute_metrics` over
+    the control period ``timing.period``) and its expectations checked against them, made once
+    per run. The recorders seal it in their files as the run ends (inside
+    ``simulation.run()``), and :func:`run_setup` returns that same report: a run is judged once."""
+    made = setup.report
+    if made is not None and made.result is result:
+        return made
     t = setup.scenario.timing
-    metrics = compute_metrics(
-        setup.nominal_plant, result, t.control_every * t.timestep, t.duration, setup.tolerances
-    )
-    return Report(setup, resolved, result, metrics, evaluate(setup.checks, metrics, setup.over))
+    metrics = compute_metrics(setup.nominal_plant, result, t.period, t.duration, setup.tolerances)
+    setup.report = Report(setup, resolved, result, metrics, evaluate(setup.checks, metrics, setup.over))
+    return setup.report
+
+
+def run_setup(setup: RunSetup, resolved: dict) -> Report:
+    """Run a built scenario and return its report (:func:`judge`)."""
+    return judge(setup, resolved, setup.simulation.run())
 
 
 def run_file(path: str | Path, overrides: list[str] | None = None, observers: list[Observer] | None = None) -> Report:

@@ -5,7 +5,7 @@ limits, metrics and expectations - and every key has a default that reproduces t
 (section 4). Unknown keys are rejected. ``extends: base.yaml`` (relative to the file) loads a
 base scenario and deep-merges this file over it (mappings merge, lists and values replace;
 an ``expect:`` block given in the variant replaces the base's whole block).
-Numbers may be written as arithmetic on pi (``pi/6``, ``-pi/36``; see :mod:`hsmc_mj.scenario.expr`).
+Numbers may be written as arithmetic on pi (``pi/6``, ``-pi/36``; see :mod:`hsmc_mj.base.expr`).
 
 Every ``type:`` (controller, actuator stage, disturbance term, event) is a kind of
 :mod:`hsmc_mj.kinds.registry`: the unions below, and the allowed types that error messages list,
@@ -29,8 +29,8 @@ from ..kinds.controllers import HSMCConfig, LQRConfig, SingleLayerConfig  # noqa
 from ..kinds.disturbances import Eq39Term
 from ..errors import ScenarioError
 from ..kinds.plugins import InstalledControllerConfig, PythonControllerConfig  # noqa: F401
-from .safe_input import MAX_YAML_BYTES, InputError, excerpt, load_yaml, read_text
-from .schema_base import PAPER, NonNegative, Number, Part, PerturbConfig, Positive, SwitchingConfig, rectangular  # noqa: F401
+from ..base.safe_input import MAX_YAML_BYTES, InputError, excerpt, load_yaml, read_text
+from ..base.config import PAPER, NonNegative, Number, Part, PerturbConfig, Positive, SwitchingConfig, rectangular  # noqa: F401
 
 __all__ = ["Scenario", "load_scenario", "apply_override", "PAPER"]
 
@@ -103,7 +103,14 @@ class TimingConfig(Part):
 
     @property
     def control_every(self) -> int:
+        """Physics steps per control step."""
         return 1 if self.control_period is None else int(round(self.control_period / self.timestep))
+
+    @property
+    def period(self) -> float:
+        """The control period the loop runs [s]: ``control_every * timestep`` (the one place it
+        is computed from a scenario: a control_period given as 0.0049 at a 1 ms step runs 0.005)."""
+        return self.control_every * self.timestep
 
 
 Controller = registry.union("controller", {registry.INSTALLED_TAG: InstalledControllerConfig})
@@ -252,7 +259,7 @@ def _read_yaml_cached(path: Path) -> dict:
 def _read_yaml(path: Path, chain: tuple[Path, ...] = (), files: list[Path] | None = None) -> dict:
     """The raw mapping of a scenario file with its ``extends:`` chain merged in.
 
-    Reading is bounded (:mod:`hsmc_mj.scenario.safe_input`): only a regular UTF-8 file of at most
+    Reading is bounded (:mod:`hsmc_mj.base.safe_input`): only a regular UTF-8 file of at most
     MAX_YAML_BYTES, aliases and nesting limited. A problem with a base names the file that
     extends it and the key ``extends``."""
     source = str(path)

@@ -11,7 +11,7 @@ overrides), e.g.::
 Each row (member, controller) runs
 
 * its scenario on ``seeds`` disturbance seeds (derived as ``hsmc-mj check`` derives a claim's:
-  :func:`hsmc_mj.analysis.claims.derived_seeds`), and reports the *stabilized* rate with its 95%
+  :func:`hsmc_mj.scenario.claims.derived_seeds`), and reports the *stabilized* rate with its 95%
   Wilson interval, the settling time (the last non-rotor coordinate into its band), the largest
   applied |u| and the late chattering;
 * a ``grid.num`` x ``grid.num`` grid of starts over its first two coordinates (x1(0), x3(0)),
@@ -36,10 +36,11 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from ..analysis.claims import derived_seeds
+from ..scenario.claims import derived_seeds
 from ..errors import OutsideClass, ScenarioError
 from ..scenario.runner import prepare
-from ..scenario.safe_input import InputError, load_yaml, read_text
+from ..base.safe_input import InputError, load_yaml, read_text
+from .class_figure import short_reason as _short
 from .plan import RunSpec, encode_override, stream_seed
 from .summary import wilson_interval
 from .worker import Task
@@ -122,12 +123,6 @@ def _targets_from(folder: Path, overrides: dict[str, Any]) -> dict[str, Any]:
     return {**overrides, "controller": {**ctl, "target": f"{(folder / file).resolve()}:{name}"}}
 
 
-def _short(reason: str) -> str:
-    """The refusal's first clause (the table cell); rows.json keeps it whole."""
-    head = reason.split(": the ", 1)[0]
-    return head.split(".xml: ", 1)[-1]
-
-
 @dataclass
 class Row:
     """One (member, controller) row of the table and its grid of starts."""
@@ -170,7 +165,7 @@ def _row_identity(setup, resolved: dict) -> str:
     reuses it."""
     import hashlib
 
-    from .. import versions
+    from ..base.versions import versions
     from .identity import model_digest
 
     text = json.dumps({"scenario": resolved, "nominal": model_digest(setup.nominal_plant.model),

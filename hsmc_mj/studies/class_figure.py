@@ -13,6 +13,12 @@ __all__ = ["draw"]
 COLOURS = {"neither": "#f2f2f2", "hsmc": "#0072B2", "lqr": "#E69F00", "both": "#009E73"}
 
 
+def short_reason(reason: str) -> str:
+    """The refusal's first clause (the table cell); rows.json keeps it whole."""
+    head = reason.split(": the ", 1)[0]
+    return head.split(".xml: ", 1)[-1]
+
+
 def _outcome_grid(rows, member: str) -> tuple[np.ndarray, tuple, tuple] | None:
     by = {r.controller: r for r in rows if r.member == member and r.in_class and r.grid}
     if "hsmc" not in by:
@@ -45,9 +51,7 @@ def draw(rows, path: Path) -> None:
         if found is None:
             import textwrap
 
-            from .class_benchmark import _short
-
-            reason = next((_short(r.reason) for r in rows if r.member == member and r.reason), "no grid")
+            reason = next((short_reason(r.reason) for r in rows if r.member == member and r.reason), "no grid")
             ax.text(0.5, 0.5, "outside eq. (1)'s class:\n" + textwrap.fill(reason, 30),
                     ha="center", va="center", fontsize=8, transform=ax.transAxes)
             ax.set_xticks([]), ax.set_yticks([])

@@ -41,7 +41,7 @@ def plugin_cost_lines(study, source: str, rows: list[dict[str, Any]]) -> list[st
     """One line per plug-in controller of the study: its engine and median wall time per run
     (beside the other variants' when there are), and for one on the Python engine how to
     compile it. [] when the study runs no plug-in."""
-    from ..cli.output import COMPILE_HINT
+    from ..kinds.plugin_errors import COMPILE_HINT
     from ..kinds.plugins import PluginController
     from ..scenario.runner import prepare
     from .plan import Plan

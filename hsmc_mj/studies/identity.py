@@ -115,7 +115,7 @@ def study_identity(study, setup, first_resolved: dict, definition: dict | None =
         path = resolve_model_path(name, scenario_dir)
         if path is not None and str(path) not in models:
             models[str(path)] = {"compiled": _compiled(path), "sources": model_sources(path)}
-    from .. import __version__
+    from ..base.versions import __version__
 
     identity = {
         # the code that runs the plant and the law: another version may give other numbers

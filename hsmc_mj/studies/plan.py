@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.stats import stream_seed
 from ..errors import ScenarioError
 from ..scenario.build import RunSetup
 from ..scenario.runner import prepare
@@ -59,12 +60,6 @@ def check_size(study: Study, source: str) -> None:
     if total > MAX_RUNS:
         raise ScenarioError(source, "axes", f"the axes make {total} runs; a study has at most {MAX_RUNS} "
                             "(split it into several studies)")
-
-
-def stream_seed(root: int, stream: int, index: int) -> int:
-    """A uint32 seed from ``SeedSequence(root, spawn_key=(stream, index))``: streams keep the
-    seeds of different uses apart (0: a study's runs; claims.SCENARIO_SEEDS: a claim's seeds)."""
-    return int(np.random.SeedSequence(root, spawn_key=(stream, index)).generate_state(1, np.uint32)[0])
 
 
 def run_seed(study_seed: int, index: int) -> int:

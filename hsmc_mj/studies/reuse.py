@@ -40,7 +40,7 @@ from ..kinds import registry
 from ..kinds.registry import BuildContext
 from ..scenario.build import RunSetup
 from ..scenario.runner import prepare
-from ..scenario.safe_input import InputError, load_yaml
+from ..base.safe_input import InputError, load_yaml
 from ..scenario.schema import Scenario
 
 __all__ = ["setup_for", "PER_RUN", "stats", "clear"]

@@ -15,8 +15,8 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 
 from ..errors import ScenarioError
-from ..scenario.expr import ExpressionError, parse_number
-from ..scenario.safe_input import InputError, excerpt, load_yaml, read_text
+from ..base.expr import ExpressionError, parse_number
+from ..base.safe_input import InputError, excerpt, load_yaml, read_text
 
 __all__ = ["Axis", "Study", "RoaConfig", "TuneConfig", "load_study", "AXIS_KINDS"]
 
@@ -248,7 +248,7 @@ def load_study(path: str | Path) -> tuple[Study, Path]:
     The base scenario's path is made absolute (it is relative to the study file)."""
     path = Path(path)
     source = str(path)
-    try:  # bounded: a regular UTF-8 file, YAML aliases and nesting limited (hsmc_mj.scenario.safe_input)
+    try:  # bounded: a regular UTF-8 file, YAML aliases and nesting limited (hsmc_mj.base.safe_input)
         raw = load_yaml(read_text(path))
     except InputError as exc:
         text = str(exc)

@@ -15,23 +15,13 @@ from typing import Any
 import numpy as np
 from rich.table import Table
 
+from ..analysis.stats import wilson_interval
+
 __all__ = ["wilson_interval", "cvar", "summarize", "summary_table", "summary_markdown", "STATUSES"]
 
 #: a run's status; "inferred": a start of a refined ROA map taken from its cell, not simulated
 STATUSES = ("completed", "diverged", "failed", "invalid", "error", "inferred")
 PERCENTILES = (5, 50, 95)
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """The Wilson score interval of a binomial proportion (95% by default); (0, 1) for n = 0.
-    Unlike the normal approximation it stays inside [0, 1] and is sound at 0 or n successes."""
-    if n == 0:
-        return 0.0, 1.0
-    p = successes / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def cvar(values: np.ndarray, fraction: float = 0.1) -> float:

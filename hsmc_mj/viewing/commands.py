@@ -112,7 +112,7 @@ def list_runs(folder: Path, console: Console) -> int:
     if not found:
         console.print(f"no recordings in {folder}")
         return 0
-    from ..cli.output import print_table
+    from ..base.console import print_table
 
     table = Table(title=f"recordings in {escape(str(folder))}")
     # the file column holds the path a user can copy, whole: never wrapped nor cut (the table is
@@ -135,8 +135,8 @@ def list_runs(folder: Path, console: Console) -> int:
 
 
 def plot(path: Path, out: Path | None, console: Console, page: bool = False) -> int:
-    """The run's PNG (and with ``page``, its HTML page beside it: :mod:`hsmc_mj.analysis.html_report`)."""
-    from ..analysis.figures import plot_run
+    """The run's PNG (and with ``page``, its HTML page beside it: :mod:`hsmc_mj.viewing.html_report`)."""
+    from ..viewing.figures import plot_run
     from ..recorders.readback import load
 
     path = _existing(path)
@@ -145,7 +145,7 @@ def plot(path: Path, out: Path | None, console: Console, page: bool = False) -> 
     png = plot_run(rec, folder)
     console.print(f"wrote {png}", highlight=False)
     if page:
-        from ..analysis.html_report import run_page, write_page
+        from ..viewing.html_report import run_page, write_page
 
         target = Path(folder) / f"{path.stem}.html"
         write_page(run_page(rec, target.parent, png), target)
@@ -155,7 +155,7 @@ def plot(path: Path, out: Path | None, console: Console, page: bool = False) -> 
 
 def report(scenarios: Path, recordings: Path, out: Path, fmt: str, console: Console) -> int:
     """Run the paper's scenarios with recording, then draw Figs 3-6 from the recordings."""
-    from ..analysis.figures import PAPER_SCENARIOS, paper_figures
+    from ..viewing.figures import PAPER_SCENARIOS, paper_figures
     from ..recorders.readback import load
     from ..scenario.runner import prepare, run_setup
     from ..recorders import make_recorder
@@ -215,7 +215,7 @@ def _study_page(recs, pngs, out: Path, scenarios: Path, recordings: Path, fmt: s
     """``<out>/report.html``: the paper's runs and figures on one page."""
     import shlex
 
-    from ..analysis.html_report import study_page, write_page
+    from ..viewing.html_report import study_page, write_page
 
     command = " ".join(["hsmc-mj", "report", "--out", shlex.quote(str(out)), "--recordings", shlex.quote(str(recordings)),
                         "--scenarios", shlex.quote(str(scenarios)), "--record", fmt])

@@ -1,0 +1,223 @@
+"""Reading untrusted input files within bounds of time and memory.
+
+Every file the tool reads on a user's behalf (scenarios, their ``extends:`` bases, study files,
+MJCF models and their assets) goes through :func:`read_bounded`: only a regular file is opened
+for reading (a folder, ``/dev/zero``, a FIFO or a socket is refused before anything blocks or
+streams), and at most ``limit`` bytes are read. YAML goes through :func:`load_yaml`, a safe
+loader that also bounds what aliases can do: the document's size *as expanded* (a "billion
+laughs" file of a few hundred bytes expands to 10^9 nodes) and its nesting depth (deeper than
+any key of the schema) are limited while the document is composed, before any Python object
+is built. :func:`excerpt` quotes a value in an error message at a bounded length.
+
+Every failure is an :class:`InputError` whose text completes a sentence about the file
+("... is a folder, not a file"); the callers turn it into a ScenarioError naming the file and
+the key.
+"""
+
+from __future__ import annotations
+
+import os
+import reprlib
+import stat
+from pathlib import Path
+from typing import Any
+
+import yaml
+from yaml.events import AliasEvent
+from yaml.nodes import MappingNode, ScalarNode, SequenceNode
+
+__all__ = ["InputError", "read_bounded", "read_text", "load_yaml", "excerpt",
+           "MAX_YAML_BYTES", "MAX_YAML_NODES", "MAX_YAML_DEPTH"]
+
+#: A scenario or study file larger than this is refused (the shipped ones are about 1 KiB).
+MAX_YAML_BYTES = 1 << 20
+#: Nodes of a YAML document counted with every alias expanded (a 100x100 matrix is 10^4).
+MAX_YAML_NODES = 200_000
+#: Nesting levels of a YAML document (the deepest schema key, events.0.perturb.mass.x, is 5).
+MAX_YAML_DEPTH = 64
+
+
+class InputError(ValueError):
+    """A file or document that cannot be read within bounds; the text says why."""
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISCHR(mode):
+        return "a character device"
+    if stat.S_ISBLK(mode):
+        return "a block device"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO (named pipe)"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def read_bounded(path: str | Path, limit: int) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes.
+
+    The file is opened non-blocking (a FIFO opens at once instead of waiting for a writer) and
+    checked with fstat on the open descriptor (no race between the check and the read), then at
+    most ``limit + 1`` bytes are read (a file that grows while read is still refused).
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise InputError("does not exist") from None
+    except NotADirectoryError:
+        raise InputError("does not exist (a part of its path is not a folder)") from None
+    except OSError as exc:
+        raise InputError(f"cannot be opened: {exc.strerror}") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            kind = _kind(info.st_mode)
+            raise InputError(f"is {kind}, not a file" if kind != "not a regular file" else "is not a regular file")
+        if info.st_size > limit:
+            raise InputError(f"is {info.st_size} bytes; at most {limit} bytes are read")
+        data = _read_up_to(fd, limit + 1)
+    except OSError as exc:
+        raise InputError(f"cannot be read: {exc.strerror}") from None
+    finally:
+        os.close(fd)
+    if len(data) > limit:
+        raise InputError(f"holds more than {limit} bytes; at most {limit} bytes are read")
+    return data
+
+
+def _read_up_to(fd: int, n: int) -> bytes:
+    chunks, got = [], 0
+    while got < n:
+        chunk = os.read(fd, min(1 << 16, n - got))
+        if not chunk:
+            break
+        chunks.append(chunk)
+        got += len(chunk)
+    return b"".join(chunks)
+
+
+def read_text(path: str | Path, limit: int = MAX_YAML_BYTES) -> str:
+    """A bounded regular file read as UTF-8 text; a binary or non-UTF-8 file is refused."""
+    data = read_bounded(path, limit)
+    return decode_text(data)
+
+
+def decode_text(data: bytes) -> str:
+    """UTF-8 text (a leading byte-order mark is dropped); binary data is an InputError."""
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise InputError("is UTF-16 text (it starts with a UTF-16 byte-order mark); save it as UTF-8")
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        raise InputError(f"is a binary file (a NUL byte at offset {nul}), not YAML text")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start})") from None
+    return text.removeprefix("\ufeff")
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, composing with limits: the document's node count with every alias
+    expanded, and its nesting depth. Each node's expanded size is computed once (aliases reuse
+    it), so the check costs O(distinct nodes) however large the expansion would be."""
+
+    def __init__(self, stream, max_nodes: int, max_depth: int):
+        super().__init__(stream)
+        self._max_nodes, self._max_depth = max_nodes, max_depth
+        self._sizes: dict[int, int] = {}
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        if self.check_event(AliasEvent):
+            event = self.peek_event()
+            target = self.anchors.get(event.anchor)
+            if target is not None and id(target) not in self._sizes:
+                raise yaml.composer.ComposerError(
+                    None, None, f"the alias *{excerpt(event.anchor, 40)[1:-1]} refers to a node that contains it "
+                    "(a recursive structure)", event.start_mark)
+            return super().compose_node(parent, index)
+        self._depth += 1
+        try:
+            if self._depth > self._max_depth:
+                raise yaml.composer.ComposerError(
+                    None, None, f"nested deeper than {self._max_depth} levels", self.peek_event().start_mark)
+            node = super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+        if isinstance(node, MappingNode):
+            _refuse_duplicate_keys(node)
+        size = 1
+        if isinstance(node, SequenceNode):
+            size += sum(self._sizes[id(v)] for v in node.value)
+        elif isinstance(node, MappingNode):
+            size += sum(self._sizes[id(k)] + self._sizes[id(v)] for k, v in node.value)
+        if size > self._max_nodes:
+            raise yaml.composer.ComposerError(
+                None, None, f"the document expands to more than {self._max_nodes} values "
+                "(aliases repeat what they name)", node.start_mark)
+        self._sizes[id(node)] = size
+        return node
+
+
+def _refuse_duplicate_keys(node: MappingNode) -> None:
+    """A key given twice in one mapping is an error naming it and both lines: YAML loaders keep
+    the last silently (``timing:`` twice drops the first section whole). The merge key ``<<``
+    is exempt: keys written next to a merge are meant to override the merged ones."""
+    first: dict[tuple[str, str], str] = {}
+    for key, _ in node.value:
+        if not isinstance(key, ScalarNode) or key.tag == "tag:yaml.org,2002:merge":
+            continue
+        at = f"line {key.start_mark.line + 1}, column {key.start_mark.column + 1}"
+        if (key.tag, key.value) in first:
+            raise InputError(f"the key {excerpt(key.value, 60)} is given twice in one mapping, at "
+                             f"{first[key.tag, key.value]} and at {at} (the second would silently replace "
+                             "the first); keep one")
+        first[key.tag, key.value] = at
+
+
+def load_yaml(text: str, max_nodes: int = MAX_YAML_NODES, max_depth: int = MAX_YAML_DEPTH) -> Any:
+    """One YAML document as Python values (safe tags only), within the node and depth limits.
+
+    Raises :class:`InputError` "not valid YAML at line L, column C: problem" for any YAML
+    problem or exceeded limit (a scalar PyYAML cannot convert, such as an integer of 5000
+    digits, included).
+    """
+    loader = _BoundedLoader(text, max_nodes, max_depth)
+    try:
+        return loader.get_single_data()
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        context = getattr(exc, "context", None)
+        if context and getattr(exc, "problem", None):
+            problem = f"{context}, {problem}"
+        raise InputError(f"not valid YAML{at}: {_bounded(problem, 300)}") from None
+    except (ValueError, OverflowError, RecursionError) as exc:  # e.g. int('9' * 5000)
+        raise InputError(f"not valid YAML: {_bounded(str(exc), 300)}") from None
+    finally:
+        loader.dispose()
+
+
+def _bounded(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel = 3
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = _REPR.maxset = 6
+_REPR.maxstring = 60
+_REPR.maxother = 60
+_REPR.maxlong = 40
+
+
+def excerpt(value: Any, limit: int = 80) -> str:
+    """``repr(value)`` cut to at most ``limit`` characters, never expanding more than a few
+    levels and entries of a container (an aliased structure is never walked whole)."""
+    try:
+        text = _REPR.repr(value)
+    except Exception:  # a repr that fails is not worth an error of its own
+        text = f"<{type(value).__name__}>"
+    return _bounded(text, limit)

@@ -1,0 +1,153 @@
+"""One self-contained HTML page per run (``hsmc-mj plot RUN --html``) or per study of runs
+(``hsmc-mj report``, the paper's scenarios): the summary, every check with its expected and
+actual value, the figures (PNG embedded as data URIs: the page needs no other file and no
+network), the events, links to the recordings and the commands that replay them.
+
+Everything comes from the recordings (:class:`hsmc_mj.recorders.readback.Recording`), never
+from memory; every text from them is escaped.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import os
+import shlex
+from pathlib import Path
+
+from ..recorders.fileio import write_atomic
+from ..recorders.readback import Recording
+
+__all__ = ["run_page", "study_page", "write_page", "figure_data_uri"]
+
+_STYLE = """
+body { font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 75em; color: #222; }
+h1 { font-size: 1.5em; } h2 { font-size: 1.2em; margin-top: 1.6em; border-bottom: 1px solid #ccc; }
+table { border-collapse: collapse; margin: 0.5em 0; } td, th { border: 1px solid #ccc; padding: 0.2em 0.6em; text-align: left; }
+th { background: #f3f3f3; } .pass { color: #1a7f37; font-weight: 600; } .fail { color: #c62828; font-weight: 600; }
+code, pre { background: #f6f6f6; padding: 0.1em 0.3em; } pre { padding: 0.6em; overflow-x: auto; }
+img { max-width: 100%; border: 1px solid #ddd; } .muted { color: #777; }
+"""
+
+
+def figure_data_uri(png: Path) -> str:
+    """A PNG file as an embedded image (``data:image/png;base64,...``)."""
+    return "data:image/png;base64," + base64.b64encode(Path(png).read_bytes()).decode("ascii")
+
+
+def _e(value) -> str:
+    return html.escape(str(value), quote=True)
+
+
+def _verdict(passed) -> str:
+    return '<span class="pass">PASSED</span>' if passed else '<span class="fail">FAILED</span>'
+
+
+def _value(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return "—" if v is None else _e(v)
+
+
+def _summary(rec: Recording) -> str:
+    m = rec.meta
+    rows = [("scenario", _e(m["scenario"])), ("run id", _e(m["run_id"])), ("verdict", _verdict(m.get("passed"))),
+            ("status", _e(m["status"]) + (f" — {_e(m['reason'])}" if m.get("reason") else "")),
+            ("simulated", f"{float(m['end_time']):.6g} s of {float(m['duration']):.6g} s"),
+            ("seed", _e(m["seed"])), ("control period", f"{float(m['control_period']):.6g} s"),
+            ("wall time", f"{_e(m.get('wall_time', '?'))} s"), ("created (UTC)", _e(m.get("created", "?"))),
+            ("versions", _e(", ".join(f"{k} {v}" for k, v in (m.get("versions") or {}).items())))]
+    return "<table>" + "".join(f"<tr><th>{k}</th><td>{v}</td></tr>" for k, v in rows) + "</table>"
+
+
+def _checks(rec: Recording) -> str:
+    checks = rec.meta.get("expectations") or []
+    if not checks:
+        return '<p class="muted">no checks (the scenario has no <code>expect:</code>)</p>'
+    head = "<tr><th>check</th><th>expected</th><th>actual</th><th>result</th></tr>"
+    body = "".join(f"<tr><td><code>{_e(c.get('check', c.get('key')))}</code></td><td>{_value(c.get('expected'))}</td>"
+                   f"<td>{_value(c.get('actual'))}</td><td>{_verdict(c.get('passed'))}</td></tr>" for c in checks)
+    return f"<table>{head}{body}</table>"
+
+
+def _events(rec: Recording) -> str:
+    if not rec.events:
+        return '<p class="muted">no events</p>'
+    head = "<tr><th>t [s]</th><th>level</th><th>message</th></tr>"
+    body = "".join(f"<tr><td>{t:.4f}</td><td>{_e(level)}</td><td>{_e(text)}</td></tr>" for t, level, text in rec.events)
+    return f"<table>{head}{body}</table>"
+
+
+def _href(target: Path, page_dir: Path) -> str:
+    """A link from the page's folder to ``target`` (relative where it can be)."""
+    try:
+        return Path(os.path.relpath(target.resolve(), page_dir.resolve())).as_posix()
+    except ValueError:  # another drive (Windows)
+        return target.resolve().as_uri()
+
+
+def _recordings(rec: Recording, page_dir: Path) -> str:
+    """Links to the run's recordings (the loaded one and its siblings of the other format) and
+    the commands that replay them."""
+    files = [p for p in (rec.path.with_suffix(".rrd"), rec.path.with_suffix(".mcap")) if p.exists()] or [rec.path]
+    items = []
+    for p in files:
+        shown = shlex.quote(str(p))
+        items.append(f'<li><a href="{_e(_href(p, page_dir))}">{_e(p.name)}</a> ({p.stat().st_size / 1e6:.2f} MB): '
+                     f"<code>hsmc-mj replay {_e(shown)}</code> (Rerun's viewer), "
+                     f"<code>hsmc-mj replay {_e(shown)} --web</code> (its web viewer), "
+                     f"<code>hsmc-mj plot {_e(shown)} --html</code> (this page)</li>")
+    return "<ul>" + "".join(items) + "</ul>"
+
+
+def _page(title: str, body: str) -> str:
+    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{_e(title)}</title>'
+            f"<style>{_STYLE}</style></head><body>\n<h1>{_e(title)}</h1>\n{body}\n</body></html>\n")
+
+
+def _figure(caption: str, png: Path) -> str:
+    return f'<figure><img alt="{_e(caption)}" src="{figure_data_uri(png)}"><figcaption>{_e(caption)}</figcaption></figure>'
+
+
+def _run_section(rec: Recording, page_dir: Path, level: int = 2, figure: str = "") -> str:
+    h = f"h{level}"
+    return (f"<{h}>Summary</{h}>{_summary(rec)}<{h}>Checks</{h}>{_checks(rec)}{figure}"
+            f"<{h}>Recordings</{h}>{_recordings(rec, page_dir)}<{h}>Events</{h}>{_events(rec)}")
+
+
+def run_page(rec: Recording, page_dir: Path, png: Path) -> str:
+    """The page of one run: its summary, checks, figure (``plot``'s PNG), events, recordings."""
+    m = rec.meta
+    figure = "<h2>Figure</h2>" + _figure("the run's signals (hsmc-mj plot)", png)
+    return _page(f"{m['scenario']} ({m['run_id']}): {'PASSED' if m.get('passed') else 'FAILED'}",
+                 _run_section(rec, page_dir, figure=figure))
+
+
+def study_page(title: str, recs: dict[str, Recording], figures: list[tuple[str, Path]], page_dir: Path,
+               command: str) -> str:
+    """The page of a study: one row per run (verdict, status, checks passed), the study's
+    ``figures`` (caption, PNG), then each run's own section; ``command`` re-makes the page."""
+    rows = []
+    for role, rec in recs.items():
+        checks = rec.meta.get("expectations") or []
+        ok = sum(1 for c in checks if c.get("passed"))
+        rows.append(f'<tr><td><a href="#{_e(role)}">{_e(rec.meta["scenario"])}</a></td><td>{_verdict(rec.meta.get("passed"))}</td>'
+                    f"<td>{_e(rec.meta['status'])}</td><td>{ok} / {len(checks)}</td></tr>")
+    body = [f"<p>Made by <code>{_e(command)}</code>.</p>",
+            "<h2>Runs</h2><table><tr><th>scenario</th><th>verdict</th><th>status</th><th>checks passed</th></tr>"
+            + "".join(rows) + "</table>", "<h2>Figures</h2>"]
+    body += [_figure(caption, png) for caption, png in figures]
+    for role, rec in recs.items():
+        body.append(f'<h2 id="{_e(role)}">{_e(rec.meta["scenario"])} ({_e(rec.meta["run_id"])})</h2>')
+        body.append(_run_section(rec, page_dir, level=3))
+    return _page(title, "\n".join(body))
+
+
+def write_page(text: str, path: Path) -> Path:
+    """Write the page atomically (a ScenarioError naming ``--out`` if the write fails)."""
+    from ..errors import ScenarioError
+
+    try:
+        return write_atomic(Path(path), lambda fh: fh.write(text.encode("utf-8")), binary=True)
+    except OSError as exc:
+        raise ScenarioError("--out", None, f"writing {path} failed: {exc.strerror or exc}") from None
