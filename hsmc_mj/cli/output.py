@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +11,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from ..base.console import print_table  # noqa: F401  (its old home)
+from ..base.console import _natural_width, print_table
 from ..base.jsonable import clean as _clean
 from ..errors import ScenarioError
 from ..kinds.plugin_errors import COMPILE_HINT, where  # noqa: F401  (COMPILE_HINT: its old home)

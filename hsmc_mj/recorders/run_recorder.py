@@ -8,9 +8,13 @@ import gc
 import re
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import ScenarioError
 from . import writer
+
+if TYPE_CHECKING:
+    from .meta import RunInfo
 
 __all__ = ["RunRecorder", "make_recorder", "parse_kinds", "KINDS", "DEFAULT_OUT"]
 
