@@ -1,0 +1,101 @@
+"""``linearize``, ``validate`` and ``bench``: a scenario's plant linearized, a scenario checked
+without running it, the closed loop's cost against bare MuJoCo."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Optional
+
+import numpy as np
+import typer
+from rich.table import Table
+
+from ..errors import ScenarioError
+from .guard import _guard, console
+from .options import SetOption
+
+
+#: |x_i| beyond which ``linearize --at`` refuses a state (MuJoCo's mjMAXVAL, 1e10)
+LINEARIZE_BOUND = 1e10
+
+
+@_guard
+def linearize(
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file (its plant is linearized).")],
+    at: Annotated[Optional[str], typer.Option("--at", help="State to linearize at, paper coordinates, comma separated (pi/6 allowed). Default: the origin.")] = None,
+    set_: SetOption = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of tables.")] = False,
+) -> None:
+    """A and B of x' = A x + B u in the paper's coordinates, from MuJoCo's f and b; with a
+    single-layer surface, its sliding-mode poles."""
+    from ..controllers.single_layer import SingleLayerSMC, sliding_poles
+    from ..plant.dynamics import Dynamics
+    from ..plant.dynamics import linearize as lin
+    from ..base.expr import ExpressionError, parse_number
+    from ..plant.model import state_names
+    from ..scenario.runner import prepare
+
+    setup, _ = prepare(scenario, set_)
+    n = setup.nominal_plant.n
+    x0 = None
+    if at is not None:
+        try:
+            x0 = np.array([parse_number(v) for v in at.split(",")])
+        except ExpressionError as exc:
+            raise ScenarioError("--at", None, f"cannot read {at!r}: {exc}") from None
+        if x0.size != 2 * n:
+            raise ScenarioError("--at", None, f"expected {2 * n} comma-separated values, got {x0.size}")
+        huge = [f"x{i + 1}" for i, v in enumerate(x0) if abs(v) > LINEARIZE_BOUND]
+        if huge:
+            raise ScenarioError("--at", None, f"{', '.join(huge)} beyond {LINEARIZE_BOUND:g} in magnitude: MuJoCo "
+                                "treats such a state as blown up (its mjMAXVAL), so A and B would mean nothing")
+    A, B = lin(Dynamics(setup.nominal_plant), x0)
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise ScenarioError("--at" if x0 is not None else str(scenario), None,
+                            "the linearization is not finite at this state (the dynamics overflow there)")
+    out = {"state_names": state_names(n), "at": (x0 if x0 is not None else np.zeros(2 * n)).tolist(), "A": A.tolist(), "B": B.tolist()}
+    ctrl = setup.simulation.controller
+    if isinstance(ctrl, SingleLayerSMC):
+        poles = sliding_poles(A, B, ctrl.C)
+        out["surface"] = ctrl.C.tolist()
+        out["sliding_poles"] = [[float(p.real), float(p.imag)] for p in poles]
+    if as_json:
+        print(json.dumps(out, indent=2))
+        return
+    names = state_names(n)
+    table = Table(title=f"A (x' = A x + B u) at {out['at']}")
+    for col in ("", *names, "B"):
+        table.add_column(col, justify="right")
+    for i, name in enumerate(names):
+        table.add_row(f"{name}'", *[f"{v:.6g}" for v in A[i]], f"{B[i]:.6g}")
+    console.print(table)
+    if "surface" in out:
+        console.print("surface C: " + ", ".join(f"{v:.4f}" for v in ctrl.C))
+        console.print("sliding-mode poles: " + ", ".join(f"{complex(p):.4g}" for p in poles))
+
+
+@_guard
+def validate(
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
+    set_: SetOption = None,
+) -> None:
+    """Check a scenario's schema and its model without running it."""
+    from ..scenario.runner import prepare
+
+    setup, _ = prepare(scenario, set_)
+    p = setup.nominal_plant
+    sim = setup.simulation
+    console.print(
+        f"{scenario}: ok — {setup.scenario.name}: model {p.path.name} (n = {p.n}: {', '.join(p.names)}), "
+        f"controller {setup.scenario.controller.type}, {sim.steps} steps of {sim.timestep:g} s "
+        f"({sim.integrator}), {len(setup.checks)} expectations"
+    )
+
+
+def bench(ctx: typer.Context) -> None:
+    """Closed-loop cost per step against bare MuJoCo stepping, per integrator and engine
+    (options: --repeats N, --seconds S, --no-scaling)."""
+    from .bench import main as bench_main
+
+    raise typer.Exit(bench_main(list(ctx.args)))
