@@ -223,6 +223,108 @@ def _seconds(text: str) -> float:
     return value
 
 
+def _engine_table(args, model_path, h: float, steps: int, compiled: bool) -> dict[str, float]:
+    """Per integrator: bare MuJoCo stepping (the floor) against the closed loop on each engine;
+    returns the floors [us/step]."""
+    header = f"{'integrator':<13}{'floor us':>9}{'python us':>11}{'ratio':>7}"
+    if compiled:
+        header += f"{'compiled us':>13}{'ratio':>7}{'C floor us':>12}{'ratio':>7}"
+    header += f"{'target':>8}"
+    print(header)
+    floors: dict[str, float] = {}
+    for integ in ("euler", "implicitfast", "rk4"):
+        ov = [f"timing.integrator={integ}", f"timing.duration={args.seconds}"]
+        fns = [lambda: floor_us(model_path, integ, h, steps), lambda: closed_loop_us(ov)[0]]
+        if compiled:
+            fns.append(lambda: closed_loop_us(ov, engine="compiled")[0])
+            fns.append(lambda: compiled_floor_us(model_path, integ, h, steps))
+        fl, py, *comp = medians(fns, args.repeats)
+        floors[integ] = fl
+        line = f"{integ:<13}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
+        if compiled:
+            line += f"{comp[0]:>13.2f}{comp[0] / fl:>6.2f}x{comp[1]:>12.2f}{comp[0] / comp[1]:>6.2f}x"
+        target = TARGETS[integ]
+        line += f"{(f'{target:.1f}x' if target else '—'):>8}"
+        print(line)
+    return floors
+
+
+def _recording_table(args, setup, h: float, floors: dict[str, float], compiled: bool, tmp: Path) -> None:
+    """Per integrator and engine: the paper run's wall time with both recorders against without."""
+    engines = ["python"] + (["compiled"] if compiled else [])
+    for engine in engines:  # warm-up: the recorders' imports and first-use caches
+        run_s(["timing.duration=0.1"], ("rrd", "mcap"), Path(tmp), engine=engine)
+    run_steps = int(round(setup.scenario.timing.duration / h))
+    print(f"\nrecording (both recorders, every control step; the {setup.scenario.timing.duration:g} s paper run, "
+          f"{run_steps} steps; the wait a user sees is bench/record_overhead.py's, whole processes);")
+    print("wall time from creating the recorder to complete files, per step and against the floor")
+    print(f"{'integrator':<13}" + "".join(f"{e + ' s':>12}{'+rec s':>8}{'ratio':>7}{'us/step':>9}{'floor':>7}"
+                                          for e in engines))
+    for integ in ("euler", "implicitfast", "rk4"):
+        ov = [f"timing.integrator={integ}"]
+        line = f"{integ:<13}"
+        for engine in engines:
+            # interleaved, so that drifts of the machine hit both alike
+            bare, rec = [], []
+            for _ in range(args.repeats):
+                bare.append(run_s(ov, engine=engine))
+                rec.append(run_s(ov, ("rrd", "mcap"), Path(tmp), engine=engine))
+            b, r = statistics.median(bare), statistics.median(rec)
+            us = r / run_steps * 1e6
+            line += f"{b:>12.3f}{r:>8.3f}{r / b:>6.2f}x{us:>9.2f}{us / floors[integ]:>6.1f}x"
+        print(line)
+
+
+def _recording_by_length(args, best: str, tmp: Path) -> None:
+    """The recording's cost by run length: mostly fixed, so it fades with longer runs."""
+    # the recording's cost is mostly fixed (the writer's fork, closing the files): it
+    # fades with the run's length where the writer keeps up with the rows
+    print(f"\nrecording by run length ({best}): wall time with both recorders against without")
+    print(f"{'integrator':<13}{'duration s':>11}{'s':>8}{'+rec s':>8}{'ratio':>7}{'+rec - s':>10}")
+    for integ in ("euler", "rk4"):
+        for seconds in (10, 100):
+            ov = [f"timing.integrator={integ}", f"timing.duration={seconds}"]
+            bare, rec = [], []
+            for _ in range(args.repeats if seconds < 100 else 3):
+                bare.append(run_s(ov, engine=best))
+                rec.append(run_s(ov, ("rrd", "mcap"), Path(tmp), engine=best))
+            b, r = statistics.median(bare), statistics.median(rec)
+            print(f"{integ:<13}{seconds:>11}{b:>8.3f}{r:>8.3f}{r / b:>6.2f}x{(r - b) * 1e3:>8.0f} ms")
+
+
+def _length_table(best: str) -> None:
+    """Cost per step and peak traced memory by run length, every row kept and a window kept."""
+    print(f"\nrun length (rk4, {best}): cost per step must stay flat; peak traced memory of the run,")
+    print(f"keeping every row and keeping a window of {WINDOW} rows (timing.keep_rows)")
+    print(f"{'duration s':>10}{'us/step':>10}{'peak MiB':>10}{'window us':>11}{'peak MiB':>10}")
+    for seconds in (1, 10, 100):
+        line = f"{seconds:>10}"
+        for extra in ([], [f"timing.keep_rows={WINDOW}"]):
+            ov = [f"timing.duration={seconds}", *extra]
+            us = median_of(lambda: closed_loop_us(ov, engine=best)[0], 3 if seconds < 100 else 1)
+            tracemalloc.start()
+            closed_loop_us(ov, engine=best)
+            peak = tracemalloc.get_traced_memory()[1] / 2**20
+            tracemalloc.stop()
+            line += f"{us:>10.2f}{peak:>10.2f}" if not extra else f"{us:>11.2f}{peak:>10.2f}"
+        print(line)
+
+
+def _models_table(args, h: float, steps: int, best: str) -> None:
+    """Floor and loop per step for n = 2, 3, 4 subsystems."""
+    print(f"\nmodels (rk4, {args.seconds:g} s, {best}): n = number of subsystems")
+    for n, name in ((2, "cart_pendulum_hsmc.yaml"), (3, "paper_fig3.yaml"), (4, "cart_triple_pendulum_hsmc.yaml")):
+        scenario = ROOT / "scenarios" / name
+        if not scenario.exists():
+            print(f"  n = {n}: {name} not found")
+            continue
+        model = prepare(scenario)[0].nominal_plant.path
+        ov = [f"timing.duration={args.seconds}", f"timing.timestep={h}", "timing.integrator=rk4"]
+        fl, loop = medians([lambda: floor_us(model, "rk4", h, steps),
+                            lambda: closed_loop_us(ov, engine=best, scenario=scenario)[0]], args.repeats)
+        print(f"  n = {n}: floor {fl:.2f} us, loop {loop:.2f} us, ratio {loop / fl:.2f}x")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hsmc-mj bench", description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=_repeats, default=5)
@@ -245,95 +347,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"compiled engine unavailable: {kernel.available()}")
     print(f"load average {load_average()} (1/5/15 min) on {os.cpu_count()} cores: every figure moves with it")
     print(f"paper model, timestep {h:g} s, {steps} steps per measurement, median of {args.repeats}")
-    header = f"{'integrator':<13}{'floor us':>9}{'python us':>11}{'ratio':>7}"
-    if compiled:
-        header += f"{'compiled us':>13}{'ratio':>7}{'C floor us':>12}{'ratio':>7}"
-    header += f"{'target':>8}"
-    print(header)
-    floors: dict[str, float] = {}
+    floors = _engine_table(args, model_path, h, steps, compiled)
     with tempfile.TemporaryDirectory() as tmp:
-        for integ in ("euler", "implicitfast", "rk4"):
-            ov = [f"timing.integrator={integ}", f"timing.duration={args.seconds}"]
-            fns = [lambda: floor_us(model_path, integ, h, steps), lambda: closed_loop_us(ov)[0]]
-            if compiled:
-                fns.append(lambda: closed_loop_us(ov, engine="compiled")[0])
-                fns.append(lambda: compiled_floor_us(model_path, integ, h, steps))
-            fl, py, *comp = medians(fns, args.repeats)
-            floors[integ] = fl
-            line = f"{integ:<13}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
-            if compiled:
-                line += f"{comp[0]:>13.2f}{comp[0] / fl:>6.2f}x{comp[1]:>12.2f}{comp[0] / comp[1]:>6.2f}x"
-            target = TARGETS[integ]
-            line += f"{(f'{target:.1f}x' if target else '—'):>8}"
-            print(line)
-
         realism_table(args.seconds, args.repeats, compiled)
-
         if record:
-            engines = ["python"] + (["compiled"] if compiled else [])
-            for engine in engines:  # warm-up: the recorders' imports and first-use caches
-                run_s(["timing.duration=0.1"], ("rrd", "mcap"), Path(tmp), engine=engine)
-            run_steps = int(round(setup.scenario.timing.duration / h))
-            print(f"\nrecording (both recorders, every control step; the {setup.scenario.timing.duration:g} s paper run, "
-                  f"{run_steps} steps; the wait a user sees is bench/record_overhead.py's, whole processes);")
-            print("wall time from creating the recorder to complete files, per step and against the floor")
-            print(f"{'integrator':<13}" + "".join(f"{e + ' s':>12}{'+rec s':>8}{'ratio':>7}{'us/step':>9}{'floor':>7}"
-                                                  for e in engines))
-            for integ in ("euler", "implicitfast", "rk4"):
-                ov = [f"timing.integrator={integ}"]
-                line = f"{integ:<13}"
-                for engine in engines:
-                    # interleaved, so that drifts of the machine hit both alike
-                    bare, rec = [], []
-                    for _ in range(args.repeats):
-                        bare.append(run_s(ov, engine=engine))
-                        rec.append(run_s(ov, ("rrd", "mcap"), Path(tmp), engine=engine))
-                    b, r = statistics.median(bare), statistics.median(rec)
-                    us = r / run_steps * 1e6
-                    line += f"{b:>12.3f}{r:>8.3f}{r / b:>6.2f}x{us:>9.2f}{us / floors[integ]:>6.1f}x"
-                print(line)
-
+            _recording_table(args, setup, h, floors, compiled, Path(tmp))
         if record and not args.no_scaling:
-            # the recording's cost is mostly fixed (the writer's fork, closing the files): it
-            # fades with the run's length where the writer keeps up with the rows
-            print(f"\nrecording by run length ({best}): wall time with both recorders against without")
-            print(f"{'integrator':<13}{'duration s':>11}{'s':>8}{'+rec s':>8}{'ratio':>7}{'+rec - s':>10}")
-            for integ in ("euler", "rk4"):
-                for seconds in (10, 100):
-                    ov = [f"timing.integrator={integ}", f"timing.duration={seconds}"]
-                    bare, rec = [], []
-                    for _ in range(args.repeats if seconds < 100 else 3):
-                        bare.append(run_s(ov, engine=best))
-                        rec.append(run_s(ov, ("rrd", "mcap"), Path(tmp), engine=best))
-                    b, r = statistics.median(bare), statistics.median(rec)
-                    print(f"{integ:<13}{seconds:>11}{b:>8.3f}{r:>8.3f}{r / b:>6.2f}x{(r - b) * 1e3:>8.0f} ms")
-
+            _recording_by_length(args, best, Path(tmp))
         if not args.no_scaling:
-            print(f"\nrun length (rk4, {best}): cost per step must stay flat; peak traced memory of the run,")
-            print(f"keeping every row and keeping a window of {WINDOW} rows (timing.keep_rows)")
-            print(f"{'duration s':>10}{'us/step':>10}{'peak MiB':>10}{'window us':>11}{'peak MiB':>10}")
-            for seconds in (1, 10, 100):
-                line = f"{seconds:>10}"
-                for extra in ([], [f"timing.keep_rows={WINDOW}"]):
-                    ov = [f"timing.duration={seconds}", *extra]
-                    us = median_of(lambda: closed_loop_us(ov, engine=best)[0], 3 if seconds < 100 else 1)
-                    tracemalloc.start()
-                    closed_loop_us(ov, engine=best)
-                    peak = tracemalloc.get_traced_memory()[1] / 2**20
-                    tracemalloc.stop()
-                    line += f"{us:>10.2f}{peak:>10.2f}" if not extra else f"{us:>11.2f}{peak:>10.2f}"
-                print(line)
-            print(f"\nmodels (rk4, {args.seconds:g} s, {best}): n = number of subsystems")
-            for n, name in ((2, "cart_pendulum_hsmc.yaml"), (3, "paper_fig3.yaml"), (4, "cart_triple_pendulum_hsmc.yaml")):
-                scenario = ROOT / "scenarios" / name
-                if not scenario.exists():
-                    print(f"  n = {n}: {name} not found")
-                    continue
-                model = prepare(scenario)[0].nominal_plant.path
-                ov = [f"timing.duration={args.seconds}", f"timing.timestep={h}", "timing.integrator=rk4"]
-                fl, loop = medians([lambda: floor_us(model, "rk4", h, steps),
-                                    lambda: closed_loop_us(ov, engine=best, scenario=scenario)[0]], args.repeats)
-                print(f"  n = {n}: floor {fl:.2f} us, loop {loop:.2f} us, ratio {loop / fl:.2f}x")
+            _length_table(best)
+            _models_table(args, h, steps, best)
     print(f"\nload average {load_average()} after")
     return 0
 
