@@ -173,6 +173,35 @@ def check(
     stopped = stops.stopped()
     not_started = [str(f) for f, r in zip(files, rows) if r is None]
     rows = [r for r in rows if r is not None]
+    invalid, failed = _print_check_table(rows)
+    for row in rows:  # why a run that failed did, and where in a plug-in's code
+        if len(row) == 7 and "over" not in row[6] and row[3] and row[6].get("reason"):
+            _print_reason(f"{row[0]} (seed {row[6]['seed']})", row[6])
+    claims = [row[6] for row in rows if len(row) == 7 and "over" in row[6] and "interrupted" not in row[6]]
+    for rec in claims:
+        _print_claims(rec)
+    unfinished = sum(1 for row in rows if len(row) == 7 and "interrupted" in row[6])
+    judged = len(rows) - unfinished
+    console.print(f"{judged - failed - invalid} passed, {failed} failed, {invalid} invalid"
+                  + (f"; stopped: {unfinished} unfinished, {len(not_started)} not started" if stopped else ""))
+    if json_out is not None:
+        doc = {"scenarios": [row[6] if len(row) == 7 else {"source": row[0], "invalid": row[1]} for row in rows],
+               "passed": judged - failed - invalid, "failed": failed, "invalid": invalid}
+        if stopped:
+            doc["interrupted"] = {"signal": stops.command_exit_code() - 128, "not_started": not_started}
+        atomic_write(json_out, lambda fh: json.dump(doc, fh, indent=2, default=float), "--json")
+    if stopped:
+        import signal as _signal
+
+        err_console.print(f"interrupted ({_signal.Signals(stops.command_exit_code() - 128).name}): {judged} of "
+                          f"{len(files)} scenarios finished and judged above; the others were not judged", highlight=False)
+        raise typer.Exit(stops.command_exit_code())
+    raise typer.Exit(2 if invalid else (1 if failed else 0))
+
+
+def _print_check_table(rows: list[tuple]) -> tuple[int, int]:
+    """The pass/fail table, one row per scenario (an invalid one: its reason below the table,
+    whole); returns (invalid, failed)."""
     table = Table(title="scenario checks")
     for col in ("scenario", "status", "t end \\[s]", "checks passed", "result", "wall \\[s]"):
         table.add_column(col)
@@ -197,29 +226,7 @@ def check(
     console.print(table)
     for i, (path, reason) in enumerate(reasons, 1):  # whole lines, never wrapped inside a cell
         console.print(f"invalid ({i}): {escape(reason)}", highlight=False, soft_wrap=True)
-    for row in rows:  # why a run that failed did, and where in a plug-in's code
-        if len(row) == 7 and "over" not in row[6] and row[3] and row[6].get("reason"):
-            _print_reason(f"{row[0]} (seed {row[6]['seed']})", row[6])
-    claims = [row[6] for row in rows if len(row) == 7 and "over" in row[6] and "interrupted" not in row[6]]
-    for rec in claims:
-        _print_claims(rec)
-    unfinished = sum(1 for row in rows if len(row) == 7 and "interrupted" in row[6])
-    judged = len(rows) - unfinished
-    console.print(f"{judged - failed - invalid} passed, {failed} failed, {invalid} invalid"
-                  + (f"; stopped: {unfinished} unfinished, {len(not_started)} not started" if stopped else ""))
-    if json_out is not None:
-        doc = {"scenarios": [row[6] if len(row) == 7 else {"source": row[0], "invalid": row[1]} for row in rows],
-               "passed": judged - failed - invalid, "failed": failed, "invalid": invalid}
-        if stopped:
-            doc["interrupted"] = {"signal": stops.command_exit_code() - 128, "not_started": not_started}
-        atomic_write(json_out, lambda fh: json.dump(doc, fh, indent=2, default=float), "--json")
-    if stopped:
-        import signal as _signal
-
-        err_console.print(f"interrupted ({_signal.Signals(stops.command_exit_code() - 128).name}): {judged} of "
-                          f"{len(files)} scenarios finished and judged above; the others were not judged", highlight=False)
-        raise typer.Exit(stops.command_exit_code())
-    raise typer.Exit(2 if invalid else (1 if failed else 0))
+    return invalid, failed
 
 
 def _print_claims(rec: dict) -> None:

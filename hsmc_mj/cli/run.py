@@ -46,20 +46,11 @@ def run(
     kinds = parse_kinds(record)
     _prestart_writers(kinds, streamed=spawn or connect is not None or serve_web)
     from ..loop import stops
-    from ..recorders.fileio import check_distinct_outputs, check_output_file
     from ..scenario.runner import prepare
 
     setup, resolved = prepare(scenario, set_)
     _names_are_text(kinds, {"the scenario file": scenario, "--out": out_dir})
-    keep = setup.scenario.timing.keep_rows
-    if trajectory is not None and keep is not None and keep < setup.simulation.total_rows:
-        raise ScenarioError(str(scenario), "timing.keep_rows", f"--trajectory writes every row of the run, but the "
-                            f"run keeps only the last {keep} of its {setup.simulation.total_rows} rows; unset timing.keep_rows "
-                            f"(the recordings hold every row)")
-    check_distinct_outputs({"--json": json_out, "--trajectory": trajectory}, {"the scenario file": scenario})
-    for option, out in (("--json", json_out), ("--trajectory", trajectory)):
-        if out is not None:
-            check_output_file(out, option)
+    _check_outputs(scenario, setup, json_out, trajectory)
     if log_every is None:
         log_every = setup.scenario.recording.log_every
     factor = live_cli.realtime_factor(realtime, realtime_factor)
@@ -81,6 +72,22 @@ def run(
     if report.result.status == "interrupted":
         raise typer.Exit(stops.exit_code())
     raise typer.Exit(0 if report.passed else 1)
+
+
+def _check_outputs(scenario: Path, setup, json_out: Path | None, trajectory: Path | None) -> None:
+    """Before the run: --json and --trajectory are distinct writable files, and a trajectory
+    CSV (every row) is not asked of a run that keeps only a window of rows."""
+    from ..recorders.fileio import check_distinct_outputs, check_output_file
+
+    keep = setup.scenario.timing.keep_rows
+    if trajectory is not None and keep is not None and keep < setup.simulation.total_rows:
+        raise ScenarioError(str(scenario), "timing.keep_rows", f"--trajectory writes every row of the run, but the "
+                            f"run keeps only the last {keep} of its {setup.simulation.total_rows} rows; unset timing.keep_rows "
+                            f"(the recordings hold every row)")
+    check_distinct_outputs({"--json": json_out, "--trajectory": trajectory}, {"the scenario file": scenario})
+    for option, out in (("--json", json_out), ("--trajectory", trajectory)):
+        if out is not None:
+            check_output_file(out, option)
 
 
 def _names_are_text(kinds: tuple[str, ...], paths: dict[str, Path]) -> None:

@@ -157,21 +157,15 @@ def _run_metadata(path: Path, metadata: dict[str, dict]) -> tuple[dict[str, str]
     return metadata["hsmc-mj.run"], scenario
 
 
-def _load_mcap(path: Path) -> Recording:
+def _decode_messages(path: Path, schemas: dict, channels: dict, messages: list):
+    """The file's messages decoded, in log-time order: the /signals rows (protobuf by the
+    file's own schema, or the JSON rows of earlier recordings: ``legacy``), the /tf frames and
+    the /events (time [ns], level, text); with the /signals schema."""
     from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
     from foxglove_schemas_protobuf.Log_pb2 import Log
     from mcap_protobuf.decoder import DecoderFactory
 
-    from .mcap_recorder import TOPICS, field_names
-    from .meta import rerun_ns
-
-    with open(path, "rb") as fh:
-        size = os.fstat(fh.fileno()).st_size
-        _mcap_integrity(path, fh, size)
-        schemas, channels, messages, metadata = _mcap_records(path, fh, size)
-    fields, scenario_yaml = _run_metadata(path, metadata)
-    _check_fields(path, fields, scenario_yaml)
-    meta = parse_meta(fields)
+    from .mcap_recorder import TOPICS
 
     rows = []
     topic_key = {v: k for k, v in TOPICS.items()}
@@ -203,7 +197,22 @@ def _load_mcap(path: Path) -> Recording:
         for channel in channels.values():
             if channel.topic == TOPICS["signals"]:
                 signals_schema = schemas.get(channel.schema_id)
+    return rows, tf_msgs, events, legacy, signals_schema
 
+
+def _load_mcap(path: Path) -> Recording:
+    from .mcap_recorder import field_names
+    from .meta import rerun_ns
+
+    with open(path, "rb") as fh:
+        size = os.fstat(fh.fileno()).st_size
+        _mcap_integrity(path, fh, size)
+        schemas, channels, messages, metadata = _mcap_records(path, fh, size)
+    fields, scenario_yaml = _run_metadata(path, metadata)
+    _check_fields(path, fields, scenario_yaml)
+    meta = parse_meta(fields)
+
+    rows, tf_msgs, events, legacy, signals_schema = _decode_messages(path, schemas, channels, messages)
     n = len(meta["coordinate_names"])
     nl = len(meta["layer_names"])
     extras = () if legacy else _signal_extras(signals_schema)

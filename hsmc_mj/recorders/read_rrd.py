@@ -133,13 +133,15 @@ def _values(rb, column: str, width: int | None = None) -> np.ndarray:
     return arr.reshape(rb.num_rows, -1) if width is None else arr.reshape(rb.num_rows, width)
 
 
-def _load_rrd(path: Path) -> Recording:
+def _chunks(path: Path) -> tuple[dict[str, list], dict[str, list], list]:
+    """The .rrd's chunks as record batches: the temporal ones by entity, the static ones by
+    entity, and the /events as (time [ns], level, text)."""
     from rerun.chunk import RrdReader
 
     from .rerun_recorder import ENTITY
 
     by_entity: dict[str, list] = {}
-    static: dict[str, Any] = {}
+    static: dict[str, list] = {}
     events = []
     for chunk in RrdReader(path).stream().to_chunks():
         ent = chunk.entity_path.lstrip("/")
@@ -153,6 +155,13 @@ def _load_rrd(path: Path) -> Recording:
             events += [(int(ti), (lv or [""])[0], tx[0]) for ti, lv, tx in zip(t_ns, levels, texts)]
         else:
             by_entity.setdefault(ent, []).append(rb)
+    return by_entity, static, events
+
+
+def _load_rrd(path: Path) -> Recording:
+    from .rerun_recorder import ENTITY
+
+    by_entity, static, events = _chunks(path)
     fields = _rrd_fields(path, static)
     meta = parse_meta(_any_values(*static[ENTITY["meta"]]))
     scenario_yaml = static[ENTITY["scenario"]][0].column("TextDocument:text").to_pylist()[0][0]
