@@ -41,7 +41,6 @@ def _isolated(path: Path, read):
     if not writer.available():
         with _reader_errors(path, "rrd"):
             return read(path)
-    import faulthandler
     import signal
     import tempfile
     from multiprocessing.connection import Pipe
@@ -55,21 +54,7 @@ def _isolated(path: Path, read):
     log = tempfile.TemporaryFile()
     pid = os.fork()
     if pid == 0:  # the child: read, answer, exit without running the parent's cleanup
-        try:
-            signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it kills the child
-            receiver.close()
-            os.dup2(log.fileno(), 2)
-            faulthandler.disable()  # an abort here is expected, not a Python bug to dump
-            try:
-                with _reader_errors(path, "rrd"):
-                    answer = ("ok", read(path))
-            except RecordingError as exc:
-                answer = ("error", exc.detail)
-            except BaseException as exc:  # noqa: BLE001 - anything else goes back as it is
-                answer = ("error", f"cannot be read: {type(exc).__name__}: {exc}")
-            sender.send(answer)
-        finally:
-            os._exit(0)
+        _answer(path, read, receiver, sender, log)
     sender.close()
     answer = None
     timeout = _READ_TIMEOUT_S + path.stat().st_size / 2**20  # generous: a busy machine reads 100 MiB/min
@@ -87,20 +72,51 @@ def _isolated(path: Path, read):
         receiver.close()
         _, status = os.waitpid(pid, 0)
     if answer is None:
-        log.seek(0)
-        why = next((line.strip() for line in log.read().decode(errors="replace").splitlines()[::-1]
-                    if line.strip() and not line.startswith((" ", "stack backtrace", "note:"))
-                    and "re_log_encoding" not in line), "")
-        log.close()
-        died = f"signal {signal.Signals(-os.waitstatus_to_exitcode(status)).name}" \
-            if os.WIFSIGNALED(status) else f"exit {os.waitstatus_to_exitcode(status)}"
-        raise RecordingError(path, f"cannot be read as an .rrd recording of hsmc-mj (damaged or truncated): Rerun's "
-                                   f"reader crashed on it ({died}{': ' + why[:200] if why else ''})")
+        raise _crashed(path, log, status)
     log.close()
     kind, value = answer
     if kind == "error":
         raise RecordingError(path, value)
     return value
+
+
+def _answer(path: Path, read, receiver, sender, log) -> None:
+    """In the forked child: read, send back ("ok", result) or ("error", detail), and exit
+    without running the parent's cleanup."""
+    import faulthandler
+    import signal
+
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it kills the child
+        receiver.close()
+        os.dup2(log.fileno(), 2)
+        faulthandler.disable()  # an abort here is expected, not a Python bug to dump
+        try:
+            with _reader_errors(path, "rrd"):
+                answer = ("ok", read(path))
+        except RecordingError as exc:
+            answer = ("error", exc.detail)
+        except BaseException as exc:  # noqa: BLE001 - anything else goes back as it is
+            answer = ("error", f"cannot be read: {type(exc).__name__}: {exc}")
+        sender.send(answer)
+    finally:
+        os._exit(0)
+
+
+def _crashed(path: Path, log, status: int) -> RecordingError:
+    """The error for a child that died before it answered: its signal or exit code, and the
+    last line Rerun's panic left on its stderr (``log``)."""
+    import signal
+
+    log.seek(0)
+    why = next((line.strip() for line in log.read().decode(errors="replace").splitlines()[::-1]
+                if line.strip() and not line.startswith((" ", "stack backtrace", "note:"))
+                and "re_log_encoding" not in line), "")
+    log.close()
+    died = f"signal {signal.Signals(-os.waitstatus_to_exitcode(status)).name}" \
+        if os.WIFSIGNALED(status) else f"exit {os.waitstatus_to_exitcode(status)}"
+    return RecordingError(path, f"cannot be read as an .rrd recording of hsmc-mj (damaged or truncated): Rerun's "
+                                f"reader crashed on it ({died}{': ' + why[:200] if why else ''})")
 
 
 def _read_rrd_meta(path: Path) -> dict[str, Any]:
