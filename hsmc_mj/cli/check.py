@@ -150,7 +150,7 @@ def check(
     file is a row with its reason; the others still run. A scenario whose ``expect`` has
     ``over: {seeds: N}`` runs for N seeds and each claim is judged as a rate, printed with its
     95% Wilson interval."""
-    from ..recorders.fileio import check_distinct_outputs, check_output_file
+    from ..base.fileio import check_distinct_outputs, check_output_file
     from .output import atomic_write
 
     files = _find_scenarios(paths or [Path("scenarios")])

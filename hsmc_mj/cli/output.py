@@ -15,7 +15,7 @@ from ..base.console import _natural_width, print_table
 from ..base.jsonable import clean as _clean
 from ..errors import ScenarioError
 from ..kinds.plugin_errors import COMPILE_HINT, where  # noqa: F401  (COMPILE_HINT: its old home)
-from ..recorders.fileio import write_atomic
+from ..base.fileio import write_atomic
 from ..plant.model import state_names
 from ..scenario.runner import Report
 
@@ -143,7 +143,7 @@ def engine_line(report: Report) -> str:
 
 def atomic_write(path: Path, write, option: str = "output") -> None:
     """Write through a temporary file in the same folder, synced, then renamed: never a half
-    file (:func:`hsmc_mj.recorders.fileio.write_atomic`). A failed write (a full disk) is a ScenarioError
+    file (:func:`hsmc_mj.base.fileio.write_atomic`). A failed write (a full disk) is a ScenarioError
     naming ``option`` and the file, and leaves the old file, if any, as it was."""
     try:
         write_atomic(path, write)

@@ -77,7 +77,7 @@ def run(
 def _check_outputs(scenario: Path, setup, json_out: Path | None, trajectory: Path | None) -> None:
     """Before the run: --json and --trajectory are distinct writable files, and a trajectory
     CSV (every row) is not asked of a run that keeps only a window of rows."""
-    from ..recorders.fileio import check_distinct_outputs, check_output_file
+    from ..base.fileio import check_distinct_outputs, check_output_file
 
     keep = setup.scenario.timing.keep_rows
     if trajectory is not None and keep is not None and keep < setup.simulation.total_rows:
@@ -211,7 +211,7 @@ def view(
     from ..loop import stops
     from ..loop.interactive import ViewerSession
     from ..viewing.commands import display_available
-    from ..recorders.fileio import check_distinct_outputs, check_output_file
+    from ..base.fileio import check_distinct_outputs, check_output_file
     from ..scenario.runner import prepare
 
     setup, resolved = prepare(scenario, set_)

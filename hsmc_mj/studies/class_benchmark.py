@@ -270,7 +270,7 @@ def table_markdown(rows: list[Row], study: ClassStudy, command: str) -> str:
 
 def write_outputs(rows: list[Row], study: ClassStudy, out: Path, command: str) -> dict[str, Path]:
     """table.md, rows.json (every run's outcome) and the figure, written whole."""
-    from ..recorders.fileio import write_atomic
+    from ..base.fileio import write_atomic
 
     out.mkdir(parents=True, exist_ok=True)
     paths = {"table": out / "table.md", "rows": out / "rows.json", "figure": out / "class_benchmark.png",

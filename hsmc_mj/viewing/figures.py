@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..errors import RecordingError, ScenarioError
-from ..recorders.fileio import write_atomic
+from ..base.fileio import write_atomic
 from ..recorders.readback import Recording
 from .. import palette
 from ..analysis.pushes import scenario_pushes, steps as push_steps, viewer_pushes
