@@ -1,1 +1,1 @@
-"""scenario files: the schema, extends: and --set, building a run and running it."""
+"""scenario files: the schema, extends: and --set, building a run, running and judging it, claims over seeds."""
