@@ -106,7 +106,9 @@ def judge(setup: RunSetup, resolved: dict, result: RunResult) -> Report:
 
 def run_setup(setup: RunSetup, resolved: dict) -> Report:
     """Run a built scenario and return its report (:func:`judge`)."""
-    return judge(setup, resolved, setup.simulation.run())
+    report = judge(setup, resolved, setup.simulation.run())
+    setup.report = None  # the caller's now: a setup built once for many runs keeps no run alive
+    return report
 
 
 def run_file(path: str | Path, overrides: list[str] | None = None, observers: list[Observer] | None = None) -> Report:
