@@ -36,6 +36,31 @@ def _default_out(name: str) -> Path:
     return Path("study-results") / name
 
 
+def _print_outcome(study, source: str, outcome, wall: float, workers: int, out: Path, figure: Path | None) -> None:
+    """A finished (or stopped) sweep's summary tables, its pace, a plug-in's cost, its page and
+    map (copied to ``figure`` if given)."""
+    from ..studies.costs import plugin_cost_lines
+    from ..studies.summary import summary_table
+
+    for table in summary_table(outcome.summary, f"{study.name}: {outcome.summary['runs']} of {outcome.planned} runs"):
+        console.print(table)
+    per_run = wall * workers / outcome.ran if outcome.ran else float("nan")
+    inferred = sum(r.get("status") == "inferred" for r in outcome.rows)  # roa.refine: starts not simulated
+    also = f" (and {inferred} starts of the map taken from their cells, roa.refine)" if inferred else ""
+    console.print(f"ran {outcome.ran} runs{also} in {wall:.1f} s ({per_run * 1000:.0f} ms per run per worker); results in {out}", highlight=False)
+    for line in plugin_cost_lines(study, source, outcome.rows):  # a plug-in's engine and cost per run
+        console.print(escape(line), highlight=False, soft_wrap=True)
+    if outcome.page is not None:
+        console.print(f"page: {outcome.page} (a browser opens it: summary, success rule, map, files)", highlight=False)
+    if outcome.figure is not None:
+        console.print(f"region-of-attraction map: {outcome.figure} (panels: {', '.join(outcome.panels)}); "
+                      f"in Rerun: {outcome.rrd} (hsmc-mj replay)", highlight=False)
+        if figure is not None:
+            figure.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(outcome.figure, figure)
+            console.print(f"copied to {figure}", highlight=False)
+
+
 def sweep(
     study_file: Annotated[Path, typer.Argument(help="Study YAML file (see studies/).")],
     jobs: JobsOption = None,
@@ -58,7 +83,6 @@ def sweep(
     from ..studies.engine import run_study
     from ..studies.executors import make_executor
     from ..studies.schema import load_study
-    from ..studies.summary import summary_table
 
     if is_class_study(study_file):
         return _class_sweep(study_file, jobs, executor, address, out, figure, no_progress)
@@ -80,25 +104,7 @@ def sweep(
         outcome = run_study(study, str(path), out, ex, resume=resume, overwrite=overwrite, fmt=fmt,
                             console=err_console, progress=not no_progress, part_rows=part_rows)
     wall = time.perf_counter() - start
-    for table in summary_table(outcome.summary, f"{study.name}: {outcome.summary['runs']} of {outcome.planned} runs"):
-        console.print(table)
-    per_run = wall * ex.workers / outcome.ran if outcome.ran else float("nan")
-    inferred = sum(r.get("status") == "inferred" for r in outcome.rows)  # roa.refine: starts not simulated
-    also = f" (and {inferred} starts of the map taken from their cells, roa.refine)" if inferred else ""
-    console.print(f"ran {outcome.ran} runs{also} in {wall:.1f} s ({per_run * 1000:.0f} ms per run per worker); results in {out}", highlight=False)
-    from ..studies.costs import plugin_cost_lines
-
-    for line in plugin_cost_lines(study, str(path), outcome.rows):  # a plug-in's engine and cost per run
-        console.print(escape(line), highlight=False, soft_wrap=True)
-    if outcome.page is not None:
-        console.print(f"page: {outcome.page} (a browser opens it: summary, success rule, map, files)", highlight=False)
-    if outcome.figure is not None:
-        console.print(f"region-of-attraction map: {outcome.figure} (panels: {', '.join(outcome.panels)}); "
-                      f"in Rerun: {outcome.rrd} (hsmc-mj replay)", highlight=False)
-        if figure is not None:
-            figure.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(outcome.figure, figure)
-            console.print(f"copied to {figure}", highlight=False)
+    _print_outcome(study, str(path), outcome, wall, ex.workers, out, figure)
     if outcome.interrupted:
         err_console.print(f"{_stopped_by()}: {outcome.summary['runs']} of {outcome.planned} runs kept; continue with --resume")
         raise typer.Exit(stops.command_exit_code())
