@@ -75,8 +75,9 @@ def sweep(
     part_rows: Annotated[int, typer.Option("--part-rows", min=1, help="Rows per results part file (also written every 10 s): a killed study loses at most the runs of one part.")] = 256,
 ) -> None:
     """Run a study: every point of its axes, one row per run in --out/runs, then a summary
-    (success rate with a 95% Wilson interval, percentiles, CVaR of the worst 10%) and, for
-    type: roa, the region-of-attraction map --out/roa.png (and --out/roa.rrd for Rerun)."""
+    (success rate with a 95% Wilson interval, percentiles, CVaR of the worst 10%), for
+    type: roa the region-of-attraction map --out/roa.png (and --out/roa.rrd for Rerun), and
+    --out/study.html, one self-contained page of it all for a browser."""
     import time
 
     from ..studies.class_benchmark import is_class_study
