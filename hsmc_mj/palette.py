@@ -72,28 +72,41 @@ def push_color(i: int | None) -> str:
     return PUSH_SCENARIO if i is None else _cycle(PUSHES, i)
 
 
-def is_position(coordinate: str) -> bool:
-    """Whether a paper coordinate is a position [m] (the cart) rather than an angle [rad]."""
-    return coordinate == "cart" or coordinate.startswith(("cart", "slider", "x_"))
+#: a coordinate's unit by its kind (:data:`hsmc_mj.plant.model.KINDS`)
+KIND_UNITS = {"angle": "rad", "rotor": "rad", "position": "m"}
 
 
-def position_unit(coordinate: str) -> str:
-    return "m" if is_position(coordinate) else "rad"
+def kinds_of(names, kinds=None) -> list[str]:
+    """Each coordinate's kind: ``kinds`` (the plant's, which recordings store as
+    ``coordinate_kinds``), else, for a recording made before they were stored, guessed from
+    the name (the cart is a position, every other coordinate an angle)."""
+    if kinds:
+        return list(kinds)
+    return ["position" if c == "cart" or c.startswith(("cart", "slider", "x_")) else "angle" for c in names]
 
 
-def rate_unit(coordinate: str) -> str:
-    return position_unit(coordinate) + "/s"
+def is_position(kind: str) -> bool:
+    """Whether a coordinate of this kind is a position [m] rather than an angle [rad]."""
+    return kind == "position"
 
 
-def rate_units(coordinates) -> str:
+def position_unit(kind: str) -> str:
+    return KIND_UNITS.get(kind, "rad")
+
+
+def rate_unit(kind: str) -> str:
+    return position_unit(kind) + "/s"
+
+
+def rate_units(kinds) -> str:
     """The units of a sum of the coordinates' rates (a surface), each once, in order: "rad/s, m/s"."""
-    return ", ".join(dict.fromkeys(rate_unit(c) for c in coordinates))
+    return ", ".join(dict.fromkeys(rate_unit(k) for k in kinds))
 
 
-def disturbance_units(resolved: dict, coordinates) -> list[str]:
+def disturbance_units(resolved: dict, kinds) -> list[str]:
     """The unit of each d_i: an acceleration (``disturbance.injection: acceleration``, the
-    default) or a generalized force (``force``: N m on an angle, N on the cart)."""
+    default) or a generalized force (``force``: N m on an angle, N on a position)."""
     injection = ((resolved or {}).get("disturbance") or {}).get("injection", "acceleration")
     if injection == "force":
-        return ["N" if is_position(c) else "N m" for c in coordinates]
-    return [f"{position_unit(c)}/s\u00b2" for c in coordinates]
+        return ["N" if is_position(k) else "N m" for k in kinds]
+    return [f"{position_unit(k)}/s\u00b2" for k in kinds]

@@ -484,3 +484,33 @@ def test_replay_web_serves_the_web_viewer_headless(fig3_run, tmp_path):
         return False
 
     wait_until(viewer_stopped, "the web viewer to stop", timeout=30)
+
+
+def test_a_class_members_views_and_plot_carry_its_own_units_not_the_carts(tmp_path):
+    """The ball and beam (models/ball_beam.xml: a motor torque on the beam's hinge, the ball a
+    slide): the recording stores the kinds and what u is, and both Rerun's panels and `plot`'s
+    axes say torque [N m], the ball's position [m], and no paper figure numbers (they are the
+    cart's); the paper's own run keeps them (the first test above reads its views)."""
+    from hsmc_mj.viewing.figures import run_figure
+
+    done = subprocess.run([*hsmc_mj_command(), "run", str(SCENARIOS / "class" / "ball_beam_hsmc.yaml"), "--set",
+                           "timing.duration=0.2", "--out", str(tmp_path), "-q"], capture_output=True, text=True, timeout=300)
+    assert done.returncode in (0, 1), done.stderr  # a 0.2 s run cannot meet the scenario's settling claims
+    rrd = next(tmp_path.glob("*.rrd"))
+    for path in (rrd, rrd.with_suffix(".mcap")):
+        meta = load(path).meta
+        assert meta["coordinate_names"] == ["beam", "ball"] and meta["coordinate_kinds"] == ["angle", "position"]
+        assert meta["input"] == {"quantity": "torque", "unit": "N m", "gear": 1.0}
+    names = {name for _, _, name in blueprint_views(rrd)}
+    assert {"angles x1 beam [rad]", "positions x3 ball [m]", "control torque u and its parts [N m]",
+            "d1 (beam) [rad/s²]", "d2 (ball) [m/s²]"} <= names
+    assert not any("Fig." in name for name in names)
+    labels = [ax.get_ylabel() for ax in run_figure(load(rrd)).axes]
+    assert "ball position\n[m]" in labels and "torque\n[N m]" in labels
+
+
+def test_the_papers_views_name_its_figures_and_a_force_in_newtons(fig3_run):
+    _, rec, _ = fig3_run
+    names = {name for _, _, name in blueprint_views(next(p for p in rec.paths if p.suffix == ".rrd"))}
+    assert "control force u and its parts [N] (Fig. 4)" in names
+    assert "positions x5 cart [m] (Fig. 3)" in names

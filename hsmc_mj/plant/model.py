@@ -37,7 +37,7 @@ from ..compilable import compilable
 from ..errors import ModelError
 from ..base.safe_input import InputError, read_bounded
 
-__all__ = ["Plant", "state_names", "Sparse", "sparse_rows", "paper_state", "joint_state", "sparse_matvec"]
+__all__ = ["Plant", "state_names", "Sparse", "sparse_rows", "paper_state", "joint_state", "sparse_matvec", "input_quantity"]
 
 
 class Sparse(list):
@@ -280,6 +280,16 @@ def _coordinate_names(model: mujoco.MjModel, names) -> list[str]:
         shown = names if len(names) <= 12 else names[:12] + ["..."]
         raise ModelError(f"expected {nv} distinct coordinate names (one per joint), got {len(names)}: {shown}", key)
     return names
+
+
+def input_quantity(model: mujoco.MjModel) -> dict:
+    """What the control input u is, for labels: ``{"quantity", "unit", "gear"}``: a torque
+    [N m] when the (first) actuator drives a hinge, a force [N] on a slide (and for a
+    tendon's or a site's actuator, whose u is a force along it); the joint gets gear * u."""
+    trn, gear = int(model.actuator_trntype[0]), float(model.actuator_gear[0, 0])
+    if trn == int(mujoco.mjtTrn.mjTRN_JOINT) and int(model.jnt_type[model.actuator_trnid[0, 0]]) == _HINGE:
+        return {"quantity": "torque", "unit": "N m", "gear": gear}
+    return {"quantity": "force", "unit": "N", "gear": gear}
 
 
 def _coordinate_kinds(model: mujoco.MjModel, T: np.ndarray, names: list[str], kinds, map_key) -> tuple[str, ...]:

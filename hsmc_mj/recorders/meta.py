@@ -70,6 +70,10 @@ class RunInfo:
     metrics: dict = field(default_factory=dict)
     expectations: list = field(default_factory=list)
     wall_time: float = 0.0
+    #: each coordinate's kind (angle, rotor, position: their units) and what u is (quantity,
+    #: unit, gear; :func:`hsmc_mj.plant.model.input_quantity`); older recordings lack them
+    coordinate_kinds: list = field(default_factory=list)
+    input: dict = field(default_factory=dict)
 
     @cached_property
     def scenario_yaml(self) -> str:
@@ -88,6 +92,7 @@ class RunInfo:
             "log_every": str(self.log_every), "seed": str(self.seed), "wall_time": f"{self.wall_time:.3f}",
             "versions": json.dumps(self.versions), "state_names": json.dumps(self.state_names),
             "coordinate_names": json.dumps(self.coordinate_names),
+            "coordinate_kinds": json.dumps(self.coordinate_kinds), "input": json.dumps(self.input),
             "layer_names": json.dumps(self.layer_names), "part_names": json.dumps(self.part_names),
             "metrics": json.dumps(jsonable(self.metrics)),
             "expectations": json.dumps(jsonable(self.expectations)),

@@ -18,8 +18,8 @@ from ..errors import RecordingError
 
 __all__ = ["Recording", "parse_meta"]
 
-_JSON_KEYS = ("passed", "versions", "state_names", "coordinate_names", "layer_names", "part_names",
-              "metrics", "expectations")
+_JSON_KEYS = ("passed", "versions", "state_names", "coordinate_names", "coordinate_kinds", "input", "layer_names",
+              "part_names", "metrics", "expectations")
 _FLOAT_KEYS = ("end_time", "duration", "control_period", "wall_time")
 _INT_KEYS = ("log_every", "seed")
 
@@ -99,7 +99,7 @@ _REQUIRED = ("scenario", "run_id", "status", "passed", "end_time", "duration", "
 #: the fields hsmc-mj writes (RunInfo.fields and the digests)
 _KNOWN = {"scenario", "run_id", "source", "created", "status", "reason", "passed", "end_time", "duration",
           "control_period", "log_every", "seed", "wall_time", "versions", "state_names", "coordinate_names",
-          "layer_names", "part_names", "metrics", "expectations", "digest", "meta_digest", "digest_scheme"}
+          "coordinate_kinds", "input", "layer_names", "part_names", "metrics", "expectations", "digest", "meta_digest", "digest_scheme"}
 
 
 @contextlib.contextmanager

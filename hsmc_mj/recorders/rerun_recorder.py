@@ -122,6 +122,10 @@ def eye_controls(model) -> rrb.EyeControls3D:
     return rrb.EyeControls3D(kind="Orbital", position=eye.tolist(), look_target=target.tolist(), eye_up=[0, 0, 1])
 
 
+#: the paper's plant (Figs 3-5 are its figures): its coordinates, in order
+PAPER_COORDINATES = ("lower", "upper", "cart")
+
+
 def _plots(whole) -> callable:
     """A time-series view maker: the whole run, x axes linked across panels (one zoom, one
     time range for all), the legend in the top right corner (away from the 0-1 s transient)."""
@@ -146,49 +150,64 @@ def _events_view() -> rrb.TextLogView:
     return rrb.TextLogView(origin=ENTITY["events"], name="events (t [s], level, message)", columns=columns)
 
 
+def input_title(u: dict | None) -> str:
+    """The force panel's title: what u is and its unit (a torque [N m] on a hinge, a force [N]),
+    and the gear where the joint gets a multiple of u."""
+    u = u or {"quantity": "force", "unit": "N", "gear": 1.0}
+    gear = f", the joint gets {u['gear']:g} u" if u.get("gear", 1.0) != 1.0 else ""
+    return f"control {u['quantity']} u and its parts [{u['unit']}]{gear}"
+
+
 def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
-              coordinate_names: list[str] | None = None, d_units: list[str] | None = None) -> rrb.Blueprint:
+              coordinate_names: list[str] | None = None, d_units: list[str] | None = None,
+              coordinate_kinds: list[str] | None = None, u: dict | None = None) -> rrb.Blueprint:
     """The 3D view beside two columns of time-series panels laid out like the paper's figures,
-    the events table across the bottom (wide enough for whole messages). Angles [rad] and the
-    cart [m] each on their own axes, the force u with its parts [N] (Fig. 4), the measured
-    state with sensors; the layer and subsystem surfaces (Fig. 5), each disturbance d_i a plot
-    of its own (d1 and d2 are often equal, and noise at the control rate hides whatever lies
-    below it), the pushes. With the
-    MuJoCo ``model``, the 3D camera frames its cart and rods. The time panel shows
-    ``sim_time``, every plot the whole run (not a window about the cursor)."""
+    the events table across the bottom (wide enough for whole messages). Angles [rad] and
+    positions [m] (by the coordinates' kinds) each on their own axes, the input u with its
+    parts in its unit (a force [N] or a torque [N m]), the measured state with sensors; the
+    layer and subsystem surfaces, each disturbance d_i a plot of its own (d1 and d2 are often
+    equal, and noise at the control rate hides whatever lies below it), the pushes. The
+    paper's figure numbers appear on the paper's plant only. With the MuJoCo ``model``, the
+    3D camera frames its bodies. The time panel shows ``sim_time``, every plot the whole run
+    (not a window about the cursor)."""
     whole = rrb.VisibleTimeRanges([rr.VisibleTimeRange(timeline, start=rr.TimeRangeBoundary.infinite(),
                                                        end=rr.TimeRangeBoundary.infinite())
                                    for timeline in ("sim_time", "step")])
     plot = _plots(whole)
     names = list(coordinate_names or [])
+    kinds = palette.kinds_of(names, coordinate_kinds)
     n = len(names)
+    paper = tuple(names) == PAPER_COORDINATES
+
+    def fig(k: int) -> str:
+        return f" (Fig. {k})" if paper else ""
+
     state = []
     if names:
-        for want, what in ((False, "angles"), (True, "cart")):
-            picked = [palette.is_position(c) == want for c in names]
+        for want, what in ((False, "angles"), (True, "positions")):
+            picked = [palette.is_position(k) == want for k in kinds]
             if any(picked):
                 shown = ", ".join(f"x{2 * i + 1} {c}" for i, c in enumerate(names) if picked[i])
                 unit = "m" if want else "rad"
-                state.append(plot(ENTITY["positions"], f"{what} {shown} [{unit}] (Fig. 3)", visible=picked))
+                state.append(plot(ENTITY["positions"], f"{what} {shown} [{unit}]{fig(3)}", visible=picked))
     else:
-        state.append(plot(ENTITY["positions"], "angles [rad] and cart position [m] (Fig. 3)"))
+        state.append(plot(ENTITY["positions"], "angles [rad] and cart position [m]"))
 
     def disturbances():
         if not names:
             return plot(ENTITY["d"], "disturbances d_i")
-        units = d_units or palette.disturbance_units({}, names)
+        units = d_units or palette.disturbance_units({}, kinds)
         return rrb.Horizontal(*[plot(ENTITY["d"], f"d{i + 1} ({c}) [{units[i]}]", visible=[j == i for j in range(n)],
                                      legend=False)  # the title names its one series
                                 for i, c in enumerate(names)])
 
-    force = plot("signals/control", "control force u and its parts [N] (Fig. 4)"
-                 + (", commanded u_cmd" if "u_cmd" in extras else ""))
+    force = plot("signals/control", input_title(u) + fig(4) + (", commanded u_cmd" if "u_cmd" in extras else ""))
     pushes = plot("signals/disturbances", "pushes: scenario |F| [N], viewer's generalized force [N, N m]",
                   contents=["+ /" + ENTITY["push"] + "/**", "+ /" + ENTITY["push_scenario"] + "/**"])
     left = [*state, force, *([plot("signals/measured", "measured state y (sensors) [rad, m, /s]")] if "y" in extras else [])]
-    rates = f" [{palette.rate_units(names)}]" if names else ""
-    right = [plot(ENTITY["layers"], "layer surfaces " + ", ".join(layer_names) + rates + " (Fig. 5)"),
-             plot(ENTITY["surfaces"], "subsystem surfaces s_i" + rates + " (Fig. 5)"),
+    rates = f" [{palette.rate_units(kinds)}]" if names else ""
+    right = [plot(ENTITY["layers"], "layer surfaces " + ", ".join(layer_names) + rates + fig(5)),
+             plot(ENTITY["surfaces"], "subsystem surfaces s_i" + rates + fig(5)),
              disturbances(), pushes]
     return rrb.Blueprint(
         rrb.Vertical(
@@ -294,8 +313,10 @@ class RrdSink:
         recording id, same data, rows every LIVE_SEND_S): the file's stream sends its rows in
         chunks of thousands as a plain run's does, so the file is the same as without a viewer."""
         self.extras = tuple(sim.trajectory.extras)
+        kinds = palette.kinds_of(info.coordinate_names, info.coordinate_kinds)
         default = blueprint(info.layer_names, self.extras, model=sim.model, coordinate_names=info.coordinate_names,
-                            d_units=palette.disturbance_units(info.resolved, info.coordinate_names))
+                            d_units=palette.disturbance_units(info.resolved, kinds), coordinate_kinds=kinds,
+                            u=info.input)
         if self.file is not None:
             rec = self._stream(info)
             if pipe_file.available():

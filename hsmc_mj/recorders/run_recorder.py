@@ -43,7 +43,7 @@ class RunRecorder:
     def __init__(self, setup, resolved: dict, out: Path, kinds: tuple[str, ...], log_every: int = 1, live=None):
         from ..base.versions import versions
         from ..controllers.base import PART_NAMES
-        from ..plant.model import state_names
+        from ..plant.model import input_quantity, state_names
         from .buffer import SampleBuffer
         from .files import PendingFile, check_out_dir
         from .meta import RunInfo, new_run_id
@@ -63,6 +63,7 @@ class RunRecorder:
             coordinate_names=list(setup.nominal_plant.names), layer_names=list(sim.controller.layer_names),
             part_names=list(PART_NAMES), duration=float(t.duration),
             control_period=float(t.period), log_every=int(log_every),
+            coordinate_kinds=list(setup.nominal_plant.kinds), input=input_quantity(sim.model),
         )
         out = check_out_dir(out, setup.source) if kinds else out  # a stream alone writes no file
         stem = f"{_safe(self.info.scenario)}-{self.run_id}"

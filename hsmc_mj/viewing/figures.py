@@ -48,11 +48,21 @@ def _save(fig: Figure, path: Path) -> Path:
         raise ScenarioError("--out", None, f"writing {path} failed: {exc.strerror or exc}") from None
 
 
+def _kinds(rec: Recording) -> list[str]:
+    """Each coordinate's kind as recorded (angle, rotor, position: its unit)."""
+    return palette.kinds_of(rec.meta["coordinate_names"], rec.meta.get("coordinate_kinds"))
+
+
+def _input(rec: Recording) -> dict:
+    """What u is (quantity, unit, gear), as recorded; a force [N] in older recordings."""
+    return rec.meta.get("input") or {"quantity": "force", "unit": "N", "gear": 1.0}
+
+
 def _label(rec: Recording, k: int) -> str:
     """y label of paper state x_{k+1}: its name, coordinate and unit."""
     names = rec.meta["coordinate_names"]
     i = k // 2
-    unit = palette.position_unit(names[i]) + ("" if k % 2 == 0 else "/s")
+    unit = palette.position_unit(_kinds(rec)[i]) + ("" if k % 2 == 0 else "/s")
     return f"{rec.meta['state_names'][k]} ({names[i]}{'' if k % 2 == 0 else ' rate'}) [{unit}]"
 
 
@@ -101,8 +111,9 @@ def fig4(rec: Recording, path: Path) -> Path:
 def settled_from(rec: Recording) -> tuple[float, str]:
     """Start of the after-settling window: the latest settling time of the angles (from the
     recording's metrics), or half the run where an angle has not settled (a short run)."""
-    names, m = rec.meta["coordinate_names"], rec.meta.get("metrics") or {}
-    times = [m.get(f"settle_time.{rec.meta['state_names'][2 * i]}") for i, c in enumerate(names) if not palette.is_position(c)]
+    m = rec.meta.get("metrics") or {}
+    times = [m.get(f"settle_time.{rec.meta['state_names'][2 * i]}") for i, k in enumerate(_kinds(rec))
+             if not palette.is_position(k)]
     if times and all(v is not None for v in times):
         return float(max(times)), "angles settled"
     return 0.5 * float(rec.t[-1]), "second half"
@@ -111,7 +122,7 @@ def settled_from(rec: Recording) -> tuple[float, str]:
 def _surface_labels(rec: Recording) -> tuple[list[str], list[str]]:
     """y labels of the layer surfaces (the coordinates each nests, eq. (7)) and the s_i (eq. (3))."""
     names = rec.meta["coordinate_names"]
-    unit = {c: palette.rate_unit(c) for c in names}
+    unit = {c: palette.rate_unit(k) for c, k in zip(names, _kinds(rec))}
     try:
         order = rec.resolved().get("controller", {}).get("ordering") or list(names)
     except RecordingError:  # an unreadable embedded scenario: the model's order
@@ -172,7 +183,7 @@ def _d_units(rec: Recording) -> dict[str, str]:
     except RecordingError:
         resolved = {}
     names = rec.meta["coordinate_names"]
-    return dict(zip(names, palette.disturbance_units(resolved, names)))
+    return dict(zip(names, palette.disturbance_units(resolved, _kinds(rec))))
 
 
 def _units(units) -> str:
@@ -202,7 +213,10 @@ def _state_panels(rec: Recording, axes, state_axes, angles) -> None:
             ax.plot(rec.t, rec.x[:, 2 * i], lw=1.2, color=color, label=_label(rec, 2 * i))
             if rec.y is not None:
                 ax.plot(rec.t, rec.y[:, 2 * i], lw=0.7, ls=":", color=color, label=f"y{2 * i + 1} (measured)")
-        ax.set_ylabel("angles\n[rad]" if coords is angles else "cart position\n[m]")
+        if coords is angles:
+            ax.set_ylabel("angles\n[rad]")
+        else:  # "cart position" on the paper's plant, "ball position" on the ball and beam
+            ax.set_ylabel((f"{rec.meta['coordinate_names'][coords[0]]} position" if len(coords) == 1 else "positions") + "\n[m]")
 
 
 def _force_panel(rec: Recording, force) -> None:
@@ -215,10 +229,10 @@ def _force_panel(rec: Recording, force) -> None:
     force.plot(rec.t, rec.u, lw=1.3, color=palette.force_color("u"), label="u (applied)" if rec.u_cmd is not None else "u")
     if rec.u.size:  # the peak named on the panel: the paper's "exceeds 200 N" first step (Fig. 4)
         k = int(np.argmax(np.abs(rec.u)))
-        force.annotate(f"peak |u| {abs(rec.u[k]):.4g} N at t = {rec.t[k]:.3g} s", (rec.t[k], rec.u[k]),
+        force.annotate(f"peak |u| {abs(rec.u[k]):.4g} {_input(rec)['unit']} at t = {rec.t[k]:.3g} s", (rec.t[k], rec.u[k]),
                        xytext=(12, -14 if rec.u[k] > 0 else 14), textcoords="offset points", fontsize=7,
                        va="center", arrowprops={"arrowstyle": "->", "lw": 0.6, "color": "0.3"})
-    force.set_ylabel("force\n[N]")
+    force.set_ylabel(f"{_input(rec)['quantity']}\n[{_input(rec)['unit']}]")
 
 
 def _push_panel(rec: Recording, ax) -> None:
@@ -239,11 +253,11 @@ def _surface_panels(rec: Recording, layer_ax, sub_ax) -> None:
     layer_labels, sub_labels = _surface_labels(rec)
     for j, name in enumerate(rec.meta["layer_names"]):
         layer_ax.plot(rec.t, rec.layers[:, j], lw=1.2, color=palette.layer_color(j), label=layer_labels[j].replace("\n", " "))
-    layer_ax.set_ylabel(f"layer surfaces\n[{palette.rate_units(names)}]")
+    layer_ax.set_ylabel(f"layer surfaces\n[{palette.rate_units(_kinds(rec))}]")
     for i, name in enumerate(names):
         if np.isfinite(rec.surfaces[:, i]).any():
             sub_ax.plot(rec.t, rec.surfaces[:, i], lw=1.2, color=palette.surface_color(i), label=sub_labels[i].replace("\n", " "))
-    sub_ax.set_ylabel(f"subsystem surfaces\n[{palette.rate_units(names)}]")
+    sub_ax.set_ylabel(f"subsystem surfaces\n[{palette.rate_units(_kinds(rec))}]")
     if not sub_ax.lines:  # a single-layer controller has no s_i
         sub_ax.text(0.5, 0.5, "no subsystem surfaces s_i (single-layer controller)", transform=sub_ax.transAxes,
                     ha="center", va="center", color="0.4")
@@ -259,8 +273,9 @@ def run_figure(rec: Recording) -> Figure:
     warnings has a red line at that time on every panel, numbered; the messages are printed in
     full under the figure."""
     names = rec.meta["coordinate_names"]
-    angles = [i for i, c in enumerate(names) if not palette.is_position(c)]
-    carts = [i for i, c in enumerate(names) if palette.is_position(c)]
+    kinds = _kinds(rec)
+    angles = [i for i, k in enumerate(kinds) if not palette.is_position(k)]
+    carts = [i for i, k in enumerate(kinds) if palette.is_position(k)]
     state_axes = [angles, carts] if angles and carts else [angles or carts]
     n_state, n = len(state_axes), len(names)
     heights = [2.0] * n_state + [2.0, 1.0, 1.6, 1.6] + [1.0] * n

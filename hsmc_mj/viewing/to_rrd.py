@@ -49,7 +49,8 @@ def _info(rec: Recording) -> RunInfo:
         duration=m["duration"], control_period=m["control_period"], log_every=m["log_every"],
         created=m.get("created", ""), status=m["status"], reason=m.get("reason"), end_time=m["end_time"],
         passed=m.get("passed"), metrics=m.get("metrics", {}), expectations=m.get("expectations", []),
-        wall_time=float(m.get("wall_time", 0.0)),
+        wall_time=float(m.get("wall_time", 0.0)), coordinate_kinds=m.get("coordinate_kinds", []),
+        input=m.get("input", {}),
     )
     info.scenario_yaml = rec.scenario_yaml  # the recording's text, not a re-formatting of it
     return info
