@@ -106,8 +106,9 @@ def specialized(fn, **bound):
     and never confused with another law's (or with an edited law's, or the kernel's before an
     edit of a law it calls: numba itself only checks the caller's own source file)."""
     # fn's own fingerprint too: numba does not notice that a cached caller's callee changed
-    tag = "_".join([fingerprint(fn)] + [f"{name}_{getattr(v, '__name__', 'f')}_{fingerprint(v)}"
-                                        for name, v in sorted(bound.items())])
+    # one digest of the bound globals: the name stays short enough for numba's cache files
+    bound_tags = "_".join(_bound_tag(name, v) for name, v in sorted(bound.items()))
+    tag = f"{fingerprint(fn)}_{hashlib.sha256(bound_tags.encode()).hexdigest()[:16]}"
     key = (fn, tag)
     done = _SPECIALIZED.get(key)
     if done is not None:
@@ -124,6 +125,15 @@ def specialized(fn, **bound):
     copy.__qualname__, copy.__module__, copy.__doc__ = f"{fn.__qualname__}__{tag}", fn.__module__, fn.__doc__
     done = _SPECIALIZED[key] = njit(cache=True, nogil=True)(copy)
     return done
+
+
+def _bound_tag(name: str, value) -> str:
+    """A bound global's part of a specialized copy's name: a function's :func:`fingerprint`,
+    or a digest of anything else's ``repr`` and signature (e.g. a numba ``ExternalFunction``)."""
+    if hasattr(value, "__code__") or hasattr(value, "py_func"):
+        return f"{name}_{getattr(value, '__name__', 'f')}_{fingerprint(value)}"
+    text = f"{value!r}{getattr(value, 'sig', '')}"
+    return f"{name}_{hashlib.sha256(text.encode()).hexdigest()[:8]}"
 
 
 _native: list = []  # [None] once numba and libmujoco's symbols are loaded, [reason] if they cannot be

@@ -286,6 +286,17 @@ class ActuatorChain:
         return (np.array(self.kinds, dtype=np.int64), np.array(self.params, dtype=float),
                 np.array(self.offsets, dtype=np.int64), np.array(self.memory + [0.0], dtype=float))
 
+    def kernel_args(self, compiled: bool) -> tuple:
+        """The stepper's ``chain`` (:func:`hsmc_mj.loop.stepper.closed_loop`): (active, kinds,
+        params, offsets, memory, switch_steps, hold), with a fresh copy of the memory and
+        hold = [-1, 0] (no delayed switch pending); numpy arrays for the compiled engine,
+        lists for CPython (faster for its scalar access)."""
+        if compiled:
+            kinds, params, offsets, memory = self.arrays()
+            return (bool(self.stages), kinds, params, offsets, memory, self.switch_steps, np.array([-1.0, 0.0]))
+        return (bool(self.stages), list(self.kinds), list(self.params), list(self.offsets), self.memory + [0.0],
+                self.switch_steps, [-1.0, 0.0])
+
     @property
     def u_max(self) -> float | None:
         """A bound on |u| that the chain's output never exceeds, from its clamps (saturation,

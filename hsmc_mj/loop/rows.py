@@ -87,7 +87,7 @@ class RowSink:
         """Append the end row: the state ``final`` at time ``t``, the force and disturbance
         held from the last row, NaN for what was not computed (none when ``final`` is not
         finite, or when the last row is this state already: an interrupted run)."""
-        from .simulation import Trajectory
+        from .trajectory import Trajectory
 
         traj = self.trajectory
         traj.closed = False

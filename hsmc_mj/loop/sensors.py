@@ -153,6 +153,26 @@ class Sensor:
                  self.period), (np.array(self.memory), np.zeros(len(self._q))))
 
 
+    def kernel_args(self, compiled: bool) -> tuple:
+        """The stepper's ``sensor`` but its draws and output (:func:`hsmc_mj.loop.stepper.closed_loop`):
+        (True, T, resolution, sigma, differenced, tau, period, memory, qbuf), with a fresh copy
+        of the memory; numpy arrays for the compiled engine (:meth:`arrays`), lists for CPython."""
+        if compiled:
+            fixed, work = self.arrays()
+            return (True, *fixed, *work)
+        return (True, self.T.typed(), list(self.resolution), list(self.sigma), self.differenced, self.tau,
+                self.period, list(self.memory), [0.0] * len(self._q))
+
+    @staticmethod
+    def idle_args(T, nv: int, compiled: bool) -> tuple:
+        """The stepper's ``sensor`` of a run without one (typed alike, never read): T the
+        plant's :class:`~hsmc_mj.plant.model.Sparse` map."""
+        n = len({i for i, _, _ in T})
+        if compiled:
+            return (False, T.typed(), np.zeros(nv), np.zeros(2 * n), False, 0.0, 1.0, np.zeros(1 + 2 * n), np.zeros(nv))
+        return (False, T.typed(), [0.0] * nv, [0.0] * (2 * n), False, 0.0, 1.0, [0.0] * (1 + 2 * n), [0.0] * nv)
+
+
 class NoiseRows:
     """The sensor's draws by row for the Python engine, taken from its stream in blocks of
     ``ahead`` rows (:meth:`Sensor.noise_block`; the compiled engine takes blocks too)."""

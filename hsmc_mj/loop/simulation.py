@@ -17,11 +17,10 @@ One control step (every ``control_every`` physics steps; zero-order hold in betw
 Timed events (:mod:`hsmc_mj.loop.events`: pushes through ``xfrc_applied``, parameter changes) run
 before the physics step they are scheduled at.
 
-The hot path is scalar Python on lists plus MuJoCo calls into preallocated buffers: no numpy
-temporaries per step (this loop runs millions of steps in a sweep; see bench/closed_loop.py).
-Every realism stage that is off costs nothing: the code path is chosen before the loop, and
-what remains is one ``is None`` test per control step and one integer comparison per physics
-step for the next event.
+The sequence is written once (:mod:`hsmc_mj.loop.stepper`) and driven once
+(:mod:`hsmc_mj.loop.driver`): CPython runs it for the Python engine, numba compiles it for the
+compiled one (:mod:`hsmc_mj.loop.kernel`), so both give the same run bit for bit. Every realism
+stage that is off costs one flag test per control step.
 
 A run ends ``completed``, ``diverged`` (a non-finite state, or a state beyond the scenario's
 limits), ``failed`` (the control law is undefined at the state, or its force is not finite) or
@@ -39,24 +38,23 @@ from __future__ import annotations
 import copy
 import math
 import os
-from dataclasses import dataclass, field
 from typing import Protocol
 
 import mujoco
 import numpy as np
 
+from . import driver, kernel, outcomes
 from .actuators import ActuatorChain
-from .columns import Layout
 from ..controllers.base import Controller, ControlUndefined
 from .disturbances import Disturbance, UniformStream
 from ..plant.dynamics import Dynamics
-from .events import Event, ParameterChange, schedule
-from .limits import HUGE, MAX_FORCE, first_beyond, within_limits
+from .events import Event, ParameterChange
+from .limits import MAX_FORCE
 from ..plant.perturbation import copy_parameters
-from ..plant.model import Plant, paper_state, sparse_matvec, sparse_rows
+from ..plant.model import Plant
 from .rows import RowSink
-from .sensors import NoiseRows, Sensor
-from . import stops
+from .sensors import Sensor
+from .trajectory import RunResult, Trajectory
 
 __all__ = ["Simulation", "Trajectory", "RunResult", "Observer", "INTEGRATORS", "DEFAULT_LIMITS", "MAX_FORCE"]
 
@@ -81,80 +79,6 @@ _BAD_STATE_WARNINGS = (
 )
 
 
-class Trajectory:
-    """One row per control step (the state *before* the step's control), in one preallocated
-    block whose named columns are views (their columns: :class:`hsmc_mj.loop.columns.Layout`,
-    ``layout``): ``t`` (s), ``x`` (2n, paper coordinates), ``u``,
-    ``parts`` (equivalent, switching, compensator), ``layers`` (S_1..S_n, or S_s),
-    ``surfaces`` (s_1..s_n, paper order), ``d`` (the disturbance held over the step).
-    ``u`` is the force applied to the plant. Optional ``extras``: ``u_cmd`` (the controller's
-    force before the actuator chain) and ``y`` (the measured state the controller saw); when
-    a run has no actuator chain or no sensor these names are views of ``u`` and ``x``.
-
-    When ``closed`` is true, the last valid row is the run's *end row*: the state where the run
-    stopped (t = duration for a completed run; the time of the physics step at which it left
-    its limits, failed or was interrupted otherwise), so that max |x| over the rows covers the
-    final state. No control step follows it: its ``u``, ``u_cmd`` and ``d`` are the values
-    held from the last control step (0 before the first one), and what was not computed at
-    that instant (``parts``, ``layers``, ``surfaces``, ``y``) is NaN. It has no weight in the
-    integrals of the metrics (an endpoint). A run whose state at the stop is not finite, or an
-    interrupted run whose state had not moved past its last row, has no end row.
-
-    ``length`` rows are valid; they are the run's rows ``base`` to ``base + length - 1``
-    (``base`` is 0 unless the run keeps only a window of its rows, ``keep_rows``).
-    ``progress[0]`` is the number of the run's control-step rows written so far, stored by the
-    loop after the rows themselves (every chunk of rows in the Python loop, every control
-    step in the compiled one), so that another process sharing the block (the background
-    recorder) can read the rows while the run goes on. The end row is not counted there: it is
-    handed over with the run's outcome (whose ``end_time`` is its ``t``)."""
-
-    def __init__(self, rows: int, n: int, n_layers: int, block: np.ndarray | None = None, length: int = 0,
-                 extras: tuple[str, ...] = (), progress: np.ndarray | None = None, closed: bool = False):
-        layout = self.layout = Layout(n, n_layers, extras)
-        self.width = layout.width
-        self.block = np.zeros((rows, self.width)) if block is None else block
-        self.n, self.n_layers, self.length, self.extras = n, n_layers, length, layout.extras
-        self.closed = closed
-        self.progress = np.zeros(1, dtype=np.int64) if progress is None else progress
-        self.base = 0  # the run's row number of block row 0 (a run that keeps a window moves it)
-        for name in layout.names:
-            setattr(self, name, layout.view(self.block, name))
-        if "u_cmd" not in extras:
-            self.u_cmd = self.u
-        if "y" not in extras:
-            self.y = self.x
-
-    def trimmed(self) -> "Trajectory":
-        """The valid rows (views, no copy)."""
-        k = self.length
-        out = Trajectory(k, self.n, self.n_layers, self.block[:k], k, self.extras, self.progress, self.closed)
-        out.base = self.base
-        return out
-
-
-@dataclass
-class RunResult:
-    """How a run ended, its final state and its trajectory."""
-
-    status: str  # completed | diverged | failed | interrupted
-    reason: str | None
-    end_time: float
-    final_state: np.ndarray
-    trajectory: Trajectory
-    steps: int
-    extra: dict = field(default_factory=dict)
-    engine: str = "python"  # the engine that ran: python | compiled
-    engine_reason: str | None = None  # why not the compiled one (None when it ran)
-    #: a plug-in's failure: the frames of the user's files (file, line, function, code) and
-    #: the whole traceback as text (``hsmc-mj run --debug``); None otherwise
-    traceback: list | None = None
-    debug_traceback: str | None = None
-
-    @property
-    def diverged(self) -> bool:
-        return self.status == "diverged"
-
-
 class Observer(Protocol):
     """Attaches to a run (recorders). ``control_step`` is called after each control step's row
     is written, unless the observer sets ``per_step = False`` (it then reads the trajectory in
@@ -167,30 +91,8 @@ class Observer(Protocol):
     def finish(self, sim: "Simulation", result: RunResult) -> None: ...
 
 
-#: rows of d drawn at a time by the Python loop (one Disturbance.sample_block call)
-D_AHEAD = 1024
-
-
 def _no_reset() -> None:
     pass
-
-
-class _DisturbanceRows:
-    """d of the run's rows, drawn from the run's stream as blocks of :data:`D_AHEAD` rows
-    (:meth:`Disturbance.sample_block` at the rows' times step * h, step = row * every)."""
-
-    def __init__(self, sim: "Simulation"):
-        self.sim = sim
-        self.first = 0
-        self.rows: list[list[float]] = []
-
-    def at(self, row: int) -> list[float]:
-        if row - self.first >= len(self.rows):  # the next rows' d, drawn as a block
-            sim = self.sim
-            self.first = row
-            ahead = np.arange(row, min(row + D_AHEAD, sim.rows))
-            self.rows = sim.disturbance.sample_block(ahead * sim.control_every * sim.timestep, sim.draws).tolist()
-        return self.rows[row - self.first]
 
 
 class Simulation:
@@ -296,6 +198,16 @@ class Simulation:
         return lim
 
     @property
+    def control_period(self) -> float:
+        """The control period Tc = control_every * timestep [s]."""
+        return self.control_every * self.timestep
+
+    def row_times(self, rows):
+        """The times of control-step rows ``rows`` (ints or an integer array): t = step * h with
+        step = row * control_every, exactly as the loop writes them (not row * Tc)."""
+        return rows * self.control_every * self.timestep
+
+    @property
     def total_rows(self) -> int:
         """The rows of a completed run: one per control step and the end row (t = duration)."""
         return self.rows + 1
@@ -309,12 +221,8 @@ class Simulation:
         self._reset()
         for obs in self.observers:
             obs.start(self)
-        if self._engine[0] == "compiled":  # the same loop, compiled: see hsmc_mj/loop/kernel.py
-            from .kernel import run_compiled
-
-            status, reason, _, step = run_compiled(self)
-        else:
-            status, reason, step = self._run_python()
+        # one driver and one stepper for both engines (hsmc_mj.loop.driver, hsmc_mj.loop.stepper)
+        status, reason, step = driver.run(self, driver.Engine(self._engine[0] == "compiled"))
         return self._result(status, reason, step)
 
     def _reset(self) -> None:
@@ -333,187 +241,13 @@ class Simulation:
         # the disturbance's stream from the seed: running the same Simulation again repeats it
         self.draws = UniformStream(np.random.default_rng(self.seed))
 
-    def _run_python(self) -> tuple[str, str | None, int]:
-        """The Python engine: (status, reason, the physics step it stopped at). The hot path
-        is scalar Python on lists plus MuJoCo calls into preallocated buffers."""
-        m, data, plant, n = self.model, self.data, self.plant, self.plant.n
-        control, pending, g_vec, held = self._control_step()
-        plan = schedule(self.events, m, data, self.timestep)
-        plan.append((-1, None))  # sentinel: step never equals -1
-        next_event, event_i = plan[0][0], 0
-        chain = self.actuator
-        # a delay shorter than a control period: the new force takes over this many physics
-        # steps into the period (the previous one holds until then)
-        switch_steps = chain.switch_steps if chain is not None else 0
-        switch_at = -1
-        T, lim, limited = plant.T_sparse, self.limit_vector().tolist(), self.limited
-        between = self.control_every > 1 and bool(limited)  # then the limited coordinates only
-        x = [0.0] * (2 * n)
-        accel = self.disturbance.active and self.disturbance.injection == "acceleration"
-        qpos, qvel, ctrl = data.qpos, data.qvel, data.ctrl
-        observers = [o for o in self.observers if getattr(o, "per_step", True)]  # control_step wanted
-        step1, step2, mulM = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_mulM
-        fwd_skip, rk, stage_vel = mujoco.mj_forwardSkip, mujoco.mj_RungeKutta, int(mujoco.mjtStage.mjSTAGE_VEL)
-        rk4 = self.integrator == "rk4"
-        every, h = self.control_every, self.timestep
-        sink = self.sink
-        status, reason = "completed", None
-        row = step = 0
-        stored = 0  # the run's rows in the block (the rest are pending)
-        chunk = 256
-        stop = stops.flag  # a stop signal's number once one came (hsmc_mj.loop.stops; the CLI's run)
-        try:
-            for step in range(self.steps):
-                if step == next_event:
-                    while plan[event_i][0] == step:
-                        plan[event_i][1]()
-                        event_i += 1
-                    next_event = plan[event_i][0]
-                if step == switch_at:
-                    ctrl[0] = held[0]
-                step1(m, data)
-                if step % every == 0:
-                    if stop[0]:  # a stop signal (SIGINT, SIGTERM, SIGHUP) came
-                        status, reason = "interrupted", stops.reason(step * h)
-                        break
-                    failure = control(step, row)
-                    if failure is not None:
-                        status, reason = failure
-                        break
-                    if switch_steps:
-                        switch_at = step + switch_steps
-                    row += 1
-                    if observers or len(pending) >= chunk:
-                        sink.store(pending, row)
-                        stored = row
-                        pending.clear()
-                        sink.publish(row)
-                        for obs in observers:
-                            obs.control_step(self, row - 1)
-                elif between:  # the limited coordinates of this physics step's state
-                    q, v = qpos.tolist(), qvel.tolist()
-                    if not within_limits(T, limited, lim, q, v):
-                        status, reason = "diverged", self._divergence(q, v, x, lim)
-                        break
-                if accel:
-                    mulM(m, data, data.qfrc_applied, g_vec)  # tau = M(q) T^-1 d at this step's q
-                if rk4:  # mj_step's RK4 is mj_forward (= mj_step1 + this skip) then mj_RungeKutta
-                    fwd_skip(m, data, stage_vel, 0)
-                    rk(m, data, 4)
-                else:
-                    step2(m, data)
-            else:
-                step = self.steps
-        except (KeyboardInterrupt, stops.Stopped):
-            # Ctrl-C ends the run like any other stop: what ran so far is kept and recorded
-            # (Stopped: a stop signal that ended a plug-in's code which did not return)
-            status, reason = "interrupted", stops.reason(step * h)
-        finally:
-            # an interruption may fall between a row's append and its count, or in a store:
-            # the rows are those stored plus those pending (a store again writes the same rows)
-            row = stored + len(pending)
-            del pending[: max(0, self.trajectory.base - stored)]  # rows a window handover already took
-            if pending:
-                sink.store(pending, row)
-            sink.publish(row)
-        return status, reason, step
-
-    def _control_step(self):
-        """``(control, pending, g_vec, held)`` for the Python engine. ``control(step, row)``
-        is one control step at physics step ``step`` (row ``row``): measure x (and y), f and
-        b of the nominal model, the law's u, the actuator chain, the disturbance d and its
-        generalized force into ``g_vec``, and the row appended to ``pending`` (in the column
-        order of :class:`hsmc_mj.loop.columns.Layout`); it returns None, or (status, reason) when
-        the run ends there. With a sub-period delay, the force to switch to is ``held[0]``."""
-        data, plant, n = self.data, self.plant, self.plant.n
-        chain, sensor = self.actuator, self.sensor
-        actuate = chain.apply if chain is not None else None
-        switching = chain is not None and chain.switch_steps > 0
-        measure = sensor.measure if sensor is not None else None
-        extended = actuate is not None or measure is not None
-        controller, dyn = self.controller, self.dynamics
-        compute = controller.compute
-        parts, layers, surfaces = controller.parts, controller.layers, controller.surfaces
-        needs_fb = controller.needs_dynamics
-        shared = self.shared_dynamics and measure is None  # f, b at the true state from the plant's data
-        fb = dyn.bind(data) if shared else None
-        disturbed = self.disturbance.active
-        accel = self.disturbance.injection == "acceleration"
-        d_at = _DisturbanceRows(self).at if disturbed else None
-        z_at = NoiseRows(sensor, self.rows, D_AHEAD).at if sensor is not None else None  # the sensor's draws
-        qpos, qvel, ctrl, qfrc_applied = data.qpos, data.qvel, data.ctrl, data.qfrc_applied
-        # the state map T and the disturbance map T^-1 or T^T (hsmc_mj.plant.model.Sparse)
-        T = plant.T_sparse
-        G = sparse_rows(plant.T_inv if accel else plant.T.T)
-        g_vec = np.zeros(self.model.nv)  # T^-1 d (then M(q) T^-1 d every physics step) or T^T d
-        g_list = [0.0] * self.model.nv
-        lim = self.limit_vector().tolist()
-        x = [0.0] * (2 * n)
-        zeros = [0.0] * n
-        h = self.timestep
-        pending: list[tuple] = []
-        held = [0.0]
-
-        def control(step: int, row: int):
-            q = qpos.tolist()
-            v = qvel.tolist()
-            if not paper_state(T, q, v, x) < HUGE:  # also catches NaN
-                return "diverged", "the state is not finite or beyond 1e10"
-            bad = first_beyond(x, lim)
-            if bad >= 0:
-                return "diverged", self._beyond(bad, x[bad])
-            y = x if measure is None else measure(q, v, z_at(row))  # sensors.sensor_measure
-            if needs_fb:
-                f, b = fb() if shared else dyn.at_state(y)
-            else:
-                f = b = None
-            try:
-                u = compute(y, f, b)
-            except ControlUndefined as exc:
-                return "failed", self.undefined(exc)
-            if not -MAX_FORCE < u < MAX_FORCE:
-                return "failed", f"the control law returned u = {u}"
-            ua = u if actuate is None else actuate(u)  # stage hook: the applied force
-            if switching:
-                held[0] = ua
-            else:
-                ctrl[0] = ua
-            d = zeros
-            if disturbed:
-                d = d_at(row)
-                sparse_matvec(G, d, g_list)  # into a list: faster than numpy items in Python
-                g_vec[:] = g_list
-                if not accel:
-                    qfrc_applied[:] = g_list
-            t = step * h  # exact, unlike the accumulated data.time
-            if extended:
-                extra = ((u,) if actuate is not None else ()) + (tuple(y) if measure is not None else ())
-                pending.append((t, *x, ua, *parts, *layers, *surfaces, *d, *extra))
-            else:
-                pending.append((t, *x, u, *parts, *layers, *surfaces, *d))
-            return None
-
-        return control, pending, g_vec, held
-
     def undefined(self, exc: ControlUndefined) -> str:
         """The reason of a run whose law is undefined (``exc``); a plug-in's failure is worded
         by the plug-in's wrapper, and its frames are kept for the result (``failure_frames``)."""
         if getattr(exc, "frames", None) is not None:  # hsmc_mj.kinds.plugins.PluginFailure
             self.failure = exc
             return str(exc)
-        return f"control law undefined: {exc}"
-
-    def _divergence(self, q: list, v: list, x: list, lim: list) -> str:
-        """Why the state (qpos q, qvel v) has diverged, worded as a control step would:
-        non-finite first, then the first coordinate beyond its limit."""
-        if not paper_state(self.plant.T_sparse, q, v, x) < HUGE:
-            return "the state is not finite or beyond 1e10"
-        bad = first_beyond(x, lim)
-        return self._beyond(bad, x[bad])
-
-    def _beyond(self, i: int, value: float) -> str:
-        """Why a run whose x_i = value left its limit has diverged."""
-        return f"|x{i + 1}| = {abs(value):.4g} exceeds the limit {self.limits[i]:.4g}"
+        return outcomes.undefined(exc)
 
     def _result(self, status: str, reason: str | None, step: int) -> RunResult:
         """The outcome after the loop stopped at ``step``: final state (checked against the
@@ -524,11 +258,11 @@ class Simulation:
         if status == "completed":
             problem = self._bad_state(self.data)
             if problem or not np.all(np.isfinite(final)):
-                status, reason = "diverged", problem or "the final state is not finite"
+                status, reason = "diverged", problem or outcomes.FINAL_NOT_FINITE_REASON
             else:
                 for i, lim in sorted(self.limits.items()):
                     if not -lim <= final[i] <= lim:
-                        status, reason = "diverged", f"|x{i + 1}| = {abs(final[i]):.4g} exceeds the limit {lim:.4g}"
+                        status, reason = "diverged", outcomes.beyond(i, final[i], lim)
                         break
         self._end_row(step * self.timestep, final)
         result = RunResult(status, reason, step * self.timestep, final, self.trajectory.trimmed(), step)
@@ -555,8 +289,6 @@ class Simulation:
     def engine_choice(self) -> tuple[str, str | None]:
         """(engine, why not compiled): the engine :meth:`engine_for_run` picks, and when it
         is ``python``, the reason (``kernel.eligible``/``kernel.available``, or the setting)."""
-        from . import kernel
-
         if self.engine == "python":
             return "python", "engine: python was asked for"
         why = kernel.eligible(self)
