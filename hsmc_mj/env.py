@@ -35,14 +35,20 @@ environment (the force ``hsmc-mj run`` would command at that state); see docs/py
 from __future__ import annotations
 
 import copy
+import math
 import warnings
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from .loop import driver
 from .loop.disturbances import UniformStream
 from .loop.events import ParameterChange, schedule
+from .loop.limits import HUGE, MAX_FORCE, first_beyond
+from .loop.outcomes import COMPLETED, FORCE
+from .loop.stepper import python_stepper
+from .loop.trajectory import RunResult, Trajectory
 from .plant.perturbation import copy_parameters
 
 __all__ = ["make_env", "scenario_policy", "EPISODE_SEEDS"]
@@ -109,29 +115,32 @@ _PHYSICS = None
 
 
 def _physics_class():
-    """dm_control's Physics with ``before_substep(physics, i)`` called before each physics step
-    and ``after_substep(physics, i)`` after it (dm_control's control.Environment has no
-    per-substep hook of its own); ``after_substep`` returning True ends the control step there."""
+    """dm_control's Physics whose ``step(nstep)`` runs ``drive(physics, nstep)`` when one is
+    set (the task's control period on the loop's own stepper), inside dm_control's check of
+    the state; plain dm_control stepping otherwise."""
     global _PHYSICS
     if _PHYSICS is None:
         _, dm_mujoco = _dm_control()
 
-        class SubstepPhysics(dm_mujoco.Physics):
-            before_substep = None
-            after_substep = None
+        class StepperPhysics(dm_mujoco.Physics):
+            drive = None
 
             def step(self, nstep: int = 1) -> None:
-                hook, after = self.before_substep, self.after_substep
-                if hook is None:
+                if self.drive is None:
                     return super().step(nstep)
-                for i in range(nstep):
-                    hook(self, i)
-                    super().step(1)
-                    if after is not None and after(self, i):
-                        return
+                with self.check_invalid_state():
+                    self.drive(self, nstep)
 
-        _PHYSICS = SubstepPhysics
+        _PHYSICS = StepperPhysics
     return _PHYSICS
+
+
+def action_law(x, f, b, params, state, parts, layers, surfaces):
+    """The environment's law for :func:`hsmc_mj.loop.stepper.closed_loop`: the agent's action
+    ``params[0]`` (its parts, layers and surfaces are unknown: NaN)."""
+    for row in (parts, layers, surfaces):
+        row[:] = math.nan
+    return 0, params[0]
 
 
 def _task_base():
@@ -170,12 +179,13 @@ class _ScenarioTask(_task_base()):
         self.episode_seed: int | None = None
         self._physics = None
         self._x = np.zeros(2 * self.n)
-        self._d = [0.0] * self.n
-        self._gd = None  # T^-1 d of this control step (acceleration injection)
-        self._switch, self._ua = 0, 0.0  # the applied force takes over _switch physics steps in
-        self._tau = np.zeros(self.plant.model.nv)
+        self._d = [0.0] * self.n  # the disturbance held over this control step
         self._draws = None
         self._fb = None
+        self._action = [0.0]  # the law's params: the action of this control step
+        # the rows the stepper writes: one at a time (the recorder keeps its own)
+        self._row = Trajectory(1, self.n, 1, extras=("u_cmd",))
+        self._args = None
 
     @property
     def random(self) -> np.random.RandomState:
@@ -207,6 +217,8 @@ class _ScenarioTask(_task_base()):
         self._next_event = 0
         self._physics = physics
         self._fb = self.dynamics.bind(data) if self._shared_fb else None
+        self._args = self._stepper_args(physics)
+        physics.drive = self._drive
         if self.recorder is not None:
             # an episode left unfinished ends as interrupted (the reset has replaced its state)
             self.finish_recording(end_row=False)
@@ -260,50 +272,63 @@ class _ScenarioTask(_task_base()):
 
         return {"state": specs.Array(shape=(2 * self.n,), dtype=np.float64, name="state")}
 
+    def _stepper_args(self, physics) -> tuple:
+        """The stepper's arguments over the environment's own MjData (the model is the run's):
+        the run's plant, limits, integrator, disturbance map and actuator chain (a fresh
+        memory per episode), the action as the law, no sensor in the loop (the observation
+        measures y) and no nominal model (the agent brings its own)."""
+        sim, engine = self.simulation, driver.PYTHON
+        model, data = physics.model.ptr, physics.data.ptr
+        mj, plant = driver.plant_args(sim, engine, model, data)
+        nominal = self.dynamics.kernel_args(data, False, False, engine.pointer)
+        disturbance = driver.disturbance_args(sim, engine, np.zeros((1, self.n)), data)
+        chain, fixed = driver.stage_args(sim, engine, sensed=False)
+        sensor = (*fixed, np.zeros((1, 2 * self.n)), 0, [0.0] * (2 * self.n))
+        return mj, plant, nominal, disturbance, driver.row_args(self._row), chain, sensor
+
     def before_step(self, action, physics):
-        data = physics.data.ptr
-        u = float(np.asarray(action, dtype=float).reshape(-1)[0])
-        ua = self.actuator.apply(u) if self.actuator else u
-        self._switch = self.actuator.switch_steps if self.actuator else 0
-        self._ua = ua
-        if not self._switch:
-            data.ctrl[0] = ua
+        """This control step's action (the force u_cmd) and disturbance d, for :meth:`_drive`."""
+        self._action[0] = float(np.asarray(action, dtype=float).reshape(-1)[0])
         dist = self.disturbance
         if dist.active:
-            h = physics.model.ptr.opt.timestep
-            dist.sample(self._step * self.every * h, self._draws, self._d)
-            self._gd = self.plant.T_inv @ np.asarray(self._d) if dist.injection == "acceleration" else None
-            if self._gd is None:
-                data.qfrc_applied[:] = self.plant.T.T @ np.asarray(self._d)
-        physics.before_substep = self._before_substep
-        physics.after_substep = self._after_substep
+            D = self._args[3][3]
+            D[0] = dist.sample(self.simulation.row_times(self._step), self._draws, self._d)
+
+    def _drive(self, physics, nstep: int) -> None:
+        """Control step ``_step``'s physics steps on the loop's stepper
+        (:func:`hsmc_mj.loop.stepper.closed_loop`, the closed loop's own sequence): the action
+        through the actuator chain, d, the events at their physics steps; it ends early at the
+        physics step whose state leaves the limits (as a run does; :meth:`get_termination`
+        then sees that state). The stages of the state it ends on are computed (``mj_step1``,
+        as dm_control's own step leaves them)."""
+        mj, plant, nominal, disturbance, rows, chain, sensor = self._args
+        row, every, plan = self._step, self.every, self._plan
+        step, end = row * every, row * every + nstep
+        code = COMPLETED
+        while step < end and code == COMPLETED:
+            while self._next_event < len(plan) and plan[self._next_event][0] <= step:
+                plan[self._next_event][1]()
+                self._next_event += 1
+            stop = min(end, plan[self._next_event][0]) if self._next_event < len(plan) else end
+            code, written, step, _, value = python_stepper(action_law)(
+                (step, stop, row, row, every), mj, plant, nominal, disturbance, rows, self._action,
+                None, chain, sensor, [0])
+            if written > row:
+                self._record(physics)
+        if code == FORCE:
+            raise ValueError(f"the action is not a force below {MAX_FORCE:g} N: u = {value}")
+        mujoco.mj_step1(physics.model.ptr, physics.data.ptr)
+
+    def _record(self, physics) -> None:
+        """The control step's row (the state before its action, the forces, d) to the recorder."""
         if self.recorder is not None and self.recorder.active:
-            self.recorder.add(self._step, self._true_state(physics), ua, u, self._d if dist.active else None, data)
-
-    def _before_substep(self, physics, i: int) -> None:
-        """Before physics step ``i`` of this control step: its events, then tau = M(q) T^-1 d at
-        this physics step's q (what the closed loop applies)."""
-        model, data = physics.model.ptr, physics.data.ptr
-        plan, k, step = self._plan, self._next_event, self._step * self.every + i
-        while k < len(plan) and plan[k][0] <= step:
-            plan[k][1]()
-            k += 1
-        self._next_event = k
-        if self._switch and i == self._switch:  # a delay shorter than the control period
-            data.ctrl[0] = self._ua
-        if self.disturbance.active and self._gd is not None:
-            mujoco.mj_forward(model, data)
-            mujoco.mj_mulM(model, data, self._tau, self._gd)
-            data.qfrc_applied[:] = self._tau
-
-    def _after_substep(self, physics, i: int) -> bool:
-        """Whether the state has left the limits after this physics step: the episode then ends
-        at it, as a run does (its limits are checked at every physics step, not only at control
-        steps); :meth:`get_termination` sees the same state."""
-        return self._outside(self._true_state(physics))
+            tr = self._row
+            d = self._d if self.disturbance.active else None
+            self.recorder.add(self._step, tr.x[0].copy(), float(tr.u[0]), float(tr.u_cmd[0]), d, physics.data.ptr)
 
     def _outside(self, x: np.ndarray) -> bool:
-        return not np.all(np.isfinite(x)) or any(not -lim <= x[j] <= lim for j, lim in self.limits.items())
+        """The loop's divergence test (:mod:`hsmc_mj.loop.limits`) on the state x."""
+        return not float(np.sum(np.abs(x))) < HUGE or first_beyond(x.tolist(), self.simulation.limit_vector().tolist()) >= 0
 
     def after_step(self, physics):
         self._step += 1  # control steps
@@ -376,7 +401,7 @@ class _EpisodeRecorder:
         if row >= self.sim.rows:
             return
         tr.block[row] = np.nan  # parts, layers and surfaces of an outside controller are unknown
-        tr.t[row] = step * self.sim.control_every * self.sim.timestep
+        tr.t[row] = self.sim.row_times(step)
         tr.x[row] = x
         tr.u[row] = u
         tr.d[row] = d if d is not None else 0.0
@@ -391,15 +416,13 @@ class _EpisodeRecorder:
         """Write the episode's recordings. With ``end_row`` (the state after the last step is
         ``final_state``), the last row is the episode's end row, as in a run of the closed loop
         (:class:`hsmc_mj.loop.simulation.Trajectory`)."""
-        from .loop.simulation import RunResult
-
         tr = self.sim.trajectory
         tr.length, tr.base = self.row, 0
         steps = self.row * self.sim.control_every
         final = np.asarray(final_state, dtype=float)
         if end_row:
-            self.sim._end_row(steps * self.sim.timestep, final)
-        result = RunResult(status, reason, steps * self.sim.timestep, final, tr.trimmed(), steps)
+            self.sim._end_row(self.sim.row_times(self.row), final)
+        result = RunResult(status, reason, self.sim.row_times(self.row), final, tr.trimmed(), steps)
         self.rec.finish(self.sim, result)
         self.active = False
         self.paths.extend(self.rec.paths)

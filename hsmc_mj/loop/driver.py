@@ -81,12 +81,14 @@ class Engine:
 PYTHON = Engine(False)
 
 
-def plant_args(sim, engine: Engine) -> tuple:
-    """The stepper's ``mj`` and ``plant`` for ``sim``."""
-    data, dyn = sim.data, sim.dynamics
-    ndata, nmodel = (dyn.data, dyn.model) if _separate(sim) else (data, sim.model)
+def plant_args(sim, engine: Engine, model=None, data=None) -> tuple:
+    """The stepper's ``mj`` and ``plant`` for ``sim`` (on ``model``, ``data``: default the run's own)."""
+    model = sim.model if model is None else model
+    data = sim.data if data is None else data
+    dyn = sim.dynamics
+    ndata, nmodel = (dyn.data, dyn.model) if _separate(sim) else (data, model)
     p = engine.pointer
-    mj = (p(sim.model), p(data), p(nmodel), p(ndata))
+    mj = (p(model), p(data), p(nmodel), p(ndata))
     lim = sim.limit_vector()
     plant = (data.qpos, data.qvel, data.ctrl, sim.plant.T_sparse.typed(),
              lim if engine.compiled else lim.tolist(), np.asarray(sim.limited, dtype=np.int64),
@@ -100,13 +102,14 @@ def _separate(sim) -> bool:
     return not sim.shared_dynamics or sim.sensor is not None
 
 
-def disturbance_args(sim, engine: Engine, D: np.ndarray) -> tuple:
-    """The stepper's ``disturbance``: (disturbed, accel, G, D, gvec, gvec_p, applied, applied_p)."""
+def disturbance_args(sim, engine: Engine, D: np.ndarray, data=None) -> tuple:
+    """The stepper's ``disturbance``: (disturbed, accel, G, D, gvec, gvec_p, applied, applied_p),
+    applied = ``data`` 's qfrc_applied (default: the run's)."""
     plant, dist = sim.plant, sim.disturbance
     accel = dist.injection == "acceleration"
     G = sparse_rows(plant.T_inv if accel else plant.T.T).typed()
     gvec = np.zeros(sim.model.nv)
-    applied = sim.data.qfrc_applied
+    applied = (sim.data if data is None else data).qfrc_applied
     return (bool(dist.active), accel, G, D, gvec, engine.pointer(gvec), applied, engine.pointer(applied))
 
 
@@ -118,10 +121,10 @@ def row_args(traj) -> tuple:
     return (traj.block, traj.progress, *cols)
 
 
-def stage_args(sim, engine: Engine) -> tuple:
-    """The stepper's ``chain`` and the fixed part of its ``sensor``."""
+def stage_args(sim, engine: Engine, sensed: bool = True) -> tuple:
+    """The stepper's ``chain`` and the fixed part of its ``sensor`` (none unless ``sensed``)."""
     chain = (sim.actuator or ActuatorChain([])).kernel_args(engine.compiled)
-    sensor = sim.sensor
+    sensor = sim.sensor if sensed else None
     fixed = (sensor.kernel_args(engine.compiled) if sensor is not None
              else Sensor.idle_args(sim.plant.T_sparse, sim.model.nv, engine.compiled))
     return chain, fixed
