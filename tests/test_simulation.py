@@ -280,3 +280,63 @@ def test_a_run_that_starts_beyond_its_limits_ends_on_its_initial_state():
     # no control step ran: the end row alone, no force applied yet
     assert tr.closed and tr.length == 1 and tr.t[0] == 0.0 and tr.u[0] == 0.0
     np.testing.assert_array_equal(tr.x[0], x0)
+
+
+def _with_actuator(motor: str, tendon: str = "") -> Plant:
+    """The paper's model with its motor replaced by ``motor`` (and a ``<tendon>`` block)."""
+    import mujoco
+
+    xml = MODEL.read_text().replace('<motor name="cart_force" joint="slide" gear="1"/>', motor)
+    xml = xml.replace("  <actuator>", tendon + "\n  <actuator>")
+    return Plant.from_model(mujoco.MjModel.from_xml_string(xml), MODEL)
+
+
+def test_a_tendon_transmission_runs_in_python_as_the_joint_it_moves():
+    """A motor on a fixed tendon of the slide (coefficient 2) is the joint motor of gear 2,
+    reached through the other path of the one stepper: its moment arm is read from MuJoCo's
+    actuator_moment at every control step (the compiled engine refuses it and says why)."""
+    dist = PAPER_D()
+    tendon = '  <tendon><fixed name="t"><joint joint="slide" coef="2"/></fixed></tendon>'
+    by_tendon = _with_actuator('<motor name="cart_force" tendon="t" gear="1"/>', tendon)
+    by_joint = _with_actuator('<motor name="cart_force" joint="slide" gear="2"/>')
+    runs = []
+    for plant in (by_tendon, by_joint):
+        sim = Simulation(plant, paper_hsmc(dist.bound), dist, X0, 0.5, 1e-3, seed=5, engine="compiled")
+        runs.append((sim.engine_choice(), sim.run()))
+    (why, tendon_run), (how, joint_run) = runs
+    assert why == ("python", "the actuator's moment arm depends on the state") and tendon_run.engine == "python"
+    assert tendon_run.status == joint_run.status == "completed"
+    np.testing.assert_allclose(tendon_run.trajectory.block, joint_run.trajectory.block, rtol=1e-12, atol=1e-12)
+    assert np.max(np.abs(tendon_run.trajectory.u)) > 1.0  # the law acted through it
+
+
+def test_both_engines_run_the_one_stepper():
+    """The Python engine's loop and the compiled kernel are the same function's code (the
+    stepper, its globals bound per engine), not two copies of the sequence."""
+    from hsmc_mj.loop import kernel, stepper
+
+    assert stepper.python_stepper().__code__ is stepper.closed_loop.__code__
+    if kernel.available() is None:
+        from hsmc_mj.compilable import compiled
+
+        law = paper_hsmc(PAPER_D().bound).compiled_law().law
+        assert kernel.load()(compiled(law)).py_func.__code__ is stepper.closed_loop.__code__
+
+
+def test_an_interrupted_python_run_keeps_the_rows_the_stepper_counted():
+    """Ctrl-C inside the Python engine's stepper (here: raised by the controller at its 40th
+    call) ends the run interrupted with the 39 complete rows and the end row, not a traceback."""
+    class Interrupting(Constant_u):
+        calls = 0
+
+        def compute(self, x, f, b):
+            self.calls += 1
+            if self.calls == 40:
+                raise KeyboardInterrupt
+            return 0.0
+
+    res = Simulation(Plant.from_file(MODEL), Interrupting(), Disturbance(3), X0, 1.0, 1e-3, engine="python").run()
+    tr = res.trajectory
+    assert res.status == "interrupted" and res.reason.startswith("interrupted")
+    assert tr.length == 39 + 1 and tr.closed and list(tr.t[:39]) == [k * 1e-3 for k in range(39)]
+    assert res.end_time == 39e-3 and tr.t[-1] == res.end_time

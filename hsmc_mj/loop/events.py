@@ -8,7 +8,7 @@
 
 Events are compiled to physics-step indices before the run (:func:`schedule`); the Python loop
 compares one integer per physics step against the next event's step, and does nothing else
-when there are none. The compiled engine (:func:`hsmc_mj.loop.kernel.run_compiled`) ends a chunk of
+when there are none. The driver (:func:`hsmc_mj.loop.driver.run`, both engines) ends a span of
 its kernel at each event's step and runs the very same actions between two chunks, before that
 step's physics: the two engines apply them at the same instant, in the same order.
 """

@@ -141,7 +141,7 @@ class ViewerSession:
         self.samples: list[tuple[float, np.ndarray]] = []  # (t, tau_x) at each sync with or around a push
         self._push: Push | None = None
         self._mouse = np.zeros_like(sim.data.xfrc_applied)  # the viewer's part of xfrc_applied
-        self._every = max(1, int(round(SYNC_S / (sim.control_every * sim.timestep))))
+        self._every = max(1, int(round(SYNC_S / sim.control_period)))
         self._qfrc = np.zeros(sim.model.nv)
         self.closed = False
 

@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:  # pragma: no cover
     from .simulation import Simulation
 
-__all__ = ["available", "eligible", "loaded", "load", "compiled_law", "run_compiled", "ENGINES", "AUTO_MIN_STEPS"]
+__all__ = ["available", "eligible", "loaded", "load", "compiled_law", "ENGINES", "AUTO_MIN_STEPS"]
 
 ENGINES = ("auto", "python", "compiled")
 #: engine "auto" compiles a run of at least this many physics steps (the load cost amortizes)
@@ -103,10 +103,3 @@ def compiled_law(controller):
 
 
 _compiled_law = compiled_law  # the former name
-
-
-def run_compiled(sim: "Simulation"):
-    """Run ``sim`` on the compiled engine (:func:`hsmc_mj.loop.driver.run`): (status, reason, step)."""
-    from .driver import Engine, run
-
-    return run(sim, Engine(True))

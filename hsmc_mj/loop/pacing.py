@@ -56,7 +56,7 @@ class Pacer:
 
     def start(self, sim) -> None:
         self._t0 = time.perf_counter()
-        self._period = sim.control_every * sim.timestep / self.factor  # wall seconds per row
+        self._period = sim.control_period / self.factor  # wall seconds per row
 
     def control_step(self, sim, row: int) -> None:
         # row ``row``'s control acts over [row, row + 1) periods: hold until that period's end

@@ -10,12 +10,14 @@ trajectory's preallocated block. :class:`RowSink` keeps the bookkeeping both eng
   block again from its top (the compiled engine calls it between chunks);
 * ``publish(row)``: the rows before ``row`` are stored (``trajectory.length``, and
   ``trajectory.progress[0]``, which a process sharing the block reads);
-* ``end_row(t, final)``: the run's end row (see :class:`hsmc_mj.loop.simulation.Trajectory`).
+* ``end_row(t, final)``: the run's end row (see :class:`hsmc_mj.loop.trajectory.Trajectory`).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from .trajectory import Trajectory
 
 __all__ = ["RowSink"]
 
@@ -87,8 +89,6 @@ class RowSink:
         """Append the end row: the state ``final`` at time ``t``, the force and disturbance
         held from the last row, NaN for what was not computed (none when ``final`` is not
         finite, or when the last row is this state already: an interrupted run)."""
-        from .trajectory import Trajectory
-
         traj = self.trajectory
         traj.closed = False
         length, base = traj.length, traj.base

@@ -33,16 +33,15 @@ import types
 
 import mujoco
 
-from ..compilable import compilable
 from ..controllers.base import ControlUndefined
-from ..plant.dynamics import f_and_b, nominal_rhs
+from ..plant.dynamics import f_and_b, moment_rhs, nominal_rhs
 from ..plant.model import joint_state, paper_state, sparse_matvec
 from .actuators import chain_apply
 from .limits import HUGE, MAX_FORCE, first_beyond, within_limits
 from .outcomes import COMPLETED, FORCE, LIMIT, NOT_FINITE, STOPPED, UNDEFINED
 from .sensors import sensor_measure
 
-__all__ = ["closed_loop", "python_stepper", "compute_law", "moment_rhs"]
+__all__ = ["closed_loop", "python_stepper", "compute_law"]
 
 stage_vel = int(mujoco.mjtStage.mjSTAGE_VEL)
 
@@ -90,17 +89,6 @@ def compute_law(x, f, b, params, state, parts, layers, surfaces):
 
 
 law = compute_law
-
-
-@compilable
-def moment_rhs(moment, colind, rowadr, rownnz, gain, out) -> None:
-    """out = g, the actuator's moment arm times its gain (sparse row 0 of ``actuator_moment``),
-    for an actuator whose moment arm depends on the state (refilled at every control step)."""
-    for j in range(len(out)):
-        out[j] = 0.0
-    adr = rowadr[0]
-    for k in range(adr, adr + rownnz[0]):
-        out[colind[k]] = moment[k] * gain
 
 
 def closed_loop(span, mj, plant, nominal, disturbance, rows, law_params, law_state, chain, sensor, stop):

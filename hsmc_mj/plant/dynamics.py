@@ -20,7 +20,7 @@ import numpy as np
 from ..compilable import compilable
 from .model import Plant, sparse_matvec
 
-__all__ = ["Dynamics", "linearize", "nominal_rhs", "f_and_b"]
+__all__ = ["Dynamics", "linearize", "nominal_rhs", "f_and_b", "moment_rhs"]
 
 
 @compilable
@@ -41,6 +41,18 @@ def f_and_b(T, sol_f, sol_b, f, b) -> None:
     sol_f = M^-1 (tau_passive - c), sol_b = M^-1 g (nv) and T :class:`~hsmc_mj.plant.model.Sparse`."""
     sparse_matvec(T, sol_f, f)
     sparse_matvec(T, sol_b, b)
+
+
+@compilable
+def moment_rhs(moment, colind, rowadr, rownnz, gain, out) -> None:
+    """out = g, the actuator's moment arm times its gain (sparse row 0 of ``actuator_moment``,
+    MuJoCo's ``moment_rowadr``/``moment_rownnz``/``moment_colind``), for an actuator whose
+    moment arm may depend on the state (refilled at every evaluation)."""
+    for j in range(len(out)):
+        out[j] = 0.0
+    adr = rowadr[0]
+    for k in range(adr, adr + rownnz[0]):
+        out[colind[k]] = moment[k] * gain
 
 
 def _has_passive_forces(model: mujoco.MjModel) -> bool:
@@ -117,10 +129,7 @@ class Dynamics:
             nominal_rhs(passive.tolist(), bias.tolist(), has_passive, first)  # on lists: faster in Python
             row_f[:] = first
             if not joint_actuator:  # the moment arm depends on the state: sparse row 0
-                row_g[:] = 0.0
-                adr = rowadr[0]
-                for k in range(adr, adr + rownnz[0]):
-                    row_g[colind[k]] = moment[k] * gain
+                moment_rhs(moment, colind, rowadr, rownnz, gain, row_g)
             solve(m, data, sol, rhs)
             sf, sb = sol.tolist()
             f, b = [0.0] * n, [0.0] * n
