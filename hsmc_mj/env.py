@@ -12,11 +12,12 @@ placeholder cost; agents usually bring their own). An episode ends when the stat
 scenario's limits (discount 0) or after ``timing.duration`` seconds.
 
 One environment step is one control period (``timing.control_period``; the physics runs
-``control_every`` steps with the action held). The disturbance d is sampled once per control
-step (held over it) and, for ``acceleration`` injection, applied as M(q) T^-1 d with M(q) of
-every physics step, and timed events (pushes, parameter changes) are played at their own
-physics step, as in the closed loop of :mod:`hsmc_mj.loop.simulation`: the environment's physics
-runs a hook before each of its physics steps.
+``control_every`` steps with the action held), run by the closed loop's own stepper
+(:func:`hsmc_mj.loop.stepper.closed_loop`, the sequence ``hsmc-mj run`` steps) with the action
+as its law: the actuator chain, the disturbance d (sampled once per control step and held
+over it; for ``acceleration`` injection applied as M(q) T^-1 d with M(q) of every physics
+step), the timed events (pushes, parameter changes) at their own physics steps and the limits
+at every physics step are the closed loop's, not a second copy of it.
 
 Seeding follows dm_control's suite (``dm_control.suite.base.Task``): the task's ``random``, an
 ``np.random.RandomState`` built from ``make_env(..., seed=)`` (an int, a RandomState, or None
@@ -280,7 +281,7 @@ class _ScenarioTask(_task_base()):
         sim, engine = self.simulation, driver.PYTHON
         model, data = physics.model.ptr, physics.data.ptr
         mj, plant = driver.plant_args(sim, engine, model, data)
-        nominal = self.dynamics.kernel_args(data, False, False, engine.pointer)
+        nominal = self.dynamics.kernel_args(data, False, False, engine)
         disturbance = driver.disturbance_args(sim, engine, np.zeros((1, self.n)), data)
         chain, fixed = driver.stage_args(sim, engine, sensed=False)
         sensor = (*fixed, np.zeros((1, 2 * self.n)), 0, [0.0] * (2 * self.n))

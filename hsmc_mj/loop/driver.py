@@ -59,6 +59,11 @@ class Engine:
             return obj
         return obj.ctypes.data if isinstance(obj, np.ndarray) else obj._address
 
+    def sparse(self, M):
+        """A :class:`~hsmc_mj.plant.model.Sparse` map as the stepper takes it: numba's typed
+        tuple, or the list of triples itself."""
+        return M.typed() if self.compiled else M
+
     def buffer(self, n: int):
         return np.zeros(n) if self.compiled else [0.0] * n
 
@@ -90,7 +95,7 @@ def plant_args(sim, engine: Engine, model=None, data=None) -> tuple:
     p = engine.pointer
     mj = (p(model), p(data), p(nmodel), p(ndata))
     lim = sim.limit_vector()
-    plant = (data.qpos, data.qvel, data.ctrl, sim.plant.T_sparse.typed(),
+    plant = (data.qpos, data.qvel, data.ctrl, engine.sparse(sim.plant.T_sparse),
              lim if engine.compiled else lim.tolist(), np.asarray(sim.limited, dtype=np.int64),
              float(sim.timestep), sim.integrator == "rk4")
     return mj, plant
@@ -107,7 +112,7 @@ def disturbance_args(sim, engine: Engine, D: np.ndarray, data=None) -> tuple:
     applied = ``data`` 's qfrc_applied (default: the run's)."""
     plant, dist = sim.plant, sim.disturbance
     accel = dist.injection == "acceleration"
-    G = sparse_rows(plant.T_inv if accel else plant.T.T).typed()
+    G = engine.sparse(sparse_rows(plant.T_inv if accel else plant.T.T))
     gvec = np.zeros(sim.model.nv)
     applied = (sim.data if data is None else data).qfrc_applied
     return (bool(dist.active), accel, G, D, gvec, engine.pointer(gvec), applied, engine.pointer(applied))
@@ -138,7 +143,7 @@ def run(sim: "Simulation", engine: Engine) -> tuple[str, str | None, int]:
     failure: list = [None]
     stepper, law_params, law_state = engine.stepper(sim.controller, failure)
     mj, plant = plant_args(sim, engine)
-    nominal = sim.dynamics.kernel_args(sim.data, _separate(sim), bool(sim.controller.needs_dynamics), engine.pointer)
+    nominal = sim.dynamics.kernel_args(sim.data, _separate(sim), bool(sim.controller.needs_dynamics), engine)
     disturbance = disturbance_args(sim, engine, traj.d)
     rows = row_args(traj)
     chain, fixed = stage_args(sim, engine)

@@ -160,7 +160,7 @@ class Sensor:
         if compiled:
             fixed, work = self.arrays()
             return (True, *fixed, *work)
-        return (True, self.T.typed(), list(self.resolution), list(self.sigma), self.differenced, self.tau,
+        return (True, self.T, list(self.resolution), list(self.sigma), self.differenced, self.tau,
                 self.period, list(self.memory), [0.0] * len(self._q))
 
     @staticmethod
@@ -170,7 +170,7 @@ class Sensor:
         n = len({i for i, _, _ in T})
         if compiled:
             return (False, T.typed(), np.zeros(nv), np.zeros(2 * n), False, 0.0, 1.0, np.zeros(1 + 2 * n), np.zeros(nv))
-        return (False, T.typed(), [0.0] * nv, [0.0] * (2 * n), False, 0.0, 1.0, [0.0] * (1 + 2 * n), [0.0] * nv)
+        return (False, T, [0.0] * nv, [0.0] * (2 * n), False, 0.0, 1.0, [0.0] * (1 + 2 * n), [0.0] * nv)
 
 
 class NoiseRows:

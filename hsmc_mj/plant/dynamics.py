@@ -138,20 +138,22 @@ class Dynamics:
 
         return evaluate
 
-    def kernel_args(self, data: mujoco.MjData, separate: bool, needs_fb: bool, pointer) -> tuple:
+    def kernel_args(self, data: mujoco.MjData, separate: bool, needs_fb: bool, engine) -> tuple:
         """The stepper's ``nominal`` (:func:`hsmc_mj.loop.stepper.closed_loop`): (needs_fb,
         separate, has_passive, joint_actuator, gain, T, T^-1, bias, passive, qpos, qvel, moment,
         colind, rowadr, rownnz, rhs, rhs_p, sol, sol_p). The stages are read from ``data`` (the
         stepped plant's, when the nominal model is the plant and the state exact) or, with
         ``separate``, from this object's own MjData at the measured state. rhs = (tau_passive - c,
-        g) and sol = M^-1 rhs are fresh buffers; ``pointer`` maps them for the engine (their
-        addresses for the compiled one, the arrays themselves for CPython)."""
+        g) and sol = M^-1 rhs are fresh buffers; ``engine`` (:class:`hsmc_mj.loop.driver.Engine`)
+        gives the form its stepper takes: ``pointer`` (addresses for the compiled one, the
+        arrays themselves for CPython) and ``sparse`` (the maps)."""
         own = self.data if separate else data
         rhs = np.zeros((2, self.model.nv))
         rhs[1] = self.g
         sol = np.zeros((2, self.model.nv))
-        return (needs_fb, separate, self.has_passive, self.joint_actuator, self._gain, self.T.typed(),
-                self.plant.T_inv_sparse.typed(), own.qfrc_bias, own.qfrc_passive, own.qpos, own.qvel,
+        pointer = engine.pointer
+        return (needs_fb, separate, self.has_passive, self.joint_actuator, self._gain, engine.sparse(self.T),
+                engine.sparse(self.plant.T_inv_sparse), own.qfrc_bias, own.qfrc_passive, own.qpos, own.qvel,
                 own.actuator_moment, own.moment_colind, own.moment_rowadr, own.moment_rownnz,
                 rhs, pointer(rhs), sol, pointer(sol))
 
