@@ -187,6 +187,7 @@ class _ScenarioTask(_task_base()):
         # the rows the stepper writes: one at a time (the recorder keeps its own)
         self._row = Trajectory(1, self.n, 1, extras=("u_cmd",))
         self._args = None
+        self._lim = sim.limit_vector().tolist()
 
     @property
     def random(self) -> np.random.RandomState:
@@ -329,7 +330,7 @@ class _ScenarioTask(_task_base()):
 
     def _outside(self, x: np.ndarray) -> bool:
         """The loop's divergence test (:mod:`hsmc_mj.loop.limits`) on the state x."""
-        return not float(np.sum(np.abs(x))) < HUGE or first_beyond(x.tolist(), self.simulation.limit_vector().tolist()) >= 0
+        return not float(np.sum(np.abs(x))) < HUGE or first_beyond(x.tolist(), self._lim) >= 0
 
     def after_step(self, physics):
         self._step += 1  # control steps

@@ -34,6 +34,7 @@ import types
 import mujoco
 
 from ..controllers.base import ControlUndefined
+from ..compilable import compilable
 from ..plant.dynamics import f_and_b, moment_rhs, nominal_rhs
 from ..plant.model import joint_state, paper_state, sparse_matvec
 from .actuators import chain_apply
@@ -89,6 +90,32 @@ def compute_law(x, f, b, params, state, parts, layers, surfaces):
 
 
 law = compute_law
+
+
+@compilable
+def disturbance_force(G, d, gvec, accel, applied) -> None:
+    """gvec = G d (G = T^-1: the acceleration injection's T^-1 d, to which M(q) is applied at
+    every physics step; G = T^T: the force injection's generalized force, into ``applied``)."""
+    sparse_matvec(G, d, gvec)
+    if not accel:
+        for i in range(len(gvec)):
+            applied[i] = gvec[i]
+
+
+@compilable
+def write_row(out, t, x, o_x, ua, o_u, u, o_ucmd, y, o_y) -> None:
+    """The row's t, x (the true state), u (the applied force) and, where the run has them
+    (their first column >= 0), u_cmd (the law's) and y (the measured state); the law wrote
+    the parts, layers and surfaces, the driver the d."""
+    out[0] = t
+    for i in range(len(x)):
+        out[o_x + i] = x[i]
+    out[o_u] = ua
+    if o_ucmd >= 0:
+        out[o_ucmd] = u
+    if o_y >= 0:
+        for i in range(len(y)):
+            out[o_y + i] = y[i]
 
 
 def closed_loop(span, mj, plant, nominal, disturbance, rows, law_params, law_state, chain, sensor, stop):
@@ -170,19 +197,8 @@ def closed_loop(span, mj, plant, nominal, disturbance, rows, law_params, law_sta
             else:
                 ctrl[0] = ua
             if disturbed:
-                sparse_matvec(G, view(D[row - row_base]), gvec)
-                if not accel:
-                    for i in range(len(gvec)):
-                        applied[i] = gvec[i]
-            out[0] = step * h
-            for i in range(2 * n):
-                out[o_x + i] = xt[i]
-            out[o_u] = ua
-            if o_ucmd >= 0:
-                out[o_ucmd] = u
-            if o_y >= 0:
-                for i in range(2 * n):
-                    out[o_y + i] = ym[i]
+                disturbance_force(G, view(D[row - row_base]), gvec, accel, applied)
+            write_row(out, step * h, xt, o_x, ua, o_u, u, o_ucmd, ym, o_y)
             row += 1
             progress[0] = row  # rows before this one are complete
         if disturbed and accel:
