@@ -180,10 +180,8 @@ def test_no_import_circle_outside_the_loop():
     assert found == []
 
 
-@pytest.mark.xfail(reason="loop/'s circles (kernel <-> _compiled_loop, rows <-> simulation) are the stepper's to remove",
-                   strict=False)
 def test_no_import_circle():
-    """No circle of imports at all (the loop's are the stepper's to remove: this may fail until then)."""
+    """No circle of imports at all, loop/ included (the one stepper removed its last two)."""
     assert circles(import_graph()) == []
 
 
