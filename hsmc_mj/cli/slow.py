@@ -28,7 +28,7 @@ EVERY_LOG, EVERY_TTY = 5.0, 0.5
 
 def _line(sim, elapsed: float) -> str:
     t = float(sim.data.time)
-    period = sim.timestep * sim.control_every
+    period = sim.control_period
     steps = t / period if period > 0 else 0.0
     per_step = f"; {elapsed / steps:.3g} s of wall time per control step" if steps >= 1 else ""
     slower = f"{elapsed / t:.3g}x slower than real time" if t > 0 else "no simulated time yet"

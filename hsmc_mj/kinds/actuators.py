@@ -96,10 +96,10 @@ def build_lag(cfg: LagStage, ctx: BuildContext, key: str):
 def build_delay(cfg: DelayStage, ctx: BuildContext, key: str):
     """A delay of whole control steps, plus (for a time) the physics steps of a period left over."""
     from ..loop.actuators import Delay
+    from ..loop.trajectory import run_size
 
     t = ctx.scenario.timing
-    steps_run = int(round(t.duration / t.timestep))
-    control_steps = (steps_run + t.control_every - 1) // t.control_every
+    _, control_steps = run_size(t.duration, t.timestep, t.control_every)
     steps, rest = cfg.steps, 0
     if steps is None:  # a time: whole control periods, and physics steps of a period
         ratio = cfg.time / t.timestep

@@ -54,7 +54,7 @@ from ..plant.perturbation import copy_parameters
 from ..plant.model import Plant
 from .rows import RowSink
 from .sensors import Sensor
-from .trajectory import RunResult, Trajectory
+from .trajectory import RunResult, Trajectory, run_size
 
 __all__ = ["Simulation", "Trajectory", "RunResult", "Observer", "INTEGRATORS", "DEFAULT_LIMITS", "MAX_FORCE"]
 
@@ -155,7 +155,7 @@ class Simulation:
         self.x0 = np.asarray(x0, dtype=float)
         self.timestep = timestep
         self.control_every = int(control_every)
-        self.steps = int(round(duration / timestep))
+        self.steps, rows = run_size(duration, timestep, self.control_every)
         self.limits = dict(limits or {})
         self.seed = seed
         self.draws = UniformStream(np.random.default_rng(seed))
@@ -171,7 +171,6 @@ class Simulation:
         # a parameter change rewrites the stepped model: keep its start so that every run starts alike
         self._pristine = copy.copy(self.model) if changes else None
         n = plant.n
-        rows = (self.steps + self.control_every - 1) // self.control_every
         self.rows = rows  # control-step rows; a run has at most rows + 1 (its end row)
         if keep_rows is not None and keep_rows < 1:
             raise ValueError("keep_rows must be at least 1")

@@ -10,7 +10,15 @@ import numpy as np
 
 from .columns import Layout
 
-__all__ = ["Trajectory", "RunResult"]
+__all__ = ["Trajectory", "RunResult", "run_size"]
+
+
+def run_size(duration: float, timestep: float, control_every: int) -> tuple[int, int]:
+    """(physics steps, control-step rows) of a run: steps = round(duration / h), one row per
+    control step, ceil(steps / control_every) (and the end row beside them). The one place
+    both are computed: the loop allocates by them, the scenario's memory check counts them."""
+    steps = int(round(duration / timestep))
+    return steps, (steps + control_every - 1) // control_every
 
 
 class Trajectory:

@@ -219,11 +219,10 @@ def trajectory_limit() -> int:
 def _check_memory(scenario: Scenario, plant: Plant, controller, actuator, sensor, source: str) -> None:
     """Refuse, before anything is allocated, a run whose trajectory block would not fit in
     memory: rows (one per control step, or ``timing.keep_rows``) x columns x 8 bytes."""
-    from ..loop.simulation import Trajectory
+    from ..loop.trajectory import Trajectory, run_size
 
     t = scenario.timing
-    steps = int(round(t.duration / t.timestep))
-    rows = (steps + t.control_every - 1) // t.control_every
+    _, rows = run_size(t.duration, t.timestep, t.control_every)
     kept = rows if t.keep_rows is None else min(rows, t.keep_rows)
     extras = (("u_cmd",) if actuator else ()) + (("y",) if sensor is not None else ())
     width = Trajectory(0, plant.n, len(controller.layer_names), extras=extras).width
