@@ -14,11 +14,12 @@
   and ``hsmc-mj.scenario`` (the resolved scenario as YAML).
 
 Log times are simulation time in nanoseconds from 0; a row's ``/signals`` and ``/tf`` messages
-follow each other, so the file is in log-time order. Every message is a real protobuf message
-serialized by the protobuf library, written by the ``mcap`` library's :class:`mcap.writer.Writer`
-(chunked, zstd, chunk and data-section CRCs). A row costs ~25 us here (two messages built and
-added in Python): in the writer process that runs beside the simulation it is off the run's
-critical path.
+follow each other, so the file is in log-time order. Every message is protobuf's wire format as
+the protobuf library serializes it, written into the ``mcap`` library's writer (chunked, zstd,
+chunk and data-section CRCs). The rows' messages are encoded and added a batch of
+:data:`WRITE_ROWS` at a time with numpy (:mod:`.wire`, :mod:`.mcap_batch`), the same bytes as
+building and adding each message in Python (``tests/test_mcap_batch.py``) at a fraction of
+the cost (a few microseconds a row, compressing the chunks included, against ~25 before).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
 from foxglove_schemas_protobuf.TriangleListPrimitive_pb2 import TriangleListPrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from .. import __version__
@@ -48,6 +49,8 @@ from ..loop.columns import COLUMNS, OPTIONAL
 from .buffer import LoggedRows
 from .files import PendingFile
 from .geometry import PLANE_HALF_SIZE, Geom, body_names, model_geoms
+from .mcap_batch import HEADER_BYTES, BatchWriter, message_header
+from .wire import LENGTH, Columns, tag, varint
 from .meta import RowsDigest, RunInfo, event_ns, sealed_fields
 
 __all__ = ["McapSink", "TOPICS", "SIGNALS_TYPE", "signals_type", "signal_fields", "field_names"]
@@ -57,6 +60,8 @@ WORLD_FRAME = "world"
 SIGNALS_TYPE = "hsmc_mj.Signals"
 #: uncompressed bytes per chunk (mcap's default): a reader seeks to about a second of rows
 CHUNK_SIZE = 1 << 20
+#: rows encoded and written at once (a batch's fixed cost, ~1 ms, spread over them)
+WRITE_ROWS = 4096
 _FIELD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
@@ -107,6 +112,12 @@ def _signal_columns(buf: LoggedRows, extras: tuple[str, ...] = ()) -> np.ndarray
     """t and the signals of each row, in ``/signals`` field order after ``step``."""
     names = COLUMNS + tuple(e for e in OPTIONAL if e in extras)  # the trajectory's column order
     return np.column_stack([buf.column(name) for name in names])
+
+
+def _string_field(number: int, text: str) -> bytes:
+    """A protobuf string field's bytes: its tag, its length, its UTF-8."""
+    data = text.encode()
+    return tag(number, LENGTH) + varint(len(data)) + data
 
 
 def _color(rgba: np.ndarray) -> Color:
@@ -178,7 +189,7 @@ class McapSink:
         """Channels and the scene (``sim``: anything with the stepped ``model`` and the
         ``trajectory``'s ``extras``)."""
         self._fh = open(self.file.tmp, "wb")
-        self.writer = mcap = Writer(self._fh, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, enable_data_crcs=True)
+        self.writer = mcap = BatchWriter(self._fh, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, enable_data_crcs=True)
         mcap.start(profile="", library=f"hsmc-mj {__version__}")
         self.extras = tuple(sim.trajectory.extras)
         fields = signal_fields(info, self.extras)
@@ -195,38 +206,85 @@ class McapSink:
         self.channels = channels
         # static first: the scene at t = 0, so a viewer has the geometry before the first pose
         mcap.add_message(channels["scene"], 0, scene_update(sim.model).SerializeToString(), 0)
-        # one /tf message, reused: only its numbers change from row to row
-        self._tf = FrameTransforms()
-        for name in body_names(sim.model)[1:]:
-            self._tf.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=name)
+        # a /tf transform's frame fields: the same bytes in every row
+        self._frames = [(_string_field(2, WORLD_FRAME), _string_field(3, name)) for name in body_names(sim.model)[1:]]
+        self._pending: list[LoggedRows] = []
+        self._pending_rows = 0
 
     def append(self, rows: LoggedRows) -> None:
+        """Queue a batch; the rows are written :data:`WRITE_ROWS` at a time (and at the close)."""
         if rows.length == 0:
             return
-        step = rows.column("step").tolist()
+        step = rows.column("step")
         if step[-1] >= 1 << 32:  # fixed32: 50 days of 1 kHz rows
-            raise ValueError(f"/signals: step {step[-1]} does not fit the message's fixed32 field")
+            raise ValueError(f"/signals: step {int(step[-1])} does not fit the message's fixed32 field")
         self.digest.update_rows(rows)
-        names = self._names
-        ns = np.rint(rows.column("t") * 1e9).astype(np.int64).tolist()
-        values = _signal_columns(rows, self.extras).tolist()
-        # poses in wire order: translation x y z, rotation w x y z (MuJoCo's quaternion order)
-        poses = np.concatenate([rows.column("xpos"), rows.column("xquat")], axis=2).tolist()
-        add, signals, tf = self.writer.add_message, self.signals, self._tf
-        # the submessages, looked up once (half the cost of a row's /tf otherwise)
-        parts = [(t.timestamp, t.translation, t.rotation) for t in tf.transforms]
+        self._pending.append(rows)
+        self._pending_rows += rows.length
+        if self._pending_rows >= WRITE_ROWS:
+            self._write_pending()
+
+    def _write_pending(self) -> None:
+        if not self._pending:
+            return
+        rows = LoggedRows.concatenate(self._pending)
+        self._pending, self._pending_rows = [], 0
+        records, starts, channels, times = self._records(rows)
+        self.writer.add_records(records, starts, channels, times)
+
+    def _records(self, rows: LoggedRows):
+        """The message records of ``rows``, a row's ``/signals`` then its ``/tf``: (the records'
+        bytes, where each begins, its channel, its log time [ns])."""
+        k = rows.length
+        ns = np.rint(rows.column("t") * 1e9).astype(np.int64)
+        if ns[0] < 0:
+            raise ValueError(f"/signals: a row at t = {rows.column('t')[0]!r} s, before 0")
+        signals = Columns(k)
+        signals.scalars([1], rows.column("step"), "fixed32")
+        values = _signal_columns(rows, self.extras)
+        signals.scalars(list(range(2, 2 + values.shape[1])), values, "double")
+        tf = self._transforms(rows, ns)
         ch_signals, ch_tf = self.channels["signals"], self.channels["tf"]
-        for k, (when, row, pose) in enumerate(zip(ns, values, poses)):
-            add(ch_signals, when, signals(step=step[k], **dict(zip(names, row))).SerializeToString(), when)
-            sec, nsec = divmod(when, 1_000_000_000)
-            for (stamp, tr, rot), p in zip(parts, pose):
-                stamp.seconds, stamp.nanos = sec, nsec
-                tr.x, tr.y, tr.z, rot.w, rot.x, rot.y, rot.z = p
-            add(ch_tf, when, tf.SerializeToString(), when)
+        n_signals, n_tf = signals.lengths(), tf.lengths()
+        batch = message_header(ch_signals, ns, n_signals)
+        batch.extend(signals)
+        batch.extend(message_header(ch_tf, ns, n_tf))
+        batch.extend(tf)
+        data, mask = batch.blocks()
+        first = HEADER_BYTES + n_signals  # a row's /signals record, then its /tf record
+        row_starts = np.concatenate([[0], np.cumsum(first + HEADER_BYTES + n_tf)[:-1]])
+        starts = np.column_stack([row_starts, row_starts + first]).ravel()
+        channels = np.tile([ch_signals, ch_tf], k)
+        return data[mask].tobytes(), starts, channels, np.repeat(ns, 2)
+
+    def _transforms(self, rows: LoggedRows, ns: np.ndarray) -> Columns:
+        """``foxglove.FrameTransforms`` of each row: world -> each body at the row's time, its
+        MuJoCo pose (translation x y z; rotation x y z w, from MuJoCo's w x y z)."""
+        k = rows.length
+        sec, nsec = np.divmod(ns, 1_000_000_000)
+        xpos, xquat = rows.column("xpos"), rows.column("xquat")
+        tf = Columns(k)
+        for j, (parent, child) in enumerate(self._frames):
+            stamp = Columns(k)  # google.protobuf.Timestamp: seconds, nanos
+            stamp.uint(1, sec)
+            stamp.uint(2, nsec)
+            one = Columns(k)  # foxglove.FrameTransform
+            one.message(1, stamp)
+            one.const(parent)
+            one.const(child)
+            translation = Columns(k)
+            translation.scalars([1, 2, 3], xpos[:, j], "double")
+            one.message(4, translation)
+            rotation = Columns(k)
+            rotation.scalars([1, 2, 3, 4], xquat[:, j][:, [1, 2, 3, 0]], "double")
+            one.message(5, rotation)
+            tf.message(1, one)
+        return tf
 
     def close(self, info: RunInfo, events: list[tuple[float, str, str]]) -> None:
         """Finish the file: events, metadata, summary and footer (OSError if a write fails)."""
         try:
+            self._write_pending()  # the rows before the events (log-time order)
             level = {"INFO": Log.INFO, "WARN": Log.WARNING, "ERROR": Log.ERROR}
             for te, lvl, text in events:
                 te_ns = event_ns(te)  # as the .rrd stores it (the digest seals it)
