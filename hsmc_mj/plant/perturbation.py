@@ -88,12 +88,16 @@ def _scaled(value, s: float):
     return None if value is None else np.asarray(value, dtype=float) * s
 
 
+def _scale_mass(inertial, s: float) -> None:
+    """m <- s m, I <- s I (``inertial``: a PyMJCF ``<inertial>`` or a :class:`_SpecInertial`)."""
+    inertial.mass = float(inertial.mass) * s
+    _scale_inertia(inertial, s)
+
+
 def apply(root, p: Perturbation, prefix: str = "plant.perturb"):
     """Apply ``p`` to the element tree in place (and return it)."""
     for name, s in p.mass.items():
-        inertial = _inertial(_find(root, "body", name, f"{prefix}.mass.{name}"), f"{prefix}.mass.{name}")
-        inertial.mass = float(inertial.mass) * s
-        _scale_inertia(inertial, s)
+        _scale_mass(_inertial(_find(root, "body", name, f"{prefix}.mass.{name}"), f"{prefix}.mass.{name}"), s)
     for name, s in p.length.items():
         key = f"{prefix}.length.{name}"
         body = _find(root, "body", name, key)
@@ -126,9 +130,90 @@ def apply(root, p: Perturbation, prefix: str = "plant.perturb"):
 
 
 def perturbed_model(path: Path | str, p: Perturbation, prefix: str = "plant.perturb") -> mujoco.MjModel:
-    """Compile the model at ``path`` with ``p`` applied (PyMJCF, from the same file)."""
+    """Compile the model at ``path`` with ``p`` applied (PyMJCF, from the same file).
+
+    A perturbation of masses alone (a Monte Carlo's plants) skips PyMJCF's parsing and writing
+    of the file, most of the cost of a run's build: the file's element tree is read once (per
+    path and modification), and each plant is MuJoCo's spec of that tree's XML with the same
+    m <- s m, I <- s I set on its bodies (the function :func:`apply` calls), compiled. That is
+    the model compiling the perturbed XML gives, bit for bit (PyMJCF writes every float with
+    17 digits, which MuJoCo reads back to the same double; ``tests/test_perturb_masses.py`` compares
+    the two models' binaries). Anything else, or a body the fast path does not cover (a full
+    inertia tensor), or a model MuJoCo refuses, goes the PyMJCF way (whose errors are the ones
+    worded)."""
+    if p.mass and Perturbation(mass=p.mass) == p:
+        model = _mass_perturbed(Path(path), p.mass, prefix)
+        if model is not None:
+            return model
+    return _pymjcf_perturbed(path, p, prefix)
+
+
+def _pymjcf_perturbed(path: Path | str, p: Perturbation, prefix: str = "plant.perturb") -> mujoco.MjModel:
     root = apply(load_mjcf().from_path(str(path)), p, prefix)
     return mujoco.MjModel.from_xml_string(root.to_xml_string(), assets=root.get_assets())
+
+
+#: (path, mtime, size) -> (its PyMJCF tree, MuJoCo's spec of the tree's XML), the last few files
+_parsed: dict[tuple, tuple] = {}
+_KEEP_PARSED = 4
+
+
+def _parsed_file(path: Path):
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    if key not in _parsed:
+        root = load_mjcf().from_path(str(path))
+        spec = mujoco.MjSpec.from_string(root.to_xml_string(), assets=root.get_assets())
+        if len(_parsed) >= _KEEP_PARSED:
+            _parsed.pop(next(iter(_parsed)))
+        _parsed[key] = (root, spec)
+    return _parsed[key]
+
+
+class _SpecInertial:
+    """A spec body's mass properties under the names of PyMJCF's ``<inertial>`` (diagonal inertia)."""
+
+    def __init__(self, body):
+        self._body = body
+        self.fullinertia = None
+
+    @property
+    def mass(self) -> float:
+        return self._body.mass
+
+    @mass.setter
+    def mass(self, value: float) -> None:
+        self._body.mass = value
+
+    @property
+    def diaginertia(self) -> np.ndarray:
+        return np.asarray(self._body.inertia, dtype=float)
+
+    @diaginertia.setter
+    def diaginertia(self, value) -> None:
+        self._body.inertia = value
+
+
+def _mass_perturbed(path: Path, mass: dict[str, float], prefix: str) -> mujoco.MjModel | None:
+    """The mass-perturbed model from the spec, or None where the PyMJCF way must decide."""
+    try:
+        root, base = _parsed_file(path)
+    except (OSError, ValueError):
+        return None
+    for name in mass:  # the same checks, and errors, as apply's
+        element = _inertial(_find(root, "body", name, f"{prefix}.mass.{name}"), f"{prefix}.mass.{name}")
+        if element.fullinertia is not None or element.diaginertia is None:
+            return None
+    spec = base.copy()
+    for name, s in mass.items():
+        body = spec.body(name)
+        if body is None or not np.isnan(body.fullinertia[0]):
+            return None
+        _scale_mass(_SpecInertial(body), s)
+    try:
+        return spec.compile()
+    except ValueError:  # worded by the PyMJCF way
+        return None
 
 
 # The compiled parameters a perturbation can change, plus what MuJoCo derives from them at
