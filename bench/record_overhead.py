@@ -1,6 +1,9 @@
 """What a user waits for: the whole `hsmc-mj run` process with each recording against none.
 
     python bench/record_overhead.py [--repeats 11] [--busy N] [--scenario scenarios/paper_fig3.yaml] [--set KEY=VALUE]
+                                    [--configs rrd,mcap,none]
+
+    HSMC_MJ_ENGINE=compiled python bench/record_overhead.py --set timing.duration=100   # a 100 s run, compiled
 
 Runs the real command (``hsmc-mj run SCENARIO -q --record R --out TMP``) as a new process
 for R in rrd,mcap | rrd | mcap | none, and rrd,mcap once more without writer processes
@@ -9,7 +12,11 @@ every configuration once, in turn, so drifts of the machine hit all alike), and 
 configuration's median and minimum wall time and the median's ratio to the ``--record none``
 median of the same session (target for rrd,mcap: at most 1.25). One warm-up round runs
 first (disk caches, numba's and Python's bytecode caches). Timing is the whole process,
-start to exit: the command returns only once its files are complete. ``--busy N`` keeps N
+start to exit: the command returns only once its files are complete. ``--configs`` picks
+configurations by label (``none`` is always measured: the ratios' base). Besides the wall
+time, each configuration's median CPU time (user + system of the command and its writer
+processes), which a busy machine moves less than the wall time. The load average is
+printed before and after (on a shared machine every figure moves with it). ``--busy N`` keeps N
 other CPU-bound processes running throughout (a busy machine: the writers then compete with
 programs that are not hsmc-mj's, at whatever priority they have).
 """
@@ -18,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -39,18 +47,22 @@ def command() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "hsmc_mj.cli.entry"]
 
 
-def run_once(scenario: Path, record: str, out: Path, overrides: list[str], env: dict | None = None) -> float:
-    """Wall time of one whole `hsmc-mj run` process [s] (an error if it fails)."""
+def run_once(scenario: Path, record: str, out: Path, overrides: list[str], env: dict | None = None) -> tuple[float, float]:
+    """Wall time and CPU time (user + system, the writer processes' included) of one whole
+    `hsmc-mj run` process [s] (an error if it fails)."""
     args = [*command(), "run", str(scenario), "-q", "--record", record, "--out", str(out)]
     for ov in overrides:
         args += ["--set", ov]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(args, capture_output=True, text=True, env=dict(os.environ, NO_COLOR="1", **(env or {})))
     elapsed = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if done.returncode not in (0, 1):  # 1: the run's expectations failed, still a run
         raise SystemExit(f"`{' '.join(args)}` failed (exit {done.returncode}):\n{done.stderr}")
     shutil.rmtree(out, ignore_errors=True)
-    return elapsed
+    return elapsed, cpu
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -59,13 +71,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=11)
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--busy", type=int, default=0, metavar="N", help="N CPU-bound processes beside the runs")
+    ap.add_argument("--configs", default=",".join(c[0] for c in CONFIGS), metavar="LABELS",
+                    help="configurations to measure, by label, separated by commas (\"rrd,mcap in process\" too)")
     args = ap.parse_args(argv)
     if args.repeats < 1 or args.busy < 0:
         ap.error("--repeats must be >= 1 and --busy >= 0")
-    times: dict[str, list[float]] = {label: [] for label, _, _ in CONFIGS}
+    args.picked = _picked(args.configs, ap)
+    before = os.getloadavg()
+    times: dict[str, list[float]] = {label: [] for label, _, _ in args.picked}
+    cpus: dict[str, list[float]] = {label: [] for label, _, _ in args.picked}
     busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.busy)]
     try:
-        _measure(args, times)
+        _measure(args, times, cpus)
     finally:
         for proc in busy:
             proc.kill()
@@ -74,21 +91,44 @@ def main(argv: list[str] | None = None) -> int:
     print(f"hsmc-mj run {args.scenario.name}{''.join(' --set ' + o for o in args.overrides)}: whole process, "
           f"median of {args.repeats} interleaved runs{f', {args.busy} busy processes beside' if args.busy else ''} "
           f"(target rrd,mcap <= {TARGET:.2f}x none)")
-    print(f"{'--record':<22}{'median s':>9}{'min s':>8}{'ratio':>8}")
-    for label, _, _ in CONFIGS:
-        med = statistics.median(times[label])
-        print(f"{label:<22}{med:>9.3f}{min(times[label]):>8.3f}{med / base:>7.2f}x")
+    cpu_base = statistics.median(cpus["none"])
+    print(f"{'--record':<22}{'median s':>9}{'min s':>8}{'max s':>8}{'ratio':>8}{'added s':>9}{'cpu s':>8}{'added cpu s':>12}")
+    for label, _, _ in args.picked:
+        med, cpu = statistics.median(times[label]), statistics.median(cpus[label])
+        print(f"{label:<22}{med:>9.3f}{min(times[label]):>8.3f}{max(times[label]):>8.3f}{med / base:>7.2f}x"
+              f"{med - base:>+9.3f}{cpu:>8.3f}{cpu - cpu_base:>+12.3f}")
+    print(f"load average {_load(before)} before, {_load(os.getloadavg())} after (1/5/15 min, {os.cpu_count()} cores)")
     return 0
 
 
-def _measure(args, times: dict[str, list[float]]) -> None:
+def _picked(spec: str, ap) -> list[tuple]:
+    """The configurations named in ``spec`` (labels separated by commas; ``rrd,mcap`` is one label),
+    in :data:`CONFIGS`' order, with ``none`` always among them."""
+    labels = {c[0] for c in CONFIGS}
+    wanted, rest = set(), spec
+    for label in sorted(labels, key=len, reverse=True):  # the longest first: "rrd,mcap in process" before "rrd,mcap"
+        if label in rest:
+            wanted.add(label)
+            rest = rest.replace(label, "")
+    if rest.strip(", "):
+        ap.error(f"--configs: unknown {rest.strip(', ')!r}; the labels are {', '.join(c[0] for c in CONFIGS)}")
+    return [c for c in CONFIGS if c[0] in wanted | {"none"}]
+
+
+def _load(avg) -> str:
+    return "/".join(f"{v:.1f}" for v in avg)
+
+
+def _measure(args, times: dict[str, list[float]], cpus: dict[str, list[float]]) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out"
-        for _, record, env in CONFIGS:  # warm-up
+        for _, record, env in args.picked:  # warm-up
             run_once(args.scenario, record, out, args.overrides, env)
         for _ in range(args.repeats):
-            for label, record, env in CONFIGS:
-                times[label].append(run_once(args.scenario, record, out, args.overrides, env))
+            for label, record, env in args.picked:
+                wall, cpu = run_once(args.scenario, record, out, args.overrides, env)
+                times[label].append(wall)
+                cpus[label].append(cpu)
 
 
 if __name__ == "__main__":
