@@ -56,9 +56,9 @@ STOPPED_S = 10.0
 #: how long an aborted writer gets to remove its files before it is killed [s]
 ABORT_WAIT_S = 10.0
 #: each writer's scheduling priority (nice(2)), for where the run and two writers share two
-#: cores. The MCAP writer has the most work while the run goes on (mcap's writer costs a few
-#: microseconds of Python per message, two messages a row), so it keeps the run's priority;
-#: Rerun's mostly imports Rerun (~0.3 s), which has until the run ends, so it yields a little.
+#: cores. The MCAP writer has its work while the run goes on (each row's poses, its messages
+#: encoded in batches, the chunks compressed: a few microseconds a row), so it keeps the run's
+#: priority; Rerun's mostly imports Rerun (~0.3 s), which has until the run ends, so it yields a little.
 #: Only a little: niceness also yields to every other program, and on a busy machine a writer
 #: at nice 10 or more waits seconds for its share (bench/record_overhead.py --busy 2:
 #: 4.6x at nice 10 for both, 1.7-2.0x with these; docs/performance.md). A streamed run's Rerun
