@@ -14,7 +14,8 @@ from mcap.writer import CompressionType, Writer
 from conftest import SCENARIOS
 from hsmc_mj.recorders.buffer import SampleBuffer
 from hsmc_mj.recorders.files import PendingFile
-from hsmc_mj.recorders.mcap_batch import HEADER_BYTES, BatchWriter, message_header
+from hsmc_mj.recorders import mcap_batch
+from hsmc_mj.recorders.mcap_batch import HEADER_BYTES, add_records, message_header
 from hsmc_mj.recorders.mcap_recorder import McapSink, signals_type
 from hsmc_mj.recorders.meta import RunInfo
 from hsmc_mj.recorders.wire import Columns
@@ -81,8 +82,7 @@ def _write(batched: bool, messages, chunk_size: int) -> bytes:
     """A file of a scene message, ``messages`` [(channel, log time, data)] and an event, by
     mcap's own ``add_message`` or by ``add_records`` in uneven batches."""
     out = io.BytesIO()
-    w = (BatchWriter if batched else Writer)(out, chunk_size=chunk_size, compression=CompressionType.ZSTD,
-                                             enable_data_crcs=True)
+    w = Writer(out, chunk_size=chunk_size, compression=CompressionType.ZSTD, enable_data_crcs=True)
     w.start(profile="", library="test")
     schema = w.register_schema("s", "protobuf", b"schema")
     ch = [w.register_channel(t, "protobuf", schema) for t in ("/scene", "/signals", "/tf", "/events")]
@@ -101,7 +101,7 @@ def _write(batched: bool, messages, chunk_size: int) -> bytes:
                 records += head.blocks()[0].tobytes() + d
                 starts.append(pos)
                 pos += HEADER_BYTES + n
-            w.add_records(records, np.array(starts), np.array([m[0] for m in part]), times)
+            add_records(w, records, np.array(starts), np.array([m[0] for m in part]), times)
             at += size
     else:
         for c, t, d in messages:
@@ -113,7 +113,10 @@ def _write(batched: bool, messages, chunk_size: int) -> bytes:
 
 
 @pytest.mark.parametrize("chunk_size", [64, 5000, 1 << 20])
-def test_batched_records_make_the_same_file_as_add_message(chunk_size):
+@pytest.mark.parametrize("internals", [True, False])  # False: a writer without mcap 1.x's attributes
+def test_batched_records_make_the_same_file_as_add_message(chunk_size, internals, monkeypatch):
+    if not internals:
+        monkeypatch.setattr(mcap_batch, "_internals", lambda writer: None)
     rng = np.random.default_rng(3)
     messages = []
     for r in range(1500):

@@ -2,9 +2,9 @@
 
 :class:`mcap.writer.Writer` costs about 4 us of Python per message (a record object, a dozen
 small writes, the indexes and statistics), two messages a row: more than a step of the
-compiled loop. :class:`BatchWriter` is that writer with :meth:`BatchWriter.add_records`,
-which takes the message records of a whole batch as one ``bytes`` (built with numpy,
-:func:`message_records`) and does what ``add_message`` does for each of them, in order: the
+compiled loop. :func:`add_records` takes the message records of a whole batch as one
+``bytes`` (built with numpy, :func:`message_header` and :mod:`.wire`) and does to the writer
+what its ``add_message`` does for each of them, in order: the
 statistics, the chunk's times and message indexes, and a chunk ends after the first message
 that takes it past ``chunk_size``, as there. The file is the same, byte for byte, as the one
 ``add_message`` writes for the same messages (``tests/test_mcap_writer.py``). It uses the
@@ -23,7 +23,7 @@ from mcap.writer import Writer
 
 from .wire import Columns
 
-__all__ = ["BatchWriter", "message_header", "HEADER_BYTES"]
+__all__ = ["add_records", "message_header", "HEADER_BYTES"]
 
 #: a message record's bytes before its data
 HEADER_BYTES = 1 + 8 + 2 + 4 + 8 + 8
@@ -60,68 +60,72 @@ class _BatchIndex(MessageIndex):
         stream.finish_record()
 
 
-class BatchWriter(Writer):
-    """:class:`mcap.writer.Writer` with :meth:`add_records` (see the module)."""
+def _internals(writer: Writer):
+    """The writer's chunk builder, statistics, chunk size and chunk-ending step (name-mangled
+    attributes of mcap 1.x's Writer), or None."""
+    try:
+        return (writer._Writer__chunk_builder, writer._Writer__statistics, writer._Writer__chunk_size,
+                writer._Writer__maybe_finalize_chunk)
+    except AttributeError:
+        return None
 
-    def _internals(self):
-        try:
-            return (self._Writer__chunk_builder, self._Writer__statistics, self._Writer__chunk_size,
-                    self._Writer__maybe_finalize_chunk)
-        except AttributeError:
-            return None
 
-    def add_records(self, records: bytes, starts: np.ndarray, channels: np.ndarray, log_times: np.ndarray) -> None:
-        """Add the message records ``records`` (concatenated; record j begins at ``starts[j]``,
-        on ``channels[j]`` at ``log_times[j]``), as ``add_message`` would add them one by one."""
-        n = len(starts)
-        if n == 0:
-            return
-        starts = np.asarray(starts, dtype=np.int64)
-        ends = np.append(starts[1:], len(records))
-        inner = self._internals()
-        if inner is None or inner[0] is None:
-            self._one_by_one(records, starts, ends, channels, log_times)
-            return
-        builder, stats, chunk_size, maybe_finalize = inner
-        view = memoryview(records)
-        times = np.asarray(log_times, dtype=np.int64)
-        chans = np.asarray(channels, dtype=np.int64)
-        first = 0
-        while first < n:
-            base = builder.count - int(starts[first])  # the chunk's offset of the batch's byte 0
-            # add_message ends the chunk after the first message that takes it past chunk_size
-            over = np.nonzero(base + ends[first:] > chunk_size)[0]
-            last = first + int(over[0]) if over.size else n - 1
-            self._segment(builder, stats, view, starts, ends, chans, times, first, last + 1, base)
-            maybe_finalize()
-            first = last + 1
+def add_records(writer: Writer, records: bytes, starts: np.ndarray, channels: np.ndarray, log_times: np.ndarray) -> None:
+    """Add the message records ``records`` (concatenated; record j begins at ``starts[j]``, on
+    ``channels[j]`` at ``log_times[j]``) to ``writer``, as its ``add_message`` would add them one
+    by one."""
+    n = len(starts)
+    if n == 0:
+        return
+    starts = np.asarray(starts, dtype=np.int64)
+    ends = np.append(starts[1:], len(records))
+    inner = _internals(writer)
+    if inner is None or inner[0] is None:  # another mcap, or no chunks: its own add_message
+        _one_by_one(writer, records, starts, ends, channels, log_times)
+        return
+    builder, stats, chunk_size, maybe_finalize = inner
+    view = memoryview(records)
+    times = np.asarray(log_times, dtype=np.int64)
+    chans = np.asarray(channels, dtype=np.int64)
+    first = 0
+    while first < n:
+        base = builder.count - int(starts[first])  # the chunk's offset of the batch's byte 0
+        # add_message ends the chunk after the first message that takes it past chunk_size
+        over = np.nonzero(base + ends[first:] > chunk_size)[0]
+        last = first + int(over[0]) if over.size else n - 1
+        _segment(builder, stats, view, starts, ends, chans, times, first, last + 1, base)
+        maybe_finalize()
+        first = last + 1
 
-    def _segment(self, builder, stats, view, starts, ends, chans, times, a: int, b: int, base: int) -> None:
-        seg_times, seg_chans = times[a:b], chans[a:b]
-        lo, hi = int(seg_times.min()), int(seg_times.max())
-        if stats.message_count == 0:
-            stats.message_start_time = int(seg_times[0])
-        stats.message_start_time = min(lo, stats.message_start_time)
-        stats.message_end_time = max(hi, stats.message_end_time)
-        if builder.num_messages == 0:
-            builder.message_start_time = int(seg_times[0])
-        builder.message_start_time = min(lo, builder.message_start_time)
-        builder.message_end_time = max(hi, builder.message_end_time)
-        ids, first_at = np.unique(seg_chans, return_index=True)
-        entries = np.column_stack([seg_times, starts[a:b] + base]).astype(np.uint64)
-        indices = builder.message_indices
-        for channel in ids[np.argsort(first_at)].tolist():  # indexes in the order channels first appear
-            picked = seg_chans == channel
-            stats.channel_message_counts[channel] += int(picked.sum())
-            held = indices.get(channel)
-            if not isinstance(held, _BatchIndex):  # (the same key: its place in the order stays)
-                indices[channel] = _BatchIndex(channel_id=channel, records=list(held.records) if held else [])
-            indices[channel].records.append(entries[picked])
-        stats.message_count += b - a
-        builder.num_messages += b - a
-        builder.record_writer.write(view[int(starts[a]) : int(ends[b - 1])])
 
-    def _one_by_one(self, records: bytes, starts, ends, channels, log_times) -> None:
-        for s, e, channel, when in zip(starts.tolist(), ends.tolist(), np.asarray(channels).tolist(),
-                                       np.asarray(log_times).tolist()):
-            self.add_message(channel, when, records[s + HEADER_BYTES : e], when)
+def _segment(builder, stats, view, starts, ends, chans, times, a: int, b: int, base: int) -> None:
+    """Messages a..b-1 into the chunk being built: what add_message does for each of them."""
+    seg_times, seg_chans = times[a:b], chans[a:b]
+    lo, hi = int(seg_times.min()), int(seg_times.max())
+    if stats.message_count == 0:
+        stats.message_start_time = int(seg_times[0])
+    stats.message_start_time = min(lo, stats.message_start_time)
+    stats.message_end_time = max(hi, stats.message_end_time)
+    if builder.num_messages == 0:
+        builder.message_start_time = int(seg_times[0])
+    builder.message_start_time = min(lo, builder.message_start_time)
+    builder.message_end_time = max(hi, builder.message_end_time)
+    ids, first_at = np.unique(seg_chans, return_index=True)
+    entries = np.column_stack([seg_times, starts[a:b] + base]).astype(np.uint64)
+    indices = builder.message_indices
+    for channel in ids[np.argsort(first_at)].tolist():  # indexes in the order channels first appear
+        picked = seg_chans == channel
+        stats.channel_message_counts[channel] += int(picked.sum())
+        held = indices.get(channel)
+        if not isinstance(held, _BatchIndex):  # (the same key: its place in the order stays)
+            indices[channel] = _BatchIndex(channel_id=channel, records=list(held.records) if held else [])
+        indices[channel].records.append(entries[picked])
+    stats.message_count += b - a
+    builder.num_messages += b - a
+    builder.record_writer.write(view[int(starts[a]) : int(ends[b - 1])])
+
+
+def _one_by_one(writer: Writer, records: bytes, starts, ends, channels, log_times) -> None:
+    for s, e, channel, when in zip(starts.tolist(), ends.tolist(), np.asarray(channels).tolist(),
+                                   np.asarray(log_times).tolist()):
+        writer.add_message(channel, when, records[s + HEADER_BYTES : e], when)

@@ -41,7 +41,7 @@ from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
 from foxglove_schemas_protobuf.TriangleListPrimitive_pb2 import TriangleListPrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-from mcap.writer import CompressionType
+from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from .. import __version__
@@ -49,7 +49,7 @@ from ..loop.columns import COLUMNS, OPTIONAL
 from .buffer import LoggedRows
 from .files import PendingFile
 from .geometry import PLANE_HALF_SIZE, Geom, body_names, model_geoms
-from .mcap_batch import HEADER_BYTES, BatchWriter, message_header
+from .mcap_batch import HEADER_BYTES, add_records, message_header
 from .wire import LENGTH, Columns, tag, varint
 from .meta import RowsDigest, RunInfo, event_ns, sealed_fields
 
@@ -189,7 +189,7 @@ class McapSink:
         """Channels and the scene (``sim``: anything with the stepped ``model`` and the
         ``trajectory``'s ``extras``)."""
         self._fh = open(self.file.tmp, "wb")
-        self.writer = mcap = BatchWriter(self._fh, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, enable_data_crcs=True)
+        self.writer = mcap = Writer(self._fh, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, enable_data_crcs=True)
         mcap.start(profile="", library=f"hsmc-mj {__version__}")
         self.extras = tuple(sim.trajectory.extras)
         fields = signal_fields(info, self.extras)
@@ -230,7 +230,7 @@ class McapSink:
         rows = LoggedRows.concatenate(self._pending)
         self._pending, self._pending_rows = [], 0
         records, starts, channels, times = self._records(rows)
-        self.writer.add_records(records, starts, channels, times)
+        add_records(self.writer, records, starts, channels, times)
 
     def _records(self, rows: LoggedRows):
         """The message records of ``rows``, a row's ``/signals`` then its ``/tf``: (the records'
