@@ -207,6 +207,14 @@ def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
     )
 
 
+def warm() -> None:
+    """Do now what Rerun leaves to its first use: building a blueprint converts Python lists to
+    Arrow, and pyarrow imports pandas the first time it does (about as long as importing Rerun
+    itself). A writer process calls this while it waits for its run's job (:mod:`.writer`),
+    so that opening the file does not."""
+    blueprint(["S1"], coordinate_names=["q"])
+
+
 def _check_footer(path: Path) -> None:
     """OSError unless the file ends as a whole .rrd stream does (Rerun's file sink wrote it)."""
     with open(path, "rb") as fh:

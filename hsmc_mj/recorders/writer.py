@@ -141,6 +141,10 @@ def _child(kind: str, conn: Connection, niceness: int) -> None:
         os.dup2(devnull, fd)
     gc.disable()  # short-lived; writing makes many small objects and no cycles
     _sink_class(kind)  # the slow imports (Rerun's alone is ~0.3 s), while the parent works
+    if kind == "rrd":
+        from .rerun_recorder import warm
+
+        warm()  # and what Rerun imports at its first use (pandas, by pyarrow)
     from ..loop.simulation import Trajectory
 
     try:
