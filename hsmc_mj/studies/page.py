@@ -15,7 +15,7 @@ import shlex
 from pathlib import Path
 from typing import Any
 
-from ..analysis.html_report import escape, figure, href, page, write_page
+from ..base.html import escape, figure, href, page, write_page
 from .schema import Study
 from .summary import metric_rows, success_rows
 
