@@ -1,9 +1,9 @@
 """What a user waits for: the whole `hsmc-mj run` process with each recording against none.
 
     python bench/record_overhead.py [--repeats 11] [--busy N] [--scenario scenarios/paper_fig3.yaml] [--set KEY=VALUE]
-                                    [--configs rrd,mcap,none]
+                                    [--config LABEL ...]
 
-    HSMC_MJ_ENGINE=compiled python bench/record_overhead.py --set timing.duration=100   # a 100 s run, compiled
+    HSMC_MJ_ENGINE=compiled python bench/record_overhead.py --set timing.duration=100 --config rrd,mcap   # a 100 s run, compiled
 
 Runs the real command (``hsmc-mj run SCENARIO -q --record R --out TMP``) as a new process
 for R in rrd,mcap | rrd | mcap | none, and rrd,mcap once more without writer processes
@@ -12,8 +12,8 @@ every configuration once, in turn, so drifts of the machine hit all alike), and 
 configuration's median and minimum wall time and the median's ratio to the ``--record none``
 median of the same session (target for rrd,mcap: at most 1.25). One warm-up round runs
 first (disk caches, numba's and Python's bytecode caches). Timing is the whole process,
-start to exit: the command returns only once its files are complete. ``--configs`` picks
-configurations by label (``none`` is always measured: the ratios' base). Besides the wall
+start to exit: the command returns only once its files are complete. ``--config LABEL``
+(repeatable) picks configurations (``none`` is always measured: the ratios' base). Besides the wall
 time, each configuration's median CPU time (user + system of the command and its writer
 processes), which a busy machine moves less than the wall time. The load average is
 printed before and after (on a shared machine every figure moves with it). ``--busy N`` keeps N
@@ -71,12 +71,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=11)
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--busy", type=int, default=0, metavar="N", help="N CPU-bound processes beside the runs")
-    ap.add_argument("--configs", default=",".join(c[0] for c in CONFIGS), metavar="LABELS",
-                    help="configurations to measure, by label, separated by commas (\"rrd,mcap in process\" too)")
+    ap.add_argument("--config", action="append", metavar="LABEL",
+                    help="a configuration to measure, by its label (repeatable; default: all)")
     args = ap.parse_args(argv)
     if args.repeats < 1 or args.busy < 0:
         ap.error("--repeats must be >= 1 and --busy >= 0")
-    args.picked = _picked(args.configs, ap)
+    args.picked = _picked(args.config, ap)
     before = os.getloadavg()
     times: dict[str, list[float]] = {label: [] for label, _, _ in args.picked}
     cpus: dict[str, list[float]] = {label: [] for label, _, _ in args.picked}
@@ -91,28 +91,29 @@ def main(argv: list[str] | None = None) -> int:
     print(f"hsmc-mj run {args.scenario.name}{''.join(' --set ' + o for o in args.overrides)}: whole process, "
           f"median of {args.repeats} interleaved runs{f', {args.busy} busy processes beside' if args.busy else ''} "
           f"(target rrd,mcap <= {TARGET:.2f}x none)")
+    print(f"{'--record':<22}{'median s':>9}{'min s':>8}{'ratio':>8}")
+    for label, _, _ in args.picked:
+        med = statistics.median(times[label])
+        print(f"{label:<22}{med:>9.3f}{min(times[label]):>8.3f}{med / base:>7.2f}x")
+    # the spread, the seconds each adds to none's, and the CPU time (a busy machine moves it less)
     cpu_base = statistics.median(cpus["none"])
-    print(f"{'--record':<22}{'median s':>9}{'min s':>8}{'max s':>8}{'ratio':>8}{'added s':>9}{'cpu s':>8}{'added cpu s':>12}")
+    print(f"{'--record':<22}{'max s':>8}{'added s':>9}{'cpu s':>8}{'added cpu s':>12}")
     for label, _, _ in args.picked:
         med, cpu = statistics.median(times[label]), statistics.median(cpus[label])
-        print(f"{label:<22}{med:>9.3f}{min(times[label]):>8.3f}{max(times[label]):>8.3f}{med / base:>7.2f}x"
-              f"{med - base:>+9.3f}{cpu:>8.3f}{cpu - cpu_base:>+12.3f}")
+        print(f"{label:<22}{max(times[label]):>8.3f}{med - base:>+9.3f}{cpu:>8.3f}{cpu - cpu_base:>+12.3f}")
     print(f"load average {_load(before)} before, {_load(os.getloadavg())} after (1/5/15 min, {os.cpu_count()} cores)")
     return 0
 
 
-def _picked(spec: str, ap) -> list[tuple]:
-    """The configurations named in ``spec`` (labels separated by commas; ``rrd,mcap`` is one label),
-    in :data:`CONFIGS`' order, with ``none`` always among them."""
-    labels = {c[0] for c in CONFIGS}
-    wanted, rest = set(), spec
-    for label in sorted(labels, key=len, reverse=True):  # the longest first: "rrd,mcap in process" before "rrd,mcap"
-        if label in rest:
-            wanted.add(label)
-            rest = rest.replace(label, "")
-    if rest.strip(", "):
-        ap.error(f"--configs: unknown {rest.strip(', ')!r}; the labels are {', '.join(c[0] for c in CONFIGS)}")
-    return [c for c in CONFIGS if c[0] in wanted | {"none"}]
+def _picked(labels: list[str] | None, ap) -> list[tuple]:
+    """The configurations of ``labels`` (all if None), in :data:`CONFIGS`' order, with ``none``
+    always among them."""
+    known = [c[0] for c in CONFIGS]
+    bad = [label for label in labels or () if label not in known]
+    if bad:
+        ap.error(f"--config: unknown {', '.join(map(repr, bad))}; the labels are {', '.join(map(repr, known))}")
+    wanted = set(labels or known) | {"none"}
+    return [c for c in CONFIGS if c[0] in wanted]
 
 
 def _load(avg) -> str:
