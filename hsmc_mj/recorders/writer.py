@@ -144,7 +144,10 @@ def _child(kind: str, conn: Connection, niceness: int) -> None:
     if kind == "rrd":
         from .rerun_recorder import warm
 
-        warm()  # and what Rerun imports at its first use (pandas, by pyarrow)
+        try:
+            warm()  # and what Rerun imports at its first use (pandas, by pyarrow)
+        except Exception:  # noqa: BLE001 - only a head start: opening the file meets any real error
+            pass
     from ..loop.simulation import Trajectory
 
     try:
