@@ -30,24 +30,21 @@ process when the run ends (same files).
 from __future__ import annotations
 
 import atexit
-import gc
-import mmap
 import os
 import signal
 import socket
 import sys
-import tempfile
 import time
 from multiprocessing.connection import Connection, Pipe
-from types import SimpleNamespace
+
+# the shared trajectory, the sinks and the child's side live in modules of their own; their
+# names stay importable from here
+from .shared_rows import release, shared_trajectory  # noqa: F401
+from .sinks import close_sinks, make_sink, make_sinks  # noqa: F401
+from .writer_child import BATCH_ROWS, child as _child  # noqa: F401
 
 __all__ = ["available", "prestart", "shared_trajectory", "release", "Writer", "make_sink", "make_sinks", "close_sinks", "BATCH_ROWS"]
 
-#: rows per appended batch: large enough that per-batch costs vanish, small enough that the
-#: last batch (written after the run ends) is short
-BATCH_ROWS = 256
-#: the writer's polling period [s]
-POLL_S = 0.002
 #: how long the parent waits for the writer, beyond which it gives up: the writer's backlog
 #: is at most a few times the run's own time, so 2 minutes plus 10 times the run so far [s]
 WAIT_BASE_S, WAIT_PER_RUN_S = 120.0, 10.0
@@ -65,10 +62,6 @@ ABORT_WAIT_S = 10.0
 #: writer is what a person is watching: it keeps the run's priority (STREAMED_NICENESS).
 WRITER_NICENESS = {"mcap": 0, "rrd": 4}
 STREAMED_NICENESS = 0
-#: the progress counter before the block, padded to a cache line [bytes]
-HEADER = 64
-#: the stop signals the writer leaves to its run (hsmc_mj.loop.stops.SIGNALS)
-_STOPS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
 
 
 def available() -> bool:
@@ -122,110 +115,6 @@ def _fork(kind: str, niceness: int | None = None) -> tuple[int, Connection]:
             os._exit(code)
     child_end.close()
     return pid, parent_end
-
-
-def _child(kind: str, conn: Connection, niceness: int) -> None:
-    # a stop signal is its run's business (hsmc_mj.loop.stops), even one sent to the whole
-    # process group: the run tells the writer how to end
-    for signum in _STOPS:
-        signal.signal(signum, signal.SIG_IGN)
-    # nothing to say on the terminal (errors go to the parent), and no hold on the parent's
-    # pipes: whoever reads its output sees the end when the parent ends
-    if niceness:
-        try:
-            os.nice(niceness)
-        except OSError:  # not allowed here: the same priority as the run
-            pass
-    devnull = os.open(os.devnull, os.O_RDWR)
-    for fd in (0, 1, 2):
-        os.dup2(devnull, fd)
-    gc.disable()  # short-lived; writing makes many small objects and no cycles
-    _sink_class(kind)  # the slow imports (Rerun's alone is ~0.3 s), while the parent works
-    if kind == "rrd":
-        from .rerun_recorder import warm
-
-        try:
-            warm()  # and what Rerun imports at its first use (pandas, by pyarrow)
-        except Exception:  # noqa: BLE001 - only a head start: opening the file meets any real error
-            pass
-    from ..loop.simulation import Trajectory
-
-    try:
-        job = conn.recv()
-    except EOFError:  # the parent ended (or gave up recording) before its run
-        return
-    with socket.socket(fileno=os.dup(conn.fileno())) as sock:
-        _, fds, _, _ = socket.recv_fds(sock, 1, 1)
-    rows, width = job["shape"]
-    mem = mmap.mmap(fds[0], HEADER + max(rows * width, 1) * 8)
-    os.close(fds[0])
-    trajectory = _trajectory(Trajectory, mem, rows, width, job["n"], job["n_layers"], job["extras"])
-    sink = make_sink(kind, job["file"], job["source"], job.get("live"))
-    view = SimpleNamespace(model=job["buffer"].model, trajectory=trajectory)  # what a sink's open reads
-    _serve(conn, sink, job["buffer"], view, job["info"], trajectory)
-
-
-def _trajectory(cls, mem: mmap.mmap, rows: int, width: int, n: int, n_layers: int, extras):
-    import numpy as np
-
-    progress = np.frombuffer(mem, dtype=np.int64, count=1, offset=0)
-    block = np.frombuffer(mem, dtype=np.float64, count=rows * width, offset=HEADER).reshape(rows, width)
-    traj = cls(rows, n, n_layers, block=block, extras=extras, progress=progress)
-    traj._memory = mem  # keeps the mapping alive with the views
-    return traj
-
-
-def shared_trajectory(traj):
-    """A copy of ``traj`` (empty, same shape) whose block and progress live in a shared memory
-    file (its descriptor ``_fd`` goes to the writer)."""
-    from ..loop.simulation import Trajectory
-
-    rows, width = traj.block.shape
-    size = HEADER + max(rows * width, 1) * 8
-    if hasattr(os, "memfd_create"):
-        fd = os.memfd_create("hsmc-mj trajectory", getattr(os, "MFD_CLOEXEC", 0))
-    else:
-        with tempfile.TemporaryFile() as fh:
-            fd = os.dup(fh.fileno())
-    try:
-        os.ftruncate(fd, size)
-    except OSError:
-        os.close(fd)
-        raise
-    shared = _trajectory(Trajectory, mmap.mmap(fd, size), rows, width, traj.n, traj.n_layers, traj.extras)
-    shared._fd = fd
-    return shared
-
-
-def release(traj) -> None:
-    """Close the descriptor of a :func:`shared_trajectory` (the mapping stays while it is used)."""
-    fd = getattr(traj, "_fd", None)
-    if fd is not None:
-        traj._fd = None
-        os.close(fd)
-
-
-def _sink_class(kind: str):
-    if kind == "rrd":
-        from .rerun_recorder import RrdSink
-
-        return RrdSink
-    from .mcap_recorder import McapSink
-
-    return McapSink
-
-
-def make_sink(kind: str, pending, source: str, live=None):
-    """The .rrd's or the .mcap's sink writing to ``pending`` (a PendingFile); the .rrd's also
-    streamed to ``live`` (:class:`.live.Live`), or only streamed if ``pending`` is None."""
-    if kind == "rrd":
-        return _sink_class(kind)(None if pending is None else pending.final, source, file=pending, live=live)
-    return _sink_class(kind)(pending.final, source, file=pending)
-
-
-def make_sinks(files, source: str, live=None) -> list:
-    """One sink per ``(kind, PendingFile)`` (:func:`make_sink`)."""
-    return [make_sink(kind, pending, source, live) for kind, pending in files]
 
 
 class Writer:
@@ -431,78 +320,3 @@ def _at_exit() -> None:
 atexit.register(_at_exit)
 
 
-def _serve(conn: Connection, sink, buffer, sim, info, trajectory) -> None:
-    progress = trajectory.progress
-    done = 0  # the run's rows appended so far
-    base = 0  # the run's row in block row 0 (a run that keeps a window moves it)
-    idle = getattr(sink, "idle", _nothing)
-    # a live stream (hsmc_mj.viewing.live) wants rows as they come, not in large batches
-    batch = getattr(sink, "batch_rows", BATCH_ROWS)
-    try:
-        sink.open(sim, info)
-        while True:
-            ready = int(progress[0])
-            if ready - done >= batch:  # rows first: wait only when there are none
-                sink.append(buffer.take(trajectory, done, ready, base))
-                done = ready
-                if not conn.poll(0):
-                    continue
-            else:
-                idle()  # nothing new yet: do any deferred work now
-                if not conn.poll(POLL_S):
-                    continue
-            try:
-                message = conn.recv()
-            except EOFError:  # the parent went away without an outcome
-                message = ("abort",)
-            if message[0] == "window":  # the block is full: take the rest of it, then it refills
-                stop = message[1]
-                if stop > done:
-                    sink.append(buffer.take(trajectory, done, stop, base))
-                done = base = stop
-                conn.send(("taken", stop))
-                continue
-            break
-        if message[0] != "end":
-            sink.discard()
-            return
-        _, length, info, events = message
-        if length > done:
-            sink.append(buffer.take(trajectory, done, length, base, info.end_time))
-        sink.close(info, events)
-    except BaseException as exc:
-        try:
-            sink.discard()
-        except Exception:  # noqa: BLE001 - already failing; keep the first error
-            pass
-        try:
-            conn.send(("error", f"writing the recordings failed: {type(exc).__name__}: {exc}"))
-        except OSError:
-            pass
-        raise
-    conn.send(("closed", None))
-
-
-def close_sinks(sinks: list, info, events, rows=None) -> list:
-    """Append the last ``rows`` (if any), close every sink, then publish every file; the paths
-    in the sinks' order. Nothing is published until every file is complete, so a failed write
-    in one leaves no file of the run under a final name. A sink that can hand its last work to
-    threads of its own (Rerun's encoder) gets it first and finishes last, so that the others
-    append and close meanwhile (the run is over: its core is free)."""
-    early = [s for s in sinks if hasattr(s, "begin_close")]
-    late = [s for s in sinks if s not in early]
-    for sink in early:
-        if rows is not None:
-            sink.append(rows)
-        sink.begin_close(info, events)
-    for sink in late:
-        if rows is not None:
-            sink.append(rows)
-        sink.close(info, events)
-    for sink in early:
-        sink.close(info, events)
-    return [path for path in (sink.publish() for sink in sinks) if path is not None]
-
-
-def _nothing() -> None:
-    pass
