@@ -335,7 +335,7 @@ def test_a_live_run_is_drawn_by_a_viewer_that_keeps_up_and_by_one_that_comes_lat
     end (a viewer that comes late, or reconnects) gets the whole run from the server: each
     shows the run with the force panel's first-step peak at full height, as the run's own .rrd
     has it."""
-    cmd = [*hsmc_mj_command(), "run", str(ROOT / "scenarios" / "paper_fig3.yaml"), "--set", "timing.duration=20",
+    cmd = [*hsmc_mj_command(), "run", str(ROOT / "scenarios" / "paper_fig3.yaml"), "--set", "timing.duration=8",
            "--realtime", "--record", "rrd", "--out", str(tmp_path / "rec"), "--serve-web"]
     run = subprocess.Popen(cmd, cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
                            start_new_session=True)
