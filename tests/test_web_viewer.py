@@ -35,7 +35,7 @@ DRIVER = Path(__file__).parent / "web" / "screenshots.cjs"
 ENV = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
 ENV.update(CI="1", NO_COLOR="1", COLUMNS="400")
 #: what a page may take to load the wasm viewer and the recording (on a loaded 2-core machine)
-PAGE_DEADLINE_S = 150
+PAGE_DEADLINE_S = 420  # an upper bound only: the test goes on as soon as the page shows the run (Chromium's software renderer needed over 150 s beside two suites at load 12)
 URL = re.compile(r"^http://127\.0\.0\.1:(\d+)/\?url=rerun%2Bhttp%3A%2F%2F127\.0\.0\.1%3A(\d+)%2Fproxy$")
 
 
