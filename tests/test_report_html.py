@@ -16,6 +16,7 @@ import pytest
 from conftest import ROOT, SCENARIOS, hsmc_mj_command
 from hsmc_mj import palette
 from hsmc_mj.recorders.readback import load
+from test_roa_refine import reduced_roa
 from test_web_viewer import ENV, puppeteer_dir  # noqa: F401 - the fixture
 
 PAGE = Path(__file__).parent / "web" / "page.cjs"
@@ -125,23 +126,6 @@ def test_report_writes_the_papers_study_as_one_page(tmp_path, puppeteer_dir):
         Image.open(tmp_path / "report.png").crop((0, 0, 1400, 1800)).save(kept)
 
 
-def _small_roa_study(tmp_path: Path) -> Path:
-    """The shipped ROA study on a 4 x 4 grid of starts, two of its controllers, a 1 s horizon."""
-    import yaml
-
-    study = yaml.safe_load((ROOT / "studies" / "roa_paper.yaml").read_text())
-    study["base"] = str(ROOT / "scenarios" / "paper_fig3.yaml")
-    study["set"]["timing.duration"] = 1
-    variants = study["axes"][0]["variants"]
-    study["axes"][0]["variants"] = {k: variants[k] for k in ("hsmc_compensator", "single_layer")}
-    for axis in study["axes"][1:]:
-        axis["grid"]["num"] = 4
-    study["roa"].pop("refine", None)
-    path = tmp_path / "roa_small.yaml"
-    path.write_text(yaml.safe_dump(study, sort_keys=False))
-    return path
-
-
 @pytest.mark.browser
 @pytest.mark.slow
 def test_a_sweep_studys_page_in_a_browser_shows_its_summary(tmp_path, puppeteer_dir):
@@ -150,7 +134,7 @@ def test_a_sweep_studys_page_in_a_browser_shows_its_summary(tmp_path, puppeteer_
     group and metric, the map is embedded and decoded, every link is a file of the study, and
     the browser fetches nothing else."""
     out = tmp_path / "out"
-    done = _cli("sweep", _small_roa_study(tmp_path), "--jobs", "1", "--out", out, "--no-progress", timeout=600)
+    done = _cli("sweep", reduced_roa(tmp_path, None, num=4, duration=1), "--jobs", "1", "--out", out, "--no-progress", timeout=600)
     assert done.returncode == 0, done.stderr
     page = out / "study.html"
     assert f"page: {page}" in done.stdout

@@ -70,15 +70,16 @@ def test_the_coarse_lattice_ends_at_the_last_start():
     assert lattice(1, 4) == [0]
 
 
-def reduced_roa(tmp_path: Path, refine: int | None) -> Path:
-    """The shipped ROA study on a 15 x 15 grid with two of its panels and a 2 s horizon."""
+def reduced_roa(tmp_path: Path, refine: int | None, num: int = 15, duration: float = 2) -> Path:
+    """The shipped ROA study on a num x num grid with two of its panels and a shorter horizon."""
     study = yaml.safe_load((ROOT / "studies" / "roa_paper.yaml").read_text())
     study["base"] = str(ROOT / "scenarios" / "paper_fig3.yaml")
-    study["set"]["timing.duration"] = 2
+    study["set"]["timing.duration"] = duration
     variants = study["axes"][0]["variants"]
     study["axes"][0]["variants"] = {k: variants[k] for k in ("hsmc_compensator", "single_layer")}
     for axis in study["axes"][1:]:
-        axis["grid"]["num"] = 15
+        axis["grid"]["num"] = num
+    study["roa"].pop("refine", None)
     if refine is not None:
         study["roa"]["refine"] = refine
     path = tmp_path / f"roa_{refine}.yaml"
