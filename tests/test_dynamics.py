@@ -163,3 +163,100 @@ def test_linearization_matches_the_analytic_jacobian_away_from_the_origin(dynami
         dx[j] = eps
         col = (analytic_fb(x0 + dx)[0] - analytic_fb(x0 - dx)[0]) / (2 * eps)
         np.testing.assert_allclose(A[1::2, j], col, rtol=1e-6, atol=1e-5)
+
+
+# -- the lean stages against MuJoCo's whole position and velocity stages ---------------------
+
+PASSIVE_SITE_MODEL = """
+<mujoco>
+  <option density="1.2" viscosity="0.002"/>
+  <worldbody>
+    <body name="cart">
+      <joint name="slide" type="slide" axis="1 0 0" damping="0.3" stiffness="2"/>
+      <geom type="box" size="0.1 0.05 0.05" mass="1"/>
+      <site name="handle" pos="0 0 0.05"/>
+      <body name="pole" gravcomp="0.3">
+        <joint name="hinge" type="hinge" axis="0 1 0" damping="0.01"/>
+        <geom type="capsule" fromto="0 0 0 0 0 0.2" size="0.01" mass="0.5"/>
+        <site name="tip" pos="0 0 0.2"/>
+      </body>
+    </body>
+  </worldbody>
+  <actuator><motor site="tip" gear="1 0 0 0 0 0"/></actuator>
+</mujoco>
+"""
+
+
+def _stage_outputs(model, state, stages) -> list[np.ndarray]:
+    """What f and b read after ``stages`` ran at ``state`` (qpos, qvel)."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:] = state
+    stages(model, data)
+    return [np.array(a) for a in (data.M, data.qLD, data.qLDiagInv, data.qfrc_bias, data.qfrc_passive,
+                                  data.actuator_moment)]
+
+
+@pytest.mark.parametrize("source", sorted(p.name for p in (MODEL.parent).glob("*.xml")) + ["passive+site"])
+def test_lean_nominal_stages_equal_mujocos_whole_stages_bit_for_bit(source):
+    """nominal_stages(lean=True), the compiled engine's evaluation of the nominal model at a
+    measured state, leaves M, its factorization, c, tau_passive and the moment arm exactly as
+    mj_fwdPosition + mj_fwdVelocity do (the moment arm where it depends on q), at random states of every bundled model and of one
+    with every passive force and a site transmission (a moment arm that depends on q)."""
+    import mujoco
+
+    from hsmc_mj.plant.dynamics import _has_passive_forces, lean_stages, nominal_stages
+
+    model = (mujoco.MjModel.from_xml_string(PASSIVE_SITE_MODEL) if source == "passive+site"
+             else mujoco.MjModel.from_xml_path(str(MODEL.parent / source)))
+    assert lean_stages(model)
+    has_passive = _has_passive_forces(model)
+    transmission = int(model.actuator_trntype[0]) != int(mujoco.mjtTrn.mjTRN_JOINT)
+    if source == "passive+site":
+        assert has_passive and transmission
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        state = (rng.uniform(-1, 1, model.nq), rng.uniform(-3, 3, model.nv))
+        whole = _stage_outputs(model, state, lambda m, d: (mujoco.mj_fwdPosition(m, d), mujoco.mj_fwdVelocity(m, d)))
+        lean = _stage_outputs(model, state, lambda m, d: nominal_stages(
+            m, d, True, has_passive, transmission, d.qfrc_bias, d.qpos, np.full(m.nq, np.nan)))
+        read = whole if transmission else whole[:-1]  # a joint's moment arm is the constant gear
+        for a, b in zip(read, lean):
+            np.testing.assert_array_equal(a, b)
+        if has_passive:
+            assert np.any(whole[4] != 0.0)
+
+
+def test_models_with_tendons_take_the_whole_stages():
+    import mujoco
+
+    from hsmc_mj.plant.dynamics import lean_stages
+
+    xml = PASSIVE_SITE_MODEL.replace("<actuator>", """<tendon><fixed name="t"><joint joint="slide" coef="1"/>
+      <joint joint="hinge" coef="0.1"/></fixed></tendon><actuator>""")
+    assert not lean_stages(mujoco.MjModel.from_xml_string(xml))
+
+
+def test_nominal_stages_keep_the_position_stages_only_while_q_stays():
+    """On one MjData, evaluations at a repeated q (an encoder's count unchanged) with new rates,
+    then at a new q, equal MuJoCo's whole stages at each state, bit for bit."""
+    import mujoco
+
+    from hsmc_mj.plant.dynamics import _has_passive_forces, nominal_stages
+
+    model = mujoco.MjModel.from_xml_string(PASSIVE_SITE_MODEL)
+    data, last_q = mujoco.MjData(model), np.full(model.nq, np.nan)
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-1, 1, model.nq)
+    for k in range(12):
+        if k % 3 == 0:
+            q = rng.uniform(-1, 1, model.nq)
+        v = rng.uniform(-3, 3, model.nv)
+        data.qpos[:], data.qvel[:] = q, v
+        nominal_stages(model, data, True, _has_passive_forces(model), True, data.qfrc_bias, data.qpos, last_q)
+        whole = _stage_outputs(model, (q, v), lambda m, d: (mujoco.mj_fwdPosition(m, d), mujoco.mj_fwdVelocity(m, d)))
+        np.testing.assert_array_equal(last_q, q)
+        for a, b in zip(whole, [data.M, data.qLD, data.qLDiagInv, data.qfrc_bias, data.qfrc_passive,
+                                data.actuator_moment]):
+            np.testing.assert_array_equal(a, b)

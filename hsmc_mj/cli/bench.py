@@ -122,12 +122,15 @@ def compiled_floor_us(model_path: Path, integrator: str, timestep: float, steps:
 
 
 def closed_loop_us(overrides: list[str], engine: str = "python", scenario: Path = SCENARIO) -> tuple[float, int]:
-    """Microseconds per physics step of one run without recording, and its steps."""
-    setup, resolved = prepare(scenario, overrides)
+    """Microseconds per physics step of the closed loop of one run without recording (its
+    ``Simulation.run``: the steps, the law, the stages, the rows), and its steps. Judging the run
+    afterwards (its metrics and checks, ~0.2 us a step of a 2 s run) is a cost per run, not per
+    step: the studies' figures (bench/study_floor.py) include it."""
+    setup, _ = prepare(scenario, overrides)
     setup.simulation.engine = engine
     steps = setup.simulation.steps
     start = time.perf_counter()
-    run_setup(setup, resolved)
+    setup.simulation.run()
     return (time.perf_counter() - start) / steps * 1e6, steps
 
 

@@ -20,6 +20,7 @@ import numpy as np
 from numba import types
 
 from ..compilable import compilable, compiled, specialized
+from ..plant.dynamics import nominal_stages
 from .stepper import closed_loop
 
 __all__ = ["kernel_for", "compiled"]
@@ -32,9 +33,13 @@ MUJOCO = {
     "mj_mulM": types.ExternalFunction("mj_mulM", V(P, P, P, P)),
     "mj_forwardSkip": types.ExternalFunction("mj_forwardSkip", V(P, P, I, I)),
     "mj_RungeKutta": types.ExternalFunction("mj_RungeKutta", V(P, P, I)),
-    "mj_fwdPosition": types.ExternalFunction("mj_fwdPosition", V(P, P)),
-    "mj_fwdVelocity": types.ExternalFunction("mj_fwdVelocity", V(P, P)),
 }
+#: :func:`hsmc_mj.plant.dynamics.nominal_stages`'s MuJoCo calls
+NOMINAL = {
+    name: types.ExternalFunction(name, V(P, P))
+    for name in ("mj_fwdPosition", "mj_fwdVelocity", "mj_kinematics", "mj_comPos", "mj_makeM", "mj_factorM",
+                 "mj_transmission", "mj_comVel", "mj_passive")
+} | {"mj_rne": types.ExternalFunction("mj_rne", V(P, P, I, P))}
 
 
 @compilable
@@ -52,4 +57,6 @@ def array_buffer(n):
 def kernel_for(law):
     """:func:`~hsmc_mj.loop.stepper.closed_loop` compiled with ``law`` (a numba dispatcher) as
     its control law, cached on disk per law (:func:`hsmc_mj.compilable.specialized`)."""
-    return specialized(closed_loop, law=law, view=compiled(array_view), buffer=compiled(array_buffer), **MUJOCO)
+    stages = specialized(nominal_stages, **NOMINAL)
+    return specialized(closed_loop, law=law, view=compiled(array_view), buffer=compiled(array_buffer),
+                       nominal_stages=stages, **MUJOCO)

@@ -35,7 +35,7 @@ import mujoco
 
 from ..controllers.base import ControlUndefined
 from ..compilable import compilable
-from ..plant.dynamics import f_and_b, moment_rhs, nominal_rhs
+from ..plant.dynamics import f_and_b, moment_rhs, nominal_rhs, nominal_stages
 from ..plant.model import joint_state, paper_state, sparse_matvec
 from .actuators import chain_apply
 from .limits import HUGE, MAX_FORCE, first_beyond, within_limits
@@ -52,8 +52,6 @@ mj_step2 = mujoco.mj_step2
 mj_mulM = mujoco.mj_mulM
 mj_forwardSkip = mujoco.mj_forwardSkip
 mj_RungeKutta = mujoco.mj_RungeKutta
-mj_fwdPosition = mujoco.mj_fwdPosition
-mj_fwdVelocity = mujoco.mj_fwdVelocity
 
 
 def mj_solveM(m, d, x, y, n):
@@ -139,8 +137,8 @@ def closed_loop(span, mj, plant, nominal, disturbance, rows, law_params, law_sta
     step_start, step_end, row_start, row_base, every = span
     mp, dp, nmp, ndp = mj
     qpos, qvel, ctrl, T, lim, limited, h, rk4 = plant
-    (needs_fb, separate, has_passive, joint_actuator, gain, Tn, T_inv, bias, passive, nqpos, nqvel,
-     moment, colind, rowadr, rownnz, rhs, rhs_p, sol, sol_p) = nominal
+    (needs_fb, separate, lean, has_passive, joint_actuator, gain, Tn, T_inv, bias, bias_p, passive, nqpos,
+     nqvel, last_q, moment, colind, rowadr, rownnz, rhs, rhs_p, sol, sol_p) = nominal
     disturbed, accel, G, D, gvec, gvec_p, applied, applied_p = disturbance
     block, progress, o_x, o_u, o_parts, o_layers, o_surfaces, n_layers, o_ucmd, o_y = rows
     chained, kinds, cparams, offsets, cmemory, switch_steps, hold = chain
@@ -177,8 +175,7 @@ def closed_loop(span, mj, plant, nominal, disturbance, rows, law_params, law_sta
             if needs_fb:
                 if separate:  # the nominal model at the measured state, on its own data
                     joint_state(T_inv, x, nqpos, nqvel)
-                    mj_fwdPosition(nmp, ndp)
-                    mj_fwdVelocity(nmp, ndp)
+                    nominal_stages(nmp, ndp, lean, has_passive, not joint_actuator, bias_p, nqpos, last_q)
                 nominal_rhs(view(passive), view(bias), has_passive, rhs[0])
                 if not joint_actuator:  # the moment arm depends on the state
                     moment_rhs(moment, colind, rowadr, rownnz, gain, rhs[1])

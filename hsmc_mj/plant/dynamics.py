@@ -20,7 +20,54 @@ import numpy as np
 from ..compilable import compilable
 from .model import Plant, sparse_matvec
 
-__all__ = ["Dynamics", "linearize", "nominal_rhs", "f_and_b", "moment_rhs"]
+__all__ = ["Dynamics", "linearize", "nominal_rhs", "f_and_b", "moment_rhs", "nominal_stages", "lean_stages"]
+
+# -- MuJoCo's stages as CPython calls them (the compiled engine rebinds these names:
+# hsmc_mj.loop._compiled_loop.NOMINAL)
+mj_fwdPosition, mj_fwdVelocity = mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity
+mj_kinematics, mj_comPos, mj_makeM, mj_factorM = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_makeM, mujoco.mj_factorM
+mj_transmission, mj_comVel, mj_passive, mj_rne = mujoco.mj_transmission, mujoco.mj_comVel, mujoco.mj_passive, mujoco.mj_rne
+
+
+def lean_stages(model: mujoco.MjModel) -> bool:
+    """Whether :func:`nominal_stages` may compute only the stages f and b read: a model
+    without tendons, flexes or plug-ins (whose inertia, passive forces or moment arms would
+    need the stages in between)."""
+    return model.ntendon == 0 and model.nflex == 0 and model.nplugin == 0
+
+
+def nominal_stages(m, d, lean, has_passive, transmission, bias_p, qpos, last_q) -> None:
+    """The stages of eq. (1)'s f and b at the state written into ``d`` (its ``qpos``, qvel):
+    M(q) and its factorization, c = ``qfrc_bias``, tau_passive (``has_passive``) and the moment
+    arm (``transmission``: it depends on the state). ``lean`` (:func:`lean_stages`): exactly
+    those, in the order and with the functions ``mj_fwdPosition`` + ``mj_fwdVelocity`` call
+    them (kinematics, com positions, makeM, factorM, transmission; com velocities, passive, RNE
+    without accelerations), so the same floating-point results without collision detection and
+    the constraint stages, which f and b do not read; and the position stages only where q
+    differs from ``last_q`` (the q they were last computed at, kept here; NaN before the first):
+    an encoder's q is often the same count as one step before, and d's results of those stages,
+    functions of q alone, are still there. Otherwise both whole stages. ``bias_p``:
+    ``qfrc_bias`` (the array, or its address in the compiled engine)."""
+    if lean:
+        moved = False
+        for j in range(len(qpos)):
+            if qpos[j] != last_q[j]:
+                moved = True
+                last_q[j] = qpos[j]
+        if moved:
+            mj_kinematics(m, d)
+            mj_comPos(m, d)
+            mj_makeM(m, d)
+            mj_factorM(m, d)
+            if transmission:
+                mj_transmission(m, d)
+        mj_comVel(m, d)
+        if has_passive:
+            mj_passive(m, d)
+        mj_rne(m, d, 0, bias_p)
+    else:
+        mj_fwdPosition(m, d)
+        mj_fwdVelocity(m, d)
 
 
 @compilable
@@ -91,12 +138,15 @@ class Dynamics:
             dof = model.jnt_dofadr[model.actuator_trnid[0, 0]]
             self.g[dof] = model.actuator_gear[0, 0] * self._gain
         self.T = plant.T_sparse  # f_i = sum_j T_ij (M^-1 rhs)_j
+        self.lean = lean_stages(model)
+        self.last_q = np.full(model.nq, np.nan)  # nominal_stages' q of its position stages
 
     def at_state(self, x) -> tuple[list[float], list[float]]:
         """f(x), b(x) at a paper state x (length 2n), on this object's own MjData."""
         self.plant.write_state(self.data, x)
-        mujoco.mj_fwdPosition(self.model, self.data)
-        mujoco.mj_fwdVelocity(self.model, self.data)
+        self.last_q[:] = np.nan  # compute them: the model may have changed since
+        nominal_stages(self.model, self.data, self.lean, self.has_passive, not self.joint_actuator, self.data.qfrc_bias,
+                       self.data.qpos, self.last_q)
         return self._own()
 
     def from_data(self, data: mujoco.MjData) -> tuple[list[float], list[float]]:
@@ -140,8 +190,9 @@ class Dynamics:
 
     def kernel_args(self, data: mujoco.MjData, separate: bool, needs_fb: bool, engine) -> tuple:
         """The stepper's ``nominal`` (:func:`hsmc_mj.loop.stepper.closed_loop`): (needs_fb,
-        separate, has_passive, joint_actuator, gain, T, T^-1, bias, passive, qpos, qvel, moment,
-        colind, rowadr, rownnz, rhs, rhs_p, sol, sol_p). The stages are read from ``data`` (the
+        separate, lean, has_passive, joint_actuator, gain, T, T^-1, bias, bias_p, passive, qpos,
+        qvel, last_q, moment, colind, rowadr, rownnz, rhs, rhs_p, sol, sol_p) (lean, last_q:
+        :func:`nominal_stages`'s; last_q NaN at the start of each run). The stages are read from ``data`` (the
         stepped plant's, when the nominal model is the plant and the state exact) or, with
         ``separate``, from this object's own MjData at the measured state. rhs = (tau_passive - c,
         g) and sol = M^-1 rhs are fresh buffers; ``engine`` (:class:`hsmc_mj.loop.driver.Engine`)
@@ -152,10 +203,16 @@ class Dynamics:
         rhs[1] = self.g
         sol = np.zeros((2, self.model.nv))
         pointer = engine.pointer
-        return (needs_fb, separate, self.has_passive, self.joint_actuator, self._gain, engine.sparse(self.T),
-                engine.sparse(self.plant.T_inv_sparse), own.qfrc_bias, own.qfrc_passive, own.qpos, own.qvel,
+        return (needs_fb, separate, self.lean, self.has_passive, self.joint_actuator, self._gain, engine.sparse(self.T),
+                engine.sparse(self.plant.T_inv_sparse), own.qfrc_bias, pointer(own.qfrc_bias), own.qfrc_passive,
+                own.qpos, own.qvel, self._forget(),
                 own.actuator_moment, own.moment_colind, own.moment_rowadr, own.moment_rownnz,
                 rhs, pointer(rhs), sol, pointer(sol))
+
+    def _forget(self) -> np.ndarray:
+        """``last_q`` all NaN (the position stages of the next evaluation computed afresh)."""
+        self.last_q[:] = np.nan
+        return self.last_q
 
     @property
     def _own(self):
