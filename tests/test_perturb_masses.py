@@ -65,3 +65,23 @@ def test_the_spec_path_is_the_one_taken_and_refusals_are_the_pymjcf_ones(tmp_pat
     copy.write_text(path.read_text().replace('mass="1" diaginertia="0.001', 'mass="3" diaginertia="0.001'))
     b = perturbed_model(copy, Perturbation(mass={"cart": 2.0}))
     assert a.body_mass[1] == 2.0 and b.body_mass[1] == 6.0
+
+
+@pytest.mark.parametrize("path", MODELS[:6], ids=[p.stem for p in MODELS[:6]])
+def test_a_model_given_anothers_values_saves_to_its_bytes(path):
+    """copy_model_values (a study worker's reuse of a built run for another Monte Carlo plant):
+    the model a run set up (its timestep, integrator, flags) takes another perturbation's values
+    and then is that model, byte for byte, with the run's options."""
+    try:
+        bodies = _bodies_with_inertials(path)
+    except ValueError as exc:
+        pytest.skip(f"PyMJCF: {exc}")
+    held = perturbed_model(path, Perturbation(mass={bodies[0]: 1.07}))
+    held.opt.timestep, held.opt.integrator = 0.002, int(mujoco.mjtIntegrator.mjINT_EULER)
+    other = perturbed_model(path, Perturbation(mass={b: 0.9 + 0.05 * k for k, b in enumerate(bodies)}))
+    other.opt.timestep, other.opt.integrator = held.opt.timestep, held.opt.integrator
+    assert _binary(held) != _binary(other)
+    perturbation.copy_model_values(held, other)
+    assert _binary(held) == _binary(other)
+    with pytest.raises(ValueError, match="structure"):
+        perturbation.copy_model_values(held, mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>"))

@@ -44,8 +44,8 @@ def test_rows_of_reused_variants_equal_fresh_builds(name, per_variant):
     fresh = [execute(Task(study.base, study.success, reuse=False), s) for s in specs]
     reuse.clear()
     reused = [execute(Task(study.base, study.success, identity=name), s) for s in specs]
-    if name != "monte_carlo_paper":  # every run there is another plant: nothing to reuse
-        assert reuse.stats["reused"] >= len(specs) // 2
+    # (a Monte Carlo's plants too: the masses are copied into the variant's model)
+    assert reuse.stats["reused"] >= len(specs) // 2
     for a, b in zip(fresh, reused):
         diff = {k: (a[k], b[k]) for k in a if k != "wall_s" and not same(a[k], b[k])}
         assert not diff, f"run {a['index']} of {name}: {diff}"
@@ -96,3 +96,14 @@ def test_rows_of_a_gain_sweep_with_reused_variants_equal_fresh_builds(tmp_path):
     for a, b in zip(fresh, reused):
         assert not {k for k in a if k != "wall_s" and not same(a[k], b[k])}, a["index"]
     assert len({r["max_abs_u"] for r in fresh}) == len(fresh)
+
+
+@pytest.mark.parametrize("text", ["0.95", "-1.25", "10.0", "0.9534765432109876", "00.5", "1.5e-3", "0", "17",
+                                  "1_000.5", ".5", "1.", "yes", "0x1f"])
+def test_a_runs_value_is_what_yaml_reads(text):
+    """A run's values (a sampled mass factor, a seed) read without YAML where they are plain
+    numbers, with YAML otherwise: either way the value ``--set`` would give."""
+    from hsmc_mj.base.safe_input import load_yaml
+
+    got, want = reuse._value(text), load_yaml(text)
+    assert type(got) is type(want) and got == want

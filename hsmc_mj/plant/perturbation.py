@@ -242,6 +242,41 @@ def copy_parameters(dst: mujoco.MjModel, src: mujoco.MjModel) -> None:
     dst.opt.gravity[:] = src.opt.gravity
 
 
+#: MuJoCo's model statistics (``mjStatistic``), derived from the masses at compile time
+_STATISTICS = ("meaninertia", "meanmass", "meansize", "extent", "center")
+
+
+_ARRAYS: list[str] = []
+
+
+def _array_fields(model: mujoco.MjModel) -> list[str]:
+    """The names of an MjModel's writeable arrays (the same for every model: found once)."""
+    if not _ARRAYS:
+        for name in dir(model):
+            value = None if name.startswith("_") else getattr(model, name)
+            if isinstance(value, np.ndarray) and value.flags.writeable:
+                _ARRAYS.append(name)
+    return _ARRAYS
+
+
+def copy_model_values(dst: mujoco.MjModel, src: mujoco.MjModel) -> None:
+    """Make ``dst`` the model ``src`` is, but for its options (``opt``, which a run sets: the
+    timestep, the integrator): every array and the statistics, for two models of the same
+    structure (the same file, other masses). A study's worker reuses a built run this way for
+    another plant of a Monte Carlo (:mod:`hsmc_mj.studies.reuse`); the result saves to the
+    bytes ``src`` saves to with ``dst``'s options (``tests/test_perturb_masses.py``)."""
+    if (dst.nbody, dst.njnt, dst.ngeom, dst.nv, dst.nu, dst.nnames) != (src.nbody, src.njnt, src.ngeom, src.nv,
+                                                                       src.nu, src.nnames):
+        raise ValueError("the two models differ in structure")
+    for name in _array_fields(src):
+        value, target = getattr(src, name), getattr(dst, name)
+        if target.shape != value.shape:
+            raise ValueError(f"the two models differ in structure ({name})")
+        target[...] = value
+    for name in _STATISTICS:
+        setattr(dst.stat, name, getattr(src.stat, name))
+
+
 def compile_perturbed(nominal, cfg, source: str, prefix: str):
     """The :class:`~hsmc_mj.plant.model.Plant` of ``nominal``'s file perturbed by ``cfg`` (a
     config with :class:`Perturbation`'s fields), with the nominal's coordinates and map. What

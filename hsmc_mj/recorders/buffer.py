@@ -14,6 +14,7 @@ import numpy as np
 
 from ..loop.columns import COLUMNS
 from .geometry import body_names
+from .poses import poses_at
 
 __all__ = ["SampleBuffer", "LoggedRows"]
 
@@ -102,24 +103,14 @@ class SampleBuffer:
         if self._scratch is None:
             self._scratch = mujoco.MjData(model)
         scratch = self._scratch
-        k, nb = x.shape[0], len(self.body_names)
-        out_pos, out_quat = np.empty((k, nb, 3)), np.empty((k, nb, 4))
-        xpos, xquat, qpos = scratch.xpos[1:], scratch.xquat[1:], scratch.qpos
-        kinematics = mujoco.mj_kinematics
         T_inv = getattr(plant, "T_inv", None)
         if T_inv is None:  # a plant without the linear map: its own write_state, row by row
-            for row in range(k):
+            qpos_rows = np.empty((x.shape[0], model.nq))
+            for row in range(x.shape[0]):
                 plant.write_state(scratch, x[row])
-                kinematics(model, scratch)
-                out_pos[row] = xpos
-                out_quat[row] = xquat
-            return out_pos, out_quat
-        # qpos = T^-1 x[0::2] for every row at once (what plant.write_state does per row);
-        # the kinematics only read qpos
-        qpos_rows = np.ascontiguousarray(x[:, 0::2] @ np.asarray(T_inv).T)
-        for row in range(k):
-            qpos[:] = qpos_rows[row]
-            kinematics(model, scratch)
-            out_pos[row] = xpos
-            out_quat[row] = xquat
-        return out_pos, out_quat
+                qpos_rows[row] = scratch.qpos
+        else:
+            # qpos = T^-1 x[0::2] for every row at once (what plant.write_state does per row);
+            # the kinematics only read qpos
+            qpos_rows = x[:, 0::2] @ np.asarray(T_inv).T
+        return poses_at(model, scratch, qpos_rows)

@@ -15,12 +15,17 @@ only sets those:
 * ``controller.FIELD`` or ``controller.FIELD.K`` of a built-in controller (a gain): its config
   is validated again by its own class and the controller alone is built again (with the
   variant's linearization of the nominal model), as a gain search (``hsmc-mj tune``) needs;
+* ``plant.perturb.mass.BODY`` (a Monte Carlo's plants): the stepped model of those factors is
+  compiled (from MuJoCo's spec of the file, parsed once: :func:`hsmc_mj.plant.perturbation.perturbed_model`)
+  and its values copied into the variant's model, which then saves to the bytes the fresh
+  build's does (:func:`~hsmc_mj.plant.perturbation.copy_model_values`), where the variant
+  steps a model apart from the nominal one and no parameter change rewrites it mid-run;
 
 then resets the MuJoCo data (``mj_resetData``: what a fresh ``MjData`` holds, so MuJoCo's
 warning counters of the run before do not carry over) and runs. Each value goes through the
 scenario schema's own field type (``Scenario.model_fields``), so x0 and the seed are what a
 full build gives bit for bit (``tests/test_study_reuse.py`` compares every column of the
-shipped studies' first runs built both ways, and a sweep of gains). Anything else (a mass, a
+shipped studies' first runs built both ways, and a sweep of gains). Anything else (a length, a
 duration, a kind installed by another package, a value the schema refuses) is a full build.
 """
 
@@ -41,14 +46,16 @@ from ..kinds.registry import BuildContext
 from ..scenario.build import RunSetup
 from ..scenario.runner import prepare
 from ..base.safe_input import InputError, load_yaml
+from ..plant.perturbation import Perturbation, PerturbationError, copy_model_values, perturbed_model
 from ..scenario.schema import Scenario
 
 __all__ = ["setup_for", "PER_RUN", "stats", "clear"]
 
 #: the keys a run of a built variant may change: an entry of the initial state, the seed, and
 #: a gain of a built-in controller (one of its fields, or an entry of one; not its type)
-PER_RUN = re.compile(r"^(initial_state\.(\d+)|seed|controller\.(?!type$)([A-Za-z_]+(?:\.\d+)?))$")
-#: variants a worker keeps (a study whose every run is another variant, e.g. a Monte Carlo
+PER_RUN = re.compile(r"^(initial_state\.(\d+)|seed|controller\.(?!type$)([A-Za-z_]+(?:\.\d+)?)"
+                     r"|plant\.perturb\.mass\.([^.]+))$")
+#: variants a worker keeps (a study whose every run is another variant, e.g. a Monte Carlo of lengths
 #: over masses, builds every run and keeps the last few)
 KEEP = 16
 
@@ -73,20 +80,22 @@ def clear() -> None:
     stats.update(built=0, reused=0)
 
 
-def _split(overrides: list[str]) -> tuple[tuple, dict[int, Any], Any] | None:
-    """(the variant's key, {K: initial_state.K's value}, the seed's value or None), the values
-    read as YAML like ``--set`` reads them; None if the per-run keys cannot be split off (an
-    override that sets the whole initial state after an entry of it)."""
+def _split(overrides: list[str]) -> tuple[tuple, dict[int, Any], dict[str, Any], dict[str, Any], Any] | None:
+    """(the variant's key, {K: initial_state.K's value}, {gain: value}, {body: mass factor},
+    the seed's value or None), the values read as YAML like ``--set`` reads them; None if the
+    per-run keys cannot be split off (an override that sets the whole initial state after an
+    entry of it)."""
     rest: list[str] = []
     x0: dict[int, Any] = {}
     gains: dict[str, Any] = {}
+    masses: dict[str, Any] = {}
     seed = None
     for assignment in overrides:
         key, sep, text = assignment.partition("=")
         match = PER_RUN.match(key.strip()) if sep else None
         head = key.strip().split(".")[0]
         if match is None:
-            if (x0 and head == "initial_state") or (gains and head == "controller"):
+            if (x0 and head == "initial_state") or (gains and head == "controller") or (masses and head == "plant"):
                 return None  # it would override the per-run value set before it
             rest.append(assignment)
             continue
@@ -98,12 +107,15 @@ def _split(overrides: list[str]) -> tuple[tuple, dict[int, Any], Any] | None:
             x0[int(match.group(2))] = value
         elif match.group(3) is not None:
             gains[match.group(3)] = value
+        elif match.group(4) is not None:
+            masses[match.group(4)] = value
         else:
             seed = value
-    return (tuple(rest), tuple(sorted(x0)), tuple(gains), seed is not None), x0, gains, seed
+    return (tuple(rest), tuple(sorted(x0)), tuple(gains), tuple(sorted(masses)), seed is not None), x0, gains, masses, seed
 
 
 _values: dict[str, Any] = {}
+_DECIMAL = re.compile(r"-?[0-9]+\.[0-9]+$")
 
 
 def _value(text: str) -> Any:
@@ -112,6 +124,8 @@ def _value(text: str) -> Any:
     values repeat from run to run)."""
     if text.isdigit() and (text == "0" or text[0] != "0"):
         return int(text)
+    if _DECIMAL.match(text):  # digits, a point, digits: YAML's float is Python's (a sampled factor)
+        return float(text)
     if text not in _values:
         if len(_values) > 100_000:
             _values.clear()
@@ -142,8 +156,8 @@ def setup_for(identity: str, base: str, overrides: list[str]) -> tuple[RunSetup,
         split = ((identity, split[0]),) + split[1:]
     held = _variants.get((base, split[0])) if split is not None else None
     if held is not None:
-        _, x0, gains, seed = split
-        reused = _reuse(held, x0, gains, seed)
+        _, x0, gains, masses, seed = split
+        reused = _reuse(held, x0, gains, masses, seed)
         if reused is not None:
             _variants.move_to_end((base, split[0]))
             stats["reused"] += 1
@@ -181,11 +195,19 @@ def _gains(scenario: Scenario, gains: dict[str, Any]):
         return None
 
 
-def _reuse(v: _Variant, x0: dict[int, Any], gains: dict[str, Any], seed: Any) -> tuple[RunSetup, dict] | None:
-    """The variant's setup set to this run's x0, seed and gains, or None (a full build decides)."""
+def _reuse(v: _Variant, x0: dict[int, Any], gains: dict[str, Any], masses: dict[str, Any],
+           seed: Any) -> tuple[RunSetup, dict] | None:
+    """The variant's setup set to this run's x0, seed, gains and masses, or None (a full build
+    decides)."""
     setup = v.setup
     scenario = setup.scenario
     update: dict[str, Any] = {}
+    stepped = None
+    if masses:
+        perturbed = _perturbed(setup, masses)
+        if perturbed is None:
+            return None
+        update["plant"], stepped = perturbed
     if gains:
         if v.replug:
             return None
@@ -217,6 +239,8 @@ def _reuse(v: _Variant, x0: dict[int, Any], gains: dict[str, Any], seed: Any) ->
         if len(controller.layer_names) != len(sim.controller.layer_names):
             return None  # another trajectory layout: a full build
         sim.controller = controller
+    if stepped is not None:  # the stepped model becomes this run's plant, its options kept
+        copy_model_values(sim.model, stepped)
     setup.scenario = scenario
     sim.x0 = np.asarray(state, dtype=float)
     sim.seed = seed
@@ -226,7 +250,28 @@ def _reuse(v: _Variant, x0: dict[int, Any], gains: dict[str, Any], seed: Any) ->
     resolved = dict(v.resolved, initial_state=list(state), seed=seed)
     if gains:
         resolved["controller"] = scenario.controller.model_dump(mode="json")
+    if masses:
+        resolved["plant"] = scenario.plant.model_dump(mode="json")
     return setup, resolved
+
+
+def _perturbed(setup: RunSetup, masses: dict[str, Any]):
+    """(the scenario's plant config with these mass factors, the model MuJoCo compiles for it),
+    or None: where the variant steps the nominal model itself or a parameter change rewrites
+    its model mid-run, or a factor the schema or the model refuses (the full build words it)."""
+    sim = setup.simulation
+    if sim.shared_dynamics or sim._pristine is not None:
+        return None
+    plant = setup.scenario.plant
+    perturb = plant.perturb
+    try:
+        cfg = type(perturb).model_validate({**perturb.model_dump(exclude_unset=True), "mass": {**perturb.mass, **masses}})
+        model = perturbed_model(setup.nominal_plant.path, Perturbation.of(cfg))
+    except (ValidationError, PerturbationError, ValueError):
+        return None
+    if not all(np.isfinite(a).all() for a in (model.body_mass, model.body_inertia, model.body_subtreemass)):
+        return None  # what factors on masses can make infinite (the full build names the field)
+    return plant.model_copy(update={"perturb": cfg}), model
 
 
 def _controller(setup: RunSetup, scenario: Scenario):
