@@ -23,21 +23,23 @@ _compiled: list = []  # [the compiled body_poses] or [None] once tried
 
 def body_poses(m, d, qpos_rows, qpos, xpos, xquat, out_pos, out_quat) -> None:
     """For each row r: qpos = ``qpos_rows[r]``, forward kinematics, ``out_pos[r]`` = xpos and
-    ``out_quat[r]`` = xquat of bodies 1.. (MuJoCo's, w x y z). ``m``, ``d``: the model and data
-    (their addresses in the compiled copy); qpos, xpos, xquat: ``d``'s arrays."""
+    ``out_quat[r]`` = xquat (MuJoCo's, w x y z), every body's (the world's too). ``m``, ``d``:
+    the model and data (their addresses in the compiled copy); qpos, xpos, xquat: ``d``'s arrays."""
     for r in range(qpos_rows.shape[0]):
         qpos[:] = qpos_rows[r]
         mj_kinematics(m, d)
-        out_pos[r] = xpos[1:]
-        out_quat[r] = xquat[1:]
+        out_pos[r] = xpos
+        out_quat[r] = xquat
 
 
 def compiled_poses():
-    """The compiled :func:`body_poses` (loaded from numba's cache after the first time), or
-    None where numba or libmujoco's symbols are not available."""
-    if not _compiled:
-        from ..compilable import load_native
+    """The compiled :func:`body_poses` (loaded from numba's cache after the first time) where
+    this process has loaded numba already (:func:`hsmc_mj.compilable.native_loaded`), else None."""
+    from ..compilable import load_native, native_loaded
 
+    if not _compiled:
+        if not native_loaded():
+            return None
         if load_native() is not None:
             _compiled.append(None)
         else:
@@ -54,7 +56,7 @@ def compiled_poses():
 def poses_at(model: mujoco.MjModel, data: mujoco.MjData, qpos_rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The moving bodies' (xpos (rows, bodies, 3), xquat (rows, bodies, 4)) at each row of
     ``qpos_rows`` (rows, nq), computed on ``data`` (a scratch MjData of ``model``)."""
-    k, nb = qpos_rows.shape[0], model.nbody - 1
+    k, nb = qpos_rows.shape[0], model.nbody
     out_pos, out_quat = np.empty((k, nb, 3)), np.empty((k, nb, 4))
     rows = np.ascontiguousarray(qpos_rows, dtype=np.float64)
     fast = compiled_poses() if k > 1 else None
@@ -62,9 +64,4 @@ def poses_at(model: mujoco.MjModel, data: mujoco.MjData, qpos_rows: np.ndarray) 
         fast(model._address, data._address, rows, data.qpos, data.xpos, data.xquat, out_pos, out_quat)
     else:
         body_poses(model, data, rows, data.qpos, data.xpos, data.xquat, out_pos, out_quat)
-    return out_pos, out_quat
-
-
-def warm() -> None:
-    """Load the compiled loop now (a writer process calls this while it waits for its job)."""
-    compiled_poses()
+    return out_pos[:, 1:], out_quat[:, 1:]  # the moving bodies

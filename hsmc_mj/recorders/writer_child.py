@@ -44,9 +44,6 @@ def child(kind: str, conn: Connection, niceness: int) -> None:
         os.dup2(devnull, fd)
     gc.disable()  # short-lived; writing makes many small objects and no cycles
     sink_class(kind)  # the slow imports (Rerun's alone is ~0.3 s), while the parent works
-    from . import poses
-
-    poses.warm()  # numba and the compiled poses loop, from numba's cache
     if kind == "rrd":
         from .rerun_recorder import warm
 
