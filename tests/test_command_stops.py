@@ -219,9 +219,10 @@ def _temporary(folder: Path) -> list[Path]:
 @pytest.mark.parametrize("signum", SIGNALS, ids=lambda s: signal.Signals(s).name)
 def test_sweep_stops_keeps_its_parts_and_leaves_no_worker(tmp_path, signum):
     out = tmp_path / "out"
-    # 10 s runs: still running when the first part is on disk (a worker reuses each variant's
-    # build, so the whole sweep of 2 s runs could end before the signal came)
-    study = _sweep_study(tmp_path, duration=10.0)
+    # 60 runs of 10 s: still running when the first part is on disk and the signal comes (a
+    # worker reuses each variant's build and a compiled 10 s run takes ~0.1 s: 10 runs could
+    # end in the time it takes to see the first part on a busy machine, and did once)
+    study = _sweep_study(tmp_path, runs=60, duration=10.0)
     cmd = Command(tmp_path, "sweep", study, "--jobs", "2", "--out", out, "--part-rows", "1", "--no-progress")
     cmd.wait_for("a first results part", lambda: _parts(out))
     cmd.send(signum)
@@ -237,12 +238,12 @@ def test_sweep_stops_keeps_its_parts_and_leaves_no_worker(tmp_path, signum):
     assert resumed.returncode == 0, resumed.stderr
     import pyarrow.parquet as pq
 
-    assert sorted(pq.read_table(out / "runs").column("index").to_pylist()) == list(range(10))  # each run once
+    assert sorted(pq.read_table(out / "runs").column("index").to_pylist()) == list(range(60))  # each run once
 
 
 def test_sweep_workers_end_when_the_parent_is_killed(tmp_path):
     out = tmp_path / "out"
-    cmd = Command(tmp_path, "sweep", _sweep_study(tmp_path, runs=20, duration=10.0), "--jobs", "2", "--out", out,
+    cmd = Command(tmp_path, "sweep", _sweep_study(tmp_path, runs=60, duration=10.0), "--jobs", "2", "--out", out,
                   "--part-rows", "1", "--no-progress")
     cmd.wait_for("a first results part", lambda: _parts(out))
     cmd.wait_for("the workers and the resource tracker", lambda: len(descendants(cmd.proc.pid)) >= 3)

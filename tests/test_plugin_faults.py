@@ -83,7 +83,7 @@ def test_a_plugin_raising_at_a_known_line_shows_it_in_run_json_and_check(tmp_pat
             "returning hsmc_mj.CompiledLaw(law, params, state)") in " ".join(out.stdout.split())
     # --debug: the whole traceback, hsmc-mj's frame included; never a traceback without it
     assert "Traceback (most recent call last)" in out.stderr and "RuntimeError: the law broke" in out.stderr
-    assert 'kinds/plugins.py", line' in out.stderr
+    assert 'kinds/plugin_controller.py", line' in out.stderr
     quiet = run_cli("run", path, "--record", "none", cwd=elsewhere)
     assert quiet.returncode == 1 and "Traceback" not in quiet.stderr + quiet.stdout
 
