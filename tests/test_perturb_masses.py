@@ -85,3 +85,17 @@ def test_a_model_given_anothers_values_saves_to_its_bytes(path):
     assert _binary(held) == _binary(other)
     with pytest.raises(ValueError, match="structure"):
         perturbation.copy_model_values(held, mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>"))
+
+
+def test_a_parameter_change_makes_the_model_the_other_compiled_one():
+    """copy_parameters (a parameter event mid-run; make_env's reset to the pristine model): the
+    stepped model, with the run's options, becomes byte for byte the other perturbation's
+    compiled model (lengths, damping and gravity besides masses)."""
+    path = MODELS[[p.stem for p in MODELS].index("cart_double_pendulum")]
+    held = perturbed_model(path, Perturbation(mass={"cart": 1.1}))
+    held.opt.timestep, held.opt.integrator = 0.0005, int(mujoco.mjtIntegrator.mjINT_RK4)
+    other = perturbed_model(path, Perturbation(mass={"lower_rod": 0.8}, length={"lower_rod": 1.2}, gravity=9.5,
+                                               rail_damping=0.3))
+    other.opt.timestep, other.opt.integrator = held.opt.timestep, held.opt.integrator
+    perturbation.copy_parameters(held, other)
+    assert _binary(held) == _binary(other)

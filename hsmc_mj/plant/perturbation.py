@@ -224,21 +224,14 @@ def _mass_perturbed(path: Path, mass: dict[str, float], prefix: str) -> mujoco.M
         return None
 
 
-# The compiled parameters a perturbation can change, plus what MuJoCo derives from them at
-# compile time (subtree masses, invweights, the reference inertia), so that a swap mid-run is
-# the same as having compiled the other model.
-_PREFIXES = ("body_", "geom_", "site_", "dof_", "jnt_")
-
-
 def copy_parameters(dst: mujoco.MjModel, src: mujoco.MjModel) -> None:
-    """Write ``src``'s body/geom/site/dof/joint parameters and gravity into ``dst`` (same structure)."""
-    if (dst.nbody, dst.njnt, dst.ngeom, dst.nv) != (src.nbody, src.njnt, src.ngeom, src.nv):
-        raise ValueError("the two models differ in structure")
-    for name in dir(src):
-        if name.startswith(_PREFIXES):
-            value = getattr(src, name)
-            if isinstance(value, np.ndarray) and value.flags.writeable:
-                getattr(dst, name)[...] = value
+    """Make ``dst`` the compiled model ``src`` is (same structure, another perturbation): its
+    arrays, statistics and gravity (:func:`copy_model_values`, plus the one option a
+    perturbation sets), so that a parameter change mid-run is the same as having compiled the
+    other model (what MuJoCo derives at compile time included: subtree masses, invweights,
+    ``actuator_acc0``, the mean inertia the constraint solver scales by); the run's other
+    options (timestep, integrator, flags) stay."""
+    copy_model_values(dst, src)
     dst.opt.gravity[:] = src.opt.gravity
 
 
@@ -250,10 +243,11 @@ _ARRAYS: list[str] = []
 
 
 def _array_fields(model: mujoco.MjModel) -> list[str]:
-    """The names of an MjModel's writeable arrays (the same for every model: found once)."""
+    """The names of an MjModel's writeable arrays but its names' (``name_*adr``, ``names_map``:
+    not parameters; a model PyMJCF wrote names more of its elements), the same for every model."""
     if not _ARRAYS:
         for name in dir(model):
-            value = None if name.startswith("_") else getattr(model, name)
+            value = None if name.startswith(("_", "name_", "names")) else getattr(model, name)
             if isinstance(value, np.ndarray) and value.flags.writeable:
                 _ARRAYS.append(name)
     return _ARRAYS
@@ -265,8 +259,7 @@ def copy_model_values(dst: mujoco.MjModel, src: mujoco.MjModel) -> None:
     structure (the same file, other masses). A study's worker reuses a built run this way for
     another plant of a Monte Carlo (:mod:`hsmc_mj.studies.reuse`); the result saves to the
     bytes ``src`` saves to with ``dst``'s options (``tests/test_perturb_masses.py``)."""
-    if (dst.nbody, dst.njnt, dst.ngeom, dst.nv, dst.nu, dst.nnames) != (src.nbody, src.njnt, src.ngeom, src.nv,
-                                                                       src.nu, src.nnames):
+    if (dst.nbody, dst.njnt, dst.ngeom, dst.nv, dst.nu) != (src.nbody, src.njnt, src.ngeom, src.nv, src.nu):
         raise ValueError("the two models differ in structure")
     for name in _array_fields(src):
         value, target = getattr(src, name), getattr(dst, name)
