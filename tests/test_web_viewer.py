@@ -181,6 +181,11 @@ def _panel(img: np.ndarray, name: str) -> np.ndarray:
     return img[int(y0 * h): int(y1 * h), int(x0 * w): int(x1 * w)]
 
 
+def u_drawn(img: np.ndarray) -> int:
+    """How many of the force panel's pixels have u's colour (a drawn run: hundreds)."""
+    return int(np.count_nonzero(_colour_mask(_panel(img, "force"), palette.force_color("u"))))
+
+
 def peak_ratio(img: np.ndarray) -> float:
     """From the force panel's pixels: how far the first step's peak rises above the settled
     zero line, over how far the dip at 0.2 s goes below it (u's line at its top over the first
@@ -361,6 +366,8 @@ def test_a_live_run_is_drawn_by_a_viewer_that_keeps_up_and_by_one_that_comes_lat
                 return False
             if not over():  # drawn while the run goes on (kept for the docs)
                 mid_run.append(Path(shutil.copyfile(png, tmp_path / f"mid-{len(mid_run)}.png")))
+                return False
+            if u_drawn(pixels) <= 100:  # the page is still laying out the force panel: the next shot
                 return False
             rec = load(next((tmp_path / "rec").glob("*.rrd")))  # complete once the run is over
             return peak_ratio(pixels) >= 0.9 * rec.u.max() / -rec.u.min()
