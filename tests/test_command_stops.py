@@ -328,3 +328,28 @@ def test_replay_web_stops_and_its_server_with_it(tmp_path, signum):
     assert code == CODES[signum], err
     assert len(cmd.seen) >= 1  # Rerun's server
     cmd.assert_nothing_left()
+
+
+def test_a_stop_whose_interrupt_a_finalizer_swallowed_still_stops_the_study(tmp_path, monkeypatch):
+    """A stop signal's KeyboardInterrupt raised while a ``__del__`` runs is printed and dropped by
+    Python (seen in CI: a sweep on SIGINT went on to its end, exit 0); the handler has noted the
+    signal, and the study's loop stops at its next row all the same, its rows kept."""
+    import gc
+
+    from hsmc_mj.loop import stops
+    from hsmc_mj.studies.engine import run_study
+    from hsmc_mj.studies.executors import SerialExecutor
+    from hsmc_mj.studies.schema import load_study
+
+    monkeypatch.setattr(stops, "_command", [0])
+
+    class Finalized:
+        def __del__(self):
+            stops._raise(int(signal.SIGINT), None)  # the handler, called as the signal came
+
+    Finalized()
+    gc.collect()
+    assert stops.stopped()  # noted, though no KeyboardInterrupt reached anyone
+    study, path = load_study(_sweep_study(tmp_path, runs=6, duration=0.2))
+    outcome = run_study(study, str(path), tmp_path / "out", SerialExecutor(), progress=False, part_rows=1)
+    assert outcome.interrupted and outcome.ran == 1

@@ -13,6 +13,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
+from ..loop import stops
 from ..errors import HsmcError
 from .guard import _guard, console, err_console
 from .options import SetOption
@@ -106,6 +107,7 @@ def _check_parallel(files: list[Path], overrides: list[str] | None, jobs: int) -
             for i, fut in futures.items():
                 try:
                     rows[i] = fut.result()
+                    stops.raise_if_stopped()  # a stop whose KeyboardInterrupt a finalizer swallowed
                 except BrokenProcessPool:
                     broken.append(i)
                 except Exception as exc:  # noqa: BLE001

@@ -165,6 +165,15 @@ def _raise(signum: int, frame) -> None:
     raise KeyboardInterrupt
 
 
+def raise_if_stopped() -> None:
+    """KeyboardInterrupt if a stop signal came outside a guard: where a command's loop takes its
+    next result, so that a stop is not lost when its KeyboardInterrupt came while a finalizer
+    ran (Python prints and ignores an exception raised in ``__del__``: seen with pyarrow's
+    ParquetWriter in a sweep, which then ran on to its end)."""
+    if _command[0]:
+        raise KeyboardInterrupt
+
+
 #: the handler :func:`raise_on_stop` installs (a plug-in's KeyboardInterrupt under it may be the user's)
 raising_handler = _raise
 
@@ -173,6 +182,7 @@ def raise_on_stop() -> None:
     """For the whole command (the ``hsmc-mj`` script's main): SIGINT, SIGTERM and SIGHUP raise
     KeyboardInterrupt, so that every command stops the same way on each (main thread only)."""
     if threading.current_thread() is threading.main_thread():
+        _command[0] = 0  # a command starts unstopped
         for s in SIGNALS:
             signal.signal(s, _raise)
 

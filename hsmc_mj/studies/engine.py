@@ -18,6 +18,7 @@ from typing import Any
 from rich.console import Console
 
 from ..errors import ScenarioError
+from ..loop import stops
 from ..analysis.expectations import parse_expectations
 from ..analysis.metrics import metric_names
 from .axes import enumerated_values
@@ -168,6 +169,7 @@ def _run_pending(study: Study, out: Path, prepared: PreparedStudy, executor: Exe
                     ran += row["status"] != "inferred"  # a refined map's start taken from its cell: not run
                     if bar is not None:
                         bar.advance(not row["success"])
+                    stops.raise_if_stopped()  # a stop whose KeyboardInterrupt a finalizer swallowed
             except KeyboardInterrupt:
                 interrupted = True
             finally:

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from rich.console import Console
 
+from ..loop import stops
 from ..errors import ScenarioError
 from ..analysis.metrics import metric_names
 from ..scenario.runner import prepare
@@ -230,6 +231,7 @@ def _run_tune(plan: TunePlan, executor: Executor, out: Path, fmt: str, maxiter: 
             row["cost"] = cost(row)
             totals[row["candidate"] - first] += row["cost"] / len(plan.cases)
             writer.write(row)
+            stops.raise_if_stopped()  # a stop whose KeyboardInterrupt a finalizer swallowed
         j = int(np.argmin(totals))
         if totals[j] < state["best"]:
             state["best"], state["best_x"] = float(totals[j]), np.array(xs[j])
