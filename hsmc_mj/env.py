@@ -286,7 +286,7 @@ class _ScenarioTask(_task_base()):
         disturbance = driver.disturbance_args(sim, engine, np.zeros((1, self.n)), data)
         chain, fixed = driver.stage_args(sim, engine, sensed=False)
         sensor = (*fixed, np.zeros((1, 2 * self.n)), 0, [0.0] * (2 * self.n))
-        return mj, plant, nominal, disturbance, driver.row_args(self._row), chain, sensor
+        return mj, plant, nominal, disturbance, driver.row_args(self._row, data), chain, sensor
 
     def before_step(self, action, physics):
         """This control step's action (the force u_cmd) and disturbance d, for :meth:`_drive`."""

@@ -240,7 +240,7 @@ def test_recordings_without_digests_or_data_crc_still_load(monkeypatch, tmp_path
     summary_start = struct.unpack_from("<Q", data, len(data) - 8 - 29 + 9)[0]
     assert struct.unpack_from("<BQI", data, summary_start - 13) == (0x0F, 4, 0)  # no data section CRC
     # a chunk's CRC is still checked: one flipped bit inside the first chunk's compressed data
-    chunk_data_at = data.find(b"zstd") + 4 + 8
+    chunk_data_at = data.find(b"lz4") + 3 + 8
     bad = flipped(mcap, tmp_path / "old-flip.mcap", 8 * (chunk_data_at + 200) + 1)
     with pytest.raises(RecordingError):
         load(bad)

@@ -9,11 +9,12 @@ import io
 import numpy as np
 import pytest
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
-from mcap.writer import CompressionType, Writer
+from mcap.writer import Writer
 
 from conftest import SCENARIOS
 from hsmc_mj.recorders.buffer import SampleBuffer
 from hsmc_mj.recorders.files import PendingFile
+from hsmc_mj.recorders.mcap_recorder import COMPRESSION
 from hsmc_mj.recorders import mcap_batch
 from hsmc_mj.recorders.mcap_batch import HEADER_BYTES, add_records, message_header
 from hsmc_mj.recorders.mcap_recorder import McapSink, signals_type
@@ -82,7 +83,7 @@ def _write(batched: bool, messages, chunk_size: int) -> bytes:
     """A file of a scene message, ``messages`` [(channel, log time, data)] and an event, by
     mcap's own ``add_message`` or by ``add_records`` in uneven batches."""
     out = io.BytesIO()
-    w = Writer(out, chunk_size=chunk_size, compression=CompressionType.ZSTD, enable_data_crcs=True)
+    w = Writer(out, chunk_size=chunk_size, compression=COMPRESSION, enable_data_crcs=True)
     w.start(profile="", library="test")
     schema = w.register_schema("s", "protobuf", b"schema")
     ch = [w.register_channel(t, "protobuf", schema) for t in ("/scene", "/signals", "/tf", "/events")]

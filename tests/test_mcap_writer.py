@@ -51,7 +51,7 @@ def test_every_record_and_crc_holds_for_mcaps_stream_reader(recorded):
     for record in StreamReader(str(path), emit_chunks=True, validate_crcs=True).records:
         if isinstance(record, Chunk):
             chunks += 1
-            assert record.compression == "zstd" and record.uncompressed_crc != 0
+            assert record.compression == "lz4" and record.uncompressed_crc != 0
         elif isinstance(record, DataEnd):
             data_end = record
     assert chunks >= 1

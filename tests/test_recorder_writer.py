@@ -40,6 +40,33 @@ def test_poses_are_mujocos_kinematics():
         np.testing.assert_allclose(rows.column("xquat")[row], data.xquat[1:], atol=1e-14)
 
 
+def test_a_recorded_runs_rows_hold_the_loops_body_poses(engine):
+    """A recorded run's trajectory has the body poses the loop copied from its MjData after
+    ``mj_step1``: MuJoCo's kinematics at each control-step row's state. The end row, which
+    the loop does not write, has NaN there, and the buffer computes its poses."""
+    setup, _ = prepare(FIG3, ["timing.duration=0.3"])
+    sim = setup.simulation
+    sim.engine = engine
+    sim.trajectory = sim.trajectory.with_poses(sim.model.nbody - 1)
+    result = sim.run()
+    tr = result.trajectory
+    assert sim.engine_for_run() == engine and tr.bodies == sim.model.nbody - 1 == 3
+    model, data = setup.stepped_plant.model, mujoco.MjData(setup.stepped_plant.model)
+    for row in range(tr.length - 1):
+        setup.stepped_plant.write_state(data, tr.x[row])
+        mujoco.mj_kinematics(model, data)
+        np.testing.assert_allclose(tr.poses[row, :, :3], data.xpos[1:], rtol=0, atol=1e-14)
+        np.testing.assert_allclose(tr.poses[row, :, 3:], data.xquat[1:], rtol=0, atol=1e-14)
+    assert np.isnan(tr.poses[-1]).all() and not np.isnan(tr.poses[:-1]).any()
+    rows = SampleBuffer.of(sim, 1).take(tr, 0, tr.length, 0, result.end_time)
+    np.testing.assert_array_equal(rows.column("xpos")[:-1], tr.poses[:-1, :, :3])
+    np.testing.assert_array_equal(rows.column("xquat")[:-1], tr.poses[:-1, :, 3:])
+    setup.stepped_plant.write_state(data, tr.x[-1])
+    mujoco.mj_kinematics(model, data)
+    np.testing.assert_allclose(rows.column("xpos")[-1], data.xpos[1:], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(rows.column("xquat")[-1], data.xquat[1:], rtol=0, atol=1e-14)
+
+
 @needs_fork
 def test_the_recording_process_never_imports_rerun_mcap_nor_protobuf(tmp_path):
     """What the user waits for: the writer processes import the writing libraries; the run's

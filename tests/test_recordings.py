@@ -318,7 +318,7 @@ def test_mcap_summary_counts_and_foxglove_schemas(fig3_run):
     for t in ("/signals", "/tf"):
         assert counted[topics[t].id] == rows
     assert counted[topics["/scene"].id] == 1
-    assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {"zstd"}
+    assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {"lz4"}
     # chunked: a chunk closes once it holds CHUNK_SIZE bytes (a row's messages are < 2 kB)
     from hsmc_mj.recorders.mcap_recorder import CHUNK_SIZE
 

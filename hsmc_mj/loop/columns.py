@@ -5,13 +5,16 @@ A row (one per control step, see :class:`hsmc_mj.loop.simulation.Trajectory`) is
 :data:`~hsmc_mj.controllers.base.PART_NAMES`), ``layers`` (the controller's layer surfaces),
 ``surfaces`` (n, s_1..s_n in paper order), ``d`` (n, the disturbance held over the step), then
 the optional ``u_cmd`` (1, the force before the actuator chain) and ``y`` (2n, the measured
-state) when the run has them. :class:`Layout` gives each name's columns; the trajectory's
+state) when the run has them. A recorded run's rows end with the moving bodies' poses
+(7 per body: x y z, then the orientation w x y z: MuJoCo's xpos and xquat at the row's state),
+which the loop copies from the stepped MjData, so that the writers need not compute MuJoCo's
+kinematics again for every row. :class:`Layout` gives each name's columns; the trajectory's
 views, both engines' row writes and the recorders all take them from here.
 """
 
 from __future__ import annotations
 
-__all__ = ["Layout", "COLUMNS", "OPTIONAL", "SCALARS"]
+__all__ = ["Layout", "COLUMNS", "OPTIONAL", "SCALARS", "POSE"]
 
 #: the columns every row has, in order
 COLUMNS = ("t", "x", "u", "parts", "layers", "surfaces", "d")
@@ -19,16 +22,20 @@ COLUMNS = ("t", "x", "u", "parts", "layers", "surfaces", "d")
 OPTIONAL = ("u_cmd", "y")
 #: the names whose one column is viewed as a vector (the rest are 2-D views)
 SCALARS = ("t", "u", "u_cmd")
+#: a body's pose columns: position x y z [m], orientation quaternion w x y z
+POSE = 7
 
 
 class Layout:
-    """The columns of a trajectory row for n subsystems, ``n_layers`` layer surfaces and the
-    optional columns ``extras`` (a subset of :data:`OPTIONAL`).
+    """The columns of a trajectory row for n subsystems, ``n_layers`` layer surfaces, the
+    optional columns ``extras`` (a subset of :data:`OPTIONAL`) and the poses of ``bodies``
+    moving bodies (none: 0).
 
-    ``names`` lists the row's names in column order; ``slices[name]`` is its slice of a row,
-    ``start(name)`` its first column, ``width`` the row's length."""
+    ``names`` lists the row's signals in column order; ``slices[name]`` is its slice of a row,
+    ``start(name)`` its first column, ``poses`` the slice of the bodies' poses (after the
+    signals; empty without bodies), ``width`` the row's length."""
 
-    def __init__(self, n: int, n_layers: int, extras: tuple[str, ...] = ()):
+    def __init__(self, n: int, n_layers: int, extras: tuple[str, ...] = (), bodies: int = 0):
         unknown = set(extras) - set(OPTIONAL)
         if unknown:
             raise ValueError(f"unknown optional columns {sorted(unknown)} (known: {', '.join(OPTIONAL)})")
@@ -42,7 +49,9 @@ class Layout:
         for name in self.names:
             self.slices[name] = slice(start, start + widths[name])
             start += widths[name]
-        self.width = start
+        self.bodies = int(bodies)
+        self.poses = slice(start, start + POSE * self.bodies)
+        self.width = self.poses.stop
 
     def start(self, name: str) -> int:
         """The first column of ``name``."""

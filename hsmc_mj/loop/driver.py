@@ -118,12 +118,14 @@ def disturbance_args(sim, engine: Engine, D: np.ndarray, data=None) -> tuple:
     return (bool(dist.active), accel, G, D, gvec, engine.pointer(gvec), applied, engine.pointer(applied))
 
 
-def row_args(traj) -> tuple:
-    """The stepper's ``rows``: the block, the progress counter and the columns it writes."""
+def row_args(traj, data) -> tuple:
+    """The stepper's ``rows``: the block, the progress counter, the columns it writes and
+    ``data``'s (the stepped MjData's) body poses, which a trajectory with poses copies."""
     layout = traj.layout
     cols = tuple(layout.start(name) for name in ("x", "u", "parts", "layers", "surfaces")) + (layout.n_layers,)
     cols += tuple(layout.start(name) if name in layout.extras else -1 for name in ("u_cmd", "y"))
-    return (traj.block, traj.progress, *cols)
+    cols += (layout.poses.start if layout.bodies else -1,)
+    return (traj.block, traj.progress, *cols, data.xpos, data.xquat)
 
 
 def stage_args(sim, engine: Engine, sensed: bool = True) -> tuple:
@@ -145,7 +147,7 @@ def run(sim: "Simulation", engine: Engine) -> tuple[str, str | None, int]:
     mj, plant = plant_args(sim, engine)
     nominal = sim.dynamics.kernel_args(sim.data, _separate(sim), bool(sim.controller.needs_dynamics), engine)
     disturbance = disturbance_args(sim, engine, traj.d)
-    rows = row_args(traj)
+    rows = row_args(traj, sim.data)
     chain, fixed = stage_args(sim, engine)
     sensor = sim.sensor
     ym = engine.buffer(2 * sim.plant.n)

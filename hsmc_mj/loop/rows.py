@@ -96,14 +96,14 @@ class RowSink:
         if not np.all(np.isfinite(final)) or (last is not None and not last[0] < t):
             return
         row = np.full(traj.width, np.nan)
-        end = Trajectory(1, traj.n, traj.n_layers, row[None, :], extras=traj.extras)
+        end = Trajectory(1, traj.n, traj.n_layers, row[None, :], extras=traj.extras, bodies=traj.bodies)
         end.t[0] = t
         end.x[0] = final
         if last is None:  # no control step ran: no force, no disturbance yet
             end.u[0] = end.u_cmd[0] = 0.0
             end.d[0] = 0.0
         else:
-            held = Trajectory(1, traj.n, traj.n_layers, last[None, :], extras=traj.extras)
+            held = Trajectory(1, traj.n, traj.n_layers, last[None, :], extras=traj.extras, bodies=traj.bodies)
             end.u[0], end.u_cmd[0], end.d[0] = held.u[0], held.u_cmd[0], held.d[0]
         stop = base + length + 1
         self.store([tuple(row)], stop)

@@ -12,7 +12,8 @@ compiles it for the compiled one, and :mod:`hsmc_mj.env` runs it for dm_control.
 4. at a control step: the sensor's y (the controller sees y, or x without a sensor); f and b
    of the nominal model at it (from the plant's own stages, or on the nominal's own data);
    the law's u; the force bound; the actuator chain's applied force; the disturbance's
-   generalized force; the row (t, x, u, parts, layers, surfaces, and u_cmd, y);
+   generalized force; the row (t, x, u, parts, layers, surfaces, and u_cmd, y, and a
+   recorded run's body poses, those ``mj_step1`` computed);
 5. tau = M(q) T^-1 d for the acceleration injection, then ``mj_step2``, or the remaining
    stages plus ``mj_RungeKutta`` for RK4 (the operations ``mj_step`` does).
 
@@ -38,6 +39,7 @@ from ..compilable import compilable
 from ..plant.dynamics import f_and_b, moment_rhs, nominal_rhs, nominal_stages
 from ..plant.model import joint_state, paper_state, sparse_matvec
 from .actuators import chain_apply
+from .columns import POSE
 from .limits import HUGE, MAX_FORCE, first_beyond, within_limits
 from .outcomes import COMPLETED, FORCE, LIMIT, NOT_FINITE, STOPPED, UNDEFINED
 from .sensors import sensor_measure
@@ -116,6 +118,17 @@ def write_row(out, t, x, o_x, ua, o_u, u, o_ucmd, y, o_y) -> None:
             out[o_y + i] = y[i]
 
 
+@compilable
+def write_poses(out, o_poses, xpos, xquat) -> None:
+    """The moving bodies' poses (bodies 1.., :data:`hsmc_mj.loop.columns.POSE` columns each:
+    xpos, then xquat) into the row from ``o_poses`` on: MuJoCo's, which ``mj_step1`` has just
+    computed at the row's state."""
+    for body in range(1, xpos.shape[0]):
+        k = o_poses + POSE * (body - 1)
+        out[k : k + 3] = xpos[body]
+        out[k + 3 : k + POSE] = xquat[body]
+
+
 def closed_loop(span, mj, plant, nominal, disturbance, rows, law_params, law_state, chain, sensor, stop):
     """Physics steps ``span[0]..span[1]-1``; returns (code, row, step, index, value), the code
     one of :mod:`hsmc_mj.loop.outcomes` and ``row`` the rows written so far.
@@ -126,8 +139,8 @@ def closed_loop(span, mj, plant, nominal, disturbance, rows, law_params, law_sta
     :meth:`hsmc_mj.plant.dynamics.Dynamics.kernel_args`; disturbance = (disturbed, accel, G,
     D, gvec, gvec_p, applied, applied_p) (D: the rows' d from row_base on, G: T^-1 or T^T,
     gvec = G d, applied: qfrc_applied); rows = (block, progress, and the first columns of x,
-    u, parts, layers, surfaces, the number of layers, u_cmd and y (-1: none)) of
-    :class:`hsmc_mj.loop.columns.Layout`; law_params, law_state: the law's; chain =
+    u, parts, layers, surfaces, the number of layers, u_cmd, y and the poses (-1: none) of
+    :class:`hsmc_mj.loop.columns.Layout`, then the stepped data's xpos and xquat); law_params, law_state: the law's; chain =
     :meth:`hsmc_mj.loop.actuators.ActuatorChain.kernel_args` (its hold = [the step of the
     delayed switch, the force]); sensor = :meth:`hsmc_mj.loop.sensors.Sensor.kernel_args`
     plus (Z, z_base, y): its draws for rows z_base.. and the measured y; stop: stop[0] != 0
@@ -140,7 +153,7 @@ def closed_loop(span, mj, plant, nominal, disturbance, rows, law_params, law_sta
     (needs_fb, separate, lean, has_passive, joint_actuator, gain, Tn, T_inv, bias, bias_p, passive, nqpos,
      nqvel, last_q, moment, colind, rowadr, rownnz, rhs, rhs_p, sol, sol_p) = nominal
     disturbed, accel, G, D, gvec, gvec_p, applied, applied_p = disturbance
-    block, progress, o_x, o_u, o_parts, o_layers, o_surfaces, n_layers, o_ucmd, o_y = rows
+    block, progress, o_x, o_u, o_parts, o_layers, o_surfaces, n_layers, o_ucmd, o_y, o_poses, xpos, xquat = rows
     chained, kinds, cparams, offsets, cmemory, switch_steps, hold = chain
     sensed, sT, s_res, s_sigma, s_diff, s_tau, s_period, s_memory, s_q, Z, z_base, ym = sensor
     n = len(qpos)  # n = nv: one paper coordinate per joint (hsmc_mj.plant.model.Plant)
@@ -196,6 +209,8 @@ def closed_loop(span, mj, plant, nominal, disturbance, rows, law_params, law_sta
             if disturbed:
                 disturbance_force(G, view(D[row - row_base]), gvec, accel, applied)
             write_row(out, step * h, xt, o_x, ua, o_u, u, o_ucmd, ym, o_y)
+            if o_poses >= 0:  # a recorded run: its writers read the poses here
+                write_poses(out, o_poses, xpos, xquat)
             row += 1
             progress[0] = row  # rows before this one are complete
         if disturbed and accel:

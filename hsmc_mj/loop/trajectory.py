@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .columns import Layout
+from .columns import POSE, Layout
 
 __all__ = ["Trajectory", "RunResult", "run_size"]
 
@@ -46,11 +46,18 @@ class Trajectory:
     loop after the rows themselves (every chunk of rows in the Python loop, every control
     step in the compiled one), so that another process sharing the block (the background
     recorder) can read the rows while the run goes on. The end row is not counted there: it is
-    handed over with the run's outcome (whose ``end_time`` is its ``t``)."""
+    handed over with the run's outcome (whose ``end_time`` is its ``t``).
+
+    With ``bodies`` (a recorded run's trajectory, :mod:`hsmc_mj.recorders.shared_rows`), each
+    control-step row also holds the moving bodies' poses, ``poses`` (rows, bodies, 7: x y z,
+    w x y z), MuJoCo's at the row's state; a row the loop did not write (the end row) has NaN
+    there."""
 
     def __init__(self, rows: int, n: int, n_layers: int, block: np.ndarray | None = None, length: int = 0,
-                 extras: tuple[str, ...] = (), progress: np.ndarray | None = None, closed: bool = False):
-        layout = self.layout = Layout(n, n_layers, extras)
+                 extras: tuple[str, ...] = (), progress: np.ndarray | None = None, closed: bool = False,
+                 bodies: int = 0):
+        layout = self.layout = Layout(n, n_layers, extras, bodies)
+        self.bodies = layout.bodies
         self.width = layout.width
         self.block = np.zeros((rows, self.width)) if block is None else block
         self.n, self.n_layers, self.length, self.extras = n, n_layers, length, layout.extras
@@ -59,15 +66,25 @@ class Trajectory:
         self.base = 0  # the run's row number of block row 0 (a run that keeps a window moves it)
         for name in layout.names:
             setattr(self, name, layout.view(self.block, name))
+        if self.bodies:
+            self.poses = self.block[:, layout.poses].reshape(self.block.shape[0], self.bodies, POSE)
         if "u_cmd" not in extras:
             self.u_cmd = self.u
         if "y" not in extras:
             self.y = self.x
 
+    def with_poses(self, bodies: int) -> "Trajectory":
+        """An empty trajectory of the same rows whose rows also hold the poses of ``bodies``
+        moving bodies (NaN until the loop writes a row)."""
+        out = Trajectory(self.block.shape[0], self.n, self.n_layers, extras=self.extras, bodies=bodies)
+        out.poses[:] = np.nan
+        return out
+
     def trimmed(self) -> "Trajectory":
         """The valid rows (views, no copy)."""
         k = self.length
-        out = Trajectory(k, self.n, self.n_layers, self.block[:k], k, self.extras, self.progress, self.closed)
+        out = Trajectory(k, self.n, self.n_layers, self.block[:k], k, self.extras, self.progress, self.closed,
+                         self.bodies)
         out.base = self.base
         return out
 

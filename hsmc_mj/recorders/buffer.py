@@ -1,10 +1,12 @@
 """The logged rows of a run, taken from its trajectory in batches while it runs or when it ends.
 
 A row is logged every ``log_every`` control steps: the run's own trajectory row (the data the
-metrics are computed from) and MuJoCo's body poses at that row's state. The poses are
-computed by MuJoCo's own ``mj_kinematics`` on the stepped model at each logged state
-(qpos = T^-1 x), outside the simulation loop (in the writer process, where there is one), so
-recording adds nothing to the hot path and a run that is recorded can still use the compiled loop.
+metrics are computed from) and MuJoCo's body poses at that row's state. A trajectory with
+poses (the shared one the writer processes read, :mod:`.shared_rows`) holds them already: the
+loop copied MuJoCo's xpos and xquat after ``mj_step1`` at the row's state. For any other row
+(the run's end row, a trajectory without poses) they are computed by MuJoCo's own
+``mj_kinematics`` on the stepped model at the logged state (qpos = T^-1 x). Either way the
+poses are MuJoCo's kinematics at the state the row holds.
 """
 
 from __future__ import annotations
@@ -95,8 +97,20 @@ class SampleBuffer:
             columns = {name: getattr(trajectory, name)[first - base : stop - base : every].copy() for name in self.signals}
             rows = np.arange(first, first + columns["t"].shape[0] * every, every, dtype=np.int64)
         columns["step"] = rows
-        columns["xpos"], columns["xquat"] = self._poses(columns["x"])
+        columns["xpos"], columns["xquat"] = self._logged_poses(trajectory, rows - base, columns["x"])
         return LoggedRows(self.body_names, columns)
+
+    def _logged_poses(self, trajectory, index: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The poses at block rows ``index`` (whose states are ``x``): the loop's where it wrote
+        them, MuJoCo's kinematics at the state for the rest."""
+        if not getattr(trajectory, "bodies", 0):
+            return self._poses(x)
+        poses = trajectory.poses[index]  # a copy (fancy indexing)
+        missing = np.isnan(poses[:, 0, 0])  # rows the loop did not write: the end row
+        if missing.any():
+            xpos, xquat = self._poses(x[missing])
+            poses[missing, :, :3], poses[missing, :, 3:] = xpos, xquat
+        return poses[:, :, :3], poses[:, :, 3:]
 
     def _poses(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         model, plant = self.model, self.plant

@@ -15,8 +15,8 @@
 
 Log times are simulation time in nanoseconds from 0; a row's ``/signals`` and ``/tf`` messages
 follow each other, so the file is in log-time order. Every message is protobuf's wire format as
-the protobuf library serializes it, written into the ``mcap`` library's writer (chunked, zstd,
-chunk and data-section CRCs). The rows' messages are encoded and added a batch of
+the protobuf library serializes it, written into the ``mcap`` library's writer (chunked,
+:data:`COMPRESSION`, chunk and data-section CRCs). The rows' messages are encoded and added a batch of
 :data:`WRITE_ROWS` at a time with numpy (:mod:`.wire`, :mod:`.mcap_batch`), the same bytes as
 building and adding each message in Python (``tests/test_mcap_batch.py``) at a fraction of
 the cost (a few microseconds a row, compressing the chunks included, against ~25 before).
@@ -60,6 +60,11 @@ WORLD_FRAME = "world"
 SIGNALS_TYPE = "hsmc_mj.Signals"
 #: uncompressed bytes per chunk (mcap's default): a reader seeks to about a second of rows
 CHUNK_SIZE = 1 << 20
+#: the chunks' compression: LZ4 (one of MCAP's two, which Foxglove, the mcap CLI and its
+#: readers all read). Measured on a 100 s run's 43 MB of chunks: LZ4 0.06 s, 28.1 MB; zstd
+#: (the mcap library's level 3) 0.29 s, 23.4 MB: a fifth of the writer's time for a sixth
+#: of the file (bench/RESULTS.md, 2026-12-24)
+COMPRESSION = CompressionType.LZ4
 #: rows encoded and written at once (a batch's fixed cost, ~1 ms, spread over them)
 WRITE_ROWS = 4096
 _FIELD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -189,7 +194,7 @@ class McapSink:
         """Channels and the scene (``sim``: anything with the stepped ``model`` and the
         ``trajectory``'s ``extras``)."""
         self._fh = open(self.file.tmp, "wb")
-        self.writer = mcap = Writer(self._fh, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, enable_data_crcs=True)
+        self.writer = mcap = Writer(self._fh, chunk_size=CHUNK_SIZE, compression=COMPRESSION, enable_data_crcs=True)
         mcap.start(profile="", library=f"hsmc-mj {__version__}")
         self.extras = tuple(sim.trajectory.extras)
         fields = signal_fields(info, self.extras)

@@ -86,11 +86,15 @@ class RunRecorder:
         self.buffer = SampleBuffer.of(sim, log_every)
         self.paths: list[Path] = []
         self.info.scenario_yaml  # formatted once, here, before any writer process copies it
-        if writer.available():  # the run's rows go to shared memory, read by the writers
+        # the loop copies the body poses into the rows (the writers read them there), and the
+        # run's rows go to shared memory, read by the writers
+        bodies, shared = sim.model.nbody - 1, None
+        if writer.available():
             try:
-                sim.trajectory = writer.shared_trajectory(sim.trajectory)
+                shared = writer.shared_trajectory(sim.trajectory, bodies)
             except OSError:  # no shared memory file of that size (a file-size limit): written here
                 pass
+        sim.trajectory = shared if shared is not None else sim.trajectory.with_poses(bodies)
 
     # -- Observer ------------------------------------------------------------------------------
     def start(self, sim) -> None:

@@ -130,7 +130,7 @@ class Writer:
         self.name = f"the .{kind} recording's writer process (pid {self.pid})"
         self.started = time.monotonic()
         job = dict(job, shape=trajectory.block.shape, n=trajectory.n, n_layers=trajectory.n_layers,
-                   extras=tuple(trajectory.extras))
+                   extras=tuple(trajectory.extras), bodies=trajectory.bodies)
         try:
             self._send_within(job, WAIT_BASE_S)
             with socket.socket(fileno=os.dup(self.conn.fileno())) as sock:

@@ -62,7 +62,7 @@ def child(kind: str, conn: Connection, niceness: int) -> None:
     rows, width = job["shape"]
     mem = mmap.mmap(fds[0], HEADER + max(rows * width, 1) * 8)
     os.close(fds[0])
-    trajectory = mapped_trajectory(Trajectory, mem, rows, width, job["n"], job["n_layers"], job["extras"])
+    trajectory = mapped_trajectory(Trajectory, mem, rows, width, job["n"], job["n_layers"], job["extras"], job["bodies"])
     sink = make_sink(kind, job["file"], job["source"], job.get("live"))
     view = SimpleNamespace(model=job["buffer"].model, trajectory=trajectory)  # what a sink's open reads
     serve(conn, sink, job["buffer"], view, job["info"], trajectory)
