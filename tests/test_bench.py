@@ -14,6 +14,18 @@ from conftest import hsmc_mj_command
 ENV = dict(os.environ, CI="1")
 
 
+def assert_printed_ratio(ratio, num, den) -> None:
+    """``ratio`` is ``num / den``, all three as printed: within what their rounding to the
+    printed digits allows (1.08 / 0.32 may print as 3.32: 1.084 / 0.3265)."""
+    def value(s):
+        s = str(s)
+        digits = len(s.split(".")[1]) if "." in s else 0
+        return float(s), 0.5 * 10.0 ** -digits
+    (r, dr), (n, dn), (d, dd) = value(ratio), value(num), value(den)
+    assert d > dd, (ratio, num, den)
+    assert (n - dn) / (d + dd) - dr - 1e-12 <= r <= (n + dn) / (d - dd) + dr + 1e-12, (ratio, num, den)
+
+
 def test_bench_prints_the_loop_and_recording_tables():
     done = subprocess.run([*hsmc_mj_command(), "bench", "--repeats", "1", "--seconds", "0.2", "--no-scaling"],
                           env=ENV, capture_output=True, text=True, timeout=600)
@@ -21,23 +33,23 @@ def test_bench_prints_the_loop_and_recording_tables():
     out = done.stdout
     assert "recording (both recorders" in out, out
     loop_table, rec_table = out.split("recording (both recorders")
-    loop = {m[0]: [float(v) for v in m[1:]] for m in re.findall(
+    loop = {m[0]: list(m[1:]) for m in re.findall(
         r"^(euler|implicitfast|rk4)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x", loop_table, re.M)}
     assert set(loop) == {"euler", "implicitfast", "rk4"}, out
     for integ, (floor, python, ratio) in loop.items():
-        assert python > 0 and floor > 0, (integ, out)
-        assert abs(ratio - python / floor) < 0.01 + 0.01 * ratio
+        assert float(python) > 0 and float(floor) > 0, (integ, out)
+        assert_printed_ratio(ratio, python, floor)
     # with the compiled engine: the closed loop costs more than the same stepping compiled bare
     compiled = re.findall(r"^(euler|implicitfast|rk4)\s+[\d.]+\s+[\d.]+\s+[\d.]+x\s+([\d.]+)\s+[\d.]+x\s+([\d.]+)\s+([\d.]+)x",
                           loop_table, re.M)
     assert len(compiled) == (3 if "C floor us" in loop_table else 0), out
     for integ, loop_us, bare_us, ratio in compiled:
         assert float(loop_us) > 0 and float(bare_us) > 0, (integ, out)
-        assert abs(float(ratio) - float(loop_us) / float(bare_us)) < 0.01 + 0.01 * float(ratio)
+        assert_printed_ratio(ratio, loop_us, bare_us)
     rec = re.findall(r"^(euler|implicitfast|rk4)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x\s+([\d.]+)\s+([\d.]+)x", rec_table, re.M)
     assert [r[0] for r in rec] == ["euler", "implicitfast", "rk4"], out
     for _, bare, recorded, ratio, us, _ in rec:
-        assert abs(float(ratio) - float(recorded) / float(bare)) < 0.01 + 0.01 * float(ratio)
+        assert_printed_ratio(ratio, recorded, bare)
         assert abs(float(us) - float(recorded) / 10_000 * 1e6) < 0.01 * float(us) + 0.01  # the 10 s run: 10 000 steps
     # the realism rows: every scenario on RK4 and Euler, each engine's ratio to that row's floor
     from hsmc_mj.cli.bench import REALISM, REALISM_TARGETS
@@ -47,9 +59,9 @@ def test_bench_prints_the_loop_and_recording_tables():
     assert [(r[0], r[1]) for r in realism] == [(s, i) for s in REALISM for i in REALISM_TARGETS], out
     for name, integ, floor, python, ratio, compiled_us, compiled_ratio, target in realism:
         assert float(python) > 0 and float(floor) > 0, (name, integ, out)
-        assert abs(float(ratio) - float(python) / float(floor)) < 0.01 + 0.01 * float(ratio)
+        assert_printed_ratio(ratio, python, floor)
         if compiled_us:
-            assert abs(float(compiled_ratio) - float(compiled_us) / float(floor)) < 0.01 + 0.01 * float(compiled_ratio)
+            assert_printed_ratio(compiled_ratio, compiled_us, floor)
         assert float(target) == REALISM_TARGETS[integ]
 
 
@@ -91,4 +103,4 @@ def test_the_study_floor_bench_prints_each_study_against_its_floor():
     assert (int(runs), int(of)) == (4, 120)
     assert int(steps) == 4 * 10_000  # the study's runs complete their 10 s (paper_section4 varies seeds)
     assert abs(float(floor) - int(steps) * float(us) * 1e-6 / 2) < 0.01 + 0.01 * float(floor)
-    assert abs(float(ratio) - float(wall) / float(floor)) < 0.01 + 0.01 * float(ratio)
+    assert_printed_ratio(ratio, wall, floor)

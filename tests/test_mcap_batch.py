@@ -50,6 +50,30 @@ def test_doubles_and_fixed32_encode_as_protobuf_serializes_them():
     assert list(cols.lengths()) == [len(m) for m in mine]
 
 
+@pytest.mark.parametrize("zeros", ["none", "whole columns", "every field"])
+def test_rows_of_one_shape_encode_as_protobuf_serializes_them(zeros):
+    """The shortcuts of rows of one shape: no field left out, or fields left out in every row
+    (a planar model's zero coordinates), or all of them."""
+    rng = np.random.default_rng(3)
+    names = [f"f{j}" for j in range(20)]
+    cls, _ = signals_type(names)
+    k = 300
+    values = rng.normal(size=(k, 1 + len(names)))
+    if zeros == "whole columns":
+        values[:, [0, 4, 5, 19]] = 0.0
+        values[:, 7] = -0.0  # written: its bits are not all zero
+    elif zeros == "every field":
+        values[:] = 0.0
+    cols = Columns(k)
+    cols.scalars(list(range(2, 3 + len(names))), values, "double")
+    mine = cols.encode()
+    for r in range(k):
+        ref = cls(t=float(values[r, 0]), **{n: float(v) for n, v in zip(names, values[r, 1:])})
+        assert mine[r] == ref.SerializeToString(), r
+    assert list(cols.lengths()) == [len(m) for m in mine]
+    assert (zeros == "every field") == (sum(map(len, mine)) == 0)
+
+
 @pytest.mark.parametrize("child", ["cart", "b" * 200])  # a frame name longer than a one-byte length
 def test_frame_transforms_encode_as_protobuf_serializes_them(child):
     rng = np.random.default_rng(2)

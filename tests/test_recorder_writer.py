@@ -67,6 +67,27 @@ def test_a_recorded_runs_rows_hold_the_loops_body_poses(engine):
     np.testing.assert_allclose(rows.column("xquat")[-1], data.xquat[1:], rtol=0, atol=1e-14)
 
 
+def test_rows_too_wide_for_memory_leave_the_poses_to_the_writers(tmp_path, monkeypatch):
+    """Where the rows with the poses would take more memory than a run may hold, the rows
+    stay as they are and the poses are computed from the logged states, as MuJoCo's."""
+    from hsmc_mj.scenario import build
+
+    setup, resolved = prepare(FIG3, ["timing.duration=0.5"])
+    limit = setup.simulation.trajectory.block.nbytes  # the rows fit; with the poses they would not
+    monkeypatch.setattr(build, "trajectory_limit", lambda: limit)
+    rec = make_recorder(setup, resolved, tmp_path, ("mcap",))
+    assert setup.simulation.trajectory.bodies == 0
+    report = run_setup(setup, resolved)
+    r = load(rec.paths[0])
+    tr = report.result.trajectory
+    model, data = setup.stepped_plant.model, mujoco.MjData(setup.stepped_plant.model)
+    for row in (0, 250, tr.length - 1):
+        setup.stepped_plant.write_state(data, tr.x[row])
+        mujoco.mj_kinematics(model, data)
+        np.testing.assert_allclose(r.body_pos[row], data.xpos[1:], rtol=0, atol=1e-14)
+        np.testing.assert_allclose(r.body_quat[row], data.xquat[1:], rtol=0, atol=1e-14)
+
+
 @needs_fork
 def test_the_recording_process_never_imports_rerun_mcap_nor_protobuf(tmp_path):
     """What the user waits for: the writer processes import the writing libraries; the run's

@@ -268,13 +268,15 @@ class McapSink:
         k = rows.length
         sec, nsec = np.divmod(ns, 1_000_000_000)
         xpos, xquat = rows.column("xpos"), rows.column("xquat")
+        stamp = Columns(k)  # google.protobuf.Timestamp: seconds, nanos
+        stamp.uint(1, sec)
+        stamp.uint(2, nsec)
+        stamped = Columns(k)  # every transform's first field: the same bytes (blocks are not copied)
+        stamped.message(1, stamp)
         tf = Columns(k)
         for j, (parent, child) in enumerate(self._frames):
-            stamp = Columns(k)  # google.protobuf.Timestamp: seconds, nanos
-            stamp.uint(1, sec)
-            stamp.uint(2, nsec)
             one = Columns(k)  # foxglove.FrameTransform
-            one.message(1, stamp)
+            one.extend(stamped)
             one.const(parent)
             one.const(child)
             translation = Columns(k)

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import ScenarioError
 from . import writer
+from .writer_child import MAX_BATCH_ROWS
 
 if TYPE_CHECKING:
     from .meta import RunInfo
@@ -88,13 +89,16 @@ class RunRecorder:
         self.info.scenario_yaml  # formatted once, here, before any writer process copies it
         # the loop copies the body poses into the rows (the writers read them there), and the
         # run's rows go to shared memory, read by the writers
-        bodies, shared = sim.model.nbody - 1, None
+        bodies, shared = _pose_bodies(sim), None
         if writer.available():
             try:
                 shared = writer.shared_trajectory(sim.trajectory, bodies)
             except OSError:  # no shared memory file of that size (a file-size limit): written here
                 pass
-        sim.trajectory = shared if shared is not None else sim.trajectory.with_poses(bodies)
+        if shared is not None:
+            sim.trajectory = shared
+        elif bodies:
+            sim.trajectory = sim.trajectory.with_poses(bodies)
 
     # -- Observer ------------------------------------------------------------------------------
     def start(self, sim) -> None:
@@ -214,7 +218,11 @@ class RunRecorder:
                 gc.enable()
 
     def _write_here(self, sim, trajectory, length: int, info: RunInfo, events) -> None:
-        self._append_here(sim, trajectory, trajectory.base, length, info.end_time)
+        # in batches, as a writer process takes them (their arrays stay in the caches)
+        start = trajectory.base
+        for first in range(start, max(length, start + 1), MAX_BATCH_ROWS):
+            last = min(length, first + MAX_BATCH_ROWS)
+            self._append_here(sim, trajectory, first, last, info.end_time if last == length else None)
         self.paths.extend(writer.close_sinks(self.sinks, info, events))
 
     def discard(self) -> None:
@@ -230,6 +238,17 @@ class RunRecorder:
         for _, pending in getattr(self, "files", ()):
             if pending is not None:
                 pending.discard()
+
+
+def _pose_bodies(sim) -> int:
+    """The moving bodies whose poses the run's rows hold: all of them, or none where the
+    wider rows would take more memory than a run may hold (then the writers compute them)."""
+    from ..loop.columns import Layout
+    from ..scenario.build import trajectory_limit
+
+    traj, bodies = sim.trajectory, sim.model.nbody - 1
+    width = Layout(traj.n, traj.n_layers, traj.extras, bodies).width
+    return bodies if traj.block.shape[0] * width * 8 <= trajectory_limit() else 0
 
 
 def make_recorder(setup, resolved: dict, out: Path | str = DEFAULT_OUT, kinds: tuple[str, ...] = KINDS,

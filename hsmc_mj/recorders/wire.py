@@ -16,6 +16,8 @@ zero: +0.0, not -0.0) is left out, a submessage that was set is written even whe
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 __all__ = ["Columns", "varint", "tag", "VARINT", "FIXED64", "LENGTH", "FIXED32"]
@@ -39,6 +41,30 @@ def varint(value: int) -> bytes:
 
 def tag(number: int, wire: int) -> bytes:
     return varint(number << 3 | wire)
+
+
+@lru_cache(maxsize=256)
+def _scalar_layout(numbers: tuple[int, ...], kind: str):
+    """The fixed parts of :meth:`Columns.scalars`'s encoding of fields ``numbers``: (value
+    dtype, its bits' dtype, the tags (fields, width: each padded to the widest), which of
+    those bytes are the tag's, the (tag, value) slot dtype, a whole row's mask when every
+    field is there, each field's encoded size)."""
+    dtype, wire, bits = {"double": ("<f8", FIXED64, np.uint64), "fixed32": ("<u4", FIXED32, np.uint32)}[kind]
+    size = np.dtype(dtype).itemsize
+    tags = [tag(n, wire) for n in numbers]
+    width = max(len(t) for t in tags)
+    # each field: its tag (padded to the widest, the padding masked out), then its value
+    head = np.zeros((len(numbers), width), dtype=np.uint8)
+    used = np.zeros((len(numbers), width), dtype=bool)
+    for j, t in enumerate(tags):
+        head[j, : len(t)] = np.frombuffer(t, dtype=np.uint8)
+        used[j, : len(t)] = True
+    slot = np.dtype([("tag", np.uint8, (width,)), ("value", dtype)])
+    whole = np.concatenate([used, np.ones((len(numbers), size), dtype=bool)], axis=1).ravel()
+    sizes = np.array([len(t) + size for t in tags])
+    for a in (head, used, whole, sizes):
+        a.setflags(write=False)
+    return np.dtype(dtype), bits, head, used, slot, whole, sizes
 
 
 class Columns:
@@ -99,29 +125,29 @@ class Columns:
         """Fields ``numbers`` (ascending) of every row, ``values`` (k, len(numbers)): ``kind``
         "double" (float64) or "fixed32" (uint32); a field is left out where its bits are all
         zero (proto3's default)."""
-        dtype, wire, bits = {"double": ("<f8", FIXED64, np.uint64), "fixed32": ("<u4", FIXED32, np.uint32)}[kind]
+        dtype, bits, head, used, slot, whole, sizes = _scalar_layout(tuple(numbers), kind)
         fields = len(numbers)
         v = np.ascontiguousarray(np.asarray(values).reshape(self.k, fields), dtype=dtype)
-        size = v.itemsize
         present = v.view(bits) != 0
-        tags = [tag(n, wire) for n in numbers]
-        width = max(len(t) for t in tags)
-        # each field: its tag (padded to the widest, the padding masked out), then its value
-        head = np.zeros((fields, width), dtype=np.uint8)
-        used = np.zeros((fields, width), dtype=bool)
-        for j, t in enumerate(tags):
-            head[j, : len(t)] = np.frombuffer(t, dtype=np.uint8)
-            used[j, : len(t)] = True
+        always = present.all(axis=0)
+        if not always.all() and not (present[:, ~always].any()):
+            # the fields left out are left out in every row (a zero coordinate of a planar
+            # model): the others', whose every row is the same shape
+            if always.any():
+                self.scalars([n for n, keep in zip(numbers, always.tolist()) if keep], v[:, always], kind)
+            return
         # one element per field: the copies move whole values, not bytes (a mask byte is 0 or 1)
-        slot = np.dtype([("tag", np.uint8, (width,)), ("value", v.dtype)])
         data = np.empty((self.k, fields), dtype=slot)
         data["tag"] = head
         data["value"] = v
-        mask = np.empty((self.k, fields), dtype=np.dtype([("tag", np.bool_, (width,)), ("value", bits)]))
+        data = data.view(np.uint8).reshape(self.k, -1)
+        if always.all():  # no field left out (the usual rows): every row's mask is the same
+            self._add(data, np.broadcast_to(whole, data.shape), int(sizes.sum()))
+            return
+        mask = np.empty((self.k, fields), dtype=np.dtype([("tag", np.bool_, (head.shape[1],)), ("value", bits)]))
         np.logical_and(used, present[:, :, None], out=mask["tag"])
-        mask["value"] = present * bits(_ONES[size])
-        self._add(data.view(np.uint8).reshape(self.k, -1), mask.view(np.bool_).reshape(self.k, -1),
-                  present @ np.array([len(t) + size for t in tags]))
+        mask["value"] = present * bits(_ONES[v.itemsize])
+        self._add(data, mask.view(np.bool_).reshape(self.k, -1), present @ sizes)
 
     def uint(self, number: int, values: np.ndarray) -> None:
         """Varint field ``number`` (non-negative integers), left out where 0."""
@@ -142,6 +168,8 @@ class Columns:
 
     def blocks(self) -> tuple[np.ndarray, np.ndarray]:
         """The stacked (k, W) bytes and mask: row r's encoding is ``data[r][mask[r]]``."""
+        if not self._bytes:  # every field left out in every row
+            return np.zeros((self.k, 0), dtype=np.uint8), np.zeros((self.k, 0), dtype=bool)
         return np.hstack(self._bytes), np.hstack(self._masks)
 
     def encode(self) -> list[bytes]:
