@@ -41,9 +41,10 @@ def test_poses_are_mujocos_kinematics():
 
 
 def test_a_recorded_runs_rows_hold_the_loops_body_poses(engine):
-    """A recorded run's trajectory has the body poses the loop copied from its MjData after
-    ``mj_step1``: MuJoCo's kinematics at each control-step row's state. The end row, which
-    the loop does not write, has NaN there, and the buffer computes its poses."""
+    """A recorded run's trajectory has the body poses the compiled loop copied from its
+    MjData after ``mj_step1``: MuJoCo's kinematics at each control-step row's state. The rows
+    the loop does not write there (the end row; every row of the Python engine, which leaves
+    them to the writers) have NaN, and the buffer computes those poses."""
     setup, _ = prepare(FIG3, ["timing.duration=0.3"])
     sim = setup.simulation
     sim.engine = engine
@@ -52,19 +53,22 @@ def test_a_recorded_runs_rows_hold_the_loops_body_poses(engine):
     tr = result.trajectory
     assert sim.engine_for_run() == engine and tr.bodies == sim.model.nbody - 1 == 3
     model, data = setup.stepped_plant.model, mujoco.MjData(setup.stepped_plant.model)
-    for row in range(tr.length - 1):
+    written = engine == "compiled"
+    assert np.isnan(tr.poses[-1]).all() and np.isnan(tr.poses[:-1]).all() != written
+    for row in range(tr.length - 1) if written else ():
         setup.stepped_plant.write_state(data, tr.x[row])
         mujoco.mj_kinematics(model, data)
         np.testing.assert_allclose(tr.poses[row, :, :3], data.xpos[1:], rtol=0, atol=1e-14)
         np.testing.assert_allclose(tr.poses[row, :, 3:], data.xquat[1:], rtol=0, atol=1e-14)
-    assert np.isnan(tr.poses[-1]).all() and not np.isnan(tr.poses[:-1]).any()
     rows = SampleBuffer.of(sim, 1).take(tr, 0, tr.length, 0, result.end_time)
-    np.testing.assert_array_equal(rows.column("xpos")[:-1], tr.poses[:-1, :, :3])
-    np.testing.assert_array_equal(rows.column("xquat")[:-1], tr.poses[:-1, :, 3:])
-    setup.stepped_plant.write_state(data, tr.x[-1])
-    mujoco.mj_kinematics(model, data)
-    np.testing.assert_allclose(rows.column("xpos")[-1], data.xpos[1:], rtol=0, atol=1e-14)
-    np.testing.assert_allclose(rows.column("xquat")[-1], data.xquat[1:], rtol=0, atol=1e-14)
+    if written:
+        np.testing.assert_array_equal(rows.column("xpos")[:-1], tr.poses[:-1, :, :3])
+        np.testing.assert_array_equal(rows.column("xquat")[:-1], tr.poses[:-1, :, 3:])
+    for row in (0, tr.length // 2, tr.length - 1):
+        setup.stepped_plant.write_state(data, tr.x[row])
+        mujoco.mj_kinematics(model, data)
+        np.testing.assert_allclose(rows.column("xpos")[row], data.xpos[1:], rtol=0, atol=1e-14)
+        np.testing.assert_allclose(rows.column("xquat")[row], data.xquat[1:], rtol=0, atol=1e-14)
 
 
 def test_rows_too_wide_for_memory_leave_the_poses_to_the_writers(tmp_path, monkeypatch):

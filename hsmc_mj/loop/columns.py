@@ -7,8 +7,8 @@ A row (one per control step, see :class:`hsmc_mj.loop.simulation.Trajectory`) is
 the optional ``u_cmd`` (1, the force before the actuator chain) and ``y`` (2n, the measured
 state) when the run has them. A recorded run's rows end with the moving bodies' poses
 (7 per body: x y z, then the orientation w x y z: MuJoCo's xpos and xquat at the row's state),
-which the loop copies from the stepped MjData, so that the writers need not compute MuJoCo's
-kinematics again for every row. :class:`Layout` gives each name's columns; the trajectory's
+which the compiled loop copies from the stepped MjData, so that the writers need not compute
+MuJoCo's kinematics again for every row (a Python-engine run leaves them NaN, to the writers). :class:`Layout` gives each name's columns; the trajectory's
 views, both engines' row writes and the recorders all take them from here.
 """
 

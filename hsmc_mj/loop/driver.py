@@ -118,13 +118,15 @@ def disturbance_args(sim, engine: Engine, D: np.ndarray, data=None) -> tuple:
     return (bool(dist.active), accel, G, D, gvec, engine.pointer(gvec), applied, engine.pointer(applied))
 
 
-def row_args(traj, data) -> tuple:
+def row_args(traj, data, poses: bool = True) -> tuple:
     """The stepper's ``rows``: the block, the progress counter, the columns it writes and
-    ``data``'s (the stepped MjData's) body poses, which a trajectory with poses copies."""
+    ``data``'s (the stepped MjData's) body poses, which it copies into a trajectory with poses
+    where ``poses`` (the compiled engine: a few ns a row; in Python they would cost a tenth
+    of a step, and the writer processes compute them beside the run instead)."""
     layout = traj.layout
     cols = tuple(layout.start(name) for name in ("x", "u", "parts", "layers", "surfaces")) + (layout.n_layers,)
     cols += tuple(layout.start(name) if name in layout.extras else -1 for name in ("u_cmd", "y"))
-    cols += (layout.poses.start if layout.bodies else -1,)
+    cols += (layout.poses.start if layout.bodies and poses else -1,)
     return (traj.block, traj.progress, *cols, data.xpos, data.xquat)
 
 
@@ -147,7 +149,7 @@ def run(sim: "Simulation", engine: Engine) -> tuple[str, str | None, int]:
     mj, plant = plant_args(sim, engine)
     nominal = sim.dynamics.kernel_args(sim.data, _separate(sim), bool(sim.controller.needs_dynamics), engine)
     disturbance = disturbance_args(sim, engine, traj.d)
-    rows = row_args(traj, sim.data)
+    rows = row_args(traj, sim.data, engine.compiled)
     chain, fixed = stage_args(sim, engine)
     sensor = sim.sensor
     ym = engine.buffer(2 * sim.plant.n)

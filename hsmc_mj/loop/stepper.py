@@ -12,8 +12,8 @@ compiles it for the compiled one, and :mod:`hsmc_mj.env` runs it for dm_control.
 4. at a control step: the sensor's y (the controller sees y, or x without a sensor); f and b
    of the nominal model at it (from the plant's own stages, or on the nominal's own data);
    the law's u; the force bound; the actuator chain's applied force; the disturbance's
-   generalized force; the row (t, x, u, parts, layers, surfaces, and u_cmd, y, and a
-   recorded run's body poses, those ``mj_step1`` computed);
+   generalized force; the row (t, x, u, parts, layers, surfaces, and u_cmd, y, and, in a
+   recorded run on the compiled engine, the body poses ``mj_step1`` computed);
 5. tau = M(q) T^-1 d for the acceleration injection, then ``mj_step2``, or the remaining
    stages plus ``mj_RungeKutta`` for RK4 (the operations ``mj_step`` does).
 
@@ -140,7 +140,8 @@ def closed_loop(span, mj, plant, nominal, disturbance, rows, law_params, law_sta
     D, gvec, gvec_p, applied, applied_p) (D: the rows' d from row_base on, G: T^-1 or T^T,
     gvec = G d, applied: qfrc_applied); rows = (block, progress, and the first columns of x,
     u, parts, layers, surfaces, the number of layers, u_cmd, y and the poses (-1: none) of
-    :class:`hsmc_mj.loop.columns.Layout`, then the stepped data's xpos and xquat); law_params, law_state: the law's; chain =
+    :class:`hsmc_mj.loop.columns.Layout`, then the stepped data's xpos and xquat);
+    law_params, law_state: the law's; chain =
     :meth:`hsmc_mj.loop.actuators.ActuatorChain.kernel_args` (its hold = [the step of the
     delayed switch, the force]); sensor = :meth:`hsmc_mj.loop.sensors.Sensor.kernel_args`
     plus (Z, z_base, y): its draws for rows z_base.. and the measured y; stop: stop[0] != 0

@@ -50,8 +50,8 @@ class Trajectory:
 
     With ``bodies`` (a recorded run's trajectory, :mod:`hsmc_mj.recorders.shared_rows`), each
     control-step row also holds the moving bodies' poses, ``poses`` (rows, bodies, 7: x y z,
-    w x y z), MuJoCo's at the row's state; a row the loop did not write (the end row) has NaN
-    there."""
+    w x y z), MuJoCo's at the row's state; a row the loop did not write them into (the end row,
+    every row of a Python-engine run) has NaN there."""
 
     def __init__(self, rows: int, n: int, n_layers: int, block: np.ndarray | None = None, length: int = 0,
                  extras: tuple[str, ...] = (), progress: np.ndarray | None = None, closed: bool = False,

@@ -2,9 +2,9 @@
 
 A row is logged every ``log_every`` control steps: the run's own trajectory row (the data the
 metrics are computed from) and MuJoCo's body poses at that row's state. A trajectory with
-poses (the shared one the writer processes read, :mod:`.shared_rows`) holds them already: the
-loop copied MuJoCo's xpos and xquat after ``mj_step1`` at the row's state. For any other row
-(the run's end row, a trajectory without poses) they are computed by MuJoCo's own
+poses (a recorded run's, :mod:`.shared_rows`) holds them already where the compiled loop
+copied MuJoCo's xpos and xquat after ``mj_step1`` at the row's state. For any other row (the
+run's end row, a Python-engine run's rows, a trajectory without poses) they are computed by MuJoCo's own
 ``mj_kinematics`` on the stepped model at the logged state (qpos = T^-1 x). Either way the
 poses are MuJoCo's kinematics at the state the row holds.
 """
