@@ -18,7 +18,12 @@ from ..loop.columns import COLUMNS
 from .geometry import body_names
 from .poses import poses_at
 
-__all__ = ["SampleBuffer", "LoggedRows"]
+__all__ = ["SampleBuffer", "LoggedRows", "MAX_BATCH_ROWS"]
+
+#: rows taken at most at once: a writer that fell behind catches up in batches whose arrays
+#: stay in the caches (measured: the MCAP writer's encoding costs ~2x per row in one batch of
+#: 100 000 rows what it costs in batches of 4096)
+MAX_BATCH_ROWS = 4096
 
 
 class LoggedRows:
@@ -99,6 +104,13 @@ class SampleBuffer:
         columns["step"] = rows
         columns["xpos"], columns["xquat"] = self._logged_poses(trajectory, rows - base, columns["x"])
         return LoggedRows(self.body_names, columns)
+
+    def batches(self, trajectory, start: int, stop: int, base: int = 0, end_time: float | None = None):
+        """:meth:`take`'s rows of ``start..stop-1`` in batches of at most :data:`MAX_BATCH_ROWS`
+        rows (``end_time`` with the last batch, whose last row may be the end row)."""
+        for first in range(start, stop, MAX_BATCH_ROWS):
+            last = min(stop, first + MAX_BATCH_ROWS)
+            yield self.take(trajectory, first, last, base, end_time if last == stop else None)
 
     def _logged_poses(self, trajectory, index: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The poses at block rows ``index`` (whose states are ``x``): the loop's where it wrote

@@ -12,7 +12,6 @@ from typing import TYPE_CHECKING
 
 from ..errors import ScenarioError
 from . import writer
-from .writer_child import MAX_BATCH_ROWS
 
 if TYPE_CHECKING:
     from .meta import RunInfo
@@ -210,19 +209,15 @@ class RunRecorder:
                 for sink in self.sinks:
                     sink.open(sim, self.info)
                 self._opened = True
-            rows = self.buffer.take(trajectory, start, stop, trajectory.base, end_time)
-            for sink in self.sinks:
-                sink.append(rows)
+            for rows in self.buffer.batches(trajectory, start, stop, trajectory.base, end_time):
+                for sink in self.sinks:
+                    sink.append(rows)
         finally:
             if gc_was_enabled:
                 gc.enable()
 
     def _write_here(self, sim, trajectory, length: int, info: RunInfo, events) -> None:
-        # in batches, as a writer process takes them (their arrays stay in the caches)
-        start = trajectory.base
-        for first in range(start, max(length, start + 1), MAX_BATCH_ROWS):
-            last = min(length, first + MAX_BATCH_ROWS)
-            self._append_here(sim, trajectory, first, last, info.end_time if last == length else None)
+        self._append_here(sim, trajectory, trajectory.base, length, info.end_time)
         self.paths.extend(writer.close_sinks(self.sinks, info, events))
 
     def discard(self) -> None:

@@ -15,18 +15,15 @@ from multiprocessing.connection import Connection
 from types import SimpleNamespace
 
 from ..base.fileio import sync_file
+from .buffer import MAX_BATCH_ROWS
 from .shared_rows import HEADER, mapped_trajectory
 from .sinks import make_sink, sink_class
 
-__all__ = ["child", "serve", "BATCH_ROWS", "MAX_BATCH_ROWS", "POLL_S"]
+__all__ = ["child", "serve", "BATCH_ROWS", "POLL_S"]
 
 #: rows per appended batch: large enough that per-batch costs vanish, small enough that the
 #: last batch (written after the run ends) is short
 BATCH_ROWS = 256
-#: rows appended at most at once: a writer that fell behind catches up in batches whose
-#: arrays stay in the caches (measured: the MCAP writer's encoding costs ~2x per row in one
-#: batch of 100 000 rows what it costs in batches of 4096)
-MAX_BATCH_ROWS = 4096
 #: the writer's polling period [s]
 POLL_S = 0.002
 #: the stop signals the writer leaves to its run (hsmc_mj.loop.stops.SIGNALS)
@@ -100,7 +97,8 @@ def serve(conn: Connection, sink, buffer, sim, info, trajectory) -> None:
                 message = ("abort",)
             if message[0] == "window":  # the block is full: take the rest of it, then it refills
                 stop = message[1]
-                _append_rows(sink, buffer, trajectory, done, stop, base)
+                for rows in buffer.batches(trajectory, done, stop, base):
+                    sink.append(rows)
                 done = base = stop
                 conn.send(("taken", stop))
                 continue
@@ -109,7 +107,8 @@ def serve(conn: Connection, sink, buffer, sim, info, trajectory) -> None:
             sink.discard()
             return
         _, length, info, events = message
-        _append_rows(sink, buffer, trajectory, done, length, base, info.end_time)
+        for rows in buffer.batches(trajectory, done, length, base, info.end_time):
+            sink.append(rows)
         sink.close(info, events)
         pending = getattr(sink, "file", None)
         if pending is not None:  # on the disk now, beside the other writer: publishing only links it
@@ -125,14 +124,6 @@ def serve(conn: Connection, sink, buffer, sim, info, trajectory) -> None:
             pass
         raise
     conn.send(("closed", None))
-
-
-def _append_rows(sink, buffer, trajectory, start: int, stop: int, base: int, end_time: float | None = None) -> None:
-    """Append the run's rows ``start..stop-1`` in batches of at most :data:`MAX_BATCH_ROWS`
-    (``end_time``: the run's, with the last batch, whose last row may be its end row)."""
-    for first in range(start, stop, MAX_BATCH_ROWS):
-        last = min(stop, first + MAX_BATCH_ROWS)
-        sink.append(buffer.take(trajectory, first, last, base, end_time if last == stop else None))
 
 
 def _nothing() -> None:
