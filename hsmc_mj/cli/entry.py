@@ -8,13 +8,18 @@ recorded yet).
 ``hsmc-mj run`` that records forks its writer processes first of all, once numpy and MuJoCo
 are loaded (both sides need them), so that the writers' own imports (Rerun ~0.3 s, mcap and
 protobuf) overlap this process's (:func:`hsmc_mj.recorders.writer.prestart`).
+
+The console script (:func:`script`) ends the process the way Python's exit does (its threads
+joined, its ``atexit`` handlers run, stdout and stderr flushed, the same exit status) but
+without the interpreter's teardown of every module and object afterwards, which costs a
+quarter of a second after each command here (bench/RESULTS.md, 2026-12-24).
 """
 
 from __future__ import annotations
 
 import sys
 
-__all__ = ["main"]
+__all__ = ["main", "script", "exit_now"]
 
 
 #: the options of ``run`` that stream it live (through the .rrd's writer)
@@ -107,3 +112,44 @@ def main() -> None:
         sys.stderr.write("interrupted\n")
         sys.exit(130)
     cli_main()
+
+
+def script() -> None:
+    """The ``hsmc-mj`` console script: :func:`main`, then :func:`exit_now` with its status."""
+    try:
+        main()
+        code = 0
+    except SystemExit as stop:
+        code = stop.code
+    exit_now(code)
+
+
+def exit_now(code=0) -> None:
+    """End the process with ``code`` (as ``sys.exit(code)``: None is 0, a non-integer is
+    printed to stderr and is 1) after what Python's own exit does first: wait for the
+    threads (``threading._shutdown``), run the ``atexit`` handlers, flush stdout and stderr;
+    then ``os._exit``, skipping the teardown of the interpreter's objects (nothing of
+    hsmc-mj's is left to it: files are closed where they are written). Where that first
+    part is not there (another Python), Python's own exit."""
+    import atexit
+    import os
+    import threading
+
+    shutdown, run_exitfuncs = getattr(threading, "_shutdown", None), getattr(atexit, "_run_exitfuncs", None)
+    if shutdown is None or run_exitfuncs is None:
+        sys.exit(code)
+    if code is None:
+        status = 0
+    elif isinstance(code, int):
+        status = code
+    else:
+        sys.stderr.write(f"{code}\n")
+        status = 1
+    shutdown()
+    run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a reader that went away (| head), a closed stream
+            pass
+    os._exit(status & 0xFF)
