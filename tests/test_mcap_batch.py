@@ -74,6 +74,46 @@ def test_rows_of_one_shape_encode_as_protobuf_serializes_them(zeros):
     assert (zeros == "every field") == (sum(map(len, mine)) == 0)
 
 
+def test_varints_of_every_width_encode_as_protobuf_serializes_them():
+    """uint64 fields from 0 (left out) to 2**63 - 1 (nine bytes), in runs and scattered."""
+    from google.protobuf.wrappers_pb2 import UInt64Value
+
+    rng = np.random.default_rng(4)
+    k = 2000
+    bits = rng.integers(0, 64, size=k)
+    values = (rng.integers(0, 1 << 62, size=k, dtype=np.uint64) >> (63 - bits).astype(np.uint64)).astype(np.uint64)
+    values[:300] = 5  # a long run of one width, then a run of zeros, then the scattered ones
+    values[300:400] = 0
+    values[-1] = (1 << 63) - 1
+    cols = Columns(k)
+    cols.uint(1, values)
+    mine = cols.encode()
+    for r in range(k):
+        assert mine[r] == UInt64Value(value=int(values[r])).SerializeToString(), r
+
+
+def test_long_runs_and_scattered_zeros_in_one_batch_encode_as_protobuf_serializes_them():
+    """Rows in long runs of one shape (written in place) beside rows whose shape changes
+    every few rows (written through a buffer of their own), in the same batch."""
+    rng = np.random.default_rng(5)
+    names = [f"f{j}" for j in range(17)]  # one- and two-byte tags
+    cls, _ = signals_type(names)
+    k = 3000
+    values = rng.normal(size=(k, 1 + len(names)))
+    values[500:1500, 3] = 0.0  # a long run without field 5
+    scattered = rng.random(k) < 0.3
+    scattered[:2000] = False
+    values[scattered, 16] = 0.0  # the last 1000 rows: field 18 now and then
+    cols = Columns(k)
+    cols.scalars(list(range(2, 3 + len(names))), values, "double")
+    assert len(cols.runs()) > 100
+    mine = cols.encode()
+    for r in range(k):
+        ref = cls(t=float(values[r, 0]), **{n: float(v) for n, v in zip(names, values[r, 1:])})
+        assert mine[r] == ref.SerializeToString(), r
+    assert list(cols.lengths()) == [len(m) for m in mine]
+
+
 @pytest.mark.parametrize("child", ["cart", "b" * 200])  # a frame name longer than a one-byte length
 def test_frame_transforms_encode_as_protobuf_serializes_them(child):
     rng = np.random.default_rng(2)
@@ -123,7 +163,7 @@ def _write(batched: bool, messages, chunk_size: int) -> bytes:
             records, starts, pos = b"", [], 0
             for (c, t, d), n in zip(part, lengths):
                 head = message_header(c, np.array([t]), np.array([n]))
-                records += head.blocks()[0].tobytes() + d
+                records += head.joined().tobytes() + d
                 starts.append(pos)
                 pos += HEADER_BYTES + n
             add_records(w, records, np.array(starts), np.array([m[0] for m in part]), times)

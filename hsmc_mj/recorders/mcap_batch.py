@@ -34,14 +34,12 @@ def message_header(channel: int, log_time: np.ndarray, data_lengths: np.ndarray)
     """The record headers of a batch of messages on ``channel`` (publish time = log time,
     sequence 0, as the recorder writes them)."""
     k = log_time.shape[0]
-    header = np.zeros(k, dtype=[("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"),
-                                ("log", "<u8"), ("publish", "<u8")])
-    header["op"] = _MESSAGE
-    header["length"] = HEADER_BYTES - 9 + np.asarray(data_lengths, dtype=np.uint64)
-    header["channel"] = channel
-    header["log"] = header["publish"] = log_time
     cols = Columns(k)
-    cols.raw(header.view(np.uint8).reshape(k, HEADER_BYTES))
+    cols.const(bytes([_MESSAGE]))
+    cols.fixed(HEADER_BYTES - 9 + np.asarray(data_lengths, dtype=np.uint64), "<u8")
+    cols.const(np.array([channel], dtype="<u2").tobytes() + bytes(4))  # the channel, sequence 0
+    cols.fixed(log_time, "<u8")
+    cols.fixed(log_time, "<u8")  # publish time
     return cols
 
 

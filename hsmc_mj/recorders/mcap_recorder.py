@@ -255,12 +255,11 @@ class McapSink:
         batch.extend(signals)
         batch.extend(message_header(ch_tf, ns, n_tf))
         batch.extend(tf)
-        data, mask = batch.blocks()
         first = HEADER_BYTES + n_signals  # a row's /signals record, then its /tf record
         row_starts = np.concatenate([[0], np.cumsum(first + HEADER_BYTES + n_tf)[:-1]])
         starts = np.column_stack([row_starts, row_starts + first]).ravel()
         channels = np.tile([ch_signals, ch_tf], k)
-        return data[mask].tobytes(), starts, channels, np.repeat(ns, 2)
+        return batch.joined(), starts, channels, np.repeat(ns, 2)
 
     def _transforms(self, rows: LoggedRows, ns: np.ndarray) -> Columns:
         """``foxglove.FrameTransforms`` of each row: world -> each body at the row's time, its

@@ -19,7 +19,7 @@ from .buffer import MAX_BATCH_ROWS
 from .shared_rows import HEADER, mapped_trajectory
 from .sinks import make_sink, sink_class
 
-__all__ = ["child", "serve", "BATCH_ROWS", "POLL_S"]
+__all__ = ["child", "serve", "keep_heap", "BATCH_ROWS", "POLL_S"]
 
 #: rows per appended batch: large enough that per-batch costs vanish, small enough that the
 #: last batch (written after the run ends) is short
@@ -45,6 +45,7 @@ def child(kind: str, conn: Connection, niceness: int) -> None:
     for fd in (0, 1, 2):
         os.dup2(devnull, fd)
     gc.disable()  # short-lived; writing makes many small objects and no cycles
+    keep_heap()
     sink_class(kind)  # the slow imports (Rerun's alone is ~0.3 s), while the parent works
     if kind == "rrd":
         from .rerun_recorder import warm
@@ -68,6 +69,25 @@ def child(kind: str, conn: Connection, niceness: int) -> None:
     sink = make_sink(kind, job["file"], job["source"], job.get("live"))
     view = SimpleNamespace(model=job["buffer"].model, trajectory=trajectory)  # what a sink's open reads
     serve(conn, sink, job["buffer"], view, job["info"], trajectory)
+
+
+#: glibc's mallopt parameters (malloc.h) and the largest mmap threshold it takes on 64 bits
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX = -1, -3, 32 << 20
+
+
+def keep_heap() -> bool:
+    """Let glibc's malloc serve the writer's batch arrays (a few MB each, made and freed every
+    batch) from its heap and keep what is freed, instead of mapping fresh pages for each and
+    unmapping them after, whose page faults cost the MCAP writer ~20% of its time a row
+    (bench/RESULTS.md, 2026-12-24). True if set (glibc); elsewhere nothing changes."""
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # not glibc (or no C library to ask): its own defaults
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)) and bool(mallopt(_M_TRIM_THRESHOLD, 4 * _MMAP_THRESHOLD_MAX))
 
 
 def serve(conn: Connection, sink, buffer, sim, info, trajectory) -> None:
