@@ -105,11 +105,12 @@ class SampleBuffer:
         columns["xpos"], columns["xquat"] = self._logged_poses(trajectory, rows - base, columns["x"])
         return LoggedRows(self.body_names, columns)
 
-    def batches(self, trajectory, start: int, stop: int, base: int = 0, end_time: float | None = None):
-        """:meth:`take`'s rows of ``start..stop-1`` in batches of at most :data:`MAX_BATCH_ROWS`
-        rows (``end_time`` with the last batch, whose last row may be the end row)."""
-        for first in range(start, stop, MAX_BATCH_ROWS):
-            last = min(stop, first + MAX_BATCH_ROWS)
+    def batches(self, trajectory, start: int, stop: int, base: int = 0, end_time: float | None = None,
+                size: int = MAX_BATCH_ROWS):
+        """:meth:`take`'s rows of ``start..stop-1`` in batches of at most ``size`` rows
+        (``end_time`` with the last batch, whose last row may be the end row)."""
+        for first in range(start, stop, size):
+            last = min(stop, first + size)
             yield self.take(trajectory, first, last, base, end_time if last == stop else None)
 
     def _logged_poses(self, trajectory, index: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -301,6 +301,8 @@ class RrdSink:
     :meth:`append` for each batch of logged rows, then :meth:`close` (the outcome)."""
 
     suffix = ".rrd"
+    #: rows a writer process takes at once when it is behind: a file's send (no batches joined)
+    take_rows = SEND_ROWS
 
     def __init__(self, final: Path | None, source: str, file: PendingFile | None = None, live=None):
         # live: a :class:`.live.Live` target the recording is streamed to as well; neither a

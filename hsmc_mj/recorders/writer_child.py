@@ -97,12 +97,14 @@ def serve(conn: Connection, sink, buffer, sim, info, trajectory) -> None:
     idle = getattr(sink, "idle", _nothing)
     # a live stream (hsmc_mj.viewing.live) wants rows as they come, not in large batches
     batch = getattr(sink, "batch_rows", BATCH_ROWS)
+    # a sink that sends rows in large pieces takes them so when it is behind (no batches to join)
+    most = getattr(sink, "take_rows", MAX_BATCH_ROWS)
     try:
         sink.open(sim, info)
         while True:
             ready = int(progress[0])
             if ready - done >= batch:  # rows first: wait only when there are none
-                stop = min(ready, done + MAX_BATCH_ROWS)
+                stop = min(ready, done + most)
                 sink.append(buffer.take(trajectory, done, stop, base))
                 done = stop
                 if not conn.poll(0):
@@ -117,7 +119,7 @@ def serve(conn: Connection, sink, buffer, sim, info, trajectory) -> None:
                 message = ("abort",)
             if message[0] == "window":  # the block is full: take the rest of it, then it refills
                 stop = message[1]
-                for rows in buffer.batches(trajectory, done, stop, base):
+                for rows in buffer.batches(trajectory, done, stop, base, size=most):
                     sink.append(rows)
                 done = base = stop
                 conn.send(("taken", stop))
@@ -127,7 +129,7 @@ def serve(conn: Connection, sink, buffer, sim, info, trajectory) -> None:
             sink.discard()
             return
         _, length, info, events = message
-        for rows in buffer.batches(trajectory, done, length, base, info.end_time):
+        for rows in buffer.batches(trajectory, done, length, base, info.end_time, size=most):
             sink.append(rows)
         sink.close(info, events)
         pending = getattr(sink, "file", None)
