@@ -10,7 +10,9 @@ for R in rrd,mcap | rrd | mcap | none, and rrd,mcap once more without writer pro
 (``HSMC_MJ_RECORD_IN_PROCESS=1``: what the writers save), interleaved (each repeat runs
 every configuration once, in turn, so drifts of the machine hit all alike), and prints each
 configuration's median and minimum wall time and the median's ratio to the ``--record none``
-median of the same session (target for rrd,mcap: at most 1.25). One warm-up round runs
+median of the same session (target for rrd,mcap: at most 1.25). Then the simulation itself
+(the scenario's ``Simulation.run`` in a warm process, median of ``--repeats``), against which
+what ``rrd,mcap`` adds is judged (target: less than the simulation, issue 24). One warm-up round runs
 first (disk caches, numba's and Python's bytecode caches). Timing is the whole process,
 start to exit: the command returns only once its files are complete. ``--config LABEL``
 (repeatable) picks configurations (``none`` is always measured: the ratios' base). Besides the wall
@@ -101,8 +103,37 @@ def main(argv: list[str] | None = None) -> int:
     for label, _, _ in args.picked:
         med, cpu = statistics.median(times[label]), statistics.median(cpus[label])
         print(f"{label:<22}{max(times[label]):>8.3f}{med - base:>+9.3f}{cpu:>8.3f}{cpu - cpu_base:>+12.3f}")
+    sim = statistics.median(_simulation_s(args) for _ in range(args.repeats))
+    added = statistics.median(times["rrd,mcap"]) - base if "rrd,mcap" in times else None
+    verdict = "" if added is None else (f"; rrd,mcap adds {added:.3f} s: {added / sim:.2f}x the simulation "
+                                        f"(target: less than it, {'met' if added < sim else 'NOT met'})")
+    print(f"the simulation itself (Simulation.run, the same scenario and engine, a warm process): {sim:.4f} s{verdict}")
     print(f"load average {_load(before)} before, {_load(os.getloadavg())} after (1/5/15 min, {os.cpu_count()} cores)")
     return 0
+
+
+#: times one Simulation.run of the scenario in a fresh process, after a short warm-up run (the
+#: compiled kernel loaded, as in the command): what the command's run costs without recording
+_SIMULATION = """
+import sys, time
+from hsmc_mj.scenario.runner import prepare
+scenario, overrides = sys.argv[1], sys.argv[2:]
+prepare(scenario, overrides + ["timing.duration=0.01"])[0].simulation.run()
+setup, _ = prepare(scenario, overrides)
+start = time.perf_counter()
+setup.simulation.run()
+print(time.perf_counter() - start)
+"""
+
+
+def _simulation_s(args) -> float:
+    """The wall time of the scenario's ``Simulation.run`` alone [s] (the engine as the
+    environment chooses, as for the command)."""
+    done = subprocess.run([sys.executable, "-c", _SIMULATION, str(args.scenario), *args.overrides],
+                          capture_output=True, text=True, env=dict(os.environ, NO_COLOR="1"))
+    if done.returncode != 0:
+        raise SystemExit(f"timing the simulation failed:\n{done.stderr}")
+    return float(done.stdout.split()[-1])
 
 
 def _picked(labels: list[str] | None, ap) -> list[tuple]:

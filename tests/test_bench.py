@@ -23,7 +23,8 @@ def assert_printed_ratio(ratio, num, den) -> None:
         return float(s), 0.5 * 10.0 ** -digits
     (r, dr), (n, dn), (d, dd) = value(ratio), value(num), value(den)
     assert d > dd, (ratio, num, den)
-    assert (n - dn) / (d + dd) - dr - 1e-12 <= r <= (n + dn) / (d - dd) + dr + 1e-12, (ratio, num, den)
+    bounds = [(n + a) / (d + b) for a in (-dn, dn) for b in (-dd, dd)]  # either sign of num
+    assert min(bounds) - dr - 1e-12 <= r <= max(bounds) + dr + 1e-12, (ratio, num, den)
 
 
 def test_bench_prints_the_loop_and_recording_tables():
@@ -82,6 +83,13 @@ def test_the_record_overhead_bench_times_every_configuration(tmp_path):
     base = rows["none"][0]
     for median, ratio in rows.values():
         assert median > 0 and abs(ratio - median / base) < 0.01 + 0.01 * ratio, done.stdout
+    sim = re.search(r"^the simulation itself .*: ([\d.]+) s; rrd,mcap adds (-?[\d.]+) s: (-?[\d.]+)x the simulation "
+                    r"\(target: less than it, (met|NOT met)\)$", done.stdout, re.M)
+    assert sim, done.stdout
+    sim_s, added, ratio, verdict = float(sim[1]), float(sim[2]), float(sim[3]), sim[4]
+    assert 0 < sim_s < base, done.stdout  # the run alone is part of the whole command
+    assert_printed_ratio(sim[3], sim[2], sim[1])
+    assert verdict == ("met" if added < sim_s else "NOT met"), done.stdout
 
 
 def test_the_study_floor_bench_prints_each_study_against_its_floor():
