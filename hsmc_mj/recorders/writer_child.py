@@ -87,7 +87,9 @@ def keep_heap() -> bool:
     except (OSError, AttributeError):  # not glibc (or no C library to ask): its own defaults
         return False
     mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-    return bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)) and bool(mallopt(_M_TRIM_THRESHOLD, 4 * _MMAP_THRESHOLD_MAX))
+    mapped = mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)  # arrays below 32 MB from the heap
+    trimmed = mallopt(_M_TRIM_THRESHOLD, 4 * _MMAP_THRESHOLD_MAX)  # and what is freed kept there
+    return bool(mapped and trimmed)
 
 
 def serve(conn: Connection, sink, buffer, sim, info, trajectory) -> None:
