@@ -353,3 +353,39 @@ def test_a_stop_whose_interrupt_a_finalizer_swallowed_still_stops_the_study(tmp_
     study, path = load_study(_sweep_study(tmp_path, runs=6, duration=0.2))
     outcome = run_study(study, str(path), tmp_path / "out", SerialExecutor(), progress=False, part_rows=1)
     assert outcome.interrupted and outcome.ran == 1
+
+
+def test_a_stop_that_came_while_a_finalizer_ran_prints_no_traceback():
+    """The command's hook for exceptions Python cannot raise: a stop signal's KeyboardInterrupt
+    in a ``__del__`` (seen in CI: a sweep's SIGTERM while pyarrow's ParquetWriter.__del__ ran
+    printed "Exception ignored ... Traceback ... KeyboardInterrupt" above the stop's message)
+    is not printed, and the stop is noted; any other exception in a finalizer still is, and so
+    is a KeyboardInterrupt there when no stop signal came. A fresh process: the hook is the
+    whole interpreter's."""
+    import subprocess
+    import sys
+
+    code = """
+import signal
+from hsmc_mj.loop import stops
+stops.raise_on_stop()
+class Interrupted:
+    def __del__(self):
+        raise KeyboardInterrupt  # no stop signal came: printed as Python would
+class Broken:
+    def __del__(self):
+        raise ValueError("a real error")
+class Stopped:
+    def __del__(self):
+        stops._raise(int(signal.SIGTERM), None)  # the handler, called as the signal came
+Interrupted()
+Stopped()
+print("stopped", stops.stopped(), stops.command_exit_code(), flush=True)
+Broken()
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == "stopped True 143\n"
+    assert done.stderr.count("Exception ignored") == 2, done.stderr
+    assert "ValueError: a real error" in done.stderr
+    assert done.stderr.count("KeyboardInterrupt") == 1 and "Interrupted.__del__" in done.stderr, done.stderr

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 import threading
 from contextlib import contextmanager
 
@@ -180,11 +181,28 @@ raising_handler = _raise
 
 def raise_on_stop() -> None:
     """For the whole command (the ``hsmc-mj`` script's main): SIGINT, SIGTERM and SIGHUP raise
-    KeyboardInterrupt, so that every command stops the same way on each (main thread only)."""
+    KeyboardInterrupt, so that every command stops the same way on each (main thread only);
+    and such a KeyboardInterrupt raised while a finalizer ran is not printed (:func:`_unraisable`)."""
     if threading.current_thread() is threading.main_thread():
         _command[0] = 0  # a command starts unstopped
         for s in SIGNALS:
             signal.signal(s, _raise)
+        if sys.unraisablehook is not _unraisable:
+            _unraisable.previous = sys.unraisablehook
+            sys.unraisablehook = _unraisable
+
+
+def _unraisable(unraisable) -> None:
+    """Python's hook for an exception it cannot raise (one from a ``__del__`` or a weakref
+    callback), which it prints as a traceback: a stop signal's KeyboardInterrupt that came while
+    a finalizer ran (pyarrow's ParquetWriter in a sweep) is the stop, not an error, and the
+    command's next :func:`raise_if_stopped` stops it; anything else goes to the hook before."""
+    if _command[0] and isinstance(unraisable.exc_value, KeyboardInterrupt):
+        return
+    _unraisable.previous(unraisable)
+
+
+_unraisable.previous = sys.__unraisablehook__
 
 
 def note_stop() -> None:
