@@ -36,17 +36,22 @@ def test_a_message_as_the_code_is_printed_and_is_status_1():
 
 
 def test_a_running_thread_is_waited_for_before_the_handlers():
+    # the thread can end only once the exit has begun (Python's exit marks the main thread
+    # stopped before it joins the others): an exit that did not wait would lose its line
     done = _python("""
+        import time
+
         def work():
-            total = sum(range(2_000_000))   # still running when the main thread exits
-            print("thread done", total > 0, flush=True)
+            while threading.main_thread().is_alive():
+                time.sleep(0.001)
+            print("thread done", flush=True)
 
         atexit.register(lambda: print("atexit ran"))
         threading.Thread(target=work).start()
         exit_now(0)
     """)
     assert done.returncode == 0
-    assert done.stdout == "thread done True\natexit ran\n"
+    assert done.stdout == "thread done\natexit ran\n"
 
 
 def test_the_installed_script_ends_with_the_commands_status(cli):

@@ -389,3 +389,63 @@ Broken()
     assert done.stderr.count("Exception ignored") == 2, done.stderr
     assert "ValueError: a real error" in done.stderr
     assert done.stderr.count("KeyboardInterrupt") == 1 and "Interrupted.__del__" in done.stderr, done.stderr
+
+
+def test_a_stop_in_a_held_block_comes_at_its_end():
+    """``stops.held``: a stop signal that comes in the block (the calls into concurrent.futures,
+    whose Python-level locks a KeyboardInterrupt in the middle would leave taken) raises its
+    KeyboardInterrupt when the outermost block ends, not inside, and is noted for the exit
+    code; a block with no signal raises nothing; outside ``raise_on_stop`` (library use) the
+    block changes nothing. Real signals to a fresh process (the handlers are the whole
+    interpreter's)."""
+    import subprocess
+    import sys
+
+    code = """
+import os, signal
+from hsmc_mj.loop import stops
+with stops.held():
+    pass
+print("library: nothing held", flush=True)
+stops.raise_on_stop()
+with stops.held():
+    print("quiet block", flush=True)
+steps = []
+try:
+    with stops.held():
+        with stops.held():
+            os.kill(os.getpid(), signal.SIGHUP)
+            steps.append("after the signal")
+        steps.append("after the inner block")
+    steps.append("after the outer block")
+except KeyboardInterrupt:
+    steps.append("KeyboardInterrupt")
+print(steps, stops.command_exit_code(), flush=True)
+try:
+    os.kill(os.getpid(), signal.SIGTERM)
+    signal.pause()
+except KeyboardInterrupt:
+    print("unheld: raised at once", flush=True)
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == [
+        "library: nothing held", "quiet block",
+        "['after the signal', 'after the inner block', 'KeyboardInterrupt'] 129",
+        "unheld: raised at once"], done.stdout
+
+
+def test_a_study_pool_survives_a_stop_at_any_point_of_its_waits():
+    """A stop signal's KeyboardInterrupt at any bytecode of ``ProcessExecutor.imap`` (its
+    submits, its waits, its results) leaves the pool's locks free: a pool kept after each stop
+    still gives every row and shuts down (tests/interrupted_pool.py). Before, the waits used
+    ``concurrent.futures.wait``, whose Python-level lock loop a KeyboardInterrupt could cut:
+    the pool's manager thread then waited forever and a sweep did not end after SIGHUP (CI)."""
+    import subprocess
+    import sys
+
+    script = Path(__file__).with_name("interrupted_pool.py")
+    done = subprocess.run([sys.executable, str(script), "150"], capture_output=True, text=True, timeout=240)
+    assert done.returncode == 0, done.stderr
+    stopped, word = done.stdout.split()
+    assert word == "ok" and int(stopped) >= 100, done.stdout

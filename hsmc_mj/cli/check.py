@@ -95,27 +95,35 @@ def _check_parallel(files: list[Path], overrides: list[str] | None, jobs: int) -
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
 
-    from ..studies.executors import end_pool
+    from ..studies.executors import Finished, end_pool
 
     rows: list[tuple | None] = [None] * len(files)
     todo = list(range(len(files)))
     while todo:
         pool = ProcessPoolExecutor(min(jobs, len(todo)), initializer=_init_check_worker, initargs=(os.getpid(),))
         try:
-            futures = {i: pool.submit(_check_one, files[i], overrides) for i in todo}
+            finished = Finished()  # the wait where a stop interrupts; the pool's own calls are held
+            with stops.held():
+                index = {finished.follow(pool.submit(_check_one, files[i], overrides)): i for i in todo}
             broken = []
-            for i, fut in futures.items():
+            for _ in range(len(index)):
+                fut = finished.next()
+                i = index[fut]
                 try:
-                    rows[i] = fut.result()
+                    with stops.held():
+                        rows[i] = fut.result()
                     stops.raise_if_stopped()  # a stop whose KeyboardInterrupt a finalizer swallowed
                 except BrokenProcessPool:
                     broken.append(i)
                 except Exception as exc:  # noqa: BLE001
                     rows[i] = (str(files[i]), _one_line(f"internal error: {type(exc).__name__}: {exc}"))
         except KeyboardInterrupt:
-            end_pool(pool)
+            with stops.held():
+                end_pool(pool)
             return rows
-        pool.shutdown(wait=True)
+        with stops.held():  # every future has finished: the manager thread ends at once
+            pool.shutdown(wait=True)
+        broken.sort()
         if broken and jobs == 1:  # one worker, in order: the first unfinished file killed it
             rows[broken[0]] = (str(files[broken[0]]), "its worker process died (killed, or out of memory)")
             broken = broken[1:]

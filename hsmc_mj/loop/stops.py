@@ -38,7 +38,7 @@ import threading
 from contextlib import contextmanager
 
 __all__ = ["SIGNALS", "flag", "guard", "guarded", "requested", "signal_number", "reason", "exit_code",
-           "in_plugin", "Stopped", "raise_on_stop", "command_exit_code", "stopped", "note_stop"]
+           "in_plugin", "Stopped", "raise_on_stop", "command_exit_code", "stopped", "note_stop", "held"]
 
 #: the signals a guarded run turns into a stop (SIGHUP only where the platform has it)
 SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
@@ -160,10 +160,42 @@ def exit_code() -> int:
 _command = [0]
 
 
+#: _signals[0]: the stop signals of the command so far; _held[0]: the depth of :func:`held` blocks
+_signals = [0]
+_held = [0]
+
+
 def _raise(signum: int, frame) -> None:
-    """Outside a guard: the stop signal as KeyboardInterrupt, remembering which it was."""
+    """Outside a guard: the stop signal as KeyboardInterrupt, remembering which it was (inside
+    a :func:`held` block, only remembered: the block raises it at its end)."""
     _command[0] = _command[0] or signum
-    raise KeyboardInterrupt
+    _signals[0] += 1
+    if not _held[0]:
+        raise KeyboardInterrupt
+
+
+@contextmanager
+def held():
+    """A block where a stop signal's KeyboardInterrupt waits for the block's end (main thread,
+    under :func:`raise_on_stop`; elsewhere the block runs as it is).
+
+    For the calls into ``concurrent.futures`` (submit, result, a pool's end): they take locks
+    in Python code (``threading.Condition.__enter__`` is a Python function), and a
+    KeyboardInterrupt raised between a lock's acquire and the ``with`` that releases it leaves
+    the lock taken for good; the pool's manager thread then waits on it forever and the
+    process never exits (seen once in CI: a sweep that did not end after SIGHUP). Such a block
+    must be short: a stop waits for it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    _held[0] += 1
+    before = _signals[0]
+    try:
+        yield
+    finally:
+        _held[0] -= 1
+    if not _held[0] and _signals[0] != before and signal.getsignal(signal.SIGINT) is _raise:
+        raise KeyboardInterrupt
 
 
 def raise_if_stopped() -> None:

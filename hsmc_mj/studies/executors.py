@@ -10,18 +10,20 @@ are a ``concurrent.futures.ProcessPoolExecutor``, the cluster is Ray's.
 from __future__ import annotations
 
 import os
+import queue
 import signal
 from collections.abc import Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import Future, ProcessPoolExecutor
 from itertools import islice
 from multiprocessing import get_context
 from typing import Any
 
 from ..errors import ScenarioError
+from ..loop import stops
 from .plan import RunSpec
 from .worker import Task, execute, execute_chunk, execute_chunk_quietly, quiet_mujoco
 
-__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "RayExecutor", "make_executor", "default_jobs", "follow_parent", "end_pool"]
+__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "Finished", "RayExecutor", "make_executor", "default_jobs", "follow_parent", "end_pool"]
 
 Row = dict[str, Any]
 
@@ -114,6 +116,27 @@ def end_pool(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=True, cancel_futures=True)
 
 
+class Finished:
+    """Futures in the order they finish, waited for where a stop signal may interrupt.
+
+    The main thread waits in a C queue that the futures' done-callbacks fill: a stop signal's
+    KeyboardInterrupt there leaves no lock taken. (``concurrent.futures.wait`` takes the
+    futures' locks one by one in Python code; a KeyboardInterrupt between two of them left
+    them taken, and the pool never ended: :func:`hsmc_mj.loop.stops.held`.)"""
+
+    def __init__(self):
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+
+    def follow(self, fut: Future) -> Future:
+        """``fut`` (returned), to come out of :meth:`next` once it has finished."""
+        fut.add_done_callback(self._queue.put)
+        return fut
+
+    def next(self) -> Future:
+        """The next followed future to finish (waiting for it)."""
+        return self._queue.get()
+
+
 class ProcessExecutor(Executor):
     """A pool of ``jobs`` worker processes (spawned: no state inherited from a parent that may
     run threads, e.g. the progress bar's), reused for every run of the study."""
@@ -130,19 +153,24 @@ class ProcessExecutor(Executor):
     def imap(self, task: Task, specs: Iterable[RunSpec]) -> Iterator[Row]:
         chunks = _chunks(specs, self.chunk)
         pending: set[Future] = set()
+        finished = Finished()
         try:
             while True:
                 while len(pending) < self.window and (chunk := next(chunks, None)) is not None:
-                    pending.add(self._pool.submit(execute_chunk, task, chunk))
+                    with stops.held():  # the pool's locks (stops.held): a stop comes after the submit
+                        pending.add(finished.follow(self._pool.submit(execute_chunk, task, chunk)))
                 if not pending:
                     return
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    yield from fut.result()
+                fut = finished.next()  # where a stop interrupts the wait
+                pending.discard(fut)
+                with stops.held():
+                    rows = fut.result()
+                yield from rows
         except BaseException:
-            for fut in pending:
-                fut.cancel()
-            self._terminate()
+            with stops.held():
+                for fut in pending:
+                    fut.cancel()
+                self._terminate()
             raise
 
     def _terminate(self) -> None:
