@@ -132,9 +132,12 @@ class Finished:
         fut.add_done_callback(self._queue.put)
         return fut
 
-    def next(self) -> Future:
-        """The next followed future to finish (waiting for it)."""
-        return self._queue.get()
+    def next(self, timeout: float | None = None) -> Future:
+        """The next followed future to finish (waiting for it; TimeoutError after ``timeout`` s)."""
+        try:
+            return self._queue.get(timeout=timeout)
+        except queue.Empty:
+            raise TimeoutError(f"no result in {timeout} s") from None
 
 
 class ProcessExecutor(Executor):
