@@ -15,7 +15,6 @@ from __future__ import annotations
 import faulthandler
 import signal
 import sys
-import time
 
 from hsmc_mj.loop import stops
 from hsmc_mj.studies import executors
@@ -25,12 +24,11 @@ STEP = 40  # the unsafe window of concurrent.futures.wait (before) is ~60 byteco
 
 
 def chunk_rows(task, chunk):
-    time.sleep(0.002)
     return [{"index": i} for i in chunk]
 
 
 class Kept(executors.ProcessExecutor):
-    def _terminate(self) -> None:  # the pool outlives the interrupted imap
+    def _terminate(self, calls, pending) -> None:  # the pool outlives the interrupted imap
         pass
 
 

@@ -39,11 +39,8 @@ def test_a_running_thread_is_waited_for_before_the_handlers():
     # the thread can end only once the exit has begun (Python's exit marks the main thread
     # stopped before it joins the others): an exit that did not wait would lose its line
     done = _python("""
-        import time
-
         def work():
-            while threading.main_thread().is_alive():
-                time.sleep(0.001)
+            threading.main_thread().join(30)   # returns once the exit has begun
             print("thread done", flush=True)
 
         atexit.register(lambda: print("atexit ran"))

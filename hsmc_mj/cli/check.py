@@ -95,34 +95,29 @@ def _check_parallel(files: list[Path], overrides: list[str] | None, jobs: int) -
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
 
-    from ..studies.executors import Finished, end_pool
+    from ..studies.executors import HeldPool
 
     rows: list[tuple | None] = [None] * len(files)
     todo = list(range(len(files)))
     while todo:
-        pool = ProcessPoolExecutor(min(jobs, len(todo)), initializer=_init_check_worker, initargs=(os.getpid(),))
+        calls = HeldPool(ProcessPoolExecutor(min(jobs, len(todo)), initializer=_init_check_worker, initargs=(os.getpid(),)))
         try:
-            finished = Finished()  # the wait where a stop interrupts; the pool's own calls are held
-            with stops.held():
-                index = {finished.follow(pool.submit(_check_one, files[i], overrides)): i for i in todo}
+            index = {calls.submit(_check_one, files[i], overrides): i for i in todo}
             broken = []
             for _ in range(len(index)):
-                fut = finished.next()
+                fut = calls.next()
                 i = index[fut]
                 try:
-                    with stops.held():
-                        rows[i] = fut.result()
+                    rows[i] = calls.result(fut)
                     stops.raise_if_stopped()  # a stop whose KeyboardInterrupt a finalizer swallowed
                 except BrokenProcessPool:
                     broken.append(i)
                 except Exception as exc:  # noqa: BLE001
                     rows[i] = (str(files[i]), _one_line(f"internal error: {type(exc).__name__}: {exc}"))
         except KeyboardInterrupt:
-            with stops.held():
-                end_pool(pool)
+            calls.end()
             return rows
-        with stops.held():  # every future has finished: the manager thread ends at once
-            pool.shutdown(wait=True)
+        calls.shutdown()
         broken.sort()
         if broken and jobs == 1:  # one worker, in order: the first unfinished file killed it
             rows[broken[0]] = (str(files[broken[0]]), "its worker process died (killed, or out of memory)")

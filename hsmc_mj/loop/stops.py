@@ -194,7 +194,7 @@ def held():
         yield
     finally:
         _held[0] -= 1
-    if not _held[0] and _signals[0] != before and signal.getsignal(signal.SIGINT) is _raise:
+    if not _held[0] and _signals[0] != before:  # only _raise counts: under raise_on_stop
         raise KeyboardInterrupt
 
 

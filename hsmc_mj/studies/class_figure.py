@@ -165,30 +165,24 @@ def _render_elsewhere(picks: dict[str, str], shots: int) -> dict[str, list]:
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
-    from ..loop import stops
-    from .executors import Finished, end_pool
+    from .executors import HeldPool
 
     env = {} if os.environ.get("DISPLAY") or os.environ.get("MUJOCO_GL") else {"MUJOCO_GL": "egl"}
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)  # inherited by the spawned process, which imports MuJoCo anew
-    pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"))
+    calls = HeldPool(ProcessPoolExecutor(1, mp_context=get_context("spawn")))
     try:
-        finished = Finished()  # a stop interrupts the wait, never the pool's own locks (stops.held)
-        with stops.held():
-            # the transient first: the start, then 5%, 20% and all of the run
-            jobs = {finished.follow(pool.submit(frames, s, [f * _duration(s) for f in (0.0, 0.05, 0.2, 1.0)][:shots])): m
-                    for m, s in picks.items()}
+        # the transient first: the start, then 5%, 20% and all of the run
+        jobs = {calls.submit(frames, s, [f * _duration(s) for f in (0.0, 0.05, 0.2, 1.0)][:shots]): m
+                for m, s in picks.items()}
         out = {}
         for _ in range(len(jobs)):
-            job = finished.next(timeout=600)
-            with stops.held():
-                out[jobs[job]] = job.result()
-        with stops.held():
-            pool.shutdown(wait=True)
+            job = calls.next(timeout=600)
+            out[jobs[job]] = calls.result(job)
+        calls.shutdown()
         return {m: out[m] for m in picks}
     except BaseException:
-        with stops.held():
-            end_pool(pool)
+        calls.end()
         raise
     finally:
         for k, v in saved.items():

@@ -23,7 +23,7 @@ from ..loop import stops
 from .plan import RunSpec
 from .worker import Task, execute, execute_chunk, execute_chunk_quietly, quiet_mujoco
 
-__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "Finished", "RayExecutor", "make_executor", "default_jobs", "follow_parent", "end_pool"]
+__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "HeldPool", "RayExecutor", "make_executor", "default_jobs", "follow_parent", "end_pool"]
 
 Row = dict[str, Any]
 
@@ -116,28 +116,53 @@ def end_pool(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=True, cancel_futures=True)
 
 
-class Finished:
-    """Futures in the order they finish, waited for where a stop signal may interrupt.
+class HeldPool:
+    """A pool's calls made where a stop signal cannot cut its locks, and its results in the
+    order they finish.
 
-    The main thread waits in a C queue that the futures' done-callbacks fill: a stop signal's
-    KeyboardInterrupt there leaves no lock taken. (``concurrent.futures.wait`` takes the
-    futures' locks one by one in Python code; a KeyboardInterrupt between two of them left
-    them taken, and the pool never ended: :func:`hsmc_mj.loop.stops.held`.)"""
+    A stop raises KeyboardInterrupt wherever the main thread is; ``concurrent.futures`` takes
+    its locks in Python code (``concurrent.futures.wait`` takes the futures' locks one by one),
+    and a KeyboardInterrupt between an acquire and its release left them taken: the pool's
+    manager thread then waited forever and the process never ended (a sweep after SIGHUP, in
+    CI). So every call into the pool runs in :func:`hsmc_mj.loop.stops.held`, and the wait
+    for a result is in a C queue that the futures' done-callbacks fill, where a
+    KeyboardInterrupt leaves nothing taken."""
 
-    def __init__(self):
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+    def __init__(self, pool: ProcessPoolExecutor):
+        self.pool = pool
+        self._finished: queue.SimpleQueue = queue.SimpleQueue()
 
-    def follow(self, fut: Future) -> Future:
-        """``fut`` (returned), to come out of :meth:`next` once it has finished."""
-        fut.add_done_callback(self._queue.put)
+    def submit(self, fn, *args) -> Future:
+        """``pool.submit(fn, *args)``; the future comes out of :meth:`next` once finished."""
+        with stops.held():
+            fut = self.pool.submit(fn, *args)
+            fut.add_done_callback(self._finished.put)
         return fut
 
     def next(self, timeout: float | None = None) -> Future:
-        """The next followed future to finish (waiting for it; TimeoutError after ``timeout`` s)."""
+        """The next submitted future to finish (waiting for it; TimeoutError after ``timeout`` s)."""
         try:
-            return self._queue.get(timeout=timeout)
+            return self._finished.get(timeout=timeout)
         except queue.Empty:
             raise TimeoutError(f"no result in {timeout} s") from None
+
+    @staticmethod
+    def result(fut: Future):
+        """A finished future's result (or its exception, raised)."""
+        with stops.held():
+            return fut.result()
+
+    def end(self, pending: Iterable[Future] = ()) -> None:
+        """Cancel ``pending`` and end the workers now (:func:`end_pool`)."""
+        with stops.held():
+            for fut in pending:
+                fut.cancel()
+            end_pool(self.pool)
+
+    def shutdown(self) -> None:
+        """The pool's end once every future has finished (its manager thread ends at once)."""
+        with stops.held():
+            self.pool.shutdown(wait=True)
 
 
 class ProcessExecutor(Executor):
@@ -156,28 +181,22 @@ class ProcessExecutor(Executor):
     def imap(self, task: Task, specs: Iterable[RunSpec]) -> Iterator[Row]:
         chunks = _chunks(specs, self.chunk)
         pending: set[Future] = set()
-        finished = Finished()
+        calls = HeldPool(self._pool)
         try:
             while True:
                 while len(pending) < self.window and (chunk := next(chunks, None)) is not None:
-                    with stops.held():  # the pool's locks (stops.held): a stop comes after the submit
-                        pending.add(finished.follow(self._pool.submit(execute_chunk, task, chunk)))
+                    pending.add(calls.submit(execute_chunk, task, chunk))
                 if not pending:
                     return
-                fut = finished.next()  # where a stop interrupts the wait
+                fut = calls.next()  # where a stop interrupts the wait
                 pending.discard(fut)
-                with stops.held():
-                    rows = fut.result()
-                yield from rows
+                yield from calls.result(fut)
         except BaseException:
-            with stops.held():
-                for fut in pending:
-                    fut.cancel()
-                self._terminate()
+            self._terminate(calls, pending)
             raise
 
-    def _terminate(self) -> None:
-        end_pool(self._pool)
+    def _terminate(self, calls: HeldPool, pending: set[Future]) -> None:
+        calls.end(pending)
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
