@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from conftest import SCENARIOS, hsmc_mj_command, wait_until
+from conftest import SCENARIOS, hsmc_mj_command, recording_rows_written, wait_until
 from hsmc_mj.recorders.readback import load
 
 FIG3 = SCENARIOS / "paper_fig3.yaml"
@@ -81,6 +81,18 @@ class Run:
             if self.proc.poll() is None:
                 os.killpg(self.proc.pid, signal.SIGKILL)
         return self.proc.returncode, out, err
+
+    def children(self) -> list[int]:
+        """The run's child processes (its writers)."""
+        found = []
+        for stat in Path("/proc").glob("[0-9]*/stat"):
+            try:
+                fields = stat.read_text().rsplit(")", 1)[1].split()
+            except (FileNotFoundError, ProcessLookupError, IndexError):
+                continue
+            if int(fields[1]) == self.proc.pid:
+                found.append(int(stat.parent.name))
+        return found
 
     def sleeping(self) -> bool:
         """The run's process is asleep (waits for its writer), ten samples over 20 ms in a row
@@ -179,15 +191,24 @@ def test_a_stop_after_the_loop_finishes_the_files_written_in_process(tmp_path, s
 @linux
 @pytest.mark.usefixtures("compiled_engine")
 def test_a_stop_after_the_loop_waits_for_the_writer_process(tmp_path):
-    """The issue's case: a long run whose writer process is still busy after the loop. The
-    compiled loop runs far ahead of the writer; once rows are on the disk and the run's process
-    sleeps (it waits for the writer), a double Ctrl-C to the process group finishes the files."""
-    # 60 000 rows: the loop ends about a second before its writer does (the writer needs some
-    # 10-20 us a row, the compiled loop a few), ample time to see the run's process asleep
+    """The issue's case: a long run whose writer processes are still busy after the loop. Once
+    the MCAP has rows the writers are held (SIGSTOP: a writer that has fallen behind,
+    whatever the machine's speed: on a fast one they keep up with the loop), the run's loop
+    ends and its process sleeps waiting for them; a double Ctrl-C to the process group then
+    comes while it waits, the writers go on (SIGCONT) and the files are finished."""
     run = Run(tmp_path, 60, "--set", "timing.integrator=implicit", HSMC_MJ_ENGINE="compiled")
-    run.wait_for("rows in the MCAP", lambda: (run.temporary(".mcap") or 0) > 300_000)
-    run.wait_for("the run waiting for its writer", run.sleeping)
-    run.send(signal.SIGINT, signal.SIGINT)
+    # rows in the MCAP: the loop has begun (what sleeps after this waits for its writers)
+    run.wait_for("rows in the MCAP", lambda: recording_rows_written(run.out) and run.temporary(".rrd") is not None)
+    writers = run.children()
+    assert len(writers) == 2, writers  # one writer process per format
+    for pid in writers:
+        os.kill(pid, signal.SIGSTOP)
+    try:
+        run.wait_for("the run waiting for its writers", run.sleeping)
+        run.send(signal.SIGINT, signal.SIGINT)  # (the held writers ignore it, as they would running)
+    finally:
+        for pid in writers:
+            os.kill(pid, signal.SIGCONT)
     code, out, err = run.finish()
     assert check_complete(run, code, out, err, signal.SIGINT, stopped=False) == 60_001
 

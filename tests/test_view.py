@@ -110,9 +110,11 @@ def test_a_push_through_the_real_viewer_acts_on_the_plant_and_is_recorded(tmp_pa
     k = len(rec.t)
     np.testing.assert_array_equal(rec.t, ref.t[:k])
     ref_x = ref.x[:k]
-    before, after = rec.t < t0, rec.t > t1
+    # (the driver closes the window as soon as the push is reported, which on a fast machine is
+    # the push's last frame: the rows from its start on, not only those after it)
+    before, pushed = rec.t < t0, rec.t > t0
     np.testing.assert_array_equal(rec.x[before], ref_x[before])
-    assert np.max(np.abs(rec.x[after] - ref_x[after])) > 1e-3
+    assert pushed.any() and np.max(np.abs(rec.x[pushed] - ref_x[pushed])) > 1e-3
 
 
 def _pixels(png: Path) -> np.ndarray:
