@@ -28,7 +28,7 @@ from conftest import ROOT, hsmc_mj_command, recorded_paper_run, wait_until
 from hsmc_mj.recorders.geometry import model_geoms
 from hsmc_mj import palette
 from hsmc_mj.recorders.readback import load
-from hsmc_mj.recorders.rerun_recorder import D_COLORS
+from hsmc_mj.recorders.rerun_blueprint import D_COLORS
 
 PUPPETEER = "puppeteer-core@26.1.0"
 DRIVER = Path(__file__).parent / "web" / "screenshots.cjs"
@@ -132,7 +132,7 @@ def _pixels(png: Path) -> np.ndarray:
     return np.asarray(Image.open(png).convert("RGB"))
 
 
-#: the blueprint's layout (hsmc_mj.recorders.rerun_recorder.blueprint): the 3D view takes the
+#: the blueprint's layout (hsmc_mj.recorders.rerun_blueprint.blueprint): the 3D view takes the
 #: left 4/10 of the width above the events table (the bottom sixth), the plots the rest
 VIEW3D_W, PLOTS_H = 0.4, 0.8
 

@@ -154,7 +154,7 @@ def _chunks(path: Path) -> tuple[dict[str, list], dict[str, list], list]:
     entity, and the /events as (time [ns], level, text)."""
     from rerun.chunk import RrdReader
 
-    from .rerun_recorder import ENTITY
+    from .rerun_entities import ENTITY
 
     by_entity: dict[str, list] = {}
     static: dict[str, list] = {}
@@ -175,7 +175,7 @@ def _chunks(path: Path) -> tuple[dict[str, list], dict[str, list], list]:
 
 
 def _load_rrd(path: Path) -> Recording:
-    from .rerun_recorder import ENTITY
+    from .rerun_entities import ENTITY
 
     by_entity, static, events = _chunks(path)
     fields = _rrd_fields(path, static)
@@ -227,7 +227,7 @@ def _load_rrd(path: Path) -> Recording:
 def _rrd_fields(path: Path, static: dict[str, list]) -> dict[str, str]:
     """The stored metadata fields of an .rrd (from its static chunks by entity), checked
     (:func:`_check_fields`) before anything is parsed."""
-    from .rerun_recorder import ENTITY
+    from .rerun_entities import ENTITY
 
     if ENTITY["meta"] not in static:
         raise RecordingError(path, f"no /{ENTITY['meta']} entity: not a recording of hsmc-mj (or damaged)")
@@ -251,7 +251,7 @@ def _rrd_meta(path: Path) -> tuple[dict[str, str], str | None]:
     (a listing of a folder of long runs reads kilobytes of each, not the whole file)."""
     from rerun.chunk import RrdReader
 
-    from .rerun_recorder import ENTITY
+    from .rerun_entities import ENTITY
 
     wanted = [f"/{ENTITY['meta']}", f"/{ENTITY['scenario']}"]
     by_entity: dict[str, list] = {}

@@ -48,7 +48,7 @@ def child(kind: str, conn: Connection, niceness: int) -> None:
     keep_heap()
     sink_class(kind)  # the slow imports (Rerun's alone is ~0.3 s), while the parent works
     if kind == "rrd":
-        from .rerun_recorder import warm
+        from .rerun_blueprint import warm
 
         try:
             warm()  # and what Rerun imports at its first use (pandas, by pyarrow)

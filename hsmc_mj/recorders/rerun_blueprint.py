@@ -1,0 +1,144 @@
+"""The .rrd's default blueprint: the 3D view of the plant beside two columns of time-series
+panels laid out like the paper's figures, and the events table (docs/viewing.md)."""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from .. import palette
+from .rerun_entities import ENTITY
+
+__all__ = ["blueprint", "eye_controls", "input_title", "warm", "D_COLORS", "EYE_DIRECTION", "EYE_DISTANCE",
+           "PAPER_COORDINATES"]
+
+#: the default 3D camera: from the -y side (the rods swing in the x-z plane), a little above,
+#: at EYE_DISTANCE times the size of the cart and rods (so the cart's travel stays in view)
+EYE_DIRECTION = np.array([0.0, -1.0, 0.3])
+EYE_DISTANCE = 3.0
+#: the disturbances' series: a colour each (the one palette, :mod:`hsmc_mj.palette`)
+D_COLORS = [palette.rgb(c) for c in palette.DISTURBANCES]
+
+
+def eye_controls(model) -> rrb.EyeControls3D:
+    """The 3D view's camera framing the cart and rods of ``model`` at its reference pose."""
+    from .geometry import plant_frame
+
+    lo, hi = plant_frame(model)
+    target = (lo + hi) / 2
+    size = float(max(hi - lo))
+    eye = target + EYE_DISTANCE * size * EYE_DIRECTION / np.linalg.norm(EYE_DIRECTION)
+    return rrb.EyeControls3D(kind="Orbital", position=eye.tolist(), look_target=target.tolist(), eye_up=[0, 0, 1])
+
+
+#: the paper's plant (Figs 3-5 are its figures): its coordinates, in order
+PAPER_COORDINATES = ("lower", "upper", "cart")
+
+
+def _plots(whole) -> callable:
+    """A time-series view maker: the whole run, x axes linked across panels (one zoom, one
+    time range for all), the legend in the top right corner (away from the 0-1 s transient)."""
+
+    def plot(origin: str, name: str, visible: list[bool] | None = None, contents=None, legend: bool = True):
+        overrides = {"/" + origin: rr.SeriesLines(visible_series=visible).visualizer()} if visible is not None else None
+        return rrb.TimeSeriesView(origin=origin, name=name, time_ranges=whole, overrides=overrides,
+                                  contents=contents if contents is not None else "$origin/**",
+                                  axis_x=rrb.TimeAxis(link="LinkToGlobal"),
+                                  plot_legend=rrb.PlotLegend(corner="RightTop", visible=legend))
+
+    return plot
+
+
+def _events_view() -> rrb.TextLogView:
+    """The events table: sim time, level and the whole message (no entity path, no step)."""
+    from rerun.blueprint.encodings import TextLogColumn, TimelineColumn
+
+    columns = rrb.TextLogColumns(
+        timeline_columns=[TimelineColumn("sim_time"), TimelineColumn("step", visible=False)],
+        text_log_columns=[TextLogColumn("LogLevel"), TextLogColumn("Body"), TextLogColumn("EntityPath", visible=False)])
+    return rrb.TextLogView(origin=ENTITY["events"], name="events (t [s], level, message)", columns=columns)
+
+
+def input_title(u: dict | None) -> str:
+    """The force panel's title: what u is and its unit (a torque [N m] on a hinge, a force [N]),
+    and the gear where the joint gets a multiple of u."""
+    u = u or {"quantity": "force", "unit": "N", "gear": 1.0}
+    gear = f", the joint gets {u['gear']:g} u" if u.get("gear", 1.0) != 1.0 else ""
+    return f"control {u['quantity']} u and its parts [{u['unit']}]{gear}"
+
+
+def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
+              coordinate_names: list[str] | None = None, d_units: list[str] | None = None,
+              coordinate_kinds: list[str] | None = None, u: dict | None = None) -> rrb.Blueprint:
+    """The 3D view beside two columns of time-series panels laid out like the paper's figures,
+    the events table across the bottom (wide enough for whole messages). Angles [rad] and
+    positions [m] (by the coordinates' kinds) each on their own axes, the input u with its
+    parts in its unit (a force [N] or a torque [N m]), the measured state with sensors; the
+    layer and subsystem surfaces, each disturbance d_i a plot of its own (d1 and d2 are often
+    equal, and noise at the control rate hides whatever lies below it), the pushes. The
+    paper's figure numbers appear on the paper's plant only. With the MuJoCo ``model``, the
+    3D camera frames its bodies. The time panel shows ``sim_time``, every plot the whole run
+    (not a window about the cursor)."""
+    whole = rrb.VisibleTimeRanges([rr.VisibleTimeRange(timeline, start=rr.TimeRangeBoundary.infinite(),
+                                                       end=rr.TimeRangeBoundary.infinite())
+                                   for timeline in ("sim_time", "step")])
+    plot = _plots(whole)
+    names = list(coordinate_names or [])
+    kinds = palette.kinds_of(names, coordinate_kinds)
+    n = len(names)
+    paper = tuple(names) == PAPER_COORDINATES
+
+    def fig(k: int) -> str:
+        return f" (Fig. {k})" if paper else ""
+
+    state = []
+    if names:
+        for want, what in ((False, "angles"), (True, "positions")):
+            picked = [palette.is_position(k) == want for k in kinds]
+            if any(picked):
+                shown = ", ".join(f"x{2 * i + 1} {c}" for i, c in enumerate(names) if picked[i])
+                unit = "m" if want else "rad"
+                state.append(plot(ENTITY["positions"], f"{what} {shown} [{unit}]{fig(3)}", visible=picked))
+    else:
+        state.append(plot(ENTITY["positions"], "angles [rad] and cart position [m]"))
+
+    def disturbances():
+        if not names:
+            return plot(ENTITY["d"], "disturbances d_i")
+        units = d_units or palette.disturbance_units({}, kinds)
+        return rrb.Horizontal(*[plot(ENTITY["d"], f"d{i + 1} ({c}) [{units[i]}]", visible=[j == i for j in range(n)],
+                                     legend=False)  # the title names its one series
+                                for i, c in enumerate(names)])
+
+    force = plot("signals/control", input_title(u) + fig(4) + (", commanded u_cmd" if "u_cmd" in extras else ""))
+    pushes = plot("signals/disturbances", "pushes: scenario |F| [N], viewer's generalized force [N, N m]",
+                  contents=["+ /" + ENTITY["push"] + "/**", "+ /" + ENTITY["push_scenario"] + "/**"])
+    left = [*state, force, *([plot("signals/measured", "measured state y (sensors) [rad, m, /s]")] if "y" in extras else [])]
+    rates = f" [{palette.rate_units(kinds)}]" if names else ""
+    right = [plot(ENTITY["layers"], "layer surfaces " + ", ".join(layer_names) + rates + fig(5)),
+             plot(ENTITY["surfaces"], "subsystem surfaces s_i" + rates + fig(5)),
+             disturbances(), pushes]
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.Horizontal(
+                rrb.Spatial3DView(origin="world", name="plant (MuJoCo body poses)",
+                                  eye_controls=eye_controls(model) if model is not None else None),
+                rrb.Vertical(*left),
+                rrb.Vertical(*right),
+                column_shares=[4, 3, 3],
+            ),
+            _events_view(),
+            row_shares=[5, 1],
+        ),
+        rrb.TimePanel(timeline="sim_time", state="collapsed"),
+        collapse_panels=True,
+    )
+
+
+def warm() -> None:
+    """Do now what Rerun leaves to its first use: building a blueprint converts Python lists to
+    Arrow, and pyarrow imports pandas the first time it does (about as long as importing Rerun
+    itself). A writer process calls this while it waits for its run's job (:mod:`.writer`),
+    so that opening the file does not."""
+    blueprint(["S1"], coordinate_names=["q"])
