@@ -23,8 +23,7 @@ from .files import PendingFile
 from .geometry import Geom, PLANE_HALF_SIZE, body_names, model_geoms
 from .. import palette
 from .meta import DIGEST_KEYS, RowsDigest, RunInfo, sealed_fields
-# the blueprint and the entity table live in modules of their own; their names stay importable from here
-from .rerun_blueprint import D_COLORS, blueprint, eye_controls, input_title, warm  # noqa: F401
+from .rerun_blueprint import blueprint
 from .rerun_entities import ENTITY
 
 __all__ = ["RrdSink", "APPLICATION_ID", "ENTITY"]
