@@ -92,18 +92,25 @@ def test_rows_too_wide_for_memory_leave_the_poses_to_the_writers(tmp_path, monke
         np.testing.assert_allclose(r.body_quat[row], data.xquat[1:], rtol=0, atol=1e-14)
 
 
+def _recorded_run_code(out: Path, kinds: tuple[str, ...]) -> str:
+    """Python source that runs the paper's scenario for 0.5 s recorded to ``out`` (``rec``)."""
+    return (
+        "from pathlib import Path\n"
+        "from hsmc_mj.scenario.runner import prepare, run_setup\n"
+        "from hsmc_mj.recorders import make_recorder\n"
+        f"setup, resolved = prepare(Path({str(FIG3)!r}), ['timing.duration=0.5'])\n"
+        f"rec = make_recorder(setup, resolved, Path({str(out)!r}), {kinds!r})\n"
+        "run_setup(setup, resolved)\n"
+    )
+
+
 @needs_fork
 def test_the_recording_process_never_imports_rerun_mcap_nor_protobuf(tmp_path):
     """What the user waits for: the writer processes import the writing libraries; the run's
     own process does not (their import is as long as the paper's run)."""
     code = (
         "import sys\n"
-        "from pathlib import Path\n"
-        "from hsmc_mj.scenario.runner import prepare, run_setup\n"
-        "from hsmc_mj.recorders import make_recorder\n"
-        f"setup, resolved = prepare(Path({str(FIG3)!r}), ['timing.duration=0.5'])\n"
-        f"rec = make_recorder(setup, resolved, Path({str(tmp_path)!r}), ('rrd', 'mcap'))\n"
-        "run_setup(setup, resolved)\n"
+        + _recorded_run_code(tmp_path, ("rrd", "mcap")) +
         "print(sorted(p.suffix for p in rec.paths))\n"
         "print(sorted(m for m in ('rerun', 'mcap', 'mcap_protobuf', 'google.protobuf', 'foxglove_schemas_protobuf') if m in sys.modules))\n"
     )
@@ -215,3 +222,39 @@ def test_a_failing_write_in_a_window_run_leaves_no_file(tmp_path, writer, monkey
         run_setup(setup, resolved)
     assert err.value.key == "--out" and "No space left on device" in str(err.value)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_writer_process_writes_without_pandas(tmp_path):
+    """pyarrow imports pandas the first time it converts a Python list (~0.2 s of the .rrd
+    writer's CPU, bench/RESULTS.md); a writer process makes pandas unimportable
+    (``without_pandas``). Rerun then still builds the blueprint and writes every row: in its
+    strict mode (a conversion that fails raises instead of warning) and with warnings as
+    errors, and the .rrd loads back with the run's rows. Where pandas is imported already
+    (the Python API's process), nothing changes."""
+    code = (
+        "import sys, warnings\n"
+        "from hsmc_mj.recorders.writer_child import without_pandas\n"
+        "print(without_pandas())\n"
+        "warnings.simplefilter('error')\n"
+        "import rerun as rr\n"
+        "rr.set_strict_mode(True)\n"
+        "from hsmc_mj.recorders.rerun_blueprint import warm\n"
+        "warm()\n"
+        + _recorded_run_code(tmp_path, ("rrd",)) +
+        "print([p.suffix for p in rec.paths], 'pandas' in sys.modules)\n"
+        "try:\n"
+        "    import pandas\n"
+        "except ModuleNotFoundError as exc:\n"
+        "    print('refused', exc.name)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], env=dict(ENV, HSMC_MJ_RECORD_IN_PROCESS="1"),
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == ["True", "['.rrd'] False", "refused pandas"], done.stdout
+    (rrd,) = tmp_path.iterdir()
+    assert load(rrd).step.size == 501
+    inherited = subprocess.run(
+        [sys.executable, "-c", "import pandas\nfrom hsmc_mj.recorders.writer_child import without_pandas\n"
+                               "print(without_pandas())\nimport pandas.api\n"],
+        capture_output=True, text=True, timeout=120)
+    assert inherited.returncode == 0 and inherited.stdout == "False\n", inherited.stderr

@@ -137,8 +137,9 @@ def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
 
 
 def warm() -> None:
-    """Do now what Rerun leaves to its first use: building a blueprint converts Python lists to
-    Arrow, and pyarrow imports pandas the first time it does (about as long as importing Rerun
-    itself). A writer process calls this while it waits for its run's job (:mod:`.writer`),
-    so that opening the file does not."""
+    """Do now what Rerun leaves to its first use (building a blueprint's first Arrow arrays: ~10
+    ms in a writer process, where pandas is not imported, :func:`.writer_child.without_pandas`;
+    in one that has pyarrow import it, as long as importing Rerun itself). A writer process
+    calls this while it waits for its run's job (:mod:`.writer`), so that opening the file does
+    not."""
     blueprint(["S1"], coordinate_names=["q"])

@@ -11,6 +11,7 @@ import mmap
 import os
 import signal
 import socket
+import sys
 from multiprocessing.connection import Connection
 from types import SimpleNamespace
 
@@ -19,7 +20,7 @@ from .buffer import MAX_BATCH_ROWS
 from .shared_rows import HEADER, mapped_trajectory
 from .sinks import make_sink, sink_class
 
-__all__ = ["child", "serve", "keep_heap", "BATCH_ROWS", "POLL_S"]
+__all__ = ["child", "serve", "keep_heap", "without_pandas", "BATCH_ROWS", "POLL_S"]
 
 #: rows per appended batch: large enough that per-batch costs vanish, small enough that the
 #: last batch (written after the run ends) is short
@@ -46,12 +47,13 @@ def child(kind: str, conn: Connection, niceness: int) -> None:
         os.dup2(devnull, fd)
     gc.disable()  # short-lived; writing makes many small objects and no cycles
     keep_heap()
+    without_pandas()
     sink_class(kind)  # the slow imports (Rerun's alone is ~0.3 s), while the parent works
     if kind == "rrd":
         from .rerun_blueprint import warm
 
         try:
-            warm()  # and what Rerun imports at its first use (pandas, by pyarrow)
+            warm()  # and what Rerun does at its first use
         except Exception:  # noqa: BLE001 - only a head start: opening the file meets any real error
             pass
     from ..loop.trajectory import Trajectory
@@ -69,6 +71,29 @@ def child(kind: str, conn: Connection, niceness: int) -> None:
     sink = make_sink(kind, job["file"], job["source"], job.get("live"))
     view = SimpleNamespace(model=job["buffer"].model, trajectory=trajectory)  # what a sink's open reads
     serve(conn, sink, job["buffer"], view, job["info"], trajectory)
+
+
+class _NoPandas:
+    """An import finder for which pandas is not installed."""
+
+    @staticmethod
+    def find_spec(name, path=None, target=None):
+        if name == "pandas" or name.startswith("pandas."):
+            raise ModuleNotFoundError(f"No module named {name!r} (a writer process does without it)", name=name)
+        return None
+
+
+def without_pandas() -> bool:
+    """Make pandas unimportable in this (writer) process, unless it is imported already: the
+    writers hand Rerun and mcap only numpy arrays, but pyarrow imports pandas the first time it
+    converts a Python list (to see whether it is a pandas object), which costs the .rrd writer
+    ~0.2 s of CPU on the cores the run needs (bench/RESULTS.md, 2026-12-24). pyarrow takes a
+    failed import as "no pandas". True if the finder was installed."""
+    if "pandas" in sys.modules:  # the parent had it (the Python API): inherited, free
+        return False
+    if not any(isinstance(f, _NoPandas) for f in sys.meta_path):
+        sys.meta_path.insert(0, _NoPandas())
+    return True
 
 
 #: glibc's mallopt parameters (malloc.h) and the largest mmap threshold it takes on 64 bits
