@@ -13,7 +13,8 @@ from ..analysis.expectations import evaluate, verdict
 from ..analysis.metrics import compute_metrics
 from ..plant.model import state_names
 from ..errors import ScenarioError
-from .schema import attribute_to_override, load_scenario
+from .compose import attribute_to_override
+from .schema import load_scenario
 from ..loop.actuators import model_range
 from ..loop.simulation import Observer, RunResult
 
