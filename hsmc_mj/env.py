@@ -39,6 +39,7 @@ import copy
 import math
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -49,8 +50,11 @@ from .loop.events import ParameterChange, schedule
 from .loop.limits import HUGE, MAX_FORCE, first_beyond
 from .loop.outcomes import COMPLETED, FORCE
 from .loop.stepper import python_stepper
-from .loop.trajectory import RunResult, Trajectory
+from .loop.trajectory import Trajectory
 from .plant.perturbation import copy_parameters
+
+if TYPE_CHECKING:
+    from .recorders.episode import EpisodeRecorder
 
 __all__ = ["make_env", "scenario_policy", "EPISODE_SEEDS"]
 
@@ -85,7 +89,7 @@ def make_env(scenario: str | Path, overrides: list[str] | None = None, record: s
 
     control, _ = _dm_control()
     # the run hsmc-mj run builds (a ScenarioError names the file or --set); it is never run,
-    # so its trajectory block keeps one row (the recorder builds its own, see _EpisodeRecorder)
+    # so its trajectory block keeps one row (the recorder builds its own, see EpisodeRecorder)
     setup, _ = prepare(scenario, [*(overrides or []), "timing.keep_rows=1"])
     sim, path, t = setup.simulation, Path(setup.source), setup.scenario.timing
     from dm_control.mujoco import wrapper
@@ -96,7 +100,9 @@ def make_env(scenario: str | Path, overrides: list[str] | None = None, record: s
 
     kinds = parse_kinds(record)
     if kinds:
-        task.recorder = _EpisodeRecorder(path, overrides, kinds, Path(out), log_every)
+        from .recorders.episode import EpisodeRecorder
+
+        task.recorder = EpisodeRecorder(path, overrides, kinds, Path(out), log_every)
     return control.Environment(physics, task, time_limit=t.duration, n_sub_steps=sim.control_every)
 
 
@@ -175,7 +181,7 @@ class _ScenarioTask(_task_base()):
         changes = any(isinstance(ev, ParameterChange) for ev in self.events)
         self._pristine = copy.copy(self.plant.model) if changes else None
         self._plan: list = []
-        self.recorder: _EpisodeRecorder | None = None
+        self.recorder: EpisodeRecorder | None = None
         self.n = self.plant.n
         self.episode_seed: int | None = None
         self._physics = None
@@ -368,64 +374,3 @@ class _ScenarioTask(_task_base()):
                 self.recorder.end("diverged", "the state left the scenario's limits", x.copy())
             return 0.0
         return None
-
-
-class _EpisodeRecorder:
-    """Records episodes as runs: a fresh, unrun Simulation of the scenario holds the rows
-    (its trajectory columns) and gives the recorders the model, plant and metadata they need."""
-
-    def __init__(self, scenario: Path, overrides: list[str] | None, kinds: tuple[str, ...], out: Path, log_every: int):
-        self.scenario, self.overrides, self.kinds, self.out, self.log_every = scenario, overrides, kinds, out, log_every
-        self.active = False
-        self.last_data = None
-        self.paths: list[Path] = []
-
-    def begin(self, seed: int) -> None:
-        """Start recording an episode whose episode seed is ``seed`` (the recording's scenario
-        seed: its resolved scenario, run by ``hsmc-mj run``, draws the same disturbances)."""
-        from .recorders import make_recorder
-        from .scenario.runner import prepare
-
-        # an episode's rows are written into the block by the environment: keep them all
-        self.setup, resolved = prepare(self.scenario, [*(self.overrides or []), "timing.keep_rows=null", f"seed={seed}"])
-        self.sim = self.setup.simulation
-        self.rec = make_recorder(self.setup, resolved, self.out, self.kinds, self.log_every)
-        self.row = 0
-        self.active = True
-
-    @property
-    def full(self) -> bool:
-        """Every control step of the episode has its row (the end row comes with :meth:`end`)."""
-        return self.row >= self.sim.rows
-
-    def add(self, step: int, x: np.ndarray, u: float, u_cmd: float, d, data) -> None:
-        tr, row = self.sim.trajectory, self.row
-        if row >= self.sim.rows:
-            return
-        tr.block[row] = np.nan  # parts, layers and surfaces of an outside controller are unknown
-        tr.t[row] = self.sim.row_times(step)
-        tr.x[row] = x
-        tr.u[row] = u
-        tr.d[row] = d if d is not None else 0.0
-        if "u_cmd" in tr.extras:
-            tr.u_cmd[row] = u_cmd
-        if "y" in tr.extras:
-            tr.y[row] = np.nan
-        self.row = row + 1
-        self.last_data = data
-
-    def end(self, status: str, reason: str | None, final_state: np.ndarray, end_row: bool = True) -> list[Path]:
-        """Write the episode's recordings. With ``end_row`` (the state after the last step is
-        ``final_state``), the last row is the episode's end row, as in a run of the closed loop
-        (:class:`hsmc_mj.loop.simulation.Trajectory`)."""
-        tr = self.sim.trajectory
-        tr.length, tr.base = self.row, 0
-        steps = self.row * self.sim.control_every
-        final = np.asarray(final_state, dtype=float)
-        if end_row:
-            self.sim._end_row(self.sim.row_times(self.row), final)
-        result = RunResult(status, reason, self.sim.row_times(self.row), final, tr.trimmed(), steps)
-        self.rec.finish(self.sim, result)
-        self.active = False
-        self.paths.extend(self.rec.paths)
-        return list(self.rec.paths)
