@@ -168,7 +168,8 @@ def test_the_reader_sees_a_known_import():
     """The parser is not blind: known arrows of the code are found (and a TYPE_CHECKING one is not)."""
     graph = import_graph()
     assert "hsmc_mj.plant.model" in graph["hsmc_mj.loop.simulation"]
-    assert "hsmc_mj.base.safe_input" in graph["hsmc_mj.plant.model"]
+    assert "hsmc_mj.base.safe_input" in graph["hsmc_mj.plant.model_checks"]
+    assert "hsmc_mj.plant.model_checks" in graph["hsmc_mj.plant.model"]
     assert "hsmc_mj.scenario.runner" in graph["hsmc_mj.api"]  # a function-local import counts
     # api.py's `if TYPE_CHECKING: from .recorders.readback import Recording` is left out
     assert "hsmc_mj.recorders.readback" in graph["hsmc_mj.api"]  # ...but load() imports it lazily

@@ -26,7 +26,6 @@ for hinges and ``position`` for slides; a model declares others in
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,7 +34,7 @@ import numpy as np
 
 from ..compilable import compilable
 from ..errors import ModelError
-from ..base.safe_input import InputError, read_bounded
+from .model_checks import check_model_files, non_finite_fields
 
 __all__ = ["Plant", "state_names", "Sparse", "sparse_rows", "paper_state", "joint_state", "sparse_matvec", "input_quantity"]
 
@@ -97,121 +96,6 @@ _KINDS_TEXT = "hsmc:kinds"
 _HINGE, _SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
 #: a coordinate's kind -> the joint type its map row may sum (hinges or slides)
 KINDS = {"angle": _HINGE, "rotor": _HINGE, "position": _SLIDE}
-
-#: an MJCF file larger than this is refused (the shipped ones are a few KiB)
-MAX_MJCF_BYTES = 16 << 20
-#: an asset (mesh, texture, included file) larger than this is refused
-MAX_ASSET_BYTES = 512 << 20
-
-
-def _float_fields(obj) -> list[str]:
-    """Names of the float arrays and floats of a MuJoCo struct (cached per type)."""
-    cache = _FLOAT_FIELDS.get(type(obj))
-    if cache is None:
-        cache = []
-        for name in dir(obj):
-            if name.startswith("_"):
-                continue
-            try:
-                value = getattr(obj, name)
-            except Exception:
-                continue
-            if isinstance(value, float) or (isinstance(value, np.ndarray) and value.dtype.kind == "f"):
-                cache.append(name)
-        _FLOAT_FIELDS[type(obj)] = cache
-    return cache
-
-
-_FLOAT_FIELDS: dict[type, list[str]] = {}
-
-
-def non_finite_fields(model: mujoco.MjModel) -> list[str]:
-    """The model's float fields (``actuator_gear``, ``opt.gravity``, ...) holding NaN or inf."""
-    bad = []
-    for prefix, obj in (("", model), ("opt.", model.opt)):
-        for name in _float_fields(obj):
-            value = getattr(obj, name)
-            if not np.all(np.isfinite(value)):
-                bad.append(prefix + name)
-    return bad
-
-
-def check_model_files(path: Path) -> None:
-    """Refuse an MJCF file, or a file it names (``<include file=>``, meshes, textures), that is
-    not a regular file of bounded size: MuJoCo would read ``/dev/zero`` or a FIFO forever.
-
-    Each name is checked where MuJoCo will open it. An ``<include>``, at any depth, is tried
-    first relative to the *main* model's folder and only then relative to the including file's
-    folder (MuJoCo 4.0.1, found by experiment: with ``b.xml`` in both, ``sub/a.xml``'s
-    ``<include file="b.xml"/>`` loads the main folder's; a FIFO there blocks MuJoCo's load).
-    Assets are tried in the compiler's ``meshdir``/``texturedir``/``assetdir`` and the folders
-    above; a name that exists nowhere is left to MuJoCo to report."""
-    import xml.etree.ElementTree as ET
-
-    main = Path(path)
-    seen: set[Path] = set()
-    todo = [main]
-    asset_dirs: list[Path] = []  # the compiler's folders, from any file (MuJoCo merges includes into one model)
-    while todo:
-        current = todo.pop()
-        if current in seen or len(seen) > 256:
-            continue
-        seen.add(current)
-        try:
-            data = read_bounded(current, MAX_MJCF_BYTES)
-        except InputError as exc:
-            what = "the model file" if current == main else f"the file {current} included by the model"
-            raise ModelError(f"{what} {exc}") from None
-        try:
-            root = ET.fromstring(data)
-        except (ET.ParseError, ValueError):
-            continue  # MuJoCo reports its own parse error
-        asset_dirs += _compiler_dirs(root, main.parent)
-        for element in root.iter():
-            name = element.get("file")
-            if not name:
-                continue
-            if element.tag == "include":
-                found = _first_existing(name, [main.parent, current.parent])
-                if found is not None:
-                    todo.append(found)
-                continue
-            found = _first_existing(name, [*asset_dirs, main.parent, current.parent])
-            if found is not None:
-                try:
-                    read_bounded_size(found, MAX_ASSET_BYTES)
-                except InputError as exc:
-                    raise ModelError(f"the file {found} named by <{element.tag} file=...> {exc}") from None
-
-
-def _first_existing(name: str, folders: list[Path]) -> Path | None:
-    """The first ``folder / name`` that exists (as a link, a FIFO, anything): where MuJoCo opens it."""
-    for folder in folders:
-        candidate = folder / name
-        if os.path.lexists(candidate):
-            return candidate
-    return None
-
-
-def _compiler_dirs(root, main_folder: Path) -> list[Path]:
-    """The compiler's asset folders named in one MJCF file (relative to the main model's folder)."""
-    return [main_folder / compiler.get(attr) for compiler in root.iter("compiler")
-            for attr in ("meshdir", "texturedir", "assetdir") if compiler.get(attr)]
-
-
-def read_bounded_size(path: Path, limit: int) -> None:
-    """Check that ``path`` is a regular file of at most ``limit`` bytes (without reading it)."""
-    import stat
-
-    try:
-        info = os.stat(path)
-    except OSError as exc:
-        raise InputError(f"cannot be read: {exc.strerror}") from None
-    if not stat.S_ISREG(info.st_mode):
-        raise InputError("is not a regular file")
-    if info.st_size > limit:
-        raise InputError(f"is {info.st_size} bytes; at most {limit} bytes are read")
-
 
 def state_names(n: int) -> list[str]:
     """The paper's state names x1..x_{2n}: x_{2i-1} the i-th coordinate, x_{2i} its rate."""
