@@ -95,6 +95,7 @@ def fingerprint(fn) -> str:
 
 
 _SPECIALIZED: dict = {}
+_HELD: dict = {}  # _held_key -> (its dispatcher, the objects the key names)
 
 
 def specialized(fn, **bound):
@@ -105,14 +106,23 @@ def specialized(fn, **bound):
     passed as an argument instead would key the cache by an address that differs per process)
     and never confused with another law's (or with an edited law's, or the kernel's before an
     edit of a law it calls: numba itself only checks the caller's own source file)."""
+    held = _held_key(fn, bound)
+    if held in _HELD:  # these very objects again (every run of a process): no digests
+        return _HELD[held][0]
     # fn's own fingerprint too: numba does not notice that a cached caller's callee changed
     # one digest of the bound globals: the name stays short enough for numba's cache files
     bound_tags = "_".join(_bound_tag(name, v) for name, v in sorted(bound.items()))
     tag = f"{fingerprint(fn)}_{hashlib.sha256(bound_tags.encode()).hexdigest()[:16]}"
     key = (fn, tag)
     done = _SPECIALIZED.get(key)
-    if done is not None:
-        return done
+    if done is None:
+        done = _SPECIALIZED[key] = _specialize(fn, tag, bound)
+    _HELD[held] = (done, fn, fn.__code__, tuple(bound.values()),
+                   tuple(getattr(getattr(v, "py_func", v), "__code__", None) for v in bound.values()))
+    return done
+
+
+def _specialize(fn, tag: str, bound: dict):
     from numba import njit
 
     namespace = dict(fn.__globals__)
@@ -123,8 +133,19 @@ def specialized(fn, **bound):
     namespace.update(bound)
     copy = types.FunctionType(fn.__code__, namespace, f"{fn.__name__}__{tag}", fn.__defaults__, fn.__closure__)
     copy.__qualname__, copy.__module__, copy.__doc__ = f"{fn.__qualname__}__{tag}", fn.__module__, fn.__doc__
-    done = _SPECIALIZED[key] = njit(cache=True, nogil=True)(copy)
-    return done
+    return njit(cache=True, nogil=True)(copy)
+
+
+def _held_key(fn, bound: dict) -> tuple:
+    """The key of :func:`specialized`'s memo: the identities of ``fn``, its code and each bound
+    object and its code (a function's ``__code__`` can be reassigned); the memo keeps the
+    objects, so no identity is reused while its entry lives (identities, because hashing a
+    numba type hashes its whole signature, slower than the digests). The fingerprints are
+    digests of these objects' code and of the constants their modules held when first
+    specialized; like :func:`compiled`, which keeps a function's dispatcher for the process,
+    a later change of a module constant is not seen."""
+    return (id(fn), id(fn.__code__)) + tuple(
+        (name, id(v), id(getattr(getattr(v, "py_func", v), "__code__", None))) for name, v in sorted(bound.items()))
 
 
 def _bound_tag(name: str, value) -> str:

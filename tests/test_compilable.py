@@ -75,3 +75,44 @@ def test_the_fingerprint_follows_the_code_and_its_callees():
     before = fingerprint(ns["outer"])
     ns["LIMIT"] = 2.0  # a global constant the callee reads: numba would freeze it
     assert fingerprint(ns["outer"]) != before
+
+
+_PLUG = """
+from hsmc_mj.compilable import compilable
+
+@compilable
+def law(a):
+    return a + 1.0
+
+@compilable
+def other(a):
+    return a + 2.0
+
+def kernel(a):
+    return law(a)
+"""
+
+
+def test_a_specialized_copy_is_found_again_by_its_objects_and_made_anew_for_other_code(numba_jit, monkeypatch,
+                                                                                       tmp_path):
+    """specialized() keeps a copy per (function, bound objects): the same objects again take no
+    digests (every run of a process asks for its kernel), another law's or an edited law's do."""
+    import importlib.util
+
+    import hsmc_mj.compilable as C
+
+    (tmp_path / "plug_law.py").write_text(_PLUG)
+    spec = importlib.util.spec_from_file_location("plug_law", tmp_path / "plug_law.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    first = C.specialized(mod.kernel, law=numba_jit(mod.law))
+    assert first(1.0) == 2.0
+    digests = []
+    real = C.fingerprint
+    monkeypatch.setattr(C, "fingerprint", lambda fn: digests.append(fn) or real(fn))
+    assert C.specialized(mod.kernel, law=numba_jit(mod.law)) is first and digests == []
+    second = C.specialized(mod.kernel, law=numba_jit(mod.other))
+    assert second is not first and digests and second(1.0) == 3.0  # another law: its own copy
+    before = C.specialized(mod.kernel, law=mod.law)  # a plain function bound (not called here)
+    mod.law.__code__ = mod.other.__code__  # the same function object, edited
+    assert C.specialized(mod.kernel, law=mod.law) is not before
