@@ -1,7 +1,8 @@
 """Every performance figure against its floor, in one run, as one Markdown table (docs/performance.md).
 
 * the compiled paper loop (HSMC + compensator + eq. (39)), Euler and RK4, against a bare
-  ``mj_step`` loop of the same model (``hsmc-mj bench``'s measurements: interleaved medians);
+  ``mj_step`` loop of the same model with MuJoCo's profiling timers off, as the compiled engine
+  steps (``hsmc-mj bench``'s untimed floor; interleaved medians);
 * the realism scenarios (``hsmc_mj.cli.bench.REALISM``), each against the floor of its own
   stepped model and timestep;
 * studies against their physics floor: a grid sweep, a Monte Carlo, the ROA study
@@ -43,7 +44,7 @@ def loop_rows(seconds: float, repeats: int) -> list[tuple]:
     out = []
     for integ, target in LOOP_TARGETS.items():
         ov = [f"timing.integrator={integ}", f"timing.duration={seconds}"]
-        fl, comp = bench.medians([lambda: bench.floor_us(model, integ, h, steps),
+        fl, comp = bench.medians([lambda: bench.floor_us(model, integ, h, steps, untimed=True),
                                   lambda: bench.closed_loop_us(ov, engine="compiled")[0]], repeats)
         out.append((f"paper loop, compiled, {integ}", f"{fl:.2f} us/step", f"{comp:.2f} us/step", comp / fl, f"<= {target}x", comp / fl <= target))
     return out
@@ -59,7 +60,7 @@ def realism_rows(seconds: float, repeats: int) -> list[tuple]:
             ov = [f"timing.integrator={integ}", f"timing.duration={duration}"]
             sim = prepare(scenario, ov)[0].simulation
             model, h, steps = sim.model, sim.timestep, sim.steps
-            fl, comp = bench.medians([lambda: bench.model_floor_us(model, integ, h, steps),
+            fl, comp = bench.medians([lambda: bench.model_floor_us(model, integ, h, steps, untimed=True),
                                       lambda: bench.closed_loop_us(ov, engine="compiled", scenario=scenario)[0]], repeats)
             out.append((f"{name}, compiled, {integ}", f"{fl:.2f} us/step", f"{comp:.2f} us/step", comp / fl, f"<= {target}x", comp / fl <= target))
     return out

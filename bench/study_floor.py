@@ -4,7 +4,8 @@ For each study (default: a grid sweep, a Monte Carlo and the ROA study), an even
 subset of its runs goes through a warm pool of local processes, rows to a results folder as
 in ``hsmc-mj sweep``. Its floor is the steps those runs simulated (their ``end_time`` over
 the timestep) times the cost of one bare ``mj_step`` of the study's model, integrator and
-timestep, measured in the same pool's workers at the same time (all of them stepping at once,
+timestep (MuJoCo's profiling timers off, as the study's compiled runs step), measured in the
+same pool's workers at the same time (all of them stepping at once,
 so a busy machine slows the floor as it slows the study) before and after the study, divided
 by the workers. The ratio is what a study spends beyond its physics (target 1.3x).
 
@@ -44,10 +45,11 @@ TARGET = 1.3
 
 
 def step_us(model_path: str, integrator: str, timestep: float, steps: int) -> float:
-    """One bare ``mj_step`` [us] of the model (runs in a pool worker)."""
+    """One bare ``mj_step`` [us] of the model (runs in a pool worker), with MuJoCo's profiling
+    timers off as the study's compiled runs step (:mod:`hsmc_mj.loop.mujoco_timers`)."""
     from hsmc_mj.cli.bench import floor_us
 
-    return floor_us(Path(model_path), integrator, timestep, steps)
+    return floor_us(Path(model_path), integrator, timestep, steps, untimed=True)
 
 
 def pool_floor_us(pool: ProcessExecutor, model: str, integrator: str, h: float, steps: int = 20_000) -> float:

@@ -40,13 +40,14 @@ def test_bench_prints_the_loop_and_recording_tables():
     for integ, (floor, python, ratio) in loop.items():
         assert float(python) > 0 and float(floor) > 0, (integ, out)
         assert_printed_ratio(ratio, python, floor)
-    # with the compiled engine: the closed loop costs more than the same stepping compiled bare
-    compiled = re.findall(r"^(euler|implicitfast|rk4)\s+[\d.]+\s+[\d.]+\s+[\d.]+x\s+([\d.]+)\s+[\d.]+x\s+([\d.]+)\s+([\d.]+)x",
-                          loop_table, re.M)
+    # with the compiled engine: its loop against the untimed floor and the same stepping compiled bare
+    compiled = re.findall(r"^(euler|implicitfast|rk4)\s+[\d.]+\s+[\d.]+\s+[\d.]+x\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x"
+                          r"\s+([\d.]+)\s+([\d.]+)x", loop_table, re.M)
     assert len(compiled) == (3 if "C floor us" in loop_table else 0), out
-    for integ, loop_us, bare_us, ratio in compiled:
-        assert float(loop_us) > 0 and float(bare_us) > 0, (integ, out)
-        assert_printed_ratio(ratio, loop_us, bare_us)
+    for integ, untimed, loop_us, ratio, bare_us, c_ratio in compiled:
+        assert float(loop_us) > 0 and float(bare_us) > 0 and float(untimed) > 0, (integ, out)
+        assert_printed_ratio(ratio, loop_us, untimed)
+        assert_printed_ratio(c_ratio, loop_us, bare_us)
     rec = re.findall(r"^(euler|implicitfast|rk4)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x\s+([\d.]+)\s+([\d.]+)x", rec_table, re.M)
     assert [r[0] for r in rec] == ["euler", "implicitfast", "rk4"], out
     for _, bare, recorded, ratio, us, _ in rec:
@@ -55,14 +56,15 @@ def test_bench_prints_the_loop_and_recording_tables():
     # the realism rows: every scenario on RK4 and Euler, each engine's ratio to that row's floor
     from hsmc_mj.cli.bench import REALISM, REALISM_TARGETS
 
-    realism = re.findall(r"^(\w+)\s+(rk4|euler)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x(?:\s+([\d.]+)\s+([\d.]+)x)?\s+([\d.]+)x$",
-                         loop_table, re.M)
+    realism = re.findall(r"^(\w+)\s+(rk4|euler)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x"
+                         r"(?:\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x)?\s+([\d.]+)x$", loop_table, re.M)
     assert [(r[0], r[1]) for r in realism] == [(s, i) for s in REALISM for i in REALISM_TARGETS], out
-    for name, integ, floor, python, ratio, compiled_us, compiled_ratio, target in realism:
+    for name, integ, floor, python, ratio, untimed, compiled_us, compiled_ratio, target in realism:
         assert float(python) > 0 and float(floor) > 0, (name, integ, out)
         assert_printed_ratio(ratio, python, floor)
+        assert bool(compiled_us) == ("C floor us" in loop_table), (name, integ, out)
         if compiled_us:
-            assert_printed_ratio(compiled_ratio, compiled_us, floor)
+            assert_printed_ratio(compiled_ratio, compiled_us, untimed)
         assert float(target) == REALISM_TARGETS[integ]
 
 

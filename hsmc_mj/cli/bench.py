@@ -5,13 +5,16 @@
 For the paper's model and each integrator (Euler, implicitfast, RK4) at the default timestep,
 in this one process:
 
-* floor: a bare ``mj_step`` loop over the same number of steps, same model and integrator;
+* floor: a bare ``mj_step`` loop over the same number of steps, same model and integrator,
+  as MuJoCo ships (the Python engine's floor), and ``untimed``: the same loop with MuJoCo's
+  profiling timers off, as the compiled engine steps (:mod:`hsmc_mj.loop.mujoco_timers`; the
+  timers' clock reads are a third of this small model's step), the compiled engine's floor;
 * closed loop: HSMC + compensator + the paper's disturbances, no recording, with each engine:
   ``python`` (the pure-Python loop) and ``compiled`` (hsmc_mj.loop.kernel, numba; when installed);
 * realism scenarios (``REALISM``: the actuator chain, sensors, timed events, a perturbed plant,
-  sampled control), RK4 and Euler: the floor of the scenario's own stepped model at its own
-  timestep, the Python and the compiled engine, and the compiled engine's ratio to that floor
-  against ``REALISM_TARGETS`` (a run with events lasts past its last event);
+  sampled control), RK4 and Euler: the floors of the scenario's own stepped model at its own
+  timestep, the Python and the compiled engine, and the compiled engine's ratio to its
+  (untimed) floor against ``REALISM_TARGETS`` (a run with events lasts past its last event);
 * closed loop with recording: the paper's 10 s run with both recorders at the default
   logging rate (every control step) against the same run without, on each engine.
 
@@ -27,8 +30,9 @@ The machines are noisy: every figure is a median, and ratios are taken within on
 from __future__ import annotations
 
 import argparse
-import math
+import contextlib
 import copy
+import math
 import os
 import statistics
 import tempfile
@@ -50,7 +54,7 @@ WINDOW = 4096
 #: and delay_5ms, are measured from their smaller initial tilt, where they run to the end)
 REALISM = ("saturation_50N_smaller_tilt", "delay_5ms_small", "sensor_noise", "encoder_rates", "push_mid_run",
            "mass_change_mid_run", "sampled_1kHz_over_10kHz")
-#: the compiled engine's cost per step on a realism scenario, at most this times the floor
+#: the compiled engine's cost per step on a realism scenario, at most this times its untimed floor
 REALISM_TARGETS = {"rk4": 1.3, "euler": 1.5}
 
 
@@ -62,31 +66,35 @@ def load_average() -> str:
         return "unknown"
 
 
-def floor_us(model_path: Path, integrator: str, timestep: float, steps: int) -> float:
-    model = mujoco.MjModel.from_xml_path(str(model_path))
-    model.opt.integrator = INTEGRATORS[integrator]
-    model.opt.timestep = timestep
-    data = mujoco.MjData(model)
-    data.qpos[1] = 0.3  # a moving state, not a resting one
-    step = mujoco.mj_step
-    start = time.perf_counter()
-    for _ in range(steps):
-        step(model, data)
-    return (time.perf_counter() - start) / steps * 1e6
+def floor_us(model_path: Path, integrator: str, timestep: float, steps: int, untimed: bool = False) -> float:
+    """A bare ``mj_step`` loop's cost per step [us] of the model at ``model_path``; ``untimed``:
+    with MuJoCo's profiling timers off, as the compiled engine steps (:mod:`hsmc_mj.loop.mujoco_timers`)."""
+    return model_floor_us(mujoco.MjModel.from_xml_path(str(model_path)), integrator, timestep, steps, untimed)
 
 
-def model_floor_us(model: mujoco.MjModel, integrator: str, timestep: float, steps: int) -> float:
+def model_floor_us(model: mujoco.MjModel, integrator: str, timestep: float, steps: int,
+                   untimed: bool = False) -> float:
     """:func:`floor_us` on a copy of a built model (a scenario's stepped plant, perturbed or not)."""
     model = copy.copy(model)
     model.opt.integrator = INTEGRATORS[integrator]
     model.opt.timestep = timestep
     data = mujoco.MjData(model)
-    data.qpos[1] = 0.3
+    data.qpos[1] = 0.3  # a moving state, not a resting one
     step = mujoco.mj_step
-    start = time.perf_counter()
-    for _ in range(steps):
-        step(model, data)
-    return (time.perf_counter() - start) / steps * 1e6
+    with _timers(untimed):
+        start = time.perf_counter()
+        for _ in range(steps):
+            step(model, data)
+        return (time.perf_counter() - start) / steps * 1e6
+
+
+def _timers(untimed: bool):
+    """MuJoCo's profiling timers off (``untimed``, as the compiled engine steps) or as shipped."""
+    if not untimed:
+        return contextlib.nullcontext()
+    from ..loop.mujoco_timers import timers_off
+
+    return timers_off()
 
 
 _stepper = None
@@ -94,7 +102,8 @@ _stepper = None
 
 def compiled_floor_us(model_path: Path, integrator: str, timestep: float, steps: int) -> float:
     """The floor without Python: the same bare ``mj_step`` loop in compiled code (numba calling
-    libmujoco, as the compiled engine does). The closed loop's own cost is its time above this."""
+    libmujoco, with MuJoCo's timers off, as the compiled engine does). The closed loop's own
+    cost is its time above this."""
     global _stepper
     if _stepper is None:
         from numba import njit, types
@@ -116,9 +125,10 @@ def compiled_floor_us(model_path: Path, integrator: str, timestep: float, steps:
     data = mujoco.MjData(model)
     data.qpos[1] = 0.3
     _stepper(model._address, data._address, 1)  # compiled on the first call
-    start = time.perf_counter()
-    _stepper(model._address, data._address, steps)
-    return (time.perf_counter() - start) / steps * 1e6
+    with _timers(True):  # as the compiled engine steps
+        start = time.perf_counter()
+        _stepper(model._address, data._address, steps)
+        return (time.perf_counter() - start) / steps * 1e6
 
 
 def closed_loop_us(overrides: list[str], engine: str = "python", scenario: Path = SCENARIO) -> tuple[float, int]:
@@ -166,10 +176,11 @@ def realism_table(seconds: float, repeats: int, compiled: bool) -> None:
     """The realism rows: per scenario and integrator, the medians of the floor (its stepped
     model, its timestep) and of each engine, and the ratios to the floor."""
     print(f"\nrealism scenarios, {seconds:g} s (past the last event), median of {repeats}; the compiled "
-          f"engine against the floor: target {REALISM_TARGETS['rk4']:.1f}x (rk4), {REALISM_TARGETS['euler']:.1f}x (euler)")
+          f"engine against the untimed floor: target {REALISM_TARGETS['rk4']:.1f}x (rk4), "
+          f"{REALISM_TARGETS['euler']:.1f}x (euler)")
     header = f"{'scenario':<30}{'integrator':<11}{'floor us':>9}{'python us':>11}{'ratio':>7}"
     if compiled:
-        header += f"{'compiled us':>13}{'ratio':>7}"
+        header += f"{'untimed us':>12}{'compiled us':>13}{'ratio':>7}"
     print(header + f"{'target':>8}")
     for name in REALISM:
         scenario = ROOT / "scenarios" / "realism" / f"{name}.yaml"
@@ -184,11 +195,13 @@ def realism_table(seconds: float, repeats: int, compiled: bool) -> None:
             fns = [lambda: model_floor_us(model, integ, h, steps),
                    lambda: closed_loop_us(ov, scenario=scenario)[0]]
             if compiled:
+                fns.append(lambda: model_floor_us(model, integ, h, steps, untimed=True))
                 fns.append(lambda: closed_loop_us(ov, engine="compiled", scenario=scenario)[0])
             fl, py, *comp = medians(fns, repeats)
             line = f"{name:<30}{integ:<11}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
             if compiled:
-                line += f"{comp[0]:>13.2f}{comp[0] / fl:>6.2f}x"
+                bare, loop = comp
+                line += f"{bare:>12.2f}{loop:>13.2f}{loop / bare:>6.2f}x"
             print(line + f"{REALISM_TARGETS[integ]:>7.1f}x")
 
 
@@ -227,25 +240,29 @@ def _seconds(text: str) -> float:
 
 
 def _engine_table(args, model_path, h: float, steps: int, compiled: bool) -> dict[str, float]:
-    """Per integrator: bare MuJoCo stepping (the floor) against the closed loop on each engine;
-    returns the floors [us/step]."""
+    """Per integrator: bare MuJoCo stepping (the floor) against the closed loop on each engine:
+    the Python engine against MuJoCo as shipped, the compiled one against the same stepping
+    untimed (MuJoCo's profiling timers off, as it steps); returns the floors [us/step], (as
+    shipped, untimed)."""
     header = f"{'integrator':<13}{'floor us':>9}{'python us':>11}{'ratio':>7}"
     if compiled:
-        header += f"{'compiled us':>13}{'ratio':>7}{'C floor us':>12}{'ratio':>7}"
+        header += f"{'untimed us':>12}{'compiled us':>13}{'ratio':>7}{'C floor us':>12}{'ratio':>7}"
     header += f"{'target':>8}"
     print(header)
-    floors: dict[str, float] = {}
+    floors: dict[str, tuple[float, float]] = {}
     for integ in ("euler", "implicitfast", "rk4"):
         ov = [f"timing.integrator={integ}", f"timing.duration={args.seconds}"]
         fns = [lambda: floor_us(model_path, integ, h, steps), lambda: closed_loop_us(ov)[0]]
         if compiled:
+            fns.append(lambda: floor_us(model_path, integ, h, steps, untimed=True))
             fns.append(lambda: closed_loop_us(ov, engine="compiled")[0])
             fns.append(lambda: compiled_floor_us(model_path, integ, h, steps))
         fl, py, *comp = medians(fns, args.repeats)
-        floors[integ] = fl
+        floors[integ] = (fl, comp[0] if compiled else fl)
         line = f"{integ:<13}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
         if compiled:
-            line += f"{comp[0]:>13.2f}{comp[0] / fl:>6.2f}x{comp[1]:>12.2f}{comp[0] / comp[1]:>6.2f}x"
+            bare, loop, c_bare = comp
+            line += f"{bare:>12.2f}{loop:>13.2f}{loop / bare:>6.2f}x{c_bare:>12.2f}{loop / c_bare:>6.2f}x"
         target = TARGETS[integ]
         line += f"{(f'{target:.1f}x' if target else '—'):>8}"
         print(line)
@@ -274,7 +291,8 @@ def _recording_table(args, setup, h: float, floors: dict[str, float], compiled: 
                 rec.append(run_s(ov, ("rrd", "mcap"), Path(tmp), engine=engine))
             b, r = statistics.median(bare), statistics.median(rec)
             us = r / run_steps * 1e6
-            line += f"{b:>12.3f}{r:>8.3f}{r / b:>6.2f}x{us:>9.2f}{us / floors[integ]:>6.1f}x"
+            floor = floors[integ][engine == "compiled"]  # each engine against its own stepping
+            line += f"{b:>12.3f}{r:>8.3f}{r / b:>6.2f}x{us:>9.2f}{us / floor:>6.1f}x"
         print(line)
 
 
@@ -323,9 +341,10 @@ def _models_table(args, h: float, steps: int, best: str) -> None:
             continue
         model = prepare(scenario)[0].nominal_plant.path
         ov = [f"timing.duration={args.seconds}", f"timing.timestep={h}", "timing.integrator=rk4"]
-        fl, loop = medians([lambda: floor_us(model, "rk4", h, steps),
+        fl, loop = medians([lambda: floor_us(model, "rk4", h, steps, untimed=best == "compiled"),
                             lambda: closed_loop_us(ov, engine=best, scenario=scenario)[0]], args.repeats)
-        print(f"  n = {n}: floor {fl:.2f} us, loop {loop:.2f} us, ratio {loop / fl:.2f}x")
+        what = "untimed floor" if best == "compiled" else "floor"
+        print(f"  n = {n}: {what} {fl:.2f} us, loop {loop:.2f} us, ratio {loop / fl:.2f}x")
 
 
 def main(argv: list[str] | None = None) -> int:

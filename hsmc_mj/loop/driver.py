@@ -24,6 +24,7 @@ worded by :mod:`hsmc_mj.loop.outcomes`.
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -66,6 +67,15 @@ class Engine:
 
     def buffer(self, n: int):
         return np.zeros(n) if self.compiled else [0.0] * n
+
+    def stepping(self):
+        """The context the engine steps in: the compiled one with MuJoCo's profiling timers off
+        (:mod:`hsmc_mj.loop.mujoco_timers`: a third of a small model's step), CPython as it is."""
+        if not self.compiled:
+            return nullcontext()
+        from .mujoco_timers import timers_off
+
+        return timers_off()
 
     def stop_flag(self):
         """The compiled loop cannot see a signal while it runs (Python's handlers run between

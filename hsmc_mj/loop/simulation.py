@@ -221,7 +221,9 @@ class Simulation:
         for obs in self.observers:
             obs.start(self)
         # one driver and one stepper for both engines (hsmc_mj.loop.driver, hsmc_mj.loop.stepper)
-        status, reason, step = driver.run(self, driver.Engine(self._engine[0] == "compiled"))
+        engine = driver.Engine(self._engine[0] == "compiled")
+        with engine.stepping():
+            status, reason, step = driver.run(self, engine)
         return self._result(status, reason, step)
 
     def _reset(self) -> None:
