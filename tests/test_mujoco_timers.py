@@ -89,3 +89,16 @@ def test_a_failing_block_puts_the_clock_back(compiled_engine):
         with timers_off():
             raise KeyboardInterrupt
     assert mujoco.get_mjcb_time() is None
+
+
+def test_without_the_callback_a_run_steps_with_mujocos_clock(compiled_engine, monkeypatch):
+    """The callback is only a speed-up: where it cannot be made, the run steps as MuJoCo ships."""
+    from hsmc_mj.loop import mujoco_timers
+
+    def broken():
+        raise RuntimeError("no compiler here")
+
+    monkeypatch.setattr(mujoco_timers, "zero_clock", broken)
+    sim, result = _run("compiled", duration=0.01)
+    assert result.engine == "compiled" and sim.data.timer[STEP].duration > 0.0
+    assert mujoco.get_mjcb_time() is None and not mujoco_timers.active()

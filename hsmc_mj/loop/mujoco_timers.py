@@ -58,8 +58,11 @@ def timers_off():
     global _users, _installed
     with _lock:
         if _users == 0 and mujoco.get_mjcb_time() is None:
-            mujoco.set_mjcb_time(zero_clock())
-            _installed = True
+            try:
+                mujoco.set_mjcb_time(zero_clock())
+                _installed = True
+            except Exception:  # noqa: BLE001 - only a speed-up: without it MuJoCo times as shipped
+                pass
         _users += 1
     try:
         yield
