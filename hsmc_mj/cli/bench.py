@@ -173,8 +173,9 @@ def medians(fns, repeats: int) -> list[float]:
 
 
 def realism_table(seconds: float, repeats: int, compiled: bool) -> None:
-    """The realism rows: per scenario and integrator, the medians of the floor (its stepped
-    model, its timestep) and of each engine, and the ratios to the floor."""
+    """The realism rows: per scenario and integrator, the medians of the floors (its stepped
+    model, its timestep; as shipped and untimed) and of each engine, and each engine's ratio
+    to its floor."""
     print(f"\nrealism scenarios, {seconds:g} s (past the last event), median of {repeats}; the compiled "
           f"engine against the untimed floor: target {REALISM_TARGETS['rk4']:.1f}x (rk4), "
           f"{REALISM_TARGETS['euler']:.1f}x (euler)")
@@ -239,7 +240,7 @@ def _seconds(text: str) -> float:
     return value
 
 
-def _engine_table(args, model_path, h: float, steps: int, compiled: bool) -> dict[str, float]:
+def _engine_table(args, model_path, h: float, steps: int, compiled: bool) -> dict[str, tuple[float, float]]:
     """Per integrator: bare MuJoCo stepping (the floor) against the closed loop on each engine:
     the Python engine against MuJoCo as shipped, the compiled one against the same stepping
     untimed (MuJoCo's profiling timers off, as it steps); returns the floors [us/step], (as
@@ -269,7 +270,7 @@ def _engine_table(args, model_path, h: float, steps: int, compiled: bool) -> dic
     return floors
 
 
-def _recording_table(args, setup, h: float, floors: dict[str, float], compiled: bool, tmp: Path) -> None:
+def _recording_table(args, setup, h: float, floors: dict[str, tuple[float, float]], compiled: bool, tmp: Path) -> None:
     """Per integrator and engine: the paper run's wall time with both recorders against without."""
     engines = ["python"] + (["compiled"] if compiled else [])
     for engine in engines:  # warm-up: the recorders' imports and first-use caches
