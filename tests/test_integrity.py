@@ -87,7 +87,8 @@ def test_both_formats_store_the_same_digests_and_they_are_the_loaded_arrays(reco
                              body_quat=rec.body_quat))
         assert one_shot.rows == rec.step.size == 501  # 500 control steps and the end row
         keys = event_keys([(event_ns(t), level, text) for t, level, text in rec.events])
-        assert one_shot.hexdigest(keys) == rec.meta["digest"], fmt
+        assert one_shot.hexdigest(keys, rec.body_names) == rec.meta["digest"], fmt
+        assert one_shot.hexdigest(keys) != rec.meta["digest"], fmt  # the bodies' names are sealed too
 
 
 def test_the_digest_of_rows_streamed_in_batches_is_the_one_shot_digest(reference):
@@ -200,6 +201,40 @@ def test_an_event_altered_after_it_was_sealed_is_a_digest_error(monkeypatch, tmp
     with pytest.raises(RecordingError, match="digest mismatch") as err:
         load(rrd)
     assert str(rrd) in str(err.value)
+
+
+def test_no_flip_in_a_bodys_name_loads_an_altered_name(recording, reference, tmp_path):
+    """The .rrd has no checksum of its own: a body's name in its entity paths (its poses'
+    ``world/<name>``) is sealed by the digest, so a flip in any of its bytes, wherever the name
+    is written, is an error or changes nothing readback gives back (a flip in one loaded the
+    name altered, silently, before the digest sealed the names)."""
+    src = recording["rrd"]
+    data = src.read_bytes()
+    # the name's first letters: Rerun's LZ4 keeps a name as a literal run up to where a match
+    # of earlier bytes takes over ("world/lower_ro" then a back-reference)
+    prefix = reference["rrd"].body_names[1].encode()[:5]
+    places = [i for i in range(len(data)) if data.startswith(prefix, i)]
+    assert places, "the body's name is not in the file"
+    for at in places:
+        for byte in range(at, at + len(prefix)):
+            path = flipped(src, tmp_path / "name.rrd", 8 * byte + 1)
+            try:
+                rec = load(path)
+            except RecordingError as exc:
+                assert str(path) in str(exc)
+                continue
+            assert same_recording(rec, reference["rrd"]), f"byte {byte} altered the names silently: {rec.body_names}"
+
+
+def test_a_recording_sealed_before_the_bodies_names_still_verifies(monkeypatch, tmp_path):
+    """Digest scheme 2 (before the names were sealed) is verified as it was sealed."""
+    from hsmc_mj.recorders import meta
+
+    monkeypatch.setattr(meta, "DIGEST_SCHEME", "2")
+    _, paths = record_in_process(tmp_path)
+    for path in paths:
+        rec = load(path)
+        assert rec.meta["digest_scheme"] == "2" and rec.body_names == ["cart", "lower_rod", "upper_rod"]
 
 
 @pytest.mark.parametrize("where", ["data section", "summary"])

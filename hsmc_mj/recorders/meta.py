@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 
 __all__ = ["RunInfo", "new_run_id", "events_from_metrics", "jsonable", "RowsDigest", "meta_digest", "sealed_fields",
-           "rerun_ns", "event_ns", "event_keys", "DIGEST_KEYS", "DIGEST_SCHEME"]
+           "rerun_ns", "event_ns", "event_keys", "sealed_body_names", "DIGEST_KEYS", "DIGEST_SCHEME"]
 
 
 def new_run_id() -> str:
@@ -127,9 +127,11 @@ DIGEST_ARRAYS = (("step", "<i8"), ("t_ns", "<i8"), ("x", "<f8"), ("u", "<f8"), (
 OPTIONAL_DIGEST_ARRAYS = (("u_cmd", "<f8"), ("y", "<f8"))
 _OPTIONAL = {name for name, _ in OPTIONAL_DIGEST_ARRAYS}
 _DIGEST_VERSION = "hsmc-mj rows sha256 v1"
-#: what ``digest`` seals of each event: "2" its time (integer ns), level and text. Recordings
-#: without the ``digest_scheme`` field sealed the texts only (a damaged level or time loaded)
-DIGEST_SCHEME = "2"
+#: what ``digest`` seals besides the rows: "3" each event's time (integer ns), level and text,
+#: and the moving bodies' names (the poses' entity paths and frames: a flipped bit in one loaded
+#: silently under "2"); "2" the events only; recordings without the ``digest_scheme`` field
+#: sealed the events' texts only (a damaged level or time loaded)
+DIGEST_SCHEME = "3"
 #: level names as both formats give them back (foxglove.Log's enum names)
 _LEVEL_NAMES = {"WARN": "WARNING"}
 
@@ -179,6 +181,9 @@ class RowsDigest:
         self._hashers = {name: hashlib.sha256() for name, _ in DIGEST_ARRAYS + OPTIONAL_DIGEST_ARRAYS}
         self._fed: set[str] = set()  # the optional arrays that had rows
         self.rows = 0
+        #: the bodies whose poses the rows hold, in their order (from the first batch of rows;
+        #: none without rows, as readback then gives back none)
+        self.body_names: list[str] = []
 
     def update(self, arrays: dict[str, np.ndarray | None]) -> None:
         """Add rows: ``arrays`` maps each name of :data:`DIGEST_ARRAYS` (and of
@@ -199,6 +204,8 @@ class RowsDigest:
         """Add a batch of :class:`~.buffer.LoggedRows` (as a sink receives them)."""
         if rows.length == 0:
             return
+        if not self.rows:
+            self.body_names = list(rows.body_names)
         arrays = {"step": rows.column("step"), "t_ns": rerun_ns(rows.column("t")), "x": rows.column("x"),
                   "u": rows.column("u"), "parts": rows.column("parts"), "layers": rows.column("layers"),
                   "surfaces": rows.column("surfaces"), "d": rows.column("d"),
@@ -210,8 +217,9 @@ class RowsDigest:
                 pass
         self.update(arrays)
 
-    def hexdigest(self, event_texts: list[str]) -> str:
-        """The digest of the rows so far and of ``event_texts`` (:func:`event_keys`)."""
+    def hexdigest(self, event_texts: list[str], body_names: list[str] | None = None) -> str:
+        """The digest of the rows so far, of ``event_texts`` (:func:`event_keys`) and, where
+        given (:data:`DIGEST_SCHEME` "3"), of the moving bodies' names in their order."""
         h = hashlib.sha256(f"{_DIGEST_VERSION}\nrows {self.rows}\n".encode())
         for name, _ in DIGEST_ARRAYS:
             h.update(f"{name} {self._hashers[name].hexdigest()}\n".encode())
@@ -219,7 +227,15 @@ class RowsDigest:
             if name in self._fed:
                 h.update(f"{name} {self._hashers[name].hexdigest()}\n".encode())
         h.update(json.dumps(sorted(event_texts)).encode())
+        if body_names is not None:
+            h.update(b"\nbodies " + json.dumps(list(body_names)).encode())
         return h.hexdigest()
+
+
+def sealed_body_names(scheme: str | None, body_names: list[str]) -> list[str] | None:
+    """What ``digest`` seals of the bodies' names under a recording's ``digest_scheme``: the
+    names from "3" on, nothing before."""
+    return list(body_names) if scheme is not None and scheme.isdigit() and int(scheme) >= 3 else None
 
 
 def meta_digest(fields: dict[str, str], scenario_yaml: str) -> str:
@@ -230,10 +246,12 @@ def meta_digest(fields: dict[str, str], scenario_yaml: str) -> str:
 
 
 def sealed_fields(info: RunInfo, digest: RowsDigest, events: list[tuple[float, str, str]]) -> dict[str, str]:
-    """``info.fields()`` with the digests of the rows (and events) and of the metadata: what a
-    sink stores as the outcome when it closes, and what ``readback.load`` verifies."""
+    """``info.fields()`` with the digests of the rows (with the events and the names of the
+    bodies whose poses they hold) and of the metadata: what a sink stores as the outcome when
+    it closes, and what ``readback.load`` verifies."""
     fields = info.fields()
     fields["digest_scheme"] = DIGEST_SCHEME
-    fields["digest"] = digest.hexdigest(event_keys([(event_ns(t), level, text) for t, level, text in events]))
+    keys = event_keys([(event_ns(t), level, text) for t, level, text in events])
+    fields["digest"] = digest.hexdigest(keys, sealed_body_names(DIGEST_SCHEME, digest.body_names))
     fields["meta_digest"] = meta_digest(fields, info.scenario_yaml)
     return fields

@@ -220,7 +220,7 @@ def _load_rrd(path: Path) -> Recording:
         bquat[:, j] = series(f"world/{b}", "Transform3D:quaternion", 4)[2][:, [3, 0, 1, 2]]  # xyzw -> wxyz
     rec = Recording(path, "rrd", meta, scenario_yaml, step, ns / 1e9, x, cols["u"][:, 0], cols["parts"],
                     cols["layers"], cols["surfaces"], cols["d"], bodies, bpos, bquat, _events_s(events), u_cmd, y)
-    _verify(path, fields, _arrays(rec, ns), events)
+    _verify(path, fields, _arrays(rec, ns), events, rec.body_names)
     return rec
 
 

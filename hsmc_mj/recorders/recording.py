@@ -149,19 +149,22 @@ def _check_fields(path: Path, fields: dict[str, str], scenario_yaml: str | None)
                                    "(meta_digest mismatch)")
 
 
-def _verify(path: Path, fields: dict[str, str], arrays: dict[str, np.ndarray], events_ns) -> None:
-    """The loaded rows and events (time [ns], level, text) are what was recorded: their digest,
-    computed as the recorder did (``RowsDigest``, ``event_keys``), equals the stored one
+def _verify(path: Path, fields: dict[str, str], arrays: dict[str, np.ndarray], events_ns,
+            body_names: list[str]) -> None:
+    """The loaded rows, events (time [ns], level, text) and bodies' names are what was
+    recorded: their digest, computed as the recorder did (``RowsDigest``, ``event_keys``,
+    ``sealed_body_names`` by the recording's ``digest_scheme``), equals the stored one
     (recordings before it have none)."""
-    from .meta import RowsDigest, event_keys
+    from .meta import RowsDigest, event_keys, sealed_body_names
 
     if "digest" not in fields:
         return
     digest = RowsDigest()
     digest.update(arrays)
-    if digest.hexdigest(event_keys(events_ns, fields.get("digest_scheme"))) != fields["digest"]:
-        raise RecordingError(path, f"corrupted: its {digest.rows} rows of signals and poses (or its events) "
-                                   "differ from what was recorded (digest mismatch)")
+    scheme = fields.get("digest_scheme")
+    if digest.hexdigest(event_keys(events_ns, scheme), sealed_body_names(scheme, body_names)) != fields["digest"]:
+        raise RecordingError(path, f"corrupted: its {digest.rows} rows of signals and poses (or its events, or "
+                                   "its bodies' names) differ from what was recorded (digest mismatch)")
 
 
 def _events_s(events_ns) -> list[tuple[float, str, str]]:
