@@ -449,3 +449,45 @@ def test_a_study_pool_survives_a_stop_at_any_point_of_its_waits():
     assert done.returncode == 0, done.stderr
     stopped, word = done.stdout.split()
     assert word == "ok" and int(stopped) >= 100, done.stdout
+
+
+def test_a_stop_while_a_results_part_is_written_waits_for_the_whole_part(tmp_path):
+    """A sweep's stop signal that comes while pyarrow writes a results part (here: as its
+    writer begins to close) waits for the part's end: the part is whole on disk and counted,
+    the stop comes after it, and nothing is printed (it came once inside pyarrow's writer,
+    which then closed in its finalizer, on the closed file: "Exception ignored ... Traceback ...
+    ValueError: write to closed file" under the stop's message). Real signals, a fresh process."""
+    import subprocess
+    import sys
+
+    code = f"""
+import gc, os, signal
+from pathlib import Path
+import pyarrow.parquet as pq
+from hsmc_mj.loop import stops
+from hsmc_mj.studies.results import ResultWriter, read_part
+stops.raise_on_stop()
+close, sent = pq.ParquetWriter.close, []
+def closing(self, *args, **kwargs):
+    if not sent:  # the signal as the part's writer begins to close
+        sent.append(1)
+        os.kill(os.getpid(), signal.SIGTERM)
+    return close(self, *args, **kwargs)
+pq.ParquetWriter.close = closing
+folder = Path({str(tmp_path / "runs")!r})
+columns = {{"index": "int", "value": "float"}}
+writer = ResultWriter(folder, columns, fmt="parquet")
+try:
+    writer.write({{"index": 0, "value": 1.5}})
+    writer.flush()
+    print("not stopped", flush=True)
+except KeyboardInterrupt:
+    print("stopped after", writer.written, "row", flush=True)
+gc.collect()
+parts = sorted(folder.glob("part-*"))
+print(len(parts), read_part(parts[0], columns), stops.command_exit_code(), flush=True)
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == "stopped after 1 row\n1 [{'index': 0, 'value': 1.5}] 143\n", (done.stdout, done.stderr)
+    assert done.stderr == "", done.stderr

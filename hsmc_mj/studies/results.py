@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ScenarioError
+from ..loop import stops
 
 __all__ = ["ResultWriter", "ResultsWriteError", "DamagedPart", "read_rows", "read_part", "scan_parts", "set_aside",
            "done_indices", "have_pyarrow", "write_meta", "write_text", "write_atomic", "read_meta", "clear",
@@ -91,13 +92,17 @@ class ResultWriter:
         count = len(self._rows)
         self._rows = []
         try:
-            write_atomic(path, lambda fh: self._encode(rows, fh))
+            # a part is written whole, and a stop signal waits for its end (milliseconds): a
+            # KeyboardInterrupt inside pyarrow's writer left it to close in its finalizer, on the
+            # closed file, which printed a traceback under the stop's message
+            with stops.held():
+                write_atomic(path, lambda fh: self._encode(rows, fh))
+                self.written += count
+                self._next += 1
+                self._last = time.monotonic()
         except OSError as exc:
             self.dropped += count
             raise ResultsWriteError(self.folder, path, exc, self.written, count) from None
-        self.written += count
-        self._next += 1
-        self._last = time.monotonic()
 
     def _encode(self, columns: dict[str, list[Any]], fh) -> None:
         if self.format == "parquet":
