@@ -30,7 +30,6 @@ The machines are noisy: every figure is a median, and ratios are taken within on
 from __future__ import annotations
 
 import argparse
-import contextlib
 import copy
 import math
 import os
@@ -89,12 +88,11 @@ def model_floor_us(model: mujoco.MjModel, integrator: str, timestep: float, step
 
 
 def _timers(untimed: bool):
-    """MuJoCo's profiling timers off (``untimed``, as the compiled engine steps) or as shipped."""
-    if not untimed:
-        return contextlib.nullcontext()
-    from ..loop.mujoco_timers import timers_off
+    """MuJoCo stepped as the compiled engine steps it (``untimed``: its profiling timers off)
+    or as the Python engine does (as shipped)."""
+    from ..loop.driver import Engine
 
-    return timers_off()
+    return Engine(untimed).stepping()
 
 
 _stepper = None

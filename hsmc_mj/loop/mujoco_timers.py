@@ -25,7 +25,6 @@ __all__ = ["timers_off", "zero_clock", "active"]
 
 _lock = threading.Lock()
 _users = 0  # runs inside timers_off now
-_installed = False  # whether the callback now installed is ours
 _callback: list = []  # [ctypes pointer, numba cfunc]: the compiled callback, kept alive
 
 
@@ -47,20 +46,19 @@ def zero_clock():
 
 
 def active() -> bool:
-    """Whether MuJoCo's timers are off now (this module's callback is installed)."""
-    return _installed
+    """Whether MuJoCo's timers are off now (this module's callback is the one installed)."""
+    return bool(_callback) and mujoco.get_mjcb_time() is _callback[0]
 
 
 @contextmanager
 def timers_off():
     """MuJoCo's profiling timers off inside the block (see the module doc); nested and
     concurrent blocks share one installation."""
-    global _users, _installed
+    global _users
     with _lock:
         if _users == 0 and mujoco.get_mjcb_time() is None:
             try:
                 mujoco.set_mjcb_time(zero_clock())
-                _installed = True
             except Exception:  # noqa: BLE001 - only a speed-up: without it MuJoCo times as shipped
                 pass
         _users += 1
@@ -69,7 +67,5 @@ def timers_off():
     finally:
         with _lock:
             _users -= 1
-            if _users == 0 and _installed:
-                if mujoco.get_mjcb_time() is _callback[0]:  # not replaced by someone meanwhile
-                    mujoco.set_mjcb_time(None)
-                _installed = False
+            if _users == 0 and active():  # ours, not replaced by someone meanwhile
+                mujoco.set_mjcb_time(None)
