@@ -257,15 +257,40 @@ def test_damaged_csv_parts_are_detected(tmp_path):
 # a full disk, and atomic parts
 
 
+#: a plug-in law for the failed-write test: a run that starts once the sweep's first results
+#: part is on disk waits, before it runs, for the test's go-ahead (a file): so the study is
+#: still running when the write limit comes, however fast its runs are (a quiet CI run saw
+#: the 12 runs of 0.1 s all end between the first part and the limit)
+GATED = """
+import os, time
+
+class Gated:
+    needs_dynamics = False
+
+    def __init__(self, context, watch, gate):
+        deadline = time.monotonic() + 600  # never an orphan that waits for ever
+        while os.path.exists(watch) and not os.path.exists(gate) and time.monotonic() < deadline:
+            time.sleep(0.01)
+
+    def compute(self, x, f, b):
+        return 0.0
+"""
+
+
 def test_a_failed_write_mid_study_is_exit_2_keeps_the_parts_and_resume_completes(tmp_path):
     """A real write failure: once the first part is on disk, the sweep's file-size limit drops
-    below a part's size (prlimit), so its next write fails with EFBIG, as on a full disk."""
-    path = write_study(tmp_path, runs=12)
-    out = tmp_path / "out"
+    below a part's size (prlimit), so its next write fails with EFBIG, as on a full disk. The
+    runs that start after the first part wait for the limit (a plug-in law, :data:`GATED`)."""
+    out, gate = tmp_path / "out", tmp_path / "go"
+    (tmp_path / "gated.py").write_text(GATED)
+    first = out / "runs" / "part-000000.parquet"
+    law = {"type": "python", "target": f"{tmp_path / 'gated.py'}:Gated", "params": {"watch": str(first), "gate": str(gate)}}
+    path = write_study(tmp_path, runs=12, controller=law)
     proc = popen("sweep", path, "--out", out, "--jobs", "1", "--part-rows", "2", "--no-progress")
     try:
-        wait_until(lambda: (out / "runs" / "part-000000.parquet").exists(), "the first results part", timeout=180, proc=proc)
+        wait_until(first.exists, "the first results part", timeout=180, proc=proc)
         resource.prlimit(proc.pid, resource.RLIMIT_FSIZE, (1024, 1024))  # Python ignores SIGXFSZ: writes fail
+        gate.touch()
         stdout, stderr = proc.communicate(timeout=300)
     finally:
         if proc.poll() is None:
