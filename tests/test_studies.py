@@ -324,8 +324,9 @@ def test_ctrl_c_through_the_cli_keeps_finished_runs_and_resume_completes(tmp_pat
 
     from conftest import hsmc_mj_command, wait_until
 
-    # 6 s runs: a worker reuses each variant's build, and 40 runs of 2 s could all end before the stop
-    path = write_study(tmp_path, set={"timing.duration": 6, "expect": {}},
+    # 10 s runs: a worker reuses each variant's build, and 40 runs of 2 s could all end before the
+    # stop (40 of 6 s ended ~1 s after the first, quiet, once the compiled runs stepped untimed)
+    path = write_study(tmp_path, set={"timing.duration": 10, "expect": {}},
                        axes=[{"key": "initial_state.0", "grid": {"start": 0.0, "stop": 0.3, "num": 20}},
                              {"key": "controller.compensator", "values": ["robust", "none"]}])
     out = tmp_path / "out"

@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import resource
 import shutil
-import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -53,8 +52,8 @@ def without_wall(rows: list[dict]) -> list[dict]:
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
 
 
-def popen(*args: str, **kw) -> subprocess.Popen:
-    env = dict(os.environ, COLUMNS="200", NO_COLOR="1", CI="1")
+def popen(*args: str, env: dict | None = None, **kw) -> subprocess.Popen:
+    env = dict(os.environ, COLUMNS="200", NO_COLOR="1", CI="1", **(env or {}))
     return subprocess.Popen([*hsmc_mj_command(), *map(str, args)], cwd=ROOT, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
 
@@ -143,19 +142,50 @@ def test_resume_refuses_results_of_another_code_version_and_says_which(tmp_path)
     assert api_run(path, out, resume=True).ran == 0
 
 
+#: a plug-in law: in a sweep started with ``HELD`` in its environment, a run that starts while a
+#: file (``watch``) exists waits, before it runs, for the test's go-ahead (``gate``): so that
+#: sweep is still running when the test acts, however fast its runs are (a quiet CI run saw 12
+#: runs of 0.1 s all end between the first results part and the test's next step)
+GATED = """
+import os, time
+
+class Gated:
+    needs_dynamics = False
+
+    def __init__(self, context, watch, gate):
+        deadline = time.monotonic() + 600  # never an orphan that waits for ever
+        while (os.environ.get("HSMC_MJ_TEST_HELD") and os.path.exists(watch) and not os.path.exists(gate)
+               and time.monotonic() < deadline):
+            time.sleep(0.01)
+
+    def compute(self, x, f, b):
+        return 0.0
+"""
+#: the environment of the sweep whose runs :data:`GATED` holds
+HELD = {"HSMC_MJ_TEST_HELD": "1"}
+
+
+def gated_law(folder: Path, watch: Path, gate: Path) -> dict:
+    """A scenario's controller: :data:`GATED` (written into ``folder``), whose runs wait while
+    ``watch`` exists and ``gate`` does not."""
+    (folder / "gated.py").write_text(GATED)
+    return {"type": "python", "target": f"{folder / 'gated.py'}:Gated", "params": {"watch": str(watch), "gate": str(gate)}}
+
+
 # ---------------------------------------------------------------------------------------------
 # one study per folder
 
 
 def test_a_second_sweep_into_a_folder_in_use_is_refused_and_the_first_finishes_alone(tmp_path):
-    path = write_study(tmp_path, runs=10)
-    out = tmp_path / "out"
-    first = popen("sweep", path, "--out", out, "--jobs", "1", "--part-rows", "2", "--no-progress")
+    out, gate = tmp_path / "out", tmp_path / "go"
     lock = out / LOCK_NAME
+    # the first sweep's runs wait while it holds the lock, until the others were refused (they
+    # build the same law, unheld): it cannot end while they try
+    path = write_study(tmp_path, runs=10, controller=gated_law(tmp_path, lock, gate))
+    first = popen("sweep", path, "--out", out, "--jobs", "1", "--part-rows", "2", "--no-progress", env=HELD)
     try:
         # the lock file names its holder once the lock is held
         wait_until(lambda: lock.exists() and f"pid {first.pid}," in lock.read_text(), "the first sweep's lock", timeout=180, proc=first)
-        first.send_signal(signal.SIGSTOP)  # it cannot end while the second tries: no race on timing
         try:
             seconds = [popen("sweep", path, "--out", out, "--jobs", "1", "--no-progress", *extra)
                        for extra in (["--resume"], ["--overwrite"], [])]  # all at once: one wait
@@ -166,7 +196,7 @@ def test_a_second_sweep_into_a_folder_in_use_is_refused_and_the_first_finishes_a
                 assert f"{out} is in use by another study" in message and f"pid {first.pid}" in message
                 assert "Traceback" not in stderr
         finally:
-            first.send_signal(signal.SIGCONT)
+            gate.touch()
         stdout, stderr = first.communicate(timeout=300)
     finally:
         if first.poll() is None:
@@ -257,36 +287,14 @@ def test_damaged_csv_parts_are_detected(tmp_path):
 # a full disk, and atomic parts
 
 
-#: a plug-in law for the failed-write test: a run that starts once the sweep's first results
-#: part is on disk waits, before it runs, for the test's go-ahead (a file): so the study is
-#: still running when the write limit comes, however fast its runs are (a quiet CI run saw
-#: the 12 runs of 0.1 s all end between the first part and the limit)
-GATED = """
-import os, time
-
-class Gated:
-    needs_dynamics = False
-
-    def __init__(self, context, watch, gate):
-        deadline = time.monotonic() + 600  # never an orphan that waits for ever
-        while os.path.exists(watch) and not os.path.exists(gate) and time.monotonic() < deadline:
-            time.sleep(0.01)
-
-    def compute(self, x, f, b):
-        return 0.0
-"""
-
-
 def test_a_failed_write_mid_study_is_exit_2_keeps_the_parts_and_resume_completes(tmp_path):
     """A real write failure: once the first part is on disk, the sweep's file-size limit drops
     below a part's size (prlimit), so its next write fails with EFBIG, as on a full disk. The
     runs that start after the first part wait for the limit (a plug-in law, :data:`GATED`)."""
     out, gate = tmp_path / "out", tmp_path / "go"
-    (tmp_path / "gated.py").write_text(GATED)
     first = out / "runs" / "part-000000.parquet"
-    law = {"type": "python", "target": f"{tmp_path / 'gated.py'}:Gated", "params": {"watch": str(first), "gate": str(gate)}}
-    path = write_study(tmp_path, runs=12, controller=law)
-    proc = popen("sweep", path, "--out", out, "--jobs", "1", "--part-rows", "2", "--no-progress")
+    path = write_study(tmp_path, runs=12, controller=gated_law(tmp_path, first, gate))
+    proc = popen("sweep", path, "--out", out, "--jobs", "1", "--part-rows", "2", "--no-progress", env=HELD)
     try:
         wait_until(first.exists, "the first results part", timeout=180, proc=proc)
         resource.prlimit(proc.pid, resource.RLIMIT_FSIZE, (1024, 1024))  # Python ignores SIGXFSZ: writes fail
