@@ -22,7 +22,7 @@ import yaml
 from hsmc_mj.errors import ScenarioError
 from hsmc_mj.studies.resources import WORKER_BYTES, available_memory, plan_jobs
 
-from conftest import SCENARIOS, hsmc_mj_command, recording_rows_written
+from conftest import SCENARIOS, hsmc_mj_command
 from test_command_stops import descendants
 from test_hostile_input import assert_clear_error, bounded_cli
 
@@ -121,9 +121,10 @@ def test_a_writer_process_that_stops_answering_is_named_and_the_run_ends(tmp_pat
 
     out = tmp_path / "out"
     cmd = Command(tmp_path, "run", FIG3, "--set", "timing.duration=20", "--out", out, "-q")
-    cmd.wait_for("the recordings' rows", lambda: out.is_dir() and recording_rows_written(out))
-    writers = sorted(descendants(cmd.proc.pid))
-    assert len(writers) == 2, writers  # one per format
+    # one writer held as soon as both are there (forked before the model is built; the job
+    # waits in its socket, and it cannot end before the run's end message): held only once
+    # the MCAP had rows, a writer could have written them all and ended first (~0.3 s margin)
+    writers = cmd.wait_for("both writer processes", lambda: len(found := descendants(cmd.proc.pid)) == 2 and sorted(found))
     os.kill(writers[0], signal.SIGSTOP)
     try:
         code, stdout, err = cmd.finish(timeout=600)

@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from conftest import SCENARIOS, hsmc_mj_command, recording_rows_written, wait_until
+from conftest import SCENARIOS, hsmc_mj_command, wait_until
 
 FIG3 = str(SCENARIOS / "paper_fig3.yaml")
 CODES = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGHUP: 129}
@@ -297,11 +297,51 @@ def test_a_paced_run_stops_during_its_pacing_sleep(tmp_path):
     cmd.assert_nothing_left()
 
 
+#: a plug-in law that holds its run: u = 0 for ``steps`` control steps, then it leaves its
+#: marker file and sleeps until a stop signal ends the run
+HELD_PLUGIN = '''
+import time
+from pathlib import Path
+
+
+class Held:
+    needs_dynamics = False
+
+    def __init__(self, context, marker, steps=50):
+        self.marker, self.steps, self.calls = Path(marker), steps, 0
+
+    def compute(self, x, f, b):
+        self.calls += 1
+        if self.calls > self.steps:
+            self.marker.touch()
+            while True:
+                time.sleep(3600)
+        return 0.0
+'''
+
+
+def _held_paper_scenarios(tmp_path: Path, marker: Path) -> Path:
+    """The paper's scenarios for ``report``, its first (paper_fig3) held by :data:`HELD_PLUGIN`
+    after 50 steps, the others as shipped: so the stop comes in the first run, however fast it
+    is (waiting for its first rows, a fast machine could reach the second run first)."""
+    folder = tmp_path / "scenarios"
+    folder.mkdir()
+    (folder / "held.py").write_text(HELD_PLUGIN)
+    for name in ("paper_fig3_no_compensator", "paper_fig6_hsmc", "paper_fig6_single_layer"):
+        body = yaml.safe_load((SCENARIOS / f"{name}.yaml").read_text())
+        body["extends"] = FIG3
+        (folder / f"{name}.yaml").write_text(yaml.safe_dump(body, sort_keys=False))
+    held = {"extends": FIG3, "name": "paper_fig3", "initial_state": ["pi/180", 0, 0, 0, 0, 0],
+            "controller": {"type": "python", "target": "held.py:Held", "params": {"marker": str(marker)}}}
+    (folder / "paper_fig3.yaml").write_text(yaml.safe_dump(held, sort_keys=False))
+    return folder
+
+
 def test_report_stops_keeps_the_finished_recording_and_discards_the_others(tmp_path):
-    recordings, figures = tmp_path / "rec", tmp_path / "fig"
-    cmd = Command(tmp_path, "report", "--recordings", recordings, "--out", figures, "--scenarios", SCENARIOS,
-                  "--record", "mcap")
-    cmd.wait_for("the first run's rows", lambda: recordings.is_dir() and recording_rows_written(recordings))
+    recordings, figures, marker = tmp_path / "rec", tmp_path / "fig", tmp_path / "held"
+    cmd = Command(tmp_path, "report", "--recordings", recordings, "--out", figures, "--scenarios",
+                  _held_paper_scenarios(tmp_path, marker), "--record", "mcap")
+    cmd.wait_for("the first run held in its law", marker.exists)
     cmd.send(signal.SIGTERM)
     code, out, err = cmd.finish()
     assert code == 143, err

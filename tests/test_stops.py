@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from conftest import SCENARIOS, hsmc_mj_command, recording_rows_written, wait_until
+from conftest import SCENARIOS, hsmc_mj_command, wait_until
 from hsmc_mj.recorders.readback import load
 
 FIG3 = SCENARIOS / "paper_fig3.yaml"
@@ -51,9 +51,9 @@ class Run:
         self.proc = subprocess.Popen(cmd, env=_env(**env), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, start_new_session=True)
 
-    def wait_for(self, what: str, condition, timeout: float = 180.0) -> None:
-        """Poll ``condition`` until it holds (the run must still be going)."""
-        wait_until(condition, what, timeout=timeout, proc=self.proc, poll=0.01)
+    def wait_for(self, what: str, condition, timeout: float = 180.0):
+        """Poll ``condition`` until it holds (the run must still be going); its value."""
+        return wait_until(condition, what, timeout=timeout, proc=self.proc, poll=0.01)
 
     def temporary(self, suffix: str) -> int | None:
         """Size of the recording's temporary file of this format (None while there is none)."""
@@ -140,13 +140,15 @@ def check_complete(run: Run, code: int, out: str, err: str, signum: int, stopped
 
 
 def test_a_stop_before_the_first_step_leaves_empty_readable_recordings(tmp_path):
-    """SIGINT as soon as the recordings exist, before the loop: 0 rows, still whole files."""
-    run = Run(tmp_path, 30)
+    """SIGINT as soon as the recordings exist, before the loop: 0 rows, still whole files. The
+    run is paced to a millionth of real time (each 1 ms step 1000 s of wall time), so that it
+    is still at its first step when the signal comes, however late that is."""
+    run = Run(tmp_path, 30, "--realtime", "1e-6")
     run.wait_for("the recordings' temporary files", lambda: run.temporary(".mcap") is not None)
     run.send(signal.SIGINT, group=False)
     code, out, err = run.finish()
     k = check_complete(run, code, out, err, signal.SIGINT, stopped=True)
-    assert k < 30_000
+    assert k <= 2  # at most the first step's row and the end row
 
 
 @pytest.mark.parametrize("signals, group", [
@@ -179,28 +181,30 @@ def test_a_stop_reaches_the_compiled_loop(tmp_path):
 @pytest.mark.parametrize("signals", [(signal.SIGINT, signal.SIGINT), (signal.SIGTERM,)], ids=["double-sigint", "sigterm"])
 def test_a_stop_after_the_loop_finishes_the_files_written_in_process(tmp_path, signals):
     """Written in this process, the files start only when the loop has ended: a stop then is
-    too late to stop the run, and must not cut its files."""
-    run = Run(tmp_path, 15, HSMC_MJ_RECORD_IN_PROCESS="1", HSMC_MJ_ENGINE="python")
+    too late to stop the run, and must not cut its files. 120 s of rows: writing them takes
+    ~0.5 s, the window in which the signals must come (measured; 15 s of rows gave ~0.14 s)."""
+    run = Run(tmp_path, 120, HSMC_MJ_RECORD_IN_PROCESS="1", HSMC_MJ_ENGINE="python")
     run.wait_for("the .rrd being written", lambda: (run.temporary(".rrd") or 0) > 0)
+    assert run.temporary(".mcap") is not None, "the files were published before the signals could come"
     run.send(*signals)
     code, out, err = run.finish()
-    assert check_complete(run, code, out, err, signals[0], stopped=False) == 15_001
+    assert check_complete(run, code, out, err, signals[0], stopped=False) == 120_001
     assert "max |x|" in out  # the whole summary
 
 
 @linux
 @pytest.mark.usefixtures("compiled_engine")
 def test_a_stop_after_the_loop_waits_for_the_writer_process(tmp_path):
-    """The issue's case: a long run whose writer processes are still busy after the loop. Once
-    the MCAP has rows the writers are held (SIGSTOP: a writer that has fallen behind,
-    whatever the machine's speed: on a fast one they keep up with the loop), the run's loop
-    ends and its process sleeps waiting for them; a double Ctrl-C to the process group then
-    comes while it waits, the writers go on (SIGCONT) and the files are finished."""
+    """The issue's case: a long run whose writer processes are still busy after the loop. The
+    writers are held (SIGSTOP: a writer that has fallen behind, whatever the machine's speed:
+    on a fast one they keep up with the loop) as soon as they are there, forked before the
+    model is built: the job the run sends them (~9 kB) waits in their sockets, and they cannot
+    end before the run's end message, so they are held whatever the timing (held once the MCAP
+    had rows, they were sometimes ~0.3 s from done). The run's loop ends and its process sleeps
+    waiting for them; a double Ctrl-C to the process group then comes while it waits, the
+    writers go on (SIGCONT) and the files are finished."""
     run = Run(tmp_path, 60, "--set", "timing.integrator=implicit", HSMC_MJ_ENGINE="compiled")
-    # rows in the MCAP: the loop has begun (what sleeps after this waits for its writers)
-    run.wait_for("rows in the MCAP", lambda: recording_rows_written(run.out) and run.temporary(".rrd") is not None)
-    writers = run.children()
-    assert len(writers) == 2, writers  # one writer process per format
+    writers = run.wait_for("both writer processes", lambda: sorted(run.children()) if len(run.children()) == 2 else None)
     for pid in writers:
         os.kill(pid, signal.SIGSTOP)
     try:
