@@ -241,6 +241,48 @@ def test_sweep_stops_keeps_its_parts_and_leaves_no_worker(tmp_path, signum):
     assert sorted(pq.read_table(out / "runs").column("index").to_pylist()) == list(range(60))  # each run once
 
 
+#: a plug-in law whose every build once the sweep's first results part is on disk never ends
+#: (until the process ends): the workers' runs from there on, and any build in the sweep's own
+#: process after them
+STUCK_BUILD = '''
+import os, time
+
+
+class StuckBuild:
+    needs_dynamics = False
+
+    def __init__(self, context, watch):
+        while os.path.exists(watch):
+            time.sleep(3600)
+
+    def compute(self, x, f, b):
+        return 0.0
+'''
+
+
+def test_a_stopped_sweep_ends_without_building_its_plugin_again(tmp_path):
+    """A stop ends a sweep whose workers are inside a plug-in's slow build, at once: the report
+    of a plug-in's engine and cost per run (which builds the controller once more, in the
+    command's own process) is not made after a stop. It was, and the build never ended."""
+    out = tmp_path / "out"
+    (tmp_path / "stuck.py").write_text(STUCK_BUILD)
+    law = {"type": "python", "target": f"{tmp_path / 'stuck.py'}:StuckBuild", "params": {"watch": str(out / "runs" / "part-000000.parquet")}}
+    study = tmp_path / "s.yaml"
+    # 200 runs of 2 s on the Python engine (~10-30 ms each): far more than can end before the
+    # first part is on disk, after which no run starts
+    study.write_text(yaml.safe_dump({"name": "stuck", "base": FIG3, "set": {"timing.duration": 2.0, "expect": {}, "controller": law},
+                                     "axes": [{"key": "initial_state.0", "grid": {"start": 0.0, "stop": 0.3, "num": 200}}]}))
+    cmd = Command(tmp_path, "sweep", study, "--jobs", "2", "--out", out, "--part-rows", "1", "--no-progress")
+    cmd.wait_for("a first results part", lambda: _parts(out))
+    cmd.send(signal.SIGTERM)
+    code, stdout, err = cmd.finish(timeout=120)
+    assert code == 143, err
+    assert "interrupted (SIGTERM):" in err and "continue with --resume" in err and "Traceback" not in err
+    assert "ran on the" not in stdout  # no engine and cost line: no build after the stop
+    assert 1 <= len(_parts(out)) < 200 and not _temporary(out)
+    cmd.assert_nothing_left()
+
+
 def test_sweep_workers_end_when_the_parent_is_killed(tmp_path):
     out = tmp_path / "out"
     cmd = Command(tmp_path, "sweep", _sweep_study(tmp_path, runs=60, duration=10.0), "--jobs", "2", "--out", out,

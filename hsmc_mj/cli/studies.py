@@ -48,7 +48,9 @@ def _print_outcome(study, source: str, outcome, wall: float, workers: int, out: 
     inferred = sum(r.get("status") == "inferred" for r in outcome.rows)  # roa.refine: starts not simulated
     also = f" (and {inferred} starts of the map taken from their cells, roa.refine)" if inferred else ""
     console.print(f"ran {outcome.ran} runs{also} in {wall:.1f} s ({per_run * 1000:.0f} ms per run per worker); results in {out}", highlight=False)
-    for line in plugin_cost_lines(study, source, outcome.rows):  # a plug-in's engine and cost per run
+    # a plug-in's engine and cost per run, from a build of its controller here: not after a
+    # stop, which ends the command now (a plug-in's own build may take its time, or hang)
+    for line in [] if outcome.interrupted else plugin_cost_lines(study, source, outcome.rows):
         console.print(escape(line), highlight=False, soft_wrap=True)
     if outcome.page is not None:
         console.print(f"page: {outcome.page} (a browser opens it: summary, success rule, map, files)", highlight=False)
