@@ -82,6 +82,37 @@ def recording_rows_written(folder: Path) -> bool:
     return any(size > 64 * 1024 for size in sizes)
 
 
+#: a plug-in law: in a command started with ``HELD`` in its environment, a build of it while a
+#: file (``watch``) exists waits for the test's go-ahead (``gate``; at most 10 min), in every
+#: process of the command: so a study is still running when the test acts, however fast its
+#: runs are (a quiet CI run saw 12 runs of 0.1 s all end between the first results part and
+#: the test's next step). Waiting on files, polled every 10 ms.
+GATED = """
+import os, time
+
+class Gated:
+    needs_dynamics = False
+
+    def __init__(self, context, watch, gate):
+        deadline = time.monotonic() + 600  # never an orphan that waits for ever
+        while (os.environ.get("HSMC_MJ_TEST_HELD") and os.path.exists(watch) and not os.path.exists(gate)
+               and time.monotonic() < deadline):
+            time.sleep(0.01)
+
+    def compute(self, x, f, b):
+        return 0.0
+"""
+#: the environment of the sweep whose runs :data:`GATED` holds
+HELD = {"HSMC_MJ_TEST_HELD": "1"}
+
+
+def gated_law(folder: Path, watch: Path, gate: Path) -> dict:
+    """A scenario's controller: :data:`GATED` (written into ``folder``), whose runs wait while
+    ``watch`` exists and ``gate`` does not."""
+    (folder / "gated.py").write_text(GATED)
+    return {"type": "python", "target": f"{folder / 'gated.py'}:Gated", "params": {"watch": str(watch), "gate": str(gate)}}
+
+
 def hsmc_mj_command() -> list[str]:
     """The installed console script (what users run), next to this interpreter."""
     script = Path(sys.executable).with_name("hsmc-mj")

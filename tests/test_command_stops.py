@@ -22,7 +22,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from conftest import SCENARIOS, hsmc_mj_command, wait_until
+from conftest import DATA, HELD, SCENARIOS, gated_law, hsmc_mj_command, wait_until
+
+PLUGINS = DATA / "plugins"
 
 FIG3 = str(SCENARIOS / "paper_fig3.yaml")
 CODES = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGHUP: 129}
@@ -61,10 +63,10 @@ def _env() -> dict:
 class Command:
     """An hsmc-mj command in a session of its own (a terminal's process group), its output in files."""
 
-    def __init__(self, tmp_path: Path, *args):
+    def __init__(self, tmp_path: Path, *args, env: dict | None = None):
         self.stdout, self.stderr = tmp_path / "stdout.txt", tmp_path / "stderr.txt"
         with open(self.stdout, "w") as out, open(self.stderr, "w") as err:
-            self.proc = subprocess.Popen([*hsmc_mj_command(), *map(str, args)], cwd=tmp_path, env=_env(),
+            self.proc = subprocess.Popen([*hsmc_mj_command(), *map(str, args)], cwd=tmp_path, env=dict(_env(), **(env or {})),
                                          stdout=out, stderr=err, start_new_session=True)
         self.seen: set[int] = set()  # every process of the command, as found while it ran
 
@@ -241,38 +243,20 @@ def test_sweep_stops_keeps_its_parts_and_leaves_no_worker(tmp_path, signum):
     assert sorted(pq.read_table(out / "runs").column("index").to_pylist()) == list(range(60))  # each run once
 
 
-#: a plug-in law whose every build once the sweep's first results part is on disk never ends
-#: (until the process ends): the workers' runs from there on, and any build in the sweep's own
-#: process after them
-STUCK_BUILD = '''
-import os, time
-
-
-class StuckBuild:
-    needs_dynamics = False
-
-    def __init__(self, context, watch):
-        while os.path.exists(watch):
-            time.sleep(3600)
-
-    def compute(self, x, f, b):
-        return 0.0
-'''
-
-
 def test_a_stopped_sweep_ends_without_building_its_plugin_again(tmp_path):
     """A stop ends a sweep whose workers are inside a plug-in's slow build, at once: the report
     of a plug-in's engine and cost per run (which builds the controller once more, in the
     command's own process) is not made after a stop. It was, and the build never ended."""
     out = tmp_path / "out"
-    (tmp_path / "stuck.py").write_text(STUCK_BUILD)
-    law = {"type": "python", "target": f"{tmp_path / 'stuck.py'}:StuckBuild", "params": {"watch": str(out / "runs" / "part-000000.parquet")}}
+    # every build of the law once the first part is on disk waits for a go-ahead that never
+    # comes: the workers' runs from there on, and a build in the command's process after them
+    law = gated_law(tmp_path, out / "runs" / "part-000000.parquet", tmp_path / "never")
     study = tmp_path / "s.yaml"
     # 200 runs of 2 s on the Python engine (~10-30 ms each): far more than can end before the
     # first part is on disk, after which no run starts
     study.write_text(yaml.safe_dump({"name": "stuck", "base": FIG3, "set": {"timing.duration": 2.0, "expect": {}, "controller": law},
                                      "axes": [{"key": "initial_state.0", "grid": {"start": 0.0, "stop": 0.3, "num": 200}}]}))
-    cmd = Command(tmp_path, "sweep", study, "--jobs", "2", "--out", out, "--part-rows", "1", "--no-progress")
+    cmd = Command(tmp_path, "sweep", study, "--jobs", "2", "--out", out, "--part-rows", "1", "--no-progress", env=HELD)
     cmd.wait_for("a first results part", lambda: _parts(out))
     cmd.send(signal.SIGTERM)
     code, stdout, err = cmd.finish(timeout=120)
@@ -339,42 +323,20 @@ def test_a_paced_run_stops_during_its_pacing_sleep(tmp_path):
     cmd.assert_nothing_left()
 
 
-#: a plug-in law that holds its run: u = 0 for ``steps`` control steps, then it leaves its
-#: marker file and sleeps until a stop signal ends the run
-HELD_PLUGIN = '''
-import time
-from pathlib import Path
-
-
-class Held:
-    needs_dynamics = False
-
-    def __init__(self, context, marker, steps=50):
-        self.marker, self.steps, self.calls = Path(marker), steps, 0
-
-    def compute(self, x, f, b):
-        self.calls += 1
-        if self.calls > self.steps:
-            self.marker.touch()
-            while True:
-                time.sleep(3600)
-        return 0.0
-'''
-
-
 def _held_paper_scenarios(tmp_path: Path, marker: Path) -> Path:
-    """The paper's scenarios for ``report``, its first (paper_fig3) held by :data:`HELD_PLUGIN`
-    after 50 steps, the others as shipped: so the stop comes in the first run, however fast it
-    is (waiting for its first rows, a fast machine could reach the second run first)."""
+    """The paper's scenarios for ``report``, its first (paper_fig3) held after 50 steps by the
+    plug-in law that never returns (tests/data/plugins/faults.py:Stuck, which leaves
+    ``marker``), the others as shipped: so the stop comes in the first run, however fast it is
+    (waiting for its first rows, a fast machine could reach the second run first)."""
     folder = tmp_path / "scenarios"
     folder.mkdir()
-    (folder / "held.py").write_text(HELD_PLUGIN)
     for name in ("paper_fig3_no_compensator", "paper_fig6_hsmc", "paper_fig6_single_layer"):
         body = yaml.safe_load((SCENARIOS / f"{name}.yaml").read_text())
         body["extends"] = FIG3
         (folder / f"{name}.yaml").write_text(yaml.safe_dump(body, sort_keys=False))
     held = {"extends": FIG3, "name": "paper_fig3", "initial_state": ["pi/180", 0, 0, 0, 0, 0],
-            "controller": {"type": "python", "target": "held.py:Held", "params": {"marker": str(marker)}}}
+            "controller": {"type": "python", "target": f"{PLUGINS / 'faults.py'}:Stuck",
+                           "params": {"how": "sleep", "after": 50, "marker": str(marker)}}}
     (folder / "paper_fig3.yaml").write_text(yaml.safe_dump(held, sort_keys=False))
     return folder
 

@@ -19,7 +19,7 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from conftest import MODEL, ROOT, hsmc_mj_command, run_cli, wait_until
+from conftest import HELD, MODEL, ROOT, gated_law, hsmc_mj_command, run_cli, wait_until
 from hsmc_mj.errors import ScenarioError
 from hsmc_mj.studies.engine import run_study
 from hsmc_mj.studies.executors import SerialExecutor
@@ -140,36 +140,6 @@ def test_resume_refuses_results_of_another_code_version_and_says_which(tmp_path)
         api_run(path, out, resume=True)
     meta_path.write_text(json.dumps(meta))  # the folder as written: it resumes (nothing left to run)
     assert api_run(path, out, resume=True).ran == 0
-
-
-#: a plug-in law: in a sweep started with ``HELD`` in its environment, a run that starts while a
-#: file (``watch``) exists waits, before it runs, for the test's go-ahead (``gate``): so that
-#: sweep is still running when the test acts, however fast its runs are (a quiet CI run saw 12
-#: runs of 0.1 s all end between the first results part and the test's next step)
-GATED = """
-import os, time
-
-class Gated:
-    needs_dynamics = False
-
-    def __init__(self, context, watch, gate):
-        deadline = time.monotonic() + 600  # never an orphan that waits for ever
-        while (os.environ.get("HSMC_MJ_TEST_HELD") and os.path.exists(watch) and not os.path.exists(gate)
-               and time.monotonic() < deadline):
-            time.sleep(0.01)
-
-    def compute(self, x, f, b):
-        return 0.0
-"""
-#: the environment of the sweep whose runs :data:`GATED` holds
-HELD = {"HSMC_MJ_TEST_HELD": "1"}
-
-
-def gated_law(folder: Path, watch: Path, gate: Path) -> dict:
-    """A scenario's controller: :data:`GATED` (written into ``folder``), whose runs wait while
-    ``watch`` exists and ``gate`` does not."""
-    (folder / "gated.py").write_text(GATED)
-    return {"type": "python", "target": f"{folder / 'gated.py'}:Gated", "params": {"watch": str(watch), "gate": str(gate)}}
 
 
 # ---------------------------------------------------------------------------------------------
