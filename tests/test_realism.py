@@ -17,7 +17,7 @@ from hsmc_mj.loop.events import ParameterChange, Push
 from hsmc_mj.plant.perturbation import Perturbation, copy_parameters, perturbed_model
 from hsmc_mj.plant.model import Plant
 from hsmc_mj.scenario.runner import run_file
-from hsmc_mj.loop.sensors import Sensor
+from hsmc_mj.loop.sensors import SENSOR_STREAM, Sensor
 from hsmc_mj.loop.simulation import Simulation
 
 from conftest import MODEL, SCENARIOS
@@ -106,6 +106,27 @@ def test_sigma_zero_is_bit_identical_to_no_sensor():
     np.testing.assert_array_equal(exact.trajectory.u, zero.trajectory.u)
     np.testing.assert_array_equal(zero.trajectory.y[:-1], zero.trajectory.x[:-1])
     assert np.all(np.isnan(zero.trajectory.y[-1]))  # the end row: no measurement was taken
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_a_sensor_without_noise_takes_no_draws_and_a_noisy_one_does(engine):
+    """Encoders alone (every sigma 0) draw nothing from the sensor's stream; with noise on one
+    state the stream advances by 2n draws a control step (one per state, also where sigma = 0)."""
+    plant = Plant.from_file(MODEL)
+    q_step = 2 * np.pi / 4096
+    for sigma, draws in (([0.0] * 6, 0), ([1e-3] + [0.0] * 5, 6 * 1000)):
+        sensor = Sensor(plant.T, sigma, [0.0, q_step, q_step], seed=3)
+        sim = Simulation(Plant.from_file(MODEL), hsmc(dist()), dist(), X0, 1.0, 1e-3, seed=3,
+                         nominal=Plant.from_file(MODEL), sensor=sensor)
+        sim.engine = engine
+        sim.run()
+        if engine == "compiled" and sim._engine[0] != "compiled":
+            pytest.skip(f"compiled engine unavailable: {sim._engine[1]}")
+        fresh = np.random.default_rng([3, SENSOR_STREAM])
+        fresh.standard_normal(draws)
+        taken = sensor.draws
+        expect = fresh.standard_normal(8)
+        assert np.array_equal(taken.take(8), expect), f"sigma {sigma}: not {draws} draws taken"
 
 
 def test_noise_is_seeded_separate_from_the_disturbance_and_reaches_the_controller():

@@ -134,14 +134,18 @@ class Sensor:
 
     def noise_block(self, rows: int) -> np.ndarray:
         """The next ``rows`` control steps' draws, (rows, 2n): one normal draw per state and
-        step, also where sigma = 0, so that the noise on x_k never depends on the other sigmas."""
+        step, also where sigma = 0, so that the noise on x_k never depends on the other sigmas.
+        A sensor without noise (every sigma 0: encoders alone) takes none: zeros (its y is the
+        same, and 2n normal draws a step cost about as much as the sensor's own arithmetic)."""
+        if not any(self.sigma):
+            return np.zeros((rows, 2 * self.n))
         return self.draws.take(rows * 2 * self.n).reshape(rows, 2 * self.n)
 
     def measure(self, q, v, z=None) -> list[float]:
         """y from the true joint state (q, v are not changed), with this step's draws ``z``
         (default: the next 2n of the stream). Returns the sensor's own buffer ``y``."""
         if z is None:
-            z = self.draws.take(2 * self.n).tolist()
+            z = self.noise_block(1)[0].tolist()
         return sensor_measure(self.T, self.resolution, self.sigma, self.differenced, self.tau, self.period,
                               q, v, z, self.memory, self._q, self.y)
 
