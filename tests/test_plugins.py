@@ -405,6 +405,42 @@ def test_resuming_a_study_after_the_plugin_was_edited_is_refused(tmp_path):
     assert f"the plug-in controller's source {law} changed" in edited.stderr.replace("\n", " ")
 
 
+PLUGIN_LQR = {"type": "python", "target": "lqr_plugin.py:PluginLQR", "params": {"Q": [100, 1, 100, 1, 10, 1], "R": 0.01}}
+BUILTIN_LQR = {"type": "lqr", "Q": [100, 1, 100, 1, 10, 1], "R": 0.01}
+
+
+@pytest.mark.parametrize("where", ["variant", "axis", "tune case"])
+def test_a_plugin_only_some_runs_use_is_part_of_the_studys_identity(tmp_path, where):
+    """A plug-in that only a variant, a value of an axis over ``controller`` or a tune case runs
+    (the first run's law is a built-in): editing it refuses ``--resume`` too; it did not, and the
+    rows of the edited law were summarized with those of the old one under one name."""
+    base = scenario(tmp_path / "scen", BUILTIN_LQR, name="base")
+    study = {"name": "some", "base": str(base), "seed": 5, "set": {"timing.duration": 0.3, "expect": {}}}
+    command = "sweep"
+    if where == "variant":
+        study["axes"] = [{"name": "law", "variants": {"builtin": {}, "plugin": {"controller": PLUGIN_LQR}}}]
+    elif where == "axis":
+        study["axes"] = [{"key": "controller", "values": [BUILTIN_LQR, PLUGIN_LQR]}]
+    else:
+        command = "tune"
+        study.update(type="tune", tune={"parameters": {"initial_state.0": [0.0, 0.1]},
+                                        "cases": {"builtin": {}, "plugin": {"controller": PLUGIN_LQR}},
+                                        "cost": {"terms": {"ise.angles": 1.0}},
+                                        "optimizer": {"method": "differential_evolution", "maxiter": 1, "popsize": 2}})
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump(study, sort_keys=False))
+    args = [command, path, "--out", tmp_path / "res", "-j", "1"] + (["--no-progress"] if command == "sweep" else [])
+    first = run_cli(*args, cwd=tmp_path)
+    assert first.returncode == 0, first.stdout + first.stderr
+    again = run_cli(*args, "--resume", cwd=tmp_path)
+    assert again.returncode == 0, again.stdout + again.stderr  # nothing changed: resumable
+    law = tmp_path / "scen" / "lqr_plugin.py"
+    law.write_text(law.read_text().replace("self.layers[1] = u", "self.layers[1] = 2 * u"))
+    edited = run_cli(*args, "--resume", cwd=tmp_path)
+    assert edited.returncode == 2, edited.stdout + edited.stderr
+    assert f"the plug-in controller's source {law} changed" in edited.stderr.replace("\n", " ")
+
+
 def test_check_and_linearize_take_a_plugin_scenario(tmp_path):
     out = run_cli("check", PLUGINS / "lqr_plugin.yaml", cwd=tmp_path)
     assert out.returncode == 0, out.stdout + out.stderr

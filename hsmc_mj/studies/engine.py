@@ -93,7 +93,7 @@ def prepare(study: Study, source: str) -> PreparedStudy:
     columns = row_columns(plan.columns(), setup.nominal_plant)
     resolved = setup.scenario.model_dump(mode="json")
     resolved.pop("seed", None)  # the first run's seed is derived, not part of the study's identity
-    identity = study_identity(study, setup, resolved)
+    identity = study_identity(study, setup, resolved, code_files=plan.code_files)
     return PreparedStudy(plan, columns, identity, fingerprint_of(identity), setup.simulation.trajectory.block.nbytes)
 
 

@@ -16,7 +16,7 @@ import hashlib
 import json
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 import mujoco
 import numpy as np
@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import ScenarioError
 from ..plant.resources import resolve_model_path
 
-__all__ = ["model_digest", "model_sources", "study_identity", "fingerprint_of", "explain_change", "check_resumable"]
+__all__ = ["model_digest", "model_sources", "study_identity", "controller_files", "CODE_KEYS", "fingerprint_of", "explain_change", "check_resumable"]
 
 
 def model_digest(model: mujoco.MjModel) -> str:
@@ -101,11 +101,24 @@ def _compiled(path: Path) -> str:
         return f"invalid: {str(exc).strip()[:200]}"
 
 
-def study_identity(study, setup, first_resolved: dict, definition: dict | None = None) -> dict[str, Any]:
+#: the scenario keys that choose which law's code runs: an axis over them runs several plug-ins
+CODE_KEYS = ("controller", "controller.type", "controller.target")
+
+
+def controller_files(setup) -> list[str]:
+    """The source file of ``setup``'s controller when it is a plug-in (the module that defines
+    it: :mod:`hsmc_mj.kinds.plugin_targets`), else none."""
+    return [str(f) for f in getattr(setup.simulation.controller, "source_files", ())]
+
+
+def study_identity(study, setup, first_resolved: dict, definition: dict | None = None,
+                   code_files: Iterable[str] = ()) -> dict[str, Any]:
     """The parts of a study's identity: its definition, the first run's resolved scenario, and
     every model it steps (the first run's nominal and stepped plants, and any other model file
     the study's set, axes, variants or tune cases name), by file, compiled digest and source
-    files. ``definition`` is what of the study counts (default: all of it)."""
+    files. ``definition`` is what of the study counts (default: all of it); ``code_files`` the
+    plug-in controllers' source files of its other runs (its variants, tune cases, or an axis
+    over :data:`CODE_KEYS`), besides the first run's."""
     scenario_dir = Path(setup.source).resolve().parent
     models: dict[str, dict[str, Any]] = {}
     nominal = setup.nominal_plant
@@ -127,7 +140,7 @@ def study_identity(study, setup, first_resolved: dict, definition: dict | None =
         "stepped": model_digest(setup.stepped_plant.model),
     }
     # a plug-in controller's source files (hsmc_mj.kinds.plugins): an edited law is another study
-    files = getattr(setup.simulation.controller, "source_files", ())
+    files = list(dict.fromkeys([*controller_files(setup), *code_files]))
     if files:
         identity["controller_sources"] = {str(f): _file_digest(f) for f in files}
     return identity
@@ -185,7 +198,10 @@ def explain_change(old: dict[str, Any] | None, new: dict[str, Any]) -> str:
         if path not in new["models"]:
             reasons.append(f"the results used the model {path}, which the study no longer does")
     for path, digest in (new.get("controller_sources") or {}).items():
-        if (old.get("controller_sources") or {}).get(path) != digest:
+        before = (old.get("controller_sources") or {}).get(path)
+        if before is None:
+            reasons.append(f"the study now runs the plug-in controller in {path}, whose code the results did not record")
+        elif before != digest:
             reasons.append(f"the plug-in controller's source {path} changed")
     if not reasons and old.get("stepped") != new["stepped"]:
         reasons.append("the plant MuJoCo steps (the perturbed model) compiles differently")

@@ -20,6 +20,7 @@ from ..errors import ScenarioError
 from ..scenario.build import RunSetup
 from ..scenario.runner import prepare
 from .axes import column_type, column_value, enumerated_values, sampled_table
+from .identity import CODE_KEYS, controller_files
 from .keys import key_problem
 from .schema import Axis, Study
 
@@ -112,6 +113,8 @@ class Plan:
                 placed = True
         self.sizes = [len(v) if isinstance(v, list) else v for _, v in self.dims]
         self.base_values: dict[str, float] = {}
+        #: the plug-in controllers' source files of the runs :meth:`validate` built
+        self.code_files: list[str] = []
 
     def __len__(self) -> int:
         return math.prod(self.sizes)
@@ -191,10 +194,19 @@ class Plan:
             setup, _ = prepare(base, first.overrides)
         except ScenarioError as exc:
             raise ScenarioError(self.source, "axes", f"the study's first run (index 0) is invalid: {exc}") from None
+        self.code_files = list(controller_files(setup))
         for a in self.study.axes:
             for name, overrides in (a.variants or {}).items():
                 try:
-                    prepare(base, first.overrides + [encode_override(k, v) for k, v in overrides.items()])
+                    variant, _ = prepare(base, first.overrides + [encode_override(k, v) for k, v in overrides.items()])
                 except ScenarioError as exc:
                     raise ScenarioError(self.source, f"axes.{a.name}.{name}", f"this variant is invalid: {exc}") from None
+                self.code_files += controller_files(variant)
+            if a.key in CODE_KEYS:  # an axis over which law runs: each value's plug-in code
+                for v in a.values or []:
+                    try:
+                        other, _ = prepare(base, first.overrides + [encode_override(a.key, v)])
+                    except ScenarioError as exc:
+                        raise ScenarioError(self.source, f"axes.{a.name}", f"the value {v!r} is invalid: {exc}") from None
+                    self.code_files += controller_files(other)
         return setup

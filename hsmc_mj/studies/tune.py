@@ -27,7 +27,7 @@ from ..scenario.runner import prepare
 from .executors import Executor
 from .keys import key_problem
 from .plan import RunSpec, lookup, encode_override, run_seed
-from .identity import check_resumable, fingerprint_of, study_identity
+from .identity import check_resumable, controller_files, fingerprint_of, study_identity
 from .lock import hold_out
 from .results import ResultsWriteError, ResultWriter, clear, clear_temporary, read_meta, scan_parts, set_aside, write_meta, write_text
 from .schema import Study
@@ -75,6 +75,7 @@ class TunePlan:
             problem = key_problem(key)
             if problem:
                 raise ScenarioError(self.source, "tune", problem)
+        code_files: list[str] = []
         for c, (name, _) in enumerate(self.cases):
             try:
                 setup, resolved = prepare(self.study.base, self.case_overrides(c))
@@ -82,6 +83,7 @@ class TunePlan:
                 raise ScenarioError(self.source, f"tune.cases.{name}", f"invalid: {exc}") from None
             if c == 0:
                 base_setup, base_resolved = setup, resolved
+            code_files += controller_files(setup)  # a case may run another plug-in
         start = self.cfg.start or {}
         self.start = []
         for key, (low, high) in zip(self.keys, self.bounds):
@@ -110,7 +112,7 @@ class TunePlan:
         definition = self.study.model_dump(mode="json")
         definition.get("tune", {}).get("optimizer", {}).pop("maxiter", None)
         # and the models the runs step, as compiled (an edited model file changes the search)
-        self.identity = study_identity(self.study, base_setup, resolved, definition)
+        self.identity = study_identity(self.study, base_setup, resolved, definition, code_files)
         self.fingerprint = fingerprint_of(self.identity)
         axis = {"candidate": "int", "case": "str", **{k: "float" for k in self.keys}}
         self.columns = {**row_columns(axis, base_setup.nominal_plant), "cost": "float"}
