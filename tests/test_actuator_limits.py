@@ -170,3 +170,90 @@ def test_kinds_from_the_model_and_bad_kinds_are_clear_errors(tmp_path, cli):
     assert done.returncode == 2 and "plant.kinds" in done.stderr and "hinge" in done.stderr, done.stderr
     done = cli("validate", spec, "--set", "plant.kinds=[angle, wheel, position]")
     assert done.returncode == 2 and "plant.kinds" in done.stderr and "rotor" in done.stderr, done.stderr
+
+
+# -- every clamp MuJoCo applies, as one clamp of ctrl ------------------------------------------
+CART_POLE = (SCENARIOS.parent / "models" / "cart_pendulum.xml").read_text()
+ACTUATOR = re.compile(r"<actuator>.*</actuator>", re.S)
+SLIDE = '<joint name="slide" class="/" type="slide" axis="1 0 0"'
+#: name -> (what replaces the actuator, extra attributes on the slide joint, <option> flags,
+#: the range of ctrl MuJoCo applies unclamped, worked out by hand from its clamps)
+LIMITED = {
+    "gain_and_gear": ('<general name="a" joint="slide" gear="2" gainprm="5" ctrlrange="-10 10" forcerange="-30 30"/>',
+                      "", "", (-6.0, 6.0)),  # force 5 ctrl within +-30
+    "tendon_range": ('<motor name="a" tendon="t" gear="1"/>', "", "", (-3.0, 3.0)),
+    "joint_range_through_a_tendon": ('<motor name="a" tendon="t" gear="1.5"/>', 'actuatorfrcrange="-6 6"', "",
+                                     (-2.0, 2.0)),  # the slide gets 1.5 * 2 * ctrl, within +-6
+    "jointinparent": ('<motor name="a" jointinparent="slide" gear="4" ctrlrange="-9 9"/>', 'actuatorfrcrange="-8 8"', "",
+                      (-2.0, 2.0)),
+    "clampctrl_off": ('<motor name="a" joint="slide" ctrlrange="-5 5"/>', "", 'clampctrl="disable"', None),
+    "clampctrl_off_forcerange": ('<motor name="a" joint="slide" ctrlrange="-5 5" forcerange="-4 7"/>', "",
+                                 'clampctrl="disable"', (-4.0, 7.0)),
+}
+
+
+def limited_model(tmp_path: Path, name: str, actuator: str, joint: str = "", flags: str = "", tendon: str = "") -> Path:
+    tendons = tendon or '<tendon><fixed name="t"><joint joint="slide" coef="2"/></fixed></tendon>'
+    if "tendon_range" in name:
+        tendons = tendons.replace('<fixed name="t"', '<fixed name="t" actuatorfrcrange="-3 3"')
+    xml = ACTUATOR.sub(tendons + "\n  <actuator>" + actuator + "</actuator>", CART_POLE)
+    xml = xml.replace(SLIDE, SLIDE + " " + joint).replace('<flag contact="disable"/>', f'<flag contact="disable" {flags}/>')
+    path = tmp_path / f"{name}.xml"
+    path.write_text(xml)
+    return path
+
+
+@pytest.mark.parametrize("name", list(LIMITED))
+def test_the_range_is_exactly_where_mujoco_applies_ctrl_unclamped(tmp_path, name):
+    """The reference is MuJoCo's own generalized actuator force: at any command it is what the
+    clamped command gives, and inside the range it is linear in ctrl (no clamp of MuJoCo's
+    bites there)."""
+    actuator, joint, flags, expected = LIMITED[name]
+    model = Plant.from_file(limited_model(tmp_path, name, actuator, joint, flags)).model
+    assert model_range(model) == expected
+    data = mujoco.MjData(model)
+
+    def qfrc(ctrl: float) -> np.ndarray:
+        data.ctrl[0] = ctrl
+        mujoco.mj_forward(model, data)
+        return data.qfrc_actuator.copy()
+
+    unit = qfrc(1.0)
+    lo, hi = expected or (-1e4, 1e4)
+    for cmd in (-1e4, -50.0, -7.5, -3.0, -1.0, 0.25, 2.5, 6.5, 11.0, 1e4):
+        clamped = float(np.clip(cmd, lo, hi))
+        # equal to the last bits (a tendon's clamp scales the force by range / total: one rounding)
+        np.testing.assert_allclose(qfrc(cmd), qfrc(clamped), rtol=4e-16, atol=0)
+        np.testing.assert_allclose(qfrc(clamped), clamped * unit, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("tendon, why", [
+    ('<tendon><fixed name="t"><joint joint="slide" coef="2"/><joint joint="hinge1" coef="0.1"/></fixed></tendon>',
+     "also moves other joints"),
+    ('<tendon><spatial name="t"><site site="s0"/><site site="s1"/></spatial></tendon>', "changes with the state")],
+    ids=["fixed_over_two_joints", "spatial"])
+def test_a_joint_range_that_is_no_clamp_of_ctrl_is_refused_with_what_to_use(tmp_path, cli, tendon, why):
+    """A joint's actuatorfrcrange clamps its own component of the generalized force: through a
+    tendon over several joints, or a moment arm that changes, that is not b(x) u for any u."""
+    path = limited_model(tmp_path, "refused", '<motor name="a" tendon="t"/>', 'actuatorfrcrange="-6 6"', tendon=tendon)
+    xml = path.read_text().replace('<body name="cart">', '<site name="s0" pos="-1 0 0"/>\n    <body name="cart">')
+    path.write_text(xml.replace('<joint name="hinge1"', '<site name="s1"/>\n        <joint name="hinge1"'))
+    spec = scenario(tmp_path, "refused", path, "initial_state: [0.1, 0, 0, 0]\ncontroller: {type: lqr, Q: [1, 1, 1, 1], R: 1}\n")
+    done = cli("validate", spec)
+    assert done.returncode == 2, done.stdout + done.stderr
+    said = " ".join(done.stderr.split())
+    assert "joint 'slide'" in said and why in said and "forcerange" in said and "Traceback" not in said, said
+
+
+def test_a_tendon_actuators_limit_is_reported_and_applied_by_the_cli(tmp_path, cli):
+    """The audit's case: a motor on a fixed tendon (coef 2) and the slide's actuatorfrcrange of
+    +-6 N: MuJoCo applies ctrl within +-3; the run reports that range, u within it, u_cmd beyond."""
+    path = limited_model(tmp_path, "tendon", '<motor name="a" tendon="t"/>', 'actuatorfrcrange="-6 6"')
+    spec = tmp_path / "tendon.yaml"
+    spec.write_text(f"plant: {{model: {path}}}\ninitial_state: [pi/8, 0, 0, 0]\ntiming: {{duration: 0.5}}\n"
+                    "controller: {type: lqr, Q: [100, 1, 1, 1], R: 0.001}\ndisturbance: {enabled: false}\nexpect: {}\n")
+    done = cli("run", spec, "--record", "none", "--json", tmp_path / "r.json", "--trajectory", tmp_path / "t.csv")
+    assert done.returncode in (0, 1), done.stderr
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["actuator_range"] == [-3.0, 3.0] and report["metrics"]["max_abs_u"] == 3.0
+    assert max(abs(r["u_cmd"]) for r in rows(tmp_path / "t.csv")) > 3.0  # the LQR asks for more

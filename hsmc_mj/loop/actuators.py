@@ -35,6 +35,7 @@ import math
 import numpy as np
 
 from ..compilable import compilable
+from ..plant.actuator_limits import ctrl_range
 
 __all__ = ["Stage", "Saturation", "SlewRate", "Lag", "Delay", "DeadZone", "ActuatorChain", "chain_apply",
            "Ceiling", "Floor", "model_range", "model_stages",
@@ -215,30 +216,10 @@ class Floor(Stage):
 
 
 def model_range(model) -> tuple[float, float] | None:
-    """The range [lo, hi] of ctrl that actuator 0 of ``model`` (a fixed-gain motor) can apply,
-    or None when it has no limit: the intersection of ``ctrlrange`` (MuJoCo clamps ctrl),
-    ``forcerange`` / gain (it clamps the actuator force gain * ctrl) and, for a joint
-    transmission, the joint's ``actuatorfrcrange`` / (gear * gain) (it clamps the joint's total
-    actuator force). Each is monotonic in ctrl, so together they are one clamp of ctrl."""
-    lo, hi = -math.inf, math.inf
-
-    def narrow(a: float, b: float, scale: float) -> None:
-        nonlocal lo, hi
-        if scale == 0.0:
-            return
-        a, b = sorted((a / scale, b / scale))
-        lo, hi = max(lo, a), min(hi, b)
-
-    if model.actuator_ctrllimited[0]:
-        narrow(*model.actuator_ctrlrange[0], 1.0)
-    gain = float(model.actuator_gainprm[0, 0])
-    if model.actuator_forcelimited[0]:
-        narrow(*model.actuator_forcerange[0], gain)
-    if int(model.actuator_trntype[0]) == 0:  # mjTRN_JOINT: the moment arm is the gear
-        joint = int(model.actuator_trnid[0, 0])
-        if model.jnt_actfrclimited[joint]:
-            narrow(*model.jnt_actfrcrange[joint], float(model.actuator_gear[0, 0]) * gain)
-    return None if (lo, hi) == (-math.inf, math.inf) else (float(lo), float(hi))
+    """The range [lo, hi] of ctrl that actuator 0 of ``model`` (a fixed-gain motor) applies, or
+    None when it has no limit: MuJoCo's clamps (``ctrlrange``, ``forcerange``, a tendon's or a
+    joint's ``actuatorfrcrange``) as one clamp of ctrl (:func:`hsmc_mj.plant.actuator_limits.ctrl_range`)."""
+    return ctrl_range(model)
 
 
 def model_stages(model) -> list[Stage]:

@@ -35,6 +35,7 @@ import numpy as np
 from ..compilable import compilable
 from ..errors import ModelError
 from .model_checks import check_model_files, non_finite_fields
+from .actuator_limits import ctrl_range
 
 __all__ = ["Plant", "state_names", "Sparse", "sparse_rows", "paper_state", "joint_state", "sparse_matvec", "input_quantity"]
 
@@ -270,6 +271,7 @@ class Plant:
                 "u enters eq. (1) linearly"
             )
 
+        ctrl_range(model)  # its limits are one clamp of u, or a ModelError that says why not
         T = _coordinate_map(model, coordinate_map)
         map_key = None if coordinate_map is None else "coordinate_map"
         if not np.all(np.isfinite(T)) or abs(np.linalg.det(T)) < 1e-12:
