@@ -305,6 +305,33 @@ def test_tune_runs_a_tiny_search_through_the_cli(tmp_path):
     assert len({r["seed"] for r in rows}) == 1  # one case: one seed for every candidate
 
 
+def test_tune_calls_its_best_feasible_only_if_every_cases_run_is(tmp_path):
+    """Three cases, a force bound only the paper's start exceeds (its peak |u| is ~293 N at any
+    eta, the smaller starts' far less): the best candidate's mean cost is below the penalty but
+    it is not feasible. It was called feasible, judged by the mean alone. The reference is the
+    evaluations file itself: the constraints checked run by run."""
+    import pyarrow.parquet as pq
+
+    bound = 290.0
+    path = write_study(tmp_path, name="tune_cases", type="tune", set={"timing.duration": 1, "expect": {}},
+                       tune={"parameters": {"controller.eta": [0.0, 0.5]},
+                             "cases": {"paper_start": {}, "small_a": {"initial_state": ["pi/18", 0, "pi/36", 0, 0, 0]},
+                                       "small_b": {"initial_state": ["pi/36", 0, "pi/36", 0, 0, 0]}},
+                             "cost": {"terms": {"ise.angles": 1.0, "ise.cart": 1.0, "max_abs_u": 1e-3}, "force_bound": bound},
+                             "optimizer": {"method": "differential_evolution", "maxiter": 1, "popsize": 3}})
+    out = tmp_path / "out"
+    proc = run_cli("tune", path, "--out", out, "--jobs", "2")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    result = json.loads((out / "tune.json").read_text())
+    rows = pq.read_table(out / "evaluations").to_pylist()
+    best = min(rows, key=lambda r: r["cost"])["candidate"]
+    runs = [r for r in rows if r["candidate"] == best]
+    met = [r["status"] == "completed" and r["max_abs_u"] <= bound for r in runs]
+    assert len(runs) == 3 and sum(met) == 2, runs  # the case this test is about
+    assert result["cost"] < 1e3  # the penalty: the mean alone would say feasible
+    assert result["feasible"] is False and "INFEASIBLE" in proc.stderr + proc.stdout
+
+
 def test_tune_cost_penalizes_divergence_and_force():
     from hsmc_mj.studies.tune import row_cost
 

@@ -33,7 +33,7 @@ from .results import ResultsWriteError, ResultWriter, clear, clear_temporary, re
 from .schema import Study
 from .worker import Task, row_columns
 
-__all__ = ["TunePlan", "TuneResult", "run_tune", "row_cost"]
+__all__ = ["TunePlan", "TuneResult", "run_tune", "row_cost", "row_miss", "row_feasible"]
 
 
 class TunePlan:
@@ -118,8 +118,10 @@ class TunePlan:
         self.columns = {**row_columns(axis, base_setup.nominal_plant), "cost": "float"}
 
 
-def row_cost(row: dict[str, Any], terms: dict[str, float], force_bound: float | None, penalty: float, duration: float) -> float:
-    """The cost of one run (see the module docstring)."""
+def row_miss(row: dict[str, Any], force_bound: float | None, duration: float) -> float:
+    """How far one run missed the constraints (0: feasible): 1 + the share of the horizon it
+    did not reach when it did not complete, plus 1 + the relative excess of max |u| over the
+    force bound."""
     miss = 0.0
     if row.get("status") != "completed":
         end = row.get("end_time") or 0.0
@@ -127,6 +129,13 @@ def row_cost(row: dict[str, Any], terms: dict[str, float], force_bound: float | 
     u = row.get("max_abs_u")
     if force_bound is not None and u is not None and u > force_bound:
         miss += 1.0 + (u - force_bound) / force_bound
+    return miss
+
+
+def row_cost(row: dict[str, Any], terms: dict[str, float], force_bound: float | None, penalty: float, duration: float) -> float:
+    """The cost of one run (see the module docstring): ``penalty * (1 + miss)`` for an
+    infeasible run (:func:`row_miss`) or one whose cost terms are not finite (miss 1)."""
+    miss = row_miss(row, force_bound, duration)
     if miss:
         return penalty * (1.0 + miss)
     total = 0.0
@@ -136,6 +145,15 @@ def row_cost(row: dict[str, Any], terms: dict[str, float], force_bound: float | 
             return penalty * 2.0
         total += weight * v
     return total
+
+
+def row_feasible(row: dict[str, Any], terms: dict[str, float], force_bound: float | None, duration: float) -> bool:
+    """Whether one run met the constraints and has a finite cost. A candidate is feasible when
+    every case's run is: its mean cost alone cannot say so (one infeasible case among several
+    feasible ones can average below the penalty)."""
+    if row_miss(row, force_bound, duration):
+        return False
+    return all(row.get(k) is not None and math.isfinite(row[k]) for k in terms)
 
 
 @dataclass
@@ -204,18 +222,23 @@ def _run_tune(plan: TunePlan, executor: Executor, out: Path, fmt: str, maxiter: 
     cfg = plan.cfg
     console = console or Console(stderr=True)
     task = Task(plan.study.base, plan.study.success, identity=plan.fingerprint)  # a worker builds each case once
-    state = {"index": 0, "candidate": 0, "best": math.inf, "best_x": np.array(plan.start), "history": [], "reused": 0}
+    state = {"index": 0, "candidate": 0, "best": math.inf, "best_x": np.array(plan.start), "best_met": False,
+             "history": [], "reused": 0}
     done = _resumable(plan, out, resume, overwrite)
     writer = ResultWriter(out / "evaluations", plan.columns, fmt)
 
     def cost(row: dict) -> float:
         return row_cost(row, cfg.cost.terms, cfg.cost.force_bound, cfg.cost.penalty, plan.duration)
 
+    def feasible(row: dict) -> bool:
+        return row_feasible(row, cfg.cost.terms, cfg.cost.force_bound, plan.duration)
+
     def evaluate(xs: np.ndarray) -> np.ndarray:
         """Costs of candidates xs (S, N): all their runs submitted at once (those not on disk)."""
         specs: list[RunSpec] = []
         first = state["candidate"]
         totals = np.zeros(len(xs))
+        met = np.ones(len(xs), dtype=bool)  # every case's run of the candidate feasible so far
         for x in xs:
             for spec in plan.specs(state["index"], state["candidate"], x):
                 row = done.pop((spec.values["candidate"], spec.values["case"]), None)
@@ -226,17 +249,19 @@ def _run_tune(plan: TunePlan, executor: Executor, out: Path, fmt: str, maxiter: 
                     raise ScenarioError("--resume", None, f"the evaluations in {out} do not follow this search "
                                         f"(candidate {row['candidate']} differs); use a new --out or --overwrite")
                 totals[row["candidate"] - first] += cost(row) / len(plan.cases)
+                met[row["candidate"] - first] &= feasible(row)
                 state["reused"] += 1
             state["index"] += len(plan.cases)
             state["candidate"] += 1
         for row in executor.imap(task, specs):
             row["cost"] = cost(row)
             totals[row["candidate"] - first] += row["cost"] / len(plan.cases)
+            met[row["candidate"] - first] &= feasible(row)
             writer.write(row)
             stops.raise_if_stopped()  # a stop whose KeyboardInterrupt a finalizer swallowed
         j = int(np.argmin(totals))
         if totals[j] < state["best"]:
-            state["best"], state["best_x"] = float(totals[j]), np.array(xs[j])
+            state["best"], state["best_x"], state["best_met"] = float(totals[j]), np.array(xs[j]), bool(met[j])
         return totals
 
     iters = maxiter or cfg.optimizer.maxiter
@@ -263,7 +288,7 @@ def _run_tune(plan: TunePlan, executor: Executor, out: Path, fmt: str, maxiter: 
     finally:
         writer.close()
     best = {k: float(v) for k, v in zip(plan.keys, state["best_x"])}
-    feasible = state["best"] < cfg.cost.penalty
+    feasible = state["best_met"]  # the best candidate's runs, case by case
     result = TuneResult(best, state["best"], feasible, state["candidate"], interrupted, state["history"], message,
                         reused=state["reused"])
     write_text(out / "tune.json", json.dumps({
