@@ -215,3 +215,42 @@ def test_out_of_class_models_are_refused_with_exit_2_naming_b(tmp_path, cli, mod
         assert "Traceback" not in proc.stderr + proc.stdout
         assert str(path) in err and "plant.model" in err, err
         assert "b_i vanishes at the origin" in err and f"['{coordinate}']" in err, err
+
+
+def test_a_poles_scenario_reports_its_designed_gains_and_resolves_to_a_runnable_scenario(tmp_path, cli):
+    """tora_hsmc designs c and lambdas from its poles. The report's controller_gains place those
+    poles (checked independently of Ackermann's formula: the eigenvalues of the equivalent-control
+    closed loop (I - B (C B)^-1 C) A on MuJoCo's linearization are the poles and 0), and its
+    resolved scenario holds no gains it does not use: written back, it validates and runs the
+    same run bit for bit. It held the paper's c and lambdas beside the poles, and was refused."""
+    import json
+
+    import yaml
+
+    from hsmc_mj.plant.dynamics import linearize
+
+    scenario = ROOT / "scenarios" / "class" / "tora_hsmc.yaml"
+    done = cli("run", scenario, "--record", "none", "-q", "--json", tmp_path / "a.json", "--trajectory", tmp_path / "a.csv")
+    assert done.returncode == 0, done.stdout + done.stderr
+    report = json.loads((tmp_path / "a.json").read_text())
+    ctl = report["resolved_scenario"]["controller"]
+    assert ctl["c"] is None and ctl["lambdas"] is None and ctl["poles"]
+    gains = report["controller_gains"]
+    resolved = report["resolved_scenario"]
+    resolved["plant"]["model"] = str((scenario.parent / resolved["plant"]["model"]).resolve())  # relative to its source
+    plant = Plant.from_file(resolved["plant"]["model"])
+    order = [plant.index(name) for name in ctl["ordering"]]
+    w = np.append(np.cumprod(gains["lambdas"][::-1])[::-1], 1.0)  # w_r = prod_{j>=r} lambda_j, w_n = 1
+    C = np.zeros(2 * plant.n)
+    for r, i in enumerate(order):
+        C[2 * i], C[2 * i + 1] = w[r] * gains["c"][r], w[r]
+    A, B = linearize(Dynamics(plant))
+    closed = (np.eye(2 * plant.n) - np.outer(B, C) / (C @ B)) @ A
+    placed = np.sort_complex(np.linalg.eigvals(closed))
+    wanted = np.sort_complex(np.append([complex(p) for p in ctl["poles"]], 0.0))
+    np.testing.assert_allclose(placed, wanted, atol=1e-5)
+    again = tmp_path / "resolved.yaml"
+    again.write_text(yaml.safe_dump(resolved))
+    done = cli("run", again, "--record", "none", "-q", "--json", tmp_path / "b.json", "--trajectory", tmp_path / "b.csv")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()

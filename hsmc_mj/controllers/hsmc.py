@@ -163,6 +163,11 @@ class HierarchicalSMC:
                        comp_gain, comp_const, sw_kind, self.phi_inv, self.tol)
         self._state: list[float] = []
 
+    def gains(self) -> dict:
+        """The gains the law runs with (those designed from poles included): c_i (eq. 3),
+        lambdas (eqs. 7, 9), k and eta (eq. 17), in layer order."""
+        return {"c": list(self.c), "lambdas": list(self.lambdas), "k": self.k, "eta": self.eta}
+
     def compute(self, x, f, b) -> float:
         """u of eq. (19) at state x (paper coordinates) given f(x), b(x) of the nominal model."""
         status, u = hsmc_law(x, f, b, self.params, self._state, self.parts, self.layers, self.surfaces)

@@ -82,6 +82,10 @@ class LQR:
         self.layers = [0.0]
         self.surfaces = [float("nan")] * (m // 2)
 
+    def gains(self) -> dict:
+        """The gain the law runs with: K of u = -K x (paper coordinates)."""
+        return {"K": self.K.tolist()}
+
     def compute(self, x, f=None, b=None) -> float:
         """u = -K x; also V = x^T P x into ``layers`` (f, b unused: the law is linear)."""
         return lqr_law(x, f, b, self.params, (), self.parts, self.layers, self.surfaces)[1]

@@ -130,6 +130,10 @@ class SingleLayerSMC:
         self.surfaces = [float("nan")] * n
         self.params = (self.C.tolist(), self.CA.tolist(), self.CB, self.k, self.eta, self._comp, sw_kind, self.phi_inv)
 
+    def gains(self) -> dict:
+        """The gains the law runs with: the surface C of eq. (40) (placed from poles or given), k, eta."""
+        return {"surface": self.C.tolist(), "k": self.k, "eta": self.eta}
+
     def compute(self, x, f=None, b=None) -> float:
         """u at state x (paper coordinates); f and b are not used (the law is linear)."""
         return single_layer_law(x, f, b, self.params, (), self.parts, self.layers, self.surfaces)[1]

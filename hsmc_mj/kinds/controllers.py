@@ -29,10 +29,10 @@ class HSMCConfig(Part):
     """The hierarchical sliding-mode controller."""
     ordering: list[str] | None = None  # default: the model's coordinate order
     """Subsystems in layer order: S1 = s_first, S2 = λ1 S1 + s_second, ...; default: the model's coordinate order."""
-    c: list[Positive] = Field(default_factory=lambda: list(PAPER["c"]))
-    """Subsystem surface slopes, s_i = c_i x_{2i-1} + x_{2i} (eq. 3); default: the paper's."""
-    lambdas: list[Number] = Field(default_factory=lambda: list(PAPER["lambdas"]))
-    """Layer weights (the paper's a1, a2): S_{i+1} = λ_i S_i + s_{i+1} (eqs. 7, 9)."""
+    c: list[Positive] | None = None
+    """Subsystem surface slopes, s_i = c_i x_{2i-1} + x_{2i} (eq. 3); default: the paper's (none with `poles`)."""
+    lambdas: list[Number] | None = None
+    """Layer weights (the paper's a1, a2): S_{i+1} = λ_i S_i + s_{i+1} (eqs. 7, 9); default: the paper's (none with `poles`)."""
     poles: list[Pole] | None = None
     """Instead of `c` and `lambdas`: 2n-1 sliding-mode poles (complex as `-5+5j`); C placed by Ackermann's formula on MuJoCo's linearization, c and λ derived from it."""
     k: Positive = PAPER["k"]
@@ -50,8 +50,16 @@ class HSMCConfig(Part):
 
     @model_validator(mode="after")
     def _gains_or_poles(self):
-        if self.poles is not None and ({"c", "lambdas"} & self.model_fields_set):
-            raise ValueError("give either 'poles' (c and lambdas designed from them) or 'c' and 'lambdas', not both")
+        # the paper's gains are the default only without poles: a resolved scenario with poles
+        # then holds no gains it does not use, and validates again as it is
+        if self.poles is not None:
+            if self.c is not None or self.lambdas is not None:
+                raise ValueError("give either 'poles' (c and lambdas designed from them) or 'c' and 'lambdas', not both")
+            return self
+        if self.c is None:
+            self.c = list(PAPER["c"])
+        if self.lambdas is None:
+            self.lambdas = list(PAPER["lambdas"])
         return self
 
 

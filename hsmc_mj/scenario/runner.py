@@ -76,8 +76,15 @@ class Report:
             "passed": self.passed,
             "seed": self.setup.scenario.seed,
             "resolved_scenario": self.resolved,
+            # what a built-in law runs with (c and lambdas designed from poles, LQR's K); None for a plug-in
+            "controller_gains": _gains(self.setup.simulation.controller),
             "versions": versions(),
         }
+
+
+def _gains(controller) -> dict | None:
+    gains = getattr(controller, "gains", None)
+    return gains() if callable(gains) else None
 
 
 def prepare(path: str | Path, overrides: list[str] | None = None, observers: list[Observer] | None = None) -> tuple[RunSetup, dict]:
