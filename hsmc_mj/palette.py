@@ -11,7 +11,7 @@ from __future__ import annotations
 
 __all__ = ["STATES", "FORCE", "LAYERS", "SURFACES", "DISTURBANCES", "PUSHES", "PANEL_SETS", "PUSH_SCENARIO", "rgb",
            "state_color", "force_color", "layer_color", "surface_color", "disturbance_color", "push_color",
-           "is_position", "position_unit", "rate_unit", "rate_units", "disturbance_units"]
+           "is_position", "position_unit", "rate_unit", "rate_units", "disturbance_units", "input_note"]
 
 #: the paper's coordinates x1, x3, x5, ... (and their rates and measured values): Tableau blue,
 #: orange, green, purple
@@ -110,3 +110,15 @@ def disturbance_units(resolved: dict, kinds) -> list[str]:
     if injection == "force":
         return ["N" if is_position(k) else "N m" for k in kinds]
     return [f"{position_unit(k)}/s\u00b2" for k in kinds]
+
+
+def input_note(u: dict | None) -> str:
+    """What the joint (and the actuator) get from u, for labels ("" when it is u itself):
+    "the actuator's force is g u [N], the joint gets k u" (k = gear * gain). Recordings made
+    before the gain was recorded have gain 1."""
+    u = u or {}
+    gain, gear = float(u.get("gain", 1.0)), u.get("gear", 1.0)
+    said = [f"the actuator's force is {gain:g} u [{u.get('force_unit', 'N')}]"] if gain != 1.0 else []
+    if gear is not None and float(gear) != 1.0:
+        said.append(f"the joint gets {float(gear) * gain:g} u")
+    return ", ".join(said)

@@ -514,3 +514,40 @@ def test_the_papers_views_name_its_figures_and_a_force_in_newtons(fig3_run):
     names = {name for _, _, name in blueprint_views(next(p for p in rec.paths if p.suffix == ".rrd"))}
     assert "control force u and its parts [N] (Fig. 4)" in names
     assert "positions x5 cart [m] (Fig. 3)" in names
+
+
+@pytest.mark.parametrize("actuator, title, note", [
+    # dm_control's cart-pole drive: gear 10, gain 1: u is the actuator's force, the cart gets 10 u
+    ('<motor name="a" joint="slide" gear="10"/>', "control force u and its parts [N], the joint gets 10 u",
+     "the joint gets 10 u"),
+    # a gain: u is a command, the actuator's force 5 u, the cart's 2 * 5 u
+    ('<general name="a" joint="slide" gear="2" gainprm="5"/>',
+     "control command u and its parts [ctrl], the actuator's force is 5 u [N], the joint gets 10 u",
+     "the actuator's force is 5 u [N], the joint gets 10 u")])
+def test_the_views_and_plot_say_what_the_joint_gets_from_u(tmp_path, actuator, title, note):
+    """What the cart receives is gear * gain * u (MuJoCo's qfrc_actuator per unit ctrl, checked
+    here): Rerun's force panel and the plot's peak say so. The Rerun title said "the joint gets
+    2 u" for gear 2 and gain 5, and the plot "peak |u| 1.6 N" for 16 N on the cart."""
+    import re
+
+    from hsmc_mj.viewing.figures import run_figure
+
+    xml = (SCENARIOS.parent / "models" / "cart_pendulum.xml").read_text()
+    model_path = tmp_path / "geared.xml"
+    model_path.write_text(re.sub(r"<actuator>.*</actuator>", f"<actuator>{actuator}</actuator>", xml, flags=re.S))
+    model = mujoco.MjModel.from_xml_path(str(model_path))
+    data = mujoco.MjData(model)
+    data.ctrl[0] = 1.0
+    mujoco.mj_forward(model, data)
+    assert data.qfrc_actuator[model.jnt_dofadr[0]] == 10.0  # the independent figure the labels must give
+    spec = tmp_path / "geared.yaml"
+    spec.write_text(f"plant: {{model: {model_path}}}\ninitial_state: [0.1, 0, 0, 0]\ntiming: {{duration: 0.2}}\n"
+                    "controller: {type: lqr, Q: [10, 1, 1, 1], R: 1}\ndisturbance: {enabled: false}\nexpect: {}\n")
+    done = subprocess.run([*hsmc_mj_command(), "run", str(spec), "--out", str(tmp_path / "out"), "-q"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    rrd = next((tmp_path / "out").glob("*.rrd"))
+    assert title in {name for _, _, name in blueprint_views(rrd)}
+    figure = run_figure(load(rrd))
+    said = [t.get_text() for ax in figure.axes for t in ax.texts]
+    assert any(text.startswith("peak |u|") and f"({note})" in text for text in said), said

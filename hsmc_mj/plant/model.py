@@ -168,13 +168,22 @@ def _coordinate_names(model: mujoco.MjModel, names) -> list[str]:
 
 
 def input_quantity(model: mujoco.MjModel) -> dict:
-    """What the control input u is, for labels: ``{"quantity", "unit", "gear"}``: a torque
-    [N m] when the (first) actuator drives a hinge, a force [N] on a slide (and for a
-    tendon's or a site's actuator, whose u is a force along it); the joint gets gear * u."""
+    """What the control input u (the actuator's ``ctrl``) is, for labels: ``{"quantity",
+    "unit", "gear", "gain"}``. With gain 1, u is the actuator's force: a torque [N m] when it
+    drives a hinge, a force [N] on a slide (and along a tendon or at a site); with another gain
+    it is a command (unit ``ctrl``) and the actuator's force is gain * u. A joint transmission's
+    joint gets gear * gain * u (:func:`hsmc_mj.palette.input_note`)."""
     trn, gear = int(model.actuator_trntype[0]), float(model.actuator_gear[0, 0])
-    if trn == int(mujoco.mjtTrn.mjTRN_JOINT) and int(model.jnt_type[model.actuator_trnid[0, 0]]) == _HINGE:
-        return {"quantity": "torque", "unit": "N m", "gear": gear}
-    return {"quantity": "force", "unit": "N", "gear": gear}
+    gain = float(model.actuator_gainprm[0, 0])
+    joint = trn in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
+    hinge = joint and int(model.jnt_type[model.actuator_trnid[0, 0]]) == _HINGE
+    quantity, unit = ("torque", "N m") if hinge else ("force", "N")
+    out = {"quantity": quantity, "unit": unit, "gear": gear}
+    if gain != 1.0:
+        out.update(quantity="command", unit="ctrl", gain=gain, force_unit=unit)
+    if not joint:
+        out["gear"] = None  # the moment arm is the transmission's, not a number to print
+    return out
 
 
 def _coordinate_kinds(model: mujoco.MjModel, T: np.ndarray, names: list[str], kinds, map_key) -> tuple[str, ...]:

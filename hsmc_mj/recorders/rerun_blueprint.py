@@ -61,11 +61,12 @@ def _events_view() -> rrb.TextLogView:
 
 
 def input_title(u: dict | None) -> str:
-    """The force panel's title: what u is and its unit (a torque [N m] on a hinge, a force [N]),
-    and the gear where the joint gets a multiple of u."""
+    """The force panel's title: what u is and its unit (a torque [N m] on a hinge, a force [N],
+    a command with a gain), and what the actuator and the joint get where that is not u itself
+    (:func:`hsmc_mj.palette.input_note`)."""
     u = u or {"quantity": "force", "unit": "N", "gear": 1.0}
-    gear = f", the joint gets {u['gear']:g} u" if u.get("gear", 1.0) != 1.0 else ""
-    return f"control {u['quantity']} u and its parts [{u['unit']}]{gear}"
+    note = palette.input_note(u)
+    return f"control {u['quantity']} u and its parts [{u['unit']}]" + (f", {note}" if note else "")
 
 
 def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,

@@ -229,7 +229,9 @@ def _force_panel(rec: Recording, force) -> None:
     force.plot(rec.t, rec.u, lw=1.3, color=palette.force_color("u"), label="u (applied)" if rec.u_cmd is not None else "u")
     if rec.u.size:  # the peak named on the panel: the paper's "exceeds 200 N" first step (Fig. 4)
         k = int(np.argmax(np.abs(rec.u)))
-        force.annotate(f"peak |u| {abs(rec.u[k]):.4g} {_input(rec)['unit']} at t = {rec.t[k]:.3g} s", (rec.t[k], rec.u[k]),
+        note = palette.input_note(_input(rec))
+        force.annotate(f"peak |u| {abs(rec.u[k]):.4g} {_input(rec)['unit']} at t = {rec.t[k]:.3g} s"
+                       + (f"\n({note})" if note else ""), (rec.t[k], rec.u[k]),
                        xytext=(12, -14 if rec.u[k] > 0 else 14), textcoords="offset points", fontsize=7,
                        va="center", arrowprops={"arrowstyle": "->", "lw": 0.6, "color": "0.3"})
     force.set_ylabel(f"{_input(rec)['quantity']}\n[{_input(rec)['unit']}]")
