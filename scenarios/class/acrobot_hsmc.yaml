@@ -3,10 +3,12 @@
 # linearization at the origin and c_r = C_(2i-1)/C_(2i), lambda from the C_(2i) ratios
 # (hsmc_mj.controllers.hsmc.gains_from_surface): c = (2.5, 2.049), lambda = 1.071.
 # Why these poles: for the acrobot every stable placement nearly cancels the denominator of
-# eq. (17), sum_r w_r b_r (about 10% of sum_r |w_r b_r| at best, for any real or complex set
-# tried), so the law is fragile where b(x) drifts from b(0): (-2, -3, -4) is a moderate real set;
-# (-3, -4, -5) settles faster (1.0 s) with 5 times the torque (47 N m), and from 0.1 rad every set
-# tried needs over 50 N m. Link 2 swings ~12 times the initial tilt (35 degrees) to recover 3.
+# eq. (17), sum_r w_r b_r (3.4% of sum_r |w_r b_r| for these poles, less for faster ones, 13% for
+# the slowest set tried, (-0.5, -1, -1.5)), so the law is fragile where b(x) drifts from
+# b(0): (-2, -3, -4) is a moderate real set, not the best one: (-3, -4, -5) settles x1 sooner
+# (1.89-1.91 s, seeds 0-19) for about the same torque (9.5-9.6 N m; measured 2026-12-24), and
+# from 0.1 rad the sets tried that settle need 65-200 N m. Link 2 swings ~12 times the initial
+# tilt (35 degrees) to recover 3.
 # The LQR baseline on the same plant, start and disturbance: acrobot_lqr.yaml.
 name: acrobot_hsmc
 description: acrobot, HSMC from poles [-2, -3, -4], eq. (39)-type disturbance

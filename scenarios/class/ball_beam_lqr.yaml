@@ -16,12 +16,14 @@ disturbance:
   # coordinate's acceleration and sigma 0.5 rho on the actuated one (beam), as the
   # paper's d1, d2 and d3; rho ~ U[-1, 1]. sigma = 0.0866 makes the bound sigma 0.5872 2% of
   # max_i |f_i| at the start, 2.54 (x2'') (the paper's 0.5872 is 0.46% of its |f1| = 127 at pi/6).
+  # One value per paper coordinate, in the order beam (x1), ball (x3): the offset is the ball's.
   terms:
-    - {type: paper_eq39, offset: [0.00756, 0], amplitude: [0.0433, 0.0433]}
+    - {type: paper_eq39, offset: [0, 0.00756], amplitude: [0.0433, 0.0433]}
 expect:
+  # measured 2026-12-24: seeds 0-59 (--set seed=S), both engines alike; every run completed
   over: {seeds: 20}
   status: completed
-  settle_time.x3: {lt: 1.3}        # measured: seeds 0-59, 1.146-1.161 s
-  late_max_abs.x3: {lt: 0.005}     # measured: 0.0031-0.0040 m
-  max_abs.x1: {lt: 0.06}           # measured: 0.0526-0.0530 rad
+  settle_time.x3: {lt: 1.3}        # measured: 1.175-1.192 s
+  late_max_abs.x3: {lt: 0.003}     # measured: 0.0017-0.0024 m (Q = [100, 1, 10, 1]: 0.012-0.013 m, seeds 0-19)
+  max_abs.x1: {lt: 0.06}           # measured: 0.0530-0.0534 rad
   max_abs_u: {lt: 1.2}             # measured: 1.115 N m

@@ -4,12 +4,13 @@
 # most); the model declares no coordinate map, so the default applies: x1 = shoulder, x3 =
 # elbow (the joints in qpos order; the elbow angle relative to the upper arm).
 # Gains: pole placement on MuJoCo's linearization (`hsmc-mj linearize`), sliding poles
-# (-6, -4, -2); slower poles (-3, -2, -1) and (-2, -1.5, -1) never settle within 6 s, faster ones
-# ask for more than the motor gives. The motor is weak: from 0.02 rad the upright is lost by
-# HSMC and LQR alike (seed 0), so the start is 0.01 rad.
+# (-6, -4, -2); with slower poles (-3, -2, -1) and (-2, -1.5, -1) the elbow never settles within
+# 6 s (seed 0; the shoulder at 3.3 and 4.0 s), faster ones ask for more than the motor gives.
+# The motor is weak: from 0.02 rad the upright is lost by HSMC and LQR alike (seed 0), so the
+# start is 0.01 rad.
 # Disturbance: eq. (39)'s form (an offset plus a uniform part, offset/bound as the paper's
 # 0.0872/0.5872), with the bound 0.1% of |b_i(0)| u_max = (7.88, 25.07) x 1: at 0.5% it already
-# topples the plant on most seeds (seeds 0 and 7 at 1.4 s).
+# topples the plant on most seeds (seeds 0 and 7 at 1.39 and 1.49 s).
 name: dm_acrobot_hsmc
 description: dm_control's acrobot (unmodified), HSMC from pole placement, from 0.01 rad
 plant: {model: "dm_control:suite/acrobot.xml"}

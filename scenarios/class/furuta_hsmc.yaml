@@ -3,7 +3,7 @@
 # linearization at the origin and c_r = C_(2i-1)/C_(2i), lambda from the C_(2i) ratios
 # (hsmc_mj.controllers.hsmc.gains_from_surface): c = (12.71, 2.93), lambda = -1.364.
 # Why these poles: a real set around the plant's unstable pole (10.0 rad/s); slower sets (-4, -6,
-# -8) also hold but swing the arm further (0.7 rad).
+# -8) also hold but swing the arm further (0.79 rad, seed 0).
 # The LQR baseline on the same plant, start and disturbance: furuta_lqr.yaml.
 name: furuta_hsmc
 description: furuta, HSMC from poles [-8, -10, -12], eq. (39)-type disturbance

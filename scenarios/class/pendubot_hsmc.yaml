@@ -4,7 +4,8 @@
 # (hsmc_mj.controllers.hsmc.gains_from_surface): c = (1.846, 6.766), lambda = 0.9686.
 # Why these poles: a real set near the plant's unstable poles (10.6, 4.7); from the 6 degree
 # start it keeps the torque at a fifth of the motor's 6 N m limit (the model's ctrlrange, never
-# reached); (-2, -3, -4) settles in 2.9 s, (-8, -10, -12) in 0.8 s with 2.3 N m.
+# reached), the least of the sets tried: (-2, -3, -4) settles x1 at 3.65-3.71 s with 2.25 N m,
+# (-8, -10, -12) at 1.61-1.62 s with 1.98 N m (seeds 0-19; measured 2026-12-24).
 # The LQR baseline on the same plant, start and disturbance: pendubot_lqr.yaml.
 name: pendubot_hsmc
 description: pendubot, HSMC from poles [-4, -6, -8], eq. (39)-type disturbance
