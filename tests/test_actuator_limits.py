@@ -257,3 +257,22 @@ def test_a_tendon_actuators_limit_is_reported_and_applied_by_the_cli(tmp_path, c
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["actuator_range"] == [-3.0, 3.0] and report["metrics"]["max_abs_u"] == 3.0
     assert max(abs(r["u_cmd"]) for r in rows(tmp_path / "t.csv")) > 3.0  # the LQR asks for more
+
+
+@pytest.mark.parametrize("kind", ["ball", "free"])
+def test_a_ball_or_free_joint_is_refused_by_its_name(tmp_path, cli, kind):
+    """Only hinges and slides fit eq. (1): the error names the joint and its type (it said only
+    nq != nv, which a ball or free joint also gives)."""
+    joint = '<joint name="hinge1" class="/" type="hinge" axis="0 1 0"/>'
+    assert joint in CART_POLE
+    if kind == "ball":
+        xml, name = CART_POLE.replace(joint, '<joint name="hinge1" class="/" type="ball"/>'), "hinge1"
+    else:  # a free joint is a top-level body's: a floating one beside the cart
+        xml, name = CART_POLE.replace('<body name="cart">', '<body name="floater"><freejoint name="floating"/>'
+                                      '<inertial pos="0 0 0" mass="1" diaginertia="1 1 1"/></body>\n    <body name="cart">'), "floating"
+    path = tmp_path / f"{kind}.xml"
+    path.write_text(xml)
+    spec = scenario(tmp_path, kind, path, "controller: {type: lqr, Q: [1, 1, 1, 1], R: 1}\n")
+    done = cli("validate", spec)
+    said = " ".join(done.stderr.split())
+    assert done.returncode == 2 and f"joint {name!r} is a {kind} joint" in said and "Traceback" not in said, said

@@ -256,16 +256,17 @@ class Plant:
         if bad:
             raise ModelError(f"the model holds non-finite numbers (NaN or inf) in {', '.join(bad[:6])}"
                              f"{' and more' if len(bad) > 6 else ''}; every parameter must be a finite number")
+        for j in range(model.njnt):  # first: a ball or free joint is named (it is also nq != nv)
+            kind = int(model.jnt_type[j])
+            if kind not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+                what = mujoco.mjtJoint(kind).name.removeprefix("mjJNT_").lower()
+                name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
+                raise ModelError(f"joint {name!r} is a {what} joint, not a hinge or slide; only hinge and "
+                                 "slide joints fit eq. (1)")
         if nq != nv:
             raise ModelError(
                 f"the model has nq={nq} != nv={nv}; only hinge and slide joints fit eq. (1)"
             )
-        for j in range(model.njnt):
-            if int(model.jnt_type[j]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
-                raise ModelError(
-                    f"joint {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)!r} is not a "
-                    "hinge or slide; only hinge and slide joints fit eq. (1)"
-                )
         if model.nu != 1:
             raise ModelError(
                 f"the model has {model.nu} actuators; eq. (1) is single-input: exactly one is needed"
