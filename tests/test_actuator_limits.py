@@ -276,3 +276,34 @@ def test_a_ball_or_free_joint_is_refused_by_its_name(tmp_path, cli, kind):
     done = cli("validate", spec)
     said = " ".join(done.stderr.split())
     assert done.returncode == 2 and f"joint {name!r} is a {kind} joint" in said and "Traceback" not in said, said
+
+
+def test_a_run_that_reaches_a_joints_end_stop_says_where_and_when(tmp_path, cli):
+    """dm_control's cart-pole from a 0.6 rad tilt drives its cart into the rail's end (the
+    slider's range, +-1.8 m). MuJoCo's limit constraint acts there, which f and b do not model:
+    the run says so, at the first row where MuJoCo itself has that constraint active (checked
+    with MuJoCo's own constraint list at the rows' states). The shipped start reaches no end."""
+    spec = SCENARIOS / "class" / "dm_cartpole_hsmc.yaml"
+    done = cli("run", spec, "--set", "initial_state=[0,0,0.6,0]", "--record", "none", "--json", tmp_path / "r.json",
+               "--trajectory", tmp_path / "t.csv")
+    assert done.returncode in (0, 1), done.stderr
+    said = " ".join(done.stdout.split())
+    report = json.loads((tmp_path / "r.json").read_text())
+    [stop] = report["end_stops"]
+    assert stop["joint"] == "slider" and stop["range"] == [-1.8, 1.8] and abs(stop["extreme"]) > 1.8
+    assert f"joint 'slider' reached its range [-1.8, 1.8] at t = {stop['t']:.4g} s" in said, said
+    plant = Plant.from_file(report["resolved_scenario"]["plant"]["model"].replace(
+        "dm_control:", str(Path(__import__("dm_control").__file__).parent) + "/"))
+    model, data = plant.model, mujoco.MjData(plant.model)
+
+    def limit_active(row: dict) -> bool:
+        x = np.array([row[f"x{k + 1}"] for k in range(2 * plant.n)])
+        data.qpos[:], data.qvel[:] = plant.T_inv @ x[0::2], plant.T_inv @ x[1::2]
+        mujoco.mj_forward(model, data)
+        return bool(np.any(data.efc_type[: data.nefc] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT))
+
+    table = rows(tmp_path / "t.csv")
+    first = next(k for k, r in enumerate(table) if r["t"] == stop["t"])
+    assert limit_active(table[first]) and not any(limit_active(r) for r in table[:first])
+    shipped = cli("run", spec, "--record", "none", "--json", tmp_path / "s.json")
+    assert shipped.returncode == 0 and json.loads((tmp_path / "s.json").read_text())["end_stops"] == []

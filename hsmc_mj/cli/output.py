@@ -98,8 +98,14 @@ def print_summary(report: Report, console: Console) -> None:
     print_table(console, mt)
     bounds = report.actuator_range
     if bounds is not None:
-        console.print(f"u is the force the actuator applied: the model clamps it to [{bounds[0]:g}, {bounds[1]:g}] "
-                      "(its ctrlrange, forcerange or actuatorfrcrange); u_cmd is the commanded one", highlight=False)
+        console.print(f"u is what the actuator applied (its ctrl): the model clamps it to [{bounds[0]:g}, {bounds[1]:g}] "
+                      "(its ctrlrange, forcerange, or a tendon's or joint's actuatorfrcrange); u_cmd is the commanded "
+                      "one", highlight=False)
+    for stop in report.end_stops:
+        lo, hi = stop["range"]
+        console.print(f"joint {stop['joint']!r} reached its range [{lo:g}, {hi:g}] at t = {stop['t']:.4g} s (to "
+                      f"{stop['extreme']:.4g}): MuJoCo's end stop acted there, a constraint force that f and b of "
+                      "eq. (1) do not include", highlight=False)
     def expectations(with_source: bool) -> Table:
         et = Table(title="expectations", show_edge=False)
         et.add_column("check", overflow="fold")

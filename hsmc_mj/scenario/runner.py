@@ -15,6 +15,7 @@ from ..plant.model import state_names
 from ..errors import ScenarioError
 from .compose import attribute_to_override
 from .schema import load_scenario
+from ..analysis.end_stops import end_stops
 from ..loop.actuators import model_range
 from ..loop.simulation import Observer, RunResult
 
@@ -52,6 +53,12 @@ class Report:
         """[lo, hi] of u that the model's actuator applies (ctrlrange, forcerange, ...), or None."""
         return model_range(self.setup.stepped_plant.model)
 
+    @property
+    def end_stops(self) -> list[dict[str, Any]]:
+        """The joints' ranges the run reached (:func:`hsmc_mj.analysis.end_stops.end_stops`):
+        MuJoCo's end stops acted there, a force the controller's f and b do not include."""
+        return end_stops(self.setup.stepped_plant, self.result.trajectory)
+
     def to_json(self) -> dict[str, Any]:
         names = state_names(self.setup.nominal_plant.n)
         return {
@@ -69,6 +76,7 @@ class Report:
             "coordinate_kinds": list(self.setup.nominal_plant.kinds),
             "limits": self.limits,
             "actuator_range": None if self.actuator_range is None else list(self.actuator_range),
+            "end_stops": self.end_stops,
             "final_state": [float(v) for v in self.result.final_state],
             "max_abs_u": self.metrics["max_abs_u"],
             "metrics": self.metrics,
