@@ -212,6 +212,24 @@ def test_a_compiled_law_that_raises_fails_the_run(tmp_path, compiled_engine):
     assert f"faults.py:{line_of('compiled_law')}" in report["reason"]
 
 
+@pytest.mark.parametrize("what, words", [
+    ("number", "compiled_law() returned 42, not CompiledLaw(law, params, state)"),
+    ("lambda", "that is neither @hsmc_mj.compilable.compilable nor a numba njit function"),
+    ("state", "returned state [0.0], not a 1-D float64 numpy array"),
+    ("returns_a_float", "its compiled law does not compile with numba (")])
+def test_a_compiled_law_the_kernel_cannot_take_fails_the_run(tmp_path, compiled_engine, what, words):
+    """What compiled_law() returns is checked before the kernel takes it, and a law numba cannot
+    type (one returning a float, not (status, u)) fails the run with numba's reason: the
+    plug-in's fault, exit 1, never an internal error (each was exit 3)."""
+    path = scenario(tmp_path, "CompiledLawWrong", {"what": what})
+    out = run_cli("run", path, "--record", "none", "--json", tmp_path / "r.json", cwd=tmp_path)
+    assert out.returncode == 1, out.stdout + out.stderr
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["status"] == "failed" and report["end_time"] == 0.0, report["reason"]
+    assert words in report["reason"] and "Compiled laws" in report["reason"], report["reason"]
+    assert "internal error" not in out.stdout + out.stderr and not re.search(r"\x1b", report["reason"])
+
+
 @pytest.mark.parametrize("target", ["sys:exit", "os:_exit", "builtins:print", "builtins:SystemExit"])
 def test_targets_that_are_not_controllers_are_refused(tmp_path, target):
     path = tmp_path / "s.yaml"

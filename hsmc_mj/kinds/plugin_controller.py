@@ -20,10 +20,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 
 from ..controllers.base import ControlUndefined
 from ..loop import stops
-from .plugin_errors import clean, describe, full_traceback, user_frames, where
+from .plugin_errors import COMPILE_HINT, clean, describe, full_traceback, user_frames, where
 
 __all__ = ["ControllerContext", "PluginController", "PluginFailure", "users_interrupt", "excerpt"]
 
@@ -152,6 +153,24 @@ def excerpt(value: Any, limit: int) -> str:
     return clean(_excerpt(value, limit), limit + 20)
 
 
+def compiled_law_problem(offer: Any) -> str | None:
+    """Why ``offer`` (what a plug-in's ``compiled_law()`` returned) is not a
+    :class:`~hsmc_mj.controllers.base.CompiledLaw` the kernel can take, or None."""
+    from ..compilable import is_compilable
+
+    if not isinstance(offer, tuple) or len(offer) != 3:
+        return f"returned {excerpt(offer, 60)}, not CompiledLaw(law, params, state)"
+    law, params, state = offer
+    if not (hasattr(law, "py_func") or is_compilable(law)):
+        return (f"returned a law {excerpt(law, 60)} that is neither @hsmc_mj.compilable.compilable nor a numba "
+                "njit function")
+    if not isinstance(params, tuple):
+        return f"returned params {excerpt(params, 60)}, not a tuple of numbers and numpy arrays"
+    if not (isinstance(state, np.ndarray) and state.dtype == np.float64 and state.ndim == 1):
+        return f"returned state {excerpt(state, 60)}, not a 1-D float64 numpy array"
+    return None
+
+
 class PluginController:
     """An outside controller object in the ``Controller`` protocol (see the module docstring).
 
@@ -255,7 +274,7 @@ class PluginController:
         running[0] = True
         try:
             offer = self.obj.compiled_law
-            return offer() if callable(offer) else None
+            law = offer() if callable(offer) else None
         except stops.Stopped:
             return None  # the stop flag is set: the run ends at its first step
         except BaseException as exc:  # noqa: BLE001
@@ -263,6 +282,18 @@ class PluginController:
             return None
         finally:
             running[0] = False
+        problem = None if law is None else compiled_law_problem(law)
+        if problem is not None:  # fails the run at its first step, as one that raises does
+            self._compiled_failure = self._pending = PluginFailure(f"{self.label}: compiled_law() {problem}; {COMPILE_HINT}")
+            return None
+        return law
+
+    def compile_failure(self, exc: BaseException) -> PluginFailure:
+        """The run's failure when numba cannot compile the kernel with this plug-in's law (the
+        first lines of numba's message: its typing error, where in the law)."""
+        head = " ".join(str(exc).split("\n")[:3])
+        return PluginFailure(f"{self.label}: its compiled law does not compile with numba ({clean(head, 300)}); "
+                             f"{COMPILE_HINT}")
 
     def compute(self, x, f, b) -> float:
         """u from the object's ``compute(x, f, b)`` on a copy of x, checked to be a finite number."""

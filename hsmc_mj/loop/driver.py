@@ -198,6 +198,11 @@ def run(sim: "Simulation", engine: Engine) -> tuple[str, str | None, int]:
             if code != outcomes.COMPLETED:
                 status, reason = word(sim, code, index, value, failure[0], ym if sensor is not None else None, step)
                 break
+    except Exception as exc:  # noqa: BLE001 - only a plug-in's law that numba cannot compile is kept
+        failure = _compile_failure(sim, engine, exc)
+        if failure is None:
+            raise
+        status, reason = "failed", str(failure)
     except (KeyboardInterrupt, stops.Stopped):
         # Ctrl-C ends the run like any other stop: what ran so far is kept and recorded
         # (Stopped: a stop signal that ended a plug-in's code which did not return); the rows
@@ -206,6 +211,15 @@ def run(sim: "Simulation", engine: Engine) -> tuple[str, str | None, int]:
         status, reason = "interrupted", stops.reason(int(round(sim.data.time / h)) * h)
     sink.publish(row)
     return status, reason, step
+
+
+def _compile_failure(sim, engine: Engine, exc: Exception):
+    """The plug-in's failure when ``exc`` is numba's refusal to compile the kernel with its law
+    (a run that fails: the plug-in's fault, not hsmc-mj's), else None."""
+    words = getattr(sim.controller, "compile_failure", None)
+    if not engine.compiled or words is None or type(exc).__module__.split(".")[0] != "numba":
+        return None
+    return words(exc)
 
 
 def _span_end(sim, step: int, row: int, base: int, capacity: int, event: int | None, drawn: int | None,

@@ -9,6 +9,7 @@ import time
 import numpy as np
 
 import faults_helper  # modules beside this file
+from hsmc_mj.compilable import compilable
 from lqr_plugin import PluginLQR
 
 
@@ -160,3 +161,26 @@ class CompiledLawRaises(Base):
 
     def compiled_law(self):
         raise NotImplementedError("no numba here")  # LINE: compiled_law
+
+
+@compilable
+def _returns_a_float(x, f, b, params, state, parts, layers, surfaces):
+    return 0.0  # not (status, u)
+
+
+class CompiledLawWrong(Base):
+    """compiled_law() returns something the kernel cannot take: ``what`` says which."""
+
+    def __init__(self, context, what="number", **params):
+        super().__init__(context, **params)
+        self.what = what
+
+    def compute(self, x, f, b):
+        return 0.0
+
+    def compiled_law(self):
+        from hsmc_mj import CompiledLaw
+
+        return {"number": 42, "lambda": CompiledLaw(lambda *a: (0, 0.0), (), np.zeros(1)),
+                "state": CompiledLaw(_returns_a_float, (), [0.0]),
+                "returns_a_float": CompiledLaw(_returns_a_float, (), np.zeros(1))}[self.what]
