@@ -574,6 +574,18 @@ CLI_CASES = {  # name -> (command, make(tmp_path) -> (scenario path, extra args)
     "plant.coordinates": ("validate", lambda t: (write(t, "plant: {coordinates: [a, b]}\n"), []), ["plant.coordinates"]),
     "a complex initial state": ("validate", lambda t: (write(t, "initial_state: ['(-1)**0.5', 0, 0, 0, 0, 0]\n"), []),
                                 ["initial_state.0", "not a real number"]),
+    # a control character: PyYAML's reader refuses it as the loader is made (it was exit 3)
+    "a control character": ("run", lambda t: (write(t, f"extends: {FIG3}\nname: a\x01b\n"), []),
+                            ["line 2, column 8", "control character #x0001"]),
+    "a DEL": ("validate", lambda t: (write(t, "name: a\x7fb\n"), []), ["control character #x007f"]),
+    # a name is printed and names the files: ESC could drive the terminal (it was printed raw)
+    "an escape in the name": ("run", lambda t: (FIG3, ["--set", "name=a\x1b[31mred"]), ["name", "control characters"]),
+    "a sine of 1e308 Hz": ("run", lambda t: (write(t, "disturbance: {terms: [{type: sine, amplitude: [1, 1, 1], "
+                                                      "frequency: 1.0e308}]}\n"), []),
+                           ["disturbance.terms.0.frequency"]),
+    # within its documented range, but refusing b(0) at the origin: the key is the tolerance
+    "singular_tol 0.5": ("run", lambda t: (FIG3, ["--set", "controller.singular_tol=0.5"]),
+                         ["controller.singular_tol", "0.5 makes the law undefined at the origin"]),
 }
 
 

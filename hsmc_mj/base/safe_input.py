@@ -184,21 +184,36 @@ def load_yaml(text: str, max_nodes: int = MAX_YAML_NODES, max_depth: int = MAX_Y
     problem or exceeded limit (a scalar PyYAML cannot convert, such as an integer of 5000
     digits, included).
     """
-    loader = _BoundedLoader(text, max_nodes, max_depth)
+    try:  # the reader checks every character as the loader is made (a control character fails there)
+        loader = _BoundedLoader(text, max_nodes, max_depth)
+    except yaml.YAMLError as exc:
+        raise InputError(_yaml_problem(exc, text)) from None
     try:
         return loader.get_single_data()
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        context = getattr(exc, "context", None)
-        if context and getattr(exc, "problem", None):
-            problem = f"{context}, {problem}"
-        raise InputError(f"not valid YAML{at}: {_bounded(problem, 300)}") from None
+        raise InputError(_yaml_problem(exc, text)) from None
     except (ValueError, OverflowError, RecursionError) as exc:  # e.g. int('9' * 5000)
         raise InputError(f"not valid YAML: {_bounded(str(exc), 300)}") from None
     finally:
         loader.dispose()
+
+
+def _yaml_problem(exc: yaml.YAMLError, text: str) -> str:
+    """"not valid YAML at line L, column C: problem" for a parser's error or a reader's (an
+    unacceptable character, which PyYAML places by its offset in the text)."""
+    if isinstance(exc, yaml.reader.ReaderError):
+        line = text.count("\n", 0, exc.position) + 1
+        column = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
+        char = exc.character if isinstance(exc.character, str) else chr(exc.character)
+        return (f"not valid YAML at line {line}, column {column}: the control character #x{ord(char):04x} is not "
+                f"allowed ({_bounded(str(exc.reason), 100)}); YAML takes printable characters, tabs and newlines")
+    mark = getattr(exc, "problem_mark", None)
+    at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+    problem = getattr(exc, "problem", None) or str(exc)
+    context = getattr(exc, "context", None)
+    if context and getattr(exc, "problem", None):
+        problem = f"{context}, {problem}"
+    return f"not valid YAML{at}: {_bounded(problem, 300)}"
 
 
 def _bounded(text: str, limit: int) -> str:

@@ -18,6 +18,9 @@ from ..base.config import PAPER, NonNegative, Number, Part, Pole, Positive, Swit
 
 __all__ = ["HSMCConfig", "SingleLayerConfig", "LQRConfig"]
 
+#: the HSMC's default singular_tol: |b_i| (or |sum w_r b_r|) below it times max |b| is no input
+DEFAULT_SINGULAR_TOL = 1e-9
+
 
 class HSMCConfig(Part):
     """The hierarchical controller, eqs. (3)-(19); defaults are the paper's gains. With ``poles``
@@ -45,7 +48,7 @@ class HSMCConfig(Part):
     """The disturbance bound d̄ the compensator uses; default: the disturbance's own bound."""
     switching: SwitchingConfig = Field(default_factory=SwitchingConfig)
     """The switching function sw."""
-    singular_tol: Positive = 1e-9
+    singular_tol: Positive = DEFAULT_SINGULAR_TOL
     """|b_i| or |Σ w_r b_r| below this (relative) makes the law undefined: the run ends `failed`."""
 
     @model_validator(mode="after")
@@ -121,11 +124,18 @@ def _b_at_origin_nonzero(plant, order: list[int], tol: float, source: str) -> No
 
     b = np.abs(np.array(Dynamics(plant).at_state(np.zeros(2 * plant.n))[1]))
     small = [plant.names[i] for i in order if b[i] <= tol * b.max()]
+    shown = [float(f'{v:.4g}') for v in b]
+    if b.max() > 0.0 and small and not any(b[i] <= DEFAULT_SINGULAR_TOL * b.max() for i in order):
+        # none vanishes by the default tolerance: it is the scenario's tolerance that refuses them
+        raise ScenarioError(
+            source, "controller.singular_tol",
+            f"{tol:g} makes the law undefined at the origin already: |b_i| <= singular_tol * max |b| there for "
+            f"{small} (b(0) = {shown}); singular_tol is relative to max |b| (default {DEFAULT_SINGULAR_TOL:g})")
     if b.max() == 0.0 or small:
         raise OutsideClass(
             source, "plant.model",
             f"{plant.path.name}: b_i vanishes at the origin for {small or list(plant.names)} "
-            f"(b(0) = {[float(f'{v:.4g}') for v in b]}): the force u does not reach "
+            f"(b(0) = {shown}): the force u does not reach "
             "that subsystem, so u_eq,i of eq. (6) is undefined; eq. (1) needs every b_i != 0",
         )
 

@@ -7,7 +7,7 @@ paper coordinate (n).
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import Field
 
@@ -51,8 +51,8 @@ class SineTerm(Part):
     """A sinusoid: amplitude sin(2π frequency t + phase)."""
     amplitude: list[Number]
     """n values."""
-    frequency: Positive
-    """[Hz]."""
+    frequency: Annotated[Positive, Field(le=1e9)]
+    """[Hz], at most 1e9 (far above any control rate, which aliases it anyway; beyond, 2π frequency t overflows)."""
     phase: Number = 0.0
     """[rad]."""
 

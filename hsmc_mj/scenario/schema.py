@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import types
 import typing
+import unicodedata
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
@@ -198,6 +199,15 @@ class Scenario(Part):
     """How the metrics are measured (settling bands)."""
     recording: RecordingConfig = Field(default_factory=RecordingConfig)
     """What `hsmc-mj run` records."""
+
+    @field_validator("name")
+    @classmethod
+    def _printable_name(cls, name: str | None) -> str | None:
+        # a name is printed to the terminal and becomes part of the recordings' file names
+        if name is not None and any(unicodedata.category(ch) == "Cc" for ch in name):
+            raise ValueError("a name is printed and names the recordings' files: control characters "
+                             "(ESC, tab, newline, ...) are not allowed in it")
+        return name
     expect: dict[str, Any] = Field(default_factory=dict)
     """Checks on the metrics (`settle_time.x1: {lt: 4}`), optionally a claim over seeds (`over: {seeds: 20}`); a failed check is exit 1. See [Scenarios](scenarios.md#expectations)."""
 
