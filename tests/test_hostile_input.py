@@ -557,6 +557,25 @@ def test_runs_prints_whole_paths_at_80_and_120_columns(tmp_path):
 
 
 NAN_GEAR = ('gear="1"', 'gear="nan"')
+
+
+def _png_header(tmp_path: Path, width: int, height: int) -> Path:
+    """A PNG's signature and header declaring width x height pixels (no image data: the header
+    is what says how much MuJoCo would decode)."""
+    import struct
+    import zlib
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    chunk = struct.pack(">I", len(ihdr)) + b"IHDR" + ihdr + struct.pack(">I", zlib.crc32(b"IHDR" + ihdr))
+    path = tmp_path / "huge.png"
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk)
+    return path
+
+
+def _with_asset(tmp_path: Path, asset: str) -> Path:
+    return write(tmp_path, json.dumps({"plant": {"model": str(mjcf(tmp_path, ("<compiler ", f"<asset>{asset}</asset><compiler ")))}}))
+
+
 CLI_CASES = {  # name -> (command, make(tmp_path) -> (scenario path, extra args), fragments)
     "latin-1 scenario": ("validate", lambda t: (write(t, "name: caf\xe9\n".encode("latin-1")), []), ["not UTF-8"]),
     "scenario is /dev/zero": ("run", lambda t: (Path("/dev/zero"), []), ["/dev/zero", "character device"]),
@@ -578,6 +597,15 @@ CLI_CASES = {  # name -> (command, make(tmp_path) -> (scenario path, extra args)
     "a control character": ("run", lambda t: (write(t, f"extends: {FIG3}\nname: a\x01b\n"), []),
                             ["line 2, column 8", "control character #x0001"]),
     "a DEL": ("validate", lambda t: (write(t, "name: a\x7fb\n"), []), ["control character #x007f"]),
+    # a few bytes that MuJoCo would compile into gigabytes (a 20000^2 height field took 6.7 GB)
+    "a height field of 4e8 cells": ("validate", lambda t: (_with_asset(t, '<hfield name="h" nrow="20000" ncol="20000" '
+                                                                        'size="1 1 1 1"/>'), []),
+                                    ["plant.model", "<hfield nrow= ncol=>", "400000000 cells"]),
+    "a skybox of 6 x 1e8 texels": ("validate", lambda t: (_with_asset(t, '<texture name="s" type="skybox" builtin="flat" '
+                                                                       'width="10000" height="10000"/>'), []),
+                                   ["plant.model", "<texture width= height=>"]),
+    "a PNG of 1e10 pixels": ("validate", lambda t: (_with_asset(t, f'<texture name="p" type="2d" file="{_png_header(t, 100000, 100000)}"/>'), []),
+                             ["plant.model", "100000 x 100000 pixels"]),
     # a name is printed and names the files: ESC could drive the terminal (it was printed raw)
     "an escape in the name": ("run", lambda t: (FIG3, ["--set", "name=a\x1b[31mred"]), ["name", "control characters"]),
     "a sine of 1e308 Hz": ("run", lambda t: (write(t, "disturbance: {terms: [{type: sine, amplitude: [1, 1, 1], "

@@ -14,13 +14,19 @@ import numpy as np
 from ..base.safe_input import InputError, read_bounded
 from ..errors import ModelError
 
-__all__ = ["check_model_files", "non_finite_fields", "read_bounded_size", "MAX_MJCF_BYTES", "MAX_ASSET_BYTES"]
+__all__ = ["check_model_files", "non_finite_fields", "read_bounded_size", "MAX_MJCF_BYTES", "MAX_ASSET_BYTES",
+           "MAX_ASSET_CELLS"]
 
 
 #: an MJCF file larger than this is refused (the shipped ones are a few KiB)
 MAX_MJCF_BYTES = 16 << 20
 #: an asset (mesh, texture, included file) larger than this is refused
 MAX_ASSET_BYTES = 512 << 20
+#: a height field's or texture's cells (declared, or a PNG's pixels) beyond this are refused:
+#: MuJoCo allocates them as it compiles (the shipped models have none; a 4096 x 4096 map passes)
+MAX_ASSET_CELLS = 1 << 25
+#: copies one <replicate> may make
+MAX_REPLICATE = 100_000
 
 
 def _float_fields(obj) -> list[str]:
@@ -87,6 +93,7 @@ def check_model_files(path: Path) -> None:
             continue  # MuJoCo reports its own parse error
         asset_dirs += _compiler_dirs(root, main.parent)
         for element in root.iter():
+            _check_declared_size(element)
             name = element.get("file")
             if not name:
                 continue
@@ -101,6 +108,47 @@ def check_model_files(path: Path) -> None:
                     read_bounded_size(found, MAX_ASSET_BYTES)
                 except InputError as exc:
                     raise ModelError(f"the file {found} named by <{element.tag} file=...> {exc}") from None
+                if element.tag in ("texture", "hfield") and found.suffix.lower() == ".png":
+                    _check_png_size(found, element.tag)
+
+
+def _check_declared_size(element) -> None:
+    """Refuse a height field, texture or replicate that its attributes, a few bytes in the
+    file, make MuJoCo allocate gigabytes for as it compiles (a 20000 x 20000 height field is
+    1.6 GB of floats and more of collision data)."""
+    tag = element.tag
+    if tag == "hfield" and element.get("nrow") and element.get("ncol"):
+        _refuse_cells(_int(element, "nrow") * _int(element, "ncol"), "<hfield nrow= ncol=>", element)
+    elif tag == "texture" and element.get("width") and element.get("height"):
+        faces = 6 if element.get("type") in ("cube", "skybox") else 1
+        _refuse_cells(_int(element, "width") * _int(element, "height") * faces, "<texture width= height=>", element)
+    elif tag == "replicate" and element.get("count") and _int(element, "count") > MAX_REPLICATE:
+        raise ModelError(f"<replicate count={element.get('count')}> makes more than {MAX_REPLICATE} copies")
+
+
+def _int(element, attr: str) -> int:
+    try:
+        return max(0, int(float(element.get(attr))))
+    except (TypeError, ValueError, OverflowError):
+        return 0  # not a number: MuJoCo reports it
+
+
+def _refuse_cells(cells: int, what: str, element) -> None:
+    if cells > MAX_ASSET_CELLS:
+        name = element.get("name") or element.get("file") or "unnamed"
+        raise ModelError(f"{what} of {name!r} declares {cells} cells, which MuJoCo would allocate as it "
+                         f"compiles the model; at most {MAX_ASSET_CELLS} are accepted")
+
+
+def _check_png_size(path: Path, tag: str) -> None:
+    """A PNG's width and height from its header (a small PNG can decode to gigabytes)."""
+    with open(path, "rb") as fh:
+        head = fh.read(24)
+    if head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR":
+        width, height = int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+        if width * height > MAX_ASSET_CELLS:
+            raise ModelError(f"the PNG {path} named by <{tag} file=...> is {width} x {height} pixels, which MuJoCo "
+                             f"would decode as it compiles the model; at most {MAX_ASSET_CELLS} are accepted")
 
 
 def _first_existing(name: str, folders: list[Path]) -> Path | None:
