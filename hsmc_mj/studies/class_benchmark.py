@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from ..scenario.claims import derived_seeds
 from ..errors import OutsideClass, ScenarioError
@@ -75,6 +75,17 @@ class ClassStudy(_Part):
     set: dict[str, Any] = Field(default_factory=dict)  # overrides for every run (e.g. a shorter horizon)
     members: dict[str, dict[str, RowSpec | str]]
 
+    @field_validator("members")
+    @classmethod
+    def _some_rows(cls, members: dict[str, dict[str, RowSpec | str]]) -> dict[str, dict[str, RowSpec | str]]:
+        if not members:
+            raise ValueError("give at least one member, each with one scenario per controller "
+                             "(e.g. acrobot: {hsmc: ../scenarios/class/acrobot_hsmc.yaml})")
+        for member, rows in members.items():
+            if not rows:
+                raise ValueError(f"{member}: give at least one controller's scenario (e.g. hsmc: SCENARIO.yaml)")
+        return members
+
 
 def is_class_study(path: Path) -> bool:
     """Whether a study file says ``type: class`` (read bounded; any problem: not this kind)."""
@@ -96,7 +107,8 @@ def load_class_study(path: Path) -> ClassStudy:
     except ValidationError as exc:
         err = exc.errors()[0]
         key = ".".join(str(p) for p in err["loc"])
-        raise ScenarioError(source, key or None, "unknown key" if err["type"] == "extra_forbidden" else err["msg"]) from None
+        message = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
+        raise ScenarioError(source, key or None, message) from None
     folder = Path(path).resolve().parent
     members = {}
     for member, rows in study.members.items():

@@ -46,8 +46,10 @@ def plugin_cost_lines(study, source: str, rows: list[dict[str, Any]]) -> list[st
     from ..scenario.runner import prepare
     from .plan import Plan
 
-    try:
-        first = Plan(study, source).spec(0)
+    try:  # validated: a relative axis scales the base values that validate() reads
+        plan = Plan(study, source)
+        plan.validate()
+        first = plan.spec(0)
     except (ScenarioError, IndexError):
         return []
     lines, others = [], []

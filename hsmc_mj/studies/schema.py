@@ -9,10 +9,11 @@ sample index of ``samples`` draws, which takes the place of the first sampling a
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from ..errors import ScenarioError
 from ..base.expr import ExpressionError, parse_number
@@ -31,6 +32,22 @@ def _number(value: Any) -> float:
 
 
 Number = Annotated[float, BeforeValidator(_number)]
+
+#: the largest |weight| of a cost term and the largest penalty (a cost of such terms stays finite)
+MAX_WEIGHT = 1e150
+
+
+def _weight(value: float) -> float:
+    if not math.isfinite(value):
+        raise ValueError(f"expected a finite number, got {value}")
+    if abs(value) > MAX_WEIGHT:
+        raise ValueError(f"{value:.3g} is too large: at most {MAX_WEIGHT:g} in size (a cost is a sum of weight x "
+                         "metric, which must stay a number)")
+    return value
+
+
+# written as a number or as arithmetic ('1/3', 'pi/6'), as a scenario's numbers are
+Weight = Annotated[float, BeforeValidator(lambda v: _number(v) if isinstance(v, str) else v), AfterValidator(_weight)]
 
 
 class Part(BaseModel):
@@ -109,6 +126,13 @@ class Axis(Part):
             raise ValueError("values: give at least one value")
         if self.relative and (self.values is None and self.kind not in ("grid", "random", "sobol")):
             raise ValueError("relative applies to numeric axes (values, grid, random, sobol)")
+        if self.relative and self.values is not None:
+            # factors of the base value, read as numbers: PyYAML reads 1e3 or pi/6 as text
+            for j, v in enumerate(self.values):
+                try:
+                    self.values[j] = _number(v)
+                except ValueError as exc:
+                    raise ValueError(f"values.{j}: a relative axis's values are factors of the base value: {exc}") from None
         if self.name is None:
             self.name = self.key
         return self
@@ -142,16 +166,17 @@ class CostConfig(Part):
     max |u| exceeds ``force_bound`` costs ``penalty`` plus how far it missed (so the optimizer
     can still rank infeasible candidates)."""
 
-    terms: dict[str, float] = Field(default_factory=lambda: {"ise.angles": 1.0, "ise.cart": 1.0, "max_abs_u": 1e-3})
-    force_bound: Annotated[float, Field(gt=0)] | None = None
-    penalty: Annotated[float, Field(gt=0)] = 1e3
+    # finite and at most MAX_WEIGHT in size: a sum of weight * metric stays a number
+    terms: dict[str, Weight] = Field(default_factory=lambda: {"ise.angles": 1.0, "ise.cart": 1.0, "max_abs_u": 1e-3})
+    force_bound: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = None
+    penalty: Annotated[Weight, Field(gt=0)] = 1e3
 
 
 class OptimizerConfig(Part):
     method: Literal["differential_evolution", "nelder_mead"] = "differential_evolution"
     maxiter: Annotated[int, Field(ge=1)] = 30
     popsize: Annotated[int, Field(ge=1)] = 8  # differential_evolution: population = popsize * dims
-    tol: Annotated[float, Field(ge=0)] = 0.01
+    tol: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.01
 
 
 class TuneConfig(Part):
@@ -163,6 +188,14 @@ class TuneConfig(Part):
     cost: CostConfig = Field(default_factory=CostConfig)
     optimizer: OptimizerConfig = Field(default_factory=OptimizerConfig)
     start: dict[str, Number] | None = None  # nelder_mead's start (default: the base's values)
+
+    @field_validator("cases")
+    @classmethod
+    def _some_case(cls, cases: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        if not cases:
+            raise ValueError("give at least one named case (its overrides; {} runs the base as it is), or leave "
+                             "'cases' out for the base scenario alone")
+        return cases
 
     @model_validator(mode="after")
     def _bounds(self):

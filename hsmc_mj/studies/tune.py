@@ -26,14 +26,57 @@ from ..analysis.metrics import metric_names
 from ..scenario.runner import prepare
 from .executors import Executor
 from .keys import key_problem
-from .plan import RunSpec, lookup, encode_override, run_seed
+from .plan import MAX_RUNS, RunSpec, lookup, encode_override, run_seed
 from .identity import check_resumable, controller_files, fingerprint_of, study_identity
 from .lock import hold_out
 from .results import ResultsWriteError, ResultWriter, clear, clear_temporary, read_meta, scan_parts, set_aside, write_meta, write_text
 from .schema import Study
-from .worker import Task, row_columns
+from .worker import Task, metric_columns, row_columns
 
-__all__ = ["TunePlan", "TuneResult", "run_tune", "row_cost", "row_miss", "row_feasible"]
+__all__ = ["TunePlan", "TuneResult", "run_tune", "row_cost", "row_miss", "row_feasible", "search_runs", "check_budget"]
+
+
+def search_runs(method: str, maxiter: int, popsize: int, parameters: int, cases: int) -> int:
+    """The most runs a search can make, as scipy counts its evaluations (no polishing), times
+    the cases each candidate runs. Differential evolution evaluates its population of
+    max(5, popsize * N) candidates once to start and once per generation:
+    (maxiter + 1) * population. Nelder-Mead evaluates its N + 1 vertices, then at most N + 2
+    points an iteration (a reflection, an expansion or a contraction, a shrink of N), for
+    maxiter - 1 iterations: at most (maxiter + 1) * (N + 2)."""
+    if method == "differential_evolution":
+        return (maxiter + 1) * max(5, popsize * parameters) * cases
+    return (maxiter + 1) * (parameters + 2) * cases
+
+
+def check_budget(study: Study, source: str, maxiter: int | None = None) -> None:
+    """Refuse, before anything runs, a search that can make more than MAX_RUNS runs (the cap
+    of a sweep): a popsize of 10**9 built a population of 10**9 candidates, 7.6 GB in 20 s before
+    the first run. ``maxiter`` is the command line's --maxiter, if given."""
+    cfg = study.tune
+    opt = cfg.optimizer
+    n, cases = len(cfg.parameters), len(cfg.cases)
+    iters = maxiter or opt.maxiter
+    runs = search_runs(opt.method, iters, opt.popsize, n, cases)
+    if runs <= MAX_RUNS:
+        return
+    where, key = ("--maxiter", None) if maxiter else (source, "tune.optimizer.maxiter")
+    of = f"{cases} case{'s' if cases != 1 else ''}"
+    params = f"{n} parameter{'s' if n != 1 else ''}"
+    if opt.method == "differential_evolution":
+        population = max(5, opt.popsize * n)
+        what = (f"{iters} generations of a population of {population} (popsize {opt.popsize} x {params}, "
+                f"at least 5), each candidate running {of}, make up to {runs} runs ((maxiter + 1) x population x cases)")
+        most = MAX_RUNS // (population * cases) - 1
+        if most < 1:  # the population alone is too large (even for maxiter 1): the popsize is at fault
+            where, key = source, "tune.optimizer.popsize"
+            fix = f"lower popsize (at most {max(1, MAX_RUNS // (2 * n * cases))} for {params} and {of})"
+        else:
+            fix = f"lower maxiter (at most {most} for this population) or popsize"
+    else:
+        what = (f"{iters} Nelder-Mead iterations over {params}, each point running {of}, make up to {runs} runs "
+                "((maxiter + 1) x (parameters + 2) x cases)")
+        fix = f"lower maxiter (at most {max(1, MAX_RUNS // ((n + 2) * cases) - 1)} here)"
+    raise ScenarioError(where, key, f"{what}; a search makes at most {MAX_RUNS} runs (as a sweep): {fix}")
 
 
 class TunePlan:
@@ -49,6 +92,7 @@ class TunePlan:
         self.duration = 1.0
         self.start: list[float] = []
         self.columns: dict[str, str] = {}
+        check_budget(study, source)
 
     def case_overrides(self, c: int) -> list[str]:
         name, overrides = self.cases[c]
@@ -97,9 +141,14 @@ class TunePlan:
                 value = 0.5 * (low + high)
             self.start.append(min(max(float(value), low), high))
         names = metric_names(base_setup.nominal_plant)
+        numeric = [k for k, kind in metric_columns(base_setup.nominal_plant).items() if kind == "float"]
         for term in self.cfg.cost.terms:
             if term not in names:
-                raise ScenarioError(self.source, "tune.cost.terms", f"{term!r} is not a metric; metrics: {', '.join(names)}")
+                raise ScenarioError(self.source, f"tune.cost.terms.{term}", f"{term!r} is not a metric; metrics: {', '.join(numeric)}")
+            if term not in numeric:  # status is text; diverged, failed, interrupted are yes/no
+                raise ScenarioError(self.source, f"tune.cost.terms.{term}", f"{term!r} is not a numeric metric (a cost "
+                                    "term is weight x a number; a run that does not complete already costs the "
+                                    f"penalty); numeric metrics: {', '.join(numeric)}")
         for c in range(len(self.cases)):
             try:
                 prepare(self.study.base, self.case_overrides(c) + [encode_override(k, v) for k, v in zip(self.keys, self.start)])
@@ -138,13 +187,20 @@ def row_cost(row: dict[str, Any], terms: dict[str, float], force_bound: float | 
     miss = row_miss(row, force_bound, duration)
     if miss:
         return penalty * (1.0 + miss)
+    total = _terms_total(row, terms)
+    return penalty * 2.0 if total is None else total
+
+
+def _terms_total(row: dict[str, Any], terms: dict[str, float]) -> float | None:
+    """sum(weight * metric) of one run; None if a term is missing or not finite, or the sum
+    is not (weights are at most 1e150 in size, a metric may still be large enough)."""
     total = 0.0
     for key, weight in terms.items():
         v = row.get(key)
         if v is None or not math.isfinite(v):
-            return penalty * 2.0
+            return None
         total += weight * v
-    return total
+    return total if math.isfinite(total) else None
 
 
 def row_feasible(row: dict[str, Any], terms: dict[str, float], force_bound: float | None, duration: float) -> bool:
@@ -153,7 +209,7 @@ def row_feasible(row: dict[str, Any], terms: dict[str, float], force_bound: floa
     feasible ones can average below the penalty)."""
     if row_miss(row, force_bound, duration):
         return False
-    return all(row.get(k) is not None and math.isfinite(row[k]) for k in terms)
+    return _terms_total(row, terms) is not None
 
 
 @dataclass
@@ -205,7 +261,9 @@ def run_tune(plan: TunePlan, executor: Executor, out: Path, *, fmt: str = "auto"
     proposes the same candidates again, and the runs already on disk are taken from there
     instead of being run again (their parameters are checked against the proposal). The folder
     is locked while the search runs; a failed write (a full disk) is exit 2 and keeps the runs
-    written before it."""
+    written before it. A ``maxiter`` that would make more than MAX_RUNS runs is exit 2 first."""
+    if maxiter is not None:
+        check_budget(plan.study, plan.source, maxiter)
     with hold_out(out, "search"):
         try:
             return _run_tune(plan, executor, out, fmt, maxiter, console, resume, overwrite)
@@ -288,11 +346,11 @@ def _run_tune(plan: TunePlan, executor: Executor, out: Path, fmt: str, maxiter: 
     finally:
         writer.close()
     best = {k: float(v) for k, v in zip(plan.keys, state["best_x"])}
-    feasible = state["best_met"]  # the best candidate's runs, case by case
-    result = TuneResult(best, state["best"], feasible, state["candidate"], interrupted, state["history"], message,
+    best_met = state["best_met"]  # the best candidate's runs, case by case
+    result = TuneResult(best, state["best"], best_met, state["candidate"], interrupted, state["history"], message,
                         reused=state["reused"])
     write_text(out / "tune.json", json.dumps({
-        "study": plan.study.name, "best": best, "cost": result.cost, "feasible": feasible,
+        "study": plan.study.name, "best": best, "cost": result.cost, "feasible": best_met,
         "candidates": result.evaluations, "runs": state["index"], "history": result.history,
         "message": message, "set": [encode_override(k, v) for k, v in best.items()],
     }, indent=2) + "\n")

@@ -1,0 +1,229 @@
+"""Bad study input is a clear exit 2 naming the file and the key, before anything runs (found by
+an audit): a search beyond a sweep's cap of runs, an empty ``cases`` or ``members``, a cost term
+that is not a number, weights that are not finite, and a relative axis's values written as
+``1e3`` or ``pi/6`` (text to PyYAML), which are read as the numbers they denote.
+
+Through the real CLI, under the memory limit and timeout of tests/test_hostile_input.py (a
+search of 1e9 x 1e9 grew to 7.6 GB in 20 s); slow by the fast loop's rule (each starts the CLI).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import pytest
+import yaml
+
+from conftest import ROOT
+from test_hostile_input import assert_clear_error, bounded_cli
+from hsmc_mj.errors import ScenarioError
+from hsmc_mj.studies.plan import MAX_RUNS
+from hsmc_mj.studies.schema import load_study
+from hsmc_mj.studies.tune import TunePlan
+
+BASE = str(ROOT / "scenarios" / "paper_fig3.yaml")
+SHORT = {"timing.duration": 0.05, "expect": {}}
+
+
+def tune_study(tmp_path: Path, name: str = "bad", **tune) -> Path:
+    block = {"parameters": {"controller.k": [0.5, 3.0]}, "optimizer": {"maxiter": 1, "popsize": 1}, **tune}
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump({"type": "tune", "base": BASE, "set": SHORT, "tune": block}, sort_keys=False))
+    return path
+
+
+def refused(proc, path: Path | str | None, *fragments: str) -> str:
+    err = assert_clear_error(proc, *fragments)
+    if path is not None:
+        assert str(Path(path).name) in err, err
+    return err
+
+
+# ---------------------------------------------------------------------------------------------
+# 1. the size of a search
+
+
+@pytest.mark.slow
+def test_a_search_of_more_runs_than_a_sweeps_cap_is_exit_2_before_anything_runs(tmp_path):
+    path = tune_study(tmp_path, optimizer={"maxiter": 1_000_000_000, "popsize": 1_000_000_000})
+    out = tmp_path / "out"
+    err = refused(bounded_cli("tune", path, "--out", out, "--jobs", "1", timeout=60), path,
+                  "tune.optimizer.popsize", str(MAX_RUNS))
+    assert "lower popsize" in err
+    assert not out.exists()  # nothing ran, nothing was written
+
+
+@pytest.mark.parametrize("optimizer, key", [
+    ({"popsize": 10_000_000}, "tune.optimizer.popsize"),  # one generation is already too many
+    ({"maxiter": 1_000_000_000}, "tune.optimizer.maxiter"),
+    ({"method": "nelder_mead", "maxiter": 1_000_000_000}, "tune.optimizer.maxiter"),
+    ({"maxiter": MAX_RUNS // 10, "popsize": 5}, "tune.optimizer.maxiter"),  # 2 cases x 5 x (maxiter + 1)
+])
+def test_the_cap_names_popsize_or_maxiter(tmp_path, optimizer, key):
+    path = tune_study(tmp_path, optimizer=optimizer, cases={"a": {}, "b": {"controller.eta": 0.1}})
+    study, p = load_study(path)
+    with pytest.raises(ScenarioError) as info:
+        TunePlan(study, str(p))
+    assert info.value.key == key and str(MAX_RUNS) in info.value.detail
+
+
+@pytest.mark.slow
+def test_a_maxiter_option_beyond_the_cap_is_exit_2_before_anything_runs(tmp_path):
+    path = tune_study(tmp_path, optimizer={"popsize": 4})
+    out = tmp_path / "out"
+    refused(bounded_cli("tune", path, "--out", out, "--jobs", "1", "--maxiter", "1000000000", timeout=60), None,
+            "--maxiter", str(MAX_RUNS))
+    assert not out.exists()
+
+
+def test_the_shipped_search_and_the_defaults_stay_within_the_cap(tmp_path):
+    from hsmc_mj.studies.tune import search_runs
+
+    for path in (ROOT / "studies" / "tune_paper.yaml", tune_study(tmp_path, optimizer={})):
+        study, p = load_study(path)
+        TunePlan(study, str(p))  # refuses a search beyond the cap
+    # scipy's count for the shipped search: 21 generations of 4 x 7 candidates, two cases
+    assert search_runs("differential_evolution", 20, 4, 7, 2) == 21 * 28 * 2
+    assert search_runs("differential_evolution", 30, 8, 1, 1) <= MAX_RUNS
+
+
+def test_the_count_bounds_scipys_own_evaluations():
+    """The bound is scipy's count: differential evolution's (maxiter + 1) * max(5, popsize * N)
+    (polish off) and Nelder-Mead's N + 1 vertices plus at most N + 2 points an iteration."""
+    import numpy as np
+    from scipy.optimize import differential_evolution, minimize
+
+    from hsmc_mj.studies.tune import search_runs
+
+    calls = []
+
+    def f(x):
+        calls.append(1)
+        return float(np.sum(np.sin(5 * np.asarray(x)) + np.asarray(x) ** 2))
+
+    for popsize, n in ((1, 2), (3, 2), (2, 3)):
+        calls.clear()
+        differential_evolution(f, [(-2, 2)] * n, maxiter=4, popsize=popsize, tol=0, polish=False, rng=1)
+        assert len(calls) <= search_runs("differential_evolution", 4, popsize, n, 1)
+    for n in (1, 3):
+        calls.clear()
+        minimize(f, np.full(n, 1.5), method="Nelder-Mead", bounds=[(-2, 2)] * n,
+                 options={"maxiter": 50, "xatol": 0, "fatol": 0})
+        assert len(calls) <= search_runs("nelder_mead", 50, 8, n, 1)
+
+
+# ---------------------------------------------------------------------------------------------
+# 2-4. cases and the cost
+
+
+@pytest.mark.slow
+def test_a_search_with_no_cases_is_exit_2(tmp_path):
+    path = tune_study(tmp_path, cases={})
+    refused(bounded_cli("tune", path, "--out", tmp_path / "out", "--jobs", "1", timeout=60), path,
+            "tune.cases", "at least one")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("term", ["status", "diverged"])
+def test_a_cost_term_on_a_metric_that_is_not_a_number_is_exit_2(tmp_path, term):
+    path = tune_study(tmp_path, cost={"terms": {term: 1.0}})
+    err = refused(bounded_cli("tune", path, "--out", tmp_path / "out", "--jobs", "1", timeout=60), path,
+                  f"tune.cost.terms.{term}", "not a numeric metric")
+    assert "ise.cart" in err  # the terms it can have
+
+
+@pytest.mark.slow
+def test_a_cost_weight_that_is_not_finite_is_exit_2(tmp_path):
+    path = tune_study(tmp_path, cost={"terms": {"ise.angles": 1.0, "ise.cart": math.nan}})
+    out = tmp_path / "out"
+    refused(bounded_cli("tune", path, "--out", out, "--jobs", "1", timeout=60), path,
+            "tune.cost.terms.ise.cart", "finite")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("cost, key", [
+    ({"terms": {"ise.cart": math.inf}}, "tune.cost.terms.ise.cart"),
+    ({"terms": {"ise.angles": 1.0, "ise.cart": -math.inf}}, "tune.cost.terms.ise.cart"),
+    ({"terms": {"ise.cart": -1e308, "ise.angles": -1e308}}, "tune.cost.terms.ise.cart"),  # a sum that overflows
+    ({"terms": {"ise.cart": "nan"}}, "tune.cost.terms.ise.cart"),
+    ({"penalty": math.inf}, "tune.cost.penalty"),
+    ({"penalty": 0}, "tune.cost.penalty"),
+    ({"force_bound": math.nan}, "tune.cost.force_bound"),
+    ({"force_bound": math.inf}, "tune.cost.force_bound"),
+])
+def test_cost_weights_penalty_and_bound_are_finite(tmp_path, cost, key):
+    with pytest.raises(ScenarioError) as info:
+        load_study(tune_study(tmp_path, cost=cost))
+    assert info.value.key == key
+
+
+def test_weights_in_the_projects_number_forms_and_up_to_1e150_are_taken(tmp_path):
+    study, _ = load_study(tune_study(tmp_path, cost={"terms": {"ise.cart": "pi/6", "ise.angles": -1e150}, "penalty": 1e150}))
+    assert study.tune.cost.terms == {"ise.cart": math.pi / 6, "ise.angles": -1e150}
+
+
+# ---------------------------------------------------------------------------------------------
+# 5. the class table
+
+
+@pytest.mark.slow
+def test_a_class_study_without_members_is_exit_2(tmp_path):
+    path = tmp_path / "class_empty.yaml"
+    path.write_text("type: class\nmembers: {}\n")
+    out = tmp_path / "out"
+    err = refused(bounded_cli("sweep", path, "--out", out, "--jobs", "1", timeout=60), path, "members",
+                  "at least one member")
+    assert "Value error" not in err
+    assert not out.exists()
+
+
+def test_a_class_member_without_controllers_is_exit_2(tmp_path):
+    from hsmc_mj.studies.class_benchmark import load_class_study
+
+    path = tmp_path / "class_empty.yaml"
+    path.write_text("type: class\nmembers: {acrobot: {}}\n")
+    with pytest.raises(ScenarioError) as info:
+        load_class_study(path)
+    assert info.value.key == "members" and "acrobot: give at least one controller" in info.value.detail
+
+
+# ---------------------------------------------------------------------------------------------
+# 6. a relative axis's values in the project's number forms
+
+
+def relative_sweep(tmp_path: Path, name: str, values: str) -> tuple:
+    path = tmp_path / f"{name}.yaml"  # written by hand: 1e3 and pi/6 unquoted, as a user writes them
+    path.write_text(f"name: {name}\nbase: {BASE}\nseed: 3\nset: {{timing.duration: 0.05, expect: {{}}}}\n"
+                    f"axes: [{{key: controller.k, values: {values}, relative: true}}]\n")
+    out = tmp_path / name
+    return path, out, bounded_cli("sweep", path, "--out", out, "--jobs", "1", "--format", "csv", "--no-progress")
+
+
+def rows_of(out: Path) -> list[dict]:
+    rows = []
+    for part in sorted((out / "runs").glob("part-*.csv")):
+        with part.open(newline="") as fh:
+            rows += [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(fh)]
+    return rows
+
+
+@pytest.mark.slow
+def test_a_relative_axis_reads_1e3_and_pi_over_6_as_the_numbers_they_denote(tmp_path):
+    _, text_out, text = relative_sweep(tmp_path, "text", "[pi/6, 1e3]")
+    _, float_out, floats = relative_sweep(tmp_path, "floats", f"[{math.pi / 6!r}, 1000.0]")
+    for proc in (text, floats):
+        assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+        assert "Traceback" not in proc.stderr and "internal error" not in proc.stderr
+    rows = rows_of(text_out)
+    assert len(rows) == 2 and rows == rows_of(float_out)
+    assert [float(r["controller.k"]) for r in rows] == [math.pi / 6, 1000.0]
+    assert all(r["status"] == "completed" for r in rows)
+
+
+@pytest.mark.slow
+def test_a_relative_axis_value_that_is_not_a_number_is_exit_2(tmp_path):
+    path, out, proc = relative_sweep(tmp_path, "words", "[0.9, abc]")
+    refused(proc, path, "axes.0", "values.1", "'abc'")
+    assert not out.exists()
