@@ -287,6 +287,11 @@ NUMBERS = {  # --set assignment -> (key, fragments)
     "actuator=[{type: delay, steps: 100000000000}]": ("actuator.0.steps", ["longer than the run"]),
     "actuator=[{type: delay, time: 1e300}]": ("actuator.0.time", ["longer than the run"]),
     "plant.perturb.mass={cart: .inf}": ("plant.perturb.mass.cart", ["not finite"]),
+    # accepted silently before: True as seed 1, a step that is never on, a push on the world
+    "seed=True": ("seed", ["valid integer"]),
+    "disturbance.terms=[{type: step, value: [1, 1, 1], time: 2, until: 1}]": ("disturbance.terms.0",
+                                                                             ["must come after time"]),
+    "events=[{type: push, time: 1, body: world, force: [1, 0, 0]}]": ("events.0.body", ["world body does not move"]),
 }
 
 
@@ -626,3 +631,12 @@ def test_each_class_through_the_cli(tmp_path, case):
     named = "--set" if extra else str(path)
     assert_clear_error(proc, named, *fragments)
     assert not (tmp_path / "rec").exists()
+
+
+def test_runs_of_a_folder_that_is_not_there_is_an_error_not_an_empty_list(tmp_path):
+    """A folder named on the command line that does not exist is a typo (it was "no recordings",
+    exit 0); the default folder before any run is no error."""
+    proc = bounded_cli("runs", tmp_path / "nothere")
+    assert_clear_error(proc, str(tmp_path / "nothere"), "does not exist")
+    empty = bounded_cli("runs", cwd=tmp_path)
+    assert empty.returncode == 0 and "no recordings" in empty.stdout, empty.stdout + empty.stderr

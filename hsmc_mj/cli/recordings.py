@@ -30,12 +30,16 @@ def replay(
 
 @_guard
 def runs(
-    folder: Annotated[Path, typer.Argument(help="Folder of recordings.")] = Path("recordings"),
+    folder: Annotated[Optional[Path], typer.Argument(help="Folder of recordings (default: recordings).")] = None,
 ) -> None:
     """List the recordings in a folder: scenario, date, duration, status and pass/fail."""
     from ..viewing.commands import list_runs
 
-    raise typer.Exit(list_runs(folder, console))
+    if folder is not None and not folder.exists() and folder.suffix not in (".rrd", ".mcap"):
+        # a folder named on the command line that is not there is a typo, not "no recordings yet"
+        raise ScenarioError(str(folder), None, "does not exist: give a folder of recordings (hsmc-mj run writes "
+                            "them to recordings/ unless --out says otherwise) or a .rrd/.mcap file")
+    raise typer.Exit(list_runs(folder if folder is not None else Path("recordings"), console))
 
 
 @_guard

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from .registry import BuildContext, register
 from ..base.config import PAPER, NonNegative, Number, Part, Positive
@@ -43,7 +43,13 @@ class StepTerm(Part):
     time: NonNegative
     """Start [s]."""
     until: NonNegative | None = None
-    """End [s]; default: the end of the run."""
+    """End [s], after `time`; default: the end of the run."""
+
+    @model_validator(mode="after")
+    def _ends_after_it_starts(self):
+        if self.until is not None and self.until <= self.time:
+            raise ValueError(f"until ({self.until:g} s) must come after time ({self.time:g} s): the step would never be on")
+        return self
 
 
 class SineTerm(Part):

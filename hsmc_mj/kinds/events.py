@@ -55,9 +55,10 @@ def build_push(cfg: PushEvent, ctx: BuildContext, key: str):
 
     model = ctx.stepped_plant.model
     body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, cfg.body)
-    if body < 0:
+    if body <= 0:  # the world (body 0) does not move: a force on it does nothing
         names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i) for i in range(1, model.nbody)]
-        raise ScenarioError(ctx.source, f"{key}.body", f"the model has no body {cfg.body!r}; its bodies: {', '.join(names)}")
+        what = "the world body does not move" if body == 0 else f"the model has no body {cfg.body!r}"
+        raise ScenarioError(ctx.source, f"{key}.body", f"{what}; its moving bodies: {', '.join(names)}")
     if len(cfg.force) != 3:
         raise ScenarioError(ctx.source, f"{key}.force", f"expected 3 values (a Cartesian force in N), got {len(cfg.force)}")
     never = _never(ctx)

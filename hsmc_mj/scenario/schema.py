@@ -174,7 +174,7 @@ class Scenario(Part):
     """One line on what the scenario is."""
     extends: str | None = None
     """A base scenario file (relative to this one) deep-merged under this file: mappings merge, lists and values replace, a section whose `type` changes replaces the base's, an `expect:` block replaces the base's."""
-    seed: Annotated[int, Field(ge=0)] = 0
+    seed: Annotated[int, Field(ge=0, strict=True)] = 0
     """Seeds every random draw of the run: the same scenario and seed give bit-identical results."""
     plant: PlantConfig = Field(default_factory=PlantConfig)
     """The plant: its model, coordinates and perturbations."""
