@@ -48,6 +48,7 @@ def _print_outcome(study, source: str, outcome, wall: float, workers: int, out: 
     inferred = sum(r.get("status") == "inferred" for r in outcome.rows)  # roa.refine: starts not simulated
     also = f" (and {inferred} starts of the map taken from their cells, roa.refine)" if inferred else ""
     console.print(f"ran {outcome.ran} runs{also} in {wall:.1f} s ({per_run * 1000:.0f} ms per run per worker); results in {out}", highlight=False)
+    _print_dead_workers(outcome.rows)
     # a plug-in's engine and cost per run, from a build of its controller here: not after a
     # stop, which ends the command now (a plug-in's own build may take its time, or hang)
     for line in [] if outcome.interrupted else plugin_cost_lines(study, source, outcome.rows):
@@ -58,9 +59,72 @@ def _print_outcome(study, source: str, outcome, wall: float, workers: int, out: 
         console.print(f"region-of-attraction map: {outcome.figure} (panels: {', '.join(outcome.panels)}); "
                       f"in Rerun: {outcome.rrd} (hsmc-mj replay)", highlight=False)
         if figure is not None:
-            figure.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(outcome.figure, figure)
-            console.print(f"copied to {figure}", highlight=False)
+            _copy_figure(outcome.figure, figure, out)
+
+
+#: the files a study writes in --out, which --figure must not name (copying the map there
+#: would replace one of them, or copy the map onto itself)
+_OWN_FILES = {"roa": ("roa.png", "roa.rrd", "study.html", "study.json", "summary.json", "summary.md", "study.lock"),
+              "class": ("class_benchmark.png", "class_members.png", "table.md", "rows.json")}
+
+
+def _check_figure(figure: Path, study_file: Path, out: Path, kind: str) -> None:
+    """Refuse, before anything runs, a --figure that cannot take the map: a folder, a path
+    under a file, a folder that cannot be written, the study file itself or one of the files
+    the study writes in --out (exit 2 naming --figure and what is wrong)."""
+    from ..base.fileio import check_distinct_outputs, check_output_file
+
+    if figure == Path("."):  # what typer makes of --figure '' as well as of --figure .
+        raise ScenarioError("--figure", None, "empty (or '.', the current folder); expected the name of the file to "
+                            "copy the map to, e.g. docs/figures/roa.png")
+    for above in figure.parents:  # the nearest folder above it that exists must be a folder
+        if above.exists() or above.is_symlink():
+            if not above.is_dir():
+                raise ScenarioError("--figure", None, f"cannot write {figure}: {above} is a file, not a folder; "
+                                    "expected the name of a file in a folder")
+            break
+    inputs = {"the study file": study_file, **{f"the study's own {name} (in --out)": out / name for name in _OWN_FILES[kind]}}
+    check_distinct_outputs({"--figure": figure}, inputs)
+    check_output_file(figure, "--figure")
+
+
+def _copy_figure(source: Path, figure: Path, out: Path) -> None:
+    """Copy the study's map to --figure whole or not at all (a temporary file renamed over it:
+    never a partial PNG under its name); a failed write is exit 2 that keeps the results."""
+    from ..base.fileio import write_atomic
+
+    def copy(fh) -> None:
+        with open(source, "rb") as src:
+            shutil.copyfileobj(src, fh)
+
+    try:
+        write_atomic(figure, copy, binary=True)
+    except OSError as exc:
+        raise ScenarioError("--figure", None, f"cannot write {figure} ({exc.strerror or exc}): the map was not copied; "
+                            f"the study's results and its map {source} are kept in {out}") from None
+    console.print(f"copied to {figure}", highlight=False)
+
+
+def _print_dead_workers(rows) -> None:
+    """Say on stderr which runs lost their worker process (a plug-in's crash, os._exit, the
+    out-of-memory killer): rows with status error that the summary counts under invalid."""
+    from ..studies.executors import WORKER_DIED
+
+    dead: dict[str, list[int]] = {}
+    for r in rows:
+        if r.get("status") == "error" and str(r.get("error") or "").startswith(WORKER_DIED):
+            dead.setdefault(r["error"].removeprefix(WORKER_DIED).strip(" ()"), []).append(int(r["index"]))
+    if not dead:
+        return
+    count = sum(map(len, dead.values()))
+    how = "; ".join(f"run{'s' * (len(ix) > 1)} {_indices(sorted(ix))}: {why}" for why, ix in dead.items())
+    err_console.print(f"warning: {count} run{'s' * (count > 1)} of the study lost {'their' if count > 1 else 'its'} worker "
+                      f"process ({how}); each is a row with status error (counted under invalid), and the other runs "
+                      "went on in fresh workers", highlight=False, soft_wrap=True, markup=False)
+
+
+def _indices(ix: list[int], shown: int = 8) -> str:
+    return ", ".join(map(str, ix[:shown])) + (f" and {len(ix) - shown} more" if len(ix) > shown else "")
 
 
 def sweep(
@@ -95,6 +159,11 @@ def sweep(
     if resume and overwrite:
         raise ScenarioError("--resume", None, "--resume and --overwrite exclude each other")
     out = out or _default_out(study.name)
+    if figure is not None:
+        if study.type != "roa":
+            raise ScenarioError("--figure", None, "only a region-of-attraction study (type: roa) or the class table "
+                                f"(type: class) draws a map to copy; {path} is a study of type: {study.type}")
+        _check_figure(figure, path, out, "roa")
     # validate the whole study before starting workers or a Ray instance
     from ..studies.engine import prepare
 
@@ -126,6 +195,8 @@ def _class_sweep(study_file: Path, jobs, executor: str, address, out, figure, no
 
     study = load_class_study(study_file)
     out = out or _default_out(study.name)
+    if figure is not None:
+        _check_figure(figure, study_file, out, "class")
     command = "hsmc-mj sweep " + shlex.quote(str(study_file)) + (f" --figure {shlex.quote(str(figure))}" if figure else "")
     start = time.perf_counter()
     with make_executor(executor, jobs, address) as ex, Progress(console=err_console, disable=no_progress, transient=True) as bar:
@@ -137,9 +208,7 @@ def _class_sweep(study_file: Path, jobs, executor: str, address, out, figure, no
     console.print(f"{time.perf_counter() - start:.1f} s; table {paths['table']}, every run {paths['rows']}, "
                   f"figure {paths['figure']}", highlight=False)
     if figure is not None:
-        figure.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(paths["figure"], figure)
-        console.print(f"copied to {figure}", highlight=False)
+        _copy_figure(paths["figure"], figure, out)
 
 
 def tune(

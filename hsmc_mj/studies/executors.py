@@ -5,6 +5,12 @@ All have one method, :meth:`Executor.imap`: rows come back as their runs finish,
 matter). At most a few chunks per worker are in flight, so memory stays flat for any study
 size, and worker processes are reused across runs. No scheduler of our own: local processes
 are a ``concurrent.futures.ProcessPoolExecutor``, the cluster is Ray's.
+
+A run whose worker process dies (a plug-in that crashes in native code, calls ``os._exit``, or
+is killed by the out-of-memory killer) does not end the study: it is a row with status
+``error`` whose reason says so (:func:`worker_died`: the signal or the exit code), and the
+other runs go on in fresh workers. A local pool loses every run in flight with the worker, so
+those run again, each alone in a worker of its own, which finds the one that kills it.
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ import queue
 import signal
 from collections.abc import Iterable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from itertools import islice
 from multiprocessing import get_context
 from typing import Any
@@ -23,7 +30,8 @@ from ..loop import stops
 from .plan import RunSpec
 from .worker import Task, execute, execute_chunk, execute_chunk_quietly, quiet_mujoco
 
-__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "HeldPool", "RayExecutor", "make_executor", "default_jobs", "follow_parent", "end_pool"]
+__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "HeldPool", "RayExecutor", "make_executor", "default_jobs", "follow_parent",
+           "end_pool", "worker_died", "WORKER_DIED"]
 
 Row = dict[str, Any]
 
@@ -34,6 +42,32 @@ def default_jobs() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
+
+
+#: how every run (a study's row, a file of ``check``) whose worker process died begins its reason
+WORKER_DIED = "its worker process died"
+
+
+def worker_died(exitcode: int | None = None) -> str:
+    """The reason of a run whose worker process died: how it ended (``exitcode`` as
+    ``multiprocessing`` gives it: -N for signal N), or, not known, what usually ends one."""
+    if exitcode is None or exitcode == 0:
+        return f"{WORKER_DIED} (killed, or out of memory)"
+    if exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        if name == "SIGKILL":
+            return f"{WORKER_DIED} (killed by SIGKILL: out of memory, or killed)"
+        return f"{WORKER_DIED} (killed by {name})"
+    return f"{WORKER_DIED} (it exited with code {exitcode}: os._exit in the run's code?)"
+
+
+def died_row(spec: RunSpec, reason: str) -> Row:
+    """The row of a run whose worker died: status ``error``, like a run that raised (no metrics)."""
+    return {"index": spec.index, "seed": spec.seed, **spec.values, "status": "error", "error": reason,
+            "success": False, "passed": False, "wall_s": None}
 
 
 def _chunks(specs: Iterable[RunSpec], size: int) -> Iterator[list[RunSpec]]:
@@ -128,9 +162,10 @@ class HeldPool:
     for a result is in a C queue that the futures' done-callbacks fill, where a
     KeyboardInterrupt leaves nothing taken."""
 
-    def __init__(self, pool: ProcessPoolExecutor):
+    def __init__(self, pool: ProcessPoolExecutor, finished: queue.SimpleQueue | None = None):
         self.pool = pool
-        self._finished: queue.SimpleQueue = queue.SimpleQueue()
+        #: where finished futures go (one queue may serve several pools: see ProcessExecutor._alone)
+        self._finished: queue.SimpleQueue = queue.SimpleQueue() if finished is None else finished
 
     def submit(self, fn, *args) -> Future:
         """``pool.submit(fn, *args)``; the future comes out of :meth:`next` once finished."""
@@ -167,7 +202,10 @@ class HeldPool:
 
 class ProcessExecutor(Executor):
     """A pool of ``jobs`` worker processes (spawned: no state inherited from a parent that may
-    run threads, e.g. the progress bar's), reused for every run of the study."""
+    run threads, e.g. the progress bar's), reused for every run of the study. A worker that
+    dies breaks the pool and every run in flight on it: the pool is replaced, and those runs
+    run again each alone (:meth:`_alone`), so that the one that kills its worker is a row
+    saying so (:func:`worker_died`) and the others get their rows."""
 
     name = "processes"
 
@@ -175,31 +213,107 @@ class ProcessExecutor(Executor):
         self.workers = jobs
         self.chunk = chunk
         self.window = window * jobs
-        self._pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"), initializer=_init_worker,
-                                         initargs=(os.getpid(),))
+        self._pool = self._new_pool(jobs)
+
+    @staticmethod
+    def _new_pool(workers: int) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_init_worker,
+                                   initargs=(os.getpid(),))
 
     def imap(self, task: Task, specs: Iterable[RunSpec]) -> Iterator[Row]:
         chunks = _chunks(specs, self.chunk)
-        pending: set[Future] = set()
+        pending: dict[Future, list[RunSpec]] = {}
         calls = HeldPool(self._pool)
         try:
             while True:
-                while len(pending) < self.window and (chunk := next(chunks, None)) is not None:
-                    pending.add(calls.submit(execute_chunk, task, chunk))
-                if not pending:
-                    return
-                fut = calls.next()  # where a stop interrupts the wait
-                pending.discard(fut)
-                yield from calls.result(fut)
+                lost: list[RunSpec] = []  # the runs of a pool that broke (a worker died)
+                while not lost and len(pending) < self.window and (chunk := next(chunks, None)) is not None:
+                    try:
+                        pending[calls.submit(execute_chunk, task, chunk)] = chunk
+                    except BrokenProcessPool:
+                        lost += chunk
+                if not lost:
+                    if not pending:
+                        return
+                    fut = calls.next()  # where a stop interrupts the wait
+                    chunk = pending.pop(fut)
+                    try:
+                        rows = calls.result(fut)
+                    except BrokenProcessPool:
+                        lost += chunk
+                    else:
+                        yield from rows
+                        continue
+                # a worker died, and with it every run in flight on the pool: end it (then every
+                # future is done), keep the chunks that finished before, run the others alone
+                calls.end(pending)
+                for fut, chunk in pending.items():
+                    if not fut.cancelled() and fut.exception() is None:
+                        yield from fut.result()
+                    else:
+                        lost += chunk
+                pending.clear()
+                self._pool = self._new_pool(self.workers)
+                calls = HeldPool(self._pool)
+                yield from self._alone(task, sorted(lost, key=lambda spec: spec.index))
         except BaseException:
             self._terminate(calls, pending)
             raise
 
-    def _terminate(self, calls: HeldPool, pending: set[Future]) -> None:
+    def _alone(self, task: Task, specs: list[RunSpec]) -> Iterator[Row]:
+        """Each run in a one-worker pool of its own, ``workers`` at a time: a run whose worker
+        dies is the only one that worker had, so it is that run's row (status error, the
+        signal or exit code); a fresh worker takes the next run."""
+        finished: queue.SimpleQueue = queue.SimpleQueue()
+        todo = iter(specs)
+        running: dict[Future, tuple[HeldPool, RunSpec, list]] = {}
+        idle: list[HeldPool] = []
+        try:
+            while True:
+                while len(running) < self.workers and (spec := next(todo, None)) is not None:
+                    lane = idle.pop() if idle else HeldPool(self._new_pool(1), finished)
+                    try:
+                        fut = lane.submit(execute, task, spec)
+                    except BrokenProcessPool:  # its idle worker was killed: a fresh one
+                        lane.end()
+                        lane = HeldPool(self._new_pool(1), finished)
+                        fut = lane.submit(execute, task, spec)
+                    # its worker, to read how it ended (the pool forgets its workers once broken)
+                    running[fut] = (lane, spec, list((getattr(lane.pool, "_processes", None) or {}).values()))
+                if not running:
+                    return
+                fut = finished.get()  # a C queue: a stop leaves nothing taken
+                lane, spec, procs = running.pop(fut)
+                try:
+                    row = lane.result(fut)
+                except BrokenProcessPool:
+                    lane.end()
+                    row = died_row(spec, worker_died(_exit_code(procs)))
+                else:
+                    idle.append(lane)
+                yield row
+        finally:
+            for lane in idle + [lane for lane, _, _ in running.values()]:
+                lane.end(list(running))
+
+    def _terminate(self, calls: HeldPool, pending) -> None:
         calls.end(pending)
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _exit_code(procs: list) -> int | None:
+    """How the one worker of a broken pool ended (None if not known)."""
+    for proc in procs:
+        proc.join(5)
+        if proc.exitcode is not None:
+            return proc.exitcode
+    return None
+
+
+#: how many times Ray runs a task again whose worker died (a lost node, a preempted machine)
+RAY_RETRIES = 2
 
 
 class RayExecutor(Executor):
@@ -231,22 +345,38 @@ class RayExecutor(Executor):
         self.workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
         self.chunk = chunk
         self.window = window * self.workers
-        self._remote = ray.remote(num_cpus=1, max_retries=2)(execute_chunk_quietly)
+        self._remote = ray.remote(num_cpus=1, max_retries=RAY_RETRIES)(execute_chunk_quietly)
 
     def imap(self, task: Task, specs: Iterable[RunSpec]) -> Iterator[Row]:
         ray = self._ray
+        died = (ray.exceptions.WorkerCrashedError, ray.exceptions.OutOfMemoryError)
         task_ref = ray.put(task)
         chunks = _chunks(specs, self.chunk)
+        alone: list[RunSpec] = []  # the runs of a chunk whose worker died, to run one per task
+        chunk_of: dict = {}
         pending: list = []
         try:
             while True:
-                while len(pending) < self.window and (chunk := next(chunks, None)) is not None:
-                    pending.append(self._remote.remote(task_ref, chunk))
+                while len(pending) < self.window and (alone or (chunk := next(chunks, None)) is not None):
+                    chunk = [alone.pop(0)] if alone else chunk
+                    ref = self._remote.remote(task_ref, chunk)
+                    chunk_of[ref] = chunk
+                    pending.append(ref)
                 if not pending:
                     return
                 done, pending = ray.wait(pending, num_returns=1)
                 for ref in done:
-                    yield from ray.get(ref)
+                    chunk = chunk_of.pop(ref)
+                    try:
+                        rows = ray.get(ref)
+                    except died as exc:  # after Ray's retries: each run alone finds the one at fault
+                        if len(chunk) > 1:
+                            alone += chunk
+                            continue
+                        how = ("Ray's memory monitor killed it: out of memory" if isinstance(exc, ray.exceptions.OutOfMemoryError)
+                               else "a crash, os._exit, or killed")
+                        rows = [died_row(chunk[0], f"{WORKER_DIED} ({how}; in each of Ray's {1 + RAY_RETRIES} tries)")]
+                    yield from rows
         except BaseException:
             for ref in pending:
                 ray.cancel(ref, force=True)
