@@ -8,6 +8,7 @@ final name."""
 
 from __future__ import annotations
 
+import json
 import os
 import resource
 import shutil
@@ -234,6 +235,27 @@ def test_a_damaged_part_is_named_on_load_and_resume_runs_its_runs_again(tmp_path
     rows = pq.read_table(out / "runs").to_pylist()
     assert without_wall(sorted(rows, key=lambda r: r["index"])) == without_wall(whole.rows)
     assert sorted(p.name for p in (out / "damaged").iterdir()) == ["part-000001.parquet", "part-000002.parquet"]
+
+
+def test_a_part_holding_runs_the_study_does_not_have_is_set_aside_on_resume(tmp_path):
+    """A part with the study's columns but run indices outside it (10**12, -5: copied in from
+    elsewhere, or forged) is not this study's: resume moves it aside and the summary counts the
+    study's own runs (it said "4 of 2 runs", the rows mixed)."""
+    import pyarrow as pa
+
+    path = write_study(tmp_path, runs=2)
+    out = tmp_path / "out"
+    api_run(path, out)
+    [part] = (out / "runs").glob("part-*.parquet")
+    table = pq.read_table(part)
+    forged = table.set_column(table.schema.get_field_index("index"), "index", pa.array([10**12, -5], pa.int64()))
+    pq.write_table(forged, out / "runs" / "part-000099.parquet")
+    proc = run_cli("sweep", path, "--out", out, "--resume", "--jobs", "1", "--no-progress")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    said = " ".join(proc.stderr.split())
+    assert "part-000099.parquet has a row of run 1000000000000, which this study of 2 runs does not have" in said, said
+    assert indices(out) == [0, 1] and [p.name for p in (out / "damaged").iterdir()] == ["part-000099.parquet"]
+    assert json.loads((out / "summary.json").read_text())["runs"] == 2
 
 
 def test_damaged_csv_parts_are_detected(tmp_path):

@@ -139,7 +139,7 @@ def _open_folder(study: Study, source: str, out: Path, prepared: PreparedStudy, 
         clear(runs_dir)
         clear(out / "damaged")
     clear_temporary(runs_dir)  # what a killed writer left: never a finished part
-    done = _done_on_resume(runs_dir, prepared.columns, out, console) if resume else set()
+    done = _done_on_resume(runs_dir, prepared.columns, out, console, len(prepared.plan)) if resume else set()
     write_meta(out / "study.json", {"study": study.model_dump(mode="json"), "source": source,
                                     "fingerprint": prepared.fingerprint, "runs": len(prepared.plan),
                                     "columns": prepared.columns, "identity": prepared.identity})
@@ -185,10 +185,11 @@ def _run_pending(study: Study, out: Path, prepared: PreparedStudy, executor: Exe
     return ran, interrupted
 
 
-def _done_on_resume(runs_dir: Path, columns: dict[str, str], out: Path, console: Console) -> set[int]:
-    """The indices already on disk. A damaged part (empty, truncated) counts as missing: it is
-    moved to ``out/damaged/`` and its runs run again, which stderr says."""
-    rows, damaged = scan_parts(runs_dir, columns)
+def _done_on_resume(runs_dir: Path, columns: dict[str, str], out: Path, console: Console, planned: int) -> set[int]:
+    """The indices already on disk. A damaged part (empty, truncated, or holding runs the study
+    of ``planned`` runs does not have) counts as missing: it is moved to ``out/damaged/`` and
+    its runs run again, which stderr says."""
+    rows, damaged = scan_parts(runs_dir, columns, planned)
     if damaged:
         try:
             moved = set_aside(damaged, out / "damaged")

@@ -176,10 +176,11 @@ class DamagedPart(Exception):
         super().__init__(f"{path}: {reason}")
 
 
-def read_part(part: Path, columns: dict[str, str]) -> list[dict[str, Any]]:
+def read_part(part: Path, columns: dict[str, str], planned: int | None = None) -> list[dict[str, Any]]:
     """The rows of one part file; raises :class:`DamagedPart` if it is empty, truncated, not
-    of its format, or has rows without a run index. A Parquet file ends with its footer, so a
-    part cut short anywhere is detected; a CSV part must end with a complete line."""
+    of its format, or has rows without a run index (or, given the study's ``planned`` runs,
+    an index it does not have). A Parquet file ends with its footer, so a part cut short
+    anywhere is detected; a CSV part must end with a complete line."""
     try:
         size = part.stat().st_size
     except OSError as exc:
@@ -199,6 +200,9 @@ def read_part(part: Path, columns: dict[str, str]) -> list[dict[str, Any]]:
     for r in rows:
         if not isinstance(r.get("index"), int):
             raise DamagedPart(part, "has a row without a run index (not a results part of a study)")
+        if planned is not None and not 0 <= r["index"] < planned:
+            raise DamagedPart(part, f"has a row of run {r['index']}, which this study of {planned} runs does not have "
+                                    "(not a results part of it)")
     return rows
 
 
@@ -224,13 +228,14 @@ def _read_csv(part: Path, columns: dict[str, str]) -> list[dict[str, Any]]:
     return rows
 
 
-def scan_parts(folder: Path, columns: dict[str, str]) -> tuple[list[dict[str, Any]], list[DamagedPart]]:
-    """The rows of every readable part in ``folder`` (sorted by index) and the damaged parts."""
+def scan_parts(folder: Path, columns: dict[str, str], planned: int | None = None) -> tuple[list[dict[str, Any]], list[DamagedPart]]:
+    """The rows of every readable part in ``folder`` (sorted by index) and the damaged parts
+    (with ``planned``, a part holding an index outside the study's runs is one)."""
     rows: list[dict[str, Any]] = []
     damaged: list[DamagedPart] = []
     for part in _parts(Path(folder)):
         try:
-            rows += read_part(part, columns)
+            rows += read_part(part, columns, planned)
         except DamagedPart as exc:
             damaged.append(exc)
     rows.sort(key=lambda r: r["index"])
