@@ -95,7 +95,7 @@ def _check_parallel(files: list[Path], overrides: list[str] | None, jobs: int) -
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
 
-    from ..studies.executors import HeldPool
+    from ..studies.executors import HeldPool, worker_died
 
     rows: list[tuple | None] = [None] * len(files)
     todo = list(range(len(files)))
@@ -120,7 +120,7 @@ def _check_parallel(files: list[Path], overrides: list[str] | None, jobs: int) -
         calls.shutdown()
         broken.sort()
         if broken and jobs == 1:  # one worker, in order: the first unfinished file killed it
-            rows[broken[0]] = (str(files[broken[0]]), "its worker process died (killed, or out of memory)")
+            rows[broken[0]] = (str(files[broken[0]]), worker_died())  # the studies' wording
             broken = broken[1:]
         # a pool that broke: rerun what it did not finish with one worker, so the file that
         # kills its worker is found and the others still get their rows
