@@ -640,3 +640,16 @@ def test_runs_of_a_folder_that_is_not_there_is_an_error_not_an_empty_list(tmp_pa
     assert_clear_error(proc, str(tmp_path / "nothere"), "does not exist")
     empty = bounded_cli("runs", cwd=tmp_path)
     assert empty.returncode == 0 and "no recordings" in empty.stdout, empty.stdout + empty.stderr
+
+
+@pytest.mark.parametrize("option", ["--out", "--recordings"])
+def test_report_refuses_a_file_for_a_folder_before_it_runs_anything(tmp_path, option):
+    """A file where report's figures or recordings folder should be: exit 2 naming that option,
+    and no run (it ran all four scenarios, then failed; a bad --recordings was blamed on --out)."""
+    blocked = tmp_path / "afile"
+    blocked.write_text("")
+    folders = {"--out": tmp_path / "figures", "--recordings": tmp_path / "recs", option: blocked}
+    proc = bounded_cli("report", "--scenarios", SCENARIOS, *(str(a) for kv in folders.items() for a in kv))
+    assert_clear_error(proc, option, "afile")
+    assert "paper_fig3" not in proc.stdout  # nothing ran
+    assert not any(p.is_file() for p in tmp_path.rglob("*") if p != blocked)

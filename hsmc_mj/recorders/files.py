@@ -14,8 +14,9 @@ from ..base.fileio import PublishError, public_mode, publish
 __all__ = ["PendingFile", "check_out_dir"]
 
 
-def check_out_dir(out: Path, source: str) -> Path:
-    """Create ``out`` if needed and prove it writable now, before anything runs (ScenarioError)."""
+def check_out_dir(out: Path, source: str, option: str = "--out", what: str = "recordings") -> Path:
+    """Create ``out`` if needed and prove it writable now, before anything runs (ScenarioError
+    naming ``option``, the command's option that gave the folder for ``what``)."""
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -23,7 +24,7 @@ def check_out_dir(out: Path, source: str) -> Path:
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise ScenarioError(source, "--out", f"cannot write recordings to {out}: {exc.strerror or exc}") from None
+        raise ScenarioError(source, option, f"cannot write {what} to {out}: {exc.strerror or exc}") from None
     return out
 
 

@@ -166,6 +166,11 @@ def report(scenarios: Path, recordings: Path, out: Path, fmt: str, console: Cons
         raise ScenarioError(str(scenarios), None, "missing paper scenario(s): " + ", ".join(missing))
     from ..loop import stops
 
+    from ..recorders.files import check_out_dir
+
+    # both folders proven writable before the first run (a file in the way failed after all four)
+    check_out_dir(recordings, str(scenarios), "--recordings")
+    check_out_dir(out, str(scenarios), "--out", "the figures")
     recs, prepared, ran = {}, {}, set()
     table = Table(title="paper scenarios")
     for col in ("scenario", "status", "result", "recording"):
