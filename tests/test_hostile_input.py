@@ -236,6 +236,12 @@ def test_a_yaml_bomb_is_refused_while_it_is_read(tmp_path, case):
     invalid(path, (), str(path), "not valid YAML")
 
 
+def test_an_integer_of_5000_digits_is_placed_in_the_file_not_explained_in_pythons_terms(tmp_path):
+    path = write(tmp_path, BOMBS["an integer of 5000 digits"])
+    text = invalid(path, (), str(path), "line 1, column 7", "an integer of 5000 characters")
+    assert "set_int_max_str_digits" not in text
+
+
 def test_the_billion_laughs_through_the_cli_in_bounded_memory(tmp_path):
     """358 bytes that expand to 387 million strings (over 5 GiB as an error message, once)."""
     path = write(tmp_path, BILLION_LAUGHS)

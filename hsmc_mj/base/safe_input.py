@@ -160,6 +160,17 @@ class _BoundedLoader(yaml.SafeLoader):
         self._sizes[id(node)] = size
         return node
 
+    def construct_yaml_int(self, node):
+        try:
+            return super().construct_yaml_int(node)
+        except ValueError:  # more digits than Python converts (4300): said where, in YAML's terms
+            raise yaml.constructor.ConstructorError(
+                None, None, f"an integer of {len(str(node.value))} characters, more than a number can have here",
+                node.start_mark) from None
+
+
+_BoundedLoader.add_constructor("tag:yaml.org,2002:int", _BoundedLoader.construct_yaml_int)
+
 
 def _refuse_duplicate_keys(node: MappingNode) -> None:
     """A key given twice in one mapping is an error naming it and both lines: YAML loaders keep
