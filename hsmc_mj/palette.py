@@ -113,12 +113,13 @@ def disturbance_units(resolved: dict, kinds) -> list[str]:
 
 
 def input_note(u: dict | None) -> str:
-    """What the joint (and the actuator) get from u, for labels ("" when it is u itself):
-    "the actuator's force is g u [N], the joint gets k u" (k = gear * gain). Recordings made
-    before the gain was recorded have gain 1."""
+    """What the actuator and the joint get from u, for labels ("" when it is u itself), short
+    enough for a Rerun panel's title: "force g u [N], joint gets k u" (the actuator's force
+    with a gain g other than 1; k = gear * g). Recordings made before the gain was recorded
+    have gain 1."""
     u = u or {}
     gain, gear = float(u.get("gain", 1.0)), u.get("gear", 1.0)
-    said = [f"the actuator's force is {gain:g} u [{u.get('force_unit', 'N')}]"] if gain != 1.0 else []
+    said = [f"force {gain:g} u [{u.get('force_unit', 'N')}]"] if gain != 1.0 else []
     if gear is not None and float(gear) != 1.0:
-        said.append(f"the joint gets {float(gear) * gain:g} u")
+        said.append(f"joint gets {float(gear) * gain:g} u")
     return ", ".join(said)

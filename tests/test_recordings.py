@@ -518,12 +518,11 @@ def test_the_papers_views_name_its_figures_and_a_force_in_newtons(fig3_run):
 
 @pytest.mark.parametrize("actuator, title, note", [
     # dm_control's cart-pole drive: gear 10, gain 1: u is the actuator's force, the cart gets 10 u
-    ('<motor name="a" joint="slide" gear="10"/>', "control force u and its parts [N], the joint gets 10 u",
-     "the joint gets 10 u"),
+    ('<motor name="a" joint="slide" gear="10"/>', "control force u and its parts [N], joint gets 10 u",
+     "joint gets 10 u"),
     # a gain: u is a command, the actuator's force 5 u, the cart's 2 * 5 u
     ('<general name="a" joint="slide" gear="2" gainprm="5"/>',
-     "control command u and its parts [ctrl], the actuator's force is 5 u [N], the joint gets 10 u",
-     "the actuator's force is 5 u [N], the joint gets 10 u")])
+     "command u [ctrl] and parts: force 5 u [N], joint gets 10 u", "force 5 u [N], joint gets 10 u")])
 def test_the_views_and_plot_say_what_the_joint_gets_from_u(tmp_path, actuator, title, note):
     """What the cart receives is gear * gain * u (MuJoCo's qfrc_actuator per unit ctrl, checked
     here): Rerun's force panel and the plot's peak say so. The Rerun title said "the joint gets
@@ -547,7 +546,7 @@ def test_the_views_and_plot_say_what_the_joint_gets_from_u(tmp_path, actuator, t
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     rrd = next((tmp_path / "out").glob("*.rrd"))
-    assert title in {name for _, _, name in blueprint_views(rrd)}
+    assert title in {name for _, _, name in blueprint_views(rrd)} and len(title) <= 58  # a panel at 1600 px shows it whole (screenshot)
     figure = run_figure(load(rrd))
     said = [t.get_text() for ax in figure.axes for t in ax.texts]
     assert any(text.startswith("peak |u|") and f"({note})" in text for text in said), said
