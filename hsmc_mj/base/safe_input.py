@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 import reprlib
 import stat
+import unicodedata
 from pathlib import Path
 from typing import Any
 
@@ -225,6 +226,15 @@ def _yaml_problem(exc: yaml.YAMLError, text: str) -> str:
     if context and getattr(exc, "problem", None):
         problem = f"{context}, {problem}"
     return f"not valid YAML{at}: {_bounded(problem, 300)}"
+
+
+def printable_name(name: str | None) -> str | None:
+    """``name`` as it is, or ValueError when it holds a control character (ESC, tab, newline,
+    ...): a scenario's or a study's name is printed to the terminal and names its files."""
+    if name is not None and any(unicodedata.category(ch) == "Cc" for ch in name):
+        raise ValueError("a name is printed and names files: control characters (ESC, tab, newline, ...) "
+                         "are not allowed in it")
+    return name
 
 
 def _bounded(text: str, limit: int) -> str:

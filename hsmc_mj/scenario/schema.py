@@ -17,11 +17,10 @@ from __future__ import annotations
 import math
 import types
 import typing
-import unicodedata
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, Field, ValidationError, ValidationInfo, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
 from ..kinds import registry
 # the built-in kinds register themselves (config + builder) on import, as a plug-in does
@@ -31,7 +30,7 @@ from ..kinds.disturbances import Eq39Term
 from ..errors import ScenarioError
 from .compose import apply_override, attribute_to_override, read_scenario_yaml  # noqa: F401 - apply_override: importable from here
 from ..kinds.plugins import InstalledControllerConfig, PythonControllerConfig  # noqa: F401
-from ..base.safe_input import excerpt
+from ..base.safe_input import excerpt, printable_name
 from ..base.config import PAPER, NonNegative, Number, Part, PerturbConfig, Positive, SwitchingConfig, rectangular  # noqa: F401
 
 __all__ = ["Scenario", "load_scenario", "apply_override", "PAPER"]
@@ -168,8 +167,8 @@ class RecordingConfig(Part):
 class Scenario(Part):
     """A whole experiment. Its defaults are the paper's Fig. 3 run with the robust compensator."""
 
-    name: str | None = None
-    """The scenario's name (recordings, tables); default: the file name."""
+    name: Annotated[str | None, AfterValidator(printable_name)] = None
+    """The scenario's name (recordings, tables); default: the file name. No control characters."""
     description: str = ""
     """One line on what the scenario is."""
     extends: str | None = None
@@ -199,15 +198,6 @@ class Scenario(Part):
     """How the metrics are measured (settling bands)."""
     recording: RecordingConfig = Field(default_factory=RecordingConfig)
     """What `hsmc-mj run` records."""
-
-    @field_validator("name")
-    @classmethod
-    def _printable_name(cls, name: str | None) -> str | None:
-        # a name is printed to the terminal and becomes part of the recordings' file names
-        if name is not None and any(unicodedata.category(ch) == "Cc" for ch in name):
-            raise ValueError("a name is printed and names the recordings' files: control characters "
-                             "(ESC, tab, newline, ...) are not allowed in it")
-        return name
     expect: dict[str, Any] = Field(default_factory=dict)
     """Checks on the metrics (`settle_time.x1: {lt: 4}`), optionally a claim over seeds (`over: {seeds: 20}`); a failed check is exit 1. See [Scenarios](scenarios.md#expectations)."""
 
