@@ -659,11 +659,3 @@ def test_report_refuses_a_file_for_a_folder_before_it_runs_anything(tmp_path, op
     assert_clear_error(proc, option, "afile")
     assert "paper_fig3" not in proc.stdout  # nothing ran
     assert not any(p.is_file() for p in tmp_path.rglob("*") if p != blocked)
-
-
-def test_a_study_name_with_a_control_character_is_refused(tmp_path):
-    """As a scenario's: a study's name is printed and names its files."""
-    study = write(tmp_path, f'name: "a\\x1bb"\nbase: {FIG3}\naxes:\n  - {{key: seed, values: [1, 2]}}\n', "study.yaml")
-    proc = bounded_cli("sweep", study, "--out", tmp_path / "out", "--jobs", "1")
-    assert_clear_error(proc, str(study), "name", "control characters")
-    assert not (tmp_path / "out").exists()

@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 import queue
 import signal
+import time
 from collections.abc import Iterable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -303,12 +304,21 @@ class ProcessExecutor(Executor):
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _exit_code(procs: list) -> int | None:
-    """How the one worker of a broken pool ended (None if not known)."""
+def _exit_code(procs: list, within_s: float = 5.0) -> int | None:
+    """How the one worker of a broken pool ended (None if not known within ``within_s``).
+
+    The pool's own thread reaps a broken pool's workers too, sharing the Process object: when
+    it has reaped the worker but not yet stored the code, our poll finds no child (ECHILD) and
+    reads None. So poll again until the code is there (a dead worker's sentinel is closed:
+    each join returns at once)."""
+    deadline = time.monotonic() + within_s
     for proc in procs:
-        proc.join(5)
-        if proc.exitcode is not None:
-            return proc.exitcode
+        while True:
+            proc.join(0.05)
+            if proc.exitcode is not None:
+                return proc.exitcode
+            if time.monotonic() > deadline:
+                break
     return None
 
 

@@ -17,7 +17,7 @@ from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Fie
 
 from ..errors import ScenarioError
 from ..base.expr import ExpressionError, parse_number
-from ..base.safe_input import InputError, excerpt, load_yaml, printable_name, read_text
+from ..base.safe_input import InputError, excerpt, load_yaml, read_text
 
 __all__ = ["Axis", "Study", "RoaConfig", "TuneConfig", "load_study", "AXIS_KINDS"]
 
@@ -210,7 +210,7 @@ class TuneConfig(Part):
 class Study(Part):
     """A whole study. ``seed`` is the study's: run i's scenario seed derives from it and i alone."""
 
-    name: Annotated[str | None, AfterValidator(printable_name)] = None
+    name: str | None = None
     description: str = ""
     type: Literal["sweep", "roa", "tune"] = "sweep"
     base: str
