@@ -62,17 +62,12 @@ def _print_outcome(study, source: str, outcome, wall: float, workers: int, out: 
             _copy_figure(outcome.figure, figure, out)
 
 
-#: the files a study writes in --out, which --figure must not name (copying the map there
-#: would replace one of them, or copy the map onto itself)
-_OWN_FILES = {"roa": ("roa.png", "roa.rrd", "study.html", "study.json", "summary.json", "summary.md", "study.lock"),
-              "class": ("class_benchmark.png", "class_members.png", "table.md", "rows.json")}
-
-
 def _check_figure(figure: Path, study_file: Path, out: Path, kind: str) -> None:
     """Refuse, before anything runs, a --figure that cannot take the map: a folder, a path
     under a file, a folder that cannot be written, the study file itself or one of the files
     the study writes in --out (exit 2 naming --figure and what is wrong)."""
     from ..base.fileio import check_distinct_outputs, check_output_file
+    from ..studies.outputs import own_files
 
     if figure == Path("."):  # what typer makes of --figure '' as well as of --figure .
         raise ScenarioError("--figure", None, "empty (or '.', the current folder); expected the name of the file to "
@@ -83,7 +78,8 @@ def _check_figure(figure: Path, study_file: Path, out: Path, kind: str) -> None:
                 raise ScenarioError("--figure", None, f"cannot write {figure}: {above} is a file, not a folder; "
                                     "expected the name of a file in a folder")
             break
-    inputs = {"the study file": study_file, **{f"the study's own {name} (in --out)": out / name for name in _OWN_FILES[kind]}}
+    # copying the map onto one of the study's own files would replace it (or copy it onto itself)
+    inputs = {"the study file": study_file, **{f"the study's own {name} (in --out)": out / name for name in own_files(kind)}}
     check_distinct_outputs({"--figure": figure}, inputs)
     check_output_file(figure, "--figure")
 
@@ -108,12 +104,13 @@ def _copy_figure(source: Path, figure: Path, out: Path) -> None:
 def _print_dead_workers(rows) -> None:
     """Say on stderr which runs lost their worker process (a plug-in's crash, os._exit, the
     out-of-memory killer): rows with status error that the summary counts under invalid."""
-    from ..studies.executors import WORKER_DIED
+    from ..studies.executors import death_cause
 
     dead: dict[str, list[int]] = {}
     for r in rows:
-        if r.get("status") == "error" and str(r.get("error") or "").startswith(WORKER_DIED):
-            dead.setdefault(r["error"].removeprefix(WORKER_DIED).strip(" ()"), []).append(int(r["index"]))
+        cause = death_cause(r.get("error")) if r.get("status") == "error" else None
+        if cause is not None:
+            dead.setdefault(cause, []).append(int(r["index"]))
     if not dead:
         return
     count = sum(map(len, dead.values()))

@@ -217,9 +217,11 @@ def _compile_failure(sim, engine: Engine, exc: Exception):
     """The plug-in's failure when ``exc`` is numba's refusal to compile the kernel with its law
     (a run that fails: the plug-in's fault, not hsmc-mj's), else None."""
     words = getattr(sim.controller, "compile_failure", None)
-    if not engine.compiled or words is None or type(exc).__module__.split(".")[0] != "numba":
+    if not engine.compiled or words is None:
         return None
-    return words(exc)
+    from numba.core.errors import NumbaError  # loaded already: the compiled engine ran
+
+    return words(exc) if isinstance(exc, NumbaError) else None
 
 
 def _span_end(sim, step: int, row: int, base: int, capacity: int, event: int | None, drawn: int | None,

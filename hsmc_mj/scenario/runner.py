@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -53,11 +54,11 @@ class Report:
         """[lo, hi] of u that the model's actuator applies (ctrlrange, forcerange, ...), or None."""
         return model_range(self.setup.stepped_plant.model)
 
-    @property
-    def end_stops(self) -> list[dict[str, Any]]:
+    @cached_property  # a pass over the rows; the printed line and --json both read it
+    def end_stops(self) -> tuple[dict[str, Any], ...]:
         """The joints' ranges the run reached (:func:`hsmc_mj.analysis.end_stops.end_stops`):
         MuJoCo's end stops acted there, a force the controller's f and b do not include."""
-        return end_stops(self.setup.stepped_plant, self.result.trajectory)
+        return tuple(end_stops(self.setup.stepped_plant, self.result.trajectory))
 
     def to_json(self) -> dict[str, Any]:
         names = state_names(self.setup.nominal_plant.n)
@@ -76,7 +77,7 @@ class Report:
             "coordinate_kinds": list(self.setup.nominal_plant.kinds),
             "limits": self.limits,
             "actuator_range": None if self.actuator_range is None else list(self.actuator_range),
-            "end_stops": self.end_stops,
+            "end_stops": [dict(stop) for stop in self.end_stops],
             "final_state": [float(v) for v in self.result.final_state],
             "max_abs_u": self.metrics["max_abs_u"],
             "metrics": self.metrics,

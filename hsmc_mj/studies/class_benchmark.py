@@ -41,6 +41,7 @@ from ..errors import OutsideClass, ScenarioError
 from ..scenario.runner import prepare
 from ..base.safe_input import InputError, load_yaml, read_text
 from .class_figure import short_reason as _short
+from .outputs import CLASS_FILES
 from .plan import RunSpec, encode_override, stream_seed
 from .summary import wilson_interval
 from .worker import Task
@@ -285,8 +286,7 @@ def write_outputs(rows: list[Row], study: ClassStudy, out: Path, command: str) -
     from ..base.fileio import write_atomic
 
     out.mkdir(parents=True, exist_ok=True)
-    paths = {"table": out / "table.md", "rows": out / "rows.json", "figure": out / "class_benchmark.png",
-             "frames": out / "class_members.png"}
+    paths = {role: out / name for role, name in CLASS_FILES.items()}
     text = table_markdown(rows, study, command)
     write_atomic(paths["table"], lambda fh: fh.write(text))
     data = [{**r.summary(), "coordinates": list(r.names), "kinds": list(r.kinds), "seeds": r.seeds, "grid": r.grid} for r in rows]

@@ -28,6 +28,7 @@ from .progress import StudyProgress
 from .identity import check_resumable, fingerprint_of, study_identity
 from .lock import hold_out
 from .results import ResultsWriteError, ResultWriter, clear, clear_temporary, read_meta, read_rows, scan_parts, set_aside, write_meta, write_text
+from .outputs import META, ROA_PNG, ROA_RRD, SUMMARY_JSON, SUMMARY_MD
 from .page import write_study_page
 from .refine import refined_rows
 from .roa import draw_roa, roa_grids, save_roa
@@ -129,7 +130,7 @@ def _open_folder(study: Study, source: str, out: Path, prepared: PreparedStudy, 
     """Check that the study may write into ``out`` (a folder with results needs --resume of
     the same study, or --overwrite), record the study in ``study.json``; the indices done."""
     runs_dir = out / "runs"
-    meta = read_meta(out / "study.json")
+    meta = read_meta(out / META)
     existing = bool(list(runs_dir.glob("part-*"))) if runs_dir.is_dir() else False
     if existing and not (resume or overwrite):
         raise ScenarioError("--out", None, f"{out} already holds a study's results; pass --resume to continue it or --overwrite to start again")
@@ -140,7 +141,7 @@ def _open_folder(study: Study, source: str, out: Path, prepared: PreparedStudy, 
         clear(out / "damaged")
     clear_temporary(runs_dir)  # what a killed writer left: never a finished part
     done = _done_on_resume(runs_dir, prepared.columns, out, console, len(prepared.plan)) if resume else set()
-    write_meta(out / "study.json", {"study": study.model_dump(mode="json"), "source": source,
+    write_meta(out / META, {"study": study.model_dump(mode="json"), "source": source,
                                     "fingerprint": prepared.fingerprint, "runs": len(prepared.plan),
                                     "columns": prepared.columns, "identity": prepared.identity})
     return done
@@ -208,8 +209,8 @@ def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int,
     rows = read_rows(out / "runs", columns)
     group_by = [a.name for a in study.axes if a.kind == "variants"]
     summary = summarize(rows, group_by, study.summary_metrics, planned)
-    write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    write_text(out / "summary.md", summary_markdown(summary, study.name or "study"))
+    write_text(out / SUMMARY_JSON, json.dumps(summary, indent=2) + "\n")
+    write_text(out / SUMMARY_MD, summary_markdown(summary, study.name or "study"))
     outcome = StudyOutcome(out, planned, rows, summary)
     if study.type == "roa":
         roa = study.roa
@@ -221,12 +222,12 @@ def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int,
             grids = {str(p): grids.get(str(p), _empty(len(ys), len(xs))) for p in order}
         title = study.description or study.name or "region of attraction"
         fig = draw_roa(grids, roa.x, roa.y, xs, ys, title, roa.mark)
-        outcome.figure = out / "roa.png"
+        outcome.figure = out / ROA_PNG
         from .roa_rerun import log_roa_rrd
 
         try:
             outcome.panels = save_roa(fig, outcome.figure)
-            outcome.rrd = log_roa_rrd(grids, roa.x, roa.y, xs, ys, out / "roa.rrd", title)
+            outcome.rrd = log_roa_rrd(grids, roa.x, roa.y, xs, ys, out / ROA_RRD, title)
         except OSError as exc:
             raise ScenarioError("--out", None, f"cannot write the region-of-attraction map to {out} "
                                 f"({exc.strerror or exc}; is the disk full?); the runs are kept: --resume draws it") from None

@@ -32,7 +32,7 @@ from .plan import RunSpec
 from .worker import Task, execute, execute_chunk, execute_chunk_quietly, quiet_mujoco
 
 __all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "HeldPool", "RayExecutor", "make_executor", "default_jobs", "follow_parent",
-           "end_pool", "worker_died", "WORKER_DIED"]
+           "end_pool", "worker_died", "death_cause", "WORKER_DIED"]
 
 Row = dict[str, Any]
 
@@ -63,6 +63,16 @@ def worker_died(exitcode: int | None = None) -> str:
             return f"{WORKER_DIED} (killed by SIGKILL: out of memory, or killed)"
         return f"{WORKER_DIED} (killed by {name})"
     return f"{WORKER_DIED} (it exited with code {exitcode}: os._exit in the run's code?)"
+
+
+def death_cause(reason: object) -> str | None:
+    """How the worker died, from a row's stored reason (what :func:`worker_died` or Ray's
+    wording put in its parentheses); None if the reason is not a dead worker's. The rows on
+    disk keep the reason alone, so the cause is read back from the one place that writes it."""
+    text = str(reason or "")
+    if not text.startswith(WORKER_DIED):
+        return None
+    return text.removeprefix(WORKER_DIED).strip().removeprefix("(").removesuffix(")")
 
 
 def died_row(spec: RunSpec, reason: str) -> Row:

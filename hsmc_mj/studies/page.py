@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from ..base.html import escape, figure, href, page, write_page
+from .outputs import META, PAGE, ROA_PNG, SUMMARY_JSON, SUMMARY_MD
 from .schema import Study
 from .summary import metric_rows, success_rows
 
@@ -45,7 +46,7 @@ def _rule(study: Study) -> str:
 
 
 def _files(out: Path, rrd: Path | None) -> str:
-    names = ["study.json", "summary.json", "summary.md", "roa.png"]
+    names = [META, SUMMARY_JSON, SUMMARY_MD, ROA_PNG]
     items = [f'<li><a href="{escape(href(out / n, out))}">{escape(n)}</a></li>' for n in names if (out / n).is_file()]
     parts = sorted((out / "runs").glob("part-*"))
     if parts:
@@ -79,4 +80,4 @@ def study_page(study: Study, source: str, out: Path, summary: dict[str, Any], ro
 def write_study_page(study: Study, source: str, out: Path, summary: dict[str, Any], roa_png: Path | None = None,
                      rrd: Path | None = None) -> Path:
     """Write ``out/study.html`` atomically; its path."""
-    return write_page(study_page(study, source, out, summary, roa_png, rrd), out / "study.html")
+    return write_page(study_page(study, source, out, summary, roa_png, rrd), out / PAGE)

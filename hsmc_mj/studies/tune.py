@@ -33,7 +33,7 @@ from .results import ResultsWriteError, ResultWriter, clear, clear_temporary, re
 from .schema import Study
 from .worker import Task, metric_columns, row_columns
 
-__all__ = ["TunePlan", "TuneResult", "run_tune", "row_cost", "row_miss", "row_feasible", "search_runs", "check_budget"]
+__all__ = ["TunePlan", "TuneResult", "run_tune", "row_score", "row_cost", "row_miss", "row_feasible", "search_runs", "check_budget"]
 
 
 def search_runs(method: str, maxiter: int, popsize: int, parameters: int, cases: int) -> int:
@@ -181,14 +181,21 @@ def row_miss(row: dict[str, Any], force_bound: float | None, duration: float) ->
     return miss
 
 
-def row_cost(row: dict[str, Any], terms: dict[str, float], force_bound: float | None, penalty: float, duration: float) -> float:
-    """The cost of one run (see the module docstring): ``penalty * (1 + miss)`` for an
-    infeasible run (:func:`row_miss`) or one whose cost terms are not finite (miss 1)."""
+def row_score(row: dict[str, Any], terms: dict[str, float], force_bound: float | None, penalty: float,
+              duration: float) -> tuple[float, bool]:
+    """The cost of one run (see the module docstring) and whether it is feasible: ``penalty *
+    (1 + miss)`` for a run that missed the constraints (:func:`row_miss`), ``2 * penalty`` for
+    one whose cost terms are not finite (both infeasible), else the weighted sum of its terms."""
     miss = row_miss(row, force_bound, duration)
     if miss:
-        return penalty * (1.0 + miss)
+        return penalty * (1.0 + miss), False
     total = _terms_total(row, terms)
-    return penalty * 2.0 if total is None else total
+    return (penalty * 2.0, False) if total is None else (total, True)
+
+
+def row_cost(row: dict[str, Any], terms: dict[str, float], force_bound: float | None, penalty: float, duration: float) -> float:
+    """The cost of one run (:func:`row_score`)."""
+    return row_score(row, terms, force_bound, penalty, duration)[0]
 
 
 def _terms_total(row: dict[str, Any], terms: dict[str, float]) -> float | None:
@@ -207,9 +214,7 @@ def row_feasible(row: dict[str, Any], terms: dict[str, float], force_bound: floa
     """Whether one run met the constraints and has a finite cost. A candidate is feasible when
     every case's run is: its mean cost alone cannot say so (one infeasible case among several
     feasible ones can average below the penalty)."""
-    if row_miss(row, force_bound, duration):
-        return False
-    return _terms_total(row, terms) is not None
+    return row_score(row, terms, force_bound, 1.0, duration)[1]
 
 
 @dataclass
@@ -285,11 +290,8 @@ def _run_tune(plan: TunePlan, executor: Executor, out: Path, fmt: str, maxiter: 
     done = _resumable(plan, out, resume, overwrite)
     writer = ResultWriter(out / "evaluations", plan.columns, fmt)
 
-    def cost(row: dict) -> float:
-        return row_cost(row, cfg.cost.terms, cfg.cost.force_bound, cfg.cost.penalty, plan.duration)
-
-    def feasible(row: dict) -> bool:
-        return row_feasible(row, cfg.cost.terms, cfg.cost.force_bound, plan.duration)
+    def score(row: dict) -> tuple[float, bool]:
+        return row_score(row, cfg.cost.terms, cfg.cost.force_bound, cfg.cost.penalty, plan.duration)
 
     def evaluate(xs: np.ndarray) -> np.ndarray:
         """Costs of candidates xs (S, N): all their runs submitted at once (those not on disk)."""
@@ -306,15 +308,16 @@ def _run_tune(plan: TunePlan, executor: Executor, out: Path, fmt: str, maxiter: 
                 if any(row[k] != spec.values[k] for k in plan.keys):
                     raise ScenarioError("--resume", None, f"the evaluations in {out} do not follow this search "
                                         f"(candidate {row['candidate']} differs); use a new --out or --overwrite")
-                totals[row["candidate"] - first] += cost(row) / len(plan.cases)
-                met[row["candidate"] - first] &= feasible(row)
+                cost, feasible = score(row)
+                totals[row["candidate"] - first] += cost / len(plan.cases)
+                met[row["candidate"] - first] &= feasible
                 state["reused"] += 1
             state["index"] += len(plan.cases)
             state["candidate"] += 1
         for row in executor.imap(task, specs):
-            row["cost"] = cost(row)
+            row["cost"], feasible = score(row)
             totals[row["candidate"] - first] += row["cost"] / len(plan.cases)
-            met[row["candidate"] - first] &= feasible(row)
+            met[row["candidate"] - first] &= feasible
             writer.write(row)
             stops.raise_if_stopped()  # a stop whose KeyboardInterrupt a finalizer swallowed
         j = int(np.argmin(totals))
