@@ -209,7 +209,8 @@ def cli_reference() -> str:
                 what = ", ".join(f"`{o}`" for o in [*p.opts, *p.secondary_opts])
                 shown = p.display_type(sub).strip("<>")
                 shown = {"list[str]": "text", "str": "text", "int range": "integer", "int": "integer",
-                         "float range": "number", "float": "number"}.get(shown, shown)
+                         "float range": "number", "float": "number",
+                         "Path": "path"}.get(shown, shown)  # (a path option's parser: cli.options.path_parser)
                 kind = "flag" if p.is_flag else shown + (", repeatable" if p.multiple else "")
             rows.append(f"| {what} | {_cell(kind)} | {_cell(_default(p))} | {_cell(p.help or '')} |")
         if rows:

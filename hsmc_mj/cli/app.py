@@ -13,7 +13,9 @@ import os
 import sys
 
 import typer
+from rich.markup import escape
 
+from ..errors import HsmcError
 from .guard import err_console
 from . import check as check_cmds, recordings as recordings_cmds, run as run_cmds, tools as tools_cmds
 from .streams import _safe_streams
@@ -88,6 +90,9 @@ def main() -> None:
     install()
     try:
         app()
+    except HsmcError as exc:  # raised while the command line is parsed (options.path_parser)
+        err_console.print(f"[bold red]error:[/bold red] {escape(str(exc))}", highlight=False, soft_wrap=True, emoji=False)
+        sys.exit(_exit_code(exc.exit_code))
     except KeyboardInterrupt:
         err_console.print("interrupted")
         sys.exit(_exit_code(stops.command_exit_code()))

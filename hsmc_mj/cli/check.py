@@ -16,7 +16,7 @@ from rich.table import Table
 from ..loop import stops
 from ..errors import HsmcError
 from .guard import _guard, console, err_console
-from .options import SetOption
+from .options import SetOption, path_option
 
 
 def _find_scenarios(paths: list[Path]) -> list[Path]:
@@ -148,7 +148,7 @@ def check(
     paths: Annotated[Optional[list[Path]], typer.Argument(help="Scenario files or folders (default: scenarios/).")] = None,
     set_: SetOption = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", min=0, help="Scenarios run at once in worker processes (0: all cores).")] = 1,
-    json_out: Annotated[Optional[Path], typer.Option("--json", help="Write every scenario's result as JSON here (claims over seeds: every seed's checks).")] = None,
+    json_out: Annotated[Optional[Path], path_option("--json", "file", help="Write every scenario's result as JSON here (claims over seeds: every seed's checks).")] = None,
 ) -> None:
     """Run every scenario found (files starting with '_' are bases, skipped) and print a
     pass/fail table; exit 0 only if all pass (1 if any fails, 2 if any is invalid). An invalid

@@ -41,12 +41,18 @@ def start_live(spawn: bool, connect: str | None, serve_web: bool, web_port: int 
     return None, None
 
 
-def realtime_factor(realtime: bool, factor: float | None) -> float | None:
-    """The pacing factor (None: as fast as it goes); --realtime-factor implies --realtime."""
+def realtime_factor(realtime: bool, factor: float | None, option: str = "--realtime/--realtime-factor") -> float | None:
+    """The pacing factor (None: as fast as it goes); --realtime-factor implies --realtime. A
+    factor below :data:`~hsmc_mj.loop.pacing.MIN_FACTOR` (or not finite) is refused, naming
+    ``option``."""
+    from ..loop.pacing import MIN_FACTOR
+
     if factor is None:
         return 1.0 if realtime else None
-    if not (factor > 0 and factor < float("inf")):
-        raise ScenarioError("--realtime-factor", None, f"expected a positive number (1 real time, 0.1 ten times slower), got {factor}")
+    if not (MIN_FACTOR <= factor < float("inf")):
+        raise ScenarioError(option, None, f"expected a finite factor of at least {MIN_FACTOR:g} (1: real time, 0.1: ten "
+                            f"times slower; at {MIN_FACTOR:g} a 1 ms control step already takes "
+                            f"{1e-3 / MIN_FACTOR:g} s of wall time), got {factor:g}")
     return factor
 
 

@@ -10,6 +10,7 @@ import typer
 
 from ..errors import ScenarioError
 from .guard import _guard, console, err_console
+from .options import path_option
 
 
 @_guard
@@ -45,7 +46,7 @@ def runs(
 @_guard
 def plot(
     recording: Annotated[Path, typer.Argument(help="A .rrd or .mcap recording.")],
-    out: Annotated[Optional[Path], typer.Option("--out", help="Folder for the PNG (default: the recording's).")] = None,
+    out: Annotated[Optional[Path], path_option("--out", help="Folder for the PNG (default: the recording's).")] = None,
     html: Annotated[bool, typer.Option("--html", help="Also write RECORDING.html beside the PNG: one self-contained page with the run's summary, checks, figure, events and its recordings' replay commands.")] = False,
 ) -> None:
     """Draw a recording's angles, cart position, force, pushes, surfaces and disturbances as a PNG
@@ -57,9 +58,9 @@ def plot(
 
 @_guard
 def report(
-    out: Annotated[Path, typer.Option("--out", help="Folder for the figures.")] = Path("docs/figures"),
-    recordings: Annotated[Path, typer.Option("--recordings", help="Folder for the runs' recordings.")] = Path("recordings"),
-    scenarios: Annotated[Path, typer.Option("--scenarios", help="Folder holding the paper's scenarios.")] = Path("scenarios"),
+    out: Annotated[Path, path_option("--out", help="Folder for the figures.")] = Path("docs/figures"),
+    recordings: Annotated[Path, path_option("--recordings", help="Folder for the runs' recordings.")] = Path("recordings"),
+    scenarios: Annotated[Path, path_option("--scenarios", help="Folder holding the paper's scenarios.")] = Path("scenarios"),
     record: Annotated[str, typer.Option("--record", help="Format the figures are drawn from: rrd or mcap.")] = "rrd",
 ) -> None:
     """Run the paper's scenarios with recording, draw Figs 3-6 from the recordings and write

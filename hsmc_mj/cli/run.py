@@ -13,26 +13,26 @@ import typer
 from ..errors import ScenarioError
 from .guard import _guard, console, err_console
 from . import live as live_cli
-from .options import SetOption
+from .options import SetOption, path_option
 
 
 @_guard
 def run(
     scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
     set_: SetOption = None,
-    json_out: Annotated[Optional[Path], typer.Option("--json", help="Write the report as JSON here.")] = None,
-    trajectory: Annotated[Optional[Path], typer.Option("--trajectory", help="Write t,x1..x2n,u[,u_cmd][,y1..y2n] as CSV here (every control step and the end row).")] = None,
+    json_out: Annotated[Optional[Path], path_option("--json", "file", help="Write the report as JSON here.")] = None,
+    trajectory: Annotated[Optional[Path], path_option("--trajectory", "file", help="Write t,x1..x2n,u[,u_cmd][,y1..y2n] as CSV here (every control step and the end row).")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print only the verdict line.")] = False,
     record: Annotated[str, typer.Option("--record", help="Recordings to write: rrd,mcap | rrd | mcap | none.")] = "rrd,mcap",
-    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the recordings (one file per run and format).")] = Path("recordings"),
+    out_dir: Annotated[Path, path_option("--out", help="Folder for the recordings (one file per run and format).")] = Path("recordings"),
     log_every: Annotated[Optional[int], typer.Option("--log-every", min=1, help="Record every N-th control step (default: the scenario's recording.log_every, 1).")] = None,
     spawn: Annotated[bool, typer.Option("--spawn", help="Start Rerun's native viewer and stream the run into it as it happens.")] = False,
     connect: Annotated[Optional[str], typer.Option("--connect", help="Stream the run to a running Rerun viewer or server at this URL, e.g. rerun+http://127.0.0.1:9876/proxy.")] = None,
     serve_web: Annotated[bool, typer.Option("--serve-web", help="Serve Rerun's web viewer on 127.0.0.1, stream the run into it and print the URL that opens it; serves on after the run until Ctrl-C.")] = False,
     web_port: Annotated[Optional[int], typer.Option("--web-port", min=0, max=65535, help="With --serve-web: the web viewer's HTTP port (default: any free port).")] = None,
     grpc_port: Annotated[Optional[int], typer.Option("--grpc-port", min=0, max=65535, help="With --serve-web: the gRPC port the stream goes through (default: any free port); with --spawn: the viewer's port (default 9876).")] = None,
-    realtime: Annotated[bool, typer.Option("--realtime", help="Pace the run to wall-clock time; `--realtime F` (or --realtime-factor F) paces it to F x wall-clock time (0.1: ten times slower).")] = False,
-    realtime_factor: Annotated[Optional[float], typer.Option("--realtime-factor", help="Pace the run to FACTOR x wall-clock time (0.1: ten times slower); implies --realtime.")] = None,
+    realtime: Annotated[bool, typer.Option("--realtime", help="Pace the run to wall-clock time; `--realtime F` (or --realtime-factor F) paces it to F x wall-clock time (0.1: ten times slower; F at least 1e-6, where each 1 ms step takes 1000 s).")] = False,
+    realtime_factor: Annotated[Optional[float], typer.Option("--realtime-factor", help="Pace the run to FACTOR x wall-clock time (0.1: ten times slower; at least 1e-6); implies --realtime.")] = None,
     debug: Annotated[bool, typer.Option("--debug", help="When a plug-in controller fails, print its whole traceback (stderr); an internal error prints its traceback too.")] = False,
 ) -> None:
     """Run one scenario, print its summary and record it; exit 0 if every expectation holds, else 1
@@ -191,10 +191,10 @@ def _report_run(report, recorder, json_out, trajectory, quiet) -> None:
 def view(
     scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
     set_: SetOption = None,
-    json_out: Annotated[Optional[Path], typer.Option("--json", help="Write the report as JSON here.")] = None,
+    json_out: Annotated[Optional[Path], path_option("--json", "file", help="Write the report as JSON here.")] = None,
     record: Annotated[str, typer.Option("--record", help="Recordings to write: rrd,mcap | rrd | mcap | none.")] = "rrd,mcap",
-    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the recordings (one file per run and format).")] = Path("recordings"),
-    realtime_factor: Annotated[float, typer.Option("--realtime-factor", help="Pace the run to FACTOR x wall-clock time (0.5: half speed).")] = 1.0,
+    out_dir: Annotated[Path, path_option("--out", help="Folder for the recordings (one file per run and format).")] = Path("recordings"),
+    realtime_factor: Annotated[float, typer.Option("--realtime-factor", help="Pace the run to FACTOR x wall-clock time (0.5: half speed; at least 1e-6).")] = 1.0,
     close_at_end: Annotated[bool, typer.Option("--close-at-end", help="Close the window as soon as the run ends (scripts); by default its last frame stays, with how the run ended, until the window is closed.")] = False,
 ) -> None:
     """Run one scenario inside MuJoCo's interactive viewer at real time, with an overlay of t,
@@ -219,7 +219,7 @@ def view(
     if json_out is not None:
         check_distinct_outputs({"--json": json_out}, {"the scenario file": scenario})
         check_output_file(json_out, "--json")
-    factor = live_cli.realtime_factor(True, realtime_factor)
+    factor = live_cli.realtime_factor(True, realtime_factor, "--realtime-factor")
     if not display_available():
         raise ScenarioError("view", None, "MuJoCo's viewer needs a display (DISPLAY or WAYLAND_DISPLAY is not set); "
                             "run it under a desktop session, or headless with `xvfb-run -a -s '-screen 0 1280x1024x24' hsmc-mj view ...`")

@@ -17,6 +17,7 @@ import typer
 from rich.markup import escape
 
 from .guard import _guard, console, err_console
+from .options import path_option
 from ..loop import stops
 from ..errors import ScenarioError
 
@@ -24,7 +25,7 @@ __all__ = ["register"]
 
 JobsOption = Annotated[Optional[int], typer.Option("--jobs", "-j", min=1, help="Worker processes (default: all cores; 1 runs in this process). With --executor ray and no --address: the local Ray instance's CPUs.")]
 ExecutorOption = Annotated[str, typer.Option("--executor", help="local (processes on this machine) or ray (hsmc-mj's ray extra).")]
-OutOption = Annotated[Optional[Path], typer.Option("--out", help="Results folder (default: study-results/NAME).")]
+OutOption = Annotated[Optional[Path], path_option("--out", help="Results folder (default: study-results/NAME).")]
 AddressOption = Annotated[Optional[str], typer.Option("--address", help="Ray cluster: auto | HOST:PORT | ray://HOST:PORT (default: start a local Ray instance).")]
 
 
@@ -69,8 +70,8 @@ def _check_figure(figure: Path, study_file: Path, out: Path, kind: str) -> None:
     from ..base.fileio import check_distinct_outputs, check_output_file
     from ..studies.outputs import own_files
 
-    if figure == Path("."):  # what typer makes of --figure '' as well as of --figure .
-        raise ScenarioError("--figure", None, "empty (or '.', the current folder); expected the name of the file to "
+    if figure == Path("."):  # (--figure '' is refused as the command line is parsed: options.path_parser)
+        raise ScenarioError("--figure", None, "'.' is the current folder; expected the name of the file to "
                             "copy the map to, e.g. docs/figures/roa.png")
     for above in figure.parents:  # the nearest folder above it that exists must be a folder
         if above.exists() or above.is_symlink():
@@ -133,7 +134,7 @@ def sweep(
     resume: ResumeOption = False,
     overwrite: OverwriteOption = False,
     fmt: Annotated[str, typer.Option("--format", help="auto (Parquet if pyarrow is installed, else CSV) | parquet | csv.")] = "auto",
-    figure: Annotated[Optional[Path], typer.Option("--figure", help="ROA studies: also copy the map here (e.g. docs/figures/roa_paper.png).")] = None,
+    figure: Annotated[Optional[Path], path_option("--figure", "file", help="ROA studies: also copy the map here (e.g. docs/figures/roa_paper.png).")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No live progress bar.")] = False,
     part_rows: Annotated[int, typer.Option("--part-rows", min=1, help="Rows per results part file (also written every 10 s): a killed study loses at most the runs of one part.")] = 256,
 ) -> None:

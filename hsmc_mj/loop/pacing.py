@@ -12,7 +12,12 @@ from __future__ import annotations
 
 import time
 
-__all__ = ["Pacer", "MIN_SLEEP_S"]
+__all__ = ["Pacer", "MIN_SLEEP_S", "MIN_FACTOR"]
+
+#: the slowest pacing [x wall-clock time]: at 1e-6 a 1 ms control step takes 1000 s of wall
+#: time, far slower than any run anyone watches; a smaller factor (1e-300: each step would
+#: last longer than the universe) is a typo, refused rather than run forever
+MIN_FACTOR = 1e-6
 
 #: the least lead worth a sleep [s] (shorter sleeps cost more than they pace)
 MIN_SLEEP_S = 0.002
@@ -47,8 +52,8 @@ class Pacer:
     per_step = True
 
     def __init__(self, factor: float = 1.0, on_step=None, on_finish=None):
-        if not factor > 0:
-            raise ValueError("the real-time factor must be positive")
+        if not (MIN_FACTOR <= factor < float("inf")):
+            raise ValueError(f"the real-time factor must be at least {MIN_FACTOR:g} and finite, got {factor!r}")
         self.factor = float(factor)
         self.on_step, self.on_finish = on_step, on_finish
         self.engine_reason = f"--realtime {self.factor:g}: the Python engine paces each control step"
