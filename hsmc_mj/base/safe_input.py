@@ -27,7 +27,7 @@ import yaml
 from yaml.events import AliasEvent
 from yaml.nodes import MappingNode, ScalarNode, SequenceNode
 
-__all__ = ["InputError", "read_bounded", "read_text", "load_yaml", "excerpt",
+__all__ = ["InputError", "read_bounded", "read_text", "load_yaml", "excerpt", "printable_name", "printable_text", "non_text_key",
            "MAX_YAML_BYTES", "MAX_YAML_NODES", "MAX_YAML_DEPTH"]
 
 #: A scenario or study file larger than this is refused (the shipped ones are about 1 KiB).
@@ -235,6 +235,36 @@ def printable_name(name: str | None) -> str | None:
         raise ValueError("a name is printed and names files: control characters (ESC, tab, newline, ...) "
                          "are not allowed in it")
     return name
+
+
+def non_text_key(key: Any) -> str:
+    """Why a mapping key that YAML did not read as text is not a name, for an error message:
+    ``timing: {yes: 1}`` has the key True (YAML 1.1's booleans), ``{3: 1}`` the number 3."""
+    import datetime
+
+    if isinstance(key, bool):
+        read = (f"the boolean {str(key).lower()} (YAML reads an unquoted yes, no, on, off, true or false as a "
+                "boolean)")
+    elif key is None:
+        read = "null (an unquoted null or ~, or a key left empty)"
+    elif isinstance(key, (int, float)):
+        read = f"the number {excerpt(key, 40)}"
+    elif isinstance(key, (datetime.date, datetime.datetime)):
+        read = f"the date {key.isoformat()}"
+    else:
+        read = f"{type(key).__name__} {excerpt(key, 40)}"
+    return f"a key that YAML read as {read}, not as a name"
+
+
+def printable_text(text: str) -> str:
+    """``text`` as it is, or ValueError when it holds a control character other than a newline
+    or a tab (ESC, carriage return, NUL, ...): a scenario's description may run over lines,
+    and it is printed and recorded (an ESC sequence would recolour or rewrite the terminal)."""
+    for i, ch in enumerate(text):
+        if ch not in "\n\t" and unicodedata.category(ch) == "Cc":
+            raise ValueError(f"control characters other than newline and tab are not allowed in it (it is printed "
+                             f"and recorded): #x{ord(ch):04x} at character {i + 1}")
+    return text
 
 
 def _bounded(text: str, limit: int) -> str:

@@ -19,7 +19,8 @@ err_console = Console(stderr=True)
 
 
 def _fail(exc: HsmcError) -> None:
-    err_console.print(f"[bold red]error:[/bold red] {escape(str(exc))}", highlight=False, soft_wrap=True)
+    # emoji=False: a message quoting "pkg.mod:A:b" must not print an emoji for ":A:"
+    err_console.print(f"[bold red]error:[/bold red] {escape(str(exc))}", highlight=False, soft_wrap=True, emoji=False)
     raise typer.Exit(exc.exit_code)
 
 

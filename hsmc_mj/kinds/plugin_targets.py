@@ -135,14 +135,22 @@ def _source_files(factory: Any) -> tuple[str, ...]:
     return (str(Path(path).resolve()),) if path else ()
 
 
-def _validated(factory: Any, params: dict, source: str) -> dict:
+def _validated(factory: Any, params: dict, source: str, label: str) -> dict:
     """``params`` checked by the class's pydantic ``Config``, when it has one (its fields then
-    are the keyword arguments), else as they are."""
+    are the keyword arguments), else as they are. A ``Config`` that is not a pydantic model
+    class (``Config = 42``, a plain class, a model instance) is an error: left unused, the
+    params it was meant to check would reach the constructor unchecked."""
     from pydantic import BaseModel, ValidationError
 
     schema = getattr(factory, "Config", None)
-    if not (isinstance(schema, type) and issubclass(schema, BaseModel)):
+    if schema is None:
         return params
+    if not (isinstance(schema, type) and issubclass(schema, BaseModel)):
+        what = (f"the class {clean(schema.__name__, 80)}" if isinstance(schema, type)
+                else f"the {clean(type(schema).__name__, 80)} {excerpt(schema, 60)}")
+        raise ScenarioError(source, "controller.target", f"{label}: its Config is {what}, not a pydantic model; "
+                            "Config, when a plug-in has one, must be a subclass of pydantic.BaseModel (its fields "
+                            "validate the params and are the constructor's keyword arguments), or leave it out")
     try:
         checked = schema.model_validate(params)
     except ValidationError as exc:
@@ -178,7 +186,7 @@ def instantiate(factory: Any, label: str, params: dict, ctx: BuildContext) -> Pl
     if refused:
         raise ScenarioError(source, "controller.target", f"{label} is {refused}, not a class or function to build a "
                             "controller with (a class defined in Python, built as Class(context, **params))")
-    params = _validated(factory, params, source)
+    params = _validated(factory, params, source, label)
     context = _context(ctx)
     try:
         signature = inspect.signature(factory)

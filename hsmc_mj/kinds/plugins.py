@@ -50,13 +50,21 @@ from . import registry
 from .registry import BuildContext, register
 from ..base.config import Part
 from .plugin_controller import ControllerContext, PluginController, PluginFailure  # noqa: F401 - the plug-in API
-from .plugin_targets import instantiate, load_target
+from .plugin_targets import instantiate, is_file_target, load_target
+from ..base.safe_input import excerpt
 
 __all__ = ["ControllerContext", "PluginController", "PluginFailure", "PythonControllerConfig",
            "InstalledControllerConfig", "load_target", "register_installed"]
 
 
 _TARGET = re.compile(r"^.+:[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$", re.S)
+#: what a target's error says is expected
+_FORM = "expected file.py:ClassName (a file relative to the scenario) or package.module:ClassName"
+
+
+def _without_drive(where: str) -> str:
+    """``where`` without a Windows drive (``C:``), whose colon is not the target's."""
+    return where[2:] if re.match(r"^[A-Za-z]:[\\/]", where) else where
 
 
 class PythonControllerConfig(Part):
@@ -70,12 +78,30 @@ class PythonControllerConfig(Part):
     params: dict[str, Any] = Field(default_factory=dict)  # keyword arguments of the constructor
     """Keyword arguments of its constructor."""
 
+    @field_validator("target", mode="before")
+    @classmethod
+    def _text(cls, target: Any) -> Any:
+        """A target that YAML did not read as text: ``--set controller.target=p.py:`` (or an
+        unquoted ``p.py: ``) is the mapping {p.py: null}, a number is a number."""
+        if isinstance(target, str):
+            return target
+        if isinstance(target, dict) and len(target) == 1 and next(iter(target.values())) is None:
+            read = (f"YAML read it as the mapping {excerpt(target, 60)} (a colon at the end starts a mapping): "
+                    "the class's name after the colon is missing")
+        else:
+            read = f"got {type(target).__name__} {excerpt(target, 60)}"
+        raise ValueError(f"{_FORM}, as text; {read}")
+
     @field_validator("target")
     @classmethod
     def _form(cls, target: str) -> str:
         if "\x00" in target or not _TARGET.match(target):
-            raise ValueError("expected file.py:ClassName (a file relative to the scenario) or "
-                             f"package.module:ClassName, got {target[:120]!r}")
+            raise ValueError(f"{_FORM}, got {target[:120]!r}")
+        where = target.rpartition(":")[0]
+        if ":" in _without_drive(where) and (".py:" in where or not is_file_target(where)):
+            # 'p.py:Base:extra' would import the module 'p.py:Base' (no module named 'p')
+            raise ValueError(f"{_FORM}: one colon, before the class's name (a nested class is Outer.Inner), "
+                             f"got {target[:120]!r}")
         return target
 
     @field_validator("params")

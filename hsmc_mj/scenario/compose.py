@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from ..base.safe_input import MAX_YAML_BYTES, InputError, excerpt, load_yaml, read_text
+from ..base.safe_input import MAX_YAML_BYTES, InputError, excerpt, load_yaml, non_text_key, read_text
 from ..errors import ScenarioError
 
 __all__ = ["read_scenario_yaml", "apply_override", "attribute_to_override", "MAX_EXTENDS", "MAX_KEY_PARTS"]
@@ -99,8 +99,8 @@ def _read_yaml(path: Path, chain: tuple[Path, ...] = (), files: list[Path] | Non
                             f"{excerpt(raw, 60)}")
     bad_keys = [k for k in raw if not isinstance(k, str)]
     if bad_keys:
-        raise ScenarioError(source, excerpt(bad_keys[0], 40), "a scenario key must be a name (text), "
-                            f"not {type(bad_keys[0]).__name__}")
+        raise ScenarioError(source, None, f"a scenario key must be a name (text): the top level has "
+                            f"{non_text_key(bad_keys[0])}; quote the key to write the word")
     parent = raw.get("extends")
     if parent is not None:
         if not isinstance(parent, str) or not parent.strip():

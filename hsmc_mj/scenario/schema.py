@@ -30,7 +30,7 @@ from ..kinds.disturbances import Eq39Term
 from ..errors import ScenarioError
 from .compose import apply_override, attribute_to_override, read_scenario_yaml  # noqa: F401 - apply_override: importable from here
 from ..kinds.plugins import InstalledControllerConfig, PythonControllerConfig  # noqa: F401
-from ..base.safe_input import excerpt, printable_name
+from ..base.safe_input import excerpt, non_text_key, printable_name, printable_text
 from ..base.config import PAPER, NonNegative, Number, Part, PerturbConfig, Positive, SwitchingConfig, rectangular  # noqa: F401
 
 __all__ = ["Scenario", "load_scenario", "apply_override", "PAPER"]
@@ -169,8 +169,8 @@ class Scenario(Part):
 
     name: Annotated[str | None, AfterValidator(printable_name)] = None
     """The scenario's name (recordings, tables); default: the file name. No control characters."""
-    description: str = ""
-    """One line on what the scenario is."""
+    description: Annotated[str, AfterValidator(printable_text)] = ""
+    """One line on what the scenario is (or a few: newlines and tabs are the only control characters it may hold)."""
     extends: str | None = None
     """A base scenario file (relative to this one) deep-merged under this file: mappings merge, lists and values replace, a section whose `type` changes replaces the base's, an `expect:` block replaces the base's."""
     seed: Annotated[int, Field(ge=0, strict=True)] = 0
@@ -252,10 +252,18 @@ def _format_validation(exc: ValidationError) -> tuple[str, str]:
     for err in exc.errors():
         # pydantic names a BeforeValidator's branch 'function-before[...]': not a key
         raw_loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
-        loc = tuple(p for p in raw_loc if not (isinstance(p, str) and p in registry.tags()))
-        key = ".".join(str(p) for p in loc) or "(top level)"
         kind = err["type"]
-        if kind == "extra_forbidden":
+        # a key YAML did not read as text (timing: {yes: 1} has the key True): pydantic's
+        # location would name it by a number ('timing.1'); the mapping holding it is named
+        dict_key = bool(raw_loc) and raw_loc[-1] == "[key]" and not isinstance(err.get("input"), str)
+        at = raw_loc[:-2] if dict_key else raw_loc[:-1] if kind == "invalid_key" else raw_loc
+        loc = tuple(p for p in at if not (isinstance(p, str) and p in registry.tags()))
+        key = ".".join(str(p) for p in loc) or "(top level)"
+        if kind == "invalid_key" or dict_key:
+            holder = _model_at(raw_loc) if kind == "invalid_key" else None
+            allowed = f"; allowed keys here: {', '.join(holder.model_fields)}" if holder else ""
+            msg = f"{non_text_key(err.get('input'))}; keys here are names: quote the key to write the word{allowed}"
+        elif kind == "extra_forbidden":
             holder = _model_at(raw_loc)
             allowed = f"; allowed keys here: {', '.join(holder.model_fields)}" if holder else ""
             msg = f"unknown key{allowed}"
