@@ -47,6 +47,28 @@ def test_a_window_run_is_the_same_run(engine, keep):
             assert got == value, key
 
 
+@pytest.mark.parametrize("keep", [1, 100, 257, 999, 1000, 2999, 3000, 3001, 5000])
+def test_a_window_run_gives_its_last_rows(engine, keep):
+    """The result's last rows are the run's last ``keep`` rows (the end row included), however
+    the run's rows fall into windows: 1000 and 3000 divide its 3000 control steps, so its block
+    has just refilled with the end row alone (a block of one row, the audit's case)."""
+    import hsmc_mj
+
+    full, _ = _run(["timing.duration=3"], engine)
+    win, _ = _run(["timing.duration=3", f"timing.keep_rows={keep}"], engine)
+    ft, last = full.result.trajectory, win.result.last_rows()
+    kept = min(keep, ft.length)
+    assert last.length == kept and last.base == ft.length - kept and last.closed
+    np.testing.assert_array_equal(last.block[: last.length], ft.block[ft.length - kept :])
+    if keep in (1000, 3000):
+        assert win.result.trajectory.length == 1  # the end row alone: the case the rows complete
+    # what a researcher reads: the API's DataFrame, indexed by the run's row number
+    frame = hsmc_mj.run(FIG3, ["timing.duration=3", f"timing.keep_rows={keep}"]).trajectory
+    whole = hsmc_mj.run(FIG3, ["timing.duration=3"]).trajectory
+    assert len(frame) == kept
+    assert frame.equals(whole.iloc[len(whole) - kept :])
+
+
 def test_a_run_that_stops_right_after_its_window_filled_ends_on_its_end_row(engine):
     """The window is full when the run diverges: the end row holds the force of the row that
     the window just handed over (the compiled loop hands the block over before the step that

@@ -28,7 +28,9 @@ class RowSink:
     def __init__(self, sim):
         self.sim = sim
         self.fed = None  # this run's accumulator (a copy of sim.accumulator), from start()
-        self.handed: np.ndarray | None = None  # the last row a full window handed over
+        # the window a full block handed over last: its first row's number and a copy of its
+        # rows (the block refills over them), so that the result can still give the last rows
+        self.previous: tuple[int, np.ndarray] | None = None
 
     @property
     def trajectory(self):
@@ -41,9 +43,14 @@ class RowSink:
         traj.base = 0
         traj.length = 0
         traj.progress[0] = 0
-        self.handed = None
+        self.previous = None
         acc = self.sim.accumulator
         self.fed = None if acc is None else acc.copy()
+
+    @property
+    def handed(self) -> np.ndarray | None:
+        """The last row a full window handed over (None: none yet)."""
+        return None if self.previous is None else self.previous[1][-1]
 
     def publish(self, row: int) -> None:
         """The run's rows before ``row`` are in the block."""
@@ -74,7 +81,8 @@ class RowSink:
         metrics and the observers, then start the block again at row ``stop`` (returned)."""
         traj = self.trajectory
         k = stop - start
-        self.handed = traj.block[k - 1].copy() if k > 0 else self.handed  # its values are held
+        if k > 0:  # its last row's force and disturbance are held into the end row
+            self.previous = (start, traj.block[:k].copy())
         if self.fed is not None:
             self.fed.update(traj.t[:k], traj.x[:k], traj.u[:k])
         for obs in self.sim.observers:

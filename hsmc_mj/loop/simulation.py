@@ -273,6 +273,7 @@ class Simulation:
             result.traceback, result.debug_traceback = failure.frames, failure.full
         if self.sink.fed is not None and self.keep_rows is not None:
             result.extra["metrics"] = self.sink.fed  # the rows that left the block
+        result.earlier = self.sink.previous
         for obs in self.observers:
             obs.finish(self, result)
         return result

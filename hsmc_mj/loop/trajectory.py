@@ -91,7 +91,11 @@ class Trajectory:
 
 @dataclass
 class RunResult:
-    """How a run ended, its final state and its trajectory."""
+    """How a run ended, its final state and its trajectory.
+
+    A run that kept a window of its rows (``keep_rows``) has in ``trajectory`` the rows since
+    its block last refilled (the rows the metrics and the recorders had not yet taken: between
+    one and ``keep_rows``); :meth:`last_rows` gives its last ``keep_rows`` rows."""
 
     status: str  # completed | diverged | failed | interrupted
     reason: str | None
@@ -106,6 +110,25 @@ class RunResult:
     #: the whole traceback as text (``hsmc-mj run --debug``); None otherwise
     traceback: list | None = None
     debug_traceback: str | None = None
+    #: with ``keep_rows``: the window the block handed over last (its first row's number, a
+    #: copy of its rows), from which :meth:`last_rows` completes the rows before ``trajectory``
+    earlier: tuple[int, np.ndarray] | None = None
+
+    def last_rows(self) -> Trajectory:
+        """The run's last rows: ``trajectory``, and where the run kept a window of rows whose
+        block refilled, before it the end of the window handed over last, up to the window's
+        size (``keep_rows``, the end row included) or the run's every row if it had fewer.
+        Its own block (a copy) where rows were added, else ``trajectory`` itself."""
+        tr = self.trajectory
+        if self.earlier is None:
+            return tr
+        rows = self.earlier[1]  # a whole window: keep_rows rows, the last of them row tr.base - 1
+        take = rows[tr.length:]  # its last keep_rows - tr.length rows
+        block = np.concatenate([take, tr.block[: tr.length]])
+        out = Trajectory(block.shape[0], tr.n, tr.n_layers, block, block.shape[0], tr.extras, closed=tr.closed,
+                         bodies=tr.bodies)
+        out.base = tr.base - take.shape[0]
+        return out
 
     @property
     def diverged(self) -> bool:

@@ -218,21 +218,24 @@ def trajectory_limit() -> int:
 
 def _check_memory(scenario: Scenario, plant: Plant, controller, actuator, sensor, source: str) -> None:
     """Refuse, before anything is allocated, a run whose trajectory block would not fit in
-    memory: rows (one per control step, or ``timing.keep_rows``) x columns x 8 bytes."""
+    memory: rows (one per control step; with ``timing.keep_rows``, twice the window: the block
+    and the copy of the window it handed over last, from which the result gives its last rows)
+    x columns x 8 bytes."""
     from ..loop.trajectory import Trajectory, run_size
 
     t = scenario.timing
     _, rows = run_size(t.duration, t.timestep, t.control_every)
-    kept = rows if t.keep_rows is None else min(rows, t.keep_rows)
+    windowed = t.keep_rows is not None and t.keep_rows < rows
+    kept = 2 * t.keep_rows if windowed else rows
     extras = (("u_cmd",) if actuator else ()) + (("y",) if sensor is not None else ())
     width = Trajectory(0, plant.n, len(controller.layer_names), extras=extras).width
     need, limit = kept * width * 8, trajectory_limit()
     if need <= limit:
         return
-    if t.keep_rows is not None and t.keep_rows < rows:
+    if windowed:
         raise ScenarioError(source, "timing.keep_rows", f"a window of {t.keep_rows} rows of {width} values takes "
-                            f"{_human(need)}, more than the {_human(limit)} a run may hold in memory; keep at most "
-                            f"{limit // (width * 8)} rows")
+                            f"{_human(need)} (the block and the window it handed over last), more than the "
+                            f"{_human(limit)} a run may hold in memory; keep at most {limit // (2 * width * 8)} rows")
     raise ScenarioError(
         source, "timing.duration",
         f"{t.duration:g} s at a control period of {t.period:g} s is {rows} rows of {width} "
