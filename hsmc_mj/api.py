@@ -90,7 +90,7 @@ class Report:
     @property
     def trajectory(self) -> "pd.DataFrame":
         if self._trajectory is None:
-            self._trajectory = trajectory_frame(self.raw.result.trajectory,
+            self._trajectory = trajectory_frame(self.raw.result.last_rows(),
                                                 self.raw.setup.simulation.controller.layer_names)
         return self._trajectory
 
