@@ -8,9 +8,10 @@ from .base.versions import __version__, versions  # noqa: F401  (the public name
 
 
 def make_env(scenario, overrides=None, **kwargs):
-    """A dm_env.Environment over a scenario's run (see :func:`hsmc_mj.env.make_env`;
-    ``seed=`` seeds its episodes as dm_control's suite does, None: the scenario's seed;
-    ``record=``, ``out=`` and ``log_every=`` record its episodes)."""
+    """A dm_env.Environment over a scenario's run, from a scenario file or a mapping as
+    :func:`hsmc_mj.run` takes them (see :func:`hsmc_mj.env.make_env`; ``seed=`` seeds its
+    episodes as dm_control's suite does, None: the scenario's seed; ``record=``, ``out=`` and
+    ``log_every=`` record its episodes, by default every ``recording.log_every`` steps)."""
     from .env import make_env as _make_env
 
     return _make_env(scenario, overrides, **kwargs)
@@ -23,6 +24,16 @@ def scenario_policy(env):
     from .env import scenario_policy as _scenario_policy
 
     return _scenario_policy(env)
+
+
+#: the names ``__getattr__`` imports on first use (``dir(hsmc_mj)`` lists them)
+_LAZY = ("run", "load", "load_study", "Report", "HsmcError", "ScenarioError", "RecordingError",
+         "ControllerContext", "PluginFailure", "LAW_OK", "CompiledLaw", "ControlUndefined",
+         "ackermann_surface", "gains_from_surface", "register")
+
+
+def __dir__():
+    return sorted({*globals(), *_LAZY})
 
 
 def __getattr__(name):

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -70,39 +71,55 @@ def _dm_control():
     return control, dm_mujoco
 
 
-def make_env(scenario: str | Path, overrides: list[str] | None = None, record: str = "none",
-             out: str | Path = "recordings", log_every: int = 1, seed=None):
-    """A ``dm_env.Environment`` for the scenario file (ScenarioError on invalid input).
+def make_env(scenario, overrides: str | list[str] | None = None, record: str | list[str] | None = "none",
+             out: str | Path = "recordings", log_every: int | None = None, seed=None):
+    """A ``dm_env.Environment`` for a scenario: a scenario file or a mapping of scenario keys,
+    with ``overrides``, as :func:`hsmc_mj.run` takes them (a mapping's relative paths resolve
+    from the working folder at this call). ScenarioError on invalid input, TypeError for an
+    argument of the wrong type, as :func:`hsmc_mj.run`.
 
     ``seed`` (an int, an ``np.random.RandomState`` or None) becomes the task's ``random``, as
     in ``dm_control.suite``; None uses the scenario's own ``seed`` (so that by default the
     environment is as reproducible as ``hsmc-mj run``). Each episode draws its episode seed
     (``env.task.episode_seed``) from it: see the module's docstring.
 
-    ``record`` (``rrd,mcap`` | ``rrd`` | ``mcap`` | ``none``) records every episode like a run
-    of ``hsmc-mj run``: one file per episode and format in ``out``, read by the same readers;
-    u is the applied force, and the parts and surfaces of a controller are NaN (the agent's
-    own are unknown). An episode's files are written when it ends (its time limit, or leaving
-    the limits); ``env.task.finish_recording()`` ends an episode stopped early. A recording's
-    scenario carries the episode's seed."""
-    from .scenario.runner import prepare
+    ``record`` (``rrd,mcap`` | ``rrd`` | ``mcap`` | ``none`` or None, or a list of formats)
+    records every episode like a run of ``hsmc-mj run``: one file per episode and format in
+    ``out``, every ``log_every`` control steps (None: the scenario's ``recording.log_every``,
+    as ``hsmc-mj run``), read by the same readers; u is the applied force, and the parts and
+    surfaces of a controller are NaN (the agent's own are unknown). An episode's files are
+    written when it ends (its time limit, or leaving the limits);
+    ``env.task.finish_recording()`` ends an episode stopped early. A recording's scenario
+    carries the episode's seed."""
+    from .api import log_every_arg, overrides_arg, path_arg, prepare_any, record_arg
 
+    where = "hsmc_mj.make_env"
+    overrides = overrides_arg(overrides, where)
+    kinds = record_arg(record, where)
+    log_every = log_every_arg(log_every, where)
+    out = path_arg(out, "out", where)
+    base = Path.cwd()  # a mapping's relative paths: from here, for every episode's recording too
     control, _ = _dm_control()
     # the run hsmc-mj run builds (a ScenarioError names the file or --set); it is never run,
     # so its trajectory block keeps one row (the recorder builds its own, see EpisodeRecorder)
-    setup, _ = prepare(scenario, [*(overrides or []), "timing.keep_rows=1"])
-    sim, path, t = setup.simulation, Path(setup.source), setup.scenario.timing
+    setup, _ = prepare_any(scenario, [*overrides, "timing.keep_rows=1"], base, where)
+    sim, t = setup.simulation, setup.scenario.timing
     from dm_control.mujoco import wrapper
 
     physics = _physics_class().from_model(wrapper.MjModel(sim.model))  # shares the compiled model
     task = _ScenarioTask(sim, setup.scenario.seed if seed is None else seed)
-    from .recorders import parse_kinds
-
-    kinds = parse_kinds(record)
     if kinds:
         from .recorders.episode import EpisodeRecorder
 
-        task.recorder = EpisodeRecorder(path, overrides, kinds, Path(out), log_every)
+        if not isinstance(scenario, (str, os.PathLike)):
+            scenario = copy.deepcopy(dict(scenario))  # as it is now, for every episode
+
+        def prepare(extra: list[str]):
+            return prepare_any(scenario, [*overrides, *extra], base, where)
+
+        if log_every is None:
+            log_every = setup.scenario.recording.log_every
+        task.recorder = EpisodeRecorder(prepare, kinds, out, log_every)
     return control.Environment(physics, task, time_limit=t.duration, n_sub_steps=sim.control_every)
 
 
@@ -148,6 +165,23 @@ def action_law(x, f, b, params, state, parts, layers, surfaces):
     for row in (parts, layers, surfaces):
         row[:] = math.nan
     return 0, params[0]
+
+
+def _force(action) -> float:
+    """The action as the one finite force it must be (a number, or an array of one: shape (1,)
+    as the action spec says, or any shape of size 1); a ValueError naming what it is otherwise."""
+    try:
+        a = np.asarray(action, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"the action must be one number, the commanded force u_cmd (shape (1,)); got "
+                         f"{type(action).__name__} {action!r:.80}") from None
+    if a.size != 1:
+        raise ValueError(f"the action must be one number, the commanded force u_cmd (shape (1,)); got an "
+                         f"array of shape {a.shape}")
+    u = float(a.reshape(-1)[0])
+    if not math.isfinite(u):
+        raise ValueError(f"the action must be a finite force (u_cmd, shape (1,)); got {u}")
+    return u
 
 
 def _task_base():
@@ -296,7 +330,7 @@ class _ScenarioTask(_task_base()):
 
     def before_step(self, action, physics):
         """This control step's action (the force u_cmd) and disturbance d, for :meth:`_drive`."""
-        self._action[0] = float(np.asarray(action, dtype=float).reshape(-1)[0])
+        self._action[0] = _force(action)
         dist = self.disturbance
         if dist.active:
             D = self._args[3][3]

@@ -140,3 +140,135 @@ def test_a_study_loads_as_its_rows(tmp_path):
     assert frame["status"].tolist() == ["completed"] * 4 and frame["seed"].nunique() == 4
     with pytest.raises(hsmc_mj.ScenarioError, match="holds no study"):
         hsmc_mj.load_study(tmp_path)
+
+
+# -- the arguments, checked where they come in (a clear error naming the argument) -------------
+
+SHORT = "timing.duration=0.01"
+
+
+def test_one_override_string_is_one_assignment_and_a_bad_item_is_named():
+    one = hsmc_mj.run(FIG3, SHORT)
+    assert one.trajectory.equals(hsmc_mj.run(FIG3, [SHORT]).trajectory)
+    assert one.trajectory["t"].iloc[-1] == pytest.approx(0.01)
+    assert hsmc_mj.run(FIG3, (SHORT, "seed=7")).raw.setup.scenario.seed == 7  # any sequence of strings
+    with pytest.raises(TypeError, match=r"^hsmc_mj.run: overrides\[1\]: expected a 'key.path=value' string, got int 5"):
+        hsmc_mj.run(FIG3, [SHORT, 5])
+    with pytest.raises(TypeError, match=r"^hsmc_mj.run: overrides: expected a list of 'key.path=value' strings"):
+        hsmc_mj.run(FIG3, {"timing.duration": 0.01})
+    with pytest.raises(TypeError, match=r"^hsmc_mj.run: scenario: expected a scenario file's path"):
+        hsmc_mj.run(42)
+
+
+def test_record_takes_none_a_string_or_a_list_of_formats(tmp_path):
+    assert hsmc_mj.run(FIG3, [SHORT], record=None, out=tmp_path / "none").recordings == []
+    assert hsmc_mj.run(FIG3, [SHORT], record=[], out=tmp_path / "none").recordings == []
+    assert not (tmp_path / "none").exists()
+    listed = hsmc_mj.run(FIG3, [SHORT], record=["mcap", "rrd"], out=tmp_path / "list").recordings
+    assert sorted(p.suffix for p in listed) == [".mcap", ".rrd"]
+    assert [p.suffix for p in hsmc_mj.run(FIG3, [SHORT], record=("mcap",), out=tmp_path / "t").recordings] == [".mcap"]
+    with pytest.raises(hsmc_mj.ScenarioError, match=r"^hsmc_mj.run: record: expected rrd,mcap, rrd, mcap or none") as info:
+        hsmc_mj.run(FIG3, [SHORT], record=["rrd", "png"], out=tmp_path / "bad")
+    assert info.value.key == "record"
+    for bad, where in ((5, "record"), (["rrd", 1], r"record\[1\]")):
+        with pytest.raises(TypeError, match=rf"^hsmc_mj.run: {where}: expected"):
+            hsmc_mj.run(FIG3, [SHORT], record=bad, out=tmp_path / "bad")
+    with pytest.raises(TypeError, match=r"^hsmc_mj.run: out: expected a path"):
+        hsmc_mj.run(FIG3, [SHORT], record="mcap", out=3)
+    assert not (tmp_path / "bad").exists()
+
+
+def test_log_every_is_a_whole_number_of_at_least_one(tmp_path):
+    rec = hsmc_mj.run(FIG3, [SHORT], record="mcap", out=tmp_path, log_every=np.int64(2)).recordings[0]
+    assert hsmc_mj.load(rec).meta["log_every"] == 2
+    for bad in ("2", 2.9, 2.0, True, [2]):
+        with pytest.raises(TypeError, match=r"^hsmc_mj.run: log_every: expected a whole number >= 1"):
+            hsmc_mj.run(FIG3, [SHORT], record="mcap", out=tmp_path / "bad", log_every=bad)
+    with pytest.raises(hsmc_mj.ScenarioError, match=r"^hsmc_mj.run: log_every: expected a whole number >= 1, got 0"):
+        hsmc_mj.run(FIG3, [SHORT], record="mcap", out=tmp_path / "bad", log_every=0)
+    assert not (tmp_path / "bad").exists()
+
+
+# -- a scenario mapping: named <scenario mapping>, its relative paths from the working folder ---
+
+def test_a_mappings_source_is_named_as_the_mapping_everywhere(tmp_path, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    report = hsmc_mj.run({"extends": "scenarios/paper_fig3.yaml", "timing": {"duration": 0.02}},
+                         record="rrd,mcap", out=tmp_path)
+    assert report.to_json()["source"] == "<scenario mapping>"
+    assert sorted(p.suffix for p in report.recordings) == [".mcap", ".rrd"]
+    for path in report.recordings:
+        assert hsmc_mj.load(path).meta["source"] == "<scenario mapping>", path
+
+
+def test_a_mappings_relative_paths_resolve_from_the_working_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "mymodels").mkdir()
+    model = ROOT / "models" / "cart_double_pendulum.xml"
+    (tmp_path / "mymodels" / "mine.xml").write_bytes(model.read_bytes())
+    mine = hsmc_mj.run({"extends": str(FIG3), "timing": {"duration": 0.02}, "plant": {"model": "mymodels/mine.xml"}})
+    assert mine.status == "completed"
+    assert mine.raw.setup.scenario.plant.model == str(tmp_path / "mymodels" / "mine.xml")  # absolute: replayable
+    with pytest.raises(hsmc_mj.ScenarioError) as info:
+        hsmc_mj.run({"extends": str(FIG3), "plant": {"model": "mymodels/nope.xml"}})
+    message = str(info.value)
+    assert message.startswith("<scenario mapping>: plant.model: model file 'mymodels/nope.xml' not found")
+    assert f"looked relative to {tmp_path}" in message and "hsmc-mj-" not in message
+
+
+def test_numpy_values_in_a_mapping_are_their_plain_numbers_and_other_objects_are_named(monkeypatch):
+    monkeypatch.chdir(ROOT)
+    plain = {"extends": "scenarios/paper_fig3.yaml", "timing": {"duration": 0.02}, "controller": {"k": 3.0},
+             "initial_state": [0.5, 0.0, 0.2, 0.0, 0.0, 0.0]}
+    numpy = {**plain, "timing": {"duration": np.float32(0.02).item()}, "controller": {"k": np.float64(3.0)},
+             "initial_state": np.array(plain["initial_state"]), "seed": np.int64(0)}
+    assert hsmc_mj.run(numpy).trajectory.equals(hsmc_mj.run({**plain, "seed": 0}).trajectory)
+    with pytest.raises(hsmc_mj.ScenarioError, match=r"^<scenario mapping>: controller.c\[1\]: expected plain data"):
+        hsmc_mj.run({**plain, "controller": {"c": [1.0, object(), 2.0]}})
+
+
+def test_dir_lists_the_lazily_imported_names():
+    names = dir(hsmc_mj)
+    for name in ("run", "load", "load_study", "Report", "make_env", "scenario_policy", "ScenarioError",
+                 "HsmcError", "RecordingError", "ControllerContext", "CompiledLaw", "LAW_OK", "register",
+                 "ackermann_surface", "gains_from_surface"):
+        assert name in names, name
+        assert getattr(hsmc_mj, name) is not None
+
+
+# -- load_study: a study that is not whole says so ---------------------------------------------
+
+def test_a_short_or_damaged_study_is_said_to_be_so(tmp_path):
+    import shutil
+    import warnings
+
+    import pyarrow.parquet as pq
+
+    study = {"name": "pair", "base": str(FIG3), "seed": 3, "set": {"timing.duration": 0.05, "expect": {}},
+             "axes": [{"key": "controller.k", "values": [1.5, 3.0]}]}
+    (tmp_path / "pair.yaml").write_text(yaml.safe_dump(study))
+    out = tmp_path / "out"
+    done = run_cli("sweep", tmp_path / "pair.yaml", "--out", out, "--jobs", "1", "--format", "parquet")
+    assert done.returncode in (0, 1), done.stderr
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a whole study: no warning
+        whole = hsmc_mj.load_study(out)
+    assert len(whole) == 2 and whole.attrs == {"planned": 2, "complete": True}
+    # an interrupted study: one of its two runs on disk
+    short = tmp_path / "short"
+    shutil.copytree(out, short)
+    (part,) = (short / "runs").glob("part-*")
+    table = pq.read_table(part)
+    part.unlink()
+    pq.write_table(table.slice(0, 1), part)
+    with pytest.warns(UserWarning, match=r"the study is not complete: 1 of its 2 planned runs are on disk"):
+        frame = hsmc_mj.load_study(short)
+    assert len(frame) == 1 and frame.attrs == {"planned": 2, "complete": False}
+    # its results folder gone: an error, not an empty frame
+    shutil.rmtree(short / "runs")
+    with pytest.raises(hsmc_mj.ScenarioError, match=r"runs: the study's results folder is missing \(study.json plans 2 runs\)"):
+        hsmc_mj.load_study(short)
+    with pytest.raises(hsmc_mj.ScenarioError, match=r"study.json: is a file, not a study's folder .*pass the folder that holds it"):
+        hsmc_mj.load_study(out / "study.json")
+    with pytest.raises(hsmc_mj.ScenarioError, match=r"nowhere: does not exist"):
+        hsmc_mj.load_study(tmp_path / "nowhere")

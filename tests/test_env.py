@@ -381,3 +381,67 @@ def test_the_task_seeds_as_dm_control_suite_tasks_do():
     assert hsmc_mj.scenario_policy(genv) == genv.unwrapped._env.task.policy
     with pytest.raises(TypeError, match="no hsmc_mj.make_env environment"):
         hsmc_mj.scenario_policy(object())
+
+
+# -- make_env's arguments: the scenario forms run takes, one finite force per step, log_every --
+
+def test_a_mapping_makes_an_environment_and_its_episodes_are_recorded_as_the_mapping(tmp_path, monkeypatch):
+    monkeypatch.chdir(SCENARIOS.parent)
+    mapping = {"extends": "scenarios/paper_fig6_hsmc.yaml", "timing": {"duration": 0.02}, "controller": {"k": np.float64(1.5)}}
+    env = hsmc_mj.make_env(mapping, record=["mcap"], out=tmp_path, seed=2)
+    mapping["timing"]["duration"] = 5.0  # the environment keeps the mapping as it was given
+    monkeypatch.chdir(tmp_path)  # and its relative paths as they resolved at make_env
+    policy = hsmc_mj.scenario_policy(env)
+    for _ in range(2):
+        ts = env.reset()
+        while not ts.last():
+            ts = env.step(policy(ts.observation))
+    paths = env.task.recorder.paths
+    assert len(paths) == 2
+    for path in paths:
+        rec = hsmc_mj.load(path)
+        assert rec.meta["source"] == "<scenario mapping>" and rec.x.shape[0] == 21  # 20 steps and the end row
+    with pytest.raises(TypeError, match=r"^hsmc_mj.make_env: scenario: expected a scenario file's path"):
+        hsmc_mj.make_env(3)
+    with pytest.raises(TypeError, match=r"^hsmc_mj.make_env: overrides\[0\]: expected a 'key.path=value' string"):
+        hsmc_mj.make_env(SCENARIOS / "paper_fig6_hsmc.yaml", [0.5])
+
+
+def test_an_action_is_one_finite_number():
+    env = hsmc_mj.make_env(SCENARIOS / "realism" / "saturation_100N.yaml", ["timing.duration=0.1"])
+    env.reset()
+    for ok in (np.array([5.0]), 6.0, np.array([[7.0]]), [8]):
+        env.step(ok)
+        assert env.physics.data.ctrl[0] == float(np.asarray(ok).reshape(-1)[0])
+    for bad, why in ((np.array([1.0, 2.0]), r"shape \(2,\)"), (np.array([]), r"shape \(0,\)"),
+                     (np.zeros((1, 2)), r"shape \(1, 2\)"), (np.array([np.nan]), "finite"), (np.inf, "finite"),
+                     ("push", "one number")):
+        with pytest.raises(ValueError, match=why):
+            env.step(bad)
+    env.step(np.array([9.0]))  # the environment steps on after a refused action
+    assert env.physics.data.ctrl[0] == 9.0
+
+
+def test_episodes_are_recorded_every_recording_log_every_steps_like_a_run(tmp_path):
+    scenario = SCENARIOS / "paper_fig6_hsmc.yaml"
+    overrides = ["timing.duration=0.05", "recording.log_every=5"]
+    env = hsmc_mj.make_env(scenario, overrides, record="mcap", out=tmp_path / "env", seed=4)
+    policy = hsmc_mj.scenario_policy(env)
+    ts = env.reset()
+    while not ts.last():
+        ts = env.step(policy(ts.observation))
+    (episode,) = env.task.recorder.paths
+    run = hsmc_mj.run(scenario, [*overrides, f"seed={env.task.episode_seed}"], record="mcap", out=tmp_path / "run")
+    ep, ref = hsmc_mj.load(episode), hsmc_mj.load(run.recordings[0])
+    assert ep.meta["log_every"] == ref.meta["log_every"] == 5
+    assert ep.x.shape == ref.x.shape == (11, 6)  # every 5th of 50 steps, and the end row
+    np.testing.assert_array_equal(ep.t, ref.t)
+    np.testing.assert_allclose(ep.x, ref.x, rtol=0, atol=1e-12)
+    # an explicit log_every still wins, as hsmc-mj run's --log-every
+    env = hsmc_mj.make_env(scenario, overrides, record="mcap", out=tmp_path / "two", log_every=2)
+    ts = env.reset()
+    while not ts.last():
+        ts = env.step(np.zeros(1))
+    assert hsmc_mj.load(env.task.recorder.paths[0]).meta["log_every"] == 2
+    with pytest.raises(TypeError, match=r"^hsmc_mj.make_env: log_every: expected a whole number >= 1"):
+        hsmc_mj.make_env(scenario, overrides, record="mcap", out=tmp_path / "bad", log_every=2.5)

@@ -4,6 +4,7 @@ writes each control step's row, and the run's recorder writes the same .rrd and 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -17,8 +18,10 @@ class EpisodeRecorder:
     """Records episodes as runs: a fresh, unrun Simulation of the scenario holds the rows
     (its trajectory columns) and gives the recorders the model, plant and metadata they need."""
 
-    def __init__(self, scenario: Path, overrides: list[str] | None, kinds: tuple[str, ...], out: Path, log_every: int):
-        self.scenario, self.overrides, self.kinds, self.out, self.log_every = scenario, overrides, kinds, out, log_every
+    def __init__(self, prepare: Callable[[list[str]], tuple], kinds: tuple[str, ...], out: Path, log_every: int):
+        """``prepare(extra_overrides)``: the environment's scenario prepared with its overrides
+        and ``extra_overrides`` after them, ``(setup, resolved)`` (:func:`hsmc_mj.api.prepare_any`)."""
+        self.prepare, self.kinds, self.out, self.log_every = prepare, kinds, out, log_every
         self.active = False
         self.last_data = None
         self.paths: list[Path] = []
@@ -26,11 +29,10 @@ class EpisodeRecorder:
     def begin(self, seed: int) -> None:
         """Start recording an episode whose episode seed is ``seed`` (the recording's scenario
         seed: its resolved scenario, run by ``hsmc-mj run``, draws the same disturbances)."""
-        from ..scenario.runner import prepare
         from .run_recorder import make_recorder
 
         # an episode's rows are written into the block by the environment: keep them all
-        self.setup, resolved = prepare(self.scenario, [*(self.overrides or []), "timing.keep_rows=null", f"seed={seed}"])
+        self.setup, resolved = self.prepare(["timing.keep_rows=null", f"seed={seed}"])
         self.sim = self.setup.simulation
         self.rec = make_recorder(self.setup, resolved, self.out, self.kinds, self.log_every)
         self.row = 0
