@@ -2,7 +2,9 @@
 name every scenario key (with a meaning) and every command, and every shell and Python block of
 its pages (and of the README) runs as written, the blocks of a page in order in one folder. A block that must not run says why in an HTML
 comment on the line before it (``<!-- not run: 2-minute study -->``); one that must fail says
-its exit code (``<!-- exit: 2 -->``). An unmarked block that fails fails its test."""
+its exit code (``<!-- exit: 2 -->``). An unmarked block that fails fails its test, and so does one
+whose line promises an output (``# prints "engine: compiled (numba)"``, the text in double
+quotes) that its stdout does not hold."""
 
 from __future__ import annotations
 
@@ -20,6 +22,8 @@ PAGES = sorted((ROOT / "docs").glob("*.md")) + [ROOT / "README.md"]
 RUN = {"bash": "bash", "sh": "bash", "shell": "bash", "python": "python", "py": "python"}
 FENCE = re.compile(r"^```([\w-]*)[^\n]*\n(.*?)^```[ \t]*$", re.S | re.M)
 MARK = re.compile(r"<!--\s*(not run|exit):\s*(.*?)\s*-->\s*$")
+#: a line's promise of what the block prints: ``# prints "TEXT"``
+PRINTS = re.compile(r'#\s*prints\s+"([^"]+)"')
 #: what a block's working folder holds of the repository (read-only use: links)
 LINKED = ("scenarios", "models", "studies", "examples", "bench", "docs", "tests")
 
@@ -68,6 +72,9 @@ def test_doc_block_runs(path, line, lang, code, mark, value, workdir):
     done = subprocess.run(argv, cwd=workdir, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == expected, (f"{path.relative_to(ROOT)}:{line}: exit {done.returncode}, expected {expected}\n"
                                          f"{done.stdout[-3000:]}\n{done.stderr[-3000:]}")
+    for text in PRINTS.findall(code):
+        assert text in done.stdout, (f"{path.relative_to(ROOT)}:{line}: the block says it prints {text!r}; "
+                                     f"it printed:\n{done.stdout[-3000:]}")
 
 
 def test_every_block_is_found():
