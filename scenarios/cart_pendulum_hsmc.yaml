@@ -14,7 +14,7 @@ disturbance:
   terms:
     - {type: paper_eq39, offset: [0.0872, 0], amplitude: [0.5, 0.5]}
 expect:
-  status: completed
-  settle_time.x1: {lt: 3}
-  final_abs.x1: {lt: 0.02}
-  final_abs.x3: {lt: 0.05}
+  status: {eq: completed, source: "measured: seeds 0-59, every run completes"}
+  settle_time.x1: {lt: 3, source: "measured: seeds 0-59 settle at 1.420-1.517 s"}
+  final_abs.x1: {lt: 0.02, source: "measured: seeds 0-59 end 0.000077-0.0074 rad off (the 0.02 rad angle band)"}
+  final_abs.x3: {lt: 0.05, source: "measured: seeds 0-59 end 0.000017-0.0015 m off (the 0.05 m position band)"}

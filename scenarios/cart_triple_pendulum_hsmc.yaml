@@ -14,8 +14,8 @@ disturbance:
   terms:
     - {type: paper_eq39, offset: [0.0872, 0.0872, 0.0872, 0], amplitude: [0.5, 0.5, 0.5, 0.5]}
 expect:
-  status: completed
-  settle_time.x1: {lt: 5}
-  settle_time.x5: {lt: 5}
-  final_abs.x1: {lt: 0.02}
-  final_abs.x7: {lt: 0.1}
+  status: {eq: completed, source: "measured: seeds 0-59, every run completes"}
+  settle_time.x1: {lt: 5, source: "measured: seeds 0-59 settle at 0.960-1.032 s"}
+  settle_time.x5: {lt: 5, source: "measured: seeds 0-59 settle at 0.985-1.056 s"}
+  final_abs.x1: {lt: 0.02, source: "measured: seeds 0-59 end 0.000038-0.0088 rad off (the 0.02 rad angle band)"}
+  final_abs.x7: {lt: 0.1, source: "measured: seeds 0-59 end 0.027-0.055 m off"}

@@ -141,15 +141,20 @@ def test_a_check_says_where_its_threshold_comes_from(tmp_path, cli):
     assert {e["key"]: e["source"] for e in report["expectations"]}["max_abs_u"] == paper
 
 
-def test_every_threshold_of_the_paper_scenarios_says_where_it_comes_from():
-    """The paper states no settling time or band: each threshold says whether it is the
-    paper's or a measured separator."""
+def test_every_threshold_of_the_shipped_scenarios_says_where_it_comes_from():
+    """The paper states no settling time or band: each threshold of every shipped scenario
+    (scenarios/**/*.yaml, its own checks or those it inherits) says whether it is the paper's,
+    a measured separator, or a limit the scenario or its model sets (an actuator's range,
+    which the applied u must respect)."""
     from hsmc_mj.scenario.runner import prepare
 
-    paths = sorted(SCENARIOS.glob("paper_*.yaml"))
-    assert len(paths) >= 5
-    for path in paths:
-        checks = [c for c in prepare(path)[0].checks if not c.implicit]
-        assert checks, path
+    paths = sorted(p for p in SCENARIOS.rglob("*.yaml") if not p.name.startswith("_"))
+    claimed = {path: [c for c in prepare(path)[0].checks if not c.implicit] for path in paths}
+    claimed = {path: checks for path, checks in claimed.items() if checks}
+    assert len(claimed) >= 40, sorted(p.name for p in claimed)  # the glob found the scenarios
+    assert {p.parent.name for p in claimed} >= {"scenarios", "class", "realism"}
+    assert all(p.name in {q.name for q in claimed} for p in SCENARIOS.glob("paper_*.yaml"))
+    for path, checks in claimed.items():
         for c in checks:
-            assert c.source and c.source.startswith(("paper", "measured:")), (path.name, c.key, c.source)
+            assert c.source and c.source.startswith(("paper", "measured:", "limit:")), (
+                str(path.relative_to(SCENARIOS)), c.key, c.source)

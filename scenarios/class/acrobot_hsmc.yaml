@@ -28,8 +28,8 @@ disturbance:
     - {type: paper_eq39, offset: [0.00196, 0], amplitude: [0.0113, 0.0113]}
 expect:
   over: {seeds: 20}
-  status: completed
-  settle_time.x1: {lt: 3.0}        # measured: seeds 0-59, 2.588-2.643 s
-  max_abs.x3: {lt: 0.7}            # measured: 0.600-0.603 rad: link 2 swings to 35 degrees
-  late_max_abs.x1: {lt: 0.1}       # measured: 0.078-0.081 rad: still converging at 2-4 s
-  max_abs_u: {lt: 10}              # measured: 8.83-8.90 N m
+  status: {eq: completed, source: "measured: seeds 0-59, every run completed (docs/class.md)"}
+  settle_time.x1: {lt: 3.0, source: "measured: seeds 0-59 settle at 2.588-2.643 s"}
+  max_abs.x3: {lt: 0.7, source: "measured: seeds 0-59, 0.600-0.603 rad (link 2 swings to 35 degrees)"}
+  late_max_abs.x1: {lt: 0.1, source: "measured: seeds 0-59, 0.078-0.081 rad (still converging at 2-4 s)"}
+  max_abs_u: {lt: 10, source: "measured: seeds 0-59, 8.83-8.90 N m"}

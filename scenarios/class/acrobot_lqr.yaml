@@ -19,8 +19,8 @@ disturbance:
     - {type: paper_eq39, offset: [0.00196, 0], amplitude: [0.0113, 0.0113]}
 expect:
   over: {seeds: 20}
-  status: completed
-  settle_time.x1: {lt: 2.0}        # measured: seeds 0-59, 1.623-1.683 s
-  max_abs.x3: {lt: 0.65}           # measured: 0.552-0.554 rad
-  late_max_abs.x1: {lt: 0.015}     # measured: 0.0089-0.0114 rad
-  max_abs_u: {lt: 18}              # measured: 16.53 N m
+  status: {eq: completed, source: "measured: seeds 0-59, every run completed (docs/class.md)"}
+  settle_time.x1: {lt: 2.0, source: "measured: seeds 0-59 settle at 1.623-1.683 s"}
+  max_abs.x3: {lt: 0.65, source: "measured: seeds 0-59, 0.552-0.554 rad"}
+  late_max_abs.x1: {lt: 0.015, source: "measured: seeds 0-59, 0.0089-0.0114 rad"}
+  max_abs_u: {lt: 18, source: "measured: seeds 0-59, 16.53 N m"}

@@ -25,10 +25,14 @@ disturbance:
   terms:
     - {type: paper_eq39, offset: [0, 0.00756], amplitude: [0.0433, 0.0433]}
 expect:
-  # measured 2026-12-24: seeds 0-59 (--set seed=S), both engines alike; every run completed
+  # measured 2026-12-24 with --set seed=S, both engines alike
   over: {seeds: 20}
-  status: completed
-  settle_time.x3: {lt: 2.3}        # measured: 2.083-2.145 s (ball within 10 mm); 2.48-2.62 s without the compensator
-  late_max_abs.x3: {lt: 0.015}     # measured: 0.0120-0.0132 m; 0.024-0.027 m without the compensator
-  max_abs.x1: {lt: 0.02}           # measured: 0.0178-0.0181 rad: the beam tilts about 1 degree
-  max_abs_u: {lt: 0.15}            # measured: 0.1324 N m (at the start, the same on every seed)
+  status: {eq: completed, source: "measured: seeds 0-59, every run completed (docs/class.md)"}
+  settle_time.x3:
+    lt: 2.3
+    source: "measured: seeds 0-59, 2.083-2.145 s (ball within 10 mm); 2.48-2.62 s without the compensator"
+  late_max_abs.x3:
+    lt: 0.015
+    source: "measured: seeds 0-59, 0.0120-0.0132 m; 0.024-0.027 m without the compensator"
+  max_abs.x1: {lt: 0.02, source: "measured: seeds 0-59, 0.0178-0.0181 rad (the beam tilts about 1 degree)"}
+  max_abs_u: {lt: 0.15, source: "measured: seeds 0-59, 0.1324 N m (at the start, the same on every seed)"}

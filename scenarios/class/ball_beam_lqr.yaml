@@ -20,10 +20,12 @@ disturbance:
   terms:
     - {type: paper_eq39, offset: [0, 0.00756], amplitude: [0.0433, 0.0433]}
 expect:
-  # measured 2026-12-24: seeds 0-59 (--set seed=S), both engines alike; every run completed
+  # measured 2026-12-24 with --set seed=S, both engines alike
   over: {seeds: 20}
-  status: completed
-  settle_time.x3: {lt: 1.3}        # measured: 1.175-1.192 s
-  late_max_abs.x3: {lt: 0.003}     # measured: 0.0017-0.0024 m (Q = [100, 1, 10, 1]: 0.012-0.013 m, seeds 0-19)
-  max_abs.x1: {lt: 0.06}           # measured: 0.0530-0.0534 rad
-  max_abs_u: {lt: 1.2}             # measured: 1.115 N m
+  status: {eq: completed, source: "measured: seeds 0-59, every run completed (docs/class.md)"}
+  settle_time.x3: {lt: 1.3, source: "measured: seeds 0-59 settle at 1.175-1.192 s"}
+  late_max_abs.x3:
+    lt: 0.003
+    source: "measured: seeds 0-59, 0.0017-0.0024 m (Q = [100, 1, 10, 1]: 0.012-0.013 m, seeds 0-19)"
+  max_abs.x1: {lt: 0.06, source: "measured: seeds 0-59, 0.0530-0.0534 rad"}
+  max_abs_u: {lt: 1.2, source: "measured: seeds 0-59, 1.115 N m"}

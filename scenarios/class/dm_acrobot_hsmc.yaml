@@ -25,7 +25,7 @@ disturbance:
     - {type: paper_eq39, offset: [0.0012, 0.0038], amplitude: [0.0067, 0.0213]}
 expect:
   over: {seeds: 20}
-  status: completed
-  max_abs_u: {le: 1}                 # the motor's ctrlrange: what the actuator applied
-  settle_time.x1: {lt: 2}            # measured: seeds 1000-1059 (--set seed=S), 1.25-1.29 s
-  late_max_abs.x3: {lt: 0.03}        # measured: same seeds, the elbow wanders 0.016-0.021 rad late
+  status: {eq: completed, source: "measured: seeds 0-59, every run completes"}
+  max_abs_u: {le: 1, source: "limit: the motor's ctrlrange, +-1 (u is what the actuator applied)"}
+  settle_time.x1: {lt: 2, source: "measured: seeds 1000-1059 (--set seed=S) settle at 1.25-1.29 s"}
+  late_max_abs.x3: {lt: 0.03, source: "measured: seeds 1000-1059, the elbow wanders 0.016-0.021 rad late"}

@@ -22,8 +22,8 @@ disturbance:
     - {type: paper_eq39, offset: [0.0012, 0.0038], amplitude: [0.0067, 0.0213]}
 expect:
   over: {seeds: 20}
-  status: completed
-  max_abs_u: {le: 1}                 # the motor's ctrlrange: what the actuator applied
-  settle_time.x1: {lt: 2}            # measured: seeds 1000-1059, 1.21-1.28 s
-  late_max_abs.x3: {lt: 0.035}       # measured: same seeds, 0.021-0.027 rad: the disturbance's offset
-                                     # leaves the elbow off the band (settles on 19 of 60 seeds only)
+  status: {eq: completed, source: "measured: seeds 0-59, every run completes"}
+  max_abs_u: {le: 1, source: "limit: the motor's ctrlrange, +-1 (u is what the actuator applied)"}
+  settle_time.x1: {lt: 2, source: "measured: seeds 1000-1059 settle at 1.21-1.28 s"}
+  # the disturbance's offset leaves the elbow off its band (it settles on 19 of 60 seeds only)
+  late_max_abs.x3: {lt: 0.035, source: "measured: seeds 1000-1059, 0.021-0.027 rad"}

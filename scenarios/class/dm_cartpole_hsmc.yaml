@@ -21,8 +21,8 @@ disturbance:
     - {type: paper_eq39, offset: [0.0146, 0.0212], amplitude: [0.0827, 0.1202]}
 expect:
   over: {seeds: 20}
-  status: completed
-  max_abs_u: {le: 1}                 # the motor's ctrlrange: what the actuator applied
-  settle_time.x3: {lt: 2}            # measured: seeds 1000-1059 (--set seed=S), the pole 1.39-1.42 s
-  settle_time.x1: {lt: 3.5}          # measured: same seeds, the cart 2.86-2.95 s
-  late_max_abs.x1: {lt: 0.035}       # measured: same seeds, the cart's late wander 0.019-0.024 m
+  status: {eq: completed, source: "measured: seeds 0-59, every run completes"}
+  max_abs_u: {le: 1, source: "limit: the motor's ctrlrange, +-1 (u is what the actuator applied)"}
+  settle_time.x3: {lt: 2, source: "measured: seeds 1000-1059 (--set seed=S), the pole settles at 1.39-1.42 s"}
+  settle_time.x1: {lt: 3.5, source: "measured: seeds 1000-1059, the cart settles at 2.86-2.95 s"}
+  late_max_abs.x1: {lt: 0.035, source: "measured: seeds 1000-1059, the cart's late wander 0.019-0.024 m"}

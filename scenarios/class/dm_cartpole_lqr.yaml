@@ -18,8 +18,10 @@ disturbance:
     - {type: paper_eq39, offset: [0.0146, 0.0212], amplitude: [0.0827, 0.1202]}
 expect:
   over: {seeds: 20}
-  status: completed
-  max_abs_u: {le: 1}                 # the motor's ctrlrange: what the actuator applied
-  settle_time.x3: {lt: 2}            # measured: seeds 1000-1059, the pole 1.21-1.24 s
-  settle_time.x1: {lt: 5}            # measured: same seeds, the cart 3.62-4.00 s
-  late_max_abs.x1: {lt: 0.07}        # measured: same seeds, 0.041-0.050 m: the offset holds the cart off
+  status: {eq: completed, source: "measured: seeds 0-59, every run completes"}
+  max_abs_u: {le: 1, source: "limit: the motor's ctrlrange, +-1 (u is what the actuator applied)"}
+  settle_time.x3: {lt: 2, source: "measured: seeds 1000-1059, the pole settles at 1.21-1.24 s"}
+  settle_time.x1: {lt: 5, source: "measured: seeds 1000-1059, the cart settles at 3.62-4.00 s"}
+  late_max_abs.x1:
+    lt: 0.07
+    source: "measured: seeds 1000-1059, 0.041-0.050 m (the disturbance's offset holds the cart off)"

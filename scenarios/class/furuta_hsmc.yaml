@@ -24,8 +24,10 @@ disturbance:
     - {type: paper_eq39, offset: [0.052, 0], amplitude: [0.298, 0.298]}
 expect:
   over: {seeds: 20}
-  status: completed
-  settle_time.x1: {lt: 0.55}       # measured: seeds 0-59, 0.476-0.477 s
-  settle_time.x3: {lt: 1.6}        # measured: 1.211-1.215 s (arm within the rotor band, 0.05 rad)
-  max_abs.x3: {lt: 0.5}            # measured: 0.435 rad
-  max_abs_u: {lt: 0.02}            # measured: 0.0175 N m
+  status: {eq: completed, source: "measured: seeds 0-59, every run completed (docs/class.md)"}
+  settle_time.x1: {lt: 0.55, source: "measured: seeds 0-59 settle at 0.476-0.477 s"}
+  settle_time.x3:
+    lt: 1.6
+    source: "measured: seeds 0-59, 1.211-1.215 s (arm within the rotor band, 0.05 rad)"
+  max_abs.x3: {lt: 0.5, source: "measured: seeds 0-59, 0.435 rad"}
+  max_abs_u: {lt: 0.02, source: "measured: seeds 0-59, 0.0175 N m"}

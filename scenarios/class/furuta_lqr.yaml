@@ -20,8 +20,8 @@ disturbance:
     - {type: paper_eq39, offset: [0.052, 0], amplitude: [0.298, 0.298]}
 expect:
   over: {seeds: 20}
-  status: completed
-  settle_time.x1: {lt: 0.35}       # measured: seeds 0-59, 0.302 s
-  settle_time.x3: {lt: 1.2}        # measured: 0.937-0.938 s (arm within 0.05 rad)
-  max_abs.x3: {lt: 0.3}            # measured: 0.259 rad
-  max_abs_u: {lt: 0.5}             # measured: 0.430 N m
+  status: {eq: completed, source: "measured: seeds 0-59, every run completed (docs/class.md)"}
+  settle_time.x1: {lt: 0.35, source: "measured: seeds 0-59 settle at 0.302 s"}
+  settle_time.x3: {lt: 1.2, source: "measured: seeds 0-59, 0.937-0.938 s (arm within 0.05 rad)"}
+  max_abs.x3: {lt: 0.3, source: "measured: seeds 0-59, 0.259 rad"}
+  max_abs_u: {lt: 0.5, source: "measured: seeds 0-59, 0.430 N m"}

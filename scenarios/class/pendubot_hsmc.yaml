@@ -25,7 +25,7 @@ disturbance:
     - {type: paper_eq39, offset: [0, 0.00964], amplitude: [0.0552, 0.0552]}
 expect:
   over: {seeds: 20}
-  status: completed
-  settle_time.x1: {lt: 2.4}        # measured: seeds 0-59, 2.015-2.048 s
-  late_max_abs.x1: {lt: 0.03}      # measured: 0.021-0.024 rad
-  max_abs_u: {lt: 1.6}             # measured: 1.330-1.337 N m (the motor's limit is 6 N m)
+  status: {eq: completed, source: "measured: seeds 0-59, every run completed (docs/class.md)"}
+  settle_time.x1: {lt: 2.4, source: "measured: seeds 0-59 settle at 2.015-2.048 s"}
+  late_max_abs.x1: {lt: 0.03, source: "measured: seeds 0-59, 0.021-0.024 rad"}
+  max_abs_u: {lt: 1.6, source: "measured: seeds 0-59, 1.330-1.337 N m (the motor's limit is 6 N m)"}

@@ -19,7 +19,7 @@ disturbance:
     - {type: paper_eq39, offset: [0, 0.00964], amplitude: [0.0552, 0.0552]}
 expect:
   over: {seeds: 20}
-  status: completed
-  settle_time.x1: {lt: 1.0}        # measured: seeds 0-59, 0.794-0.803 s
-  late_max_abs.x1: {lt: 0.003}     # measured: 0.0008-0.0017 rad
-  max_abs_u: {lt: 5.5}             # measured: 5.139 N m (the motor's limit is 6 N m)
+  status: {eq: completed, source: "measured: seeds 0-59, every run completed (docs/class.md)"}
+  settle_time.x1: {lt: 1.0, source: "measured: seeds 0-59 settle at 0.794-0.803 s"}
+  late_max_abs.x1: {lt: 0.003, source: "measured: seeds 0-59, 0.0008-0.0017 rad"}
+  max_abs_u: {lt: 5.5, source: "measured: seeds 0-59, 5.139 N m (the motor's limit is 6 N m)"}

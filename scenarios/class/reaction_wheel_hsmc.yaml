@@ -24,8 +24,10 @@ disturbance:
     - {type: paper_eq39, offset: [0.0162, 0], amplitude: [0.0931, 0.0931]}
 expect:
   over: {seeds: 20}
-  status: completed
-  settle_time.x1: {lt: 0.52}       # measured: seeds 0-59, 0.449-0.451 s
-  late_max_abs.x1: {lt: 0.003}     # measured: 0.0015-0.0020 rad
-  max_abs.x3: {lt: 10}             # measured: 9.16-9.20 rad: the wheel spins 1.5 turns and comes back
-  max_abs_u: {lt: 0.75}            # measured: 0.6725 N m
+  status: {eq: completed, source: "measured: seeds 0-59, every run completed (docs/class.md)"}
+  settle_time.x1: {lt: 0.52, source: "measured: seeds 0-59 settle at 0.449-0.451 s"}
+  late_max_abs.x1: {lt: 0.003, source: "measured: seeds 0-59, 0.0015-0.0020 rad"}
+  max_abs.x3:
+    lt: 10
+    source: "measured: seeds 0-59, 9.16-9.20 rad (the wheel spins 1.5 turns and comes back)"
+  max_abs_u: {lt: 0.75, source: "measured: seeds 0-59, 0.6725 N m"}

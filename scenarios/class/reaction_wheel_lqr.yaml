@@ -20,7 +20,7 @@ disturbance:
     - {type: paper_eq39, offset: [0.0162, 0], amplitude: [0.0931, 0.0931]}
 expect:
   over: {seeds: 20}
-  status: completed
-  settle_time.x1: {lt: 0.4}        # measured: seeds 0-59, 0.339-0.344 s
-  late_max_abs.x1: {lt: 0.001}     # measured: 0.00032-0.00061 rad
-  max_abs_u: {lt: 2.6}             # measured: 2.397 N m
+  status: {eq: completed, source: "measured: seeds 0-59, every run completed (docs/class.md)"}
+  settle_time.x1: {lt: 0.4, source: "measured: seeds 0-59 settle at 0.339-0.344 s"}
+  late_max_abs.x1: {lt: 0.001, source: "measured: seeds 0-59, 0.00032-0.00061 rad"}
+  max_abs_u: {lt: 2.6, source: "measured: seeds 0-59, 2.397 N m"}

@@ -27,8 +27,14 @@ disturbance:
     - {type: paper_eq39, offset: [0.101, 0], amplitude: [0.582, 0.582]}
 expect:
   over: {seeds: 20}
-  status: completed
-  late_max_abs.x1: {lt: 0.013}     # measured: seeds 0-59, 0.0076-0.0102 m (settles to 2 mm at 4.5-5.9 s)
-  max_abs.x1: {lt: 0.052}          # measured: 0.0426-0.0472 m: the cart first swings wider than its start
-  max_abs.x3: {lt: 4.6}            # measured: 3.96-4.13 rad: the rotor turns ~2/3 of a revolution
-  max_abs_u: {lt: 0.17}            # measured: 0.137-0.150 N m
+  status: {eq: completed, source: "measured: seeds 0-59, every run completed (docs/class.md)"}
+  late_max_abs.x1:
+    lt: 0.013
+    source: "measured: seeds 0-59, 0.0076-0.0102 m (settles to 2 mm at 4.5-5.9 s)"
+  max_abs.x1:
+    lt: 0.052
+    source: "measured: seeds 0-59, 0.0426-0.0472 m (the cart first swings wider than its start)"
+  max_abs.x3:
+    lt: 4.6
+    source: "measured: seeds 0-59, 3.96-4.13 rad (the rotor turns ~2/3 of a revolution)"
+  max_abs_u: {lt: 0.17, source: "measured: seeds 0-59, 0.137-0.150 N m"}

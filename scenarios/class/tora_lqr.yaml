@@ -21,7 +21,7 @@ disturbance:
     - {type: paper_eq39, offset: [0.101, 0], amplitude: [0.582, 0.582]}
 expect:
   over: {seeds: 20}
-  status: completed
-  late_max_abs.x1: {lt: 0.008}     # measured: seeds 0-59, 0.0030-0.0062 m
-  max_abs.x3: {lt: 0.7}            # measured: 0.622-0.632 rad
-  max_abs_u: {lt: 8}               # measured: 7.621 N m
+  status: {eq: completed, source: "measured: seeds 0-59, every run completed (docs/class.md)"}
+  late_max_abs.x1: {lt: 0.008, source: "measured: seeds 0-59, 0.0030-0.0062 m"}
+  max_abs.x3: {lt: 0.7, source: "measured: seeds 0-59, 0.622-0.632 rad"}
+  max_abs_u: {lt: 8, source: "measured: seeds 0-59, 7.621 N m"}

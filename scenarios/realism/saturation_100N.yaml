@@ -6,9 +6,11 @@ description: paper_fig3 with an actuator that saturates at 100 N
 actuator:
   - {type: saturation, u_max: 100}
 expect:
-  # On the edge: whether it stabilizes depends on the disturbance. Over 240 seeds 199 diverge
-  # (83%, Wilson 95% [78%, 87%]), at 0.5-0.74 s; the other 41 settle by 3.1 s (seed 0 is one
-  # of them). Claimed as a rate over 20 seeds: at least half diverge.
+  # On the edge: whether it stabilizes depends on the disturbance (seed 0 settles). Claimed as a
+  # rate over 20 seeds: at least half diverge.
   over: {seeds: 20}
-  max_abs_u: {le: 100}
-  diverged: {eq: true, rate: {ge: 0.5}}
+  max_abs_u: {le: 100, source: "limit: the saturation stage's u_max, 100 N (u is what the actuator applied)"}
+  diverged:
+    eq: true
+    rate: {ge: 0.5}
+    source: "measured: 199 of 240 seeds diverge (83%, Wilson 95% [78%, 87%]), at 0.5-0.74 s; the other 41 settle by 3.1 s"
