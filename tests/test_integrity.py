@@ -82,7 +82,7 @@ def test_both_formats_store_the_same_digests_and_they_are_the_loaded_arrays(reco
         assert len(metas["rrd"][key]) == 64 and metas["rrd"][key] == metas["mcap"][key], key
     for fmt, rec in reference.items():  # one-shot over what was loaded = the recorder's streamed digest
         one_shot = RowsDigest()
-        one_shot.update(dict(step=rec.step, t_ns=rerun_ns(rec.t), x=rec.x, u=rec.u, parts=rec.parts,
+        one_shot.update(dict(step=rec.step, t_ns=rerun_ns(rec.t, rec.meta["digest_scheme"]), x=rec.x, u=rec.u, parts=rec.parts,
                              layers=rec.layers, surfaces=rec.surfaces, d=rec.d, body_pos=rec.body_pos,
                              body_quat=rec.body_quat))
         assert one_shot.rows == rec.step.size == 501  # 500 control steps and the end row
@@ -93,7 +93,7 @@ def test_both_formats_store_the_same_digests_and_they_are_the_loaded_arrays(reco
 
 def test_the_digest_of_rows_streamed_in_batches_is_the_one_shot_digest(reference):
     rec = reference["mcap"]
-    arrays = dict(step=rec.step, t_ns=rerun_ns(rec.t), x=rec.x, u=rec.u, parts=rec.parts, layers=rec.layers,
+    arrays = dict(step=rec.step, t_ns=rerun_ns(rec.t, rec.meta["digest_scheme"]), x=rec.x, u=rec.u, parts=rec.parts, layers=rec.layers,
                   surfaces=rec.surfaces, d=rec.d, body_pos=rec.body_pos, body_quat=rec.body_quat)
     digests = set()
     for cuts in ([], [1], [7, 256, 257, 499], list(range(1, 500, 3))):
@@ -224,6 +224,24 @@ def test_no_flip_in_a_bodys_name_loads_an_altered_name(recording, reference, tmp
                 assert str(path) in str(exc)
                 continue
             assert same_recording(rec, reference["rrd"]), f"byte {byte} altered the names silently: {rec.body_names}"
+
+
+@pytest.mark.parametrize("scheme", ["2", "3"])
+def test_a_recording_with_its_times_truncated_still_verifies(monkeypatch, tmp_path, scheme):
+    """Digest schemes before "4" stored and sealed the times truncated to the nanosecond (a
+    row at 2.094 s was at 2.093999999 s): such files verify and load with those times."""
+    from hsmc_mj.recorders import meta
+
+    monkeypatch.setattr(meta, "DIGEST_SCHEME", scheme)
+    report, paths = record_in_process(tmp_path, duration=3)  # 2.094 s and others tell the schemes apart
+    t = report.result.trajectory.t
+    truncated = (t * 1e9).astype("timedelta64[ns]").view(np.int64)
+    assert (truncated != np.rint(t * 1e9)).any()  # a run whose times the schemes tell apart
+    for path in paths:
+        rec = load(path)
+        assert rec.meta["digest_scheme"] == scheme
+        if path.suffix == ".rrd":
+            np.testing.assert_array_equal(np.rint(rec.t * 1e9), truncated)
 
 
 def test_a_recording_sealed_before_the_bodies_names_still_verifies(monkeypatch, tmp_path):

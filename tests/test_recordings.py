@@ -72,8 +72,11 @@ def test_every_signal_round_trips_to_the_in_memory_trajectory(fig3_run, fmt):
     r = load(next(p for p in rec.paths if p.suffix == f".{fmt}"))
     assert r.step.size == tr.length > 1000
     np.testing.assert_array_equal(r.step, np.arange(tr.length))
-    # Rerun keeps sim_time as integer nanoseconds; MCAP's /signals keeps the double itself
-    np.testing.assert_allclose(r.t, tr.t, rtol=0, atol=1e-9 if fmt == "rrd" else 0)
+    # Rerun keeps sim_time as integer nanoseconds, the nearest ones (Rerun's own conversion of
+    # seconds truncates: 433 of 3001 rows a nanosecond early); MCAP's /signals keeps the double
+    if fmt == "rrd":
+        np.testing.assert_array_equal(np.rint(r.t * 1e9), np.rint(tr.t * 1e9))
+    np.testing.assert_allclose(r.t, tr.t, rtol=0, atol=0.5e-9 if fmt == "rrd" else 0)
     for name in ("x", "u", "parts", "layers", "d"):
         np.testing.assert_array_equal(getattr(r, name), getattr(tr, name), err_msg=name)
     np.testing.assert_array_equal(r.surfaces, tr.surfaces)

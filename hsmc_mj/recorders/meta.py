@@ -127,24 +127,34 @@ DIGEST_ARRAYS = (("step", "<i8"), ("t_ns", "<i8"), ("x", "<f8"), ("u", "<f8"), (
 OPTIONAL_DIGEST_ARRAYS = (("u_cmd", "<f8"), ("y", "<f8"))
 _OPTIONAL = {name for name, _ in OPTIONAL_DIGEST_ARRAYS}
 _DIGEST_VERSION = "hsmc-mj rows sha256 v1"
-#: what ``digest`` seals besides the rows: "3" each event's time (integer ns), level and text,
+#: what ``digest`` seals besides the rows: "4" as "3", with every time the nearest integer
+#: nanosecond (:func:`rerun_ns`; before, truncated); "3" each event's time (integer ns), level and text,
 #: and the moving bodies' names (the poses' entity paths and frames: a flipped bit in one loaded
 #: silently under "2"); "2" the events only; recordings without the ``digest_scheme`` field
 #: sealed the events' texts only (a damaged level or time loaded)
-DIGEST_SCHEME = "3"
+DIGEST_SCHEME = "4"
 #: level names as both formats give them back (foxglove.Log's enum names)
 _LEVEL_NAMES = {"WARN": "WARNING"}
 
 
-def rerun_ns(t: np.ndarray) -> np.ndarray:
-    """Simulation times [s] as the integer nanoseconds Rerun stores for them: its
-    ``TimeColumn(duration=...)`` converts a float array by exactly this expression (truncation)."""
-    return (np.asarray(t, dtype=float) * 1e9).astype("timedelta64[ns]").view(np.int64)
+def times_rounded(scheme: str | None) -> bool:
+    """Whether a recording of digest ``scheme`` holds its times as the nearest nanoseconds
+    ("4" on) rather than truncated (before; a row at 2.094 s was at 2.093999999 s)."""
+    return scheme is not None and scheme.isdigit() and int(scheme) >= 4
+
+
+def rerun_ns(t: np.ndarray, scheme: str | None) -> np.ndarray:
+    """Simulation times [s] as the integer nanoseconds the .rrd's timeline stores and the
+    digest seals, in a recording of digest ``scheme``: the nearest ones (the .rrd's writer hands
+    them to Rerun as such: its own conversion of seconds, ``TimeColumn(duration=float array)``,
+    truncates), or truncated, as recordings before scheme "4" hold them."""
+    ns = np.asarray(t, dtype=float) * 1e9
+    return np.rint(ns).astype(np.int64) if times_rounded(scheme) else ns.astype("timedelta64[ns]").view(np.int64)
 
 
 def event_ns(t: float) -> int:
     """An event's time [s] as the integer nanoseconds both formats store (:func:`rerun_ns`)."""
-    return int(rerun_ns(np.array([t]))[0])
+    return int(rerun_ns(np.array([t]), DIGEST_SCHEME)[0])
 
 
 def event_keys(events_ns: list[tuple[int, str, str]], scheme: str | None = DIGEST_SCHEME) -> list[str]:
@@ -206,7 +216,7 @@ class RowsDigest:
             return
         if not self.rows:
             self.body_names = list(rows.body_names)
-        arrays = {"step": rows.column("step"), "t_ns": rerun_ns(rows.column("t")), "x": rows.column("x"),
+        arrays = {"step": rows.column("step"), "t_ns": rerun_ns(rows.column("t"), DIGEST_SCHEME), "x": rows.column("x"),
                   "u": rows.column("u"), "parts": rows.column("parts"), "layers": rows.column("layers"),
                   "surfaces": rows.column("surfaces"), "d": rows.column("d"),
                   "body_pos": rows.column("xpos"), "body_quat": rows.column("xquat")}

@@ -237,7 +237,7 @@ def _load_mcap(path: Path) -> Recording:
     rec = Recording(path, "mcap", meta, scenario_yaml or "", step, t, x, u[:, 0], parts, layers, surfaces, d,
                     bodies, bpos, bquat, _events_s(events), u_cmd, y)
     # the same digest as the .rrd's: sim_time as Rerun's nanoseconds, the poses as float32
-    _verify(path, fields, _arrays(rec, rerun_ns(t)), events, rec.body_names)
+    _verify(path, fields, _arrays(rec, rerun_ns(t, fields.get("digest_scheme"))), events, rec.body_names)
     return rec
 
 

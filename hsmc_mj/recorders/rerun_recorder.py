@@ -22,6 +22,7 @@ from . import pipe_file
 from .files import PendingFile
 from .geometry import Geom, PLANE_HALF_SIZE, body_names, model_geoms
 from .. import palette
+from . import meta
 from .meta import DIGEST_KEYS, RowsDigest, RunInfo, sealed_fields
 from .rerun_blueprint import blueprint
 from .rerun_entities import ENTITY
@@ -52,6 +53,12 @@ FOOTER_END = b"RRF2FOOT\x01\x00\x00\x00"
 #: the fields of ``meta/run`` known only when the run has ended (logged then; the rest at once)
 OUTCOME_FIELDS = ("status", "reason", "passed", "end_time", "wall_time", "metrics", "expectations", "digest_scheme")
 
+
+
+def _sim_time(t: np.ndarray) -> rr.TimeColumn:
+    """The ``sim_time`` timeline at the times ``t`` [s], as the nanoseconds the digest seals
+    (:func:`.meta.rerun_ns`: the nearest ones; Rerun's own conversion of seconds truncates)."""
+    return rr.TimeColumn("sim_time", duration=meta.rerun_ns(t, meta.DIGEST_SCHEME).astype("timedelta64[ns]"))
 
 
 def _rgba8(rgba: np.ndarray) -> list[int]:
@@ -311,7 +318,7 @@ class RrdSink:
             return
         times = [
             rr.TimeColumn("step", sequence=buf.column("step")),
-            rr.TimeColumn("sim_time", duration=buf.column("t")),
+            _sim_time(buf.column("t")),
         ]
         x = buf.column("x")
         columns = {
@@ -341,7 +348,7 @@ class RrdSink:
         from ..analysis.pushes import scenario_pushes
 
         def send(entity, t, values):
-            times = [rr.TimeColumn("sim_time", duration=t),
+            times = [_sim_time(t),
                      rr.TimeColumn("step", sequence=np.rint(t / info.control_period).astype(np.int64))]
             rec.send_columns(entity, indexes=times, columns=rr.Scalars.columns(scalars=values))
 
@@ -368,7 +375,7 @@ class RrdSink:
         if not events:
             return
         t = np.array([e[0] for e in events])
-        times = [rr.TimeColumn("sim_time", duration=t),
+        times = [_sim_time(t),
                  rr.TimeColumn("step", sequence=np.rint(t / info.control_period).astype(np.int64))]
         rec.send_columns(ENTITY["events"], indexes=times,
                          columns=rr.TextLog.columns(text=[e[2] for e in events], level=[e[1] for e in events]))
