@@ -379,6 +379,9 @@ def test_ctrl_c_through_the_cli_keeps_finished_runs_and_resume_completes(tmp_pat
     assert sorted(r["index"] for r in rows) == list(range(40))
     kept_by_index = {r["index"]: r for r in comparable(kept)}
     assert all(kept_by_index[r["index"]] == r for r in comparable(rows) if r["index"] in kept_by_index)
+    again = run_cli("sweep", path, "--out", out, "--jobs", "2", "--resume")  # every run on disk: none runs
+    assert again.returncode == 0 and "ran 0 runs in" in again.stdout, again.stdout + again.stderr
+    assert "nan" not in again.stdout  # no pace of no runs (it said 'nan ms per run per worker')
 
 
 def test_an_unreachable_ray_address_is_a_prompt_usage_error(tmp_path):

@@ -45,10 +45,11 @@ def _print_outcome(study, source: str, outcome, wall: float, workers: int, out: 
 
     for table in summary_table(outcome.summary, f"{study.name}: {outcome.summary['runs']} of {outcome.planned} runs"):
         console.print(table)
-    per_run = wall * workers / outcome.ran if outcome.ran else float("nan")
     inferred = sum(r.get("status") == "inferred" for r in outcome.rows)  # roa.refine: starts not simulated
     also = f" (and {inferred} starts of the map taken from their cells, roa.refine)" if inferred else ""
-    console.print(f"ran {outcome.ran} runs{also} in {wall:.1f} s ({per_run * 1000:.0f} ms per run per worker); results in {out}", highlight=False)
+    # a resumed study that had every run on disk ran none: no pace to give
+    pace = f" ({wall * workers / outcome.ran * 1000:.0f} ms per run per worker)" if outcome.ran else ""
+    console.print(f"ran {outcome.ran} runs{also} in {wall:.1f} s{pace}; results in {out}", highlight=False)
     _print_dead_workers(outcome.rows)
     # a plug-in's engine and cost per run, from a build of its controller here: not after a
     # stop, which ends the command now (a plug-in's own build may take its time, or hang)
