@@ -6,8 +6,8 @@ controller:
 expect:                            # chattering gone (2-3 orders of magnitude), a larger cart offset
   over: {seeds: 20}
   status: {eq: completed, source: "measured: seeds 0-59, every run completes"}
-  chattering_late: {lt: 5, source: "measured: 0.80-1.07 N/s over 240 seeds (sgn: 442-464)"}
+  chattering_late: {lt: 5, source: "measured: seeds 0-239, 0.79-1.11 N/s (sgn: 442-462)"}
   late_max_abs.x5:
     gt: 0.0165
     rate: {ge: 0.9}
-    source: "measured: over 240 seeds 0.018-0.042 m with sat or tanh, 0.006-0.015 m with sgn (chattering_sign.yaml)"
+    source: "measured: seeds 0-239, 0.018-0.039 m with sat or tanh, 0.006-0.015 m with sgn (chattering_sign.yaml)"

@@ -8,4 +8,4 @@ expect:                            # stays within the limits but never settles: 
   # keeps swinging about 42 degrees each way, and the cart with it
   status: {eq: completed, source: "measured: seeds 0-59, every run completes"}
   late_max_abs.x1: {gt: 0.5, source: "measured: seeds 0-39, 0.742-0.748 rad"}
-  late_max_abs.x5: {gt: 0.3, source: "measured: seeds 0-59, 0.678-0.712 m"}
+  late_max_abs.x5: {gt: 0.3, source: "measured: seeds 0-59, 0.679-0.712 m"}

@@ -13,4 +13,4 @@ expect:
   diverged:
     eq: true
     rate: {ge: 0.5}
-    source: "measured: 199 of 240 seeds diverge (83%, Wilson 95% [78%, 87%]), at 0.5-0.74 s; the other 41 settle by 3.1 s"
+    source: "measured: of seeds 0-239, 195 diverge (81%, Wilson 95% [76%, 86%]) at 0.51-0.98 s and the other 45 settle (x1 at 2.32-3.54 s); of the 240 seeds derived from seed 0, 204 diverge (85%, [80%, 89%])"
