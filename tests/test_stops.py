@@ -190,6 +190,7 @@ def test_a_stop_after_the_loop_finishes_the_files_written_in_process(tmp_path, s
     code, out, err = run.finish()
     assert check_complete(run, code, out, err, signals[0], stopped=False) == 120_001
     assert "max |x|" in out  # the whole summary
+    assert "the run had ended already" in err and "stopping the run" not in err, err  # says what happens
 
 
 @linux
@@ -215,6 +216,7 @@ def test_a_stop_after_the_loop_waits_for_the_writer_process(tmp_path):
             os.kill(pid, signal.SIGCONT)
     code, out, err = run.finish()
     assert check_complete(run, code, out, err, signal.SIGINT, stopped=False) == 60_001
+    assert "the run had ended already" in err and "stopping the run" not in err, err
 
 
 def test_a_run_that_diverges_at_its_first_step_leaves_readable_recordings(tmp_path):

@@ -43,7 +43,7 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from . import driver, kernel, outcomes
+from . import driver, kernel, outcomes, stops
 from .actuators import ActuatorChain
 from ..controllers.base import Controller, ControlUndefined
 from .disturbances import Disturbance, UniformStream
@@ -222,8 +222,10 @@ class Simulation:
             obs.start(self)
         # one driver and one stepper for both engines (hsmc_mj.loop.driver, hsmc_mj.loop.stepper)
         engine = driver.Engine(self._engine[0] == "compiled")
+        stops.loop_over[0] = False
         with engine.stepping():
             status, reason, step = driver.run(self, engine)
+        stops.loop_over[0] = True  # a stop signal from here on stops nothing (hsmc_mj.loop.stops)
         return self._result(status, reason, step)
 
     def _reset(self) -> None:

@@ -50,6 +50,8 @@ _seen = [0]  # how many stop signals came
 _why = [None]  # a stop requested by the program itself (request): why
 #: in_plugin[0] is true while a plug-in controller's own code runs (hsmc_mj.kinds.plugins)
 in_plugin = [False]
+#: loop_over[0] is true once the run's loop has ended (Simulation.run): a signal then stops nothing
+loop_over = [False]
 
 
 class Stopped(BaseException):
@@ -76,8 +78,12 @@ def _on_signal(signum: int, frame) -> None:
                 "every row so far\n")
     elif not flag[0] or (_seen[0] == 1 and _why[0] is not None):
         flag[0] = signum
-        text = (f"hsmc-mj: {_name(signum)}: stopping the run; its recordings keep every row so far "
-                "and are finished first\n")
+        if loop_over[0]:
+            text = (f"hsmc-mj: {_name(signum)}: the run had ended already; its recordings are being "
+                    "finished, with every row (the exit code is the run's own)\n")
+        else:
+            text = (f"hsmc-mj: {_name(signum)}: stopping the run; its recordings keep every row so far "
+                    "and are finished first\n")
         if in_plugin[0]:
             text += "hsmc-mj: (the plug-in controller's code is running: a second Ctrl-C ends it now)\n"
     elif _seen[0] == 2:
@@ -103,7 +109,7 @@ def guard():
         return
     flag[0] = _seen[0] = 0
     _why[0] = None
-    in_plugin[0] = False
+    in_plugin[0] = loop_over[0] = False
     previous = {s: signal.signal(s, _on_signal) for s in SIGNALS}
     try:
         yield
