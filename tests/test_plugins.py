@@ -239,6 +239,8 @@ def test_an_installed_kind_through_its_entry_point(tmp_path, monkeypatch):
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["status"] == "completed" and report["passed"]
     assert report["metrics"]["final_abs.x1"] < 0.05
+    assert report["controller_gains"] == {"params": {"surface": [-2.2296, -0.0121, 3.1639, 0.1982, 0.2026, 0.2813],
+                                                     "k": 2.0, "phi": 0.05}}
     assert bad.returncode == 2 and "controller.params.k" in bad.stderr and "greater than 0" in bad.stderr
     assert typo.returncode == 2 and "controller.params.kk" in typo.stderr
     # without the package on the path the kind is unknown, and the message says where kinds come from
@@ -453,3 +455,34 @@ def test_check_and_linearize_take_a_plugin_scenario(tmp_path):
     ctx = prepare(path)[0].simulation.controller.obj.context
     np.testing.assert_allclose(ctx.A, printed["A"], rtol=1e-15, atol=0)
     np.testing.assert_allclose(ctx.B, printed["B"], rtol=1e-15, atol=0)
+
+
+def test_controller_gains_of_a_plug_in_are_the_params_it_was_built_with(tmp_path):
+    """What --json's controller_gains says of a plug-in: its params as the constructor got them,
+    after its Config's validation (the int 2 a float) and with its defaults."""
+    given, _ = prepare(scenario(tmp_path, {"type": "python", "target": "probes.py:Validated", "params": {"gain": 2}}))
+    default, _ = prepare(scenario(tmp_path, {"type": "python", "target": "probes.py:Validated"}, "plug2"))
+    gains = given.simulation.controller.gains()
+    assert gains == {"params": {"gain": 2.0}} and type(gains["params"]["gain"]) is float
+    assert default.simulation.controller.gains() == {"params": {"gain": 1.0}}
+    assert given.simulation.controller.obj.gain == 2.0  # what the object was built with
+
+
+def test_an_installed_kinds_factory_is_named_at_controller_type(tmp_path, monkeypatch):
+    """An installed kind has no controller.target: a fault of its class is named at controller.type."""
+    from hsmc_mj.kinds.plugins import register_installed
+
+    class NotAModel:
+        Config = 42
+
+        def __init__(self, context):
+            pass
+
+        def compute(self, x, f, b):
+            return 0.0
+
+    monkeypatch.setattr(registry, "_KINDS", {g: dict(k) for g, k in registry._KINDS.items()})  # undone after
+    register_installed("config_is_42", NotAModel, "a test")
+    with pytest.raises(ScenarioError) as err:
+        prepare(scenario(tmp_path, {"type": "config_is_42"}))
+    assert err.value.key == "controller.type" and "its Config is the int 42" in str(err.value)

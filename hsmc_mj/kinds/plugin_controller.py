@@ -10,6 +10,7 @@ KeyboardInterrupt while its code runs.
 
 from __future__ import annotations
 
+import json
 import math
 import numbers
 import re
@@ -181,9 +182,10 @@ class PluginController:
     summary, ``--json`` and recordings. ``compute`` gets a copy of the state: what it writes
     into its ``x`` never reaches the recorded trajectory."""
 
-    def __init__(self, obj: Any, label: str, n: int, source_files: tuple[str, ...] = ()):
+    def __init__(self, obj: Any, label: str, n: int, source_files: tuple[str, ...] = (), params: dict | None = None):
         self.obj = obj
         self.label = label
+        self.params = dict(params or {})  # as the constructor got them (its Config's checks and defaults)
         self.source_files = tuple(source_files)  # the law's code (a study's identity digests it)
         # the user's folders, even inside site-packages (an installed kind's package)
         self._own = tuple(sorted({str(Path(f).parent) for f in self.source_files}))
@@ -248,6 +250,12 @@ class PluginController:
                         f"{clean(type(values).__name__, 80)}") from None
         if got != length:
             raise error(f"{self.label}: {name} must hold {length} value{'s' if length != 1 else ''}, got {got}")
+
+    def gains(self) -> dict:
+        """What ``--json``'s ``controller_gains`` says of a plug-in: the params it was built with,
+        as its constructor got them (after its ``Config``'s validation, defaults included), as
+        JSON values (anything else as its text)."""
+        return {"params": json.loads(json.dumps(self.params, default=str))}
 
     def reset(self) -> None:
         """The object's ``reset()``; an exception there fails the run at its first control step."""

@@ -135,7 +135,7 @@ def _source_files(factory: Any) -> tuple[str, ...]:
     return (str(Path(path).resolve()),) if path else ()
 
 
-def _validated(factory: Any, params: dict, source: str, label: str) -> dict:
+def _validated(factory: Any, params: dict, source: str, label: str, key: str = "controller.target") -> dict:
     """``params`` checked by the class's pydantic ``Config``, when it has one (its fields then
     are the keyword arguments), else as they are. A ``Config`` that is not a pydantic model
     class (``Config = 42``, a plain class, a model instance) is an error: left unused, the
@@ -148,7 +148,7 @@ def _validated(factory: Any, params: dict, source: str, label: str) -> dict:
     if not (isinstance(schema, type) and issubclass(schema, BaseModel)):
         what = (f"the class {clean(schema.__name__, 80)}" if isinstance(schema, type)
                 else f"the {clean(type(schema).__name__, 80)} {excerpt(schema, 60)}")
-        raise ScenarioError(source, "controller.target", f"{label}: its Config is {what}, not a pydantic model; "
+        raise ScenarioError(source, key, f"{label}: its Config is {what}, not a pydantic model; "
                             "Config, when a plug-in has one, must be a subclass of pydantic.BaseModel (its fields "
                             "validate the params and are the constructor's keyword arguments), or leave it out")
     try:
@@ -176,17 +176,19 @@ def _not_a_controller_factory(factory: Any) -> str | None:
     return f"a {clean(type(factory).__name__, 80)} ({excerpt(factory, 60)})"
 
 
-def instantiate(factory: Any, label: str, params: dict, ctx: BuildContext) -> PluginController:
-    """``factory(context, **params)`` wrapped in a :class:`PluginController`."""
+def instantiate(factory: Any, label: str, params: dict, ctx: BuildContext,
+                key: str = "controller.target") -> PluginController:
+    """``factory(context, **params)`` wrapped in a :class:`PluginController`; ``key`` is the scenario
+    key that names the factory in messages (an installed kind's: ``controller.type``)."""
     source = ctx.source
     if not callable(factory):
-        raise ScenarioError(source, "controller.target", f"{label} is a {clean(type(factory).__name__, 80)}, not "
+        raise ScenarioError(source, key, f"{label} is a {clean(type(factory).__name__, 80)}, not "
                             "a class or function to build a controller with")
     refused = _not_a_controller_factory(factory)
     if refused:
-        raise ScenarioError(source, "controller.target", f"{label} is {refused}, not a class or function to build a "
+        raise ScenarioError(source, key, f"{label} is {refused}, not a class or function to build a "
                             "controller with (a class defined in Python, built as Class(context, **params))")
-    params = _validated(factory, params, source, label)
+    params = _validated(factory, params, source, label, key)
     context = _context(ctx)
     try:
         signature = inspect.signature(factory)
@@ -207,13 +209,13 @@ def instantiate(factory: Any, label: str, params: dict, ctx: BuildContext) -> Pl
     except BaseException as exc:  # noqa: BLE001 - SystemExit too: the plug-in's
         if users_interrupt(exc):
             raise
-        key = "controller.params" if params else "controller.target"
-        raise ScenarioError(source, key, f"{label}(context, **params) raised {_said(exc, own)}") from None
+        raise ScenarioError(source, "controller.params" if params else key,
+                            f"{label}(context, **params) raised {_said(exc, own)}") from None
     if not callable(compute):
-        raise ScenarioError(source, "controller.target", f"{label} built a {clean(type(obj).__name__, 80)} without "
+        raise ScenarioError(source, key, f"{label} built a {clean(type(obj).__name__, 80)} without "
                             "a callable compute(x, f, b) (the method that returns the force u)")
     try:
         with _building():
-            return PluginController(obj, label, ctx.n, files)
+            return PluginController(obj, label, ctx.n, files, params)
     except ValueError as exc:
-        raise ScenarioError(source, "controller.target", f"{label}: {exc}") from None
+        raise ScenarioError(source, key, f"{label}: {exc}") from None

@@ -141,7 +141,7 @@ class InstalledControllerConfig(Part):
 
 
 def _build_installed(factory: Any, name: str, origin: str, cfg: InstalledControllerConfig, ctx: BuildContext):
-    return instantiate(factory, f"controller kind {name!r} ({origin})", dict(cfg.params), ctx)
+    return instantiate(factory, f"controller kind {name!r} ({origin})", dict(cfg.params), ctx, key="controller.type")
 
 
 def register_installed(name: str, factory: Any, origin: str) -> None:
