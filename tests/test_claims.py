@@ -154,7 +154,11 @@ def test_every_threshold_of_the_shipped_scenarios_says_where_it_comes_from():
     assert len(claimed) >= 40, sorted(p.name for p in claimed)  # the glob found the scenarios
     assert {p.parent.name for p in claimed} >= {"scenarios", "class", "realism"}
     assert all(p.name in {q.name for q in claimed} for p in SCENARIOS.glob("paper_*.yaml"))
+    # the examples' claims too (a plug-in's, measured like the shipped scenarios')
+    examples = [p for p in (SCENARIOS.parent / "examples").rglob("*.yaml") if "expect:" in p.read_text()]
+    assert examples
+    claimed.update({path: [c for c in prepare(path)[0].checks if not c.implicit] for path in examples})
     for path, checks in claimed.items():
         for c in checks:
             assert c.source and c.source.startswith(("paper", "measured:", "limit:")), (
-                str(path.relative_to(SCENARIOS)), c.key, c.source)
+                str(path.relative_to(SCENARIOS.parent)), c.key, c.source)

@@ -19,17 +19,15 @@ controller:
     beta: 2.0
 
 expect:
-  # Seeds 0..39 measured (the HSMC of paper_fig3.yaml in brackets): settle x1 1.84-2.56 s
-  # [1.80-2.49], x3 1.83-1.88 s [1.79-1.86], x5 1.56-1.65 s [2.75-2.97]; final |x5|
-  # 0.002-0.011 m [the same]; ISE cart 0.033-0.038 [0.098-0.112]; chattering_late (total
-  # variation of u per second, second half) 7.1-8.4 N/s [445-461 N/s].
+  # seeds 0..39 measured; the HSMC of paper_fig3.yaml in brackets. chattering_late is the total
+  # variation of u per second over the run's second half
   over: {seeds: 20}
-  status: completed
-  settle_time.x1: {lt: 4}
-  settle_time.x3: {lt: 4}
-  settle_time.x5: {lt: 2.5}
-  final_abs.x1: {lt: 0.02}
-  final_abs.x3: {lt: 0.02}
-  final_abs.x5: {lt: 0.02}
-  ise.cart: {lt: 0.06}
-  chattering_late: {lt: 20}       # the HSMC's sgn(S_n) gives more than 400 N/s
+  status: {eq: completed, source: "measured: seeds 0-39 all complete"}
+  settle_time.x1: {lt: 4, source: "measured: seeds 0-39 settle at 1.84-2.56 s [1.80-2.49 s]"}
+  settle_time.x3: {lt: 4, source: "measured: seeds 0-39 settle at 1.83-1.88 s [1.79-1.86 s]"}
+  settle_time.x5: {lt: 2.5, source: "measured: seeds 0-39 settle at 1.56-1.65 s [2.75-2.97 s]"}
+  final_abs.x1: {lt: 0.02, source: "measured: seeds 0-39 end 0.0001-0.0096 rad off (the band of paper_fig3.yaml)"}
+  final_abs.x3: {lt: 0.02, source: "measured: seeds 0-39 end 0.0004-0.0066 rad off (the band of paper_fig3.yaml)"}
+  final_abs.x5: {lt: 0.02, source: "measured: seeds 0-39 end 0.002-0.011 m off [the same]"}
+  ise.cart: {lt: 0.06, source: "measured: seeds 0-39 give 0.033-0.038 [0.098-0.112]"}
+  chattering_late: {lt: 20, source: "measured: seeds 0-39 give 7.1-8.4 N/s [445-461 N/s: the HSMC's sgn(S_n)]"}
