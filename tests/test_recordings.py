@@ -517,6 +517,8 @@ def test_the_papers_views_name_its_figures_and_a_force_in_newtons(fig3_run):
     names = {name for _, _, name in blueprint_views(next(p for p in rec.paths if p.suffix == ".rrd"))}
     assert "control force u and its parts [N] (Fig. 4)" in names
     assert "positions x5 cart [m] (Fig. 3)" in names
+    assert {"angles x1 lower, x3 upper [rad] (Fig. 3)", "d1 (lower) [rad/s²]", "d2 (upper) [rad/s²]",
+            "d3 (cart) [m/s²]"} <= names  # the d's tabs show their titles whole (tests/test_blueprint_layout.py)
 
 
 @pytest.mark.parametrize("actuator, title, note", [

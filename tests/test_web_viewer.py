@@ -133,17 +133,19 @@ def _pixels(png: Path) -> np.ndarray:
 
 
 #: the blueprint's layout (hsmc_mj.recorders.rerun_blueprint.blueprint): the 3D view takes the
-#: left 4/10 of the width above the events table (the bottom sixth), the plots the rest
-VIEW3D_W, PLOTS_H = 0.4, 0.8
+#: top half of the left 3.5/10 of the width, the disturbances' tabs (d1 shown) below it, above
+#: the events table (the bottom sixth); the plots the rest
+VIEW3D_W, VIEW3D_H, PLOTS_H = 0.35, 0.42, 0.8
 
 
 def what_it_shows(img: np.ndarray) -> dict[str, int]:
-    """Pixel counts: each body material in the 3D view (left column, above the event log), and
-    the d1 and d2 series colours in the plots (the columns to its right)."""
+    """Pixel counts: each body material in the 3D view (top left, above the disturbances'
+    tabs), and the d1 series colour in its tab (d2 and d3 are the next tabs)."""
     h, w = img.shape[:2]
-    view3d, plots = img[int(0.04 * h): int(PLOTS_H * h), : int(VIEW3D_W * w)], img[: int(PLOTS_H * h), int(VIEW3D_W * w):]
+    view3d = img[int(0.04 * h): int(VIEW3D_H * h), : int(VIEW3D_W * w)]
+    plots = img[int(VIEW3D_H * h): int(PLOTS_H * h), : int(VIEW3D_W * w)]
     counts = {f"3D {name}": _hue_pixels(view3d, rgb) for name, rgb in _material_colours().items()}
-    counts.update({f"plot d{i + 1}": _exact_pixels(plots, D_COLORS[i]) for i in range(2)})
+    counts["plot d1"] = _exact_pixels(plots, D_COLORS[0])
     return counts
 
 
@@ -161,13 +163,22 @@ def _tint_mask(img: np.ndarray, color: str) -> np.ndarray:
 
 
 #: the plot panels of the blueprint as fractions of the page (x0, x1, y0, y1), inside their
-#: borders and below their titles: the middle column's three (4/10 to 7/10 of the width), the
-#: right column's four, over the plots' height (below the top bar, above the events)
+#: borders and below their titles: the disturbances' tabs under the 3D view (0 to 3.5/10 of the
+#: width), the middle column's angles, cart and pushes (row shares 3.2, 2, 1), the right
+#: column's three (6.75/10 to 1), over the plots' height (below the top bar, above the events)
 _TOP, _BOTTOM = 0.04, 0.81
-PANELS = {name: (0.41, 0.69, _TOP + (_BOTTOM - _TOP) * k / 3 + 0.03, _TOP + (_BOTTOM - _TOP) * (k + 1) / 3 - 0.01)
-          for k, name in enumerate(("angles", "cart", "force"))}
-PANELS.update({name: (0.71, 0.99, _TOP + (_BOTTOM - _TOP) * k / 4 + 0.03, _TOP + (_BOTTOM - _TOP) * (k + 1) / 4 - 0.01)
-               for k, name in enumerate(("layers", "surfaces", "disturbances", "pushes"))})
+
+
+def _rows(x0: float, x1: float, names, shares) -> dict:
+    edges = np.concatenate([[0], np.cumsum(shares)]) / sum(shares)
+    return {name: (x0, x1, _TOP + (_BOTTOM - _TOP) * a + 0.03, _TOP + (_BOTTOM - _TOP) * b - 0.01)
+            for name, a, b in zip(names, edges[:-1], edges[1:])}
+
+
+PANELS = {**_rows(0.01, 0.34, ("3D", "disturbances"), (1, 1)),
+          **_rows(0.36, 0.665, ("angles", "cart", "pushes"), (3.2, 2, 1)),
+          **_rows(0.685, 0.99, ("force", "layers", "surfaces"), (1, 1, 1))}
+del PANELS["3D"]
 
 
 #: each panel's colour set (hsmc_mj.palette.PANEL_SETS)

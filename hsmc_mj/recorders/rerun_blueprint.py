@@ -10,7 +10,7 @@ import rerun.blueprint as rrb
 from .. import palette
 from .rerun_entities import ENTITY
 
-__all__ = ["blueprint", "eye_controls", "input_title", "warm", "D_COLORS", "EYE_DIRECTION", "EYE_DISTANCE",
+__all__ = ["blueprint", "eye_controls", "input_title", "warm", "COLUMN_SHARES", "D_COLORS", "EYE_DIRECTION", "EYE_DISTANCE",
            "PAPER_COORDINATES"]
 
 #: the default 3D camera: from the -y side (the rods swing in the x-z plane), a little above,
@@ -19,6 +19,13 @@ EYE_DIRECTION = np.array([0.0, -1.0, 0.3])
 EYE_DISTANCE = 3.0
 #: the disturbances' series: a colour each (the one palette, :mod:`hsmc_mj.palette`)
 D_COLORS = [palette.rgb(c) for c in palette.DISTURBANCES]
+#: the columns' widths: the 3D view (tabbed with the sensors' panels) over the disturbances'
+#: tabs, the states, the force and surfaces (the pushes' 61-character title shows whole in a
+#: 520 px panel at 1600 px)
+COLUMN_SHARES = [3.5, 3.25, 3.25]
+#: the measured y beside the true x: the same colour, y with this alpha (of 255), each this line
+#: width [ui points]: y faint and thin over x
+MEASURED_ALPHA, MEASURED_WIDTH, TRUE_WIDTH = 110, 0.75, 1.75
 
 
 def eye_controls(model) -> rrb.EyeControls3D:
@@ -40,8 +47,10 @@ def _plots(whole) -> callable:
     """A time-series view maker: the whole run, x axes linked across panels (one zoom, one
     time range for all), the legend in the top right corner (away from the 0-1 s transient)."""
 
-    def plot(origin: str, name: str, visible: list[bool] | None = None, contents=None, legend: bool = True):
-        overrides = {"/" + origin: rr.SeriesLines(visible_series=visible).visualizer()} if visible is not None else None
+    def plot(origin: str, name: str, visible: list[bool] | None = None, contents=None, legend: bool = True,
+             overrides: dict | None = None):
+        if visible is not None and overrides is None:
+            overrides = {"/" + origin: rr.SeriesLines(visible_series=visible).visualizer()}
         return rrb.TimeSeriesView(origin=origin, name=name, time_ranges=whole, overrides=overrides,
                                   contents=contents if contents is not None else "$origin/**",
                                   axis_x=rrb.TimeAxis(link="LinkToGlobal"),
@@ -74,15 +83,18 @@ def input_title(u: dict | None) -> str:
 def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
               coordinate_names: list[str] | None = None, d_units: list[str] | None = None,
               coordinate_kinds: list[str] | None = None, u: dict | None = None) -> rrb.Blueprint:
-    """The 3D view beside two columns of time-series panels laid out like the paper's figures,
-    the events table across the bottom (wide enough for whole messages). Angles [rad] and
-    positions [m] (by the coordinates' kinds) each on their own axes, the input u with its
-    parts in its unit (a force [N] or a torque [N m]), the measured state with sensors; the
-    layer and subsystem surfaces, each disturbance d_i a plot of its own (d1 and d2 are often
-    equal, and noise at the control rate hides whatever lies below it), the pushes. The
-    paper's figure numbers appear on the paper's plant only. With the MuJoCo ``model``, the
-    3D camera frames its bodies. The time panel shows ``sim_time``, every plot the whole run
-    (not a window about the cursor)."""
+    """The 3D view over tabs of the disturbances (each d_i a plot of its own: d1 and d2 are
+    often equal, and noise at the control rate hides whatever lies below it), beside two
+    columns of time-series panels laid out like the paper's figures: angles [rad] and
+    positions [m] (by the coordinates' kinds) each on their own axes, and the pushes; the
+    input u with its parts in its unit (a force [N] or a torque [N m]), the layer and
+    subsystem surfaces. With sensors, the measured state y beside the true x, one panel per
+    unit, tabs beside the 3D view. The events table across the bottom (wide enough for whole
+    messages). At Rerun's default 1600x1000 web window every title shows whole and every plot
+    is tall enough for two y tick labels (tests/test_blueprint_layout.py). The paper's figure
+    numbers appear on the paper's plant only. With the MuJoCo ``model``, the 3D camera frames
+    its bodies. The time panel shows ``sim_time``, every plot the whole run (not a window
+    about the cursor)."""
     whole = rrb.VisibleTimeRanges([rr.VisibleTimeRange(timeline, start=rr.TimeRangeBoundary.infinite(),
                                                        end=rr.TimeRangeBoundary.infinite())
                                    for timeline in ("sim_time", "step")])
@@ -110,26 +122,60 @@ def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
         if not names:
             return plot(ENTITY["d"], "disturbances d_i")
         units = d_units or palette.disturbance_units({}, kinds)
-        return rrb.Horizontal(*[plot(ENTITY["d"], f"d{i + 1} ({c}) [{units[i]}]", visible=[j == i for j in range(n)],
-                                     legend=False)  # the title names its one series
-                                for i, c in enumerate(names)])
+        return [plot(ENTITY["d"], f"d{i + 1} ({c}) [{units[i]}]", visible=[j == i for j in range(n)],
+                     legend=False)  # the title (its tab's, whole) names its one series and its unit
+                for i, c in enumerate(names)]
+
+    def measured():
+        """With sensors: the measured y beside the true x, one panel per unit (angles [rad],
+        positions [m], their rates [rad/s], [m/s]), each titled by its y and unit ("y1, y3
+        [rad]"; the legend names y "(measured)" and x); x in the palette's colours, y the same
+        colours faint and thin (Rerun 0.41's SeriesLines has no dash style)."""
+        if "y" not in extras:
+            return []
+        if not names:
+            return [plot("signals/measured", "measured state y (sensors)")]
+        panels = []
+        for rate in (False, True):
+            for want in (False, True):
+                picked = [palette.is_position(k) == want for k in kinds]
+                if not any(picked):
+                    continue
+                unit = ("m" if want else "rad") + ("/s" if rate else "")
+                ys = ", ".join(f"y{2 * i + 1 + rate}" for i in range(n) if picked[i])
+                x, y = (ENTITY["rates"], ENTITY["y_rates"]) if rate else (ENTITY["positions"], ENTITY["y_positions"])
+                faint = [[*palette.rgb(palette.state_color(i)), MEASURED_ALPHA] for i in range(n)]
+                overrides = {"/" + x: rr.SeriesLines(visible_series=picked, widths=[TRUE_WIDTH] * n).visualizer(),
+                             "/" + y: rr.SeriesLines(visible_series=picked, colors=faint,
+                                                     widths=[MEASURED_WIDTH] * n).visualizer()}
+                # a tab's title: short, so that the four and the 3D view's show whole side by side
+                panels.append(plot(y, f"{ys} [{unit}]", overrides=overrides,
+                                   contents=["+ /" + x, "+ /" + y]))
+        return panels
 
     force = plot("signals/control", input_title(u) + fig(4) + (", commanded u_cmd" if "u_cmd" in extras else ""))
     pushes = plot("signals/disturbances", "pushes: scenario |F| [N], viewer's generalized force [N, N m]",
                   contents=["+ /" + ENTITY["push"] + "/**", "+ /" + ENTITY["push_scenario"] + "/**"])
-    left = [*state, force, *([plot("signals/measured", "measured state y (sensors) [rad, m, /s]")] if "y" in extras else [])]
     rates = f" [{palette.rate_units(kinds)}]" if names else ""
-    right = [plot(ENTITY["layers"], "layer surfaces " + ", ".join(layer_names) + rates + fig(5)),
-             plot(ENTITY["surfaces"], "subsystem surfaces s_i" + rates + fig(5)),
-             disturbances(), pushes]
+    d = disturbances()
+    # at 1600x1000 every plot is tall enough for two y tick labels (Rerun's ticks are powers
+    # of 10 at least 20 px apart: the angles' 1.25 rad swing needs ~300 px): two or three
+    # panels a column, the disturbances tabs under the 3D view, the sensors' tabs beside it
+    tabs = rrb.Tabs(*(d if isinstance(d, list) else [d]), active_tab=0)
+    sensed = measured()
+    view3d = rrb.Spatial3DView(origin="world", name="plant 3D" if sensed else "plant (MuJoCo body poses)",
+                               eye_controls=eye_controls(model) if model is not None else None)  # a tab: short
+    top_left = rrb.Tabs(view3d, *sensed, active_tab=0) if sensed else view3d
+    middle = rrb.Vertical(*state, pushes, row_shares=[3.2, 2, 1] if len(state) == 2 else [3, 1])
+    right = rrb.Vertical(force, plot(ENTITY["layers"], "layer surfaces " + ", ".join(layer_names) + rates + fig(5)),
+                         plot(ENTITY["surfaces"], "subsystem surfaces s_i" + rates + fig(5)))
     return rrb.Blueprint(
         rrb.Vertical(
             rrb.Horizontal(
-                rrb.Spatial3DView(origin="world", name="plant (MuJoCo body poses)",
-                                  eye_controls=eye_controls(model) if model is not None else None),
-                rrb.Vertical(*left),
-                rrb.Vertical(*right),
-                column_shares=[4, 3, 3],
+                rrb.Vertical(top_left, tabs),
+                middle,
+                right,
+                column_shares=COLUMN_SHARES,
             ),
             _events_view(),
             row_shares=[5, 1],
