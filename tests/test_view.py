@@ -175,3 +175,110 @@ def test_close_at_end_closes_the_window_as_soon_as_the_run_ends(tmp_path):
     assert proc.returncode == 1 and report.exists(), proc.stdout + proc.stderr
     assert json.loads(report.read_text())["status"] == "completed"
     assert "the run is over" not in proc.stdout
+
+
+class _Window:
+    """A stand-in for MuJoCo's passive viewer, drawn frame by frame by the test (:meth:`frame`),
+    as mujoco/simulate.cc does: a frame takes the last synced state, then the last text and
+    figures handed over; ``set_texts`` and ``clear_figures`` wait until the window has taken
+    the ones before them."""
+
+    def __init__(self, sim):
+        import threading
+
+        import mujoco
+
+        self.sim, self.cam, self.cond = sim, mujoco.MjvCamera(), threading.Condition()
+        self.synced = None  # sim time of the last sync
+        self.new_text = self.text = None
+        self.figures_full = False
+        self.waiting = 0  # callers blocked until a frame
+        self.syncs, self.drawn = 0, []  # (state's t, text's t) of each frame
+
+    def lock(self):
+        import contextlib
+
+        return contextlib.nullcontext()
+
+    def is_running(self):
+        return True
+
+    def sync(self):
+        self.synced, self.syncs = float(self.sim.data.time), self.syncs + 1
+
+    def set_texts(self, texts):
+        with self.cond:
+            while self.new_text is not None:
+                self.waiting += 1
+                self.cond.wait()
+                self.waiting -= 1
+            self.new_text = texts[0][3]
+            self.cond.notify_all()
+
+    def clear_figures(self):
+        with self.cond:
+            while self.figures_full:
+                self.waiting += 1
+                self.cond.wait()
+                self.waiting -= 1
+            self.figures_full = True
+            self.cond.notify_all()
+
+    def frame(self):
+        with self.cond:
+            state = self.synced
+            if self.new_text is not None:
+                self.text, self.new_text = self.new_text, None
+            self.figures_full = False
+            self.cond.notify_all()
+        t = None if self.text is None else float(self.text.split("\n")[0].split()[0])
+        self.drawn.append((state, t))
+
+    def close(self):
+        pass
+
+
+def test_a_frame_of_the_viewer_draws_the_state_and_the_text_of_the_same_sync():
+    """The window draws frames far slower than the loop syncs (a software renderer): a sync
+    waits until a frame has taken the text of the sync before it (the loop skips the syncs
+    in between, never waiting), so every frame's overlay says the time of the state it draws."""
+    import types
+
+    from hsmc_mj.loop import interactive
+    from hsmc_mj.scenario.runner import prepare
+
+    setup, _ = prepare(SCENARIO)
+    sim = setup.simulation
+    window = _Window(sim)
+    session = interactive.ViewerSession(sim, viewer_module=types.SimpleNamespace(launch_passive=lambda *a, **k: window))
+    every = session._every
+
+    def settled():  # both of the session's threads are idle or blocked until the next frame
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            texts = session._texts
+            with window.cond:
+                idle = window.figures_full and (texts._shown == texts._posted or window.new_text is not None)
+                if idle and window.waiting == 1 + (texts._shown < texts._posted):
+                    time.sleep(0.005)
+                    return
+            time.sleep(0.001)
+        raise AssertionError("the session's threads never settled")
+
+    try:
+        session.launch()
+        settled()
+        for tick in range(1, 241):  # 4 s of syncs at 60 a second, 1 frame to 7 syncs
+            sim.data.time = tick * interactive.SYNC_S
+            session.on_step(sim, tick * every)
+            settled()
+            if tick % 7 == 0:
+                window.frame()
+                settled()
+    finally:
+        session._texts.stop()
+    frames = window.drawn
+    assert len(frames) == 34 and window.syncs < 100  # syncs were skipped
+    for state, t in frames:
+        assert t is not None and abs(t - state) < 1e-3, window.drawn
+    assert frames[-1][0] > 3.5  # and the frames kept up with the run

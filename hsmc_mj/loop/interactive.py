@@ -2,7 +2,9 @@
 
 :class:`ViewerSession` opens ``mujoco.viewer.launch_passive`` on the run's own model and data;
 the run is paced to real time (:class:`hsmc_mj.loop.pacing.Pacer`) and every
-:data:`SYNC_S` of sim time the session calls ``viewer.sync()``. In passive mode ``sync``
+:data:`SYNC_S` of sim time the session calls ``viewer.sync()``, unless the window has not yet
+drawn a frame with the overlay of the sync before (a slow renderer: that sync is skipped, the
+run does not wait; see :class:`_Texts`). In passive mode ``sync``
 copies the state to the window and writes the user's mouse perturbation (Ctrl+double-click
 selects a body, Ctrl+right-drag pushes it) into ``data.xfrc_applied``, zeroing the rest; the
 session keeps the scenario's own timed pushes beside it (they use ``xfrc_applied`` too). The
@@ -18,7 +20,8 @@ The window is the plant alone (MuJoCo's side panels hidden: Tab and Shift+Tab sh
 framed by the model's ``overview`` camera or else by a camera on its moving bodies
 (:meth:`ViewerSession._frame`), with an overlay of t, the paper's state x_{2i-1}, the force u
 (applied, and commanded with an actuator chain) and the run's status (:meth:`_overlay`, set by
-a thread of its own: MuJoCo's ``set_texts`` waits for a drawn frame). When the run ends by
+a thread of its own: MuJoCo's ``set_texts`` waits for a drawn frame; each frame draws the
+state and the text of the same sync). When the run ends by
 itself (its duration, a divergence) the last frame stays with the status, the reason and the
 verdict until the window is closed (:meth:`hold`; ``--close-at-end`` closes it at once).
 """
@@ -55,18 +58,29 @@ def _wrap(text: str, width: int = 60) -> str:
 
 class _Texts:
     """The overlay's text, set by a thread of its own: MuJoCo's ``set_texts`` waits until the
-    window has drawn a frame with it (on a software renderer, up to a second), which the run
+    window has taken the text before it (on a software renderer, up to a second), which the run
     must not wait for. The loop posts its latest text (never queued: a newer one replaces it);
-    the thread sets the latest whenever the window has taken the one before."""
+    the thread sets the latest whenever the window has taken the one before.
+
+    The window takes the synced state at the start of a frame and the text at the end of its
+    drawing, right after; on a software renderer the frame then takes long to reach the screen
+    (its rasterization, in the swap), and a state and a text handed over in that time are
+    drawn together by the next frame. A second thread knows when a frame has been drawn (the
+    viewer's empty user figures, set again: that waits for a frame just as ``set_texts``
+    does); :meth:`ready` says whether one has, since the last text was handed over: then the
+    window has taken it, and a sync and its text now are drawn by the same frame."""
 
     def __init__(self, handle):
         self.handle = handle
         self._cond = threading.Condition()
         self._latest = None
         self._posted = self._shown = 0
+        self._handed = self._drawn = 0.0  # time.monotonic(): the last text handed over, the last frame drawn
         self._stop = False
         self._thread = threading.Thread(target=self._run, name="hsmc-mj overlay", daemon=True)
         self._thread.start()
+        self._clock = threading.Thread(target=self._frames, name="hsmc-mj frames", daemon=True)
+        self._clock.start()
 
     def post(self, texts: tuple[str, str]) -> None:
         with self._cond:
@@ -88,7 +102,35 @@ class _Texts:
                 return
             with self._cond:
                 self._shown = number
+                self._handed = time.monotonic()
                 self._cond.notify_all()
+
+    def _frames(self) -> None:
+        """Each return of ``clear_figures`` (no figures: it draws nothing) but the first (which
+        only hands the first over) is a frame drawn."""
+        first = True
+        while True:
+            with self._cond:
+                if self._stop:
+                    return
+            try:
+                self.handle.clear_figures()
+            except mujoco.UnexpectedError:  # the window has gone
+                return
+            if first:
+                first = False
+                continue
+            with self._cond:
+                self._drawn = time.monotonic()
+                self._cond.notify_all()
+
+    def ready(self) -> bool:
+        """The window has taken the last posted text (a frame has been drawn since it was
+        handed over), or a thread has ended (the window is gone)."""
+        with self._cond:
+            if not (self._thread.is_alive() and self._clock.is_alive()):
+                return True
+            return self._shown == self._posted and self._drawn > self._handed
 
     def wait_shown(self, give_up) -> None:
         """Until the latest posted text has been drawn, or ``give_up()``."""
@@ -103,8 +145,9 @@ class _Texts:
 
 
 class Push:
-    """One perturbation: from ``t0`` to ``t1`` on body ``body``, its peak force [N] and the
-    peak of each generalized force in paper coordinates."""
+    """One perturbation: from ``t0`` to ``t1`` on body ``body`` (the syncs that put its force
+    on and took it off: it acts in between), its peak force [N] and the peak of each
+    generalized force in paper coordinates."""
 
     def __init__(self, t0: float, body: str):
         self.t0 = self.t1 = t0
@@ -209,10 +252,17 @@ class ViewerSession:
         self._texts.post(("\n".join(labels), "\n".join(values)))
 
     def on_step(self, sim, row: int) -> None:
-        """After control step ``row``: every SYNC_S, sync the window and take its perturbation."""
+        """After control step ``row``: every SYNC_S, sync the window and take its perturbation,
+        unless the window has not drawn a frame with the text of the last sync yet (a slow
+        renderer): that sync is skipped (the run never waits for the window), so that a frame
+        draws the state and the text of the same sync."""
         if row % self._every:
             return
         if self.closed:
+            return
+        if not self._texts.ready():
+            if not self._alive():  # closed meanwhile: the sync says so
+                self._window_closed()
             return
         xfrc = sim.data.xfrc_applied
         before = xfrc.copy()
@@ -248,6 +298,7 @@ class ViewerSession:
         if bodies.size == 0:
             if self._push is not None:  # the push ended: a zero sample closes its step in the signal
                 self.samples.append((t, np.zeros(sim.plant.n)))
+                self._push.t1 = t  # its force acted until this sync took it off
                 self._end_push()
             return
         m, d = sim.model, sim.data
