@@ -399,6 +399,34 @@ def test_a_stop_whose_interrupt_a_finalizer_swallowed_still_stops_the_study(tmp_
     assert outcome.interrupted and outcome.ran == 1
 
 
+def test_a_stop_while_a_row_is_written_counts_the_row_it_keeps(tmp_path, monkeypatch):
+    """A stop whose signal comes while a row is being written (after the writer took it): the
+    row is kept, and the count the sweep prints ("ran N runs") counts it ("N of M runs kept"
+    comes from the rows on disk; they were one apart, found by an audit)."""
+    from hsmc_mj.loop import stops
+    from hsmc_mj.studies import results
+    from hsmc_mj.studies.engine import run_study
+    from hsmc_mj.studies.executors import SerialExecutor
+    from hsmc_mj.studies.schema import load_study
+
+    monkeypatch.setattr(stops, "_command", [0])
+    monkeypatch.setattr(stops, "_signals", [0])
+    monkeypatch.setattr(stops, "_held", [0])
+    write = results.ResultWriter.write
+    seen = []
+
+    def write_then_signal(self, row):
+        write(self, row)
+        seen.append(row["index"])
+        if len(seen) == 2:  # the signal, as it comes just after the writer took the second row
+            stops._raise(int(signal.SIGINT), None)
+
+    monkeypatch.setattr(results.ResultWriter, "write", write_then_signal)
+    study, path = load_study(_sweep_study(tmp_path, runs=6, duration=0.2))
+    outcome = run_study(study, str(path), tmp_path / "out", SerialExecutor(), progress=False, part_rows=1)
+    assert outcome.interrupted and outcome.summary["runs"] == 2 and outcome.ran == 2
+
+
 def test_a_stop_that_came_while_a_finalizer_ran_prints_no_traceback():
     """The command's hook for exceptions Python cannot raise: a stop signal's KeyboardInterrupt
     in a ``__del__`` (seen in CI: a sweep's SIGTERM while pyarrow's ParquetWriter.__del__ ran

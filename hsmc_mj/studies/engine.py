@@ -166,8 +166,9 @@ def _run_pending(study: Study, out: Path, prepared: PreparedStudy, executor: Exe
                 bar.__enter__()
             try:
                 for row in rows:
-                    writer.write(row)
-                    ran += row["status"] != "inferred"  # a refined map's start taken from its cell: not run
+                    with stops.held():  # a stop waits for the row to be both kept and counted
+                        writer.write(row)
+                        ran += row["status"] != "inferred"  # a refined map's start taken from its cell: not run
                     if bar is not None:
                         bar.advance(not row["success"])
                     stops.raise_if_stopped()  # a stop whose KeyboardInterrupt a finalizer swallowed
