@@ -113,6 +113,14 @@ def test_an_empty_path_option_is_refused_and_nothing_is_written(tmp_path, tiny_s
     assert list(work.iterdir()) == []
 
 
+def test_an_empty_folder_argument_of_runs_is_refused(tmp_path):
+    """The positional FOLDER of ``runs`` too: '' listed the working folder as '.'."""
+    proc = bounded_cli("runs", "", cwd=tmp_path, timeout=120)
+    assert_clear_error(proc, "FOLDER: an empty path; expected")
+    listed = bounded_cli("runs", ".", cwd=tmp_path, timeout=120)
+    assert listed.returncode == 0 and "no recordings in ." in listed.stdout, listed.stdout + listed.stderr
+
+
 def test_an_explicit_dot_is_still_the_working_folder(tmp_path):
     proc = bounded_cli("run", FIG3, *SHORT, "--record", "rrd", "--out", ".", "-q", cwd=tmp_path, timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr

@@ -10,7 +10,7 @@ import typer
 
 from ..errors import ScenarioError
 from .guard import _guard, console, err_console
-from .options import path_option
+from .options import path_option, path_parser
 
 
 @_guard
@@ -31,7 +31,8 @@ def replay(
 
 @_guard
 def runs(
-    folder: Annotated[Optional[Path], typer.Argument(help="Folder of recordings (default: recordings).")] = None,
+    folder: Annotated[Optional[Path], typer.Argument(help="Folder of recordings (default: recordings).",
+                                                     parser=path_parser("FOLDER"), metavar="FOLDER")] = None,
 ) -> None:
     """List the recordings in a folder: scenario, date, duration, status and pass/fail."""
     from ..viewing.commands import list_runs
