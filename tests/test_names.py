@@ -80,6 +80,20 @@ def test_a_key_given_twice_in_a_scenario_names_both_lines(tmp_path, case):
     assert f"line {first}," in message and f"line {second}," in message
 
 
+@pytest.mark.parametrize("keys, read", [("yes, on", "the boolean true"), ("1, 0x1", "the number 1"),
+                                        ("null, ~", "null")])
+def test_two_keys_yaml_reads_as_one_are_given_twice(tmp_path, keys, read):
+    """``{yes: 1, on: 2}``: YAML reads both keys as true, and one value was lost silently."""
+    a, b = keys.split(", ")
+    path = tmp_path / "dup.yaml"
+    path.write_text(f"name: d\ntiming: {{{a}: 1, {b}: 2}}\n")
+    with pytest.raises(ScenarioError) as info:
+        prepare(path, [])
+    message = str(info.value)
+    assert f"the keys '{a}' and '{b}' are one key to YAML (both read as {read})" in message, message
+    assert "line 2, column 10" in message and "line 2," in message
+
+
 def test_a_key_given_twice_in_an_extends_base_names_the_base(tmp_path):
     (tmp_path / "_base.yaml").write_text("seed: 1\nseed: 2\n")
     (tmp_path / "v.yaml").write_text("extends: _base.yaml\n")

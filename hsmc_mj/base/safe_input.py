@@ -148,7 +148,7 @@ class _BoundedLoader(yaml.SafeLoader):
         finally:
             self._depth -= 1
         if isinstance(node, MappingNode):
-            _refuse_duplicate_keys(node)
+            _refuse_duplicate_keys(node, self)
         size = 1
         if isinstance(node, SequenceNode):
             size += sum(self._sizes[id(v)] for v in node.value)
@@ -173,20 +173,37 @@ class _BoundedLoader(yaml.SafeLoader):
 _BoundedLoader.add_constructor("tag:yaml.org,2002:int", _BoundedLoader.construct_yaml_int)
 
 
-def _refuse_duplicate_keys(node: MappingNode) -> None:
+#: the tags whose keys are compared by the value YAML reads (``yes`` and ``on`` are both true)
+_VALUE_TAGS = {f"tag:yaml.org,2002:{t}" for t in ("bool", "int", "float", "null")}
+
+
+def _as_read(value: object) -> str:
+    """A key's value as YAML read it, in YAML's words."""
+    if isinstance(value, bool):
+        return f"the boolean {str(value).lower()}"
+    return "null" if value is None else f"the number {value!r}"
+
+
+def _refuse_duplicate_keys(node: MappingNode, loader: "_BoundedLoader") -> None:
     """A key given twice in one mapping is an error naming it and both lines: YAML loaders keep
-    the last silently (``timing:`` twice drops the first section whole). The merge key ``<<``
-    is exempt: keys written next to a merge are meant to override the merged ones."""
-    first: dict[tuple[str, str], str] = {}
+    the last silently (``timing:`` twice drops the first section whole). Keys are the same when
+    YAML reads them as the same value (``yes`` and ``on``: true; ``1`` and ``0x1``), not only
+    when written alike. The merge key ``<<`` is exempt: keys written next to a merge are meant
+    to override the merged ones."""
+    first: dict[tuple, tuple[str, str]] = {}
     for key, _ in node.value:
         if not isinstance(key, ScalarNode) or key.tag == "tag:yaml.org,2002:merge":
             continue
         at = f"line {key.start_mark.line + 1}, column {key.start_mark.column + 1}"
-        if (key.tag, key.value) in first:
-            raise InputError(f"the key {excerpt(key.value, 60)} is given twice in one mapping, at "
-                             f"{first[key.tag, key.value]} and at {at} (the second would silently replace "
-                             "the first); keep one")
-        first[key.tag, key.value] = at
+        ident = (key.tag, loader.construct_object(key) if key.tag in _VALUE_TAGS else key.value)
+        if ident in first:
+            where, text = first[ident]
+            same = (f"the key {excerpt(key.value, 60)} is given twice in one mapping" if text == key.value else
+                    f"the keys {excerpt(text, 60)} and {excerpt(key.value, 60)} are one key to YAML (both read as "
+                    f"{_as_read(ident[1])}), given in one mapping")
+            raise InputError(f"{same}, at {where} and at {at} (the second would silently replace the first); "
+                             "keep one")
+        first[ident] = (at, key.value)
 
 
 def load_yaml(text: str, max_nodes: int = MAX_YAML_NODES, max_depth: int = MAX_YAML_DEPTH) -> Any:
