@@ -429,3 +429,24 @@ def test_tune_resume_repeats_the_search_without_rerunning_it(tmp_path):
     changed = write_study(tmp_path, **{**fields, "set": {"timing.duration": 5}})
     other = run_cli("tune", changed, "--out", part, "--jobs", "1", "--resume")
     assert other.returncode == 2 and "another search" in other.stderr
+
+
+@pytest.mark.parametrize("width", [80, 100])
+def test_the_summary_tables_show_every_name_and_number_whole(width):
+    """In a terminal of 80 or 100 columns the tables fold what does not fit onto more lines:
+    cut, the rows of settle_time.x1, .x3 and .x5 all read 'settle_time.…', and two groups
+    'hsmc_…' (found by an audit)."""
+    from rich.console import Console
+
+    from hsmc_mj.studies.summary import summarize, summary_table
+
+    rows = [{"index": i, "status": "completed", "success": True, "controller": name,
+             "settle_time.x1": 1.5 + i, "settle_time.x3": 2.25, "settle_time.x5": 3.125, "max_abs_u": 2263.7 * (i + 1),
+             "ise.angles": 0.000124 * (i + 1), "ise.cart": 0.0118}
+            for name in ("hsmc_compensator", "hsmc_no_compensator") for i in range(3)]
+    metrics = ["settle_time.x1", "settle_time.x3", "settle_time.x5", "max_abs_u", "ise.angles", "ise.cart"]
+    console = Console(width=width, record=True, color_system=None)
+    for table in summary_table(summarize(rows, ["controller"], metrics), "study"):
+        console.print(table)
+    text = console.export_text()
+    assert "…" not in text  # nothing cut: what does not fit goes on more lines

@@ -110,7 +110,9 @@ def summary_table(summary: dict[str, Any], title: str) -> list[Table]:
     for caption, (header, rows) in ((title, success_rows(summary)), ("metrics of the completed runs", metric_rows(summary))):
         table = Table(title=caption)
         for h in header:
-            table.add_column(h, justify="left" if h in ("group", "metric") else "right")
+            # every name and number whole, folded onto more lines where the terminal is narrow:
+            # cut ("settle_time.…", "hsmc_…", "0.000…"), two metrics' or groups' rows looked alike
+            table.add_column(h, justify="left" if h in ("group", "metric") else "right", overflow="fold")
         for r in rows:
             table.add_row(*r)
         tables.append(table)
