@@ -450,3 +450,25 @@ def test_the_summary_tables_show_every_name_and_number_whole(width):
         console.print(table)
     text = console.export_text()
     assert "…" not in text  # nothing cut: what does not fit goes on more lines
+
+
+def test_the_roa_maps_legend_covers_no_cell():
+    """The legend sits below the panels: inside the last one it hid settled starts (found by
+    an audit on a 13 x 13 map)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from hsmc_mj.studies.roa import draw_roa
+
+    n = 13
+    success = np.ones((n, n))
+    grids = {name: {"success": success, "settle": np.full((n, n), 2.0), "inferred": np.zeros((n, n), bool)}
+             for name in ("hsmc", "lqr")}
+    xs = ys = list(np.linspace(-0.7, 0.7, n))
+    fig = draw_roa(grids, "initial_state.0", "initial_state.2", xs, ys, "map", mark=[0.52, 0.17])
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    [legend] = fig.legends
+    box = legend.get_window_extent(renderer)
+    panels = [ax for ax in fig.axes if ax.images]
+    assert len(panels) == 2 and not any(box.overlaps(ax.get_window_extent(renderer)) for ax in panels)

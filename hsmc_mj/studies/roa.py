@@ -97,7 +97,8 @@ def draw_roa(grids: dict[str, dict[str, np.ndarray]], x: str, y: str, xs: list[f
         handles.append(Patch(color="#cfe8c9", label="settles (inside the region: not simulated)"))
     if mark is not None:
         handles.append(Line2D([], [], marker="*", color="red", linestyle="none", label="paper's start"))
-    axes[-1].legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.8)
+    # below the panels, never over a cell (inside the last panel it hid settled starts)
+    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8, frameon=False)
     fig.suptitle(title, fontsize=11)
     return fig
 
