@@ -188,7 +188,10 @@ def test_the_commanded_force_and_the_measured_state_are_in_the_csv_both_recordin
                               capture_output=True, text=True, timeout=120)
     assert verified.returncode == 0, verified.stderr
     views = {(cls, origin) for cls, origin, _ in blueprint_views(rrd)}
-    assert ("TimeSeries", "signals/measured") in views and ("TimeSeries", "signals/control") in views
+    # the measured state y in panels of one unit each, its positions' and its rates' (the layout's own
+    # checks: tests/test_blueprint_layout.py)
+    assert {("TimeSeries", "signals/measured/positions"), ("TimeSeries", "signals/measured/rates"),
+            ("TimeSeries", "signals/control")} <= views
     done = cli("plot", rrd, "--out", tmp_path)
     assert done.returncode == 0 and (tmp_path / f"{rrd.stem}.png").stat().st_size > 0, done.stderr
 
