@@ -260,9 +260,8 @@ def test_a_frame_of_the_viewer_draws_the_state_and_the_text_of_the_same_sync():
             with window.cond:
                 idle = window.figures_full and (texts._shown == texts._posted or window.new_text is not None)
                 if idle and window.waiting == 1 + (texts._shown < texts._posted):
-                    time.sleep(0.005)
-                    return
-            time.sleep(0.001)
+                    return  # both threads are blocked in the window's calls: nothing moves until a frame
+                window.cond.wait(0.01)  # woken by the window's notify, or polls again
         raise AssertionError("the session's threads never settled")
 
     try:
