@@ -11,7 +11,8 @@ from __future__ import annotations
 
 __all__ = ["STATES", "FORCE", "LAYERS", "SURFACES", "DISTURBANCES", "PUSHES", "PANEL_SETS", "PUSH_SCENARIO", "rgb",
            "state_color", "force_color", "layer_color", "surface_color", "disturbance_color", "push_color",
-           "is_position", "position_unit", "rate_unit", "rate_units", "disturbance_units", "input_note"]
+           "is_position", "position_unit", "rate_unit", "rate_units", "disturbance_units", "input_note",
+           "LYAPUNOV", "layer_signal"]
 
 #: the paper's coordinates x1, x3, x5, ... (and their rates and measured values): Tableau blue,
 #: orange, green, purple
@@ -101,6 +102,30 @@ def rate_unit(kind: str) -> str:
 def rate_units(kinds) -> str:
     """The units of a sum of the coordinates' rates (a surface), each once, in order: "rad/s, m/s"."""
     return ", ".join(dict.fromkeys(rate_unit(k) for k in kinds))
+
+
+#: the LQR's one recorded "layer" (:class:`hsmc_mj.controllers.lqr.LQR`): its Lyapunov value,
+#: the cost-to-go of its cost J, so in J's units (whatever Q and R weigh)
+LYAPUNOV = {"name": "V", "quantity": "Lyapunov value", "label": "V = xᵀPx (LQR cost-to-go)",
+            "unit": "cost J = ∫ xᵀQx + R u² dt"}
+
+
+def _is_surface(name: str) -> bool:
+    """A sliding surface's recorded name: the HSMC's S1..Sn, the single-layer S_s."""
+    return name == "S_s" or (name[:1] == "S" and name[1:].isdigit())
+
+
+def layer_signal(layer_names, kinds) -> dict[str, str]:
+    """What a controller's recorded "layers" are, from their names (what the controller
+    declares as ``layer_names``): ``quantity`` (a panel's name) and ``unit``. Sliding surfaces
+    (S1..Sn, S_s) are in the coordinates' rates; the LQR's V (:data:`LYAPUNOV`) in its cost's
+    units; a plug-in's own signals have the unit the plug-in gives them (none known here)."""
+    names = list(layer_names)
+    if names and all(_is_surface(n) for n in names):
+        return {"quantity": "layer surfaces" if len(names) > 1 else "sliding surface", "unit": rate_units(kinds)}
+    if names == [LYAPUNOV["name"]]:
+        return {"quantity": LYAPUNOV["quantity"], "unit": LYAPUNOV["unit"]}
+    return {"quantity": "controller signals", "unit": "as the controller defines them"}
 
 
 def disturbance_units(resolved: dict, kinds) -> list[str]:

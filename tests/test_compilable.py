@@ -57,7 +57,7 @@ def test_each_law_compiled_gives_the_python_values(numba_jit, index):
             assert status in (B_VANISHES, DEN_VANISHES)
             continue
         assert status == 0 and value == u
-        assert np.array_equal(outs[0], ctrl.parts) and np.array_equal(outs[1], ctrl.layers)
+        assert np.array_equal(outs[0], ctrl.parts, equal_nan=True) and np.array_equal(outs[1], ctrl.layers)  # the LQR's parts NaN
         assert np.array_equal(outs[2], ctrl.surfaces, equal_nan=True)
 
 

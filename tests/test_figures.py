@@ -272,3 +272,45 @@ def test_a_scenario_push_is_drawn_in_the_push_panel_and_the_rrd(tmp_path):
               if c.entity_path == "/signals/disturbances/push_scenario" and not c.is_static]
     values = np.concatenate([np.asarray(c.to_record_batch().column("Scalars:scalars").flatten()) for c in chunks])
     assert values.max() == 50.0 and values[-1] == 0.0
+
+
+def _texts(ax) -> list[str]:
+    return [t.get_text() for t in ax.texts]
+
+
+def test_plot_of_an_lqr_run_shows_what_an_lqr_has(tmp_path):
+    """An LQR's recording: its one "layer" V = x^T P x is drawn as its Lyapunov value in its
+    cost's units (not as a layer surface in rates), the force panel has no parts (an LQR has
+    no equivalent, switching or compensator part) and the empty subsystem panel names the LQR,
+    not a single-layer controller. The HSMC's panels keep their surfaces and parts."""
+    from hsmc_mj import palette
+    from hsmc_mj.analysis.figures import run_figure
+
+    setup, resolved = prepare(SCENARIOS / "realism/lqr_small.yaml", ["timing.duration=0.2"])
+    rec = make_recorder(setup, resolved, tmp_path, ("mcap",))
+    run_setup(setup, resolved)
+    r = load(rec.paths[0])
+    assert r.meta["layer_names"] == ["V"] and not np.isfinite(r.parts).any()
+    axes = _axes_by_label(run_figure(r))
+    assert "layer surfaces" not in axes and "sliding surface" not in axes
+    value = axes[palette.LYAPUNOV["quantity"]]
+    assert value.get_ylabel().split("\n")[1] == f"[{palette.LYAPUNOV['unit']}]"
+    (line,) = _curves(value)
+    assert line.get_label() == palette.LYAPUNOV["label"]
+    np.testing.assert_array_equal(line.get_ydata(), r.layers[:, 0])
+    assert [ln.get_label() for ln in _curves(axes["force"])] == ["u"]
+    (empty,) = _texts(axes["subsystem surfaces"])
+    assert "lqr" in empty and "single-layer" not in empty
+
+
+def test_plot_of_the_single_layer_smc_names_its_one_surface(paper_recordings):
+    """The single-layer SMC's S_s is its sliding surface (in rates); its parts are drawn; the
+    empty subsystem panel names it."""
+    from hsmc_mj.analysis.figures import run_figure
+
+    rec = load(paper_recordings["fig6_single_layer"][0])
+    axes = _axes_by_label(run_figure(rec))
+    assert axes["sliding surface"].get_ylabel().split("\n")[1] == "[rad/s, m/s]"
+    assert [ln.get_label() for ln in _curves(axes["force"])][:3] == [f"u_{p}" for p in rec.meta["part_names"]]
+    (empty,) = _texts(axes["subsystem surfaces"])
+    assert "single_layer" in empty

@@ -54,7 +54,8 @@ def test_compute_is_minus_K_x_and_logs_the_lyapunov_value(AB):
     x = [0.1, -0.2, 0.05, 0.3, -0.1, 0.2]
     assert ctl.compute(x) == pytest.approx(-K @ np.array(x), rel=1e-13)
     assert ctl.layers[0] == pytest.approx(np.array(x) @ P @ np.array(x), rel=1e-13)
-    assert ctl.parts[1:] == [0.0, 0.0] and ctl.needs_dynamics is False
+    # u = -K x has no equivalent, switching or compensator part: NaN, as the law protocol asks
+    assert np.isnan(ctl.parts).all() and ctl.needs_dynamics is False
 
 
 def test_one_key_switches_the_controller():

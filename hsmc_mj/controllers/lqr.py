@@ -7,7 +7,10 @@ J = int (x^T Q x + R u^2) dt, the optimal state feedback is
 
 with P the stabilizing solution of the continuous algebraic Riccati equation, solved by
 ``scipy.linalg.solve_continuous_are``. The controller logs the Lyapunov value V = x^T P x as its
-one "layer" (it has no sliding surfaces; ``surfaces`` are NaN).
+one "layer" (it has no sliding surfaces; ``surfaces`` are NaN) and has no parts of u (u = -K x
+is neither an equivalent, a switching nor a compensator part): ``parts`` are NaN, as the
+compiled-law protocol asks of a value that has no meaning (:mod:`.base`), so the plots draw
+none.
 """
 
 from __future__ import annotations
@@ -47,7 +50,7 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: float) -> tuple[np.
 def lqr_law(x, f, b, params, state, parts, layers, surfaces):
     """u = -K x and its Lyapunov value V = x^T P x (into layers[0]); ``params`` = (-K, P).
 
-    parts = (u, 0, 0), surfaces NaN; f, b and ``state`` are unused; always defined."""
+    parts and surfaces NaN (the LQR has none); f, b and ``state`` are unused; always defined."""
     negK, P = params
     u = 0.0
     V = 0.0
@@ -59,9 +62,8 @@ def lqr_law(x, f, b, params, state, parts, layers, surfaces):
             acc += row[j] * x[j]
         V += x[i] * acc
     layers[0] = V
-    parts[0] = u
-    parts[1] = 0.0
-    parts[2] = 0.0
+    for i in range(len(parts)):
+        parts[i] = math.nan
     for i in range(len(surfaces)):
         surfaces[i] = math.nan
     return LAW_OK, u
@@ -78,7 +80,7 @@ class LQR:
         m = self.K.size
         self.P = np.zeros((m, m)) if P is None else np.asarray(P, dtype=float)
         self.params = ((-self.K).tolist(), self.P.tolist())
-        self.parts = [0.0, 0.0, 0.0]
+        self.parts = [math.nan] * 3
         self.layers = [0.0]
         self.surfaces = [float("nan")] * (m // 2)
 

@@ -131,6 +131,9 @@ def _surface_labels(rec: Recording) -> tuple[list[str], list[str]]:
     for r, name in enumerate(rec.meta["layer_names"]):
         coords = order[: r + 1] if len(rec.meta["layer_names"]) == len(order) else []
         units = sorted({unit[c] for c in coords if c in unit}, reverse=True)
+        if name == palette.LYAPUNOV["name"] and not coords:  # the LQR's V, not a surface
+            layers.append(palette.LYAPUNOV["label"])
+            continue
         layers.append(f"{name}" + (f" ({', '.join(coords)})\n[{', '.join(units)}]" if coords else ""))
     subs = [f"s{i + 1} ({c})\n[{unit[c]}]" for i, c in enumerate(names)]
     return layers, subs
@@ -220,9 +223,12 @@ def _state_panels(rec: Recording, axes, state_axes, angles) -> None:
 
 
 def _force_panel(rec: Recording, force) -> None:
-    """The parts first, then u_cmd, then u on top (u is the sum of the parts: drawn last, it
-    is not hidden under the equivalent part it mostly equals)."""
+    """The parts first (those the controller has: a part NaN throughout is not drawn), then
+    u_cmd, then u on top (u is the sum of the parts: drawn last, it is not hidden under the
+    equivalent part it mostly equals)."""
     for j, part in enumerate(rec.meta["part_names"]):
+        if not np.isfinite(rec.parts[:, j]).any():  # a part the controller does not have (the LQR's)
+            continue
         force.plot(rec.t, rec.parts[:, j], lw=0.8, alpha=0.8, color=palette.force_color(part, j), label=f"u_{part}")
     if rec.u_cmd is not None:
         force.plot(rec.t, rec.u_cmd, lw=1.0, ls="--", color=palette.force_color("u_cmd"), label="u_cmd (commanded)")
@@ -250,19 +256,33 @@ def _push_panel(rec: Recording, ax) -> None:
     ax.set_ylabel("push |F|\n[N]")
 
 
+def _controller_kind(rec: Recording) -> str:
+    """The recorded scenario's ``controller.type`` (hsmc, single_layer, lqr, a plug-in's)."""
+    try:
+        return str((rec.resolved().get("controller") or {}).get("type") or "this")
+    except RecordingError:
+        return "this"
+
+
 def _surface_panels(rec: Recording, layer_ax, sub_ax) -> None:
+    """The controller's recorded layers (named and in units by what they are,
+    :func:`hsmc_mj.palette.layer_signal`) and its subsystem surfaces s_i, if it has any."""
     names = rec.meta["coordinate_names"]
     layer_labels, sub_labels = _surface_labels(rec)
     for j, name in enumerate(rec.meta["layer_names"]):
         layer_ax.plot(rec.t, rec.layers[:, j], lw=1.2, color=palette.layer_color(j), label=layer_labels[j].replace("\n", " "))
-    layer_ax.set_ylabel(f"layer surfaces\n[{palette.rate_units(_kinds(rec))}]")
+    signal = palette.layer_signal(rec.meta["layer_names"], _kinds(rec))
+    layer_ax.set_ylabel(f"{signal['quantity']}\n[{signal['unit']}]")
+    if not layer_ax.lines:
+        layer_ax.text(0.5, 0.5, f"no layer signals (the {_controller_kind(rec)} controller records none)",
+                      transform=layer_ax.transAxes, ha="center", va="center", color="0.4")
     for i, name in enumerate(names):
         if np.isfinite(rec.surfaces[:, i]).any():
             sub_ax.plot(rec.t, rec.surfaces[:, i], lw=1.2, color=palette.surface_color(i), label=sub_labels[i].replace("\n", " "))
     sub_ax.set_ylabel(f"subsystem surfaces\n[{palette.rate_units(_kinds(rec))}]")
-    if not sub_ax.lines:  # a single-layer controller has no s_i
-        sub_ax.text(0.5, 0.5, "no subsystem surfaces s_i (single-layer controller)", transform=sub_ax.transAxes,
-                    ha="center", va="center", color="0.4")
+    if not sub_ax.lines:  # only the HSMC has s_i
+        sub_ax.text(0.5, 0.5, f"no subsystem surfaces s_i (the {_controller_kind(rec)} controller has none)",
+                    transform=sub_ax.transAxes, ha="center", va="center", color="0.4")
 
 
 def run_figure(rec: Recording) -> Figure:
