@@ -1,5 +1,6 @@
-"""The class table's figure: one panel per member, its grid of starts coloured by which of
-its controllers stabilize each start (HSMC, LQR, both, neither), the scenario's start marked."""
+"""The class table's figure: one group of panels per member, one small map per controller
+(each of its in-class rows), its grid of starts coloured stabilized / not, the controller's ROA
+share in the panel's title and the scenario's start marked."""
 
 from __future__ import annotations
 
@@ -7,10 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["draw"]
+__all__ = ["draw", "figure"]
 
-#: cell colours by outcome (colour-blind safe: Okabe-Ito)
-COLOURS = {"neither": "#f2f2f2", "hsmc": "#0072B2", "lqr": "#E69F00", "both": "#009E73"}
+#: cell colours (colour-blind safe: Okabe-Ito's bluish green against a light grey)
+COLOURS = {"stabilized": "#009E73", "not": "#f2f2f2"}
+#: how the built-in controllers' row keys read in a title; any other key reads as written
+LABELS = {"hsmc": "HSMC", "lqr": "LQR", "smc": "SMC", "super_twisting": "super-twisting"}
 
 
 def short_reason(reason: str) -> str:
@@ -19,59 +22,90 @@ def short_reason(reason: str) -> str:
     return head.split(".xml: ", 1)[-1]
 
 
-def _outcome_grid(rows, member: str) -> tuple[np.ndarray, tuple, tuple] | None:
-    by = {r.controller: r for r in rows if r.member == member and r.in_class and r.grid}
-    if "hsmc" not in by:
-        return None
-    ref = by["hsmc"]
-    n = len(ref.axes[0])
-    hsmc = np.array([c["success"] for c in ref.grid]).reshape(n, n)
-    lqr = np.array([c["success"] for c in by["lqr"].grid]).reshape(n, n) if "lqr" in by else np.zeros_like(hsmc)
-    code = np.where(hsmc & lqr, 3, np.where(hsmc, 1, np.where(lqr, 2, 0)))
-    return code, ref.axes, ref.start, ref.names
+def _grids(rows, member: str) -> list:
+    """The member's in-class rows with a grid, in the study's order of controllers."""
+    return [r for r in rows if r.member == member and r.in_class and r.grid]
 
 
-def draw(rows, path: Path) -> None:
-    """Write the figure to ``path`` (PNG), headless."""
+def _success_map(row) -> np.ndarray:
+    """The row's grid as a (y, x) array of stabilized starts (its cells are sorted by y, then x)."""
+    n = len(row.axes[0])
+    return np.array([c["success"] for c in row.grid], dtype=bool).reshape(len(row.axes[1]), n)
+
+
+def _unit(row, i: int) -> str:
+    """The unit of the row's i-th coordinate (rad or m)."""
+    from ..palette import position_unit
+
+    return position_unit(row.kinds[i]) if i < len(row.kinds) else "rad"
+
+
+def _refused(sub, rows, member: str) -> None:
+    import textwrap
+
+    ax = sub.subplots()
+    reason = next((short_reason(r.reason) for r in rows if r.member == member and r.reason), "no grid")
+    ax.text(0.5, 0.5, "outside eq. (1)'s class:\n" + textwrap.fill(reason, 40),
+            ha="center", va="center", fontsize=8, transform=ax.transAxes)
+    ax.set_xticks([]), ax.set_yticks([])
+
+
+def _maps(sub, grids) -> None:
+    """One small map per row of the member, sharing its axes."""
+    from matplotlib.colors import ListedColormap
+
+    cmap = ListedColormap([COLOURS["not"], COLOURS["stabilized"]])
+    axes = sub.subplots(1, len(grids), sharex=True, sharey=True, squeeze=False)[0]
+    for i, (ax, row) in enumerate(zip(axes, grids)):
+        (xs, ys), names = row.axes, row.names
+        dx = (xs[1] - xs[0]) / 2 if len(xs) > 1 else 0.5
+        dy = (ys[1] - ys[0]) / 2 if len(ys) > 1 else 0.5
+        ax.imshow(_success_map(row).astype(int), origin="lower", cmap=cmap, vmin=0, vmax=1,
+                  interpolation="nearest", aspect="auto", extent=(xs[0] - dx, xs[-1] + dx, ys[0] - dy, ys[-1] + dy))
+        ax.plot(*row.start, marker="x", color="black", markersize=7, mew=2)
+        share = row.summary()["roa_share"]
+        ax.set_title(f"{LABELS.get(row.controller, row.controller)} {100 * share:.0f}%", fontsize=8)
+        ax.tick_params(labelsize=6)
+        ax.locator_params(axis="x", nbins=3)
+        if i == 0:
+            ax.set_ylabel(f"x3(0): {names[1]} [{_unit(row, 1)}]", fontsize=7)
+        if i == len(grids) // 2:
+            ax.set_xlabel(f"x1(0): {names[0]} [{_unit(row, 0)}]", fontsize=7)
+
+
+def figure(rows, members_per_line: int = 3):
+    """The figure (a matplotlib Figure, Agg): a group per member, one map per controller."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     members = list(dict.fromkeys(r.member for r in rows))
-    cols = min(4, max(1, len(members)))
+    cols = min(members_per_line, max(1, len(members)))
     lines = -(-len(members) // cols)
-    fig, axes = plt.subplots(lines, cols, figsize=(3.4 * cols, 3.3 * lines + 0.6), squeeze=False)
-    cmap = ListedColormap([COLOURS["neither"], COLOURS["hsmc"], COLOURS["lqr"], COLOURS["both"]])
-    for ax, member in zip(axes.flat, members):
-        found = _outcome_grid(rows, member)
-        ax.set_title(member, fontsize=10)
-        if found is None:
-            import textwrap
+    width = max(len(_grids(rows, m)) for m in members) or 1
+    fig = plt.figure(figsize=(1.75 * width * cols + 0.4, 2.3 * lines + 0.9), layout="constrained")
+    subs = np.atleast_1d(fig.subfigures(lines, cols, squeeze=False).ravel())
+    for sub, member in zip(subs, members):
+        sub.suptitle(member, fontsize=10)
+        grids = _grids(rows, member)
+        _maps(sub, grids) if grids else _refused(sub, rows, member)
+    handles = [Patch(color=COLOURS["stabilized"], label="stabilized"),
+               Patch(facecolor=COLOURS["not"], edgecolor="#999999", label="not stabilized"),
+               Line2D([], [], marker="x", color="black", linestyle="none", mew=2, label="the scenario's start")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8, frameon=False)
+    fig.suptitle("The paper's class in MuJoCo: the starts each controller stabilizes (title: its share of "
+                 "the grid)", fontsize=11)
+    return fig
 
-            reason = next((short_reason(r.reason) for r in rows if r.member == member and r.reason), "no grid")
-            ax.text(0.5, 0.5, "outside eq. (1)'s class:\n" + textwrap.fill(reason, 30),
-                    ha="center", va="center", fontsize=8, transform=ax.transAxes)
-            ax.set_xticks([]), ax.set_yticks([])
-            continue
-        code, (xs, ys), start, names = found
-        dx = (xs[1] - xs[0]) / 2 if len(xs) > 1 else 0.5
-        dy = (ys[1] - ys[0]) / 2 if len(ys) > 1 else 0.5
-        ax.imshow(code, origin="lower", cmap=cmap, vmin=0, vmax=3, interpolation="nearest", aspect="auto",
-                  extent=(xs[0] - dx, xs[-1] + dx, ys[0] - dy, ys[-1] + dy))
-        ax.plot(*start, marker="x", color="black", markersize=8, mew=2)
-        ax.set_xlabel(f"x1(0): {names[0]}", fontsize=8)
-        ax.set_ylabel(f"x3(0): {names[1]}", fontsize=8)
-        ax.tick_params(labelsize=7)
-    for ax in list(axes.flat)[len(members):]:
-        ax.axis("off")
-    handles = [Patch(color=COLOURS[k], label=label) for k, label in
-               (("both", "both stabilize"), ("hsmc", "HSMC only"), ("lqr", "LQR only"), ("neither", "neither"))]
-    fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False)
-    fig.suptitle("The paper's class in MuJoCo: starts each controller stabilizes (x: the scenario's start)", fontsize=10)
-    fig.tight_layout(rect=(0, 0.05, 1, 0.95))
+
+def draw(rows, path: Path) -> None:
+    """Write :func:`figure` to ``path`` (PNG), headless."""
+    import matplotlib.pyplot as plt
+
+    fig = figure(rows)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
