@@ -177,8 +177,39 @@ def test_failing_runs_are_recorded_and_do_not_stop_the_study(tmp_path):
         bad = by[(x, -1.0)]
         assert bad["status"] == "invalid" and not bad["success"]
         assert "timing.duration" in bad["error"] and bad["max_abs_u"] is None
-    counts = out.summary["groups"]["all"]["status"]
-    assert counts == {"completed": 1, "diverged": 1, "failed": 0, "invalid": 2, "error": 0}
+    # grouped by the two values axes: one group per start and duration, each its one run's status
+    groups = out.summary["groups"]
+    assert out.summary["group_by"] == ["initial_state.0", "timing.duration"]
+    assert set(groups) == {f"{x} / {d}" for x, d in by}
+    for (x, d), r in by.items():
+        assert groups[f"{x} / {d}"]["status"][r["status"]] == 1 and groups[f"{x} / {d}"]["runs"] == 1
+
+
+def test_a_sweep_without_variants_is_summarized_by_the_alternatives_it_compares(tmp_path):
+    """The docs' example (docs/studies.md: a compensator setting times a gain, four
+    controllers) has no variants axis: its summary has a group per controller, not one group
+    "all" pooling them. A grid, a range of seeds and sampled axes are conditions each
+    controller is pooled over; an ROA map's x and y too."""
+    from hsmc_mj.studies.summary import group_axes, summarize
+
+    axes = [{"key": "controller.compensator", "values": ["robust", "none"]},
+            {"key": "controller.k", "values": [1.5, 3.0]},
+            {"key": "initial_state.0", "grid": {"start": 0.1, "stop": 0.2, "num": 2}},
+            {"key": "plant.perturb.mass.cart", "random": {"low": 0.9, "high": 1.1}},
+            {"key": "seed", "values": [1, 2]}]
+    study, _ = load_study(write_study(tmp_path, axes=axes, samples=2))
+    assert group_axes(study) == ["controller.compensator", "controller.k"]
+    rows = [{"controller.compensator": c, "controller.k": k, "status": "completed", "success": True}
+            for c in ("robust", "none") for k in (1.5, 3.0) for _ in range(3)]
+    summary = summarize(rows, group_axes(study), [])
+    assert len(summary["groups"]) == 4 and all(g["runs"] == 3 for g in summary["groups"].values())
+    roa = {"x": "initial_state.0", "y": "initial_state.2"}
+    xy = [{"key": "initial_state.0", "values": [0.0, 0.1]}, {"key": "initial_state.2", "values": [0.0, 0.1]}]
+    roa_study, _ = load_study(write_study(tmp_path, name="roa", type="roa", roa=roa,
+                                          axes=[{"name": "controller", "variants": {"a": {}, "b": {}}}, *xy]))
+    assert group_axes(roa_study) == ["controller"]
+    mc, _ = load_study(write_study(tmp_path, name="mc", axes=axes[3:4], samples=4))
+    assert group_axes(mc) == []
 
 
 # ---------------------------------------------------------------------------------------------

@@ -184,8 +184,9 @@ def test_a_run_whose_worker_dies_is_an_error_row_and_the_others_run(tmp_path):
         else:
             assert r["status"] == "error" and r["error"] == REASONS[how], r
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["runs"] == 8 and summary["groups"]["all"]["status"]["error"] == 6
-    assert summary["groups"]["all"]["status"]["completed"] == 2
+    # a group per values of the two axes (the plug-in's behaviour, the start)
+    status = {s: sum(g["status"][s] for g in summary["groups"].values()) for s in ("error", "completed")}
+    assert summary["runs"] == 8 and len(summary["groups"]) == 8 and status == {"error": 6, "completed": 2}
     # the study is whole: --resume has nothing left to run
     again = run_cli("sweep", study, "--out", out, "--jobs", "2", "--no-progress", "--resume")
     assert again.returncode == 0 and "ran 0 runs" in again.stdout, _clean(again)

@@ -33,7 +33,7 @@ from .page import write_study_page
 from .refine import refined_rows
 from .roa import draw_roa, roa_grids, save_roa
 from .schema import Study
-from .summary import summarize, summary_markdown
+from .summary import group_axes, summarize, summary_markdown
 from .worker import Task, row_columns
 
 __all__ = ["StudyOutcome", "PreparedStudy", "prepare", "prepare_study", "run_study", "finish_study", "check_metric_keys"]
@@ -208,8 +208,7 @@ def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int,
     """Summarize the rows on disk (and draw the ROA map), then the study's page
     (``study.html``, :mod:`.page`): also what a resumed study ends with."""
     rows = read_rows(out / "runs", columns)
-    group_by = [a.name for a in study.axes if a.kind == "variants"]
-    summary = summarize(rows, group_by, study.summary_metrics, planned)
+    summary = summarize(rows, group_axes(study), study.summary_metrics, planned)
     write_text(out / SUMMARY_JSON, json.dumps(summary, indent=2) + "\n")
     write_text(out / SUMMARY_MD, summary_markdown(summary, study.name or "study"))
     outcome = StudyOutcome(out, planned, rows, summary)

@@ -1,6 +1,9 @@
 """A study's summary: success rate with a Wilson interval, percentiles and CVaR of metrics.
 
-Grouped by the study's variants axes (one group per controller, say), else one group "all".
+Grouped by the alternatives the study compares (:func:`group_axes`): its variants axes (one
+group per controller, say) and its ``values`` axes (a gain, a compensator setting: each value
+another design), one group per combination; one group "all" only where the study enumerates no
+alternative (a Monte Carlo over sampled masses, a grid, seeds).
 Percentiles and CVaR are over the runs that completed (a diverged run's ISE covers only part of
 the horizon, so it would flatter the controller) and where the metric is defined (a settling
 time exists only for runs that settled); ``n`` says how many those are. CVaR_10% is the mean of the worst
@@ -17,7 +20,7 @@ from rich.table import Table
 
 from ..analysis.stats import wilson_interval
 
-__all__ = ["wilson_interval", "cvar", "summarize", "summary_table", "summary_markdown", "success_rows", "metric_rows", "STATUSES"]
+__all__ = ["wilson_interval", "cvar", "group_axes", "summarize", "summary_table", "summary_markdown", "success_rows", "metric_rows", "STATUSES"]
 
 #: a run's status; "inferred": a start of a refined ROA map taken from its cell, not simulated
 STATUSES = ("completed", "diverged", "failed", "invalid", "error", "inferred")
@@ -57,6 +60,16 @@ def _group_summary(rows: list[dict[str, Any]], metrics: list[str]) -> dict[str, 
         "success": {"count": k, "rate": k / n if n else None, "ci95": [low, high]},
         "metrics": {m: _metric_summary([r.get(m) for r in rows if r.get("status") == "completed"]) for m in metrics},
     }
+
+
+def group_axes(study) -> list[str]:
+    """The results columns a study's summary groups by: its variants axes and its ``values``
+    axes, in the study's order: the alternatives it compares. Not the conditions it pools each
+    alternative over: the seeds, sampled (random, sobol), grid and range axes, and an ROA map's
+    x and y."""
+    pooled = {study.roa.x, study.roa.y} if getattr(study, "roa", None) is not None else set()
+    return [a.name for a in study.axes
+            if a.kind == "variants" or (a.kind == "values" and a.key != "seed" and a.name not in pooled)]
 
 
 def summarize(rows: list[dict[str, Any]], group_by: list[str], metrics: list[str], planned: int | None = None) -> dict[str, Any]:
