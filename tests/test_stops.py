@@ -26,6 +26,7 @@ import pytest
 from mcap.reader import make_reader
 
 from conftest import SCENARIOS, hsmc_mj_command, wait_until
+from hsmc_mj.loop import stops
 from hsmc_mj.recorders.readback import load
 
 FIG3 = SCENARIOS / "paper_fig3.yaml"
@@ -112,11 +113,14 @@ def check_complete(run: Run, code: int, out: str, err: str, signum: int, stopped
     """The contract; returns the recordings' number of rows."""
     report = json.loads(run.report.read_text())
     assert report["status"] == ("interrupted" if stopped else "completed"), (report["status"], err)
+    closing = f"interrupted ({signal.Signals(signum).name})"  # the last line, the same for every signal
     if stopped:
-        assert report["reason"].startswith(f"interrupted ({signal.Signals(signum).name}) at t = ")
+        assert report["reason"].startswith(f"{closing} at t = ")
         assert code == CODES[signum], err
+        assert err.splitlines()[-1] == closing, err
     else:
         assert code == (0 if report["passed"] else 1), err
+        assert err.splitlines()[-1] == f"{closing}: {stops.AFTER_THE_LOOP}", err
     assert f"paper_fig3: {'PASSED' if report['passed'] else 'FAILED'}" in out  # the summary
     assert "recorded " in out and "Traceback" not in err
     files = sorted(run.out.iterdir())
@@ -139,15 +143,16 @@ def check_complete(run: Run, code: int, out: str, err: str, signum: int, stopped
     return k
 
 
-def test_a_stop_before_the_first_step_leaves_empty_readable_recordings(tmp_path):
-    """SIGINT as soon as the recordings exist, before the loop: 0 rows, still whole files. The
-    run is paced to a millionth of real time (each 1 ms step 1000 s of wall time), so that it
-    is still at its first step when the signal comes, however late that is."""
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=["sigint", "sigterm", "sighup"])
+def test_a_stop_before_the_first_step_leaves_empty_readable_recordings(tmp_path, signum):
+    """A stop signal as soon as the recordings exist, before the loop: 0 rows, still whole files.
+    The run is paced to a millionth of real time (each 1 ms step 1000 s of wall time), so that
+    it is still at its first step when the signal comes, however late that is."""
     run = Run(tmp_path, 30, "--realtime", "1e-6")
     run.wait_for("the recordings' temporary files", lambda: run.temporary(".mcap") is not None)
-    run.send(signal.SIGINT, group=False)
+    run.send(signum, group=False)
     code, out, err = run.finish()
-    k = check_complete(run, code, out, err, signal.SIGINT, stopped=True)
+    k = check_complete(run, code, out, err, signum, stopped=True)
     assert k <= 2  # at most the first step's row and the end row
 
 
@@ -254,7 +259,7 @@ def test_a_recording_without_rows_loads_with_the_runs_widths(tmp_path):
 
 def test_a_ctrl_c_while_the_command_line_loads_is_one_line_and_exit_130(monkeypatch, capsys):
     """A Ctrl-C in the few hundred ms the console script spends importing the command line
-    (before any handler is installed) ends it like a stop: 'interrupted', exit 130, no traceback.
+    (before any handler is installed) ends it like a stop: 'interrupted (SIGINT)', exit 130, no traceback.
     The import is made to be interrupted: a signal's timing could not choose that moment."""
     import types
 
@@ -268,4 +273,20 @@ def test_a_ctrl_c_while_the_command_line_loads_is_one_line_and_exit_130(monkeypa
     with pytest.raises(SystemExit) as stop:
         entry.main()
     assert stop.value.code == 130
-    assert capsys.readouterr().err == "interrupted\n"
+    assert capsys.readouterr().err == "interrupted (SIGINT)\n"
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["sigterm", "sighup"])
+def test_a_sigterm_or_sighup_while_the_command_line_loads_names_its_signal(monkeypatch, capsys, signum):
+    """SIGTERM and SIGHUP before the command's own handlers (entry's): the closing line that
+    Ctrl-C gives, naming the signal, and 128 + its number. The handler is called as Python
+    calls it (a real signal could not choose that moment)."""
+    from hsmc_mj.cli import entry
+
+    installed = {}
+    monkeypatch.setattr(signal, "signal", lambda s, handler: installed.setdefault(s, handler))
+    entry._stop_signals_raise()
+    with pytest.raises(SystemExit) as stop:
+        installed[signum](signum, None)
+    assert stop.value.code == CODES[signum]
+    assert capsys.readouterr().err == f"interrupted ({signal.Signals(signum).name})\n"

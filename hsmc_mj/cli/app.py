@@ -16,7 +16,8 @@ import typer
 from rich.markup import escape
 
 from ..errors import HsmcError
-from .guard import err_console
+from . import guard
+from .guard import err_console, say_interrupted
 from . import check as check_cmds, recordings as recordings_cmds, run as run_cmds, tools as tools_cmds
 from .streams import _safe_streams
 from .studies import register as _register_studies
@@ -70,21 +71,13 @@ def _exit_code(code) -> int:
     return code if code >= 128 else 2
 
 
-def _signal_name(number: int) -> str:
-    import signal as _sig
-
-    try:
-        return _sig.Signals(number).name
-    except ValueError:
-        return f"signal {number}"
-
-
 def main() -> None:
     from ..plant.mujoco_log import install
 
     from ..loop import stops
 
     _safe_streams()
+    guard._closed[0] = False  # a command starts without its closing line said
     stops.raise_on_stop()  # SIGTERM and SIGHUP stop every command as Ctrl-C does (exit 143, 129)
     _working_folder_exists()
     install()
@@ -94,13 +87,15 @@ def main() -> None:
         err_console.print(f"[bold red]error:[/bold red] {escape(str(exc))}", highlight=False, soft_wrap=True, emoji=False)
         sys.exit(_exit_code(exc.exit_code))
     except KeyboardInterrupt:
-        err_console.print("interrupted")
+        say_interrupted()
         sys.exit(_exit_code(stops.command_exit_code()))
     except SystemExit as exc:
         code = exc.code
         if code == 130 and stops.stopped():  # typer turns a KeyboardInterrupt that left a command into 130
             code = stops.command_exit_code()  # the stop signal's own code (143 for SIGTERM, 129 for SIGHUP)
-            err_console.print(f"interrupted ({_signal_name(code - 128)})", highlight=False)
+        if isinstance(code, int) and code > 128 and stops.stopped():
+            # the same closing line for every signal, unless the command said its own
+            say_interrupted(signum=code - 128)
         sys.exit(_exit_code(code))
     sys.exit(_exit_code(0))
 

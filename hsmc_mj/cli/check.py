@@ -15,7 +15,7 @@ from rich.table import Table
 
 from ..loop import stops
 from ..errors import HsmcError
-from .guard import _guard, console, err_console
+from .guard import _guard, console, err_console, say_interrupted
 from .options import SetOption, path_option
 
 
@@ -196,10 +196,7 @@ def check(
             doc["interrupted"] = {"signal": stops.command_exit_code() - 128, "not_started": not_started}
         atomic_write(json_out, lambda fh: json.dump(doc, fh, indent=2, default=float), "--json")
     if stopped:
-        import signal as _signal
-
-        err_console.print(f"interrupted ({_signal.Signals(stops.command_exit_code() - 128).name}): {judged} of "
-                          f"{len(files)} scenarios finished and judged above; the others were not judged", highlight=False)
+        say_interrupted(f"{judged} of {len(files)} scenarios finished and judged above; the others were not judged")
         raise typer.Exit(stops.command_exit_code())
     raise typer.Exit(2 if invalid else (1 if failed else 0))
 

@@ -17,6 +17,7 @@ quarter of a second after each command here (bench/RESULTS.md, 2026-12-24).
 
 from __future__ import annotations
 
+import signal
 import sys
 
 __all__ = ["main", "script", "exit_now"]
@@ -82,11 +83,12 @@ def _one_blas_thread() -> None:
 
 
 def _stop_signals_raise() -> None:
-    """SIGTERM and SIGHUP, while the command line loads, end it as Ctrl-C does (no traceback)."""
-    import signal
+    """SIGTERM and SIGHUP, while the command line loads, end it as Ctrl-C does (no traceback,
+    the closing line naming the signal)."""
+    from ..loop.stops import closing_line  # (signal and os only: loads in no time)
 
     def stop(signum, frame):
-        sys.stderr.write("interrupted\n")
+        sys.stderr.write(closing_line(signum) + "\n")
         sys.exit(128 + signum)
 
     for name in ("SIGTERM", "SIGHUP"):
@@ -109,7 +111,9 @@ def main() -> None:
             prestart(kinds, streamed=_streamed(sys.argv[1:]))
         from .app import main as cli_main
     except KeyboardInterrupt:
-        sys.stderr.write("interrupted\n")
+        from ..loop.stops import closing_line
+
+        sys.stderr.write(closing_line(signal.SIGINT) + "\n")
         sys.exit(130)
     cli_main()
 

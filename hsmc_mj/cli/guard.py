@@ -46,3 +46,23 @@ def _guard(fn):
             raise typer.Exit(INTERNAL_ERROR_EXIT)
 
     return wrapper
+
+
+#: _closed[0]: whether the command has printed its closing line (:func:`say_interrupted`)
+_closed = [False]
+
+
+def say_interrupted(detail: str | None = None, signum: int | None = None) -> None:
+    """Print a stopped command's closing line on stderr (``interrupted (SIGTERM)[: detail]``,
+    :func:`hsmc_mj.loop.stops.closing_line`), once: a command that said how it stopped is not
+    told again by :func:`hsmc_mj.cli.app.main`."""
+    from ..loop import stops
+
+    if not _closed[0]:
+        _closed[0] = True
+        err_console.print(stops.closing_line(signum, detail), highlight=False, soft_wrap=True, markup=False)
+
+
+def closed() -> bool:
+    """Whether the command has printed its closing line."""
+    return _closed[0]

@@ -11,7 +11,7 @@ from typing import Annotated, Optional
 import typer
 
 from ..errors import ScenarioError
-from .guard import _guard, console, err_console
+from .guard import _guard, console, err_console, say_interrupted
 from . import live as live_cli
 from .options import SetOption, path_option
 
@@ -69,9 +69,21 @@ def run(
     finally:
         if server is not None:
             server.stop()
+    _say_stopped(report)
     if report.result.status == "interrupted":
         raise typer.Exit(stops.exit_code())
     raise typer.Exit(0 if report.passed else 1)
+
+
+def _say_stopped(report) -> None:
+    """The closing line of a run that a stop signal came to, after its summary: ``interrupted
+    (SIGTERM)``, or, if its loop had ended first, that the signal cut nothing (a stop the
+    program asked for, the viewer's window closed, says nothing)."""
+    from ..loop import stops
+
+    if stops.requested() and not stops.requested_by_program():
+        late = report.result.status != "interrupted"
+        say_interrupted(stops.AFTER_THE_LOOP if late else None, stops.signal_number())
 
 
 def _check_outputs(scenario: Path, setup, json_out: Path | None, trajectory: Path | None) -> None:
@@ -230,6 +242,7 @@ def view(
     session = ViewerSession(setup.simulation, on_push=said, close_at_end=close_at_end)
     report = _run_recorded(setup, resolved, out_dir, kinds, setup.scenario.recording.log_every, None, factor,
                            json_out, None, False, session)
+    _say_stopped(report)
     if report.result.status == "interrupted" and not stops.requested_by_program():
         raise typer.Exit(stops.exit_code())
     raise typer.Exit(0 if report.passed else 1)

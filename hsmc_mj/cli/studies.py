@@ -16,7 +16,7 @@ from typing import Annotated, Optional
 import typer
 from rich.markup import escape
 
-from .guard import _guard, console, err_console
+from .guard import _guard, console, err_console, say_interrupted
 from .options import path_option
 from ..loop import stops
 from ..errors import ScenarioError
@@ -177,7 +177,7 @@ def sweep(
     wall = time.perf_counter() - start
     _print_outcome(study, str(path), outcome, wall, ex.workers, out, figure)
     if outcome.interrupted:
-        err_console.print(f"{_stopped_by()}: {outcome.summary['runs']} of {outcome.planned} runs kept; continue with --resume")
+        say_interrupted(f"{outcome.summary['runs']} of {outcome.planned} runs kept; continue with --resume")
         raise typer.Exit(stops.command_exit_code())
 
 
@@ -247,15 +247,8 @@ def tune(
         console.print(f"{result.reused} runs taken from the evaluations already in {out}", highlight=False)
     console.print(f"results in {out} (tune.json, evaluations/)", highlight=False)
     if result.interrupted:
-        err_console.print(f"{_stopped_by()}: the finished runs are kept; continue with --resume")
+        say_interrupted("the finished runs are kept; continue with --resume")
         raise typer.Exit(stops.command_exit_code())
-
-
-def _stopped_by() -> str:
-    """"interrupted (SIGTERM)": what stopped the command, for its last line."""
-    import signal
-
-    return f"interrupted ({signal.Signals(stops.command_exit_code() - 128).name})"
 
 
 def _planned_jobs(executor: str, jobs: int | None, address: str | None, runs: int | None, run_bytes: int) -> int | None:

@@ -7,9 +7,11 @@ records the first signal in :data:`flag` and says on stderr what happens next. T
 loops poll :data:`flag` (the Python loop once per control step, the compiled loop between its
 chunks) and end the run as ``interrupted`` at that step, like any other stop; the recorder
 then finishes and publishes the files, the run prints its summary and writes ``--json``, and
-the command exits 128 + the signal's number (130, 143, 129). A signal that comes after the
-loop has ended changes nothing but the message: the files are finished all the same and the
-exit code is the run's own. Further signals are noted and never abort the finishing, so no
+the command ends with the line ``interrupted (SIGTERM)`` (:func:`closing_line`, naming the
+signal: the same line for all three, before the run and during it) and exits 128 + the
+signal's number (130, 143, 129). A signal that comes after the loop has ended changes nothing
+but the messages: the files are finished all the same, the closing line says so
+(:data:`AFTER_THE_LOOP`) and the exit code is the run's own. Further signals are noted and never abort the finishing, so no
 signal can discard rows already computed (SIGKILL still can; the writer then removes its
 temporary files). The forked writer process ignores all three signals: it stops when its
 run tells it to, or when its run has gone.
@@ -38,7 +40,8 @@ import threading
 from contextlib import contextmanager
 
 __all__ = ["SIGNALS", "flag", "guard", "guarded", "requested", "signal_number", "reason", "exit_code",
-           "in_plugin", "Stopped", "raise_on_stop", "command_exit_code", "stopped", "note_stop", "held"]
+           "in_plugin", "Stopped", "raise_on_stop", "command_exit_code", "stopped", "note_stop", "held",
+           "closing_line", "AFTER_THE_LOOP"]
 
 #: the signals a guarded run turns into a stop (SIGHUP only where the platform has it)
 SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
@@ -252,6 +255,18 @@ def note_stop() -> None:
 def stopped() -> bool:
     """Whether a stop signal has come during the command (inside a guard or outside)."""
     return bool(_command[0] or (flag[0] and _why[0] is None))
+
+
+#: the closing line's detail when the run's loop had ended before the signal came
+AFTER_THE_LOOP = "it came after the run had ended; its recordings are complete and the exit code is the run's own"
+
+
+def closing_line(signum: int | None = None, detail: str | None = None) -> str:
+    """A stopped command's last line, the same for every signal and moment: ``interrupted
+    (SIGTERM)``, then ``: detail`` if given; ``signum`` None: the command's first stop signal
+    (:func:`command_exit_code`)."""
+    text = f"interrupted ({_name(signum or command_exit_code() - 128)})"
+    return f"{text}: {detail}" if detail else text
 
 
 def command_exit_code() -> int:
