@@ -12,7 +12,7 @@ from __future__ import annotations
 __all__ = ["STATES", "FORCE", "LAYERS", "SURFACES", "DISTURBANCES", "PUSHES", "PANEL_SETS", "PUSH_SCENARIO", "rgb",
            "state_color", "force_color", "layer_color", "surface_color", "disturbance_color", "push_color",
            "is_position", "position_unit", "rate_unit", "rate_units", "disturbance_units", "input_note",
-           "LYAPUNOV", "layer_signal"]
+           "LYAPUNOV", "layer_signal", "ROA_OUTCOMES"]
 
 #: the paper's coordinates x1, x3, x5, ... (and their rates and measured values): Tableau blue,
 #: orange, green, purple
@@ -31,6 +31,12 @@ DISTURBANCES = ("#5e60ce", "#d95f02", "#66a61e", "#a6761d")
 #: the pushes: the viewer's on each coordinate, then the scenario's timed pushes (Cartesian |F|)
 PUSHES = ("#f781bf", "#ffd92f", "#4dd0e1", "#b15928")
 PUSH_SCENARIO = "#ff4500"
+
+#: a region-of-attraction map's starts that do not settle, by outcome (colour-blind safe: the
+#: Okabe-Ito vermillion and reddish purple, and greys, none in the settling time's viridis); and
+#: the starts of a refined map not simulated, taken from their cell (roa.refine)
+ROA_OUTCOMES = {"diverged": "#d55e00", "unsettled": "#cc79a7", "failed": "#5f5f5f",
+                "inferred_settles": "#cfe8c9", "inferred_unsettled": "#d9d9d9"}
 
 #: every panel's set, by name (for tests and docs)
 PANEL_SETS = {"states": STATES, "force": tuple(FORCE.values()) + FORCE_MORE, "layers": LAYERS,

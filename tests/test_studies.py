@@ -503,3 +503,43 @@ def test_the_roa_maps_legend_covers_no_cell():
     box = legend.get_window_extent(renderer)
     panels = [ax for ax in fig.axes if ax.images]
     assert len(panels) == 2 and not any(box.overlaps(ax.get_window_extent(renderer)) for ax in panels)
+
+
+def test_the_roa_map_tells_a_divergence_from_a_start_that_did_not_settle():
+    """Each start that does not settle is drawn in its outcome's colour, and the legend lists
+    only the outcomes on the map (before: one grey for diverged, unsettled and failed alike)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.colors import to_rgb
+
+    from hsmc_mj.palette import ROA_OUTCOMES
+    from hsmc_mj.studies.roa import OUTCOMES, draw_roa, outcome, roa_grids
+
+    xs, ys = [0.0, 1.0, 2.0], [0.0, 1.0]
+    cells = {(0, 0): ("completed", True), (1, 0): ("diverged", False), (2, 0): ("completed", False),
+             (0, 1): ("failed", False), (1, 1): ("inferred", True), (2, 1): ("completed", True)}
+    rows = [{"x": xs[j], "y": ys[i], "status": s, "success": ok, "settle": 1.5 if s == "completed" and ok else None}
+            for (j, i), (s, ok) in cells.items()]
+    assert [outcome(r) for r in rows] == [None, "diverged", "unsettled", "failed", "inferred_settles", None]
+    assert outcome({"status": "inferred", "success": False}) == "inferred_unsettled"
+    grids = roa_grids(rows, "x", "y", xs, ys, None, ["settle"])
+    code = {name: k for k, name in enumerate(OUTCOMES)}
+    expected = np.array([[np.nan, code["diverged"], code["unsettled"]],
+                         [code["failed"], code["inferred_settles"], np.nan]])
+    np.testing.assert_array_equal(grids["all"]["outcome"], expected)
+    fig = draw_roa(grids, "x", "y", xs, ys, "map")
+    [legend] = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == [OUTCOMES[k] for k in
+                                                          ("inferred_settles", "diverged", "unsettled", "failed")]
+    # what a person sees: each cell's centre pixel in its outcome's colour
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    image = np.asarray(canvas.buffer_rgba())[..., :3] / 255.0
+    [ax] = [a for a in fig.axes if a.images]
+    height = image.shape[0]
+    for (j, i), (s, ok) in cells.items():
+        name = outcome({"status": s, "success": ok})
+        if name is None:
+            continue
+        px, py = ax.transData.transform((xs[j], ys[i]))
+        pixel = image[int(round(height - py)), int(round(px))]
+        np.testing.assert_allclose(pixel, to_rgb(ROA_OUTCOMES[name]), atol=2 / 255)
