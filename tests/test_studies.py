@@ -462,25 +462,37 @@ def test_tune_resume_repeats_the_search_without_rerunning_it(tmp_path):
     assert other.returncode == 2 and "another search" in other.stderr
 
 
-@pytest.mark.parametrize("width", [80, 100])
+@pytest.mark.parametrize("width", [80, 100, 200])
 def test_the_summary_tables_show_every_name_and_number_whole(width):
-    """In a terminal of 80 or 100 columns the tables fold what does not fit onto more lines:
-    cut, the rows of settle_time.x1, .x3 and .x5 all read 'settle_time.…', and two groups
-    'hsmc_…' (found by an audit)."""
+    """In a terminal of 80 or 100 columns every group, metric, header and number is whole on
+    one line: cut, the rows of settle_time.x1, .x3 and .x5 all read 'settle_time.…' (found by
+    an audit); folded, they read 'settle_time.x' over '1', a CI '[27.8%' over ',' over
+    '32.2%]', a header 'succes' over 's'. Where the tables are too wide, each group is stacked."""
     from rich.console import Console
 
-    from hsmc_mj.studies.summary import summarize, summary_table
+    from hsmc_mj.studies.summary import metric_rows, success_rows, summarize, summary_table
 
-    rows = [{"index": i, "status": "completed", "success": True, "controller": name,
+    rows = [{"index": i, "status": "completed" if i < 3 else "diverged", "success": i < 3, "controller": name,
              "settle_time.x1": 1.5 + i, "settle_time.x3": 2.25, "settle_time.x5": 3.125, "max_abs_u": 2263.7 * (i + 1),
              "ise.angles": 0.000124 * (i + 1), "ise.cart": 0.0118}
-            for name in ("hsmc_compensator", "hsmc_no_compensator") for i in range(3)]
+            for name in ("hsmc_compensator", "hsmc_no_compensator") for i in range(4)]
     metrics = ["settle_time.x1", "settle_time.x3", "settle_time.x5", "max_abs_u", "ise.angles", "ise.cart"]
+    summary = summarize(rows, ["controller"], metrics)
     console = Console(width=width, record=True, color_system=None)
-    for table in summary_table(summarize(rows, ["controller"], metrics), "study"):
+    for table in summary_table(summary, "study", width):
         console.print(table)
     text = console.export_text()
-    assert "…" not in text  # nothing cut: what does not fit goes on more lines
+    lines = text.splitlines()
+    assert "…" not in text and max(map(len, lines)) <= width
+    (success_header, successes), (metric_header, metric_cells) = success_rows(summary), metric_rows(summary)
+    words = set(success_header + metric_header) - {"95% CI", "group", "success", "runs"}
+    words |= {cell for r in successes + metric_cells for cell in r if cell}
+    assert {"[30.1%, 95.4%]", "hsmc_no_compensator", "settle_time.x5", "2.26e+03", "0.000124"} <= words
+    missing = sorted(w for w in words if not any(w in line for line in lines))
+    assert not missing, f"split over lines or absent at {width} columns: {missing}"
+    # the second group's metrics follow its name; the diverged runs' (max_abs_u 9.05e+03) are not summarized
+    start = max(i for i, line in enumerate(lines) if "hsmc_no_compensator" in line)
+    assert any("6.79e+03" in line for line in lines[start:]) and "9.05e+03" not in text
 
 
 def test_the_roa_maps_legend_covers_no_cell():

@@ -43,7 +43,7 @@ def _print_outcome(study, source: str, outcome, wall: float, workers: int, out: 
     from ..studies.costs import plugin_cost_lines
     from ..studies.summary import summary_table
 
-    for table in summary_table(outcome.summary, f"{study.name}: {outcome.summary['runs']} of {outcome.planned} runs"):
+    for table in summary_table(outcome.summary, f"{study.name}: {outcome.summary['runs']} of {outcome.planned} runs", console.width):
         console.print(table)
     inferred = sum(r.get("status") == "inferred" for r in outcome.rows)  # roa.refine: starts not simulated
     also = f" (and {inferred} starts of the map taken from their cells, roa.refine)" if inferred else ""

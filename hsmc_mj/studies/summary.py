@@ -111,25 +111,64 @@ def metric_rows(summary: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
     header = ["group", "metric", "n", "min", "p5", "p50", "p95", "max", "CVaR10"]
     out = []
     for label, g in summary["groups"].items():
-        for i, (m, ms) in enumerate(g["metrics"].items()):
-            out.append([label if i == 0 else "", m, str(ms["n"]),
-                        *(_fmt(ms[k]) for k in ("min", "p5", "p50", "p95", "max", "cvar10"))])
+        for i, row in enumerate(_metric_cells(g)):
+            out.append([label if i == 0 else "", *row])
     return header, out
 
 
-def summary_table(summary: dict[str, Any], title: str) -> list[Table]:
-    """Two tables: success by group, then the metrics' percentiles and CVaR."""
+def _metric_cells(group: dict[str, Any]) -> list[list[str]]:
+    """A group's metrics: name, n, min, p5, p50, p95, max, CVaR10 (as text)."""
+    return [[m, str(ms["n"]), *(_fmt(ms[k]) for k in ("min", "p5", "p50", "p95", "max", "cvar10"))]
+            for m, ms in group["metrics"].items()]
+
+
+def summary_table(summary: dict[str, Any], title: str, width: int | None = None) -> list[Any]:
+    """Two tables: success by group, then the metrics' percentiles and CVaR.
+
+    Where they are wider than ``width`` (a terminal's columns; 80 when the output is a file),
+    each group is stacked instead: its success line, then its metrics as rows, so that no name,
+    number or header is folded into pieces (nine columns do not fit 80)."""
     tables = []
     for caption, (header, rows) in ((title, success_rows(summary)), ("metrics of the completed runs", metric_rows(summary))):
         table = Table(title=caption)
         for h in header:
-            # every name and number whole, folded onto more lines where the terminal is narrow:
-            # cut ("settle_time.…", "hsmc_…", "0.000…"), two metrics' or groups' rows looked alike
+            # what does not fit is folded onto more lines, never cut ("settle_time.…", "hsmc_…")
             table.add_column(h, justify="left" if h in ("group", "metric") else "right", overflow="fold")
         for r in rows:
             table.add_row(*r)
         tables.append(table)
-    return tables
+    if width is None or max(_natural_width(t) for t in tables) <= width:
+        return tables
+    return _stacked(summary, title)
+
+
+def _natural_width(renderable: Any) -> int:
+    """The columns a renderable takes where nothing constrains it."""
+    from rich.console import Console
+
+    return Console(width=10_000).measure(renderable).maximum
+
+
+def _stacked(summary: dict[str, Any], title: str) -> list[Any]:
+    """The narrow layout: per group, its success and statuses on one wrapped line, and a table
+    of its metrics (the group's name its title, so the table has no group column)."""
+    from rich import box
+    from rich.console import Group
+    from rich.text import Text
+
+    statuses, success = success_rows(summary)
+    header = metric_rows(summary)[0]
+    out: list[Any] = [Text(f"{title} (success with a 95% Wilson interval; metrics of the completed runs)", style="bold")]
+    for (label, g), row in zip(summary["groups"].items(), success):
+        counts = ", ".join(f"{name} {n}" for name, n in zip(statuses[4:], row[4:]))
+        line = Text.assemble((label, "bold"), f": {row[1]} runs, success {row[2]} {row[3]}\n  {counts}")
+        table = Table(box=box.SIMPLE_HEAD, pad_edge=False, show_edge=False, collapse_padding=True)
+        for h in header[1:]:
+            table.add_column(h, justify="left" if h == "metric" else "right", overflow="fold")
+        for r in _metric_cells(g):
+            table.add_row(*r)
+        out.append(Group(line, table) if g["metrics"] else line)
+    return out
 
 
 def summary_markdown(summary: dict[str, Any], title: str) -> str:
