@@ -10,6 +10,7 @@ Exit codes: 0 success; 1 a run whose expectations failed (or that diverged unexp
 from __future__ import annotations
 
 import os
+import re
 import sys
 
 import typer
@@ -40,6 +41,18 @@ app.command()(recordings_cmds.plot)
 app.command()(recordings_cmds.report)
 app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})(tools_cmds.bench)
 _register_studies(app)  # sweep and tune (hsmc_mj/cli/studies.py)
+
+
+def _listed(doc: str | None) -> str:
+    """A command's line in ``hsmc-mj --help``: its docstring's first sentence, as one line
+    (typer's rich mode keeps a docstring's line breaks there, so the list wrapped raggedly);
+    the whole docstring is ``hsmc-mj COMMAND --help``."""
+    text = " ".join((doc or "").strip().split("\n\n")[0].split())
+    return re.split(r"(?<=\.)\s+(?=[A-Z])", text)[0]
+
+
+for _info in app.registered_commands:
+    _info.short_help = _info.short_help or _listed(_info.callback.__doc__)
 
 
 def _working_folder_exists() -> None:

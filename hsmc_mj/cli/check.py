@@ -152,8 +152,8 @@ def check(
 ) -> None:
     """Run every scenario found (files starting with '_' are bases, skipped) and print a
     pass/fail table; exit 0 only if all pass (1 if any fails, 2 if any is invalid). An invalid
-    file is a row with its reason; the others still run. A scenario whose ``expect`` has
-    ``over: {seeds: N}`` runs for N seeds and each claim is judged as a rate, printed with its
+    file is a row with its reason; the others still run. A scenario whose 'expect' has
+    'over: {seeds: N}' runs for N seeds and each claim is judged as a rate, printed with its
     95% Wilson interval."""
     from ..base.fileio import check_distinct_outputs, check_output_file
     from .output import atomic_write

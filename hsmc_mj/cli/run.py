@@ -215,7 +215,7 @@ def view(
     is recorded (its times and forces: /events and signals/disturbances/push). Closing the
     window ends the run (status interrupted); at the scenario's duration or a divergence the
     last frame stays with the reason until the window is closed (--close-at-end: at once).
-    Exit codes as for ``run``."""
+    Exit codes as for 'hsmc-mj run'."""
     from ..recorders import parse_kinds
 
     kinds = parse_kinds(record)
