@@ -64,8 +64,14 @@ def print_sourced(console: Console, make_table, sources: list[tuple[str, str | N
             console.print(table)
             return
     print_table(console, make_table(False))
-    for check, src in said:
-        console.print(f"  source of {escape(check)}: {escape(src)}", highlight=False)
+    if said:  # each source wrapped in its own column, beside its check (before: run under the check)
+        grid = Table.grid(padding=(0, 2), pad_edge=True)
+        grid.add_column(overflow="fold", max_width=max(12, console.width // 3))
+        grid.add_column(ratio=1)
+        for check, src in said:
+            grid.add_row(escape(check), escape(src))
+        console.print("sources of the thresholds:", highlight=False)
+        console.print(grid, highlight=False)
 
 
 def print_summary(report: Report, console: Console) -> None:

@@ -1,8 +1,8 @@
-"""What ``hsmc-mj --help`` shows in a terminal of 80 columns: each command's line is the first
-sentence of its docstring, wrapped to the panel (typer's rich mode kept the docstring's own line
-breaks there, so entries wrapped raggedly, a line of a few words after a full one, and ran on
-for whole paragraphs); no reStructuredText backticks in any command's help (``run`` was shown
-literally)."""
+"""What the CLI shows in a terminal (or a log) of 80 columns. ``hsmc-mj --help``: each
+command's line is the first sentence of its docstring, wrapped to the panel (typer's rich mode
+kept the docstring's own line breaks there, so entries wrapped raggedly and ran on for whole
+paragraphs); no reStructuredText backticks in any command's help (``run`` was shown
+literally). A run's summary: each threshold's source beside its check."""
 
 from __future__ import annotations
 
@@ -66,3 +66,34 @@ def test_no_command_help_shows_rst_backticks():
     for info in app.registered_commands:
         text = _help(info.callback.__name__)
         assert "``" not in text, (info.callback.__name__, text)
+
+
+def test_a_runs_sources_are_each_beside_its_check_at_80_columns():
+    """Where the expectations table with its source column does not fit, each check's source
+    is in a column of its own beside the check, wrapped under itself (before: 'source of ...'
+    lines whose continuation ran back to the margin, under the checks)."""
+    import yaml
+
+    from conftest import SCENARIOS
+
+    scenario = SCENARIOS / "paper_fig3.yaml"
+    expect = yaml.safe_load(scenario.read_text())["expect"]
+    sources = {key: spec["source"] for key, spec in expect.items() if isinstance(spec, dict) and "source" in spec}
+    env = dict(os.environ, COLUMNS=str(WIDTH), NO_COLOR="1", CI="1")
+    done = subprocess.run([*hsmc_mj_command(), "run", str(scenario), "--record", "none", "--set", "timing.duration=0.5"],
+                          env=env, capture_output=True, text=True, timeout=300)
+    lines = done.stdout.splitlines()
+    start = lines.index("sources of the thresholds:") + 1
+    rows: list[list[str]] = []
+    for line in lines[start:]:
+        if not line.startswith("  "):
+            break
+        assert len(line) <= WIDTH
+        rows.append([line]) if line[2] != " " else rows[-1].append(line)
+    assert len(rows) == len(sources) >= 8
+    for first, *more in rows:
+        key = first.split()[0]
+        column = re.search(r"\S\s{2,}(\S)", first).start(1)  # where the source starts
+        assert all(len(m) - len(m.lstrip()) == column for m in more), (first, more)  # hanging under the source
+        text = " ".join([first[column:].strip()] + [m.strip() for m in more])
+        assert text == sources[key], (key, text)
