@@ -6,6 +6,7 @@ force, cell for cell."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -109,6 +110,11 @@ def test_refined_roa_study_equals_brute_force_cell_for_cell(tmp_path):
     groups = refined.summary["groups"]
     assert {g: s["success"]["count"] for g, s in groups.items()} == {g: s["success"]["count"] for g, s in brute.summary["groups"].items()}
     assert sum(s["status"]["inferred"] for s in groups.values()) == len(inferred)
+    # the pages count runs as runs: the starts taken from their cells apart (it said "450 of 450 runs")
+    n = len(brute.rows)
+    title = re.search(r"<title>(.*?)</title>", (tmp_path / "refined" / "study.html").read_text()).group(1)
+    assert title.endswith(f": {len(simulated)} runs and {len(inferred)} starts inferred from their cells, {n} of {n} starts"), title
+    assert re.search(r"<title>(.*?)</title>", (tmp_path / "brute" / "study.html").read_text()).group(1).endswith(f": {n} of {n} runs")
     # resumed, it has nothing left to run and the same rows
     again = run(reduced_roa(tmp_path, 4), tmp_path / "refined", SerialExecutor(), resume=True)
     assert again.ran == 0 and again.rows == refined.rows

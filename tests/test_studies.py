@@ -258,6 +258,7 @@ def test_roa_figure_has_one_panel_per_controller(tmp_path):
     figure = tmp_path / "docs" / "roa_small.png"
     proc = run_cli("sweep", path, "--out", out, "--jobs", "2", "--figure", figure)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert f"page: {out / 'study.html'} (a browser opens it: summary, success rule, map, files)" in proc.stdout
     png = Image.open(figure)
     assert json.loads(png.text["Panels"]) == list(panels)  # written from the figure's own axes
     assert png.size[0] > 2.5 * png.size[1]  # three panels side by side
@@ -406,6 +407,8 @@ def test_ctrl_c_through_the_cli_keeps_finished_runs_and_resume_completes(tmp_pat
     assert 0 < len(kept) < 40 and len({r["index"] for r in kept}) == len(kept)
     resumed = run_cli("sweep", path, "--out", out, "--jobs", "2", "--resume")
     assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    # a grid study's page has no map, and the line naming it does not promise one
+    assert f"page: {out / 'study.html'} (a browser opens it: summary, success rule, files)" in resumed.stdout
     rows = pq.read_table(out / "runs").to_pylist()
     assert sorted(r["index"] for r in rows) == list(range(40))
     kept_by_index = {r["index"]: r for r in comparable(kept)}

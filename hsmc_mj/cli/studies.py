@@ -41,9 +41,9 @@ def _print_outcome(study, source: str, outcome, wall: float, workers: int, out: 
     """A finished (or stopped) sweep's summary tables, its pace, a plug-in's cost, its page and
     map (copied to ``figure`` if given)."""
     from ..studies.costs import plugin_cost_lines
-    from ..studies.summary import summary_table
+    from ..studies.summary import counted, summary_table
 
-    for table in summary_table(outcome.summary, f"{study.name}: {outcome.summary['runs']} of {outcome.planned} runs", console.width):
+    for table in summary_table(outcome.summary, f"{study.name}: {counted(outcome.summary, outcome.planned)}", console.width):
         console.print(table)
     inferred = sum(r.get("status") == "inferred" for r in outcome.rows)  # roa.refine: starts not simulated
     also = f" (and {inferred} starts of the map taken from their cells, roa.refine)" if inferred else ""
@@ -56,7 +56,8 @@ def _print_outcome(study, source: str, outcome, wall: float, workers: int, out: 
     for line in [] if outcome.interrupted else plugin_cost_lines(study, source, outcome.rows):
         console.print(escape(line), highlight=False, soft_wrap=True)
     if outcome.page is not None:
-        console.print(f"page: {outcome.page} (a browser opens it: summary, success rule, map, files)", highlight=False)
+        holds = "summary, success rule, map, files" if outcome.figure is not None else "summary, success rule, files"
+        console.print(f"page: {outcome.page} (a browser opens it: {holds})", highlight=False)
     if outcome.figure is not None:
         console.print(f"region-of-attraction map: {outcome.figure} (panels: {', '.join(outcome.panels)}); "
                       f"in Rerun: {outcome.rrd} (hsmc-mj replay)", highlight=False)

@@ -18,7 +18,7 @@ from typing import Any
 from ..base.html import escape, figure, href, page, write_page
 from .outputs import META, PAGE, ROA_PNG, SUMMARY_JSON, SUMMARY_MD
 from .schema import Study
-from .summary import metric_rows, success_rows
+from .summary import counted, metric_rows, success_rows
 
 __all__ = ["study_page", "write_study_page"]
 
@@ -64,9 +64,8 @@ def study_page(study: Study, source: str, out: Path, summary: dict[str, Any], ro
     """The page of the study ``study`` (read from ``source``) whose results are in ``out``."""
     name = study.name or "study"
     command = f"hsmc-mj sweep {shlex.quote(source)} --out {shlex.quote(str(out))}"
-    runs, planned = summary["runs"], summary.get("planned")
     body = [f"<p>{escape(study.description)}</p>" if study.description else "",
-            f"<p>{runs} of {planned} planned runs on disk ({escape(study.type)} study). Re-run with "
+            f"<p>On disk: {escape(counted(summary))} planned ({escape(study.type)} study). Re-run with "
             f"<code>{escape(command)} --overwrite</code>; continue a stopped one with "
             f"<code>{escape(command)} --resume</code> (which rewrites this page).</p>",
             "<h2>Success</h2>", _rule(study), _table(*success_rows(summary)),
@@ -74,7 +73,7 @@ def study_page(study: Study, source: str, out: Path, summary: dict[str, Any], ro
     if roa_png is not None and roa_png.is_file():
         body += ["<h2>Region of attraction</h2>", figure("the region of attraction (hsmc-mj sweep)", roa_png)]
     body += ["<h2>Files</h2>", _files(out, rrd)]
-    return page(f"{name}: {runs} of {planned} runs", "\n".join(b for b in body if b))
+    return page(f"{name}: {counted(summary)}", "\n".join(b for b in body if b))
 
 
 def write_study_page(study: Study, source: str, out: Path, summary: dict[str, Any], roa_png: Path | None = None,

@@ -20,7 +20,7 @@ from rich.table import Table
 
 from ..analysis.stats import wilson_interval
 
-__all__ = ["wilson_interval", "cvar", "group_axes", "summarize", "summary_table", "summary_markdown", "success_rows", "metric_rows", "STATUSES"]
+__all__ = ["wilson_interval", "cvar", "group_axes", "summarize", "counted", "summary_table", "summary_markdown", "success_rows", "metric_rows", "STATUSES"]
 
 #: a run's status; "inferred": a start of a refined ROA map taken from its cell, not simulated
 STATUSES = ("completed", "diverged", "failed", "invalid", "error", "inferred")
@@ -84,6 +84,17 @@ def summarize(rows: list[dict[str, Any]], group_by: list[str], metrics: list[str
         "group_by": group_by,
         "groups": {label: _group_summary(g, metrics) for label, g in groups.items()},
     }
+
+
+def counted(summary: dict[str, Any], planned: int | None = None) -> str:
+    """The rows a summary holds against the plan: ``"240 of 243 runs"``; for a refined ROA map,
+    whose starts taken from their cells are rows but not runs, ``"155 runs and 88 starts
+    inferred from their cells, 243 of 243 starts"``."""
+    planned = summary.get("planned") if planned is None else planned
+    inferred = sum(g["status"].get("inferred", 0) for g in summary["groups"].values())
+    if not inferred:
+        return f"{summary['runs']} of {planned} runs"
+    return f"{summary['runs'] - inferred} runs and {inferred} starts inferred from their cells, {summary['runs']} of {planned} starts"
 
 
 def _fmt(v: Any) -> str:
