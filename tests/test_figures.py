@@ -120,6 +120,7 @@ def test_fig5_has_a_panel_per_layer_with_its_own_scale(paper_recordings, tmp_pat
         np.testing.assert_array_equal(zoom.lines[0].get_ydata(), rec.layers[late, j])
         st = surface_smoothness(rec.t, rec.layers[:, j], t0)
         assert zoom.get_title() == f"RMS {st['rms']:.3g}, TV {st['tv']:.3g} ({st['tv_per_s']:.3g} /s)"
+        assert zoom.get_ylabel() == full.get_ylabel().split("\n")[1] == ("[rad/s]" if j < 2 else "[rad/s, m/s]")
         lo, hi = full.get_ylim()
         assert lo <= np.nanmin(rec.layers[:, j]) and np.nanmax(rec.layers[:, j]) <= hi
         spans.append(hi - lo)

@@ -159,6 +159,8 @@ def fig5(rec: Recording, path: Path) -> Path:
             a.axhline(0, color="0.6", lw=0.6)
             a.grid(alpha=0.3)
         full.set_ylabel(lab, fontsize=9)
+        unit = lab.rpartition("\n")[2] if lab.endswith("]") else ""  # "[rad/s]": the zoom's scale is its own
+        zoom.set_ylabel(unit, fontsize=9)
         try:
             st = surface_smoothness(rec.t, v, t0)
             zoom.set_title(f"RMS {st['rms']:.3g}, TV {st['tv']:.3g} ({st['tv_per_s']:.3g} /s)", fontsize=9)
@@ -166,7 +168,7 @@ def fig5(rec: Recording, path: Path) -> Path:
             zoom.set_title("no samples after settling", fontsize=9)
     fig.suptitle("Fig. 5: layer surfaces S_i (eq. 7; S1 = s1) and subsystem surfaces s_i (eq. 3)\n"
                  f"left: the run (shaded: t >= {t0:.3g} s, {why}); right: that part, headed by its RMS and "
-                 "total variation TV = sum |S[k+1] - S[k]|", fontsize=10)
+                 "total variation TV = sum |S[k+1] - S[k]|\n(both in the row's units; TV per second in parentheses)", fontsize=10)
     axes[-1, 0].set_xlabel("t [s]")
     axes[-1, 1].set_xlabel(f"t [s] (from {t0:.3g} s)")
     return _save(fig, path)
