@@ -13,13 +13,46 @@ import numpy as np
 from ..plant.model import Plant, state_names
 from ..loop.simulation import RunResult
 
-__all__ = ["compute_metrics", "metric_names", "settle_time", "MetricsAccumulator", "DEFAULT_TOLERANCE"]
+__all__ = ["compute_metrics", "metric_names", "metric_unit", "settle_time", "MetricsAccumulator", "DEFAULT_TOLERANCE"]
 
 #: Settling tolerances by kind: 0.02 rad (1.15 deg), 0.05 m, 0.5 rad/s or m/s. In the paper's
 #: run the eq. (39) disturbance keeps the angles wandering after settling with peaks up to
 #: 0.012 rad (RMS 0.004 rad, seeds 0..39); 0.02 rad lies above that, so whether a run settles
 #: does not depend on its seed (0.01 rad did: 15 of 40 seeds "never settled" in 4 s).
 DEFAULT_TOLERANCE = {"angle": 0.02, "rotor": 0.05, "position": 0.05, "rate": 0.5}
+
+
+#: a coordinate's unit by kind; where the kinds are not known (a study's summary over members)
+_UNITS = {"angle": "rad", "rotor": "rad", "position": "m", None: "rad or m"}
+
+
+def metric_unit(key: str, kinds: tuple[str, ...] | None = None, u_unit: str | None = None) -> str | None:
+    """The unit of the metric ``key`` (:func:`compute_metrics`): for the plant's coordinate
+    ``kinds`` and its input's unit (``input_quantity(model)["unit"]``: N, N m or ctrl) where
+    given, else both alternatives ("rad or m"). None for a flag, a status or a count."""
+    u = u_unit or "N or N m"
+    head, _, name = key.partition(".")
+    if head in ("settle_time", "end_time", "diverged_time"):
+        return "s"
+    if key == "max_abs_u":
+        return u
+    if head in ("chattering", "chattering_late"):
+        return f"{u}/s" if u_unit else "(N or N m)/s"
+    if key == "ise.angles":
+        return "rad² s"
+    if key in ("ise.positions", "ise.cart"):
+        return "m² s"
+    k = int(name[1:]) - 1 if name.startswith("x") and name[1:].isdigit() else None
+    if k is None and key == "max_abs_x5":
+        k = 4
+    if k is None:
+        return None
+    base = _UNITS[kinds[k // 2] if kinds is not None and k // 2 < len(kinds) else None]
+    if head == "ise":
+        return " or ".join(f"{b}² s" for b in base.split(" or "))
+    if head in ("final", "final_abs", "max_abs", "late_max_abs") or key == "max_abs_x5":
+        return base if k % 2 == 0 else " or ".join(f"{b}/s" for b in base.split(" or "))
+    return None
 
 
 def settle_time(t: np.ndarray, v: np.ndarray, tol: float, completed: bool) -> float | None:

@@ -16,7 +16,8 @@ from ..base.jsonable import clean as _clean
 from ..errors import ScenarioError
 from ..kinds.plugin_errors import COMPILE_HINT, where  # noqa: F401  (COMPILE_HINT: its old home)
 from ..base.fileio import write_atomic
-from ..plant.model import state_names
+from ..analysis.metrics import metric_unit
+from ..plant.model import input_quantity, state_names
 from ..scenario.runner import Report
 
 __all__ = ["print_summary", "print_sourced", "write_json", "write_trajectory_csv", "trajectory_columns", "atomic_write"]
@@ -85,7 +86,9 @@ def print_summary(report: Report, console: Console) -> None:
         f"[bold]{escape(report.name)}[/bold]  [{status_style}]{res.status}[/{status_style}] at t = "
         f"{res.end_time:.4g} s" + (f"  ({escape(res.reason)})" if res.reason else "")
     )
+    kinds, u_unit = report.setup.nominal_plant.kinds, input_quantity(report.setup.simulation.model)["unit"]
     rows = [
+        ("unit", [metric_unit(f"final.{x}", kinds) for x in names]),  # of final, max |x|, tolerance, limit
         ("final", [_fmt(m[f"final.{x}"]) for x in names]),
         ("max |x|", [_fmt(m[f"max_abs.{x}"]) for x in names]),
         ("settle time \\[s]", [_fmt(m[f"settle_time.{x}"]) for x in names]),
@@ -99,8 +102,10 @@ def print_summary(report: Report, console: Console) -> None:
     mt = Table(title="metrics", show_edge=False)
     mt.add_column("metric", no_wrap=True)
     mt.add_column("value", justify="right", no_wrap=True)
-    for key in ("max_abs_u", "ise.angles", "ise.cart", "chattering", "chattering_late"):
-        mt.add_row(key, _fmt(m.get(key)))
+    mt.add_column("unit", no_wrap=True)
+    ise = [k for k, any_of in (("ise.angles", {"angle", "rotor"}), ("ise.cart", {"position"})) if any_of & set(kinds)]
+    for key in ("max_abs_u", *ise, "chattering", "chattering_late"):  # no "ise.cart 0" of a plant without a cart
+        mt.add_row(key, _fmt(m.get(key)), metric_unit(key, kinds, u_unit))
     print_table(console, mt)
     bounds = report.actuator_range
     if bounds is not None:

@@ -18,7 +18,7 @@ from typing import Any
 from ..base.html import escape, figure, href, page, write_page
 from .outputs import META, PAGE, ROA_PNG, SUMMARY_JSON, SUMMARY_MD
 from .schema import Study
-from .summary import counted, metric_rows, success_rows
+from .summary import counted, metric_rows, success_rows, units_line
 
 __all__ = ["study_page", "write_study_page"]
 
@@ -69,7 +69,8 @@ def study_page(study: Study, source: str, out: Path, summary: dict[str, Any], ro
             f"<code>{escape(command)} --overwrite</code>; continue a stopped one with "
             f"<code>{escape(command)} --resume</code> (which rewrites this page).</p>",
             "<h2>Success</h2>", _rule(study), _table(*success_rows(summary)),
-            "<h2>Metrics of the completed runs</h2>", _table(*metric_rows(summary))]
+            "<h2>Metrics of the completed runs</h2>", _table(*metric_rows(summary)),
+            f"<p>Units: {escape(units_line(summary))}.</p>" if units_line(summary) else ""]
     if roa_png is not None and roa_png.is_file():
         body += ["<h2>Region of attraction</h2>", figure("the region of attraction (hsmc-mj sweep)", roa_png)]
     body += ["<h2>Files</h2>", _files(out, rrd)]

@@ -17,10 +17,11 @@ from typing import Any
 
 import numpy as np
 from rich.table import Table
+from rich.text import Text
 
 from ..analysis.stats import wilson_interval
 
-__all__ = ["wilson_interval", "cvar", "group_axes", "summarize", "counted", "summary_table", "summary_markdown", "success_rows", "metric_rows", "STATUSES"]
+__all__ = ["wilson_interval", "cvar", "group_axes", "summarize", "counted", "units_line", "summary_table", "summary_markdown", "success_rows", "metric_rows", "STATUSES"]
 
 #: a run's status; "inferred": a start of a refined ROA map taken from its cell, not simulated
 STATUSES = ("completed", "diverged", "failed", "invalid", "error", "inferred")
@@ -97,6 +98,21 @@ def counted(summary: dict[str, Any], planned: int | None = None) -> str:
     return f"{summary['runs'] - inferred} runs and {inferred} starts inferred from their cells, {summary['runs']} of {planned} starts"
 
 
+def units_line(summary: dict[str, Any]) -> str:
+    """The units of the summarized metrics, each unit once with its metrics: "s
+    (settle_time.x1, settle_time.x3); rad² s (ise.angles)" (generic where the groups' plants
+    may differ: the input in N or N m); "" if no metric has one."""
+    from ..analysis.metrics import metric_unit
+
+    keys = dict.fromkeys(k for g in summary["groups"].values() for k in g["metrics"])
+    by_unit: dict[str, list[str]] = {}
+    for key in keys:
+        unit = metric_unit(key)
+        if unit:
+            by_unit.setdefault(unit, []).append(key)
+    return "; ".join(f"{u} ({', '.join(ks)})" for u, ks in by_unit.items())
+
+
 def _fmt(v: Any) -> str:
     if v is None:
         return "—"
@@ -148,9 +164,10 @@ def summary_table(summary: dict[str, Any], title: str, width: int | None = None)
         for r in rows:
             table.add_row(*r)
         tables.append(table)
+    units = [Text(f"units: {units_line(summary)}")] if units_line(summary) else []
     if width is None or max(_natural_width(t) for t in tables) <= width:
-        return tables
-    return _stacked(summary, title)
+        return tables + units
+    return _stacked(summary, title) + units
 
 
 def _natural_width(renderable: Any) -> int:
@@ -165,7 +182,6 @@ def _stacked(summary: dict[str, Any], title: str) -> list[Any]:
     of its metrics (the group's name its title, so the table has no group column)."""
     from rich import box
     from rich.console import Group
-    from rich.text import Text
 
     statuses, success = success_rows(summary)
     header = metric_rows(summary)[0]
@@ -189,4 +205,6 @@ def summary_markdown(summary: dict[str, Any], title: str) -> str:
         lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         lines += ["| " + " | ".join(r) + " |" for r in rows]
         lines.append("")
+    if units_line(summary):
+        lines += [f"Units: {units_line(summary)}", ""]
     return "\n".join(lines)

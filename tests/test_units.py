@@ -1,0 +1,72 @@
+"""Every number a run's or a study's summary prints says its unit (before: the metrics table,
+the state table and a study's metric tables had none, and a plant without a cart printed
+``ise.cart 0``). The units are the metrics' definitions (analysis.metrics.compute_metrics): a
+settling time in s, an ISE of x_k in [x_k]² s, |u| in the actuator's force unit, its total
+variation per second in that unit per s; a coordinate by its kind."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+
+import pytest
+
+from conftest import SCENARIOS, hsmc_mj_command
+from hsmc_mj.analysis.metrics import metric_unit
+
+
+def test_the_units_follow_the_coordinates_kinds_and_the_input():
+    cart = ("angle", "angle", "position")  # the paper's plant, a force on its cart
+    expected = {"settle_time.x5": "s", "final.x1": "rad", "final.x2": "rad/s", "max_abs.x5": "m", "max_abs.x6": "m/s",
+                "ise.x1": "rad² s", "ise.x5": "m² s", "ise.angles": "rad² s", "ise.cart": "m² s", "max_abs_u": "N",
+                "chattering": "N/s", "max_abs_x5": "m", "status": None, "diverged": None, "passed": None}
+    assert {k: metric_unit(k, cart, "N") for k in expected} == expected
+    assert metric_unit("max_abs_u", ("angle", "angle"), "N m") == "N m"  # a torque at a hinge (the Acrobot)
+    assert metric_unit("final.x3", ("position", "rotor"), "N") == "rad"  # TORA's rotor
+    # where the plant is not known (a study over members), both alternatives
+    assert metric_unit("final.x1") == "rad or m" and metric_unit("ise.x3") == "rad² s or m² s"
+    assert metric_unit("max_abs_u") == "N or N m"
+
+
+def _summary(scenario) -> list[str]:
+    env = dict(os.environ, COLUMNS="100", NO_COLOR="1", CI="1")
+    done = subprocess.run([*hsmc_mj_command(), "run", str(scenario), "--record", "none", "--set", "timing.duration=0.3"],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert "Traceback" not in done.stderr and done.stdout, done.stderr
+    return done.stdout.splitlines()
+
+
+def _cells(line: str) -> list[str]:
+    return [c.strip() for c in re.split(r"[│┃]", line)]
+
+
+@pytest.mark.parametrize("scenario, states, metrics", [
+    (SCENARIOS / "paper_fig3.yaml", ["rad", "rad/s", "rad", "rad/s", "m", "m/s"],
+     {"max_abs_u": "N", "ise.angles": "rad² s", "ise.cart": "m² s", "chattering": "N/s", "chattering_late": "N/s"}),
+    # the Acrobot: a motor at its elbow (a torque), no cart: no ise.cart row
+    (SCENARIOS / "class" / "acrobot_hsmc.yaml", ["rad", "rad/s", "rad", "rad/s"],
+     {"max_abs_u": "N m", "ise.angles": "rad² s", "chattering": "N m/s", "chattering_late": "N m/s"}),
+])
+def test_a_runs_summary_gives_each_number_its_unit(scenario, states, metrics):
+    lines = _summary(scenario)
+    [unit_row] = [_cells(line) for line in lines if _cells(line)[0] == "unit"]
+    assert unit_row[1:] == states
+    start = next(i for i, line in enumerate(lines) if line.strip() == "metrics")
+    shown = {}
+    for line in lines[start + 3:]:
+        cells = _cells(line)
+        if len(cells) != 3:
+            break
+        shown[cells[0]] = cells[2]
+    assert shown == metrics
+
+
+def test_a_studys_summary_says_its_metrics_units():
+    from hsmc_mj.studies.summary import summarize, summary_markdown, units_line
+
+    rows = [{"status": "completed", "success": True, "controller": "a", "settle_time.x1": 1.0, "max_abs_u": 3.0,
+             "ise.angles": 0.1, "ise.cart": 0.2}]
+    summary = summarize(rows, ["controller"], ["settle_time.x1", "max_abs_u", "ise.angles", "ise.cart"])
+    assert units_line(summary) == "s (settle_time.x1); N or N m (max_abs_u); rad² s (ise.angles); m² s (ise.cart)"
+    assert f"Units: {units_line(summary)}" in summary_markdown(summary, "study")
