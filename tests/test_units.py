@@ -47,6 +47,12 @@ def _cells(line: str) -> list[str]:
     # the Acrobot: a motor at its elbow (a torque), no cart: no ise.cart row
     (SCENARIOS / "class" / "acrobot_hsmc.yaml", ["rad", "rad/s", "rad", "rad/s"],
      {"max_abs_u": "N m", "ise.angles": "rad² s", "chattering": "N m/s", "chattering_late": "N m/s"}),
+    # the TORA: a cart and a free rotor, no angle: its ISE by kind
+    (SCENARIOS / "class" / "tora_hsmc.yaml", ["m", "m/s", "rad", "rad/s"],
+     {"max_abs_u": "N m", "ise.rotors": "rad² s", "ise.cart": "m² s", "chattering": "N m/s", "chattering_late": "N m/s"}),
+    # the ball on its beam: a position that is not a cart
+    (SCENARIOS / "class" / "ball_beam_hsmc.yaml", ["rad", "rad/s", "m", "m/s"],
+     {"max_abs_u": "N m", "ise.angles": "rad² s", "ise.positions": "m² s", "chattering": "N m/s", "chattering_late": "N m/s"}),
 ])
 def test_a_runs_summary_gives_each_number_its_unit(scenario, states, metrics):
     lines = _summary(scenario)
@@ -70,3 +76,21 @@ def test_a_studys_summary_says_its_metrics_units():
     summary = summarize(rows, ["controller"], ["settle_time.x1", "max_abs_u", "ise.angles", "ise.cart"])
     assert units_line(summary) == "s (settle_time.x1); N or N m (max_abs_u); rad² s (ise.angles); m² s (ise.cart)"
     assert f"Units: {units_line(summary)}" in summary_markdown(summary, "study")
+
+
+def test_the_ise_of_a_free_rotor_is_not_summed_with_the_angles():
+    """A rotor turns freely (no band): the TORA's ise.angles was its rotor's ISE alone (8.1 rad² s
+    of a 2 s run while the cart, the regulated coordinate, moved millimetres). By kind now, each
+    the rectangle rule of eq. ise.xk over the run's rows."""
+    import numpy as np
+
+    import hsmc_mj
+
+    report = hsmc_mj.run(SCENARIOS / "class" / "tora_hsmc.yaml", ["timing.duration=1"])
+    m, rows = report.metrics, report.trajectory
+    timing = report.raw.setup.scenario.timing
+    period = timing.control_period or timing.timestep  # default: a control step every physics step
+    rotor = float(np.sum(rows["x3"].to_numpy()[:-1] ** 2) * period)  # the end row is the endpoint, no term
+    cart = float(np.sum(rows["x1"].to_numpy()[:-1] ** 2) * period)
+    assert m["ise.angles"] == 0.0 and rotor > 0.1
+    np.testing.assert_allclose([m["ise.rotors"], m["ise.cart"], m["ise.positions"]], [rotor, cart, cart], rtol=1e-9)

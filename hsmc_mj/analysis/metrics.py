@@ -38,7 +38,7 @@ def metric_unit(key: str, kinds: tuple[str, ...] | None = None, u_unit: str | No
         return u
     if head in ("chattering", "chattering_late"):
         return f"{u}/s" if u_unit else "(N or N m)/s"
-    if key == "ise.angles":
+    if key in ("ise.angles", "ise.rotors"):
         return "rad² s"
     if key in ("ise.positions", "ise.cart"):
         return "m² s"
@@ -71,7 +71,7 @@ def metric_names(plant: Plant, n_layers: int | None = None) -> list[str]:
     """Every metric key a run of this plant produces (for validating ``expect:`` blocks)."""
     names = state_names(plant.n)
     keys = ["status", "diverged", "diverged_time", "failed", "interrupted", "end_time", "max_abs_u",
-            "ise.angles", "ise.positions", "ise.cart", "chattering", "chattering_late"]
+            "ise.angles", "ise.rotors", "ise.positions", "ise.cart", "chattering", "chattering_late"]
     if plant.n >= 3:
         keys.append("max_abs_x5")
     for x in names:
@@ -178,17 +178,15 @@ class MetricsAccumulator:
             m[f"late_max_abs.{name}"] = float(late) if completed and late is not None else None
         if plant.n >= 3:
             m["max_abs_x5"] = m["max_abs.x5"]
-        ise_angles = ise_positions = 0.0
+        by_kind = {"angle": 0.0, "rotor": 0.0, "position": 0.0}
         for i, kind in enumerate(plant.kinds):
             ise = float((self.sq[2 * i] if rows else 0.0) * control_period)
             m[f"ise.{names[2 * i]}"] = ise
-            if kind != "position":  # angles and rotor angles [rad^2 s]
-                ise_angles += ise
-            else:
-                ise_positions += ise
-        m["ise.angles"] = ise_angles
-        m["ise.positions"] = ise_positions
-        m["ise.cart"] = ise_positions
+            by_kind[kind] += ise
+        # by kind: a rotor turns freely (it has no band), so its angle is not summed with the
+        # angles the law regulates (a TORA's ise.angles was its rotor's alone)
+        m["ise.angles"], m["ise.rotors"], m["ise.positions"] = by_kind["angle"], by_kind["rotor"], by_kind["position"]
+        m["ise.cart"] = m["ise.positions"]
         span = max(result.end_time, control_period)
         m["chattering"] = float(self.du / span) if self.du is not None else 0.0
         late_span = result.end_time - 0.5 * self.duration
@@ -213,7 +211,8 @@ def compute_metrics(
       sample like the others (a state outside the band at t = duration has not settled).
     * ``ise.xk`` = int x_k^2 dt over the position coordinates (x_k^2 times the control period
       summed over the control-step rows; the end row is the integral's endpoint, no term);
-      ``ise.angles`` and ``ise.positions`` sum them by kind (``ise.cart`` is ``ise.positions``).
+      ``ise.angles``, ``ise.rotors`` and ``ise.positions`` sum them by kind (angles, the
+      freely turning rotors, positions; ``ise.cart`` is ``ise.positions``).
     * ``chattering``: total variation of u per second, sum |u_{j+1} - u_j| / T, over the run;
       ``chattering_late`` over its second half (the sliding phase, after the transient).
     * ``status``, ``diverged`` / ``failed`` and ``diverged_time``.

@@ -103,8 +103,10 @@ def print_summary(report: Report, console: Console) -> None:
     mt.add_column("metric", no_wrap=True)
     mt.add_column("value", justify="right", no_wrap=True)
     mt.add_column("unit", no_wrap=True)
-    ise = [k for k, any_of in (("ise.angles", {"angle", "rotor"}), ("ise.cart", {"position"})) if any_of & set(kinds)]
-    for key in ("max_abs_u", *ise, "chattering", "chattering_late"):  # no "ise.cart 0" of a plant without a cart
+    # the ISE of each kind the plant has (no "ise.cart 0" without a cart; a ball's is its positions')
+    positions = "ise.cart" if "cart" in report.setup.nominal_plant.names else "ise.positions"
+    ise = [key for key, kind in (("ise.angles", "angle"), ("ise.rotors", "rotor"), (positions, "position")) if kind in kinds]
+    for key in ("max_abs_u", *ise, "chattering", "chattering_late"):
         mt.add_row(key, _fmt(m.get(key)), metric_unit(key, kinds, u_unit))
     print_table(console, mt)
     bounds = report.actuator_range
