@@ -91,6 +91,20 @@ def test_a_class_members_sensors_panels_carry_its_own_units():
     left, middle, _ = _columns(bp)
     assert [v.name for v in left.contents[1].contents] == ["d1 (cart) [m/s²]", "d2 (rotor) [rad/s²]"]
     assert [v.name for v in left.contents[0].contents[1:]] == ["y3 [rad]", "y1 [m]", "y4 [rad/s]", "y2 [m/s]"]
-    assert [v.name for v in _views(middle)][:2] == ["angles x3 rotor [rad]", "positions x1 cart [m]"]
+    assert [v.name for v in _views(middle)][:2] == ["rotors x3 rotor [rad]", "positions x1 cart [m]"]
     assert not any("Fig." in v.name for v in _views(bp.root_container) if v.name)
     assert ENTITY["y_positions"] and ENTITY["rates"]  # the entities the measured panels overlay
+
+
+def test_a_free_rotor_has_its_own_panel_apart_from_the_angles():
+    """The reaction wheel: the wheel turns 9 rad while the pendulum stays within 0.1 rad; on one
+    panel the pendulum was a flat line (found by an audit). Angles, rotors and positions each
+    get a panel; with all three kinds, each still at least a fifth of the column."""
+    bp = blueprint(["S1", "S2"], coordinate_names=["pendulum", "wheel"], coordinate_kinds=["angle", "rotor"])
+    _, middle, _ = _columns(bp)
+    assert [v.name for v in _views(middle)][:2] == ["angles x1 pendulum [rad]", "rotors x3 wheel [rad]"]
+    three = _columns(blueprint(["S1", "S2", "S3"], coordinate_names=["arm", "wheel", "cart"],
+                               coordinate_kinds=["angle", "rotor", "position"]))[1]
+    assert [v.name for v in _views(three)][:3] == ["angles x1 arm [rad]", "rotors x3 wheel [rad]", "positions x5 cart [m]"]
+    shares = list(three.row_shares)
+    assert len(shares) == 4 and min(shares[:3]) / sum(shares) >= 0.2

@@ -231,6 +231,26 @@ def test_plot_has_units_on_every_axis_and_angles_apart_from_the_cart(paper_recor
     assert hi >= np.max(rec.u) > 200
 
 
+def test_a_free_rotor_is_drawn_on_axes_of_its_own(tmp_path):
+    """The reaction wheel: the wheel turns ~9 rad while the pendulum stays within 0.1 rad, so
+    on the shared angles axis the pendulum was a flat line (found by an audit). Each kind of
+    coordinate has its axes, named by its one coordinate."""
+    from hsmc_mj.analysis.figures import run_figure
+
+    setup, resolved = prepare(SCENARIOS / "class" / "reaction_wheel_hsmc.yaml", ["timing.duration=0.5"])
+    rec = make_recorder(setup, resolved, tmp_path, ("mcap",))
+    run_setup(setup, resolved)
+    r = load(rec.paths[0])
+    axes = {ax.get_ylabel(): ax for ax in run_figure(r).axes}
+    pendulum, wheel = axes["pendulum angle\n[rad]"], axes["wheel angle\n[rad]"]
+    (p,), (w,) = _curves(pendulum), _curves(wheel)
+    np.testing.assert_array_equal(p.get_ydata(), r.x[:, 0])
+    np.testing.assert_array_equal(w.get_ydata(), r.x[:, 2])
+    assert np.ptp(r.x[:, 2]) > 10 * np.ptp(r.x[:, 0])  # what made the shared axis unreadable
+    lo, hi = pendulum.get_ylim()
+    assert hi - lo < 3 * np.ptp(r.x[:, 0])  # the pendulum's axis is scaled to the pendulum
+
+
 def test_plot_of_a_diverged_run_has_a_labelled_line_at_the_divergence(tmp_path):
     """A run that diverges: a vertical line at the divergence time on every axis, numbered,
     and the recorded event's message in full under the figure (not in a legend over the plot)."""

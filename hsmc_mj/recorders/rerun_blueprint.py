@@ -108,12 +108,11 @@ def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
         return f" (Fig. {k})" if paper else ""
 
     state = []
-    if names:
-        for want, what in ((False, "angles"), (True, "positions")):
-            picked = [palette.is_position(k) == want for k in kinds]
+    if names:  # by kind: a freely turning rotor's radians apart from the angles the law holds up
+        for kind, what, unit in (("angle", "angles", "rad"), ("rotor", "rotors", "rad"), ("position", "positions", "m")):
+            picked = [k == kind for k in kinds]
             if any(picked):
                 shown = ", ".join(f"x{2 * i + 1} {c}" for i, c in enumerate(names) if picked[i])
-                unit = "m" if want else "rad"
                 state.append(plot(ENTITY["positions"], f"{what} {shown} [{unit}]{fig(3)}", visible=picked))
     else:
         state.append(plot(ENTITY["positions"], "angles [rad] and cart position [m]"))
@@ -166,7 +165,7 @@ def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
     view3d = rrb.Spatial3DView(origin="world", name="plant 3D" if sensed else "plant (MuJoCo body poses)",
                                eye_controls=eye_controls(model) if model is not None else None)  # a tab: short
     top_left = rrb.Tabs(view3d, *sensed, active_tab=0) if sensed else view3d
-    middle = rrb.Vertical(*state, pushes, row_shares=[3.2, 2, 1] if len(state) == 2 else [3, 1])
+    middle = rrb.Vertical(*state, pushes, row_shares={1: [3, 1], 2: [3.2, 2, 1]}.get(len(state), [2.6, 2, 2, 1]))
     right = rrb.Vertical(force, plot(ENTITY["layers"], "layer surfaces " + ", ".join(layer_names) + rates + fig(5)),
                          plot(ENTITY["surfaces"], "subsystem surfaces s_i" + rates + fig(5)))
     return rrb.Blueprint(

@@ -130,7 +130,7 @@ def _surface_labels(rec: Recording) -> tuple[list[str], list[str]]:
     layers = []
     for r, name in enumerate(rec.meta["layer_names"]):
         coords = order[: r + 1] if len(rec.meta["layer_names"]) == len(order) else []
-        units = sorted({unit[c] for c in coords if c in unit}, reverse=True)
+        units = list(dict.fromkeys(unit[c] for c in coords if c in unit))  # in the coordinates' order
         if name == palette.LYAPUNOV["name"] and not coords:  # the LQR's V, not a surface
             layers.append(palette.LYAPUNOV["label"])
             continue
@@ -211,17 +211,28 @@ def _legend(ax) -> None:
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0.0, frameon=False)
 
 
-def _state_panels(rec: Recording, axes, state_axes, angles) -> None:
-    for ax, coords in zip(axes, state_axes):
+def _state_groups(names: list[str], kinds: list[str]) -> list[tuple[list[int], str]]:
+    """The state panels: the coordinates of each kind the plant has, and the panel's label.
+    Angles, the freely turning rotors (a wheel's 9 rad flattened a pendulum's 0.1 rad on a
+    shared axis) and the positions [m] each on their own axes."""
+    groups = []
+    for kind, many, unit in (("angle", "angles", "rad"), ("rotor", "rotor angles", "rad"), ("position", "positions", "m")):
+        coords = [i for i, k in enumerate(kinds) if k == kind]
+        if coords:
+            # "cart position" on the paper's plant, "ball position", "beam angle", "wheel angle"
+            one = f"{names[coords[0]]} {'position' if kind == 'position' else 'angle'}"
+            groups.append((coords, f"{one if len(coords) == 1 else many}\n[{unit}]"))
+    return groups
+
+
+def _state_panels(rec: Recording, axes, groups) -> None:
+    for ax, (coords, label) in zip(axes, groups):
         for i in coords:
             color = palette.state_color(i)
             ax.plot(rec.t, rec.x[:, 2 * i], lw=1.2, color=color, label=_label(rec, 2 * i))
             if rec.y is not None:
                 ax.plot(rec.t, rec.y[:, 2 * i], lw=0.7, ls=":", color=color, label=f"y{2 * i + 1} (measured)")
-        if coords is angles:
-            ax.set_ylabel("angles\n[rad]")
-        else:  # "cart position" on the paper's plant, "ball position" on the ball and beam
-            ax.set_ylabel((f"{rec.meta['coordinate_names'][coords[0]]} position" if len(coords) == 1 else "positions") + "\n[m]")
+        ax.set_ylabel(label)
 
 
 def _force_panel(rec: Recording, force) -> None:
@@ -298,14 +309,12 @@ def run_figure(rec: Recording) -> Figure:
     full under the figure."""
     names = rec.meta["coordinate_names"]
     kinds = _kinds(rec)
-    angles = [i for i, k in enumerate(kinds) if not palette.is_position(k)]
-    carts = [i for i, k in enumerate(kinds) if palette.is_position(k)]
-    state_axes = [angles, carts] if angles and carts else [angles or carts]
-    n_state, n = len(state_axes), len(names)
+    groups = _state_groups(names, kinds)
+    n_state, n = len(groups), len(names)
     heights = [2.0] * n_state + [2.0, 1.0, 1.6, 1.6] + [1.0] * n
     fig = Figure(figsize=(10, 1.25 * sum(heights) + 1.5), layout="constrained")
     axes = fig.subplots(len(heights), 1, sharex=True, gridspec_kw={"height_ratios": heights})
-    _state_panels(rec, axes, state_axes, angles)
+    _state_panels(rec, axes, groups)
     force, push_ax, layer_ax, sub_ax = axes[n_state:n_state + 4]
     _force_panel(rec, force)
     _push_panel(rec, push_ax)
