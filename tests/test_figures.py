@@ -62,6 +62,16 @@ def test_plot_cli_writes_a_png_headless(paper_recordings, tmp_path):
     bad = subprocess.run([*hsmc_mj_command(), "plot", str(tmp_path / "none.rrd")], env=ENV,
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2
+    # --out naming a PNG writes that file (it made a folder "fig.png/"), its page beside it; in a
+    # 60-column terminal each path is whole on its line (it broke inside the name, ".pn" / "g")
+    named = tmp_path / "named" / "fig.png"
+    narrow = dict(ENV, COLUMNS="60")
+    done = subprocess.run([*hsmc_mj_command(), "plot", str(rrd), "--out", str(named), "--html"], env=narrow,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert named.is_file() and named.with_suffix(".html").is_file()
+    _png_ok(named)
+    assert done.stdout.splitlines() == [f"wrote {named}", f"wrote {named.with_suffix('.html')}"]
 
 
 def test_figures_show_the_recorded_data(paper_recordings, tmp_path, monkeypatch):

@@ -47,11 +47,12 @@ def runs(
 @_guard
 def plot(
     recording: Annotated[Path, typer.Argument(help="A .rrd or .mcap recording.")],
-    out: Annotated[Optional[Path], path_option("--out", help="Folder for the PNG (default: the recording's).")] = None,
+    out: Annotated[Optional[Path], path_option("--out", help="Folder for the PNG (default: the recording's), or the PNG's own path (a name ending .png).")] = None,
     html: Annotated[bool, typer.Option("--html", help="Also write RECORDING.html beside the PNG: one self-contained page with the run's summary, checks, figure, events and its recordings' replay commands.")] = False,
 ) -> None:
-    """Draw a recording's angles, cart position, force, pushes, surfaces and disturbances as a PNG
-    (with --html, also a self-contained HTML page of the run)."""
+    """Draw a recording's state (angles, rotors and positions, each on their axes), its control
+    input, pushes, surfaces and disturbances as a PNG (with --html, also a self-contained HTML
+    page of the run)."""
     from ..viewing.commands import plot as do_plot
 
     raise typer.Exit(do_plot(recording, out, console, page=html))

@@ -210,7 +210,7 @@ def view(
     close_at_end: Annotated[bool, typer.Option("--close-at-end", help="Close the window as soon as the run ends (scripts); by default its last frame stays, with how the run ended, until the window is closed.")] = False,
 ) -> None:
     """Run one scenario inside MuJoCo's interactive viewer at real time, with an overlay of t,
-    the paper's state x1, x3, ..., the force u (applied and commanded) and the run's status.
+    the paper's state x1, x3, ..., the control input u (applied and commanded) and the run's status.
     Ctrl+double-click selects a body, Ctrl+right-drag pushes it: the push acts on the plant and
     is recorded (its times and forces: /events and signals/disturbances/push). Closing the
     window ends the run (status interrupted); at the scenario's duration or a divergence the

@@ -141,15 +141,14 @@ def plot(path: Path, out: Path | None, console: Console, page: bool = False) -> 
 
     path = _existing(path)
     rec = load(path)
-    folder = out if out is not None else path.parent
-    png = plot_run(rec, folder)
-    console.print(f"wrote {png}", highlight=False)
+    png = plot_run(rec, out if out is not None else path.parent)
+    console.print(f"wrote {png}", highlight=False, soft_wrap=True)  # a path whole on its line, to copy
     if page:
         from ..viewing.html_report import run_page, write_page
 
-        target = Path(folder) / f"{path.stem}.html"
+        target = png.with_suffix(".html")
         write_page(run_page(rec, target.parent, png), target)
-        console.print(f"wrote {target}", highlight=False)
+        console.print(f"wrote {target}", highlight=False, soft_wrap=True)
     return 0
 
 

@@ -345,9 +345,12 @@ def run_figure(rec: Recording) -> Figure:
     return fig
 
 
-def plot_run(rec: Recording, out_dir: Path) -> Path:
-    """Draw :func:`run_figure` to ``<out_dir>/<recording stem>.png``."""
-    return _save(run_figure(rec), Path(out_dir) / f"{rec.path.stem}.png")
+def plot_run(rec: Recording, out: Path) -> Path:
+    """Draw :func:`run_figure` to ``<out>/<recording stem>.png``, or to ``out`` itself where it
+    names a PNG (``--out fig.png``: not a folder ``fig.png/``)."""
+    out = Path(out)
+    target = out if out.suffix.lower() == ".png" and not out.is_dir() else out / f"{rec.path.stem}.png"
+    return _save(run_figure(rec), target)
 
 
 def paper_figures(recs: dict[str, Recording], out_dir: Path) -> list[Path]:
