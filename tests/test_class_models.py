@@ -254,3 +254,21 @@ def test_a_poles_scenario_reports_its_designed_gains_and_resolves_to_a_runnable_
     done = cli("run", again, "--record", "none", "-q", "--json", tmp_path / "b.json", "--trajectory", tmp_path / "b.csv")
     assert done.returncode == 0, done.stdout + done.stderr
     assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+
+
+@pytest.mark.parametrize("scenario", ["ball_beam_hsmc.yaml", "ball_beam_lqr.yaml"])
+def test_a_ball_past_the_beams_end_has_diverged(scenario):
+    """The ball and beam's divergence limit is the beam's end (its geom's half-length in the
+    MJCF): with the default 10 m a ball that had rolled off the 1 m beam could come back and
+    count as stabilized (the class table gave the HSMC 100% of its grid; 71% with the end)."""
+    import mujoco
+
+    import hsmc_mj
+
+    model = mujoco.MjModel.from_xml_path(str(ROOT / "models" / "ball_beam.xml"))
+    half = float(model.geom_size[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "beam"), 0])
+    assert half == 0.5
+    path = ROOT / "scenarios" / "class" / scenario
+    inside = hsmc_mj.run(path, ["timing.duration=0.05", f"initial_state=[0, 0, {half - 0.01}, 0]"])
+    off = hsmc_mj.run(path, ["timing.duration=0.05", f"initial_state=[0, 0, {half + 0.01}, 0]"])
+    assert inside.status == "completed" and off.status == "diverged" and off.raw.result.end_time == 0.0

@@ -4,7 +4,6 @@ front doors: recordings, plug-ins and make_env (issue 19, parts 7 and 8)."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -57,6 +56,44 @@ members:
     assert furuta["stabilized"] == sum(_stabilized(r.metrics, kinds) for r in alone)
     assert len(furuta["grid"]) == 4 and furuta["roa_share"] == sum(c["success"] for c in furuta["grid"]) / 4
     assert (tmp_path / "out" / "class_benchmark.png").stat().st_size > 10_000
+    # the terminal's table in 80 columns: every name, header and number whole on a line (the
+    # Markdown it printed cut them: "ball_be…", "stabili…")
+    import os
+    import subprocess
+
+    from conftest import hsmc_mj_command
+
+    narrow = subprocess.run([*hsmc_mj_command(), "sweep", str(study), "--out", str(tmp_path / "out80"), "--jobs", "1",
+                             "--no-progress"], env=dict(os.environ, COLUMNS="80", NO_COLOR="1", CI="1"),
+                            capture_output=True, text=True, timeout=300)
+    assert narrow.returncode == 0, narrow.stderr
+    lines = narrow.stdout.splitlines()
+    assert "…" not in narrow.stdout
+    assert max(len(line) for line in lines if str(tmp_path) not in line) <= 80  # a path is printed whole
+    cells = [line.split("|")[1:-1] for line in (tmp_path / "out" / "table.md").read_text().splitlines()[2:] if line.startswith("| ")]
+    assert len(cells) == 2
+    for member, controller, *values in ([c.strip() for c in row] for row in cells):
+        assert f"{member} / {controller}" in lines
+        for value in (v.replace("**", "") for v in values if v != "—"):
+            if len(value) <= 40:  # a number, a rate with its interval: whole on a line
+                assert any(value in line for line in lines), (value, narrow.stdout)
+            else:  # a reason, wrapped at its spaces
+                assert value in " ".join(line.strip() for line in lines), (value, narrow.stdout)
+    assert str(tmp_path / "out80" / "class_benchmark.png") in lines[-1]  # the paths whole, to copy
+    # a wide terminal's table: its headers as written ("settle [s] median (max)" lost its "[s]" as markup)
+    from rich.console import Console
+
+    from hsmc_mj.cli.studies import class_table
+
+    header = [h.strip().replace("\\|", "|") for h in (tmp_path / "out" / "table.md").read_text().splitlines()[0].split(" | ")]
+    header[0], header[-1] = header[0].lstrip("| "), header[-1].rstrip(" |")
+    wide = Console(width=250, record=True, color_system=None)
+    [table] = class_table(header, [[c.strip() for c in row] for row in cells], 250)
+    wide.print(table)
+    shown = wide.export_text()
+    assert all(h in shown for h in header) and "settle [s] median (max)" in header, shown
+    for header in ("stabilized (3 seeds) [95% CI]", "settle [s] median (max)", "ROA share (2x2, +-2x start)"):
+        assert any(line.strip().startswith(header) for line in lines), header
 
 
 @pytest.mark.parametrize("member", MEMBERS)

@@ -182,15 +182,42 @@ def sweep(
         raise typer.Exit(stops.command_exit_code())
 
 
+def class_table(header: list[str], cells: list[list[str]], width: int) -> list:
+    """The class table for the terminal: a table where it fits ``width``, else each row stacked
+    (its member and controller, then each column's header and value on wrapped lines), so that
+    no name or number is cut ('ball_be…', 'stabili…' at 80 columns)."""
+    from rich.table import Table
+    from rich.text import Text
+
+    from ..base.console import _natural_width
+
+    table = Table(show_edge=False, header_style="bold")
+    for h in header:
+        table.add_column(escape(h), no_wrap=True)  # "[s]" is text, not markup
+    for row in cells:
+        table.add_row(*(escape(c) for c in row))
+    if _natural_width(console, table) <= width:
+        return [table]
+    out = []
+    for member, controller, *values in cells:
+        grid = Table.grid(padding=(0, 2), pad_edge=True)
+        grid.add_column(no_wrap=True)
+        grid.add_column(overflow="fold")
+        for h, v in zip(header[2:], values):
+            if v != "—":
+                grid.add_row(escape(h), escape(v.replace("**", "")))
+        out += [Text(f"{member} / {controller}", style="bold"), grid]
+    return out
+
+
 def _class_sweep(study_file: Path, jobs, executor: str, address, out, figure, no_progress: bool) -> None:
     """``type: class``: the class table (:mod:`hsmc_mj.studies.class_benchmark`)."""
     import shlex
     import time
 
-    from rich.markdown import Markdown
     from rich.progress import Progress
 
-    from ..studies.class_benchmark import load_class_study, run_class_study, runs_in, write_outputs
+    from ..studies.class_benchmark import STABILIZED, load_class_study, run_class_study, runs_in, table_cells, write_outputs
     from ..studies.executors import make_executor
 
     study = load_class_study(study_file)
@@ -204,9 +231,11 @@ def _class_sweep(study_file: Path, jobs, executor: str, address, out, figure, no
         job = bar.add_task("runs", total=runs_in(study))
         rows = run_class_study(study, ex, progress=lambda: bar.advance(job))
     paths = write_outputs(rows, study, out, command)
-    console.print(Markdown(paths["table"].read_text()))
+    for part in class_table(*table_cells(rows, study), console.width):
+        console.print(part)
+    console.print(f"Regenerate: {command}. {STABILIZED}", highlight=False, markup=False)
     console.print(f"{time.perf_counter() - start:.1f} s; table {paths['table']}, every run {paths['rows']}, "
-                  f"figure {paths['figure']}", highlight=False)
+                  f"figure {paths['figure']}", highlight=False, soft_wrap=True)  # paths whole, to copy
     if figure is not None:
         _copy_figure(paths["figure"], figure, out)
 

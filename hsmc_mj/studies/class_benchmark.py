@@ -260,24 +260,34 @@ def runs_in(study: ClassStudy) -> int:
     return per_row * sum(len(c) for c in study.members.values())
 
 
-def table_markdown(rows: list[Row], study: ClassStudy, command: str) -> str:
-    """The class table as Markdown: a row per (member, controller)."""
-    lines = [f"| member | controller | in the class | stabilized ({study.seeds} seeds) [95% CI] | settle [s] median (max) "
-             f"| max \\|u\\| applied | late chattering [u/s] | ROA share ({study.grid.num}x{study.grid.num}, +-{study.grid.scale:g}x start) |",
-             "|---|---|---|---|---|---|---|---|"]
+def table_cells(rows: list[Row], study: ClassStudy) -> tuple[list[str], list[list[str]]]:
+    """The class table's header and cells: a row per (member, controller)."""
+    header = ["member", "controller", "in the class", f"stabilized ({study.seeds} seeds) [95% CI]", "settle [s] median (max)",
+              "max |u| applied", "late chattering [u/s]", f"ROA share ({study.grid.num}x{study.grid.num}, +-{study.grid.scale:g}x start)"]
+    cells = []
     for r in rows:
         s = r.summary()
         if not r.in_class:
-            lines.append(f"| {r.member} | {r.controller} | **no**: {_short(s['reason'])} | — | — | — | — | — |")
+            cells.append([r.member, r.controller, f"**no**: {_short(s['reason'])}", "—", "—", "—", "—", "—"])
             continue
         settle = "—" if s["settle_median"] is None else f"{s['settle_median']:.2f} ({s['settle_max']:.2f})"
         chat = "—" if s["chattering_late"] is None else f"{s['chattering_late']:.3g}"
-        lines.append(f"| {r.member} | {r.controller} | yes | {s['stabilized']}/{s['runs']} "
-                     f"[{100 * s['rate_lo']:.0f}%, {100 * s['rate_hi']:.0f}%] | {settle} | {s['max_abs_u']:.3g} | {chat} "
-                     f"| {100 * s['roa_share']:.0f}% |")
-    lines.append("")
-    lines.append(f"Regenerate: `{command}`. Stabilized: the run completes and every coordinate but a rotor "
-                 "settles into its band (angle 0.02 rad, position 0.05 m, rotor free).")
+        cells.append([r.member, r.controller, "yes", f"{s['stabilized']}/{s['runs']} [{100 * s['rate_lo']:.0f}%, {100 * s['rate_hi']:.0f}%]",
+                      settle, f"{s['max_abs_u']:.3g}", chat, f"{100 * s['roa_share']:.0f}%"])
+    return header, cells
+
+
+#: what the table's "stabilized" counts (below the table)
+STABILIZED = ("Stabilized: the run completes and every coordinate but a rotor settles into its band (angle 0.02 rad, "
+              "position 0.05 m, rotor free).")
+
+
+def table_markdown(rows: list[Row], study: ClassStudy, command: str) -> str:
+    """The class table as Markdown: a row per (member, controller)."""
+    header, cells = table_cells(rows, study)
+    lines = ["| " + " | ".join(h.replace("|", "\\|") for h in header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(c) + " |" for c in cells]
+    lines += ["", f"Regenerate: `{command}`. {STABILIZED}"]
     return "\n".join(lines) + "\n"
 
 

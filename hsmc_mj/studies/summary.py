@@ -165,16 +165,14 @@ def summary_table(summary: dict[str, Any], title: str, width: int | None = None)
             table.add_row(*r)
         tables.append(table)
     units = [Text(f"units: {units_line(summary)}")] if units_line(summary) else []
-    if width is None or max(_natural_width(t) for t in tables) <= width:
-        return tables + units
-    return _stacked(summary, title) + units
-
-
-def _natural_width(renderable: Any) -> int:
-    """The columns a renderable takes where nothing constrains it."""
     from rich.console import Console
 
-    return Console(width=10_000).measure(renderable).maximum
+    from ..base.console import _natural_width
+
+    measure = Console(width=width or 80)
+    if width is None or max(_natural_width(measure, t) for t in tables) <= width:
+        return tables + units
+    return _stacked(summary, title) + units
 
 
 def _stacked(summary: dict[str, Any], title: str) -> list[Any]:

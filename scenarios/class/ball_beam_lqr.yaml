@@ -7,6 +7,7 @@ plant: {model: ../../models/ball_beam.xml}
 initial_state: [0, 0, 0.1, 0]   # the ball 0.1 m from the pivot, the beam level
 timing: {duration: 4}
 metrics: {tolerance: {x3: 0.01}}   # settling band of the position [m]
+limits: {x3: 0.5}                  # the ball is off the 1 m beam past its end (models/ball_beam.xml: half-length 0.5 m)
 controller:
   type: lqr
   Q: [100, 1, 100, 1]
