@@ -525,9 +525,9 @@ def test_the_papers_views_name_its_figures_and_a_force_in_newtons(fig3_run):
 
 
 @pytest.mark.parametrize("actuator, title, note", [
-    # dm_control's cart-pole drive: gear 10, gain 1: u is the actuator's force, the cart gets 10 u
-    ('<motor name="a" joint="slide" gear="10"/>', "control force u and its parts [N], joint gets 10 u",
-     "joint gets 10 u"),
+    # dm_control's cart-pole drive: gear 10, gain 1: u is a command, the cart gets 10 u [N]
+    ('<motor name="a" joint="slide" gear="10"/>', "command u [ctrl] and parts: joint gets 10 u [N]",
+     "joint gets 10 u [N]"),
     # a gain: u is a command, the actuator's force 5 u, the cart's 2 * 5 u
     ('<general name="a" joint="slide" gear="2" gainprm="5"/>',
      "command u [ctrl] and parts: force 5 u [N], joint gets 10 u", "force 5 u [N], joint gets 10 u")])

@@ -9,10 +9,11 @@ from __future__ import annotations
 import os
 import re
 import subprocess
+from pathlib import Path
 
 import pytest
 
-from conftest import SCENARIOS, hsmc_mj_command
+from conftest import ROOT, SCENARIOS, hsmc_mj_command
 from hsmc_mj.analysis.metrics import metric_unit
 
 
@@ -50,6 +51,10 @@ def _cells(line: str) -> list[str]:
     # the TORA: a cart and a free rotor, no angle: its ISE by kind
     (SCENARIOS / "class" / "tora_hsmc.yaml", ["m", "m/s", "rad", "rad/s"],
      {"max_abs_u": "N m", "ise.rotors": "rad² s", "ise.cart": "m² s", "chattering": "N m/s", "chattering_late": "N m/s"}),
+    # dm_control's cart-pole, unmodified: gear 10, so u (ctrl in [-1, 1]) is a command, not the
+    # cart's force (it said "max_abs_u 1 N" where the cart gets 10 N: found by two audits)
+    (SCENARIOS / "class" / "dm_cartpole_hsmc.yaml", ["m", "m/s", "rad", "rad/s"],
+     {"max_abs_u": "ctrl", "ise.angles": "rad² s", "ise.positions": "m² s", "chattering": "ctrl/s", "chattering_late": "ctrl/s"}),
     # the ball on its beam: a position that is not a cart
     (SCENARIOS / "class" / "ball_beam_hsmc.yaml", ["rad", "rad/s", "m", "m/s"],
      {"max_abs_u": "N m", "ise.angles": "rad² s", "ise.positions": "m² s", "chattering": "N m/s", "chattering_late": "N m/s"}),
@@ -94,3 +99,33 @@ def test_the_ise_of_a_free_rotor_is_not_summed_with_the_angles():
     cart = float(np.sum(rows["x1"].to_numpy()[:-1] ** 2) * period)
     assert m["ise.angles"] == 0.0 and rotor > 0.1
     np.testing.assert_allclose([m["ise.rotors"], m["ise.cart"], m["ise.positions"]], [rotor, cart, cart], rtol=1e-9)
+
+
+def _dm_control_model(name: str) -> Path:
+    import dm_control
+
+    return Path(dm_control.__file__).parent / "suite" / name
+
+
+@pytest.mark.parametrize("xml", [ROOT / "models" / "cart_pendulum.xml", _dm_control_model("cartpole.xml"),
+                                 _dm_control_model("acrobot.xml")], ids=["cart_pendulum", "dm_cartpole", "dm_acrobot"])
+def test_a_geared_motors_input_is_a_command_and_says_what_the_joint_gets(xml):
+    """What the joint gets per unit of u, from MuJoCo itself (qfrc_actuator at ctrl = 1), is
+    what input_quantity and its note say: u itself where gear and gain are 1, else a command."""
+    import mujoco
+
+    from hsmc_mj.palette import input_note
+    from hsmc_mj.plant.model import input_quantity
+
+    model = mujoco.MjModel.from_xml_path(str(xml))
+    data = mujoco.MjData(model)
+    data.ctrl[0] = 1.0
+    mujoco.mj_forward(model, data)
+    joint = model.actuator_trnid[0, 0]
+    per_u = float(data.qfrc_actuator[model.jnt_dofadr[joint]])
+    joint_unit = "N" if model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_SLIDE else "N m"
+    u = input_quantity(model)
+    if per_u == 1.0:
+        assert u["unit"] == joint_unit and input_note(u) == ""
+    else:
+        assert u["unit"] == "ctrl" and input_note(u) == f"joint gets {per_u:g} u [{joint_unit}]", (u, per_u)

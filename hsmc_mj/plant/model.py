@@ -169,17 +169,19 @@ def _coordinate_names(model: mujoco.MjModel, names) -> list[str]:
 
 def input_quantity(model: mujoco.MjModel) -> dict:
     """What the control input u (the actuator's ``ctrl``) is, for labels: ``{"quantity",
-    "unit", "gear", "gain"}``. With gain 1, u is the actuator's force: a torque [N m] when it
-    drives a hinge, a force [N] on a slide (and along a tendon or at a site); with another gain
-    it is a command (unit ``ctrl``) and the actuator's force is gain * u. A joint transmission's
-    joint gets gear * gain * u (:func:`hsmc_mj.palette.input_note`)."""
+    "unit", "gear", "gain"}``. With gain 1 and gear 1, u is the force the joint gets: a torque
+    [N m] when it drives a hinge, a force [N] on a slide (and along a tendon or at a site).
+    Otherwise it is a command (unit ``ctrl``; ``force_unit`` the joint's): the actuator's
+    force is gain * u and a joint transmission's joint gets gear * gain * u
+    (:func:`hsmc_mj.palette.input_note`). dm_control's cart-pole (gear 10, ctrl in [-1, 1])
+    was labelled "1 N" where its cart gets 10 N."""
     trn, gear = int(model.actuator_trntype[0]), float(model.actuator_gear[0, 0])
     gain = float(model.actuator_gainprm[0, 0])
     joint = trn in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
     hinge = joint and int(model.jnt_type[model.actuator_trnid[0, 0]]) == _HINGE
     quantity, unit = ("torque", "N m") if hinge else ("force", "N")
     out = {"quantity": quantity, "unit": unit, "gear": gear}
-    if gain != 1.0:
+    if gain != 1.0 or (joint and gear != 1.0):
         out.update(quantity="command", unit="ctrl", gain=gain, force_unit=unit)
     if not joint:
         out["gear"] = None  # the moment arm is the transmission's, not a number to print

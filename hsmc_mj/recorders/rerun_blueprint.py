@@ -75,7 +75,7 @@ def input_title(u: dict | None) -> str:
     (:func:`hsmc_mj.palette.input_note`)."""
     u = u or {"quantity": "force", "unit": "N", "gear": 1.0}
     note = palette.input_note(u)
-    if u.get("gain", 1.0) != 1.0:  # a command: what it makes comes first (Rerun cuts a long title)
+    if u.get("quantity") == "command":  # a gain or a gear: what it makes comes first (Rerun cuts a long title)
         return f"command u [{u['unit']}] and parts: {note}"
     return f"control {u['quantity']} u and its parts [{u['unit']}]" + (f", {note}" if note else "")
 
