@@ -18,9 +18,7 @@ import json
 import os
 import re
 import resource
-import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -583,6 +581,10 @@ def _png_header(tmp_path: Path, width: int, height: int) -> Path:
     return path
 
 
+def _with_bodies(tmp_path: Path, bodies: str) -> Path:
+    return write(tmp_path, json.dumps({"plant": {"model": str(mjcf(tmp_path, ("<worldbody>", f"<worldbody>{bodies}")))}}))
+
+
 def _with_asset(tmp_path: Path, asset: str) -> Path:
     return write(tmp_path, json.dumps({"plant": {"model": str(mjcf(tmp_path, ("<compiler ", f"<asset>{asset}</asset><compiler ")))}}))
 
@@ -617,6 +619,15 @@ CLI_CASES = {  # name -> (command, make(tmp_path) -> (scenario path, extra args)
                                    ["plant.model", "<texture width= height=>"]),
     "a PNG of 1e10 pixels": ("validate", lambda t: (_with_asset(t, f'<texture name="p" type="2d" file="{_png_header(t, 100000, 100000)}"/>'), []),
                              ["plant.model", "100000 x 100000 pixels"]),
+    # bodies that MuJoCo's XML load takes minutes for, deaf to a stop signal (100 000 siblings:
+    # more than 12 minutes; 10 000 in 3 s), one by one or by nested replicates (100 x 100)
+    "100 000 bodies": ("validate", lambda t: (_with_bodies(t, "".join(f'<body name="b{i}"><geom size="0.01"/></body>'
+                                                                      for i in range(100_000))), []),
+                       ["plant.model", "more than 5000 bodies"]),
+    "replicated bodies": ("validate", lambda t: (_with_bodies(t, '<replicate count="100" offset="0.01 0 0"><replicate count="100" '
+                                                                 'offset="0 0.01 0"><body name="r"><geom size="0.01"/></body>'
+                                                                 '</replicate></replicate>'), []),
+                          ["plant.model", "more than 5000 bodies"]),
     # a name is printed and names the files: ESC could drive the terminal (it was printed raw)
     "an escape in the name": ("run", lambda t: (FIG3, ["--set", "name=a\x1b[31mred"]), ["name", "control characters"]),
     "a sine of 1e308 Hz": ("run", lambda t: (write(t, "disturbance: {terms: [{type: sine, amplitude: [1, 1, 1], "

@@ -15,7 +15,7 @@ from ..base.safe_input import InputError, read_bounded
 from ..errors import ModelError
 
 __all__ = ["check_model_files", "non_finite_fields", "read_bounded_size", "MAX_MJCF_BYTES", "MAX_ASSET_BYTES",
-           "MAX_ASSET_CELLS"]
+           "MAX_ASSET_CELLS", "MAX_BODIES"]
 
 
 #: an MJCF file larger than this is refused (the shipped ones are a few KiB)
@@ -27,6 +27,10 @@ MAX_ASSET_BYTES = 512 << 20
 MAX_ASSET_CELLS = 1 << 25
 #: copies one <replicate> may make
 MAX_REPLICATE = 100_000
+#: bodies a model may have (with its includes and replicates): MuJoCo's XML load grows as their
+#: square (10 000 sibling bodies 3 s, 100 000 more than 12 minutes, a stop signal unheard
+#: meanwhile: found by an audit); the class's plants have a handful, dm_control's humanoid 14
+MAX_BODIES = 5_000
 
 
 def _float_fields(obj) -> list[str]:
@@ -77,6 +81,7 @@ def check_model_files(path: Path) -> None:
     seen: set[Path] = set()
     todo = [main]
     asset_dirs: list[Path] = []  # the compiler's folders, from any file (MuJoCo merges includes into one model)
+    bodies = 0
     while todo:
         current = todo.pop()
         if current in seen or len(seen) > 256:
@@ -92,6 +97,10 @@ def check_model_files(path: Path) -> None:
         except (ET.ParseError, ValueError):
             continue  # MuJoCo reports its own parse error
         asset_dirs += _compiler_dirs(root, main.parent)
+        bodies += _bodies(root)
+        if bodies > MAX_BODIES:
+            raise ModelError(f"the model has more than {MAX_BODIES} bodies (with its includes and replicates), "
+                             f"at most {MAX_BODIES} are accepted (MuJoCo's load time grows as their square: minutes for 100 000)")
         for element in root.iter():
             _check_declared_size(element)
             name = element.get("file")
@@ -110,6 +119,19 @@ def check_model_files(path: Path) -> None:
                     raise ModelError(f"the file {found} named by <{element.tag} file=...> {exc}") from None
                 if element.tag in ("texture", "hfield") and found.suffix.lower() == ".png":
                     _check_png_size(found, element.tag)
+
+
+def _bodies(root) -> int:
+    """The bodies under ``root``, each ``<replicate>``'s as many times as it copies them (a
+    stack, not recursion: a model may nest thousands of bodies)."""
+    total, todo = 0, [(root, 1)]
+    while todo:
+        element, copies = todo.pop()
+        for child in element:
+            times = copies * (max(1, _int(child, "count")) if child.tag == "replicate" else 1)
+            total += times if child.tag == "body" else 0
+            todo.append((child, times))
+    return total
 
 
 def _check_declared_size(element) -> None:
