@@ -272,3 +272,22 @@ def test_a_ball_past_the_beams_end_has_diverged(scenario):
     inside = hsmc_mj.run(path, ["timing.duration=0.05", f"initial_state=[0, 0, {half - 0.01}, 0]"])
     off = hsmc_mj.run(path, ["timing.duration=0.05", f"initial_state=[0, 0, {half + 0.01}, 0]"])
     assert inside.status == "completed" and off.status == "diverged" and off.raw.result.end_time == 0.0
+
+
+@pytest.mark.parametrize("given, key", [
+    ("", "initial_state"),
+    ("initial_state: [0.1, 0, 0, 0]\n", "disturbance.terms.0.offset"),
+    ("initial_state: [0.1, 0, 0, 0]\ndisturbance: {enabled: false}\n", "controller.c"),
+])
+def test_a_default_made_for_the_papers_plant_is_named_as_such(tmp_path, cli, given, key):
+    """A scenario of an n = 2 plant that writes only its model met the paper's defaults (six
+    initial values, three offsets, three slopes) as errors at keys it never wrote (found by an
+    audit): the message says the value is the default. A wrong value it gives is plainly wrong."""
+    path = tmp_path / "mine.yaml"
+    path.write_text(f"plant: {{model: {ROOT / 'models' / 'cart_pendulum.xml'}}}\n{given}")
+    done = cli("validate", path)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert f"{key}: expected" in done.stderr and "the default, made for the paper's plant (n = 3)" in done.stderr, done.stderr
+    path.write_text(f"plant: {{model: {ROOT / 'models' / 'cart_pendulum.xml'}}}\ninitial_state: [0.1, 0, 0, 0, 1]\n")
+    wrong = cli("validate", path)
+    assert wrong.returncode == 2 and "initial_state: expected 4 values" in wrong.stderr and "the default," not in wrong.stderr

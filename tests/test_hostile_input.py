@@ -190,6 +190,11 @@ MODELS = {  # name -> (plant.model value, made in tmp_path, key, fragments)
     "gear=nan": (lambda t: str(mjcf(t, ('gear="1"', 'gear="nan"'))), ["non-finite", "actuator_gear"]),
     "an infinite mass": (lambda t: str(mjcf(t, ('mass="1"', 'mass="inf"'))), ["non-finite", "body_mass"]),
     "a latin-1 model": (lambda t: str(write(t, MODEL.read_text().replace("-->", "caf\xe9 -->", 1).encode("latin-1"), "m.xml")), []),
+    # custom data hsmc-mj would not read: it was ignored, the run on the identity map
+    "a misspelt hsmc:kinds": (lambda t: str(mjcf(t, ("<custom>", '<custom><text name="hsmc:kind" data="angle angle position"/>'))),
+                              ["'hsmc:kind'", "a misspelling?"]),
+    "hsmc:map as text": (lambda t: str(mjcf(t, ("<custom>", '<custom><text name="hsmc:map" data="1 0 0 0 1 0 0 0 1"/>'))),
+                         ["<text name='hsmc:map'> must be a <numeric> element"]),
 }
 
 

@@ -14,7 +14,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_valida
 from .expr import ExpressionError, parse_number
 from ..base.safe_input import excerpt
 
-__all__ = ["PAPER", "Part", "Number", "Positive", "NonNegative", "Pole", "PerturbConfig", "SwitchingConfig",
+__all__ = ["PAPER", "given", "Part", "Number", "Positive", "NonNegative", "Pole", "PerturbConfig", "SwitchingConfig",
            "rectangular"]
 
 # The paper's section 4, for the defaults.
@@ -54,6 +54,22 @@ Number = Annotated[float, BeforeValidator(_number)]
 Positive = Annotated[float, BeforeValidator(_number), Field(gt=0)]
 NonNegative = Annotated[float, BeforeValidator(_number), Field(ge=0)]
 Pole = Annotated[complex, BeforeValidator(_complex)]
+
+
+def given(model: BaseModel, key: str) -> bool:
+    """Whether ``model`` (a scenario) gives the dotted ``key`` (``controller.c``,
+    ``disturbance.terms.0.offset``) rather than leaving it, or a part above it, to its default."""
+    obj: Any = model
+    for part in key.split("."):
+        if isinstance(obj, BaseModel):
+            if part not in obj.model_fields_set:
+                return False
+            obj = getattr(obj, part)
+        elif isinstance(obj, (list, tuple)) and part.isdigit() and int(part) < len(obj):
+            obj = obj[int(part)]
+        else:
+            return True
+    return True
 
 
 class Part(BaseModel):

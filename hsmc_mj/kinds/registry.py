@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Callable, Union
 
-__all__ = ["Kind", "BuildContext", "register", "kind", "kinds", "find", "allowed", "union", "tags",
+__all__ = ["Kind", "BuildContext", "length_message", "register", "kind", "kinds", "find", "allowed", "union", "tags",
            "GROUPS", "ENTRY_POINT_GROUP", "INSTALLED_TAG"]
 
 GROUPS = ("controller", "actuator", "disturbance", "event")
@@ -93,8 +93,21 @@ class BuildContext:
 
         length = self.n if length is None else length
         if len(values) != length:
-            raise ScenarioError(self.source, key, f"expected {length} values ({what}), got {len(values)}")
+            raise ScenarioError(self.source, key, length_message(self.scenario, key, length, what, len(values)))
         return np.asarray(values, dtype=float)
+
+
+def length_message(scenario, key: str, length: int, what: str, got: int) -> str:
+    """A vector of the wrong length at ``key``; where the scenario does not give it, that it is
+    the default, the paper's plant's (a scenario of another plant met the paper's six-value
+    initial_state and three offsets as errors at keys it did not write: found by an audit)."""
+    from ..base.config import given
+
+    said = f"expected {length} values ({what}), got {got}"
+    if scenario is None or given(scenario, key):
+        return said
+    return (f"{said}: the default, made for the paper's plant (n = 3), not a value this scenario gives; "
+            f"give {key} for this plant, or extend a shipped scenario of a plant like it")
 
 
 _KINDS: dict[str, dict[str, Kind]] = {g: {} for g in GROUPS}

@@ -103,6 +103,26 @@ def state_names(n: int) -> list[str]:
     return [f"x{i}" for i in range(1, 2 * n + 1)]
 
 
+#: hsmc-mj's <custom> data: its name -> the element it must be
+_CUSTOM = {_MAP_NUMERIC: "numeric", _NAMES_TEXT: "text", _KINDS_TEXT: "text"}
+
+
+def _check_custom(model: mujoco.MjModel) -> None:
+    """Refuse ``<custom>`` data named ``hsmc:...`` that hsmc-mj would not read: an unknown name
+    (``hsmc:kind``) or the wrong element (a ``<text name="hsmc:map">``). Both were ignored, the
+    run silently on the identity map (found by an audit)."""
+    for element, count, obj in (("numeric", model.nnumeric, mujoco.mjtObj.mjOBJ_NUMERIC),
+                                ("text", model.ntext, mujoco.mjtObj.mjOBJ_TEXT)):
+        for i in range(count):
+            name = mujoco.mj_id2name(model, obj, i) or ""
+            if not name.startswith("hsmc:") or _CUSTOM.get(name) == element:
+                continue
+            known = ", ".join(f"<{kind} name={key!r}>" for key, kind in _CUSTOM.items())
+            if name in _CUSTOM:
+                raise ModelError(f"<{element} name={name!r}> must be a <{_CUSTOM[name]}> element; hsmc-mj reads {known}")
+            raise ModelError(f"<{element} name={name!r}> is not custom data hsmc-mj reads ({known}): a misspelling?")
+
+
 def _custom_numeric(model: mujoco.MjModel, name: str) -> np.ndarray | None:
     for i in range(model.nnumeric):
         if mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_NUMERIC, i) == name:
@@ -254,6 +274,7 @@ class Plant:
         """Wrap ``model``, reading the coordinate map, names and kinds from its ``<custom>``
         data unless given (defaults: the identity map, the joints' names, kinds by joint type)."""
         nq, nv = model.nq, model.nv
+        _check_custom(model)
         bad = non_finite_fields(model)
         if bad:
             raise ModelError(f"the model holds non-finite numbers (NaN or inf) in {', '.join(bad[:6])}"

@@ -130,9 +130,9 @@ def per_state(values: dict[str, float], plant: Plant, source: str, key: str, def
     return out
 
 
-def _vector(values: list[float], n: int, source: str, key: str, what: str) -> np.ndarray:
+def _vector(values: list[float], n: int, source: str, key: str, what: str, scenario: Scenario | None = None) -> np.ndarray:
     if len(values) != n:
-        raise ScenarioError(source, key, f"expected {n} values ({what}), got {len(values)}")
+        raise ScenarioError(source, key, registry.length_message(scenario, key, n, what, len(values)))
     return np.asarray(values, dtype=float)
 
 
@@ -156,7 +156,7 @@ def make_disturbance(scenario: Scenario, ctx: BuildContext) -> Disturbance:
     profiles: list[Profile] = [registry.kind("disturbance", term.type).builder(term, ctx, f"disturbance.terms.{j}")
                                for j, term in enumerate(cfg.terms)]
     if cfg.bound is not None:
-        bound = _vector(cfg.bound, n, source, "disturbance.bound", "dbar, one per paper coordinate")
+        bound = _vector(cfg.bound, n, source, "disturbance.bound", "dbar, one per paper coordinate", scenario)
     else:
         bound = sum((p.bound for p in profiles), np.zeros(n))
     return Disturbance(n, profiles, cfg.injection, bound)
@@ -172,7 +172,7 @@ def build(scenario: Scenario, source: str, scenario_dir: Path, observers: list[O
     nominal = load_plant(scenario, source, scenario_dir)
     n = nominal.n
     names = state_names(n)
-    x0 = _vector(scenario.initial_state, 2 * n, source, "initial_state", f"the paper's state {names[0]}..{names[-1]}")
+    x0 = _vector(scenario.initial_state, 2 * n, source, "initial_state", f"the paper's state {names[0]}..{names[-1]}", scenario)
     ctx = BuildContext(scenario, source, Path(scenario_dir), n, nominal_plant=nominal)
     disturbance = make_disturbance(scenario, ctx)
     ctx.dbar = disturbance.bound

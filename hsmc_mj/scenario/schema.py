@@ -62,9 +62,9 @@ MAX_STEPS = 1e12
 
 class TimingConfig(Part):
     timestep: Positive = 1e-3
-    """Physics step [s]."""
+    """Physics step [s]; it replaces the model's own `<option timestep=>`."""
     integrator: Literal["rk4", "euler", "implicit", "implicitfast"] = "rk4"
-    """MuJoCo's integrator."""
+    """MuJoCo's integrator; it replaces the model's own `<option integrator=>`."""
     control_period: Positive | None = None  # default: every physics step
     """Control period [s], a whole multiple of `timestep` (zero-order hold); default: every physics step."""
     duration: Positive = 10.0
