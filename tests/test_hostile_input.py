@@ -563,6 +563,11 @@ def test_runs_prints_whole_paths_at_80_and_120_columns(tmp_path):
         assert proc.returncode == 0 and "…" not in proc.stdout
         for f in files:
             assert str(f) in proc.stdout, (columns, str(f), proc.stdout)
+        # nothing past the terminal but a path on a line of its own (the table ran to 155 columns)
+        lines = proc.stdout.splitlines()
+        whole = {f"recordings in {folder}", *map(str, files)}
+        assert all(len(line) <= int(columns) or line in whole for line in lines), proc.stdout
+        assert sum(line.strip().startswith("paper_fig3,") or "paper_fig3 " in line for line in lines) == 2
 
 
 # ---------------------------------------------------------------------------------------------

@@ -94,6 +94,21 @@ def replay(path: Path, web: bool, console: Console, err: Console, web_port: int 
         return subprocess.call(rerun_command() + [str(rrd)])
 
 
+def _stacked_runs(console: Console, folder: Path, found) -> None:
+    """The recordings one by one: the path (whole, to copy), then its scenario, date, duration,
+    status and result on an indented line."""
+    console.print(f"recordings in {folder}", highlight=False, markup=False, soft_wrap=True)
+    for path, meta in found:
+        console.print(str(path), highlight=False, markup=False, soft_wrap=True)
+        if meta is None:
+            console.print("  unreadable", highlight=False)
+            continue
+        result = "[green]pass[/green]" if meta.get("passed") else "[red]FAIL[/red]"
+        when = meta.get("created", "?").replace("T", " ").replace("+00:00", "")
+        console.print(f"  {escape(str(meta['scenario']))}, {when} UTC, {meta['end_time']:.4g} of {meta['duration']:.4g} s, "
+                      f"{escape(str(meta['status']))}, {result}", highlight=False)
+
+
 def list_runs(folder: Path, console: Console) -> int:
     """The table of the recordings in ``folder`` (or of the one recording ``folder`` names);
     what is not a regular file is skipped, an unreadable recording is a row saying so and,
@@ -112,7 +127,7 @@ def list_runs(folder: Path, console: Console) -> int:
     if not found:
         console.print(f"no recordings in {folder}")
         return 0
-    from ..base.console import print_table
+    from ..base.console import _natural_width, print_table
 
     table = Table(title=f"recordings in {escape(str(folder))}")
     # the file column holds the path a user can copy, whole: never wrapped nor cut (the table is
@@ -128,7 +143,10 @@ def list_runs(folder: Path, console: Console) -> int:
         result = "[green]pass[/green]" if meta.get("passed") else "[red]FAIL[/red]"
         table.add_row(shown, escape(str(meta["scenario"])), meta.get("created", "?").replace("T", " ").replace("+00:00", ""),
                       f"{meta['end_time']:.4g} / {meta['duration']:.4g}", escape(str(meta["status"])), result)
-    print_table(console, table)
+    if _natural_width(console, table) <= console.width:
+        print_table(console, table)
+    else:  # narrower than the table (it ran past an 80-column terminal): each path whole on its line, its row below
+        _stacked_runs(console, folder, found)
     for exc in errors.values():
         console.print(f"unreadable: {exc}", highlight=False, soft_wrap=True, markup=False)
     return 0
