@@ -1,4 +1,4 @@
-"""What the CLI shows in a terminal (or a log) of 80 columns. ``hsmc-mj --help``: each
+"""What the CLI shows in a terminal (or a log), at 80 columns most of all. ``hsmc-mj --help``: each
 command's line is the first sentence of its docstring, wrapped to the panel (typer's rich mode
 kept the docstring's own line breaks there, so entries wrapped raggedly and ran on for whole
 paragraphs); no reStructuredText backticks in any command's help (``run`` was shown
@@ -10,7 +10,7 @@ import os
 import re
 import subprocess
 
-from conftest import hsmc_mj_command
+from conftest import SCENARIOS as SCENARIOS_DIR, hsmc_mj_command
 
 WIDTH = 80
 
@@ -97,3 +97,21 @@ def test_a_runs_sources_are_each_beside_its_check_at_80_columns():
         assert all(len(m) - len(m.lstrip()) == column for m in more), (first, more)  # hanging under the source
         text = " ".join([first[column:].strip()] + [m.strip() for m in more])
         assert text == sources[key], (key, text)
+
+
+def test_a_settling_time_past_a_shortened_runs_end_is_marked_so():
+    """A run shortened with --set timing.duration=2 cannot show a settling time bounded at
+    2.3 s: it failed like a real miss (found by an audit). It still fails, marked, with why;
+    a check whose bound lies inside the run is not marked."""
+    from hsmc_mj.analysis.expectations import Check, evaluate
+
+    metrics = {"end_time": 2.0, "settle_time.x3": None, "settle_time.x1": None}
+    records = evaluate([Check("settle_time.x3", "lt", 2.3), Check("settle_time.x1", "lt", 1.5)], metrics)
+    assert [(r["passed"], r["past_the_end"]) for r in records] == [(False, True), (False, False)]
+    env = dict(os.environ, COLUMNS="120", NO_COLOR="1", CI="1")
+    done = subprocess.run([*hsmc_mj_command(), "run", str(SCENARIOS_DIR / "class" / "ball_beam_hsmc.yaml"), "--record", "none",
+                           "--set", "timing.duration=2"], env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 1
+    [row] = [line for line in done.stdout.splitlines() if line.strip().startswith("settle_time.x3 < 2.3") and "│" in line]
+    assert row.rstrip().endswith("FAIL*")
+    assert "* not settled by the run's end, t = 2 s, before the check's bound" in done.stdout

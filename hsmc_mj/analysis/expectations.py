@@ -222,11 +222,17 @@ def decides_one_run(check: Check, over: Over | None) -> bool:
 
 
 def evaluate(checks: list[Check], metrics: dict[str, Any], over: Over | None = None) -> list[dict[str, Any]]:
-    """One record per check: key, the check as text, expected, actual, passed, and whether
-    this one run decides it (``decides``: false for a claim that holds only as a rate)."""
+    """One record per check: key, the check as text, expected, actual, passed, whether this
+    one run decides it (``decides``: false for a claim that holds only as a rate), and whether
+    it is a settling time the run ended too early to show (``past_the_end``: not settled, and
+    its bound beyond the run's end, as in a run shortened with --set timing.duration)."""
     out = []
+    end = metrics.get("end_time")
     for c in checks:
         actual = metrics.get(c.key)
+        # a settling time whose bound lies past the run's end: a run this short cannot show it
+        unseen = (c.key.startswith("settle_time.") and actual is None and c.op in ("lt", "le")
+                  and isinstance(end, (int, float)) and isinstance(c.expected, (int, float)) and c.expected > end)
         out.append(
             {
                 "key": c.key,
@@ -237,6 +243,7 @@ def evaluate(checks: list[Check], metrics: dict[str, Any], over: Over | None = N
                 "implicit": c.implicit,
                 "decides": decides_one_run(c, over),
                 "source": c.source,
+                "past_the_end": unseen,
             }
         )
     return out

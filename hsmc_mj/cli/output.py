@@ -130,11 +130,16 @@ def print_summary(report: Report, console: Console) -> None:
             mark = "[green]pass[/green]" if e["passed"] else "[red]FAIL[/red]"
             if not e.get("decides", True):  # a rate over seeds: one run is a sample, not a verdict
                 mark = "holds" if e["passed"] else "misses"
+            if e.get("past_the_end"):
+                mark += "*"
             cells = [escape(e["check"]) + (" (implicit)" if e["implicit"] else ""), _fmt(e["actual"]), mark]
             et.add_row(*cells, *([escape(e.get("source") or "—")] if with_source else []))
         return et
 
     print_sourced(console, expectations, [(e["check"], e.get("source")) for e in report.expectations])
+    if any(e.get("past_the_end") for e in report.expectations):
+        console.print(f"* not settled by the run's end, t = {report.result.end_time:.4g} s, before the check's bound: "
+                      "a run this short cannot show that settling time (the scenario's own duration can)", highlight=False)
     over = report.setup.over
     if over is not None:
         console.print(f"the expectations are claims over {over.seeds} seeds derived from seed "
