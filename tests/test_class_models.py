@@ -291,3 +291,18 @@ def test_a_default_made_for_the_papers_plant_is_named_as_such(tmp_path, cli, giv
     path.write_text(f"plant: {{model: {ROOT / 'models' / 'cart_pendulum.xml'}}}\ninitial_state: [0.1, 0, 0, 0, 1]\n")
     wrong = cli("validate", path)
     assert wrong.returncode == 2 and "initial_state: expected 4 values" in wrong.stderr and "the default," not in wrong.stderr
+
+
+@pytest.mark.parametrize("model, said", [
+    ("nopkg_xyz_not_installed:suite/a.xml", "read as PACKAGE:PATH, but no package 'nopkg_xyz_not_installed' is installed"),
+    ("dm_control:suite/nothere.xml", "read as PACKAGE:PATH: the package 'dm_control' at "),
+    ("nothere.xml", "looked relative to "),
+])
+def test_a_model_not_found_says_where_it_was_looked_for(tmp_path, cli, model, said):
+    """A PACKAGE:PATH that is not there said "looked relative to the scenario's folder, the
+    working folder and the bundled models/", which is not where it was looked for (an audit)."""
+    path = tmp_path / "s.yaml"
+    path.write_text(f"extends: {ROOT / 'scenarios' / 'cart_pendulum_hsmc.yaml'}\nplant: {{model: {model!r}}}\n")
+    done = cli("validate", path)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert f"plant.model: model file {model!r} not found ({said}" in done.stderr, done.stderr

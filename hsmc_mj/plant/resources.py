@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["models_dir", "resolve_model_path"]
+__all__ = ["models_dir", "resolve_model_path", "where_looked"]
 
 
 def models_dir() -> Path:
@@ -29,6 +29,25 @@ def package_path(name: str) -> Path | None:
     if spec is None or not spec.submodule_search_locations:
         return None
     return Path(list(spec.submodule_search_locations)[0]) / rest
+
+
+def where_looked(name: str, scenario_dir: Path) -> str:
+    """Where :func:`resolve_model_path` looked for ``name``, for the message that it is not there."""
+    import importlib.util
+
+    package, sep, rest = name.partition(":")
+    if sep and rest and package.isidentifier():
+        try:
+            spec = importlib.util.find_spec(package)
+        except (ImportError, ValueError):
+            spec = None
+        inside = package_path(name)
+        if spec is None or not spec.submodule_search_locations:
+            return f"read as PACKAGE:PATH, but no package {package!r} is installed: pip install it, or give a file path"
+        if inside is not None:
+            root = list(spec.submodule_search_locations)[0]
+            return f"read as PACKAGE:PATH: the package {package!r} at {root} has no file {rest!r}"
+    return f"looked relative to {scenario_dir}, the working folder and the bundled models/"
 
 
 def resolve_model_path(name: str, scenario_dir: Path) -> Path | None:

@@ -32,7 +32,7 @@ from ..analysis.metrics import DEFAULT_TOLERANCE, MetricsAccumulator, metric_nam
 from ..plant.perturbation import compile_perturbed
 from ..plant.model import Plant, state_names
 from ..kinds.registry import BuildContext
-from ..plant.resources import resolve_model_path
+from ..plant.resources import resolve_model_path, where_looked
 from .schema import PerturbConfig, Scenario
 from ..loop.sensors import Sensor, encoder_resolution
 from ..loop.simulation import DEFAULT_LIMITS, Observer, Simulation
@@ -80,8 +80,7 @@ def load_plant(scenario: Scenario, source: str, scenario_dir: Path) -> Plant:
         odd = _not_a_file(cfg.model, scenario_dir)
         raise ScenarioError(
             source, "plant.model",
-            odd or f"model file {cfg.model!r} not found (looked relative to {scenario_dir}, the working "
-            "folder and the bundled models/)",
+            odd or f"model file {cfg.model!r} not found ({where_looked(cfg.model, scenario_dir)})",
         )
     try:
         return Plant.from_file(path, cfg.coordinates, cfg.coordinate_map, cfg.kinds)
