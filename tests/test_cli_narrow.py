@@ -115,3 +115,19 @@ def test_a_settling_time_past_a_shortened_runs_end_is_marked_so():
     [row] = [line for line in done.stdout.splitlines() if line.strip().startswith("settle_time.x3 < 2.3") and "│" in line]
     assert row.rstrip().endswith("FAIL*")
     assert "* not settled by the run's end, t = 2 s, before the check's bound" in done.stdout
+
+
+def test_check_in_80_columns_names_each_scenario_and_failed_check_whole():
+    """`check`'s table cut names in an 80-column log ('paper_fig6_h…', 'late_max_abs.…', so
+    the failing metric was never named; found by an audit): where it does not fit, a scenario a
+    line and each failed check whole on its own; the claims tables fit the 80 columns."""
+    env = dict(os.environ, COLUMNS=str(WIDTH), NO_COLOR="1", CI="1")
+    scenarios = [SCENARIOS_DIR / "class" / "tora_hsmc.yaml", SCENARIOS_DIR / "paper_fig6_hsmc.yaml"]
+    done = subprocess.run([*hsmc_mj_command(), "check", *map(str, scenarios), "--set", "timing.duration=2"], env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 1, done.stderr  # a 2 s TORA cannot settle its cart to 13 mm late
+    lines = done.stdout.splitlines()
+    assert "…" not in done.stdout and max(map(len, lines)) <= WIDTH, done.stdout
+    assert any(line.startswith("tora_hsmc: completed 20/20, t end 2 s, 4 of 5 checks passed") for line in lines)
+    assert "  failed: late_max_abs.x1 < 0.013: 0/20 seeds [0%, 16%], needs every seed" in lines
+    assert any(line.startswith("paper_fig6_hsmc: completed 20/20") for line in lines)

@@ -201,6 +201,28 @@ def check(
     raise typer.Exit(2 if invalid else (1 if failed else 0))
 
 
+def _print_check_lines(rows: list[tuple]) -> None:
+    """The pass/fail table's rows as lines: scenario, status, end, checks and result; each
+    failed check on an indented line of its own (wrapped at its spaces, names whole)."""
+    console.print("scenario checks", style="bold", highlight=False)
+    reason = 0
+    for row in rows:
+        if len(row) == 2:
+            reason += 1
+            console.print(f"{escape(row[0])}: [red]INVALID[/red] (reason {reason} below)", highlight=False)
+            continue
+        name, status, end, bad, total, wall, rec = row
+        if "interrupted" in rec:
+            console.print(f"{escape(name)}: {escape(status)}, t end {end:.3g} s, wall {wall:.2f} s: not judged, "
+                          "[yellow]STOPPED[/yellow]", highlight=False)
+            continue
+        result = "[green]pass[/green]" if not bad else "[red]FAIL[/red]"
+        console.print(f"{escape(name)}: {escape(status)}, t end {end:.3g} s, {total - len(bad)} of {total} checks "
+                      f"passed, wall {wall:.2f} s: {result}", highlight=False)
+        for failure in bad:
+            console.print(f"  failed: {escape(failure)}", highlight=False)
+
+
 def _print_check_table(rows: list[tuple]) -> tuple[int, int]:
     """The pass/fail table, one row per scenario (an invalid one: its reason below the table,
     whole); returns (invalid, failed)."""
@@ -225,7 +247,12 @@ def _print_check_table(rows: list[tuple]) -> tuple[int, int]:
             f"{total - len(bad)} of {total}" + (f"; failed: {escape('; '.join(bad))}" if bad else ""),
             "[green]pass[/green]" if not bad else "[red]FAIL[/red]", f"{wall:.2f}",
         )
-    console.print(table)
+    from ..base.console import _natural_width
+
+    if _natural_width(console, table) <= console.width:
+        console.print(table)
+    else:  # narrower (an 80-column log cut 'paper_fig6_h…', 'late_max_abs.…'): a scenario a line
+        _print_check_lines(rows)
     for i, (path, reason) in enumerate(reasons, 1):  # whole lines, never wrapped inside a cell
         console.print(f"invalid ({i}): {escape(reason)}", highlight=False, soft_wrap=True)
     return invalid, failed
@@ -240,8 +267,8 @@ def _print_claims(rec: dict) -> None:
 
     def claims(with_source: bool) -> Table:
         table = Table(title=f"{escape(rec['scenario'])}: claims over {over['seeds']} seeds derived from seed "
-                            f"{rec['base_seed']}")
-        for col in ("check", "holds on", "rate", "95% CI (Wilson)", "needs", "") + (("source",) if with_source else ()):
+                            f"{rec['base_seed']} (95% Wilson intervals)")
+        for col in ("check", "holds on", "rate", "95% CI", "needs", "") + (("source",) if with_source else ()):
             table.add_column(col)
         for c in rows:
             mark = "—" if not c["claim"] else ("[green]pass[/green]" if c["passed"] else "[red]FAIL[/red]")
