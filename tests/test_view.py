@@ -281,3 +281,35 @@ def test_a_frame_of_the_viewer_draws_the_state_and_the_text_of_the_same_sync():
     for state, t in frames:
         assert t is not None and abs(t - state) < 1e-3, window.drawn
     assert frames[-1][0] > 3.5  # and the frames kept up with the run
+
+
+def test_the_closing_frame_draws_the_last_state_under_its_text():
+    """At the run's end, hold() syncs the last state before it posts the closing text, as each
+    step does: it posted first, and a frame drew "diverged: FAILED" over the pose of the sync
+    before (found by an audit). The overlay gives u in the plant's own unit (it said N on
+    every plant; the TORA's is a torque in N m)."""
+    import types
+
+    from hsmc_mj.loop import interactive
+    from hsmc_mj.scenario.runner import prepare
+
+    setup, _ = prepare(SCENARIOS / "class" / "tora_hsmc.yaml", ["timing.duration=0.2"])
+    sim = setup.simulation
+    window = _Window(sim)
+    session = interactive.ViewerSession(sim, viewer_module=types.SimpleNamespace(launch_passive=lambda *a, **k: window),
+                                        close_at_end=True)
+    calls = []
+    sync = window.sync
+    window.sync = lambda: (calls.append("sync"), sync())[1]
+    try:
+        session.launch()
+        post = session._texts.post
+        session._texts.post = lambda texts: (calls.append(texts), post(texts))[1]
+        sim.run()
+        calls.clear()
+        session.hold("completed", None, "FAILED")
+    finally:
+        session._texts.stop()
+    assert calls[0] == "sync" and calls[1][1].endswith("completed: FAILED"), calls
+    labels, values = calls[1][0].split("\n"), calls[1][1].split("\n")
+    assert values[labels.index("u applied")].endswith(" N m")

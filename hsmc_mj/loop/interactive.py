@@ -35,6 +35,7 @@ import time
 import mujoco
 import numpy as np
 
+from ..plant.model import input_quantity
 from . import stops
 
 __all__ = ["ViewerSession", "SYNC_S", "Push"]
@@ -242,11 +243,14 @@ class ViewerSession:
             unit = "m" if sim.plant.kinds[i] == "position" else "rad"
             labels.append(f"x{2 * i + 1} {c}")
             values.append(f"{tr.x[k, 2 * i]:+.4f} {unit}" if have else "-")
+        # u in its own unit (a torque's N m, a geared motor's ctrl: it said N on every plant), four
+        # figures (two decimals read a 0.002 N m torque as +0.00; found by an audit)
+        unit = input_quantity(sim.model)["unit"]
         labels.append("u applied")
-        values.append(f"{float(tr.u[k]):+.2f} N" if have else "-")
+        values.append(f"{float(tr.u[k]):+.4g} {unit}" if have else "-")
         if "u_cmd" in tr.extras:
             labels.append("u commanded")
-            values.append(f"{float(tr.u_cmd[k]):+.2f} N" if have else "-")
+            values.append(f"{float(tr.u_cmd[k]):+.4g} {unit}" if have else "-")
         labels.append("status")
         values.append(status)
         self._texts.post(("\n".join(labels), "\n".join(values)))
@@ -333,8 +337,11 @@ class ViewerSession:
         tr = self.sim.trajectory
         last = tr.base + tr.length - 1 if tr.length else None
         text = f"{status}: {verdict}" + (f"\n{_wrap(reason)}" if reason else "")
+        # the last pose first, then its text, as on_step does (the text first drew the closing
+        # words over the pose of the sync before: found by an audit)
+        synced = self._sync()
         self._overlay(last, text + ("" if self.close_at_end else "\n(close the window to exit)"))
-        if not self._sync() or self.close_at_end:
+        if not synced or self.close_at_end:
             return
         self._texts.wait_shown(lambda: not self._alive() or stops.requested())
         while not stops.requested() and self._alive():
