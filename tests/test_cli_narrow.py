@@ -131,3 +131,32 @@ def test_check_in_80_columns_names_each_scenario_and_failed_check_whole():
     assert any(line.startswith("tora_hsmc: completed 20/20, t end 2 s, 4 of 5 checks passed") for line in lines)
     assert "  failed: late_max_abs.x1 < 0.013: 0/20 seeds [0%, 16%], needs every seed" in lines
     assert any(line.startswith("paper_fig6_hsmc: completed 20/20") for line in lines)
+
+
+def test_linearize_in_80_columns_prints_every_entry_whole():
+    """n = 4 away from the origin: the [A | B] table cut its entries in an 80-column log
+    ('664.…', '-0.00…'; found by an audit). It is split into blocks of columns, each entry the
+    --json value to six figures."""
+    import json
+
+    import numpy as np
+
+    scenario, at = str(SCENARIOS_DIR / "cart_triple_pendulum_hsmc.yaml"), "0.1,0.5,0.1,-0.5,0.1,0.5,0,0.2"
+    env = dict(os.environ, COLUMNS=str(WIDTH), NO_COLOR="1", CI="1")
+    shown = subprocess.run([*hsmc_mj_command(), "linearize", scenario, "--at", at], env=env, capture_output=True,
+                           text=True, timeout=300)
+    exact = subprocess.run([*hsmc_mj_command(), "linearize", scenario, "--at", at, "--json"], env=env, capture_output=True,
+                           text=True, timeout=300)
+    assert shown.returncode == exact.returncode == 0, shown.stderr + exact.stderr
+    lines = shown.stdout.splitlines()
+    assert "…" not in shown.stdout and max(map(len, lines)) <= WIDTH, shown.stdout
+    out = json.loads(exact.stdout)
+    values = np.column_stack([np.array(out["A"]), np.array(out["B"])])
+    cells = {}  # row name -> its entries, over the blocks
+    for line in lines:
+        parts = [p.strip() for p in line.split("│")]
+        if len(parts) > 2 and parts[1].endswith("'"):
+            cells.setdefault(parts[1][:-1], []).extend(parts[2:-1])
+    assert list(cells) == out["state_names"]
+    for i, name in enumerate(out["state_names"]):
+        assert cells[name] == [f"{v:.6g}" for v in values[i]], name

@@ -63,16 +63,35 @@ def linearize(
     if as_json:
         print(json.dumps(out, indent=2))
         return
-    names = state_names(n)
-    table = Table(title=f"A (x' = A x + B u) at {out['at']}")
-    for col in ("", *names, "B"):
-        table.add_column(col, justify="right")
-    for i, name in enumerate(names):
-        table.add_row(f"{name}'", *[f"{v:.6g}" for v in A[i]], f"{B[i]:.6g}")
-    console.print(table)
+    for table in _matrix_tables(A, B, state_names(n), f"{out['at']}"):
+        console.print(table)
     if "surface" in out:
         console.print("surface C: " + ", ".join(f"{v:.4f}" for v in ctrl.C))
         console.print("sliding-mode poles: " + ", ".join(f"{complex(p):.4g}" for p in poles))
+
+
+def _matrix_tables(A: np.ndarray, B: np.ndarray, names: list[str], at: str) -> list[Table]:
+    """[A | B] as one table where it fits the console, else in blocks of columns, each whole
+    (an 80-column log cut n = 4's entries to '664.…', '-0.00…': found by an audit)."""
+    from ..base.console import _natural_width
+
+    columns = [*names, "B"]
+    values = np.column_stack([A, B])
+    for per in range(len(columns), 0, -1):
+        blocks = [list(range(k, min(k + per, len(columns)))) for k in range(0, len(columns), per)]
+        tables = []
+        for b, cols in enumerate(blocks):
+            part = "" if len(blocks) == 1 else f", columns {columns[cols[0]]}..{columns[cols[-1]]}"
+            table = Table(title=f"A (x' = A x + B u) at {at}{part}")
+            table.add_column("")
+            for c in cols:
+                table.add_column(columns[c], justify="right", no_wrap=True)
+            for i, name in enumerate(names):
+                table.add_row(f"{name}'", *[f"{values[i, c]:.6g}" for c in cols])
+            tables.append(table)
+        if per == 1 or max(_natural_width(console, t) for t in tables) <= console.width:
+            return tables
+    return tables
 
 
 @_guard
