@@ -162,3 +162,34 @@ def test_every_threshold_of_the_shipped_scenarios_says_where_it_comes_from():
         for c in checks:
             assert c.source and c.source.startswith(("paper", "measured:", "limit:")), (
                 str(path.relative_to(SCENARIOS.parent)), c.key, c.source)
+
+
+def test_check_json_has_the_documented_layout(tmp_path, cli):
+    """`check --json` of a claim over seeds, a one-run scenario and an invalid file: each entry
+    has exactly the keys docs/scenarios.md lists for its shape (an audit found them undocumented
+    and the one line about them wrong), and a claim's rate is its count over the seeds."""
+    claim = _scenario(tmp_path, "expect: {over: {seeds: 3}, settle_time.x1: {lt: 4}}\n")
+    one = _scenario(tmp_path, "expect: {settle_time.x1: {lt: 4}}\n", name="one")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("controller: {kk: 1}\n")
+    out = tmp_path / "deeper" / "c.json"  # its missing folder is made, as documented
+    done = cli("check", claim, one, bad, "--json", out, "--set", "timing.duration=0.3")
+    assert done.returncode == 2, done.stderr
+    doc = json.loads(out.read_text())
+    assert set(doc) == {"passed", "failed", "invalid", "scenarios"} and doc["invalid"] == 1
+    by = {s["source"]: s for s in doc["scenarios"]}
+    assert set(by[str(bad)]) == {"source", "invalid"}
+    single = by[str(one)]
+    assert set(single) == {"scenario", "source", "seed", "status", "reason", "traceback", "end_time", "passed", "expectations"}
+    assert {k for e in single["expectations"] for k in e} == {"key", "check", "expected", "actual", "passed", "implicit",
+                                                              "decides", "source", "past_the_end"}
+    over = by[str(claim)]
+    assert set(over) == {"scenario", "source", "base_seed", "over", "passed", "checks", "joint", "runs"}
+    assert set(over["over"]) == {"seeds", "rate"} and isinstance(over["over"]["rate"], str)
+    for c in over["checks"]:
+        assert set(c) == {"key", "check", "claim", "holds_on", "seeds", "rate", "ci95", "failing_seeds", "passed",
+                          "implicit", "source", "actual"}
+        assert c["rate"] == c["holds_on"] / c["seeds"] and tuple(c["ci95"]) == wilson_interval(c["holds_on"], c["seeds"])
+    for r in over["runs"]:
+        assert set(r) == {"seed", "status", "end_time", "reason", "traceback", "checks"}
+        assert all(set(k) == {"key", "actual", "passed"} for k in r["checks"])
