@@ -209,7 +209,7 @@ def compute_metrics(
       included), the residual after the transient; None unless the run completed.
     * ``settle_time.xk``: see :func:`settle_time`, with ``tolerances[k]``; the end row is a
       sample like the others (a state outside the band at t = duration has not settled).
-    * ``ise.xk`` = int x_k^2 dt over the position coordinates (x_k^2 times the control period
+    * ``ise.xk`` = int x_k^2 dt for each coordinate x1, x3, ... (x_k^2 times the control period
       summed over the control-step rows; the end row is the integral's endpoint, no term);
       ``ise.angles``, ``ise.rotors`` and ``ise.positions`` sum them by kind (angles, the
       freely turning rotors, positions; ``ise.cart`` is ``ise.positions``).

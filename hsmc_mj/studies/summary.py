@@ -16,10 +16,12 @@ import math
 from typing import Any
 
 import numpy as np
+from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
 from ..analysis.stats import wilson_interval
+from ..base.console import _natural_width
 
 __all__ = ["wilson_interval", "cvar", "group_axes", "summarize", "counted", "units_line", "summary_table", "summary_markdown", "success_rows", "metric_rows", "STATUSES"]
 
@@ -164,13 +166,9 @@ def summary_table(summary: dict[str, Any], title: str, width: int | None = None)
         for r in rows:
             table.add_row(*r)
         tables.append(table)
-    units = [Text(f"units: {units_line(summary)}")] if units_line(summary) else []
-    from rich.console import Console
-
-    from ..base.console import _natural_width
-
-    measure = Console(width=width or 80)
-    if width is None or max(_natural_width(measure, t) for t in tables) <= width:
+    said = units_line(summary)
+    units = [Text(f"units: {said}")] if said else []
+    if width is None or max(_natural_width(Console(width=width), t) for t in tables) <= width:
         return tables + units
     return _stacked(summary, title) + units
 
@@ -203,6 +201,7 @@ def summary_markdown(summary: dict[str, Any], title: str) -> str:
         lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         lines += ["| " + " | ".join(r) + " |" for r in rows]
         lines.append("")
-    if units_line(summary):
-        lines += [f"Units: {units_line(summary)}", ""]
+    said = units_line(summary)
+    if said:
+        lines += [f"Units: {said}", ""]
     return "\n".join(lines)
