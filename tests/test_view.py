@@ -286,7 +286,8 @@ def test_a_frame_of_the_viewer_draws_the_state_and_the_text_of_the_same_sync():
 def test_the_closing_frame_draws_the_last_state_under_its_text():
     """At the run's end, hold() syncs the last state before it posts the closing text, as each
     step does: it posted first, and a frame drew "diverged: FAILED" over the pose of the sync
-    before (found by an audit). The overlay gives u in the plant's own unit (it said N on
+    before (found by an audit); the window opens on the plant at its start (its first frame
+    drew the model's rest pose). The overlay gives u in the plant's own unit (it said N on
     every plant; the TORA's is a torque in N m)."""
     import types
 
@@ -301,6 +302,8 @@ def test_the_closing_frame_draws_the_last_state_under_its_text():
     calls = []
     sync = window.sync
     window.sync = lambda: (calls.append("sync"), sync())[1]
+    at_launch = []  # the pose the window's first frame draws (it drew the model's rest, qpos = 0)
+    session.viewer_module.launch_passive = lambda model, data, **k: (at_launch.append(data.qpos.copy()), window)[1]
     try:
         session.launch()
         post = session._texts.post
@@ -311,5 +314,8 @@ def test_the_closing_frame_draws_the_last_state_under_its_text():
     finally:
         session._texts.stop()
     assert calls[0] == "sync" and calls[1][1].endswith("completed: FAILED"), calls
+    start = np.zeros(sim.model.nq)
+    sim.plant.write_state(types.SimpleNamespace(qpos=start, qvel=np.zeros(sim.model.nv)), sim.x0)
+    assert np.any(start != 0) and np.array_equal(at_launch[0], start)
     labels, values = calls[1][0].split("\n"), calls[1][1].split("\n")
     assert values[labels.index("u applied")].endswith(" N m")

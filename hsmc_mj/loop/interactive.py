@@ -194,8 +194,11 @@ class ViewerSession:
         if viewer is None:
             import mujoco.viewer as viewer
         before = set(threading.enumerate())
+        sim = self.sim  # the window's first frame draws the plant at its start, not at the model's rest
+        sim.plant.write_state(sim.data, sim.x0)  # pose (the run resets to it again: nothing else changes)
+        mujoco.mj_forward(sim.model, sim.data)
         # no side panels: the whole window is the plant and the overlay (Tab / Shift+Tab show them)
-        self.handle = viewer.launch_passive(self.sim.model, self.sim.data, show_left_ui=False, show_right_ui=False)
+        self.handle = viewer.launch_passive(sim.model, sim.data, show_left_ui=False, show_right_ui=False)
         self._threads = [t for t in threading.enumerate() if t not in before]  # the window's thread
         self._texts = _Texts(self.handle)
         try:
