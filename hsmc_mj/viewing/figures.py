@@ -252,7 +252,9 @@ def _force_panel(rec: Recording, force) -> None:
         force.annotate(f"peak |u| {abs(rec.u[k]):.4g} {_input(rec)['unit']} at t = {rec.t[k]:.3g} s"
                        + (f"\n({note})" if note else ""), (rec.t[k], rec.u[k]),
                        xytext=(12, -14 if rec.u[k] > 0 else 14), textcoords="offset points", fontsize=7,
-                       va="center", arrowprops={"arrowstyle": "->", "lw": 0.6, "color": "0.3"})
+                       va="center", arrowprops={"arrowstyle": "->", "lw": 0.6, "color": "0.3"},
+                       # on a white ground: over a chattering u's band it could not be read
+                       bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.85, "linewidth": 0})
     force.set_ylabel(f"{_input(rec)['quantity']}\n[{_input(rec)['unit']}]")
 
 
