@@ -173,7 +173,8 @@ def load_native() -> str | None:
         import mujoco
         import numba  # noqa: F401
     except ImportError as exc:
-        _native.append(f"numba is not installed ({exc.name}); pip install 'hsmc-mj[fast]'")
+        what = "numba is not installed" if exc.name in ("numba", "llvmlite") else f"{exc.name} cannot be imported"
+        _native.append(f"{what}; pip install 'hsmc-mj[fast]' for the compiled engine")
         return _native[0]
     libs = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*.so*")))
     if not libs:

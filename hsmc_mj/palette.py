@@ -35,7 +35,7 @@ PUSH_SCENARIO = "#ff4500"
 #: a region-of-attraction map's starts that do not settle, by outcome (colour-blind safe: the
 #: Okabe-Ito vermillion and reddish purple, and greys, none in the settling time's viridis); and
 #: the starts of a refined map not simulated, taken from their cell (roa.refine)
-ROA_OUTCOMES = {"diverged": "#d55e00", "unsettled": "#cc79a7", "failed": "#5f5f5f",
+ROA_OUTCOMES = {"diverged": "#d55e00", "unsettled": "#cc79a7", "failed": "#5f5f5f", "success_unsettled": "#56b4e9",
                 "inferred_settles": "#cfe8c9", "inferred_unsettled": "#d9d9d9"}
 
 #: every panel's set, by name (for tests and docs)

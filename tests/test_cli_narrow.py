@@ -60,12 +60,14 @@ def test_each_commands_line_is_its_first_sentence_filled_to_the_panel():
             assert len(line) + 1 + len(following.split()[0]) > column, (name, lines)
 
 
-def test_no_command_help_shows_rst_backticks():
+def test_no_command_help_shows_rst_backticks_or_cuts_a_word():
+    """Nor cuts a word of an option's help at 80 columns (--trajectory's 'y1…', --connect's
+    URL 'rerun+http://127.0.0.1:…': a newcomer's audit)."""
     from hsmc_mj.cli.app import app
 
     for info in app.registered_commands:
         text = _help(info.callback.__name__)
-        assert "``" not in text, (info.callback.__name__, text)
+        assert "``" not in text and "…" not in text, (info.callback.__name__, text)
 
 
 def test_a_runs_sources_are_each_beside_its_check_at_80_columns():

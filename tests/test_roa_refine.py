@@ -115,7 +115,7 @@ def test_refined_roa_study_equals_brute_force_cell_for_cell(tmp_path):
     title = re.search(r"<title>(.*?)</title>", (tmp_path / "refined" / "study.html").read_text()).group(1)
     assert title.endswith(f": {len(simulated)} runs and {len(inferred)} starts inferred from their cells, {n} of {n} starts"), title
     assert re.search(r"<title>(.*?)</title>", (tmp_path / "brute" / "study.html").read_text()).group(1).endswith(f": {n} of {n} runs")
-    assert "<p>Units: s (settle_time.x1, settle_time.x3, settle_time.x5); N or N m (max_abs_u);" in (tmp_path / "brute" / "study.html").read_text()
+    assert "<p>Units: s (settle_time.x1, settle_time.x3, settle_time.x5); N (max_abs_u); rad² s (ise.angles); m² s (ise.cart)." in (tmp_path / "brute" / "study.html").read_text()
     # resumed, it has nothing left to run and the same rows
     again = run(reduced_roa(tmp_path, 4), tmp_path / "refined", SerialExecutor(), resume=True)
     assert again.ran == 0 and again.rows == refined.rows

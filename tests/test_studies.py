@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import ROOT, run_cli
+from conftest import ROOT, SCENARIOS, run_cli
 from hsmc_mj.errors import ScenarioError
 from hsmc_mj.studies.engine import run_study
 from hsmc_mj.studies.executors import Executor, ProcessExecutor, SerialExecutor
@@ -558,3 +558,37 @@ def test_the_roa_map_tells_a_divergence_from_a_start_that_did_not_settle():
         px, py = ax.transData.transform((xs[j], ys[i]))
         pixel = image[int(round(height - py)), int(round(px))]
         np.testing.assert_allclose(pixel, to_rgb(ROA_OUTCOMES[name]), atol=2 / 255)
+
+
+def test_a_study_of_another_plant_is_summarized_and_mapped_in_its_own_terms(tmp_path):
+    """Found by an audit of studies on the class members: the default summary_metrics, the
+    paper's keys, refused every plant of two coordinates ('settle_time.x5' is not a metric); the
+    units line was generic for a study of one plant; the ROA map drew a ball's position in
+    degrees, called the mark the paper's start and the colour the slowest angle; a success
+    whose settle metrics were not reached was white, the colour of a start not run."""
+    from hsmc_mj.studies.roa import OUTCOMES, draw_roa, outcome
+
+    tora = tmp_path / "tora.yaml"
+    tora.write_text(f"name: tora\nbase: {SCENARIOS / 'class' / 'tora_hsmc.yaml'}\nset: {{timing.duration: 0.5}}\n"
+                    "axes:\n  - {key: controller.k, values: [1.0, 1.5]}\n")
+    done = run_cli("sweep", tora, "--out", tmp_path / "tora", "--jobs", "1", "--no-progress")
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((tmp_path / "tora" / "summary.json").read_text())
+    metrics = set(next(iter(summary["groups"].values()))["metrics"])
+    assert metrics == {"settle_time.x1", "max_abs_u", "ise.rotors", "ise.cart"}  # no free rotor's settling
+    assert "units: s (settle_time.x1); N m (max_abs_u); rad² s (ise.rotors); m² s (ise.cart)" in done.stdout
+    coords = [("beam", "angle"), ("ball", "position")]
+    grids = {"all": {"success": np.ones((2, 2)), "settle": np.array([[1.0, np.nan], [1.0, 1.0]]),
+                     "outcome": np.array([[np.nan, float(list(OUTCOMES).index("success_unsettled"))], [np.nan, np.nan]])}}
+    fig = draw_roa(grids, "initial_state.0", "initial_state.2", [-0.1, 0.1], [-0.2, 0.2], "map", [0.0, 0.1], coords=coords,
+                   mark_label="marked start", settle=["settle_time.x1", "settle_time.x3"], verb="succeed")
+    [ax] = [a for a in fig.axes if a.images]
+    assert ax.get_xlabel() == "x1(0): beam [deg]" and ax.get_ylabel() == "x3(0): ball [m]"
+    lo, hi = ax.get_ylim()
+    assert (lo, hi) == pytest.approx((-0.4, 0.4))  # metres, not 180/pi times them
+    assert ax.get_title().endswith("100% of 4 starts succeed")
+    [legend] = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == [OUTCOMES["success_unsettled"], "marked start"]
+    [bar] = [a for a in fig.axes if a is not ax]
+    assert bar.get_ylabel() == "settling time [s] (slowest of x1, x3)"
+    assert outcome({"status": "completed", "success": True, "settle_time.x3": None}, ["settle_time.x3"]) == "success_unsettled"

@@ -84,18 +84,63 @@ class PreparedStudy:
     fingerprint: str
     #: the memory of one run's trajectory block (the first run's: what a worker holds per run)
     run_bytes: int = 0
+    #: the plant every run steps, where no axis changes it (its units on the summary and the map)
+    plant: PlantFacts | None = None
+
+
+@dataclass(frozen=True)
+class PlantFacts:
+    """What a study's summary and map say of its plant: coordinate names and kinds, the input's
+    unit, and whether it is the paper's plant (whose start the ROA map marks by that name)."""
+
+    names: tuple[str, ...]
+    kinds: tuple[str, ...]
+    u_unit: str
+    paper: bool
+
+
+#: keys that change the plant itself: a study with an axis over one has no single plant's units
+_PLANT_KEYS = ("plant.model", "plant.kinds", "plant.coordinates", "plant.coordinate_map")
+
+
+def plant_facts(study: Study, setup) -> PlantFacts | None:
+    """The plant's facts where every run steps the same one (no axis over a _PLANT_KEYS key)."""
+    from ..plant.model import input_quantity
+    from ..recorders.rerun_blueprint import PAPER_COORDINATES
+
+    keys = [a.key or "" for a in study.axes] + [k for a in study.axes for v in (a.variants or {}).values() for k in v]
+    if any(k.startswith(_PLANT_KEYS) or k == "plant" for k in keys):
+        return None
+    p = setup.nominal_plant
+    return PlantFacts(tuple(p.names), tuple(p.kinds), input_quantity(setup.simulation.model)["unit"],
+                      tuple(p.names) == PAPER_COORDINATES)
+
+
+def default_summary_metrics(plant) -> list[str]:
+    """What a study summarizes unless it says: each coordinate's settling time but a free
+    rotor's, max |u| and the ISE of each kind the plant has (the paper's plant: settle_time.x1,
+    .x3, .x5, max_abs_u, ise.angles, ise.cart). A fixed list of the paper's keys refused every
+    plant of two coordinates ('settle_time.x5' is not a metric; found by an audit)."""
+    kinds = list(plant.kinds)
+    settle = [f"settle_time.x{2 * i + 1}" for i, k in enumerate(kinds) if k != "rotor"]
+    positions = "ise.cart" if "cart" in plant.names else "ise.positions"
+    ise = [key for key, kind in (("ise.angles", "angle"), ("ise.rotors", "rotor"), (positions, "position")) if kind in kinds]
+    return [*settle, "max_abs_u", *ise]
 
 
 def prepare(study: Study, source: str) -> PreparedStudy:
     """Validate everything (exit 2 before anything runs) and fix the study's identity."""
     plan = Plan(study, source)
     setup = plan.validate()
+    if study.summary_metrics is None:  # by the plant (the study's identity holds the list)
+        study.summary_metrics = default_summary_metrics(setup.nominal_plant)
     check_metric_keys(study, metric_names(setup.nominal_plant), source)
     columns = row_columns(plan.columns(), setup.nominal_plant)
     resolved = setup.scenario.model_dump(mode="json")
     resolved.pop("seed", None)  # the first run's seed is derived, not part of the study's identity
     identity = study_identity(study, setup, resolved, code_files=plan.code_files)
-    return PreparedStudy(plan, columns, identity, fingerprint_of(identity), setup.simulation.trajectory.block.nbytes)
+    return PreparedStudy(plan, columns, identity, fingerprint_of(identity), setup.simulation.trajectory.block.nbytes,
+                         plant_facts(study, setup))
 
 
 def prepare_study(study: Study, source: str) -> tuple[Plan, dict[str, str], str]:
@@ -120,7 +165,7 @@ def run_study(study: Study, source: str, out: Path, executor: Executor, *, resum
         done = _open_folder(study, source, out, prepared, resume, overwrite, console)
         bar = StudyProgress(len(prepared.plan), len(done), study.name or "study", console) if progress else None
         ran, interrupted = _run_pending(study, out, prepared, executor, done, fmt, part_rows, bar)
-        outcome = finish_study(study, out, prepared.columns, len(prepared.plan), source)
+        outcome = finish_study(study, out, prepared.columns, len(prepared.plan), source, prepared.plant)
     outcome.ran, outcome.interrupted, outcome.executor = ran, interrupted, executor.name
     return outcome
 
@@ -204,11 +249,15 @@ def _done_on_resume(runs_dir: Path, columns: dict[str, str], out: Path, console:
     return {r["index"] for r in rows}
 
 
-def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int, source: str) -> StudyOutcome:
+def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int, source: str,
+                 plant: PlantFacts | None = None) -> StudyOutcome:
     """Summarize the rows on disk (and draw the ROA map), then the study's page
-    (``study.html``, :mod:`.page`): also what a resumed study ends with."""
+    (``study.html``, :mod:`.page`): also what a resumed study ends with. ``plant``: the one
+    plant every run steps, if so (the units it gives the summary and the map)."""
     rows = read_rows(out / "runs", columns)
     summary = summarize(rows, group_axes(study), study.summary_metrics, planned)
+    if plant is not None:
+        summary["plant"] = {"coordinates": list(plant.names), "kinds": list(plant.kinds), "u_unit": plant.u_unit}
     write_text(out / SUMMARY_JSON, json.dumps(summary, indent=2) + "\n")
     write_text(out / SUMMARY_MD, summary_markdown(summary, study.name or "study"))
     outcome = StudyOutcome(out, planned, rows, summary)
@@ -221,7 +270,10 @@ def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int,
             order = enumerated_values(axes[roa.panels])
             grids = {str(p): grids.get(str(p), _empty(len(ys), len(xs))) for p in order}
         title = study.description or study.name or "region of attraction"
-        fig = draw_roa(grids, roa.x, roa.y, xs, ys, title, roa.mark)
+        coords = None if plant is None else list(zip(plant.names, plant.kinds))
+        fig = draw_roa(grids, roa.x, roa.y, xs, ys, title, roa.mark, coords=coords,
+                       mark_label="paper's start" if plant is None or plant.paper else "marked start", settle=roa.settle,
+                       verb="settle" if any(k.startswith("settle_time") for k in study.success) else "succeed")
         outcome.figure = out / ROA_PNG
         from .roa_rerun import log_roa_rrd
 

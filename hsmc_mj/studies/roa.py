@@ -30,28 +30,43 @@ OUTCOMES = {
     "inferred_unsettled": "does not settle: inferred from its cell's simulated border (not simulated)",
     "diverged": "diverged",
     "unsettled": "completed, not settled in the horizon",
+    "success_unsettled": "a success by the study's rule, its settle metrics not reached in the horizon",
     "failed": "failed (control law undefined) or invalid",
 }
 
 
-def _label(key: str) -> str:
-    """initial_state.k is x_{k+1}(0), the paper's name for it."""
+#: the paper's plant, where no other is given: x1, x3 angles, x5 the cart
+_PAPER = [("lower", "angle"), ("upper", "angle"), ("cart", "position")]
+
+
+def _axis(key: str, coords: list[tuple[str, str]] | None) -> tuple[str, float]:
+    """An axis's label and the factor its values are drawn at: initial_state.k is x_{k+1}(0),
+    named by its coordinate, an angle's or a rotor's in degrees (read faster), a position's in
+    m, a rate in rad/s or m/s (a ball's position was drawn in 'deg': found by an audit); any
+    other key as it is."""
     head, _, tail = key.partition(".")
-    return f"x{int(tail) + 1}(0)" if head == "initial_state" and tail.isdigit() else key
+    if head != "initial_state" or not tail.isdigit():
+        return key, 1.0
+    k = int(tail)
+    coords = coords or _PAPER
+    if k // 2 >= len(coords):
+        return f"x{k + 1}(0)", 1.0
+    name, kind = coords[k // 2]
+    position = kind == "position"
+    if k % 2:
+        return f"x{k + 1}(0): {name} rate [{'m/s' if position else 'rad/s'}]", 1.0
+    return (f"x{k + 1}(0): {name} [m]", 1.0) if position else (f"x{k + 1}(0): {name} [deg]", 180 / math.pi)
 
 
-def _degrees(key: str) -> bool:
-    # initial_state.0 and .2 are the angles x1, x3: show degrees, which people read faster
-    return key in ("initial_state.0", "initial_state.2")
-
-
-def outcome(row: dict[str, Any]) -> str | None:
-    """A row's :data:`OUTCOMES` key; None for a simulated start that settled."""
+def outcome(row: dict[str, Any], settle: list[str] | None = None) -> str | None:
+    """A row's :data:`OUTCOMES` key; None for a simulated start that settled. A success whose
+    ``settle`` metrics are not all reached (the default rule, "it completed", on a short
+    horizon) has its own: it was drawn white, the colour of a start not run."""
     ok, status = bool(row.get("success")), row.get("status")
     if status == "inferred":  # a refined map's start taken from its cell (roa.refine)
         return "inferred_settles" if ok else "inferred_unsettled"
     if ok:
-        return None
+        return "success_unsettled" if settle and any(row.get(m) is None for m in settle) else None
     return {"diverged": "diverged", "completed": "unsettled"}.get(status, "failed")
 
 
@@ -73,7 +88,7 @@ def roa_grids(rows: list[dict[str, Any]], x: str, y: str, xs: list[float], ys: l
             continue
         ok = bool(r.get("success"))
         g["success"][i, j] = 1.0 if ok else 0.0
-        g["outcome"][i, j] = codes.get(outcome(r), np.nan)
+        g["outcome"][i, j] = codes.get(outcome(r, settle), np.nan)
         if r.get("status") == "inferred":  # a refined map's start taken from its cell: no settle time
             g.setdefault("inferred", np.zeros((len(ys), len(xs)), dtype=bool))[i, j] = True
         times = [r.get(m) for m in settle]
@@ -102,18 +117,21 @@ def _draw_outcomes(ax, g: dict[str, np.ndarray], extent: list[float]) -> None:
 
 
 def draw_roa(grids: dict[str, dict[str, np.ndarray]], x: str, y: str, xs: list[float], ys: list[float],
-             title: str, mark: list[float] | None = None):
-    """The figure: one heat-map panel per controller, a shared settling-time colour bar."""
+             title: str, mark: list[float] | None = None, coords: list[tuple[str, str]] | None = None,
+             mark_label: str = "paper's start", settle: list[str] | None = None, verb: str = "settle"):
+    """The figure: one heat-map panel per controller, a shared settling-time colour bar.
+    ``coords``: the plant's (name, kind) per coordinate, for the axes' names and units (default:
+    the paper's plant); ``settle``: the metrics whose slowest is the colour; ``verb``: what a
+    success is, in the panels' titles ("settle"; "succeed" where the rule is not settling)."""
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     names = list(grids)
-    scale = (180 / math.pi) if _degrees(x) and _degrees(y) else 1.0
-    unit = " [deg]" if scale != 1.0 else ""
+    (x_label, sx), (y_label, sy) = _axis(x, coords), _axis(y, coords)
     dx = (xs[1] - xs[0]) / 2 if len(xs) > 1 else 0.5
     dy = (ys[1] - ys[0]) / 2 if len(ys) > 1 else 0.5
-    extent = [(xs[0] - dx) * scale, (xs[-1] + dx) * scale, (ys[0] - dy) * scale, (ys[-1] + dy) * scale]
+    extent = [(xs[0] - dx) * sx, (xs[-1] + dx) * sx, (ys[0] - dy) * sy, (ys[-1] + dy) * sy]
     finite = [g["settle"][np.isfinite(g["settle"])] for g in grids.values()]
     vmax = max((float(f.max()) for f in finite if f.size), default=1.0)
     fig = Figure(figsize=(4.2 * len(names) + 1.2, 4.4), layout="constrained")
@@ -126,23 +144,26 @@ def draw_roa(grids: dict[str, dict[str, np.ndarray]], x: str, y: str, xs: list[f
                           vmin=0.0, vmax=vmax, interpolation="nearest")
         run = np.isfinite(g["success"])
         share = float(np.nansum(g["success"]) / run.sum()) if run.any() else float("nan")
-        ax.set_title(f"{name}\n{share:.0%} of {int(run.sum())} starts settle", fontsize=10)
+        ax.set_title(f"{name}\n{share:.0%} of {int(run.sum())} starts {verb}", fontsize=10)
         ax.set_label(name)
         if mark is not None:
-            ax.plot([mark[0] * scale], [mark[1] * scale], marker="*", color="red", markeredgecolor="white", markeredgewidth=0.6,
+            ax.plot([mark[0] * sx], [mark[1] * sy], marker="*", color="red", markeredgecolor="white", markeredgewidth=0.6,
                     markersize=11, linestyle="none")  # edged: legible on the vermillion of a divergence
-        ax.set_xlabel(f"{_label(x)}{unit}")
-    axes[0].set_ylabel(f"{_label(y)}{unit}")
+        ax.set_xlabel(x_label)
+    axes[0].set_ylabel(y_label)
     if image is not None:
-        fig.colorbar(image, ax=list(axes), label="settling time [s] (slowest angle)", shrink=0.9)
+        slowest = ", ".join(k.removeprefix("settle_time.") for k in settle) if settle else "x1, x3"
+        fig.colorbar(image, ax=list(axes), label=f"settling time [s] (slowest of {slowest})", shrink=0.9)
     shown = _outcomes_shown(grids)
     handles = [Patch(color=palette.ROA_OUTCOMES[k], label=OUTCOMES[k]) for k in shown]
     if mark is not None:
         handles.append(Line2D([], [], marker="*", color="red", markeredgecolor="white", linestyle="none",
-                              markersize=11, label="paper's start"))
+                              markersize=11, label=mark_label))
     # below the panels, never over a cell (inside the last panel it hid settled starts)
     if handles:
-        fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 3), fontsize=8, frameon=False)
+        # one column under a single panel (a long entry ran past the figure's edges)
+        fig.legend(handles=handles, loc="outside lower center", ncols=1 if len(names) == 1 else min(len(handles), 3),
+                   fontsize=8, frameon=False)
     fig.suptitle(title, fontsize=11)
     return fig
 

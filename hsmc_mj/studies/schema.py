@@ -220,8 +220,8 @@ class Study(Part):
     samples: Annotated[int, Field(ge=1)] | None = None
     # checks (the expect: format) on a run's metrics that make it a success; default: it completed
     success: dict[str, Any] = Field(default_factory=dict)
-    summary_metrics: list[str] = Field(default_factory=lambda: [
-        "settle_time.x1", "settle_time.x3", "settle_time.x5", "max_abs_u", "ise.angles", "ise.cart"])
+    # default: by the plant (studies.engine.default_summary_metrics)
+    summary_metrics: list[str] | None = None
     roa: RoaConfig | None = None
     tune: TuneConfig | None = None
 

@@ -102,14 +102,17 @@ def counted(summary: dict[str, Any], planned: int | None = None) -> str:
 
 def units_line(summary: dict[str, Any]) -> str:
     """The units of the summarized metrics, each unit once with its metrics: "s
-    (settle_time.x1, settle_time.x3); rad² s (ise.angles)" (generic where the groups' plants
-    may differ: the input in N or N m); "" if no metric has one."""
+    (settle_time.x1, settle_time.x3); rad² s (ise.angles)": the plant's where the summary has
+    one (``plant``: every run stepped it), else generic (the input in N or N m, a coordinate in
+    rad or m); "" if no metric has one."""
     from ..analysis.metrics import metric_unit
 
+    plant = summary.get("plant") or {}
+    kinds, u_unit = plant.get("kinds"), plant.get("u_unit")
     keys = dict.fromkeys(k for g in summary["groups"].values() for k in g["metrics"])
     by_unit: dict[str, list[str]] = {}
     for key in keys:
-        unit = metric_unit(key)
+        unit = metric_unit(key, tuple(kinds) if kinds else None, u_unit)
         if unit:
             by_unit.setdefault(unit, []).append(key)
     return "; ".join(f"{u} ({', '.join(ks)})" for u, ks in by_unit.items())
