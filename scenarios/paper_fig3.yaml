@@ -41,7 +41,7 @@ metrics:
   # about 1.2 Hz with an RMS of 0.0037 rad and peaks of 0.006-0.012 rad in x1 (seeds 0..39,
   # t > 4 s; 6e-4 rad with the disturbance off, the same with sat switching: it is the
   # disturbance's response, not chattering). A 0.01 rad band would make "settled" a matter of
-  # the seed; 0.02 rad is 5 RMS (README: claims over seeds).
+  # the seed; 0.02 rad is 5 RMS (docs/scenarios.md: claims over seeds).
   tolerance: {angle: 0.02, position: 0.05, rate: 0.5}
 
 expect:                                    # the paper's claims, checked by `hsmc-mj check`

@@ -162,3 +162,19 @@ def test_linearize_in_80_columns_prints_every_entry_whole():
     assert list(cells) == out["state_names"]
     for i, name in enumerate(out["state_names"]):
         assert cells[name] == [f"{v:.6g}" for v in values[i]], name
+
+
+def test_a_slow_start_on_the_compiled_engine_says_numba_is_compiling():
+    """The first compiled run of a law spends ~10 s in numba before t moves: the slow-run line
+    said only 'no simulated time yet', which read like a stuck controller (a newcomer's audit)."""
+    import types
+
+    from hsmc_mj.cli.slow import _line
+
+    def sim(engine, t):
+        return types.SimpleNamespace(data=types.SimpleNamespace(time=t), control_period=1e-3, steps=10_000, timestep=1e-3,
+                                     controller=None, _engine=(engine, None))
+
+    assert "numba is compiling the law" in _line(sim("compiled", 0.0), 3.2)
+    assert "numba" not in _line(sim("python", 0.0), 3.2)
+    assert "numba" not in _line(sim("compiled", 0.01), 3.2) and "slower than real time" in _line(sim("compiled", 0.01), 3.2)

@@ -1,6 +1,6 @@
 """A super-twisting (second-order) sliding-mode law on the paper's last layer S_n: a plug-in.
 
-Written against hsmc-mj's public plug-in protocol only (``hsmc_mj``, ``hsmc_mj.compilable``) (README: "Bring your own controller"):
+Written against hsmc-mj's public plug-in protocol only (``hsmc_mj``, ``hsmc_mj.compilable``) (docs/plugins.md):
 a class built as ``SuperTwistingHSMC(context, **params)`` with ``compute(x, f, b)`` and
 ``reset()``, and a compiled form of the same law (``compiled_law``) so that it also runs on
 the compiled engine, bit for bit.

@@ -1,6 +1,6 @@
 # A controller the paper does not have, plugged in from a file: the super-twisting
 # (second-order) sliding-mode law on the HSMC's last layer S_n (super_twisting.py beside this
-# file; README: "Bring your own controller"). Same plant, start, disturbances, bands and
+# file; docs/plugins.md). Same plant, start, disturbances, bands and
 # surfaces (c, lambdas) as paper_fig3.yaml; only the reaching law differs: u is continuous.
 #   hsmc-mj run examples/super_twisting/super_twisting.yaml
 #   hsmc-mj check examples/super_twisting/super_twisting.yaml

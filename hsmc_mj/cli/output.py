@@ -144,8 +144,8 @@ def print_summary(report: Report, console: Console) -> None:
     if over is not None:
         console.print(f"the expectations are claims over {over.seeds} seeds derived from seed "
                       f"{report.setup.scenario.seed}; this run is seed {report.setup.scenario.seed} itself, a "
-                      f"sample. `hsmc-mj check {escape(report.setup.source)}` runs the {over.seeds} and judges "
-                      "each check by its rate", highlight=False)  # wrapped at the terminal's width
+                      f"sample. `hsmc-mj check {escape(report.setup.source)}` (with this run's --set options, if "
+                      f"any) runs the {over.seeds} and judges each check by its rate.", highlight=False)  # wrapped
     verdict = "[green]PASSED[/green]" if report.passed else "[red]FAILED[/red]"
     console.print(f"{escape(report.name)}: {verdict}")
 

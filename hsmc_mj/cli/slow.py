@@ -32,6 +32,8 @@ def _line(sim, elapsed: float) -> str:
     steps = t / period if period > 0 else 0.0
     per_step = f"; {elapsed / steps:.3g} s of wall time per control step" if steps >= 1 else ""
     slower = f"{elapsed / t:.3g}x slower than real time" if t > 0 else "no simulated time yet"
+    if t == 0 and (getattr(sim, "_engine", None) or ("",))[0] == "compiled":  # numba's first build of the law
+        slower += " (numba is compiling the law for the compiled engine: once, then cached)"
     who = getattr(sim.controller, "label", None)
     hint = f" (is {who} the slow part?)" if who and steps >= 1 else ""
     return (f"hsmc-mj: t = {t:.4g} s of {sim.steps * sim.timestep:g} s simulated in {elapsed:.1f} s: "
