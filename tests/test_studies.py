@@ -327,6 +327,9 @@ def test_tune_runs_a_tiny_search_through_the_cli(tmp_path):
     result = json.loads((out / "tune.json").read_text())
     assert 0.5 <= result["best"]["controller.k"] <= 3.0 and 0.0 <= result["best"]["controller.eta"] <= 0.2
     assert result["feasible"] and math.isfinite(result["cost"])
+    # what it minimized, on screen and in tune.json (it printed only "best cost ...")
+    assert result["cost_terms"] == {"ise.angles": 1.0, "max_abs_u": 1e-3} and result["force_bound"] == 1000
+    assert "minimized: 1 ise.angles + 0.001 max_abs_u, averaged over the cases; max |u| at most 1000" in proc.stdout
     import pyarrow.parquet as pq
 
     rows = pq.read_table(out / "evaluations").to_pylist()

@@ -255,7 +255,7 @@ def tune(
     divergence and a force bound, with scipy.optimize; candidates run on the same executors."""
     from ..studies.executors import make_executor
     from ..studies.schema import load_study
-    from ..studies.tune import run_tune
+    from ..studies.tune import cost_said, run_tune
 
     study, path = load_study(study_file)
     if study.type != "tune":
@@ -270,6 +270,7 @@ def tune(
     jobs = _planned_jobs(executor, jobs, address, None, 0)
     with make_executor(executor, jobs, address) as ex:
         result = run_tune(plan, ex, out, fmt=fmt, maxiter=maxiter, console=console, resume=resume, overwrite=overwrite)
+    console.print(cost_said(plan), highlight=False)
     console.print(f"best cost {result.cost:.6g} after {result.evaluations} candidates ({'feasible' if result.feasible else 'INFEASIBLE'})", highlight=False)
     for key, value in result.best.items():
         console.print(f"  --set {key}={value:.6g}", highlight=False)

@@ -33,7 +33,7 @@ from .results import ResultsWriteError, ResultWriter, clear, clear_temporary, re
 from .schema import Study
 from .worker import Task, metric_columns, row_columns
 
-__all__ = ["TunePlan", "TuneResult", "run_tune", "row_score", "row_cost", "row_miss", "row_feasible", "search_runs", "check_budget"]
+__all__ = ["TunePlan", "TuneResult", "run_tune", "cost_said", "row_score", "row_cost", "row_miss", "row_feasible", "search_runs", "check_budget"]
 
 
 def search_runs(method: str, maxiter: int, popsize: int, parameters: int, cases: int) -> int:
@@ -356,5 +356,16 @@ def _run_tune(plan: TunePlan, executor: Executor, out: Path, fmt: str, maxiter: 
         "study": plan.study.name, "best": best, "cost": result.cost, "feasible": best_met,
         "candidates": result.evaluations, "runs": state["index"], "history": result.history,
         "message": message, "set": [encode_override(k, v) for k, v in best.items()],
+        "cost_terms": dict(plan.cfg.cost.terms), "force_bound": plan.cfg.cost.force_bound, "penalty": plan.cfg.cost.penalty,
     }, indent=2) + "\n")
     return result
+
+
+def cost_said(plan: TunePlan) -> str:
+    """What the search minimized, in words: its terms and weights, over how many cases (a tune
+    said only "best cost 0.00148"; found by an audit)."""
+    cost = plan.cfg.cost
+    terms = " + ".join(f"{w:g} {k}" for k, w in cost.terms.items())
+    bound = f"; max |u| at most {cost.force_bound:g}" if cost.force_bound is not None else ""
+    return (f"minimized: {terms}, averaged over the cases{bound}; a candidate that diverges"
+            f"{' or breaks the bound' if bound else ''} costs {cost.penalty:g} x (1 + how far it missed)")
