@@ -190,7 +190,7 @@ def test_a_sweep_without_variants_is_summarized_by_the_alternatives_it_compares(
     controllers) has no variants axis: its summary has a group per controller, not one group
     "all" pooling them. A grid, a range of seeds and sampled axes are conditions each
     controller is pooled over; an ROA map's x and y too."""
-    from hsmc_mj.studies.summary import group_axes, summarize
+    from hsmc_mj.studies.summary import group_axes, grouping_line, pooled_axes, summarize
 
     axes = [{"key": "controller.compensator", "values": ["robust", "none"]},
             {"key": "controller.k", "values": [1.5, 3.0]},
@@ -199,6 +199,10 @@ def test_a_sweep_without_variants_is_summarized_by_the_alternatives_it_compares(
             {"key": "seed", "values": [1, 2]}]
     study, _ = load_study(write_study(tmp_path, axes=axes, samples=2))
     assert group_axes(study) == ["controller.compensator", "controller.k"]
+    # and the summary says what each group pooled (an audit: a group mixed two gains, unsaid)
+    assert pooled_axes(study) == ["initial_state.0", "plant.perturb.mass.cart", "seed"]
+    said = grouping_line({"group_by": group_axes(study), "pooled_over": pooled_axes(study)})
+    assert said == "groups: controller.compensator, controller.k; each pooled over: initial_state.0, plant.perturb.mass.cart, seed"
     rows = [{"controller.compensator": c, "controller.k": k, "status": "completed", "success": True}
             for c in ("robust", "none") for k in (1.5, 3.0) for _ in range(3)]
     summary = summarize(rows, group_axes(study), [])

@@ -33,7 +33,7 @@ from .page import write_study_page
 from .refine import refined_rows
 from .roa import draw_roa, roa_grids, save_roa
 from .schema import Study
-from .summary import group_axes, summarize, summary_markdown
+from .summary import group_axes, pooled_axes, summarize, summary_markdown
 from .worker import Task, row_columns
 
 __all__ = ["StudyOutcome", "PreparedStudy", "prepare", "prepare_study", "run_study", "finish_study", "check_metric_keys"]
@@ -256,6 +256,7 @@ def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int,
     plant every run steps, if so (the units it gives the summary and the map)."""
     rows = read_rows(out / "runs", columns)
     summary = summarize(rows, group_axes(study), study.summary_metrics, planned)
+    summary["pooled_over"] = pooled_axes(study)
     if plant is not None:
         summary["plant"] = {"coordinates": list(plant.names), "kinds": list(plant.kinds), "u_unit": plant.u_unit}
     write_text(out / SUMMARY_JSON, json.dumps(summary, indent=2) + "\n")

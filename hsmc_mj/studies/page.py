@@ -18,7 +18,7 @@ from typing import Any
 from ..base.html import escape, figure, href, page, write_page
 from .outputs import META, PAGE, ROA_PNG, SUMMARY_JSON, SUMMARY_MD
 from .schema import Study
-from .summary import counted, metric_rows, success_rows, units_line
+from .summary import counted, grouping_line, metric_rows, success_rows, units_line
 
 __all__ = ["study_page", "write_study_page"]
 
@@ -69,6 +69,7 @@ def study_page(study: Study, source: str, out: Path, summary: dict[str, Any], ro
             f"<code>{escape(command)} --overwrite</code>; continue a stopped one with "
             f"<code>{escape(command)} --resume</code> (which rewrites this page).</p>",
             "<h2>Success</h2>", _rule(study), _table(*success_rows(summary)),
+            f"<p>{escape(grouping_line(summary)[0].upper() + grouping_line(summary)[1:])}.</p>" if grouping_line(summary) else "",
             "<h2>Metrics of the completed runs</h2>", _table(*metric_rows(summary)),
             f"<p>Units: {escape(units_line(summary))}.</p>" if units_line(summary) else ""]
     if roa_png is not None and roa_png.is_file():

@@ -23,7 +23,7 @@ from rich.text import Text
 from ..analysis.stats import wilson_interval
 from ..base.console import _natural_width
 
-__all__ = ["wilson_interval", "cvar", "group_axes", "summarize", "counted", "units_line", "summary_table", "summary_markdown", "success_rows", "metric_rows", "STATUSES"]
+__all__ = ["wilson_interval", "cvar", "group_axes", "summarize", "counted", "units_line", "pooled_axes", "grouping_line", "summary_table", "summary_markdown", "success_rows", "metric_rows", "STATUSES"]
 
 #: a run's status; "inferred": a start of a refined ROA map taken from its cell, not simulated
 STATUSES = ("completed", "diverged", "failed", "invalid", "error", "inferred")
@@ -73,6 +73,21 @@ def group_axes(study) -> list[str]:
     pooled = {study.roa.x, study.roa.y} if getattr(study, "roa", None) is not None else set()
     return [a.name for a in study.axes
             if a.kind == "variants" or (a.kind == "values" and a.key != "seed" and a.name not in pooled)]
+
+
+def pooled_axes(study) -> list[str]:
+    """The axes each group of the summary pools its runs over (all but :func:`group_axes`)."""
+    grouped = set(group_axes(study))
+    return [a.name for a in study.axes if a.name not in grouped]
+
+
+def grouping_line(summary: dict[str, Any]) -> str:
+    """What the groups are and what each pools, for a reader of the tables: "groups:
+    controller.compensator; each pooled over: controller.k (grid), seed" ("" for none)."""
+    by, pooled = summary.get("group_by") or [], summary.get("pooled_over") or []
+    if not pooled:
+        return ""
+    return f"groups: {', '.join(by) if by else 'all runs'}; each pooled over: {', '.join(pooled)}"
 
 
 def summarize(rows: list[dict[str, Any]], group_by: list[str], metrics: list[str], planned: int | None = None) -> dict[str, Any]:
@@ -169,8 +184,8 @@ def summary_table(summary: dict[str, Any], title: str, width: int | None = None)
         for r in rows:
             table.add_row(*r)
         tables.append(table)
-    said = units_line(summary)
-    units = [Text(f"units: {said}")] if said else []
+    said, grouped = units_line(summary), grouping_line(summary)
+    units = ([Text(grouped)] if grouped else []) + ([Text(f"units: {said}")] if said else [])
     if width is None or max(_natural_width(Console(width=width), t) for t in tables) <= width:
         return tables + units
     return _stacked(summary, title) + units
@@ -204,7 +219,9 @@ def summary_markdown(summary: dict[str, Any], title: str) -> str:
         lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         lines += ["| " + " | ".join(r) + " |" for r in rows]
         lines.append("")
-    said = units_line(summary)
+    said, grouped = units_line(summary), grouping_line(summary)
+    if grouped:
+        lines += [grouped[0].upper() + grouped[1:] + ".", ""]
     if said:
         lines += [f"Units: {said}", ""]
     return "\n".join(lines)
