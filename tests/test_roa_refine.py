@@ -128,3 +128,16 @@ def test_refine_refuses_an_axis_that_is_not_on_the_map(tmp_path):
     path.write_text(yaml.safe_dump(study, sort_keys=False))
     with pytest.raises(Exception, match="roa.refine"):
         load_study(path)
+
+
+def test_a_refined_study_announces_starts_not_runs(tmp_path):
+    """It said "338 runs on 2 worker(s)" and simulated 145 (found by an audit)."""
+    from conftest import run_cli
+
+    done = run_cli("sweep", reduced_roa(tmp_path, 2, num=5, duration=0.3), "--out", tmp_path / "out", "--jobs", "1",
+                   "--no-progress")
+    assert done.returncode == 0, done.stderr
+    first = done.stdout.splitlines()[0]
+    assert first.startswith("roa_paper: 50 starts, simulated where roa.refine needs them, on 1 worker(s)"), first
+    ran = int(re.search(r"^ran (\d+) runs", done.stdout, re.M).group(1))
+    assert ran < 50

@@ -172,7 +172,9 @@ def sweep(
     jobs = _planned_jobs(executor, jobs, address, len(plan), prepared.run_bytes)
     start = time.perf_counter()
     with make_executor(executor, jobs, address) as ex:
-        console.print(f"{study.name}: {len(plan)} runs on {ex.workers} worker(s) ({ex.name}) -> {out}", highlight=False)
+        refined = study.roa is not None and study.roa.refine not in (None, 1)  # simulates only the starts it needs
+        planned = f"{len(plan)} starts, simulated where roa.refine needs them," if refined else f"{len(plan)} runs"
+        console.print(f"{study.name}: {planned} on {ex.workers} worker(s) ({ex.name}) -> {out}", highlight=False)
         outcome = run_study(study, str(path), out, ex, resume=resume, overwrite=overwrite, fmt=fmt,
                             console=err_console, progress=not no_progress, part_rows=part_rows)
     wall = time.perf_counter() - start
