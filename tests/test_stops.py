@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -169,7 +170,14 @@ def test_a_stop_while_simulating_keeps_every_row_so_far(tmp_path, signals, group
     run.wait_for("rows in the MCAP", lambda: (run.temporary(".mcap") or 0) > 30_000)
     run.send(*signals, group=group)
     code, out, err = run.finish()
-    k = check_complete(run, code, out, err, signals[0], stopped=True)
+    # the first signal handled is the one the run names: sent back to back, two signals reach a
+    # process of several threads in either order on a loaded machine (a thread the kernel gives
+    # the first may not run before the main thread takes the second: seen once in CI)
+    first = re.match(r"hsmc-mj: (SIG[A-Z]+): stopping the run", err)
+    assert first and first.group(1) in {s.name for s in signals}, err
+    if len(set(signals)) > 1:  # (two of one signal may merge into one: the kernel does not queue them)
+        assert re.search(r"^hsmc-mj: SIG[A-Z]+: still finishing the recordings", err, re.M), err
+    k = check_complete(run, code, out, err, signal.Signals[first.group(1)], stopped=True)
     assert 1000 < k < 300_000
 
 
