@@ -13,7 +13,7 @@ import numpy as np
 from ..plant.model import Plant, state_names
 from ..loop.simulation import RunResult
 
-__all__ = ["compute_metrics", "metric_names", "metric_unit", "settle_time", "MetricsAccumulator", "DEFAULT_TOLERANCE"]
+__all__ = ["compute_metrics", "metric_names", "metric_unit", "ise_keys", "settle_time", "MetricsAccumulator", "DEFAULT_TOLERANCE"]
 
 #: Settling tolerances by kind: 0.02 rad (1.15 deg), 0.05 m, 0.5 rad/s or m/s. In the paper's
 #: run the eq. (39) disturbance keeps the angles wandering after settling with peaks up to
@@ -53,6 +53,14 @@ def metric_unit(key: str, kinds: tuple[str, ...] | None = None, u_unit: str | No
     if head in ("final", "final_abs", "max_abs", "late_max_abs") or key == "max_abs_x5":
         return base if k % 2 == 0 else " or ".join(f"{b}/s" for b in base.split(" or "))
     return None
+
+
+def ise_keys(names, kinds) -> list[str]:
+    """The ISE sums a plant of these coordinate ``names`` and ``kinds`` has, by kind:
+    ``ise.angles``, ``ise.rotors``, and its positions' as ``ise.cart`` where it has a cart
+    (the paper's name) or ``ise.positions`` (a ball's): no "ise.cart 0" without one."""
+    positions = "ise.cart" if "cart" in names else "ise.positions"
+    return [key for key, kind in (("ise.angles", "angle"), ("ise.rotors", "rotor"), (positions, "position")) if kind in kinds]
 
 
 def settle_time(t: np.ndarray, v: np.ndarray, tol: float, completed: bool) -> float | None:

@@ -16,7 +16,7 @@ from ..base.jsonable import clean as _clean
 from ..errors import ScenarioError
 from ..kinds.plugin_errors import COMPILE_HINT, where  # noqa: F401  (COMPILE_HINT: its old home)
 from ..base.fileio import write_atomic
-from ..analysis.metrics import metric_unit
+from ..analysis.metrics import ise_keys, metric_unit
 from ..plant.model import input_quantity, state_names
 from ..scenario.runner import Report
 
@@ -103,10 +103,7 @@ def print_summary(report: Report, console: Console) -> None:
     mt.add_column("metric", no_wrap=True)
     mt.add_column("value", justify="right", no_wrap=True)
     mt.add_column("unit", no_wrap=True)
-    # the ISE of each kind the plant has (no "ise.cart 0" without a cart; a ball's is its positions')
-    positions = "ise.cart" if "cart" in report.setup.nominal_plant.names else "ise.positions"
-    ise = [key for key, kind in (("ise.angles", "angle"), ("ise.rotors", "rotor"), (positions, "position")) if kind in kinds]
-    for key in ("max_abs_u", *ise, "chattering", "chattering_late"):
+    for key in ("max_abs_u", *ise_keys(report.setup.nominal_plant.names, kinds), "chattering", "chattering_late"):
         mt.add_row(key, _fmt(m.get(key)), metric_unit(key, kinds, u_unit))
     print_table(console, mt)
     bounds = report.actuator_range

@@ -187,6 +187,7 @@ class ViewerSession:
         self._mouse = np.zeros_like(sim.data.xfrc_applied)  # the viewer's part of xfrc_applied
         self._every = max(1, int(round(SYNC_S / sim.control_period)))
         self._qfrc = np.zeros(sim.model.nv)
+        self._u_unit = input_quantity(sim.model)["unit"]  # the overlay's u: N, N m or ctrl
         self.closed = False
 
     def launch(self) -> None:
@@ -248,7 +249,7 @@ class ViewerSession:
             values.append(f"{tr.x[k, 2 * i]:+.4f} {unit}" if have else "-")
         # u in its own unit (a torque's N m, a geared motor's ctrl: it said N on every plant), four
         # figures (two decimals read a 0.002 N m torque as +0.00; found by an audit)
-        unit = input_quantity(sim.model)["unit"]
+        unit = self._u_unit
         labels.append("u applied")
         values.append(f"{float(tr.u[k]):+.4g} {unit}" if have else "-")
         if "u_cmd" in tr.extras:

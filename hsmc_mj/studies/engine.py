@@ -20,7 +20,7 @@ from rich.console import Console
 from ..errors import ScenarioError
 from ..loop import stops
 from ..analysis.expectations import parse_expectations
-from ..analysis.metrics import metric_names
+from ..analysis.metrics import ise_keys, metric_names
 from .axes import enumerated_values
 from .executors import Executor
 from .plan import Plan
@@ -123,9 +123,7 @@ def default_summary_metrics(plant) -> list[str]:
     plant of two coordinates ('settle_time.x5' is not a metric; found by an audit)."""
     kinds = list(plant.kinds)
     settle = [f"settle_time.x{2 * i + 1}" for i, k in enumerate(kinds) if k != "rotor"]
-    positions = "ise.cart" if "cart" in plant.names else "ise.positions"
-    ise = [key for key, kind in (("ise.angles", "angle"), ("ise.rotors", "rotor"), (positions, "position")) if kind in kinds]
-    return [*settle, "max_abs_u", *ise]
+    return [*settle, "max_abs_u", *ise_keys(plant.names, kinds)]
 
 
 def prepare(study: Study, source: str) -> PreparedStudy:

@@ -64,14 +64,15 @@ def study_page(study: Study, source: str, out: Path, summary: dict[str, Any], ro
     """The page of the study ``study`` (read from ``source``) whose results are in ``out``."""
     name = study.name or "study"
     command = f"hsmc-mj sweep {shlex.quote(source)} --out {shlex.quote(str(out))}"
+    grouped, units = grouping_line(summary), units_line(summary)
     body = [f"<p>{escape(study.description)}</p>" if study.description else "",
             f"<p>On disk: {escape(counted(summary))} planned ({escape(study.type)} study). Re-run with "
             f"<code>{escape(command)} --overwrite</code>; continue a stopped one with "
             f"<code>{escape(command)} --resume</code> (which rewrites this page).</p>",
             "<h2>Success</h2>", _rule(study), _table(*success_rows(summary)),
-            f"<p>{escape(grouping_line(summary)[0].upper() + grouping_line(summary)[1:])}.</p>" if grouping_line(summary) else "",
+            f"<p>{escape(grouped[0].upper() + grouped[1:])}.</p>" if grouped else "",
             "<h2>Metrics of the completed runs</h2>", _table(*metric_rows(summary)),
-            f"<p>Units: {escape(units_line(summary))}.</p>" if units_line(summary) else ""]
+            f"<p>Units: {escape(units)}.</p>" if units else ""]
     if roa_png is not None and roa_png.is_file():
         body += ["<h2>Region of attraction</h2>", figure("the region of attraction (hsmc-mj sweep)", roa_png)]
     body += ["<h2>Files</h2>", _files(out, rrd)]
