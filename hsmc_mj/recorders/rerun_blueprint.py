@@ -8,10 +8,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from .. import palette
+from ..plant.paper import is_paper
 from .rerun_entities import ENTITY
 
-__all__ = ["blueprint", "eye_controls", "input_title", "warm", "COLUMN_SHARES", "D_COLORS", "EYE_DIRECTION", "EYE_DISTANCE",
-           "PAPER_COORDINATES"]
+__all__ = ["blueprint", "eye_controls", "input_title", "warm", "COLUMN_SHARES", "D_COLORS", "EYE_DIRECTION", "EYE_DISTANCE"]
 
 #: the default 3D camera: from the -y side (the rods swing in the x-z plane), a little above,
 #: at EYE_DISTANCE times the size of the cart and rods (so the cart's travel stays in view)
@@ -37,10 +37,6 @@ def eye_controls(model) -> rrb.EyeControls3D:
     size = float(max(hi - lo))
     eye = target + EYE_DISTANCE * size * EYE_DIRECTION / np.linalg.norm(EYE_DIRECTION)
     return rrb.EyeControls3D(kind="Orbital", position=eye.tolist(), look_target=target.tolist(), eye_up=[0, 0, 1])
-
-
-#: the paper's plant (Figs 3-5 are its figures): its coordinates, in order
-PAPER_COORDINATES = ("lower", "upper", "cart")
 
 
 def _plots(whole) -> callable:
@@ -102,7 +98,7 @@ def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
     names = list(coordinate_names or [])
     kinds = palette.kinds_of(names, coordinate_kinds)
     n = len(names)
-    paper = tuple(names) == PAPER_COORDINATES
+    paper = is_paper(names)
 
     def fig(k: int) -> str:
         return f" (Fig. {k})" if paper else ""

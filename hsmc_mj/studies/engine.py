@@ -21,6 +21,7 @@ from ..errors import ScenarioError
 from ..loop import stops
 from ..analysis.expectations import parse_expectations
 from ..analysis.metrics import ise_keys, metric_names
+from ..plant.paper import is_paper
 from .axes import enumerated_values
 from .executors import Executor
 from .plan import Plan
@@ -106,14 +107,13 @@ _PLANT_KEYS = ("plant.model", "plant.kinds", "plant.coordinates", "plant.coordin
 def plant_facts(study: Study, setup) -> PlantFacts | None:
     """The plant's facts where every run steps the same one (no axis over a _PLANT_KEYS key)."""
     from ..plant.model import input_quantity
-    from ..recorders.rerun_blueprint import PAPER_COORDINATES
 
     keys = [a.key or "" for a in study.axes] + [k for a in study.axes for v in (a.variants or {}).values() for k in v]
     if any(k.startswith(_PLANT_KEYS) or k == "plant" for k in keys):
         return None
     p = setup.nominal_plant
     return PlantFacts(tuple(p.names), tuple(p.kinds), input_quantity(setup.simulation.model)["unit"],
-                      tuple(p.names) == PAPER_COORDINATES)
+                      is_paper(p.names))
 
 
 def default_summary_metrics(plant) -> list[str]:

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from .. import palette
+from ..plant.paper import PAPER_COORDINATES, PAPER_KINDS
 
 __all__ = ["roa_grids", "draw_roa", "save_roa", "OUTCOMES", "outcome"]
 
@@ -35,10 +36,6 @@ OUTCOMES = {
 }
 
 
-#: the paper's plant, where no other is given: x1, x3 angles, x5 the cart
-_PAPER = [("lower", "angle"), ("upper", "angle"), ("cart", "position")]
-
-
 def _axis(key: str, coords: list[tuple[str, str]] | None) -> tuple[str, float]:
     """An axis's label and the factor its values are drawn at: initial_state.k is x_{k+1}(0),
     named by its coordinate, an angle's or a rotor's in degrees (read faster), a position's in
@@ -48,7 +45,7 @@ def _axis(key: str, coords: list[tuple[str, str]] | None) -> tuple[str, float]:
     if head != "initial_state" or not tail.isdigit():
         return key, 1.0
     k = int(tail)
-    coords = coords or _PAPER
+    coords = coords or list(zip(PAPER_COORDINATES, PAPER_KINDS))
     if k // 2 >= len(coords):
         return f"x{k + 1}(0)", 1.0
     name, kind = coords[k // 2]
