@@ -247,9 +247,9 @@ def _print_check_table(rows: list[tuple]) -> tuple[int, int]:
             f"{total - len(bad)} of {total}" + (f"; failed: {escape('; '.join(bad))}" if bad else ""),
             "[green]pass[/green]" if not bad else "[red]FAIL[/red]", f"{wall:.2f}",
         )
-    from ..base.console import _natural_width
+    from ..base.console import fits
 
-    if _natural_width(console, table) <= console.width:
+    if fits(console, table):
         console.print(table)
     else:  # narrower (an 80-column log cut 'paper_fig6_h…', 'late_max_abs.…'): a scenario a line
         _print_check_lines(rows)

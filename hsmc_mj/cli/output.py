@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from ..base.console import _natural_width, print_table
+from ..base.console import fits, print_table
 from ..base.jsonable import clean as _clean
 from ..errors import ScenarioError
 from ..kinds.plugin_errors import COMPILE_HINT, where  # noqa: F401  (COMPILE_HINT: its old home)
@@ -43,7 +43,7 @@ def _state_table(names: list[str], rows: list[tuple[str, list[str]]], console: C
         wide.add_column(col, justify="right", no_wrap=True)
     for label, values in rows:
         wide.add_row(label, *values)
-    if _natural_width(console, wide) <= console.width:
+    if fits(console, wide):
         return wide
     tall = Table(title="state (paper coordinates)", show_edge=False)
     tall.add_column("", no_wrap=True)
@@ -61,7 +61,7 @@ def print_sourced(console: Console, make_table, sources: list[tuple[str, str | N
     said = [(check, src) for check, src in sources if src]
     if said:
         table = make_table(True)
-        if _natural_width(console, table) <= console.width:
+        if fits(console, table):
             console.print(table)
             return
     print_table(console, make_table(False))

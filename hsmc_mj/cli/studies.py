@@ -191,14 +191,14 @@ def class_table(header: list[str], cells: list[list[str]], width: int) -> list:
     from rich.table import Table
     from rich.text import Text
 
-    from ..base.console import _natural_width
+    from ..base.console import fits
 
     table = Table(show_edge=False, header_style="bold")
     for h in header:
         table.add_column(escape(h), no_wrap=True)  # "[s]" is text, not markup
     for row in cells:
         table.add_row(*(escape(c) for c in row))
-    if _natural_width(console, table) <= width:
+    if fits(console, table, width=width):
         return [table]
     out = []
     for member, controller, *values in cells:

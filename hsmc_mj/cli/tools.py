@@ -73,7 +73,7 @@ def linearize(
 def _matrix_tables(A: np.ndarray, B: np.ndarray, names: list[str], at: str) -> list[Table]:
     """[A | B] as one table where it fits the console, else in blocks of columns, each whole
     (an 80-column log cut n = 4's entries to '664.…', '-0.00…': found by an audit)."""
-    from ..base.console import _natural_width
+    from ..base.console import fits
 
     columns = [*names, "B"]
     values = np.column_stack([A, B])
@@ -89,7 +89,7 @@ def _matrix_tables(A: np.ndarray, B: np.ndarray, names: list[str], at: str) -> l
             for i, name in enumerate(names):
                 table.add_row(f"{name}'", *[f"{values[i, c]:.6g}" for c in cols])
             tables.append(table)
-        if per == 1 or max(_natural_width(console, t) for t in tables) <= console.width:
+        if per == 1 or fits(console, *tables):
             return tables
     return tables
 

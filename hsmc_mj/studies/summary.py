@@ -21,7 +21,7 @@ from rich.table import Table
 from rich.text import Text
 
 from ..analysis.stats import wilson_interval
-from ..base.console import _natural_width
+from ..base.console import fits
 
 __all__ = ["wilson_interval", "cvar", "group_axes", "summarize", "counted", "units_line", "pooled_axes", "grouping_line", "summary_table", "summary_markdown", "success_rows", "metric_rows", "STATUSES"]
 
@@ -186,7 +186,7 @@ def summary_table(summary: dict[str, Any], title: str, width: int | None = None)
         tables.append(table)
     said, grouped = units_line(summary), grouping_line(summary)
     units = ([Text(grouped)] if grouped else []) + ([Text(f"units: {said}")] if said else [])
-    if width is None or max(_natural_width(Console(width=width), t) for t in tables) <= width:
+    if width is None or fits(Console(width=width), *tables):
         return tables + units
     return _stacked(summary, title) + units
 

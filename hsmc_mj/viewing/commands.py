@@ -127,7 +127,7 @@ def list_runs(folder: Path, console: Console) -> int:
     if not found:
         console.print(f"no recordings in {folder}")
         return 0
-    from ..base.console import _natural_width, print_table
+    from ..base.console import fits, print_table
 
     table = Table(title=f"recordings in {escape(str(folder))}")
     # the file column holds the path a user can copy, whole: never wrapped nor cut (the table is
@@ -143,7 +143,7 @@ def list_runs(folder: Path, console: Console) -> int:
         result = "[green]pass[/green]" if meta.get("passed") else "[red]FAIL[/red]"
         table.add_row(shown, escape(str(meta["scenario"])), meta.get("created", "?").replace("T", " ").replace("+00:00", ""),
                       f"{meta['end_time']:.4g} / {meta['duration']:.4g}", escape(str(meta["status"])), result)
-    if _natural_width(console, table) <= console.width:
+    if fits(console, table):
         print_table(console, table)
     else:  # narrower than the table (it ran past an 80-column terminal): each path whole on its line, its row below
         _stacked_runs(console, folder, found)
