@@ -219,7 +219,7 @@ def test_plot_has_units_on_every_axis_and_angles_apart_from_the_cart(paper_recor
     rec = load(paper_recordings["hsmc"][0])
     fig = run_figure(rec)
     units = {name: ax.get_ylabel().split("\n")[1] for name, ax in _axes_by_label(fig).items()}
-    assert units == {"angles": "[rad]", "cart position": "[m]", "force": "[N]", "push |F|": "[N]",
+    assert units == {"angles": "[rad]", "cart position": "[m]", "force": "[N]",  # no pushes: no push panel
                      "layer surfaces": "[rad/s, m/s]", "subsystem surfaces": "[rad/s, m/s]",
                      "d1": "[rad/s²]", "d2": "[rad/s²]", "d3": "[m/s²]"}
     assert fig.axes[-1].get_xlabel() == "t [s]"
@@ -303,6 +303,25 @@ def test_a_scenario_push_is_drawn_in_the_push_panel_and_the_rrd(tmp_path):
               if c.entity_path == "/signals/disturbances/push_scenario" and not c.is_static]
     values = np.concatenate([np.asarray(c.to_record_batch().column("Scalars:scalars").flatten()) for c in chunks])
     assert values.max() == 50.0 and values[-1] == 0.0
+
+
+def test_only_a_run_with_pushes_has_a_push_panel(paper_recordings, tmp_path):
+    """A run without pushes has no push panel (not an empty one saying so): its figure has one
+    panel fewer than the same run with a push, which has the panel with the push's line."""
+    from hsmc_mj.analysis.figures import run_figure
+
+    without = run_figure(load(paper_recordings["hsmc"][0]))
+    assert "push |F|" not in _axes_by_label(without)
+    assert not [t for ax in without.axes for t in _texts(ax) if "push" in t]
+    push = "events=[{type: push, time: 0.3, body: cart, force: [30, 0, 40], duration: 0.1}]"
+    setup, resolved = prepare(SCENARIOS / "paper_fig3.yaml", ["timing.duration=0.6", push])
+    rec = make_recorder(setup, resolved, tmp_path, ("rrd",))
+    run_setup(setup, resolved)
+    pushed = run_figure(load(rec.paths[0]))
+    assert len(_curves(_axes_by_label(pushed)["push |F|"])) == 1
+    assert len(pushed.axes) == len(without.axes) + 1
+    assert [ax.get_ylabel() for ax in pushed.axes if ax.get_ylabel() != "push |F|\n[N]"] == \
+        [ax.get_ylabel() for ax in without.axes]
 
 
 def _texts(ax) -> list[str]:

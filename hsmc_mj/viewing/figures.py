@@ -258,16 +258,14 @@ def _force_panel(rec: Recording, force) -> None:
     force.set_ylabel(f"{_input(rec)['quantity']}\n[{_input(rec)['unit']}]")
 
 
-def _push_panel(rec: Recording, ax) -> None:
-    pushes = _pushes(rec)
+def _push_panel(rec: Recording, ax, pushes) -> None:
+    """The scenario's and the viewer's pushes (``pushes``, none empty), a step line each."""
     for source, color in (("scenario", palette.push_color(None)), ("viewer", palette.push_color(0))):
         mine = [p for p in pushes if p.source == source]
         if mine:
             t, f = push_steps(mine, float(rec.t[0]) if rec.t.size else 0.0)
             t, f = np.append(t, rec.t[-1]), np.append(f, 0.0)
             ax.plot(t, f, lw=1.2, color=color, label=f"{source} push |F| ({', '.join(sorted({p.body for p in mine}))})")
-    if not pushes:
-        ax.text(0.5, 0.5, "no pushes", transform=ax.transAxes, ha="center", va="center", color="0.4")
     ax.set_ylabel("push |F|\n[N]")
 
 
@@ -304,7 +302,8 @@ def run_figure(rec: Recording) -> Figure:
     """One recording's panels, each axis with its units, the time axes shared: the angles
     [rad] and the cart position [m] apart (and their measured values y, with sensors), the
     control force [N] (applied u, the commanded u_cmd with an actuator chain, its parts, the
-    peak named), the pushes |F| [N], the layer and subsystem surfaces, each disturbance d_i on
+    peak named), the pushes |F| [N] (only in a run that had any: an empty panel would take a
+    panel's height from the others), the layer and subsystem surfaces, each disturbance d_i on
     a panel of its own (d1 is not hidden under d2). Colours: :mod:`hsmc_mj.palette`, as in
     Rerun. Legends sit outside the panels. A run that ended on an error (a divergence) or had
     warnings has a red line at that time on every panel, numbered; the messages are printed in
@@ -312,17 +311,20 @@ def run_figure(rec: Recording) -> Figure:
     names = rec.meta["coordinate_names"]
     kinds = _kinds(rec)
     groups = _state_groups(names, kinds)
-    n_state, n = len(groups), len(names)
-    heights = [2.0] * n_state + [2.0, 1.0, 1.6, 1.6] + [1.0] * n
+    pushes = _pushes(rec)
+    middle = [2.0] + ([1.0] if pushes else []) + [1.6, 1.6]  # the force, the pushes, the surfaces
+    n_state, n_middle, n = len(groups), len(middle), len(names)
+    heights = [2.0] * n_state + middle + [1.0] * n
     fig = Figure(figsize=(10, 1.25 * sum(heights) + 1.5), layout="constrained")
     axes = fig.subplots(len(heights), 1, sharex=True, gridspec_kw={"height_ratios": heights})
     _state_panels(rec, axes, groups)
-    force, push_ax, layer_ax, sub_ax = axes[n_state:n_state + 4]
+    force, *push_ax, layer_ax, sub_ax = axes[n_state:n_state + n_middle]
     _force_panel(rec, force)
-    _push_panel(rec, push_ax)
+    if pushes:
+        _push_panel(rec, push_ax[0], pushes)
     _surface_panels(rec, layer_ax, sub_ax)
     d_units = _d_units(rec)
-    for i, (ax, name) in enumerate(zip(axes[n_state + 4:], names)):
+    for i, (ax, name) in enumerate(zip(axes[n_state + n_middle:], names)):
         ax.plot(rec.t, rec.d[:, i], lw=0.6, color=palette.disturbance_color(i), label=f"d{i + 1} ({name})")
         ax.set_ylabel(f"d{i + 1}\n[{d_units[name]}]")
     stops = [(t, text) for t, level, text in rec.events if level.upper().startswith(("ERROR", "WARN"))]
