@@ -235,6 +235,36 @@ def test_an_axis_naming_a_missing_key_is_exit_2_before_anything_runs(tmp_path, a
     assert not out.exists()  # nothing ran, nothing was written
 
 
+def test_a_misspelt_gain_names_its_axis_and_the_keys_of_this_studys_controller(tmp_path):
+    """An unknown key under controller. listed the keys of all five controller kinds and named
+    'axes'; it names axes.N.key (or the variant's entry) and the keys of the study's kinds."""
+    proc = run_cli("sweep", write_study(tmp_path, axes=[{"key": "controller.kk", "values": [1.0]}]), "--jobs", "1")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    err = " ".join(proc.stderr.split())
+    assert "axes.0.key: the scenario has no key 'controller.kk'" in err, err
+    assert "allowed keys for type 'hsmc': type, ordering, c, lambdas" in err, err
+    assert "surface" not in err and "Q, R" not in err, err  # single_layer's and lqr's keys
+    variants = {"hsmc": {}, "single_layer": {"controller": SINGLE_LAYER}}
+    study, p = load_study(write_study(tmp_path, name="two", axes=[
+        {"name": "ctrl", "variants": variants}, {"key": "controller.etaa", "values": [0.1]}]))
+    with pytest.raises(ScenarioError) as info:
+        Plan(study, str(p)).validate()
+    assert info.value.key == "axes.1.key" and "for type 'hsmc': type, ordering" in info.value.detail
+    assert "for type 'single_layer': type, surface" in info.value.detail and "Q, R" not in info.value.detail
+    variants["single_layer"] = {"controller.kk": 2}
+    study, p = load_study(write_study(tmp_path, name="three", axes=[{"name": "ctrl", "variants": variants}]))
+    with pytest.raises(ScenarioError) as info:
+        Plan(study, str(p)).validate()
+    assert info.value.key == "axes.0.variants.single_layer.controller.kk"
+    from hsmc_mj.studies.tune import TunePlan
+
+    tune = {"parameters": {"controller.kk": [0.5, 3.0]}, "optimizer": {"maxiter": 1, "popsize": 1}}
+    study, p = load_study(write_study(tmp_path, name="tune_typo", type="tune", tune=tune))
+    with pytest.raises(ScenarioError) as info:
+        TunePlan(study, str(p)).validate()
+    assert info.value.key == "tune.parameters.controller.kk" and "for type 'hsmc': type, ordering" in info.value.detail
+
+
 def test_an_unknown_study_key_is_exit_2(tmp_path):
     proc = run_cli("sweep", write_study(tmp_path, axes=SMALL_AXES, sampels=3), "--jobs", "1")
     assert proc.returncode == 2 and "sampels" in proc.stderr and "Traceback" not in proc.stderr

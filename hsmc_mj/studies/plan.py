@@ -21,7 +21,7 @@ from ..scenario.build import RunSetup
 from ..scenario.runner import prepare
 from .axes import column_type, column_value, enumerated_values, sampled_table
 from .identity import CODE_KEYS, controller_files
-from .keys import key_problem
+from .keys import controller_kinds, key_problem
 from .schema import Axis, Study
 
 __all__ = ["RunSpec", "Plan", "run_seed", "encode_override"]
@@ -159,20 +159,36 @@ class Plan:
     # ------------------------------------------------------------------------------------------
     def keys(self) -> list[str]:
         """Every scenario key the study sets (its ``set``, axes and variants)."""
-        keys = list(self.study.set)
+        return list(dict.fromkeys(key for _, key in self.key_places()))
+
+    def key_places(self) -> list[tuple[str, str]]:
+        """(where in the study file, scenario key) of every key the study sets: ``set.KEY``,
+        ``axes.N.key``, ``axes.N.variants.NAME.KEY`` (an error names the entry at fault)."""
+        places = [(f"set.{k}", k) for k in self.study.set]
+        for i, a in enumerate(self.study.axes):
+            if a.key:
+                places.append((f"axes.{i}.key", a.key))
+            else:
+                places += [(f"axes.{i}.variants.{name}.{k}", k) for name, v in a.variants.items() for k in v]
+        return places
+
+    def assignments(self) -> list[tuple[str, Any]]:
+        """(key, value) of everything the study assigns: its set, each value of its values
+        axes, its variants' overrides (:func:`controller_kinds` reads its controllers there)."""
+        out = list(self.study.set.items())
         for a in self.study.axes:
-            keys += [a.key] if a.key else [k for v in a.variants.values() for k in v]
-        return list(dict.fromkeys(keys))
+            out += [(a.key, v) for v in a.values or []]
+            out += [item for v in (a.variants or {}).values() for item in v.items()]
+        return out
 
     def validate(self) -> RunSetup:
         """Check the study before anything runs; raises ScenarioError (exit 2) if a key does not
         exist in the scenario schema, if the first run cannot be built, or if a variant cannot
         (variants are the study's own definitions, e.g. the controllers of an ROA map).
         Returns the setup of the first run (its plant fixes the metric columns)."""
-        for key in self.keys():
-            problem = key_problem(key)
-            if problem:
-                raise ScenarioError(self.source, "axes", problem)
+        for where, key in self.key_places():
+            if key_problem(key) is not None:  # said with the keys of this study's controllers
+                raise ScenarioError(self.source, where, key_problem(key, controller_kinds(self.study.base, self.assignments())))
         base = self.study.base
         try:
             _, base_resolved = prepare(base, [encode_override(k, v) for k, v in self.study.set.items()])

@@ -25,7 +25,7 @@ from ..errors import ScenarioError
 from ..analysis.metrics import metric_names
 from ..scenario.runner import prepare
 from .executors import Executor
-from .keys import key_problem
+from .keys import controller_kinds, key_problem
 from .plan import MAX_RUNS, RunSpec, lookup, encode_override, run_seed
 from .identity import check_resumable, controller_files, fingerprint_of, study_identity
 from .lock import hold_out
@@ -114,11 +114,12 @@ class TunePlan:
 
     def validate(self) -> None:
         """Exit 2 before anything runs: unknown keys, an invalid case, unknown cost metrics."""
-        keys = self.keys + list(self.study.set) + [k for _, o in self.cases for k in o]
-        for key in keys:
-            problem = key_problem(key)
-            if problem:
-                raise ScenarioError(self.source, "tune", problem)
+        places = ([(f"tune.parameters.{k}", k) for k in self.keys] + [(f"set.{k}", k) for k in self.study.set]
+                  + [(f"tune.cases.{name}.{k}", k) for name, o in self.cases for k in o])
+        for where, key in places:
+            if key_problem(key) is not None:  # said with the keys of this study's controllers
+                assigned = list(self.study.set.items()) + [item for _, o in self.cases for item in o.items()]
+                raise ScenarioError(self.source, where, key_problem(key, controller_kinds(self.study.base, assigned)))
         code_files: list[str] = []
         for c, (name, _) in enumerate(self.cases):
             try:
