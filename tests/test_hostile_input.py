@@ -187,8 +187,8 @@ MODELS = {  # name -> (plant.model value, made in tmp_path, key, fragments)
     "includes /dev/zero": (lambda t: str(mjcf(t, extra='<include file="/dev/zero"/>')), ["/dev/zero", "character device"]),
     "a mesh that is a FIFO": (lambda t: str(mjcf(t, extra=f'<asset><mesh name="m" file="{_fifo(t, "m.stl")}"/></asset>')),
                               ["m.stl", "not a regular file"]),
-    "gear=nan": (lambda t: str(mjcf(t, ('gear="1"', 'gear="nan"'))), ["non-finite", "actuator_gear"]),
-    "an infinite mass": (lambda t: str(mjcf(t, ('mass="1"', 'mass="inf"'))), ["non-finite", "body_mass"]),
+    "gear=nan": (lambda t: str(mjcf(t, ('gear="1"', 'gear="nan"'))), ["<motor name='cart_force'>", 'gear="nan"']),
+    "an infinite mass": (lambda t: str(mjcf(t, ('mass="1"', 'mass="inf"'))), ["<inertial> in <body name='cart'>", 'mass="inf"']),
     "a latin-1 model": (lambda t: str(write(t, MODEL.read_text().replace("-->", "caf\xe9 -->", 1).encode("latin-1"), "m.xml")), []),
     # custom data hsmc-mj would not read: it was ignored, the run on the identity map
     "a misspelt hsmc:kinds": (lambda t: str(mjcf(t, ("<custom>", '<custom><text name="hsmc:kind" data="angle angle position"/>'))),
@@ -494,8 +494,8 @@ def test_mujoco_warnings_leave_no_log_file_in_the_working_folder(tmp_path):
     model = mjcf(tmp_path, ('gear="1"', 'gear="nan"'))
     scenario = write(tmp_path, json.dumps({"plant": {"model": str(model)}}) + "\n", "nan.yaml")
     proc = bounded_cli("validate", scenario, cwd=work)
-    assert_clear_error(proc, "plant.model", "actuator_gear")
-    assert "MuJoCo warning: XML contains a 'NaN'" in proc.stderr
+    assert_clear_error(proc, "plant.model", "gear=")
+    assert "MuJoCo" not in proc.stderr  # refused before MuJoCo reads it (test_a_nan_or_inf_in_the_mjcf_...)
     assert list(work.iterdir()) == []
 
 
@@ -605,7 +605,7 @@ CLI_CASES = {  # name -> (command, make(tmp_path) -> (scenario path, extra args)
     "extends a FIFO": ("validate", lambda t: (write(t, f"extends: {_fifo(t)}\n"), []), ["extends", "FIFO"]),
     "extends a folder": ("run", lambda t: (write(t, f"extends: {t}\n"), []), ["extends", "is a folder"]),
     "model with gear=nan": ("run", lambda t: (write(t, json.dumps({"plant": {"model": str(mjcf(t, NAN_GEAR))}})), []),
-                            ["plant.model", "actuator_gear"]),
+                            ["plant.model", "<motor name='cart_force'>", 'gear="nan"', "expected a finite number"]),
     "10000 nested lists": ("validate", lambda t: (write(t, "initial_state: " + "[" * 10000 + "]" * 10000 + "\n"), []),
                            ["nested deeper than"]),
     "duration=1e308": ("run", lambda t: (FIG3, ["--set", "timing.duration=1e308"]), ["--set", "timing.duration"]),
@@ -647,6 +647,46 @@ CLI_CASES = {  # name -> (command, make(tmp_path) -> (scenario path, extra args)
     "singular_tol 0.5": ("run", lambda t: (FIG3, ["--set", "controller.singular_tol=0.5"]),
                          ["controller.singular_tol", "0.5 makes the law undefined at the origin"]),
 }
+
+
+NON_FINITE_MJCF = {  # name -> (the rewrite of the paper's model, the line, the element, the attribute)
+    "a body's inertial mass=nan": (('mass="1" diaginertia="8.3', 'mass="nan" diaginertia="8.3'), 51,
+                                   "<inertial> in <body name='lower_rod'>", 'mass="nan"'),
+    "a geom's mass=nan": (('<geom name="cart" type="box"', '<geom name="cart" mass="nan" type="box"'), 46,
+                          "<geom name='cart'>", 'mass="nan"'),
+    "size=inf": (('size="0.04 0.025 0.02"', 'size="0.04 inf 0.02"'), 46, "<geom name='cart'>", 'size="0.04 inf 0.02"'),
+    "pos=nan 0 0": (('<body name="upper_rod" pos="0 0 0.1"', '<body name="upper_rod" pos="nan 0 0"'), 54,
+                    "<body name='upper_rod'>", 'pos="nan 0 0"'),
+}
+
+
+@pytest.mark.parametrize("case", sorted(NON_FINITE_MJCF))
+def test_a_nan_or_inf_in_the_mjcf_is_named_by_its_element_and_attribute(tmp_path, case):
+    """A NaN or inf written in the model is one paragraph naming the file, the line, the element
+    and the attribute. It printed MuJoCo's "XML contains a 'NaN'" warning (naming nothing), then
+    either MuJoCo's compile error about what followed ("mass and inertia of moving bodies must be
+    larger than mjMINVAL") or the compiled field (``body_mass``), not the attribute written."""
+    rewrite, line, element, attribute = NON_FINITE_MJCF[case]
+    model = mjcf(tmp_path, rewrite)
+    scenario = write(tmp_path, json.dumps({"extends": str(FIG3), "plant": {"model": str(model)}}) + "\n")
+    proc = bounded_cli("run", scenario, "--out", tmp_path / "rec", "--record", "none")
+    assert_clear_error(proc, str(scenario), "plant.model: model.xml: ", f"line {line}: {element} has {attribute}",
+                       "expected a finite number")
+    assert "MuJoCo" not in proc.stderr and not (tmp_path / "rec").exists()
+
+
+def test_a_nan_in_an_included_file_names_that_file_and_a_name_inf_is_no_number(tmp_path):
+    """The file named is the one holding the NaN; an attribute holding a name may be ``inf``."""
+    (tmp_path / "extra.xml").write_text('<mujoco>\n  <worldbody>\n    <site pos="0 0 NaN"/>\n  </worldbody>\n</mujoco>\n')
+    model = mjcf(tmp_path, ('<body name="cart">', '<body name="inf">'), extra='<include file="extra.xml"/>')
+    scenario = write(tmp_path, json.dumps({"plant": {"model": str(model)}}) + "\n")
+    proc = bounded_cli("check", scenario)
+    out = " ".join(proc.stdout.split())
+    assert proc.returncode == 2 and "INVALID" in out, proc.stdout + proc.stderr
+    assert f"the file {tmp_path / 'extra.xml'} included by the model, line 3: <site> has pos=\"0 0 NaN\"" in out, out
+    assert "MuJoCo" not in proc.stderr
+    (tmp_path / "extra.xml").write_text("<mujoco><worldbody/></mujoco>\n")
+    assert prepare(scenario)[0].nominal_plant.model.nbody == 4  # <body name="inf"> loads
 
 
 @pytest.mark.parametrize("case", sorted(CLI_CASES))

@@ -1,11 +1,13 @@
 """What a model must pass before a run uses it: its MJCF file and every file it names
 (``<include>``, meshes, textures) regular files of bounded size, checked where MuJoCo will open
-them (MuJoCo would read ``/dev/zero`` or a FIFO forever), and its compiled numbers finite.
+them (MuJoCo would read ``/dev/zero`` or a FIFO forever), every number it writes finite, and
+its compiled numbers finite.
 :class:`hsmc_mj.plant.model.Plant` calls both."""
 
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import mujoco
@@ -101,8 +103,11 @@ def check_model_files(path: Path) -> None:
         if bodies > MAX_BODIES:
             raise ModelError(f"the model has more than {MAX_BODIES} bodies (with its includes and replicates), "
                              f"at most {MAX_BODIES} are accepted (MuJoCo's load time grows as their square: minutes for 100 000)")
-        for element in root.iter():
+        suspect = _NAN_OR_INF.search(data) is not None  # most files hold neither word: no scan
+        for index, element in enumerate(root.iter()):
             _check_declared_size(element)
+            if suspect:
+                _check_finite(element, index, root, data, current if current != main else None)
             name = element.get("file")
             if not name:
                 continue
@@ -146,6 +151,71 @@ def _check_declared_size(element) -> None:
         _refuse_cells(_int(element, "width") * _int(element, "height") * faces, "<texture width= height=>", element)
     elif tag == "replicate" and element.get("count") and _int(element, "count") > MAX_REPLICATE:
         raise ModelError(f"<replicate count={element.get('count')}> makes more than {MAX_REPLICATE} copies")
+
+
+#: a number MuJoCo's reader (strtod) takes for NaN or inf: ``nan``, ``-Inf``, ``nan(1)``, ``infinity``
+_NON_FINITE = re.compile(r"(?<!\S)[+-]?(?:nan(?:\([^)\s]*\))?|inf(?:inity)?)(?!\S)", re.IGNORECASE)
+#: the bytes of a file that may hold one (else its attributes are not scanned)
+_NAN_OR_INF = re.compile(rb"nan|inf", re.IGNORECASE)
+#: attributes that hold a name, a path or text, never a number (``<body name="inf">`` is fine)
+_TEXT_ATTRIBUTES = frozenset(
+    "name class childclass prefix model content_type key value plugin instance target objname refname "
+    "objtype reftype actuator body body1 body2 camera geom geom1 geom2 hfield joint joint1 joint2 "
+    "jointinparent material mesh site site1 site2 sidesite slidersite cranksite refsite skin tendon "
+    "tendon1 tendon2 texture subtree1 subtree2 meshdir texturedir assetdir".split())
+
+
+def _check_finite(element, index: int, root, data: bytes, included: Path | None) -> None:
+    """Refuse a NaN or inf written in an attribute (``<inertial mass="nan">``, ``size="inf"``),
+    naming the element, its line and the attribute. MuJoCo loads most of them (it only warns
+    "XML contains a 'NaN'", naming nothing) or fails on what follows from them ("mass and
+    inertia ... must be larger than mjMINVAL"); refused here, MuJoCo never reads them."""
+    if element.tag in ("text", "config"):  # <text data=> and a plug-in's <config value=> are text
+        return
+    for attr, value in element.attrib.items():
+        if attr in _TEXT_ATTRIBUTES or attr.startswith("file"):
+            continue
+        found = _NON_FINITE.search(value)
+        if found is None:
+            continue
+        where = f"the file {included} included by the model, " if included is not None else ""
+        name = element.get("name")
+        shown = value if len(value) <= 80 else f"... {found.group()} ..."
+        raise ModelError(f"{where}line {_line_of(data, index)}: <{element.tag}"
+                         f"{f' name={name!r}' if name else ''}>{_in_named_parent(root, element)} has "
+                         f"{attr}=\"{shown}\"; expected a finite number (NaN and inf are refused)")
+
+
+def _line_of(data: bytes, index: int) -> int | str:
+    """The line of the ``index``-th element (document order) of an MJCF text: ElementTree keeps
+    no lines, so the text is parsed once more on this error path only."""
+    from xml.parsers import expat
+
+    parser, seen, line = expat.ParserCreate(), [0], []
+
+    def start(tag, attrs):
+        if seen[0] == index:
+            line.append(parser.CurrentLineNumber)
+            raise StopIteration
+        seen[0] += 1
+
+    parser.StartElementHandler = start
+    try:
+        parser.Parse(data, True)
+    except (StopIteration, expat.ExpatError):
+        pass
+    return line[0] if line else "?"
+
+
+def _in_named_parent(root, element) -> str:
+    """`` in <body name='rod'>`` for an unnamed element inside a named body (an ``<inertial>``), else ''."""
+    if element.get("name"):
+        return ""
+    parents = {child: parent for parent in root.iter() for child in parent}
+    parent = parents.get(element)
+    while parent is not None and not parent.get("name"):
+        parent = parents.get(parent)
+    return f" in <{parent.tag} name={parent.get('name')!r}>" if parent is not None else ""
 
 
 def _int(element, attr: str) -> int:
