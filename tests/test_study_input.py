@@ -1,7 +1,7 @@
 """Bad study input is a clear exit 2 naming the file and the key, before anything runs (found by
 an audit): a search beyond a sweep's cap of runs, an empty ``cases`` or ``members``, a cost term
-that is not a number, weights that are not finite, and a relative axis's values written as
-``1e3`` or ``pi/6`` (text to PyYAML), which are read as the numbers they denote.
+that is not a number, weights that are not finite, and an axis's values written as ``1e3`` or
+``pi/6`` (text to PyYAML), which are read as the numbers they denote.
 
 Through the real CLI, under the memory limit and timeout of tests/test_hostile_input.py (a
 search of 1e9 x 1e9 grew to 7.6 GB in 20 s); slow by the fast loop's rule (each starts the CLI).
@@ -19,7 +19,7 @@ import yaml
 from conftest import ROOT
 from test_hostile_input import assert_clear_error, bounded_cli
 from hsmc_mj.errors import ScenarioError
-from hsmc_mj.studies.plan import MAX_RUNS
+from hsmc_mj.studies.plan import MAX_RUNS, Plan
 from hsmc_mj.studies.schema import load_study
 from hsmc_mj.studies.tune import TunePlan
 
@@ -227,3 +227,19 @@ def test_a_relative_axis_value_that_is_not_a_number_is_exit_2(tmp_path):
     path, out, proc = relative_sweep(tmp_path, "words", "[0.9, abc]")
     refused(proc, path, "axes.0", "values.1", "'abc'")
     assert not out.exists()
+
+
+def test_a_values_axis_reads_1e3_and_pi_over_6_as_the_numbers_they_denote(tmp_path):
+    """Only a relative axis read them: a plain values axis passed "2e-2" on as text, so its
+    results column was text ("2e-2", "0.03"). Words stay words."""
+    path = tmp_path / "plain.yaml"  # written by hand: 2e-2 and pi/6 unquoted, as a user writes them
+    path.write_text(f"name: plain\nbase: {BASE}\nset: {{timing.duration: 0.05, expect: {{}}}}\naxes:\n"
+                    "  - {key: controller.eta, values: [2e-2, 0.03, pi/6]}\n"
+                    "  - {key: controller.compensator, values: [robust, none]}\n")
+    study, _ = load_study(path)
+    assert study.axes[0].values == [0.02, 0.03, math.pi / 6] and study.axes[1].values == ["robust", "none"]
+    plan = Plan(study, str(path))
+    assert plan.columns() == {"controller.eta": "float", "controller.compensator": "str"}
+    assert plan.spec(0).values == {"controller.eta": 0.02, "controller.compensator": "robust"}
+    assert "controller.eta=0.02" in plan.spec(0).overrides
+

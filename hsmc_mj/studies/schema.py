@@ -33,6 +33,18 @@ def _number(value: Any) -> float:
 
 Number = Annotated[float, BeforeValidator(_number)]
 
+
+def _number_if_written_as_one(value: Any) -> Any:
+    """A value text only to YAML (PyYAML reads ``1e3`` and ``pi/6`` as text; a scenario's
+    numbers read them as numbers) as the number it denotes, by :func:`_number`; any other value
+    (``robust``, a list) as it is. Else ``[2e-2, 0.03]`` made a text column ("2e-2", "0.03")."""
+    if not isinstance(value, str):
+        return value
+    try:
+        return _number(value)
+    except ValueError:
+        return value
+
 #: the largest |weight| of a cost term and the largest penalty (a cost of such terms stays finite)
 MAX_WEIGHT = 1e150
 
@@ -126,6 +138,8 @@ class Axis(Part):
             raise ValueError("values: give at least one value")
         if self.relative and (self.values is None and self.kind not in ("grid", "random", "sobol")):
             raise ValueError("relative applies to numeric axes (values, grid, random, sobol)")
+        if self.values is not None and not self.relative:
+            self.values = [_number_if_written_as_one(v) for v in self.values]
         if self.relative and self.values is not None:
             # factors of the base value, read as numbers: PyYAML reads 1e3 or pi/6 as text
             for j, v in enumerate(self.values):
