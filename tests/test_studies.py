@@ -629,3 +629,29 @@ def test_a_study_of_another_plant_is_summarized_and_mapped_in_its_own_terms(tmp_
     [bar] = [a for a in fig.axes if a is not ax]
     assert bar.get_ylabel() == "settling time [s] (slowest of x1, x3)"
     assert outcome({"status": "completed", "success": True, "settle_time.x3": None}, ["settle_time.x3"]) == "success_unsettled"
+
+
+def test_preparing_a_study_leaves_it_as_loaded_and_resolves_its_default_summary_metrics(tmp_path):
+    """Found by a review: ``prepare`` wrote the plant's default summary_metrics into the Study
+    it was given. Now the Study stays as loaded; the prepared study, study.json and the
+    summary hold the plant's defaults, and the identity is that of a study naming them (so a
+    study started before the change still resumes)."""
+    from hsmc_mj.studies.engine import default_summary_metrics, prepare
+
+    def study(extra: str = ""):
+        path = tmp_path / f"s{len(extra)}.yaml"
+        path.write_text(f"name: s\nbase: {SCENARIOS / 'class' / 'tora_hsmc.yaml'}\nset: {{timing.duration: 0.2}}\n"
+                        f"axes:\n  - {{key: controller.k, values: [1.0]}}\n{extra}")
+        return load_study(path)[0], str(path)
+
+    loaded, source = study()
+    prepared = prepare(loaded, source)
+    assert loaded.summary_metrics is None
+    defaults = default_summary_metrics(prepared.plan.validate().nominal_plant)
+    assert prepared.summary_metrics == defaults == ["settle_time.x1", "max_abs_u", "ise.rotors", "ise.cart"]
+    named, named_source = study("summary_metrics: [" + ", ".join(defaults) + "]\n")
+    assert prepare(named, named_source).fingerprint == prepared.fingerprint
+    outcome = run_study(loaded, source, tmp_path / "out", SerialExecutor(), progress=False)
+    assert loaded.summary_metrics is None
+    assert json.loads((tmp_path / "out" / "study.json").read_text())["study"]["summary_metrics"] == defaults
+    assert list(next(iter(outcome.summary["groups"].values()))["metrics"]) == defaults

@@ -55,8 +55,9 @@ class StudyOutcome:
     executor: str = ""
 
 
-def check_metric_keys(study: Study, names: list[str], source: str) -> None:
-    """The study's success checks, summary metrics and ROA settle metrics must be metrics."""
+def check_metric_keys(study: Study, names: list[str], source: str, summary_metrics: list[str] | None = None) -> None:
+    """The study's success checks, summary metrics (``summary_metrics``, default the study's
+    own) and ROA settle metrics must be metrics."""
     try:
         if "over" in study.success:
             raise ValueError("over", "a study's success is judged run by run; its seeds are the study's own "
@@ -66,7 +67,8 @@ def check_metric_keys(study: Study, names: list[str], source: str) -> None:
         key, message = exc.args
         raise ScenarioError(source, f"success.{key}", message) from None
     known = set(names)
-    wanted = [("success", c.key) for c in checks] + [("summary_metrics", m) for m in study.summary_metrics]
+    summary_metrics = (study.summary_metrics or []) if summary_metrics is None else summary_metrics
+    wanted = [("success", c.key) for c in checks] + [("summary_metrics", m) for m in summary_metrics]
     if study.roa is not None:
         wanted += [("roa.settle", m) for m in study.roa.settle]
     for where, key in wanted:
@@ -87,6 +89,11 @@ class PreparedStudy:
     run_bytes: int = 0
     #: the plant every run steps, where no axis changes it (its units on the summary and the map)
     plant: PlantFacts | None = None
+    #: the metrics its summary gives: the study's, or the plant's defaults where it names none
+    summary_metrics: list[str] = field(default_factory=list)
+    #: the study as study.json records it and its identity digests it: as loaded, with the
+    #: summary metrics resolved (another default is another study)
+    definition: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -130,15 +137,16 @@ def prepare(study: Study, source: str) -> PreparedStudy:
     """Validate everything (exit 2 before anything runs) and fix the study's identity."""
     plan = Plan(study, source)
     setup = plan.validate()
-    if study.summary_metrics is None:  # by the plant (the study's identity holds the list)
-        study.summary_metrics = default_summary_metrics(setup.nominal_plant)
-    check_metric_keys(study, metric_names(setup.nominal_plant), source)
+    # by the plant where the study names none; resolved here, so the Study stays as it was loaded
+    metrics = list(study.summary_metrics) if study.summary_metrics is not None else default_summary_metrics(setup.nominal_plant)
+    check_metric_keys(study, metric_names(setup.nominal_plant), source, metrics)
     columns = row_columns(plan.columns(), setup.nominal_plant)
     resolved = setup.scenario.model_dump(mode="json")
     resolved.pop("seed", None)  # the first run's seed is derived, not part of the study's identity
-    identity = study_identity(study, setup, resolved, code_files=plan.code_files)
+    definition = {**study.model_dump(mode="json"), "summary_metrics": metrics}
+    identity = study_identity(study, setup, resolved, definition=definition, code_files=plan.code_files)
     return PreparedStudy(plan, columns, identity, fingerprint_of(identity), setup.simulation.trajectory.block.nbytes,
-                         plant_facts(study, setup))
+                         plant_facts(study, setup), metrics, definition)
 
 
 def prepare_study(study: Study, source: str) -> tuple[Plan, dict[str, str], str]:
@@ -163,7 +171,8 @@ def run_study(study: Study, source: str, out: Path, executor: Executor, *, resum
         done = _open_folder(study, source, out, prepared, resume, overwrite, console)
         bar = StudyProgress(len(prepared.plan), len(done), study.name or "study", console) if progress else None
         ran, interrupted = _run_pending(study, out, prepared, executor, done, fmt, part_rows, bar)
-        outcome = finish_study(study, out, prepared.columns, len(prepared.plan), source, prepared.plant)
+        outcome = finish_study(study, out, prepared.columns, len(prepared.plan), source, prepared.plant,
+                               prepared.summary_metrics)
     outcome.ran, outcome.interrupted, outcome.executor = ran, interrupted, executor.name
     return outcome
 
@@ -184,7 +193,7 @@ def _open_folder(study: Study, source: str, out: Path, prepared: PreparedStudy, 
         clear(out / "damaged")
     clear_temporary(runs_dir)  # what a killed writer left: never a finished part
     done = _done_on_resume(runs_dir, prepared.columns, out, console, len(prepared.plan)) if resume else set()
-    write_meta(out / META, {"study": study.model_dump(mode="json"), "source": source,
+    write_meta(out / META, {"study": prepared.definition, "source": source,
                                     "fingerprint": prepared.fingerprint, "runs": len(prepared.plan),
                                     "columns": prepared.columns, "identity": prepared.identity})
     return done
@@ -248,12 +257,15 @@ def _done_on_resume(runs_dir: Path, columns: dict[str, str], out: Path, console:
 
 
 def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int, source: str,
-                 plant: PlantFacts | None = None) -> StudyOutcome:
+                 plant: PlantFacts | None = None, summary_metrics: list[str] | None = None) -> StudyOutcome:
     """Summarize the rows on disk (and draw the ROA map), then the study's page
     (``study.html``, :mod:`.page`): also what a resumed study ends with. ``plant``: the one
-    plant every run steps, if so (the units it gives the summary and the map)."""
+    plant every run steps, if so (the units it gives the summary and the map);
+    ``summary_metrics``: what the summary gives (:attr:`PreparedStudy.summary_metrics`;
+    default the study's own)."""
     rows = read_rows(out / "runs", columns)
-    summary = summarize(rows, group_axes(study), study.summary_metrics, planned)
+    metrics = summary_metrics if summary_metrics is not None else (study.summary_metrics or [])
+    summary = summarize(rows, group_axes(study), metrics, planned)
     summary["pooled_over"] = pooled_axes(study)
     if plant is not None:
         summary["plant"] = {"coordinates": list(plant.names), "kinds": list(plant.kinds), "u_unit": plant.u_unit}
