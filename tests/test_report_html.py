@@ -159,3 +159,36 @@ def test_a_sweep_studys_page_in_a_browser_shows_its_summary(tmp_path, puppeteer_
     assert {f.name for f in files} >= {"study.json", "summary.json", "summary.md", "roa.png", "roa.rrd", "runs"}
     assert all(f.exists() and out.resolve() in (f, *f.parents) for f in files)
     assert all(r.startswith(("file:", "data:")) for r in shown["requests"]), shown["requests"]
+
+
+@pytest.mark.browser
+@pytest.mark.slow
+def test_a_study_pages_commands_run_from_another_folder(tmp_path, puppeteer_dir):
+    """study.html's re-run and resume commands kept the study's path and --out as typed
+    (``sweep small.yaml --out out``), so they worked only in the folder the sweep started in.
+    Copied from the page as the browser shows them, they run from any other folder."""
+    import shlex
+
+    start, elsewhere = tmp_path / "start", tmp_path / "elsewhere"
+    start.mkdir(), elsewhere.mkdir()
+    (start / "small.yaml").write_text(f"name: small\nbase: {SCENARIOS / 'paper_fig3.yaml'}\n"
+                                      "set: {timing.duration: 0.05, expect: {}}\naxes: [{key: controller.k, values: [1.5]}]\n")
+
+    def cli(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
+        return subprocess.run([*hsmc_mj_command(), *args], cwd=cwd, env=ENV, capture_output=True, text=True, timeout=300)
+
+    done = cli(["sweep", "small.yaml", "--out", "out", "--jobs", "1", "--no-progress"], start)
+    assert done.returncode == 0, done.stderr
+    shown = _open(start / "out" / "study.html", tmp_path / "study.png", puppeteer_dir)
+    commands = [c for c in shown["code"] if c.startswith("hsmc-mj sweep ")]
+    assert [c.rsplit(" ", 1)[1] for c in commands] == ["--overwrite", "--resume"], shown["code"]
+    for command in commands:
+        words = shlex.split(command)
+        assert Path(words[2]) == (start / "small.yaml").resolve() and Path(words[4]) == (start / "out").resolve()
+    # resume first: the overwrite then runs the study again, whole
+    again = cli([*shlex.split(commands[1])[1:], "--jobs", "1", "--no-progress"], elsewhere)
+    assert again.returncode == 0, again.stderr
+    again = cli([*shlex.split(commands[0])[1:], "--jobs", "1", "--no-progress"], elsewhere)
+    assert again.returncode == 0, again.stderr
+    assert not any(elsewhere.iterdir())  # nothing was written where they ran
+

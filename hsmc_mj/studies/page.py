@@ -45,15 +45,21 @@ def _rule(study: Study) -> str:
     return f"<p>A run is a success when every check holds:</p><ul>{items}</ul>"
 
 
+def _shell_path(path: str | Path) -> str:
+    """``path`` absolute and quoted for a shell: the page's commands are copied and run from any
+    folder (as typed, ``sweep studies/x.yaml --out x`` worked only where the sweep was started)."""
+    return shlex.quote(str(Path(path).resolve()))
+
+
 def _files(out: Path, rrd: Path | None) -> str:
     names = [META, SUMMARY_JSON, SUMMARY_MD, ROA_PNG]
     items = [f'<li><a href="{escape(href(out / n, out))}">{escape(n)}</a></li>' for n in names if (out / n).is_file()]
     parts = sorted((out / "runs").glob("part-*"))
     if parts:
         items.append(f'<li><a href="{escape(href(out / "runs", out))}">runs/</a>: every run\'s row, {len(parts)} part(s) '
-                     f"(<code>hsmc_mj.load_study({escape(shlex.quote(str(out)))})</code> reads them as a DataFrame)</li>")
+                     f"(<code>hsmc_mj.load_study({escape(repr(str(out.resolve())))})</code> reads them as a DataFrame)</li>")
     if rrd is not None and rrd.is_file():
-        shown = escape(shlex.quote(str(rrd)))
+        shown = escape(_shell_path(rrd))
         items.append(f'<li><a href="{escape(href(rrd, out))}">{escape(rrd.name)}</a>: the map in Rerun, '
                      f"<code>hsmc-mj replay {shown}</code> or <code>hsmc-mj replay {shown} --web</code></li>")
     return "<ul>" + "".join(items) + "</ul>"
@@ -63,7 +69,7 @@ def study_page(study: Study, source: str, out: Path, summary: dict[str, Any], ro
                rrd: Path | None = None) -> str:
     """The page of the study ``study`` (read from ``source``) whose results are in ``out``."""
     name = study.name or "study"
-    command = f"hsmc-mj sweep {shlex.quote(source)} --out {shlex.quote(str(out))}"
+    command = f"hsmc-mj sweep {_shell_path(source)} --out {_shell_path(out)}"
     grouped, units = grouping_line(summary), units_line(summary)
     body = [f"<p>{escape(study.description)}</p>" if study.description else "",
             f"<p>On disk: {escape(counted(summary))} planned ({escape(study.type)} study). Re-run with "

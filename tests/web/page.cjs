@@ -1,6 +1,6 @@
 // Opens a page in headless Chromium, screenshots it whole, and prints what it shows as JSON:
-// the title, each table's rows (cell texts), each image's decoded size, each link's href, and
-// every request the page made (a self-contained page makes none beyond its own file).
+// the title, each table's rows (cell texts), each image's decoded size, each link's href, each
+// <code>'s text, and every request the page made (a self-contained page makes none beyond its own file).
 // Usage: node page.cjs URL SCREENSHOT; puppeteer-core is found in $PUPPETEER_DIR.
 const path = require('path');
 const puppeteer = require(path.join(process.env.PUPPETEER_DIR, 'node_modules', 'puppeteer-core'));
@@ -24,6 +24,7 @@ const [url, shot] = process.argv.slice(2);
       tables: [...document.querySelectorAll('table')].map((t) => [...t.rows].map((r) => [...r.cells].map((c) => c.innerText))),
       images: [...document.images].map((i) => ({complete: i.complete, width: i.naturalWidth, height: i.naturalHeight})),
       links: [...document.querySelectorAll('a[href]')].map((a) => a.href),
+      code: [...document.querySelectorAll('code')].map((c) => c.innerText),
     }));
     shown.requests = requests;
     await page.screenshot({path: shot, fullPage: true});
