@@ -21,7 +21,7 @@ from test_hostile_input import assert_clear_error, bounded_cli
 from hsmc_mj.errors import ScenarioError
 from hsmc_mj.studies.plan import MAX_RUNS, Plan
 from hsmc_mj.studies.schema import load_study
-from hsmc_mj.studies.tune import TunePlan
+from hsmc_mj.studies.tune import TunePlan, cost_said
 
 BASE = str(ROOT / "scenarios" / "paper_fig3.yaml")
 SHORT = {"timing.duration": 0.05, "expect": {}}
@@ -242,4 +242,33 @@ def test_a_values_axis_reads_1e3_and_pi_over_6_as_the_numbers_they_denote(tmp_pa
     assert plan.columns() == {"controller.eta": "float", "controller.compensator": "str"}
     assert plan.spec(0).values == {"controller.eta": 0.02, "controller.compensator": "robust"}
     assert "controller.eta=0.02" in plan.spec(0).overrides
+
+
+# ---------------------------------------------------------------------------------------------
+# 7. tune's default cost is the plant's
+
+
+@pytest.mark.parametrize("base, terms", [
+    ("paper_fig3.yaml", {"ise.angles": 1.0, "ise.cart": 1.0, "max_abs_u": 1e-3}),  # as before, in this order
+    ("class/acrobot_hsmc.yaml", {"ise.angles": 1.0, "max_abs_u": 1e-3}),
+    ("class/ball_beam_hsmc.yaml", {"ise.angles": 1.0, "ise.positions": 1.0, "max_abs_u": 1e-3}),
+    ("class/reaction_wheel_hsmc.yaml", {"ise.angles": 1.0, "max_abs_u": 1e-3}),  # a free rotor's left out
+])
+def test_tunes_default_cost_is_the_ise_of_what_the_plant_holds_at_0(tmp_path, base, terms):
+    """The default cost was ise.angles + ise.cart + 0.001 max_abs_u on every plant: on one
+    without a cart ise.cart is identically 0. Now it is the plant's (analysis.metrics.ise_keys);
+    the paper's plant keeps its cost and its search's identity (a search started before resumes)."""
+    path = tune_study(tmp_path)
+    path.write_text(path.read_text().replace(BASE, str(ROOT / "scenarios" / base)))
+    study, _ = load_study(path)
+    plan = TunePlan(study, str(path))
+    plan.validate()
+    assert cost_said(plan).startswith("minimized: " + " + ".join(f"{w:g} {k}" for k, w in terms.items()) + ",")
+    assert list(plan.terms.items()) == list(terms.items()) and study.tune.cost.terms is None
+    assert plan.definition()["tune"]["cost"]["terms"] == terms
+    named = study.model_copy(deep=True)  # the same study, naming those terms
+    named.tune.cost.terms = dict(terms)
+    named_plan = TunePlan(named, str(path))
+    named_plan.validate()
+    assert named_plan.fingerprint == plan.fingerprint
 

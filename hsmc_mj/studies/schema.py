@@ -181,7 +181,8 @@ class CostConfig(Part):
     can still rank infeasible candidates)."""
 
     # finite and at most MAX_WEIGHT in size: a sum of weight * metric stays a number
-    terms: dict[str, Weight] = Field(default_factory=lambda: {"ise.angles": 1.0, "ise.cart": 1.0, "max_abs_u": 1e-3})
+    # default: by the plant (studies.tune.default_cost_terms)
+    terms: dict[str, Weight] | None = None
     force_bound: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = None
     penalty: Annotated[Weight, Field(gt=0)] = 1e3
 

@@ -22,7 +22,7 @@ from rich.console import Console
 
 from ..loop import stops
 from ..errors import ScenarioError
-from ..analysis.metrics import metric_names
+from ..analysis.metrics import ise_keys, metric_names
 from ..scenario.runner import prepare
 from .executors import Executor
 from .keys import controller_kinds, key_problem
@@ -33,7 +33,7 @@ from .results import ResultsWriteError, ResultWriter, clear, clear_temporary, re
 from .schema import Study
 from .worker import Task, metric_columns, row_columns
 
-__all__ = ["TunePlan", "TuneResult", "run_tune", "cost_said", "row_score", "row_cost", "row_miss", "row_feasible", "search_runs", "check_budget"]
+__all__ = ["TunePlan", "TuneResult", "run_tune", "cost_said", "default_cost_terms", "row_score", "row_cost", "row_miss", "row_feasible", "search_runs", "check_budget"]
 
 
 def search_runs(method: str, maxiter: int, popsize: int, parameters: int, cases: int) -> int:
@@ -79,6 +79,15 @@ def check_budget(study: Study, source: str, maxiter: int | None = None) -> None:
     raise ScenarioError(where, key, f"{what}; a search makes at most {MAX_RUNS} runs (as a sweep): {fix}")
 
 
+def default_cost_terms(plant) -> dict[str, float]:
+    """The cost terms unless a study gives them: 1 x the ISE of each kind the plant holds at 0
+    (analysis.metrics.ise_keys; not a free rotor's, which is not held at 0) and 0.001 max |u|.
+    The paper's plant keeps ise.angles + ise.cart + 0.001 max_abs_u; a fixed list gave a plant
+    without a cart an ise.cart term that is identically 0 (and a ball its position unweighed)."""
+    keys = [k for k in ise_keys(plant.names, plant.kinds) if k != "ise.rotors"]
+    return {**dict.fromkeys(keys, 1.0), "max_abs_u": 1e-3}
+
+
 class TunePlan:
     """The candidates' runs: parameters -> one spec per case, with the checks done up front."""
 
@@ -92,6 +101,8 @@ class TunePlan:
         self.duration = 1.0
         self.start: list[float] = []
         self.columns: dict[str, str] = {}
+        #: the cost's terms: the study's, or the plant's default (:meth:`validate` sets those)
+        self.terms: dict[str, float] = dict(self.cfg.cost.terms or {})
         check_budget(study, source)
 
     def case_overrides(self, c: int) -> list[str]:
@@ -141,9 +152,11 @@ class TunePlan:
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 value = 0.5 * (low + high)
             self.start.append(min(max(float(value), low), high))
+        if self.cfg.cost.terms is None:  # by the plant; the study stays as it was loaded
+            self.terms = default_cost_terms(base_setup.nominal_plant)
         names = metric_names(base_setup.nominal_plant)
         numeric = [k for k, kind in metric_columns(base_setup.nominal_plant).items() if kind == "float"]
-        for term in self.cfg.cost.terms:
+        for term in self.terms:
             if term not in names:
                 raise ScenarioError(self.source, f"tune.cost.terms.{term}", f"{term!r} is not a metric; metrics: {', '.join(numeric)}")
             if term not in numeric:  # status is text; diverged, failed, interrupted are yes/no
@@ -159,13 +172,21 @@ class TunePlan:
         resolved = base_setup.scenario.model_dump(mode="json")
         resolved.pop("seed", None)
         # what the runs depend on; not the iteration budget, which a resumed search may raise
-        definition = self.study.model_dump(mode="json")
-        definition.get("tune", {}).get("optimizer", {}).pop("maxiter", None)
+        # (with the cost's terms as they are: the same identity as a study that names them)
+        definition = self.definition()
+        definition["tune"]["optimizer"].pop("maxiter", None)
         # and the models the runs step, as compiled (an edited model file changes the search)
         self.identity = study_identity(self.study, base_setup, resolved, definition, code_files)
         self.fingerprint = fingerprint_of(self.identity)
         axis = {"candidate": "int", "case": "str", **{k: "float" for k in self.keys}}
         self.columns = {**row_columns(axis, base_setup.nominal_plant), "cost": "float"}
+
+    def definition(self) -> dict[str, Any]:
+        """The study as JSON, its cost's terms as the search uses them (the plant's default
+        where it gives none)."""
+        definition = self.study.model_dump(mode="json")
+        definition["tune"]["cost"]["terms"] = dict(self.terms)
+        return definition
 
 
 def row_miss(row: dict[str, Any], force_bound: float | None, duration: float) -> float:
@@ -254,7 +275,7 @@ def _resumable(plan: TunePlan, out: Path, resume: bool, overwrite: bool) -> dict
             for bad, target in zip(damaged, moved):
                 warn.print(f"warning: the evaluations part {bad.path} {bad.reason}: its runs are not on disk and will "
                            f"run again (the file is moved to {target})", highlight=False, soft_wrap=True, markup=False)
-    write_meta(meta_path, {"study": plan.study.model_dump(mode="json"), "fingerprint": plan.fingerprint,
+    write_meta(meta_path, {"study": plan.definition(), "fingerprint": plan.fingerprint,
                            "columns": plan.columns, "identity": plan.identity})
     return {(r["candidate"], r["case"]): r for r in rows}
 
@@ -292,7 +313,7 @@ def _run_tune(plan: TunePlan, executor: Executor, out: Path, fmt: str, maxiter: 
     writer = ResultWriter(out / "evaluations", plan.columns, fmt)
 
     def score(row: dict) -> tuple[float, bool]:
-        return row_score(row, cfg.cost.terms, cfg.cost.force_bound, cfg.cost.penalty, plan.duration)
+        return row_score(row, plan.terms, cfg.cost.force_bound, cfg.cost.penalty, plan.duration)
 
     def evaluate(xs: np.ndarray) -> np.ndarray:
         """Costs of candidates xs (S, N): all their runs submitted at once (those not on disk)."""
@@ -357,7 +378,7 @@ def _run_tune(plan: TunePlan, executor: Executor, out: Path, fmt: str, maxiter: 
         "study": plan.study.name, "best": best, "cost": result.cost, "feasible": best_met,
         "candidates": result.evaluations, "runs": state["index"], "history": result.history,
         "message": message, "set": [encode_override(k, v) for k, v in best.items()],
-        "cost_terms": dict(plan.cfg.cost.terms), "force_bound": plan.cfg.cost.force_bound, "penalty": plan.cfg.cost.penalty,
+        "cost_terms": dict(plan.terms), "force_bound": plan.cfg.cost.force_bound, "penalty": plan.cfg.cost.penalty,
     }, indent=2) + "\n")
     return result
 
@@ -366,7 +387,7 @@ def cost_said(plan: TunePlan) -> str:
     """What the search minimized, in words: its terms and weights, over how many cases (a tune
     said only "best cost 0.00148"; found by an audit)."""
     cost = plan.cfg.cost
-    terms = " + ".join(f"{w:g} {k}" for k, w in cost.terms.items())
+    terms = " + ".join(f"{w:g} {k}" for k, w in plan.terms.items())
     bound = f"; max |u| at most {cost.force_bound:g}" if cost.force_bound is not None else ""
     return (f"minimized: {terms}, averaged over the cases{bound}; a candidate that diverges"
             f"{' or breaks the bound' if bound else ''} costs {cost.penalty:g} x (1 + how far it missed)")
