@@ -30,6 +30,32 @@ def test_the_units_follow_the_coordinates_kinds_and_the_input():
     assert metric_unit("max_abs_u") == "N or N m"
 
 
+def test_every_metric_a_run_computes_is_in_the_one_table_with_its_unit_and_type():
+    """The names ``expect:`` accepts, their units and a study's column types come from one
+    table (analysis.metrics.METRICS; before, metric_unit parsed key prefixes beside the list in
+    metric_names, and the study worker kept its own set of flags). A run's metrics (the paper's
+    plant and the TORA's, its rotor included) are exactly the table's keys for its plant; each
+    number has a unit, each status or flag none; a rate's ISE is not a metric (it had a unit)."""
+    from hsmc_mj.analysis.metrics import metric_names, metric_of
+    from hsmc_mj.scenario.runner import prepare, run_setup
+    from hsmc_mj.studies.worker import metric_columns
+
+    for scenario in (SCENARIOS / "paper_fig3.yaml", SCENARIOS / "class" / "tora_hsmc.yaml"):
+        setup, resolved = prepare(scenario, ["timing.duration=0.05"])
+        plant = setup.nominal_plant
+        metrics = run_setup(setup, resolved).metrics
+        assert list(metrics) and set(metrics) == set(metric_names(plant)), scenario
+        for key, value in metrics.items():
+            unit = metric_unit(key, plant.kinds, "N")
+            kind = metric_of(key).type
+            assert (unit is None) == (kind in ("bool", "str")), key
+            assert kind == {bool: "bool", str: "str"}.get(type(value), "float"), key
+        columns = metric_columns(plant)
+        assert {k for k, t in columns.items() if t == "bool"} == {"diverged", "failed", "interrupted"}
+    assert metric_of("ise.x2") is None and metric_unit("ise.x2", ("angle",)) is None
+    assert metric_of("settle_time.x0") is None and metric_of("bogus") is None
+
+
 def _summary(scenario) -> list[str]:
     env = dict(os.environ, COLUMNS="100", NO_COLOR="1", CI="1")
     done = subprocess.run([*hsmc_mj_command(), "run", str(scenario), "--record", "none", "--set", "timing.duration=0.3"],

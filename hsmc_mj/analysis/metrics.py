@@ -7,13 +7,14 @@ All are plain numbers (or None) in a flat dict keyed by dotted paths, the names 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..plant.model import Plant, state_names
 from ..loop.simulation import RunResult
 
-__all__ = ["compute_metrics", "metric_names", "metric_unit", "ise_keys", "settle_time", "MetricsAccumulator", "DEFAULT_TOLERANCE"]
+__all__ = ["compute_metrics", "metric_names", "metric_unit", "metric_of", "Metric", "METRICS", "ise_keys", "settle_time", "MetricsAccumulator", "DEFAULT_TOLERANCE"]
 
 #: Settling tolerances by kind: 0.02 rad (1.15 deg), 0.05 m, 0.5 rad/s or m/s. In the paper's
 #: run the eq. (39) disturbance keeps the angles wandering after settling with peaks up to
@@ -22,37 +23,93 @@ __all__ = ["compute_metrics", "metric_names", "metric_unit", "ise_keys", "settle
 DEFAULT_TOLERANCE = {"angle": 0.02, "rotor": 0.05, "position": 0.05, "rate": 0.5}
 
 
+@dataclass(frozen=True)
+class Metric:
+    """One metric of :func:`compute_metrics`, or a family of them: ``key`` is a name, or a
+    pattern with ``{x}`` (one per state x1 .. x2n) or ``{q}`` (one per coordinate x1, x3, ..).
+    ``unit``: how its unit follows from the plant: a unit itself ("s", "rad² s"), ``"u"`` (the
+    input's), ``"u/s"``, ``"x"`` (the state's: a coordinate's by its kind, a rate's per
+    second), ``"x² s"``, or None (a status or a flag); ``of``: the state a lone key is of
+    (``max_abs_x5`` is x5's). ``type``: its column in a study's results. ``least``: the
+    fewest coordinates a plant has for it to exist."""
+
+    key: str
+    unit: str | None = None
+    type: str = "float"
+    of: str | None = None
+    least: int = 1
+
+    def keys(self, states: list[str]) -> list[str]:
+        """This metric's keys on a plant of these ``states`` (x1 .. x2n)."""
+        if "{x}" in self.key:
+            return [self.key.format(x=x) for x in states]
+        if "{q}" in self.key:
+            return [self.key.format(q=x) for x in states[0::2]]
+        return [self.key] if len(states) >= 2 * self.least else []
+
+    def state_of(self, key: str) -> str | None:
+        """The state ``key`` (one of this metric's) is of, if it is of one."""
+        head = self.key.split("{")[0]
+        return key[len(head):] if "{" in self.key else self.of
+
+
+#: every metric a run has, in the order :func:`metric_names` lists them (the lone keys, then
+#: the per-state ones state by state, then the per-coordinate ones): the one table behind the
+#: names ``expect:`` accepts, their units and a study's result columns
+METRICS = (
+    Metric("status", type="str"), Metric("diverged", type="bool"), Metric("diverged_time", "s"),
+    Metric("failed", type="bool"), Metric("interrupted", type="bool"), Metric("end_time", "s"),
+    Metric("max_abs_u", "u"), Metric("ise.angles", "rad² s"), Metric("ise.rotors", "rad² s"),
+    Metric("ise.positions", "m² s"), Metric("ise.cart", "m² s"), Metric("chattering", "u/s"),
+    Metric("chattering_late", "u/s"), Metric("max_abs_x5", "x", of="x5", least=3),
+    Metric("settle_time.{x}", "s"), Metric("max_abs.{x}", "x"), Metric("late_max_abs.{x}", "x"),
+    Metric("final.{x}", "x"), Metric("final_abs.{x}", "x"),
+    Metric("ise.{q}", "x² s"),
+)
+
 #: a coordinate's unit by kind; where the kinds are not known (a study's summary over members)
 _UNITS = {"angle": "rad", "rotor": "rad", "position": "m", None: "rad or m"}
 
 
-def metric_unit(key: str, kinds: tuple[str, ...] | None = None, u_unit: str | None = None) -> str | None:
-    """The unit of the metric ``key`` (:func:`compute_metrics`): for the plant's coordinate
-    ``kinds`` and its input's unit (``input_quantity(model)["unit"]``: N, N m or ctrl) where
-    given, else both alternatives ("rad or m"). None for a flag, a status or a count."""
-    u = u_unit or "N or N m"
-    head, _, name = key.partition(".")
-    if head in ("settle_time", "end_time", "diverged_time"):
-        return "s"
-    if key == "max_abs_u":
-        return u
-    if head in ("chattering", "chattering_late"):
-        return f"{u}/s" if u_unit else "(N or N m)/s"
-    if key in ("ise.angles", "ise.rotors"):
-        return "rad² s"
-    if key in ("ise.positions", "ise.cart"):
-        return "m² s"
-    k = int(name[1:]) - 1 if name.startswith("x") and name[1:].isdigit() else None
-    if k is None and key == "max_abs_x5":
-        k = 4
-    if k is None:
-        return None
+def _state_unit(state: str, kinds: tuple[str, ...] | None, suffix: str = "") -> str:
+    """x_k's unit: its coordinate's by kind (``kinds``; both alternatives if not known), per
+    second for a rate (x2, x4, ..), then ``suffix`` ("² s")."""
+    k = int(state[1:]) - 1
     base = _UNITS[kinds[k // 2] if kinds is not None and k // 2 < len(kinds) else None]
-    if head == "ise":
-        return " or ".join(f"{b}² s" for b in base.split(" or "))
-    if head in ("final", "final_abs", "max_abs", "late_max_abs") or key == "max_abs_x5":
-        return base if k % 2 == 0 else " or ".join(f"{b}/s" for b in base.split(" or "))
+    rate = "/s" if k % 2 else ""
+    return " or ".join(f"{b}{rate}{suffix}" for b in base.split(" or "))
+
+
+def metric_of(key: str) -> Metric | None:
+    """The :data:`METRICS` entry ``key`` is one of (None if it is not a metric's key)."""
+    for metric in METRICS:
+        if "{" not in metric.key:
+            if key == metric.key:
+                return metric
+            continue
+        head = metric.key.split("{")[0]
+        tail = key[len(head):]
+        if key.startswith(head) and tail[:1] == "x" and tail[1:].isdigit() and int(tail[1:]) >= 1:
+            if "{q}" not in metric.key or int(tail[1:]) % 2 == 1:
+                return metric
     return None
+
+
+def metric_unit(key: str, kinds: tuple[str, ...] | None = None, u_unit: str | None = None) -> str | None:
+    """The unit of the metric ``key`` (:data:`METRICS`): for the plant's coordinate ``kinds``
+    and its input's unit (``input_quantity(model)["unit"]``: N, N m or ctrl) where given, else
+    both alternatives ("rad or m", "N or N m"). None for a flag, a status, or a key that is
+    not a metric's."""
+    metric = metric_of(key)
+    if metric is None or metric.unit is None:
+        return None
+    if metric.unit == "u":
+        return u_unit or "N or N m"
+    if metric.unit == "u/s":
+        return f"{u_unit}/s" if u_unit else "(N or N m)/s"
+    if metric.unit in ("x", "x² s"):
+        return _state_unit(metric.state_of(key), kinds, "² s" if metric.unit == "x² s" else "")
+    return metric.unit
 
 
 def ise_keys(names, kinds) -> list[str]:
@@ -76,16 +133,14 @@ def settle_time(t: np.ndarray, v: np.ndarray, tol: float, completed: bool) -> fl
 
 
 def metric_names(plant: Plant, n_layers: int | None = None) -> list[str]:
-    """Every metric key a run of this plant produces (for validating ``expect:`` blocks)."""
-    names = state_names(plant.n)
-    keys = ["status", "diverged", "diverged_time", "failed", "interrupted", "end_time", "max_abs_u",
-            "ise.angles", "ise.rotors", "ise.positions", "ise.cart", "chattering", "chattering_late"]
-    if plant.n >= 3:
-        keys.append("max_abs_x5")
-    for x in names:
-        keys += [f"settle_time.{x}", f"max_abs.{x}", f"late_max_abs.{x}", f"final.{x}", f"final_abs.{x}"]
-    keys += [f"ise.{x}" for x in names[0::2]]
-    return keys
+    """Every metric key a run of this plant produces (for validating ``expect:`` blocks), in
+    :data:`METRICS`' order: the lone keys, the per-state ones state by state, then the
+    per-coordinate ones."""
+    states = state_names(plant.n)
+    lone = [k for m in METRICS if "{" not in m.key for k in m.keys(states)]
+    per_state = [m.key.format(x=x) for x in states for m in METRICS if "{x}" in m.key]
+    per_coordinate = [k for m in METRICS if "{q}" in m.key for k in m.keys(states)]
+    return lone + per_state + per_coordinate
 
 
 class MetricsAccumulator:

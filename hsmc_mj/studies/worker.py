@@ -14,7 +14,7 @@ from typing import Any
 
 from ..errors import ScenarioError
 from ..analysis.expectations import Check, evaluate, parse_expectations
-from ..analysis.metrics import metric_names
+from ..analysis.metrics import metric_names, metric_of
 from ..plant.model import Plant
 from ..scenario.runner import prepare, run_setup
 from .plan import RunSpec
@@ -25,7 +25,6 @@ __all__ = ["Task", "execute", "execute_chunk", "execute_chunk_quietly", "quiet_m
 #: The columns every row has besides its axes and metrics (wall_s is the only one that is not
 #: reproducible: it is the run's wall-clock time).
 FIXED_COLUMNS = {"index": "int", "seed": "int", "status": "str", "error": "str", "success": "bool", "passed": "bool", "wall_s": "float"}
-_BOOL_METRICS = {"diverged", "failed", "interrupted"}
 
 
 @dataclass(frozen=True)
@@ -48,7 +47,7 @@ class Task:
 
 def metric_columns(plant: Plant) -> dict[str, str]:
     """The metric columns of a run of this plant and their types (status is a fixed column)."""
-    return {k: ("bool" if k in _BOOL_METRICS else "float") for k in metric_names(plant) if k != "status"}
+    return {k: metric_of(k).type for k in metric_names(plant) if k != "status"}
 
 
 def row_columns(axis_columns: dict[str, str], plant: Plant) -> dict[str, str]:
