@@ -655,3 +655,22 @@ def test_preparing_a_study_leaves_it_as_loaded_and_resolves_its_default_summary_
     assert loaded.summary_metrics is None
     assert json.loads((tmp_path / "out" / "study.json").read_text())["study"]["summary_metrics"] == defaults
     assert list(next(iter(outcome.summary["groups"].values()))["metrics"]) == defaults
+
+
+def test_a_stacked_summary_counts_one_run_in_the_singular():
+    """The narrow summary of a group of one run said '1.0: 1 runs, success ...' (found running a
+    four-value sweep on Ray); a group of two still says '2 runs'."""
+    from rich.console import Console
+
+    from hsmc_mj.studies.summary import summarize, summary_table
+
+    rows = [{"index": i, "status": "completed", "success": True, "controller.k": k, "settle_time.x1": 0.2,
+             "settle_time.x3": 0.3, "settle_time.x5": 0.4, "max_abs_u": 289.0 + i, "ise.angles": 0.1, "ise.cart": 0.004}
+            for i, k in enumerate([1.0, 2.0, 2.0])]
+    summary = summarize(rows, ["controller.k"], ["settle_time.x1", "settle_time.x3", "settle_time.x5", "max_abs_u",
+                                                  "ise.angles", "ise.cart"])
+    console = Console(width=80, record=True, color_system=None)
+    for part in summary_table(summary, "study", 80):
+        console.print(part)
+    text = console.export_text()
+    assert "1.0: 1 run, success 100.0%" in text and "2.0: 2 runs, success 100.0%" in text and "1 runs" not in text

@@ -202,7 +202,8 @@ def _stacked(summary: dict[str, Any], title: str) -> list[Any]:
     out: list[Any] = [Text(f"{title} (success with a 95% Wilson interval; metrics of the completed runs)", style="bold")]
     for (label, g), row in zip(summary["groups"].items(), success):
         counts = ", ".join(f"{name} {n}" for name, n in zip(statuses[4:], row[4:]))
-        line = Text.assemble((label, "bold"), f": {row[1]} runs, success {row[2]} {row[3]}\n  {counts}")
+        runs = f"{row[1]} run" if g["runs"] == 1 else f"{row[1]} runs"  # a single run's group said "1 runs"
+        line = Text.assemble((label, "bold"), f": {runs}, success {row[2]} {row[3]}\n  {counts}")
         table = Table(box=box.SIMPLE_HEAD, pad_edge=False, show_edge=False, collapse_padding=True)
         for h in header[1:]:
             table.add_column(h, justify="left" if h == "metric" else "right", overflow="fold")
