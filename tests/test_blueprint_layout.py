@@ -13,7 +13,7 @@ import rerun.blueprint as rrb
 
 from hsmc_mj import palette
 from hsmc_mj.recorders.rerun_blueprint import COLUMN_SHARES, blueprint
-from hsmc_mj.recorders.rerun_entities import ENTITY
+from hsmc_mj.recorders.rerun_entities import ENTITY, coordinate_entity
 
 PAPER = ["lower", "upper", "cart"]
 #: the longest title a time-series panel shows whole in its 520 px column (the pushes' 61
@@ -108,3 +108,29 @@ def test_a_free_rotor_has_its_own_panel_apart_from_the_angles():
     assert [v.name for v in _views(three)][:3] == ["angles x1 arm [rad]", "rotors x3 wheel [rad]", "positions x5 cart [m]"]
     shares = list(three.row_shares)
     assert len(shares) == 4 and min(shares[:3]) / sum(shares) >= 0.2
+
+
+def _legend_shown(view: rrb.TimeSeriesView) -> bool:
+    legend = view.properties.get("PlotLegend")
+    return legend is None or legend.visible is None or bool(legend.visible.as_arrow_array().to_pylist()[0])
+
+
+def test_no_legend_lists_a_series_its_panel_hides():
+    """Rerun 0.41 keeps a series hidden by ``SeriesLines(visible_series=...)`` in the legend,
+    greyed (screenshot of replay --web: "x5 cart" under the angles, "x1 lower", "x3 upper"
+    under the cart): a panel with a legend hides no series; the state and measured panels
+    select their coordinates' entities, so their legends list just those."""
+    kinds = ["angle", "angle", "position"]
+    for bp in (blueprint(["S1", "S2", "S3"], ("y",), coordinate_names=PAPER, coordinate_kinds=kinds),
+               blueprint(["S1", "S2"], ("y",), coordinate_names=["pendulum", "wheel"], coordinate_kinds=["angle", "rotor"])):
+        for view in _views(bp.root_container):
+            if not isinstance(view, rrb.TimeSeriesView) or not _legend_shown(view):
+                continue
+            hiding = [path for path, vis in view.visualizer_overrides.items()
+                      for v in (vis if isinstance(vis, list) else [vis]) for batch in v.overrides or []
+                      if batch.component_descriptor().component == "SeriesLines:visible_series"]
+            assert not hiding, (view.name, hiding)
+    _, middle, _ = _columns(blueprint(["S1", "S2", "S3"], coordinate_names=PAPER, coordinate_kinds=kinds))
+    angles, cart = _views(middle)[:2]
+    assert angles.contents == ["+ /" + coordinate_entity("positions", i) for i in (0, 1)]
+    assert cart.contents == ["+ /" + coordinate_entity("positions", 2)]

@@ -175,7 +175,7 @@ def _chunks(path: Path) -> tuple[dict[str, list], dict[str, list], list]:
 
 
 def _load_rrd(path: Path) -> Recording:
-    from .rerun_entities import ENTITY
+    from .rerun_entities import ENTITY, coordinate_entity
 
     by_entity, static, events = _chunks(path)
     fields = _rrd_fields(path, static)
@@ -184,7 +184,7 @@ def _load_rrd(path: Path) -> Recording:
 
     n = len(meta["coordinate_names"])
     # a run stopped before its first row has no signal chunk: its columns' widths come from the metadata
-    empty = {ENTITY["positions"]: n, ENTITY["rates"]: n, ENTITY["u"]: 1, ENTITY["parts"]: len(meta["part_names"]),
+    empty = {ENTITY["u"]: 1, ENTITY["parts"]: len(meta["part_names"]),
              ENTITY["layers"]: len(meta["layer_names"]), ENTITY["surfaces"]: n, ENTITY["d"]: n}
 
     def series(ent: str, column: str, width: int | None = None):
@@ -198,18 +198,26 @@ def _load_rrd(path: Path) -> Recording:
         order = np.argsort(step, kind="stable")
         return step[order], ns[order], vals[order]
 
-    step, ns, pos = series(ENTITY["positions"], "Scalars:scalars")
-    cols = {k: series(ENTITY[k], "Scalars:scalars")[2] for k in ("rates", "u", "parts", "layers", "surfaces", "d")}
+    def coordinates(key: str):
+        """:func:`series` of a state entity: its child per coordinate side by side (a recording
+        from before :data:`.rerun_entities.PER_COORDINATE`: the one entity of n columns)."""
+        if ENTITY[key] in by_entity:
+            return series(ENTITY[key], "Scalars:scalars", n)
+        each = [series(coordinate_entity(key, i), "Scalars:scalars", 1) for i in range(n)]
+        return each[0][0], each[0][1], np.hstack([values for _, _, values in each])
+
+    step, ns, pos = coordinates("positions")
+    cols = {k: series(ENTITY[k], "Scalars:scalars")[2] for k in ("u", "parts", "layers", "surfaces", "d")}
     x = np.zeros((step.size, 2 * n))
-    x[:, 0::2], x[:, 1::2] = pos, cols["rates"]
+    x[:, 0::2], x[:, 1::2] = pos, coordinates("rates")[2]
     # a run with an actuator chain / sensors has these entities (their series names are static)
-    present = lambda key: ENTITY[key] in static or ENTITY[key] in by_entity  # noqa: E731
-    u_cmd = series(ENTITY["u_cmd"], "Scalars:scalars", 1)[2][:, 0] if present("u_cmd") else None
+    present = lambda ent: ent in static or ent in by_entity  # noqa: E731
+    u_cmd = series(ENTITY["u_cmd"], "Scalars:scalars", 1)[2][:, 0] if present(ENTITY["u_cmd"]) else None
     y = None
-    if present("y_positions"):
+    if present(ENTITY["y_positions"]) or present(coordinate_entity("y_positions", 0)):
         y = np.zeros((step.size, 2 * n))
-        y[:, 0::2] = series(ENTITY["y_positions"], "Scalars:scalars", n)[2]
-        y[:, 1::2] = series(ENTITY["y_rates"], "Scalars:scalars", n)[2]
+        y[:, 0::2] = coordinates("y_positions")[2]
+        y[:, 1::2] = coordinates("y_rates")[2]
     bodies = [e.split("/", 1)[1] for e in by_entity if e.startswith("world/") and e.count("/") == 1]
     # keep MuJoCo's body order (the order the recorder logged them: body ids)
     bodies.sort(key=lambda b: list(by_entity).index(f"world/{b}"))

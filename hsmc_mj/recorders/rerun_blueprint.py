@@ -9,7 +9,7 @@ import rerun.blueprint as rrb
 
 from .. import palette
 from ..plant.paper import is_paper
-from .rerun_entities import ENTITY
+from .rerun_entities import ENTITY, coordinate_entity
 
 __all__ = ["blueprint", "eye_controls", "input_title", "warm", "COLUMN_SHARES", "D_COLORS", "EYE_DIRECTION", "EYE_DISTANCE"]
 
@@ -41,7 +41,9 @@ def eye_controls(model) -> rrb.EyeControls3D:
 
 def _plots(whole) -> callable:
     """A time-series view maker: the whole run, x axes linked across panels (one zoom, one
-    time range for all), the legend in the top right corner (away from the 0-1 s transient)."""
+    time range for all), the legend in the top right corner (away from the 0-1 s transient).
+    ``visible`` hides series of the origin's entity; Rerun still lists them, greyed, in the
+    legend, so only a panel without a legend (a disturbance's tab) uses it."""
 
     def plot(origin: str, name: str, visible: list[bool] | None = None, contents=None, legend: bool = True,
              overrides: dict | None = None):
@@ -53,6 +55,12 @@ def _plots(whole) -> callable:
                                   plot_legend=rrb.PlotLegend(corner="RightTop", visible=legend))
 
     return plot
+
+
+def _coordinates(key: str, picked: list[bool]) -> list[str]:
+    """A panel's contents: the entities of the picked coordinates' series of ``ENTITY[key]``
+    (its legend then lists only those: :data:`.rerun_entities.PER_COORDINATE`)."""
+    return ["+ /" + coordinate_entity(key, i) for i, p in enumerate(picked) if p]
 
 
 def _events_view() -> rrb.TextLogView:
@@ -109,7 +117,8 @@ def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
             picked = [k == kind for k in kinds]
             if any(picked):
                 shown = ", ".join(f"x{2 * i + 1} {c}" for i, c in enumerate(names) if picked[i])
-                state.append(plot(ENTITY["positions"], f"{what} {shown} [{unit}]{fig(3)}", visible=picked))
+                state.append(plot(ENTITY["positions"], f"{what} {shown} [{unit}]{fig(3)}",
+                                  contents=_coordinates("positions", picked)))
     else:
         state.append(plot(ENTITY["positions"], "angles [rad] and cart position [m]"))
 
@@ -138,14 +147,15 @@ def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
                     continue
                 unit = ("m" if want else "rad") + ("/s" if rate else "")
                 ys = ", ".join(f"y{2 * i + 1 + rate}" for i in range(n) if picked[i])
-                x, y = (ENTITY["rates"], ENTITY["y_rates"]) if rate else (ENTITY["positions"], ENTITY["y_positions"])
-                faint = [[*palette.rgb(palette.state_color(i)), MEASURED_ALPHA] for i in range(n)]
-                overrides = {"/" + x: rr.SeriesLines(visible_series=picked, widths=[TRUE_WIDTH] * n).visualizer(),
-                             "/" + y: rr.SeriesLines(visible_series=picked, colors=faint,
-                                                     widths=[MEASURED_WIDTH] * n).visualizer()}
+                x, y = ("rates", "y_rates") if rate else ("positions", "y_positions")
+                overrides = {}
+                for i in (i for i in range(n) if picked[i]):
+                    faint = [*palette.rgb(palette.state_color(i)), MEASURED_ALPHA]
+                    overrides["/" + coordinate_entity(x, i)] = rr.SeriesLines(widths=[TRUE_WIDTH]).visualizer()
+                    overrides["/" + coordinate_entity(y, i)] = rr.SeriesLines(colors=[faint], widths=[MEASURED_WIDTH]).visualizer()
                 # a tab's title: short, so that the four and the 3D view's show whole side by side
-                panels.append(plot(y, f"{ys} [{unit}]", overrides=overrides,
-                                   contents=["+ /" + x, "+ /" + y]))
+                panels.append(plot(ENTITY[y], f"{ys} [{unit}]", overrides=overrides,
+                                   contents=_coordinates(x, picked) + _coordinates(y, picked)))
         return panels
 
     force = plot("signals/control", input_title(u) + fig(4) + (", commanded u_cmd" if "u_cmd" in extras else ""))

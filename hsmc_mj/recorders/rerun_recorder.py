@@ -25,7 +25,7 @@ from .. import palette
 from . import meta
 from .meta import DIGEST_KEYS, RowsDigest, RunInfo, sealed_fields
 from .rerun_blueprint import blueprint
-from .rerun_entities import ENTITY
+from .rerun_entities import ENTITY, PER_COORDINATE, coordinate_entity
 
 __all__ = ["RrdSink", "APPLICATION_ID", "ENTITY"]
 
@@ -119,6 +119,15 @@ def _colors(key: str, info: RunInfo) -> list[str]:
     if key == "d":
         return [palette.disturbance_color(i) for i in range(n)]
     return [palette.push_color(i) for i in range(n)]
+
+
+def _entities(key: str, width: int) -> list[tuple[str, list[int]]]:
+    """Where the ``width`` series of ``ENTITY[key]`` go, with their columns: a child entity per
+    coordinate for the state and the measured state (:data:`.rerun_entities.PER_COORDINATE`),
+    the one entity otherwise."""
+    if key in PER_COORDINATE:
+        return [(coordinate_entity(key, i), [i]) for i in range(width)]
+    return [(ENTITY[key], list(range(width)))]
 
 
 class _Channel:
@@ -306,10 +315,12 @@ class RrdSink:
             series["y_positions"] = [f"y{2 * i + 1} {info.coordinate_names[i]} (measured)" for i in range(n)]
             series["y_rates"] = [f"y{2 * i + 2} {info.coordinate_names[i]} rate (measured)" for i in range(n)]
         for key, labels in series.items():
+            colors = [palette.rgb(c) for c in _colors(key, info)]
             # zoomed out, the envelope (min and max under each pixel) rather than the average: the
             # one-step 292.7 N first force (Fig. 4) and a surface's or state's peak show at full height
-            rec.log(ENTITY[key], rr.SeriesLines(names=labels, colors=[palette.rgb(c) for c in _colors(key, info)],
-                                                aggregation_policy="MinMax"), static=True)
+            for entity, cols in _entities(key, len(labels)):
+                rec.log(entity, rr.SeriesLines(names=[labels[j] for j in cols], colors=[colors[j] for j in cols],
+                                               aggregation_policy="MinMax"), static=True)
 
     @staticmethod
     def _signals(rec: rr.RecordingStream, buf: LoggedRows) -> None:
@@ -332,7 +343,8 @@ class RrdSink:
             y = buf.column("y")
             columns["y_positions"], columns["y_rates"] = y[:, 0::2], y[:, 1::2]
         for key, values in columns.items():
-            rec.send_columns(ENTITY[key], indexes=times, columns=rr.Scalars.columns(scalars=values))
+            for entity, cols in _entities(key, values.shape[1]):
+                rec.send_columns(entity, indexes=times, columns=rr.Scalars.columns(scalars=values[:, cols]))
         # world-frame body poses: each body entity is a child of "world", not of its parent body
         for j, name in enumerate(buf.body_names):
             rec.send_columns(
