@@ -56,7 +56,7 @@ def test_jobs_are_capped_by_the_cpu_affinity_taskset_gives(tmp_path):
                            "--no-progress"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "capped to 1 by the 1 core(s)" in proc.stderr
-    assert "4 runs on 1 worker(s) (serial)" in proc.stdout
+    assert "4 runs on 1 worker(s) (processes)" in proc.stdout
 
 
 def test_check_jobs_are_capped_by_the_files(tmp_path):

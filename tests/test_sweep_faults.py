@@ -158,16 +158,21 @@ REASONS = {"segv": "its worker process died (killed by SIGSEGV)",
            "exit": "its worker process died (it exited with code 3: os._exit in the run's code?)"}
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals as on Linux")
-def test_a_run_whose_worker_dies_is_an_error_row_and_the_others_run(tmp_path):
-    (tmp_path / "dying.py").write_text(DYING)
-    hows = ["none", "segv", "exit", "kill"]
-    study = tmp_path / "s.yaml"
+def _dying_study(folder: Path, hows: list[str], starts: tuple[float, ...] = (0.0, 0.1)) -> Path:
+    """A study of :data:`DYING`, each ``how`` from each start (the runs of the k-th how follow those of the k-1-th)."""
+    (folder / "dying.py").write_text(DYING)
+    study = folder / "s.yaml"
     study.write_text(yaml.safe_dump({
         "name": "dying", "base": FIG3,
-        "set": {"timing.duration": 0.05, "expect": {}, "controller": {"type": "python", "target": f"{tmp_path / 'dying.py'}:Dying"}},
+        "set": {"timing.duration": 0.05, "expect": {}, "controller": {"type": "python", "target": f"{folder / 'dying.py'}:Dying"}},
         "axes": [{"key": "controller.params.how", "values": hows},
-                 {"key": "initial_state.0", "values": [0.0, 0.1]}]}))
+                 {"key": "initial_state.0", "values": list(starts)}]}))
+    return study
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals as on Linux")
+def test_a_run_whose_worker_dies_is_an_error_row_and_the_others_run(tmp_path):
+    study = _dying_study(tmp_path, ["none", "segv", "exit", "kill"])
     out = tmp_path / "out"
     proc = run_cli("sweep", study, "--out", out, "--jobs", "2", "--part-rows", "1", "--no-progress")
     said = _clean(proc)
@@ -189,4 +194,25 @@ def test_a_run_whose_worker_dies_is_an_error_row_and_the_others_run(tmp_path):
     assert summary["runs"] == 8 and len(summary["groups"]) == 8 and status == {"error": 6, "completed": 2}
     # the study is whole: --resume has nothing left to run
     again = run_cli("sweep", study, "--out", out, "--jobs", "2", "--no-progress", "--resume")
+    assert again.returncode == 0 and "ran 0 runs" in again.stdout, _clean(again)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals as on Linux")
+def test_jobs_1_runs_in_a_worker_so_a_crashing_run_is_a_row_and_the_study_goes_on(tmp_path):
+    """``--jobs 1`` ran the study in the command's own process: a plug-in's SIGSEGV ended the
+    command (exit 139, not a word, the runs since the last results part lost). It is one worker
+    process now, so the crash is that run's row and the warning, as with ``--jobs 2``."""
+    study = _dying_study(tmp_path, ["none", "segv"], starts=(0.0,))
+    out = tmp_path / "out"
+    proc = run_cli("sweep", study, "--out", out, "--jobs", "1", "--part-rows", "1", "--no-progress")
+    said = _clean(proc)
+    assert proc.returncode == 0, said
+    assert "2 runs on 1 worker(s) (processes)" in proc.stdout, said
+    assert ("warning: 1 run of the study lost its worker process (run 1: killed by SIGSEGV); each is a row "
+            "with status error") in proc.stderr, said
+    import pyarrow.parquet as pq
+
+    rows = sorted(pq.read_table(out / "runs").to_pylist(), key=lambda r: r["index"])
+    assert [(r["status"], r["error"]) for r in rows] == [("completed", None), ("error", REASONS["segv"])]
+    again = run_cli("sweep", study, "--out", out, "--jobs", "1", "--no-progress", "--resume")
     assert again.returncode == 0 and "ran 0 runs" in again.stdout, _clean(again)

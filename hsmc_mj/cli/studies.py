@@ -23,7 +23,7 @@ from ..errors import ScenarioError
 
 __all__ = ["register"]
 
-JobsOption = Annotated[Optional[int], typer.Option("--jobs", "-j", min=1, help="Worker processes (default: all cores; 1 runs in this process). With --executor ray and no --address: the local Ray instance's CPUs.")]
+JobsOption = Annotated[Optional[int], typer.Option("--jobs", "-j", min=1, help="Worker processes (default: all cores; 1 is one worker, so a crashing run is a row, not the end of the study). With --executor ray and no --address: the local Ray instance's CPUs.")]
 ExecutorOption = Annotated[str, typer.Option("--executor", help="local (processes on this machine) or ray (hsmc-mj's ray extra).")]
 OutOption = Annotated[Optional[Path], path_option("--out", help="Results folder (default: study-results/NAME).")]
 AddressOption = Annotated[Optional[str], typer.Option("--address", help="Ray cluster: auto | HOST:PORT | ray://HOST:PORT (default: start a local Ray instance).")]

@@ -107,7 +107,8 @@ class Executor:
 
 
 class SerialExecutor(Executor):
-    """Runs in this process, one after another (``--jobs 1``): the reference for the others."""
+    """Runs in this process, one after another: the reference for the others, and where a
+    debugger reaches a plug-in (the CLI's ``--jobs 1`` is one worker: :func:`make_executor`)."""
 
     name = "serial"
 
@@ -452,7 +453,14 @@ def _probe(address: str, timeout: float = PROBE_TIMEOUT_S) -> None:
 
 
 def make_executor(kind: str, jobs: int | None = None, address: str | None = None) -> Executor:
-    """``local`` (``jobs`` processes, default all cores; 1 runs in this process) or ``ray``."""
+    """``local`` (``jobs`` worker processes, default all cores) or ``ray``.
+
+    ``--jobs 1`` is one worker process too, not this one: a run whose code crashes (a plug-in
+    in native code, SIGSEGV) is then that run's row saying so and the study goes on, as with
+    ``--jobs N`` (in this process the crash ended the command, exit 139 and no word, the runs
+    since the last results part lost). The rows are the same bit for bit (a run's result
+    depends on its spec alone); the cost is one worker's start. :class:`SerialExecutor` stays
+    the in-process reference for the Python API (a debugger in a plug-in)."""
     if kind == "ray":
         return RayExecutor(None if address in (None, "local") else address, jobs)
     if kind != "local":
@@ -460,4 +468,4 @@ def make_executor(kind: str, jobs: int | None = None, address: str | None = None
     if address is not None:
         raise ScenarioError("--address", None, "--address is for --executor ray")
     jobs = jobs or default_jobs()
-    return SerialExecutor() if jobs == 1 else ProcessExecutor(jobs)
+    return ProcessExecutor(jobs)
