@@ -558,3 +558,22 @@ def test_the_views_and_plot_say_what_the_joint_gets_from_u(tmp_path, actuator, t
     figure = run_figure(load(rrd))
     said = [t.get_text() for ax in figure.axes for t in ax.texts]
     assert any(text.startswith("peak |u|") and f"({note})" in text for text in said), said
+
+
+def test_an_rrd_with_each_state_in_one_entity_still_reads_back(tmp_path, monkeypatch):
+    """Recordings from before :data:`hsmc_mj.recorders.rerun_entities.PER_COORDINATE` logged
+    the state's (and the measured state's) n series in one entity: they read back as the .mcap
+    of the same run does."""
+    from rerun.chunk import RrdReader
+
+    from hsmc_mj.recorders import rerun_recorder
+    from hsmc_mj.recorders.rerun_entities import ENTITY
+
+    monkeypatch.setattr(rerun_recorder, "_entities", lambda key, width: [(ENTITY[key], list(range(width)))])
+    run_in_process(SCENARIOS / "realism" / "sensor_noise.yaml", ["timing.duration=0.2"], tmp_path)
+    (rrd,), (mcap,) = recorded(tmp_path, ".rrd"), recorded(tmp_path, ".mcap")
+    entities = {c.entity_path for c in RrdReader(rrd).stream().to_chunks() if not c.is_static}
+    assert {"/" + ENTITY["positions"], "/" + ENTITY["y_rates"]} <= entities  # the old layout
+    old, same = load(rrd), load(mcap)
+    np.testing.assert_array_equal(old.x, same.x)
+    np.testing.assert_array_equal(old.y, same.y)
