@@ -134,3 +134,32 @@ def test_no_legend_lists_a_series_its_panel_hides():
     angles, cart = _views(middle)[:2]
     assert angles.contents == ["+ /" + coordinate_entity("positions", i) for i in (0, 1)]
     assert cart.contents == ["+ /" + coordinate_entity("positions", 2)]
+
+
+def test_a_run_that_cannot_have_pushes_has_no_pushes_panel():
+    """The pushes panel was on every .rrd, empty on a run without pushes (as the plot's was).
+    The layout is written before the run: a run gets the panel where its scenario has timed
+    pushes or it steps in MuJoCo's viewer (whose pushes it records), and the state panels
+    keep their proportions without it."""
+    from hsmc_mj.recorders.meta import RunInfo
+    from hsmc_mj.recorders.rerun_blueprint import PUSHES_TITLE
+    from hsmc_mj.recorders.rerun_recorder import has_pushes
+
+    kinds = ["angle", "angle", "position"]
+    with_panel = _columns(blueprint(["S1", "S2", "S3"], coordinate_names=PAPER, coordinate_kinds=kinds))[1]
+    without = _columns(blueprint(["S1", "S2", "S3"], coordinate_names=PAPER, coordinate_kinds=kinds, pushes=False))[1]
+    assert [v.name for v in _views(with_panel)][-1] == PUSHES_TITLE
+    assert [v.name for v in _views(without)] == ["angles x1 lower, x3 upper [rad] (Fig. 3)", "positions x5 cart [m] (Fig. 3)"]
+    assert list(without.row_shares) == list(with_panel.row_shares)[:2]
+    one_kind = _columns(blueprint(["S1", "S2"], coordinate_names=["lower", "upper"], coordinate_kinds=["angle", "angle"],
+                                  pushes=False))[1]
+    assert [v.name for v in _views(one_kind)] == ["angles x1 lower, x3 upper [rad]"]
+
+    def info(events, interactive=False):
+        return RunInfo("s", "r", "s.yaml", {"events": events}, 0, {}, [], PAPER, [], [], 2.0, 1e-3, 1,
+                       interactive=interactive)
+
+    push = {"type": "push", "time": 1.0, "body": "cart", "force": [3.0, 0.0, 0.0]}
+    late = dict(push, time=5.0)  # after the run's 2 s
+    assert has_pushes(info([push])) and has_pushes(info([], interactive=True))
+    assert not has_pushes(info([])) and not has_pushes(info([late])) and not has_pushes(info([{"type": "mass_scale"}]))

@@ -164,7 +164,8 @@ def _tint_mask(img: np.ndarray, color: str) -> np.ndarray:
 
 #: the plot panels of the blueprint as fractions of the page (x0, x1, y0, y1), inside their
 #: borders and below their titles: the disturbances' tabs under the 3D view (0 to 3.5/10 of the
-#: width), the middle column's angles, cart and pushes (row shares 3.2, 2, 1), the right
+#: width), the middle column's angles and cart (row shares 3.2, 2: a run without pushes has no
+#: pushes panel), the right
 #: column's three (6.75/10 to 1), over the plots' height (below the top bar, above the events)
 _TOP, _BOTTOM = 0.04, 0.81
 
@@ -176,14 +177,14 @@ def _rows(x0: float, x1: float, names, shares) -> dict:
 
 
 PANELS = {**_rows(0.01, 0.34, ("3D", "disturbances"), (1, 1)),
-          **_rows(0.36, 0.665, ("angles", "cart", "pushes"), (3.2, 2, 1)),
+          **_rows(0.36, 0.665, ("angles", "cart"), (3.2, 2)),
           **_rows(0.685, 0.99, ("force", "layers", "surfaces"), (1, 1, 1))}
 del PANELS["3D"]
 
 
 #: each panel's colour set (hsmc_mj.palette.PANEL_SETS)
 PANEL_SET = {"angles": "states", "cart": "states", "force": "force", "layers": "layers", "surfaces": "surfaces",
-             "disturbances": "disturbances", "pushes": "pushes"}
+             "disturbances": "disturbances"}
 
 
 def _panel(img: np.ndarray, name: str) -> np.ndarray:
@@ -290,13 +291,11 @@ def test_replay_web_opens_the_recording_in_a_browser(short_run, puppeteer_dir, t
         # each panel its own colour set: its curves are drawn in its set's colours (another set's
         # colour only where a blend of a curve's edge with the page happens to come near it)
         seen = panel_colours(pixels)
+        assert all(seen[name] for name in PANELS), seen
         for name, colours in seen.items():
-            if not colours:  # the pushes: none in this run
-                continue
             most = max(n for _, n in colours.values())
             own = {c for c, (p, n) in colours.items() if n > 0.25 * most}
             assert {colours[c][0] for c in own} == {PANEL_SET[name]}, (name, colours)
-        assert all(seen[name] for name in PANELS if name != "pushes"), seen
         kept = os.environ.get("HSMC_MJ_KEEP_SCREENSHOT")  # e.g. docs/figures/replay_web.png
         if kept and fmt == "rrd":
             shutil.copyfile(shown, kept)

@@ -154,6 +154,8 @@ def _run_recorded(setup, resolved, out_dir, kinds, log_every, target, factor, js
             live_cli.attach_pacer(setup.simulation, factor, on_step, on_finish)
         # opens the recordings' temporary files now: an unwritable --out fails before the run
         recorder = make_recorder(setup, resolved, out_dir, kinds, log_every, target)
+        if recorder is not None and session is not None:  # before the writers get their job
+            recorder.info.interactive = True
         try:
             if session is not None:
                 session.launch()

@@ -74,6 +74,9 @@ class RunInfo:
     #: unit, gear; :func:`hsmc_mj.plant.model.input_quantity`); older recordings lack them
     coordinate_kinds: list = field(default_factory=list)
     input: dict = field(default_factory=dict)
+    #: the run steps in MuJoCo's viewer (``hsmc-mj view``), whose pushes it records: known
+    #: before it starts, so the .rrd's layout has their panel (not stored: the pushes are)
+    interactive: bool = False
 
     @cached_property
     def scenario_yaml(self) -> str:

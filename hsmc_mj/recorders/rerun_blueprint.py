@@ -23,6 +23,8 @@ D_COLORS = [palette.rgb(c) for c in palette.DISTURBANCES]
 #: tabs, the states, the force and surfaces (the pushes' 61-character title shows whole in a
 #: 520 px panel at 1600 px)
 COLUMN_SHARES = [3.5, 3.25, 3.25]
+#: the pushes panel's title (the scenario's timed pushes and the viewer's)
+PUSHES_TITLE = "pushes: scenario |F| [N], viewer's generalized force [N, N m]"
 #: the measured y beside the true x: the same colour, y with this alpha (of 255), each this line
 #: width [ui points]: y faint and thin over x
 MEASURED_ALPHA, MEASURED_WIDTH, TRUE_WIDTH = 110, 0.75, 1.75
@@ -86,12 +88,12 @@ def input_title(u: dict | None) -> str:
 
 def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
               coordinate_names: list[str] | None = None, d_units: list[str] | None = None,
-              coordinate_kinds: list[str] | None = None, u: dict | None = None) -> rrb.Blueprint:
+              coordinate_kinds: list[str] | None = None, u: dict | None = None, pushes: bool = True) -> rrb.Blueprint:
     """The 3D view over tabs of the disturbances (each d_i a plot of its own: d1 and d2 are
     often equal, and noise at the control rate hides whatever lies below it), beside two
     columns of time-series panels laid out like the paper's figures: angles [rad] and
-    positions [m] (by the coordinates' kinds) each on their own axes, and the pushes; the
-    input u with its parts in its unit (a force [N] or a torque [N m]), the layer and
+    positions [m] (by the coordinates' kinds) each on their own axes, and the pushes (where
+    the run may have any: ``pushes``); the input u with its parts in its unit (a force [N] or a torque [N m]), the layer and
     subsystem surfaces. With sensors, the measured state y beside the true x, one panel per
     unit, tabs beside the 3D view. The events table across the bottom (wide enough for whole
     messages). At Rerun's default 1600x1000 web window every title shows whole and every plot
@@ -159,8 +161,6 @@ def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
         return panels
 
     force = plot("signals/control", input_title(u) + fig(4) + (", commanded u_cmd" if "u_cmd" in extras else ""))
-    pushes = plot("signals/disturbances", "pushes: scenario |F| [N], viewer's generalized force [N, N m]",
-                  contents=["+ /" + ENTITY["push"] + "/**", "+ /" + ENTITY["push_scenario"] + "/**"])
     rates = f" [{palette.rate_units(kinds)}]" if names else ""
     d = disturbances()
     # at 1600x1000 every plot is tall enough for two y tick labels (Rerun's ticks are powers
@@ -171,7 +171,12 @@ def blueprint(layer_names: list[str], extras: tuple[str, ...] = (), model=None,
     view3d = rrb.Spatial3DView(origin="world", name="plant 3D" if sensed else "plant (MuJoCo body poses)",
                                eye_controls=eye_controls(model) if model is not None else None)  # a tab: short
     top_left = rrb.Tabs(view3d, *sensed, active_tab=0) if sensed else view3d
-    middle = rrb.Vertical(*state, pushes, row_shares={1: [3, 1], 2: [3.2, 2, 1]}.get(len(state), [2.6, 2, 2, 1]))
+    shares = {1: [3], 2: [3.2, 2]}.get(len(state), [2.6, 2, 2])
+    if pushes:  # the scenario's or the viewer's (else no empty panel: rerun_recorder.has_pushes)
+        middle = rrb.Vertical(*state, plot("signals/disturbances", PUSHES_TITLE, contents=[
+            "+ /" + ENTITY["push"] + "/**", "+ /" + ENTITY["push_scenario"] + "/**"]), row_shares=[*shares, 1])
+    else:
+        middle = rrb.Vertical(*state, row_shares=shares)
     right = rrb.Vertical(force, plot(ENTITY["layers"], "layer surfaces " + ", ".join(layer_names) + rates + fig(5)),
                          plot(ENTITY["surfaces"], "subsystem surfaces s_i" + rates + fig(5)))
     return rrb.Blueprint(

@@ -27,6 +27,15 @@ from .meta import DIGEST_KEYS, RowsDigest, RunInfo, sealed_fields
 from .rerun_blueprint import blueprint
 from .rerun_entities import ENTITY, PER_COORDINATE, coordinate_entity
 
+
+def has_pushes(info: RunInfo) -> bool:
+    """Whether the run may have pushes to show: the scenario's timed ones, or the viewer's of a
+    run in MuJoCo's viewer. The .rrd's layout is written before the run, so a run without
+    either gets no pushes panel (it was an empty one on every such run, as the plot's was)."""
+    from ..analysis.pushes import scenario_pushes
+
+    return info.interactive or bool(scenario_pushes(info.resolved, float(info.duration)))
+
 __all__ = ["RrdSink", "APPLICATION_ID", "ENTITY"]
 
 APPLICATION_ID = "hsmc-mj"
@@ -194,7 +203,7 @@ class RrdSink:
         kinds = palette.kinds_of(info.coordinate_names, info.coordinate_kinds)
         default = blueprint(info.layer_names, self.extras, model=sim.model, coordinate_names=info.coordinate_names,
                             d_units=palette.disturbance_units(info.resolved, kinds), coordinate_kinds=kinds,
-                            u=info.input)
+                            u=info.input, pushes=has_pushes(info))
         if self.file is not None:
             rec = self._stream(info)
             if pipe_file.available():
