@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, hsmc_mj_command
 
 PAGES = sorted((ROOT / "docs").glob("*.md")) + [ROOT / "README.md"]
 RUN = {"bash": "bash", "sh": "bash", "shell": "bash", "python": "python", "py": "python"}
@@ -28,17 +28,18 @@ PRINTS = re.compile(r'#\s*prints\s+"([^"]+)"')
 LINKED = ("scenarios", "models", "studies", "examples", "bench", "docs", "tests")
 
 
-def blocks(path: Path):
-    """(line, language, code, mark, mark value) of each fenced block of a runnable language."""
+def blocks(path: Path, languages=tuple(RUN)):
+    """(line, language, code, mark, mark value) of each fenced block of one of ``languages``
+    (default: a runnable one)."""
     text = path.read_text()
     for m in FENCE.finditer(text):
         lang = m.group(1).lower()
-        if lang not in RUN:
+        if lang not in languages:
             continue
         line = text.count("\n", 0, m.start()) + 1
         before = text[: m.start()].rstrip("\n").rsplit("\n", 1)[-1]
         mark = MARK.search(before)
-        yield line, RUN[lang], m.group(2), mark.group(1) if mark else None, mark.group(2) if mark else None
+        yield line, RUN.get(lang, lang), m.group(2), mark.group(1) if mark else None, mark.group(2) if mark else None
 
 
 CASES = [pytest.param(path, *b, id=f"{path.relative_to(ROOT)}:{b[0]}") for path in PAGES for b in blocks(path)]
@@ -120,3 +121,17 @@ def test_every_scenario_key_has_a_type_default_and_meaning():
     assert len(rows) > 90
     for key, kind, default, meaning in rows:
         assert kind and default and len(meaning) > 3, f"{key}: type {kind!r}, default {default!r}, meaning {meaning!r}"
+
+
+@pytest.mark.parametrize("line, code", [(b[0], b[2]) for b in blocks(ROOT / "docs" / "scenarios.md", ("yaml",))],
+                         ids=lambda v: str(v) if isinstance(v, int) else None)
+def test_the_scenario_references_yaml_blocks_validate_as_written(line, code, tmp_path):
+    """A YAML block of docs/scenarios.md is a scenario (or a part of one, put on the paper's):
+    ``hsmc-mj validate`` takes it as written. The Realism block's ``rates: true`` was YAML's
+    boolean and refused ("Input should be 'true' or 'difference' (got True)"; found by an audit)."""
+    path = tmp_path / "block.yaml"
+    whole = re.search(r"^(extends|name):", code, re.M) is not None  # a whole scenario, else a part
+    path.write_text(code if whole else f"extends: {ROOT / 'scenarios' / 'paper_fig3.yaml'}\n{code}")
+    done = subprocess.run([*hsmc_mj_command(), "validate", str(path)], cwd=ROOT / "scenarios",
+                          capture_output=True, text=True, timeout=300, env=dict(os.environ, NO_COLOR="1"))
+    assert done.returncode == 0, f"docs/scenarios.md:{line}:\n{done.stderr}"

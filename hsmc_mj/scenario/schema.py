@@ -138,6 +138,13 @@ class SensorConfig(Part):
     rate_filter: NonNegative = 0.0  # [s]
     """Time constant [s] of the low-pass on differenced rates: (τ v[k-1] + p[k] - p[k-1]) / (τ + T_c)."""
 
+    @field_validator("rates", mode="before")
+    @classmethod
+    def _rates_true_unquoted(cls, value):
+        """``rates: true`` as the docs write it is YAML's boolean, not the word: it was refused
+        ("Input should be 'true' or 'difference' (got True)"). The boolean true is the word."""
+        return "true" if value is True else value
+
 
 class DisturbanceConfig(Part):
     enabled: bool = True
