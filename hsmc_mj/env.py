@@ -224,6 +224,7 @@ class _ScenarioTask(_task_base()):
         self._draws = None
         self._fb = None
         self._action = [0.0]  # the law's params: the action of this control step
+        self._y = None  # the last observation's y: what the agent saw for this control step's action
         # the rows the stepper writes: one at a time (the recorder keeps its own)
         self._row = Trajectory(1, self.n, 1, extras=("u_cmd",))
         self._args = None
@@ -362,11 +363,13 @@ class _ScenarioTask(_task_base()):
         mujoco.mj_step1(physics.model.ptr, physics.data.ptr)
 
     def _record(self, physics) -> None:
-        """The control step's row (the state before its action, the forces, d) to the recorder."""
+        """The control step's row (the state before its action, the forces, d, and the y the
+        agent observed before it, as a run's row holds its controller's y) to the recorder."""
         if self.recorder is not None and self.recorder.active:
             tr = self._row
             d = self._d if self.disturbance.active else None
-            self.recorder.add(self._step, tr.x[0].copy(), float(tr.u[0]), float(tr.u_cmd[0]), d, physics.data.ptr)
+            self.recorder.add(self._step, tr.x[0].copy(), float(tr.u[0]), float(tr.u_cmd[0]), d, physics.data.ptr,
+                              self._y)
 
     def _outside(self, x: np.ndarray) -> bool:
         """The loop's divergence test (:mod:`hsmc_mj.loop.limits`) on the state x."""
@@ -395,6 +398,7 @@ class _ScenarioTask(_task_base()):
             y = self._true_state(physics).copy()
         else:
             y = np.array(self.sensor.measure(data.qpos.tolist(), data.qvel.tolist()))
+            self._y = y.copy()  # the next control step's row records it (see _record)
         return {"state": y}
 
     def get_reward(self, physics):

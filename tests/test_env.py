@@ -422,13 +422,19 @@ def test_an_action_is_one_finite_number():
     assert env.physics.data.ctrl[0] == 9.0
 
 
-def test_episodes_are_recorded_every_recording_log_every_steps_like_a_run(tmp_path):
-    scenario = SCENARIOS / "paper_fig6_hsmc.yaml"
+@pytest.mark.parametrize("name", ["paper_fig6_hsmc.yaml", "realism/sensor_noise.yaml"])
+def test_episodes_are_recorded_every_recording_log_every_steps_like_a_run(tmp_path, name):
+    """The scenario's policy's episode is recorded as the run with its seed: the same rows
+    (every log_every-th), states, forces and, with a sensor, the y the agent observed (the
+    run's y; they were all NaN)."""
+    scenario = SCENARIOS / name
     overrides = ["timing.duration=0.05", "recording.log_every=5"]
     env = hsmc_mj.make_env(scenario, overrides, record="mcap", out=tmp_path / "env", seed=4)
     policy = hsmc_mj.scenario_policy(env)
     ts = env.reset()
+    observed = []
     while not ts.last():
+        observed.append(ts.observation["state"].copy())
         ts = env.step(policy(ts.observation))
     (episode,) = env.task.recorder.paths
     run = hsmc_mj.run(scenario, [*overrides, f"seed={env.task.episode_seed}"], record="mcap", out=tmp_path / "run")
@@ -437,6 +443,12 @@ def test_episodes_are_recorded_every_recording_log_every_steps_like_a_run(tmp_pa
     assert ep.x.shape == ref.x.shape == (11, 6)  # every 5th of 50 steps, and the end row
     np.testing.assert_array_equal(ep.t, ref.t)
     np.testing.assert_allclose(ep.x, ref.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ep.u, ref.u, rtol=0, atol=1e-12)
+    if "sensor" in name:
+        np.testing.assert_array_equal(ep.y[:-1], np.array(observed)[::5])  # what the agent saw
+        np.testing.assert_allclose(ep.y, ref.y, rtol=0, atol=1e-12)  # the end row's NaN included
+    else:
+        assert ep.y is None and ref.y is None
     # an explicit log_every still wins, as hsmc-mj run's --log-every
     env = hsmc_mj.make_env(scenario, overrides, record="mcap", out=tmp_path / "two", log_every=2)
     ts = env.reset()

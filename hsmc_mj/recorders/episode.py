@@ -43,7 +43,10 @@ class EpisodeRecorder:
         """Every control step of the episode has its row (the end row comes with :meth:`end`)."""
         return self.row >= self.sim.rows
 
-    def add(self, step: int, x: np.ndarray, u: float, u_cmd: float, d, data) -> None:
+    def add(self, step: int, x: np.ndarray, u: float, u_cmd: float, d, data, y: np.ndarray | None = None) -> None:
+        """Control step ``step``'s row: the true state ``x`` before its action, the applied and
+        commanded forces, the disturbance ``d`` held over it and, with a sensor, ``y``: the
+        measured state the agent observed for this step (as a run records its controller's y)."""
         tr, row = self.sim.trajectory, self.row
         if row >= self.sim.rows:
             return
@@ -55,7 +58,7 @@ class EpisodeRecorder:
         if "u_cmd" in tr.extras:
             tr.u_cmd[row] = u_cmd
         if "y" in tr.extras:
-            tr.y[row] = np.nan
+            tr.y[row] = y if y is not None else np.nan
         self.row = row + 1
         self.last_data = data
 
