@@ -45,6 +45,7 @@ def _number_if_written_as_one(value: Any) -> Any:
     except ValueError:
         return value
 
+
 #: the largest |weight| of a cost term and the largest penalty (a cost of such terms stays finite)
 MAX_WEIGHT = 1e150
 
