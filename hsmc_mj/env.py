@@ -39,6 +39,7 @@ import copy
 import math
 import os
 import warnings
+import weakref
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -88,9 +89,10 @@ def make_env(scenario, overrides: str | list[str] | None = None, record: str | l
     ``out``, every ``log_every`` control steps (None: the scenario's ``recording.log_every``,
     as ``hsmc-mj run``), read by the same readers; u is the applied force, and the parts and
     surfaces of a controller are NaN (the agent's own are unknown). An episode's files are
-    written when it ends (its time limit, or leaving the limits);
-    ``env.task.finish_recording()`` ends an episode stopped early. A recording's scenario
-    carries the episode's seed."""
+    written when it ends (its time limit, or leaving the limits); an episode stopped early is
+    written as interrupted by ``env.task.finish_recording()``, the next ``reset()``,
+    ``env.close()``, or when the environment is garbage-collected or the interpreter exits. A
+    recording's scenario carries the episode's seed."""
     from .api import log_every_arg, overrides_arg, path_arg, prepare_any, record_arg
 
     where = "hsmc_mj.make_env"
@@ -120,7 +122,46 @@ def make_env(scenario, overrides: str | list[str] | None = None, record: str | l
         if log_every is None:
             log_every = setup.scenario.recording.log_every
         task.recorder = EpisodeRecorder(prepare, kinds, out, log_every)
-    return control.Environment(physics, task, time_limit=t.duration, n_sub_steps=sim.control_every)
+    env = _Environment(physics, task, time_limit=t.duration, n_sub_steps=sim.control_every)
+    if kinds:
+        # an episode still open when the environment goes (collected, or the interpreter exits)
+        # is finished as interrupted, as hsmc-mj run writes an interrupted run: its rows are kept
+        # in complete files, never left as empty temporary ones (close() does it at once)
+        _closers.append(weakref.finalize(env, task.finish_recording))
+        _finish_at_exit()
+    return env
+
+
+#: the finalizers (:class:`weakref.finalize`) of the environments that record: each writes its
+#: environment's open episode, if there is one, once
+_closers: list = []
+_at_exit_registered = False
+
+
+def _finish_at_exit() -> None:
+    """Have the open episodes written at the interpreter's exit before its threads are shut
+    down (``threading``'s exit hooks; plain ``atexit`` elsewhere). At ``atexit`` time, later, the
+    writers could no longer load what they use: ``concurrent.futures.thread`` (Rerun's batches
+    reach for it) cannot register itself once threading has shut down, and a recording written
+    then was missing parts of its .rrd layout. It is imported here for the same reason (in a
+    writer forked at exit, importing it would fail), and its own exit hook, registered before
+    this one, runs after it."""
+    global _at_exit_registered
+    _closers[:] = [c for c in _closers if c.alive]
+    if _at_exit_registered:
+        return
+    import atexit
+    import importlib
+    import threading
+
+    importlib.import_module("concurrent.futures.thread")  # see above
+
+    def finish_open_episodes():
+        for closer in list(_closers):
+            closer()
+
+    getattr(threading, "_register_atexit", atexit.register)(finish_open_episodes)
+    _at_exit_registered = True
 
 
 def scenario_policy(env):
@@ -187,6 +228,15 @@ def _force(action) -> float:
 def _task_base():
     control, _ = _dm_control()
     return control.Task
+
+
+class _Environment(_dm_control()[0].Environment):
+    """dm_control's ``control.Environment`` whose ``close()`` finishes an open episode's
+    recording (status interrupted: its rows so far, the state where it stopped)."""
+
+    def close(self) -> None:
+        self.task.finish_recording()
+        super().close()
 
 
 class _ScenarioTask(_task_base()):

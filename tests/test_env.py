@@ -457,3 +457,50 @@ def test_episodes_are_recorded_every_recording_log_every_steps_like_a_run(tmp_pa
     assert hsmc_mj.load(env.task.recorder.paths[0]).meta["log_every"] == 2
     with pytest.raises(TypeError, match=r"^hsmc_mj.make_env: log_every: expected a whole number >= 1"):
         hsmc_mj.make_env(scenario, overrides, record="mcap", out=tmp_path / "bad", log_every=2.5)
+
+
+EXITS_MID_EPISODE = """
+import sys
+import numpy as np
+import hsmc_mj
+
+env = hsmc_mj.make_env(sys.argv[1], ["timing.duration=1"], record="rrd,mcap", out=sys.argv[2])
+env.reset()
+for _ in range(50):
+    env.step(np.zeros(1))
+"""
+
+
+def test_an_episode_open_at_exit_is_recorded_as_interrupted(tmp_path):
+    """A process that exits mid-episode leaves its recordings complete (status interrupted,
+    its 50 rows and the end row; .rrd and .mcap alike), no temporary file and no warning
+    (written before threading's shutdown, the .rrd's layout is whole); close() and the
+    environment's collection finish an open episode likewise."""
+    import gc
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    done = subprocess.run([sys.executable, "-c", EXITS_MID_EPISODE, str(SCENARIOS / "paper_fig3.yaml"),
+                           str(tmp_path / "exit")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    files = sorted((tmp_path / "exit").iterdir())
+    assert sorted(p.suffix for p in files) == [".mcap", ".rrd"], files  # no hidden .tmp left
+    recs = [hsmc_mj.load(p) for p in files]
+    for rec in recs:
+        assert rec.meta["status"] == "interrupted" and rec.x.shape == (51, 6)
+    np.testing.assert_array_equal(recs[0].x, recs[1].x)
+    for how in ("close", "collected"):
+        env = hsmc_mj.make_env(SCENARIOS / "paper_fig3.yaml", ["timing.duration=1"], record="mcap", out=tmp_path / how)
+        env.reset()
+        for _ in range(5):
+            env.step(np.zeros(1))
+        if how == "close":
+            env.close()
+        else:
+            del env
+            gc.collect()
+        (path,) = (tmp_path / how).iterdir()
+        rec = hsmc_mj.load(path)
+        assert rec.meta["status"] == "interrupted" and rec.x.shape == (6, 6)
