@@ -93,7 +93,7 @@ def make_env(scenario, overrides: str | list[str] | None = None, record: str | l
     written as interrupted by ``env.task.finish_recording()``, the next ``reset()``,
     ``env.close()``, or when the environment is garbage-collected or the interpreter exits. A
     recording's scenario carries the episode's seed."""
-    from .api import log_every_arg, overrides_arg, path_arg, prepare_any, record_arg
+    from .api import log_every_arg, overrides_arg, path_arg, record_arg
 
     where = "hsmc_mj.make_env"
     overrides = overrides_arg(overrides, where)
@@ -104,7 +104,7 @@ def make_env(scenario, overrides: str | list[str] | None = None, record: str | l
     control, _ = _dm_control()
     # the run hsmc-mj run builds (a ScenarioError names the file or --set); it is never run,
     # so its trajectory block keeps one row (the recorder builds its own, see EpisodeRecorder)
-    setup, _ = prepare_any(scenario, [*overrides, "timing.keep_rows=1"], base, where)
+    setup, _ = _prepare(scenario, overrides, ["timing.keep_rows=1"], base, where)
     sim, t = setup.simulation, setup.scenario.timing
     from dm_control.mujoco import wrapper
 
@@ -117,7 +117,7 @@ def make_env(scenario, overrides: str | list[str] | None = None, record: str | l
             scenario = copy.deepcopy(dict(scenario))  # as it is now, for every episode
 
         def prepare(extra: list[str]):
-            return prepare_any(scenario, [*overrides, *extra], base, where)
+            return _prepare(scenario, overrides, extra, base, where)
 
         if log_every is None:
             log_every = setup.scenario.recording.log_every
@@ -162,6 +162,22 @@ def _finish_at_exit() -> None:
 
     getattr(threading, "_register_atexit", atexit.register)(finish_open_episodes)
     _at_exit_registered = True
+
+
+def _prepare(scenario, overrides: list[str], settings: list[str], base: Path, where: str):
+    """:func:`hsmc_mj.api.prepare_any` of the user's ``scenario`` and ``overrides`` with the
+    environment's own ``settings`` (``key=value``, after them). The settings are not the
+    user's to answer for: on invalid input the error is the one of the user's input alone (an
+    error at a key that a setting also touches would otherwise be blamed on a ``--set`` the
+    user never wrote); only an error that the settings alone cause is theirs."""
+    from .api import prepare_any
+    from .errors import ScenarioError
+
+    try:
+        return prepare_any(scenario, [*overrides, *settings], base, where)
+    except ScenarioError:
+        prepare_any(scenario, overrides, base, where)  # raises the user's own error, if it is theirs
+        raise
 
 
 def scenario_policy(env):

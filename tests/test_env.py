@@ -407,6 +407,23 @@ def test_a_mapping_makes_an_environment_and_its_episodes_are_recorded_as_the_map
         hsmc_mj.make_env(SCENARIOS / "paper_fig6_hsmc.yaml", [0.5])
 
 
+def test_an_invalid_scenario_names_the_users_input_as_run_does(tmp_path, monkeypatch):
+    """make_env's errors are hsmc_mj.run's for the same input, naming what the user wrote: the
+    settings the environment adds itself (one trajectory row; every row and the episode's
+    seed in a recording) are never blamed (a too short duration was blamed on
+    '--set timing.keep_rows=1', which no one wrote)."""
+    monkeypatch.chdir(SCENARIOS.parent)
+    short = {"extends": "scenarios/paper_fig3.yaml", "timing": {"duration": 0.0004}}
+    for args in ((short, None), (SCENARIOS / "paper_fig3.yaml", ["timing.duration=0.0004"])):
+        with pytest.raises(hsmc_mj.ScenarioError) as ran:
+            hsmc_mj.run(*args)
+        for record in ("none", "mcap"):
+            with pytest.raises(hsmc_mj.ScenarioError) as made:
+                hsmc_mj.make_env(*args, record=record, out=tmp_path)
+            assert str(made.value) == str(ran.value)
+            assert "keep_rows" not in str(made.value) and "duration must be at least one timestep" in str(made.value)
+
+
 def test_an_action_is_one_finite_number():
     env = hsmc_mj.make_env(SCENARIOS / "realism" / "saturation_100N.yaml", ["timing.duration=0.1"])
     env.reset()
