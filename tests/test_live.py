@@ -282,6 +282,10 @@ def test_realtime_paces_the_run_to_the_wall_clock(tmp_path, monkeypatch, pace):
 @pytest.mark.parametrize("args, option", [
     (["--realtime-factor", "0"], "--realtime-factor"),
     (["--connect", "http://127.0.0.1:9876"], "--connect"),
+    (["--connect", "rerun+http://localhost:99999/proxy"], "--connect"),  # port out of range
+    (["--connect", "rerun+http://localhost:abc/proxy"], "--connect"),  # port not a number
+    (["--connect", "rerun+http:///proxy"], "--connect"),  # no host
+    (["--connect", "rerun+http://[::1:9876/proxy"], "--connect"),  # an unclosed IPv6 address
     (["--spawn", "--serve-web"], "--serve-web"),
     (["--web-port", "9090"], "--web-port"),
 ])

@@ -51,11 +51,29 @@ class Live:
 
 
 def check_url(url: str) -> str:
-    """``url`` if Rerun can connect to it (rerun://, rerun+http(s)://, path /proxy), else ScenarioError."""
+    """``url`` if Rerun can connect to it (rerun://, rerun+http(s)://, a host, a port in
+    1-65535 if one is given, path /proxy), else ScenarioError naming --connect: a port out of
+    range or a missing host would otherwise fail later inside :func:`reachable` or Rerun."""
+    from urllib.parse import urlsplit
+
+    expected = (f"expected a Rerun gRPC URL such as {DEFAULT_URL} (scheme rerun://, rerun+http:// or "
+                f"rerun+https://, a host, an optional port in 1-65535, path /proxy)")
     ok = url.startswith(("rerun://", "rerun+http://", "rerun+https://")) and url.rstrip("/").endswith("/proxy")
     if not ok:
-        raise ScenarioError("--connect", None, f"expected a Rerun gRPC URL such as {DEFAULT_URL} (scheme rerun://, "
-                            f"rerun+http:// or rerun+https://, path /proxy); got {url!r}")
+        raise ScenarioError("--connect", None, f"{expected}; got {url!r}")
+    try:
+        parts = urlsplit(url.replace("rerun+", "", 1).replace("rerun://", "http://", 1))
+    except ValueError as exc:  # an unclosed [IPv6 address]
+        raise ScenarioError("--connect", None, f"{expected}; got {url!r} ({exc})") from None
+    try:
+        port = parts.port
+    except ValueError:  # not a number, or beyond 65535
+        port = -1
+    if not parts.hostname:
+        raise ScenarioError("--connect", None, f"{expected}; got {url!r}, which names no host")
+    if port is not None and not 1 <= port <= 65535:
+        raise ScenarioError("--connect", None, f"{expected}; got {url!r}, whose port "
+                            f"{parts.netloc.rpartition(':')[2]!r} is not a number in 1-65535")
     return url
 
 
