@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import copy
 import math
+import numbers
 import os
 import warnings
 import weakref
@@ -46,6 +47,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
+from .errors import ScenarioError
 from .loop import driver
 from .loop.disturbances import UniformStream
 from .loop.events import ParameterChange, schedule
@@ -79,10 +81,11 @@ def make_env(scenario, overrides: str | list[str] | None = None, record: str | l
     from the working folder at this call). ScenarioError on invalid input, TypeError for an
     argument of the wrong type, as :func:`hsmc_mj.run`.
 
-    ``seed`` (an int, an ``np.random.RandomState`` or None) becomes the task's ``random``, as
-    in ``dm_control.suite``; None uses the scenario's own ``seed`` (so that by default the
-    environment is as reproducible as ``hsmc-mj run``). Each episode draws its episode seed
-    (``env.task.episode_seed``) from it: see the module's docstring.
+    ``seed`` (an int >= 0, an ``np.random.RandomState`` or None) becomes the task's ``random``,
+    as in ``dm_control.suite``; None uses the scenario's own ``seed`` (so that by default the
+    environment is as reproducible as ``hsmc-mj run``); any other type is a TypeError naming
+    ``seed``. Each episode draws its episode seed (``env.task.episode_seed``) from it: see the
+    module's docstring and :func:`_task_random`.
 
     ``record`` (``rrd,mcap`` | ``rrd`` | ``mcap`` | ``none`` or None, or a list of formats)
     records every episode like a run of ``hsmc-mj run``: one file per episode and format in
@@ -96,6 +99,7 @@ def make_env(scenario, overrides: str | list[str] | None = None, record: str | l
     from .api import log_every_arg, overrides_arg, path_arg, record_arg
 
     where = "hsmc_mj.make_env"
+    random = _task_random(seed, where)
     overrides = overrides_arg(overrides, where)
     kinds = record_arg(record, where)
     log_every = log_every_arg(log_every, where)
@@ -109,7 +113,7 @@ def make_env(scenario, overrides: str | list[str] | None = None, record: str | l
     from dm_control.mujoco import wrapper
 
     physics = _physics_class().from_model(wrapper.MjModel(sim.model))  # shares the compiled model
-    task = _ScenarioTask(sim, setup.scenario.seed if seed is None else seed)
+    task = _ScenarioTask(sim, _task_random(setup.scenario.seed, where) if random is None else random)
     if kinds:
         from .recorders.episode import EpisodeRecorder
 
@@ -164,6 +168,29 @@ def _finish_at_exit() -> None:
     _at_exit_registered = True
 
 
+def _task_random(seed, where: str) -> np.random.RandomState | None:
+    """``seed`` (``make_env``'s, or a scenario's) as the task's RandomState; None stays None.
+    An int below 2**32 gives ``RandomState(seed)``, what ``dm_control.suite`` makes of it (the
+    episodes of these seeds are what they always were); a larger one, which the scenario
+    schema allows and which a run takes (``np.random.default_rng(seed)``, i.e. its
+    ``SeedSequence``), gives the RandomState of ``MT19937(SeedSequence(seed))``, which
+    ``RandomState(seed)`` refuses. A TypeError naming ``seed`` for another type (a bool, a
+    float, a str), a ScenarioError for a negative int."""
+    from .api import _shown
+
+    if seed is None or isinstance(seed, np.random.RandomState):
+        return seed
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+        raise TypeError(f"{where}: seed: expected a whole number >= 0 (an int), an np.random.RandomState, or None "
+                        f"for the scenario's seed; got {_shown(seed)}")
+    seed = int(seed)
+    if seed < 0:
+        raise ScenarioError(where, "seed", f"expected a whole number >= 0, got {seed}")
+    if seed < EPISODE_SEEDS:
+        return np.random.RandomState(seed)
+    return np.random.RandomState(np.random.MT19937(np.random.SeedSequence(seed)))
+
+
 def _prepare(scenario, overrides: list[str], settings: list[str], base: Path, where: str):
     """:func:`hsmc_mj.api.prepare_any` of the user's ``scenario`` and ``overrides`` with the
     environment's own ``settings`` (``key=value``, after them). The settings are not the
@@ -171,7 +198,6 @@ def _prepare(scenario, overrides: list[str], settings: list[str], base: Path, wh
     error at a key that a setting also touches would otherwise be blamed on a ``--set`` the
     user never wrote); only an error that the settings alone cause is theirs."""
     from .api import prepare_any
-    from .errors import ScenarioError
 
     try:
         return prepare_any(scenario, [*overrides, *settings], base, where)

@@ -424,6 +424,28 @@ def test_an_invalid_scenario_names_the_users_input_as_run_does(tmp_path, monkeyp
             assert "keep_rows" not in str(made.value) and "duration must be at least one timestep" in str(made.value)
 
 
+def test_any_seed_the_scenario_allows_seeds_the_task_and_a_wrong_type_is_a_typeerror():
+    """A seed of 2**32 or more (the schema allows it, hsmc-mj run takes it) seeds the task from
+    its SeedSequence (numpy's RandomState refused it with a bare ValueError), as make_env's
+    seed= or the scenario's; below 2**32 the task's random is dm_control.suite's
+    RandomState(seed), as before. A seed of the wrong type is a TypeError naming seed (they
+    were numpy's casting errors), a negative one a ScenarioError."""
+    big = 2**40
+    expected = np.random.RandomState(np.random.MT19937(np.random.SeedSequence(big))).randint(2**32, dtype=np.int64)
+    for kwargs, overrides in (({}, [f"seed={big}"]), ({"seed": big}, []), ({"seed": np.uint64(big)}, [])):
+        env = hsmc_mj.make_env(*FIG3_SHORT[:1], [*FIG3_SHORT[1], *overrides], **kwargs)
+        env.reset()
+        assert env.task.episode_seed == expected
+    small = hsmc_mj.make_env(*FIG3_SHORT, seed=2**32 - 1)
+    small.reset()
+    assert small.task.episode_seed == np.random.RandomState(2**32 - 1).randint(2**32, dtype=np.int64)
+    for bad in ("abc", 1.5, True, [1]):
+        with pytest.raises(TypeError, match=r"^hsmc_mj.make_env: seed: expected a whole number >= 0"):
+            hsmc_mj.make_env(*FIG3_SHORT, seed=bad)
+    with pytest.raises(hsmc_mj.ScenarioError, match="seed: expected a whole number >= 0, got -1"):
+        hsmc_mj.make_env(*FIG3_SHORT, seed=-1)
+
+
 def test_an_action_is_one_finite_number():
     env = hsmc_mj.make_env(SCENARIOS / "realism" / "saturation_100N.yaml", ["timing.duration=0.1"])
     env.reset()
