@@ -262,6 +262,28 @@ def test_serve_web_prints_the_url_that_opens_the_live_run_and_serves_on(tmp_path
     wait_until(lambda: not _listening(web) and not _listening(grpc), "the servers to stop", timeout=60)
 
 
+def test_serve_web_with_one_port_for_both_is_refused_up_front():
+    port = free_port()
+    proc = run_cli("run", SCENARIO, "--record", "none", "--serve-web", "--web-port", port, "--grpc-port", port)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "--web-port" in proc.stderr and "--grpc-port" in proc.stderr and "within" not in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_serve_web_whose_server_exits_at_once_says_so_with_its_reason(tmp_path):
+    """A Rerun CLI that exits before serving (a stand-in: $RERUN_CLI_PATH) is reported with its
+    exit code and its own last words, at once, not as a start that timed out."""
+    fake = tmp_path / "rerun"
+    fake.write_text("#!/bin/sh\nprintf '\\033[31mError:\\033[0m the stand-in cannot serve\\n' >&2\nexit 3\n")
+    fake.chmod(0o755)
+    proc = subprocess.run([*hsmc_mj_command(), "run", str(SCENARIO), "--record", "none", "--serve-web"], cwd=ROOT,
+                          env=dict(ENV, RERUN_CLI_PATH=str(fake)), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    err = " ".join(proc.stderr.split())
+    assert "--serve-web" in err and "exited with code 3" in err, err
+    assert "Error: the stand-in cannot serve" in err and "within" not in err and "\x1b" not in err, err
+
+
 @pytest.mark.parametrize("pace", [["--realtime-factor", "0.5"], ["--realtime", "0.5"], ["--realtime=0.5"]])
 def test_realtime_paces_the_run_to_the_wall_clock(tmp_path, monkeypatch, pace):
     """0.6 s of sim time at factor 0.5 takes at least 1.2 s of wall time (a slow machine can

@@ -19,9 +19,12 @@ the stream: Rerun's gRPC sink logs the failure, the file sink and the run go on.
 
 from __future__ import annotations
 
+import collections
+import re
 import shutil
 import socket
 import subprocess
+import threading
 import time
 from dataclasses import dataclass
 
@@ -36,6 +39,10 @@ DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 SPAWN_PORT = 9876
 #: how long a started server or viewer gets to listen [s] (as long as replay's web viewer)
 START_WAIT_S = START_TIMEOUT_S
+
+
+#: lines of a started server's or viewer's stderr kept for the message if it fails to start
+TAIL_LINES = 6
 
 
 def grpc_url(port: int, host: str = "127.0.0.1") -> str:
@@ -135,6 +142,34 @@ def spawn_viewer(port: int = SPAWN_PORT) -> Live:
     return Live(grpc_url(port), "spawn")
 
 
+#: Rerun's informational log lines (telemetry, "serving at"): never the reason it failed
+_CHATTER = re.compile(r"\S+Z\s+(INFO|DEBUG|TRACE)\s")
+
+
+class StderrTail:
+    """The last :data:`TAIL_LINES` lines a child process writes to its stderr ``pipe``: Rerun's
+    own reason when it fails to start, for hsmc-mj's message (its log lines are not shown
+    otherwise). A daemon thread drains the pipe for as long as the child runs, so a server that
+    serves for hours never blocks on a full pipe, and what is kept stays bounded."""
+
+    def __init__(self, pipe, name: str):
+        self.lines: collections.deque[str] = collections.deque(maxlen=TAIL_LINES)
+        self._thread = threading.Thread(target=self._drain, args=(pipe,), name=f"{name} stderr", daemon=True)
+        self._thread.start()
+
+    def _drain(self, pipe) -> None:
+        with pipe:
+            for raw in iter(lambda: pipe.readline(4096), b""):
+                line = re.sub(r"\x1b\[[0-9;]*[A-Za-z]", "", raw.decode(errors="replace")).strip()
+                if line and not _CHATTER.match(line):
+                    self.lines.append(line[:300])
+
+    def text(self, wait: float = 2.0) -> str:
+        """The kept lines as one paragraph (after the child exited: its last lines come within ``wait``)."""
+        self._thread.join(wait)
+        return " / ".join(self.lines) or "nothing on its stderr"
+
+
 class WebServer:
     """``rerun --serve-web`` on 127.0.0.1: its gRPC proxy takes the stream and keeps every
     message for viewers that open later; its HTTP server serves the web viewer. Its own
@@ -143,6 +178,10 @@ class WebServer:
     def __init__(self, web_port: int = 0, grpc_port: int = 0):
         from .commands import rerun_executable
 
+        if web_port and web_port == grpc_port:  # Rerun would refuse it, out of sight, after a second or two
+            raise ScenarioError("--web-port", None, f"--web-port and --grpc-port are both {web_port}; expected two "
+                                "different ports (the web viewer's HTTP server and the gRPC proxy each listen on "
+                                "their own), or 0 for any free port")
         for port, option in ((web_port, "--web-port"), (grpc_port, "--grpc-port")):
             if port:
                 check_port("127.0.0.1", port, option)
@@ -151,14 +190,20 @@ class WebServer:
         cmd = [*rerun_executable(), "--serve-web", "--bind", "127.0.0.1", "--port", str(self.grpc_port),
                "--web-viewer-port", str(self.web_port), "--hide-welcome-screen"]
         env = server_env()  # Rerun's own analytics off (the page's: docs/viewing.md)
-        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                                      start_new_session=True, env=env,
                                      preexec_fn=_die_with_parent())
+        self.stderr = StderrTail(self.proc.stderr, "rerun --serve-web")
         deadline = time.monotonic() + START_WAIT_S
         if not (wait_listening(self.grpc_port, deadline, self.proc) and wait_listening(self.web_port, deadline, self.proc)):
+            ports = f"127.0.0.1 ports {self.web_port} (HTTP) and {self.grpc_port} (gRPC)"
+            code = self.proc.poll()
             self.stop()
-            raise ScenarioError("--serve-web", None, f"Rerun's web viewer did not start serving on 127.0.0.1 ports "
-                                f"{self.web_port} (HTTP) and {self.grpc_port} (gRPC) within {START_WAIT_S:.0f} s")
+            if code is not None:  # it gave up: its own reason, not a timeout that did not happen
+                raise ScenarioError("--serve-web", None, f"Rerun's web viewer exited with code {code} before serving on "
+                                    f"{ports}; it said: {self.stderr.text()}")
+            raise ScenarioError("--serve-web", None, f"Rerun's web viewer did not start serving on {ports} within "
+                                f"{START_WAIT_S:.0f} s")
         self.live = Live(grpc_url(self.grpc_port), "serve-web")
         self.url = viewer_url("127.0.0.1", self.web_port, self.grpc_port)
 
