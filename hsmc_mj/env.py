@@ -251,16 +251,19 @@ def action_law(x, f, b, params, state, parts, layers, surfaces):
 
 
 def _force(action) -> float:
-    """The action as the one finite force it must be (a number, or an array of one: shape (1,)
-    as the action spec says, or any shape of size 1); a ValueError naming what it is otherwise."""
+    """The action as the one finite force it must be: a real number (an int or float, numpy's
+    included) or an array of one of shape (1,), as the action spec says; a ValueError naming
+    what it is otherwise (None, a bool, a str, another shape such as (1, 1): a (1, 1) from a
+    batched policy is as likely a mistake as a (2,), so neither is guessed at)."""
+    what = "the action must be one number, the commanded force u_cmd (a number or shape (1,))"
     try:
-        a = np.asarray(action, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"the action must be one number, the commanded force u_cmd (shape (1,)); got "
-                         f"{type(action).__name__} {action!r:.80}") from None
-    if a.size != 1:
-        raise ValueError(f"the action must be one number, the commanded force u_cmd (shape (1,)); got an "
-                         f"array of shape {a.shape}")
+        a = np.asarray(action) if not isinstance(action, (str, bytes)) else None
+    except ValueError:  # a ragged sequence
+        a = None
+    if a is None or a.dtype.kind not in "iuf":  # None, bools, strings, objects: not a force
+        raise ValueError(f"{what}; got {type(action).__name__} {action!r:.80}")
+    if a.shape not in ((), (1,)):
+        raise ValueError(f"{what}; got an array of shape {a.shape}")
     u = float(a.reshape(-1)[0])
     if not math.isfinite(u):
         raise ValueError(f"the action must be a finite force (u_cmd, shape (1,)); got {u}")

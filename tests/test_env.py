@@ -447,14 +447,17 @@ def test_any_seed_the_scenario_allows_seeds_the_task_and_a_wrong_type_is_a_typee
 
 
 def test_an_action_is_one_finite_number():
+    """A number or shape (1,) (the action spec's), as documented; any other shape, None, a bool
+    or a str is a ValueError naming it (a (1, 1) array was taken, None was 'got nan')."""
     env = hsmc_mj.make_env(SCENARIOS / "realism" / "saturation_100N.yaml", ["timing.duration=0.1"])
     env.reset()
-    for ok in (np.array([5.0]), 6.0, np.array([[7.0]]), [8]):
+    for ok in (np.array([5.0]), 6.0, [8], 9, np.float32(10.0), np.array(11.0), np.array([12], dtype=np.float32)):
         env.step(ok)
         assert env.physics.data.ctrl[0] == float(np.asarray(ok).reshape(-1)[0])
     for bad, why in ((np.array([1.0, 2.0]), r"shape \(2,\)"), (np.array([]), r"shape \(0,\)"),
-                     (np.zeros((1, 2)), r"shape \(1, 2\)"), (np.array([np.nan]), "finite"), (np.inf, "finite"),
-                     ("push", "one number")):
+                     (np.zeros((1, 2)), r"shape \(1, 2\)"), (np.array([[7.0]]), r"shape \(1, 1\)"),
+                     (np.array([np.nan]), "finite"), (np.inf, "finite"), ("push", "got str 'push'"),
+                     (None, "got NoneType None"), (True, "got bool True"), ([1.0, [2.0]], "got list")):
         with pytest.raises(ValueError, match=why):
             env.step(bad)
     env.step(np.array([9.0]))  # the environment steps on after a refused action
