@@ -78,6 +78,27 @@ def test_an_episode_ends_at_the_physics_step_that_leaves_the_limits():
     assert np.pi / 2 < abs(x[0]) <= np.pi / 2 + abs(x[1]) * h * 1.01
 
 
+def test_the_reward_is_minus_the_true_states_square_as_documented():
+    """The reward is -(x^T x) of the true state where the step ended (not of the noisy
+    observation), on the terminating step at the state past the limit, and docs/python-api.md
+    says so (it was only in env.py's docstring)."""
+    from conftest import ROOT
+
+    env = hsmc_mj.make_env(SCENARIOS / "realism" / "sensor_noise.yaml", ["timing.duration=5"])
+    ts = env.reset()
+    assert ts.reward is None
+    while not ts.last():
+        ts = env.step(np.zeros(1))
+        x = env.task.state()
+        assert ts.reward == -float(x @ x)
+        assert ts.reward != -float(ts.observation["state"] @ ts.observation["state"])
+    assert ts.discount == 0.0 and (abs(x[0]) > np.pi / 2 or abs(x[2]) > np.pi / 2)
+    text = (ROOT / "docs" / "python-api.md").read_text()
+    section = text[text.index("## Outside controllers"):]
+    assert "The reward of a step is -(xᵀx), x the true state" in section
+    assert "past the limit" in section
+
+
 def test_timed_events_play_in_the_env():
     """A push of F for tau seconds adds exactly F tau of horizontal momentum (u = 0, no other
     horizontal external force: gravity is vertical and the rail leaves x free)."""
