@@ -150,6 +150,24 @@ def test_record_none_with_connect_streams_only(tmp_path):
     assert len(rec.t) == 501 and rec.meta["status"] == "completed"
 
 
+def test_connect_with_nothing_listening_costs_the_run_no_wait_and_writes_the_whole_file(tmp_path):
+    """Nothing ever listens at the --connect URL: the stream is dropped at the end rather than
+    flushed into the void (Rerun 0.41 waits 5 s to connect and 5 s more to disconnect: the
+    command took 10 s more than the run and the slow-run notice blamed the simulation). The
+    file is whole and sealed; the command takes about as long as the run."""
+    port = free_port()  # free, and nobody listens there: the run's own check finds it so too
+    start = time.monotonic()
+    proc = run_cli("run", SCENARIO, "--set", "timing.duration=1", "--set", "expect={}", "--out", tmp_path / "rec",
+                   "--record", "rrd", "-q", "--connect", f"rerun+http://127.0.0.1:{port}/proxy")
+    wall = time.monotonic() - start
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "nothing listens" in proc.stderr and "slower than real time" not in proc.stderr, proc.stderr
+    rec = readback.load(next((tmp_path / "rec").glob("*.rrd")))  # checks the footer and the sealed digests
+    assert len(rec.t) == 1001 and rec.meta["status"] == "completed"
+    # Rerun's two 5 s waits are a floor of 10 s without the fix; the run itself takes ~1-2 s here
+    assert wall < 9.0, f"{wall:.1f} s"
+
+
 def test_viewer_killed_mid_run_leaves_the_run_and_its_files_whole(tmp_path):
     """The receiving server is killed while the (paced) run streams into it: the run goes on
     to its end and writes complete files."""
@@ -315,3 +333,28 @@ def test_live_options_bad_input_is_one_paragraph_and_exit_2(args, option):
     proc = run_cli("run", SCENARIO, "--record", "none", *args)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert option in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_the_slow_run_notice_says_nothing_once_the_run_loop_has_ended(monkeypatch):
+    """What follows the loop (the recordings' writers, a live stream's last flush) is not the
+    simulation's slowness: once the observers' finish has come, the notice ends silent."""
+    import io
+    import threading
+    from types import SimpleNamespace
+
+    from hsmc_mj.cli import slow
+
+    monkeypatch.setattr(slow, "AFTER", 0.0)
+    sim = SimpleNamespace(data=SimpleNamespace(time=0.001), control_period=0.001, steps=1000, timestep=0.001,
+                          controller=None, observers=[])
+    said = io.StringIO()
+    with slow.slow_run_notice(sim, said):
+        for obs in list(sim.observers):  # the loop ends (slower than 10x real time so far)
+            obs.finish(sim, None)
+
+        def watching():
+            return any(t.name == "hsmc-mj slow-run notice" for t in threading.enumerate())
+
+        wait_until(lambda: said.getvalue() or not watching(), "the notice to end or to speak", timeout=60)
+        assert said.getvalue() == ""
+    assert sim.observers == []

@@ -6,7 +6,9 @@ plant's ``MjData`` (one float; the loops pay nothing per step): once the run has
 :data:`AFTER` seconds of wall time and simulates slower than :data:`FACTOR` times real time,
 it prints where the run is on stderr: on a terminal one progress line rewritten in place, in a
 log (no terminal: CI) a line every :data:`EVERY_LOG` seconds. A paced run (``--realtime``) is
-slow on purpose and says nothing.
+slow on purpose and says nothing. Only the simulation is timed: once its loop has ended (an
+observer's ``finish``, before the recorders'), the wait for the recordings' writers and a live
+stream is not the simulation's slowness, and the notice says no more.
 """
 
 from __future__ import annotations
@@ -40,6 +42,25 @@ def _line(sim, elapsed: float) -> str:
             f"{slower}{per_step}{hint}")
 
 
+class _Ended:
+    """An observer that marks the end of the run's loop (first among the observers: before the
+    recorders' ``finish``, which waits for the writers). Not per step: the compiled loop stays."""
+
+    per_step = False
+
+    def __init__(self):
+        self.event = threading.Event()
+
+    def start(self, sim) -> None:
+        pass
+
+    def control_step(self, sim, row: int) -> None:
+        pass
+
+    def finish(self, sim, result) -> None:
+        self.event.set()
+
+
 @contextmanager
 def slow_run_notice(sim, stream=None):
     """While the block runs ``sim``, tell ``stream`` (stderr) when the run is slow (see above)."""
@@ -49,12 +70,15 @@ def slow_run_notice(sim, stream=None):
     except (AttributeError, ValueError, OSError):
         tty = False
     done = threading.Event()
+    ended = _Ended()
     wrote = [False]
 
     def watch() -> None:
         start = time.monotonic()
         last = -1e9
         while not done.wait(EVERY_TTY if tty else 1.0):
+            if ended.event.is_set():
+                return
             elapsed = time.monotonic() - start
             if elapsed < AFTER or float(sim.data.time) * FACTOR >= elapsed:
                 continue
@@ -70,11 +94,14 @@ def slow_run_notice(sim, stream=None):
                 return
 
     thread = threading.Thread(target=watch, name="hsmc-mj slow-run notice", daemon=True)
+    sim.observers.insert(0, ended)
     thread.start()
     try:
         yield
     finally:
         done.set()
+        if ended in sim.observers:
+            sim.observers.remove(ended)
         if thread.is_alive():
             thread.join(timeout=2.0)
         if tty and wrote[0]:

@@ -10,6 +10,8 @@ OSError like any other, and the recording fails instead of leaving a truncated f
 
 from __future__ import annotations
 
+import atexit
+import threading
 import time
 from datetime import timedelta
 from pathlib import Path
@@ -59,6 +61,9 @@ FLUSH_TICK = timedelta(milliseconds=20)
 CLOSE_WAIT_S = 600.0
 #: how an .rrd stream ends (rerun-sdk 0.41): the footer's magic and version
 FOOTER_END = b"RRF2FOOT\x01\x00\x00\x00"
+#: how long the end of the process waits for streams dropped unreachable to let go [s]: Rerun
+#: 0.41 gives an unreachable gRPC target 5 s at connect and 5 s more at disconnect
+DROPPED_WAIT_S = 12.0
 #: the fields of ``meta/run`` known only when the run has ended (logged then; the rest at once)
 OUTCOME_FIELDS = ("status", "reason", "passed", "end_time", "wall_time", "metrics", "expectations", "digest_scheme")
 
@@ -139,6 +144,34 @@ def _entities(key: str, width: int) -> list[tuple[str, list[int]]]:
     return [(ENTITY[key], list(range(width)))]
 
 
+#: live streams let go in the background (:func:`_let_go`), and their connects still trying
+_letting_go: list[threading.Thread] = []
+
+
+def _in_background(target, name: str) -> threading.Thread:
+    """Run ``target`` (a call into Rerun that may wait seconds on a viewer) on a daemon thread."""
+    thread = threading.Thread(target=target, name=name, daemon=True)
+    thread.start()
+    _letting_go.append(thread)
+    return thread
+
+
+def _let_go(rec: rr.RecordingStream) -> None:
+    """Drop a live stream whose viewer cannot be reached: Rerun's ``disconnect`` would wait 5 s
+    for a last connection attempt, which the user would wait for after the run (the file is
+    finished without it). A writer process ends with ``os._exit``, which ends the thread; a
+    recording written in the run's own process waits for it at exit (:func:`_wait_let_go`)."""
+    _in_background(rec.disconnect, "hsmc-mj: dropping an unreachable live stream")
+
+
+@atexit.register  # registered after Rerun's own shutdown (imported above): runs before it
+def _wait_let_go() -> None:
+    # an interpreter that ends while Rerun's threads wait on a connection aborts (SIGABRT)
+    deadline = time.monotonic() + DROPPED_WAIT_S
+    for thread in _letting_go:
+        thread.join(max(0.0, deadline - time.monotonic()))
+
+
 class _Channel:
     """One recording stream (the file's, or the live viewer's) and the rows waiting for it:
     sent once ``rows`` have come, or (live) once ``every`` seconds have passed since the last
@@ -192,6 +225,7 @@ class RrdSink:
         self._channels: list[_Channel] = []
         self._pipe: pipe_file.PipeFile | None = None
         self._closing = False
+        self._connecting: threading.Thread | None = None  # a connect to a viewer not there yet
         self.digest = RowsDigest()  # of the rows as appended, stored with the outcome
 
     def open(self, sim, info: RunInfo) -> None:
@@ -214,8 +248,14 @@ class RrdSink:
                 rec.save(self.file.tmp, default_blueprint=default)
             self._channels.append(_Channel(rec, SEND_ROWS, None))
         if self.live is not None:  # hsmc_mj.viewing.live
+            from ..viewing.live import reachable
+
             rec = self._stream(info)
-            rec.connect_grpc(self.live.url, default_blueprint=default)
+            if reachable(self.live.url):
+                rec.connect_grpc(self.live.url, default_blueprint=default)
+            else:  # Rerun's connect waits up to 5 s for a viewer: meanwhile the stream buffers what is logged
+                self._connecting = _in_background(lambda: rec.connect_grpc(self.live.url, default_blueprint=default),
+                                                  "hsmc-mj: connecting the live stream")
             self._channels.append(_Channel(rec, LIVE_SEND_ROWS, LIVE_SEND_S, LIVE_MIN_ROWS, LIVE_MAX_WAIT_S))
         self.rec = self._channels[0].rec
         for ch in self._channels:
@@ -271,10 +311,22 @@ class RrdSink:
             _check_footer(self.file.tmp)
 
     def _disconnect(self) -> None:
-        # the live stream last: the file's footer does not wait for a slow viewer's connection
+        # the live stream last: the file's footer does not wait for a slow viewer's connection.
+        # A viewer that is there gets every pending chunk; one that is not (it never came, or
+        # went away) is not waited for (_let_go)
+        from ..viewing.live import reachable
+
+        live = self._channels[-1].rec if self.live is not None and self._channels else None  # the viewer's: last
         for ch in self._channels:
-            ch.rec.disconnect()
-        self._channels, self.rec = [], None
+            if ch.rec is not live:
+                ch.rec.disconnect()
+            elif reachable(self.live.url):
+                if self._connecting is not None:  # it came while Rerun was still trying: connected soon
+                    self._connecting.join()
+                ch.rec.disconnect()
+            else:
+                _let_go(ch.rec)
+        self._channels, self.rec, self._connecting = [], None, None
 
     def publish(self) -> Path | None:
         """Give the finished file its name (after :meth:`close`); None for a stream alone."""
