@@ -12,7 +12,8 @@ placeholder cost; agents usually bring their own). An episode ends when the stat
 scenario's limits (discount 0) or after ``timing.duration`` seconds.
 
 One environment step is one control period (``timing.control_period``; the physics runs
-``control_every`` steps with the action held), run by the closed loop's own stepper
+``control_every`` steps with the action held; the last one ends at ``timing.duration``, shorter
+when the duration is not a whole number of periods, as the run's last control step), run by the closed loop's own stepper
 (:func:`hsmc_mj.loop.stepper.closed_loop`, the sequence ``hsmc-mj run`` steps) with the action
 as its law: the actuator chain, the disturbance d (sampled once per control step and held
 over it; for ``acceleration`` injection applied as M(q) T^-1 d with M(q) of every physics
@@ -276,8 +277,16 @@ def _task_base():
 
 
 class _Environment(_dm_control()[0].Environment):
-    """dm_control's ``control.Environment`` whose ``close()`` finishes an open episode's
-    recording (status interrupted: its rows so far, the state where it stopped)."""
+    """dm_control's ``control.Environment`` whose episode has the run's control steps (when
+    ``timing.duration`` is not a multiple of the control period the last is shorter, see
+    :meth:`_ScenarioTask._drive`) and whose ``close()`` finishes an open episode's recording
+    (status interrupted: its rows so far, the state where it stopped)."""
+
+    def __init__(self, physics, task, **kwargs):
+        super().__init__(physics, task, **kwargs)
+        # the run's control steps, counted, not dm_control's time_limit / control_timestep in
+        # floating point (which a duration that is a multiple of the period can round past)
+        self._step_limit = task.simulation.rows
 
     def close(self) -> None:
         self.task.finish_recording()
@@ -319,6 +328,7 @@ class _ScenarioTask(_task_base()):
         self._draws = None
         self._fb = None
         self._action = [0.0]  # the law's params: the action of this control step
+        self._steps = 0  # the physics steps the episode has taken (its time: _steps * h, as a run's)
         self._y = None  # the last observation's y: what the agent saw for this control step's action
         # the rows the stepper writes: one at a time (the recorder keeps its own)
         self._row = Trajectory(1, self.n, 1, extras=("u_cmd",))
@@ -361,6 +371,7 @@ class _ScenarioTask(_task_base()):
             # an episode left unfinished ends as interrupted (the reset has replaced its state)
             self.finish_recording(end_row=False)
             self.recorder.begin(self.episode_seed)
+        self._steps = 0
 
     def policy(self, observation) -> np.ndarray:
         """The scenario's controller's command u_cmd (shape (1,), the action) for an observation
@@ -391,7 +402,7 @@ class _ScenarioTask(_task_base()):
         already replaced it."""
         if self.recorder is None or not self.recorder.active:
             return []
-        return self.recorder.end(status, reason, self._true_state_of(self.recorder.last_data), end_row)
+        return self.recorder.end(status, reason, self._true_state_of(self.recorder.last_data), self._steps, end_row)
 
     def action_spec(self, physics):
         from dm_env import specs
@@ -437,11 +448,13 @@ class _ScenarioTask(_task_base()):
         (:func:`hsmc_mj.loop.stepper.closed_loop`, the closed loop's own sequence): the action
         through the actuator chain, d, the events at their physics steps; it ends early at the
         physics step whose state leaves the limits (as a run does; :meth:`get_termination`
-        then sees that state). The stages of the state it ends on are computed (``mj_step1``,
-        as dm_control's own step leaves them)."""
+        then sees that state). When ``timing.duration`` is not a multiple of the control period
+        the last control step is shorter: it ends at the run's last physics step (t = duration),
+        as the run's does. The stages of the state it ends on are computed (``mj_step1``, as
+        dm_control's own step leaves them)."""
         mj, plant, nominal, disturbance, rows, chain, sensor = self._args
         row, every, plan = self._step, self.every, self._plan
-        step, end = row * every, row * every + nstep
+        step, end = row * every, min(row * every + nstep, self.simulation.steps)
         code = COMPLETED
         while step < end and code == COMPLETED:
             while self._next_event < len(plan) and plan[self._next_event][0] <= step:
@@ -453,6 +466,7 @@ class _ScenarioTask(_task_base()):
                 None, chain, sensor, [0])
             if written > row:
                 self._record(physics)
+        self._steps = step
         if code == FORCE:
             raise ValueError(f"the action is not a force below {MAX_FORCE:g} N: u = {value}")
         mujoco.mj_step1(physics.model.ptr, physics.data.ptr)
@@ -474,7 +488,7 @@ class _ScenarioTask(_task_base()):
         self._step += 1  # control steps
         rec = self.recorder
         if rec is not None and rec.active and rec.full:
-            rec.end("completed", None, self._true_state(physics).copy())
+            rec.end("completed", None, self._true_state(physics).copy(), self._steps)
 
     def state(self) -> np.ndarray:
         """The true state x (paper coordinates) at the environment's current physics step, a
@@ -504,6 +518,6 @@ class _ScenarioTask(_task_base()):
         x = self._true_state(physics)
         if self._outside(x):
             if self.recorder is not None and self.recorder.active:
-                self.recorder.end("diverged", "the state left the scenario's limits", x.copy())
+                self.recorder.end("diverged", "the state left the scenario's limits", x.copy(), self._steps)
             return 0.0
         return None

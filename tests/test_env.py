@@ -310,6 +310,7 @@ PARITY = {
     "fig3, control every 4 steps, a push": ("paper_fig3.yaml", ["timing.control_period=0.004", PUSH]),
     "the same, a half-period delay": ("paper_fig3.yaml", ["timing.control_period=0.004", PUSH,
                                                          "actuator=[{type: delay, time: 2e-3}]"]),
+    "a duration not a multiple of the period (a shorter last step)": ("paper_fig3.yaml", ["timing.control_period=0.007"]),
     "euler": ("paper_fig6_hsmc.yaml", ["timing.integrator=euler"]),
     "sensor noise": ("realism/sensor_noise.yaml", []),
     "a perturbed plant": ("realism/mass_plus_20.yaml", []),
@@ -328,8 +329,10 @@ def test_the_scenario_policy_through_the_env_is_the_run(case):
     cases cover what happens between control updates (control every 4 physics steps, the
     paper's M(q) T^-1 d refreshed at every physics step, a push that starts between two
     updates, a delay of half a period; holding M(q) over the control step instead was off by
-    2e-5 after one step), both integrators, a sensor (the controller's f, b at the measured
-    y), a perturbed plant (f, b of the nominal model) and every built-in controller."""
+    2e-5 after one step), a duration that is not a whole number of control periods (the
+    last step is the run's shorter one, ending at t = duration, not a whole period later),
+    both integrators, a sensor (the controller's f, b at the measured y), a perturbed plant
+    (f, b of the nominal model) and every built-in controller."""
     from hsmc_mj.scenario.runner import prepare, run_setup
 
     name, extra = PARITY[case]
@@ -354,6 +357,7 @@ def test_the_scenario_policy_through_the_env_is_the_run(case):
     np.testing.assert_array_equal(np.array(states), ref.x)
     np.testing.assert_array_equal(env.physics.data.qpos, setup.simulation.data.qpos)
     np.testing.assert_array_equal(env.physics.data.qvel, setup.simulation.data.qvel)
+    assert env.physics.data.time == setup.simulation.data.time
 
 
 def test_the_documented_example_runs_as_written(monkeypatch, capsys):
@@ -567,3 +571,23 @@ def test_an_episode_open_at_exit_is_recorded_as_interrupted(tmp_path):
         (path,) = (tmp_path / how).iterdir()
         rec = hsmc_mj.load(path)
         assert rec.meta["status"] == "interrupted" and rec.x.shape == (6, 6)
+
+
+def test_an_episode_whose_last_control_step_is_shorter_is_recorded_as_the_run(tmp_path):
+    """0.05 s at a 7 ms period: 8 control steps, the last of one physics step (50 = 7 * 7 + 1).
+    The episode ends at t = 0.05 as the run (not at 0.056), and its recording is the run's:
+    the same rows, end row and end time."""
+    scenario, overrides = SCENARIOS / "paper_fig3.yaml", ["timing.duration=0.05", "timing.control_period=0.007"]
+    env = hsmc_mj.make_env(scenario, overrides, record="mcap", out=tmp_path / "env", seed=8)
+    policy = hsmc_mj.scenario_policy(env)
+    ts, steps = env.reset(), 0
+    while not ts.last():
+        ts = env.step(policy(ts.observation))
+        steps += 1
+    assert steps == 8 and ts.discount == 1.0 and round(env.physics.data.time / 1e-3) == 50
+    run = hsmc_mj.run(scenario, [*overrides, f"seed={env.task.episode_seed}"], record="mcap", out=tmp_path / "run")
+    ep, ref = hsmc_mj.load(env.task.recorder.paths[0]), hsmc_mj.load(run.recordings[0])
+    assert ep.meta["status"] == ref.meta["status"] == "completed"
+    assert ep.meta["end_time"] == ref.meta["end_time"] == 0.05
+    np.testing.assert_array_equal(ep.t, ref.t)
+    np.testing.assert_allclose(ep.x, ref.x, rtol=0, atol=1e-12)

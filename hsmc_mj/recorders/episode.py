@@ -62,17 +62,20 @@ class EpisodeRecorder:
         self.row = row + 1
         self.last_data = data
 
-    def end(self, status: str, reason: str | None, final_state: np.ndarray, end_row: bool = True) -> list[Path]:
-        """Write the episode's recordings. With ``end_row`` (the state after the last step is
-        ``final_state``), the last row is the episode's end row, as in a run of the closed loop
+    def end(self, status: str, reason: str | None, final_state: np.ndarray, steps: int,
+            end_row: bool = True) -> list[Path]:
+        """Write the episode's recordings; it stopped after ``steps`` physics steps (its end
+        time ``steps * timestep``, as a run's: the physics step that left the limits, or the
+        run's last one, t = duration, also when the last control step is a shorter one). With
+        ``end_row`` (the state after the last step is ``final_state``), the last row is the
+        episode's end row, as in a run of the closed loop
         (:class:`hsmc_mj.loop.simulation.Trajectory`)."""
         tr = self.sim.trajectory
         tr.length, tr.base = self.row, 0
-        steps = self.row * self.sim.control_every
-        final = np.asarray(final_state, dtype=float)
+        final, end_time = np.asarray(final_state, dtype=float), steps * self.sim.timestep
         if end_row:
-            self.sim._end_row(self.sim.row_times(self.row), final)
-        result = RunResult(status, reason, self.sim.row_times(self.row), final, tr.trimmed(), steps)
+            self.sim._end_row(end_time, final)
+        result = RunResult(status, reason, end_time, final, tr.trimmed(), steps)
         self.rec.finish(self.sim, result)
         self.active = False
         self.paths.extend(self.rec.paths)
