@@ -8,21 +8,21 @@ disturbance, actuator chain, sensor, timed events and limits are those of the
 commanded cart force u_cmd (shape (1,)); the actuator chain turns it into the applied force.
 The observation ``state`` is the measured state y in the paper's coordinates (the exact
 x = (T q, T qdot) interleaved, without sensors). Reward: -(x^T x) with the true state (a
-placeholder cost; agents usually bring their own). An episode ends when the state leaves the
-scenario's limits (discount 0) or after ``timing.duration`` seconds.
+placeholder cost; agents usually bring their own; see docs/python-api.md). An episode ends
+when the state leaves the scenario's limits (discount 0) or after ``timing.duration`` seconds.
 
 One environment step is one control period (``timing.control_period``; the physics runs
 ``control_every`` steps with the action held; the last one ends at ``timing.duration``, shorter
-when the duration is not a whole number of periods, as the run's last control step), run by the closed loop's own stepper
-(:func:`hsmc_mj.loop.stepper.closed_loop`, the sequence ``hsmc-mj run`` steps) with the action
-as its law: the actuator chain, the disturbance d (sampled once per control step and held
-over it; for ``acceleration`` injection applied as M(q) T^-1 d with M(q) of every physics
-step), the timed events (pushes, parameter changes) at their own physics steps and the limits
+when the duration is not a whole number of periods, as the run's last control step), run by
+the closed loop's own stepper (:func:`hsmc_mj.loop.stepper.closed_loop`, the sequence
+``hsmc-mj run`` steps) with the action as its law: the actuator chain, the disturbance d
+(sampled once per control step and held over it; for ``acceleration`` injection applied as
+M(q) T^-1 d with M(q) of every physics step), the timed events (pushes, parameter changes) at their own physics steps and the limits
 at every physics step are the closed loop's, not a second copy of it.
 
 Seeding follows dm_control's suite (``dm_control.suite.base.Task``): the task's ``random``, an
-``np.random.RandomState`` built from ``make_env(..., seed=)`` (an int, a RandomState, or None
-for the scenario's own ``seed``), draws one *episode seed* per episode, and that seed drives
+``np.random.RandomState`` built from ``make_env(..., seed=)`` (an int >= 0, a RandomState, or
+None for the scenario's own ``seed``), draws one *episode seed* per episode, and that seed drives
 the episode's random disturbance terms and sensor noise exactly as the scenario's ``seed``
 drives them in ``hsmc-mj run``: episode k of ``make_env(scenario, seed=S)`` is the run
 ``hsmc-mj run scenario --set seed=<env.task.episode_seed>``. Consecutive episodes draw fresh
