@@ -219,7 +219,8 @@ def test_spawn_starts_the_viewer_as_rr_spawn_does_and_streams_to_it(tmp_path):
     fake.write_text(FAKE_RERUN.format(python=sys.executable, argv=str(argv), binary=rerun_binary(), out=str(received)))
     fake.chmod(0o755)
     port = free_port()
-    env = dict(ENV, PATH=f"{bin_dir}{os.pathsep}{ENV['PATH']}")
+    # a display, as where a viewer opens its window (the stand-in needs none)
+    env = dict(ENV, PATH=f"{bin_dir}{os.pathsep}{ENV['PATH']}", DISPLAY=":0")
     # output to files: the detached viewer inherits them and keeps them open after the run
     with open(tmp_path / "out.txt", "w") as out, open(tmp_path / "err.txt", "w") as err:
         try:
@@ -235,6 +236,25 @@ def test_spawn_starts_the_viewer_as_rr_spawn_does_and_streams_to_it(tmp_path):
     assert re.search(rf"--port[ =]{port}\b", argv.read_text()), argv.read_text()
     wait_until(lambda: _pid_gone(pid), "the stand-in viewer to exit", timeout=60)
     _assert_same_recording(received, next((tmp_path / "rec").glob("*.rrd")))
+
+
+def test_spawn_without_a_display_warns_in_its_own_words_and_the_run_goes_on(tmp_path):
+    """Rerun's real native viewer on a machine without a display (DISPLAY and Wayland unset)
+    binds its port and dies (winit's EventLoopError): hsmc-mj says so in one paragraph with the
+    cause and what to do instead (--serve-web), Rerun's own lines are not shown, and the run
+    is recorded whole without waiting on the dead viewer."""
+    env = {k: v for k, v in ENV.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")}
+    proc = subprocess.run([*hsmc_mj_command(), "run", str(SCENARIO), "--set", "timing.duration=0.5", "--out",
+                           str(tmp_path / "rec"), "--spawn", "--grpc-port", str(free_port())],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode in (0, 1), proc.stdout + proc.stderr
+    err = " ".join(proc.stderr.split())
+    assert "--spawn: Rerun's native viewer could not start" in err and "no display" in err, proc.stderr
+    assert "DISPLAY is set" in err and "--serve-web" in err, proc.stderr  # the cause, the way out
+    assert not re.search(r"^(Error:|\S*\d{4}-\d\d-\d\dT)", proc.stderr, re.M), proc.stderr  # none of Rerun's lines
+    assert "did not bind" not in err and "slower than real time" not in err, proc.stderr
+    rec = readback.load(next((tmp_path / "rec").glob("*.rrd")))
+    assert len(rec.t) == 501 and rec.meta["status"] == "completed"
 
 
 def _pid_gone(pid: int) -> bool:

@@ -31,8 +31,9 @@ def start_live(spawn: bool, connect: str | None, serve_web: bool, web_port: int 
             err_console().print(f"hsmc-mj: warning: nothing listens at {connect} yet; the run goes on, "
                                 "and the stream reaches a viewer only if one starts there within seconds", highlight=False, soft_wrap=True)
         return target, None
-    if spawn:
-        return live.spawn_viewer(grpc_port if grpc_port is not None else live.SPAWN_PORT), None
+    if spawn:  # None (and a warning) if the viewer cannot start here: the run goes on without it
+        warn = lambda text: err_console().print(text, highlight=False, soft_wrap=True)  # noqa: E731
+        return live.spawn_viewer(grpc_port if grpc_port is not None else live.SPAWN_PORT, warn), None
     if serve_web:
         server = live.WebServer(web_port or 0, grpc_port or 0)
         console.print(f"serving the live run in Rerun's web viewer: {server.url}", highlight=False, soft_wrap=True)

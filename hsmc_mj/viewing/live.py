@@ -43,6 +43,8 @@ START_WAIT_S = START_TIMEOUT_S
 
 #: lines of a started server's or viewer's stderr kept for the message if it fails to start
 TAIL_LINES = 6
+#: lines of a server's stderr held while it runs (the reason is among the last)
+HELD_LINES = 40
 
 
 def grpc_url(port: int, host: str = "127.0.0.1") -> str:
@@ -125,49 +127,99 @@ def reachable(url: str) -> bool:
         return False
 
 
-def spawn_viewer(port: int = SPAWN_PORT) -> Live:
-    """Start Rerun's native viewer listening on ``port`` as ``rr.spawn`` does (a viewer already
-    listening there is reused), and return where to stream. A ``rerun`` on PATH is used if
-    there is one (``rr.spawn``'s lookup), else the binary in the rerun-sdk wheel."""
-    import rerun as rr
+#: how rr.spawn (rerun-sdk 0.41) starts the native viewer, beyond ``--port=P``
+SPAWN_ARGS = ("--memory-limit=75%", "--server-memory-limit=1GiB", "--expect-data-soon", "--hide-welcome-screen")
+#: how long a viewer that listens without a display gets to fail to open its window [s] (it
+#: takes milliseconds; a stand-in that does not need one is not held longer than this)
+SPAWN_SETTLE_S = 10.0
 
-    exe = None if shutil.which("rerun") else rerun_binary()
-    # rr.spawn without connecting: the stream is the .rrd writer's own (set_sinks); a recording
-    # is named only because rr.spawn does nothing for a disabled (absent) one
+
+def no_display() -> bool:
+    """Whether a native window cannot open here by winit's own test (Linux and the BSDs: none of
+    DISPLAY, WAYLAND_DISPLAY, WAYLAND_SOCKET is set). Rerun's viewer then binds its gRPC port
+    and exits a moment later with winit's EventLoopError."""
+    import os
+    import sys
+
+    return (sys.platform.startswith(("linux", "freebsd", "openbsd", "netbsd"))
+            and not any(os.environ.get(v) for v in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")))
+
+
+def spawn_viewer(port: int = SPAWN_PORT, warn=None) -> Live | None:
+    """Start Rerun's native viewer listening on ``port`` as ``rr.spawn`` does (same arguments,
+    detached: it outlives the run; a viewer already listening there is reused), and return
+    where to stream. A ``rerun`` on PATH is used if there is one (``rr.spawn``'s lookup), else
+    the binary in the rerun-sdk wheel.
+
+    Started here rather than by ``rr.spawn``, which waits 6 s for a viewer that has died and
+    says so only in Rerun's words. A viewer that exits before it listens, or (without a display,
+    :func:`no_display`) within :data:`SPAWN_SETTLE_S` of listening, is noticed: ``warn`` gets
+    one paragraph in hsmc-mj's words with Rerun's reason, and None is returned (the run goes
+    on, recorded, with no stream to wait for). Its stderr goes to an unlinked temporary file:
+    Rerun's lines are not what the user reads (its reason is quoted)."""
+    import tempfile
+
+    if reachable(grpc_url(port)):  # one already there (rr.spawn reuses it too)
+        return Live(grpc_url(port), "spawn")
+    exe = shutil.which("rerun") or rerun_binary()
+    log = tempfile.TemporaryFile()
     try:
-        rr.spawn(port=port, connect=False, hide_welcome_screen=True, detach_process=True, executable_path=exe,
-                 recording=rr.RecordingStream("hsmc-mj"))
-    except Exception as exc:  # noqa: BLE001 - Rerun's own error says what failed
-        raise ScenarioError("--spawn", None, f"could not start Rerun's viewer on port {port}: {exc}") from None
-    return Live(grpc_url(port), "spawn")
+        proc = subprocess.Popen([exe, f"--port={port}", *SPAWN_ARGS], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=log, start_new_session=True)
+    except OSError as exc:
+        log.close()
+        raise ScenarioError("--spawn", None, f"could not start Rerun's viewer ({exe}) on port {port}: "
+                            f"{exc.strerror or exc}") from None
+    with log:
+        if wait_listening(port, time.monotonic() + START_WAIT_S, proc) and no_display():
+            try:  # it binds first, then fails to open its window
+                proc.wait(SPAWN_SETTLE_S)
+            except subprocess.TimeoutExpired:
+                pass
+        if proc.poll() is None:
+            return Live(grpc_url(port), "spawn")  # listening (or still starting: the stream waits for it)
+        log.seek(max(0, log.seek(0, 2) - 16384))
+        said = reason(log.read().decode(errors="replace").splitlines())
+    (warn or print)(f"hsmc-mj: warning: --spawn: Rerun's native viewer could not start (it exited with code "
+                    f"{proc.returncode}: {said}){', likely because there is no display here' if no_display() else ''}; "
+                    "the run goes on without a viewer. Use --serve-web instead and open the URL it prints in a browser.")
+    return None
 
 
 #: Rerun's informational log lines (telemetry, "serving at"): never the reason it failed
 _CHATTER = re.compile(r"\S+Z\s+(INFO|DEBUG|TRACE)\s")
+#: colours, and where in Rerun's Rust sources an error was raised (" at /.../mod.rs:765")
+_NOISE = re.compile(r"\x1b\[[0-9;]*[A-Za-z]| at /\S+\.rs:\d+")
+
+
+def reason(lines) -> str:
+    """What a Rerun process said about why it failed, from its stderr ``lines``, as one
+    paragraph: its last error lines (else its last lines), colours and INFO chatter dropped."""
+    kept = [line[:300] for line in (_NOISE.sub("", raw).strip() for raw in lines) if line and not _CHATTER.match(line)]
+    errors = [line for line in kept if "error" in line.lower()]
+    return " / ".join((errors or kept)[-TAIL_LINES:]) or "nothing on its stderr"
 
 
 class StderrTail:
-    """The last :data:`TAIL_LINES` lines a child process writes to its stderr ``pipe``: Rerun's
+    """The last :data:`HELD_LINES` lines a child process writes to its stderr ``pipe``: Rerun's
     own reason when it fails to start, for hsmc-mj's message (its log lines are not shown
     otherwise). A daemon thread drains the pipe for as long as the child runs, so a server that
     serves for hours never blocks on a full pipe, and what is kept stays bounded."""
 
     def __init__(self, pipe, name: str):
-        self.lines: collections.deque[str] = collections.deque(maxlen=TAIL_LINES)
+        self.lines: collections.deque[str] = collections.deque(maxlen=HELD_LINES)
         self._thread = threading.Thread(target=self._drain, args=(pipe,), name=f"{name} stderr", daemon=True)
         self._thread.start()
 
     def _drain(self, pipe) -> None:
         with pipe:
             for raw in iter(lambda: pipe.readline(4096), b""):
-                line = re.sub(r"\x1b\[[0-9;]*[A-Za-z]", "", raw.decode(errors="replace")).strip()
-                if line and not _CHATTER.match(line):
-                    self.lines.append(line[:300])
+                self.lines.append(raw.decode(errors="replace"))
 
     def text(self, wait: float = 2.0) -> str:
-        """The kept lines as one paragraph (after the child exited: its last lines come within ``wait``)."""
+        """Its :func:`reason` (after the child exited: its last lines come within ``wait``)."""
         self._thread.join(wait)
-        return " / ".join(self.lines) or "nothing on its stderr"
+        return reason(list(self.lines))
 
 
 class WebServer:
