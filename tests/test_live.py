@@ -156,16 +156,21 @@ def test_connect_with_nothing_listening_costs_the_run_no_wait_and_writes_the_who
     command took 10 s more than the run and the slow-run notice blamed the simulation). The
     file is whole and sealed; the command takes about as long as the run."""
     port = free_port()  # free, and nobody listens there: the run's own check finds it so too
-    start = time.monotonic()
-    proc = run_cli("run", SCENARIO, "--set", "timing.duration=1", "--set", "expect={}", "--out", tmp_path / "rec",
-                   "--record", "rrd", "-q", "--connect", f"rerun+http://127.0.0.1:{port}/proxy")
-    wall = time.monotonic() - start
+    args = ("run", SCENARIO, "--set", "timing.duration=1", "--set", "expect={}", "--record", "rrd", "-q")
+
+    def timed(*extra):
+        start = time.monotonic()
+        return run_cli(*args, *extra), time.monotonic() - start
+
+    _, plain = timed("--out", tmp_path / "plain")  # the same command without --connect, on the same machine now
+    proc, wall = timed("--out", tmp_path / "rec", "--connect", f"rerun+http://127.0.0.1:{port}/proxy")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "nothing listens" in proc.stderr and "slower than real time" not in proc.stderr, proc.stderr
     rec = readback.load(next((tmp_path / "rec").glob("*.rrd")))  # checks the footer and the sealed digests
     assert len(rec.t) == 1001 and rec.meta["status"] == "completed"
-    # Rerun's two 5 s waits are a floor of 10 s without the fix; the run itself takes ~1-2 s here
-    assert wall < 9.0, f"{wall:.1f} s"
+    # without the fix Rerun's two 5 s waits added 10 s to the command (not a speed figure: a
+    # wait of fixed length, against the same command measured just before, half of it as margin)
+    assert wall < plain + 5.0, f"{wall:.1f} s with --connect, {plain:.1f} s without"
 
 
 def test_viewer_killed_mid_run_leaves_the_run_and_its_files_whole(tmp_path):
