@@ -145,6 +145,25 @@ def test_linearize_prints_the_papers_linear_model_and_poles(cli):
     assert "sliding_poles" not in json.loads(at.stdout)
 
 
+def test_linearize_of_a_perturbed_scenario_says_which_model_and_gives_the_stepped_one_on_request(cli):
+    """realism/mass_plus_20 scales every body's mass and inertia by 1.2: M(q) and the gravity
+    terms scale alike, so the stepped plant's A is the nominal one and its B is B / 1.2 (the
+    analytic consequence). linearize printed the nominal model's A and B without saying so
+    (found by an audit): it now says which, and --plant stepped gives the stepped plant's."""
+    scenario = SCENARIOS / "realism" / "mass_plus_20.yaml"
+    nominal, stepped = (json.loads(cli("linearize", scenario, "--json", *extra).stdout) for extra in ((), ("--plant", "stepped")))
+    assert (nominal["plant"], nominal["perturbed"], stepped["plant"]) == ("nominal", True, "stepped")
+    np.testing.assert_allclose(np.array(nominal["B"])[1::2], [-10, 10 / 3, 7 / 9], rtol=1e-9)
+    np.testing.assert_allclose(stepped["A"], nominal["A"], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(stepped["B"], np.array(nominal["B"]) / 1.2, rtol=1e-9)
+    shown = cli("linearize", scenario)
+    assert shown.returncode == 0 and "perturbed plant" in shown.stdout and "nominal model's A and B" in shown.stdout
+    plain = cli("linearize", SCENARIOS / "paper_fig3.yaml", "--json")
+    assert json.loads(plain.stdout)["perturbed"] is False and "perturbed" not in cli("linearize", SCENARIOS / "paper_fig3.yaml").stdout
+    bad = cli("linearize", scenario, "--plant", "true")
+    assert bad.returncode == 2 and "--plant: expected nominal or stepped" in bad.stderr
+
+
 def test_compensator_brings_the_cart_closer_than_no_compensator():
     """Fig. 3 (c): over several disturbance seeds, the cart ends nearer the origin with the
     robust compensator than without, and eq. (18) as printed leaves it far away."""
@@ -169,3 +188,13 @@ def test_single_layer_from_poles_equals_the_given_surface():
     given = run_file(SCENARIOS / "paper_fig6_single_layer.yaml", ["timing.duration=0.01"]).setup.simulation.controller.C
     designed = run_file(SCENARIOS / "single_layer_from_poles.yaml", ["timing.duration=0.01"]).setup.simulation.controller.C
     np.testing.assert_allclose(designed, given, atol=5e-5)
+
+
+@pytest.mark.parametrize("record", ["foo", "none", "rrd,mcap", ""])
+def test_report_refuses_a_wrong_record_format_in_its_own_words(cli, tmp_path, record):
+    """`report --record` takes one format, rrd or mcap: every other value gets the report's
+    message (not run's, which offers rrd,mcap and none), before anything runs."""
+    proc = cli("report", "--record", record, "--out", tmp_path / "fig", "--recordings", tmp_path / "rec", cwd=tmp_path)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert f"error: --record: expected rrd or mcap, got {record!r}" in " ".join(proc.stderr.split()), proc.stderr
+    assert "none" not in proc.stderr.replace(repr(record), "") and not (tmp_path / "rec").exists()

@@ -26,9 +26,12 @@ def linearize(
     at: Annotated[Optional[str], typer.Option("--at", help="State to linearize at, paper coordinates, comma separated (pi/6 allowed). Default: the origin.")] = None,
     set_: SetOption = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of tables.")] = False,
+    plant: Annotated[str, typer.Option("--plant", help="nominal: the model file, which the controller is designed on "
+                                       "(a plug-in's context.A, B); stepped: the plant MuJoCo steps, as plant.perturb makes it.")] = "nominal",
 ) -> None:
     """A and B of x' = A x + B u in the paper's coordinates, from MuJoCo's f and b; with a
-    single-layer surface, its sliding-mode poles."""
+    single-layer surface, its sliding-mode poles. The nominal model's unless --plant stepped:
+    where the scenario perturbs the plant MuJoCo steps, the output says which it is."""
     from ..controllers.single_layer import SingleLayerSMC, sliding_poles
     from ..plant.dynamics import Dynamics
     from ..plant.dynamics import linearize as lin
@@ -36,6 +39,8 @@ def linearize(
     from ..plant.model import state_names
     from ..scenario.runner import prepare
 
+    if plant not in ("nominal", "stepped"):
+        raise ScenarioError("--plant", None, f"expected nominal or stepped, got {plant!r}")
     setup, _ = prepare(scenario, set_)
     n = setup.nominal_plant.n
     x0 = None
@@ -50,11 +55,14 @@ def linearize(
         if huge:
             raise ScenarioError("--at", None, f"{', '.join(huge)} beyond {LINEARIZE_BOUND:g} in magnitude: MuJoCo "
                                 "treats such a state as blown up (its mjMAXVAL), so A and B would mean nothing")
-    A, B = lin(Dynamics(setup.nominal_plant), x0)
+    # a perturbed plant (plant.perturb; a parameter event's copy) is not the model the law knows
+    perturbed = setup.stepped_plant is not setup.nominal_plant
+    A, B = lin(Dynamics(setup.stepped_plant if plant == "stepped" else setup.nominal_plant), x0)
     if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
         raise ScenarioError("--at" if x0 is not None else str(scenario), None,
                             "the linearization is not finite at this state (the dynamics overflow there)")
-    out = {"state_names": state_names(n), "at": (x0 if x0 is not None else np.zeros(2 * n)).tolist(), "A": A.tolist(), "B": B.tolist()}
+    out = {"state_names": state_names(n), "at": (x0 if x0 is not None else np.zeros(2 * n)).tolist(), "A": A.tolist(), "B": B.tolist(),
+           "plant": plant, "perturbed": perturbed}
     ctrl = setup.simulation.controller
     if isinstance(ctrl, SingleLayerSMC):
         poles = sliding_poles(A, B, ctrl.C)
@@ -63,6 +71,12 @@ def linearize(
     if as_json:
         print(json.dumps(out, indent=2))
         return
+    if perturbed:  # say which of the two models the numbers are of (before, nothing told them apart)
+        other = ("the nominal model (the controller's): --plant nominal" if plant == "stepped"
+                 else "the plant MuJoCo steps: --plant stepped")
+        console.print(f"{scenario}: MuJoCo steps a perturbed plant (plant.perturb, or a parameter event's copy); "
+                      f"these are the {'stepped plant' if plant == 'stepped' else 'nominal model'}'s A and B "
+                      f"(for {other})", highlight=False, soft_wrap=True, markup=False)
     for table in _matrix_tables(A, B, state_names(n), f"{out['at']}"):
         console.print(table)
     if "surface" in out:
