@@ -68,10 +68,9 @@ def report(
     """Run the paper's scenarios with recording, draw Figs 3-6 from the recordings and write
     OUT/report.html: one self-contained page with each run's summary, checks, events, the
     figures and the commands that replay the recordings."""
-    from ..recorders import parse_kinds
     from ..viewing.commands import report as do_report
 
-    kinds = parse_kinds(record)
-    if len(kinds) != 1:
+    fmt = record.strip().lower()
+    if fmt not in ("rrd", "mcap"):  # one format: not run's rrd,mcap or none (nor its message)
         raise ScenarioError("--record", None, f"expected rrd or mcap, got {record!r}")
-    raise typer.Exit(do_report(scenarios, recordings, out, kinds[0], console))
+    raise typer.Exit(do_report(scenarios, recordings, out, fmt, console))
