@@ -114,3 +114,20 @@ def test_the_study_floor_bench_prints_each_study_against_its_floor():
     assert int(steps) == 4 * 10_000  # the study's runs complete their 10 s (paper_section4 varies seeds)
     assert abs(float(floor) - int(steps) * float(us) * 1e-6 / 2) < 0.01 + 0.01 * float(floor)
     assert_printed_ratio(ratio, wall, floor)
+
+
+def test_bench_help_lists_every_option_with_its_meaning_and_default():
+    """``hsmc-mj bench --help`` and ``-h`` print one help (bench's own parser's, which typer passes
+    them to): every option with a help text, and the default of each one that takes a value."""
+    helps = [subprocess.run([*hsmc_mj_command(), "bench", flag], env=ENV, capture_output=True, text=True, timeout=120)
+             for flag in ("--help", "-h")]
+    for done in helps:
+        assert done.returncode == 0, done.stderr
+    assert helps[0].stdout == helps[1].stdout
+    text = helps[0].stdout
+    options = dict(re.findall(r"^  (--[\w-]+(?: [A-Z]+)?)\s+(\S.*(?:\n {5,}\S.*)*)", text, re.M))
+    names = {o.split()[0]: " ".join(meaning.split()) for o, meaning in options.items()}
+    assert set(names) == {"--repeats", "--seconds", "--no-scaling"}, text
+    assert "(default: 5)" in names["--repeats"] and "(default: 2.0)" in names["--seconds"], text
+    for name, meaning in names.items():
+        assert len(meaning) > 20, (name, text)

@@ -39,7 +39,10 @@ app.command()(recordings_cmds.replay)
 app.command()(recordings_cmds.runs)
 app.command()(recordings_cmds.plot)
 app.command()(recordings_cmds.report)
-app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})(tools_cmds.bench)
+# bench's options are its argparse parser's (hsmc_mj/cli/bench.py, shared with bench/closed_loop.py):
+# typer passes them through, --help included, so that -h and --help print that one help
+app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True,
+                              "help_option_names": []})(tools_cmds.bench)
 _register_studies(app)  # sweep and tune (hsmc_mj/cli/studies.py)
 
 

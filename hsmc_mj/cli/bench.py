@@ -1,6 +1,6 @@
 """Closed-loop cost per step against the floor of bare MuJoCo stepping, measured side by side.
 
-    hsmc-mj bench [--repeats 5] [--seconds 2]      (also: python bench/closed_loop.py)
+    hsmc-mj bench [--repeats 5] [--seconds 2] [--no-scaling]   (also: python bench/closed_loop.py)
 
 For the paper's model and each integrator (Euler, implicitfast, RK4) at the default timestep,
 in this one process:
@@ -347,10 +347,19 @@ def _models_table(args, h: float, steps: int, best: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="hsmc-mj bench", description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=_repeats, default=5)
-    parser.add_argument("--seconds", type=_seconds, default=2.0, help="simulated seconds per measurement")
-    parser.add_argument("--no-scaling", action="store_true")
+    parser = argparse.ArgumentParser(
+        prog="hsmc-mj bench", description=__doc__.splitlines()[0] + " Prints the closed loop on each "
+        "engine against its floor per integrator, the realism scenarios and the recording's cost; "
+        "every figure is a median of --repeats.")
+    parser.add_argument("--repeats", type=_repeats, default=5, metavar="N",
+                        help=f"measurements of each figure, whose median is printed, 1 to {MAX_REPEATS} "
+                             "(default: %(default)s)")
+    parser.add_argument("--seconds", type=_seconds, default=2.0, metavar="S",
+                        help=f"simulated seconds per measurement, above 0 and at most {MAX_SECONDS:g}; a "
+                             "realism scenario with events runs at least to 1 s past its last (default: %(default)s)")
+    parser.add_argument("--no-scaling", action="store_true",
+                        help="skip the scaling tables (recording by run length, cost and memory by run length, "
+                             "models n = 2, 3, 4), the slow part (default: off, they are printed)")
     args = parser.parse_args(argv)
     from hsmc_mj.loop import kernel
 

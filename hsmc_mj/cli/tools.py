@@ -128,7 +128,7 @@ def validate(
 
 def bench(ctx: typer.Context) -> None:
     """Closed-loop cost per step against bare MuJoCo stepping, per integrator and engine
-    (options: --repeats N, --seconds S, --no-scaling)."""
+    (options --repeats N, --seconds S, --no-scaling: ``hsmc-mj bench --help``)."""
     from .bench import main as bench_main
 
     raise typer.Exit(bench_main(list(ctx.args)))
