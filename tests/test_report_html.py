@@ -192,3 +192,18 @@ def test_a_study_pages_commands_run_from_another_folder(tmp_path, puppeteer_dir)
     assert again.returncode == 0, again.stderr
     assert not any(elsewhere.iterdir())  # nothing was written where they ran
 
+
+
+@pytest.mark.parametrize("option", ["--out", "--recordings"])
+def test_report_with_a_file_for_a_folder_names_the_option(tmp_path, option):
+    """`report --out FILE` (or --recordings FILE) said 'scenarios: --out: cannot write the
+    figures to FILE: File exists': the scenarios folder named as the source, a raw errno. It
+    names the option and says the path is a file, not a folder, before any run."""
+    afile = tmp_path / "afile"
+    afile.touch()
+    folders = {"--out": tmp_path / "fig", "--recordings": tmp_path / "rec", option: afile}
+    done = _cli("report", *(str(a) for kv in folders.items() for a in kv), "--scenarios", SCENARIOS, timeout=120)
+    err = " ".join(done.stderr.split())
+    assert done.returncode == 2 and f"error: {option}: {afile} is a file, not a folder" in err, done.stderr
+    assert "scenarios" not in err and "File exists" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]

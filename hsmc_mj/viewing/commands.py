@@ -186,8 +186,14 @@ def report(scenarios: Path, recordings: Path, out: Path, fmt: str, console: Cons
     from ..recorders.files import check_out_dir
 
     # both folders proven writable before the first run (a file in the way failed after all four)
-    check_out_dir(recordings, str(scenarios), "--recordings")
-    check_out_dir(out, str(scenarios), "--out", "the figures")
+    folders = ((recordings, "--recordings", "the recordings"), (out, "--out", "the figures"))
+    for folder, option, what in folders:  # a file where a folder is expected: said so, before either is made
+        above = next((p for p in (folder, *folder.parents) if p.exists()), folder)
+        if above.exists() and not above.is_dir():
+            raise ScenarioError(option, None, f"{above} is a file, not a folder: give a folder for {what} "
+                                "(made if missing)")
+    for folder, option, what in folders:
+        check_out_dir(folder, "hsmc-mj report", option, what)
     recs, prepared, ran = {}, {}, set()
     table = Table(title="paper scenarios")
     for col in ("scenario", "status", "result", "recording"):
