@@ -207,3 +207,13 @@ def test_report_with_a_file_for_a_folder_names_the_option(tmp_path, option):
     assert done.returncode == 2 and f"error: {option}: {afile} is a file, not a folder" in err, done.stderr
     assert "scenarios" not in err and "File exists" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+def test_report_outside_the_repository_names_scenarios_and_the_working_folder(tmp_path):
+    """Run from another folder, `report` said 'scenarios: missing paper scenario(s): ...': it
+    names --scenarios now and says the relative folder is read from the working folder."""
+    done = subprocess.run([*hsmc_mj_command(), "report"], cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=120)
+    err = " ".join(done.stderr.split())
+    assert done.returncode == 2 and err.startswith("error: --scenarios: "), done.stderr
+    assert "scenarios/paper_fig3.yaml" in err and f"relative to the working folder {tmp_path}" in err, err
+    assert list(tmp_path.iterdir()) == []

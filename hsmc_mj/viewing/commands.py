@@ -180,7 +180,10 @@ def report(scenarios: Path, recordings: Path, out: Path, fmt: str, console: Cons
     files = {role: scenarios / f"{name}.yaml" for role, name in PAPER_SCENARIOS.items()}
     missing = [str(f) for f in files.values() if not f.is_file()]
     if missing:
-        raise ScenarioError(str(scenarios), None, "missing paper scenario(s): " + ", ".join(missing))
+        where = "" if scenarios.is_absolute() else f" ({scenarios} is relative to the working folder {Path.cwd()})"
+        raise ScenarioError("--scenarios", None, f"missing paper scenario(s): {', '.join(missing)}{where}; expected "
+                            "the folder holding them: run from the repository's root (the default is scenarios) "
+                            "or give --scenarios FOLDER")
     from ..loop import stops
 
     from ..recorders.files import check_out_dir
