@@ -276,6 +276,10 @@ def _task_base():
     return control.Task
 
 
+#: a recorded episode's reason when its state left the limits
+LEFT_LIMITS = "the state left the scenario's limits"
+
+
 class _Environment(_dm_control()[0].Environment):
     """dm_control's ``control.Environment`` whose episode has the run's control steps (when
     ``timing.duration`` is not a multiple of the control period the last is shorter, see
@@ -287,6 +291,15 @@ class _Environment(_dm_control()[0].Environment):
         # the run's control steps, counted, not dm_control's time_limit / control_timestep in
         # floating point (which a duration that is a multiple of the period can round past)
         self._step_limit = task.simulation.rows
+
+    def step(self, action):
+        """dm_control's step, but a state that leaves the limits on the episode's last step ends
+        it as a termination (discount 0), as the run calls it diverged: dm_control judges its
+        step limit first and never asked the task (it was a truncation, discount 1)."""
+        ts = super().step(action)
+        if ts.last() and ts.discount == 1.0 and self.task.left_limits(self._physics):
+            ts = ts._replace(discount=0.0)
+        return ts
 
     def close(self) -> None:
         self.task.finish_recording()
@@ -484,11 +497,19 @@ class _ScenarioTask(_task_base()):
         """The loop's divergence test (:mod:`hsmc_mj.loop.limits`) on the state x."""
         return not float(np.sum(np.abs(x))) < HUGE or first_beyond(x.tolist(), self._lim) >= 0
 
+    def left_limits(self, physics) -> bool:
+        """Whether the true state is outside the scenario's limits now (the run's divergence)."""
+        return self._outside(self._true_state(physics))
+
     def after_step(self, physics):
         self._step += 1  # control steps
         rec = self.recorder
-        if rec is not None and rec.active and rec.full:
-            rec.end("completed", None, self._true_state(physics).copy(), self._steps)
+        if rec is not None and rec.active and rec.full:  # the last row: diverged on it, as the run says
+            x = self._true_state(physics).copy()
+            if self._outside(x):
+                rec.end("diverged", LEFT_LIMITS, x, self._steps)
+            else:
+                rec.end("completed", None, x, self._steps)
 
     def state(self) -> np.ndarray:
         """The true state x (paper coordinates) at the environment's current physics step, a
@@ -518,6 +539,6 @@ class _ScenarioTask(_task_base()):
         x = self._true_state(physics)
         if self._outside(x):
             if self.recorder is not None and self.recorder.active:
-                self.recorder.end("diverged", "the state left the scenario's limits", x.copy(), self._steps)
+                self.recorder.end("diverged", LEFT_LIMITS, x.copy(), self._steps)
             return 0.0
         return None

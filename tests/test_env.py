@@ -591,3 +591,30 @@ def test_an_episode_whose_last_control_step_is_shorter_is_recorded_as_the_run(tm
     assert ep.meta["end_time"] == ref.meta["end_time"] == 0.05
     np.testing.assert_array_equal(ep.t, ref.t)
     np.testing.assert_allclose(ep.x, ref.x, rtol=0, atol=1e-12)
+
+
+def test_a_state_that_leaves_the_limits_on_the_last_step_ends_the_episode_as_the_run_diverges(tmp_path):
+    """dm_control judges its step limit before the task's termination: an episode whose state
+    left the limits on its very last step ended as a truncation (discount 1) and was recorded
+    'completed', while the run of its seed is 'diverged' (found by a review). The duration
+    here is the run's own divergence time, so the last step is the one that leaves."""
+    from hsmc_mj.recorders.readback import load
+
+    base = ["limits={x1: 0.6}", "expect={}"]
+    probe = hsmc_mj.make_env(SCENARIOS / "paper_fig3.yaml", base, seed=0)
+    probe.reset()
+    seed = probe.task.episode_seed
+    diverged = hsmc_mj.run(SCENARIOS / "paper_fig3.yaml", base + [f"seed={seed}"])
+    assert diverged.status == "diverged"
+    end = diverged.metrics["end_time"]
+    run = hsmc_mj.run(SCENARIOS / "paper_fig3.yaml", base + [f"seed={seed}", f"timing.duration={end}"])
+    assert run.status == "diverged" and run.metrics["end_time"] == end  # left on its last step
+    env = hsmc_mj.make_env(SCENARIOS / "paper_fig3.yaml", base + [f"timing.duration={end}"], seed=0, record="mcap",
+                           out=tmp_path)
+    policy, ts = hsmc_mj.scenario_policy(env), env.reset()
+    while not ts.last():
+        ts = env.step(policy(ts.observation))
+    assert ts.discount == 0.0
+    np.testing.assert_array_equal(env.task.state(), run.final_state)
+    rec = load(next(tmp_path.glob("*.mcap")))
+    assert rec.meta["status"] == "diverged"
