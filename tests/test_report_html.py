@@ -217,3 +217,28 @@ def test_report_outside_the_repository_names_scenarios_and_the_working_folder(tm
     assert done.returncode == 2 and err.startswith("error: --scenarios: "), done.stderr
     assert "scenarios/paper_fig3.yaml" in err and f"relative to the working folder {tmp_path}" in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.fixture(scope="module")
+def short_report(tmp_path_factory) -> Path:
+    """`hsmc-mj report` on the paper's four scenarios cut to 0.2 s (each extends the shipped
+    one): its figures' folder, report.html inside."""
+    base = tmp_path_factory.mktemp("short-report")
+    (base / "sc").mkdir()
+    for name in ("paper_fig3", "paper_fig3_no_compensator", "paper_fig6_hsmc", "paper_fig6_single_layer"):
+        (base / "sc" / f"{name}.yaml").write_text(f"extends: {SCENARIOS / name}.yaml\ntiming: {{duration: 0.2}}\n")
+    done = _cli("report", "--out", base / "fig", "--recordings", base / "rec", "--scenarios", base / "sc", timeout=300)
+    assert done.returncode == 0, done.stderr
+    return base / "fig"
+
+
+def test_the_report_page_does_not_call_a_runs_plot_page_this_page(short_report, pushed_run, tmp_path):
+    """report.html listed `hsmc-mj plot RUN.rrd --html (this page)` under each run: that command
+    writes another page (RUN.html). The run's own page keeps '(this page)'."""
+    text = (short_report / "report.html").read_text()
+    plots = [line for line in text.split("<li>") if " --html</code>" in line]
+    assert len(plots) == 4 and all("(this page)" not in p for p in plots), plots
+    for rrd in (short_report.parent / "rec").glob("*.rrd"):
+        assert sum(f"{rrd} --html</code> (the run's own page, {rrd.stem}.html beside it)" in p for p in plots) == 1
+    done = _cli("plot", pushed_run, "--out", tmp_path, "--html", timeout=120)
+    assert done.returncode == 0 and "--html</code> (this page)" in (tmp_path / f"{pushed_run.stem}.html").read_text()

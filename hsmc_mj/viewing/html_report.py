@@ -56,24 +56,26 @@ def _events(rec: Recording) -> str:
     return f"<table>{head}{body}</table>"
 
 
-def _recordings(rec: Recording, page_dir: Path) -> str:
+def _recordings(rec: Recording, page_dir: Path, own_page: bool = True) -> str:
     """Links to the run's recordings (the loaded one and its siblings of the other format) and
-    the commands that replay them."""
+    the commands that replay them; ``own_page``: this is the page ``plot --html`` writes (not a
+    study's, where that command makes another page)."""
     files = [p for p in (rec.path.with_suffix(".rrd"), rec.path.with_suffix(".mcap")) if p.exists()] or [rec.path]
     items = []
     for p in files:
+        plotted = "this page" if own_page else f"the run's own page, {escape(p.stem)}.html beside it"
         shown = shlex.quote(str(p))
         items.append(f'<li><a href="{escape(href(p, page_dir))}">{escape(p.name)}</a> ({p.stat().st_size / 1e6:.2f} MB): '
                      f"<code>hsmc-mj replay {escape(shown)}</code> (Rerun's viewer), "
                      f"<code>hsmc-mj replay {escape(shown)} --web</code> (its web viewer), "
-                     f"<code>hsmc-mj plot {escape(shown)} --html</code> (this page)</li>")
+                     f"<code>hsmc-mj plot {escape(shown)} --html</code> ({plotted})</li>")
     return "<ul>" + "".join(items) + "</ul>"
 
 
-def _run_section(rec: Recording, page_dir: Path, level: int = 2, drawn: str = "") -> str:
+def _run_section(rec: Recording, page_dir: Path, level: int = 2, drawn: str = "", own_page: bool = True) -> str:
     h = f"h{level}"
     return (f"<{h}>Summary</{h}>{_summary(rec)}<{h}>Checks</{h}>{_checks(rec)}{drawn}"
-            f"<{h}>Recordings</{h}>{_recordings(rec, page_dir)}<{h}>Events</{h}>{_events(rec)}")
+            f"<{h}>Recordings</{h}>{_recordings(rec, page_dir, own_page)}<{h}>Events</{h}>{_events(rec)}")
 
 
 def run_page(rec: Recording, page_dir: Path, png: Path) -> str:
@@ -100,5 +102,5 @@ def study_page(title: str, recs: dict[str, Recording], figures: list[tuple[str, 
     body += [figure(caption, png) for caption, png in figures]
     for role, rec in recs.items():
         body.append(f'<h2 id="{escape(role)}">{escape(rec.meta["scenario"])} ({escape(rec.meta["run_id"])})</h2>')
-        body.append(_run_section(rec, page_dir, level=3))
+        body.append(_run_section(rec, page_dir, level=3, own_page=False))
     return page(title, "\n".join(body))
