@@ -27,6 +27,61 @@ def assert_printed_ratio(ratio, num, den) -> None:
     assert min(bounds) - dr - 1e-12 <= r <= max(bounds) + dr + 1e-12, (ratio, num, den)
 
 
+#: a ratio header's numerator or denominator: the column it names
+NAMED = {"py": "python us", "floor": "floor us", "comp": "compiled us", "untimed": "untimed us", "C": "C floor us"}
+
+
+def printed_table(text: str, first: str, names) -> tuple[list[str], list[dict[str, str]]]:
+    """The table whose header starts with ``first``: its headers (two spaces or more apart) and
+    its rows (those starting with one of ``names``), each a dict of header: cell; a target cell
+    is its target and its verdict (``2.0x NOT met``)."""
+    lines = text.splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith(first))
+    heads = re.split(r"\s{2,}", lines[at].strip())
+    rows = []
+    for line in lines[at + 1:]:
+        if not line.split() or line.split()[0] not in names:
+            break
+        cells = line.replace("NOT met", "NOT_met").split()
+        if cells[-1] in ("met", "NOT_met", "n/a"):
+            cells[-2:] = [f"{cells[-2]} {cells[-1].replace('_', ' ')}"]
+        assert len(cells) == len(heads), (line, heads)
+        rows.append(dict(zip(heads, cells)))
+    return heads, rows
+
+
+def assert_ratios_and_target(heads, row, target, compiled: bool) -> None:
+    """Every ratio column of a loop table's row is the quotient of the two columns its header
+    names (``py/floor``: python us / floor us); the target column names the ratio it judges and
+    says whether the row meets it (at most the target as printed), n/a without the compiled engine."""
+    ratios = [h for h in heads if "/" in h and not h.startswith("target")]
+    assert "ratio" not in heads and ratios, heads
+    for h in ratios:
+        num, den = h.split("/")
+        assert float(row[NAMED[num]]) > 0 and float(row[NAMED[den]]) > 0, row
+        assert_printed_ratio(row[h].removesuffix("x"), row[NAMED[num]], row[NAMED[den]])
+    assert heads[-1] == "target comp/untimed", heads
+    cell = row[heads[-1]]
+    if target is None:
+        assert cell == "—", row
+        return
+    value, verdict = cell.split(" ", 1)
+    assert value == f"{target:.1f}x", row
+    if compiled:
+        assert verdict == ("met" if float(row["comp/untimed"].removesuffix("x")) <= target else "NOT met"), row
+    else:
+        assert verdict == "n/a", row
+
+
+def test_a_ratio_over_its_target_is_not_met():
+    from hsmc_mj.cli.bench import target_cell
+
+    assert target_cell(1.51, 1.5).split() == ["1.5x", "NOT", "met"]
+    assert target_cell(1.504, 1.5).split() == ["1.5x", "met"]  # as printed: 1.50x
+    assert target_cell(None, 2.0).split() == ["2.0x", "n/a"]
+    assert target_cell(9.0, None).split() == ["—"]
+
+
 def test_bench_prints_the_loop_and_recording_tables():
     done = subprocess.run([*hsmc_mj_command(), "bench", "--repeats", "1", "--seconds", "0.2", "--no-scaling"],
                           env=ENV, capture_output=True, text=True, timeout=600)
@@ -34,38 +89,34 @@ def test_bench_prints_the_loop_and_recording_tables():
     out = done.stdout
     assert "recording (both recorders" in out, out
     loop_table, rec_table = out.split("recording (both recorders")
-    loop = {m[0]: list(m[1:]) for m in re.findall(
-        r"^(euler|implicitfast|rk4)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x", loop_table, re.M)}
-    assert set(loop) == {"euler", "implicitfast", "rk4"}, out
-    for integ, (floor, python, ratio) in loop.items():
-        assert float(python) > 0 and float(floor) > 0, (integ, out)
-        assert_printed_ratio(ratio, python, floor)
-    # with the compiled engine: its loop against the untimed floor and the same stepping compiled bare
-    compiled = re.findall(r"^(euler|implicitfast|rk4)\s+[\d.]+\s+[\d.]+\s+[\d.]+x\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x"
-                          r"\s+([\d.]+)\s+([\d.]+)x", loop_table, re.M)
-    assert len(compiled) == (3 if "C floor us" in loop_table else 0), out
-    for integ, untimed, loop_us, ratio, bare_us, c_ratio in compiled:
-        assert float(loop_us) > 0 and float(bare_us) > 0 and float(untimed) > 0, (integ, out)
-        assert_printed_ratio(ratio, loop_us, untimed)
-        assert_printed_ratio(c_ratio, loop_us, bare_us)
+    from hsmc_mj.cli.bench import REALISM, REALISM_TARGETS, TARGETS
+
+    # each engine's loop against its floor; with the compiled engine, against the untimed floor
+    # and the same stepping compiled bare
+    heads, loop = printed_table(loop_table, "integrator ", TARGETS)
+    compiled = "C floor us" in heads
+    assert heads[:4] == ["integrator", "floor us", "python us", "py/floor"], heads
+    if compiled:
+        assert heads[4:9] == ["untimed us", "compiled us", "comp/untimed", "C floor us", "comp/C"], heads
+    assert [r["integrator"] for r in loop] == ["euler", "implicitfast", "rk4"], out
+    for row in loop:
+        assert_ratios_and_target(heads, row, TARGETS[row["integrator"]], compiled)
+    assert "py/floor = python us / floor us" in loop_table, out
+    # the recording's ratios named too, and its cost per step against each engine's own floor
+    rec_heads = re.split(r"\s{2,}", re.search(r"^integrator\s+python s.*$", rec_table, re.M)[0])
+    assert rec_heads == ["integrator"] + ["python s", "+rec s", "+rec/s", "us/step", "us/floor"] + (
+        ["compiled s", "+rec s", "+rec/s", "us/step", "us/untimed"] if compiled else []), rec_heads
     rec = re.findall(r"^(euler|implicitfast|rk4)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x\s+([\d.]+)\s+([\d.]+)x", rec_table, re.M)
     assert [r[0] for r in rec] == ["euler", "implicitfast", "rk4"], out
     for _, bare, recorded, ratio, us, _ in rec:
         assert_printed_ratio(ratio, recorded, bare)
         assert abs(float(us) - float(recorded) / 10_000 * 1e6) < 0.01 * float(us) + 0.01  # the 10 s run: 10 000 steps
     # the realism rows: every scenario on RK4 and Euler, each engine's ratio to that row's floor
-    from hsmc_mj.cli.bench import REALISM, REALISM_TARGETS
-
-    realism = re.findall(r"^(\w+)\s+(rk4|euler)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x"
-                         r"(?:\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)x)?\s+([\d.]+)x$", loop_table, re.M)
-    assert [(r[0], r[1]) for r in realism] == [(s, i) for s in REALISM for i in REALISM_TARGETS], out
-    for name, integ, floor, python, ratio, untimed, compiled_us, compiled_ratio, target in realism:
-        assert float(python) > 0 and float(floor) > 0, (name, integ, out)
-        assert_printed_ratio(ratio, python, floor)
-        assert bool(compiled_us) == ("C floor us" in loop_table), (name, integ, out)
-        if compiled_us:
-            assert_printed_ratio(compiled_ratio, compiled_us, untimed)
-        assert float(target) == REALISM_TARGETS[integ]
+    heads, realism = printed_table(loop_table, "scenario ", REALISM)
+    assert ("comp/untimed" in heads) == compiled, heads
+    assert [(r["scenario"], r["integrator"]) for r in realism] == [(s, i) for s in REALISM for i in REALISM_TARGETS], out
+    for row in realism:
+        assert_ratios_and_target(heads, row, REALISM_TARGETS[row["integrator"]], compiled)
 
 
 def test_the_record_overhead_bench_times_every_configuration(tmp_path):

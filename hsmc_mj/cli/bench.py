@@ -55,6 +55,28 @@ REALISM = ("saturation_50N_smaller_tilt", "delay_5ms_small", "sensor_noise", "en
            "mass_change_mid_run", "sampled_1kHz_over_10kHz")
 #: the compiled engine's cost per step on a realism scenario, at most this times its untimed floor
 REALISM_TARGETS = {"rk4": 1.3, "euler": 1.5}
+#: the target column's header: the ratio the targets apply to (the compiled engine's, against its untimed floor)
+TARGET_HEADER = "target comp/untimed"
+#: each ratio column's header: what it divides
+RATIOS = {"py/floor": "python us / floor us", "comp/untimed": "compiled us / untimed us",
+          "comp/C": "compiled us / C floor us"}
+
+
+def legend(ratios) -> str:
+    """The lines under a loop table: what its ratio columns divide, what its target column says."""
+    return (", ".join(f"{r} = {RATIOS[r]}" for r in ratios) + ";\n"
+            f"{TARGET_HEADER}: the largest comp/untimed allowed, met or NOT met by the row's comp/untimed as "
+            "printed (n/a: no compiled engine)")
+
+
+def target_cell(ratio: float | None, target: float | None) -> str:
+    """A target column's cell, 12 characters: the target and whether ``ratio`` (the row's
+    comp/untimed; None without the compiled engine: n/a) meets it, i.e. is at most it as printed
+    (2 decimals)."""
+    if target is None:
+        return f"{'—':>4}{'':8}"
+    verdict = "n/a" if ratio is None else "met" if round(ratio, 2) <= target else "NOT met"
+    return f"{target:>3.1f}x {verdict:<7}"
 
 
 def load_average() -> str:
@@ -177,10 +199,10 @@ def realism_table(seconds: float, repeats: int, compiled: bool) -> None:
     print(f"\nrealism scenarios, {seconds:g} s (past the last event), median of {repeats}; the compiled "
           f"engine against the untimed floor: target {REALISM_TARGETS['rk4']:.1f}x (rk4), "
           f"{REALISM_TARGETS['euler']:.1f}x (euler)")
-    header = f"{'scenario':<30}{'integrator':<11}{'floor us':>9}{'python us':>11}{'ratio':>7}"
+    header = f"{'scenario':<30}{'integrator':<11}{'floor us':>9}{'python us':>11}{'py/floor':>10}"
     if compiled:
-        header += f"{'untimed us':>12}{'compiled us':>13}{'ratio':>7}"
-    print(header + f"{'target':>8}")
+        header += f"{'untimed us':>12}{'compiled us':>13}{'comp/untimed':>14}"
+    print(header + f"{TARGET_HEADER:>21}")
     for name in REALISM:
         scenario = ROOT / "scenarios" / "realism" / f"{name}.yaml"
         setup, _ = prepare(scenario)
@@ -197,11 +219,14 @@ def realism_table(seconds: float, repeats: int, compiled: bool) -> None:
                 fns.append(lambda: model_floor_us(model, integ, h, steps, untimed=True))
                 fns.append(lambda: closed_loop_us(ov, engine="compiled", scenario=scenario)[0])
             fl, py, *comp = medians(fns, repeats)
-            line = f"{name:<30}{integ:<11}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
+            line = f"{name:<30}{integ:<11}{fl:>9.2f}{py:>11.2f}{py / fl:>9.2f}x"
+            ratio = None
             if compiled:
                 bare, loop = comp
-                line += f"{bare:>12.2f}{loop:>13.2f}{loop / bare:>6.2f}x"
-            print(line + f"{REALISM_TARGETS[integ]:>7.1f}x")
+                ratio = loop / bare
+                line += f"{bare:>12.2f}{loop:>13.2f}{ratio:>13.2f}x"
+            print((line + f"{target_cell(ratio, REALISM_TARGETS[integ]):>21}").rstrip())
+    print(legend(["py/floor", "comp/untimed"] if compiled else ["py/floor"]))
 
 
 def recorders_available() -> bool:
@@ -243,10 +268,10 @@ def _engine_table(args, model_path, h: float, steps: int, compiled: bool) -> dic
     the Python engine against MuJoCo as shipped, the compiled one against the same stepping
     untimed (MuJoCo's profiling timers off, as it steps); returns the floors [us/step], (as
     shipped, untimed)."""
-    header = f"{'integrator':<13}{'floor us':>9}{'python us':>11}{'ratio':>7}"
+    header = f"{'integrator':<13}{'floor us':>9}{'python us':>11}{'py/floor':>10}"
     if compiled:
-        header += f"{'untimed us':>12}{'compiled us':>13}{'ratio':>7}{'C floor us':>12}{'ratio':>7}"
-    header += f"{'target':>8}"
+        header += f"{'untimed us':>12}{'compiled us':>13}{'comp/untimed':>14}{'C floor us':>12}{'comp/C':>8}"
+    header += f"{TARGET_HEADER:>21}"
     print(header)
     floors: dict[str, tuple[float, float]] = {}
     for integ in ("euler", "implicitfast", "rk4"):
@@ -258,13 +283,14 @@ def _engine_table(args, model_path, h: float, steps: int, compiled: bool) -> dic
             fns.append(lambda: compiled_floor_us(model_path, integ, h, steps))
         fl, py, *comp = medians(fns, args.repeats)
         floors[integ] = (fl, comp[0] if compiled else fl)
-        line = f"{integ:<13}{fl:>9.2f}{py:>11.2f}{py / fl:>6.2f}x"
+        line = f"{integ:<13}{fl:>9.2f}{py:>11.2f}{py / fl:>9.2f}x"
+        ratio = None
         if compiled:
             bare, loop, c_bare = comp
-            line += f"{bare:>12.2f}{loop:>13.2f}{loop / bare:>6.2f}x{c_bare:>12.2f}{loop / c_bare:>6.2f}x"
-        target = TARGETS[integ]
-        line += f"{(f'{target:.1f}x' if target else '—'):>8}"
-        print(line)
+            ratio = loop / bare
+            line += f"{bare:>12.2f}{loop:>13.2f}{ratio:>13.2f}x{c_bare:>12.2f}{loop / c_bare:>7.2f}x"
+        print((line + f"{target_cell(ratio, TARGETS[integ]):>21}").rstrip())
+    print(legend(RATIOS if compiled else ["py/floor"]))
     return floors
 
 
@@ -276,8 +302,11 @@ def _recording_table(args, setup, h: float, floors: dict[str, tuple[float, float
     run_steps = int(round(setup.scenario.timing.duration / h))
     print(f"\nrecording (both recorders, every control step; the {setup.scenario.timing.duration:g} s paper run, "
           f"{run_steps} steps; the wait a user sees is bench/record_overhead.py's, whole processes);")
-    print("wall time from creating the recorder to complete files, per step and against the floor")
-    print(f"{'integrator':<13}" + "".join(f"{e + ' s':>12}{'+rec s':>8}{'ratio':>7}{'us/step':>9}{'floor':>7}"
+    print("wall time from creating the recorder to complete files, per step and against the engine's floor:")
+    print("us/floor over the floor us above (timers on, as the Python engine steps), us/untimed over the untimed us "
+          "(timers off, as the compiled engine steps)")
+    print(f"{'integrator':<13}" + "".join(f"{e + ' s':>12}{'+rec s':>8}{'+rec/s':>8}{'us/step':>9}"
+                                          f"{'us/untimed' if e == 'compiled' else 'us/floor':>12}"
                                           for e in engines))
     for integ in ("euler", "implicitfast", "rk4"):
         ov = [f"timing.integrator={integ}"]
@@ -291,7 +320,7 @@ def _recording_table(args, setup, h: float, floors: dict[str, tuple[float, float
             b, r = statistics.median(bare), statistics.median(rec)
             us = r / run_steps * 1e6
             floor = floors[integ][engine == "compiled"]  # each engine against its own stepping
-            line += f"{b:>12.3f}{r:>8.3f}{r / b:>6.2f}x{us:>9.2f}{us / floor:>6.1f}x"
+            line += f"{b:>12.3f}{r:>8.3f}{r / b:>7.2f}x{us:>9.2f}{us / floor:>11.1f}x"
         print(line)
 
 
@@ -300,7 +329,7 @@ def _recording_by_length(args, best: str, tmp: Path) -> None:
     # the recording's cost is mostly fixed (the writer's fork, closing the files): it
     # fades with the run's length where the writer keeps up with the rows
     print(f"\nrecording by run length ({best}): wall time with both recorders against without")
-    print(f"{'integrator':<13}{'duration s':>11}{'s':>8}{'+rec s':>8}{'ratio':>7}{'+rec - s':>10}")
+    print(f"{'integrator':<13}{'duration s':>11}{'s':>8}{'+rec s':>8}{'+rec/s':>8}{'+rec - s':>10}")
     for integ in ("euler", "rk4"):
         for seconds in (10, 100):
             ov = [f"timing.integrator={integ}", f"timing.duration={seconds}"]
@@ -309,7 +338,7 @@ def _recording_by_length(args, best: str, tmp: Path) -> None:
                 bare.append(run_s(ov, engine=best))
                 rec.append(run_s(ov, ("rrd", "mcap"), Path(tmp), engine=best))
             b, r = statistics.median(bare), statistics.median(rec)
-            print(f"{integ:<13}{seconds:>11}{b:>8.3f}{r:>8.3f}{r / b:>6.2f}x{(r - b) * 1e3:>8.0f} ms")
+            print(f"{integ:<13}{seconds:>11}{b:>8.3f}{r:>8.3f}{r / b:>7.2f}x{(r - b) * 1e3:>8.0f} ms")
 
 
 def _length_table(best: str) -> None:
