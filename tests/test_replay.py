@@ -124,3 +124,15 @@ def test_an_mcap_rewritten_as_rrd_has_the_rrds_arrays_blueprint_and_geometry(run
 
     assert geoms(out) == geoms(run_files["rrd"]) and geoms(out)
     assert [p.name for p in tmp_path.iterdir()] == ["from_mcap.rrd"]  # no temporary file left
+
+
+def test_replay_without_a_display_offers_rerun_itself_for_an_rrd_only(run_files):
+    """Without a display, replay suggested `rerun X.mcap` as the same thing for an MCAP too; Rerun
+    opens an MCAP as its raw topics, not the run's entities and blueprint that `hsmc-mj replay`
+    shows through a temporary .rrd. The `rerun FILE` alternative is offered for an .rrd only."""
+    for fmt, path in run_files.items():
+        done = _replay(path)
+        err = " ".join(done.stderr.split())
+        assert done.returncode == 1 and "no display here" in err and f"`hsmc-mj replay {path}`" in err, done.stderr
+        assert f"`hsmc-mj replay {path} --web`" in err
+        assert ("`rerun " in err) == (fmt == "rrd"), err

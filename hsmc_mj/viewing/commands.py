@@ -72,8 +72,10 @@ def replay(path: Path, web: bool, console: Console, err: Console, web_port: int 
         check_port(bind, web_port, "--web-port")
         check_port(bind, grpc_port, "--grpc-port")
     elif not display_available():
+        # Rerun itself shows an .rrd as hsmc-mj does; an MCAP only as raw topics (not the run's view)
+        alone = f" (or `rerun {quoted}`)" if path.suffix == ".rrd" else ""
         err.print(f"no display here (DISPLAY and WAYLAND_DISPLAY are unset): on a machine with one run "
-                  f"`hsmc-mj replay {quoted}` (or `rerun {quoted}`), or here `hsmc-mj replay {quoted} --web`",
+                  f"`hsmc-mj replay {quoted}`{alone}, or here `hsmc-mj replay {quoted} --web`",
                   highlight=False, soft_wrap=True)
         return 1
     with tempfile.TemporaryDirectory(prefix="hsmc-mj-replay-") as tmp:
