@@ -117,6 +117,17 @@ def test_bench_prints_the_loop_and_recording_tables():
     assert [(r["scenario"], r["integrator"]) for r in realism] == [(s, i) for s in REALISM for i in REALISM_TARGETS], out
     for row in realism:
         assert_ratios_and_target(heads, row, REALISM_TARGETS[row["integrator"]], compiled)
+    # each row's own duration: --seconds, or 1 s past the scenario's last event (push_mid_run and
+    # mass_change_mid_run: an event at 5 s, 6 s), as its header says, not --seconds for all
+    import yaml
+
+    from conftest import ROOT
+
+    assert "each runs 0.2 s (--seconds), one with events to 1 s past its last event" in loop_table, out
+    for row in realism:
+        events = yaml.safe_load((ROOT / "scenarios" / "realism" / f"{row['scenario']}.yaml").read_text()).get("events", [])
+        assert float(row["duration s"]) == max([0.2] + [ev["time"] + 1.0 for ev in events]), row
+    assert {r["duration s"] for r in realism if r["scenario"] in ("push_mid_run", "mass_change_mid_run")} == {"6"}, out
 
 
 def test_the_record_overhead_bench_times_every_configuration(tmp_path):

@@ -196,10 +196,9 @@ def realism_table(seconds: float, repeats: int, compiled: bool) -> None:
     """The realism rows: per scenario and integrator, the medians of the floors (its stepped
     model, its timestep; as shipped and untimed) and of each engine, and each engine's ratio
     to its floor."""
-    print(f"\nrealism scenarios, {seconds:g} s (past the last event), median of {repeats}; the compiled "
-          f"engine against the untimed floor: target {REALISM_TARGETS['rk4']:.1f}x (rk4), "
-          f"{REALISM_TARGETS['euler']:.1f}x (euler)")
-    header = f"{'scenario':<30}{'integrator':<11}{'floor us':>9}{'python us':>11}{'py/floor':>10}"
+    print(f"\nrealism scenarios, median of {repeats}: each runs {seconds:g} s (--seconds), one with events "
+          "to 1 s past its last event if that is later (duration s: the run's own)")
+    header = f"{'scenario':<30}{'integrator':<11}{'duration s':>12}{'floor us':>10}{'python us':>11}{'py/floor':>10}"
     if compiled:
         header += f"{'untimed us':>12}{'compiled us':>13}{'comp/untimed':>14}"
     print(header + f"{TARGET_HEADER:>21}")
@@ -219,7 +218,7 @@ def realism_table(seconds: float, repeats: int, compiled: bool) -> None:
                 fns.append(lambda: model_floor_us(model, integ, h, steps, untimed=True))
                 fns.append(lambda: closed_loop_us(ov, engine="compiled", scenario=scenario)[0])
             fl, py, *comp = medians(fns, repeats)
-            line = f"{name:<30}{integ:<11}{fl:>9.2f}{py:>11.2f}{py / fl:>9.2f}x"
+            line = f"{name:<30}{integ:<11}{steps * h:>12g}{fl:>10.2f}{py:>11.2f}{py / fl:>9.2f}x"
             ratio = None
             if compiled:
                 bare, loop = comp
