@@ -364,3 +364,15 @@ def test_plot_of_the_single_layer_smc_names_its_one_surface(paper_recordings):
     assert [ln.get_label() for ln in _curves(axes["force"])][:3] == [f"u_{p}" for p in rec.meta["part_names"]]
     (empty,) = _texts(axes["subsystem surfaces"])
     assert "single_layer" in empty
+
+
+def test_fig4s_zoom_panel_labels_its_own_time_axis(tmp_path, monkeypatch):
+    """The lower, zoomed panel of Fig. 4 read 't [s] (first 0.5 s below)' on itself: its x label
+    says what it shows, the first 0.5 s."""
+    import hsmc_mj.analysis.figures as figures
+    from conftest import recorded_paper_run
+
+    rec = load(recorded_paper_run(tmp_path / "rec", 0.1, ENV)["rrd"])
+    fig = _drawn(monkeypatch, figures.fig4, rec, tmp_path / "f4.png")
+    assert [a.get_xlabel() for a in fig.axes] == ["", "t [s] (first 0.5 s)"]
+    assert fig.axes[1].get_xlim() == (0, 0.5)

@@ -104,7 +104,7 @@ def fig4(rec: Recording, path: Path) -> Path:
     if early.any():
         lo, hi = rec.u[early].min(), rec.u[early].max()
         zoom.set_ylim(lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
-    zoom.set_xlabel("t [s] (first 0.5 s below)")
+    zoom.set_xlabel("t [s] (first 0.5 s)")
     return _save(fig, path)
 
 
