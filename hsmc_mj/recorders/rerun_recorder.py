@@ -24,6 +24,7 @@ from . import pipe_file
 from .files import PendingFile
 from .geometry import Geom, PLANE_HALF_SIZE, body_names, model_geoms
 from .. import palette
+from ..base.net import reachable
 from . import meta
 from .meta import DIGEST_KEYS, RowsDigest, RunInfo, sealed_fields
 from .rerun_blueprint import blueprint
@@ -248,8 +249,6 @@ class RrdSink:
                 rec.save(self.file.tmp, default_blueprint=default)
             self._channels.append(_Channel(rec, SEND_ROWS, None))
         if self.live is not None:  # hsmc_mj.viewing.live
-            from ..viewing.live import reachable
-
             rec = self._stream(info)
             if reachable(self.live.url):
                 rec.connect_grpc(self.live.url, default_blueprint=default)
@@ -314,8 +313,6 @@ class RrdSink:
         # the live stream last: the file's footer does not wait for a slow viewer's connection.
         # A viewer that is there gets every pending chunk; one that is not (it never came, or
         # went away) is not waited for (_let_go)
-        from ..viewing.live import reachable
-
         live = self._channels[-1].rec if self.live is not None and self._channels else None  # the viewer's: last
         for ch in self._channels:
             if ch.rec is not live:

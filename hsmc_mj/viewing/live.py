@@ -28,6 +28,7 @@ import threading
 import time
 from dataclasses import dataclass
 
+from ..base.net import reachable  # (also live.reachable, as the CLI asks it)
 from ..errors import ScenarioError
 from .web_viewer import START_TIMEOUT_S, _die_with_parent, check_port, server_env, viewer_url
 
@@ -112,19 +113,6 @@ def wait_listening(port: int, deadline: float, proc: subprocess.Popen | None = N
         except OSError:
             time.sleep(0.05)
     return False
-
-
-def reachable(url: str) -> bool:
-    """Whether something accepts TCP connections at ``url``'s host and port (a quick check)."""
-    from urllib.parse import urlsplit
-
-    parts = urlsplit(url.replace("rerun+", "", 1).replace("rerun://", "http://", 1))
-    port = parts.port or (443 if parts.scheme == "https" else 9876 if url.startswith("rerun://") else 80)
-    try:
-        socket.create_connection((parts.hostname or "127.0.0.1", port), 1.0).close()
-        return True
-    except OSError:
-        return False
 
 
 #: how rr.spawn (rerun-sdk 0.41) starts the native viewer, beyond ``--port=P``
