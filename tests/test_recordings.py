@@ -569,7 +569,7 @@ def test_an_rrd_with_each_state_in_one_entity_still_reads_back(tmp_path, monkeyp
     from hsmc_mj.recorders import rerun_recorder
     from hsmc_mj.recorders.rerun_entities import ENTITY
 
-    monkeypatch.setattr(rerun_recorder, "_entities", lambda key, width: [(ENTITY[key], list(range(width)))])
+    monkeypatch.setattr(rerun_recorder, "_entities", lambda key, width: [(ENTITY[key], slice(0, width))])
     run_in_process(SCENARIOS / "realism" / "sensor_noise.yaml", ["timing.duration=0.2"], tmp_path)
     (rrd,), (mcap,) = recorded(tmp_path, ".rrd"), recorded(tmp_path, ".mcap")
     entities = {c.entity_path for c in RrdReader(rrd).stream().to_chunks() if not c.is_static}

@@ -31,14 +31,6 @@ from .rerun_blueprint import blueprint
 from .rerun_entities import ENTITY, PER_COORDINATE, coordinate_entity
 
 
-def has_pushes(info: RunInfo) -> bool:
-    """Whether the run may have pushes to show: the scenario's timed ones, or the viewer's of a
-    run in MuJoCo's viewer. The .rrd's layout is written before the run, so a run without
-    either gets no pushes panel (it was an empty one on every such run, as the plot's was)."""
-    from ..analysis.pushes import scenario_pushes
-
-    return info.interactive or bool(scenario_pushes(info.resolved, float(info.duration)))
-
 __all__ = ["RrdSink", "APPLICATION_ID", "ENTITY"]
 
 APPLICATION_ID = "hsmc-mj"
@@ -118,6 +110,15 @@ def _check_footer(path: Path) -> None:
             raise OSError(f"Rerun's file sink left {path} incomplete ({size} bytes, no footer): a write failed")
 
 
+def has_pushes(info: RunInfo) -> bool:
+    """Whether the run may have pushes to show: the scenario's timed ones, or the viewer's of a
+    run in MuJoCo's viewer. The .rrd's layout is written before the run, so a run without
+    either gets no pushes panel (it was an empty one on every such run, as the plot's was)."""
+    from ..analysis.pushes import scenario_pushes
+
+    return info.interactive or bool(scenario_pushes(info.resolved, float(info.duration)))
+
+
 def _colors(key: str, info: RunInfo) -> list[str]:
     """Each series' colour in the one palette (:mod:`hsmc_mj.palette`), by entity key."""
     n = len(info.coordinate_names)
@@ -136,13 +137,13 @@ def _colors(key: str, info: RunInfo) -> list[str]:
     return [palette.push_color(i) for i in range(n)]
 
 
-def _entities(key: str, width: int) -> list[tuple[str, list[int]]]:
-    """Where the ``width`` series of ``ENTITY[key]`` go, with their columns: a child entity per
-    coordinate for the state and the measured state (:data:`.rerun_entities.PER_COORDINATE`),
-    the one entity otherwise."""
+def _entities(key: str, width: int) -> list[tuple[str, slice]]:
+    """Where the ``width`` series of ``ENTITY[key]`` go, with their columns (a slice: each
+    batch's values are sent as views, not copies): a child entity per coordinate for the state
+    and the measured state (:data:`.rerun_entities.PER_COORDINATE`), the one entity otherwise."""
     if key in PER_COORDINATE:
-        return [(coordinate_entity(key, i), [i]) for i in range(width)]
-    return [(ENTITY[key], list(range(width)))]
+        return [(coordinate_entity(key, i), slice(i, i + 1)) for i in range(width)]
+    return [(ENTITY[key], slice(0, width))]
 
 
 #: live streams let go in the background (:func:`_let_go`), and their connects still trying
@@ -377,8 +378,8 @@ class RrdSink:
             # zoomed out, the envelope (min and max under each pixel) rather than the average: the
             # one-step 292.7 N first force (Fig. 4) and a surface's or state's peak show at full height
             for entity, cols in _entities(key, len(labels)):
-                rec.log(entity, rr.SeriesLines(names=[labels[j] for j in cols], colors=[colors[j] for j in cols],
-                                               aggregation_policy="MinMax"), static=True)
+                rec.log(entity, rr.SeriesLines(names=labels[cols], colors=colors[cols], aggregation_policy="MinMax"),
+                        static=True)
 
     @staticmethod
     def _signals(rec: rr.RecordingStream, buf: LoggedRows) -> None:
