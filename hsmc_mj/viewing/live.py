@@ -28,7 +28,7 @@ import threading
 import time
 from dataclasses import dataclass
 
-from ..base.net import reachable  # (also live.reachable, as the CLI asks it)
+from ..base.net import reachable, split_url  # (reachable also as live.reachable, for the CLI)
 from ..errors import ScenarioError
 from .web_viewer import START_TIMEOUT_S, _die_with_parent, check_port, server_env, viewer_url
 
@@ -64,15 +64,13 @@ def check_url(url: str) -> str:
     """``url`` if Rerun can connect to it (rerun://, rerun+http(s)://, a host, a port in
     1-65535 if one is given, path /proxy), else ScenarioError naming --connect: a port out of
     range or a missing host would otherwise fail later inside :func:`reachable` or Rerun."""
-    from urllib.parse import urlsplit
-
     expected = (f"expected a Rerun gRPC URL such as {DEFAULT_URL} (scheme rerun://, rerun+http:// or "
                 f"rerun+https://, a host, an optional port in 1-65535, path /proxy)")
     ok = url.startswith(("rerun://", "rerun+http://", "rerun+https://")) and url.rstrip("/").endswith("/proxy")
     if not ok:
         raise ScenarioError("--connect", None, f"{expected}; got {url!r}")
     try:
-        parts = urlsplit(url.replace("rerun+", "", 1).replace("rerun://", "http://", 1))
+        parts = split_url(url)
     except ValueError as exc:  # an unclosed [IPv6 address]
         raise ScenarioError("--connect", None, f"{expected}; got {url!r} ({exc})") from None
     try:
