@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 
 from ..plant.perturbation import copy_parameters
+from .steps import first_step_at
 
 __all__ = ["Push", "ParameterChange", "Event", "schedule"]
 
@@ -50,9 +51,9 @@ def schedule(events: list[Event], model: mujoco.MjModel, data: mujoco.MjData, ti
     """
     actions: list[tuple[int, int, Callable[[], None]]] = []
     for order, ev in enumerate(events):
-        start = int(round(ev.time / timestep))
+        start = first_step_at(ev.time, timestep)
         if isinstance(ev, Push):
-            stop = start + max(1, int(round(ev.duration / timestep)))
+            stop = max(start + 1, first_step_at(ev.time + ev.duration, timestep))
             force = np.asarray(ev.force, dtype=float)
             body = ev.body
 

@@ -9,15 +9,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .columns import POSE, Layout
+from .steps import nearest_step
 
 __all__ = ["Trajectory", "RunResult", "run_size"]
 
 
 def run_size(duration: float, timestep: float, control_every: int) -> tuple[int, int]:
-    """(physics steps, control-step rows) of a run: steps = round(duration / h), one row per
+    """(physics steps, control-step rows) of a run: steps = duration / h to the nearest whole
+    number, a half up (:func:`hsmc_mj.loop.steps.nearest_step`), one row per
     control step, ceil(steps / control_every) (and the end row beside them). The one place
     both are computed: the loop allocates by them, the scenario's memory check counts them."""
-    steps = int(round(duration / timestep))
+    steps = nearest_step(duration, timestep)
     return steps, (steps + control_every - 1) // control_every
 
 

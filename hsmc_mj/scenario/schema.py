@@ -68,7 +68,7 @@ class TimingConfig(Part):
     control_period: Positive | None = None  # default: every physics step
     """Control period [s], a whole multiple of `timestep` (zero-order hold); default: every physics step."""
     duration: Positive = 10.0
-    """Length of the run [s]."""
+    """Length of the run [s]: duration / timestep physics steps, to the nearest whole number (a half rounds up)."""
     # rows of the trajectory kept in memory (None: all). With a window, the metrics and the
     # recordings take the rows as they leave it, so memory stays flat however long the run;
     # the result's trajectory (and --trajectory) then holds only the last rows
