@@ -237,6 +237,54 @@ def _coordinate_kinds(model: mujoco.MjModel, T: np.ndarray, names: list[str], ki
     return tuple(out)
 
 
+def _actuator_name(model: mujoco.MjModel, i: int) -> str:
+    """The actuator's name as the MJCF gives it, or ``#i`` for an unnamed one."""
+    return mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) or f"#{i}"
+
+
+#: what a force actuator is, said in every refusal of one that is not
+_FORCE = ("expected a force actuator, a <motor> (or a <general> with gaintype 'fixed', biastype 'none' and "
+          "dyntype 'none'), whose force is gain * ctrl at once, so that u enters eq. (1) as b(x) u")
+
+
+def _check_actuator(model: mujoco.MjModel) -> None:
+    """Refuse a model whose actuators are not the one force actuator of eq. (1): not exactly
+    one; one whose force is not gain * ctrl at once (MuJoCo's force = gain(x) act + bias(x):
+    a ``dyntype`` gives it an activation state that lags ctrl, an affine ``gaintype`` or any
+    ``biastype`` makes it depend on the state, as a <position>, <velocity> or <damper> servo);
+    one acting through contacts (an <adhesion>'s body transmission); or one MuJoCo never applies
+    (``<flag actuation="disable"/>``, or its group in ``actuatorgroupdisable``). Each message
+    names the actuator and the attribute."""
+    if model.nu != 1:
+        names = ", ".join(repr(_actuator_name(model, i)) for i in range(min(model.nu, 8)))
+        more = " and more" if model.nu > 8 else ""
+        raise ModelError(f"the model has {model.nu} actuators{f' ({names}{more})' if model.nu else ''}; eq. (1) "
+                         "is single-input: exactly one is needed")
+    what = f"actuator {_actuator_name(model, 0)!r}"
+    for attr, value, none, why in (
+            ("dyntype", model.actuator_dyntype[0], mujoco.mjtDyn.mjDYN_NONE,
+             "an activation state that its force follows, lagging ctrl (a filter, an integrator, <intvelocity>, "
+             "<cylinder>, <muscle>)"),
+            ("gaintype", model.actuator_gaintype[0], mujoco.mjtGain.mjGAIN_FIXED,
+             "a gain that depends on the state (a <damper>: force -kv qdot ctrl)"),
+            ("biastype", model.actuator_biastype[0], mujoco.mjtBias.mjBIAS_NONE,
+             "a force added to gain * ctrl that depends on the state or is constant (a <position> or <velocity> "
+             "servo: kp (ctrl - q) - kv qdot; a <general> with biasprm); a servo's loop belongs in the controller")):
+        if int(value) != int(none):
+            kind = type(none)(int(value)).name.split("_", 1)[1].lower()
+            raise ModelError(f"{what} has {attr} {kind!r}: {why}; {_FORCE}")
+    if int(model.actuator_trntype[0]) == int(mujoco.mjtTrn.mjTRN_BODY):
+        raise ModelError(f"{what} acts on a body through its contacts (an <adhesion>), not along a joint, tendon or "
+                         f"site; {_FORCE}")
+    if model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_ACTUATION):
+        raise ModelError(f"the model disables actuation (<flag actuation=\"disable\"/>): MuJoCo never applies {what}, "
+                         "so no u would reach the plant; remove the flag")
+    group = int(model.actuator_group[0])
+    if 0 <= group < 31 and model.opt.disableactuator & (1 << group):
+        raise ModelError(f"the model's <option actuatorgroupdisable> disables actuator group {group}, which {what} is "
+                         "in: MuJoCo never applies it, so no u would reach the plant; remove the group from actuatorgroupdisable")
+
+
 @dataclass(frozen=True)
 class Plant:
     """An MJCF model that fits eq. (1): one force-like actuator, n = nv hinge/slide joints.
@@ -290,20 +338,7 @@ class Plant:
             raise ModelError(
                 f"the model has nq={nq} != nv={nv}; only hinge and slide joints fit eq. (1)"
             )
-        if model.nu != 1:
-            raise ModelError(
-                f"the model has {model.nu} actuators; eq. (1) is single-input: exactly one is needed"
-            )
-        if (
-            int(model.actuator_dyntype[0]) != int(mujoco.mjtDyn.mjDYN_NONE)
-            or int(model.actuator_gaintype[0]) != int(mujoco.mjtGain.mjGAIN_FIXED)
-            or int(model.actuator_biastype[0]) != int(mujoco.mjtBias.mjBIAS_NONE)
-        ):
-            raise ModelError(
-                "the actuator must be a force (a <motor>: no dynamics, fixed gain, no bias) so that "
-                "u enters eq. (1) linearly"
-            )
-
+        _check_actuator(model)
         ctrl_range(model)  # its limits are one clamp of u, or a ModelError that says why not
         T = _coordinate_map(model, coordinate_map)
         map_key = None if coordinate_map is None else "coordinate_map"
@@ -329,7 +364,8 @@ class Plant:
         try:
             model = mujoco.MjModel.from_xml_path(str(path))
         except ValueError as exc:  # MuJoCo reports parse and compile errors as ValueError
-            raise ModelError(f"MuJoCo cannot load the model: {str(exc).strip()}") from exc
+            said = " ".join(line.strip() for line in str(exc).splitlines() if line.strip())  # one paragraph
+            raise ModelError(f"MuJoCo cannot load the model: {said}") from exc
         return cls.from_model(model, path, names, coordinate_map, kinds)
 
     def index(self, name: str) -> int:
