@@ -141,3 +141,29 @@ def test_a_refined_study_announces_starts_not_runs(tmp_path):
     assert first.startswith("roa_paper: 50 starts, simulated where roa.refine needs them, on 1 worker(s)"), first
     ran = int(re.search(r"^ran (\d+) runs", done.stdout, re.M).group(1))
     assert ran < 50
+
+
+def test_a_refined_maps_summary_md_and_plugin_cost_count_simulated_runs(tmp_path):
+    """Found by an audit: a refined map's summary.md was headed "(8405 runs; ...)" for 1804
+    runs, and a plug-in panel's cost line said "median wall time of 1681 runs" for the 418 it
+    simulated: both counted the starts taken from their cells (no run, no wall time)."""
+    import pyarrow.parquet as pq
+
+    from conftest import run_cli
+
+    path = reduced_roa(tmp_path, 2, num=5, duration=0.3)
+    study = yaml.safe_load(path.read_text())
+    shipped = yaml.safe_load((ROOT / "studies" / "roa_paper.yaml").read_text())["axes"][0]["variants"]["super_twisting"]
+    shipped["controller"]["target"] = str(ROOT / "examples" / "super_twisting" / "super_twisting.py:SuperTwistingHSMC")
+    study["axes"][0]["variants"] = {"hsmc_compensator": {}, "super_twisting": shipped}
+    path.write_text(yaml.safe_dump(study, sort_keys=False))
+    done = run_cli("sweep", path, "--out", tmp_path / "out", "--jobs", "1", "--no-progress")
+    assert done.returncode == 0, done.stderr
+    rows = pq.read_table(tmp_path / "out" / "runs").to_pylist()
+    simulated = [r for r in rows if r["status"] != "inferred"]
+    assert len(simulated) < len(rows) == 50
+    head = (tmp_path / "out" / "summary.md").read_text().splitlines()[0]
+    assert head == (f"**roa_paper** ({len(simulated)} runs and {len(rows) - len(simulated)} starts inferred from their "
+                    "cells, 50 of 50 starts; success with a 95% Wilson interval)"), head
+    plugin_runs = sum(r["controller"] == "super_twisting" for r in simulated)
+    assert f"(median wall time of {plugin_runs} runs)" in done.stdout, done.stdout

@@ -10,6 +10,7 @@ worker picks (:meth:`hsmc_mj.loop.simulation.Simulation.engine_choice` under the
 
 from __future__ import annotations
 
+import math
 import statistics
 from typing import Any
 
@@ -32,9 +33,12 @@ def _groups(study, first_overrides: list[str], rows: list[dict[str, Any]]):
         yield f"{a.name} = {name}", list(first_overrides) + extra, [r for r in rows if r.get(a.name) == name]
 
 
-def _median_ms(rows: list[dict[str, Any]]) -> float | None:
-    walls = [r["wall_s"] for r in rows if isinstance(r.get("wall_s"), float) and r.get("status") not in ("invalid", "error")]
-    return 1000.0 * statistics.median(walls) if walls else None
+def _median_ms(rows: list[dict[str, Any]]) -> tuple[float | None, int]:
+    """The median wall time per run in ms of the rows that ran (not invalid, not a refined
+    map's start taken from its cell: no run, no wall time), and how many those are."""
+    walls = [r["wall_s"] for r in rows if isinstance(r.get("wall_s"), float) and math.isfinite(r["wall_s"])
+             and r.get("status") not in ("invalid", "error", "inferred")]
+    return (1000.0 * statistics.median(walls) if walls else None), len(walls)
 
 
 def plugin_cost_lines(study, source: str, rows: list[dict[str, Any]]) -> list[str]:
@@ -59,7 +63,7 @@ def plugin_cost_lines(study, source: str, rows: list[dict[str, Any]]) -> list[st
         except ScenarioError:
             continue
         ctrl = setup.simulation.controller
-        cost = _median_ms(group)
+        cost, timed = _median_ms(group)
         if not isinstance(ctrl, PluginController):
             if label is not None and cost is not None:
                 others.append(f"{label}: {cost:.0f} ms")
@@ -67,7 +71,7 @@ def plugin_cost_lines(study, source: str, rows: list[dict[str, Any]]) -> list[st
         setup.simulation.engine = "compiled"  # what a study's workers ask for (studies.worker.Task)
         engine, why = setup.simulation.engine_choice()
         where = f" ({label})" if label else ""
-        per_run = f"{cost:.0f} ms per run (median wall time of {len(group)} runs)" if cost is not None else "no runs"
+        per_run = f"{cost:.0f} ms per run (median wall time of {timed} runs)" if cost is not None else "no runs"
         line = f"{ctrl.label}{where} ran on the {engine} engine" + (f" ({why})" if why else "") + f": {per_run}"
         if engine == "python" and not ctrl.offers_compiled:
             line += "; " + COMPILE_HINT

@@ -214,8 +214,9 @@ def _stacked(summary: dict[str, Any], title: str) -> list[Any]:
 
 
 def summary_markdown(summary: dict[str, Any], title: str) -> str:
-    """The same two tables in Markdown (for a README)."""
-    lines = [f"**{title}** ({summary['runs']} runs; success with a 95% Wilson interval)", ""]
+    """The same two tables in Markdown (for a README), headed by what the rows count
+    (:func:`counted`: a refined map's starts taken from their cells are not runs)."""
+    lines = [f"**{title}** ({counted(summary)}; success with a 95% Wilson interval)", ""]
     for header, rows in (success_rows(summary), metric_rows(summary)):
         lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         lines += ["| " + " | ".join(r) + " |" for r in rows]
