@@ -132,3 +132,80 @@ def test_mujocos_own_load_error_is_one_paragraph(tmp_path, cli):
     assert "\n" in str(raised.value).strip()  # MuJoCo's own message spans lines
     said = refusal(cli, tmp_path, model)
     assert "ctrllimited" in said and "Element name 'push'" in said, said
+
+
+GRAVCOMP_POLE = ('<body name="pole">', '<body name="pole" gravcomp="0.5">')
+GRAVCOMP_HINGE = ('<joint name="hinge" type="hinge" axis="0 1 0"/>',
+                  '<joint name="hinge" type="hinge" axis="0 1 0" actuatorgravcomp="true"/>')
+
+
+def gravcomp_model(tmp_path: Path, hinge_extra: str = "") -> Path:
+    """The cart-pole with half the pole's weight compensated through the hinge's actuator
+    channel (``actuatorgravcomp``), as a robot arm's motors do."""
+    path = model_file(tmp_path, "gravcomp")
+    hinge = GRAVCOMP_HINGE[1].replace("/>", f" {hinge_extra}/>")
+    path.write_text(path.read_text().replace(*GRAVCOMP_POLE).replace(GRAVCOMP_HINGE[0], hinge))
+    return path
+
+
+def test_gravity_compensation_through_the_actuator_channel_is_in_f(tmp_path, cli):
+    """With ``actuatorgravcomp`` MuJoCo adds the compensation to qfrc_actuator, which f did not
+    read: f (and the linearization, the LQR) missed half the pole's weight. The reference is
+    MuJoCo's own acceleration of the file as written: T qacc at ctrl = 0 is f, the difference
+    for ctrl = 1 is b; and the run's trajectory is a plain mj_step of that file driven by the
+    run's own u."""
+    import csv
+
+    from hsmc_mj.plant.dynamics import Dynamics, linearize
+    from hsmc_mj.plant.model import Plant
+
+    path = gravcomp_model(tmp_path)
+    model = mujoco.MjModel.from_xml_path(str(path))
+    assert model.jnt_actgravcomp[1]
+    data = mujoco.MjData(model)
+    plant = Plant.from_file(path)
+    dynamics = Dynamics(plant)
+    for x in ([0, 0, 0.2, 0], [0.1, 0.3, -0.4, 1.0], [-0.3, -0.2, 0.6, -2.0]):
+        qacc = []
+        for ctrl in (0.0, 1.0):
+            data.qpos[:], data.qvel[:], data.ctrl[0] = x[0::2], x[1::2], ctrl
+            mujoco.mj_forward(model, data)
+            qacc.append(data.qacc.copy())
+        f, b = dynamics.at_state(np.array(x, dtype=float))
+        np.testing.assert_allclose(f, qacc[0], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(b, qacc[1] - qacc[0], rtol=1e-9, atol=1e-12)
+    # the linearization against MuJoCo's own finite differences of the file as written
+    A, B = linearize(dynamics)
+    model.opt.timestep = 1e-6
+    Ad, Bd = np.zeros((4, 4)), np.zeros((4, 1))
+    mujoco.mjd_transitionFD(model, mujoco.MjData(model), 1e-7, 1, Ad, Bd, None, None)
+    order = [0, 2, 1, 3]  # MuJoCo's (q1, q2, v1, v2) -> (x1, x2, x3, x4)
+    # (its rows of the rates, x2' and x4': the others hold O(h) terms of the discrete step)
+    rates = ((Ad - np.eye(4)) / 1e-6)[np.ix_(order, order)][1::2]
+    np.testing.assert_allclose(A[1::2], rates, rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(B[1::2], (Bd[:, 0] / 1e-6)[order][1::2], rtol=1e-4, atol=1e-8)
+    # the run steps the file's physics: a plain mj_step driven by the run's u
+    done = cli("run", scenario_file(tmp_path, path), "--record", "none", "--trajectory", tmp_path / "t.csv")
+    assert done.returncode == 0, done.stdout + done.stderr
+    with open(tmp_path / "t.csv") as fh:
+        rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+    model = mujoco.MjModel.from_xml_path(str(path))
+    model.opt.timestep, model.opt.integrator = 0.001, mujoco.mjtIntegrator.mjINT_RK4
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:] = [rows[0]["x1"], rows[0]["x3"]], [rows[0]["x2"], rows[0]["x4"]]
+    for row, after in zip(rows, rows[1:]):
+        data.ctrl[0] = row["u"]
+        mujoco.mj_step(model, data)
+        np.testing.assert_allclose([data.qpos[0], data.qvel[0], data.qpos[1], data.qvel[1]],
+                                   [after["x1"], after["x2"], after["x3"], after["x4"]], rtol=0, atol=1e-12)
+
+
+def test_gravity_compensation_clamped_with_the_actuator_is_refused(tmp_path, cli):
+    """A joint with actuatorgravcomp and an actuatorfrcrange: MuJoCo clamps the compensation
+    (plus any actuator force on the joint) to the range, a force of the state that f cannot
+    hold as MuJoCo's passive one (MuJoCo's own: tilted 1.2 rad, the hinge gets 0.1 N m of the
+    0.23 N m that compensate half the pole's weight)."""
+    path = gravcomp_model(tmp_path, 'actuatorfrcrange="-0.1 0.1"')
+    np.testing.assert_allclose(abs(actuator_force(path, 0.0, qpos=(0.0, 1.2))[1]), 0.1, rtol=1e-12)
+    said = refusal(cli, tmp_path, path)
+    assert "joint 'hinge'" in said and "actuatorgravcomp" in said and "forcerange" in said, said

@@ -285,6 +285,26 @@ def _check_actuator(model: mujoco.MjModel) -> None:
                          "in: MuJoCo never applies it, so no u would reach the plant; remove the group from actuatorgroupdisable")
 
 
+def _gravcomp_as_passive(model: mujoco.MjModel) -> None:
+    """Move a joint's gravity compensation from MuJoCo's actuator forces to its passive ones
+    (``jnt_actgravcomp`` off, in ``model`` itself): with ``actuatorgravcomp="true"`` MuJoCo adds
+    a body's ``gravcomp`` force to ``qfrc_actuator``, which f = T M^-1 (tau_passive - c) does
+    not read, so f, the linearization and every law built on them missed it (half of gravity
+    on a pole with gravcomp 0.5: A off by 2x). The force and the motion are MuJoCo's own either
+    way (it sums the same force into the same total). Refused (ModelError) where the joint also
+    has an ``actuatorfrcrange``: MuJoCo clamps the actuator's force and the compensation
+    together, a clamp of ctrl that moves with the state."""
+    for j in np.flatnonzero(model.jnt_actgravcomp):
+        if model.jnt_actfrclimited[j]:
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, int(j)) or f"#{j}"
+            raise ModelError(
+                f"joint {name!r} has actuatorgravcomp and an actuatorfrcrange: MuJoCo clamps the gravity "
+                "compensation and the actuator's force together, so the range of u it applies moves with the "
+                "state and is no clamp of u; give the limit as the actuator's forcerange (or drop "
+                "actuatorgravcomp: the compensation is then a passive force)")
+        model.jnt_actgravcomp[j] = 0
+
+
 @dataclass(frozen=True)
 class Plant:
     """An MJCF model that fits eq. (1): one force-like actuator, n = nv hinge/slide joints.
@@ -339,6 +359,7 @@ class Plant:
                 f"the model has nq={nq} != nv={nv}; only hinge and slide joints fit eq. (1)"
             )
         _check_actuator(model)
+        _gravcomp_as_passive(model)
         ctrl_range(model)  # its limits are one clamp of u, or a ModelError that says why not
         T = _coordinate_map(model, coordinate_map)
         map_key = None if coordinate_map is None else "coordinate_map"
