@@ -151,7 +151,8 @@ def run(scenario: str | os.PathLike | Mapping[str, Any], overrides: str | list[s
 
 # -- the arguments of run and make_env, checked where they come in -----------------------------
 
-def _shown(value: Any) -> str:
+def shown_value(value: Any) -> str:
+    """A value as an argument error shows it: its type and a short repr (``int 3``, ``str 'a'``)."""
     import reprlib
 
     return f"{type(value).__name__} {reprlib.repr(value)}"
@@ -169,11 +170,11 @@ def overrides_arg(overrides: Any, where: str) -> list[str]:
         hint = (" (a mapping of keys is a scenario: run({'extends': 'a.yaml', 'timing': {'duration': 3}}))"
                 if isinstance(overrides, Mapping) else "")
         raise TypeError(f"{where}: overrides: expected a list of 'key.path=value' strings (or one such "
-                        f"string), got {_shown(overrides)}{hint}")
+                        f"string), got {shown_value(overrides)}{hint}")
     items = list(overrides)
     for i, item in enumerate(items):
         if not isinstance(item, str):
-            raise TypeError(f"{where}: overrides[{i}]: expected a 'key.path=value' string, got {_shown(item)}")
+            raise TypeError(f"{where}: overrides[{i}]: expected a 'key.path=value' string, got {shown_value(item)}")
     return items
 
 
@@ -189,7 +190,7 @@ def record_arg(record: Any, where: str) -> tuple[str, ...]:
         for i, kind in enumerate(record):
             if not isinstance(kind, str):
                 raise TypeError(f"{where}: record[{i}]: expected a recording format ('rrd' or 'mcap'), "
-                                f"got {_shown(kind)}")
+                                f"got {shown_value(kind)}")
         if not record:
             return ()
         spec = ",".join(record)
@@ -197,7 +198,7 @@ def record_arg(record: Any, where: str) -> tuple[str, ...]:
         spec = record
     else:
         raise TypeError(f"{where}: record: expected 'rrd', 'mcap', 'rrd,mcap' or 'none', a list of "
-                        f"formats, or None (no recording); got {_shown(record)}")
+                        f"formats, or None (no recording); got {shown_value(record)}")
     try:
         return parse_kinds(spec)
     except ScenarioError:
@@ -212,7 +213,7 @@ def log_every_arg(log_every: Any, where: str) -> int | None:
         return None
     if isinstance(log_every, bool) or not isinstance(log_every, numbers.Integral):
         raise TypeError(f"{where}: log_every: expected a whole number >= 1 (an int), or None for the "
-                        f"scenario's recording.log_every; got {_shown(log_every)}")
+                        f"scenario's recording.log_every; got {shown_value(log_every)}")
     if log_every < 1:
         raise ScenarioError(where, "log_every", f"expected a whole number >= 1, got {int(log_every)}")
     return int(log_every)
@@ -221,7 +222,7 @@ def log_every_arg(log_every: Any, where: str) -> int | None:
 def path_arg(value: Any, name: str, where: str) -> Path:
     """``value`` (a str or ``os.PathLike``) as a Path; a TypeError naming ``name`` otherwise."""
     if not isinstance(value, (str, os.PathLike)):
-        raise TypeError(f"{where}: {name}: expected a path (a str or os.PathLike), got {_shown(value)}")
+        raise TypeError(f"{where}: {name}: expected a path (a str or os.PathLike), got {shown_value(value)}")
     return Path(value)
 
 
@@ -237,7 +238,7 @@ def prepare_any(scenario: Any, overrides: list[str], base: Path | None = None, w
     if isinstance(scenario, (str, os.PathLike)):
         return prepare(scenario, overrides)
     raise TypeError(f"{where}: scenario: expected a scenario file's path (a str or os.PathLike) or a mapping "
-                    f"of scenario keys, got {_shown(scenario)}")
+                    f"of scenario keys, got {shown_value(scenario)}")
 
 
 def _prepare_mapping(mapping: Mapping[str, Any], overrides: list[str], base: Path):
@@ -287,7 +288,7 @@ def _plain(value: Any, key: str) -> Any:
     if value is None or isinstance(value, (bool, int, float, str)):
         return value
     raise ScenarioError(MAPPING_SOURCE, key or None, f"expected plain data (a number, text, a list or a mapping), "
-                        f"got {_shown(value)}")
+                        f"got {shown_value(value)}")
 
 
 class _mapping_file:

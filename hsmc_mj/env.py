@@ -177,13 +177,13 @@ def _task_random(seed, where: str) -> np.random.RandomState | None:
     ``SeedSequence``), gives the RandomState of ``MT19937(SeedSequence(seed))``, which
     ``RandomState(seed)`` refuses. A TypeError naming ``seed`` for another type (a bool, a
     float, a str), a ScenarioError for a negative int."""
-    from .api import _shown
+    from .api import shown_value
 
     if seed is None or isinstance(seed, np.random.RandomState):
         return seed
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
         raise TypeError(f"{where}: seed: expected a whole number >= 0 (an int), an np.random.RandomState, or None "
-                        f"for the scenario's seed; got {_shown(seed)}")
+                        f"for the scenario's seed; got {shown_value(seed)}")
     seed = int(seed)
     if seed < 0:
         raise ScenarioError(where, "seed", f"expected a whole number >= 0, got {seed}")
