@@ -144,14 +144,15 @@ def disturbance_units(resolved: dict, kinds) -> list[str]:
 
 
 def input_note(u: dict | None) -> str:
-    """What the actuator and the joint get from u, for labels ("" when it is u itself), short
-    enough for a Rerun panel's title: "force g u [N], joint gets k u" (the actuator's force
-    with a gain g other than 1; k = gear * g), "joint gets k u [N]" (gain 1). Recordings made
-    before the gain was recorded have gain 1."""
+    """What the actuator and its transmission's target (a joint, a tendon, a site) get from u,
+    for labels ("" when it is u itself), short enough for a Rerun panel's title: "force g u [N],
+    joint gets k u" (the actuator's force with a gain g other than 1; k = gear * g), "joint gets
+    k u [N]" (gain 1), "tendon gets k u [N]". Recordings made before the gain or the target was
+    recorded have gain 1 and a joint."""
     u = u or {}
     gain, gear = float(u.get("gain", 1.0)), u.get("gear", 1.0)
     unit = f" [{u.get('force_unit', 'N')}]"
     said = [f"force {gain:g} u{unit}"] if gain != 1.0 else []
     if gear is not None and float(gear) != 1.0:  # its unit said once: the force's, where given
-        said.append(f"joint gets {float(gear) * gain:g} u" + ("" if said else unit))
+        said.append(f"{u.get('target', 'joint')} gets {float(gear) * gain:g} u" + ("" if said else unit))
     return ", ".join(said)

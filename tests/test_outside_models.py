@@ -209,3 +209,47 @@ def test_gravity_compensation_clamped_with_the_actuator_is_refused(tmp_path, cli
     np.testing.assert_allclose(abs(actuator_force(path, 0.0, qpos=(0.0, 1.2))[1]), 0.1, rtol=1e-12)
     said = refusal(cli, tmp_path, path)
     assert "joint 'hinge'" in said and "actuatorgravcomp" in said and "forcerange" in said, said
+
+
+#: a motor on another transmission than a joint: (actuator, extra MJCF, the dof it drives and
+#: the unit the dof's generalized force has)
+TRANSMISSIONS = {
+    "tendon_gear_2": ('<motor name="push" tendon="t" gear="2"/>',
+                      '<tendon><fixed name="t"><joint joint="slider" coef="1"/></fixed></tendon>', 0, "N"),
+    "site_gear_3": ('<motor name="push" site="cartsite" gear="3 0 0 0 0 0"/>', "", 0, "N"),
+    "site_torque": ('<motor name="push" site="polesite" gear="0 0 0 0 1 0"/>', "", 1, "N m"),
+    "tendon_gear_1": ('<motor name="push" tendon="t"/>',
+                      '<tendon><fixed name="t"><joint joint="slider" coef="1"/></fixed></tendon>', 0, "N"),
+}
+
+
+@pytest.mark.parametrize("name", list(TRANSMISSIONS))
+def test_u_on_a_tendon_or_site_says_what_the_transmission_gets(tmp_path, cli, name):
+    """A motor with gear 2 on a tendon (coef 1 over the slide) or gear 3 at a site pushes with
+    2 u or 3 u (MuJoCo's own qfrc_actuator at ctrl = 1): u is a command, unit ctrl, and the
+    labels say what the transmission gets, as for a joint's gear (it was labelled "N" as though
+    the cart got u itself); a site's gear about an axis is a torque [N m] (labelled "N")."""
+    from hsmc_mj.palette import input_note
+    from hsmc_mj.plant.model import input_quantity
+
+    actuator, extra, dof, unit = TRANSMISSIONS[name]
+    path = model_file(tmp_path, name, actuator)
+    xml = path.read_text().replace("  <actuator>", f"  {extra}\n  <actuator>", 1)
+    path.write_text(xml.replace('<joint name="hinge" type="hinge" axis="0 1 0"/>',
+                                '<joint name="hinge" type="hinge" axis="0 1 0"/><site name="polesite" pos="0 0 0.25"/>'))
+    model = mujoco.MjModel.from_xml_path(str(path))
+    per_u = actuator_force(path, 1.0, qpos=(0.0, 0.0))
+    assert np.count_nonzero(per_u) == 1 and per_u[dof] != 0.0  # MuJoCo's own: it drives that dof alone
+    u = input_quantity(model)
+    target = "tendon" if "tendon" in name else "site"
+    if per_u[dof] == 1.0:
+        assert u["unit"] == unit and input_note(u) == "", u
+    else:
+        assert u["unit"] == "ctrl", u
+        assert input_note(u) == f"{target} gets {per_u[dof]:g} u [{unit}]", (u, per_u)
+    if dof == 1:
+        return  # a torque on the pole alone: the cart-pole is then not controllable (momentum is kept)
+    done = cli("run", scenario_file(tmp_path, path), "--record", "none")
+    said = " ".join(done.stdout.split())
+    assert done.returncode in (0, 1), done.stdout + done.stderr
+    assert f"max_abs_u │ " in said and f" │ {u['unit']} " in said.split("max_abs_u", 1)[1][:60], said

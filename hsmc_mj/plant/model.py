@@ -189,23 +189,42 @@ def _coordinate_names(model: mujoco.MjModel, names) -> list[str]:
 
 def input_quantity(model: mujoco.MjModel) -> dict:
     """What the control input u (the actuator's ``ctrl``) is, for labels: ``{"quantity",
-    "unit", "gear", "gain"}``. With gain 1 and gear 1, u is the force the joint gets: a torque
-    [N m] when it drives a hinge, a force [N] on a slide (and along a tendon or at a site).
-    Otherwise it is a command (unit ``ctrl``; ``force_unit`` the joint's): the actuator's
-    force is gain * u and a joint transmission's joint gets gear * gain * u
+    "unit", "gear", "target"}`` (and ``"gain"``, ``"force_unit"`` for a command). ``target``
+    is what the transmission drives (``joint``, ``tendon``, ``site``, ``crank``) and ``gear``
+    its scale (:func:`_transmission_scale`). With gain 1 and scale 1, u is the force the
+    target gets: a torque [N m] on a hinge or about a site's axis, a force [N] on a slide,
+    along a tendon or a site's axis. Otherwise it is a command (unit ``ctrl``; ``force_unit``
+    the target's): the actuator's force is gain * u and the target gets gear * gain * u
     (:func:`hsmc_mj.palette.input_note`). dm_control's cart-pole (gear 10, ctrl in [-1, 1])
-    was labelled "1 N" where its cart gets 10 N."""
-    trn, gear = int(model.actuator_trntype[0]), float(model.actuator_gear[0, 0])
+    was labelled "1 N" where its cart gets 10 N; a tendon's or site's gear was not counted."""
     gain = float(model.actuator_gainprm[0, 0])
-    joint = trn in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
-    hinge = joint and int(model.jnt_type[model.actuator_trnid[0, 0]]) == _HINGE
-    quantity, unit = ("torque", "N m") if hinge else ("force", "N")
-    out = {"quantity": quantity, "unit": unit, "gear": gear}
-    if gain != 1.0 or (joint and gear != 1.0):
+    target, quantity, gear = _transmission_scale(model)
+    unit = "N m" if quantity == "torque" else "N"
+    out = {"quantity": quantity, "unit": unit, "gear": gear, "target": target}
+    if gain != 1.0 or gear != 1.0:
         out.update(quantity="command", unit="ctrl", gain=gain, force_unit=unit)
-    if not joint:
-        out["gear"] = None  # the moment arm is the transmission's, not a number to print
     return out
+
+
+def _transmission_scale(model: mujoco.MjModel) -> tuple[str, str, float | None]:
+    """(target, quantity, scale) of actuator 0's transmission: what it drives, whether that
+    gets a force or a torque, and how much of it per unit of actuator force. A joint, a tendon
+    or a slider-crank: its gear (``gear[0]``; a hinge gets a torque). A site: its 6-vector gear
+    (force, then torque, in the site's frame) along one axis, the component there (a torque
+    if it is a rotation), or along several, its length; None for a wrench (force and torque)."""
+    trn, gear = int(model.actuator_trntype[0]), np.array(model.actuator_gear[0], dtype=float)
+    if trn in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT)):
+        hinge = int(model.jnt_type[model.actuator_trnid[0, 0]]) == _HINGE
+        return "joint", "torque" if hinge else "force", float(gear[0])
+    if trn != int(mujoco.mjtTrn.mjTRN_SITE):
+        return ("tendon" if trn == int(mujoco.mjtTrn.mjTRN_TENDON) else "crank"), "force", float(gear[0])
+    force, torque = gear[:3], gear[3:]
+    if force.any() and torque.any():
+        return "site", "force", None
+    part = force if force.any() else torque
+    nonzero = part[part != 0.0]
+    scale = float(nonzero[0]) if len(nonzero) == 1 else float(np.linalg.norm(part))
+    return "site", "force" if force.any() else "torque", scale
 
 
 def _coordinate_kinds(model: mujoco.MjModel, T: np.ndarray, names: list[str], kinds, map_key) -> tuple[str, ...]:
