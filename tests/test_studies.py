@@ -674,3 +674,32 @@ def test_a_stacked_summary_counts_one_run_in_the_singular():
         console.print(part)
     text = console.export_text()
     assert "1.0: 1 run, success 100.0%" in text and "2.0: 2 runs, success 100.0%" in text and "1 runs" not in text
+
+
+def test_a_roa_map_of_a_plant_with_a_rotor_colours_the_starts_that_settle(tmp_path):
+    """Found by an audit: roa.settle's default, settle_time.x1 and .x3, took a free rotor's
+    settling time (TORA's x3), which a rotor not held at 0 almost never has, so every start of a
+    TORA map was drawn 'its settle metrics not reached' and none in its settling time. Left out,
+    roa.settle leaves a free rotor out, as the summary's default metrics do."""
+    from rerun.chunk import RrdReader
+
+    path = tmp_path / "tora_roa.yaml"
+    path.write_text(yaml.safe_dump({
+        "name": "tora_roa", "type": "roa", "base": str(SCENARIOS / "class" / "tora_hsmc.yaml"), "seed": 5,
+        "set": {"timing.duration": 0.5, "expect": {}},
+        "axes": [{"key": "initial_state.0", "values": [0.0, 0.05]}, {"key": "initial_state.2", "values": [-0.5, 0.5]}]}))
+    done = run_cli("sweep", path, "--out", tmp_path / "out", "--jobs", "1", "--no-progress")
+    assert done.returncode == 0, done.stderr
+    import pyarrow.parquet as pq
+
+    rows = pq.read_table(tmp_path / "out" / "runs").to_pylist()
+    expected = np.full((2, 2), np.nan)  # the rows' own cart settling time where the run succeeded
+    for r in rows:
+        if r["success"] and r["settle_time.x1"] is not None:
+            expected[[-0.5, 0.5].index(r["initial_state.2"]), [0.0, 0.05].index(r["initial_state.0"])] = r["settle_time.x1"]
+    assert np.isfinite(expected).any()
+    [settle] = [np.array(t["buffer"], dtype=float).reshape(t["shape"])
+                for chunk in RrdReader(tmp_path / "out" / "roa.rrd").stream().to_chunks()
+                if chunk.entity_path.endswith("/settle_time") and "Tensor:data" in chunk.to_record_batch().schema.names
+                for (t,) in [chunk.to_record_batch().column("Tensor:data").to_pylist()[0]]]
+    np.testing.assert_array_equal(settle, expected)

@@ -55,9 +55,10 @@ class StudyOutcome:
     executor: str = ""
 
 
-def check_metric_keys(study: Study, names: list[str], source: str, summary_metrics: list[str] | None = None) -> None:
+def check_metric_keys(study: Study, names: list[str], source: str, summary_metrics: list[str] | None = None,
+                      roa_settle: list[str] | None = None) -> None:
     """The study's success checks, summary metrics (``summary_metrics``, default the study's
-    own) and ROA settle metrics must be metrics."""
+    own) and ROA settle metrics (``roa_settle``, default the study's own) must be metrics."""
     try:
         if "over" in study.success:
             raise ValueError("over", "a study's success is judged run by run; its seeds are the study's own "
@@ -70,7 +71,7 @@ def check_metric_keys(study: Study, names: list[str], source: str, summary_metri
     summary_metrics = (study.summary_metrics or []) if summary_metrics is None else summary_metrics
     wanted = [("success", c.key) for c in checks] + [("summary_metrics", m) for m in summary_metrics]
     if study.roa is not None:
-        wanted += [("roa.settle", m) for m in study.roa.settle]
+        wanted += [("roa.settle", m) for m in (roa_settle if roa_settle is not None else study.roa.settle or [])]
     for where, key in wanted:
         if key not in known:
             raise ScenarioError(source, where, f"{key!r} is not a metric; metrics: {', '.join(names)}")
@@ -92,8 +93,10 @@ class PreparedStudy:
     #: the metrics its summary gives: the study's, or the plant's defaults where it names none
     summary_metrics: list[str] = field(default_factory=list)
     #: the study as study.json records it and its identity digests it: as loaded, with the
-    #: summary metrics resolved (another default is another study)
+    #: summary metrics and an ROA map's settle metrics resolved (another default is another study)
     definition: dict[str, Any] = field(default_factory=dict)
+    #: an ROA map's settle metrics: the study's, or the plant's defaults where it names none
+    roa_settle: list[str] | None = None
 
 
 @dataclass(frozen=True)
@@ -133,20 +136,34 @@ def default_summary_metrics(plant) -> list[str]:
     return [*settle, "max_abs_u", *ise_keys(plant.names, kinds)]
 
 
+def default_roa_settle(kinds) -> list[str]:
+    """The metrics an ROA map's colour is the slowest of unless it says (``roa.settle``): the
+    settling times of x1 and x3 (the coordinates its default axes start) but a free rotor's,
+    as :func:`default_summary_metrics` leaves it out (a rotor is not held at 0: TORA's x3 made
+    every start of its map 'not settled'; found by an audit). ``kinds``: the plant's
+    coordinate kinds, None if unknown (both)."""
+    kinds = ["angle", "angle"] if kinds is None else list(kinds)
+    return [f"settle_time.x{2 * i + 1}" for i in (0, 1) if i < len(kinds) and kinds[i] != "rotor"]
+
+
 def prepare(study: Study, source: str) -> PreparedStudy:
     """Validate everything (exit 2 before anything runs) and fix the study's identity."""
     plan = Plan(study, source)
     setup = plan.validate()
     # by the plant where the study names none; resolved here, so the Study stays as it was loaded
     metrics = list(study.summary_metrics) if study.summary_metrics is not None else default_summary_metrics(setup.nominal_plant)
-    check_metric_keys(study, metric_names(setup.nominal_plant), source, metrics)
+    settle = None if study.roa is None else (
+        list(study.roa.settle) if study.roa.settle is not None else default_roa_settle(setup.nominal_plant.kinds))
+    check_metric_keys(study, metric_names(setup.nominal_plant), source, metrics, settle)
     columns = row_columns(plan.columns(), setup.nominal_plant)
     resolved = setup.scenario.model_dump(mode="json")
     resolved.pop("seed", None)  # the first run's seed is derived, not part of the study's identity
     definition = {**study.model_dump(mode="json"), "summary_metrics": metrics}
+    if settle is not None:
+        definition["roa"] = {**definition["roa"], "settle": settle}
     identity = study_identity(study, setup, resolved, definition=definition, code_files=plan.code_files)
     return PreparedStudy(plan, columns, identity, fingerprint_of(identity), setup.simulation.trajectory.block.nbytes,
-                         plant_facts(study, setup), metrics, definition)
+                         plant_facts(study, setup), metrics, definition, settle)
 
 
 def prepare_study(study: Study, source: str) -> tuple[Plan, dict[str, str], str]:
@@ -172,7 +189,7 @@ def run_study(study: Study, source: str, out: Path, executor: Executor, *, resum
         bar = StudyProgress(len(prepared.plan), len(done), study.name or "study", console) if progress else None
         ran, interrupted = _run_pending(study, out, prepared, executor, done, fmt, part_rows, bar)
         outcome = finish_study(study, out, prepared.columns, len(prepared.plan), source, prepared.plant,
-                               prepared.summary_metrics)
+                               prepared.summary_metrics, prepared.roa_settle)
     outcome.ran, outcome.interrupted, outcome.executor = ran, interrupted, executor.name
     return outcome
 
@@ -257,12 +274,14 @@ def _done_on_resume(runs_dir: Path, columns: dict[str, str], out: Path, console:
 
 
 def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int, source: str,
-                 plant: PlantFacts | None = None, summary_metrics: list[str] | None = None) -> StudyOutcome:
+                 plant: PlantFacts | None = None, summary_metrics: list[str] | None = None,
+                 roa_settle: list[str] | None = None) -> StudyOutcome:
     """Summarize the rows on disk (and draw the ROA map), then the study's page
     (``study.html``, :mod:`.page`): also what a resumed study ends with. ``plant``: the one
     plant every run steps, if so (the units it gives the summary and the map);
     ``summary_metrics``: what the summary gives (:attr:`PreparedStudy.summary_metrics`;
-    default the study's own)."""
+    default the study's own); ``roa_settle``: what the map's colour is the slowest of
+    (:attr:`PreparedStudy.roa_settle`; default the study's own, else :func:`default_roa_settle`)."""
     rows = read_rows(out / "runs", columns)
     metrics = summary_metrics if summary_metrics is not None else (study.summary_metrics or [])
     summary = summarize(rows, group_axes(study), metrics, planned)
@@ -274,16 +293,18 @@ def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int,
     outcome = StudyOutcome(out, planned, rows, summary)
     if study.type == "roa":
         roa = study.roa
+        settle = roa_settle if roa_settle is not None else roa.settle if roa.settle is not None else \
+            default_roa_settle(None if plant is None else plant.kinds)
         axes = {a.name: a for a in study.axes}
         xs, ys = (enumerated_values(axes[n]) for n in (roa.x, roa.y))
-        grids = roa_grids(rows, roa.x, roa.y, xs, ys, roa.panels, roa.settle)
+        grids = roa_grids(rows, roa.x, roa.y, xs, ys, roa.panels, settle)
         if roa.panels:  # panels in the study's order, and every panel even before its first row
             order = enumerated_values(axes[roa.panels])
             grids = {str(p): grids.get(str(p), _empty(len(ys), len(xs))) for p in order}
         title = study.description or study.name or "region of attraction"
         coords = None if plant is None else list(zip(plant.names, plant.kinds))
         fig = draw_roa(grids, roa.x, roa.y, xs, ys, title, roa.mark, coords=coords,
-                       mark_label="paper's start" if plant is None or plant.paper else "marked start", settle=roa.settle,
+                       mark_label="paper's start" if plant is None or plant.paper else "marked start", settle=settle,
                        verb="settle" if any(k.startswith("settle_time") for k in study.success) else "succeed")
         outcome.figure = out / ROA_PNG
         from .roa_rerun import log_roa_rrd

@@ -168,7 +168,9 @@ class RoaConfig(Part):
     x: str = "initial_state.0"
     y: str = "initial_state.2"
     panels: str | None = None  # default: the study's variants axis, if it has one
-    settle: list[str] = Field(default_factory=lambda: ["settle_time.x1", "settle_time.x3"])
+    # the metrics whose slowest is a start's colour; default: settle_time.x1 and .x3 but a free
+    # rotor's, by the plant (hsmc_mj.studies.engine.default_roa_settle)
+    settle: list[str] | None = None
     mark: list[Number] | None = None  # a point to mark on every panel, e.g. the paper's start
     # simulate every refine-th start along x and y first, then only where neighbouring starts
     # disagree (hsmc_mj.studies.refine; docs/studies.md: the method and its assumption);
