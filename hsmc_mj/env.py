@@ -420,12 +420,14 @@ class _ScenarioTask(_task_base()):
     def action_spec(self, physics):
         from dm_env import specs
 
-        # in newtons, bounded by the chain's saturation; without one the force is unbounded (a
-        # finite stand-in such as 1e10 N would have agents sample forces that blow MuJoCo up)
-        bound = self.actuator.u_max if self.actuator else None
-        if bound is None:
+        # in u's units, the range the chain's clamps (a saturation stage, the model's own
+        # ctrlrange or forcerange, asymmetric or one-sided) let through; without one u is
+        # unbounded (a finite stand-in such as 1e10 N would have agents sample forces that blow
+        # MuJoCo up)
+        lo, hi = self.actuator.u_range if self.actuator else (-np.inf, np.inf)
+        if not (np.isfinite(lo) and np.isfinite(hi)):
             return specs.Array(shape=(1,), dtype=np.float64, name="u")
-        return specs.BoundedArray(shape=(1,), dtype=np.float64, minimum=-bound, maximum=bound, name="u")
+        return specs.BoundedArray(shape=(1,), dtype=np.float64, minimum=lo, maximum=hi, name="u")
 
     def observation_spec(self, physics):
         """``state``: the measured y, 2n floats in the paper's coordinates (unbounded: the

@@ -253,3 +253,25 @@ def test_u_on_a_tendon_or_site_says_what_the_transmission_gets(tmp_path, cli, na
     said = " ".join(done.stdout.split())
     assert done.returncode in (0, 1), done.stdout + done.stderr
     assert f"max_abs_u │ " in said and f" │ {u['unit']} " in said.split("max_abs_u", 1)[1][:60], said
+
+
+@pytest.mark.parametrize("actuator", ['<motor name="push" joint="slider" gear="3" ctrlrange="-2 3"/>',
+                                      '<motor name="push" joint="slider" ctrlrange="0 5"/>'],
+                         ids=["asymmetric", "one_sided"])
+def test_make_envs_action_spec_is_the_range_mujoco_applies(tmp_path, actuator):
+    """make_env's action spec bounded an asymmetric ctrlrange by its larger side ([-3, 3] for
+    ctrlrange -2 3, [-5, 5] for a one-sided 0 5): an agent sampling the spec sent commands MuJoCo
+    clamps. The reference is MuJoCo's own clamp: its actuator force is flat beyond the spec's
+    ends and moves just inside them."""
+    import hsmc_mj
+
+    model = model_file(tmp_path, "ranged", actuator)
+    env = hsmc_mj.make_env(scenario_file(tmp_path, model))
+    spec = env.action_spec()
+    lo, hi = float(np.ravel(spec.minimum)[0]), float(np.ravel(spec.maximum)[0])
+
+    def force(ctrl: float) -> float:
+        return float(actuator_force(model, ctrl)[0])
+
+    assert force(lo - 1.0) == force(lo) and force(hi + 1.0) == force(hi)  # MuJoCo clamps beyond
+    assert force(lo + 1e-3) != force(lo) and force(hi - 1e-3) != force(hi)  # and not inside

@@ -279,10 +279,11 @@ class ActuatorChain:
                 self.switch_steps, [-1.0, 0.0])
 
     @property
-    def u_max(self) -> float | None:
-        """A bound on |u| that the chain's output never exceeds, from its clamps (saturation,
-        ceiling, floor) and the stages that cannot leave their inputs' range (a dead zone
-        shrinks |u|; a delay and a lag hold or blend past inputs and 0), else None."""
+    def u_range(self) -> tuple[float, float]:
+        """[lo, hi] that the chain's output never leaves (either end may be infinite), from its
+        clamps (saturation, ceiling, floor) and the stages that cannot leave their inputs'
+        range (a dead zone shrinks |u|; a delay and a lag hold or blend past inputs and 0,
+        which a range that excludes 0 may not hold: then it widens to 0)."""
         lo, hi = -math.inf, math.inf
         for s in self.stages:
             if isinstance(s, Saturation):
@@ -291,7 +292,14 @@ class ActuatorChain:
                 hi = min(hi, s.hi)
             elif isinstance(s, Floor):
                 lo = max(lo, s.lo)
-            elif not isinstance(s, (DeadZone, Delay, Lag)):
+            elif isinstance(s, (DeadZone, Delay, Lag)):
+                lo, hi = min(lo, 0.0), max(hi, 0.0)  # 0: a dead zone's, a delay's and a lag's start
+            else:
                 lo, hi = -math.inf, math.inf  # a slew limiter can follow its own trajectory; stay conservative
-        bound = max(abs(lo), abs(hi))
+        return lo, hi
+
+    @property
+    def u_max(self) -> float | None:
+        """A bound on |u| that the chain's output never exceeds (:attr:`u_range`), else None."""
+        bound = max(abs(v) for v in self.u_range)
         return bound if math.isfinite(bound) else None
