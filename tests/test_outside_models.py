@@ -275,3 +275,21 @@ def test_make_envs_action_spec_is_the_range_mujoco_applies(tmp_path, actuator):
 
     assert force(lo - 1.0) == force(lo) and force(hi + 1.0) == force(hi)  # MuJoCo clamps beyond
     assert force(lo + 1e-3) != force(lo) and force(hi - 1e-3) != force(hi)  # and not inside
+
+
+@pytest.mark.parametrize("actuator, joint_gets", [(MOTOR, 1.0), ('<motor name="push" joint="slider" gear="3"/>', 3.0),
+                                                  ('<general name="push" joint="slider" gainprm="4" gear="-0.5"/>', -2.0)],
+                         ids=["motor", "gear_3", "general_gain_4"])
+def test_the_runs_json_says_what_u_is(tmp_path, cli, actuator, joint_gets):
+    """--json's max_abs_u, actuator_range and the metrics are in u's units, which it did not
+    state: with gear 3, max_abs_u = 2 is 6 N on the cart. ``input`` now says it as the
+    recordings do; the reference is MuJoCo's own generalized force at ctrl = 1."""
+    import json
+
+    model = model_file(tmp_path, "said", actuator)
+    assert actuator_force(model, 1.0)[0] == joint_gets
+    done = cli("run", scenario_file(tmp_path, model), "--record", "none", "--json", tmp_path / "r.json")
+    assert done.returncode in (0, 1), done.stdout + done.stderr
+    said = json.loads((tmp_path / "r.json").read_text())["input"]
+    assert said["target"] == "joint" and said["gear"] * said.get("gain", 1.0) == joint_gets, said
+    assert said["unit"] == ("N" if joint_gets == 1.0 else "ctrl") and said.get("force_unit", "N") == "N", said
