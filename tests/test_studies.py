@@ -703,3 +703,29 @@ def test_a_roa_map_of_a_plant_with_a_rotor_colours_the_starts_that_settle(tmp_pa
                 if chunk.entity_path.endswith("/settle_time") and "Tensor:data" in chunk.to_record_batch().schema.names
                 for (t,) in [chunk.to_record_batch().column("Tensor:data").to_pylist()[0]]]
     np.testing.assert_array_equal(settle, expected)
+
+
+def test_the_roa_maps_tick_labels_do_not_run_into_each_other():
+    """Found by an audit: a TORA map's cart axis (-0.1 to 0.1 m, two panels) printed
+    '-0.100-0.075-0.050-0.025 0.000 ...' run together; each label's box, as the renderer lays
+    it out, must be clear of its neighbours'."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from hsmc_mj.studies.roa import draw_roa
+
+    xs, ys = list(np.linspace(-0.1, 0.1, 9)), list(np.linspace(-1.0, 1.0, 9))
+    grids = {name: {"success": np.ones((9, 9)), "settle": np.ones((9, 9))} for name in ("hsmc", "lqr")}
+    fig = draw_roa(grids, "initial_state.0", "initial_state.2", xs, ys, "map", coords=[("cart", "position"), ("rotor", "rotor")])
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    for ax in (a for a in fig.axes if a.images):
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            boxes = [t.get_window_extent(renderer) for loc, t in zip(axis.get_majorticklocs(), axis.get_majorticklabels())
+                     if lo <= loc <= hi and t.get_text()]  # the ticks drawn: those within the panel
+            if ax is not fig.axes[0] and not boxes:
+                continue  # a shared y axis is labelled on the first panel only
+            assert len(boxes) >= 3
+            for a, b in zip(boxes, boxes[1:]):
+                assert not a.overlaps(b), [t.get_text() for t in axis.get_ticklabels()]

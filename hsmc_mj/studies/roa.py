@@ -162,7 +162,34 @@ def draw_roa(grids: dict[str, dict[str, np.ndarray]], x: str, y: str, xs: list[f
         fig.legend(handles=handles, loc="outside lower center", ncols=1 if len(names) == 1 else min(len(handles), 3),
                    fontsize=8, frameon=False)
     fig.suptitle(title, fontsize=11)
+    _legible_ticks(fig, axes[0])
     return fig
+
+
+def _overlapping(axis, renderer) -> bool:
+    """Whether two neighbouring tick labels drawn along ``axis`` (those within its view) touch."""
+    lo, hi = sorted(axis.get_view_interval())
+    boxes = [t.get_window_extent(renderer) for loc, t in zip(axis.get_majorticklocs(), axis.get_majorticklabels())
+             if lo <= loc <= hi and t.get_text()]
+    return any(a.overlaps(b) for a, b in zip(boxes, boxes[1:]))
+
+
+def _legible_ticks(fig, ax) -> None:
+    """Fewer ticks along an axis whose labels, as the renderer lays them out, run into each
+    other (a panel 0.2 m wide printed '-0.100-0.075-0.050' as one; found by an audit); an axis
+    whose labels stand apart keeps matplotlib's ticks. The panels share their axes (and so
+    these locators)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.ticker import MaxNLocator
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    for axis in (ax.xaxis, ax.yaxis):
+        bins = len(axis.get_majorticklocs())
+        fig.draw(renderer)
+        while bins > 2 and _overlapping(axis, renderer):
+            bins -= 1
+            axis.set_major_locator(MaxNLocator(nbins=bins, steps=[1, 2, 2.5, 5, 10]))
+            fig.draw(renderer)
 
 
 def save_roa(fig, path: Path) -> list[str]:
