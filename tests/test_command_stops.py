@@ -235,6 +235,8 @@ def test_sweep_stops_keeps_its_parts_and_leaves_no_worker(tmp_path, signum):
     assert _parts(out) and not _temporary(out)
     assert len(cmd.seen) >= 3  # two workers and the resource tracker were there
     cmd.assert_nothing_left()
+    if signum != signal.SIGINT:  # the parts a stop leaves do not depend on its signal: one resume
+        return
     resumed = subprocess.run([*hsmc_mj_command(), "sweep", str(study), "--jobs", "2", "--out", str(out), "--resume",
                               "--no-progress"], cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr

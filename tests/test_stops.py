@@ -191,12 +191,13 @@ def test_a_stop_reaches_the_compiled_loop(tmp_path):
     assert check_complete(run, code, out, err, signal.SIGINT, stopped=True) < 400_000
 
 
+@pytest.mark.usefixtures("compiled_engine")
 @pytest.mark.parametrize("signals", [(signal.SIGINT, signal.SIGINT), (signal.SIGTERM,)], ids=["double-sigint", "sigterm"])
 def test_a_stop_after_the_loop_finishes_the_files_written_in_process(tmp_path, signals):
     """Written in this process, the files start only when the loop has ended: a stop then is
     too late to stop the run, and must not cut its files. 120 s of rows: writing them takes
     ~0.5 s, the window in which the signals must come (measured; 15 s of rows gave ~0.14 s)."""
-    run = Run(tmp_path, 120, HSMC_MJ_RECORD_IN_PROCESS="1", HSMC_MJ_ENGINE="python")
+    run = Run(tmp_path, 120, HSMC_MJ_RECORD_IN_PROCESS="1", HSMC_MJ_ENGINE="compiled")
     run.wait_for("the .rrd being written", lambda: (run.temporary(".rrd") or 0) > 0)
     assert run.temporary(".mcap") is not None, "the files were published before the signals could come"
     run.send(*signals)
