@@ -293,3 +293,29 @@ def test_the_runs_json_says_what_u_is(tmp_path, cli, actuator, joint_gets):
     said = json.loads((tmp_path / "r.json").read_text())["input"]
     assert said["target"] == "joint" and said["gear"] * said.get("gain", 1.0) == joint_gets, said
     assert said["unit"] == ("N" if joint_gets == 1.0 else "ctrl") and said.get("force_unit", "N") == "N", said
+
+
+def test_linearize_says_what_bs_column_is_per(tmp_path, cli):
+    """B is per unit of the actuator's ctrl: with gear 3 and ctrlrange +-2, B = 3 b_N (MuJoCo's
+    own qacc per unit ctrl) and u is applied within [-2, 2]; linearize printed B with no word of
+    either (--json, the tables)."""
+    import json
+
+    model = model_file(tmp_path, "geared", '<motor name="push" joint="slider" gear="3" ctrlrange="-2 2"/>')
+    spec = scenario_file(tmp_path, model)
+    done = cli("linearize", spec, "--json")
+    assert done.returncode == 0, done.stderr
+    out = json.loads(done.stdout)
+    m = mujoco.MjModel.from_xml_path(str(model))
+    data = mujoco.MjData(m)
+    qacc = []
+    for ctrl in (0.0, 1.0):
+        data.ctrl[0] = ctrl
+        mujoco.mj_forward(m, data)
+        qacc.append(data.qacc.copy())
+    np.testing.assert_allclose(out["B"][1::2], qacc[1] - qacc[0], rtol=1e-9)  # per unit of ctrl
+    assert out["input"]["unit"] == "ctrl" and out["input"]["gear"] == actuator_force(model, 1.0)[0] == 3.0
+    assert out["actuator_range"] == [-2.0, 2.0]
+    said = " ".join(cli("linearize", spec).stdout.split())
+    assert "B is per unit of u: u is the actuator's ctrl, a command (joint gets 3 u [N])" in said, said
+    assert "applies u within [-2, 2]" in said, said

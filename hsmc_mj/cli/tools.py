@@ -57,12 +57,13 @@ def linearize(
                                 "treats such a state as blown up (its mjMAXVAL), so A and B would mean nothing")
     # a perturbed plant (plant.perturb; a parameter event's copy) is not the model the law knows
     perturbed = setup.stepped_plant is not setup.nominal_plant
-    A, B = lin(Dynamics(setup.stepped_plant if plant == "stepped" else setup.nominal_plant), x0)
+    studied = setup.stepped_plant if plant == "stepped" else setup.nominal_plant
+    A, B = lin(Dynamics(studied), x0)
     if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
         raise ScenarioError("--at" if x0 is not None else str(scenario), None,
                             "the linearization is not finite at this state (the dynamics overflow there)")
     out = {"state_names": state_names(n), "at": (x0 if x0 is not None else np.zeros(2 * n)).tolist(), "A": A.tolist(), "B": B.tolist(),
-           "plant": plant, "perturbed": perturbed}
+           "plant": plant, "perturbed": perturbed, **_input_of(studied.model)}
     ctrl = setup.simulation.controller
     if isinstance(ctrl, SingleLayerSMC):
         poles = sliding_poles(A, B, ctrl.C)
@@ -79,9 +80,38 @@ def linearize(
                       f"(for {other})", highlight=False, soft_wrap=True, markup=False)
     for table in _matrix_tables(A, B, state_names(n), f"{out['at']}"):
         console.print(table)
+    console.print(_input_line(out["input"], out["actuator_range"]), highlight=False, soft_wrap=True, markup=False)
     if "surface" in out:
         console.print("surface C: " + ", ".join(f"{v:.4f}" for v in ctrl.C))
         console.print("sliding-mode poles: " + ", ".join(f"{complex(p):.4g}" for p in poles))
+
+
+def _input_of(model) -> dict:
+    """``input`` (what u is: :func:`hsmc_mj.plant.model.input_quantity`, as ``run --json`` and
+    the recordings say it) and ``actuator_range`` (the range of u the model's actuator applies,
+    :func:`hsmc_mj.loop.actuators.model_range`, or None): B's column is per unit of that u."""
+    from ..loop.actuators import model_range
+    from ..plant.model import input_quantity
+
+    bounds = model_range(model)
+    return {"input": input_quantity(model), "actuator_range": None if bounds is None else list(bounds)}
+
+
+def _input_line(u: dict, bounds: list[float] | None) -> str:
+    """B's unit in words: per unit of u, the target's force or torque itself, or the actuator's
+    ctrl and what its target gets of it (:func:`hsmc_mj.palette.input_note`); and the range of u
+    the actuator applies, beyond which MuJoCo clamps it and B no longer holds."""
+    from ..palette import input_note
+
+    if u["unit"] == "ctrl":
+        note = input_note(u)
+        what = f"u is the actuator's ctrl, a command{f' ({note})' if note else ''}"
+    else:
+        what = f"u is the {u['quantity']} [{u['unit']}] the {u.get('target', 'joint')} gets"
+    said = f"B is per unit of u: {what}"
+    if bounds is not None:
+        said += f"; the model's actuator applies u within [{bounds[0]:g}, {bounds[1]:g}] (MuJoCo clamps it beyond)"
+    return said
 
 
 def _matrix_tables(A: np.ndarray, B: np.ndarray, names: list[str], at: str) -> list[Table]:
