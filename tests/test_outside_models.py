@@ -319,3 +319,34 @@ def test_linearize_says_what_bs_column_is_per(tmp_path, cli):
     said = " ".join(cli("linearize", spec).stdout.split())
     assert "B is per unit of u: u is the actuator's ctrl, a command (joint gets 3 u [N])" in said, said
     assert "applies u within [-2, 2]" in said, said
+
+
+EQUALITY = '<equality><joint name="couple" joint1="hinge" joint2="slider" polycoef="0 0.5 0 0 0"{active}/></equality>'
+
+
+@pytest.mark.parametrize("inactive", ["", ' active="false"'], ids=["active", "inactive"])
+def test_an_equality_constraint_is_refused_and_an_inactive_one_runs(tmp_path, cli, inactive):
+    """An active <equality> ties the joints with a constraint force f and b do not hold (MuJoCo's
+    own: its qacc is not M^-1 (tau_passive - c + g u) while the constraint acts); the run went on,
+    its law blind to it, and diverged without a word. An inactive one is no constraint."""
+    model = model_file(tmp_path, "tied")
+    model.write_text(model.read_text().replace("  <actuator>", "  " + EQUALITY.format(active=inactive) + "\n  <actuator>"))
+    m = mujoco.MjModel.from_xml_path(str(model))
+    data = mujoco.MjData(m)
+    data.qpos[:] = (0.0, 0.2)
+    mujoco.mj_forward(m, data)
+    unconstrained = np.linalg.solve(_full_inertia(m, data), data.qfrc_passive - data.qfrc_bias)
+    if inactive:
+        done = cli("validate", scenario_file(tmp_path, model))
+        assert done.returncode == 0, done.stderr
+        np.testing.assert_allclose(data.qacc, unconstrained, rtol=1e-9, atol=1e-12)
+        return
+    assert not np.allclose(data.qacc, unconstrained)  # the constraint acts
+    said = refusal(cli, tmp_path, model)
+    assert "<equality> <joint name='couple'>" in said and "'hinge' and 'slider'" in said, said
+
+
+def _full_inertia(model, data) -> np.ndarray:
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    return M

@@ -304,6 +304,30 @@ def _check_actuator(model: mujoco.MjModel) -> None:
                          "in: MuJoCo never applies it, so no u would reach the plant; remove the group from actuatorgroupdisable")
 
 
+#: what an equality constraint of each kind ties, where its ``eq_objtype`` does not say
+_EQ_OBJECTS = {"joint": mujoco.mjtObj.mjOBJ_JOINT, "tendon": mujoco.mjtObj.mjOBJ_TENDON}
+
+
+def _check_equality(model: mujoco.MjModel) -> None:
+    """Refuse an active ``<equality>`` constraint (unless ``<flag equality="disable"/>``): MuJoCo
+    holds it with a constraint force that f and b do not include, so the joints it ties are not
+    the independent coordinates eq. (1) is written in (a model with one ran, its law blind to the
+    constraint, and diverged without a word)."""
+    if model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_EQUALITY):
+        return
+    for e in np.flatnonzero(model.eq_active0):
+        kind = mujoco.mjtEq(int(model.eq_type[e])).name.removeprefix("mjEQ_").lower()
+        objtype = _EQ_OBJECTS.get(kind, mujoco.mjtObj(int(model.eq_objtype[e])))  # a connect/weld's: body or site
+        ties = [mujoco.mj_id2name(model, objtype, int(i)) or f"#{i}"
+                for i in (model.eq_obj1id[e], model.eq_obj2id[e]) if int(i) >= 0]
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_EQUALITY, int(e))
+        raise ModelError(
+            f"<equality> <{kind}{f' name={name!r}' if name else ''}> ties {' and '.join(map(repr, ties)) or 'the world'}: "
+            "MuJoCo holds it with a constraint force that f and b of eq. (1) do not include, so the joints are not "
+            "the independent coordinates eq. (1) needs; expected no active equality constraint (remove it, give it "
+            "active=\"false\", or write the plant in its independent joints)")
+
+
 def _gravcomp_as_passive(model: mujoco.MjModel) -> None:
     """Move a joint's gravity compensation from MuJoCo's actuator forces to its passive ones
     (``jnt_actgravcomp`` off, in ``model`` itself): with ``actuatorgravcomp="true"`` MuJoCo adds
@@ -378,6 +402,7 @@ class Plant:
                 f"the model has nq={nq} != nv={nv}; only hinge and slide joints fit eq. (1)"
             )
         _check_actuator(model)
+        _check_equality(model)
         _gravcomp_as_passive(model)
         ctrl_range(model)  # its limits are one clamp of u, or a ModelError that says why not
         T = _coordinate_map(model, coordinate_map)
