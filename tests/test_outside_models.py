@@ -350,3 +350,19 @@ def _full_inertia(model, data) -> np.ndarray:
     M = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, M)
     return M
+
+
+PID = ('<plugin name="push" plugin="mujoco.pid" instance="pid" joint="slider"/>',
+       '<extension><plugin plugin="mujoco.pid"><instance name="pid"><config key="kp" value="40"/></instance>'
+       '</plugin></extension>')
+
+
+def test_a_plug_in_actuator_is_refused(tmp_path, cli):
+    """An actuator whose force a MuJoCo plug-in computes (mujoco.pid: kp (ctrl - q)) has the
+    default fixed gain, no bias and no dyntype, so it passed as a motor and ran with u reported
+    as the cart's force (MuJoCo's own force for ctrl = 1 changes with q: it is not g u)."""
+    model = model_file(tmp_path, "pid", PID[0])
+    model.write_text(model.read_text().replace("  <option", PID[1] + "\n  <option", 1))
+    assert actuator_force(model, 1.0, qpos=(0.3, 0.0))[0] != actuator_force(model, 1.0)[0]
+    said = refusal(cli, tmp_path, model)
+    assert "actuator 'push'" in said and "plug-in" in said and "'pid'" in said and "<motor>" in said, said

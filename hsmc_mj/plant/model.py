@@ -273,7 +273,8 @@ def _check_actuator(model: mujoco.MjModel) -> None:
     ``biastype`` makes it depend on the state, as a <position>, <velocity> or <damper> servo);
     one acting through contacts (an <adhesion>'s body transmission); or one MuJoCo never applies
     (``<flag actuation="disable"/>``, or its group in ``actuatorgroupdisable``). Each message
-    names the actuator and the attribute."""
+    names the actuator and the attribute. An actuator plug-in (``<plugin>`` in ``<actuator>``,
+    MuJoCo's ``mujoco.pid``) computes its own force, whatever its gain, bias and dyntype say."""
     if model.nu != 1:
         names = ", ".join(repr(_actuator_name(model, i)) for i in range(min(model.nu, 8)))
         more = " and more" if model.nu > 8 else ""
@@ -292,6 +293,11 @@ def _check_actuator(model: mujoco.MjModel) -> None:
         if int(value) != int(none):
             kind = type(none)(int(value)).name.split("_", 1)[1].lower()
             raise ModelError(f"{what} has {attr} {kind!r}: {why}; {_FORCE}")
+    plugin = int(model.actuator_plugin[0])
+    if plugin >= 0:
+        instance = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_PLUGIN, plugin) or f"#{plugin}"
+        raise ModelError(f"{what} is a plug-in actuator (instance {instance!r}): its force is what the plug-in "
+                         f"computes (mujoco.pid's kp (ctrl - q), say), not gain * ctrl; {_FORCE}")
     if int(model.actuator_trntype[0]) == int(mujoco.mjtTrn.mjTRN_BODY):
         raise ModelError(f"{what} acts on a body through its contacts (an <adhesion>), not along a joint, tendon or "
                          f"site; {_FORCE}")
