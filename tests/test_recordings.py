@@ -506,7 +506,7 @@ def test_a_class_members_views_and_plot_carry_its_own_units_not_the_carts(tmp_pa
     for path in (rrd, rrd.with_suffix(".mcap")):
         meta = load(path).meta
         assert meta["coordinate_names"] == ["beam", "ball"] and meta["coordinate_kinds"] == ["angle", "position"]
-        assert meta["input"] == {"quantity": "torque", "unit": "N m", "gear": 1.0}
+        assert meta["input"] == {"quantity": "torque", "unit": "N m", "gear": 1.0, "target": "joint"}  # a motor on the beam's hinge
     names = {name for _, _, name in blueprint_views(rrd)}
     assert {"angles x1 beam [rad]", "positions x3 ball [m]", "control torque u and its parts [N m]",
             "d1 (beam) [rad/s²]", "d2 (ball) [m/s²]"} <= names
