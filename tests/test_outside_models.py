@@ -366,3 +366,24 @@ def test_a_plug_in_actuator_is_refused(tmp_path, cli):
     assert actuator_force(model, 1.0, qpos=(0.3, 0.0))[0] != actuator_force(model, 1.0)[0]
     said = refusal(cli, tmp_path, model)
     assert "actuator 'push'" in said and "plug-in" in said and "'pid'" in said and "<motor>" in said, said
+
+
+@pytest.mark.parametrize("actuator, unreachable", [('<motor name="push" joint="slider" gear="0"/>', 3),
+                                                   ('<motor name="twist" joint="hinge"/>', 2)],
+                         ids=["gear_0", "torque_on_the_pole"])
+def test_an_lqr_on_a_plant_u_cannot_stabilize_names_the_model(tmp_path, cli, actuator, unreachable):
+    """A gear of 0, or a torque between cart and pole (the cart's momentum is then kept: no u
+    moves the cart's position and speed), leaves modes of the linearization out of u's reach: no
+    Q and R give an LQR. It said "controller.Q: the Riccati equation has no stabilizing solution".
+    The reference is MuJoCo's own linearization (mjd_transitionFD) and the PBH rank test on it."""
+    model = model_file(tmp_path, "unreachable", actuator)
+    m = mujoco.MjModel.from_xml_path(str(model))
+    m.opt.timestep = 1e-6
+    Ad, Bd = np.zeros((4, 4)), np.zeros((4, 1))
+    mujoco.mjd_transitionFD(m, mujoco.MjData(m), 1e-7, 1, Ad, Bd, None, None)
+    A, B = (Ad - np.eye(4)) / 1e-6, Bd / 1e-6
+    lost = [lam for lam in np.linalg.eigvals(A) if lam.real > -1e-3
+            and np.linalg.matrix_rank(np.hstack([A - lam * np.eye(4), B]), tol=1e-3) < 4]
+    assert len(lost) == unreachable
+    said = refusal(cli, tmp_path, model)
+    assert "plant.model: unreachable.xml: " in said and "not stabilizable by u" in said and "controller.Q" not in said, said

@@ -25,6 +25,23 @@ from .base import LAW_OK, CompiledLaw
 __all__ = ["LQR", "lqr_gain", "lqr_law"]
 
 
+def unreachable_modes(A: np.ndarray, B: np.ndarray, tol: float = 1e-9) -> list[complex]:
+    """The eigenvalues lambda of A with Re(lambda) >= 0 that u cannot move (the PBH test: rank
+    [A - lambda I, B] < 2n, relative to the matrix's size): none for a stabilizable (A, B),
+    for which an LQR exists whatever Q and R (Q > 0)."""
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float).reshape(-1, 1)
+    out = []
+    for lam in np.linalg.eigvals(A):
+        if lam.real < -tol * max(1.0, abs(lam)):
+            continue
+        pencil = np.hstack([A - lam * np.eye(len(A)), B])
+        sv = np.linalg.svd(pencil, compute_uv=False)
+        if sv[-1] <= tol * max(1.0, sv[0]):
+            out.append(complex(lam))
+    return out
+
+
 def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: float) -> tuple[np.ndarray, np.ndarray]:
     """(K, P) of the continuous-time LQR: K = R^-1 B^T P, P the stabilizing CARE solution.
 

@@ -219,10 +219,19 @@ def build_single_layer(cfg: SingleLayerConfig, ctx: BuildContext):
 @register("controller", "lqr", LQRConfig)
 def build_lqr(cfg: LQRConfig, ctx: BuildContext):
     """u = -K x with K from the CARE on the nominal plant's linearization."""
-    from ..controllers.lqr import LQR, lqr_gain
+    from ..controllers.lqr import LQR, lqr_gain, unreachable_modes
 
     n, source = ctx.n, ctx.source
     A, B = ctx.linearization()
+    modes = unreachable_modes(A, B)
+    if modes:  # the plant's, not Q's: no weights give a gain (the CARE's own error named controller.Q)
+        shown = ", ".join(f"{m.real:.4g}" if m.imag == 0 else f"{m:.4g}" for m in modes[:6])
+        raise ScenarioError(
+            source, "plant.model",
+            f"{ctx.nominal_plant.path.name}: its linearization at the origin is not stabilizable by u, so no LQR "
+            f"exists for any Q and R: u cannot move the modes with eigenvalues {shown} (B = "
+            f"{[float(f'{v:.4g}') for v in B]}; hsmc-mj linearize shows A and B); expected an actuator that "
+            "reaches every unstable or undamped mode (check its joint, gear and gain)")
     if cfg.Q and isinstance(cfg.Q[0], list):
         Q = np.asarray(cfg.Q, dtype=float)
         if Q.shape != (2 * n, 2 * n):
