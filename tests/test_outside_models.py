@@ -218,6 +218,8 @@ TRANSMISSIONS = {
                       '<tendon><fixed name="t"><joint joint="slider" coef="1"/></fixed></tendon>', 0, "N"),
     "site_gear_3": ('<motor name="push" site="cartsite" gear="3 0 0 0 0 0"/>', "", 0, "N"),
     "site_torque": ('<motor name="push" site="polesite" gear="0 0 0 0 1 0"/>', "", 1, "N m"),
+    "tendon_over_the_hinge": ('<motor name="push" tendon="t" gear="2"/>',
+                              '<tendon><fixed name="t"><joint joint="hinge" coef="1"/></fixed></tendon>', 1, "N m"),
     "tendon_gear_1": ('<motor name="push" tendon="t"/>',
                       '<tendon><fixed name="t"><joint joint="slider" coef="1"/></fixed></tendon>', 0, "N"),
 }

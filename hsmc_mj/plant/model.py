@@ -206,18 +206,32 @@ def input_quantity(model: mujoco.MjModel) -> dict:
     return out
 
 
+_JOINT_TRANSMISSIONS = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
+
+
+def _over_hinges(model: mujoco.MjModel, tendon: int) -> bool:
+    """Whether a tendon is a fixed one over hinges alone: its length is in radians (times its
+    coefficients), so the force along it is a torque [N m]."""
+    wraps = range(int(model.tendon_adr[tendon]), int(model.tendon_adr[tendon] + model.tendon_num[tendon]))
+    return all(int(model.wrap_type[w]) == int(mujoco.mjtWrap.mjWRAP_JOINT)
+               and int(model.jnt_type[model.wrap_objid[w]]) == _HINGE for w in wraps)
+
+
 def _transmission_scale(model: mujoco.MjModel) -> tuple[str, str, float | None]:
     """(target, quantity, scale) of actuator 0's transmission: what it drives, whether that
     gets a force or a torque, and how much of it per unit of actuator force. A joint, a tendon
-    or a slider-crank: its gear (``gear[0]``; a hinge gets a torque). A site: its 6-vector gear
+    or a slider-crank: its gear (``gear[0]``; a hinge, or a fixed tendon over hinges, gets a
+    torque). A site: its 6-vector gear
     (force, then torque, in the site's frame) along one axis, the component there (a torque
     if it is a rotation), or along several, its length; None for a wrench (force and torque)."""
     trn, gear = int(model.actuator_trntype[0]), np.array(model.actuator_gear[0], dtype=float)
-    if trn in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT)):
+    if trn in _JOINT_TRANSMISSIONS:
         hinge = int(model.jnt_type[model.actuator_trnid[0, 0]]) == _HINGE
         return "joint", "torque" if hinge else "force", float(gear[0])
+    if trn == int(mujoco.mjtTrn.mjTRN_TENDON):
+        return "tendon", "torque" if _over_hinges(model, int(model.actuator_trnid[0, 0])) else "force", float(gear[0])
     if trn != int(mujoco.mjtTrn.mjTRN_SITE):
-        return ("tendon" if trn == int(mujoco.mjtTrn.mjTRN_TENDON) else "crank"), "force", float(gear[0])
+        return "crank", "force", float(gear[0])
     force, torque = gear[:3], gear[3:]
     if force.any() and torque.any():
         return "site", "force", None
