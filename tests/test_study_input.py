@@ -244,6 +244,32 @@ def test_a_values_axis_reads_1e3_and_pi_over_6_as_the_numbers_they_denote(tmp_pa
     assert "controller.eta=0.02" in plan.spec(0).overrides
 
 
+@pytest.mark.parametrize("mark", [[1], [0.1, 0.2, 0.3], []])
+def test_a_roa_mark_that_is_not_two_numbers_is_exit_2_before_anything_runs(tmp_path, mark):
+    """Found by an audit: roa.mark: [1] ran every start, then drawing the map ended it with
+    'internal error: IndexError: list index out of range' (exit 3)."""
+    path = tmp_path / "mark.yaml"
+    path.write_text(yaml.safe_dump({"name": "mark", "type": "roa", "base": BASE, "set": SHORT, "roa": {"mark": mark},
+                                    "axes": [{"key": "initial_state.0", "values": [0.0, 0.1]},
+                                             {"key": "initial_state.2", "values": [0.0, 0.1]}]}))
+    with pytest.raises(ScenarioError) as info:
+        load_study(path)
+    said = str(info.value)
+    assert said.startswith(f"{path}: roa.mark:") and "two numbers" in said and "\n" not in said, said
+
+
+def test_a_base_that_is_a_folder_names_base(tmp_path):
+    """Found by an audit: 'base: scenarios' (a folder) was blamed on the study's set ('set: the
+    base scenario with the study's set is invalid: ... is a folder')."""
+    path = tmp_path / "folder.yaml"
+    path.write_text(yaml.safe_dump({"name": "folder", "base": str(ROOT / "scenarios"),
+                                    "axes": [{"key": "controller.k", "values": [1.0]}]}))
+    with pytest.raises(ScenarioError) as info:
+        load_study(path)
+    said = str(info.value)
+    assert said.startswith(f"{path}: base:") and "folder" in said and str(ROOT / "scenarios") in said, said
+
+
 # ---------------------------------------------------------------------------------------------
 # 7. tune's default cost is the plant's
 

@@ -177,6 +177,16 @@ class RoaConfig(Part):
     # None: every start (brute force)
     refine: Annotated[int, Field(ge=1)] | None = None
 
+    @field_validator("mark")
+    @classmethod
+    def _a_point(cls, mark: list[float] | None) -> list[float] | None:
+        """The marked start is one point of the map: its x and its y (a single number ran the
+        whole study, then the map's drawing failed as an internal error)."""
+        if mark is not None and len(mark) != 2:
+            raise ValueError(f"give two numbers, the marked start's x and y in the axes' values (e.g. [pi/6, pi/18]); "
+                             f"got {len(mark)}")
+        return mark
+
 
 class CostConfig(Part):
     """cost = sum(weight * metric) averaged over the cases; a candidate that diverges or whose
@@ -314,6 +324,9 @@ def load_study(path: str | Path) -> tuple[Study, Path]:
     base = (path.resolve().parent / study.base).resolve()
     if not base.exists():
         raise ScenarioError(source, "base", f"base scenario {study.base!r} not found (looked for {base})")
+    if not base.is_file():  # it was blamed on the study's set, whose merge onto it failed
+        raise ScenarioError(source, "base", f"base scenario {study.base!r} ({base}) is "
+                            f"{'a folder' if base.is_dir() else 'not a regular file'}: give the scenario's YAML file")
     name = study.name if study.name is not None else path.stem
     problem = _not_a_folder_name(name)
     if problem:
