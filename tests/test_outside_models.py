@@ -389,3 +389,73 @@ def test_an_lqr_on_a_plant_u_cannot_stabilize_names_the_model(tmp_path, cli, act
     assert len(lost) == unreachable
     said = refusal(cli, tmp_path, model)
     assert "plant.model: unreachable.xml: " in said and "not stabilizable by u" in said and "controller.Q" not in said, said
+
+
+#: force actuators as people write them, each run end to end: (actuator, the slide's extra
+#: attributes, extra MJCF before <actuator>, <default> body)
+SUPPORTED = {
+    "gear_3_ctrlrange": ('<motor name="push" joint="slider" gear="3" ctrlrange="-2 2"/>', "", "", ""),
+    "negative_gear": ('<motor name="push" joint="slider" gear="-2.5" ctrlrange="-2 3"/>', "", "", ""),
+    "ctrllimited_true": ('<motor name="push" joint="slider" ctrllimited="true" ctrlrange="-2 2"/>', "", "", ""),
+    "ctrllimited_false": ('<motor name="push" joint="slider" ctrllimited="false" ctrlrange="-2 2"/>', "", "", ""),
+    "ctrl_and_force": ('<motor name="push" joint="slider" gear="2" ctrlrange="-3 3" forcerange="-2.5 4"/>', "", "", ""),
+    "joint_actuatorfrcrange": ('<motor name="push" joint="slider" gear="2"/>', 'actuatorfrcrange="-3 3"', "", ""),
+    "general_gain": ('<general name="push" joint="slider" gainprm="4" forcerange="-3 5"/>', "", "", ""),
+    "tendon": ('<motor name="push" tendon="t" gear="2" ctrlrange="-3 3"/>', "",
+               '<tendon><fixed name="t" actuatorfrcrange="-2 2"><joint joint="slider" coef="0.5"/></fixed></tendon>', ""),
+    "site": ('<motor name="push" site="cartsite" gear="3 0 0 0 0 0" ctrlrange="-3 3"/>', "", "", ""),
+    "default_class": ('<motor name="push" class="strong" joint="slider"/>', "", "",
+                      '<default class="strong"><motor gear="4" ctrlrange="-0.5 0.5" forcerange="-1.5 1.5"/></default>'),
+    "damping_armature": ('<motor name="push" joint="slider" ctrlrange="-5 5"/>', 'damping="0.5" armature="0.1"', "", ""),
+    "included": ('<include file="actuator.xml"/>', "", "", ""),
+}
+
+
+@pytest.mark.parametrize("name", list(SUPPORTED))
+def test_a_supported_actuator_runs_as_mujoco_steps_it_and_reports_what_it_applied(tmp_path, cli, name):
+    """The run's trajectory is a plain mj_step of the file as written, driven by the commands
+    (MuJoCo's own clamps); u in the CSV, the .rrd, the .mcap and --json's max_abs_u is the
+    command as MuJoCo applies it (its qfrc_actuator for u_cmd is that for u)."""
+    import csv
+    import json
+
+    import hsmc_mj
+
+    actuator, joint, extra, default = SUPPORTED[name]
+    path = model_file(tmp_path, name, actuator if name != "included" else "")
+    xml = path.read_text().replace('<joint name="slider" type="slide" axis="1 0 0"/>',
+                                   f'<joint name="slider" type="slide" axis="1 0 0" {joint}/>')
+    xml = xml.replace("  <actuator>", f"  {extra}\n  <default>{default}</default>\n  <actuator>", 1)
+    if name == "included":
+        (tmp_path / "actuator.xml").write_text('<mujoco><actuator><motor name="push" joint="slider" gear="2" '
+                                               'ctrlrange="-2 2"/></actuator></mujoco>')
+        xml = xml.replace("<actuator>\n    \n  </actuator>", actuator)
+    path.write_text(xml)
+    out = tmp_path / "out"
+    done = cli("run", scenario_file(tmp_path, path), "--record", "rrd,mcap", "--out", out, "--json", tmp_path / "r.json",
+               "--trajectory", tmp_path / "t.csv")
+    assert done.returncode == 0, done.stdout + done.stderr
+    with open(tmp_path / "t.csv") as fh:
+        rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+    model = mujoco.MjModel.from_xml_path(str(path))
+    model.opt.timestep, model.opt.integrator = 0.001, mujoco.mjtIntegrator.mjINT_RK4
+    data, probe = mujoco.MjData(model), mujoco.MjData(model)
+    data.qpos[:], data.qvel[:] = [rows[0]["x1"], rows[0]["x3"]], [rows[0]["x2"], rows[0]["x4"]]
+
+    def qfrc(ctrl: float) -> np.ndarray:
+        probe.qpos[:], probe.qvel[:], probe.ctrl[0] = data.qpos, data.qvel, ctrl
+        mujoco.mj_forward(model, probe)
+        return probe.qfrc_actuator.copy()
+
+    for row, after in zip(rows, rows[1:]):
+        command = row.get("u_cmd", row["u"])
+        np.testing.assert_allclose(qfrc(command), qfrc(row["u"]), rtol=1e-15, atol=1e-15)  # u is what MuJoCo applies
+        data.ctrl[0] = command
+        mujoco.mj_step(model, data)
+        np.testing.assert_allclose([data.qpos[0], data.qvel[0], data.qpos[1], data.qvel[1]],
+                                   [after["x1"], after["x2"], after["x3"], after["x4"]], rtol=0, atol=1e-12)
+    assert any(r.get("u_cmd", r["u"]) != r["u"] for r in rows) == ("u_cmd" in rows[0] and name != "ctrllimited_false")
+    u = np.array([r["u"] for r in rows])
+    for recording in sorted(out.iterdir()):
+        np.testing.assert_array_equal(hsmc_mj.load(recording).to_pandas()["u"].to_numpy(), u)
+    assert json.loads((tmp_path / "r.json").read_text())["max_abs_u"] == float(np.max(np.abs(u[:-1])))
