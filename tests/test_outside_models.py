@@ -459,3 +459,36 @@ def test_a_supported_actuator_runs_as_mujoco_steps_it_and_reports_what_it_applie
     for recording in sorted(out.iterdir()):
         np.testing.assert_array_equal(hsmc_mj.load(recording).to_pandas()["u"].to_numpy(), u)
     assert json.loads((tmp_path / "r.json").read_text())["max_abs_u"] == float(np.max(np.abs(u[:-1])))
+
+
+def test_a_run_that_reaches_a_tendons_range_says_where_and_when(tmp_path, cli):
+    """A limited tendon (a cable with a length range, here a fixed one along the rail) is an end
+    stop as a joint's range is: MuJoCo's limit constraint, which f and b do not hold. The run
+    said nothing of it (only joints' ranges were reported); it now says when, at the first row
+    where MuJoCo itself has the tendon's limit constraint active."""
+    import csv
+    import json
+
+    path = model_file(tmp_path, "cable")
+    path.write_text(path.read_text().replace(
+        "  <actuator>", '  <tendon><fixed name="cable" range="-0.02 0.02"><joint joint="slider" coef="1"/></fixed>'
+        "</tendon>\n  <actuator>", 1))
+    done = cli("run", scenario_file(tmp_path, path), "--record", "none", "--json", tmp_path / "r.json",
+               "--trajectory", tmp_path / "t.csv")
+    assert done.returncode in (0, 1), done.stdout + done.stderr
+    stops = json.loads((tmp_path / "r.json").read_text())["end_stops"]
+    model = mujoco.MjModel.from_xml_path(str(path))
+    data = mujoco.MjData(model)
+
+    def limit_active(row: dict) -> bool:
+        data.qpos[:], data.qvel[:] = [row["x1"], row["x3"]], [row["x2"], row["x4"]]
+        mujoco.mj_forward(model, data)
+        return bool(np.any(data.efc_type[: data.nefc] == mujoco.mjtConstraint.mjCNSTR_LIMIT_TENDON))
+
+    with open(tmp_path / "t.csv") as fh:
+        rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+    first = next(k for k, r in enumerate(rows) if limit_active(r))  # MuJoCo's own: the cable goes taut
+    assert stops == [{"tendon": "cable", "range": [-0.02, 0.02], "t": rows[first]["t"],
+                      "extreme": stops[0]["extreme"]}] and abs(stops[0]["extreme"]) >= 0.02, stops
+    said = " ".join(done.stdout.split())
+    assert f"tendon 'cable' reached its range [-0.02, 0.02] at t = {rows[first]['t']:.4g} s" in said, said

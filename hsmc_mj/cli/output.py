@@ -113,7 +113,8 @@ def print_summary(report: Report, console: Console) -> None:
                       "one", highlight=False)
     for stop in report.end_stops:
         lo, hi = stop["range"]
-        console.print(f"joint {stop['joint']!r} reached its range [{lo:g}, {hi:g}] at t = {stop['t']:.4g} s (to "
+        what = "tendon" if "tendon" in stop else "joint"
+        console.print(f"{what} {stop[what]!r} reached its range [{lo:g}, {hi:g}] at t = {stop['t']:.4g} s (to "
                       f"{stop['extreme']:.4g}): MuJoCo's end stop acted there, a constraint force that f and b of "
                       "eq. (1) do not include", highlight=False)
     def expectations(with_source: bool) -> Table:

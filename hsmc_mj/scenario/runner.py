@@ -56,7 +56,7 @@ class Report:
 
     @cached_property  # a pass over the rows; the printed line and --json both read it
     def end_stops(self) -> tuple[dict[str, Any], ...]:
-        """The joints' ranges the run reached (:func:`hsmc_mj.analysis.end_stops.end_stops`):
+        """The joints' and tendons' ranges the run reached (:func:`hsmc_mj.analysis.end_stops.end_stops`):
         MuJoCo's end stops acted there, a force the controller's f and b do not include."""
         return tuple(end_stops(self.setup.stepped_plant, self.result.trajectory))
 
