@@ -729,3 +729,25 @@ def test_the_roa_maps_tick_labels_do_not_run_into_each_other():
             assert len(boxes) >= 3
             for a, b in zip(boxes, boxes[1:]):
                 assert not a.overlaps(b), [t.get_text() for t in axis.get_ticklabels()]
+
+
+def test_a_summary_gives_the_divergence_time_of_the_runs_that_diverged(tmp_path):
+    """Found by an audit: studies/paper_section4.yaml summarizes diverged_time, but the summary
+    took every metric over the completed runs only, where it is never defined: n = 0 and '—' for
+    eq. (40) from pi/6, which diverges on all 20 seeds at 0.252-0.254 s."""
+    path = write_study(tmp_path, name="falls", summary_metrics=["diverged_time", "max_abs_u"],
+                       axes=[{"name": "controller", "variants": {"hsmc": {}, "single_layer": {"controller": SINGLE_LAYER}}},
+                             {"key": "seed", "range": {"start": 0, "stop": 2}}])
+    done = run_cli("sweep", path, "--out", tmp_path / "out", "--jobs", "1", "--no-progress")
+    assert done.returncode == 0, done.stderr
+    import pyarrow.parquet as pq
+
+    rows = pq.read_table(tmp_path / "out" / "runs").to_pylist()
+    fell = [r["end_time"] for r in rows if r["controller"] == "single_layer" and r["status"] == "diverged"]
+    assert len(fell) == 2 and all(t < 0.5 for t in fell)
+    groups = json.loads((tmp_path / "out" / "summary.json").read_text())["groups"]
+    said = groups["single_layer"]["metrics"]["diverged_time"]
+    assert said["n"] == 2 and said["p50"] == pytest.approx(float(np.median(fell))) and said["max"] == max(fell)
+    assert groups["hsmc"]["metrics"]["diverged_time"]["n"] == 0  # every run completed
+    assert groups["single_layer"]["metrics"]["max_abs_u"]["n"] == 0  # the others: the completed runs'
+    assert "diverged_time: over the runs that ended early" in " ".join(done.stdout.split())

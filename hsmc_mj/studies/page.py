@@ -18,7 +18,7 @@ from typing import Any
 from ..base.html import escape, figure, href, page, write_page
 from .outputs import META, PAGE, ROA_PNG, SUMMARY_JSON, SUMMARY_MD
 from .schema import Study
-from .summary import counted, grouping_line, metric_rows, success_rows, units_line
+from .summary import counted, early_line, grouping_line, metric_rows, success_rows, units_line
 
 __all__ = ["study_page", "write_study_page"]
 
@@ -78,6 +78,7 @@ def study_page(study: Study, source: str, out: Path, summary: dict[str, Any], ro
             "<h2>Success</h2>", _rule(study), _table(*success_rows(summary)),
             f"<p>{escape(grouped[0].upper() + grouped[1:])}.</p>" if grouped else "",
             "<h2>Metrics of the completed runs</h2>", _table(*metric_rows(summary)),
+            f"<p>{escape(early_line(summary))}.</p>" if early_line(summary) else "",
             f"<p>Units: {escape(units)}.</p>" if units else ""]
     if roa_png is not None and roa_png.is_file():
         body += ["<h2>Region of attraction</h2>", figure("the region of attraction (hsmc-mj sweep)", roa_png)]

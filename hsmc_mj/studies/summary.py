@@ -6,7 +6,9 @@ another design), one group per combination; one group "all" only where the study
 alternative (a Monte Carlo over sampled masses, a grid, seeds).
 Percentiles and CVaR are over the runs that completed (a diverged run's ISE covers only part of
 the horizon, so it would flatter the controller) and where the metric is defined (a settling
-time exists only for runs that settled); ``n`` says how many those are. CVaR_10% is the mean of the worst
+time exists only for runs that settled); ``n`` says how many those are. A metric of a run that
+ended before its horizon (:data:`EARLY_END`: ``diverged_time``) is over those runs instead: the
+completed runs never have it. CVaR_10% is the mean of the worst
 10% (the largest values: every summarized metric is a cost), at least one run.
 """
 
@@ -23,11 +25,14 @@ from rich.text import Text
 from ..analysis.stats import wilson_interval
 from ..base.console import fits
 
-__all__ = ["wilson_interval", "cvar", "group_axes", "summarize", "counted", "units_line", "pooled_axes", "grouping_line", "summary_table", "summary_markdown", "success_rows", "metric_rows", "STATUSES"]
+__all__ = ["wilson_interval", "cvar", "group_axes", "summarize", "counted", "units_line", "pooled_axes", "grouping_line", "summary_table", "summary_markdown", "early_line", "success_rows", "metric_rows", "STATUSES"]
 
 #: a run's status; "inferred": a start of a refined ROA map taken from its cell, not simulated
 STATUSES = ("completed", "diverged", "failed", "invalid", "error", "inferred")
 PERCENTILES = (5, 50, 95)
+#: metrics only a run that ended before its horizon has (diverged or failed): summarized over
+#: those runs (over the completed runs, as every other metric, they were always n = 0)
+EARLY_END = ("diverged_time",)
 
 
 def cvar(values: np.ndarray, fraction: float = 0.1) -> float:
@@ -61,8 +66,27 @@ def _group_summary(rows: list[dict[str, Any]], metrics: list[str]) -> dict[str, 
         "runs": n,
         "status": counts,
         "success": {"count": k, "rate": k / n if n else None, "ci95": [low, high]},
-        "metrics": {m: _metric_summary([r.get(m) for r in rows if r.get("status") == "completed"]) for m in metrics},
+        "metrics": {m: _metric_summary([r.get(m) for r in rows if _summarized(r, m)]) for m in metrics},
     }
+
+
+def _summarized(row: dict[str, Any], metric: str) -> bool:
+    """Whether ``row`` counts in ``metric``'s percentiles: a completed run, or for a metric of
+    :data:`EARLY_END` a run that ended early (one simulated: not invalid, nor a start inferred)."""
+    status = row.get("status")
+    if metric in EARLY_END:
+        return status in ("diverged", "failed")
+    return status == "completed"
+
+
+def early_line(summary: dict[str, Any]) -> str:
+    """What the percentiles of a :data:`EARLY_END` metric are over, if the summary has one:
+    "diverged_time: over the runs that ended early (diverged or failed), the other metrics over
+    the completed runs" ("" if none)."""
+    keys = dict.fromkeys(k for g in summary["groups"].values() for k in g["metrics"] if k in EARLY_END)
+    if not keys:
+        return ""
+    return f"{', '.join(keys)}: over the runs that ended early (diverged or failed), the other metrics over the completed runs"
 
 
 def group_axes(study) -> list[str]:
@@ -184,8 +208,8 @@ def summary_table(summary: dict[str, Any], title: str, width: int | None = None)
         for r in rows:
             table.add_row(*r)
         tables.append(table)
-    said, grouped = units_line(summary), grouping_line(summary)
-    units = ([Text(grouped)] if grouped else []) + ([Text(f"units: {said}")] if said else [])
+    said, grouped, early = units_line(summary), grouping_line(summary), early_line(summary)
+    units = ([Text(grouped)] if grouped else []) + ([Text(early)] if early else []) + ([Text(f"units: {said}")] if said else [])
     if width is None or fits(Console(width=width), *tables):
         return tables + units
     return _stacked(summary, title) + units
@@ -221,9 +245,11 @@ def summary_markdown(summary: dict[str, Any], title: str) -> str:
         lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         lines += ["| " + " | ".join(r) + " |" for r in rows]
         lines.append("")
-    said, grouped = units_line(summary), grouping_line(summary)
+    said, grouped, early = units_line(summary), grouping_line(summary), early_line(summary)
     if grouped:
         lines += [grouped[0].upper() + grouped[1:] + ".", ""]
+    if early:
+        lines += [f"`{early.replace(': ', '`: ', 1)}.", ""]
     if said:
         lines += [f"Units: {said}", ""]
     return "\n".join(lines)
