@@ -122,3 +122,29 @@ def test_every_member_records_runs_a_plug_in_and_steps_as_an_environment(member,
     while not step.last():
         step = env.step(np.zeros(1))
     assert np.all(np.isfinite(step.observation["state"] if isinstance(step.observation, dict) else step.observation))
+
+
+def test_a_class_row_with_a_bad_key_is_exit_2_naming_the_study_and_row_before_any_row_runs(tmp_path):
+    """Found by an audit: rows were built one by one as the study went, so a misspelt key in a
+    later row ran every row before it (lost: exit 2 writes no table) and then said only
+    'error: --set controller.kk=3 (on .../paper_fig3.yaml): ... (row m/hsmc of the class
+    study)', naming neither the study file nor its entry."""
+    from hsmc_mj.errors import ScenarioError
+    from hsmc_mj.studies.class_benchmark import load_class_study, run_class_study
+
+    class Counting:
+        calls = 0
+
+        def imap(self, task, specs):
+            Counting.calls += 1
+            return iter(())
+
+    path = tmp_path / "typo.yaml"
+    path.write_text(f"type: class\nseeds: 1\ngrid: {{num: 2, scale: 1.0}}\nmembers:\n"
+                    f"  first:\n    hsmc: {SCENARIOS / 'cart_pendulum_hsmc.yaml'}\n"
+                    f"  m:\n    hsmc: {{scenario: {SCENARIOS / 'paper_fig3.yaml'}, set: {{controller.kk: 3}}}}\n")
+    with pytest.raises(ScenarioError) as info:
+        run_class_study(load_class_study(path), Counting(), source=str(path))
+    said = str(info.value)
+    assert said.startswith(f"{path}: members.m.hsmc:") and "controller.kk" in said and "unknown key" in said, said
+    assert Counting.calls == 0  # no row ran

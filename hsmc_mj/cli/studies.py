@@ -231,7 +231,7 @@ def _class_sweep(study_file: Path, jobs, executor: str, address, out, figure, no
     with make_executor(executor, jobs, address) as ex, Progress(console=err_console, disable=no_progress, transient=True) as bar:
         console.print(f"{study.name}: up to {runs_in(study)} runs on {ex.workers} worker(s) ({ex.name}) -> {out}", highlight=False)
         job = bar.add_task("runs", total=runs_in(study))
-        rows = run_class_study(study, ex, progress=lambda: bar.advance(job))
+        rows = run_class_study(study, ex, progress=lambda: bar.advance(job), source=str(study_file))
     paths = write_outputs(rows, study, out, command)
     for part in class_table(*table_cells(rows, study), console.width):
         console.print(part)

@@ -213,7 +213,11 @@ def _specs(study: ClassStudy, row: Row, x0: list[float], base_overrides: list[st
     return specs
 
 
-def _plan_row(study: ClassStudy, member: str, controller: str, spec: RowSpec) -> tuple[Row, list[RunSpec], Task | None]:
+def _plan_row(study: ClassStudy, member: str, controller: str, spec: RowSpec,
+              source: str = "the class study") -> tuple[Row, list[RunSpec], Task | None]:
+    """A row, its runs and their task; a row outside the class is refused with its reason (no
+    runs). Any other problem is the study's: exit 2 naming ``source`` (the study file) and
+    the row's entry, ``members.MEMBER.CONTROLLER``."""
     overrides = [encode_override(k, v) for k, v in {**study.set, **spec.set}.items()]
     row = Row(member, controller, spec.scenario)
     try:
@@ -222,7 +226,7 @@ def _plan_row(study: ClassStudy, member: str, controller: str, spec: RowSpec) ->
         row.in_class, row.reason = False, exc.detail
         return row, [], None
     except ScenarioError as exc:  # any other problem is the study's: say which row
-        raise ScenarioError(exc.source, exc.key, f"{exc.detail} (row {member}/{controller} of the class study)") from None
+        raise ScenarioError(source, f"members.{member}.{controller}", f"this row is invalid: {exc}") from None
     plant = setup.nominal_plant
     row.kinds, row.names = plant.kinds, plant.names
     if plant.n < 2:
@@ -233,24 +237,26 @@ def _plan_row(study: ClassStudy, member: str, controller: str, spec: RowSpec) ->
     return row, _specs(study, row, x0, overrides), Task(spec.scenario, success, identity=_row_identity(setup, resolved))
 
 
-def run_class_study(study: ClassStudy, executor, progress=None) -> list[Row]:
-    """Every row's runs on ``executor`` (rows one after another, each row's runs in parallel)."""
+def run_class_study(study: ClassStudy, executor, progress=None, source: str = "the class study") -> list[Row]:
+    """Every row's runs on ``executor`` (rows one after another, each row's runs in parallel).
+    Every row is built first, so that a mistake in any row (``source``: the study file) is exit
+    2 before a run (built as it went, a misspelt key in the last row ran all the rows before it)."""
+    planned = [(member, controller, spec, *_plan_row(study, member, controller, spec, source))
+               for member, controllers in study.members.items() for controller, spec in controllers.items()]
     rows = []
-    for member, controllers in study.members.items():
-        for controller, spec in controllers.items():
-            row, specs, task = _plan_row(study, member, controller, spec)
-            if task is not None:
-                for result in executor.imap(task, specs):
-                    if result.get("status") in ("invalid", "error"):
-                        raise ScenarioError(spec.scenario, None, f"a run of row {member}/{controller} could not run: {result.get('error')}")
-                    record = {"success": bool(result["success"]), "settle": _settle(result, row.kinds),
-                              "max_abs_u": result.get("max_abs_u"), "chattering_late": result.get("chattering_late"),
-                              "x": result.get("x"), "y": result.get("y")}
-                    (row.seeds if result["part"] == "seed" else row.grid).append(record)
-                    if progress is not None:
-                        progress()
-                row.grid.sort(key=lambda r: (r["y"], r["x"]))
-            rows.append(row)
+    for member, controller, spec, row, specs, task in planned:
+        if task is not None:
+            for result in executor.imap(task, specs):
+                if result.get("status") in ("invalid", "error"):
+                    raise ScenarioError(spec.scenario, None, f"a run of row {member}/{controller} could not run: {result.get('error')}")
+                record = {"success": bool(result["success"]), "settle": _settle(result, row.kinds),
+                          "max_abs_u": result.get("max_abs_u"), "chattering_late": result.get("chattering_late"),
+                          "x": result.get("x"), "y": result.get("y")}
+                (row.seeds if result["part"] == "seed" else row.grid).append(record)
+                if progress is not None:
+                    progress()
+            row.grid.sort(key=lambda r: (r["y"], r["x"]))
+        rows.append(row)
     return rows
 
 
