@@ -492,3 +492,49 @@ def test_a_run_that_reaches_a_tendons_range_says_where_and_when(tmp_path, cli):
                       "extreme": stops[0]["extreme"]}] and abs(stops[0]["extreme"]) >= 0.02, stops
     said = " ".join(done.stdout.split())
     assert f"tendon 'cable' reached its range [-0.02, 0.02] at t = {rows[first]['t']:.4g} s" in said, said
+
+
+@pytest.mark.parametrize("controller", ["{type: lqr, Q: [1, 1, 10, 1], R: 0.01}",
+                                        "{type: hsmc, ordering: [hinge, slider], poles: [-6, -3, -1.5]}"])
+def test_a_model_whose_origin_is_no_equilibrium_is_refused(tmp_path, cli, controller):
+    """hsmc-mj's origin is qpos = 0; a joint's ``ref`` (here the pole's, 10 degrees) makes the
+    pose the file draws qpos = ref, and qpos = 0 a tilted pole that no constant u holds (MuJoCo's
+    own: its qacc at rest is not along b(0) there, and is 0 at qpos = ref). The laws, designed at
+    the origin, ran to hold the tilt (the cart ran off, the run 'passed')."""
+    path = model_file(tmp_path, "tilted")
+    path.write_text(path.read_text().replace('autolimits="true"', 'autolimits="true" angle="degree"').replace(
+        '<joint name="hinge" type="hinge" axis="0 1 0"/>', '<joint name="hinge" type="hinge" axis="0 1 0" ref="10"/>'))
+    model = mujoco.MjModel.from_xml_path(str(path))
+    data = mujoco.MjData(model)
+
+    def qacc(qpos, ctrl: float) -> np.ndarray:
+        data.qpos[:], data.qvel[:], data.ctrl[0] = qpos, 0.0, ctrl
+        mujoco.mj_forward(model, data)
+        return data.qacc.copy()
+
+    f, b = qacc([0, 0], 0.0), qacc([0, 0], 1.0) - qacc([0, 0], 0.0)
+    residual = f - b * (b @ f) / (b @ b)  # the least that any constant u leaves
+    assert np.linalg.norm(residual) > 1.0
+    np.testing.assert_allclose(qacc(model.qpos0, 0.0), 0.0, atol=1e-12)  # at rest where the file draws it
+    spec = scenario_file(tmp_path, path)
+    spec.write_text(spec.read_text().replace("{type: lqr, Q: [1, 1, 10, 1], R: 0.01}", controller))
+    done = cli("validate", spec)
+    said = done.stderr.strip()
+    assert done.returncode == 2 and "\n" not in said and "Traceback" not in said, done.stdout + said
+    assert "plant.model: tilted.xml: " in said and "not an equilibrium" in said and "joint 'hinge'" in said, said
+    assert "ref" in said, said
+
+
+def test_a_vertical_slide_held_by_a_constant_u_is_an_equilibrium(tmp_path, cli):
+    """Gravity along an actuated slide: qpos = 0 is at rest with a constant u (f(0) along b(0)),
+    so it is not refused as no equilibrium (the LQR is refused for another reason: in free fall
+    at u = 0 the pole's mode is out of u's reach)."""
+    path = model_file(tmp_path, "lift")
+    path.write_text(path.read_text().replace('<joint name="slider" type="slide" axis="1 0 0"/>',
+                                             '<joint name="slider" type="slide" axis="0 0 1"/>'))
+    spec = scenario_file(tmp_path, path)
+    spec.write_text(spec.read_text().replace("controller: {type: lqr, Q: [1, 1, 10, 1], R: 0.01}",
+                                             "controller: {type: lqr, Q: [1, 1, 1, 1], R: 1}\n"
+                                             "limits: {angle: 3.2}").replace("[0, 0, 0.2, 0]", "[0, 0, 0.001, 0]"))
+    done = cli("validate", spec)
+    assert done.returncode == 2 and "not stabilizable" in done.stderr and "not an equilibrium" not in done.stderr, done.stderr

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Literal
 
+import mujoco
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
@@ -117,6 +118,33 @@ def _dbar(cfg, ctx: BuildContext) -> np.ndarray:
     return ctx.dbar
 
 
+def _origin_at_rest(plant, source: str, tol: float = 1e-8) -> None:
+    """Refuse a plant whose origin (qpos = 0, qvel = 0) is no equilibrium for any constant u:
+    the built-in laws drive x to 0 and are designed there, so f(0) + b(0) u0 = 0 must hold for
+    some u0 (f(0) along b(0); u0 = 0 for a plant at rest at qpos = 0, a trim otherwise). A
+    joint's ``ref`` is the usual cause: MuJoCo draws the body at qpos = ref, so the pose in the
+    file is not hsmc-mj's origin."""
+    from ..plant.dynamics import Dynamics
+
+    f, b = (np.array(v) for v in Dynamics(plant).at_state(np.zeros(2 * plant.n)))
+    u0 = -float(b @ f) / float(b @ b) if b.any() else 0.0
+    left = f + b * u0  # the acceleration no constant u removes
+    if np.linalg.norm(left) <= tol * max(1.0, float(np.linalg.norm(f))):
+        return
+    model = plant.model
+    refs = [f"joint {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f'#{j}'!r} has ref "
+            f"{float(model.qpos0[model.jnt_qposadr[j]]):.4g}" for j in range(model.njnt)
+            if model.qpos0[model.jnt_qposadr[j]] != 0.0]
+    why = (f" ({', '.join(refs)}: MuJoCo draws the body at qpos = ref, so the pose in the file is not the origin)"
+           if refs else "")
+    raise ScenarioError(
+        source, "plant.model",
+        f"{plant.path.name}: the origin (qpos = 0, qvel = 0) is not an equilibrium of the model for any constant u"
+        f"{why}: f(0) = {[float(f'{v:.4g}') for v in f]} is not along b(0) = {[float(f'{v:.4g}') for v in b]}, "
+        "and the controller drives x to 0 and is designed there; expected a model at rest at qpos = 0 (every "
+        "joint's ref 0, the upright pose drawn in the file)")
+
+
 def _b_at_origin_nonzero(plant, order: list[int], tol: float, source: str) -> None:
     """Eq. (6) divides by every b_i: the HSMC is undefined where one vanishes, and the origin is
     where it must work."""
@@ -180,6 +208,7 @@ def build_hsmc(cfg: HSMCConfig, ctx: BuildContext):
             f"expected each of the model's subsystems {list(plant.names)} exactly once ({'; '.join(problems)})",
         )
     order = [plant.index(o) for o in ordering]
+    _origin_at_rest(plant, source)
     _b_at_origin_nonzero(plant, order, cfg.singular_tol, source)
     if cfg.poles is not None:
         c, lambdas = _gains_from_poles(ctx, cfg.poles, order)
@@ -198,6 +227,7 @@ def build_single_layer(cfg: SingleLayerConfig, ctx: BuildContext):
     from ..controllers.single_layer import SingleLayerSMC, ackermann_surface
 
     n, source = ctx.n, ctx.source
+    _origin_at_rest(ctx.nominal_plant, source)
     dbar = _dbar(cfg, ctx)
     A, B = ctx.linearization()
     if cfg.surface is not None:
@@ -222,6 +252,7 @@ def build_lqr(cfg: LQRConfig, ctx: BuildContext):
     from ..controllers.lqr import LQR, lqr_gain, unreachable_modes
 
     n, source = ctx.n, ctx.source
+    _origin_at_rest(ctx.nominal_plant, source)
     A, B = ctx.linearization()
     modes = unreachable_modes(A, B)
     if modes:  # the plant's, not Q's: no weights give a gain (the CARE's own error named controller.Q)
@@ -230,7 +261,7 @@ def build_lqr(cfg: LQRConfig, ctx: BuildContext):
             source, "plant.model",
             f"{ctx.nominal_plant.path.name}: its linearization at the origin is not stabilizable by u, so no LQR "
             f"exists for any Q and R: u cannot move the modes with eigenvalues {shown} (B = "
-            f"{[float(f'{v:.4g}') for v in B]}; hsmc-mj linearize shows A and B); expected an actuator that "
+            f"{[float(f'{v:.4g}') for v in B]}); expected an actuator that "
             "reaches every unstable or undamped mode (check its joint, gear and gain)")
     if cfg.Q and isinstance(cfg.Q[0], list):
         Q = np.asarray(cfg.Q, dtype=float)
