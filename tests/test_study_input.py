@@ -270,6 +270,19 @@ def test_a_base_that_is_a_folder_names_base(tmp_path):
     assert said.startswith(f"{path}: base:") and "folder" in said and str(ROOT / "scenarios") in said, said
 
 
+@pytest.mark.parametrize("start, said", [
+    ({"controller.eta": 0.5}, "start.controller.eta: not one of the tuned parameters (controller.k)"),
+    ({"controller.k": 7}, "start.controller.k: 7 is outside its bounds [0.5, 3]"),
+])
+def test_a_tune_start_off_its_parameters_is_exit_2(tmp_path, start, said):
+    """Found by an audit: a start on a key that is not tuned was ignored without a word (the
+    search started from the base's k), and one outside its bounds was clipped to the bound."""
+    path = tune_study(tmp_path, start=start, optimizer={"method": "nelder_mead", "maxiter": 1})
+    with pytest.raises(ScenarioError) as info:
+        load_study(path)
+    assert str(info.value).startswith(f"{path}: tune: {said}"), str(info.value)
+
+
 # ---------------------------------------------------------------------------------------------
 # 7. tune's default cost is the plant's
 

@@ -215,7 +215,8 @@ class TuneConfig(Part):
     cases: dict[str, dict[str, Any]] = Field(default_factory=lambda: {"base": {}})
     cost: CostConfig = Field(default_factory=CostConfig)
     optimizer: OptimizerConfig = Field(default_factory=OptimizerConfig)
-    start: dict[str, Number] | None = None  # nelder_mead's start (default: the base's values)
+    # the search's start, within the parameters' bounds (default: the base's values, clipped)
+    start: dict[str, Number] | None = None
 
     @field_validator("cases")
     @classmethod
@@ -232,7 +233,18 @@ class TuneConfig(Part):
         for key, (low, high) in self.parameters.items():
             if high <= low:
                 raise ValueError(f"parameters.{key}: high ({high}) must exceed low ({low})")
+        self._check_start()
         return self
+
+    def _check_start(self) -> None:
+        """A given start names tuned parameters, each within its bounds (a key not tuned was
+        ignored without a word, a value outside clipped to the bound)."""
+        for key, value in (self.start or {}).items():
+            if key not in self.parameters:
+                raise ValueError(f"start.{key}: not one of the tuned parameters ({', '.join(self.parameters)})")
+            low, high = self.parameters[key]
+            if not low <= value <= high:
+                raise ValueError(f"start.{key}: {value:g} is outside its bounds [{low:g}, {high:g}]")
 
 
 class Study(Part):
