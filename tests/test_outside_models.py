@@ -538,3 +538,16 @@ def test_a_vertical_slide_held_by_a_constant_u_is_an_equilibrium(tmp_path, cli):
                                              "limits: {angle: 3.2}").replace("[0, 0, 0.2, 0]", "[0, 0, 0.001, 0]"))
     done = cli("validate", spec)
     assert done.returncode == 2 and "not stabilizable" in done.stderr and "not an equilibrium" not in done.stderr, done.stderr
+
+
+def test_a_joint_range_under_a_site_actuator_is_refused_saying_it_is_a_sites(tmp_path, cli):
+    """A site's moment arm is MuJoCo's function of the bodies' poses, so a joint's
+    actuatorfrcrange under it is refused; the refusal said the arm "changes with the state",
+    which a researcher with a site on a cart that only slides (MuJoCo's own: the same arm at two
+    states) reads as false. It now says the actuator acts at a site and why that is refused."""
+    path = model_file(tmp_path, "thruster", '<motor name="push" site="cartsite" gear="2 0 0 0 0 0"/>')
+    path.write_text(path.read_text().replace('<joint name="slider" type="slide" axis="1 0 0"/>',
+                                             '<joint name="slider" type="slide" axis="1 0 0" actuatorfrcrange="-4 4"/>'))
+    np.testing.assert_array_equal(actuator_force(path, 1.0), actuator_force(path, 1.0, qpos=(0.3, 0.5)))
+    said = refusal(cli, tmp_path, path)
+    assert "joint 'slider'" in said and "acts at a site" in said and "forcerange" in said, said

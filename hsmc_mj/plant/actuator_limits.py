@@ -78,13 +78,23 @@ def _limited_joint_moments(model: mujoco.MjModel) -> list[tuple[int, float]]:
             continue
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
         how = ("its tendon also moves other joints" if arms is not None
-               else "its moment arm on the joint changes with the state")
+               else _changing_arm(trn))
         raise ModelError(
             f"joint {name!r} has an actuatorfrcrange, which clamps that joint's share of the "
             f"actuator's generalized force alone: {how}, so the clamped force is not b(x) u for any u "
             "and u would not enter eq. (1) as it must. Give the limit as the actuator's forcerange "
             "(or its tendon's actuatorfrcrange) instead")
     return out
+
+
+def _changing_arm(trn: int) -> str:
+    """Why an actuator's moment arm on a joint is not a constant, by its transmission."""
+    if trn == int(mujoco.mjtTrn.mjTRN_SITE):
+        return ("it acts at a site, whose moment arm on the joint MuJoCo computes from the bodies' poses and in "
+                "general changes with the state")
+    if trn == int(mujoco.mjtTrn.mjTRN_SLIDERCRANK):
+        return "it is a slider-crank, whose moment arm on the joint changes with the state"
+    return "its moment arm on the joint changes with the state (a spatial tendon's)"
 
 
 def _fixed_tendon_arms(model: mujoco.MjModel, tendon: int) -> dict[int, float] | None:
