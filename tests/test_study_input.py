@@ -283,6 +283,22 @@ def test_a_tune_start_off_its_parameters_is_exit_2(tmp_path, start, said):
     assert str(info.value).startswith(f"{path}: tune: {said}"), str(info.value)
 
 
+def test_a_roa_axis_off_the_map_is_exit_2(tmp_path):
+    """Found by an audit: a seed axis beside an ROA map's x and y gave each start three runs;
+    the map drew the last of them in each cell (its title's share from those) while the
+    summary pooled all three. Only a refined map refused it."""
+    path = tmp_path / "seeds.yaml"
+    path.write_text(yaml.safe_dump({"name": "seeds", "type": "roa", "base": BASE, "set": SHORT,
+                                    "axes": [{"key": "initial_state.0", "values": [0.0, 0.3]},
+                                             {"key": "initial_state.2", "values": [0.0]},
+                                             {"key": "seed", "range": {"start": 0, "stop": 3}}]}))
+    with pytest.raises(ScenarioError) as info:
+        load_study(path)
+    said = str(info.value)
+    assert "roa: a map has one run per start and panel; the axis 'seed' is neither roa.x, roa.y nor roa.panels" in said, said
+    assert said.startswith(str(path)) and "\n" not in said
+
+
 # ---------------------------------------------------------------------------------------------
 # 7. tune's default cost is the plant's
 

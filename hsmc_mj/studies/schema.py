@@ -290,11 +290,14 @@ class Study(Part):
                 roa = roa.model_copy(update={"panels": variants[0]})
             if roa.panels is not None and roa.panels not in names:
                 raise ValueError(f"roa.panels: no axis is named {roa.panels!r}")
-            if roa.refine is not None:
-                others = [a.name for a in self.axes if a.name not in (roa.x, roa.y, roa.panels)]
-                if others:
-                    raise ValueError(f"roa.refine: a refined map has one run per start and panel; the axis "
-                                     f"{others[0]!r} is neither roa.x, roa.y nor roa.panels")
+            others = [a.name for a in self.axes if a.name not in (roa.x, roa.y, roa.panels)]
+            if others and roa.refine is not None:
+                raise ValueError(f"roa.refine: a refined map has one run per start and panel; the axis "
+                                 f"{others[0]!r} is neither roa.x, roa.y nor roa.panels")
+            if others:  # each cell drew the last of its runs, while the summary pooled them all
+                raise ValueError(f"roa: a map has one run per start and panel; the axis {others[0]!r} is neither "
+                                 f"roa.x, roa.y nor roa.panels, so each start would have several runs and the map "
+                                 f"one of them (make it the panels, roa.panels: {others[0]}, or the study a sweep)")
             self.roa = roa
         elif self.roa is not None:
             raise ValueError("'roa' is only for type: roa")
