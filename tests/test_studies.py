@@ -751,3 +751,15 @@ def test_a_summary_gives_the_divergence_time_of_the_runs_that_diverged(tmp_path)
     assert groups["hsmc"]["metrics"]["diverged_time"]["n"] == 0  # every run completed
     assert groups["single_layer"]["metrics"]["max_abs_u"]["n"] == 0  # the others: the completed runs'
     assert "diverged_time: over the runs that ended early" in " ".join(done.stdout.split())
+
+
+def test_a_roa_maps_colour_bar_names_a_single_settle_metric_as_it_is():
+    """Found by an audit: a TORA map (roa.settle: the cart's alone) read 'settling time [s]
+    (slowest of x1)': one time is no slowest."""
+    from hsmc_mj.studies.roa import draw_roa
+
+    grids = {"all": {"success": np.ones((2, 2)), "settle": np.ones((2, 2))}}
+    fig = draw_roa(grids, "initial_state.0", "initial_state.2", [0.0, 0.1], [0.0, 0.1], "map",
+                   coords=[("cart", "position"), ("rotor", "rotor")], settle=["settle_time.x1"])
+    [bar] = [a for a in fig.axes if not a.images]
+    assert bar.get_ylabel() == "settling time [s] (x1)"

@@ -149,8 +149,9 @@ def draw_roa(grids: dict[str, dict[str, np.ndarray]], x: str, y: str, xs: list[f
         ax.set_xlabel(x_label)
     axes[0].set_ylabel(y_label)
     if image is not None:
-        slowest = ", ".join(k.removeprefix("settle_time.") for k in settle) if settle else "x1, x3"
-        fig.colorbar(image, ax=list(axes), label=f"settling time [s] (slowest of {slowest})", shrink=0.9)
+        names = [k.removeprefix("settle_time.") for k in settle] if settle else ["x1", "x3"]
+        which = names[0] if len(names) == 1 else f"slowest of {', '.join(names)}"  # one time is no slowest
+        fig.colorbar(image, ax=list(axes), label=f"settling time [s] ({which})", shrink=0.9)
     shown = _outcomes_shown(grids)
     handles = [Patch(color=palette.ROA_OUTCOMES[k], label=OUTCOMES[k]) for k in shown]
     if mark is not None:
