@@ -254,7 +254,7 @@ def test_u_on_a_tendon_or_site_says_what_the_transmission_gets(tmp_path, cli, na
     done = cli("run", scenario_file(tmp_path, path), "--record", "none")
     said = " ".join(done.stdout.split())
     assert done.returncode in (0, 1), done.stdout + done.stderr
-    assert f"max_abs_u │ " in said and f" │ {u['unit']} " in said.split("max_abs_u", 1)[1][:60], said
+    assert "max_abs_u │ " in said and f" │ {u['unit']} " in said.split("max_abs_u", 1)[1][:60], said
 
 
 @pytest.mark.parametrize("actuator", ['<motor name="push" joint="slider" gear="3" ctrlrange="-2 3"/>',
