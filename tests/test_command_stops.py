@@ -565,3 +565,30 @@ print(len(parts), read_part(parts[0], columns), stops.command_exit_code(), flush
     assert done.returncode == 0, done.stderr
     assert done.stdout == "stopped after 1 row\n1 [{'index': 0, 'value': 1.5}] 143\n", (done.stdout, done.stderr)
     assert done.stderr == "", done.stderr
+
+
+def test_ending_a_busy_pool_waits_for_its_manager_thread(monkeypatch):
+    # The exit after a stop runs concurrent.futures' hook, which writes to each live pool
+    # manager's wake-up pipe; a manager still closing that pipe made the write EBADF and a tune
+    # after SIGTERM exit 1 (CI). The manager is slowed here, so that it is surely still closing
+    # when end_pool's own work is done: end_pool must wait for it.
+    import time
+    from concurrent.futures import ProcessPoolExecutor, process
+    from multiprocessing import get_context
+
+    from hsmc_mj.studies.executors import end_pool
+
+    original = process._ExecutorManagerThread.join_executor_internals
+
+    def slow_join(self):
+        time.sleep(0.5)
+        original(self)
+
+    monkeypatch.setattr(process._ExecutorManagerThread, "join_executor_internals", slow_join)
+    pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"))
+    pool.submit(time.sleep, 30)
+    wait_until(lambda: pool._processes and all(p.is_alive() for p in pool._processes.values()), "the worker")
+    manager = pool._executor_manager_thread
+    end_pool(pool)
+    assert not manager.is_alive()
+    assert all(wakeup._closed for wakeup in list(process._threads_wakeups.values()))

@@ -149,8 +149,15 @@ def _init_worker(parent: int) -> None:
 def end_pool(pool: ProcessPoolExecutor) -> None:
     """End a pool's workers now, busy or not (their runs in progress are dropped: they are not
     finished), and wait until they are gone. The pool has no public way to end busy workers,
-    hence its process table."""
+    hence its process table.
+
+    It also waits for the pool's manager thread. ``shutdown(wait=False)`` forgets that thread
+    without joining it, so a later ``shutdown(wait=True)`` cannot wait for it. If it is still
+    closing its wake-up pipe when the process exits, ``concurrent.futures``' exit hook writes
+    to that closing pipe (Python 3.11 does not lock it): OSError EBADF, and exit status 1
+    instead of the stop's (a tune after SIGTERM, in CI)."""
     workers = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
     for proc in workers:
         proc.terminate()
     pool.shutdown(wait=False, cancel_futures=True)
@@ -160,6 +167,8 @@ def end_pool(pool: ProcessPoolExecutor) -> None:
             proc.kill()
             proc.join(5)
     pool.shutdown(wait=True, cancel_futures=True)
+    if manager is not None:
+        manager.join(10)  # it ends once it sees the workers gone (a broken pool) or the shutdown
 
 
 class HeldPool:
