@@ -19,20 +19,17 @@ readline.createInterface({input: process.stdin}).on('line', (line) => { if (line
            '--window-size=1600,1000', '--disable-background-networking', '--disable-component-update',
            '--disable-sync', '--no-first-run'],
   });
-  try {
-    const page = await browser.newPage();
-    await page.setViewport({width: 1600, height: 1000});
-    await page.goto(url, {waitUntil: 'load', timeout: 1000 * Number(deadlineS)});
-    const deadline = Date.now() + 1000 * Number(deadlineS);
-    for (let i = 0; !done && Date.now() < deadline; i++) {
-      const file = path.join(outDir, `shot-${i}.png`);
-      await page.screenshot({path: file, optimizeForSpeed: true});
-      process.stdout.write(`shot ${file}\n`);
-      await new Promise((resolve) => setImmediate(resolve));  // let stdin's "done" in
-    }
-  } finally {
-    // closing can hang on a busy software renderer: give it 10 s, then the process ends anyway
-    await Promise.race([browser.close(), new Promise((resolve) => setTimeout(resolve, 10000))]);
+  const page = await browser.newPage();
+  await page.setViewport({width: 1600, height: 1000});
+  await page.goto(url, {waitUntil: 'load', timeout: 1000 * Number(deadlineS)});
+  const deadline = Date.now() + 1000 * Number(deadlineS);
+  for (let i = 0; !done && Date.now() < deadline; i++) {
+    const file = path.join(outDir, `shot-${i}.png`);
+    await page.screenshot({path: file, optimizeForSpeed: true});
+    process.stdout.write(`shot ${file}\n`);
+    await new Promise((resolve) => setImmediate(resolve));  // let stdin's "done" in
   }
+  // no browser.close(): on a busy software renderer it took 8 s or more. The exit kills the
+  // browser's process group (puppeteer's exit hook sends it SIGKILL), so nothing is left
   process.exit(0);
 })().catch((err) => { console.error(String(err && err.stack || err)); process.exit(1); });
