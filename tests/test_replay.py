@@ -51,8 +51,8 @@ def test_bad_bind_and_ports_are_one_paragraph_errors_with_exit_2(run_files):
     assert done.returncode == 2 and "--web-port" in done.stderr
 
 
-def _serve(rrd: Path, *args) -> tuple[subprocess.Popen, str]:
-    proc = subprocess.Popen([*hsmc_mj_command(), "replay", str(rrd), "--web", "--web-port", "0", *args], env=ENV,
+def _serve(rrd: Path, *args, env: dict | None = None) -> tuple[subprocess.Popen, str]:
+    proc = subprocess.Popen([*hsmc_mj_command(), "replay", str(rrd), "--web", "--web-port", "0", *args], env=env or ENV,
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, start_new_session=True)
     url = _next(_lines(proc.stdout), ANY_URL.match, time.monotonic() + 120, "viewer URL")
     return proc, url
@@ -92,13 +92,17 @@ def test_bind_then_sigterm_stops_both_servers(run_files, bind, host, address):
     wait_until(lambda: not listening(int(web)) and not listening(int(grpc)), "both servers to stop", timeout=30)
 
 
-def test_rerun_dies_with_a_killed_replay(run_files):
-    """Even SIGKILL, which no handler sees, leaves no Rerun server behind (Linux)."""
-    proc, url = _serve(run_files["rrd"], "--grpc-port", "0")
+def test_rerun_dies_with_a_killed_replay(run_files, tmp_path):
+    """Even SIGKILL, which no handler sees, leaves no Rerun server behind (Linux), and a replay
+    of an .rrd no temporary folder (it made an empty one that only its own end removed)."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    proc, url = _serve(run_files["rrd"], "--grpc-port", "0", env={**ENV, "TMPDIR": str(tmp)})
     _, web, _, grpc = ANY_URL.match(url).groups()
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)
     wait_until(lambda: not listening(int(web)) and not listening(int(grpc)), "Rerun to stop with its parent", timeout=30)
+    assert not [p.name for p in tmp.iterdir() if p.name.startswith("hsmc-mj-")], list(tmp.iterdir())
 
 
 def test_an_mcap_rewritten_as_rrd_has_the_rrds_arrays_blueprint_and_geometry(run_files, tmp_path):

@@ -60,6 +60,7 @@ def replay(path: Path, web: bool, console: Console, err: Console, web_port: int 
     printing the URL that opens the recording. An MCAP is shown through a temporary .rrd of the
     same rows, entities and blueprint (:mod:`.to_rrd`), removed at the end."""
     import tempfile
+    from contextlib import nullcontext
 
     from ..recorders.readback import load
 
@@ -78,7 +79,9 @@ def replay(path: Path, web: bool, console: Console, err: Console, web_port: int 
                   f"`hsmc-mj replay {quoted}`{alone}, or here `hsmc-mj replay {quoted} --web`",
                   highlight=False, soft_wrap=True)
         return 1
-    with tempfile.TemporaryDirectory(prefix="hsmc-mj-replay-") as tmp:
+    # a folder for an MCAP's .rrd only: a replay of an .rrd killed by SIGKILL (no cleanup runs)
+    # left an empty temporary folder behind
+    with tempfile.TemporaryDirectory(prefix="hsmc-mj-replay-") if path.suffix == ".mcap" else nullcontext() as tmp:
         rrd = path
         if path.suffix == ".mcap":
             from .to_rrd import rrd_from, stepped_model
