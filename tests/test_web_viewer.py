@@ -236,15 +236,44 @@ def _stop(proc: subprocess.Popen) -> int:
         raise
 
 
+def test_replay_web_of_an_mcap_serves_its_rows_as_the_runs_rrd(short_run, tmp_path):
+    """`replay RUN.mcap --web` serves a temporary .rrd of the MCAP's rows, on the ports it
+    prints, on 127.0.0.1 only; Ctrl-C stops both servers and removes the file. What it serves
+    is read while it is served: the same arrays as the run's own .rrd, which the browser test
+    below draws (the page and its pixels are the same; test_replay.py compares the two files'
+    blueprints and geometry)."""
+    err = tmp_path / "replay.err"
+    with err.open("w") as fh:
+        proc = subprocess.Popen([*hsmc_mj_command(), "replay", str(short_run["mcap"]), "--web", "--web-port", "0"],
+                                env=ENV, stdout=subprocess.PIPE, stderr=fh, text=True, start_new_session=True)
+    served = None
+    try:
+        url = _next(_lines(proc.stdout), URL.match, time.monotonic() + 120, "viewer URL on stdout: " + err.read_text())
+        web, grpc = (int(p) for p in URL.match(url).groups())
+        assert web and grpc and web != grpc
+        for port in (web, grpc):  # bound to the loopback address only (127.0.0.1 is 0100007F)
+            assert listening(port) == {"0100007F"}, (port, listening(port))
+        served = Path(wait_until(lambda: re.search(r'Loading "([^"]+\.rrd)"', err.read_text()),
+                                 "Rerun to load the temporary .rrd", proc=proc).group(1))
+        assert served != short_run["mcap"] and served.parent != short_run["mcap"].parent
+        shown, run = load(served), load(short_run["rrd"])
+        for name in ("t", "x", "u", "d", "body_pos", "body_quat"):
+            np.testing.assert_array_equal(getattr(shown, name), getattr(run, name), err_msg=name)
+    finally:
+        code = _stop(proc)
+    assert code == 130, err.read_text()  # Ctrl-C: 128 + SIGINT, as every command that stops
+    assert not served.exists() and not served.parent.exists()
+    wait_until(lambda: not listening(web) and not listening(grpc), "both servers to stop", timeout=30)
+
+
 @pytest.mark.browser
 @pytest.mark.slow
-@pytest.mark.parametrize("fmt", ["rrd", "mcap"])
-def test_replay_web_opens_the_recording_in_a_browser(short_run, puppeteer_dir, tmp_path, fmt):
-    """The printed URL opens the recording itself (an MCAP too, through its temporary .rrd), on
-    the ports really used, served on 127.0.0.1 only; Ctrl-C stops both servers and removes the
-    temporary file. From the screenshot's pixels: the force panel reaches the first step's
-    292.7 N peak, and no two panels share a colour."""
-    recording = short_run[fmt]
+def test_replay_web_opens_the_recording_in_a_browser(short_run, puppeteer_dir, tmp_path):
+    """The printed URL opens the recording itself, on the ports really used, served on
+    127.0.0.1 only; Ctrl-C stops both servers. From the screenshot's pixels: the force panel
+    reaches the first step's 292.7 N peak, and no two panels share a colour. (An MCAP's page is
+    this page of the same arrays: the test above.)"""
+    recording = short_run["rrd"]
     err = tmp_path / "replay.err"
     with err.open("w") as fh:
         proc = subprocess.Popen([*hsmc_mj_command(), "replay", str(recording), "--web", "--web-port", "0"],
@@ -297,7 +326,7 @@ def test_replay_web_opens_the_recording_in_a_browser(short_run, puppeteer_dir, t
             own = {c for c, (p, n) in colours.items() if n > 0.25 * most}
             assert {colours[c][0] for c in own} == {PANEL_SET[name]}, (name, colours)
         kept = os.environ.get("HSMC_MJ_KEEP_SCREENSHOT")  # e.g. docs/figures/replay_web.png
-        if kept and fmt == "rrd":
+        if kept:
             shutil.copyfile(shown, kept)
     finally:
         if browser is not None and browser.poll() is None:
@@ -307,10 +336,7 @@ def test_replay_web_opens_the_recording_in_a_browser(short_run, puppeteer_dir, t
     log = err.read_text()
     loaded = re.search(r'Loading "([^"]+\.rrd)"', log)
     assert loaded, log
-    if fmt == "mcap":  # Rerun served a temporary .rrd of the MCAP, gone with the command
-        assert Path(loaded.group(1)) != recording and not Path(loaded.group(1)).exists()
-    else:
-        assert Path(loaded.group(1)) == recording
+    assert Path(loaded.group(1)) == recording
     wait_until(lambda: not listening(web) and not listening(grpc), "both servers to stop", timeout=30)
 
 
