@@ -180,11 +180,17 @@ def test_check_json_has_the_documented_layout(tmp_path, cli):
     by = {s["source"]: s for s in doc["scenarios"]}
     assert set(by[str(bad)]) == {"source", "invalid"}
     single = by[str(one)]
-    assert set(single) == {"scenario", "source", "seed", "status", "reason", "traceback", "end_time", "passed", "expectations"}
+    assert set(single) == {"scenario", "source", "seed", "status", "reason", "traceback", "end_time", "passed", "expectations",
+                           "input", "actuator_range"}
     assert {k for e in single["expectations"] for k in e} == {"key", "check", "expected", "actual", "passed", "implicit",
                                                               "decides", "source", "past_the_end"}
     over = by[str(claim)]
-    assert set(over) == {"scenario", "source", "base_seed", "over", "passed", "checks", "joint", "runs"}
+    assert set(over) == {"scenario", "source", "base_seed", "over", "passed", "checks", "joint", "runs",
+                         "input", "actuator_range"}
+    # the paper's cart: u is the force [N] on the cart, without a limit (a scenario's saturation is its own stage)
+    for entry in (single, over):
+        assert entry["input"] == {"quantity": "force", "unit": "N", "gear": 1.0, "target": "joint"}
+        assert entry["actuator_range"] is None
     assert set(over["over"]) == {"seeds", "rate"} and isinstance(over["over"]["rate"], str)
     for c in over["checks"]:
         assert set(c) == {"key", "check", "claim", "holds_on", "seeds", "rate", "ci95", "failing_seeds", "passed",

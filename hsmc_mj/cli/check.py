@@ -44,6 +44,7 @@ def _check_one(path: Path, overrides: list[str] | None) -> tuple:
     memory), is that file's row; the other files still run."""
     from ..scenario.claims import check_over_seeds
     from ..loop import stops
+    from ..plant.model import input_facts
     from ..scenario.runner import prepare, run_setup
 
     start = time.perf_counter()
@@ -72,13 +73,16 @@ def _check_one(path: Path, overrides: list[str] | None) -> tuple:
         status = ", ".join(f"{k} {v}/{len(claim.runs)}" for k, v in statuses.items())
         end = max(r["end_time"] for r in claim.runs)
         total = len(claim.checks) + (claim.joint is not None)
-        return (claim.name, status, end, claim.failures(), total, wall, claim.to_json())
+        return (claim.name, status, end, claim.failures(), total, wall,
+                {**claim.to_json(), **input_facts(setup.stepped_plant.model)})
     bad = [e["check"] + (f" (source: {e['source']})" if e.get("source") else "")
            for e in report.expectations if not e["passed"] and e["decides"]]
     record = {"scenario": report.name, "source": report.setup.source,
               "seed": report.setup.scenario.seed, "status": report.result.status,
               "reason": report.result.reason, "traceback": report.result.traceback,
-              "end_time": report.result.end_time, "passed": report.passed, "expectations": report.expectations}
+              "end_time": report.result.end_time, "passed": report.passed, "expectations": report.expectations,
+              # what u is and its range: the unit of the u metrics the expectations judge
+              **input_facts(report.setup.stepped_plant.model)}
     return (report.name, report.result.status, report.result.end_time, bad, len(report.expectations), wall, record)
 
 

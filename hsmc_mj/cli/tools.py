@@ -36,7 +36,7 @@ def linearize(
     from ..plant.dynamics import Dynamics
     from ..plant.dynamics import linearize as lin
     from ..base.expr import ExpressionError, parse_number
-    from ..plant.model import state_names
+    from ..plant.model import input_facts, state_names
     from ..scenario.runner import prepare
 
     if plant not in ("nominal", "stepped"):
@@ -63,7 +63,7 @@ def linearize(
         raise ScenarioError("--at" if x0 is not None else str(scenario), None,
                             "the linearization is not finite at this state (the dynamics overflow there)")
     out = {"state_names": state_names(n), "at": (x0 if x0 is not None else np.zeros(2 * n)).tolist(), "A": A.tolist(), "B": B.tolist(),
-           "plant": plant, "perturbed": perturbed, **_input_of(studied.model)}
+           "plant": plant, "perturbed": perturbed, **input_facts(studied.model)}
     ctrl = setup.simulation.controller
     if isinstance(ctrl, SingleLayerSMC):
         poles = sliding_poles(A, B, ctrl.C)
@@ -84,17 +84,6 @@ def linearize(
     if "surface" in out:
         console.print("surface C: " + ", ".join(f"{v:.4f}" for v in ctrl.C))
         console.print("sliding-mode poles: " + ", ".join(f"{complex(p):.4g}" for p in poles))
-
-
-def _input_of(model) -> dict:
-    """``input`` (what u is: :func:`hsmc_mj.plant.model.input_quantity`, as ``run --json`` and
-    the recordings say it) and ``actuator_range`` (the range of u the model's actuator applies,
-    :func:`hsmc_mj.loop.actuators.model_range`, or None): B's column is per unit of that u."""
-    from ..loop.actuators import model_range
-    from ..plant.model import input_quantity
-
-    bounds = model_range(model)
-    return {"input": input_quantity(model), "actuator_range": None if bounds is None else list(bounds)}
 
 
 def _input_line(u: dict, bounds: list[float] | None) -> str:

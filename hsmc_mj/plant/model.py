@@ -37,7 +37,7 @@ from ..errors import ModelError
 from .model_checks import check_model_files, non_finite_fields
 from .actuator_limits import ctrl_range
 
-__all__ = ["Plant", "state_names", "Sparse", "sparse_rows", "paper_state", "joint_state", "sparse_matvec", "input_quantity"]
+__all__ = ["Plant", "state_names", "Sparse", "sparse_rows", "paper_state", "joint_state", "sparse_matvec", "input_quantity", "input_facts"]
 
 
 class Sparse(list):
@@ -204,6 +204,15 @@ def input_quantity(model: mujoco.MjModel) -> dict:
     if gain != 1.0 or gear != 1.0:
         out.update(quantity="command", unit="ctrl", gain=gain, force_unit=unit)
     return out
+
+
+def input_facts(model: mujoco.MjModel) -> dict:
+    """What u is and how much of it the model's actuator applies, as ``run --json`` and
+    ``linearize --json`` say it: ``input`` (:func:`input_quantity`, the unit of u, of B's
+    column and of u's metrics) and ``actuator_range`` ([lo, hi] of u beyond which MuJoCo
+    clamps it, :func:`hsmc_mj.plant.actuator_limits.ctrl_range`; None without a limit)."""
+    bounds = ctrl_range(model)
+    return {"input": input_quantity(model), "actuator_range": None if bounds is None else list(bounds)}
 
 
 _JOINT_TRANSMISSIONS = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))

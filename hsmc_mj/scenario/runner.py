@@ -12,7 +12,7 @@ from ..base.versions import versions
 from .build import RunSetup, build
 from ..analysis.expectations import evaluate, verdict
 from ..analysis.metrics import compute_metrics
-from ..plant.model import input_quantity, state_names
+from ..plant.model import input_facts, state_names
 from ..errors import ScenarioError
 from .compose import attribute_to_override
 from .schema import load_scenario
@@ -78,8 +78,7 @@ class Report:
             "limits": self.limits,
             # what u is (quantity, unit, gear, target; a command, unit ctrl, where the target
             # does not get u itself): the unit of max_abs_u, actuator_range and u's metrics
-            "input": input_quantity(self.setup.stepped_plant.model),
-            "actuator_range": None if self.actuator_range is None else list(self.actuator_range),
+            **input_facts(self.setup.stepped_plant.model),
             "end_stops": [dict(stop) for stop in self.end_stops],
             "final_state": [float(v) for v in self.result.final_state],
             "max_abs_u": self.metrics["max_abs_u"],
