@@ -55,10 +55,11 @@ class StudyOutcome:
     executor: str = ""
 
 
-def check_metric_keys(study: Study, names: list[str], source: str, summary_metrics: list[str] | None = None,
-                      roa_settle: list[str] | None = None) -> None:
-    """The study's success checks, summary metrics (``summary_metrics``, default the study's
-    own) and ROA settle metrics (``roa_settle``, default the study's own) must be metrics."""
+def check_metric_keys(study: Study, names: list[str], source: str, summary_metrics: list[str],
+                      roa_settle: list[str] | None) -> None:
+    """The study's success checks, the metrics its summary gives (``summary_metrics``) and
+    those its ROA map's colour is the slowest of (``roa_settle``, None without a map), as
+    :func:`prepare` resolved them, must be metrics (``names``)."""
     try:
         if "over" in study.success:
             raise ValueError("over", "a study's success is judged run by run; its seeds are the study's own "
@@ -68,10 +69,8 @@ def check_metric_keys(study: Study, names: list[str], source: str, summary_metri
         key, message = exc.args
         raise ScenarioError(source, f"success.{key}", message) from None
     known = set(names)
-    summary_metrics = (study.summary_metrics or []) if summary_metrics is None else summary_metrics
     wanted = [("success", c.key) for c in checks] + [("summary_metrics", m) for m in summary_metrics]
-    if study.roa is not None:
-        wanted += [("roa.settle", m) for m in (roa_settle if roa_settle is not None else study.roa.settle or [])]
+    wanted += [("roa.settle", m) for m in roa_settle or []]
     for where, key in wanted:
         if key not in known:
             raise ScenarioError(source, where, f"{key!r} is not a metric; metrics: {', '.join(names)}")
@@ -141,8 +140,8 @@ def default_roa_settle(kinds) -> list[str]:
     settling times of x1 and x3 (the coordinates its default axes start) but a free rotor's,
     as :func:`default_summary_metrics` leaves it out (a rotor is not held at 0: TORA's x3 made
     every start of its map 'not settled'; found by an audit). ``kinds``: the plant's
-    coordinate kinds, None if unknown (both)."""
-    kinds = ["angle", "angle"] if kinds is None else list(kinds)
+    coordinate kinds."""
+    kinds = list(kinds)
     return [f"settle_time.x{2 * i + 1}" for i in (0, 1) if i < len(kinds) and kinds[i] != "rotor"]
 
 
@@ -188,8 +187,7 @@ def run_study(study: Study, source: str, out: Path, executor: Executor, *, resum
         done = _open_folder(study, source, out, prepared, resume, overwrite, console)
         bar = StudyProgress(len(prepared.plan), len(done), study.name or "study", console) if progress else None
         ran, interrupted = _run_pending(study, out, prepared, executor, done, fmt, part_rows, bar)
-        outcome = finish_study(study, out, prepared.columns, len(prepared.plan), source, prepared.plant,
-                               prepared.summary_metrics, prepared.roa_settle)
+        outcome = finish_study(study, out, prepared, source)
     outcome.ran, outcome.interrupted, outcome.executor = ran, interrupted, executor.name
     return outcome
 
@@ -273,18 +271,14 @@ def _done_on_resume(runs_dir: Path, columns: dict[str, str], out: Path, console:
     return {r["index"] for r in rows}
 
 
-def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int, source: str,
-                 plant: PlantFacts | None = None, summary_metrics: list[str] | None = None,
-                 roa_settle: list[str] | None = None) -> StudyOutcome:
+def finish_study(study: Study, out: Path, prepared: PreparedStudy, source: str) -> StudyOutcome:
     """Summarize the rows on disk (and draw the ROA map), then the study's page
-    (``study.html``, :mod:`.page`): also what a resumed study ends with. ``plant``: the one
-    plant every run steps, if so (the units it gives the summary and the map);
-    ``summary_metrics``: what the summary gives (:attr:`PreparedStudy.summary_metrics`;
-    default the study's own); ``roa_settle``: what the map's colour is the slowest of
-    (:attr:`PreparedStudy.roa_settle`; default the study's own, else :func:`default_roa_settle`)."""
+    (``study.html``, :mod:`.page`): also what a resumed study ends with. What it summarizes,
+    the plant's units and the map's settle metrics are the ``prepared`` study's (its defaults
+    resolved once, in :func:`prepare`)."""
+    columns, planned, plant = prepared.columns, len(prepared.plan), prepared.plant
     rows = read_rows(out / "runs", columns)
-    metrics = summary_metrics if summary_metrics is not None else (study.summary_metrics or [])
-    summary = summarize(rows, group_axes(study), metrics, planned)
+    summary = summarize(rows, group_axes(study), prepared.summary_metrics, planned)
     summary["pooled_over"] = pooled_axes(study)
     if plant is not None:
         summary["plant"] = {"coordinates": list(plant.names), "kinds": list(plant.kinds), "u_unit": plant.u_unit}
@@ -293,8 +287,7 @@ def finish_study(study: Study, out: Path, columns: dict[str, str], planned: int,
     outcome = StudyOutcome(out, planned, rows, summary)
     if study.type == "roa":
         roa = study.roa
-        settle = roa_settle if roa_settle is not None else roa.settle if roa.settle is not None else \
-            default_roa_settle(None if plant is None else plant.kinds)
+        settle = prepared.roa_settle
         axes = {a.name: a for a in study.axes}
         xs, ys = (enumerated_values(axes[n]) for n in (roa.x, roa.y))
         grids = roa_grids(rows, roa.x, roa.y, xs, ys, roa.panels, settle)
