@@ -44,7 +44,10 @@ members:
     rows = {r["member"]: r for r in json.loads((tmp_path / "out" / "rows.json").read_text())}
     furuta, pivot = rows["furuta"], rows["ball_beam_pivot"]
     assert not pivot["in_class"] and "b_i vanishes at the origin for ['ball']" in pivot["reason"]
-    assert "**no**: b_i vanishes" in (tmp_path / "out" / "table.md").read_text()
+    table = (tmp_path / "out" / "table.md").read_text()
+    assert "**no**: b_i vanishes" in table
+    # the table says how to regenerate it into the same folder (its --out, not the default one)
+    assert f"Regenerate: `hsmc-mj sweep {study} --out {tmp_path / 'out'}`." in table
     # the row's seed runs are `hsmc-mj check`'s derived seeds, each as a run of its own gives it
     alone = []
     for seed in derived_seeds(7, 3):

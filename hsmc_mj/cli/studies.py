@@ -49,7 +49,8 @@ def _print_outcome(study, source: str, outcome, wall: float, workers: int, out: 
     also = f" (and {inferred} starts of the map taken from their cells, roa.refine)" if inferred else ""
     # a resumed study that had every run on disk ran none: no pace to give
     pace = f" ({wall * workers / outcome.ran * 1000:.0f} ms per run per worker)" if outcome.ran else ""
-    console.print(f"ran {outcome.ran} runs{also} in {wall:.1f} s{pace}; results in {out}", highlight=False)
+    runs = "run" if outcome.ran == 1 else "runs"
+    console.print(f"ran {outcome.ran} {runs}{also} in {wall:.1f} s{pace}; results in {out}", highlight=False)
     _print_dead_workers(outcome.rows)
     # a plug-in's engine and cost per run, from a build of its controller here: not after a
     # stop, which ends the command now (a plug-in's own build may take its time, or hang)
@@ -223,10 +224,12 @@ def _class_sweep(study_file: Path, jobs, executor: str, address, out, figure, no
     from ..studies.executors import make_executor
 
     study = load_class_study(study_file)
+    # the command that writes the same files: --out where it was given (the default folder otherwise)
+    command = "hsmc-mj sweep " + shlex.quote(str(study_file)) + "".join(
+        f" {flag} {shlex.quote(str(value))}" for flag, value in (("--out", out), ("--figure", figure)) if value)
     out = out or _default_out(study.name)
     if figure is not None:
         _check_figure(figure, study_file, out, "class")
-    command = "hsmc-mj sweep " + shlex.quote(str(study_file)) + (f" --figure {shlex.quote(str(figure))}" if figure else "")
     start = time.perf_counter()
     with make_executor(executor, jobs, address) as ex, Progress(console=err_console, disable=no_progress, transient=True) as bar:
         console.print(f"{study.name}: up to {runs_in(study)} runs on {ex.workers} worker(s) ({ex.name}) -> {out}", highlight=False)
