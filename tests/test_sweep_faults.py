@@ -216,3 +216,38 @@ def test_jobs_1_runs_in_a_worker_so_a_crashing_run_is_a_row_and_the_study_goes_o
     assert [(r["status"], r["error"]) for r in rows] == [("completed", None), ("error", REASONS["segv"])]
     again = run_cli("sweep", study, "--out", out, "--jobs", "1", "--no-progress", "--resume")
     assert again.returncode == 0 and "ran 0 runs" in again.stdout, _clean(again)
+
+
+#: a plug-in law that crashes in native code on its 50th call: a NULL read
+NULL_READ = """
+import ctypes
+
+
+class NullRead:
+    needs_dynamics = False
+
+    def __init__(self, context):
+        self.calls = 0
+
+    def compute(self, x, f, b):
+        self.calls += 1
+        if self.calls == 50:
+            ctypes.string_at(0)
+        return 0.0
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals as on Linux")
+def test_a_run_whose_plugin_crashes_in_native_code_says_where(tmp_path):
+    """`run` with a plug-in that segfaults ended with exit 139 and not a word; the fault
+    handler now says which fault and where: the plug-in's file, line and function."""
+    law = tmp_path / "null_read.py"
+    law.write_text(NULL_READ)
+    scenario = tmp_path / "crash.yaml"
+    scenario.write_text(yaml.safe_dump({"extends": FIG3, "name": "crash", "timing": {"duration": 0.2}, "expect": {},
+                                        "controller": {"type": "python", "target": f"{law}:NullRead"}}))
+    proc = run_cli("run", scenario, "--record", "none")
+    assert proc.returncode == -11, proc.stderr  # killed by SIGSEGV, as before
+    assert "Fatal Python error: Segmentation fault" in proc.stderr, proc.stderr
+    line = next(i for i, text in enumerate(NULL_READ.splitlines(), 1) if "string_at" in text)
+    assert f'File "{law}", line {line} in compute' in proc.stderr, proc.stderr

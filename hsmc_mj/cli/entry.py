@@ -96,7 +96,20 @@ def _stop_signals_raise() -> None:
             signal.signal(getattr(signal, name), stop)
 
 
+def _crashes_say_where() -> None:
+    """A crash in native code (a plug-in's C or numba code, a library) ends the process with
+    its signal (SIGSEGV: exit 139), which said nothing but the shell's "Segmentation fault".
+    Python's fault handler writes, before the process ends, which fault it was and the stack
+    of the thread it hit: the plug-in's file, line and function. (No handler of ours can do
+    more: after a fault, no Python code may run.)"""
+    import faulthandler
+
+    if not faulthandler.is_enabled():  # pytest's or -X faulthandler's, kept as they are
+        faulthandler.enable(all_threads=False)
+
+
 def main() -> None:
+    _crashes_say_where()
     _stop_signals_raise()
     _one_blas_thread()
     sys.argv[1:] = _realtime_value(sys.argv[1:])
