@@ -59,7 +59,7 @@ def test_a_models_ctrlrange_runs_exactly_as_the_scenarios_saturation_stage(tmp_p
     assert report["max_abs_u"] == 50.0 and report["actuator_range"] == [-50.0, 50.0]
     first = rows(tmp_path / "a.csv")[0]
     assert first["u"] == 50.0 and first["u_cmd"] > 200  # the paper's 292.7 N command, as applied
-    assert "clamps it to [-50, 50]" in a.stdout
+    assert "clamps it to [-50, 50] (its ctrlrange)" in a.stdout
 
 
 @pytest.mark.parametrize("limit", ['forcerange="-20 35"', "actuatorfrcrange"])
@@ -79,11 +79,30 @@ def test_an_asymmetric_limit_is_mujocos_own_clamp(tmp_path, cli, limit):
                    "--trajectory", tmp_path / f"{name}.csv", "--json", tmp_path / f"{name}.json")
         assert done.returncode in (0, 1), done.stderr
         out[name] = rows(tmp_path / f"{name}.csv")
+        said = " ".join(done.stdout.split())
+        binding = "ctrlrange" if name == "ctrl" else "forcerange" if "forcerange" in limit else "joint 'slide' actuatorfrcrange"
+        assert f"clamps it to [-20, 35] (its {binding});" in said, said  # the limit that sets u's clamp
     assert out["ctrl"] == out["other"]
     u = np.array([r["u"] for r in out["ctrl"][:-1]])
     cmd = np.array([r["u_cmd"] for r in out["ctrl"][:-1]])
     assert u.max() == 35.0 and u.min() >= -20.0 and (u == -20.0).any()
     assert np.array_equal(u, np.clip(cmd, -20.0, 35.0))
+
+
+def test_the_clamp_of_u_names_the_limit_at_each_end(tmp_path):
+    """Where two limits act, each end of u's range is set by the tighter one: here the
+    ctrlrange below (-3 > -5) and the forcerange above (6 < 7), as MuJoCo's actuator_force
+    shows at commands beyond both."""
+    from hsmc_mj.plant.actuator_limits import binding_limits, ctrl_limits
+
+    model = mujoco.MjModel.from_xml_path(str(with_motor(tmp_path, "m", 'ctrlrange="-3 7" forcerange="-5 6"')))
+    assert ctrl_limits(model) == [("ctrlrange", -3.0, 7.0), ("forcerange", -5.0, 6.0)]
+    assert binding_limits(model) == (["ctrlrange"], ["forcerange"])
+    data = mujoco.MjData(model)
+    for cmd, applied in ((-100.0, -3.0), (100.0, 6.0)):
+        data.ctrl[0] = cmd
+        mujoco.mj_forward(model, data)
+        assert data.actuator_force[0] == applied
 
 
 def test_the_applied_u_is_what_mujocos_actuator_applies(tmp_path):

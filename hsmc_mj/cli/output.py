@@ -35,6 +35,15 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def _binding(model) -> str:
+    """Which of the model's limits set the clamp of u (:func:`hsmc_mj.plant.actuator_limits.binding_limits`):
+    "its forcerange", or "its ctrlrange below, its forcerange above"."""
+    from ..plant.actuator_limits import binding_limits
+
+    low, high = (" and ".join(names) for names in binding_limits(model))
+    return f"its {low}" if low == high else f"its {low} below, its {high} above"
+
+
 def _state_table(names: list[str], rows: list[tuple[str, list[str]]], console: Console) -> Table:
     """The per-state table: one column per state, or, when that is wider than the console (an
     80-column log, n >= 3), one row per state."""
@@ -109,8 +118,8 @@ def print_summary(report: Report, console: Console) -> None:
     bounds = report.actuator_range
     if bounds is not None:
         console.print(f"u is what the actuator applied (its ctrl): the model clamps it to [{bounds[0]:g}, {bounds[1]:g}] "
-                      "(its ctrlrange, forcerange, or a tendon's or joint's actuatorfrcrange); u_cmd is the commanded "
-                      "one", highlight=False)
+                      f"({_binding(report.setup.stepped_plant.model)}); u_cmd is the commanded one",
+                      highlight=False, soft_wrap=True)
     for stop in report.end_stops:
         lo, hi = stop["range"]
         what = "tendon" if "tendon" in stop else "joint"

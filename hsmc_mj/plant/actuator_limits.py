@@ -26,37 +26,61 @@ import mujoco
 
 from ..errors import ModelError
 
-__all__ = ["ctrl_range"]
+__all__ = ["ctrl_range", "ctrl_limits", "binding_limits"]
 
 _JOINT_TRNS = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
 
 
-def ctrl_range(model: mujoco.MjModel) -> tuple[float, float] | None:
-    """[lo, hi] of ctrl that actuator 0 of ``model`` (a fixed-gain force actuator) applies
-    unclamped, or None without a limit: the intersection of clamps 1-4 (module docstring),
-    each divided by its scale (1, gain, gain, moment * gain). Raises ModelError for a joint's
-    ``actuatorfrcrange`` that is not a clamp of ctrl."""
-    lo, hi = -math.inf, math.inf
+def ctrl_limits(model: mujoco.MjModel) -> list[tuple[str, float, float]]:
+    """Each of MuJoCo's clamps 1-4 (module docstring) that acts on actuator 0 of ``model`` (a
+    fixed-gain force actuator), as ``(what, lo, hi)`` in units of ctrl: its bounds divided by
+    its scale (1, gain, gain, moment * gain). ``what`` names it as the model does:
+    ``ctrlrange``, ``forcerange``, ``tendon 'T' actuatorfrcrange``, ``joint 'J' actuatorfrcrange``.
+    Raises ModelError for a joint's ``actuatorfrcrange`` that is not a clamp of ctrl."""
+    out: list[tuple[str, float, float]] = []
 
-    def narrow(a: float, b: float, scale: float) -> None:
-        nonlocal lo, hi
-        if scale == 0.0:
-            return
-        a, b = sorted((a / scale, b / scale))
-        lo, hi = max(lo, a), min(hi, b)
+    def add(what: str, a: float, b: float, scale: float) -> None:
+        if scale != 0.0:
+            lo, hi = sorted((a / scale, b / scale))
+            out.append((what, float(lo), float(hi)))
 
     clamps_ctrl = not model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)
     if model.actuator_ctrllimited[0] and clamps_ctrl:
-        narrow(*model.actuator_ctrlrange[0], 1.0)
+        add("ctrlrange", *model.actuator_ctrlrange[0], 1.0)
     gain = float(model.actuator_gainprm[0, 0])
     if model.actuator_forcelimited[0]:
-        narrow(*model.actuator_forcerange[0], gain)
+        add("forcerange", *model.actuator_forcerange[0], gain)
     trn, target = int(model.actuator_trntype[0]), int(model.actuator_trnid[0, 0])
     if trn == int(mujoco.mjtTrn.mjTRN_TENDON) and model.tendon_actfrclimited[target]:
-        narrow(*model.tendon_actfrcrange[target], gain)
+        add(f"tendon {_name(model, mujoco.mjtObj.mjOBJ_TENDON, target)!r} actuatorfrcrange",
+            *model.tendon_actfrcrange[target], gain)
     for joint, moment in _limited_joint_moments(model):
-        narrow(*model.jnt_actfrcrange[joint], moment * gain)
-    return None if (lo, hi) == (-math.inf, math.inf) else (float(lo), float(hi))
+        add(f"joint {_name(model, mujoco.mjtObj.mjOBJ_JOINT, joint)!r} actuatorfrcrange",
+            *model.jnt_actfrcrange[joint], moment * gain)
+    return out
+
+
+def ctrl_range(model: mujoco.MjModel) -> tuple[float, float] | None:
+    """[lo, hi] of ctrl that actuator 0 of ``model`` applies unclamped, or None without a
+    limit: the intersection of its clamps (:func:`ctrl_limits`)."""
+    limits = ctrl_limits(model)
+    if not limits:
+        return None
+    return max(lo for _, lo, _ in limits), min(hi for _, _, hi in limits)
+
+
+def binding_limits(model: mujoco.MjModel) -> tuple[list[str], list[str]]:
+    """The clamps (:func:`ctrl_limits`) that set the low and the high end of
+    :func:`ctrl_range`: what MuJoCo's clamp of u is, side by side."""
+    limits = ctrl_limits(model)
+    bounds = ctrl_range(model)
+    if bounds is None:
+        return [], []
+    return ([w for w, lo, _ in limits if lo == bounds[0]], [w for w, _, hi in limits if hi == bounds[1]])
+
+
+def _name(model: mujoco.MjModel, kind, index: int) -> str:
+    return mujoco.mj_id2name(model, kind, index) or f"#{index}"
 
 
 def _limited_joint_moments(model: mujoco.MjModel) -> list[tuple[int, float]]:
