@@ -20,8 +20,6 @@ refused (:class:`~hsmc_mj.errors.ModelError`) with the limit to use instead.
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 
 from ..errors import ModelError
