@@ -310,7 +310,9 @@ def test_a_run_that_reaches_a_joints_end_stop_says_where_and_when(tmp_path, cli)
     report = json.loads((tmp_path / "r.json").read_text())
     [stop] = report["end_stops"]
     assert stop["joint"] == "slider" and stop["range"] == [-1.8, 1.8] and abs(stop["extreme"]) > 1.8
-    assert f"joint 'slider' reached its range [-1.8, 1.8] at t = {stop['t']:.4g} s" in said, said
+    assert stop["unit"] == "m"  # a slide's position
+    assert (f"joint 'slider' reached its range [-1.8, 1.8] m at t = {stop['t']:.4g} s (to {stop['extreme']:.4g} m)"
+            in said), said
     plant = Plant.from_file(report["resolved_scenario"]["plant"]["model"].replace(
         "dm_control:", str(Path(__import__("dm_control").__file__).parent) + "/"))
     model, data = plant.model, mujoco.MjData(plant.model)

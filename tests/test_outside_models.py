@@ -488,10 +488,10 @@ def test_a_run_that_reaches_a_tendons_range_says_where_and_when(tmp_path, cli):
     with open(tmp_path / "t.csv") as fh:
         rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
     first = next(k for k, r in enumerate(rows) if limit_active(r))  # MuJoCo's own: the cable goes taut
-    assert stops == [{"tendon": "cable", "range": [-0.02, 0.02], "t": rows[first]["t"],
+    assert stops == [{"tendon": "cable", "range": [-0.02, 0.02], "unit": "m", "t": rows[first]["t"],
                       "extreme": stops[0]["extreme"]}] and abs(stops[0]["extreme"]) >= 0.02, stops
     said = " ".join(done.stdout.split())
-    assert f"tendon 'cable' reached its range [-0.02, 0.02] at t = {rows[first]['t']:.4g} s" in said, said
+    assert f"tendon 'cable' reached its range [-0.02, 0.02] m at t = {rows[first]['t']:.4g} s" in said, said
 
 
 @pytest.mark.parametrize("controller", ["{type: lqr, Q: [1, 1, 10, 1], R: 0.01}",

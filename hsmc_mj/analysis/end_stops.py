@@ -10,12 +10,15 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from ..plant.model import over_hinges
+
 __all__ = ["end_stops"]
 
 
 def end_stops(plant, trajectory) -> list[dict]:
     """One entry per limited joint, then per limited tendon, whose range the rows reached:
-    ``{"joint" (or "tendon"), "range", "t", "extreme"}``, the first row's time at which its
+    ``{"joint" (or "tendon"), "range", "unit", "t", "extreme"}`` (``unit``: of the range and the
+    extreme, m or rad), the first row's time at which its
     position (q_j, or the tendon's length) was at or beyond its range (within its margin, where
     MuJoCo's limit constraint becomes active) and the farthest value. q = T^-1 x over the rows'
     positions (``trajectory.x[:, 0::2]``, control-step rows and the end row)."""
@@ -47,7 +50,15 @@ def _reached(model, obj, what: str, i: int, bounds, margin, values: np.ndarray, 
         return []
     name = mujoco.mj_id2name(model, obj, i) or f"#{i}"
     far = values[np.argmax(np.abs(values))]
-    return [{what: name, "range": [lo, hi], "t": float(t[hit[0]]), "extreme": float(far)}]
+    return [{what: name, "range": [lo, hi], "unit": _unit(model, what, i), "t": float(t[hit[0]]), "extreme": float(far)}]
+
+
+def _unit(model, what: str, i: int) -> str:
+    """The unit of a joint's position or a tendon's length, of its range: m for a slide and a
+    tendon, rad for a hinge and a fixed tendon over hinges (a sum of coef * angle)."""
+    if what == "joint":
+        return "m" if int(model.jnt_type[i]) == int(mujoco.mjtJoint.mjJNT_SLIDE) else "rad"
+    return "rad" if over_hinges(model, i) else "m"
 
 
 def _tendon_lengths(model, q: np.ndarray) -> np.ndarray:

@@ -123,9 +123,10 @@ def print_summary(report: Report, console: Console) -> None:
     for stop in report.end_stops:
         lo, hi = stop["range"]
         what = "tendon" if "tendon" in stop else "joint"
-        console.print(f"{what} {stop[what]!r} reached its range [{lo:g}, {hi:g}] at t = {stop['t']:.4g} s (to "
-                      f"{stop['extreme']:.4g}): MuJoCo's end stop acted there, a constraint force that f and b of "
-                      "eq. (1) do not include", highlight=False)
+        unit = stop["unit"]
+        console.print(f"{what} {stop[what]!r} reached its range [{lo:g}, {hi:g}] {unit} at t = {stop['t']:.4g} s (to "
+                      f"{stop['extreme']:.4g} {unit}): MuJoCo's end stop acted there, a constraint force that f and b "
+                      "of eq. (1) do not include", highlight=False)
     def expectations(with_source: bool) -> Table:
         et = Table(title="expectations", show_edge=False)
         et.add_column("check", overflow="fold")

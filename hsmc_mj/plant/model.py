@@ -218,7 +218,7 @@ def input_facts(model: mujoco.MjModel) -> dict:
 _JOINT_TRANSMISSIONS = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
 
 
-def _over_hinges(model: mujoco.MjModel, tendon: int) -> bool:
+def over_hinges(model: mujoco.MjModel, tendon: int) -> bool:
     """Whether a tendon is a fixed one over hinges alone: its length is in radians (times its
     coefficients), so the force along it is a torque [N m]."""
     wraps = range(int(model.tendon_adr[tendon]), int(model.tendon_adr[tendon] + model.tendon_num[tendon]))
@@ -238,7 +238,7 @@ def _transmission_scale(model: mujoco.MjModel) -> tuple[str, str, float | None]:
         hinge = int(model.jnt_type[model.actuator_trnid[0, 0]]) == _HINGE
         return "joint", "torque" if hinge else "force", float(gear[0])
     if trn == int(mujoco.mjtTrn.mjTRN_TENDON):
-        return "tendon", "torque" if _over_hinges(model, int(model.actuator_trnid[0, 0])) else "force", float(gear[0])
+        return "tendon", "torque" if over_hinges(model, int(model.actuator_trnid[0, 0])) else "force", float(gear[0])
     if trn != int(mujoco.mjtTrn.mjTRN_SITE):
         return "crank", "force", float(gear[0])
     force, torque = gear[:3], gear[3:]
