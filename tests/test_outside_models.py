@@ -116,6 +116,17 @@ def test_an_actuator_whose_force_is_not_gain_times_ctrl_is_refused_by_name_and_a
     assert "actuator 'push'" in said and attribute in said and "<motor>" in said, said
 
 
+@pytest.mark.parametrize("attribute", ["ctrlrange", "forcerange"])
+def test_an_actuator_range_written_high_before_low_is_refused(tmp_path, cli, attribute):
+    """MuJoCo (its limited attribute left at 'auto') takes a range written high before low as
+    no limit: its own actuator force at ctrl 100 is 100, unclamped. The run went on unclamped,
+    where the model's author meant +-5; it is refused, naming the actuator and the range."""
+    model = model_file(tmp_path, "reversed", f'<motor name="push" joint="slider" {attribute}="5 -5"/>')
+    assert actuator_force(model, 100.0)[0] == 100.0  # MuJoCo's own: no clamp
+    said = refusal(cli, tmp_path, model)
+    assert f"actuator 'push' has {attribute} \"5 -5\", low above high" in said and '"-5 5"' in said, said
+
+
 def test_two_actuators_are_refused_by_their_names(tmp_path, cli):
     model = model_file(tmp_path, "two", MOTOR + '<motor name="twist" joint="hinge"/>')
     said = refusal(cli, tmp_path, model)

@@ -331,6 +331,20 @@ def _check_actuator(model: mujoco.MjModel) -> None:
     if 0 <= group < 31 and model.opt.disableactuator & (1 << group):
         raise ModelError(f"the model's <option actuatorgroupdisable> disables actuator group {group}, which {what} is "
                          "in: MuJoCo never applies it, so no u would reach the plant; remove the group from actuatorgroupdisable")
+    _check_reversed_ranges(model, what)
+
+
+def _check_reversed_ranges(model: mujoco.MjModel, what: str) -> None:
+    """Refuse an actuator range written high before low: MuJoCo's ``ctrllimited`` and
+    ``forcelimited`` default ("auto") take such a range as no limit at all (and ``true``
+    refuses it), so a model meant to clamp u at +-5 ran unclamped, reported as it ran."""
+    for attr, limited, bounds in (("ctrlrange", model.actuator_ctrllimited[0], model.actuator_ctrlrange[0]),
+                                  ("forcerange", model.actuator_forcelimited[0], model.actuator_forcerange[0])):
+        lo, hi = (float(v) for v in bounds)
+        if not limited and lo > hi:
+            raise ModelError(f"{what} has {attr} \"{lo:g} {hi:g}\", low above high: MuJoCo takes it as no limit at "
+                             f"all (its {attr.replace('range', 'limited')} 'auto'), so u would not be clamped; write it "
+                             f"\"{hi:g} {lo:g}\", or remove it for no limit")
 
 
 #: what an equality constraint of each kind ties, where its ``eq_objtype`` does not say
