@@ -562,3 +562,30 @@ def test_a_joint_range_under_a_site_actuator_is_refused_saying_it_is_a_sites(tmp
     np.testing.assert_array_equal(actuator_force(path, 1.0), actuator_force(path, 1.0, qpos=(0.3, 0.5)))
     said = refusal(cli, tmp_path, path)
     assert "joint 'slider'" in said and "acts at a site" in said and "forcerange" in said, said
+
+
+def test_a_mass_perturbation_of_a_body_whose_geoms_give_its_mass(tmp_path, cli):
+    """plant.perturb.mass on a body without <inertial> (its geoms give its mass, as here) was
+    refused. It is now the body MuJoCo compiles when the geom's mass is s times: the
+    reference is MuJoCo's own compile of the file with pole's geom mass 0.2 -> 0.3."""
+    from hsmc_mj.plant.perturbation import Perturbation, perturbed_model
+
+    path = model_file(tmp_path, "geoms")
+    mine = perturbed_model(path, Perturbation(mass={"pole": 1.5}))
+    heavier = tmp_path / "heavier.xml"
+    heavier.write_text(path.read_text().replace('size="0.02" mass="0.2"', 'size="0.02" mass="0.3"'))
+    reference = mujoco.MjModel.from_xml_path(str(heavier))
+    for name in ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_subtreemass"):
+        np.testing.assert_allclose(getattr(mine, name), getattr(reference, name), rtol=1e-12, atol=1e-15, err_msg=name)
+    done = cli("run", scenario_file(tmp_path, path), "--set", "plant.perturb.mass.pole=1.5", "--record", "none")
+    assert done.returncode in (0, 1), done.stdout + done.stderr  # runs (no refusal, exit 2)
+
+
+def test_a_mass_perturbation_where_the_geoms_override_any_inertial_is_refused(tmp_path, cli):
+    path = model_file(tmp_path, "fromgeom")
+    path.write_text(path.read_text().replace('<compiler autolimits="true"/>',
+                                             '<compiler autolimits="true" inertiafromgeom="true"/>'))
+    done = cli("validate", scenario_file(tmp_path, path), "--set", "plant.perturb.mass.pole=1.5")
+    said = " ".join(done.stderr.split())
+    assert done.returncode == 2 and "plant.perturb.mass.pole" in said and 'inertiafromgeom="true"' in said, said
+    assert "Traceback" not in said

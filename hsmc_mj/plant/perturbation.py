@@ -3,7 +3,8 @@
 The controller keeps the nominal (unperturbed) model; only the stepped plant changes. Every
 change is made on dm_control's ``mjcf`` element tree, never on the XML text:
 
-* ``mass: {body: s}``        m <- s m and the inertia tensor I <- s I (same shape, same density map)
+* ``mass: {body: s}``        m <- s m and the inertia tensor I <- s I (same shape, same density map;
+                             a body without ``<inertial>`` as if each geom's density were s times)
 * ``length: {body: s}``      the body's extent scales by s: its ``<inertial>`` pos, its geoms'
                              pos/fromto, its sites and its child bodies' positions move together,
                              and I <- s^2 I (mass kept; a thin rod's m l^2 / 12 scales with l^2)
@@ -102,10 +103,30 @@ def _scale_mass(inertial, s: float) -> None:
     _scale_inertia(inertial, s)
 
 
+def _mass_properties(root, body, key: str):
+    """``body``'s ``<inertial>``; for a body whose mass MuJoCo infers from its geoms (no
+    ``<inertial>``), one made from what MuJoCo compiles for it (pos, quat, mass and principal
+    inertia of the nominal tree), so that m <- s m, I <- s I scales it as scaling every
+    geom's density by s would. Where the compiler takes the mass from the geoms even over an
+    ``<inertial>`` (``inertiafromgeom="true"``), PerturbationError."""
+    if body.inertial is not None:
+        return body.inertial
+    if str(root.compiler.inertiafromgeom).lower() == "true":
+        raise PerturbationError(key, f"body {body.name!r} takes its mass from its geoms (<compiler "
+                                "inertiafromgeom=\"true\"> overrides any <inertial>): set its geoms' density or "
+                                "mass instead, or remove inertiafromgeom=\"true\"")
+    model = mujoco.MjModel.from_xml_string(root.to_xml_string(), assets=root.get_assets())
+    compiled = model.body(body.full_identifier)
+    body.add("inertial", pos=compiled.ipos.copy(), quat=compiled.iquat.copy(), mass=float(compiled.mass[0]),
+             diaginertia=compiled.inertia.copy())
+    return body.inertial
+
+
 def apply(root, p: Perturbation, prefix: str = "plant.perturb"):
     """Apply ``p`` to the element tree in place (and return it)."""
     for name, s in p.mass.items():
-        _scale_mass(_inertial(_find(root, "body", name, f"{prefix}.mass.{name}"), f"{prefix}.mass.{name}"), s)
+        key = f"{prefix}.mass.{name}"
+        _scale_mass(_mass_properties(root, _find(root, "body", name, key), key), s)
     for name, s in p.length.items():
         key = f"{prefix}.length.{name}"
         body = _find(root, "body", name, key)
@@ -209,9 +230,9 @@ def _mass_perturbed(path: Path, mass: dict[str, float], prefix: str) -> mujoco.M
     except (OSError, ValueError):
         return None
     for name in mass:  # the same checks, and errors, as apply's
-        element = _inertial(_find(root, "body", name, f"{prefix}.mass.{name}"), f"{prefix}.mass.{name}")
-        if element.fullinertia is not None or element.diaginertia is None:
-            return None
+        element = _find(root, "body", name, f"{prefix}.mass.{name}").inertial
+        if element is None or element.fullinertia is not None or element.diaginertia is None:
+            return None  # mass from the geoms, or a full tensor: the PyMJCF way
     spec = base.copy()
     for name, s in mass.items():
         body = spec.body(name)
