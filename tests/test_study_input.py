@@ -327,3 +327,33 @@ def test_tunes_default_cost_is_the_ise_of_what_the_plant_holds_at_0(tmp_path, ba
     named_plan.validate()
     assert named_plan.fingerprint == plan.fingerprint
 
+
+
+def test_sweep_and_tune_take_set_as_the_studys_own(tmp_path):
+    """`sweep --set` and `tune --set` add to the study's set: (every run's scenario), the
+    command line's value over the file's; the study's identity includes them, so a --resume
+    without the same --set is refused, and one with it has nothing left to run."""
+    import pyarrow.parquet as pq
+
+    from conftest import run_cli
+
+    study = tmp_path / "s.yaml"
+    study.write_text(yaml.safe_dump({"name": "s", "base": BASE, "seed": 3, "set": {"timing.duration": 2.0, "expect": {}},
+                                     "axes": [{"key": "initial_state.0", "values": [0.05, 0.1]}]}, sort_keys=False))
+    out = tmp_path / "out"
+    done = run_cli("sweep", study, "--out", out, "--jobs", "1", "--no-progress", "--set", "timing.duration=0.1")
+    assert done.returncode == 0, done.stdout + done.stderr
+    rows = pq.read_table(out / "runs").to_pylist()
+    assert len(rows) == 2 and all(r["end_time"] == pytest.approx(0.1) for r in rows), rows  # not the file's 2 s
+    again = run_cli("sweep", study, "--out", out, "--jobs", "1", "--no-progress", "--resume")
+    assert again.returncode == 2 and "Traceback" not in again.stderr, again.stdout + again.stderr
+    same = run_cli("sweep", study, "--out", out, "--jobs", "1", "--no-progress", "--resume", "--set", "timing.duration=0.1")
+    assert same.returncode == 0 and "ran 0 runs" in same.stdout, same.stdout + same.stderr
+    bad = run_cli("sweep", study, "--out", tmp_path / "bad", "--set", "timing.duration")
+    assert bad.returncode == 2 and "--set timing.duration: expected key.path=value" in " ".join(bad.stderr.split()), bad.stderr
+    tune = tune_study(tmp_path, name="t", parameters={"controller.k": [0.5, 3.0]},
+                      optimizer={"method": "differential_evolution", "maxiter": 1, "popsize": 2})
+    tuned = run_cli("tune", tune, "--out", tmp_path / "tuned", "--jobs", "1", "--set", "timing.duration=0.03")
+    assert tuned.returncode == 0, tuned.stdout + tuned.stderr
+    evaluations = pq.read_table(tmp_path / "tuned" / "evaluations").to_pylist()
+    assert evaluations and all(r["end_time"] == pytest.approx(0.03) for r in evaluations), evaluations

@@ -33,6 +33,29 @@ ResumeOption = Annotated[bool, typer.Option("--resume", help="Continue the study
 OverwriteOption = Annotated[bool, typer.Option("--overwrite", help="Discard the results already in --out.")]
 
 
+StudySetOption = Annotated[
+    Optional[list[str]],
+    typer.Option("--set", "-s", help="Add to the study's set: (every run's scenario): key.path=value, value read as "
+                 "YAML; the command line's value wins. Repeatable. Part of the study's identity (--resume needs the same)."),
+]
+
+
+def with_sets(study, overrides: list[str] | None):
+    """``study`` with each ``--set key=value`` added to its ``set:`` (the command line's
+    value over the file's), as if the file said it: every run's scenario gets it, and the
+    study's identity (what --resume compares) includes it."""
+    if not overrides:
+        return study
+    from ..scenario.compose import parse_override
+
+    sets = dict(study.set)
+    for assignment in overrides:
+        key, value = parse_override(assignment)
+        sets.pop(key, None)  # in the order given, after the file's
+        sets[key] = value
+    return study.model_copy(update={"set": sets})
+
+
 def _default_out(name: str) -> Path:
     return Path("study-results") / name
 
@@ -140,6 +163,7 @@ def sweep(
     figure: Annotated[Optional[Path], path_option("--figure", "file", help="ROA studies: also copy the map here (e.g. docs/figures/roa_paper.png).")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="No live progress bar.")] = False,
     part_rows: Annotated[int, typer.Option("--part-rows", min=1, help="Rows per results part file (also written every 10 s): a killed study loses at most the runs of one part.")] = 256,
+    overrides: StudySetOption = None,
 ) -> None:
     """Run a study: every point of its axes, one row per run in --out/runs, then a summary
     (success rate with a 95% Wilson interval, percentiles, CVaR of the worst 10%), for
@@ -153,8 +177,9 @@ def sweep(
     from ..studies.schema import load_study
 
     if is_class_study(study_file):
-        return _class_sweep(study_file, jobs, executor, address, out, figure, no_progress)
+        return _class_sweep(study_file, jobs, executor, address, out, figure, no_progress, overrides)
     study, path = load_study(study_file)
+    study = with_sets(study, overrides)
     if study.type == "tune":
         raise ScenarioError(str(path), "type", "a tune study runs with `hsmc-mj tune`")
     if resume and overwrite:
@@ -213,7 +238,8 @@ def class_table(header: list[str], cells: list[list[str]], width: int) -> list:
     return out
 
 
-def _class_sweep(study_file: Path, jobs, executor: str, address, out, figure, no_progress: bool) -> None:
+def _class_sweep(study_file: Path, jobs, executor: str, address, out, figure, no_progress: bool,
+                 overrides: list[str] | None = None) -> None:
     """``type: class``: the class table (:mod:`hsmc_mj.studies.class_benchmark`)."""
     import shlex
     import time
@@ -223,9 +249,10 @@ def _class_sweep(study_file: Path, jobs, executor: str, address, out, figure, no
     from ..studies.class_benchmark import STABILIZED, load_class_study, run_class_study, runs_in, table_cells, write_outputs
     from ..studies.executors import make_executor
 
-    study = load_class_study(study_file)
-    # the command that writes the same files: --out where it was given (the default folder otherwise)
+    study = with_sets(load_class_study(study_file), overrides)
+    # the command that writes the same files: its --set, and --out where it was given (the default folder otherwise)
     command = "hsmc-mj sweep " + shlex.quote(str(study_file)) + "".join(
+        f" --set {shlex.quote(a)}" for a in overrides or []) + "".join(
         f" {flag} {shlex.quote(str(value))}" for flag, value in (("--out", out), ("--figure", figure)) if value)
     out = out or _default_out(study.name)
     if figure is not None:
@@ -255,6 +282,7 @@ def tune(
     fmt: Annotated[str, typer.Option("--format", help="auto | parquet | csv, for the evaluations.")] = "auto",
     resume: ResumeOption = False,
     overwrite: OverwriteOption = False,
+    overrides: StudySetOption = None,
 ) -> None:
     """Search the controller's gains: minimize ISE plus a force penalty, subject to no
     divergence and a force bound, with scipy.optimize; candidates run on the same executors."""
@@ -263,6 +291,7 @@ def tune(
     from ..studies.tune import cost_said, run_tune
 
     study, path = load_study(study_file)
+    study = with_sets(study, overrides)
     if study.type != "tune":
         raise ScenarioError(str(path), "type", "`hsmc-mj tune` needs a study of type: tune")
     if resume and overwrite:

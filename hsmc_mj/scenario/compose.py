@@ -116,10 +116,9 @@ def _read_yaml(path: Path, chain: tuple[Path, ...] = (), files: list[Path] | Non
     return raw
 
 
-def apply_override(raw: dict, assignment: str, source: str) -> None:
-    """Apply ``key.path=value`` (value read as YAML) to the raw scenario mapping in place.
-
-    Errors name ``--set`` and the assignment (not the scenario file: the file is fine)."""
+def parse_override(assignment: str) -> tuple[str, Any]:
+    """``key.path=value`` as (key path, value read as YAML); ScenarioError naming ``--set``
+    and the assignment where it is not one."""
     key, sep, text = assignment.partition("=")
     key = key.strip()
     where = f"--set {excerpt(assignment, 120)[1:-1]}"
@@ -139,6 +138,17 @@ def apply_override(raw: dict, assignment: str, source: str) -> None:
         if len(text) > MAX_YAML_BYTES or any(w in str(exc) for w in ("expands to", "deeper than", "recursive", "given twice")):
             raise ScenarioError(where, key, f"the value is {exc}") from None
         value = text
+    return key, value
+
+
+def apply_override(raw: dict, assignment: str, source: str) -> None:
+    """Apply ``key.path=value`` (value read as YAML, :func:`parse_override`) to the raw
+    scenario mapping in place.
+
+    Errors name ``--set`` and the assignment (not the scenario file: the file is fine)."""
+    key, value = parse_override(assignment)
+    where = f"--set {excerpt(assignment, 120)[1:-1]}"
+    parts = key.split(".")
     node: Any = raw
     for i, part in enumerate(parts):
         last = i == len(parts) - 1
