@@ -589,3 +589,21 @@ def test_a_mass_perturbation_where_the_geoms_override_any_inertial_is_refused(tm
     said = " ".join(done.stderr.split())
     assert done.returncode == 2 and "plant.perturb.mass.pole" in said and 'inertiafromgeom="true"' in said, said
     assert "Traceback" not in said
+
+
+def test_a_run_says_where_mujoco_applies_dry_friction(tmp_path, cli):
+    """frictionloss is a constraint force of MuJoCo's that f and b leave out: a run says where
+    (the joint, its bound and unit, from MuJoCo's compiled dof_frictionloss) and the paper's
+    model, which has none, says nothing of it."""
+    path = model_file(tmp_path, "rough")
+    path.write_text(path.read_text().replace('type="hinge" axis="0 1 0"', 'type="hinge" axis="0 1 0" frictionloss="0.05"'))
+    assert mujoco.MjModel.from_xml_path(str(path)).dof_frictionloss.tolist() == [0.0, 0.05]
+    done = cli("run", scenario_file(tmp_path, path), "--set", "plant.perturb.rail_friction=0.3", "--record", "none")
+    said = " ".join(done.stdout.split())
+    assert done.returncode in (0, 1), said + done.stderr
+    assert ("MuJoCo applies dry friction (frictionloss) at joint 'slider' (0.3 N), joint 'hinge' (0.05 N m): a "
+            "constraint force that f and b of eq. (1) do not include") in said, said
+    from conftest import SCENARIOS
+
+    paper = cli("run", SCENARIOS / "paper_fig3.yaml", "--set", "timing.duration=0.05", "--record", "none")
+    assert paper.returncode in (0, 1) and "dry friction" not in paper.stdout, paper.stdout

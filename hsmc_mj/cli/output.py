@@ -17,7 +17,7 @@ from ..errors import ScenarioError
 from ..kinds.plugin_errors import COMPILE_HINT, where  # noqa: F401  (COMPILE_HINT: its old home)
 from ..base.fileio import write_atomic
 from ..analysis.metrics import ise_keys, metric_unit
-from ..plant.model import input_quantity, state_names
+from ..plant.model import dry_friction, input_quantity, state_names
 from ..scenario.runner import Report
 
 __all__ = ["print_summary", "print_sourced", "write_json", "write_trajectory_csv", "trajectory_columns", "atomic_write"]
@@ -120,6 +120,11 @@ def print_summary(report: Report, console: Console) -> None:
         console.print(f"u is what the actuator applied (its ctrl): the model clamps it to [{bounds[0]:g}, {bounds[1]:g}] "
                       f"({_binding(report.setup.stepped_plant.model)}); u_cmd is the commanded one",
                       highlight=False, soft_wrap=True)
+    friction = dry_friction(report.setup.stepped_plant.model)
+    if friction:
+        where = ", ".join(f"{what} ({loss:g} {unit})" for what, loss, unit in friction)
+        console.print(f"MuJoCo applies dry friction (frictionloss) at {where}: a constraint force that f and b of "
+                      "eq. (1) do not include", highlight=False, soft_wrap=True)
     for stop in report.end_stops:
         lo, hi = stop["range"]
         what = "tendon" if "tendon" in stop else "joint"

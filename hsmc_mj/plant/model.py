@@ -37,7 +37,7 @@ from ..errors import ModelError
 from .model_checks import check_model_files, non_finite_fields
 from .actuator_limits import ctrl_range
 
-__all__ = ["Plant", "state_names", "Sparse", "sparse_rows", "paper_state", "joint_state", "sparse_matvec", "input_quantity", "input_facts"]
+__all__ = ["Plant", "state_names", "Sparse", "sparse_rows", "paper_state", "joint_state", "sparse_matvec", "input_quantity", "input_facts", "dry_friction"]
 
 
 class Sparse(list):
@@ -213,6 +213,26 @@ def input_facts(model: mujoco.MjModel) -> dict:
     clamps it, :func:`hsmc_mj.plant.actuator_limits.ctrl_range`; None without a limit)."""
     bounds = ctrl_range(model)
     return {"input": input_quantity(model), "actuator_range": None if bounds is None else list(bounds)}
+
+
+def dry_friction(model: mujoco.MjModel) -> list[tuple[str, float, str]]:
+    """The joints' and tendons' dry friction MuJoCo applies (``frictionloss`` > 0), as
+    (``joint 'NAME'`` or ``tendon 'NAME'``, the friction force's bound, its unit): a
+    constraint force, which f and b of eq. (1) do not include (MuJoCo's bias and passive
+    forces leave it out)."""
+    out = []
+    for j in range(model.njnt):
+        loss = float(model.dof_frictionloss[model.jnt_dofadr[j]])
+        if loss > 0.0:
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
+            unit = "N" if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE) else "N m"
+            out.append((f"joint {name!r}", loss, unit))
+    for k in range(model.ntendon):
+        loss = float(model.tendon_frictionloss[k])
+        if loss > 0.0:
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_TENDON, k) or f"#{k}"
+            out.append((f"tendon {name!r}", loss, "N m" if over_hinges(model, k) else "N"))
+    return out
 
 
 _JOINT_TRANSMISSIONS = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
