@@ -122,8 +122,8 @@ def print_summary(report: Report, console: Console) -> None:
                       highlight=False, soft_wrap=True)
     friction = dry_friction(report.setup.stepped_plant.model)
     if friction:
-        where = ", ".join(f"{what} ({loss:g} {unit})" for what, loss, unit in friction)
-        console.print(f"MuJoCo applies dry friction (frictionloss) at {where}: a constraint force that f and b of "
+        at = ", ".join(f"{what} ({loss:g} {unit})" for what, loss, unit in friction)
+        console.print(f"MuJoCo applies dry friction (frictionloss) at {at}: a constraint force that f and b of "
                       "eq. (1) do not include", highlight=False, soft_wrap=True)
     for stop in report.end_stops:
         lo, hi = stop["range"]
