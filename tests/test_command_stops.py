@@ -588,7 +588,6 @@ def test_ending_a_busy_pool_waits_for_its_manager_thread(monkeypatch):
     pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"))
     pool.submit(time.sleep, 30)
     wait_until(lambda: pool._processes and all(p.is_alive() for p in pool._processes.values()), "the worker")
-    manager = pool._executor_manager_thread
+    manager, wakeup = pool._executor_manager_thread, pool._executor_manager_thread_wakeup
     end_pool(pool)
-    assert not manager.is_alive()
-    assert all(wakeup._closed for wakeup in list(process._threads_wakeups.values()))
+    assert not manager.is_alive() and wakeup._closed  # (this pool's: others of the worker are their tests')
