@@ -10,7 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ..plant.model import over_hinges
+from ..plant.objects import angular, object_name
 
 __all__ = ["end_stops"]
 
@@ -48,17 +48,15 @@ def _reached(model, obj, what: str, i: int, bounds, margin, values: np.ndarray, 
     hit = np.flatnonzero((values <= lo + float(margin)) | (values >= hi - float(margin)))
     if not hit.size:
         return []
-    name = mujoco.mj_id2name(model, obj, i) or f"#{i}"
+    name = object_name(model, obj, i)
     far = values[np.argmax(np.abs(values))]
     return [{what: name, "range": [lo, hi], "unit": _unit(model, what, i), "t": float(t[hit[0]]), "extreme": float(far)}]
 
 
 def _unit(model, what: str, i: int) -> str:
-    """The unit of a joint's position or a tendon's length, of its range: m for a slide and a
-    tendon, rad for a hinge and a fixed tendon over hinges (a sum of coef * angle)."""
-    if what == "joint":
-        return "m" if int(model.jnt_type[i]) == int(mujoco.mjtJoint.mjJNT_SLIDE) else "rad"
-    return "rad" if over_hinges(model, i) else "m"
+    """The unit of a joint's position or a tendon's length, of its range: rad where it is an
+    angle (:func:`hsmc_mj.plant.objects.angular`), else m."""
+    return "rad" if angular(model, what, i) else "m"
 
 
 def _tendon_lengths(model, q: np.ndarray) -> np.ndarray:

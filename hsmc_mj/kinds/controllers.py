@@ -14,6 +14,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from ..errors import OutsideClass, ScenarioError
+from ..plant.objects import object_name
 from .registry import BuildContext, register
 from ..base.config import PAPER, NonNegative, Number, Part, Pole, Positive, SwitchingConfig, rectangular
 
@@ -132,7 +133,7 @@ def _origin_at_rest(plant, source: str, tol: float = 1e-8) -> None:
     if np.linalg.norm(left) <= tol * max(1.0, float(np.linalg.norm(f))):
         return
     model = plant.model
-    refs = [f"joint {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f'#{j}'!r} has ref "
+    refs = [f"joint {object_name(model, mujoco.mjtObj.mjOBJ_JOINT, j)!r} has ref "
             f"{float(model.qpos0[model.jnt_qposadr[j]]):.4g}" for j in range(model.njnt)
             if model.qpos0[model.jnt_qposadr[j]] != 0.0]
     why = (f" ({', '.join(refs)}: MuJoCo draws the body at qpos = ref, so the pose in the file is not the origin)"

@@ -23,6 +23,7 @@ from __future__ import annotations
 import mujoco
 
 from ..errors import ModelError
+from .objects import object_name
 
 __all__ = ["ctrl_range", "ctrl_limits", "binding_limits"]
 
@@ -50,10 +51,10 @@ def ctrl_limits(model: mujoco.MjModel) -> list[tuple[str, float, float]]:
         add("forcerange", *model.actuator_forcerange[0], gain)
     trn, target = int(model.actuator_trntype[0]), int(model.actuator_trnid[0, 0])
     if trn == int(mujoco.mjtTrn.mjTRN_TENDON) and model.tendon_actfrclimited[target]:
-        add(f"tendon {_name(model, mujoco.mjtObj.mjOBJ_TENDON, target)!r} actuatorfrcrange",
+        add(f"tendon {object_name(model, mujoco.mjtObj.mjOBJ_TENDON, target)!r} actuatorfrcrange",
             *model.tendon_actfrcrange[target], gain)
     for joint, moment in _limited_joint_moments(model):
-        add(f"joint {_name(model, mujoco.mjtObj.mjOBJ_JOINT, joint)!r} actuatorfrcrange",
+        add(f"joint {object_name(model, mujoco.mjtObj.mjOBJ_JOINT, joint)!r} actuatorfrcrange",
             *model.jnt_actfrcrange[joint], moment * gain)
     return out
 
@@ -61,7 +62,11 @@ def ctrl_limits(model: mujoco.MjModel) -> list[tuple[str, float, float]]:
 def ctrl_range(model: mujoco.MjModel) -> tuple[float, float] | None:
     """[lo, hi] of ctrl that actuator 0 of ``model`` applies unclamped, or None without a
     limit: the intersection of its clamps (:func:`ctrl_limits`)."""
-    limits = ctrl_limits(model)
+    return _intersection(ctrl_limits(model))
+
+
+def _intersection(limits: list[tuple[str, float, float]]) -> tuple[float, float] | None:
+    """[the highest lo, the lowest hi] of the clamps, or None for none."""
     if not limits:
         return None
     return max(lo for _, lo, _ in limits), min(hi for _, _, hi in limits)
@@ -71,14 +76,10 @@ def binding_limits(model: mujoco.MjModel) -> tuple[list[str], list[str]]:
     """The clamps (:func:`ctrl_limits`) that set the low and the high end of
     :func:`ctrl_range`: what MuJoCo's clamp of u is, side by side."""
     limits = ctrl_limits(model)
-    bounds = ctrl_range(model)
+    bounds = _intersection(limits)
     if bounds is None:
         return [], []
     return ([w for w, lo, _ in limits if lo == bounds[0]], [w for w, _, hi in limits if hi == bounds[1]])
-
-
-def _name(model: mujoco.MjModel, kind, index: int) -> str:
-    return mujoco.mj_id2name(model, kind, index) or f"#{index}"
 
 
 def _limited_joint_moments(model: mujoco.MjModel) -> list[tuple[int, float]]:
@@ -98,7 +99,7 @@ def _limited_joint_moments(model: mujoco.MjModel) -> list[tuple[int, float]]:
         if arms is not None and len([a for a in arms.values() if a != 0.0]) == 1:
             out.append((j, gear * arms[j]))
             continue
-        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
+        name = object_name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
         how = ("its tendon also moves other joints" if arms is not None
                else _changing_arm(trn))
         raise ModelError(

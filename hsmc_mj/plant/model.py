@@ -36,6 +36,7 @@ from ..compilable import compilable
 from ..errors import ModelError
 from .model_checks import check_model_files, non_finite_fields
 from .actuator_limits import ctrl_range
+from .objects import angular, object_name
 
 __all__ = ["Plant", "state_names", "Sparse", "sparse_rows", "paper_state", "joint_state", "sparse_matvec", "input_quantity", "input_facts", "dry_friction"]
 
@@ -224,26 +225,17 @@ def dry_friction(model: mujoco.MjModel) -> list[tuple[str, float, str]]:
     for j in range(model.njnt):
         loss = float(model.dof_frictionloss[model.jnt_dofadr[j]])
         if loss > 0.0:
-            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
-            unit = "N" if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE) else "N m"
-            out.append((f"joint {name!r}", loss, unit))
+            name = object_name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
+            out.append((f"joint {name!r}", loss, "N m" if angular(model, "joint", j) else "N"))
     for k in range(model.ntendon):
         loss = float(model.tendon_frictionloss[k])
         if loss > 0.0:
-            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_TENDON, k) or f"#{k}"
-            out.append((f"tendon {name!r}", loss, "N m" if over_hinges(model, k) else "N"))
+            name = object_name(model, mujoco.mjtObj.mjOBJ_TENDON, k)
+            out.append((f"tendon {name!r}", loss, "N m" if angular(model, "tendon", k) else "N"))
     return out
 
 
 _JOINT_TRANSMISSIONS = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
-
-
-def over_hinges(model: mujoco.MjModel, tendon: int) -> bool:
-    """Whether a tendon is a fixed one over hinges alone: its length is in radians (times its
-    coefficients), so the force along it is a torque [N m]."""
-    wraps = range(int(model.tendon_adr[tendon]), int(model.tendon_adr[tendon] + model.tendon_num[tendon]))
-    return all(int(model.wrap_type[w]) == int(mujoco.mjtWrap.mjWRAP_JOINT)
-               and int(model.jnt_type[model.wrap_objid[w]]) == _HINGE for w in wraps)
 
 
 def _transmission_scale(model: mujoco.MjModel) -> tuple[str, str, float | None]:
@@ -255,10 +247,9 @@ def _transmission_scale(model: mujoco.MjModel) -> tuple[str, str, float | None]:
     if it is a rotation), or along several, its length; None for a wrench (force and torque)."""
     trn, gear = int(model.actuator_trntype[0]), np.array(model.actuator_gear[0], dtype=float)
     if trn in _JOINT_TRANSMISSIONS:
-        hinge = int(model.jnt_type[model.actuator_trnid[0, 0]]) == _HINGE
-        return "joint", "torque" if hinge else "force", float(gear[0])
+        return "joint", "torque" if angular(model, "joint", model.actuator_trnid[0, 0]) else "force", float(gear[0])
     if trn == int(mujoco.mjtTrn.mjTRN_TENDON):
-        return "tendon", "torque" if over_hinges(model, int(model.actuator_trnid[0, 0])) else "force", float(gear[0])
+        return "tendon", "torque" if angular(model, "tendon", model.actuator_trnid[0, 0]) else "force", float(gear[0])
     if trn != int(mujoco.mjtTrn.mjTRN_SITE):
         return "crank", "force", float(gear[0])
     force, torque = gear[:3], gear[3:]
@@ -301,7 +292,7 @@ def _coordinate_kinds(model: mujoco.MjModel, T: np.ndarray, names: list[str], ki
 
 def _actuator_name(model: mujoco.MjModel, i: int) -> str:
     """The actuator's name as the MJCF gives it, or ``#i`` for an unnamed one."""
-    return mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) or f"#{i}"
+    return object_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i)
 
 
 #: what a force actuator is, said in every refusal of one that is not
@@ -338,7 +329,7 @@ def _check_actuator(model: mujoco.MjModel) -> None:
             raise ModelError(f"{what} has {attr} {kind!r}: {why}; {_FORCE}")
     plugin = int(model.actuator_plugin[0])
     if plugin >= 0:
-        instance = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_PLUGIN, plugin) or f"#{plugin}"
+        instance = object_name(model, mujoco.mjtObj.mjOBJ_PLUGIN, plugin)
         raise ModelError(f"{what} is a plug-in actuator (instance {instance!r}): its force is what the plug-in "
                          f"computes (mujoco.pid's kp (ctrl - q), say), not gain * ctrl; {_FORCE}")
     if int(model.actuator_trntype[0]) == int(mujoco.mjtTrn.mjTRN_BODY):
@@ -381,7 +372,7 @@ def _check_equality(model: mujoco.MjModel) -> None:
     for e in np.flatnonzero(model.eq_active0):
         kind = mujoco.mjtEq(int(model.eq_type[e])).name.removeprefix("mjEQ_").lower()
         objtype = _EQ_OBJECTS.get(kind, mujoco.mjtObj(int(model.eq_objtype[e])))  # a connect/weld's: body or site
-        ties = [mujoco.mj_id2name(model, objtype, int(i)) or f"#{i}"
+        ties = [object_name(model, objtype, i)
                 for i in (model.eq_obj1id[e], model.eq_obj2id[e]) if int(i) >= 0]
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_EQUALITY, int(e))
         raise ModelError(
@@ -402,7 +393,7 @@ def _gravcomp_as_passive(model: mujoco.MjModel) -> None:
     together, a clamp of ctrl that moves with the state."""
     for j in np.flatnonzero(model.jnt_actgravcomp):
         if model.jnt_actfrclimited[j]:
-            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, int(j)) or f"#{j}"
+            name = object_name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
             raise ModelError(
                 f"joint {name!r} has actuatorgravcomp and an actuatorfrcrange: MuJoCo clamps the gravity "
                 "compensation and the actuator's force together, so the range of u it applies moves with the "
@@ -457,7 +448,7 @@ class Plant:
             kind = int(model.jnt_type[j])
             if kind not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
                 what = mujoco.mjtJoint(kind).name.removeprefix("mjJNT_").lower()
-                name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
+                name = object_name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
                 raise ModelError(f"joint {name!r} is a {what} joint, not a hinge or slide; only hinge and "
                                  "slide joints fit eq. (1)")
         if nq != nv:
