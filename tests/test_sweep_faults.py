@@ -251,3 +251,21 @@ def test_a_run_whose_plugin_crashes_in_native_code_says_where(tmp_path):
     assert "Fatal Python error: Segmentation fault" in proc.stderr, proc.stderr
     line = next(i for i, text in enumerate(NULL_READ.splitlines(), 1) if "string_at" in text)
     assert f'File "{law}", line {line} in compute' in proc.stderr, proc.stderr
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals as on Linux")
+def test_a_recorded_run_that_crashes_in_native_code_leaves_no_file(tmp_path):
+    """A recording is complete or absent, even when its run dies of SIGSEGV: the writer
+    processes (forked at start-up, importing their formats) see their parent gone and remove
+    their hidden temporary files. Right after the crash the .rrd's may still be there (its
+    writer is still importing Rerun): it must be gone once the writer has ended."""
+    law = tmp_path / "null_read.py"
+    law.write_text(NULL_READ)
+    scenario = tmp_path / "crash.yaml"
+    scenario.write_text(yaml.safe_dump({"extends": FIG3, "name": "crash", "timing": {"duration": 0.2}, "expect": {},
+                                        "controller": {"type": "python", "target": f"{law}:NullRead"}}))
+    out = tmp_path / "out"
+    proc = run_cli("run", scenario, "--out", out, "--record", "rrd,mcap")
+    assert proc.returncode == -11, proc.stderr
+    wait_until(lambda: out.is_dir() and not any(out.iterdir()), f"the writers to remove their files from {out}",
+               timeout=60)
