@@ -1,5 +1,5 @@
 """A pool that outlives stops at every point of its waits (run as a script by
-tests/test_executor_stops.py).
+tests/test_command_stops.py).
 
 With the command's stop handlers installed (``stops.raise_on_stop``), ``ProcessExecutor.imap``
 is consumed under a trace function that calls the SIGHUP handler at the k-th bytecode the

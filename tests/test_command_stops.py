@@ -289,15 +289,63 @@ def test_tune_stops_on_sigterm_and_leaves_no_worker(tmp_path):
     path.write_text(yaml.safe_dump(study))
     out = tmp_path / "out"
     cmd = Command(tmp_path, "tune", path, "--jobs", "2", "--out", out)
-    evaluations = out / "evaluations"
-    cmd.wait_for("a first evaluation on disk",
-                 lambda: evaluations.is_dir() and any(p.name.startswith("part-") for p in evaluations.iterdir()))
+    # its search running: the second of ~16 generations (then its population has converged).
+    # A first part on disk was no sign of it: parts are written every 256 rows or 10 s, so on
+    # a fast machine the first one was the search's last, and the signal came as it ended.
+    cmd.wait_for("the search's second generation", lambda: "generation 2:" in cmd.stdout.read_text())
     cmd.send(signal.SIGTERM)
     code, stdout, err = cmd.finish()
     assert code == 143, err
-    assert "interrupted (SIGTERM)" in err and "Traceback" not in err
+    assert "interrupted (SIGTERM): the finished runs are kept; continue with --resume" in err, err
+    assert "Traceback" not in err
+    assert any(p.name.startswith("part-") for p in (out / "evaluations").iterdir())
+    assert json.loads((out / "tune.json").read_text())["message"] == "interrupted"
     assert not _temporary(out)
     cmd.assert_nothing_left()
+
+
+#: runs ``hsmc-mj tune`` (argv) with a SIGTERM sent to itself just before the function named
+#: by HSMC_MJ_TEST_SIGNAL_IN runs: its pool's close, or tune.json's write
+_LATE_SIGNAL = """
+import os, signal, sys
+from hsmc_mj.studies import executors, tune
+
+where = os.environ["HSMC_MJ_TEST_SIGNAL_IN"]
+owner, name = (executors.ProcessExecutor, "close") if where == "close" else (tune, "write_text")
+real = getattr(owner, name)
+
+def signalled(*args, **kwargs):
+    os.kill(os.getpid(), signal.SIGTERM)
+    return real(*args, **kwargs)
+
+setattr(owner, name, signalled)
+from hsmc_mj.cli.entry import script
+sys.argv = ["hsmc-mj", *sys.argv[1:]]
+script()
+"""
+
+
+@pytest.mark.parametrize("where", ["close", "answer"])
+def test_a_stop_as_a_tune_ends_keeps_its_answer_and_ends(tmp_path, where):
+    """A SIGTERM that comes once the search has ended, while its pool is closed or tune.json is
+    written: the command ends (it did not, when the stop cut the pool's shutdown: CI), with
+    tune.json whole, its summary printed, and the closing line saying the stop came after
+    the search (exit 0: the search's own, as a run's after its loop). Before, a stop in
+    tune.json's fsync left no tune.json, and one in the pool's close no summary."""
+    study = {"name": "tune_late", "type": "tune", "base": FIG3, "set": {"timing.duration": 0.2, "expect": {}},
+             "tune": {"parameters": {"controller.k": [0.5, 3.0]}, "optimizer": {"maxiter": 1, "popsize": 2}}}
+    path = tmp_path / "t.yaml"
+    path.write_text(yaml.safe_dump(study))
+    out = tmp_path / "out"
+    done = subprocess.run([sys.executable, "-c", _LATE_SIGNAL, "tune", str(path), "--jobs", "1", "--out", str(out)],
+                          env=dict(_env(), HSMC_MJ_TEST_SIGNAL_IN=where), capture_output=True, text=True, timeout=240)
+    assert done.returncode == 0, done.stderr
+    assert "interrupted (SIGTERM): it came after the search had ended" in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr
+    assert "best cost" in done.stdout, done.stdout
+    answer = json.loads((out / "tune.json").read_text())
+    assert answer["message"] != "interrupted" and set(answer["best"]) == {"controller.k"}
+    assert not _temporary(out)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -523,6 +571,22 @@ def test_a_study_pool_survives_a_stop_at_any_point_of_its_waits():
     assert done.returncode == 0, done.stderr
     stopped, word = done.stdout.split()
     assert word == "ok" and int(stopped) >= 100, done.stdout
+
+
+def test_a_study_pool_closes_and_the_process_exits_after_a_stop_at_any_point_of_its_shutdown():
+    """A stop signal's KeyboardInterrupt at any bytecode of the pool's shutdown, from its start
+    until it has let go of its lock (tests/interrupted_close.py), leaves the process free to
+    exit. Before, ``ProcessExecutor.close`` was not held: a stop that came as the shutdown took
+    its lock left it taken, the pool's manager thread waited on it, and so did the exit (a
+    tune stopped as its search ended did not end, in CI)."""
+    import subprocess
+    import sys
+
+    script = Path(__file__).with_name("interrupted_close.py")
+    done = subprocess.run([sys.executable, str(script), "120"], capture_output=True, text=True, timeout=240)
+    assert done.returncode == 0, done.stderr
+    stopped, word = done.stdout.split()
+    assert word == "ok" and int(stopped) >= 20, done.stdout
 
 
 def test_a_stop_while_a_results_part_is_written_waits_for_the_whole_part(tmp_path):

@@ -302,8 +302,14 @@ def tune(
     plan = TunePlan(study, str(path))
     plan.validate()
     jobs = _planned_jobs(executor, jobs, address, None, 0)
-    with make_executor(executor, jobs, address) as ex:
-        result = run_tune(plan, ex, out, fmt=fmt, maxiter=maxiter, console=console, resume=resume, overwrite=overwrite)
+    result = None
+    try:
+        with make_executor(executor, jobs, address) as ex:
+            result = run_tune(plan, ex, out, fmt=fmt, maxiter=maxiter, console=console, resume=resume, overwrite=overwrite)
+    except KeyboardInterrupt:
+        if result is None:
+            raise
+        # a stop while the workers ended, after the search had ended: its answer is written
     console.print(cost_said(plan), highlight=False)
     console.print(f"best cost {result.cost:.6g} after {result.evaluations} candidates ({'feasible' if result.feasible else 'INFEASIBLE'})", highlight=False)
     for key, value in result.best.items():
@@ -314,6 +320,13 @@ def tune(
     if result.interrupted:
         say_interrupted("the finished runs are kept; continue with --resume")
         raise typer.Exit(stops.command_exit_code())
+    if stops.stopped():  # the search had ended: its answer is complete and the exit code its own
+        say_interrupted(AFTER_THE_SEARCH)
+
+
+#: the closing line's detail of a tune whose stop signal came once its search had ended
+AFTER_THE_SEARCH = ("it came after the search had ended; its evaluations and tune.json are complete and the exit "
+                    "code is the search's own")
 
 
 def _planned_jobs(executor: str, jobs: int | None, address: str | None, runs: int | None, run_bytes: int) -> int | None:

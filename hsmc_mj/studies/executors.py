@@ -321,7 +321,12 @@ class ProcessExecutor(Executor):
         calls.end(pending)
 
     def close(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        """Shut the pool down (its runs in flight finish), where a stop signal cannot cut its
+        locks (:func:`hsmc_mj.loop.stops.held`): a stop that came just as ``shutdown`` took
+        the pool's ``_shutdown_lock`` left it taken, and the pool's manager thread, waiting
+        on it, kept the process from ever exiting (a tune stopped as its search ended, in CI)."""
+        with stops.held():
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _exit_code(procs: list, within_s: float = 5.0) -> int | None:
@@ -414,7 +419,8 @@ class RayExecutor(Executor):
 
     def close(self) -> None:
         if self._started:
-            self._ray.shutdown()
+            with stops.held():  # Ray's own locks, as the pool's (ProcessExecutor.close)
+                self._ray.shutdown()
             self._started = False
 
 

@@ -369,18 +369,30 @@ def _run_tune(plan: TunePlan, executor: Executor, out: Path, fmt: str, maxiter: 
         interrupted = True
         message = "interrupted"
     finally:
-        writer.close()
+        _unstopped(writer.close)
     best = {k: float(v) for k, v in zip(plan.keys, state["best_x"])}
     best_met = state["best_met"]  # the best candidate's runs, case by case
     result = TuneResult(best, state["best"], best_met, state["candidate"], interrupted, state["history"], message,
                         reused=state["reused"])
-    write_text(out / "tune.json", json.dumps({
+    _unstopped(lambda: write_text(out / "tune.json", json.dumps({
         "study": plan.study.name, "best": best, "cost": result.cost, "feasible": best_met,
         "candidates": result.evaluations, "runs": state["index"], "history": result.history,
         "message": message, "set": [encode_override(k, v) for k, v in best.items()],
         "cost_terms": dict(plan.terms), "force_bound": plan.cfg.cost.force_bound, "penalty": plan.cfg.cost.penalty,
-    }, indent=2) + "\n")
+    }, indent=2) + "\n"))
     return result
+
+
+def _unstopped(finish) -> None:
+    """Run ``finish`` (the search's last part and its answer, tune.json) whole: a stop signal
+    that comes meanwhile waits for its end (:func:`hsmc_mj.loop.stops.held`), and is then
+    only noted, for the command to say (:func:`hsmc_mj.loop.stops.stopped`): what the search
+    found is on disk either way. A stop in ``os.fsync`` had cut tune.json's write."""
+    try:
+        with stops.held():
+            finish()
+    except KeyboardInterrupt:
+        pass
 
 
 def cost_said(plan: TunePlan) -> str:
