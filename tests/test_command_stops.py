@@ -304,18 +304,23 @@ def test_tune_stops_on_sigterm_and_leaves_no_worker(tmp_path):
     cmd.assert_nothing_left()
 
 
-#: runs ``hsmc-mj tune`` (argv) with a SIGTERM sent to itself just before the function named
-#: by HSMC_MJ_TEST_SIGNAL_IN runs: its pool's close, or tune.json's write
+#: runs ``hsmc-mj`` (argv) with a SIGTERM sent to itself just before the function named by
+#: HSMC_MJ_TEST_SIGNAL_IN first runs: the pool's close (the signal comes before it begins), the
+#: pool's shutdown in it, or a tune's tune.json write
 _LATE_SIGNAL = """
 import os, signal, sys
 from hsmc_mj.studies import executors, tune
 
 where = os.environ["HSMC_MJ_TEST_SIGNAL_IN"]
-owner, name = (executors.ProcessExecutor, "close") if where == "close" else (tune, "write_text")
+owner, name = {"close": (executors.ProcessExecutor, "close"), "shutdown": (executors.ProcessPoolExecutor, "shutdown"),
+               "answer": (tune, "write_text")}[where]
 real = getattr(owner, name)
+sent = []
 
 def signalled(*args, **kwargs):
-    os.kill(os.getpid(), signal.SIGTERM)
+    if not sent:
+        sent.append(True)
+        os.kill(os.getpid(), signal.SIGTERM)
     return real(*args, **kwargs)
 
 setattr(owner, name, signalled)
@@ -325,13 +330,15 @@ script()
 """
 
 
-@pytest.mark.parametrize("where", ["close", "answer"])
+@pytest.mark.parametrize("where", ["close", "shutdown", "answer"])
 def test_a_stop_as_a_tune_ends_keeps_its_answer_and_ends(tmp_path, where):
-    """A SIGTERM that comes once the search has ended, while its pool is closed or tune.json is
+    """A SIGTERM that comes once the search has ended, as its pool is closed or tune.json is
     written: the command ends (it did not, when the stop cut the pool's shutdown: CI), with
     tune.json whole, its summary printed, and the closing line saying the stop came after
     the search (exit 0: the search's own, as a run's after its loop). Before, a stop in
-    tune.json's fsync left no tune.json, and one in the pool's close no summary."""
+    tune.json's fsync left no tune.json, and one at the pool's close no summary; one just
+    before the close left the pool open, and the exit then raced its manager thread (EBADF,
+    exit 1, once)."""
     study = {"name": "tune_late", "type": "tune", "base": FIG3, "set": {"timing.duration": 0.2, "expect": {}},
              "tune": {"parameters": {"controller.k": [0.5, 3.0]}, "optimizer": {"maxiter": 1, "popsize": 2}}}
     path = tmp_path / "t.yaml"
@@ -346,6 +353,24 @@ def test_a_stop_as_a_tune_ends_keeps_its_answer_and_ends(tmp_path, where):
     answer = json.loads((out / "tune.json").read_text())
     assert answer["message"] != "interrupted" and set(answer["best"]) == {"controller.k"}
     assert not _temporary(out)
+
+
+@pytest.mark.parametrize("where", ["close", "shutdown"])
+def test_a_stop_as_a_sweep_ends_prints_its_outcome_and_ends(tmp_path, where):
+    """A SIGTERM that comes as a finished sweep's pool is closed: its outcome is printed and
+    the closing line says the stop came after the study (exit 0, the study's own); every run
+    is on disk. Before, the command ended there with exit 143 and no outcome."""
+    study = _sweep_study(tmp_path, runs=2, duration=0.2)
+    out = tmp_path / "out"
+    done = subprocess.run([sys.executable, "-c", _LATE_SIGNAL, "sweep", str(study), "--jobs", "1", "--out", str(out),
+                           "--no-progress"], env=dict(_env(), HSMC_MJ_TEST_SIGNAL_IN=where), capture_output=True,
+                          text=True, timeout=240)
+    assert done.returncode == 0, done.stderr
+    assert "interrupted (SIGTERM): it came after the study had ended" in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and "ran 2 runs" in done.stdout, done.stdout
+    import pyarrow.parquet as pq
+
+    assert sorted(pq.read_table(out / "runs").column("index").to_pylist()) == [0, 1]
 
 
 # ---------------------------------------------------------------------------------------------

@@ -197,17 +197,27 @@ def sweep(
     plan = prepared.plan
     jobs = _planned_jobs(executor, jobs, address, len(plan), prepared.run_bytes)
     start = time.perf_counter()
-    with make_executor(executor, jobs, address) as ex:
-        refined = study.roa is not None and study.roa.refine not in (None, 1)  # simulates only the starts it needs
-        planned = f"{len(plan)} starts, simulated where roa.refine needs them," if refined else f"{len(plan)} runs"
-        console.print(f"{study.name}: {planned} on {ex.workers} worker(s) ({ex.name}) -> {out}", highlight=False)
-        outcome = run_study(study, str(path), out, ex, resume=resume, overwrite=overwrite, fmt=fmt,
-                            console=err_console, progress=not no_progress, part_rows=part_rows)
+    outcome = None
+    try:
+        with make_executor(executor, jobs, address) as ex:
+            refined = study.roa is not None and study.roa.refine not in (None, 1)  # simulates only the starts it needs
+            planned = f"{len(plan)} starts, simulated where roa.refine needs them," if refined else f"{len(plan)} runs"
+            console.print(f"{study.name}: {planned} on {ex.workers} worker(s) ({ex.name}) -> {out}", highlight=False)
+            outcome = run_study(study, str(path), out, ex, resume=resume, overwrite=overwrite, fmt=fmt,
+                                console=err_console, progress=not no_progress, part_rows=part_rows)
+    except KeyboardInterrupt:
+        if outcome is None:
+            raise
+        # a stop as the workers ended, after the study had ended (its results are written),
+        # may have come before the pool's close began: a pool left open races the exit
+        ex.close()
     wall = time.perf_counter() - start
     _print_outcome(study, str(path), outcome, wall, ex.workers, out, figure)
     if outcome.interrupted:
         say_interrupted(f"{outcome.summary['runs']} of {outcome.planned} runs kept; continue with --resume")
         raise typer.Exit(stops.command_exit_code())
+    if stops.stopped():  # the study had ended: its results are complete and the exit code its own
+        say_interrupted(AFTER_THE_STUDY)
 
 
 def class_table(header: list[str], cells: list[list[str]], width: int) -> list:
@@ -309,7 +319,7 @@ def tune(
     except KeyboardInterrupt:
         if result is None:
             raise
-        # a stop while the workers ended, after the search had ended: its answer is written
+        ex.close()  # as a sweep's (above): the stop came after the search, maybe before the close
     console.print(cost_said(plan), highlight=False)
     console.print(f"best cost {result.cost:.6g} after {result.evaluations} candidates ({'feasible' if result.feasible else 'INFEASIBLE'})", highlight=False)
     for key, value in result.best.items():
@@ -324,6 +334,8 @@ def tune(
         say_interrupted(AFTER_THE_SEARCH)
 
 
+#: the closing line's detail of a sweep whose stop signal came once its study had ended
+AFTER_THE_STUDY = "it came after the study had ended; its results are complete and the exit code is the study's own"
 #: the closing line's detail of a tune whose stop signal came once its search had ended
 AFTER_THE_SEARCH = ("it came after the search had ended; its evaluations and tune.json are complete and the exit "
                     "code is the search's own")
