@@ -56,6 +56,26 @@ def with_sets(study, overrides: list[str] | None):
     return study.model_copy(update={"set": sets})
 
 
+
+def on_executor(executor: str, jobs, address, work):
+    """``work(ex)`` on a new executor, closed after: (the executor, what ``work`` returned).
+    A stop that comes once ``work`` has returned (its results on disk), as the pool closes,
+    is only noted (:func:`hsmc_mj.loop.stops.stopped`: the command says so) and the pool is
+    closed all the same: such a stop can come just before the close's held block, and a pool
+    left open raced its manager thread at exit (EBADF). A stop before is raised."""
+    from ..studies.executors import make_executor
+
+    done = []
+    try:
+        with make_executor(executor, jobs, address) as ex:
+            done.append(work(ex))
+    except KeyboardInterrupt:
+        if not done:
+            raise
+        ex.close()
+    return ex, done[0]
+
+
 def _default_out(name: str) -> Path:
     return Path("study-results") / name
 
@@ -173,7 +193,6 @@ def sweep(
 
     from ..studies.class_benchmark import is_class_study
     from ..studies.engine import run_study
-    from ..studies.executors import make_executor
     from ..studies.schema import load_study
 
     if is_class_study(study_file):
@@ -197,20 +216,15 @@ def sweep(
     plan = prepared.plan
     jobs = _planned_jobs(executor, jobs, address, len(plan), prepared.run_bytes)
     start = time.perf_counter()
-    outcome = None
-    try:
-        with make_executor(executor, jobs, address) as ex:
-            refined = study.roa is not None and study.roa.refine not in (None, 1)  # simulates only the starts it needs
-            planned = f"{len(plan)} starts, simulated where roa.refine needs them," if refined else f"{len(plan)} runs"
-            console.print(f"{study.name}: {planned} on {ex.workers} worker(s) ({ex.name}) -> {out}", highlight=False)
-            outcome = run_study(study, str(path), out, ex, resume=resume, overwrite=overwrite, fmt=fmt,
-                                console=err_console, progress=not no_progress, part_rows=part_rows)
-    except KeyboardInterrupt:
-        if outcome is None:
-            raise
-        # a stop as the workers ended, after the study had ended (its results are written),
-        # may have come before the pool's close began: a pool left open races the exit
-        ex.close()
+
+    def work(ex):
+        refined = study.roa is not None and study.roa.refine not in (None, 1)  # simulates only the starts it needs
+        planned = f"{len(plan)} starts, simulated where roa.refine needs them," if refined else f"{len(plan)} runs"
+        console.print(f"{study.name}: {planned} on {ex.workers} worker(s) ({ex.name}) -> {out}", highlight=False)
+        return run_study(study, str(path), out, ex, resume=resume, overwrite=overwrite, fmt=fmt,
+                         console=err_console, progress=not no_progress, part_rows=part_rows)
+
+    ex, outcome = on_executor(executor, jobs, address, work)
     wall = time.perf_counter() - start
     _print_outcome(study, str(path), outcome, wall, ex.workers, out, figure)
     if outcome.interrupted:
@@ -296,7 +310,6 @@ def tune(
 ) -> None:
     """Search the controller's gains: minimize ISE plus a force penalty, subject to no
     divergence and a force bound, with scipy.optimize; candidates run on the same executors."""
-    from ..studies.executors import make_executor
     from ..studies.schema import load_study
     from ..studies.tune import cost_said, run_tune
 
@@ -312,14 +325,8 @@ def tune(
     plan = TunePlan(study, str(path))
     plan.validate()
     jobs = _planned_jobs(executor, jobs, address, None, 0)
-    result = None
-    try:
-        with make_executor(executor, jobs, address) as ex:
-            result = run_tune(plan, ex, out, fmt=fmt, maxiter=maxiter, console=console, resume=resume, overwrite=overwrite)
-    except KeyboardInterrupt:
-        if result is None:
-            raise
-        ex.close()  # as a sweep's (above): the stop came after the search, maybe before the close
+    _, result = on_executor(executor, jobs, address, lambda ex: run_tune(
+        plan, ex, out, fmt=fmt, maxiter=maxiter, console=console, resume=resume, overwrite=overwrite))
     console.print(cost_said(plan), highlight=False)
     console.print(f"best cost {result.cost:.6g} after {result.evaluations} candidates ({'feasible' if result.feasible else 'INFEASIBLE'})", highlight=False)
     for key, value in result.best.items():
